@@ -1,0 +1,571 @@
+//! The pitch-plunge section: structure (eqs 37-40) coupled with an aerodynamic model, as a
+//! first-order system `x' = f(x, inputs, mode)` with `x = [h, hdot, alpha, alphadot, lambda...]`.
+//!
+//! Sign conventions (PHYSICS.md): `h` down positive, `alpha` nose up positive, lift up positive,
+//! moment about the pitch axis nose up positive. External loads (the operator's hand, through the
+//! balance) are a force down positive and a moment nose up positive.
+//!
+//! Everything here is allocation-free and pure; the simulator calls it in its inner loop and the
+//! p-method builds its state matrix from the same code.
+
+use super::aero::{AeroKind, AeroModel, Loads, MomentForm, PetersMatrices};
+use super::profile::Profile;
+use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+/// Index of each structural state in `x`.
+pub const H: usize = 0;
+pub const HD: usize = 1;
+pub const ALPHA: usize = 2;
+pub const AD: usize = 3;
+/// First Peters inflow state.
+pub const LAG: usize = 4;
+/// Largest state dimension (four structural states plus the most lag states).
+pub const MAX_DIM: usize = 4 + super::aero::MAX_LAG_STATES;
+
+/// Pitch stiffness law.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PitchStiffness {
+    /// `F_ka = k_a_lin*alpha`.
+    Linear,
+    /// `F_ka = k1*a + k2*a^2 + k3*a^3 + k4*a^4` (the cam).
+    Cam,
+}
+
+/// Plunge damping law.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlungeDamping {
+    /// `F_ch = c_h*hdot` with `c_h = 2*zeta_h*sqrt(m_h*k_h)`.
+    Viscous,
+    /// `F_ch = F_d*sign(hdot)`, with sticking (the simulator's stick/slip modes).
+    Coulomb,
+}
+
+macro_rules! named_enum {
+    ($t:ty, $what:literal, $($v:path => $s:literal),+) => {
+        impl $t {
+            pub fn name(self) -> &'static str { match self { $($v => $s),+ } }
+        }
+        impl fmt::Display for $t {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result { f.write_str(self.name()) }
+        }
+        impl FromStr for $t {
+            type Err = String;
+            fn from_str(s: &str) -> Result<Self, String> {
+                match s {
+                    $($s => Ok($v),)+
+                    _ => Err(format!(concat!("unknown ", $what, " `{}`; expected one of {}"),
+                        s, [$($s),+].join(", "))),
+                }
+            }
+        }
+    };
+}
+named_enum!(PitchStiffness, "pitch stiffness", PitchStiffness::Linear => "linear", PitchStiffness::Cam => "cam");
+named_enum!(PlungeDamping, "plunge damping", PlungeDamping::Viscous => "viscous", PlungeDamping::Coulomb => "coulomb");
+
+/// What is simulated: aerodynamics, stiffness and damping laws.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ModelConfig {
+    pub aero: AeroModel,
+    pub stiffness: PitchStiffness,
+    pub damping: PlungeDamping,
+}
+
+impl ModelConfig {
+    /// The dissertation's chapter 8 configuration: section-6.2, cam, Coulomb.
+    pub fn nonlinear(aero: AeroModel) -> Self {
+        ModelConfig {
+            aero,
+            stiffness: PitchStiffness::Cam,
+            damping: PlungeDamping::Coulomb,
+        }
+    }
+
+    /// The linearised configuration used by the p-method: linear stiffness, viscous damping.
+    pub fn linear(aero: AeroModel) -> Self {
+        ModelConfig {
+            aero,
+            stiffness: PitchStiffness::Linear,
+            damping: PlungeDamping::Viscous,
+        }
+    }
+}
+
+/// Time-varying inputs to the section.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Inputs {
+    /// Freestream speed U, m/s.
+    pub speed: f64,
+    /// External force on the wing (operator's hand), N, down positive.
+    pub force_n: f64,
+    /// External moment on the wing about the pitch axis, N m, nose up positive.
+    pub moment_nm: f64,
+    /// Gust (flow) angle, rad, adding to the angle of attack.
+    pub gust_rad: f64,
+}
+
+/// Which axes move and, in plunge, the friction force.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Mode {
+    /// Plunge held still (a lock, or the bearings sticking).
+    pub plunge_held: bool,
+    /// Pitch held still (the pitch lock).
+    pub pitch_held: bool,
+    /// Friction force on the left of the plunge equation while slipping, N
+    /// (`F_d*sign(hdot)`; zero for viscous damping).
+    pub plunge_friction_n: f64,
+}
+
+/// Accelerations and constraint forces at one state.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Accel {
+    pub hdd: f64,
+    pub add: f64,
+    /// Force the plunge constraint supplies (on the left of the plunge equation), N; for a
+    /// sticking carriage this is the force the friction must supply.
+    pub plunge_reaction_n: f64,
+    /// Moment the pitch constraint supplies, N m.
+    pub pitch_reaction_nm: f64,
+}
+
+#[derive(Debug, Clone)]
+struct Peters {
+    n: usize,
+    /// A^-1, row-major n x n.
+    ainv: [f64; MAX_DIM * MAX_DIM],
+    /// A^-1 c.
+    ainv_c: [f64; MAX_DIM],
+    /// b_n / 2 (lambda0 = sum).
+    half_b: [f64; MAX_DIM],
+}
+
+/// The coupled section, ready to evaluate.
+#[derive(Debug, Clone)]
+pub struct System {
+    pub config: ModelConfig,
+    // structure
+    m_h: f64,
+    i_a: f64,
+    s: f64,
+    m_w: f64,
+    x_w: f64,
+    i_w: f64,
+    k_h: f64,
+    k_lin: f64,
+    cam: [f64; 4],
+    c_h: f64,
+    c_a: f64,
+    f_d: f64,
+    // aerodynamics
+    rho: f64,
+    b: f64,
+    span: f64,
+    a: f64,
+    cla: f64,
+    arm: f64,
+    /// Aero apparent-mass coefficients: L = la[0]*hdd + la[1]*add + ..., M = ma[0]*hdd + ...
+    la: [f64; 2],
+    ma: [f64; 2],
+    /// Mass matrix and its inverse, `[wind off, wind on]`: wind off (U = 0) the aerodynamic
+    /// loads vanish altogether (PHYSICS.md, identification), apparent mass included.
+    mass: [[[f64; 2]; 2]; 2],
+    mass_inv: [[[f64; 2]; 2]; 2],
+    peters: Option<Peters>,
+}
+
+impl System {
+    pub fn new(profile: &Profile, config: ModelConfig) -> System {
+        let p = profile;
+        let (b, span, a) = (
+            p.geometry.semichord_m,
+            p.geometry.span_m,
+            p.geometry.pitch_axis_a,
+        );
+        let rho = p.air.rho_kg_m3;
+        let pi = std::f64::consts::PI;
+        let (m_h, i_a) = (p.inertia.m_h_kg, p.inertia.i_a_kg_m2);
+        let s = p.inertia.m_w_kg * p.inertia.x_w_m;
+        let (k_h, k_lin) = (p.stiffness.k_h_n_m, p.stiffness.k_a_lin_nm_rad);
+        let c_a = 2.0 * p.damping.zeta_a * (i_a * k_lin).sqrt();
+        let (c_h, f_d) = match config.damping {
+            PlungeDamping::Viscous => (2.0 * p.damping.zeta_h * (m_h * k_h).sqrt(), 0.0),
+            PlungeDamping::Coulomb => (0.0, p.damping.coulomb_f_d_n),
+        };
+        let cla = p.aero.cl_alpha_per_rad;
+        let arm = match config.aero.moment {
+            MomentForm::Geometric => 0.5 + a,
+            MomentForm::CmAlpha => p.aero.cm_alpha_per_rad / cla,
+        };
+        // Apparent-mass parts of L and M.
+        let nc = pi * rho * b * b * span;
+        let (la, ma) = match config.aero.kind {
+            AeroKind::QuasiStatic | AeroKind::QuasiSteady => ([0.0, 0.0], [0.0, 0.0]),
+            AeroKind::Unsteady | AeroKind::Peters => {
+                let la = [nc, -nc * b * a];
+                let ma = [
+                    b * arm * la[0] - nc * b * 0.5,
+                    b * arm * la[1] - nc * b * b * (0.125 - 0.5 * a),
+                ];
+                (la, ma)
+            }
+            AeroKind::Section62 => ([0.0, 0.0], [-nc * b * 0.5, -nc * b * b * (0.125 - 0.5 * a)]),
+        };
+        let inv = |m: [[f64; 2]; 2]| {
+            let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+            [
+                [m[1][1] / det, -m[0][1] / det],
+                [-m[1][0] / det, m[0][0] / det],
+            ]
+        };
+        let off = [[m_h, s], [s, i_a]];
+        let on = [[m_h + la[0], s + la[1]], [s - ma[0], i_a - ma[1]]];
+        let mass = [off, on];
+        let mass_inv = [inv(off), inv(on)];
+        let peters = (config.aero.kind == AeroKind::Peters).then(|| {
+            let n = config.aero.lag_states;
+            let pm = PetersMatrices::new(n);
+            let am = DMatrix::from_row_slice(n, n, &pm.a);
+            let inv = am.try_inverse().expect("Peters A matrix is invertible");
+            let mut ainv = [0.0; MAX_DIM * MAX_DIM];
+            let mut ainv_c = [0.0; MAX_DIM];
+            let mut half_b = [0.0; MAX_DIM];
+            for i in 0..n {
+                for j in 0..n {
+                    ainv[i * n + j] = inv[(i, j)];
+                    ainv_c[i] += inv[(i, j)] * pm.c[j];
+                }
+                half_b[i] = 0.5 * pm.b[i];
+            }
+            Peters {
+                n,
+                ainv,
+                ainv_c,
+                half_b,
+            }
+        });
+        System {
+            config,
+            m_h,
+            i_a,
+            s,
+            m_w: p.inertia.m_w_kg,
+            x_w: p.inertia.x_w_m,
+            i_w: p.inertia.i_w_kg_m2,
+            k_h,
+            k_lin,
+            cam: p.stiffness.cam_nm,
+            c_h,
+            c_a,
+            f_d,
+            rho,
+            b,
+            span,
+            a,
+            cla,
+            arm,
+            la,
+            ma,
+            mass,
+            mass_inv,
+            peters,
+        }
+    }
+
+    /// State dimension: 4 plus the aerodynamic lag states.
+    pub fn dim(&self) -> usize {
+        4 + self.config.aero.states()
+    }
+
+    /// The Coulomb friction force F_d, N (zero for viscous damping).
+    pub fn friction_n(&self) -> f64 {
+        self.f_d
+    }
+
+    /// Full mass matrix with the wind on (structure plus apparent mass).
+    pub fn mass_matrix(&self) -> [[f64; 2]; 2] {
+        self.mass[1]
+    }
+
+    /// Pitch restoring moment F_ka(alpha), N m.
+    #[inline]
+    pub fn pitch_spring(&self, alpha: f64) -> f64 {
+        match self.config.stiffness {
+            PitchStiffness::Linear => self.k_lin * alpha,
+            PitchStiffness::Cam => {
+                let [k1, k2, k3, k4] = self.cam;
+                alpha * (k1 + alpha * (k2 + alpha * (k3 + alpha * k4)))
+            }
+        }
+    }
+
+    /// lambda0 = 1/2 sum b_n lambda_n (zero without inflow states).
+    #[inline]
+    fn lambda0(&self, x: &[f64]) -> f64 {
+        match &self.peters {
+            Some(p) => (0..p.n).map(|i| p.half_b[i] * x[LAG + i]).sum(),
+            None => 0.0,
+        }
+    }
+
+    /// The parts of L and M that do not multiply accelerations.
+    #[inline]
+    fn loads_rest(&self, x: &[f64], inp: &Inputs) -> Loads {
+        let u = inp.speed;
+        let (b, a) = (self.b, self.a);
+        let alpha_eff = x[ALPHA] + inp.gust_rad;
+        let w = x[HD] + u * alpha_eff + b * (0.5 - a) * x[AD];
+        let q = self.cla * self.rho * u * b * self.span;
+        let nc = std::f64::consts::PI * self.rho * b * b * self.span;
+        match self.config.aero.kind {
+            AeroKind::QuasiStatic => {
+                let lift = q * u * alpha_eff;
+                Loads {
+                    lift,
+                    moment: b * self.arm * lift,
+                }
+            }
+            AeroKind::QuasiSteady | AeroKind::Section62 => {
+                let lift = q * w;
+                let mut moment = b * self.arm * lift;
+                if self.config.aero.kind == AeroKind::Section62 {
+                    moment -= nc * b * u * x[AD];
+                }
+                Loads { lift, moment }
+            }
+            AeroKind::Unsteady | AeroKind::Peters => {
+                let lift = nc * u * x[AD] + q * (w - self.lambda0(x));
+                Loads {
+                    lift,
+                    moment: b * self.arm * lift - nc * b * u * x[AD],
+                }
+            }
+        }
+    }
+
+    /// Full aerodynamic loads at a state with given accelerations.
+    pub fn loads(&self, x: &[f64], inp: &Inputs, hdd: f64, add: f64) -> Loads {
+        if inp.speed == 0.0 {
+            return Loads::default();
+        }
+        let r = self.loads_rest(x, inp);
+        Loads {
+            lift: r.lift + self.la[0] * hdd + self.la[1] * add,
+            moment: r.moment + self.ma[0] * hdd + self.ma[1] * add,
+        }
+    }
+
+    /// Generalized forces on the right of `mass * [hdd, add] = f`, excluding friction.
+    #[inline]
+    pub fn forces(&self, x: &[f64], inp: &Inputs) -> [f64; 2] {
+        let r = self.loads_rest(x, inp);
+        [
+            -r.lift - self.c_h * x[HD] - self.k_h * x[H] + inp.force_n,
+            r.moment - self.c_a * x[AD] - self.pitch_spring(x[ALPHA]) + inp.moment_nm,
+        ]
+    }
+
+    /// Accelerations under a mode, with the constraint forces.
+    #[inline]
+    pub fn accelerations(&self, x: &[f64], inp: &Inputs, mode: &Mode) -> Accel {
+        let f = self.forces(x, inp);
+        let wind = usize::from(inp.speed != 0.0);
+        let m = &self.mass[wind];
+        match (mode.plunge_held, mode.pitch_held) {
+            (false, false) => {
+                let fh = f[0] - mode.plunge_friction_n;
+                let mi = &self.mass_inv[wind];
+                Accel {
+                    hdd: mi[0][0] * fh + mi[0][1] * f[1],
+                    add: mi[1][0] * fh + mi[1][1] * f[1],
+                    plunge_reaction_n: 0.0,
+                    pitch_reaction_nm: 0.0,
+                }
+            }
+            (true, false) => {
+                let add = f[1] / m[1][1];
+                Accel {
+                    hdd: 0.0,
+                    add,
+                    plunge_reaction_n: f[0] - m[0][1] * add,
+                    pitch_reaction_nm: 0.0,
+                }
+            }
+            (false, true) => {
+                let hdd = (f[0] - mode.plunge_friction_n) / m[0][0];
+                Accel {
+                    hdd,
+                    add: 0.0,
+                    plunge_reaction_n: 0.0,
+                    pitch_reaction_nm: f[1] - m[1][0] * hdd,
+                }
+            }
+            (true, true) => Accel {
+                hdd: 0.0,
+                add: 0.0,
+                plunge_reaction_n: f[0],
+                pitch_reaction_nm: f[1],
+            },
+        }
+    }
+
+    /// Rates of the inflow states given the accelerations.
+    #[inline]
+    fn lag_rates(&self, x: &[f64], inp: &Inputs, hdd: f64, add: f64, dx: &mut [f64]) {
+        if let Some(p) = &self.peters {
+            let u = inp.speed;
+            let wdot = hdd + u * x[AD] + self.b * (0.5 - self.a) * add;
+            let ub = u / self.b;
+            let n = p.n;
+            for i in 0..n {
+                let row = &p.ainv[i * n..(i + 1) * n];
+                let mut acc = p.ainv_c[i] * wdot;
+                for (j, aij) in row.iter().enumerate() {
+                    acc -= ub * aij * x[LAG + j];
+                }
+                dx[LAG + i] = acc;
+            }
+        }
+    }
+
+    /// `dx = f(x)` under a mode; returns the accelerations and constraint forces too.
+    #[inline]
+    pub fn derivatives(&self, x: &[f64], inp: &Inputs, mode: &Mode, dx: &mut [f64]) -> Accel {
+        let acc = self.accelerations(x, inp, mode);
+        dx[H] = if mode.plunge_held { 0.0 } else { x[HD] };
+        dx[HD] = acc.hdd;
+        dx[ALPHA] = if mode.pitch_held { 0.0 } else { x[AD] };
+        dx[AD] = acc.add;
+        self.lag_rates(x, inp, acc.hdd, acc.add, dx);
+        acc
+    }
+
+    /// Loads the wing applies to the balance (the mount), in the rig's axes: `F_y` down positive
+    /// (the `h` direction), `T_z` nose up positive. These are the channel conventions of the
+    /// balance throughout flutterlab. Wind off and hands off they are
+    /// `F_y = -m_w*(hdd + x_w*add)` and `T_z = -(I_w*add + m_w*x_w*hdd)`; holding the wing still
+    /// against the springs they equal the hand loads (`F_y = k_h*h`, `T_z = F_ka(alpha)`).
+    pub fn balance(&self, x: &[f64], inp: &Inputs, hdd: f64, add: f64) -> (f64, f64) {
+        let l = self.loads(x, inp, hdd, add);
+        let fy = inp.force_n - l.lift - self.m_w * (hdd + self.x_w * add);
+        let tz = inp.moment_nm + l.moment - (self.i_w * add + self.m_w * self.x_w * hdd);
+        (fy, tz)
+    }
+
+    /// Kinetic plus potential energy of the structure (linear springs), J.
+    pub fn energy(&self, x: &[f64]) -> f64 {
+        let (hd, ad) = (x[HD], x[AD]);
+        let kinetic = 0.5 * (self.m_h * hd * hd + 2.0 * self.s * hd * ad + self.i_a * ad * ad);
+        let alpha = x[ALPHA];
+        let spring = match self.config.stiffness {
+            PitchStiffness::Linear => 0.5 * self.k_lin * alpha * alpha,
+            PitchStiffness::Cam => {
+                let [k1, k2, k3, k4] = self.cam;
+                alpha
+                    * alpha
+                    * (k1 / 2.0 + alpha * (k2 / 3.0 + alpha * (k3 / 4.0 + alpha * k4 / 5.0)))
+            }
+        };
+        kinetic + 0.5 * self.k_h * x[H] * x[H] + spring
+    }
+
+    /// The state matrix `A(U)` of the linear system (free axes, no friction, no inputs but the
+    /// speed). Valid for linear stiffness and viscous damping; built column by column from
+    /// [`System::derivatives`], so it is the same model the simulator integrates.
+    pub fn state_matrix(&self, speed: f64) -> DMatrix<f64> {
+        let n = self.dim();
+        let inp = Inputs {
+            speed,
+            ..Inputs::default()
+        };
+        let mode = Mode::default();
+        let mut a = DMatrix::zeros(n, n);
+        let mut x = [0.0; MAX_DIM];
+        let mut dx = [0.0; MAX_DIM];
+        for j in 0..n {
+            x[..n].fill(0.0);
+            x[j] = 1.0;
+            self.derivatives(&x[..n], &inp, &mode, &mut dx[..n]);
+            for i in 0..n {
+                a[(i, j)] = dx[i];
+            }
+        }
+        a
+    }
+
+    /// Pitch natural frequency sqrt(k_a_lin/I_a), rad/s.
+    pub fn omega_alpha(&self) -> f64 {
+        (self.k_lin / self.i_a).sqrt()
+    }
+
+    /// Semichord b, m.
+    pub fn semichord(&self) -> f64 {
+        self.b
+    }
+
+    /// Plunge stiffness k_h, N/m.
+    pub fn k_h(&self) -> f64 {
+        self.k_h
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::aero::AeroKind;
+
+    fn nata(kind: AeroKind) -> System {
+        System::new(
+            &Profile::nata2(),
+            ModelConfig::nonlinear(AeroModel::new(kind)),
+        )
+    }
+
+    #[test]
+    fn section62_mass_matrix_carries_apparent_mass() {
+        // eq 84: pi*rho*b^3*s/2 on the coupling, pi*rho*b^4*s*(1/8 - a/2) on the pitch inertia.
+        let sys = nata(AeroKind::Section62);
+        let p = Profile::nata2();
+        let (rho, b, s): (f64, f64, f64) = (1.225, 0.149, 1.206);
+        let pi = std::f64::consts::PI;
+        let m = sys.mass_matrix();
+        assert!((m[0][0] - p.inertia.m_h_kg).abs() < 1e-12);
+        assert!((m[1][0] - (4.03 * 0.0364 + pi * rho * b.powi(3) * s / 2.0)).abs() < 1e-12);
+        assert!((m[1][1] - (0.0587 + pi * rho * b.powi(4) * s * 0.375)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn wind_off_balance_reads_inertial_loads() {
+        let sys = nata(AeroKind::Section62);
+        let x = [0.001, 0.02, 0.01, 0.1];
+        let inp = Inputs::default();
+        let (fy, tz) = sys.balance(&x, &inp, 3.0, -2.0);
+        assert!((fy + 4.03 * (3.0 + 0.0364 * -2.0)).abs() < 1e-12);
+        assert!((tz + (0.026 * -2.0 + 4.03 * 0.0364 * 3.0)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn cam_spring_is_the_table_3_polynomial() {
+        let sys = nata(AeroKind::Section62);
+        let a: f64 = 0.1;
+        let expect = 18.7 * a + 10.6 * a * a + 933.5 * a.powi(3) + 2302.1 * a.powi(4);
+        assert!((sys.pitch_spring(a) - expect).abs() < 1e-12);
+    }
+
+    #[test]
+    fn sticking_carriage_reports_the_force_friction_must_supply() {
+        let sys = nata(AeroKind::Section62);
+        let x = [0.002, 0.0, 0.0, 0.0];
+        let mode = Mode {
+            plunge_held: true,
+            ..Mode::default()
+        };
+        let acc = sys.accelerations(&x, &Inputs::default(), &mode);
+        assert_eq!(acc.hdd, 0.0);
+        assert!((acc.plunge_reaction_n + 2641.8 * 0.002).abs() < 1e-9);
+    }
+}

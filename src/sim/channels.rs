@@ -1,0 +1,160 @@
+//! The rig's measurement channels and the [`Sample`] that the rig (or its simulator) reports
+//! once per sample period. Shared by the sensor model, the rig link, the recorder and the console.
+//!
+//! Balance convention (fixed here for all of flutterlab): `F_y` and `T_z` are the load the
+//! wing applies to the balance (the mount), in the rig's axes: `F_y` positive down (the `h`
+//! direction), `T_z` positive nose up (the `alpha` direction). Wind off and hands off,
+//! `F_y = -m_w*(hdd + x_w*add)` and `T_z = -(I_w*add + m_w*x_w*hdd)`; held still against the
+//! springs by a hand, `F_y = k_h*h` and `T_z = F_ka(alpha)`.
+
+use crate::model::Profile;
+use serde::{Deserialize, Serialize};
+
+/// Number of measurement channels.
+pub const N_CHANNELS: usize = 8;
+
+/// Index of each channel in [`Sample::values`] and [`Sample::counts`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[repr(usize)]
+pub enum Channel {
+    /// Plunge encoder, m (down positive).
+    Plunge = 0,
+    /// Pitch encoder, rad (nose up positive).
+    Pitch = 1,
+    /// Balance normal force F_y, N.
+    BalanceFy = 2,
+    /// Balance pitching moment T_z, N m.
+    BalanceTz = 3,
+    /// Plunge accelerometer, m/s^2.
+    AccelH = 4,
+    /// Pitch (angular) accelerometer, rad/s^2.
+    AccelA = 5,
+    /// Pitot dynamic pressure, Pa.
+    Pitot = 6,
+    /// Gust sniffer, V.
+    Sniffer = 7,
+}
+
+impl Channel {
+    pub const ALL: [Channel; N_CHANNELS] = [
+        Channel::Plunge,
+        Channel::Pitch,
+        Channel::BalanceFy,
+        Channel::BalanceTz,
+        Channel::AccelH,
+        Channel::AccelA,
+        Channel::Pitot,
+        Channel::Sniffer,
+    ];
+
+    /// Channel name as used in recordings, CSV headers and the rig's device-info frame.
+    pub fn name(self) -> &'static str {
+        match self {
+            Channel::Plunge => "plunge",
+            Channel::Pitch => "pitch",
+            Channel::BalanceFy => "balance_fy",
+            Channel::BalanceTz => "balance_tz",
+            Channel::AccelH => "accel_h",
+            Channel::AccelA => "accel_a",
+            Channel::Pitot => "pitot",
+            Channel::Sniffer => "sniffer",
+        }
+    }
+
+    /// Engineering unit.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Channel::Plunge => "m",
+            Channel::Pitch => "rad",
+            Channel::BalanceFy => "N",
+            Channel::BalanceTz => "N m",
+            Channel::AccelH => "m/s^2",
+            Channel::AccelA => "rad/s^2",
+            Channel::Pitot => "Pa",
+            Channel::Sniffer => "V",
+        }
+    }
+}
+
+/// Linear calibration of every channel: `value = offset + scale * counts`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Calibration {
+    pub scale: [f64; N_CHANNELS],
+    pub offset: [f64; N_CHANNELS],
+}
+
+impl Calibration {
+    /// The calibration the profile's sensor section describes.
+    pub fn from_profile(p: &Profile) -> Calibration {
+        let s = &p.sensors;
+        let mut offset = [0.0; N_CHANNELS];
+        offset[Channel::Sniffer as usize] = s.sniffer_offset_v;
+        Calibration {
+            scale: [
+                s.plunge_encoder_m_per_count,
+                s.pitch_encoder_rad_per_count,
+                s.balance_fy_n_per_count,
+                s.balance_tz_nm_per_count,
+                s.accel_h_m_s2_per_count,
+                s.accel_a_rad_s2_per_count,
+                s.pitot_pa_per_count,
+                s.sniffer_v_per_count,
+            ],
+            offset,
+        }
+    }
+
+    /// Engineering value of a count on a channel.
+    #[inline]
+    pub fn value(&self, ch: usize, counts: i32) -> f64 {
+        self.offset[ch] + self.scale[ch] * counts as f64
+    }
+
+    /// Nearest count for an engineering value (saturating at the i32 range).
+    #[inline]
+    pub fn counts(&self, ch: usize, value: f64) -> i32 {
+        let c = ((value - self.offset[ch]) / self.scale[ch]).round();
+        c.clamp(i32::MIN as f64, i32::MAX as f64) as i32
+    }
+
+    /// Engineering values of a set of counts.
+    pub fn values(&self, counts: &[i32; N_CHANNELS]) -> [f64; N_CHANNELS] {
+        std::array::from_fn(|i| self.value(i, counts[i]))
+    }
+}
+
+/// Tunnel speed from the pitot's dynamic pressure, m/s (zero for non-positive pressure).
+#[inline]
+pub fn speed_from_pitot(q_pa: f64, rho: f64) -> f64 {
+    if q_pa > 0.0 {
+        (2.0 * q_pa / rho).sqrt()
+    } else {
+        0.0
+    }
+}
+
+/// One sample as the rig reports it: a time stamp and raw counts on every channel, with the
+/// engineering values the calibration gives.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Sample {
+    /// Sample time since the start of acquisition, s.
+    pub t_s: f64,
+    /// Raw counts, indexed by [`Channel`].
+    pub counts: [i32; N_CHANNELS],
+    /// Engineering values, indexed by [`Channel`] (units of [`Channel::unit`]).
+    pub values: [f64; N_CHANNELS],
+}
+
+impl Sample {
+    pub fn get(&self, ch: Channel) -> f64 {
+        self.values[ch as usize]
+    }
+
+    pub fn from_counts(t_s: f64, counts: [i32; N_CHANNELS], cal: &Calibration) -> Sample {
+        Sample {
+            t_s,
+            counts,
+            values: cal.values(&counts),
+        }
+    }
+}
