@@ -1,6 +1,80 @@
-//! Command-line interface.
+//! Command-line interface (clap). Each subcommand lives in its own file with its `Args` and
+//! `run`; `--json` prints one JSON document on stdout. Bad arguments exit with status 2.
+
+use clap::{Parser, Subcommand};
+
+/// flutterlab: console for nonlinear aeroelastic wind-tunnel testing (NATA II rig).
+#[derive(Debug, Parser)]
+#[command(name = "flutterlab", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {}
+
+/// An error the CLI reports: a message and the exit status.
+#[derive(Debug)]
+pub struct CliError {
+    pub message: String,
+    pub status: i32,
+}
+
+impl CliError {
+    /// Bad input (arguments, profile, file): exit status 2.
+    pub fn usage(message: impl Into<String>) -> Self {
+        CliError {
+            message: message.into(),
+            status: 2,
+        }
+    }
+
+    /// A failure while running: exit status 1.
+    pub fn failure(message: impl Into<String>) -> Self {
+        CliError {
+            message: message.into(),
+            status: 1,
+        }
+    }
+}
+
+impl From<crate::model::ProfileError> for CliError {
+    fn from(e: crate::model::ProfileError) -> Self {
+        CliError::usage(e.to_string())
+    }
+}
+
+/// Reads and checks a profile file; errors name the file, line, column and key.
+pub fn load_profile(path: &std::path::Path) -> Result<crate::model::Profile, CliError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| CliError::usage(format!("{}: cannot read profile: {e}", path.display())))?;
+    Ok(crate::model::Profile::from_toml_str(
+        &text,
+        &path.display().to_string(),
+    )?)
+}
 
 /// Entry point of the binary; returns the process exit code.
 pub fn main() -> i32 {
-    0
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return e.exit_code();
+        }
+    };
+    match run(cli) {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("flutterlab: {}", e.message);
+            e.status
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<(), CliError> {
+    match cli.command {
+        None => Ok(()),
+    }
 }

@@ -158,3 +158,32 @@ impl Sample {
         }
     }
 }
+
+/// The exact state of the simulated rig at a sample time: what the sensors measure.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Truth {
+    /// Simulation time, s.
+    pub t_s: f64,
+    /// Plunge h, m (down positive), and its rate, m/s.
+    pub h_m: f64,
+    pub hd_m_s: f64,
+    /// Pitch alpha, rad (nose up positive), and its rate, rad/s.
+    pub alpha_rad: f64,
+    pub ad_rad_s: f64,
+    /// Accelerations, m/s^2 and rad/s^2.
+    pub hdd_m_s2: f64,
+    pub add_rad_s2: f64,
+    /// Balance loads (see the module doc for the convention), N and N m.
+    pub fy_n: f64,
+    pub tz_nm: f64,
+    /// Tunnel speed, m/s, and gust angle, rad.
+    pub speed_m_s: f64,
+    pub gust_rad: f64,
+    /// Hand loads on the wing: force down positive, N; moment nose up positive, N m.
+    pub hand_force_n: f64,
+    pub hand_moment_nm: f64,
+    /// Axis locks engaged, and whether the plunge bearings are sticking.
+    pub plunge_locked: bool,
+    pub pitch_locked: bool,
+    pub sticking: bool,
+}
