@@ -1,1 +1,16 @@
-//! tui layer
+//! The live console (ratatui): state and actions ([`app`]), one keymap ([`keymap`]), pure
+//! rendering ([`ui`]), the event loop and its headless twin ([`event_loop`]), sources
+//! ([`source`]), clocks ([`clock`]) and terminal setup ([`term`]).
+
+pub mod app;
+pub mod clock;
+pub mod event_loop;
+pub mod keymap;
+pub mod pipeline;
+pub mod source;
+pub mod term;
+pub mod ui;
+
+pub use app::{Action, Config, State, update};
+pub use event_loop::{App, ConsoleBackend, Headless, Step, run};
+pub use source::{Source, SourceKind, TestSource};

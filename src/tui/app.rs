@@ -1,0 +1,639 @@
+//! The console's state, the operator's actions and the one `update` that applies them.
+//!
+//! `update` never does I/O: what must happen outside the state (a control for the source, a
+//! marker for the recorder, the bell) is queued in [`State::outbox`] as a [`Command`] that the
+//! event loop carries out. Rendering (`ui::render`) is a pure function of the state.
+
+use super::source::{Axis, Control, Health, SourceKind, SourceMarker, SourceStatus};
+use crate::sim::{Channel, Sample};
+use std::collections::VecDeque;
+
+/// Time windows of the traces, s (zoom steps).
+pub const WINDOWS_S: [f64; 7] = [2.0, 5.0, 10.0, 20.0, 30.0, 45.0, 60.0];
+/// Default time window, s.
+pub const DEFAULT_WINDOW_S: f64 = 10.0;
+/// An alarm stays on this long after the last sample beyond a limit, s.
+pub const ALARM_HOLD_S: f64 = 1.0;
+/// Replay rates (`<` and `>`).
+pub const REPLAY_RATES: [f64; 6] = [0.25, 0.5, 1.0, 2.0, 4.0, 8.0];
+/// Replay seek step (Left/Right), s.
+pub const SEEK_STEP_S: f64 = 5.0;
+/// Highest tunnel speed the console sets, m/s.
+pub const MAX_SPEED_M_S: f64 = 50.0;
+
+/// Console options.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Config {
+    /// Frame cap, frames per second.
+    pub fps: f64,
+    /// ASCII markers for the charts instead of Braille.
+    pub ascii: bool,
+    /// Colours (off with `NO_COLOR`).
+    pub color: bool,
+    /// Default plunge kick, m.
+    pub kick_plunge_m: f64,
+    /// Default pitch kick, rad.
+    pub kick_pitch_rad: f64,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            fps: 20.0,
+            ascii: false,
+            color: true,
+            kick_plunge_m: 0.005,
+            kick_pitch_rad: 0.05,
+        }
+    }
+}
+
+/// The live response classification shown in the LCO panel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LiveState {
+    AtRest,
+    Decaying,
+    Lco,
+    Growing,
+    OverLimit,
+}
+
+impl LiveState {
+    pub fn label(self) -> &'static str {
+        match self {
+            LiveState::AtRest => "at rest",
+            LiveState::Decaying => "decaying",
+            LiveState::Lco => "LCO",
+            LiveState::Growing => "growing",
+            LiveState::OverLimit => "OVER LIMIT",
+        }
+    }
+}
+
+/// What the LCO panel shows (from the analysis report).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LcoView {
+    pub state: LiveState,
+    pub plunge_amplitude_m: f64,
+    pub pitch_amplitude_rad: f64,
+    pub frequency_hz: Option<f64>,
+    pub damping_ratio: Option<f64>,
+}
+
+/// Recording state for the header.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RecStatus {
+    /// Not recording, and why.
+    Off { reason: String },
+    On {
+        path: String,
+        bytes: u64,
+        duration_s: f64,
+    },
+}
+
+/// What the chart area shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum View {
+    Traces,
+    Phase,
+}
+
+/// A typed-entry or confirmation step; it gets the keys first.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Modal {
+    /// Typed tunnel speed, m/s.
+    Speed(String),
+    /// Typed kick size: mm for plunge, rad for pitch.
+    Kick { axis: Axis, text: String },
+    /// Marker note.
+    Marker(String),
+    /// Quit while recording?
+    ConfirmQuit,
+    /// The key list.
+    Help,
+}
+
+/// A marker dropped during this session.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Marker {
+    pub t_s: f64,
+    pub note: String,
+}
+
+/// Something the event loop must do outside the state.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Command {
+    Control(Control),
+    Marker(String),
+    StartRecording,
+    StopRecording,
+    Bell,
+    /// Record an alarm (onset) with its message.
+    Alarm(String),
+}
+
+/// An operator action (from the keymap) or a console event.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Action {
+    SpeedStep(f64),
+    SpeedEntry,
+    SpeedZero,
+    Kick(Axis),
+    KickEntry(Axis),
+    ToggleLock(Axis),
+    NextModel,
+    ToggleFreeze,
+    MarkerEntry,
+    ToggleRecording,
+    Quit,
+    ForceQuit,
+    ZoomIn,
+    ZoomOut,
+    ToggleAutoscale,
+    TogglePhase,
+    ToggleHelp,
+    PlayPause,
+    ReplayFaster,
+    ReplaySlower,
+    SeekBy(f64),
+    SeekStart,
+    // Modal editing.
+    Input(char),
+    Backspace,
+    Submit,
+    Cancel,
+    /// The terminal was resized.
+    Resize(u16, u16),
+}
+
+/// One plotted point: time, plunge (m), pitch (rad).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Point {
+    pub t_s: f64,
+    pub h_m: f64,
+    pub alpha_rad: f64,
+}
+
+/// A bounded ring buffer of the latest points (up to the longest window).
+#[derive(Debug, Clone, Default)]
+pub struct Trace {
+    points: VecDeque<Point>,
+    capacity: usize,
+}
+
+impl Trace {
+    pub fn new(sample_rate_hz: f64) -> Trace {
+        let capacity = (WINDOWS_S[WINDOWS_S.len() - 1] * sample_rate_hz).ceil() as usize + 2;
+        Trace {
+            points: VecDeque::with_capacity(capacity),
+            capacity,
+        }
+    }
+
+    pub fn push(&mut self, p: Point) {
+        if self.points.len() == self.capacity {
+            self.points.pop_front();
+        }
+        self.points.push_back(p);
+    }
+
+    pub fn clear(&mut self) {
+        self.points.clear();
+    }
+
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+
+    pub fn last(&self) -> Option<&Point> {
+        self.points.back()
+    }
+
+    /// Points with `t >= t0`, oldest first (binary search; the buffer is in time order).
+    pub fn since(&self, t0: f64) -> impl Iterator<Item = &Point> {
+        let start = self.points.partition_point(|p| p.t_s < t0);
+        self.points.range(start..)
+    }
+}
+
+/// Console state.
+#[derive(Debug, Clone)]
+pub struct State {
+    pub config: Config,
+    pub profile_name: String,
+    pub plunge_limit_m: f64,
+    pub pitch_limit_rad: f64,
+    pub source: SourceStatus,
+    pub trace: Trace,
+    /// A copy of the trace taken when the display was frozen.
+    pub frozen: Option<Trace>,
+    pub window_s: f64,
+    pub autoscale: bool,
+    pub view: View,
+    pub lco: Option<LcoView>,
+    /// Active alarm message.
+    pub alarm: Option<String>,
+    alarm_until_s: f64,
+    pub rec: RecStatus,
+    pub markers: Vec<Marker>,
+    pub replay_markers: Vec<SourceMarker>,
+    pub modal: Option<Modal>,
+    /// One-line status message (last control applied, or an error).
+    pub message: Option<String>,
+    pub width: u16,
+    pub height: u16,
+    /// Latest sample time, s.
+    pub t_s: f64,
+    /// Latest tunnel speed measured by the pitot, m/s.
+    pub pitot_speed_m_s: f64,
+    pub quit: bool,
+    /// Something changed since the last frame.
+    pub dirty: bool,
+    pub outbox: Vec<Command>,
+}
+
+impl State {
+    pub fn new(
+        config: Config,
+        profile: &crate::model::Profile,
+        source: SourceStatus,
+        sample_rate_hz: f64,
+    ) -> State {
+        State {
+            config,
+            profile_name: profile.name.clone(),
+            plunge_limit_m: profile.limits.plunge_alarm_m,
+            pitch_limit_rad: profile.limits.pitch_alarm_rad,
+            source,
+            trace: Trace::new(sample_rate_hz),
+            frozen: None,
+            window_s: DEFAULT_WINDOW_S,
+            autoscale: true,
+            view: View::Traces,
+            lco: None,
+            alarm: None,
+            alarm_until_s: f64::NEG_INFINITY,
+            rec: RecStatus::Off {
+                reason: "not started".into(),
+            },
+            markers: Vec::new(),
+            replay_markers: Vec::new(),
+            modal: None,
+            message: None,
+            width: 80,
+            height: 24,
+            t_s: 0.0,
+            pitot_speed_m_s: 0.0,
+            quit: false,
+            dirty: true,
+            outbox: Vec::new(),
+        }
+    }
+
+    /// The trace on screen (the frozen copy while frozen).
+    pub fn shown_trace(&self) -> &Trace {
+        self.frozen.as_ref().unwrap_or(&self.trace)
+    }
+
+    pub fn recording(&self) -> bool {
+        matches!(self.rec, RecStatus::On { .. })
+    }
+
+    /// Adds a sample; checks the safety limits (alarm onset rings the bell once).
+    pub fn push_sample(&mut self, s: &Sample, rho: f64) {
+        let p = Point {
+            t_s: s.t_s,
+            h_m: s.get(Channel::Plunge),
+            alpha_rad: s.get(Channel::Pitch),
+        };
+        self.trace.push(p);
+        self.t_s = s.t_s;
+        self.pitot_speed_m_s = crate::sim::channels::speed_from_pitot(s.get(Channel::Pitot), rho);
+        let over_h = p.h_m.abs() > self.plunge_limit_m;
+        let over_a = p.alpha_rad.abs() > self.pitch_limit_rad;
+        if over_h || over_a {
+            self.alarm_until_s = s.t_s + ALARM_HOLD_S;
+            if self.alarm.is_none() {
+                let msg = if over_h {
+                    format!(
+                        "plunge {:.1} mm beyond the {:.1} mm limit",
+                        p.h_m * 1e3,
+                        self.plunge_limit_m * 1e3
+                    )
+                } else {
+                    format!(
+                        "pitch {:.1} deg beyond the {:.1} deg limit",
+                        p.alpha_rad.to_degrees(),
+                        self.pitch_limit_rad.to_degrees()
+                    )
+                };
+                self.outbox.push(Command::Bell);
+                self.outbox.push(Command::Alarm(msg.clone()));
+                self.alarm = Some(msg);
+            }
+        } else if self.alarm.is_some() && s.t_s > self.alarm_until_s {
+            self.alarm = None;
+        }
+        self.dirty = true;
+    }
+
+    /// Raises an alarm that does not come from a limit (e.g. a failed write); bell once.
+    pub fn raise_alarm(&mut self, message: String, t_s: f64) {
+        self.outbox.push(Command::Bell);
+        self.outbox.push(Command::Alarm(message.clone()));
+        self.alarm = Some(message);
+        self.alarm_until_s = t_s + 5.0;
+        self.dirty = true;
+    }
+
+    pub fn set_source_status(&mut self, status: SourceStatus) {
+        if status != self.source {
+            self.source = status;
+            self.dirty = true;
+        }
+    }
+
+    pub fn set_lco(&mut self, view: LcoView) {
+        if self.lco != Some(view) {
+            self.lco = Some(view);
+            self.dirty = true;
+        }
+    }
+
+    pub fn set_rec(&mut self, rec: RecStatus) {
+        if rec != self.rec {
+            self.rec = rec;
+            self.dirty = true;
+        }
+    }
+
+    fn control(&mut self, c: Control) {
+        self.outbox.push(Command::Control(c));
+    }
+
+    fn live(&self) -> bool {
+        self.source.kind != SourceKind::Replay
+    }
+
+    fn replay_health(&self) -> Option<(f64, f64, f64, bool)> {
+        match self.source.health {
+            Health::Replay {
+                position_s,
+                duration_s,
+                rate,
+                playing,
+            } => Some((position_s, duration_s, rate, playing)),
+            _ => None,
+        }
+    }
+
+    fn set_speed(&mut self, u: f64) {
+        let u = (u.clamp(0.0, MAX_SPEED_M_S) * 10.0).round() / 10.0;
+        self.control(Control::SetSpeed(u));
+        self.message = Some(format!("tunnel speed set to {u:.1} m/s"));
+    }
+
+    fn kick(&mut self, axis: Axis, size: f64) {
+        self.control(Control::Kick { axis, size });
+        self.message = Some(match axis {
+            Axis::Plunge => format!("plunge kick {:.1} mm", size * 1e3),
+            Axis::Pitch => format!("pitch kick {size:.3} rad"),
+        });
+    }
+
+    fn submit_modal(&mut self, modal: Modal) {
+        match modal {
+            Modal::Speed(text) => match parse_number(&text) {
+                Ok(u) if (0.0..=MAX_SPEED_M_S).contains(&u) => self.set_speed(u),
+                Ok(u) => {
+                    self.message = Some(format!(
+                        "speed {u} m/s refused: the console sets 0 to {MAX_SPEED_M_S} m/s"
+                    ))
+                }
+                Err(e) => self.message = Some(format!("speed not set: {e}")),
+            },
+            Modal::Kick { axis, text } => match parse_number(&text) {
+                Ok(v) if v != 0.0 => match axis {
+                    Axis::Plunge if v.abs() <= self.plunge_limit_m * 1e3 => {
+                        self.config.kick_plunge_m = v * 1e-3;
+                        self.kick(axis, v * 1e-3);
+                    }
+                    Axis::Pitch if v.abs() <= self.pitch_limit_rad => {
+                        self.config.kick_pitch_rad = v;
+                        self.kick(axis, v);
+                    }
+                    _ => {
+                        self.message = Some(format!(
+                            "kick {v} refused: larger than the {} limit",
+                            axis.name()
+                        ))
+                    }
+                },
+                Ok(_) => self.message = Some("kick of zero ignored".into()),
+                Err(e) => self.message = Some(format!("no kick: {e}")),
+            },
+            Modal::Marker(note) => {
+                let note = note.trim().to_string();
+                self.markers.push(Marker {
+                    t_s: self.t_s,
+                    note: note.clone(),
+                });
+                self.message = Some(format!("marker at {:.3} s: {note}", self.t_s));
+                self.outbox.push(Command::Marker(note));
+            }
+            Modal::ConfirmQuit => self.quit = true,
+            Modal::Help => {}
+        }
+    }
+}
+
+/// Parses a typed number; the error says what was typed.
+pub fn parse_number(text: &str) -> Result<f64, String> {
+    let t = text.trim();
+    if t.is_empty() {
+        return Err("nothing typed".into());
+    }
+    match t.parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        _ => Err(format!("`{t}` is not a number")),
+    }
+}
+
+fn window_index(w: f64) -> usize {
+    WINDOWS_S
+        .iter()
+        .position(|x| (*x - w).abs() < 1e-9)
+        .unwrap_or(2)
+}
+
+/// Applies an action to the state.
+pub fn update(state: &mut State, action: Action) {
+    state.dirty = true;
+    // Modal steps get the editing actions first.
+    if let Some(modal) = state.modal.take() {
+        match (modal, action) {
+            (Modal::Help, Action::ToggleHelp | Action::Cancel | Action::Submit) => {}
+            (Modal::Help, _) => state.modal = Some(Modal::Help),
+            (Modal::ConfirmQuit, Action::Submit | Action::Input('y' | 'Y')) => state.quit = true,
+            (Modal::ConfirmQuit, Action::ForceQuit) => state.quit = true,
+            (Modal::ConfirmQuit, _) => state.message = Some("quit cancelled".into()),
+            (_, Action::ForceQuit) => state.quit = true,
+            (m, Action::Cancel) => {
+                if !matches!(m, Modal::Help) {
+                    state.message = Some("cancelled".into());
+                }
+            }
+            (m, Action::Submit) => state.submit_modal(m),
+            (mut m, Action::Input(c)) => {
+                let numeric = !matches!(m, Modal::Marker(_));
+                if let Modal::Speed(t) | Modal::Kick { text: t, .. } | Modal::Marker(t) = &mut m {
+                    let ok = if numeric {
+                        c.is_ascii_digit() || matches!(c, '.' | '-' | 'e' | 'E' | '+')
+                    } else {
+                        !c.is_control()
+                    };
+                    if ok && t.chars().count() < 60 {
+                        t.push(c);
+                    }
+                }
+                state.modal = Some(m);
+            }
+            (mut m, Action::Backspace) => {
+                if let Modal::Speed(t) | Modal::Kick { text: t, .. } | Modal::Marker(t) = &mut m {
+                    t.pop();
+                }
+                state.modal = Some(m);
+            }
+            (m, Action::Resize(w, h)) => {
+                state.width = w;
+                state.height = h;
+                state.modal = Some(m);
+            }
+            (m, _) => state.modal = Some(m),
+        }
+        return;
+    }
+    let live = state.live();
+    let live_only = |state: &mut State| {
+        state.message = Some("not available in replay".into());
+    };
+    match action {
+        Action::SpeedStep(d) if live => state.set_speed(state.source.speed_m_s + d),
+        Action::SpeedZero if live => state.set_speed(0.0),
+        Action::SpeedEntry if live => state.modal = Some(Modal::Speed(String::new())),
+        Action::Kick(axis) if live => {
+            let size = match axis {
+                Axis::Plunge => state.config.kick_plunge_m,
+                Axis::Pitch => state.config.kick_pitch_rad,
+            };
+            state.kick(axis, size);
+        }
+        Action::KickEntry(axis) if live => {
+            state.modal = Some(Modal::Kick {
+                axis,
+                text: String::new(),
+            })
+        }
+        Action::ToggleLock(axis) if live => {
+            let locked = match axis {
+                Axis::Plunge => !state.source.plunge_locked,
+                Axis::Pitch => !state.source.pitch_locked,
+            };
+            state.control(Control::Lock { axis, locked });
+            state.message = Some(format!(
+                "{} {}",
+                axis.name(),
+                if locked { "locked" } else { "released" }
+            ));
+        }
+        Action::NextModel if live => {
+            state.control(Control::NextModel);
+            state.message = Some("switching aerodynamic model".into());
+        }
+        Action::ToggleRecording if live => {
+            if state.recording() {
+                state.outbox.push(Command::StopRecording);
+            } else {
+                state.outbox.push(Command::StartRecording);
+            }
+        }
+        Action::SpeedStep(_)
+        | Action::SpeedZero
+        | Action::SpeedEntry
+        | Action::Kick(_)
+        | Action::KickEntry(_)
+        | Action::ToggleLock(_)
+        | Action::NextModel
+        | Action::ToggleRecording => live_only(state),
+        Action::ToggleFreeze => {
+            if state.frozen.take().is_none() {
+                state.frozen = Some(state.trace.clone());
+                state.message = Some(format!("display frozen at {:.3} s", state.t_s));
+            } else {
+                state.message = Some("display live".into());
+            }
+        }
+        Action::MarkerEntry => state.modal = Some(Modal::Marker(String::new())),
+        Action::Quit => {
+            if state.recording() {
+                state.modal = Some(Modal::ConfirmQuit);
+            } else {
+                state.quit = true;
+            }
+        }
+        Action::ForceQuit => state.quit = true,
+        Action::ZoomIn => {
+            state.window_s = WINDOWS_S[window_index(state.window_s).saturating_sub(1)]
+        }
+        Action::ZoomOut => {
+            state.window_s = WINDOWS_S[(window_index(state.window_s) + 1).min(WINDOWS_S.len() - 1)]
+        }
+        Action::ToggleAutoscale => state.autoscale = !state.autoscale,
+        Action::TogglePhase => {
+            state.view = match state.view {
+                View::Traces => View::Phase,
+                View::Phase => View::Traces,
+            }
+        }
+        Action::ToggleHelp => state.modal = Some(Modal::Help),
+        Action::PlayPause
+        | Action::ReplayFaster
+        | Action::ReplaySlower
+        | Action::SeekBy(_)
+        | Action::SeekStart => match state.replay_health() {
+            None => state.message = Some("playback keys work on a replay only".into()),
+            Some((pos, dur, rate, playing)) => {
+                let i = REPLAY_RATES
+                    .iter()
+                    .position(|r| (*r - rate).abs() < 1e-9)
+                    .unwrap_or(2);
+                let c = match action {
+                    Action::PlayPause => Control::SetPlaying(!playing),
+                    Action::ReplayFaster => {
+                        Control::SetRate(REPLAY_RATES[(i + 1).min(REPLAY_RATES.len() - 1)])
+                    }
+                    Action::ReplaySlower => Control::SetRate(REPLAY_RATES[i.saturating_sub(1)]),
+                    Action::SeekBy(d) => Control::Seek((pos + d).clamp(0.0, dur)),
+                    _ => Control::Seek(0.0),
+                };
+                if matches!(c, Control::Seek(_)) {
+                    state.trace.clear();
+                    state.frozen = None;
+                }
+                state.control(c);
+            }
+        },
+        Action::Resize(w, h) => {
+            state.width = w;
+            state.height = h;
+        }
+        Action::Input(_) | Action::Backspace | Action::Submit | Action::Cancel => {
+            state.dirty = false;
+        }
+    }
+}

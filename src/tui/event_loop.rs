@@ -1,0 +1,561 @@
+//! The console loop: one `tokio::select!` over terminal events, the source tick and the frame
+//! tick. The tick rate (source pacing, analysis, recording) and the frame rate are separate;
+//! frames are coalesced (drawn only when the state changed, at most `fps` per second) and
+//! wrapped in synchronized updates. [`Headless`] drives the same [`App`] with scripted keys and
+//! a virtual clock, so tests and benches get deterministic frames.
+
+use super::app::{Command, Config, RecStatus, State, update};
+use super::clock::{Clock, VirtualClock};
+use super::keymap;
+use super::pipeline::{Analyzer, ConsoleEvent, RecordSink, RecorderFactory};
+use super::source::{Control, Source, SourceKind};
+use super::ui;
+use crate::model::Profile;
+use crate::sim::{Channel, Sample};
+use futures::{Stream, StreamExt};
+use ratatui::Terminal;
+use ratatui::backend::{Backend, CrosstermBackend, TestBackend};
+use ratatui::crossterm::event::{Event, KeyCode, KeyEvent, KeyModifiers};
+use std::future::Future;
+use std::io::{self, Write};
+use std::time::Duration;
+
+/// Source tick period, s: how often the source is brought up to the clock.
+pub const TICK_S: f64 = 0.01;
+/// The LCO panel is refreshed this often, s of sample time.
+pub const LCO_REFRESH_S: f64 = 0.1;
+/// The analysis is recorded this often, s of sample time.
+pub const ANALYSIS_RECORD_S: f64 = 1.0;
+
+/// A ratatui backend the console can draw on: adds the bell and synchronized updates.
+pub trait ConsoleBackend: Backend {
+    fn bell(&mut self) -> io::Result<()>;
+    fn begin_sync(&mut self) -> io::Result<()>;
+    fn end_sync(&mut self) -> io::Result<()>;
+}
+
+impl<W: Write> ConsoleBackend for CrosstermBackend<W> {
+    fn bell(&mut self) -> io::Result<()> {
+        self.write_all(b"\x07")?;
+        Write::flush(self)
+    }
+
+    fn begin_sync(&mut self) -> io::Result<()> {
+        ratatui::crossterm::queue!(self, ratatui::crossterm::terminal::BeginSynchronizedUpdate)
+    }
+
+    fn end_sync(&mut self) -> io::Result<()> {
+        ratatui::crossterm::execute!(self, ratatui::crossterm::terminal::EndSynchronizedUpdate)
+    }
+}
+
+impl ConsoleBackend for TestBackend {
+    fn bell(&mut self) -> io::Result<()> {
+        Ok(())
+    }
+    fn begin_sync(&mut self) -> io::Result<()> {
+        Ok(())
+    }
+    fn end_sync(&mut self) -> io::Result<()> {
+        Ok(())
+    }
+}
+
+/// Counters of a console run.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Stats {
+    pub frames: u64,
+    pub samples: u64,
+    pub bells: u64,
+    /// Largest age of the newest sample when a frame was drawn (console time minus the time
+    /// the sample was produced), s.
+    pub max_latency_s: f64,
+}
+
+/// The console: state, source, analysis and recording.
+pub struct App {
+    pub state: State,
+    source: Box<dyn Source>,
+    analyzer: Option<Box<dyn Analyzer>>,
+    recorder: Option<Box<dyn RecordSink>>,
+    factory: Option<RecorderFactory>,
+    profile: Profile,
+    rho: f64,
+    buf: Vec<Sample>,
+    next_lco_s: f64,
+    next_analysis_record_s: f64,
+    frame_interval_s: f64,
+    last_frame_s: f64,
+    /// Console time when the newest sample arrived.
+    newest_sample_at_s: Option<f64>,
+    pending_bells: u32,
+    pub stats: Stats,
+}
+
+impl App {
+    pub fn new(config: Config, profile: &Profile, source: Box<dyn Source>) -> App {
+        let status = source.status();
+        let rate = source.sample_rate_hz();
+        let frame_interval_s = 1.0 / config.fps.max(1.0);
+        let mut state = State::new(config, profile, status, rate);
+        state.replay_markers = source.markers();
+        App {
+            state,
+            source,
+            analyzer: None,
+            recorder: None,
+            factory: None,
+            profile: profile.clone(),
+            rho: profile.air.rho_kg_m3,
+            buf: Vec::with_capacity(1024),
+            next_lco_s: 0.0,
+            next_analysis_record_s: 0.0,
+            frame_interval_s,
+            last_frame_s: f64::NEG_INFINITY,
+            newest_sample_at_s: None,
+            pending_bells: 0,
+            stats: Stats::default(),
+        }
+    }
+
+    pub fn with_analyzer(mut self, a: Box<dyn Analyzer>) -> App {
+        self.analyzer = Some(a);
+        self
+    }
+
+    /// Records through `factory`: opens a recording now (if `start`) and on each `r`.
+    pub fn with_recorder(mut self, factory: RecorderFactory, start: bool) -> App {
+        self.factory = Some(factory);
+        if start {
+            self.start_recording();
+        } else {
+            self.state.set_rec(RecStatus::Off {
+                reason: "r starts".into(),
+            });
+        }
+        self
+    }
+
+    /// Recording is off for a reason (e.g. `--no-record`, logs/ not writable).
+    pub fn recording_off(mut self, reason: &str) -> App {
+        self.state.set_rec(RecStatus::Off {
+            reason: reason.into(),
+        });
+        self
+    }
+
+    pub fn profile(&self) -> &Profile {
+        &self.profile
+    }
+
+    fn source_label(&self) -> &'static str {
+        self.state.source.kind.label()
+    }
+
+    fn start_recording(&mut self) {
+        let label = self.source_label();
+        let Some(factory) = self.factory.as_mut() else {
+            self.state.message = Some("recording is not available here".into());
+            return;
+        };
+        match factory(label) {
+            Ok(rec) => {
+                tracing::info!(path = %rec.path(), "recording started");
+                self.state.message = Some(format!("recording to {}", rec.path()));
+                self.recorder = Some(rec);
+                self.refresh_rec_status();
+            }
+            Err(e) => {
+                tracing::warn!(error = %e, "cannot record");
+                self.state.set_rec(RecStatus::Off {
+                    reason: format!("cannot record: {e}"),
+                });
+            }
+        }
+    }
+
+    fn stop_recording(&mut self, reason: &str) {
+        if let Some(rec) = self.recorder.take() {
+            let path = rec.path();
+            match rec.finish() {
+                Ok(()) => self.state.message = Some(format!("recording closed: {path}")),
+                Err(e) => {
+                    tracing::error!(error = %e, "closing the recording failed");
+                    self.state.message = Some(format!("closing {path} failed: {e}"));
+                }
+            }
+        }
+        self.state.set_rec(RecStatus::Off {
+            reason: reason.into(),
+        });
+    }
+
+    /// A write failed (e.g. disk full): recording stops with an alarm; the file stays readable.
+    fn recording_failed(&mut self, e: String) {
+        tracing::error!(error = %e, "recording write failed");
+        if let Some(rec) = self.recorder.take() {
+            let _ = rec.finish();
+        }
+        self.state.set_rec(RecStatus::Off {
+            reason: format!("write failed: {e}"),
+        });
+        let t = self.state.t_s;
+        self.state
+            .raise_alarm(format!("recording stopped, write failed: {e}"), t);
+    }
+
+    fn refresh_rec_status(&mut self) {
+        if let Some(rec) = &self.recorder {
+            self.state.set_rec(RecStatus::On {
+                path: rec.path(),
+                bytes: rec.bytes_written(),
+                duration_s: rec.duration_s(),
+            });
+        }
+    }
+
+    fn record_event(&mut self, e: ConsoleEvent) {
+        let t = self.state.t_s;
+        if let Some(rec) = self.recorder.as_mut()
+            && let Err(err) = rec.write_event(t, &e)
+        {
+            self.recording_failed(err);
+        }
+    }
+
+    /// Handles a terminal event.
+    pub fn handle_event(&mut self, ev: Event) {
+        match ev {
+            Event::Key(k) => {
+                if let Some(a) = keymap::action_for_event(&self.state, &k) {
+                    update(&mut self.state, a);
+                    self.run_commands();
+                }
+            }
+            Event::Resize(w, h) => update(&mut self.state, super::app::Action::Resize(w, h)),
+            _ => {}
+        }
+    }
+
+    /// Carries out what `update` queued.
+    fn run_commands(&mut self) {
+        let commands = std::mem::take(&mut self.state.outbox);
+        for c in commands {
+            match c {
+                Command::Control(ctl) => self.apply_control(ctl),
+                Command::Marker(note) => self.record_event(ConsoleEvent::Marker { note }),
+                Command::StartRecording => self.start_recording(),
+                Command::StopRecording => self.stop_recording("stopped by the operator"),
+                Command::Bell => {
+                    self.pending_bells += 1;
+                    self.stats.bells += 1;
+                }
+                Command::Alarm(message) => {
+                    tracing::warn!(%message, "alarm");
+                    self.record_event(ConsoleEvent::Alarm { message });
+                }
+            }
+        }
+    }
+
+    fn apply_control(&mut self, ctl: Control) {
+        tracing::info!(?ctl, "control");
+        match self.source.control(&ctl) {
+            Ok(()) => {
+                let status = self.source.status();
+                let event = match ctl {
+                    Control::SetSpeed(u) => Some(ConsoleEvent::SpeedSet { u_m_s: u }),
+                    Control::Kick { axis, size } => {
+                        if let Some(a) = self.analyzer.as_mut() {
+                            a.reset();
+                        }
+                        Some(ConsoleEvent::Kick { axis, size })
+                    }
+                    Control::Lock { axis, locked } => Some(ConsoleEvent::Lock { axis, locked }),
+                    Control::NextModel => {
+                        self.state.message = Some(format!("aerodynamic model: {}", status.model));
+                        Some(ConsoleEvent::ModelChanged {
+                            model: status.model.clone(),
+                        })
+                    }
+                    Control::Seek(_) => {
+                        if let Some(a) = self.analyzer.as_mut() {
+                            a.reset();
+                        }
+                        None
+                    }
+                    Control::SetPlaying(_) | Control::SetRate(_) => None,
+                };
+                self.state.set_source_status(status);
+                if let Some(e) = event {
+                    self.record_event(e);
+                }
+            }
+            Err(e) => {
+                tracing::warn!(error = %e, "control refused");
+                self.state.message = Some(e);
+            }
+        }
+    }
+
+    /// Brings the source up to console time `now_s`: samples to the screen, the analysis and
+    /// the recording.
+    pub fn tick(&mut self, now_s: f64) {
+        self.buf.clear();
+        self.source.poll(now_s, &mut self.buf);
+        if self.source.take_discontinuity() {
+            if let Some(a) = self.analyzer.as_mut() {
+                a.reset();
+            }
+            self.record_event(ConsoleEvent::Gap {
+                reason: "samples lost".into(),
+            });
+        }
+        if !self.buf.is_empty() {
+            self.newest_sample_at_s = Some(now_s);
+        }
+        let buf = std::mem::take(&mut self.buf);
+        for s in &buf {
+            self.stats.samples += 1;
+            if let Some(a) = self.analyzer.as_mut() {
+                a.push(s.t_s, s.get(Channel::Plunge), s.get(Channel::Pitch));
+            }
+            self.state.push_sample(s, self.rho);
+            if let Some(rec) = self.recorder.as_mut()
+                && let Err(e) = rec.write_sample(s)
+            {
+                self.recording_failed(e);
+            }
+        }
+        self.buf = buf;
+        let t = self.state.t_s;
+        if let Some(a) = &self.analyzer {
+            if t >= self.next_lco_s {
+                self.next_lco_s = t + LCO_REFRESH_S;
+                self.state.set_lco(a.view());
+            }
+            if t >= self.next_analysis_record_s && self.recorder.is_some() {
+                self.next_analysis_record_s = t + ANALYSIS_RECORD_S;
+                let report = a.report_json();
+                if let Some(rec) = self.recorder.as_mut()
+                    && let Err(e) = rec.write_analysis(t, &report)
+                {
+                    self.recording_failed(e);
+                }
+            }
+        }
+        self.refresh_rec_status();
+        self.state.set_source_status(self.source.status());
+        self.run_commands();
+    }
+
+    /// True when a frame should be drawn at `now_s` (state changed, frame interval elapsed).
+    pub fn frame_due(&self, now_s: f64) -> bool {
+        self.state.dirty && now_s - self.last_frame_s >= self.frame_interval_s - 1e-9
+    }
+
+    /// Draws a frame (bell first if an alarm began).
+    pub fn draw<B: ConsoleBackend>(
+        &mut self,
+        terminal: &mut Terminal<B>,
+        now_s: f64,
+    ) -> io::Result<()>
+    where
+        B::Error: std::fmt::Display,
+    {
+        let be = |e: B::Error| io::Error::other(e.to_string());
+        if self.pending_bells > 0 {
+            self.pending_bells = 0;
+            terminal.backend_mut().bell()?;
+        }
+        let size = terminal.size().map_err(be)?;
+        self.state.width = size.width;
+        self.state.height = size.height;
+        terminal.backend_mut().begin_sync()?;
+        terminal.draw(|f| ui::render(&self.state, f)).map_err(be)?;
+        terminal.backend_mut().end_sync()?;
+        self.state.dirty = false;
+        self.last_frame_s = now_s;
+        self.stats.frames += 1;
+        if let Some(at) = self.newest_sample_at_s {
+            self.stats.max_latency_s = self.stats.max_latency_s.max(now_s - at);
+        }
+        Ok(())
+    }
+
+    /// Closes the recording; call once the loop ends.
+    pub fn finish(&mut self) {
+        self.stop_recording("closed");
+    }
+
+    pub fn source_kind(&self) -> SourceKind {
+        self.state.source.kind
+    }
+}
+
+/// Runs the console until quit, the end of the event stream or `shutdown` (e.g. SIGTERM).
+pub async fn run<B, E, F>(
+    app: &mut App,
+    terminal: &mut Terminal<B>,
+    mut events: E,
+    clock: &dyn Clock,
+    shutdown: F,
+) -> io::Result<()>
+where
+    B: ConsoleBackend,
+    B::Error: std::fmt::Display,
+    E: Stream<Item = io::Result<Event>> + Unpin,
+    F: Future<Output = ()>,
+{
+    let mut tick = tokio::time::interval(Duration::from_secs_f64(TICK_S));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut frame = tokio::time::interval(Duration::from_secs_f64(app.frame_interval_s));
+    frame.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    tokio::pin!(shutdown);
+    let result = loop {
+        tokio::select! {
+            ev = events.next() => match ev {
+                Some(Ok(ev)) => app.handle_event(ev),
+                Some(Err(e)) => break Err(e),
+                None => app.state.quit = true,
+            },
+            _ = tick.tick() => app.tick(clock.now_s()),
+            _ = frame.tick() => {
+                let now = clock.now_s();
+                if app.frame_due(now)
+                    && let Err(e) = app.draw(terminal, now)
+                {
+                    break Err(e);
+                }
+            }
+            _ = &mut shutdown => {
+                tracing::info!("shutdown signal");
+                app.state.quit = true;
+            }
+        }
+        if app.state.quit {
+            break Ok(());
+        }
+    };
+    app.finish();
+    result
+}
+
+/// A step of a headless script.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Step {
+    /// A key press.
+    Key(KeyCode),
+    /// Each character typed as a key press.
+    Type(String),
+    /// Let virtual time pass, s.
+    Wait(f64),
+    /// The terminal is resized.
+    Resize(u16, u16),
+}
+
+/// The console without a terminal: a backend, scripted keys and a virtual clock.
+pub struct Headless<B: ConsoleBackend> {
+    pub app: App,
+    pub terminal: Terminal<B>,
+    pub clock: VirtualClock,
+}
+
+impl<B: ConsoleBackend> Headless<B>
+where
+    B::Error: std::fmt::Display,
+{
+    pub fn new(app: App, backend: B) -> io::Result<Headless<B>> {
+        let terminal = Terminal::new(backend).map_err(|e| io::Error::other(e.to_string()))?;
+        Ok(Headless {
+            app,
+            terminal,
+            clock: VirtualClock::new(),
+        })
+    }
+
+    pub fn now_s(&self) -> f64 {
+        self.clock.now_s()
+    }
+
+    pub fn key(&mut self, code: KeyCode) {
+        let mods = match code {
+            KeyCode::Char(c) if c.is_ascii_uppercase() => KeyModifiers::SHIFT,
+            _ => KeyModifiers::NONE,
+        };
+        self.app.handle_event(Event::Key(KeyEvent::new(code, mods)));
+    }
+
+    pub fn ctrl_c(&mut self) {
+        self.app.handle_event(Event::Key(KeyEvent::new(
+            KeyCode::Char('c'),
+            KeyModifiers::CONTROL,
+        )));
+    }
+
+    pub fn type_text(&mut self, text: &str) {
+        for c in text.chars() {
+            self.key(KeyCode::Char(c));
+        }
+    }
+
+    /// Lets `secs` of virtual time pass in source ticks, drawing frames as the live loop would.
+    pub fn wait(&mut self, secs: f64) -> io::Result<()> {
+        let tick_us = (TICK_S * 1e6).round() as u64;
+        let steps = (secs / TICK_S).round() as u64;
+        for _ in 0..steps {
+            self.clock.advance_us(tick_us);
+            let now = self.clock.now_s();
+            self.app.tick(now);
+            if self.app.frame_due(now) {
+                self.app.draw(&mut self.terminal, now)?;
+            }
+        }
+        Ok(())
+    }
+
+    pub fn resize(&mut self, w: u16, h: u16)
+    where
+        B: Resizable,
+    {
+        self.terminal.backend_mut().resize_to(w, h);
+        self.app.handle_event(Event::Resize(w, h));
+    }
+
+    /// Runs a script, then draws the final frame.
+    pub fn run(&mut self, steps: &[Step]) -> io::Result<()>
+    where
+        B: Resizable,
+    {
+        for s in steps {
+            match s {
+                Step::Key(k) => self.key(*k),
+                Step::Type(t) => self.type_text(t),
+                Step::Wait(secs) => self.wait(*secs)?,
+                Step::Resize(w, h) => self.resize(*w, *h),
+            }
+        }
+        self.draw_now()
+    }
+
+    /// Draws a frame now, whether due or not.
+    pub fn draw_now(&mut self) -> io::Result<()> {
+        let now = self.clock.now_s();
+        self.app.draw(&mut self.terminal, now)
+    }
+
+    pub fn backend(&self) -> &B {
+        self.terminal.backend()
+    }
+}
+
+/// Backends whose size a headless run can change.
+pub trait Resizable {
+    fn resize_to(&mut self, w: u16, h: u16);
+}
+
+impl Resizable for TestBackend {
+    fn resize_to(&mut self, w: u16, h: u16) {
+        self.resize(w, h);
+    }
+}

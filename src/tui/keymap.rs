@@ -1,0 +1,349 @@
+//! The one keymap: keys to [`Action`]s. The footer and the help overlay are generated from it.
+
+use super::app::{Action, Modal, State};
+use super::source::{Axis, SourceKind};
+use ratatui::crossterm::event::{KeyCode, KeyEvent, KeyEventKind, KeyModifiers};
+
+/// A key as the keymap names it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Key {
+    Char(char),
+    Up,
+    Down,
+    Left,
+    Right,
+    PageUp,
+    PageDown,
+    Home,
+    Enter,
+    Esc,
+    Backspace,
+    Space,
+    CtrlC,
+}
+
+impl Key {
+    pub fn label(self) -> String {
+        match self {
+            Key::Char(c) => c.to_string(),
+            Key::Up => "Up".into(),
+            Key::Down => "Down".into(),
+            Key::Left => "Left".into(),
+            Key::Right => "Right".into(),
+            Key::PageUp => "PgUp".into(),
+            Key::PageDown => "PgDn".into(),
+            Key::Home => "Home".into(),
+            Key::Enter => "Enter".into(),
+            Key::Esc => "Esc".into(),
+            Key::Backspace => "Bksp".into(),
+            Key::Space => "Space".into(),
+            Key::CtrlC => "Ctrl-C".into(),
+        }
+    }
+
+    /// The keymap's name for a terminal key event (None for releases and unmapped keys).
+    pub fn from_event(ev: &KeyEvent) -> Option<Key> {
+        if ev.kind == KeyEventKind::Release {
+            return None;
+        }
+        Some(match ev.code {
+            KeyCode::Char('c') if ev.modifiers.contains(KeyModifiers::CONTROL) => Key::CtrlC,
+            KeyCode::Char(' ') => Key::Space,
+            KeyCode::Char(c) => Key::Char(c),
+            KeyCode::Up => Key::Up,
+            KeyCode::Down => Key::Down,
+            KeyCode::Left => Key::Left,
+            KeyCode::Right => Key::Right,
+            KeyCode::PageUp => Key::PageUp,
+            KeyCode::PageDown => Key::PageDown,
+            KeyCode::Home => Key::Home,
+            KeyCode::Enter => Key::Enter,
+            KeyCode::Esc => Key::Esc,
+            KeyCode::Backspace => Key::Backspace,
+            _ => return None,
+        })
+    }
+}
+
+/// Where a binding applies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Context {
+    /// Simulator and rig.
+    Live,
+    Replay,
+    Any,
+}
+
+/// One binding: keys, the action, the help text, and its footer text (keys and a word) if it
+/// is a main key.
+#[derive(Debug, Clone)]
+pub struct Binding {
+    pub keys: &'static [Key],
+    pub action: Action,
+    pub help: &'static str,
+    pub context: Context,
+    pub footer: Option<&'static str>,
+}
+
+macro_rules! b {
+    ($keys:expr, $action:expr, $ctx:ident, $help:literal) => {
+        Binding {
+            keys: $keys,
+            action: $action,
+            help: $help,
+            context: Context::$ctx,
+            footer: None,
+        }
+    };
+    ($keys:expr, $action:expr, $ctx:ident, $help:literal, $footer:literal) => {
+        Binding {
+            keys: $keys,
+            action: $action,
+            help: $help,
+            context: Context::$ctx,
+            footer: Some($footer),
+        }
+    };
+}
+
+/// Every binding, in help order.
+pub fn bindings() -> Vec<Binding> {
+    use Key::*;
+    vec![
+        b!(
+            &[Up],
+            Action::SpeedStep(0.1),
+            Live,
+            "tunnel speed +0.1 m/s",
+            "Up/Dn speed"
+        ),
+        b!(
+            &[Down],
+            Action::SpeedStep(-0.1),
+            Live,
+            "tunnel speed -0.1 m/s"
+        ),
+        b!(
+            &[PageUp],
+            Action::SpeedStep(1.0),
+            Live,
+            "tunnel speed +1 m/s"
+        ),
+        b!(
+            &[PageDown],
+            Action::SpeedStep(-1.0),
+            Live,
+            "tunnel speed -1 m/s"
+        ),
+        b!(
+            &[Char('s')],
+            Action::SpeedEntry,
+            Live,
+            "type a tunnel speed",
+            "s set U"
+        ),
+        b!(
+            &[Char('0')],
+            Action::SpeedZero,
+            Live,
+            "tunnel speed to 0 m/s"
+        ),
+        b!(
+            &[Char('k')],
+            Action::Kick(Axis::Plunge),
+            Live,
+            "plunge kick (preset size)",
+            "k/j kick"
+        ),
+        b!(
+            &[Char('K')],
+            Action::KickEntry(Axis::Plunge),
+            Live,
+            "plunge kick, typed (mm)"
+        ),
+        b!(
+            &[Char('j')],
+            Action::Kick(Axis::Pitch),
+            Live,
+            "pitch kick (preset size)"
+        ),
+        b!(
+            &[Char('J')],
+            Action::KickEntry(Axis::Pitch),
+            Live,
+            "pitch kick, typed (rad)"
+        ),
+        b!(
+            &[Char('l')],
+            Action::ToggleLock(Axis::Plunge),
+            Live,
+            "lock / release plunge"
+        ),
+        b!(
+            &[Char('L')],
+            Action::ToggleLock(Axis::Pitch),
+            Live,
+            "lock / release pitch"
+        ),
+        b!(
+            &[Char('m')],
+            Action::NextModel,
+            Live,
+            "next aerodynamic model"
+        ),
+        b!(
+            &[Char('r')],
+            Action::ToggleRecording,
+            Live,
+            "start / stop recording",
+            "r rec"
+        ),
+        b!(
+            &[Space],
+            Action::PlayPause,
+            Replay,
+            "play / pause",
+            "Space play"
+        ),
+        b!(
+            &[Char('>')],
+            Action::ReplayFaster,
+            Replay,
+            "faster playback (to 8x)",
+            "</> rate"
+        ),
+        b!(
+            &[Char('<')],
+            Action::ReplaySlower,
+            Replay,
+            "slower playback (to 0.25x)"
+        ),
+        b!(
+            &[Right],
+            Action::SeekBy(5.0),
+            Replay,
+            "seek forward 5 s",
+            "Left/Right seek"
+        ),
+        b!(&[Left], Action::SeekBy(-5.0), Replay, "seek back 5 s"),
+        b!(&[Home], Action::SeekStart, Replay, "back to the start"),
+        b!(
+            &[Char('f')],
+            Action::ToggleFreeze,
+            Any,
+            "freeze / unfreeze display",
+            "f freeze"
+        ),
+        b!(
+            &[Char('n')],
+            Action::MarkerEntry,
+            Any,
+            "drop a marker with a note",
+            "n marker"
+        ),
+        b!(
+            &[Char('+'), Char('=')],
+            Action::ZoomIn,
+            Any,
+            "shorter window (2 s min)",
+            "+/- zoom"
+        ),
+        b!(
+            &[Char('-')],
+            Action::ZoomOut,
+            Any,
+            "longer window (60 s max)"
+        ),
+        b!(
+            &[Char('a')],
+            Action::ToggleAutoscale,
+            Any,
+            "autoscale / fixed scale"
+        ),
+        b!(
+            &[Char('p')],
+            Action::TogglePhase,
+            Any,
+            "traces / phase portrait",
+            "p phase"
+        ),
+        b!(&[Char('?')], Action::ToggleHelp, Any, "this help", "? help"),
+        b!(
+            &[Char('q')],
+            Action::Quit,
+            Any,
+            "quit (asks if recording)",
+            "q quit"
+        ),
+        b!(&[CtrlC], Action::ForceQuit, Any, "quit at once"),
+    ]
+}
+
+fn applies(ctx: Context, kind: SourceKind) -> bool {
+    match ctx {
+        Context::Any => true,
+        Context::Live => kind != SourceKind::Replay,
+        Context::Replay => kind == SourceKind::Replay,
+    }
+}
+
+/// The bindings that apply to a source kind.
+pub fn bindings_for(kind: SourceKind) -> Vec<Binding> {
+    bindings()
+        .into_iter()
+        .filter(|b| applies(b.context, kind))
+        .collect()
+}
+
+/// The action for a key in the current state: modal steps get the keys first.
+pub fn action_for(state: &State, key: Key) -> Option<Action> {
+    if let Some(modal) = &state.modal {
+        return match (modal, key) {
+            (_, Key::CtrlC) => Some(Action::ForceQuit),
+            (Modal::Help, _) => Some(Action::Cancel),
+            (_, Key::Enter) => Some(Action::Submit),
+            (_, Key::Esc) => Some(Action::Cancel),
+            (_, Key::Backspace) => Some(Action::Backspace),
+            (_, Key::Space) => Some(Action::Input(' ')),
+            (_, Key::Char(c)) => Some(Action::Input(c)),
+            (Modal::ConfirmQuit, _) => Some(Action::Cancel),
+            _ => None,
+        };
+    }
+    bindings_for(state.source.kind)
+        .into_iter()
+        .find(|b| b.keys.contains(&key))
+        .map(|b| b.action)
+}
+
+/// The action for a terminal key event.
+pub fn action_for_event(state: &State, ev: &KeyEvent) -> Option<Action> {
+    Key::from_event(ev).and_then(|k| action_for(state, k))
+}
+
+/// `key1/key2` for a binding.
+pub fn keys_label(b: &Binding) -> String {
+    b.keys
+        .iter()
+        .map(|k| k.label())
+        .collect::<Vec<_>>()
+        .join("/")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn no_key_is_bound_twice_in_one_context() {
+        for kind in [SourceKind::Sim, SourceKind::Replay] {
+            let mut seen = Vec::new();
+            for b in bindings_for(kind) {
+                for k in b.keys {
+                    assert!(!seen.contains(k), "{k:?} bound twice for {kind:?}");
+                    seen.push(*k);
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,339 @@
+//! Where the console's samples come from: the built-in simulator, the rig link, or a recording.
+//!
+//! The console only sees the [`Source`] trait: it asks the source to catch up with the console
+//! clock ([`Source::poll`]), sends it operator controls ([`Source::control`]) and reads its
+//! status for the header ([`Source::status`]). [`TestSource`] is a small deterministic source
+//! (an analytic oscillator with a speed-dependent growth rate) that tests and benches use to
+//! exercise the console without the simulator.
+
+use crate::sim::{Calibration, Channel, N_CHANNELS, Sample};
+
+/// What kind of source feeds the console (shown in the header).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SourceKind {
+    Sim,
+    Rig,
+    Replay,
+}
+
+impl SourceKind {
+    pub fn label(self) -> &'static str {
+        match self {
+            SourceKind::Sim => "sim",
+            SourceKind::Rig => "rig",
+            SourceKind::Replay => "replay",
+        }
+    }
+}
+
+/// A degree of freedom of the wing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Axis {
+    Plunge,
+    Pitch,
+}
+
+impl Axis {
+    pub fn name(self) -> &'static str {
+        match self {
+            Axis::Plunge => "plunge",
+            Axis::Pitch => "pitch",
+        }
+    }
+}
+
+/// An operator control sent to the source.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Control {
+    /// Tunnel speed, m/s.
+    SetSpeed(f64),
+    /// Displace an axis (m for plunge, rad for pitch) and release it.
+    Kick { axis: Axis, size: f64 },
+    /// Lock or release an axis.
+    Lock { axis: Axis, locked: bool },
+    /// Switch to the next aerodynamic model.
+    NextModel,
+    /// Replay: play or pause.
+    SetPlaying(bool),
+    /// Replay: playback rate (1 = real time).
+    SetRate(f64),
+    /// Replay: jump to a time in the recording, s.
+    Seek(f64),
+}
+
+/// How healthy the source is, for the header.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Health {
+    /// Simulator: simulated seconds per console second over the last second.
+    RealTime { factor: f64 },
+    /// Rig link.
+    Link {
+        up: bool,
+        samples: u64,
+        lost: u64,
+        crc_errors: u64,
+        reconnects: u64,
+    },
+    /// Recording playback.
+    Replay {
+        position_s: f64,
+        duration_s: f64,
+        rate: f64,
+        playing: bool,
+    },
+}
+
+/// What the header shows about the source.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SourceStatus {
+    pub kind: SourceKind,
+    /// Source name: `sim`, the port, or the recording's file name.
+    pub name: String,
+    /// Aerodynamic model label.
+    pub model: String,
+    /// Tunnel speed, m/s (set point on the simulator, measured on the rig and in replay).
+    pub speed_m_s: f64,
+    pub plunge_locked: bool,
+    pub pitch_locked: bool,
+    pub health: Health,
+}
+
+/// A marker stored in a recording (replay only).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SourceMarker {
+    pub t_s: f64,
+    pub note: String,
+}
+
+/// A source of samples.
+pub trait Source {
+    /// Samples per second.
+    fn sample_rate_hz(&self) -> f64;
+    /// Brings the source up to `now_s` seconds of console time since the console started and
+    /// appends the new samples to `out`, oldest first.
+    fn poll(&mut self, now_s: f64, out: &mut Vec<Sample>);
+    /// Applies an operator control; an error says why it is not possible (e.g. on a replay).
+    fn control(&mut self, control: &Control) -> Result<(), String>;
+    /// Status for the header.
+    fn status(&self) -> SourceStatus;
+    /// The markers of a recording (empty for live sources).
+    fn markers(&self) -> Vec<SourceMarker> {
+        Vec::new()
+    }
+    /// True when the source has lost samples since the last call (the analysis restarts).
+    fn take_discontinuity(&mut self) -> bool {
+        false
+    }
+}
+
+/// Catch-up bound: a source never produces more than this much signal in one poll, so a stalled
+/// console does not freeze while it computes the backlog (the real-time factor then shows it).
+pub const MAX_CATCH_UP_S: f64 = 0.25;
+
+/// Tracks the real-time factor of a paced source: simulated time over console time, over the
+/// last second or so.
+#[derive(Debug, Clone)]
+pub struct Pacer {
+    window_start_console_s: f64,
+    window_start_sim_s: f64,
+    factor: f64,
+}
+
+impl Default for Pacer {
+    fn default() -> Self {
+        Pacer {
+            window_start_console_s: 0.0,
+            window_start_sim_s: 0.0,
+            factor: 1.0,
+        }
+    }
+}
+
+impl Pacer {
+    /// Records that the source has reached `sim_s` at console time `now_s`.
+    pub fn update(&mut self, now_s: f64, sim_s: f64) {
+        let dt = now_s - self.window_start_console_s;
+        if dt >= 1.0 {
+            self.factor = (sim_s - self.window_start_sim_s) / dt;
+            self.window_start_console_s = now_s;
+            self.window_start_sim_s = sim_s;
+        }
+    }
+
+    pub fn factor(&self) -> f64 {
+        self.factor
+    }
+}
+
+/// A deterministic test source: plunge `h = A sin(2 pi f t)` and pitch `alpha = g A sin(2 pi f t +
+/// 0.6)` with an amplitude `A` that decays below 10 m/s, and above grows towards an LCO
+/// amplitude of 3 mm per m/s above 10 m/s. Kicks set the amplitude; locks hold an axis at zero.
+/// No noise: frames built from it are reproducible.
+#[derive(Debug, Clone)]
+pub struct TestSource {
+    rate_hz: f64,
+    k: u64,
+    speed: f64,
+    amplitude_m: f64,
+    plunge_locked: bool,
+    pitch_locked: bool,
+    model: usize,
+    cal: Calibration,
+    rho: f64,
+    pacer: Pacer,
+}
+
+/// Frequency of the test source's oscillation, Hz.
+pub const TEST_FREQUENCY_HZ: f64 = 5.0;
+/// Pitch per plunge of the test source's mode, rad/m.
+pub const TEST_PITCH_PER_PLUNGE: f64 = 4.0;
+const TEST_MODELS: [&str; 2] = ["test-signal", "test-signal-b"];
+
+impl TestSource {
+    pub fn new(rate_hz: f64) -> TestSource {
+        let mut cal = Calibration {
+            scale: [1e-6; N_CHANNELS],
+            offset: [0.0; N_CHANNELS],
+        };
+        cal.scale[Channel::Pitch as usize] = 1e-5;
+        cal.scale[Channel::Pitot as usize] = 0.05;
+        TestSource {
+            rate_hz,
+            k: 0,
+            speed: 0.0,
+            amplitude_m: 0.0,
+            plunge_locked: false,
+            pitch_locked: false,
+            model: 0,
+            cal,
+            rho: 1.225,
+            pacer: Pacer::default(),
+        }
+    }
+
+    /// Amplitude growth rate at a speed, 1/s.
+    fn growth(&self) -> f64 {
+        0.6 * (self.speed - 10.0)
+    }
+
+    fn lco_amplitude_m(&self) -> f64 {
+        (self.speed - 10.0).max(0.0) * 3e-3
+    }
+
+    fn time_s(&self) -> f64 {
+        self.k as f64 / self.rate_hz
+    }
+
+    fn step(&mut self) -> Sample {
+        self.k += 1;
+        let dt = 1.0 / self.rate_hz;
+        let sigma = self.growth();
+        let a_lco = self.lco_amplitude_m();
+        let a = self.amplitude_m;
+        let da = if sigma > 0.0 && a_lco > 0.0 {
+            sigma * a * (1.0 - (a / a_lco).powi(2))
+        } else {
+            sigma.min(-0.5) * a
+        };
+        self.amplitude_m = (a + da * dt).max(0.0);
+        let t = self.time_s();
+        let w = std::f64::consts::TAU * TEST_FREQUENCY_HZ;
+        let mut values = [0.0; N_CHANNELS];
+        if !self.plunge_locked {
+            values[Channel::Plunge as usize] = self.amplitude_m * (w * t).sin();
+        }
+        if !self.pitch_locked {
+            values[Channel::Pitch as usize] =
+                TEST_PITCH_PER_PLUNGE * self.amplitude_m * (w * t + 0.6).sin();
+        }
+        values[Channel::Pitot as usize] = 0.5 * self.rho * self.speed * self.speed;
+        let counts = std::array::from_fn(|i| self.cal.counts(i, values[i]));
+        Sample::from_counts(t, counts, &self.cal)
+    }
+}
+
+impl Source for TestSource {
+    fn sample_rate_hz(&self) -> f64 {
+        self.rate_hz
+    }
+
+    fn poll(&mut self, now_s: f64, out: &mut Vec<Sample>) {
+        let target = (now_s * self.rate_hz + 1e-9).floor() as u64;
+        let max_steps = (MAX_CATCH_UP_S * self.rate_hz).ceil() as u64;
+        let steps = target.saturating_sub(self.k).min(max_steps);
+        for _ in 0..steps {
+            out.push(self.step());
+        }
+        self.pacer.update(now_s, self.time_s());
+    }
+
+    fn control(&mut self, control: &Control) -> Result<(), String> {
+        match *control {
+            Control::SetSpeed(u) => {
+                if !(0.0..=50.0).contains(&u) {
+                    return Err(format!("speed {u} m/s is outside 0..50 m/s"));
+                }
+                self.speed = u;
+            }
+            Control::Kick { axis, size } => {
+                let a = match axis {
+                    Axis::Plunge => size,
+                    Axis::Pitch => size / TEST_PITCH_PER_PLUNGE,
+                };
+                self.amplitude_m = a.abs();
+            }
+            Control::Lock { axis, locked } => match axis {
+                Axis::Plunge => self.plunge_locked = locked,
+                Axis::Pitch => self.pitch_locked = locked,
+            },
+            Control::NextModel => self.model = (self.model + 1) % TEST_MODELS.len(),
+            Control::SetPlaying(_) | Control::SetRate(_) | Control::Seek(_) => {
+                return Err("playback controls work on a replay only".into());
+            }
+        }
+        Ok(())
+    }
+
+    fn status(&self) -> SourceStatus {
+        SourceStatus {
+            kind: SourceKind::Sim,
+            name: "test".into(),
+            model: TEST_MODELS[self.model].into(),
+            speed_m_s: self.speed,
+            plunge_locked: self.plunge_locked,
+            pitch_locked: self.pitch_locked,
+            health: Health::RealTime {
+                factor: self.pacer.factor(),
+            },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn test_source_paces_to_the_clock_and_grows_to_an_lco() {
+        let mut s = TestSource::new(1000.0);
+        let mut out = Vec::new();
+        s.poll(0.1, &mut out);
+        assert_eq!(out.len(), 100);
+        assert!((out[99].t_s - 0.1).abs() < 1e-12);
+        s.control(&Control::SetSpeed(13.0)).unwrap();
+        s.control(&Control::Kick {
+            axis: Axis::Plunge,
+            size: 0.005,
+        })
+        .unwrap();
+        let mut now = 0.1;
+        while now < 20.0 {
+            now += 0.01;
+            out.clear();
+            s.poll(now, &mut out);
+        }
+        // LCO amplitude 3 mm per m/s above 10 m/s: 9 mm at 13 m/s.
+        assert!((s.amplitude_m - 0.009).abs() < 2e-4, "{}", s.amplitude_m);
+        assert!(s.control(&Control::SetSpeed(-1.0)).is_err());
+    }
+}

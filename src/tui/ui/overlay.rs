@@ -1,0 +1,109 @@
+//! Modal steps drawn over the screen: typed entries, the quit confirmation and the help overlay
+//! (generated from the keymap).
+
+use super::Theme;
+use crate::tui::app::{Modal, State};
+use crate::tui::keymap;
+use crate::tui::source::Axis;
+use ratatui::Frame;
+use ratatui::layout::{Constraint, Flex, Layout, Rect};
+use ratatui::text::{Line, Span};
+use ratatui::widgets::{Block, Clear, Paragraph};
+
+fn centered(area: Rect, w: u16, h: u16) -> Rect {
+    let [r] = Layout::horizontal([Constraint::Length(w.min(area.width))])
+        .flex(Flex::Center)
+        .areas(area);
+    let [r] = Layout::vertical([Constraint::Length(h.min(area.height))])
+        .flex(Flex::Center)
+        .areas(r);
+    r
+}
+
+fn prompt(frame: &mut Frame, area: Rect, theme: &Theme, title: &str, text: &str, hint: &str) {
+    let r = centered(area, 50, 5);
+    frame.render_widget(Clear, r);
+    let lines = vec![
+        Line::from(vec![
+            Span::raw("> "),
+            Span::styled(format!("{text}_"), theme.title()),
+        ]),
+        Line::styled(hint.to_string(), theme.dim()),
+    ];
+    let block = Block::bordered().title(Span::styled(format!(" {title} "), theme.title()));
+    frame.render_widget(Paragraph::new(lines).block(block), r);
+}
+
+pub fn render(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
+    let Some(modal) = &state.modal else { return };
+    let enter = "Enter to apply, Esc to cancel";
+    match modal {
+        Modal::Speed(t) => prompt(frame, area, theme, "Tunnel speed, m/s", t, enter),
+        Modal::Kick {
+            axis: Axis::Plunge,
+            text,
+        } => prompt(frame, area, theme, "Plunge kick, mm", text, enter),
+        Modal::Kick {
+            axis: Axis::Pitch,
+            text,
+        } => prompt(frame, area, theme, "Pitch kick, rad", text, enter),
+        Modal::Marker(t) => prompt(
+            frame,
+            area,
+            theme,
+            &format!("Marker at {:.3} s: note", state.t_s),
+            t,
+            "Enter to drop the marker, Esc to cancel",
+        ),
+        Modal::ConfirmQuit => {
+            let r = centered(area, 46, 4);
+            frame.render_widget(Clear, r);
+            let block = Block::bordered().title(Span::styled(" Quit? ", theme.alarm()));
+            frame.render_widget(
+                Paragraph::new(vec![
+                    Line::raw("Recording is on; it is closed on quit."),
+                    Line::styled("y or Enter quits, any other key stays", theme.dim()),
+                ])
+                .block(block),
+                r,
+            );
+        }
+        Modal::Help => help(state, frame, area, theme),
+    }
+}
+
+fn help(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
+    let items: Vec<(String, &str)> = keymap::bindings_for(state.source.kind)
+        .iter()
+        .map(|b| (keymap::keys_label(b), b.help))
+        .collect();
+    let key_w = items.iter().map(|(k, _)| k.len()).max().unwrap_or(4);
+    let text_w = items.iter().map(|(_, h)| h.len()).max().unwrap_or(10);
+    let col_w = key_w + 2 + text_w;
+    let inner_h = area.height.saturating_sub(4) as usize; // borders and the note line
+    let columns = if items.len() <= inner_h { 1 } else { 2 };
+    let rows = items.len().div_ceil(columns);
+    let note = format!(
+        "kick presets: plunge {:.1} mm, pitch {:.3} rad; any key closes",
+        state.config.kick_plunge_m * 1e3,
+        state.config.kick_pitch_rad
+    );
+    let note_w = note.len();
+    let mut lines = vec![Line::styled(note, theme.dim())];
+    for r in 0..rows {
+        let mut spans = Vec::new();
+        for c in 0..columns {
+            if let Some((k, h)) = items.get(c * rows + r) {
+                spans.push(Span::styled(format!("{k:>key_w$}"), theme.key()));
+                spans.push(Span::raw(format!("  {h:<text_w$}  ")));
+            }
+        }
+        lines.push(Line::from(spans));
+    }
+    let w = (col_w * columns + 2 * columns + 2).max(note_w + 2) as u16;
+    let h = (rows + 3) as u16;
+    let r = centered(area, w, h);
+    frame.render_widget(Clear, r);
+    let block = Block::bordered().title(Span::styled(" Keys ", theme.title()));
+    frame.render_widget(Paragraph::new(lines).block(block), r);
+}

@@ -1,0 +1,129 @@
+//! The LCO panel (state, amplitudes, frequency, damping) and the marker list.
+
+use super::Theme;
+use crate::tui::app::{LcoView, LiveState, State};
+use ratatui::Frame;
+use ratatui::layout::Rect;
+use ratatui::style::{Color, Modifier, Style};
+use ratatui::text::{Line, Span};
+use ratatui::widgets::{Block, Paragraph};
+
+fn state_style(s: LiveState, theme: &Theme) -> Style {
+    let b = Modifier::BOLD;
+    match s {
+        LiveState::AtRest => theme.fg(Color::Green).add_modifier(b),
+        LiveState::Decaying => theme.fg(Color::Green).add_modifier(b),
+        LiveState::Lco => theme.fg(Color::Yellow).add_modifier(b),
+        LiveState::Growing => theme.fg(Color::Yellow).add_modifier(b | Modifier::REVERSED),
+        LiveState::OverLimit => theme.alarm(),
+    }
+}
+
+fn opt(v: Option<f64>, fmt: impl Fn(f64) -> String) -> String {
+    v.map_or_else(|| "--".to_string(), fmt)
+}
+
+/// All markers on screen: this session's, then the recording's (replay).
+fn marker_lines(state: &State) -> Vec<(f64, String)> {
+    let mut all: Vec<(f64, String)> = state
+        .replay_markers
+        .iter()
+        .map(|m| (m.t_s, m.note.clone()))
+        .chain(state.markers.iter().map(|m| (m.t_s, m.note.clone())))
+        .collect();
+    all.sort_by(|a, b| a.0.total_cmp(&b.0));
+    all
+}
+
+/// The narrow layout: one line in a box under the charts.
+pub fn render_strip(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
+    let mut spans = Vec::new();
+    match &state.lco {
+        Some(v) => {
+            spans.push(Span::styled(v.state.label(), state_style(v.state, theme)));
+            spans.push(Span::raw(format!(
+                "  h {:.2} mm  a {:.2} deg  f {}  zeta {}",
+                v.plunge_amplitude_m * 1e3,
+                v.pitch_amplitude_rad.to_degrees(),
+                opt(v.frequency_hz, |f| format!("{f:.2} Hz")),
+                opt(v.damping_ratio, |z| format!("{z:.3}")),
+            )));
+        }
+        None => spans.push(Span::styled("no analysis yet", theme.dim())),
+    }
+    let markers = marker_lines(state);
+    if let Some((t, note)) = markers.last() {
+        spans.push(Span::styled(
+            format!("  | {} mk, last {t:.1} s {note}", markers.len()),
+            theme.fg(Color::Magenta),
+        ));
+    }
+    let block = Block::bordered().title(Span::styled(" LCO ", theme.title()));
+    frame.render_widget(Paragraph::new(Line::from(spans)).block(block), area);
+}
+
+fn lco_lines(v: &LcoView, theme: &Theme) -> Vec<Line<'static>> {
+    vec![
+        Line::from(vec![
+            Span::raw("state      "),
+            Span::styled(v.state.label(), state_style(v.state, theme)),
+        ]),
+        Line::raw(format!("plunge amp {:.2} mm", v.plunge_amplitude_m * 1e3)),
+        Line::raw(format!(
+            "pitch amp  {:.2} deg",
+            v.pitch_amplitude_rad.to_degrees()
+        )),
+        Line::raw(format!(
+            "frequency  {}",
+            opt(v.frequency_hz, |f| format!("{f:.2} Hz"))
+        )),
+        Line::raw(format!(
+            "damping    {}",
+            opt(v.damping_ratio, |z| format!("zeta {z:.3}"))
+        )),
+    ]
+}
+
+/// The wide layout: a column beside the charts.
+pub fn render_side(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
+    let mut lines = match &state.lco {
+        Some(v) => lco_lines(v, theme),
+        None => vec![Line::styled("no analysis yet", theme.dim())],
+    };
+    lines.push(Line::raw(""));
+    lines.push(Line::raw(format!(
+        "limits     {:.0} mm, {:.1} deg",
+        state.plunge_limit_m * 1e3,
+        state.pitch_limit_rad.to_degrees()
+    )));
+    lines.push(Line::raw(format!(
+        "window     {:.0} s, {}",
+        state.window_s,
+        if state.autoscale {
+            "autoscale"
+        } else {
+            "fixed scale"
+        }
+    )));
+    lines.push(Line::raw(format!(
+        "kicks      {:.1} mm, {:.3} rad",
+        state.config.kick_plunge_m * 1e3,
+        state.config.kick_pitch_rad
+    )));
+    lines.push(Line::raw(""));
+    let markers = marker_lines(state);
+    lines.push(Line::styled(
+        format!("markers ({})", markers.len()),
+        theme.title(),
+    ));
+    let room = (area.height as usize).saturating_sub(lines.len() + 2);
+    let skip = markers.len().saturating_sub(room);
+    for (t, note) in markers.into_iter().skip(skip) {
+        lines.push(Line::styled(
+            format!("{t:>8.2} s {note}"),
+            theme.fg(Color::Magenta),
+        ));
+    }
+    let block = Block::bordered().title(Span::styled(" LCO ", theme.title()));
+    frame.render_widget(Paragraph::new(lines).block(block), area);
+}
