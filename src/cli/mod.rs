@@ -1,6 +1,8 @@
 //! Command-line interface (clap). Each subcommand lives in its own file with its `Args` and
 //! `run`; `--json` prints one JSON document on stdout. Bad arguments exit with status 2.
 
+pub mod flutter;
+
 use clap::{Parser, Subcommand};
 
 /// flutterlab: console for nonlinear aeroelastic wind-tunnel testing (NATA II rig).
@@ -12,7 +14,10 @@ pub struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// Flutter speed and frequency by the p-method, per aerodynamic model.
+    Flutter(flutter::FlutterArgs),
+}
 
 /// An error the CLI reports: a message and the exit status.
 #[derive(Debug)]
@@ -76,5 +81,6 @@ pub fn main() -> i32 {
 fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         None => Ok(()),
+        Some(Command::Flutter(args)) => flutter::run(args),
     }
 }

@@ -1,6 +1,8 @@
 //! Pure physics: profiles, aerodynamics, structure and flutter eigenanalysis. No I/O.
 
 pub mod aero;
+pub mod eigen;
+pub mod flutter;
 pub mod profile;
 pub mod structure;
 

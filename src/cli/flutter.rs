@@ -1,0 +1,295 @@
+//! `flutterlab flutter`: p-method flutter speeds of the linearised section, per aerodynamic
+//! model, with an optional V-g / V-f table.
+
+use super::{CliError, load_profile};
+use crate::model::aero::MAX_LAG_STATES;
+use crate::model::flutter::{self, FlutterAnalysis, SpeedRange};
+use crate::model::{AeroKind, AeroModel, MomentForm, Profile};
+use clap::Args;
+use serde_json::{Value, json};
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+/// Flutter speed and frequency by the p-method (linear stiffness, viscous damping).
+#[derive(Debug, Args)]
+pub struct FlutterArgs {
+    /// Parameter profile (TOML).
+    #[arg(long, value_name = "PATH", default_value = "profiles/nata2.toml")]
+    pub profile: PathBuf,
+    /// Aerodynamic model: quasi-static, quasi-steady, unsteady, peters, section-6.2, or all.
+    #[arg(long, value_name = "M", default_value = "all")]
+    pub model: String,
+    /// Peters inflow states N (1 to 12), for the peters model.
+    #[arg(long, value_name = "N", default_value_t = crate::model::aero::DEFAULT_LAG_STATES)]
+    pub lag_states: usize,
+    /// Speed grid FROM:TO:STEP in profile units (default 0.1:30:0.05 m/s, or 0.01:4:0.005
+    /// for nondimensional profiles).
+    #[arg(long, value_name = "FROM:TO:STEP")]
+    pub speeds: Option<String>,
+    /// Circulatory moment: geometric (b*(1/2+a)*L) or cm-alpha (measured CM_alpha).
+    #[arg(long, value_name = "FORM", default_value = "geometric")]
+    pub moment: String,
+    /// Also print the V-g / V-f table (frequency and damping of every oscillatory mode at
+    /// every speed).
+    #[arg(long)]
+    pub table: bool,
+    /// Print one JSON document instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Parses `FROM:TO:STEP` into a checked speed range.
+pub fn parse_speeds(text: &str) -> Result<SpeedRange, CliError> {
+    let parts: Vec<&str> = text.split(':').collect();
+    if parts.len() != 3 {
+        return Err(CliError::usage(format!(
+            "--speeds: expected FROM:TO:STEP (three numbers separated by colons), got `{text}`"
+        )));
+    }
+    let mut v = [0.0; 3];
+    for (slot, (name, part)) in v.iter_mut().zip(["FROM", "TO", "STEP"].iter().zip(&parts)) {
+        *slot = part.trim().parse::<f64>().map_err(|_| {
+            CliError::usage(format!(
+                "--speeds: {name} `{part}` in `{text}` is not a number (expected FROM:TO:STEP)"
+            ))
+        })?;
+    }
+    SpeedRange::new(v[0], v[1], v[2]).map_err(|e| CliError::usage(format!("--speeds: {e}")))
+}
+
+fn parse_moment(text: &str) -> Result<MomentForm, CliError> {
+    match text {
+        "geometric" => Ok(MomentForm::Geometric),
+        "cm-alpha" => Ok(MomentForm::CmAlpha),
+        _ => Err(CliError::usage(format!(
+            "--moment: unknown moment form `{text}`; expected geometric or cm-alpha"
+        ))),
+    }
+}
+
+fn parse_models(text: &str) -> Result<Vec<AeroKind>, CliError> {
+    if text == "all" {
+        return Ok(AeroKind::ALL.to_vec());
+    }
+    text.parse::<AeroKind>()
+        .map(|k| vec![k])
+        .map_err(|e| CliError::usage(format!("--model: {e}, or all")))
+}
+
+/// The checked options of one invocation.
+struct Plan {
+    models: Vec<AeroModel>,
+    range: SpeedRange,
+}
+
+fn plan(args: &FlutterArgs, profile: &Profile) -> Result<Plan, CliError> {
+    let kinds = parse_models(&args.model)?;
+    if !(1..=MAX_LAG_STATES).contains(&args.lag_states) {
+        return Err(CliError::usage(format!(
+            "--lag-states: N = {} is out of range; use 1 to {MAX_LAG_STATES}",
+            args.lag_states
+        )));
+    }
+    let moment = parse_moment(&args.moment)?;
+    let range = match &args.speeds {
+        Some(s) => parse_speeds(s)?,
+        None => flutter::default_range(profile),
+    };
+    let models = kinds
+        .into_iter()
+        .map(|kind| AeroModel {
+            kind,
+            lag_states: args.lag_states,
+            moment,
+        })
+        .collect();
+    Ok(Plan { models, range })
+}
+
+fn num(v: Option<f64>) -> Value {
+    v.map_or(Value::Null, |x| json!(x))
+}
+
+fn table_json(a: &FlutterAnalysis) -> Value {
+    let t = &a.table;
+    let rows: Vec<Value> = (0..t.speeds.len())
+        .map(|i| {
+            let modes: Vec<Value> = t
+                .row(i)
+                .map(|p| {
+                    json!({
+                        "mode": p.mode,
+                        "frequency_hz": p.frequency_hz,
+                        "real_part": p.real_part,
+                        "real_over_omega_alpha": p.real_over_omega_alpha,
+                        "damping_ratio": p.damping_ratio,
+                    })
+                })
+                .collect();
+            json!({ "speed": t.speeds[i], "modes": modes })
+        })
+        .collect();
+    Value::Array(rows)
+}
+
+fn result_json(a: &FlutterAnalysis, with_table: bool) -> Value {
+    let f = a.flutter.as_ref();
+    let mut v = json!({
+        "model": a.model.kind.name(),
+        "lag_states": (a.model.kind == AeroKind::Peters).then_some(a.model.lag_states),
+        "moment": match a.model.moment {
+            MomentForm::Geometric => "geometric",
+            MomentForm::CmAlpha => "cm-alpha",
+        },
+        "flutter_speed": num(f.map(|r| r.flutter_speed)),
+        "reduced_speed": num(f.map(|r| r.reduced_speed)),
+        "frequency_hz": num(f.map(|r| r.frequency_hz)),
+        "frequency_ratio": num(f.map(|r| r.frequency_ratio)),
+        "flutter_mode": f.map_or(Value::Null, |r| json!(r.mode)),
+        "divergence_speed": num(a.divergence.map(|d| d.divergence_speed)),
+    });
+    if with_table {
+        v["table"] = table_json(a);
+    }
+    v
+}
+
+fn fmt_opt(v: Option<f64>, width: usize, prec: usize) -> String {
+    match v {
+        Some(x) => format!("{x:>width$.prec$}"),
+        None => format!("{:>width$}", "-"),
+    }
+}
+
+fn human(
+    profile: &Profile,
+    range: &SpeedRange,
+    results: &[FlutterAnalysis],
+    table: bool,
+) -> String {
+    let unit = if profile.nondimensional {
+        "U/(b w_a)"
+    } else {
+        "m/s"
+    };
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{}: p-method, speeds {}..{} {unit} step {} (linear stiffness, viscous damping)",
+        profile.name, range.from, range.to, range.step
+    );
+    let _ = writeln!(
+        s,
+        "{:<20} {:>10} {:>12} {:>10} {:>9} {:>10}",
+        "model", "U_F", "U_F/(b w_a)", "f_F (Hz)", "W_F/w_a", "U_div"
+    );
+    for a in results {
+        let f = a.flutter.as_ref();
+        let _ = writeln!(
+            s,
+            "{:<20} {} {} {} {} {}",
+            a.model.label(),
+            fmt_opt(f.map(|r| r.flutter_speed), 10, 3),
+            fmt_opt(f.map(|r| r.reduced_speed), 12, 4),
+            fmt_opt(f.map(|r| r.frequency_hz), 10, 4),
+            fmt_opt(f.map(|r| r.frequency_ratio), 9, 4),
+            fmt_opt(a.divergence.map(|d| d.divergence_speed), 10, 3),
+        );
+    }
+    let _ = writeln!(
+        s,
+        "U_F flutter and U_div divergence speeds in {unit}; -: no crossing in the range"
+    );
+    if table {
+        for a in results {
+            let t = &a.table;
+            let _ = writeln!(
+                s,
+                "\nV-g / V-f table, {}: f = Im(lambda)/2pi (Hz), Re/w_a = Re(lambda)/omega_alpha \
+                 (positive grows), zeta = -Re/|lambda|",
+                a.model.label()
+            );
+            let mut head = format!("{:>10}", format!("U ({unit})"));
+            for m in &t.modes {
+                let _ = write!(
+                    head,
+                    " | {:>9} {:>10} {:>9}",
+                    format!("f{m} (Hz)"),
+                    format!("Re{m}/w_a"),
+                    format!("zeta{m}")
+                );
+            }
+            let _ = writeln!(s, "{head}");
+            for i in 0..t.speeds.len() {
+                let mut line = format!("{:>10.4}", t.speeds[i]);
+                for p in t.row(i) {
+                    let _ = write!(
+                        line,
+                        " | {:>9.4} {:>10.5} {:>9.5}",
+                        p.frequency_hz, p.real_over_omega_alpha, p.damping_ratio
+                    );
+                }
+                let _ = writeln!(s, "{line}");
+            }
+        }
+    }
+    s
+}
+
+/// Runs the subcommand.
+pub fn run(args: FlutterArgs) -> Result<(), CliError> {
+    let profile = load_profile(&args.profile)?;
+    let plan = plan(&args, &profile)?;
+    let mut results = Vec::with_capacity(plan.models.len());
+    for model in &plan.models {
+        let a = flutter::analyze(&profile, *model, &plan.range)
+            .map_err(|e| CliError::failure(format!("{}: {e}", model.label())))?;
+        results.push(a);
+    }
+    if args.json {
+        let list: Vec<Value> = results.iter().map(|a| result_json(a, args.table)).collect();
+        let text = serde_json::to_string_pretty(&Value::Array(list))
+            .map_err(|e| CliError::failure(format!("cannot serialise JSON: {e}")))?;
+        println!("{text}");
+    } else {
+        print!("{}", human(&profile, &plan.range, &results, args.table));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn speeds_parse_and_name_the_bad_part() {
+        let r = parse_speeds("1:20:0.5").unwrap();
+        assert_eq!((r.from, r.to, r.step), (1.0, 20.0, 0.5));
+        let e = parse_speeds("a:b:c").unwrap_err();
+        assert!(
+            e.message.contains("--speeds") && e.message.contains("FROM `a`"),
+            "{}",
+            e.message
+        );
+        assert_eq!(e.status, 2);
+        let e = parse_speeds("1:2").unwrap_err();
+        assert!(e.message.contains("FROM:TO:STEP"), "{}", e.message);
+        let e = parse_speeds("5:3:0.1").unwrap_err();
+        assert!(e.message.contains("less than TO"), "{}", e.message);
+        let e = parse_speeds("1:3:-0.1").unwrap_err();
+        assert!(e.message.contains("STEP must be positive"), "{}", e.message);
+    }
+
+    #[test]
+    fn models_and_moments_parse() {
+        assert_eq!(parse_models("all").unwrap().len(), 5);
+        assert_eq!(parse_models("peters").unwrap(), vec![AeroKind::Peters]);
+        let e = parse_models("vortex").unwrap_err();
+        assert!(
+            e.message
+                .starts_with("--model: unknown aerodynamic model `vortex`")
+        );
+        assert_eq!(parse_moment("cm-alpha").unwrap(), MomentForm::CmAlpha);
+        assert!(parse_moment("x").unwrap_err().message.contains("--moment"));
+    }
+}
