@@ -1,0 +1,487 @@
+//! Adaptive Dormand-Prince 5(4) integrator with the standard 4th-order dense output and event
+//! location on the dense output.
+//!
+//! - Fixed-size state ([`State`], `[f64; MAX_DIM]` with a dimension `n`): stepping allocates
+//!   nothing. The right-hand side is a generic [`Rhs`], so it is monomorphised (no dynamic
+//!   dispatch per step).
+//! - FSAL: the last stage of an accepted step is the first stage of the next; 6 evaluations per
+//!   accepted step.
+//! - Step-size control as in Hairer, Norsett & Wanner's DOPRI5: mixed error
+//!   `atol + rtol*max(|y0|, |y1|)`, RMS norm, safety 0.9, factor limits [0.2, 10], PI control
+//!   (beta = 0.04), no growth right after a rejection.
+//! - Dense output: the continuous extension of DOPRI5 (`contd5`), valid on the last step.
+//! - Events: [`Dopri5::locate`] finds the root of an event function of `(t, x)` on the dense
+//!   output (Illinois method), returning a bracket; the caller picks the side it needs.
+//!
+//! Everything is deterministic: the same inputs give bit-identical results.
+
+pub use crate::model::structure::MAX_DIM;
+
+/// The integrator's state vector (only the first `n` entries are used).
+pub type State = [f64; MAX_DIM];
+
+/// A right-hand side `dx = f(t, x)`.
+pub trait Rhs {
+    fn eval(&mut self, t: f64, x: &State, dx: &mut State);
+}
+
+impl<F: FnMut(f64, &State, &mut State)> Rhs for F {
+    #[inline]
+    fn eval(&mut self, t: f64, x: &State, dx: &mut State) {
+        self(t, x, dx)
+    }
+}
+
+/// Error tolerances and the largest step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tolerances {
+    /// Relative tolerance.
+    pub rtol: f64,
+    /// Absolute tolerance (in the units of each state).
+    pub atol: f64,
+    /// Largest step, s.
+    pub max_step_s: f64,
+}
+
+impl Default for Tolerances {
+    fn default() -> Self {
+        Tolerances {
+            rtol: 1e-8,
+            atol: 1e-10,
+            max_step_s: 0.05,
+        }
+    }
+}
+
+impl Tolerances {
+    /// Checks the tolerances, naming the bad field.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.rtol.is_finite() && self.rtol > 0.0 && self.rtol < 1.0) {
+            return Err(format!(
+                "tolerances.rtol must be in (0, 1), got {}",
+                self.rtol
+            ));
+        }
+        if !(self.atol.is_finite() && self.atol > 0.0) {
+            return Err(format!(
+                "tolerances.atol must be positive, got {}",
+                self.atol
+            ));
+        }
+        if !(self.max_step_s.is_finite() && self.max_step_s > 0.0) {
+            return Err(format!(
+                "tolerances.max_step_s must be positive, got {}",
+                self.max_step_s
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Integration statistics.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Stats {
+    /// Accepted steps.
+    pub steps: u64,
+    /// Rejected steps.
+    pub rejected: u64,
+    /// Right-hand side evaluations.
+    pub rhs_evals: u64,
+    /// Events located (mode switches).
+    pub events: u64,
+    /// Restarts (after an event or an external change of state).
+    pub restarts: u64,
+}
+
+// Dormand-Prince 5(4) coefficients.
+const C2: f64 = 1.0 / 5.0;
+const C3: f64 = 3.0 / 10.0;
+const C4: f64 = 4.0 / 5.0;
+const C5: f64 = 8.0 / 9.0;
+const A21: f64 = 1.0 / 5.0;
+const A31: f64 = 3.0 / 40.0;
+const A32: f64 = 9.0 / 40.0;
+const A41: f64 = 44.0 / 45.0;
+const A42: f64 = -56.0 / 15.0;
+const A43: f64 = 32.0 / 9.0;
+const A51: f64 = 19372.0 / 6561.0;
+const A52: f64 = -25360.0 / 2187.0;
+const A53: f64 = 64448.0 / 6561.0;
+const A54: f64 = -212.0 / 729.0;
+const A61: f64 = 9017.0 / 3168.0;
+const A62: f64 = -355.0 / 33.0;
+const A63: f64 = 46732.0 / 5247.0;
+const A64: f64 = 49.0 / 176.0;
+const A65: f64 = -5103.0 / 18656.0;
+const A71: f64 = 35.0 / 384.0;
+const A73: f64 = 500.0 / 1113.0;
+const A74: f64 = 125.0 / 192.0;
+const A75: f64 = -2187.0 / 6784.0;
+const A76: f64 = 11.0 / 84.0;
+const E1: f64 = 71.0 / 57600.0;
+const E3: f64 = -71.0 / 16695.0;
+const E4: f64 = 71.0 / 1920.0;
+const E5: f64 = -17253.0 / 339200.0;
+const E6: f64 = 22.0 / 525.0;
+const E7: f64 = -1.0 / 40.0;
+// Dense output (Hairer's contd5).
+const D1: f64 = -12715105075.0 / 11282082432.0;
+const D3: f64 = 87487479700.0 / 32700410799.0;
+const D4: f64 = -10690763975.0 / 1880347072.0;
+const D5: f64 = 701980252875.0 / 199316789632.0;
+const D6: f64 = -1453857185.0 / 822651844.0;
+const D7: f64 = 69997945.0 / 29380423.0;
+
+const SAFETY: f64 = 0.9;
+const FAC_MIN: f64 = 0.2;
+const FAC_MAX: f64 = 10.0;
+const BETA: f64 = 0.04;
+
+/// Dormand-Prince 5(4) with dense output. `t`/`x` are the end of the last accepted step; the
+/// dense output covers `[t_old, t]`.
+#[derive(Debug, Clone)]
+pub struct Dopri5 {
+    n: usize,
+    tol: Tolerances,
+    t: f64,
+    x: State,
+    /// f(t, x) (FSAL).
+    k1: State,
+    /// Proposed next step.
+    h: f64,
+    err_old: f64,
+    last_rejected: bool,
+    t_old: f64,
+    h_used: f64,
+    rcont: [State; 5],
+    stats: Stats,
+}
+
+impl Dopri5 {
+    /// Starts at `(t0, x0)` with dimension `n` (1..=MAX_DIM).
+    pub fn new<R: Rhs>(n: usize, t0: f64, x0: &State, tol: Tolerances, rhs: &mut R) -> Dopri5 {
+        assert!((1..=MAX_DIM).contains(&n), "state dimension 1..={MAX_DIM}");
+        let mut s = Dopri5 {
+            n,
+            tol,
+            t: t0,
+            x: *x0,
+            k1: [0.0; MAX_DIM],
+            h: 0.0,
+            err_old: 1e-4,
+            last_rejected: false,
+            t_old: t0,
+            h_used: 1.0,
+            rcont: [[0.0; MAX_DIM]; 5],
+            stats: Stats::default(),
+        };
+        s.restart(n, t0, x0, rhs);
+        s
+    }
+
+    /// Restarts at a new state (after a discontinuity): evaluates f there, keeps the last step
+    /// size as the first guess (or estimates one). The dense output collapses to the point.
+    pub fn restart<R: Rhs>(&mut self, n: usize, t: f64, x: &State, rhs: &mut R) {
+        assert!((1..=MAX_DIM).contains(&n), "state dimension 1..={MAX_DIM}");
+        self.n = n;
+        self.t = t;
+        self.x = *x;
+        rhs.eval(t, &self.x, &mut self.k1);
+        self.stats.rhs_evals += 1;
+        self.stats.restarts += 1;
+        self.t_old = t;
+        self.h_used = 1.0;
+        self.rcont = [[0.0; MAX_DIM]; 5];
+        self.rcont[0] = self.x;
+        self.last_rejected = false;
+        self.err_old = 1e-4;
+        if !(self.h > 0.0) {
+            self.h = self.initial_step(rhs);
+        }
+    }
+
+    /// Hairer's starting step estimate.
+    fn initial_step<R: Rhs>(&mut self, rhs: &mut R) -> f64 {
+        let n = self.n;
+        let (mut dnf, mut dny) = (0.0, 0.0);
+        for i in 0..n {
+            let sk = self.tol.atol + self.tol.rtol * self.x[i].abs();
+            dnf += (self.k1[i] / sk).powi(2);
+            dny += (self.x[i] / sk).powi(2);
+        }
+        let mut h = if dnf <= 1e-10 || dny <= 1e-10 {
+            1e-6
+        } else {
+            0.01 * (dny / dnf).sqrt()
+        };
+        h = h.min(self.tol.max_step_s);
+        let mut y1 = [0.0; MAX_DIM];
+        for i in 0..n {
+            y1[i] = self.x[i] + h * self.k1[i];
+        }
+        let mut f1 = [0.0; MAX_DIM];
+        rhs.eval(self.t + h, &y1, &mut f1);
+        self.stats.rhs_evals += 1;
+        let mut der2 = 0.0;
+        for i in 0..n {
+            let sk = self.tol.atol + self.tol.rtol * self.x[i].abs();
+            der2 += ((f1[i] - self.k1[i]) / sk).powi(2);
+        }
+        let der2 = der2.sqrt() / h;
+        let der12 = der2.max(dnf.sqrt());
+        let h1 = if der12 <= 1e-15 {
+            (1e-6f64).max(h * 1e-3)
+        } else {
+            (0.01 / der12).powf(0.2)
+        };
+        (100.0 * h).min(h1).min(self.tol.max_step_s)
+    }
+
+    pub fn dim(&self) -> usize {
+        self.n
+    }
+    /// End of the last accepted step.
+    pub fn t(&self) -> f64 {
+        self.t
+    }
+    /// Start of the last accepted step (the dense output covers `[t_old, t]`).
+    pub fn t_old(&self) -> f64 {
+        self.t_old
+    }
+    /// State at [`Dopri5::t`].
+    pub fn x(&self) -> &State {
+        &self.x
+    }
+    /// f at [`Dopri5::t`].
+    pub fn dx(&self) -> &State {
+        &self.k1
+    }
+    pub fn stats(&self) -> Stats {
+        self.stats
+    }
+    /// Counts a located event in the statistics.
+    pub fn count_event(&mut self) {
+        self.stats.events += 1;
+    }
+    pub fn tolerances(&self) -> Tolerances {
+        self.tol
+    }
+    pub fn set_tolerances(&mut self, tol: Tolerances) {
+        self.tol = tol;
+        self.h = self.h.min(tol.max_step_s);
+    }
+    /// Ends the last step early at `t` in `[t_old, t]` with state `x` (an event). The dense
+    /// output stays valid on `[t_old, t]`; restart before stepping on.
+    pub fn truncate(&mut self, t: f64, x: &State) {
+        self.t = t;
+        self.x = *x;
+    }
+
+    /// The step the controller proposes next.
+    pub fn proposed_step(&self) -> f64 {
+        self.h
+    }
+
+    /// Takes one accepted step, not going beyond `t_stop` (> t). Rejected attempts are retried
+    /// with smaller steps. Returns the accepted step size.
+    pub fn step<R: Rhs>(&mut self, rhs: &mut R, t_stop: f64) -> f64 {
+        let n = self.n;
+        let mut k2 = [0.0; MAX_DIM];
+        let mut k3 = [0.0; MAX_DIM];
+        let mut k4 = [0.0; MAX_DIM];
+        let mut k5 = [0.0; MAX_DIM];
+        let mut k6 = [0.0; MAX_DIM];
+        let mut k7 = [0.0; MAX_DIM];
+        let mut y = [0.0; MAX_DIM];
+        let mut y1 = [0.0; MAX_DIM];
+        let k1 = self.k1;
+        let x = self.x;
+        let t = self.t;
+        let min_step = 1e-14 * t.abs().max(1.0);
+        loop {
+            let mut h = self.h.min(self.tol.max_step_s);
+            let mut clipped = false;
+            if t + h >= t_stop {
+                h = t_stop - t;
+                clipped = true;
+            }
+            for i in 0..n {
+                y[i] = x[i] + h * A21 * k1[i];
+            }
+            rhs.eval(t + C2 * h, &y, &mut k2);
+            for i in 0..n {
+                y[i] = x[i] + h * (A31 * k1[i] + A32 * k2[i]);
+            }
+            rhs.eval(t + C3 * h, &y, &mut k3);
+            for i in 0..n {
+                y[i] = x[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
+            }
+            rhs.eval(t + C4 * h, &y, &mut k4);
+            for i in 0..n {
+                y[i] = x[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
+            }
+            rhs.eval(t + C5 * h, &y, &mut k5);
+            for i in 0..n {
+                y[i] = x[i]
+                    + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
+            }
+            let t_new = if clipped { t_stop } else { t + h };
+            rhs.eval(t_new, &y, &mut k6);
+            for i in 0..n {
+                y1[i] = x[i]
+                    + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
+            }
+            rhs.eval(t_new, &y1, &mut k7);
+            self.stats.rhs_evals += 6;
+            let mut err = 0.0;
+            for i in 0..n {
+                let e = h
+                    * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+                let sk = self.tol.atol + self.tol.rtol * x[i].abs().max(y1[i].abs());
+                let r = e / sk;
+                err += r * r;
+            }
+            let err = (err / n as f64).sqrt();
+            let expo = 0.2 - BETA * 0.75;
+            let fac11 = err.powf(expo);
+            if err <= 1.0 || h <= min_step {
+                // PI controller.
+                let mut fac = fac11 / self.err_old.powf(BETA) / SAFETY;
+                fac = fac.clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
+                let mut h_new = h / fac;
+                if self.last_rejected {
+                    h_new = h_new.min(h);
+                }
+                self.err_old = err.max(1e-4);
+                self.last_rejected = false;
+                // Dense output.
+                for i in 0..n {
+                    let ydiff = y1[i] - x[i];
+                    let bspl = h * k1[i] - ydiff;
+                    self.rcont[0][i] = x[i];
+                    self.rcont[1][i] = ydiff;
+                    self.rcont[2][i] = bspl;
+                    self.rcont[3][i] = ydiff - h * k7[i] - bspl;
+                    self.rcont[4][i] = h
+                        * (D1 * k1[i]
+                            + D3 * k3[i]
+                            + D4 * k4[i]
+                            + D5 * k5[i]
+                            + D6 * k6[i]
+                            + D7 * k7[i]);
+                }
+                self.t_old = t;
+                self.h_used = h;
+                self.t = t_new;
+                self.x = y1;
+                self.k1 = k7;
+                // A step clipped to t_stop says little about the natural step: keep the larger.
+                self.h = if clipped { h_new.max(self.h) } else { h_new };
+                self.stats.steps += 1;
+                return h;
+            }
+            self.stats.rejected += 1;
+            self.h = h / (1.0 / FAC_MIN).min(fac11 / SAFETY);
+            self.last_rejected = true;
+        }
+    }
+
+    /// Dense output of component `i` at `t` in `[t_old, t]`.
+    #[inline]
+    pub fn dense_component(&self, i: usize, t: f64) -> f64 {
+        let th = (t - self.t_old) / self.h_used;
+        let th1 = 1.0 - th;
+        let r = &self.rcont;
+        r[0][i] + th * (r[1][i] + th1 * (r[2][i] + th * (r[3][i] + th1 * r[4][i])))
+    }
+
+    /// Dense output of the whole state at `t` in `[t_old, t]`. At `t` exactly it returns the
+    /// step's end state bit for bit.
+    #[inline]
+    pub fn dense(&self, t: f64, out: &mut State) {
+        if t == self.t {
+            *out = self.x;
+            return;
+        }
+        let th = (t - self.t_old) / self.h_used;
+        let th1 = 1.0 - th;
+        let r = &self.rcont;
+        for i in 0..self.n {
+            out[i] = r[0][i] + th * (r[1][i] + th1 * (r[2][i] + th * (r[3][i] + th1 * r[4][i])));
+        }
+    }
+
+    /// Locates a root of `g(t, x(t))` on the last step's dense output, given `g` at both ends of
+    /// `[a, b]` (a subinterval of `[t_old, t]`) with `ga` and `gb` of opposite signs (or `gb`
+    /// zero). Illinois method, to a bracket narrower than `t_tol`. Returns the bracket
+    /// `(t_before, t_after)`: `g` has the sign of `ga` at `t_before` and not at `t_after`.
+    pub fn locate<G: FnMut(f64, &State) -> f64>(
+        &self,
+        mut g: G,
+        a: f64,
+        ga: f64,
+        b: f64,
+        gb: f64,
+        t_tol: f64,
+    ) -> (f64, f64) {
+        locate_root(
+            |t| {
+                let mut x = [0.0; MAX_DIM];
+                self.dense(t, &mut x);
+                g(t, &x)
+            },
+            a,
+            ga,
+            b,
+            gb,
+            t_tol,
+        )
+    }
+}
+
+/// Illinois (modified regula falsi) root bracketing of a scalar function on `[a, b]` where
+/// `fa` is nonzero and `fb` has the other sign or is zero. Returns `(t_before, t_after)`:
+/// `f(t_before)` has the sign of `fa`, `f(t_after)` does not, and they are within `t_tol`
+/// (or the iteration limit of 100 is reached).
+pub fn locate_root<F: FnMut(f64) -> f64>(
+    mut f: F,
+    mut a: f64,
+    mut fa: f64,
+    mut b: f64,
+    mut fb: f64,
+    t_tol: f64,
+) -> (f64, f64) {
+    let sa = fa > 0.0;
+    let mut side = 0i8;
+    for _ in 0..100 {
+        if b - a <= t_tol {
+            break;
+        }
+        let mut c = b - fb * (b - a) / (fb - fa);
+        // Keep strictly inside, and bisect when regula falsi stalls against an end.
+        let span = b - a;
+        if !(c > a + 0.01 * t_tol && c < b - 0.01 * t_tol) || !c.is_finite() {
+            c = a + 0.5 * span;
+        }
+        let fc = f(c);
+        if (fc > 0.0) == sa && fc != 0.0 {
+            a = c;
+            fa = fc;
+            if side == -1 {
+                fb *= 0.5;
+            }
+            side = -1;
+        } else {
+            b = c;
+            fb = fc;
+            if fc == 0.0 {
+                break;
+            }
+            if side == 1 {
+                fa *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    (a, b)
+}

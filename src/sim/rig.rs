@@ -1,0 +1,836 @@
+//! The rig's mechanics, simulated exactly and paced by sample periods.
+//!
+//! [`RigSim`] integrates [`System::derivatives`] with the Dormand-Prince integrator and reports
+//! a [`Truth`] at every multiple of the sample period, interpolated from the dense output.
+//!
+//! - **Coulomb friction** is treated as stick and slip modes. While slipping, the friction
+//!   force is `F_d*sign(hdot)` with the sign fixed for the whole mode; `hdot = 0` is located as
+//!   an event. There the force friction must supply to hold the carriage (the plunge constraint
+//!   reaction, which includes the inertial coupling from pitch) decides: the carriage sticks
+//!   while `|reaction| <= F_d` (a second event function, `|reaction| - F_d`, watches this) and
+//!   slips again in the direction of the reaction once it exceeds `F_d`. While stuck `h` and
+//!   `hdot` are held exactly (no creeping), and each switch is one event (no chattering).
+//! - **Viscous damping**: no events.
+//! - **Locks** hold an axis still exactly, its velocity zeroed. The lock's load goes to the mount,
+//!   not through the balance.
+//! - **Hand loads** ([`Hand`]): the operator moves the wing to a target along a smooth path
+//!   (quintic, zero acceleration at both ends, starting with the axis's current velocity) over
+//!   [`HAND_MOVE_S`] and then holds it. The hand is a kinematic constraint on the wing: its load
+//!   is the constraint reaction, and it passes through the balance. While held static the balance
+//!   reads `F_y = k_h*h` (plunge) or `T_z = F_ka(alpha)` (pitch), wind off. While moving, the
+//!   carriage slips with friction opposing the motion; while held, friction carries nothing
+//!   (static friction is indeterminate, the hand takes the whole load).
+//! - A kick releases the hand.
+//!
+//! Wind off (`U = 0`) the model drops the aerodynamic loads (see `model::structure`).
+
+use super::channels::Truth;
+use super::integrator::{Dopri5, MAX_DIM, Rhs, State, Stats, Tolerances};
+use crate::model::structure::{AD, ALPHA, Accel, H, HD, LAG};
+use crate::model::{Inputs, Mode, ModelConfig, PlungeDamping, Profile, System};
+
+/// Time the operator's hand takes to move the wing to a target, s.
+pub const HAND_MOVE_S: f64 = 0.5;
+
+/// What the operator's hand does to the wing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Hand {
+    /// Hands off.
+    Free,
+    /// Displace the plunge to `target_m` (over [`HAND_MOVE_S`]) and hold it there.
+    HoldPlunge { target_m: f64 },
+    /// Twist the pitch to `target_rad` (over [`HAND_MOVE_S`]) and hold it there.
+    HoldPitch { target_rad: f64 },
+    /// Apply a constant force (down positive) and moment (nose up positive).
+    Load { force_n: f64, moment_nm: f64 },
+}
+
+/// A smooth move of one axis from `(p0, v0)` at `t0` to `(p1, 0)` at `t0 + dur`, zero
+/// acceleration at both ends (quintic Hermite).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Move {
+    pub t0: f64,
+    pub dur: f64,
+    pub p0: f64,
+    pub v0: f64,
+    pub p1: f64,
+}
+
+impl Move {
+    /// Position, velocity and acceleration at `t`.
+    #[inline]
+    pub fn at(&self, t: f64) -> (f64, f64, f64) {
+        let tau = ((t - self.t0) / self.dur).clamp(0.0, 1.0);
+        let (t2, t3) = (tau * tau, tau * tau * tau);
+        let (t4, t5) = (t3 * tau, t3 * t2);
+        let h1 = tau - 6.0 * t3 + 8.0 * t4 - 3.0 * t5;
+        let h5 = 10.0 * t3 - 15.0 * t4 + 6.0 * t5;
+        let d0 = -30.0 * t2 + 60.0 * t3 - 30.0 * t4;
+        let d1 = 1.0 - 18.0 * t2 + 32.0 * t3 - 15.0 * t4;
+        let dd0 = -60.0 * tau + 180.0 * t2 - 120.0 * t3;
+        let dd1 = -36.0 * tau + 96.0 * t2 - 60.0 * t3;
+        let (dp, vt) = (self.p1 - self.p0, self.v0 * self.dur);
+        let p = self.p0 + dp * h5 + vt * h1;
+        let v = (-dp * d0 + vt * d1) / self.dur;
+        let a = (-dp * dd0 + vt * dd1) / (self.dur * self.dur);
+        (p, v, a)
+    }
+
+    pub fn end(&self) -> f64 {
+        self.t0 + self.dur
+    }
+}
+
+/// The regime of the plunge axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PlungeRegime {
+    /// Viscous damping, free.
+    Free,
+    /// Coulomb friction, slipping; `true` for `hdot > 0`.
+    Slip(bool),
+    /// Coulomb friction, stuck.
+    Stick,
+    /// Plunge lock engaged.
+    Locked,
+    /// The hand is moving the plunge.
+    HandMove(Move),
+    /// The hand holds the plunge at a position.
+    HandHold,
+}
+
+/// The regime of the pitch axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PitchRegime {
+    Free,
+    Locked,
+    HandMove(Move),
+    HandHold,
+}
+
+/// The right-hand side: the section under the current regimes and inputs.
+#[derive(Debug, Clone)]
+struct Core {
+    sys: System,
+    n: usize,
+    /// Speed, gust and constant hand loads.
+    inp: Inputs,
+    f_d: f64,
+    plunge: PlungeRegime,
+    pitch: PitchRegime,
+    /// Accelerations at the last right-hand side evaluation (the end of an accepted step).
+    last_acc: Accel,
+}
+
+impl Core {
+    fn mode(&self) -> Mode {
+        let mut mode = Mode::default();
+        match self.plunge {
+            PlungeRegime::Free | PlungeRegime::HandMove(_) => {}
+            PlungeRegime::Slip(pos) => {
+                mode.plunge_friction_n = if pos { self.f_d } else { -self.f_d };
+            }
+            PlungeRegime::Stick | PlungeRegime::Locked | PlungeRegime::HandHold => {
+                mode.plunge_held = true;
+            }
+        }
+        mode.pitch_held = matches!(self.pitch, PitchRegime::Locked | PitchRegime::HandHold);
+        mode
+    }
+
+    /// Everything at `(t, x)`: overrides hand-driven axes in `x`, fills `dx`, returns the
+    /// accelerations and the inputs including the hand's loads.
+    #[inline]
+    fn full(&self, t: f64, x: &mut State, dx: &mut State) -> (Accel, Inputs) {
+        let n = self.n;
+        let mut inp = self.inp;
+        let mut mode = self.mode();
+        if let PlungeRegime::HandMove(m) = self.plunge {
+            let (p, v, a) = m.at(t);
+            x[H] = p;
+            x[HD] = v;
+            mode.plunge_friction_n = if v > 0.0 {
+                self.f_d
+            } else if v < 0.0 {
+                -self.f_d
+            } else {
+                0.0
+            };
+            let a0 = self.sys.accelerations(&x[..n], &inp, &mode);
+            let mut i1 = inp;
+            i1.force_n += 1.0;
+            let a1 = self.sys.accelerations(&x[..n], &i1, &mode);
+            inp.force_n += (a - a0.hdd) / (a1.hdd - a0.hdd);
+        }
+        if let PitchRegime::HandMove(m) = self.pitch {
+            let (p, v, a) = m.at(t);
+            x[ALPHA] = p;
+            x[AD] = v;
+            let a0 = self.sys.accelerations(&x[..n], &inp, &mode);
+            let mut i1 = inp;
+            i1.moment_nm += 1.0;
+            let a1 = self.sys.accelerations(&x[..n], &i1, &mode);
+            inp.moment_nm += (a - a0.add) / (a1.add - a0.add);
+        }
+        let mut acc = self.sys.derivatives(&x[..n], &inp, &mode, &mut dx[..n]);
+        if self.plunge == PlungeRegime::HandHold {
+            inp.force_n -= acc.plunge_reaction_n;
+            acc.plunge_reaction_n = 0.0;
+        }
+        if self.pitch == PitchRegime::HandHold {
+            inp.moment_nm -= acc.pitch_reaction_nm;
+            acc.pitch_reaction_nm = 0.0;
+        }
+        (acc, inp)
+    }
+
+    fn hand_driven(&self) -> bool {
+        matches!(self.plunge, PlungeRegime::HandMove(_))
+            || matches!(self.pitch, PitchRegime::HandMove(_))
+    }
+
+    /// The plunge reaction at a state with the carriage held (hdot = 0).
+    fn stick_reaction(&self, t: f64, x: &State) -> f64 {
+        let mut c = self.clone_light();
+        c.plunge = PlungeRegime::Stick;
+        let mut xl = *x;
+        let mut dx = [0.0; MAX_DIM];
+        c.full(t, &mut xl, &mut dx).0.plunge_reaction_n
+    }
+
+    fn clone_light(&self) -> CoreView<'_> {
+        CoreView {
+            core: self,
+            plunge: self.plunge,
+        }
+    }
+}
+
+/// A view of the core with another plunge regime (no copy of the system).
+struct CoreView<'a> {
+    core: &'a Core,
+    plunge: PlungeRegime,
+}
+
+impl CoreView<'_> {
+    fn full(&self, t: f64, x: &mut State, dx: &mut State) -> (Accel, Inputs) {
+        let c = self.core;
+        let n = c.n;
+        let mut mode = c.mode();
+        mode.plunge_held = matches!(
+            self.plunge,
+            PlungeRegime::Stick | PlungeRegime::Locked | PlungeRegime::HandHold
+        );
+        mode.plunge_friction_n = 0.0;
+        let mut inp = c.inp;
+        if let PitchRegime::HandMove(m) = c.pitch {
+            let (p, v, a) = m.at(t);
+            x[ALPHA] = p;
+            x[AD] = v;
+            let a0 = c.sys.accelerations(&x[..n], &inp, &mode);
+            let mut i1 = inp;
+            i1.moment_nm += 1.0;
+            let a1 = c.sys.accelerations(&x[..n], &i1, &mode);
+            inp.moment_nm += (a - a0.add) / (a1.add - a0.add);
+        }
+        let mut acc = c.sys.derivatives(&x[..n], &inp, &mode, &mut dx[..n]);
+        if c.pitch == PitchRegime::HandHold {
+            inp.moment_nm -= acc.pitch_reaction_nm;
+            acc.pitch_reaction_nm = 0.0;
+        }
+        (acc, inp)
+    }
+}
+
+impl Rhs for Core {
+    #[inline]
+    fn eval(&mut self, t: f64, x: &State, dx: &mut State) {
+        if self.hand_driven() {
+            let mut xl = *x;
+            self.last_acc = self.full(t, &mut xl, dx).0;
+        } else {
+            let mode = self.mode();
+            let n = self.n;
+            self.last_acc = self
+                .sys
+                .derivatives(&x[..n], &self.inp, &mode, &mut dx[..n]);
+        }
+    }
+}
+
+/// A mode switch found at the end of a (truncated) step, applied before stepping on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Switch {
+    /// The carriage stopped (hdot = 0) while slipping.
+    Stopped,
+    /// The friction needed to hold the carriage exceeded F_d.
+    Breakaway,
+    /// A hand move ended.
+    HandArrived,
+}
+
+/// The rig's mechanics, exact state, paced by sample periods.
+#[derive(Debug, Clone)]
+pub struct RigSim {
+    core: Core,
+    integ: Dopri5,
+    dt: f64,
+    /// Index of the current sample (time = k*dt).
+    k: u64,
+    pending: Option<Switch>,
+    hand: Hand,
+    plunge_locked: bool,
+    pitch_locked: bool,
+    profile: Profile,
+}
+
+impl RigSim {
+    /// The rig at rest, wind off (U = 0), hands off, locks released.
+    pub fn new(profile: &Profile, model: ModelConfig) -> RigSim {
+        let sys = System::new(profile, model);
+        let n = sys.dim();
+        let f_d = sys.friction_n();
+        let mut core = Core {
+            sys,
+            n,
+            inp: Inputs::default(),
+            f_d,
+            plunge: PlungeRegime::Free,
+            pitch: PitchRegime::Free,
+            last_acc: Accel::default(),
+        };
+        let x = [0.0; MAX_DIM];
+        core.plunge = if model.damping == PlungeDamping::Coulomb {
+            PlungeRegime::Stick
+        } else {
+            PlungeRegime::Free
+        };
+        let integ = Dopri5::new(n, 0.0, &x, Tolerances::default(), &mut core);
+        RigSim {
+            core,
+            integ,
+            dt: 1.0 / profile.rig.sample_rate_hz,
+            k: 0,
+            pending: None,
+            hand: Hand::Free,
+            plunge_locked: false,
+            pitch_locked: false,
+            profile: profile.clone(),
+        }
+    }
+
+    /// Sets the integration tolerances.
+    ///
+    /// # Panics
+    /// On invalid tolerances (non-positive or non-finite), naming the field.
+    pub fn with_tolerances(mut self, tol: Tolerances) -> RigSim {
+        if let Err(e) = tol.validate() {
+            panic!("RigSim::with_tolerances: {e}");
+        }
+        self.integ.set_tolerances(tol);
+        self
+    }
+
+    pub fn tolerances(&self) -> Tolerances {
+        self.integ.tolerances()
+    }
+
+    /// 1 / profile.rig.sample_rate_hz.
+    pub fn sample_period_s(&self) -> f64 {
+        self.dt
+    }
+
+    /// Current sample time, s.
+    pub fn time_s(&self) -> f64 {
+        self.k as f64 * self.dt
+    }
+
+    /// Integration statistics since the start.
+    pub fn stats(&self) -> Stats {
+        self.integ.stats()
+    }
+
+    /// The coupled system being integrated.
+    pub fn system(&self) -> &System {
+        &self.core.sys
+    }
+
+    pub fn profile(&self) -> &Profile {
+        &self.profile
+    }
+
+    pub fn plunge_regime(&self) -> PlungeRegime {
+        self.core.plunge
+    }
+
+    pub fn pitch_regime(&self) -> PitchRegime {
+        self.core.pitch
+    }
+
+    pub fn hand(&self) -> Hand {
+        self.hand
+    }
+
+    /// Sets the tunnel speed, m/s. Non-finite or negative values are rejected (logged).
+    pub fn set_speed(&mut self, u_m_s: f64) {
+        if !(u_m_s.is_finite() && u_m_s >= 0.0) {
+            tracing::warn!("RigSim::set_speed: speed must be finite and >= 0, got {u_m_s}");
+            return;
+        }
+        let x = self.sync();
+        self.core.inp.speed = u_m_s;
+        self.restart(x);
+    }
+
+    pub fn speed(&self) -> f64 {
+        self.core.inp.speed
+    }
+
+    /// Switches the model; keeps h, hdot, alpha, alphadot (aerodynamic lag states restart at 0).
+    pub fn set_model(&mut self, model: ModelConfig) {
+        let old = self.sync();
+        let sys = System::new(&self.profile, model);
+        self.core.n = sys.dim();
+        self.core.f_d = sys.friction_n();
+        self.core.sys = sys;
+        let mut x = [0.0; MAX_DIM];
+        x[..LAG].copy_from_slice(&old[..LAG]);
+        self.restart(x);
+    }
+
+    pub fn model(&self) -> ModelConfig {
+        self.core.sys.config
+    }
+
+    /// Displaces the plunge to `h0_m` and releases it at rest (hdot = 0). Releases the hand.
+    pub fn kick_plunge(&mut self, h0_m: f64) {
+        if !h0_m.is_finite() {
+            tracing::warn!("RigSim::kick_plunge: displacement must be finite, got {h0_m}");
+            return;
+        }
+        let mut x = self.sync();
+        self.release_hand();
+        if !self.plunge_locked {
+            x[H] = h0_m;
+            x[HD] = 0.0;
+        }
+        self.restart(x);
+    }
+
+    /// Displaces the pitch to `alpha0_rad` and releases it at rest. Releases the hand.
+    pub fn kick_pitch(&mut self, alpha0_rad: f64) {
+        if !alpha0_rad.is_finite() {
+            tracing::warn!("RigSim::kick_pitch: angle must be finite, got {alpha0_rad}");
+            return;
+        }
+        let mut x = self.sync();
+        self.release_hand();
+        if !self.pitch_locked {
+            x[ALPHA] = alpha0_rad;
+            x[AD] = 0.0;
+        }
+        self.restart(x);
+    }
+
+    /// Sets the structural state (lag states restart at 0). Locked axes keep zero velocity.
+    pub fn set_state(&mut self, h_m: f64, hd_m_s: f64, alpha_rad: f64, ad_rad_s: f64) {
+        if ![h_m, hd_m_s, alpha_rad, ad_rad_s]
+            .iter()
+            .all(|v| v.is_finite())
+        {
+            tracing::warn!(
+                "RigSim::set_state: state must be finite, got h {h_m}, hd {hd_m_s}, alpha {alpha_rad}, ad {ad_rad_s}"
+            );
+            return;
+        }
+        self.sync();
+        let mut x = [0.0; MAX_DIM];
+        x[H] = h_m;
+        x[HD] = if self.plunge_locked { 0.0 } else { hd_m_s };
+        x[ALPHA] = alpha_rad;
+        x[AD] = if self.pitch_locked { 0.0 } else { ad_rad_s };
+        self.release_hand_axis_moves();
+        self.restart(x);
+    }
+
+    /// Engages or releases the plunge lock (the axis is held where it is, its velocity zeroed).
+    pub fn lock_plunge(&mut self, locked: bool) {
+        let mut x = self.sync();
+        self.plunge_locked = locked;
+        if locked {
+            x[HD] = 0.0;
+        }
+        self.restart(x);
+    }
+
+    /// Engages or releases the pitch lock.
+    pub fn lock_pitch(&mut self, locked: bool) {
+        let mut x = self.sync();
+        self.pitch_locked = locked;
+        if locked {
+            x[AD] = 0.0;
+        }
+        self.restart(x);
+    }
+
+    pub fn plunge_locked(&self) -> bool {
+        self.plunge_locked
+    }
+
+    pub fn pitch_locked(&self) -> bool {
+        self.pitch_locked
+    }
+
+    /// Sets what the operator's hand does. Non-finite targets or loads are rejected (logged).
+    pub fn set_hand(&mut self, hand: Hand) {
+        let ok = match hand {
+            Hand::Free => true,
+            Hand::HoldPlunge { target_m } => target_m.is_finite(),
+            Hand::HoldPitch { target_rad } => target_rad.is_finite(),
+            Hand::Load { force_n, moment_nm } => force_n.is_finite() && moment_nm.is_finite(),
+        };
+        if !ok {
+            tracing::warn!("RigSim::set_hand: hand targets and loads must be finite, got {hand:?}");
+            return;
+        }
+        let x = self.sync();
+        self.hand = hand;
+        // New holds start a fresh move from where the axis is.
+        self.release_hand_axis_moves();
+        self.restart(x);
+    }
+
+    /// Sets the gust (flow) angle, rad.
+    pub fn set_gust(&mut self, gust_rad: f64) {
+        if !gust_rad.is_finite() {
+            tracing::warn!("RigSim::set_gust: gust angle must be finite, got {gust_rad}");
+            return;
+        }
+        let x = self.sync();
+        self.core.inp.gust_rad = gust_rad;
+        self.restart(x);
+    }
+
+    pub fn gust(&self) -> f64 {
+        self.core.inp.gust_rad
+    }
+
+    /// Advances one sample period; returns the truth at the new sample time.
+    pub fn advance(&mut self) -> Truth {
+        self.k += 1;
+        let t = self.time_s();
+        self.integrate_to(t);
+        self.truth()
+    }
+
+    /// Runs for `duration_s` (rounded to whole samples), calling `f` with every new sample.
+    pub fn run(&mut self, duration_s: f64, mut f: impl FnMut(&Truth)) {
+        let n = (duration_s / self.dt).round().max(0.0) as u64;
+        for _ in 0..n {
+            let tr = self.advance();
+            f(&tr);
+        }
+    }
+
+    /// The truth at the current sample time.
+    pub fn truth(&self) -> Truth {
+        let t = self.time_s();
+        let mut x = [0.0; MAX_DIM];
+        self.integ.dense(t, &mut x);
+        let mut dx = [0.0; MAX_DIM];
+        let (acc, inp) = self.core.full(t, &mut x, &mut dx);
+        let (fy, tz) = self
+            .core
+            .sys
+            .balance(&x[..self.core.n], &inp, acc.hdd, acc.add);
+        Truth {
+            t_s: t,
+            h_m: x[H],
+            hd_m_s: x[HD],
+            alpha_rad: x[ALPHA],
+            ad_rad_s: x[AD],
+            hdd_m_s2: acc.hdd,
+            add_rad_s2: acc.add,
+            fy_n: fy,
+            tz_nm: tz,
+            speed_m_s: inp.speed,
+            gust_rad: inp.gust_rad,
+            hand_force_n: inp.force_n,
+            hand_moment_nm: inp.moment_nm,
+            plunge_locked: self.plunge_locked,
+            pitch_locked: self.pitch_locked,
+            sticking: self.core.plunge == PlungeRegime::Stick,
+        }
+    }
+
+    /// The full state (h, hdot, alpha, alphadot, lag states) at the current sample time.
+    pub fn state(&self) -> State {
+        let t = self.time_s();
+        let mut x = [0.0; MAX_DIM];
+        self.integ.dense(t, &mut x);
+        let mut dx = [0.0; MAX_DIM];
+        self.core.full(t, &mut x, &mut dx);
+        x
+    }
+
+    // ----- internals -----
+
+    /// Brings the integrator back to the current sample time; returns the state there.
+    fn sync(&mut self) -> State {
+        let t = self.time_s();
+        if let Some(sw) = self.pending {
+            if self.integ.t() <= t {
+                self.apply(sw);
+            }
+            self.pending = None;
+        }
+        let mut x = [0.0; MAX_DIM];
+        self.integ.dense(t, &mut x);
+        let mut dx = [0.0; MAX_DIM];
+        self.core.full(t, &mut x, &mut dx);
+        x
+    }
+
+    fn release_hand(&mut self) {
+        self.hand = Hand::Free;
+        self.release_hand_axis_moves();
+    }
+
+    /// Forgets hand-driven regimes so that [`RigSim::restart`] sets them up afresh.
+    fn release_hand_axis_moves(&mut self) {
+        if matches!(
+            self.core.plunge,
+            PlungeRegime::HandMove(_) | PlungeRegime::HandHold
+        ) {
+            self.core.plunge = PlungeRegime::Free;
+        }
+        if matches!(
+            self.core.pitch,
+            PitchRegime::HandMove(_) | PitchRegime::HandHold
+        ) {
+            self.core.pitch = PitchRegime::Free;
+        }
+    }
+
+    /// Sets up the regimes for state `x` at the current sample time and restarts the
+    /// integrator there.
+    fn restart(&mut self, mut x: State) {
+        let t = self.time_s();
+        self.pending = None;
+        self.core.inp.force_n = 0.0;
+        self.core.inp.moment_nm = 0.0;
+        if let Hand::Load { force_n, moment_nm } = self.hand {
+            self.core.inp.force_n = force_n;
+            self.core.inp.moment_nm = moment_nm;
+        }
+        // Pitch.
+        self.core.pitch = if self.pitch_locked {
+            x[AD] = 0.0;
+            PitchRegime::Locked
+        } else if let Hand::HoldPitch { target_rad } = self.hand {
+            match self.core.pitch {
+                r @ (PitchRegime::HandMove(_) | PitchRegime::HandHold) => r,
+                _ => PitchRegime::HandMove(Move {
+                    t0: t,
+                    dur: HAND_MOVE_S,
+                    p0: x[ALPHA],
+                    v0: x[AD],
+                    p1: target_rad,
+                }),
+            }
+        } else {
+            PitchRegime::Free
+        };
+        // Plunge.
+        self.core.plunge = if self.plunge_locked {
+            x[HD] = 0.0;
+            PlungeRegime::Locked
+        } else if let Hand::HoldPlunge { target_m } = self.hand {
+            match self.core.plunge {
+                r @ (PlungeRegime::HandMove(_) | PlungeRegime::HandHold) => r,
+                _ => PlungeRegime::HandMove(Move {
+                    t0: t,
+                    dur: HAND_MOVE_S,
+                    p0: x[H],
+                    v0: x[HD],
+                    p1: target_m,
+                }),
+            }
+        } else if self.core.sys.config.damping == PlungeDamping::Viscous {
+            PlungeRegime::Free
+        } else if x[HD] > 0.0 {
+            PlungeRegime::Slip(true)
+        } else if x[HD] < 0.0 {
+            PlungeRegime::Slip(false)
+        } else {
+            self.rest_regime(t, &x)
+        };
+        self.integ.restart(self.core.n, t, &x, &mut self.core);
+    }
+
+    /// Stick or slip for a carriage at rest (Coulomb).
+    fn rest_regime(&self, t: f64, x: &State) -> PlungeRegime {
+        let r = self.core.stick_reaction(t, x);
+        if r.abs() <= self.core.f_d {
+            PlungeRegime::Stick
+        } else {
+            PlungeRegime::Slip(r > 0.0)
+        }
+    }
+
+    fn integrate_to(&mut self, t_target: f64) {
+        while self.integ.t() < t_target {
+            if let Some(sw) = self.pending.take() {
+                self.apply(sw);
+            }
+            let t_stop = self.stop_time();
+            let t_start = self.integ.t();
+            let x_start = *self.integ.x();
+            let g_start = self.event_value(t_start, &x_start, None);
+            self.integ.step(&mut self.core, t_stop);
+            if !self.check_event(t_start, g_start) && self.integ.t() == t_stop {
+                self.pending = Some(Switch::HandArrived);
+            }
+        }
+    }
+
+    /// The end of a hand move in progress (a time the integrator must stop at).
+    fn stop_time(&self) -> f64 {
+        let mut t = f64::INFINITY;
+        if let PlungeRegime::HandMove(m) = self.core.plunge {
+            t = t.min(m.end());
+        }
+        if let PitchRegime::HandMove(m) = self.core.pitch {
+            t = t.min(m.end());
+        }
+        t
+    }
+
+    /// The event function of the current plunge regime; `acc` is the acceleration at `(t, x)`
+    /// if known.
+    #[inline]
+    fn event_value(&self, t: f64, x: &State, acc: Option<&Accel>) -> f64 {
+        match self.core.plunge {
+            PlungeRegime::Slip(pos) => {
+                if pos {
+                    x[HD]
+                } else {
+                    -x[HD]
+                }
+            }
+            PlungeRegime::Stick => {
+                let r = match acc {
+                    Some(a) => a.plunge_reaction_n,
+                    None => {
+                        let mut xl = *x;
+                        let mut dx = [0.0; MAX_DIM];
+                        self.core.full(t, &mut xl, &mut dx).0.plunge_reaction_n
+                    }
+                };
+                r.abs() - self.core.f_d
+            }
+            _ => 0.0,
+        }
+    }
+
+    /// Looks for an event in the last step; truncates it and sets the pending switch if found.
+    fn check_event(&mut self, t0: f64, g0: f64) -> bool {
+        let t1 = self.integ.t();
+        let x1 = *self.integ.x();
+        let acc = self.core.last_acc;
+        let g1 = self.event_value(t1, &x1, Some(&acc));
+        let t_tol = 1e-12 * t1.abs().max(1.0);
+        match self.core.plunge {
+            PlungeRegime::Slip(_) => {
+                // g = +-hdot, positive while slipping; the carriage stops when it reaches 0.
+                if g1 > 0.0 {
+                    return false;
+                }
+                let (mut a, mut ga) = (t0, g0);
+                if ga <= 0.0 {
+                    // Just started slipping: find a point inside the step where it is moving.
+                    let mut found = false;
+                    for j in 1..8 {
+                        let tj = t0 + (t1 - t0) * j as f64 / 8.0;
+                        let mut xj = [0.0; MAX_DIM];
+                        self.integ.dense(tj, &mut xj);
+                        let gj = self.event_value(tj, &xj, None);
+                        if gj > 0.0 {
+                            (a, ga) = (tj, gj);
+                            found = true;
+                        }
+                    }
+                    if !found {
+                        a = t1;
+                    }
+                }
+                let te = if a < t1 {
+                    let this = &*self;
+                    self.integ
+                        .locate(|t, x| this.event_value(t, x, None), a, ga, t1, g1, t_tol)
+                        .1
+                } else {
+                    t1
+                };
+                self.finish_event(te, Switch::Stopped);
+                true
+            }
+            PlungeRegime::Stick => {
+                if g1 <= 0.0 {
+                    return false;
+                }
+                let ga = if g0 < 0.0 { g0 } else { -f64::MIN_POSITIVE };
+                let this = &*self;
+                let te = self
+                    .integ
+                    .locate(|t, x| this.event_value(t, x, None), t0, ga, t1, g1, t_tol)
+                    .1;
+                self.finish_event(te, Switch::Breakaway);
+                true
+            }
+            _ => false,
+        }
+    }
+
+    fn finish_event(&mut self, te: f64, sw: Switch) {
+        let mut x = [0.0; MAX_DIM];
+        self.integ.dense(te, &mut x);
+        self.integ.truncate(te, &x);
+        self.integ.count_event();
+        self.pending = Some(sw);
+    }
+
+    /// Applies a pending switch at the integrator's time and restarts there.
+    fn apply(&mut self, sw: Switch) {
+        let t = self.integ.t();
+        let mut x = *self.integ.x();
+        match sw {
+            Switch::Stopped => {
+                x[HD] = 0.0;
+                self.core.plunge = self.rest_regime(t, &x);
+            }
+            Switch::Breakaway => {
+                let r = self.core.stick_reaction(t, &x);
+                x[HD] = 0.0;
+                self.core.plunge = PlungeRegime::Slip(r > 0.0);
+            }
+            Switch::HandArrived => {
+                if let PlungeRegime::HandMove(m) = self.core.plunge
+                    && m.end() <= t
+                {
+                    x[H] = m.p1;
+                    x[HD] = 0.0;
+                    self.core.plunge = PlungeRegime::HandHold;
+                }
+                if let PitchRegime::HandMove(m) = self.core.pitch
+                    && m.end() <= t
+                {
+                    x[ALPHA] = m.p1;
+                    x[AD] = 0.0;
+                    self.core.pitch = PitchRegime::HandHold;
+                }
+            }
+        }
+        self.pending = None;
+        self.integ.restart(self.core.n, t, &x, &mut self.core);
+    }
+}

@@ -1,0 +1,352 @@
+//! The Dormand-Prince integrator and the rig's mechanics: order of accuracy, event location,
+//! Coulomb stick-slip, energy, locks, hand holds, determinism.
+
+use flutterlab::model::{AeroKind, AeroModel, ModelConfig, PitchStiffness, PlungeDamping, Profile};
+use flutterlab::sim::integrator::{Dopri5, MAX_DIM, State, Tolerances, locate_root};
+use flutterlab::sim::{Hand, PlungeRegime, RigSim, Truth};
+
+/// Harmonic oscillator x'' = -x: x = cos t, v = -sin t.
+fn oscillator(_t: f64, x: &State, dx: &mut State) {
+    dx[0] = x[1];
+    dx[1] = -x[0];
+}
+
+fn start() -> State {
+    let mut x = [0.0; MAX_DIM];
+    x[0] = 1.0;
+    x
+}
+
+/// Global error at t = 10 with a fixed step (tolerances so loose that every step is accepted).
+fn fixed_step_error(steps: u32) -> f64 {
+    let t_end = 10.0;
+    let h = t_end / steps as f64;
+    let tol = Tolerances {
+        rtol: 0.5,
+        atol: 1e6,
+        max_step_s: h,
+    };
+    let mut rhs = oscillator;
+    let mut s = Dopri5::new(2, 0.0, &start(), tol, &mut rhs);
+    while s.t() < t_end {
+        s.step(&mut rhs, t_end);
+    }
+    assert_eq!(s.stats().rejected, 0);
+    assert!(s.stats().steps.abs_diff(steps as u64) <= 1);
+    let x = s.x();
+    ((x[0] - t_end.cos()).powi(2) + (x[1] + t_end.sin()).powi(2)).sqrt()
+}
+
+#[test]
+fn global_error_shows_fifth_order() {
+    let e: Vec<f64> = [40, 80, 160, 320]
+        .iter()
+        .map(|&n| fixed_step_error(n))
+        .collect();
+    for w in e.windows(2) {
+        let order = (w[0] / w[1]).log2();
+        assert!(
+            (4.6..5.6).contains(&order),
+            "observed order {order} from {e:?}"
+        );
+    }
+}
+
+#[test]
+fn adaptive_error_follows_the_tolerance_and_dense_output_is_accurate() {
+    for rtol in [1e-6, 1e-8, 1e-10] {
+        let tol = Tolerances {
+            rtol,
+            atol: rtol,
+            max_step_s: 1.0,
+        };
+        let mut rhs = oscillator;
+        let mut s = Dopri5::new(2, 0.0, &start(), tol, &mut rhs);
+        let mut worst_dense: f64 = 0.0;
+        while s.t() < 10.0 {
+            s.step(&mut rhs, 10.0);
+            // Dense output inside the step.
+            for j in 1..4 {
+                let t = s.t_old() + (s.t() - s.t_old()) * j as f64 / 4.0;
+                let mut x = [0.0; MAX_DIM];
+                s.dense(t, &mut x);
+                worst_dense = worst_dense.max((x[0] - t.cos()).abs());
+            }
+        }
+        let err = (s.x()[0] - 10f64.cos()).abs();
+        assert!(err < 100.0 * rtol, "rtol {rtol}: global error {err}");
+        assert!(
+            worst_dense < 100.0 * rtol,
+            "rtol {rtol}: dense output error {worst_dense}"
+        );
+    }
+}
+
+#[test]
+fn events_are_located_on_the_dense_output() {
+    // x = cos t crosses zero downwards at pi/2, 5pi/2, ...; upwards at 3pi/2, ...
+    let tol = Tolerances {
+        rtol: 1e-10,
+        atol: 1e-12,
+        max_step_s: 1.0,
+    };
+    let mut rhs = oscillator;
+    let mut s = Dopri5::new(2, 0.0, &start(), tol, &mut rhs);
+    let mut downs = Vec::new();
+    while s.t() < 10.0 {
+        let (t0, g0) = (s.t(), s.x()[0]);
+        s.step(&mut rhs, 10.0);
+        let g1 = s.x()[0];
+        // Direction-aware: only falling crossings.
+        if g0 > 0.0 && g1 <= 0.0 {
+            let (before, after) = s.locate(|_, x| x[0], t0, g0, s.t(), g1, 1e-13);
+            assert!(after - before <= 1e-13 + 1e-15);
+            downs.push(after);
+        }
+    }
+    let pi = std::f64::consts::PI;
+    assert_eq!(downs.len(), 2, "{downs:?}");
+    assert!(
+        (downs[0] - pi / 2.0).abs() < 1e-9,
+        "{}",
+        downs[0] - pi / 2.0
+    );
+    assert!(
+        (downs[1] - 2.5 * pi).abs() < 1e-9,
+        "{}",
+        downs[1] - 2.5 * pi
+    );
+
+    // The scalar root finder on its own: cos(t) - t = 0 at 0.7390851332151607.
+    let f = |t: f64| t.cos() - t;
+    let (a, b) = locate_root(f, 0.0, f(0.0), 1.0, f(1.0), 1e-14);
+    assert!(f(a) > 0.0 && f(b) <= 0.0);
+    assert!((b - 0.739_085_133_215_160_7).abs() < 1e-13);
+}
+
+fn nata() -> Profile {
+    Profile::nata2()
+}
+
+fn coulomb() -> ModelConfig {
+    ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62))
+}
+
+#[test]
+fn coulomb_oscillator_loses_four_fd_over_k_per_cycle_and_sticks() {
+    // PHYSICS.md Table 3: k_h 2641.8 N/m, F_d 2.0 N; section 4.2 item 6: consecutive peaks of
+    // the same sign differ by dy = 4*F_d/k_h. Wind off with the pitch locked, the plunge is a
+    // pure mass-spring with dry friction.
+    let p = nata();
+    let (k, f_d) = (p.stiffness.k_h_n_m, p.damping.coulomb_f_d_n);
+    let mut rig = RigSim::new(&p, coulomb());
+    rig.lock_pitch(true);
+    rig.kick_plunge(0.010);
+    let mut prev: Option<Truth> = None;
+    let mut peaks = Vec::new();
+    let mut switches = 0;
+    let mut last_sticking = false;
+    rig.run(6.0, |t| {
+        if let Some(q) = prev {
+            // A peak: the velocity changes sign or the carriage sticks.
+            if q.hd_m_s != 0.0 && (q.hd_m_s > 0.0) != (t.hd_m_s > 0.0) {
+                peaks.push(if q.h_m.abs() > t.h_m.abs() {
+                    q.h_m
+                } else {
+                    t.h_m
+                });
+            }
+        }
+        if t.sticking != last_sticking {
+            switches += 1;
+            last_sticking = t.sticking;
+        }
+        prev = Some(*t);
+    });
+    assert!(peaks.len() >= 5, "{peaks:?}");
+    let dy = 4.0 * f_d / k; // 3.028 mm
+    let signed: Vec<f64> = peaks.iter().map(|h| h.abs()).collect();
+    // Peak detection at 1 kHz samples is good to about (omega*dt)^2/2 * A = 1.3 um.
+    for w in signed.windows(3).take(2) {
+        let drop = w[0] - w[2];
+        assert!(
+            (drop - dy).abs() < 3e-6,
+            "drop per cycle {drop}, expected {dy}"
+        );
+    }
+    // Comes to rest inside |h| <= F_d/k.
+    let end = rig.truth();
+    assert!(end.sticking, "carriage still moving: {end:?}");
+    assert!(end.h_m.abs() <= f_d / k, "rest at {} m", end.h_m);
+    assert_eq!(end.hd_m_s, 0.0);
+    // One stick at the end, a handful of events (one per half cycle), no chatter.
+    assert_eq!(switches, 1);
+    let events = rig.stats().events;
+    assert!((5..=12).contains(&events), "{events} events");
+    // No creeping: h is exactly constant while stuck.
+    let h_rest = end.h_m;
+    let steps_before = rig.stats().steps;
+    rig.run(5.0, |t| {
+        assert_eq!(t.h_m, h_rest);
+        assert_eq!(t.hd_m_s, 0.0);
+        assert!(t.sticking);
+    });
+    assert_eq!(rig.stats().events, events);
+    // And the step size does not collapse while stuck.
+    assert!(rig.stats().steps - steps_before < 1000);
+    assert_eq!(rig.plunge_regime(), PlungeRegime::Stick);
+}
+
+#[test]
+fn coulomb_small_kick_sticks_at_once() {
+    // |k_h*h0| = 2641.8*0.0005 = 1.32 N < F_d = 2 N: the carriage never moves.
+    let mut rig = RigSim::new(&nata(), coulomb());
+    rig.lock_pitch(true);
+    rig.kick_plunge(0.0005);
+    rig.run(1.0, |t| {
+        assert_eq!(t.h_m, 0.0005);
+        assert!(t.sticking);
+    });
+    assert_eq!(rig.stats().events, 0);
+}
+
+#[test]
+fn energy_is_conserved_without_damping_and_wind() {
+    // zeta_a = zeta_h = 0, U = 0, viscous (F_d unused): the structure is conservative.
+    let mut p = nata();
+    p.damping.zeta_a = 0.0;
+    p.damping.zeta_h = 0.0;
+    for stiffness in [PitchStiffness::Linear, PitchStiffness::Cam] {
+        let cfg = ModelConfig {
+            aero: AeroModel::new(AeroKind::Section62),
+            stiffness,
+            damping: PlungeDamping::Viscous,
+        };
+        let mut rig = RigSim::new(&p, cfg);
+        rig.set_state(0.01, 0.05, 0.08, -0.3);
+        let sys = rig.system().clone();
+        let e0 = sys.energy(&rig.state()[..4]);
+        let mut worst: f64 = 0.0;
+        rig.run(20.0, |t| {
+            let x = [t.h_m, t.hd_m_s, t.alpha_rad, t.ad_rad_s];
+            worst = worst.max((sys.energy(&x) - e0).abs() / e0);
+        });
+        assert!(worst < 1e-6, "{stiffness}: relative energy drift {worst}");
+        assert!(rig.stats().events == 0);
+    }
+}
+
+#[test]
+fn locks_hold_their_axis_exactly() {
+    let p = nata();
+    let mut rig = RigSim::new(&p, coulomb());
+    rig.set_speed(12.0);
+    rig.set_state(0.008, 0.0, 0.05, 0.0);
+    rig.run(0.3, |_| {});
+    rig.lock_pitch(true);
+    let a = rig.truth().alpha_rad;
+    rig.run(2.0, |t| {
+        assert_eq!(t.alpha_rad, a);
+        assert_eq!(t.ad_rad_s, 0.0);
+        assert_eq!(t.add_rad_s2, 0.0);
+        assert!(t.pitch_locked);
+    });
+    rig.lock_pitch(false);
+    rig.lock_plunge(true);
+    let h = rig.truth().h_m;
+    rig.run(2.0, |t| {
+        assert_eq!(t.h_m, h);
+        assert_eq!(t.hd_m_s, 0.0);
+        assert_eq!(t.hdd_m_s2, 0.0);
+        assert!(t.plunge_locked);
+    });
+    // Released, it moves again.
+    rig.lock_plunge(false);
+    rig.kick_plunge(0.01);
+    let mut moved = false;
+    rig.run(0.5, |t| moved |= t.h_m != 0.01);
+    assert!(moved);
+}
+
+#[test]
+fn hand_hold_reads_the_spring_loads() {
+    // PHYSICS.md section 4.2 items 3 and 4: displace and hold, k_h*h = F_y (k_h 2641.8 N/m);
+    // twist and hold, T_z = F_ka(alpha) with the cam polynomial k1..k4 = 18.7, 10.6, 933.5,
+    // 2302.1.
+    let p = nata();
+    let mut rig = RigSim::new(&p, coulomb());
+    rig.lock_pitch(true);
+    rig.set_hand(Hand::HoldPlunge { target_m: 0.012 });
+    rig.run(1.0, |_| {});
+    let t = rig.truth();
+    assert_eq!(t.h_m, 0.012);
+    assert_eq!(t.hd_m_s, 0.0);
+    let expect = 2641.8 * 0.012;
+    assert!((t.fy_n - expect).abs() < 1e-9, "F_y {} vs {expect}", t.fy_n);
+    assert!((t.hand_force_n - expect).abs() < 1e-9);
+    // While moving, the hand pulls through the balance and the carriage tracks the path.
+    let mut rig = RigSim::new(&p, coulomb());
+    rig.lock_pitch(true);
+    rig.set_hand(Hand::HoldPlunge { target_m: -0.01 });
+    let mut last = 0.0;
+    rig.run(0.6, |t| {
+        assert!(t.h_m <= last + 1e-15, "monotone path");
+        last = t.h_m;
+    });
+    assert_eq!(rig.truth().h_m, -0.01);
+    assert!((rig.truth().fy_n + 2641.8 * 0.01).abs() < 1e-9);
+    // Released, it springs back and eventually sticks.
+    rig.set_hand(Hand::Free);
+    rig.run(8.0, |_| {});
+    assert!(rig.truth().sticking);
+    assert!(rig.truth().h_m.abs() <= 2.0 / 2641.8);
+
+    let mut rig = RigSim::new(&p, coulomb());
+    rig.lock_plunge(true);
+    rig.set_hand(Hand::HoldPitch { target_rad: 0.1 });
+    rig.run(1.0, |_| {});
+    let t = rig.truth();
+    assert_eq!(t.alpha_rad, 0.1);
+    let a: f64 = 0.1;
+    let fka = 18.7 * a + 10.6 * a * a + 933.5 * a.powi(3) + 2302.1 * a.powi(4);
+    assert!((t.tz_nm - fka).abs() < 1e-9, "T_z {} vs {fka}", t.tz_nm);
+
+    // A constant load: static deflection F/k_h (viscous, so no friction offset).
+    let mut rig = RigSim::new(&p, ModelConfig::linear(AeroModel::new(AeroKind::Section62)));
+    rig.lock_pitch(true);
+    rig.set_hand(Hand::Load {
+        force_n: 5.0,
+        moment_nm: 0.0,
+    });
+    rig.run(20.0, |_| {});
+    let t = rig.truth();
+    assert!((t.h_m - 5.0 / 2641.8).abs() < 1e-6, "{}", t.h_m);
+    assert_eq!(t.hand_force_n, 5.0);
+}
+
+fn scripted_run() -> Vec<Truth> {
+    let mut rig = RigSim::new(&nata(), coulomb());
+    let mut out = Vec::new();
+    rig.set_speed(13.0);
+    rig.kick_plunge(0.006);
+    rig.run(2.0, |t| out.push(*t));
+    rig.set_gust(0.01);
+    rig.run(0.5, |t| out.push(*t));
+    rig.set_hand(Hand::HoldPitch { target_rad: 0.02 });
+    rig.run(1.0, |t| out.push(*t));
+    rig.set_hand(Hand::Free);
+    rig.run(1.0, |t| out.push(*t));
+    out
+}
+
+#[test]
+fn runs_are_bit_identical() {
+    let a = scripted_run();
+    let b = scripted_run();
+    assert_eq!(a.len(), 4500);
+    assert!(a == b);
+    // And samples land on exact multiples of the sample period.
+    for (i, t) in a.iter().enumerate().take(2000) {
+        assert_eq!(t.t_s, (i + 1) as f64 * 1e-3);
+    }
+}
