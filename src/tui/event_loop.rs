@@ -67,8 +67,8 @@ pub struct Stats {
     pub frames: u64,
     pub samples: u64,
     pub bells: u64,
-    /// Largest age of the newest sample when a frame was drawn (console time minus the time
-    /// the sample was produced), s.
+    /// Largest age of the newest sample on screen when a frame was drawn (console time minus
+    /// the sample's time; simulator only, whose sample times are console times), s.
     pub max_latency_s: f64,
 }
 
@@ -89,6 +89,7 @@ pub struct App {
     /// Console time when the newest sample arrived.
     newest_sample_at_s: Option<f64>,
     pending_bells: u32,
+    recordings: Vec<String>,
     pub stats: Stats,
 }
 
@@ -114,6 +115,7 @@ impl App {
             last_frame_s: f64::NEG_INFINITY,
             newest_sample_at_s: None,
             pending_bells: 0,
+            recordings: Vec::new(),
             stats: Stats::default(),
         }
     }
@@ -177,6 +179,7 @@ impl App {
     fn stop_recording(&mut self, reason: &str) {
         if let Some(rec) = self.recorder.take() {
             let path = rec.path();
+            self.recordings.push(path.clone());
             match rec.finish() {
                 Ok(()) => self.state.message = Some(format!("recording closed: {path}")),
                 Err(e) => {
@@ -275,7 +278,8 @@ impl App {
                     Control::NextModel => {
                         self.state.message = Some(format!("aerodynamic model: {}", status.model));
                         Some(ConsoleEvent::ModelChanged {
-                            model: status.model.clone(),
+                            model: self.source.model_config(),
+                            label: status.model.clone(),
                         })
                     }
                     Control::Seek(_) => {
@@ -303,12 +307,13 @@ impl App {
     pub fn tick(&mut self, now_s: f64) {
         self.buf.clear();
         self.source.poll(now_s, &mut self.buf);
-        if self.source.take_discontinuity() {
+        if let Some(lost) = self.source.take_gap() {
             if let Some(a) = self.analyzer.as_mut() {
                 a.reset();
             }
             self.record_event(ConsoleEvent::Gap {
-                reason: "samples lost".into(),
+                lost_samples: lost,
+                reason: "samples lost on the link".into(),
             });
         }
         if !self.buf.is_empty() {
@@ -368,17 +373,24 @@ impl App {
             self.pending_bells = 0;
             terminal.backend_mut().bell()?;
         }
-        let size = terminal.size().map_err(be)?;
-        self.state.width = size.width;
-        self.state.height = size.height;
         terminal.backend_mut().begin_sync()?;
-        terminal.draw(|f| ui::render(&self.state, f)).map_err(be)?;
+        let mut area = ratatui::layout::Rect::default();
+        terminal
+            .draw(|f| {
+                area = f.area();
+                ui::render(&self.state, f)
+            })
+            .map_err(be)?;
+        self.state.width = area.width;
+        self.state.height = area.height;
         terminal.backend_mut().end_sync()?;
         self.state.dirty = false;
         self.last_frame_s = now_s;
         self.stats.frames += 1;
-        if let Some(at) = self.newest_sample_at_s {
-            self.stats.max_latency_s = self.stats.max_latency_s.max(now_s - at);
+        // A paced live source makes sample t at console time t: the age of the newest sample
+        // on screen is the display latency.
+        if self.state.source.kind == SourceKind::Sim && self.newest_sample_at_s.is_some() {
+            self.stats.max_latency_s = self.stats.max_latency_s.max(now_s - self.state.t_s);
         }
         Ok(())
     }
@@ -386,6 +398,15 @@ impl App {
     /// Closes the recording; call once the loop ends.
     pub fn finish(&mut self) {
         self.stop_recording("closed");
+    }
+
+    /// The recordings made so far (closed ones and the open one).
+    pub fn recordings(&self) -> Vec<String> {
+        let mut v = self.recordings.clone();
+        if let Some(r) = &self.recorder {
+            v.push(r.path());
+        }
+        v
     }
 
     pub fn source_kind(&self) -> SourceKind {
@@ -467,11 +488,16 @@ where
 {
     pub fn new(app: App, backend: B) -> io::Result<Headless<B>> {
         let terminal = Terminal::new(backend).map_err(|e| io::Error::other(e.to_string()))?;
-        Ok(Headless {
+        Ok(Headless::with_terminal(app, terminal))
+    }
+
+    /// On a terminal made by the caller (e.g. a fixed viewport on a backend without a tty).
+    pub fn with_terminal(app: App, terminal: Terminal<B>) -> Headless<B> {
+        Headless {
             app,
             terminal,
             clock: VirtualClock::new(),
-        })
+        }
     }
 
     pub fn now_s(&self) -> f64 {

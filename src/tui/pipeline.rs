@@ -3,18 +3,38 @@
 
 use super::app::LcoView;
 use super::source::Axis;
+use crate::model::ModelConfig;
 use crate::sim::Sample;
 
 /// An operator control or a console event, as recorded.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ConsoleEvent {
-    SpeedSet { u_m_s: f64 },
-    Kick { axis: Axis, size: f64 },
-    Lock { axis: Axis, locked: bool },
-    ModelChanged { model: String },
-    Marker { note: String },
-    Alarm { message: String },
-    Gap { reason: String },
+    SpeedSet {
+        u_m_s: f64,
+    },
+    Kick {
+        axis: Axis,
+        size: f64,
+    },
+    Lock {
+        axis: Axis,
+        locked: bool,
+    },
+    /// The new model: its configuration when the source knows it, and its label.
+    ModelChanged {
+        model: Option<ModelConfig>,
+        label: String,
+    },
+    Marker {
+        note: String,
+    },
+    Alarm {
+        message: String,
+    },
+    Gap {
+        lost_samples: u64,
+        reason: String,
+    },
 }
 
 /// The live analysis of plunge and pitch.

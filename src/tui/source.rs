@@ -120,9 +120,13 @@ pub trait Source {
     fn markers(&self) -> Vec<SourceMarker> {
         Vec::new()
     }
-    /// True when the source has lost samples since the last call (the analysis restarts).
-    fn take_discontinuity(&mut self) -> bool {
-        false
+    /// Samples lost since the last call, if any (the analysis restarts).
+    fn take_gap(&mut self) -> Option<u64> {
+        None
+    }
+    /// The simulated model, when there is one (recorded with a model change).
+    fn model_config(&self) -> Option<crate::model::ModelConfig> {
+        None
     }
 }
 

@@ -1,0 +1,130 @@
+//! The built-in simulator as a console source: `sim::RigSim` (mechanics) and
+//! `sim::SensorModel` (quantised, noisy channels), paced in real time at the profile's sample
+//! rate by the console clock.
+
+use super::source::{Axis, Control, Health, MAX_CATCH_UP_S, Pacer, Source, SourceKind, SourceStatus};
+use crate::model::{AeroModel, ModelConfig, Profile};
+use crate::sim::{RigSim, Sample, SensorModel};
+
+/// Highest tunnel speed the simulator accepts from the console, m/s.
+pub const SIM_MAX_SPEED_M_S: f64 = 50.0;
+
+pub struct SimSource {
+    rig: RigSim,
+    sensors: SensorModel,
+    rate_hz: f64,
+    k: u64,
+    pacer: Pacer,
+}
+
+impl SimSource {
+    /// The rig at rest, wind off, with the profile's sensors (seeded from the profile).
+    pub fn new(profile: &Profile, model: ModelConfig) -> SimSource {
+        SimSource {
+            rig: RigSim::new(profile, model),
+            sensors: SensorModel::new(profile),
+            rate_hz: profile.rig.sample_rate_hz,
+            k: 0,
+            pacer: Pacer::default(),
+        }
+    }
+
+    /// A different sensor noise seed.
+    pub fn with_seed(mut self, seed: u64) -> SimSource {
+        self.sensors = self.sensors.with_seed(seed);
+        self
+    }
+
+    pub fn rig(&self) -> &RigSim {
+        &self.rig
+    }
+}
+
+impl Source for SimSource {
+    fn sample_rate_hz(&self) -> f64 {
+        self.rate_hz
+    }
+
+    fn poll(&mut self, now_s: f64, out: &mut Vec<Sample>) {
+        let target = (now_s * self.rate_hz + 1e-9).floor() as u64;
+        let max_steps = (MAX_CATCH_UP_S * self.rate_hz).ceil() as u64;
+        let steps = target.saturating_sub(self.k).min(max_steps);
+        for _ in 0..steps {
+            let truth = self.rig.advance();
+            out.push(self.sensors.measure(&truth));
+            self.k += 1;
+        }
+        // Samples the console could not compute in time are skipped, not owed: the
+        // real-time factor shows the shortfall.
+        if target > self.k + max_steps {
+            self.k = target - max_steps;
+        }
+        self.pacer.update(now_s, self.k as f64 / self.rate_hz);
+    }
+
+    fn control(&mut self, control: &Control) -> Result<(), String> {
+        match *control {
+            Control::SetSpeed(u) => {
+                if !(0.0..=SIM_MAX_SPEED_M_S).contains(&u) {
+                    return Err(format!(
+                        "speed {u} m/s refused: the simulator runs 0 to {SIM_MAX_SPEED_M_S} m/s"
+                    ));
+                }
+                self.rig.set_speed(u);
+            }
+            Control::Kick {
+                axis: Axis::Plunge,
+                size,
+            } => self.rig.kick_plunge(size),
+            Control::Kick {
+                axis: Axis::Pitch,
+                size,
+            } => self.rig.kick_pitch(size),
+            Control::Lock {
+                axis: Axis::Plunge,
+                locked,
+            } => self.rig.lock_plunge(locked),
+            Control::Lock {
+                axis: Axis::Pitch,
+                locked,
+            } => self.rig.lock_pitch(locked),
+            Control::NextModel => {
+                let mut m = self.rig.model();
+                let old = m.aero;
+                m.aero = AeroModel {
+                    kind: old.kind.next(),
+                    ..old
+                };
+                self.rig.set_model(m);
+            }
+            Control::SetPlaying(_) | Control::SetRate(_) | Control::Seek(_) => {
+                return Err("playback keys work on a replay only".into());
+            }
+        }
+        Ok(())
+    }
+
+    fn status(&self) -> SourceStatus {
+        let m = self.rig.model();
+        SourceStatus {
+            kind: SourceKind::Sim,
+            name: "sim".into(),
+            model: format!(
+                "{} {}/{}",
+                m.aero.label(),
+                m.stiffness.name(),
+                m.damping.name()
+            ),
+            speed_m_s: self.rig.speed(),
+            plunge_locked: self.rig.plunge_locked(),
+            pitch_locked: self.rig.pitch_locked(),
+            health: Health::RealTime {
+                factor: self.pacer.factor(),
+            },
+        }
+    }
+
+    fn model_config(&self) -> Option<ModelConfig> {
+        Some(self.rig.model())
+    }
+}

@@ -1,0 +1,320 @@
+//! Console behaviour driven headless on the deterministic test source: typed entries, events
+//! recorded for every control, the quit question, alarms and the bell, freeze, recording
+//! failures, replay-only keys.
+
+use flutterlab::model::Profile;
+use flutterlab::sim::Sample;
+use flutterlab::tui::app::{Config, Modal, RecStatus, View};
+use flutterlab::tui::event_loop::{App, Headless};
+use flutterlab::tui::keymap;
+use flutterlab::tui::pipeline::{ConsoleEvent, RecordSink};
+use flutterlab::tui::source::{Axis, SourceKind, TestSource};
+use ratatui::backend::TestBackend;
+use ratatui::crossterm::event::KeyCode;
+use std::cell::RefCell;
+use std::rc::Rc;
+
+#[derive(Default)]
+struct Log {
+    samples: u64,
+    events: Vec<(f64, ConsoleEvent)>,
+    analyses: u64,
+    finished: bool,
+}
+
+/// A recorder in memory; fails every write after `fail_after` samples when set.
+struct MemorySink {
+    log: Rc<RefCell<Log>>,
+    fail_after: Option<u64>,
+}
+
+impl RecordSink for MemorySink {
+    fn write_sample(&mut self, _s: &Sample) -> Result<(), String> {
+        let mut l = self.log.borrow_mut();
+        if self.fail_after.is_some_and(|n| l.samples >= n) {
+            return Err("No space left on device (os error 28)".into());
+        }
+        l.samples += 1;
+        Ok(())
+    }
+    fn write_event(&mut self, t_s: f64, e: &ConsoleEvent) -> Result<(), String> {
+        self.log.borrow_mut().events.push((t_s, e.clone()));
+        Ok(())
+    }
+    fn write_analysis(&mut self, _t: f64, _r: &serde_json::Value) -> Result<(), String> {
+        self.log.borrow_mut().analyses += 1;
+        Ok(())
+    }
+    fn bytes_written(&self) -> u64 {
+        self.log.borrow().samples * 40
+    }
+    fn duration_s(&self) -> f64 {
+        self.log.borrow().samples as f64 * 1e-3
+    }
+    fn path(&self) -> String {
+        "logs/memory.mcap".into()
+    }
+    fn finish(self: Box<Self>) -> Result<(), String> {
+        self.log.borrow_mut().finished = true;
+        Ok(())
+    }
+}
+
+fn console(fail_after: Option<u64>) -> (Headless<TestBackend>, Rc<RefCell<Log>>) {
+    let profile = Profile::nata2();
+    let log = Rc::new(RefCell::new(Log::default()));
+    let l2 = log.clone();
+    let app = App::new(
+        Config::default(),
+        &profile,
+        Box::new(TestSource::new(1000.0)),
+    )
+    .with_recorder(
+        Box::new(move |_src: &str| {
+            Ok(Box::new(MemorySink {
+                log: l2.clone(),
+                fail_after,
+            }) as Box<dyn RecordSink>)
+        }),
+        true,
+    );
+    (Headless::new(app, TestBackend::new(80, 24)).unwrap(), log)
+}
+
+#[test]
+fn every_control_is_recorded_as_an_event() {
+    let (mut c, log) = console(None);
+    c.wait(0.5).unwrap();
+    c.key(KeyCode::PageUp);
+    c.key(KeyCode::Up);
+    c.type_text("s12.5");
+    c.key(KeyCode::Enter);
+    c.key(KeyCode::Char('k'));
+    c.type_text("J0.02");
+    c.key(KeyCode::Enter);
+    c.key(KeyCode::Char('l'));
+    c.key(KeyCode::Char('L'));
+    c.key(KeyCode::Char('m'));
+    c.type_text("nonset seen");
+    c.key(KeyCode::Enter);
+    c.wait(1.0).unwrap();
+    let l = log.borrow();
+    let kinds: Vec<&ConsoleEvent> = l.events.iter().map(|(_, e)| e).collect();
+    assert_eq!(
+        kinds,
+        vec![
+            &ConsoleEvent::SpeedSet { u_m_s: 1.0 },
+            &ConsoleEvent::SpeedSet { u_m_s: 1.1 },
+            &ConsoleEvent::SpeedSet { u_m_s: 12.5 },
+            &ConsoleEvent::Kick {
+                axis: Axis::Plunge,
+                size: 0.005
+            },
+            &ConsoleEvent::Kick {
+                axis: Axis::Pitch,
+                size: 0.02
+            },
+            &ConsoleEvent::Lock {
+                axis: Axis::Plunge,
+                locked: true
+            },
+            &ConsoleEvent::Lock {
+                axis: Axis::Pitch,
+                locked: true
+            },
+            &ConsoleEvent::ModelChanged {
+                model: None,
+                label: "test-signal-b".into()
+            },
+            &ConsoleEvent::Marker {
+                note: "onset seen".into()
+            },
+        ]
+    );
+    // Events carry the sample time; every sample was recorded, the analysis is not (no
+    // analyzer here).
+    assert!((l.events[0].0 - 0.5).abs() < 1e-9);
+    assert_eq!(l.samples, 1500);
+    assert_eq!(c.app.state.markers[0].note, "onset seen");
+    assert_eq!(c.app.state.source.speed_m_s, 12.5);
+    assert!(c.app.state.source.plunge_locked && c.app.state.source.pitch_locked);
+}
+
+#[test]
+fn quit_asks_while_recording_and_closes_the_file() {
+    let (mut c, log) = console(None);
+    c.wait(0.1).unwrap();
+    c.key(KeyCode::Char('q'));
+    assert_eq!(c.app.state.modal, Some(Modal::ConfirmQuit));
+    assert!(!c.app.state.quit);
+    c.key(KeyCode::Char('x'));
+    assert_eq!(c.app.state.modal, None);
+    assert!(!c.app.state.quit);
+    c.key(KeyCode::Char('q'));
+    c.key(KeyCode::Char('y'));
+    assert!(c.app.state.quit);
+    c.app.finish();
+    assert!(log.borrow().finished);
+    assert_eq!(c.app.recordings(), vec!["logs/memory.mcap".to_string()]);
+}
+
+#[test]
+fn stop_and_start_recording() {
+    let (mut c, log) = console(None);
+    c.wait(0.1).unwrap();
+    c.key(KeyCode::Char('r'));
+    assert!(log.borrow().finished);
+    assert!(matches!(c.app.state.rec, RecStatus::Off { .. }));
+    c.key(KeyCode::Char('q'));
+    assert!(c.app.state.quit, "not recording: quit without asking");
+    c.app.state.quit = false;
+    c.key(KeyCode::Char('r'));
+    assert!(c.app.state.recording());
+}
+
+#[test]
+fn bad_typed_entries_are_refused_with_a_reason() {
+    let (mut c, _log) = console(None);
+    c.type_text("s");
+    c.type_text("abc"); // letters are not taken by a numeric entry
+    c.key(KeyCode::Enter);
+    assert_eq!(
+        c.app.state.message.as_deref(),
+        Some("speed not set: nothing typed")
+    );
+    c.type_text("s99");
+    c.key(KeyCode::Enter);
+    assert!(c.app.state.message.as_deref().unwrap().contains("refused"));
+    c.type_text("K50");
+    c.key(KeyCode::Enter);
+    assert!(
+        c.app
+            .state
+            .message
+            .as_deref()
+            .unwrap()
+            .contains("larger than the plunge limit")
+    );
+    c.type_text("s1..2");
+    c.key(KeyCode::Enter);
+    assert_eq!(
+        c.app.state.message.as_deref(),
+        Some("speed not set: `1..2` is not a number")
+    );
+    c.type_text("s5");
+    c.key(KeyCode::Esc);
+    assert_eq!(c.app.state.source.speed_m_s, 0.0);
+}
+
+#[test]
+fn alarm_rings_once_per_onset_and_is_recorded() {
+    let (mut c, log) = console(None);
+    // The test source's LCO is 3 mm per m/s above 10 m/s: 45 mm at 25 m/s, beyond 40 mm.
+    c.type_text("s25");
+    c.key(KeyCode::Enter);
+    c.key(KeyCode::Char('k'));
+    c.wait(10.0).unwrap();
+    let alarm = c.app.state.alarm.clone().expect("alarm on");
+    assert!(alarm.contains("beyond the 40.0 mm limit"), "{alarm}");
+    assert_eq!(c.app.stats.bells, 1, "many crossings, one onset");
+    let alarms = log
+        .borrow()
+        .events
+        .iter()
+        .filter(|(_, e)| matches!(e, ConsoleEvent::Alarm { .. }))
+        .count();
+    assert_eq!(alarms, 1);
+    // Back to rest: the alarm clears, and a new onset rings again.
+    c.key(KeyCode::Char('0'));
+    c.wait(15.0).unwrap();
+    assert_eq!(c.app.state.alarm, None);
+    c.type_text("s25");
+    c.key(KeyCode::Enter);
+    c.key(KeyCode::Char('k'));
+    c.wait(10.0).unwrap();
+    assert_eq!(c.app.stats.bells, 2);
+}
+
+#[test]
+fn a_failed_write_stops_recording_with_an_alarm() {
+    let (mut c, log) = console(Some(300));
+    c.wait(1.0).unwrap();
+    assert_eq!(log.borrow().samples, 300);
+    assert!(
+        log.borrow().finished,
+        "the file is closed and stays readable"
+    );
+    match &c.app.state.rec {
+        RecStatus::Off { reason } => assert!(reason.contains("No space left"), "{reason}"),
+        r => panic!("still recording: {r:?}"),
+    }
+    assert!(
+        c.app
+            .state
+            .alarm
+            .as_deref()
+            .unwrap()
+            .contains("recording stopped")
+    );
+    assert_eq!(c.app.stats.bells, 1);
+    // Acquisition goes on.
+    assert_eq!(c.app.stats.samples, 1000);
+}
+
+#[test]
+fn freeze_keeps_the_picture_while_acquisition_goes_on() {
+    let (mut c, log) = console(None);
+    c.wait(1.0).unwrap();
+    c.key(KeyCode::Char('f'));
+    let frozen_at = c.app.state.shown_trace().last().unwrap().t_s;
+    c.wait(2.0).unwrap();
+    assert_eq!(c.app.state.shown_trace().last().unwrap().t_s, frozen_at);
+    assert!((c.app.state.t_s - 3.0).abs() < 1e-9);
+    assert_eq!(log.borrow().samples, 3000);
+    c.key(KeyCode::Char('f'));
+    assert!((c.app.state.shown_trace().last().unwrap().t_s - 3.0).abs() < 1e-9);
+}
+
+#[test]
+fn view_keys_zoom_scale_and_phase() {
+    let (mut c, _log) = console(None);
+    assert_eq!(c.app.state.window_s, 10.0);
+    for _ in 0..5 {
+        c.key(KeyCode::Char('+'));
+    }
+    assert_eq!(c.app.state.window_s, 2.0);
+    for _ in 0..10 {
+        c.key(KeyCode::Char('-'));
+    }
+    assert_eq!(c.app.state.window_s, 60.0);
+    c.key(KeyCode::Char('a'));
+    assert!(!c.app.state.autoscale);
+    c.key(KeyCode::Char('p'));
+    assert_eq!(c.app.state.view, View::Phase);
+}
+
+#[test]
+fn playback_keys_say_they_are_for_replay() {
+    let (mut c, _log) = console(None);
+    c.app.state.message = None;
+    c.key(KeyCode::Right);
+    assert_eq!(
+        c.app.state.message, None,
+        "Right is not bound on the simulator"
+    );
+    c.key(KeyCode::Char(' '));
+    assert_eq!(c.app.state.message, None);
+    assert!(
+        keymap::bindings_for(SourceKind::Sim)
+            .iter()
+            .all(|b| b.help != "play / pause")
+    );
+}
+
+#[test]
+fn frames_are_capped_and_coalesced() {
+    let (mut c, _log) = console(None);
+    c.wait(10.0).unwrap();
+    // 20 fps over 10 s of samples.
+    assert_eq!(c.app.stats.frames, 200);
+}
