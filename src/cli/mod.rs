@@ -1,6 +1,7 @@
 //! Command-line interface (clap). Each subcommand lives in its own file with its `Args` and
 //! `run`; `--json` prints one JSON document on stdout. Bad arguments exit with status 2.
 
+pub mod bench;
 pub mod flutter;
 
 use clap::{Parser, Subcommand};
@@ -17,6 +18,8 @@ pub struct Cli {
 pub enum Command {
     /// Flutter speed and frequency by the p-method, per aerodynamic model.
     Flutter(flutter::FlutterArgs),
+    /// Real-time factor of the simulator and time of the p-method on the standard cases.
+    Bench(bench::BenchArgs),
 }
 
 /// An error the CLI reports: a message and the exit status.
@@ -82,5 +85,6 @@ fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         None => Ok(()),
         Some(Command::Flutter(args)) => flutter::run(args),
+        Some(Command::Bench(args)) => bench::run(args),
     }
 }

@@ -1,0 +1,172 @@
+//! `flutterlab bench`: the simulator's real-time factor and the p-method's time on the standard
+//! cases (one thread). The criterion benches in `benches/` measure the same with statistics.
+
+use super::{CliError, load_profile};
+use crate::model::flutter::{PMethod, SpeedRange, VgTable};
+use crate::model::{AeroKind, AeroModel, ModelConfig, Profile};
+use crate::sim::RigSim;
+use crate::sim::integrator::Tolerances;
+use clap::Args;
+use serde::Serialize;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Parameter profile (TOML).
+    #[arg(long, default_value = "profiles/nata2.toml")]
+    pub profile: PathBuf,
+    /// Simulated seconds timed per time-domain case.
+    #[arg(long, default_value_t = 120.0)]
+    pub sim_seconds: f64,
+    /// Repetitions of the 300-speed p-method table (the best is reported).
+    #[arg(long, default_value_t = 20)]
+    pub repeats: usize,
+    /// Print one JSON document.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Serialize)]
+struct TimeDomainCase {
+    name: String,
+    speed_m_s: f64,
+    rtol: f64,
+    simulated_s: f64,
+    wall_s: f64,
+    real_time_factor: f64,
+    steps: u64,
+    rhs_evaluations: u64,
+    events: u64,
+    target_real_time_factor: f64,
+}
+
+#[derive(Debug, Serialize)]
+struct PMethodCase {
+    name: String,
+    speeds: usize,
+    best_ms: f64,
+    median_ms: f64,
+    target_ms: f64,
+}
+
+#[derive(Debug, Serialize)]
+struct BenchReport {
+    time_domain: Vec<TimeDomainCase>,
+    p_method: Vec<PMethodCase>,
+}
+
+fn time_domain(
+    profile: &Profile,
+    name: &str,
+    model: ModelConfig,
+    seconds: f64,
+    target: f64,
+) -> TimeDomainCase {
+    let tol = Tolerances::default();
+    let mut sim = RigSim::new(profile, model).with_tolerances(tol);
+    sim.set_speed(13.0);
+    sim.kick_plunge(0.005);
+    // Settle into the limit cycle before timing.
+    let mut sink = 0.0;
+    sim.run(30.0, |t| sink += t.h_m);
+    let before = sim.stats();
+    let start = Instant::now();
+    sim.run(seconds, |t| sink += t.h_m);
+    let wall = start.elapsed().as_secs_f64();
+    std::hint::black_box(sink);
+    let after = sim.stats();
+    TimeDomainCase {
+        name: name.to_string(),
+        speed_m_s: 13.0,
+        rtol: tol.rtol,
+        simulated_s: seconds,
+        wall_s: wall,
+        real_time_factor: seconds / wall,
+        steps: after.steps - before.steps,
+        rhs_evaluations: after.rhs_evals - before.rhs_evals,
+        events: after.events - before.events,
+        target_real_time_factor: target,
+    }
+}
+
+fn p_method(profile: &Profile, repeats: usize) -> Result<PMethodCase, CliError> {
+    let aero = AeroModel::new(AeroKind::Peters);
+    let range = SpeedRange::new(0.1, 30.0, (30.0 - 0.1) / 299.0)
+        .map_err(|e| CliError::failure(e.to_string()))?;
+    let mut pm = PMethod::new(profile, aero).map_err(|e| CliError::failure(e.to_string()))?;
+    let mut table = VgTable::default();
+    let mut times = Vec::with_capacity(repeats.max(1));
+    for _ in 0..repeats.max(1) {
+        let start = Instant::now();
+        let r = pm
+            .analyze_into(&range, &mut table)
+            .map_err(|e| CliError::failure(e.to_string()))?;
+        times.push(start.elapsed().as_secs_f64() * 1e3);
+        std::hint::black_box(r);
+    }
+    times.sort_by(f64::total_cmp);
+    Ok(PMethodCase {
+        name: "p-method, peters N=6".into(),
+        speeds: range.len(),
+        best_ms: times[0],
+        median_ms: times[times.len() / 2],
+        target_ms: 10.0,
+    })
+}
+
+pub fn run(args: BenchArgs) -> Result<(), CliError> {
+    if !(args.sim_seconds.is_finite() && args.sim_seconds > 0.0) {
+        return Err(CliError::usage(format!(
+            "--sim-seconds must be positive, got {}",
+            args.sim_seconds
+        )));
+    }
+    let profile = load_profile(&args.profile)?;
+    let cases = [
+        (
+            "section-6.2, cam, stick-slip Coulomb, LCO at 13 m/s",
+            ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62)),
+            15_000.0,
+        ),
+        (
+            "peters N=6, cam, stick-slip Coulomb, 13 m/s",
+            ModelConfig::nonlinear(AeroModel::new(AeroKind::Peters)),
+            4_000.0,
+        ),
+    ];
+    let time_domain: Vec<_> = cases
+        .into_iter()
+        .map(|(name, model, target)| time_domain(&profile, name, model, args.sim_seconds, target))
+        .collect();
+    let report = BenchReport {
+        time_domain,
+        p_method: vec![p_method(&profile, args.repeats)?],
+    };
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).expect("report serialises")
+        );
+    } else {
+        println!("time domain (rtol 1e-8, output at the profile's sample rate, one thread):");
+        for c in &report.time_domain {
+            println!(
+                "  {:<52} {:>9.0}x real time (target {:>6.0}x)  {} steps, {} rhs, {} events",
+                c.name,
+                c.real_time_factor,
+                c.target_real_time_factor,
+                c.steps,
+                c.rhs_evaluations,
+                c.events
+            );
+        }
+        for c in &report.p_method {
+            println!(
+                "  {:<52} {:>9.3} ms best, {:.3} ms median, {} speeds (target < {} ms)",
+                c.name, c.best_ms, c.median_ms, c.speeds, c.target_ms
+            );
+        }
+    }
+    Ok(())
+}
