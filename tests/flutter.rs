@@ -206,26 +206,31 @@ fn peters_modes_stay_continuous_through_crossings() {
     )
     .unwrap();
     let t = &a.table;
-    let (u0, l0) = (t.speeds[0], t.eigenvalue(0, 0));
+    // Numbered structural first (plunge-like 2.5 Hz, pitch-like 3.3 Hz), then the inflow pair.
+    assert_eq!(t.structural, 2);
+    assert_eq!(t.modes, [0, 1, 2]);
+    let (u0, l0) = (t.speeds[0], t.eigenvalue(0, 2));
+    let s0 = t.eigenvalue(0, 0);
     let s1 = t.eigenvalue(0, 1);
-    let s2 = t.eigenvalue(0, 2);
+    assert!(s0.im < s1.im && l0.im < s0.im);
     let mut crossed = false;
     for i in 0..t.speeds.len() {
-        let inflow = t.eigenvalue(i, 0);
+        let inflow = t.eigenvalue(i, 2);
         let scaled = l0 * (t.speeds[i] / u0);
+        let near = |z: Complex<f64>, w: Complex<f64>, tol: f64| (z - w).norm() < tol;
         assert!(
-            (inflow - scaled).norm() < 0.01 * scaled.norm(),
+            near(inflow, scaled, 0.01 * scaled.norm()),
             "inflow mode at {i}"
         );
         assert!(
-            (t.eigenvalue(i, 1) - s1).norm() < 0.1,
-            "structural mode 1 at {i}"
+            near(t.eigenvalue(i, 0), s0, 0.1),
+            "structural mode 0 at {i}"
         );
         assert!(
-            (t.eigenvalue(i, 2) - s2).norm() < 0.1,
-            "structural mode 2 at {i}"
+            near(t.eigenvalue(i, 1), s1, 0.1),
+            "structural mode 1 at {i}"
         );
-        crossed |= inflow.im > s2.im;
+        crossed |= inflow.im > s1.im;
     }
     assert!(crossed, "the inflow frequency passes both structural ones");
     // Over the whole range, no tracked eigenvalue jumps more than its neighbours' spacing.

@@ -119,6 +119,7 @@ fn table_json(a: &FlutterAnalysis) -> Value {
                 .map(|p| {
                     json!({
                         "mode": p.mode,
+                        "structural": p.mode < t.structural,
                         "frequency_hz": p.frequency_hz,
                         "real_part": p.real_part,
                         "real_over_omega_alpha": p.real_over_omega_alpha,
@@ -209,6 +210,13 @@ fn human(
                  (positive grows), zeta = -Re/|lambda|",
                 a.model.label()
             );
+            if t.structural > 0 {
+                let _ = writeln!(
+                    s,
+                    "modes 0..{}: structural (nearest the wind-off modes); higher: aerodynamic",
+                    t.structural - 1
+                );
+            }
             let mut head = format!("{:>10}", format!("U ({unit})"));
             for m in &t.modes {
                 let _ = write!(

@@ -173,15 +173,19 @@ pub struct ModePoint {
 /// Tracked eigenvalues over the speed grid: `eigenvalues[i * n_modes + m]` is mode `m` at
 /// speed `i`. All `n_modes` eigenvalues are tracked (conjugates and real aerodynamic lag roots
 /// included); `modes` lists the oscillatory ones (imaginary part positive at some speed),
-/// which the V-g / V-f table shows. Modes are numbered at the first speed: the oscillatory
-/// ones first by increasing frequency, then the real ones by decreasing real part, then the
-/// conjugates.
+/// which the V-g / V-f table shows. Modes are numbered at the first speed: first the
+/// `structural` modes, those nearest the wind-off (U = 0) structural eigenvalues, by
+/// increasing wind-off frequency; then the other oscillatory ones (aerodynamic, e.g. a
+/// Peters inflow pair) by increasing frequency; then the real ones by decreasing real part;
+/// then the conjugates in the order of their partners.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct VgTable {
     pub speeds: Vec<f64>,
     pub n_modes: usize,
     pub eigenvalues: Vec<Complex<f64>>,
     pub modes: Vec<usize>,
+    /// Modes `0..structural` are the structural ones.
+    pub structural: usize,
     pub omega_alpha: f64,
 }
 
@@ -229,6 +233,11 @@ const ZERO: Complex<f64> = Complex { re: 0.0, im: 0.0 };
 pub struct ModeTracker {
     n: usize,
     count: usize,
+    /// Reference eigenvalues (Im > 0) that number the first speed's modes, and how many.
+    reference: Eig,
+    n_reference: usize,
+    /// How many leading modes matched a reference at the first speed.
+    matched: usize,
     prev: [Eig; 2],
     speeds: [f64; 2],
 }
@@ -239,9 +248,34 @@ impl ModeTracker {
         ModeTracker {
             n,
             count: 0,
+            reference: [ZERO; MAX_DIM],
+            n_reference: 0,
+            matched: 0,
             prev: [[ZERO; MAX_DIM]; 2],
             speeds: [0.0; 2],
         }
+    }
+
+    /// Numbers the first speed's modes after `reference` (e.g. the wind-off structural
+    /// eigenvalues; those with Im > 0 are used): the oscillatory eigenvalues nearest to them
+    /// (optimal assignment) become modes `0..k` in the order of the reference frequencies,
+    /// before the other oscillatory ones.
+    pub fn with_reference(mut self, reference: &[Complex<f64>]) -> ModeTracker {
+        let mut k = 0;
+        for &z in reference {
+            if z.im > 0.0 && k < MAX_DIM {
+                self.reference[k] = z;
+                k += 1;
+            }
+        }
+        self.reference[..k].sort_by(canonical_order);
+        self.n_reference = k;
+        self
+    }
+
+    /// Number of leading modes matched to the reference at the first speed.
+    pub fn matched(&self) -> usize {
+        self.matched
     }
 
     /// Forgets the history.
@@ -274,8 +308,7 @@ impl ModeTracker {
     pub fn push(&mut self, speed: f64, eig: &[Complex<f64>], out: &mut [Complex<f64>]) {
         let n = self.n;
         if self.count == 0 {
-            out[..n].copy_from_slice(&eig[..n]);
-            out[..n].sort_by(canonical_order);
+            self.matched = first_order(&eig[..n], &self.reference[..self.n_reference], out);
         } else {
             let mut pred = [ZERO; MAX_DIM];
             self.predict(speed, &mut pred);
@@ -286,7 +319,7 @@ impl ModeTracker {
                 }
             }
             let mut assign = [0usize; MAX_DIM];
-            hungarian(&cost[..n * n], n, &mut assign);
+            hungarian(&cost[..n * n], n, n, &mut assign);
             for i in 0..n {
                 out[i] = eig[assign[i]];
             }
@@ -297,6 +330,74 @@ impl ModeTracker {
         self.speeds[1] = speed;
         self.count += 1;
     }
+}
+
+/// Orders the first speed's eigenvalues: those matching `reference` first (in its order),
+/// the other oscillatory ones by increasing frequency, the real ones by decreasing real part,
+/// then the conjugates of the oscillatory ones in the same order. Returns the number matched.
+fn first_order(
+    eig: &[Complex<f64>],
+    reference: &[Complex<f64>],
+    out: &mut [Complex<f64>],
+) -> usize {
+    let n = eig.len();
+    let mut sorted = [ZERO; MAX_DIM];
+    sorted[..n].copy_from_slice(eig);
+    sorted[..n].sort_by(canonical_order);
+    let upper = sorted[..n].iter().take_while(|z| z.im > 0.0).count();
+    let reals = sorted[upper..n].iter().take_while(|z| z.im == 0.0).count();
+    let k = reference.len().min(upper);
+    let mut taken = [false; MAX_DIM];
+    let mut next = 0;
+    if k > 0 {
+        let mut cost = [0.0; MAX_DIM * MAX_DIM];
+        for (i, r) in reference[..k].iter().enumerate() {
+            for j in 0..upper {
+                cost[i * upper + j] = (r - sorted[j]).norm();
+            }
+        }
+        let mut assign = [0usize; MAX_DIM];
+        hungarian(&cost[..k * upper], k, upper, &mut assign);
+        for &j in &assign[..k] {
+            out[next] = sorted[j];
+            taken[j] = true;
+            next += 1;
+        }
+    }
+    for j in 0..upper {
+        if !taken[j] {
+            out[next] = sorted[j];
+            next += 1;
+        }
+    }
+    out[next..next + reals].copy_from_slice(&sorted[upper..upper + reals]);
+    next += reals;
+    // Conjugates, in the order of their partners; any unpaired ones after.
+    let mut lower_taken = [false; MAX_DIM];
+    let lower = upper + reals;
+    for m in 0..upper {
+        let want = out[m].conj();
+        let mut best: Option<usize> = None;
+        for j in lower..n {
+            if !lower_taken[j]
+                && best.is_none_or(|b| (sorted[j] - want).norm() < (sorted[b] - want).norm())
+            {
+                best = Some(j);
+            }
+        }
+        if let Some(b) = best {
+            lower_taken[b] = true;
+            out[next] = sorted[b];
+            next += 1;
+        }
+    }
+    for j in lower..n {
+        if !lower_taken[j] {
+            out[next] = sorted[j];
+            next += 1;
+        }
+    }
+    k
 }
 
 /// Oscillatory (Im > 0) by increasing frequency, then real by decreasing real part, then
@@ -318,14 +419,16 @@ fn canonical_order(a: &Complex<f64>, b: &Complex<f64>) -> std::cmp::Ordering {
     })
 }
 
-/// Minimum-cost assignment (Hungarian method, O(n^3)): row `i` gets column `out[i]`.
-fn hungarian(cost: &[f64], n: usize, out: &mut [usize]) {
+/// Minimum-cost assignment (Hungarian method, O(rows^2 cols)) of `rows <= cols` rows to
+/// distinct columns; `cost` is row-major `rows x cols`; row `i` gets column `out[i]`.
+fn hungarian(cost: &[f64], rows: usize, cols: usize, out: &mut [usize]) {
     const K: usize = MAX_DIM + 1;
+    debug_assert!(rows <= cols && cols <= MAX_DIM);
     let mut u = [0.0f64; K];
     let mut v = [0.0f64; K];
     let mut p = [0usize; K]; // p[j]: row (1-based) assigned to column j
     let mut way = [0usize; K];
-    for i in 1..=n {
+    for i in 1..=rows {
         p[0] = i;
         let mut j0 = 0;
         let mut minv = [f64::INFINITY; K];
@@ -335,9 +438,9 @@ fn hungarian(cost: &[f64], n: usize, out: &mut [usize]) {
             let i0 = p[j0];
             let mut delta = f64::INFINITY;
             let mut j1 = 0;
-            for j in 1..=n {
+            for j in 1..=cols {
                 if !used[j] {
-                    let cur = cost[(i0 - 1) * n + (j - 1)] - u[i0] - v[j];
+                    let cur = cost[(i0 - 1) * cols + (j - 1)] - u[i0] - v[j];
                     if cur < minv[j] {
                         minv[j] = cur;
                         way[j] = j0;
@@ -348,7 +451,7 @@ fn hungarian(cost: &[f64], n: usize, out: &mut [usize]) {
                     }
                 }
             }
-            for j in 0..=n {
+            for j in 0..=cols {
                 if used[j] {
                     u[p[j]] += delta;
                     v[j] -= delta;
@@ -370,8 +473,10 @@ fn hungarian(cost: &[f64], n: usize, out: &mut [usize]) {
             }
         }
     }
-    for j in 1..=n {
-        out[p[j] - 1] = j - 1;
+    for j in 1..=cols {
+        if p[j] != 0 {
+            out[p[j] - 1] = j - 1;
+        }
     }
 }
 
@@ -387,6 +492,9 @@ pub struct PMethod {
     pub crossing_tol: f64,
     a: [f64; MAX_DIM * MAX_DIM],
     eig: Eig,
+    /// Eigenvalues at U = 0 (the structure alone; inflow roots at zero): they number the
+    /// structural modes.
+    wind_off: Eig,
 }
 
 impl PMethod {
@@ -397,7 +505,7 @@ impl PMethod {
         }
         let system = System::new(profile, ModelConfig::linear(aero));
         let n = system.dim();
-        Ok(PMethod {
+        let mut pm = PMethod {
             omega_alpha: system.omega_alpha(),
             semichord: system.semichord(),
             system,
@@ -406,7 +514,11 @@ impl PMethod {
             crossing_tol: DEFAULT_CROSSING_TOL,
             a: [0.0; MAX_DIM * MAX_DIM],
             eig: [ZERO; MAX_DIM],
-        })
+            wind_off: [ZERO; MAX_DIM],
+        };
+        pm.eigenvalues(0.0)?;
+        pm.wind_off = pm.eig;
+        Ok(pm)
     }
 
     /// State dimension (number of eigenvalues).
@@ -513,7 +625,7 @@ impl PMethod {
         table.eigenvalues.clear();
         table.eigenvalues.reserve(len * n);
         table.modes.clear();
-        let mut tracker = ModeTracker::new(n);
+        let mut tracker = ModeTracker::new(n).with_reference(&self.wind_off[..n]);
         let mut ordered = [ZERO; MAX_DIM];
         let mut oscillatory = [false; MAX_DIM];
         // First grid crossings: (mode, index of the speed after the crossing).
@@ -547,6 +659,7 @@ impl PMethod {
             }
         }
         table.modes.extend((0..n).filter(|&m| oscillatory[m]));
+        table.structural = tracker.matched();
         let flutter = match flutter_at {
             Some((m, i)) => {
                 let lo = (table.speeds[i - 1], table.eigenvalues[(i - 1) * n + m]);
@@ -628,11 +741,16 @@ mod tests {
         // Greedy would take (0,0)=1 then (1,1)=10: total 11; optimal is 2 + 3 = 5.
         let cost = [1.0, 2.0, 3.0, 10.0];
         let mut out = [0; 2];
-        hungarian(&cost, 2, &mut out);
+        hungarian(&cost, 2, 2, &mut out);
         assert_eq!(out, [1, 0]);
         let cost3 = [4.0, 1.0, 3.0, 2.0, 0.0, 5.0, 3.0, 2.0, 2.0];
         let mut out3 = [0; 3];
-        hungarian(&cost3, 3, &mut out3);
+        hungarian(&cost3, 3, 3, &mut out3);
+        // Rectangular: two rows, three columns.
+        let cost23 = [5.0, 1.0, 4.0, 1.0, 2.0, 9.0];
+        let mut out23 = [0; 2];
+        hungarian(&cost23, 2, 3, &mut out23);
+        assert_eq!(out23, [1, 0]);
         assert_eq!(out3, [1, 0, 2]);
     }
 
