@@ -271,6 +271,27 @@ fn divergence_is_reported_separately() {
 }
 
 #[test]
+fn range_starting_above_flutter_is_flagged() {
+    let p = Profile::nata2();
+    let a = analyze(
+        &p,
+        AeroModel::new(AeroKind::Peters),
+        &SpeedRange::new(15.0, 20.0, 0.5).unwrap(),
+    )
+    .unwrap();
+    assert!(a.flutter.is_none() && a.unstable_at_start);
+    let b = analyze(&p, AeroModel::new(AeroKind::Peters), &nata_range()).unwrap();
+    assert!(!b.unstable_at_start);
+    let bad = SpeedRange {
+        from: 1.0,
+        to: 2.0,
+        step: 0.0,
+    };
+    let e = analyze(&p, AeroModel::new(AeroKind::Peters), &bad).unwrap_err();
+    assert!(e.to_string().contains("STEP must be positive"), "{e}");
+}
+
+#[test]
 fn bad_lag_states_are_rejected() {
     let mut m = AeroModel::new(AeroKind::Peters);
     m.lag_states = 0;

@@ -148,6 +148,7 @@ fn result_json(a: &FlutterAnalysis, with_table: bool) -> Value {
         "frequency_ratio": num(f.map(|r| r.frequency_ratio)),
         "flutter_mode": f.map_or(Value::Null, |r| json!(r.mode)),
         "divergence_speed": num(a.divergence.map(|d| d.divergence_speed)),
+        "unstable_at_start": a.unstable_at_start,
     });
     if with_table {
         v["table"] = table_json(a);
@@ -201,6 +202,14 @@ fn human(
         s,
         "U_F flutter and U_div divergence speeds in {unit}; -: no crossing in the range"
     );
+    for a in results.iter().filter(|a| a.unstable_at_start) {
+        let _ = writeln!(
+            s,
+            "warning: {} is already unstable at {} {unit}; start the range lower",
+            a.model.label(),
+            range.from
+        );
+    }
     if table {
         for a in results {
             let t = &a.table;

@@ -85,14 +85,18 @@ impl SpeedRange {
         if step <= 0.0 {
             return bad(format!("STEP must be positive, got {step}"));
         }
-        let r = SpeedRange { from, to, step };
         let intervals = (to - from) / step;
         if intervals + 2.0 > MAX_SPEEDS as f64 {
             return bad(format!(
                 "{from}:{to}:{step} holds about {intervals:.0} speeds; at most {MAX_SPEEDS} allowed"
             ));
         }
-        Ok(r)
+        Ok(SpeedRange { from, to, step })
+    }
+
+    /// Re-checks a range built field by field.
+    pub fn validate(&self) -> Result<(), FlutterError> {
+        SpeedRange::new(self.from, self.to, self.step).map(|_| ())
     }
 
     /// Number of speeds in the grid.
@@ -223,6 +227,9 @@ pub struct FlutterAnalysis {
     pub table: VgTable,
     pub flutter: Option<FlutterResult>,
     pub divergence: Option<DivergenceResult>,
+    /// A mode is already unstable (oscillatory or real) at the first speed: the crossing, if
+    /// any, lies below the range, and is not reported as `flutter`/`divergence`.
+    pub unstable_at_start: bool,
 }
 
 type Eig = [Complex<f64>; MAX_DIM];
@@ -616,6 +623,7 @@ impl PMethod {
         range: &SpeedRange,
         table: &mut VgTable,
     ) -> Result<(Option<FlutterResult>, Option<DivergenceResult>), FlutterError> {
+        range.validate()?;
         let n = self.n;
         let len = range.len();
         table.n_modes = n;
@@ -695,7 +703,9 @@ impl PMethod {
     pub fn analyze(&mut self, range: &SpeedRange) -> Result<FlutterAnalysis, FlutterError> {
         let mut table = VgTable::default();
         let (flutter, divergence) = self.analyze_into(range, &mut table)?;
+        let unstable_at_start = (0..table.n_modes).any(|m| self.unstable(table.eigenvalue(0, m)));
         Ok(FlutterAnalysis {
+            unstable_at_start,
             model: self.model,
             range: *range,
             table,
