@@ -119,6 +119,7 @@ fn table_json(a: &FlutterAnalysis) -> Value {
                 .map(|p| {
                     json!({
                         "mode": p.mode,
+                        "structural": p.mode < t.structural,
                         "frequency_hz": p.frequency_hz,
                         "real_part": p.real_part,
                         "real_over_omega_alpha": p.real_over_omega_alpha,
@@ -147,6 +148,7 @@ fn result_json(a: &FlutterAnalysis, with_table: bool) -> Value {
         "frequency_ratio": num(f.map(|r| r.frequency_ratio)),
         "flutter_mode": f.map_or(Value::Null, |r| json!(r.mode)),
         "divergence_speed": num(a.divergence.map(|d| d.divergence_speed)),
+        "unstable_at_start": a.unstable_at_start,
     });
     if with_table {
         v["table"] = table_json(a);
@@ -200,6 +202,14 @@ fn human(
         s,
         "U_F flutter and U_div divergence speeds in {unit}; -: no crossing in the range"
     );
+    for a in results.iter().filter(|a| a.unstable_at_start) {
+        let _ = writeln!(
+            s,
+            "warning: {} is already unstable at {} {unit}; start the range lower",
+            a.model.label(),
+            range.from
+        );
+    }
     if table {
         for a in results {
             let t = &a.table;
@@ -209,6 +219,13 @@ fn human(
                  (positive grows), zeta = -Re/|lambda|",
                 a.model.label()
             );
+            if t.structural > 0 {
+                let _ = writeln!(
+                    s,
+                    "modes 0..{}: structural (nearest the wind-off modes); higher: aerodynamic",
+                    t.structural - 1
+                );
+            }
             let mut head = format!("{:>10}", format!("U ({unit})"));
             for m in &t.modes {
                 let _ = write!(
