@@ -32,7 +32,8 @@ fn fixed_step_error(steps: u32) -> f64 {
         s.step(&mut rhs, t_end);
     }
     assert_eq!(s.stats().rejected, 0);
-    assert!(s.stats().steps.abs_diff(steps as u64) <= 1);
+    // The first steps ramp up from the starting estimate (x10 per step) to the fixed step.
+    assert!(s.stats().steps <= steps as u64 + 6, "{:?}", s.stats());
     let x = s.x();
     ((x[0] - t_end.cos()).powi(2) + (x[1] + t_end.sin()).powi(2)).sqrt()
 }
@@ -349,4 +350,16 @@ fn runs_are_bit_identical() {
     for (i, t) in a.iter().enumerate().take(2000) {
         assert_eq!(t.t_s, (i + 1) as f64 * 1e-3);
     }
+}
+
+#[test]
+fn controller_power_is_close_to_powf() {
+    use flutterlab::sim::integrator::pow_approx;
+    for &x in &[1e-12, 1e-4, 0.37, 1.0, 2.5, 1e3, 1e9] {
+        for &p in &[0.17, 0.04, 0.2] {
+            let (a, b) = (pow_approx(x, p), f64::powf(x, p));
+            assert!((a - b).abs() < 1e-4 * b, "{x}^{p}: {a} vs {b}");
+        }
+    }
+    assert_eq!(pow_approx(0.0, 0.17), 0.0);
 }

@@ -15,6 +15,9 @@
 //!
 //! Everything is deterministic: the same inputs give bit-identical results.
 
+// Index loops over the stages read like the method's formulas.
+#![allow(clippy::needless_range_loop)]
+
 pub use crate::model::structure::MAX_DIM;
 
 /// The integrator's state vector (only the first `n` entries are used).
@@ -195,7 +198,7 @@ impl Dopri5 {
         self.rcont[0] = self.x;
         self.last_rejected = false;
         self.err_old = 1e-4;
-        if !(self.h > 0.0) {
+        if self.h.is_nan() || self.h <= 0.0 {
             self.h = self.initial_step(rhs);
         }
     }
@@ -286,6 +289,7 @@ impl Dopri5 {
     /// with smaller steps. Returns the accepted step size.
     pub fn step<R: Rhs>(&mut self, rhs: &mut R, t_stop: f64) -> f64 {
         let n = self.n;
+        assert!(n <= MAX_DIM);
         let mut k2 = [0.0; MAX_DIM];
         let mut k3 = [0.0; MAX_DIM];
         let mut k4 = [0.0; MAX_DIM];
@@ -343,10 +347,10 @@ impl Dopri5 {
             }
             let err = (err / n as f64).sqrt();
             let expo = 0.2 - BETA * 0.75;
-            let fac11 = err.powf(expo);
+            let fac11 = pow_approx(err, expo);
             if err <= 1.0 || h <= min_step {
                 // PI controller.
-                let mut fac = fac11 / self.err_old.powf(BETA) / SAFETY;
+                let mut fac = fac11 / pow_approx(self.err_old, BETA) / SAFETY;
                 fac = fac.clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
                 let mut h_new = h / fac;
                 if self.last_rejected {
@@ -439,6 +443,34 @@ impl Dopri5 {
     }
 }
 
+/// `x^p` for the step-size controller, good to about 1e-4 relative (a smooth, deterministic
+/// stand-in for `powf`, several times cheaper). Returns 0 for `x <= 1e-300`.
+#[inline]
+pub fn pow_approx(x: f64, p: f64) -> f64 {
+    if x.is_nan() || x <= 1e-300 {
+        return 0.0;
+    }
+    if !x.is_finite() {
+        return f64::INFINITY;
+    }
+    // log2(x) = e + log2(m), m in [1, 2); ln m = 2 atanh(s), s = (m - 1)/(m + 1) <= 1/3.
+    let bits = x.to_bits();
+    let e = ((bits >> 52) & 0x7ff) as i64 - 1023;
+    let m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | (1023u64 << 52));
+    let s = (m - 1.0) / (m + 1.0);
+    let s2 = s * s;
+    let ln_m = 2.0 * s * (1.0 + s2 * (1.0 / 3.0 + s2 * (1.0 / 5.0 + s2 * (1.0 / 7.0))));
+    let y = p * (e as f64 + ln_m * std::f64::consts::LOG2_E);
+    // 2^y = 2^k * e^(f ln 2), f in [0, 1).
+    let k = y.floor();
+    let f = (y - k) * std::f64::consts::LN_2;
+    let ef = 1.0
+        + f * (1.0
+            + f * (0.5 + f * (1.0 / 6.0 + f * (1.0 / 24.0 + f * (1.0 / 120.0 + f / 720.0)))));
+    let k = (k as i64).clamp(-1022, 1023);
+    ef * f64::from_bits(((k + 1023) as u64) << 52)
+}
+
 /// Illinois (modified regula falsi) root bracketing of a scalar function on `[a, b]` where
 /// `fa` is nonzero and `fb` has the other sign or is zero. Returns `(t_before, t_after)`:
 /// `f(t_before)` has the sign of `fa`, `f(t_after)` does not, and they are within `t_tol`
@@ -460,7 +492,7 @@ pub fn locate_root<F: FnMut(f64) -> f64>(
         let mut c = b - fb * (b - a) / (fb - fa);
         // Keep strictly inside, and bisect when regula falsi stalls against an end.
         let span = b - a;
-        if !(c > a + 0.01 * t_tol && c < b - 0.01 * t_tol) || !c.is_finite() {
+        if !(c > a + 0.01 * t_tol && c < b - 0.01 * t_tol && c.is_finite()) {
             c = a + 0.5 * span;
         }
         let fc = f(c);
