@@ -1,0 +1,435 @@
+//! Streaming LCO analysis on synthetic signals with the NATA II encoder quantisation
+//! (5 um, 2 pi/65536 rad per count) and noise added.
+
+use flutterlab::analysis::{LcoAnalyzer, LcoReport, Outcome, ResponseState, analyse_tail};
+use flutterlab::model::Profile;
+use flutterlab::sim::NoiseGen;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::f64::consts::TAU;
+
+// Allocation counter for the current thread (tests run on several threads).
+struct Counting;
+thread_local! {
+    static ALLOCS: Cell<u64> = const { Cell::new(0) };
+}
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCS.with(|c| c.set(c.get() + 1));
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations() -> u64 {
+    ALLOCS.with(|c| c.get())
+}
+
+const FS: f64 = 1000.0;
+
+/// Quantises to encoder counts after adding Gaussian noise of `noise_counts` counts.
+struct Encoder {
+    q: f64,
+    noise_counts: f64,
+    rng: NoiseGen,
+}
+
+impl Encoder {
+    fn new(q: f64, noise_counts: f64, seed: u64) -> Encoder {
+        Encoder {
+            q,
+            noise_counts,
+            rng: NoiseGen::new(seed),
+        }
+    }
+    fn read(&mut self, x: f64) -> f64 {
+        let n = self.rng.gauss(self.noise_counts);
+        (x / self.q + n).round() * self.q
+    }
+}
+
+fn nata2() -> Profile {
+    Profile::nata2()
+}
+
+/// Feeds `f(t) -> (h, alpha)` through quantising, noisy encoders from `t0` for `dur` seconds,
+/// calling `each` with the report every 100 ms.
+fn run(
+    an: &mut LcoAnalyzer,
+    t0: f64,
+    dur: f64,
+    noise_counts: f64,
+    f: impl Fn(f64) -> (f64, f64),
+    mut each: impl FnMut(&LcoReport),
+) -> LcoReport {
+    let p = nata2();
+    let mut eh = Encoder::new(p.sensors.plunge_encoder_m_per_count, noise_counts, 11);
+    let mut ea = Encoder::new(p.sensors.pitch_encoder_rad_per_count, noise_counts, 12);
+    let n = (dur * FS).round() as usize;
+    for i in 0..=n {
+        let t = t0 + i as f64 / FS;
+        let (h, a) = f(t);
+        an.push(t, eh.read(h), ea.read(a));
+        if i % 100 == 0 {
+            each(&an.report());
+        }
+    }
+    an.report()
+}
+
+fn close(a: f64, b: f64, rel: f64) -> bool {
+    (a - b).abs() <= rel * b.abs()
+}
+
+#[test]
+fn steady_sine_is_an_lco_with_exact_amplitude_and_frequency() {
+    let p = nata2();
+    let mut an = LcoAnalyzer::new(&p, FS);
+    let (ah, aa, f) = (0.008, 0.05, 2.8);
+    let r = run(
+        &mut an,
+        0.0,
+        10.0,
+        1.0,
+        |t| (ah * (TAU * f * t).sin(), aa * (TAU * f * t + 0.5).sin()),
+        |_| {},
+    );
+    assert_eq!(r.state, ResponseState::Lco, "{r:#?}");
+    assert_eq!(r.outcome, Outcome::Lco);
+    assert!(
+        close(r.plunge_amplitude_m, ah, 0.02),
+        "{}",
+        r.plunge_amplitude_m
+    );
+    assert!(
+        close(r.pitch_amplitude_rad, aa, 0.02),
+        "{}",
+        r.pitch_amplitude_rad
+    );
+    let fr = r.frequency_hz.expect("frequency");
+    assert!(close(fr, f, 0.01), "{fr}");
+    assert!(close(r.pitch.frequency_hz.unwrap(), f, 0.01));
+    let z = r.damping_ratio.expect("damping");
+    assert!(z.abs() < 0.003, "steady oscillation has no damping: {z}");
+    let settle = r.settle_time_s.expect("settle time");
+    assert!(
+        settle < 1.5,
+        "a sine is steady from the start, settled at {settle}"
+    );
+    assert!(r.plunge.change_per_cycle.unwrap().abs() < 0.01);
+    assert_eq!(r.over_limit_at_s, None);
+}
+
+#[test]
+fn exponential_decay_recovers_damping_and_ends_at_rest() {
+    let p = nata2();
+    let mut an = LcoAnalyzer::new(&p, FS);
+    let (zeta, f): (f64, f64) = (0.04, 2.6);
+    let wn = TAU * f;
+    let wd = wn * (1.0 - zeta * zeta).sqrt();
+    let sig = |t: f64| {
+        let env = (-zeta * wn * t).exp();
+        (0.010 * env * (wd * t).cos(), 0.02 * env * (wd * t).cos())
+    };
+    let mut states = Vec::new();
+    let r = run(&mut an, 0.0, 3.0, 1.0, sig, |r| states.push(r.state));
+    assert_eq!(r.state, ResponseState::Decaying, "{r:#?}");
+    assert_eq!(r.outcome, Outcome::Undecided);
+    let z = r.damping_ratio.expect("damping ratio");
+    assert!(close(z, zeta, 0.10), "zeta {z} vs {zeta}");
+    assert!(close(r.frequency_hz.unwrap(), wd / TAU, 0.02));
+    // shrinking by exp(-2 pi zeta / sqrt(1 - zeta^2)) = 22 % per cycle
+    let c = r.plunge.change_per_cycle.unwrap();
+    assert!(
+        close(
+            c,
+            (-TAU * zeta / (1.0 - zeta * zeta).sqrt()).exp() - 1.0,
+            0.1
+        ),
+        "{c}"
+    );
+
+    // keep going: the decay sinks below the quantisation and noise band
+    let r = run(&mut an, 3.001, 17.0, 1.0, sig, |r| states.push(r.state));
+    assert_eq!(r.state, ResponseState::AtRest, "{r:#?}");
+    assert_eq!(r.outcome, Outcome::Decayed);
+    let settle = r.settle_time_s.unwrap();
+    // 10 mm * exp(-zeta wn t) reaches the 15 um hysteresis floor at t = 10 s
+    assert!((6.0..12.0).contains(&settle), "settled at {settle}");
+    assert!(r.plunge_amplitude_m < 3e-5);
+    // the damping estimate stays the one from well-resolved cycles
+    assert!(close(r.damping_ratio.unwrap(), zeta, 0.10));
+    // at rest only before the release moves the encoders, and once the decay has died out
+    let decaying = states
+        .iter()
+        .position(|s| *s == ResponseState::Decaying)
+        .unwrap();
+    let rest = states
+        .iter()
+        .rposition(|s| *s != ResponseState::AtRest)
+        .unwrap()
+        + 1;
+    assert!(decaying <= 1, "{states:?}");
+    assert!(
+        states[decaying..rest]
+            .iter()
+            .all(|s| *s == ResponseState::Decaying),
+        "{states:?}"
+    );
+    assert!(rest as f64 * 0.1 > settle, "{states:?}");
+}
+
+/// Position of an oscillator with Coulomb friction (`x'' + w^2 x = -(F/m) sign(x')`), released
+/// at rest from `x0`: half cycles of cosines about `-+F/k`, stuck once within `F/k` of zero.
+fn coulomb(x0: f64, fk: f64, w: f64, t: f64) -> f64 {
+    let half = std::f64::consts::PI / w;
+    let mut x = x0;
+    let mut t0 = 0.0;
+    loop {
+        if x.abs() <= fk {
+            return x;
+        }
+        let c = fk * x.signum();
+        if t < t0 + half {
+            return c + (x - c) * (w * (t - t0)).cos();
+        }
+        x = 2.0 * c - x;
+        t0 += half;
+    }
+}
+
+#[test]
+fn linear_coulomb_decay_is_decayed_and_gives_the_friction() {
+    let p = nata2();
+    let k_h = p.stiffness.k_h_n_m;
+    let f_d = p.damping.coulomb_f_d_n;
+    let fk = f_d / k_h; // 0.757 mm
+    let w = (k_h / p.inertia.m_h_kg).sqrt(); // 2.55 Hz
+    let mut an = LcoAnalyzer::new(&p, FS);
+    let mut drops = Vec::new();
+    let mut states = Vec::new();
+    let r = run(
+        &mut an,
+        0.0,
+        4.0,
+        0.5,
+        |t| (coulomb(0.010, fk, w, t), 0.0),
+        |r| {
+            states.push(r.state);
+            if r.state == ResponseState::Decaying
+                && let Some(d) = r.plunge.drop_per_cycle
+            {
+                drops.push(d);
+            }
+        },
+    );
+    // extrema 2 F_d/k_h apart: 10 mm, -8.49, 6.97, -5.46, 3.94, -2.43, 0.91, then 0.60 (within
+    // F_d/k_h = 0.757 mm of zero: stuck) after 7 half cycles
+    let stuck_at = 7.0 * std::f64::consts::PI / w;
+    assert_eq!(r.state, ResponseState::AtRest, "{r:#?}");
+    assert_eq!(r.outcome, Outcome::Decayed);
+    let settle = r.settle_time_s.unwrap();
+    assert!(
+        (settle - stuck_at).abs() < 0.03,
+        "{settle} vs {stuck_at}: {r:#?}"
+    );
+    assert!(states.contains(&ResponseState::Decaying));
+    assert!(!states.contains(&ResponseState::Lco), "{states:?}");
+    // PHYSICS.md: the drop between peaks one cycle apart is dy = 4 F_d / k_h, F_d = k_h dy / 4
+    let dy = drops[drops.len() / 2];
+    let f_est = k_h * dy / 4.0;
+    assert!(close(f_est, f_d, 0.05), "F_d {f_est} from dy {dy}");
+    assert!(close(r.plunge.mean, 0.000_60, 0.05), "{}", r.plunge.mean);
+}
+
+#[test]
+fn growth_through_the_limit_is_over_limit_and_diverged() {
+    let p = nata2();
+    let mut an = LcoAnalyzer::new(&p, FS);
+    let (sigma, f) = (0.6, 2.9);
+    let sig = |t: f64| {
+        let env = 0.001 * (sigma * t).exp();
+        (env * (TAU * f * t).sin(), 5.0 * env * (TAU * f * t).cos())
+    };
+    let mut states = Vec::new();
+    let mut damping = None;
+    let mut crossing = None;
+    let n = (8.0 * FS) as usize;
+    for i in 0..n {
+        let t = i as f64 / FS;
+        if crossing.is_none() && sig(t).0.abs() > p.limits.plunge_alarm_m {
+            crossing = Some(t);
+        }
+    }
+    let r = run(&mut an, 0.0, 8.0, 1.0, sig, |r| {
+        states.push(r.state);
+        if r.state == ResponseState::Growing {
+            damping = r.damping_ratio;
+        }
+    });
+    assert!(states.contains(&ResponseState::Growing), "{states:?}");
+    assert!(states.contains(&ResponseState::OverLimit), "{states:?}");
+    assert_eq!(r.outcome, Outcome::Diverged);
+    let t_over = r.over_limit_at_s.unwrap();
+    assert_eq!(r.settle_time_s, Some(t_over));
+    // plunge crosses 40 mm (pitch stays below 0.35 rad here at that time? no: it leads)
+    let t_pitch = (0..n)
+        .map(|i| i as f64 / FS)
+        .find(|&t| sig(t).1.abs() > p.limits.pitch_alarm_rad)
+        .unwrap();
+    let expect = crossing.unwrap().min(t_pitch);
+    assert!((t_over - expect).abs() < 0.02, "{t_over} vs {expect}");
+    // negative damping: zeta = -sigma/omega for slow growth
+    let z = damping.expect("damping while growing");
+    assert!(close(z, -sigma / (TAU * f), 0.1), "{z}");
+}
+
+#[test]
+fn still_or_noisy_rig_is_at_rest_and_decayed() {
+    let p = nata2();
+    let mut an = LcoAnalyzer::new(&p, FS);
+    let r = run(&mut an, 0.0, 3.0, 2.0, |_| (0.0012, -0.01), |_| {});
+    assert_eq!(r.state, ResponseState::AtRest, "{r:#?}");
+    assert_eq!(r.outcome, Outcome::Decayed);
+    assert_eq!(r.settle_time_s, Some(0.0));
+    assert!(r.plunge_amplitude_m < 5.0 * p.sensors.plunge_encoder_m_per_count);
+    assert!(close(r.plunge.mean, 0.0012, 0.01));
+    // the noise estimate sees the two counts of noise
+    let q = p.sensors.plunge_encoder_m_per_count;
+    assert!(
+        close(r.plunge.noise_sigma, 2.0 * q, 0.25),
+        "{}",
+        r.plunge.noise_sigma
+    );
+}
+
+#[test]
+fn reset_starts_a_new_run() {
+    let p = nata2();
+    let mut an = LcoAnalyzer::new(&p, FS);
+    let r = run(
+        &mut an,
+        0.0,
+        6.0,
+        0.0,
+        |t| (0.05 * (TAU * 2.0 * t).sin(), 0.0),
+        |_| {},
+    );
+    assert_eq!(r.outcome, Outcome::Diverged);
+    an.reset();
+    let r = an.report();
+    assert_eq!(r.outcome, Outcome::Undecided);
+    assert_eq!(r.state, ResponseState::AtRest);
+    assert_eq!(r.plunge.extrema, 0);
+    let r = run(
+        &mut an,
+        10.0,
+        6.0,
+        0.0,
+        |t| (0.004 * (TAU * 2.0 * t).sin(), 0.0),
+        |_| {},
+    );
+    assert_eq!(r.outcome, Outcome::Lco, "{r:#?}");
+    assert!(r.settle_time_s.unwrap() >= 10.0);
+    assert!(close(r.plunge_amplitude_m, 0.004, 0.02));
+}
+
+#[test]
+fn bad_samples_are_skipped() {
+    let p = nata2();
+    let mut an = LcoAnalyzer::new(&p, FS);
+    an.push(0.0, 0.0, 0.0);
+    an.push(0.001, f64::NAN, 0.0);
+    an.push(0.001, 0.0, 0.0);
+    an.push(0.0005, 0.0, 0.0);
+    an.push(0.002, 0.0, f64::INFINITY);
+    assert_eq!(an.skipped(), 3);
+    assert_eq!(an.report().t_s, 0.001);
+}
+
+#[test]
+fn push_does_not_allocate() {
+    let p = nata2();
+    let mut an = LcoAnalyzer::new(&p, FS);
+    let mut enc = Encoder::new(p.sensors.plunge_encoder_m_per_count, 1.0, 3);
+    let before = allocations();
+    for i in 0..20_000 {
+        let t = i as f64 / FS;
+        let x = 0.01 * (TAU * 2.7 * t).sin() * (1.0 + 0.1 * t).recip();
+        an.push(t, enc.read(x), 0.1 * x);
+        let r = an.report();
+        std::hint::black_box(r);
+    }
+    an.reset();
+    assert_eq!(allocations(), before);
+}
+
+#[test]
+fn report_serialises() {
+    let p = nata2();
+    let mut an = LcoAnalyzer::new(&p, FS);
+    let r = run(
+        &mut an,
+        0.0,
+        4.0,
+        1.0,
+        |t| (0.006 * (TAU * 2.5 * t).sin(), 0.0),
+        |_| {},
+    );
+    let json = serde_json::to_value(r).unwrap();
+    assert_eq!(json["state"], "lco");
+    assert_eq!(json["outcome"], "lco");
+    assert!(json["plunge_amplitude_m"].is_f64());
+    assert!(json["frequency_hz"].is_f64());
+    let back: LcoReport = serde_json::from_value(json).unwrap();
+    assert_eq!(back, r);
+}
+
+#[test]
+fn tail_statistics_of_a_decaying_then_steady_history() {
+    let n = 20_000;
+    let times: Vec<f64> = (0..n).map(|i| i as f64 / FS).collect();
+    // a transient that dies out within 10 s, then a steady 2.7 Hz oscillation about an offset
+    let h: Vec<f64> = times
+        .iter()
+        .map(|&t| 0.001 + 0.006 * (TAU * 2.7 * t).sin() + 0.02 * (-t).exp())
+        .collect();
+    let a: Vec<f64> = times
+        .iter()
+        .map(|&t| 0.03 * (TAU * 2.7 * t).cos())
+        .collect();
+    let s = analyse_tail(&times, &h, &a, 5.0);
+    assert!((s.from_s - 14.999).abs() < 1.5e-3, "{}", s.from_s);
+    assert_eq!(s.to_s, 19.999);
+    assert_eq!(s.samples, 5001);
+    assert!(close(s.plunge_amplitude_m, 0.006, 0.002));
+    assert!(close(s.plunge_mid_m, 0.001, 0.01));
+    assert!(close(s.pitch_amplitude_rad, 0.03, 0.002));
+    assert!(
+        close(s.frequency_hz.unwrap(), 2.7, 0.005),
+        "{:?}",
+        s.frequency_hz
+    );
+    // the whole history: the transient's first peak sets the amplitude
+    let all = analyse_tail(&times, &h, &a, f64::INFINITY);
+    assert_eq!(all.samples, n);
+    assert!(all.plunge_amplitude_m > 0.01);
+    // a still signal has no frequency
+    let flat = vec![0.002; n];
+    let s = analyse_tail(&times, &flat, &flat, 5.0);
+    assert_eq!(s.plunge_amplitude_m, 0.0);
+    assert_eq!(s.frequency_hz, None);
+    // empty history
+    let e = analyse_tail(&[], &[], &[], 5.0);
+    assert_eq!(e.samples, 0);
+}
+
+#[test]
+#[should_panic(expected = "differ in length")]
+fn tail_rejects_mismatched_lengths() {
+    analyse_tail(&[0.0, 1.0], &[0.0], &[0.0, 1.0], 1.0);
+}
