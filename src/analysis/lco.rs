@@ -51,7 +51,7 @@ pub const HYSTERESIS_SIGMAS: f64 = 10.0;
 /// Hysteresis as a fraction of the latest half-cycle amplitude.
 pub const HYSTERESIS_FRACTION: f64 = 0.1;
 /// Damping is estimated only from half-cycle amplitudes above this many hysteresis floors.
-pub const RELIABLE_FLOORS: f64 = 10.0;
+pub const RELIABLE_FLOORS: f64 = 5.0;
 
 /// Live state of the response, for the console.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -70,6 +70,19 @@ pub enum ResponseState {
 }
 
 impl ResponseState {
+    /// Machine name, as in JSON and CSV (`at-rest`, `decaying`, `lco`, `growing`,
+    /// `over-limit`).
+    pub fn key(self) -> &'static str {
+        match self {
+            ResponseState::AtRest => "at-rest",
+            ResponseState::Decaying => "decaying",
+            ResponseState::Lco => "lco",
+            ResponseState::Growing => "growing",
+            ResponseState::OverLimit => "over-limit",
+        }
+    }
+
+    /// Display name for the console.
     pub fn name(self) -> &'static str {
         match self {
             ResponseState::AtRest => "at rest",
@@ -96,6 +109,7 @@ pub enum Outcome {
 }
 
 impl Outcome {
+    /// Machine name, as in JSON (`decayed`, `lco`, `diverged`, `undecided`).
     pub fn name(self) -> &'static str {
         match self {
             Outcome::Decayed => "decayed",

@@ -3,6 +3,7 @@
 
 pub mod bench;
 pub mod flutter;
+pub mod simulate;
 
 use clap::{Parser, Subcommand};
 
@@ -20,6 +21,8 @@ pub enum Command {
     Flutter(flutter::FlutterArgs),
     /// Real-time factor of the simulator and time of the p-method on the standard cases.
     Bench(bench::BenchArgs),
+    /// One time-domain run from a displaced start: outcome, LCO amplitude and frequency.
+    Simulate(simulate::SimulateArgs),
 }
 
 /// An error the CLI reports: a message and the exit status.
@@ -86,5 +89,6 @@ fn run(cli: Cli) -> Result<(), CliError> {
         None => Ok(()),
         Some(Command::Flutter(args)) => flutter::run(args),
         Some(Command::Bench(args)) => bench::run(args),
+        Some(Command::Simulate(args)) => simulate::run(args),
     }
 }

@@ -1,0 +1,476 @@
+//! `flutterlab simulate`: one time-domain run of the simulated rig from a displaced start, with
+//! the sensor model and the streaming LCO analysis, as the console would see it.
+//!
+//! The live analysis runs on the sensor readings (quantised encoders), exactly as on the rig;
+//! the tail figures (`plunge_amplitude_m`, `pitch_amplitude_rad`, `frequency_hz`) come from
+//! the exact simulated motion over the last `--tail` seconds. Like the rig's safety stop, a
+//! run ends one second after a safety limit (`profile.limits`) is crossed.
+
+use super::{CliError, load_profile};
+use crate::analysis::{LcoAnalyzer, LcoReport, Outcome, analyse_tail};
+use crate::model::aero::MAX_LAG_STATES;
+use crate::model::{AeroKind, AeroModel, ModelConfig, PitchStiffness, PlungeDamping, Profile};
+use crate::sim::{Channel, RigSim, Sample, SensorModel, Truth};
+use clap::Args;
+use serde_json::{Value, json};
+use std::collections::VecDeque;
+use std::fmt::Write as _;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The profile used without `--profile`.
+pub const DEFAULT_PROFILE: &str = "profiles/nata2.toml";
+/// Longest run accepted, s (ten hours of simulated time).
+pub const MAX_DURATION_S: f64 = 36_000.0;
+/// Time the run goes on after a safety limit is crossed, s.
+pub const STOP_AFTER_LIMIT_S: f64 = 1.0;
+
+/// One time-domain run from a displaced start: outcome, LCO amplitude and frequency.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// Parameter profile (TOML) [default: profiles/nata2.toml, or the built-in copy of it
+    /// when that file is not there].
+    #[arg(long, value_name = "PATH")]
+    pub profile: Option<PathBuf>,
+    /// Aerodynamic model: quasi-static, quasi-steady, unsteady, peters, section-6.2.
+    #[arg(long, value_name = "M", default_value = "section-6.2")]
+    pub model: String,
+    /// Peters inflow states N (1 to 12), for the peters model.
+    #[arg(long, value_name = "N", default_value_t = crate::model::aero::DEFAULT_LAG_STATES)]
+    pub lag_states: usize,
+    /// Tunnel speed, m/s (profile units for nondimensional profiles).
+    #[arg(long, value_name = "U", allow_negative_numbers = true)]
+    pub speed: f64,
+    /// Initial plunge displacement, m (down positive), released at rest.
+    #[arg(
+        long,
+        value_name = "M",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    pub h0: f64,
+    /// Initial pitch angle, rad (nose up positive), released at rest.
+    #[arg(
+        long,
+        value_name = "RAD",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    pub alpha0: f64,
+    /// Simulated time, s.
+    #[arg(
+        long,
+        value_name = "S",
+        default_value_t = 30.0,
+        allow_negative_numbers = true
+    )]
+    pub duration: f64,
+    /// Pitch stiffness: linear or cam.
+    #[arg(long, value_name = "LAW", default_value = "cam")]
+    pub stiffness: String,
+    /// Plunge damping: viscous or coulomb.
+    #[arg(long, value_name = "LAW", default_value = "coulomb")]
+    pub damping: String,
+    /// Length of the tail the amplitudes and frequency are taken over, s.
+    #[arg(
+        long,
+        value_name = "S",
+        default_value_t = 5.0,
+        allow_negative_numbers = true
+    )]
+    pub tail: f64,
+    /// Noise seed of the sensor model (default: the profile's `sensors.noise_seed`).
+    #[arg(long, value_name = "SEED")]
+    pub seed: Option<u64>,
+    /// Write the whole time history (truth, sensor values and counts, live state) as CSV.
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+    /// Print one JSON document instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The checked options of one run.
+#[derive(Debug, Clone, Copy)]
+struct Plan {
+    model: ModelConfig,
+    speed: f64,
+    h0: f64,
+    alpha0: f64,
+    duration: f64,
+    tail: f64,
+}
+
+fn finite(name: &str, v: f64, unit: &str) -> Result<f64, CliError> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(CliError::usage(format!(
+            "{name}: must be a finite number ({unit}), got {v}"
+        )))
+    }
+}
+
+fn plan(args: &SimulateArgs) -> Result<Plan, CliError> {
+    let kind: AeroKind = args
+        .model
+        .parse()
+        .map_err(|e| CliError::usage(format!("--model: {e}")))?;
+    if !(1..=MAX_LAG_STATES).contains(&args.lag_states) {
+        return Err(CliError::usage(format!(
+            "--lag-states: N = {} is out of range; use 1 to {MAX_LAG_STATES}",
+            args.lag_states
+        )));
+    }
+    let stiffness: PitchStiffness = args
+        .stiffness
+        .parse()
+        .map_err(|e| CliError::usage(format!("--stiffness: {e}")))?;
+    let damping: PlungeDamping = args
+        .damping
+        .parse()
+        .map_err(|e| CliError::usage(format!("--damping: {e}")))?;
+    let speed = finite("--speed", args.speed, "m/s")?;
+    if speed < 0.0 {
+        return Err(CliError::usage(format!(
+            "--speed: a tunnel speed cannot be negative, got {speed} m/s"
+        )));
+    }
+    let h0 = finite("--h0", args.h0, "m")?;
+    let alpha0 = finite("--alpha0", args.alpha0, "rad")?;
+    let duration = finite("--duration", args.duration, "s")?;
+    if duration <= 0.0 {
+        return Err(CliError::usage(format!(
+            "--duration: must be positive, got {duration} s"
+        )));
+    }
+    if duration > MAX_DURATION_S {
+        return Err(CliError::usage(format!(
+            "--duration: {duration} s is longer than the {MAX_DURATION_S} s a run may last"
+        )));
+    }
+    let tail = finite("--tail", args.tail, "s")?;
+    if tail <= 0.0 {
+        return Err(CliError::usage(format!(
+            "--tail: must be positive, got {tail} s"
+        )));
+    }
+    if tail > duration {
+        return Err(CliError::usage(format!(
+            "--tail: {tail} s is longer than the run (--duration {duration} s)"
+        )));
+    }
+    let mut aero = AeroModel::new(kind);
+    aero.lag_states = args.lag_states;
+    Ok(Plan {
+        model: ModelConfig {
+            aero,
+            stiffness,
+            damping,
+        },
+        speed,
+        h0,
+        alpha0,
+        duration,
+        tail,
+    })
+}
+
+/// The CSV header: time, the truth, every channel's value and counts, the live state.
+pub fn csv_header() -> String {
+    let mut cols: Vec<String> = [
+        "t_s",
+        "h_m",
+        "hd_m_s",
+        "alpha_rad",
+        "ad_rad_s",
+        "hdd_m_s2",
+        "add_rad_s2",
+        "fy_n",
+        "tz_nm",
+        "speed_m_s",
+        "gust_rad",
+        "hand_force_n",
+        "hand_moment_nm",
+        "plunge_locked",
+        "pitch_locked",
+        "sticking",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    for ch in Channel::ALL {
+        cols.push(format!("{}_value", ch.name()));
+    }
+    for ch in Channel::ALL {
+        cols.push(format!("{}_counts", ch.name()));
+    }
+    cols.push("state".to_string());
+    cols.join(",")
+}
+
+fn csv_row(w: &mut impl Write, tr: &Truth, s: &Sample, state: &str) -> std::io::Result<()> {
+    let b = |v: bool| if v { 1 } else { 0 };
+    write!(
+        w,
+        "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+        tr.t_s,
+        tr.h_m,
+        tr.hd_m_s,
+        tr.alpha_rad,
+        tr.ad_rad_s,
+        tr.hdd_m_s2,
+        tr.add_rad_s2,
+        tr.fy_n,
+        tr.tz_nm,
+        tr.speed_m_s,
+        tr.gust_rad,
+        tr.hand_force_n,
+        tr.hand_moment_nm,
+        b(tr.plunge_locked),
+        b(tr.pitch_locked),
+        b(tr.sticking)
+    )?;
+    for v in s.values {
+        write!(w, ",{v}")?;
+    }
+    for c in s.counts {
+        write!(w, ",{c}")?;
+    }
+    writeln!(w, ",{state}")
+}
+
+/// What a run produced.
+struct RunResult {
+    samples: usize,
+    simulated_s: f64,
+    stopped_early: bool,
+    report: LcoReport,
+    tail: crate::analysis::TailStats,
+    wall_s: f64,
+    stats: crate::sim::Stats,
+}
+
+fn csv_error(path: &Path, e: std::io::Error) -> CliError {
+    CliError::failure(format!(
+        "{}: cannot write the CSV file: {e}",
+        path.display()
+    ))
+}
+
+fn simulate(
+    profile: &Profile,
+    plan: &Plan,
+    seed: Option<u64>,
+    csv: Option<&Path>,
+) -> Result<RunResult, CliError> {
+    let mut out = match csv {
+        Some(path) => {
+            let f = File::create(path).map_err(|e| {
+                CliError::usage(format!(
+                    "--csv: {}: cannot create the file: {e}",
+                    path.display()
+                ))
+            })?;
+            let mut w = BufWriter::new(f);
+            writeln!(w, "{}", csv_header()).map_err(|e| csv_error(path, e))?;
+            Some((w, path))
+        }
+        None => None,
+    };
+    let start = Instant::now();
+    let mut rig = RigSim::new(profile, plan.model);
+    rig.set_speed(plan.speed);
+    rig.set_state(plan.h0, 0.0, plan.alpha0, 0.0);
+    let mut sensors = SensorModel::new(profile);
+    if let Some(s) = seed {
+        sensors = sensors.with_seed(s);
+    }
+    let rate = profile.rig.sample_rate_hz;
+    let mut analyzer = LcoAnalyzer::new(profile, rate);
+    let n = (plan.duration * rate).round() as usize;
+    let keep = (plan.tail * rate).ceil() as usize + 1;
+    let mut tail_t = VecDeque::with_capacity(keep + 1);
+    let mut tail_h = VecDeque::with_capacity(keep + 1);
+    let mut tail_a = VecDeque::with_capacity(keep + 1);
+    let mut samples = 0usize;
+    let mut stopped_early = false;
+    let mut truth = rig.truth();
+    for k in 0..=n {
+        if k > 0 {
+            truth = rig.advance();
+        }
+        let s = sensors.measure(&truth);
+        analyzer.push(s.t_s, s.get(Channel::Plunge), s.get(Channel::Pitch));
+        if let Some((w, path)) = out.as_mut() {
+            let state = analyzer.state();
+            csv_row(w, &truth, &s, state.key()).map_err(|e| csv_error(path, e))?;
+        }
+        if tail_t.len() == keep {
+            tail_t.pop_front();
+            tail_h.pop_front();
+            tail_a.pop_front();
+        }
+        tail_t.push_back(truth.t_s);
+        tail_h.push_back(truth.h_m);
+        tail_a.push_back(truth.alpha_rad);
+        samples += 1;
+        if let Some(t_over) = analyzer.report().over_limit_at_s
+            && truth.t_s - t_over >= STOP_AFTER_LIMIT_S
+            && k < n
+        {
+            stopped_early = true;
+            break;
+        }
+    }
+    if let Some((mut w, path)) = out {
+        w.flush().map_err(|e| csv_error(path, e))?;
+    }
+    let tail = analyse_tail(
+        tail_t.make_contiguous(),
+        tail_h.make_contiguous(),
+        tail_a.make_contiguous(),
+        plan.tail,
+    );
+    Ok(RunResult {
+        samples,
+        simulated_s: truth.t_s,
+        stopped_early,
+        report: analyzer.report(),
+        tail,
+        wall_s: start.elapsed().as_secs_f64(),
+        stats: rig.stats(),
+    })
+}
+
+/// Writes to stdout; a closed pipe (e.g. `| head`) is not an error.
+fn emit(text: &str) -> Result<(), CliError> {
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(CliError::failure(format!("cannot write to stdout: {e}")))
+        }
+        _ => Ok(()),
+    }
+}
+
+fn opt(v: Option<f64>) -> Value {
+    v.map_or(Value::Null, |x| json!(x))
+}
+
+/// Runs `flutterlab simulate`.
+pub fn run(args: SimulateArgs) -> Result<(), CliError> {
+    let plan = plan(&args)?;
+    let (profile, profile_name) = match &args.profile {
+        Some(p) => (load_profile(p)?, p.display().to_string()),
+        None => {
+            let default = Path::new(DEFAULT_PROFILE);
+            if default.exists() {
+                (load_profile(default)?, DEFAULT_PROFILE.to_string())
+            } else {
+                (Profile::nata2(), format!("{DEFAULT_PROFILE} (built in)"))
+            }
+        }
+    };
+    let r = simulate(&profile, &plan, args.seed, args.csv.as_deref())?;
+    // a decayed run's tail is still: its frequency is the one of the decay
+    let frequency = if r.report.outcome == Outcome::Decayed {
+        r.report.frequency_hz
+    } else {
+        r.tail.frequency_hz.or(r.report.frequency_hz)
+    };
+    let outcome = r.report.outcome;
+    if args.json {
+        let v = json!({
+            "profile": profile_name,
+            "model": plan.model.aero.label(),
+            "lag_states": plan.model.aero.states(),
+            "stiffness": plan.model.stiffness.name(),
+            "damping": plan.model.damping.name(),
+            "speed_m_s": plan.speed,
+            "h0_m": plan.h0,
+            "alpha0_rad": plan.alpha0,
+            "duration_s": plan.duration,
+            "tail_s": plan.tail,
+            "sample_rate_hz": profile.rig.sample_rate_hz,
+            "samples": r.samples,
+            "simulated_s": r.simulated_s,
+            "stopped_early": r.stopped_early,
+            "outcome": outcome.name(),
+            "settle_time_s": opt(r.report.settle_time_s),
+            "plunge_amplitude_m": r.tail.plunge_amplitude_m,
+            "pitch_amplitude_rad": r.tail.pitch_amplitude_rad,
+            "plunge_mid_m": r.tail.plunge_mid_m,
+            "pitch_mid_rad": r.tail.pitch_mid_rad,
+            "frequency_hz": opt(frequency),
+            "damping_ratio": opt(r.report.damping_ratio),
+            "final_state": r.report.state,
+            "over_limit_at_s": opt(r.report.over_limit_at_s),
+            "analysis": r.report,
+            "csv": args.csv.as_ref().map(|p| p.display().to_string()),
+            "wall_s": r.wall_s,
+            "integrator": {
+                "steps": r.stats.steps,
+                "rejected": r.stats.rejected,
+                "rhs_evals": r.stats.rhs_evals,
+                "events": r.stats.events,
+            },
+        });
+        emit(&format!(
+            "{}\n",
+            serde_json::to_string_pretty(&v).expect("JSON serialises")
+        ))?;
+    } else {
+        let mut text = String::new();
+        let mm = |m: f64| m * 1e3;
+        let deg = |r: f64| r.to_degrees();
+        let _ = writeln!(
+            text,
+            "{} | {} stiffness, {} damping | U = {} m/s | h0 = {} mm, alpha0 = {:.3} deg",
+            plan.model.aero.label(),
+            plan.model.stiffness,
+            plan.model.damping,
+            plan.speed,
+            mm(plan.h0),
+            deg(plan.alpha0)
+        );
+        let settle = r
+            .report
+            .settle_time_s
+            .map_or("-".to_string(), |t| format!("{t:.2} s"));
+        let _ = writeln!(text, "outcome: {} (settled at {settle})", outcome.name());
+        if r.stopped_early {
+            let _ = writeln!(
+                text,
+                "safety limit crossed at {:.2} s: run stopped at {:.2} s",
+                r.report.over_limit_at_s.unwrap_or(r.simulated_s),
+                r.simulated_s
+            );
+        }
+        let _ = writeln!(
+            text,
+            "last {} s: plunge {:.3} mm, pitch {:.3} deg (half peak-to-peak), frequency {}",
+            plan.tail,
+            mm(r.tail.plunge_amplitude_m),
+            deg(r.tail.pitch_amplitude_rad),
+            frequency.map_or("-".to_string(), |f| format!("{f:.3} Hz"))
+        );
+        if let Some(z) = r.report.damping_ratio
+            && outcome != Outcome::Lco
+        {
+            let _ = writeln!(text, "damping ratio (latest cycles): {z:.4}");
+        }
+        let _ = writeln!(
+            text,
+            "{} samples, {:.1} s simulated in {:.2} s",
+            r.samples, r.simulated_s, r.wall_s
+        );
+        if let Some(p) = &args.csv {
+            let _ = writeln!(text, "time history: {}", p.display());
+        }
+        emit(&text)?;
+    }
+    Ok(())
+}
