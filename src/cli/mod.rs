@@ -1,6 +1,8 @@
 //! Command-line interface (clap). Each subcommand lives in its own file with its `Args` and
 //! `run`; `--json` prints one JSON document on stdout. Bad arguments exit with status 2.
 
+pub mod record;
+
 use clap::{Parser, Subcommand};
 
 /// flutterlab: console for nonlinear aeroelastic wind-tunnel testing (NATA II rig).
@@ -12,7 +14,12 @@ pub struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// Summary of a recording: channels, messages per topic, duration, markers.
+    Info(record::InfoArgs),
+    /// Make a cut recording (writer killed, disk full) whole again.
+    Recover(record::RecoverArgs),
+}
 
 /// An error the CLI reports: a message and the exit status.
 #[derive(Debug)]
@@ -76,5 +83,7 @@ pub fn main() -> i32 {
 fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         None => Ok(()),
+        Some(Command::Info(args)) => record::run_info(args),
+        Some(Command::Recover(args)) => record::run_recover(args),
     }
 }

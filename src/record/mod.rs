@@ -1,1 +1,231 @@
-//! record layer
+//! Recording: MCAP files of everything the console sees, the reader used by `info`, replay and
+//! tests, and the recovery of recordings whose writer was killed.
+//!
+//! # File layout
+//!
+//! One MCAP file per recording (`logs/flutterlab-YYYYmmdd-HHMMSS.mcap`, see
+//! [`default_log_path`]). Every message is JSON (message encoding `json`) and every topic has
+//! a JSON Schema (schema encoding `jsonschema`, draft-07), so Foxglove and the standard MCAP
+//! tools read the files as they are:
+//!
+//! | topic | one message per | body |
+//! | --- | --- | --- |
+//! | `/samples` | sample | `{"t_s", "counts": [8 x i32], "values": [8 x f64]}`, channels in [`Channel::ALL`] order |
+//! | `/events` | console event | `{"t_s", "kind", ...}`: an [`Event`] |
+//! | `/profile` | recording (once, first) | name, source, the profile's TOML text and JSON form, calibration, time zero |
+//! | `/analysis` | analysis report (about once a second) | `{"t_s", "report": {...}}` |
+//!
+//! Values are written with Rust's shortest round-trip representation, so samples read back
+//! bit-exact.
+//!
+//! # Time base
+//!
+//! Each message's `log_time` and `publish_time` are nanoseconds since the Unix epoch:
+//! `time_zero_unix_ns + round(t_s * 1e9)`, where `t_s` is the sample time (seconds since the
+//! start of acquisition, [`Sample::t_s`]) and `time_zero_unix_ns` is the wall-clock time of
+//! sample time zero: the wall clock when the first message is written, minus that message's
+//! sample time. `time_zero_unix_ns` is stored in the `/profile` message, and every message
+//! also carries its exact sample time in its `t_s` field. Readers use `t_s`.
+//!
+//! # Durability
+//!
+//! Chunks are zstd-compressed and closed whenever the open chunk spans one second of sample
+//! time (or one second of wall-clock time has passed since it opened), and on
+//! [`Recorder::finish`]. Each chunk reaches the operating system whole when it closes, so a
+//! killed process loses at most the last second; [`recover`] rebuilds a whole file from what
+//! is left, and [`Recording::open_partial`] reads it as it is.
+//!
+//! [`Channel::ALL`]: crate::sim::Channel::ALL
+//! [`Sample::t_s`]: crate::sim::Sample::t_s
+
+mod reader;
+mod schema;
+mod writer;
+
+pub use reader::{
+    AnalysisRecord, ChannelInfo, Marker, ProfileRecord, Recording, RecordingInfo, RecoverReport,
+    Samples, TopicInfo, Truncation, recover,
+};
+pub use schema::{ANALYSIS_TOPIC, EVENTS_TOPIC, PROFILE_TOPIC, SAMPLES_TOPIC};
+pub use writer::{RecordOptions, Recorder};
+
+use crate::model::ModelConfig;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// An error while recording, reading or recovering; every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// The file could not be created, opened, read or written (e.g. the disk is full).
+    #[error("{path}: {what}: {source}")]
+    Io {
+        path: PathBuf,
+        what: &'static str,
+        source: std::io::Error,
+    },
+    /// The MCAP writer failed (usually an I/O error underneath).
+    #[error("{path}: writing the recording failed: {}", mcap_message(source))]
+    Write {
+        path: PathBuf,
+        source: mcap::McapError,
+    },
+    /// A write after an earlier write error: the recording has stopped.
+    #[error(
+        "{path}: the recording stopped after an earlier write error; what was written up to \
+         the last closed chunk stays readable (`flutterlab recover`)"
+    )]
+    Stopped { path: PathBuf },
+    /// Something the caller asked to record cannot be recorded (e.g. a non-finite value).
+    #[error("{path}: cannot record {what}")]
+    Invalid { path: PathBuf, what: String },
+    /// The file is not a readable flutterlab recording at the given place.
+    #[error("{path}: {place}: {message}")]
+    BadData {
+        path: PathBuf,
+        place: String,
+        message: String,
+    },
+    /// The file ends early: no summary and footer, perhaps cut in the middle of a chunk.
+    #[error(
+        "{path}: the recording is incomplete ({truncation}); read it with \
+         `Recording::open_partial` or repair it with `flutterlab recover {path}`"
+    )]
+    Incomplete {
+        path: PathBuf,
+        truncation: Truncation,
+    },
+}
+
+/// An mcap error with the I/O error underneath it (e.g. "No space left on device").
+fn mcap_message(e: &mcap::McapError) -> String {
+    match e {
+        mcap::McapError::Io(io) => io.to_string(),
+        other => other.to_string(),
+    }
+}
+
+impl RecordError {
+    /// The file the error is about.
+    pub fn path(&self) -> &Path {
+        match self {
+            RecordError::Io { path, .. }
+            | RecordError::Write { path, .. }
+            | RecordError::Stopped { path }
+            | RecordError::Invalid { path, .. }
+            | RecordError::BadData { path, .. }
+            | RecordError::Incomplete { path, .. } => path,
+        }
+    }
+}
+
+/// A rig axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Axis {
+    Plunge,
+    Pitch,
+}
+
+/// A console event, recorded on `/events` with its sample time.
+///
+/// JSON form: `{"t_s": 12.5, "kind": "marker", "note": "LCO onset"}` (the `kind` is the
+/// variant's name in snake case; the fields follow).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Event {
+    /// Tunnel speed set point changed, m/s.
+    SpeedSet { u_m_s: f64 },
+    /// The wing was displaced and released: `size` in m (plunge) or rad (pitch).
+    Kick { axis: Axis, size: f64 },
+    /// An axis lock engaged or released.
+    Lock { axis: Axis, locked: bool },
+    /// An operator's marker with its note.
+    Marker { note: String },
+    /// An alarm raised by the console (limits, link, recorder).
+    Alarm { message: String },
+    /// The simulated model changed.
+    ModelChanged { model: ModelConfig },
+    /// Samples were lost (rig link gap, overrun).
+    Gap { lost_samples: u64, reason: String },
+    /// A free-text note about the recording.
+    Note { text: String },
+    /// The rig link was lost.
+    LinkLost { reason: String },
+    /// The rig link came back.
+    Reconnected,
+    /// Gust vane angle set, rad.
+    Gust { gust_rad: f64 },
+    /// Any other operator command, as the console shows it.
+    Command { text: String },
+}
+
+/// An [`Event`] with its sample time, as stored on `/events`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TimedEvent {
+    /// Sample time of the event, s.
+    pub t_s: f64,
+    #[serde(flatten)]
+    pub event: Event,
+}
+
+/// `dir/flutterlab-YYYYmmdd-HHMMSS.mcap` for the current UTC time (the caller passes e.g.
+/// `logs`; the directory is not created here).
+pub fn default_log_path(dir: &Path) -> PathBuf {
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    dir.join(log_file_name(now))
+}
+
+/// `flutterlab-YYYYmmdd-HHMMSS.mcap` for a time in seconds since the Unix epoch (UTC).
+pub fn log_file_name(unix_s: u64) -> String {
+    let days = (unix_s / 86_400) as i64;
+    let secs = unix_s % 86_400;
+    let (y, m, d) = civil_from_days(days);
+    format!(
+        "flutterlab-{y:04}{m:02}{d:02}-{:02}{:02}{:02}.mcap",
+        secs / 3600,
+        (secs / 60) % 60,
+        secs % 60
+    )
+}
+
+/// Gregorian date of a day count since 1970-01-01 (H. Hinnant's algorithm).
+fn civil_from_days(z: i64) -> (i64, u32, u32) {
+    let z = z + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let y = yoe + era * 400;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
+    (if m <= 2 { y + 1 } else { y }, m, d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_file_names_follow_the_utc_calendar() {
+        assert_eq!(log_file_name(0), "flutterlab-19700101-000000.mcap");
+        // 2026-12-13 01:30:00 UTC
+        assert_eq!(
+            log_file_name(1_797_125_400),
+            "flutterlab-20261213-013000.mcap"
+        );
+        // 2024-02-29 23:59:59 UTC (leap day)
+        assert_eq!(
+            log_file_name(1_709_251_199),
+            "flutterlab-20240229-235959.mcap"
+        );
+        let p = default_log_path(Path::new("logs"));
+        assert!(p.starts_with("logs"));
+        let name = p.file_name().unwrap().to_str().unwrap();
+        assert!(name.starts_with("flutterlab-20") && name.ends_with(".mcap"));
+        assert_eq!(name.len(), "flutterlab-20261213-013000.mcap".len());
+    }
+}

@@ -1,0 +1,83 @@
+//! Recorder throughput (samples/s) and file size (a 60 s recording at 1 kHz, extrapolated to
+//! an hour); reader throughput.
+
+#[path = "../tests/record_support/mod.rs"]
+mod record_support;
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use flutterlab::model::Profile;
+use flutterlab::record::{Event, RecordOptions, Recorder, Recording};
+use flutterlab::sim::Sample;
+use record_support::Synth;
+use std::hint::black_box;
+use std::path::Path;
+
+/// Records `samples` (with a report per second and a few events) into memory.
+fn record(samples: &[Sample], profile: &Profile) -> Vec<u8> {
+    let mut rec = Recorder::new(
+        Vec::with_capacity(8 << 20),
+        Path::new("bench.mcap"),
+        profile,
+        "bench",
+        RecordOptions::default(),
+    )
+    .unwrap();
+    rec.write_event(0.0, &Event::SpeedSet { u_m_s: 11.0 })
+        .unwrap();
+    for (i, s) in samples.iter().enumerate() {
+        rec.write_sample(s).unwrap();
+        if i % 1000 == 999 {
+            let report = serde_json::json!({ "state": "lco", "plunge_amplitude_m": 0.012,
+                "pitch_amplitude_rad": 0.09, "frequency_hz": 2.5, "damping_ratio": null });
+            rec.write_analysis(s.t_s, &report).unwrap();
+        }
+        if i % 10_000 == 5000 {
+            rec.write_event(
+                s.t_s,
+                &Event::Marker {
+                    note: format!("marker {i}"),
+                },
+            )
+            .unwrap();
+        }
+    }
+    rec.finish_into().unwrap()
+}
+
+fn bench(c: &mut Criterion) {
+    let profile = Profile::nata2();
+    let samples = Synth::new(&profile).take(60_000);
+
+    // File size: 60 s at 1 kHz, extrapolated to an hour.
+    let bytes = record(&samples, &profile);
+    let per_hour = bytes.len() as f64 * 60.0;
+    println!(
+        "size: 60 s at 1 kHz = {} bytes ({:.1} bytes/sample); one hour = {:.1} MB (target < 150 MB)",
+        bytes.len(),
+        bytes.len() as f64 / samples.len() as f64,
+        per_hour / 1e6
+    );
+    let dir = std::env::temp_dir().join(format!("flutterlab-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("bench.mcap");
+    std::fs::write(&path, &bytes).unwrap();
+
+    let mut g = c.benchmark_group("record");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(samples.len() as u64));
+    g.bench_function("write 60k samples (1 kHz, 60 s)", |b| {
+        b.iter(|| black_box(record(black_box(&samples), &profile).len()))
+    });
+    g.bench_function("read 60k samples", |b| {
+        b.iter(|| {
+            let rec = Recording::open(&path).unwrap();
+            let sum: f64 = rec.samples().map(|s| s.unwrap().values[0]).sum();
+            black_box(sum)
+        })
+    });
+    g.finish();
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

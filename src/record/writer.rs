@@ -1,0 +1,467 @@
+//! The recorder: writes samples, events, the profile and analysis reports to an MCAP file.
+
+use super::schema::{self, AnalysisOut, ProfileBody, SampleOut};
+use super::{Event, RecordError, TimedEvent};
+use crate::model::Profile;
+use crate::sim::{Calibration, Sample};
+use mcap::records::MessageHeader;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{self, BufWriter, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+/// Recorder settings beyond the file, the profile and the source.
+#[derive(Debug, Clone)]
+pub struct RecordOptions {
+    /// Close the open chunk once it spans this much sample time (or wall-clock time), s.
+    pub chunk_period_s: f64,
+    /// zstd level (1 fast .. 19 small; 0 is zstd's default, 3).
+    pub zstd_level: u32,
+    /// Calibration stored in `/profile` (default: the profile's, [`Calibration::from_profile`]).
+    pub calibration: Option<Calibration>,
+    /// The profile's TOML text as loaded (with its comments); default: the profile serialised.
+    pub profile_toml: Option<String>,
+    /// Fixed wall-clock time of sample time zero, ns since the Unix epoch (default: taken from
+    /// the clock when the first message is written). For reproducible files.
+    pub time_zero_unix_ns: Option<u64>,
+}
+
+impl Default for RecordOptions {
+    fn default() -> Self {
+        RecordOptions {
+            chunk_period_s: 1.0,
+            zstd_level: 3,
+            calibration: None,
+            profile_toml: None,
+            time_zero_unix_ns: None,
+        }
+    }
+}
+
+/// A `Write` with the stream position `mcap` asks for (it never seeks with
+/// `disable_seeking`), counting the bytes that reached the inner writer.
+struct Sink<W: Write> {
+    inner: W,
+    written: Arc<AtomicU64>,
+}
+
+impl<W: Write> Write for Sink<W> {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.written.fetch_add(n as u64, Ordering::Relaxed);
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+impl<W: Write> Seek for Sink<W> {
+    fn seek(&mut self, pos: SeekFrom) -> io::Result<u64> {
+        match pos {
+            SeekFrom::Current(0) => Ok(self.written.load(Ordering::Relaxed)),
+            _ => Err(io::Error::new(
+                io::ErrorKind::Unsupported,
+                "the recorder writes sequentially and cannot seek",
+            )),
+        }
+    }
+}
+
+#[derive(Clone, Copy)]
+struct Ids {
+    samples: u16,
+    events: u16,
+    profile: u16,
+    analysis: u16,
+}
+
+/// Writes one recording. Create it, write samples/events/analysis in sample-time order, then
+/// [`finish`](Recorder::finish) it. Any write error (disk full...) is returned and stops the
+/// recording: later writes return [`RecordError::Stopped`], and the file stays readable up to
+/// its last closed chunk. Dropping a recorder without `finish` still closes the file properly
+/// (errors ignored).
+pub struct Recorder<W: Write = BufWriter<File>> {
+    mcap: mcap::Writer<Sink<W>>,
+    path: PathBuf,
+    written: Arc<AtomicU64>,
+    ids: Ids,
+    sequence: u32,
+    buf: Vec<u8>,
+    options: RecordOptions,
+    /// The `/profile` message body, written just before the first other message.
+    pending_profile: Option<ProfileBody>,
+    time_zero_ns: Option<i128>,
+    chunk_first_t: Option<f64>,
+    chunk_opened: Instant,
+    samples: u64,
+    first_t: Option<f64>,
+    last_t: f64,
+    failed: bool,
+}
+
+impl Recorder<BufWriter<File>> {
+    /// Creates the file (and its parent directory) and starts a recording of `profile`;
+    /// `source` says where the samples come from (e.g. `sim`, `rig /dev/ttyUSB0`).
+    pub fn create(path: &Path, profile: &Profile, source: &str) -> Result<Recorder, RecordError> {
+        Self::create_with(path, profile, source, RecordOptions::default())
+    }
+
+    /// [`create`](Recorder::create) with options.
+    pub fn create_with(
+        path: &Path,
+        profile: &Profile,
+        source: &str,
+        options: RecordOptions,
+    ) -> Result<Recorder, RecordError> {
+        let io_err = |what, source| RecordError::Io {
+            path: path.to_path_buf(),
+            what,
+            source,
+        };
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|e| io_err("cannot create the directory", e))?;
+        }
+        let file = File::create(path).map_err(|e| io_err("cannot create the recording", e))?;
+        Recorder::new(
+            BufWriter::with_capacity(256 * 1024, file),
+            path,
+            profile,
+            source,
+            options,
+        )
+    }
+}
+
+impl<W: Write> Recorder<W> {
+    /// Starts a recording on any writer; `path` only names it in errors and reports.
+    pub fn new(
+        out: W,
+        path: &Path,
+        profile: &Profile,
+        source: &str,
+        options: RecordOptions,
+    ) -> Result<Recorder<W>, RecordError> {
+        if !(options.chunk_period_s > 0.0 && options.chunk_period_s.is_finite()) {
+            return Err(RecordError::Invalid {
+                path: path.to_path_buf(),
+                what: format!(
+                    "with a chunk period of {} s (must be positive)",
+                    options.chunk_period_s
+                ),
+            });
+        }
+        let written = Arc::new(AtomicU64::new(0));
+        let sink = Sink {
+            inner: out,
+            written: written.clone(),
+        };
+        let wr = |source| RecordError::Write {
+            path: path.to_path_buf(),
+            source,
+        };
+        let mut mcap = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_level(options.zstd_level)
+            .compression_threads(0)
+            // Chunks are built in memory and written whole when they close: a killed writer
+            // leaves whole chunks and at most one cut one at the end.
+            .disable_seeking(true)
+            // Closed by time (`chunk_period_s`); the size limit only guards memory.
+            .chunk_size(Some(64 * 1024 * 1024))
+            // Per-message indexes would cost 16 uncompressed bytes a sample (58 MB an hour at
+            // 1 kHz); readers find messages through the chunk indexes.
+            .emit_message_indexes(false)
+            .library(format!("flutterlab {}", env!("CARGO_PKG_VERSION")))
+            .create(sink)
+            .map_err(wr)?;
+        let mut schema_id = |name: &str, doc: serde_json::Value| {
+            let data = serde_json::to_vec_pretty(&doc).expect("schema serialises");
+            mcap.add_schema(name, "jsonschema", &data)
+        };
+        let s_samples = schema_id(schema::SAMPLE_SCHEMA, schema::sample_schema()).map_err(wr)?;
+        let s_events = schema_id(schema::EVENT_SCHEMA, schema::event_schema()).map_err(wr)?;
+        let s_profile = schema_id(schema::PROFILE_SCHEMA, schema::profile_schema()).map_err(wr)?;
+        let s_analysis =
+            schema_id(schema::ANALYSIS_SCHEMA, schema::analysis_schema()).map_err(wr)?;
+        let no_meta = BTreeMap::new();
+        let mut sample_meta = BTreeMap::new();
+        for (i, ch) in crate::sim::Channel::ALL.iter().enumerate() {
+            sample_meta.insert(
+                format!("channel.{i}"),
+                format!("{} [{}]", ch.name(), ch.unit()),
+            );
+        }
+        let ids = Ids {
+            profile: mcap
+                .add_channel(s_profile, schema::PROFILE_TOPIC, "json", &no_meta)
+                .map_err(wr)?,
+            samples: mcap
+                .add_channel(s_samples, schema::SAMPLES_TOPIC, "json", &sample_meta)
+                .map_err(wr)?,
+            events: mcap
+                .add_channel(s_events, schema::EVENTS_TOPIC, "json", &no_meta)
+                .map_err(wr)?,
+            analysis: mcap
+                .add_channel(s_analysis, schema::ANALYSIS_TOPIC, "json", &no_meta)
+                .map_err(wr)?,
+        };
+        let calibration = options
+            .calibration
+            .unwrap_or_else(|| Calibration::from_profile(profile));
+        let pending_profile = Some(ProfileBody {
+            t_s: 0.0,
+            name: profile.name.clone(),
+            source: source.to_string(),
+            flutterlab_version: env!("CARGO_PKG_VERSION").to_string(),
+            time_zero_unix_ns: 0,
+            sample_rate_hz: profile.rig.sample_rate_hz,
+            channels: schema::channel_names(),
+            calibration,
+            toml: options
+                .profile_toml
+                .clone()
+                .unwrap_or_else(|| profile.to_toml_string()),
+            profile: serde_json::to_value(profile).expect("profile serialises"),
+        });
+        Ok(Recorder {
+            mcap,
+            path: path.to_path_buf(),
+            written,
+            ids,
+            sequence: 0,
+            buf: Vec::with_capacity(512),
+            time_zero_ns: options.time_zero_unix_ns.map(i128::from),
+            options,
+            pending_profile,
+            chunk_first_t: None,
+            chunk_opened: Instant::now(),
+            samples: 0,
+            first_t: None,
+            last_t: 0.0,
+            failed: false,
+        })
+    }
+
+    /// Records one sample (all channels, counts and values).
+    pub fn write_sample(&mut self, s: &Sample) -> Result<(), RecordError> {
+        self.check_time(s.t_s, "a sample")?;
+        if let Some(i) = s.values.iter().position(|v| !v.is_finite()) {
+            return Err(self.invalid(format!(
+                "the sample at t = {} s: {} value {} is not finite",
+                s.t_s,
+                crate::sim::Channel::ALL[i].name(),
+                s.values[i]
+            )));
+        }
+        self.buf.clear();
+        serde_json::to_writer(
+            &mut self.buf,
+            &SampleOut {
+                t_s: s.t_s,
+                counts: &s.counts,
+                values: &s.values,
+            },
+        )
+        .expect("a sample serialises");
+        self.put(self.ids.samples, s.t_s)?;
+        self.samples += 1;
+        Ok(())
+    }
+
+    /// Records a console event at sample time `t_s`.
+    pub fn write_event(&mut self, t_s: f64, e: &Event) -> Result<(), RecordError> {
+        self.check_time(t_s, "an event")?;
+        self.buf.clear();
+        serde_json::to_writer(
+            &mut self.buf,
+            &TimedEvent {
+                t_s,
+                event: e.clone(),
+            },
+        )
+        .map_err(|err| self.invalid(format!("the event {e:?}: {err}")))?;
+        self.put(self.ids.events, t_s)
+    }
+
+    /// Records an analysis report at sample time `t_s` (any serialisable report).
+    pub fn write_analysis<T: Serialize>(
+        &mut self,
+        t_s: f64,
+        report: &T,
+    ) -> Result<(), RecordError> {
+        self.check_time(t_s, "an analysis report")?;
+        self.buf.clear();
+        serde_json::to_writer(&mut self.buf, &AnalysisOut { t_s, report })
+            .map_err(|err| self.invalid(format!("the analysis report at t = {t_s} s: {err}")))?;
+        self.put(self.ids.analysis, t_s)
+    }
+
+    /// Closes the open chunk and hands it to the operating system now.
+    pub fn flush(&mut self) -> Result<(), RecordError> {
+        self.live()?;
+        let r = self.mcap.flush();
+        self.chunk_first_t = None;
+        self.chunk_opened = Instant::now();
+        r.map_err(|e| self.fail(e))
+    }
+
+    /// Bytes handed to the output so far (whole chunks; the open chunk is in memory).
+    pub fn bytes_written(&self) -> u64 {
+        self.written.load(Ordering::Relaxed)
+    }
+
+    /// Sample time spanned by the samples written so far, s.
+    pub fn duration_s(&self) -> f64 {
+        self.first_t.map_or(0.0, |f| self.last_t - f)
+    }
+
+    /// Samples written so far.
+    pub fn samples_written(&self) -> u64 {
+        self.samples
+    }
+
+    /// Messages written so far, all topics.
+    pub fn messages_written(&self) -> u64 {
+        u64::from(self.sequence)
+    }
+
+    /// The file being written.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Whether an earlier write failed (the recording has stopped).
+    pub fn has_failed(&self) -> bool {
+        self.failed
+    }
+
+    /// Closes the last chunk and writes the summary and footer.
+    pub fn finish(self) -> Result<(), RecordError> {
+        self.finish_into().map(|_| ())
+    }
+
+    /// [`finish`](Recorder::finish), handing back the output writer.
+    pub fn finish_into(mut self) -> Result<W, RecordError> {
+        self.live()?;
+        if self.pending_profile.is_some() {
+            let t = self.first_t.unwrap_or(0.0);
+            self.write_profile(t)?;
+        }
+        if let Err(e) = self.mcap.finish() {
+            return Err(self.fail(e));
+        }
+        let path = self.path.clone();
+        let mut inner = self.mcap.into_inner().inner;
+        inner.flush().map_err(|source| RecordError::Io {
+            path,
+            what: "cannot flush the recording",
+            source,
+        })?;
+        Ok(inner)
+    }
+
+    fn live(&self) -> Result<(), RecordError> {
+        if self.failed {
+            Err(RecordError::Stopped {
+                path: self.path.clone(),
+            })
+        } else {
+            Ok(())
+        }
+    }
+
+    fn invalid(&self, what: String) -> RecordError {
+        RecordError::Invalid {
+            path: self.path.clone(),
+            what,
+        }
+    }
+
+    fn fail(&mut self, e: mcap::McapError) -> RecordError {
+        self.failed = true;
+        RecordError::Write {
+            path: self.path.clone(),
+            source: e,
+        }
+    }
+
+    fn check_time(&self, t_s: f64, what: &str) -> Result<(), RecordError> {
+        self.live()?;
+        if !t_s.is_finite() {
+            return Err(self.invalid(format!("{what} at a non-finite time ({t_s} s)")));
+        }
+        Ok(())
+    }
+
+    fn log_time(&mut self, t_s: f64) -> u64 {
+        let zero = *self.time_zero_ns.get_or_insert_with(|| {
+            let now = SystemTime::now()
+                .duration_since(UNIX_EPOCH)
+                .unwrap_or(Duration::ZERO)
+                .as_nanos() as i128;
+            now - (t_s * 1e9).round() as i128
+        });
+        (zero + (t_s * 1e9).round() as i128).clamp(0, u64::MAX as i128) as u64
+    }
+
+    fn write_profile(&mut self, t_s: f64) -> Result<(), RecordError> {
+        let mut body = self.pending_profile.take().expect("profile pending");
+        body.t_s = t_s;
+        self.log_time(t_s);
+        body.time_zero_unix_ns = self.time_zero_ns.unwrap_or(0).clamp(0, u64::MAX as i128) as u64;
+        let data = serde_json::to_vec(&body).expect("profile body serialises");
+        let id = self.ids.profile;
+        self.put_raw(id, t_s, &data)
+    }
+
+    /// Writes the message in `self.buf`.
+    fn put(&mut self, channel: u16, t_s: f64) -> Result<(), RecordError> {
+        if self.pending_profile.is_some() {
+            self.write_profile(t_s)?;
+        }
+        let data = std::mem::take(&mut self.buf);
+        let r = self.put_raw(channel, t_s, &data);
+        self.buf = data;
+        r
+    }
+
+    fn put_raw(&mut self, channel: u16, t_s: f64, data: &[u8]) -> Result<(), RecordError> {
+        // Close the chunk before it spans more than a chunk period.
+        match self.chunk_first_t {
+            Some(t0)
+                if t_s - t0 >= self.options.chunk_period_s
+                    || self.chunk_opened.elapsed().as_secs_f64() >= self.options.chunk_period_s =>
+            {
+                self.flush()?;
+                self.chunk_first_t = Some(t_s);
+            }
+            Some(_) => {}
+            None => {
+                self.chunk_first_t = Some(t_s);
+                self.chunk_opened = Instant::now();
+            }
+        }
+        let log_time = self.log_time(t_s);
+        let header = MessageHeader {
+            channel_id: channel,
+            sequence: self.sequence,
+            log_time,
+            publish_time: log_time,
+        };
+        if let Err(e) = self.mcap.write_to_known_channel(&header, data) {
+            return Err(self.fail(e));
+        }
+        self.sequence = self.sequence.wrapping_add(1);
+        if channel == self.ids.samples {
+            self.first_t.get_or_insert(t_s);
+            self.last_t = t_s;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,301 @@
+//! Recorder -> file -> reader: samples bit-exact and in order, events, markers, analysis,
+//! profile, time base, chunking; standard MCAP reading of the same file.
+
+mod record_support;
+
+use flutterlab::model::{AeroKind, AeroModel, ModelConfig, Profile};
+use flutterlab::record::{
+    Axis, Event, RecordOptions, Recorder, Recording, SAMPLES_TOPIC, TimedEvent,
+};
+use flutterlab::sim::{Channel, Sample};
+use record_support::Synth;
+use serde::Serialize;
+use std::path::Path;
+
+#[derive(Serialize)]
+struct Report {
+    state: &'static str,
+    plunge_amplitude_m: f64,
+    frequency_hz: Option<f64>,
+}
+
+fn all_events() -> Vec<Event> {
+    vec![
+        Event::SpeedSet { u_m_s: 11.0 },
+        Event::Kick {
+            axis: Axis::Plunge,
+            size: 0.01,
+        },
+        Event::Lock {
+            axis: Axis::Pitch,
+            locked: true,
+        },
+        Event::Lock {
+            axis: Axis::Pitch,
+            locked: false,
+        },
+        Event::Marker {
+            note: "LCO onset, \"quoted\" note".into(),
+        },
+        Event::Alarm {
+            message: "plunge amplitude over 40 mm".into(),
+        },
+        Event::ModelChanged {
+            model: ModelConfig::nonlinear(AeroModel::new(AeroKind::Peters)),
+        },
+        Event::Gap {
+            lost_samples: 17,
+            reason: "CRC errors".into(),
+        },
+        Event::Note {
+            text: "second run".into(),
+        },
+        Event::LinkLost {
+            reason: "port closed".into(),
+        },
+        Event::Reconnected,
+        Event::Gust { gust_rad: 0.02 },
+        Event::Command {
+            text: "hand hold-plunge 0".into(),
+        },
+        Event::Marker { note: "end".into() },
+    ]
+}
+
+/// Writes `n` samples, every event once (spread over the run) and a report per second.
+fn write_run(path: &Path, n: usize, time_zero: Option<u64>) -> (Vec<Sample>, Vec<TimedEvent>) {
+    let profile = Profile::nata2();
+    let mut synth = Synth::new(&profile);
+    let samples = synth.take(n);
+    let options = RecordOptions {
+        time_zero_unix_ns: time_zero,
+        ..RecordOptions::default()
+    };
+    let mut rec = Recorder::create_with(path, &profile, "test synth", options).unwrap();
+    let events = all_events();
+    let every = n / events.len();
+    let mut written = Vec::new();
+    let mut ev = events.into_iter();
+    for (i, s) in samples.iter().enumerate() {
+        rec.write_sample(s).unwrap();
+        if i % every == 0
+            && let Some(e) = ev.next()
+        {
+            rec.write_event(s.t_s, &e).unwrap();
+            written.push(TimedEvent {
+                t_s: s.t_s,
+                event: e,
+            });
+        }
+        if i % 1000 == 999 {
+            let report = Report {
+                state: "lco",
+                plunge_amplitude_m: 0.012,
+                frequency_hz: Some(2.5),
+            };
+            rec.write_analysis(s.t_s, &report).unwrap();
+        }
+    }
+    assert_eq!(rec.samples_written(), n as u64);
+    let span = samples.last().unwrap().t_s - samples[0].t_s;
+    assert_eq!(rec.duration_s(), span);
+    rec.finish().unwrap();
+    (samples, written)
+}
+
+#[test]
+fn every_sample_reads_back_bit_exact_and_in_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("logs").join("run.mcap");
+    let (samples, events) = write_run(&path, 5000, None);
+    let rec = Recording::open(&path).unwrap();
+    assert!(rec.truncation().is_none());
+    let back = rec.read_samples().unwrap();
+    assert_eq!(back.len(), samples.len());
+    for (i, (a, b)) in samples.iter().zip(&back).enumerate() {
+        assert_eq!(a.t_s.to_bits(), b.t_s.to_bits(), "t of sample {i}");
+        assert_eq!(a.counts, b.counts, "counts of sample {i}");
+        for ch in 0..8 {
+            assert_eq!(
+                a.values[ch].to_bits(),
+                b.values[ch].to_bits(),
+                "value {ch} of sample {i}: {} vs {}",
+                a.values[ch],
+                b.values[ch]
+            );
+        }
+    }
+    // Events and markers come back equal, with their times.
+    assert_eq!(rec.events(), events.as_slice());
+    let markers = rec.markers();
+    assert_eq!(markers.len(), 2);
+    assert_eq!(markers[0].note, "LCO onset, \"quoted\" note");
+    assert_eq!(
+        markers[0].t_s,
+        events
+            .iter()
+            .find(|e| matches!(e.event, Event::Marker { .. }))
+            .unwrap()
+            .t_s
+    );
+    assert_eq!(markers[1].note, "end");
+    // Analysis reports, the profile, counts per topic.
+    assert_eq!(rec.analysis().len(), 5);
+    assert_eq!(rec.analysis()[0].t_s, samples[999].t_s);
+    assert_eq!(rec.analysis()[0].report["state"], "lco");
+    assert_eq!(rec.analysis()[0].report["frequency_hz"], 2.5);
+    assert_eq!(rec.profile().unwrap(), Profile::nata2());
+    let pr = rec.profile_record().unwrap();
+    assert_eq!(pr.source, "test synth");
+    assert_eq!(pr.name, "NATA II (Table 3)");
+    assert_eq!(pr.profile["rig"]["sample_rate_hz"], 1000.0);
+    assert_eq!(
+        rec.calibration().unwrap(),
+        flutterlab::sim::Calibration::from_profile(&Profile::nata2())
+    );
+    let counts = rec.topic_counts();
+    assert_eq!(counts["/samples"], 5000);
+    assert_eq!(counts["/events"], events.len() as u64);
+    assert_eq!(counts["/analysis"], 5);
+    assert_eq!(counts["/profile"], 1);
+    let names: Vec<String> = Channel::ALL.iter().map(|c| c.name().to_string()).collect();
+    assert_eq!(rec.channel_names(), names);
+    // Info.
+    let info = rec.info();
+    assert!(info.complete);
+    assert_eq!(info.samples, 5000);
+    assert_eq!(info.first_t_s, Some(0.0));
+    assert_eq!(info.last_t_s, Some(samples[4999].t_s));
+    assert!((info.duration_s - 4.999).abs() < 1e-12);
+    assert!((info.sample_rate_hz.unwrap() - 1000.0).abs() < 1e-9);
+    assert_eq!(info.nominal_sample_rate_hz, Some(1000.0));
+    assert_eq!(info.profile_name.as_deref(), Some("NATA II (Table 3)"));
+    assert_eq!(info.channels.len(), 8);
+    assert_eq!(info.channels[0].name, "plunge");
+    assert_eq!(info.channels[0].unit, "m");
+    assert_eq!(info.channels[0].scale, 5.0e-6);
+    assert_eq!(info.markers.len(), 2);
+    assert_eq!(info.events, events.len() as u64);
+    // Chunks close every second of sample time: 5 s of samples give at least 5 chunks.
+    assert!(info.chunks >= 5, "{} chunks", info.chunks);
+}
+
+#[test]
+fn standard_mcap_reader_sees_json_with_jsonschema_and_the_time_base() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.mcap");
+    let zero = 1_797_125_400_000_000_000u64;
+    let (samples, _) = write_run(&path, 2500, Some(zero));
+    let bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("summary present");
+    let stats = summary.stats.as_ref().unwrap();
+    assert!(stats.chunk_count >= 3);
+    let mut topics: Vec<&str> = summary
+        .channels
+        .values()
+        .map(|c| c.topic.as_str())
+        .collect();
+    topics.sort();
+    assert_eq!(topics, ["/analysis", "/events", "/profile", "/samples"]);
+    for c in summary.channels.values() {
+        assert_eq!(c.message_encoding, "json");
+        let s = c.schema.as_ref().unwrap();
+        assert_eq!(s.encoding, "jsonschema");
+        let doc: serde_json::Value = serde_json::from_slice(&s.data).unwrap();
+        assert_eq!(doc["$schema"], "http://json-schema.org/draft-07/schema#");
+        assert_eq!(doc["type"], "object");
+    }
+    let mut n = 0;
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let body: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        let t = body["t_s"].as_f64().unwrap();
+        assert_eq!(m.log_time, zero + (t * 1e9).round() as u64);
+        assert_eq!(m.publish_time, m.log_time);
+        if m.channel.topic == SAMPLES_TOPIC {
+            assert_eq!(t.to_bits(), samples[n].t_s.to_bits());
+            n += 1;
+        }
+        if m.channel.topic == "/profile" {
+            assert_eq!(body["time_zero_unix_ns"], zero);
+            assert!(body["toml"].as_str().unwrap().contains("sample_rate_hz"));
+        }
+    }
+    assert_eq!(n, samples.len());
+    let rec = Recording::open(&path).unwrap();
+    assert_eq!(rec.info().time_zero_unix_ns, Some(zero));
+}
+
+#[test]
+fn time_zero_defaults_to_the_wall_clock_of_sample_time_zero() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.mcap");
+    let before = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as u64;
+    let profile = Profile::nata2();
+    let mut synth = Synth::new(&profile);
+    let mut rec = Recorder::create(&path, &profile, "sim").unwrap();
+    // Acquisition started 100 s before the recording.
+    for mut s in synth.take(10) {
+        s.t_s += 100.0;
+        rec.write_sample(&s).unwrap();
+    }
+    rec.finish().unwrap();
+    let after = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as u64;
+    let info = Recording::open(&path).unwrap().info();
+    let zero = info.time_zero_unix_ns.unwrap();
+    let first_log = zero + 100_000_000_000;
+    assert!(
+        first_log >= before && first_log <= after,
+        "{before} {first_log} {after}"
+    );
+    assert_eq!(info.first_t_s, Some(100.0));
+}
+
+#[test]
+fn non_finite_input_is_refused_with_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.mcap");
+    let profile = Profile::nata2();
+    let mut rec = Recorder::create(&path, &profile, "sim").unwrap();
+    let mut s = Synth::new(&profile).next_sample();
+    s.values[Channel::Pitot as usize] = f64::NAN;
+    let e = rec.write_sample(&s).unwrap_err().to_string();
+    assert!(
+        e.contains("run.mcap") && e.contains("pitot") && e.contains("not finite"),
+        "{e}"
+    );
+    let e = rec
+        .write_event(f64::INFINITY, &Event::Reconnected)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("non-finite time"), "{e}");
+    // The recorder goes on after refusing bad input.
+    s.values[Channel::Pitot as usize] = 1.0;
+    rec.write_sample(&s).unwrap();
+    rec.finish().unwrap();
+    assert_eq!(Recording::open(&path).unwrap().sample_count(), 1);
+}
+
+#[test]
+fn an_empty_recording_is_valid() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("empty.mcap");
+    Recorder::create(&path, &Profile::hodges(), "sim")
+        .unwrap()
+        .finish()
+        .unwrap();
+    let rec = Recording::open(&path).unwrap();
+    let info = rec.info();
+    assert_eq!(info.samples, 0);
+    assert_eq!(info.duration_s, 0.0);
+    assert_eq!(info.sample_rate_hz, None);
+    assert_eq!(rec.profile().unwrap(), Profile::hodges());
+}
