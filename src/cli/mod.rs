@@ -1,6 +1,8 @@
 //! Command-line interface (clap). Each subcommand lives in its own file with its `Args` and
 //! `run`; `--json` prints one JSON document on stdout. Bad arguments exit with status 2.
 
+pub mod bench;
+pub mod flutter;
 pub mod record;
 
 use clap::{Parser, Subcommand};
@@ -15,6 +17,10 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Flutter speed and frequency by the p-method, per aerodynamic model.
+    Flutter(flutter::FlutterArgs),
+    /// Real-time factor of the simulator and time of the p-method on the standard cases.
+    Bench(bench::BenchArgs),
     /// Summary of a recording: channels, messages per topic, duration, markers.
     Info(record::InfoArgs),
     /// Make a cut recording (writer killed, disk full) whole again.
@@ -83,6 +89,8 @@ pub fn main() -> i32 {
 fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         None => Ok(()),
+        Some(Command::Flutter(args)) => flutter::run(args),
+        Some(Command::Bench(args)) => bench::run(args),
         Some(Command::Info(args)) => record::run_info(args),
         Some(Command::Recover(args)) => record::run_recover(args),
     }
