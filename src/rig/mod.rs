@@ -1,1 +1,19 @@
-//! rig layer
+//! The rig link: the serial protocol (docs/PROTOCOL.md), its streaming decoder, the live link
+//! with reconnection ([`RigLink`]), headless acquisition ([`acquire`]) and the rig emulator
+//! that serves the protocol from the simulator.
+
+pub mod cobs;
+pub mod crc;
+pub mod decoder;
+pub mod emulator;
+pub mod link;
+pub mod protocol;
+
+pub use decoder::{DecodeError, Decoder, DecoderStats, SeqTracker, SeqVerdict};
+pub use link::{
+    CalSource, LinkConfig, LinkCore, LinkEvent, LinkStats, RigError, RigLink, acquire,
+    acquire_until, tunnel_speed,
+};
+pub use protocol::{
+    Ack, AckResult, Body, ChannelInfo, Command, DeviceInfo, Frame, RawSample, RigStatus,
+};

@@ -1,0 +1,687 @@
+//! The live link to the rig: a reader thread that owns the serial port, decodes frames,
+//! converts counts to engineering units, tracks sequence numbers and reconnects by itself.
+//!
+//! Events reach the console through a **bounded `tokio::sync::mpsc` channel**
+//! ([`RigLink::events`]): `recv().await` in the async console loop, `blocking_recv()` or
+//! `try_recv()` from plain threads (as [`acquire`] does). The reader thread never blocks on
+//! it: if the consumer falls [`LinkConfig::channel_capacity`] events behind, new events are
+//! dropped and counted in [`LinkStats::events_dropped`].
+//!
+//! Calibration: by default the **profile's calibration wins** ([`CalSource::Profile`]): it is
+//! the lab's calibrated record and the one stored with recordings. A device-info frame whose
+//! scale or offset differs from it (by more than 1 part in 10^6) raises a
+//! [`LinkEvent::Warning`] naming the channel. With [`CalSource::Device`] the device's factors
+//! are used from its first info frame on.
+
+use super::decoder::{DecodeError, Decoder, DecoderStats, SeqTracker, SeqVerdict, tracker_index};
+use super::protocol::{
+    Ack, Body, Command, DeviceInfo, Frame, RawSample, RigStatus, encode_frame, kind,
+};
+use crate::model::Profile;
+use crate::sim::channels::{Calibration, Channel, N_CHANNELS, Sample, speed_from_pitot};
+use serde::{Deserialize, Serialize};
+use std::io::{Read, Write};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+use tokio::sync::mpsc;
+
+/// What the link reports, in stream order.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LinkEvent {
+    /// A device-info frame.
+    Info(DeviceInfo),
+    /// A sample in engineering units.
+    Sample(Sample),
+    /// A status frame.
+    Status(RigStatus),
+    /// `lost` samples are missing before the next sample (sequence gap: corrupted or dropped
+    /// frames, or a disconnection). Emitted just before that next sample.
+    Gap { lost: u64 },
+    /// The device restarted (its sample counter went back to 0): an unknown number of samples
+    /// may be missing; times continue from the last sample.
+    DeviceRestart,
+    /// The port failed or went silent; the link retries opening it.
+    LinkLost { reason: String },
+    /// The port is open again.
+    Reconnected,
+    /// A command acknowledgement.
+    Ack(Ack),
+    /// Something worth telling the operator (calibration mismatch, bad sample frame).
+    Warning { message: String },
+}
+
+/// Which scale factors convert counts to engineering units.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum CalSource {
+    #[default]
+    Profile,
+    Device,
+}
+
+/// Link counters, a snapshot of which [`RigLink::stats`] returns.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct LinkStats {
+    /// Samples delivered.
+    pub samples: u64,
+    /// Frames that passed every check.
+    pub frames_good: u64,
+    /// Rejected runs of bytes, all reasons (the sum of the counters below).
+    pub frames_bad: u64,
+    pub crc_errors: u64,
+    pub cobs_errors: u64,
+    pub oversize: u64,
+    pub truncated: u64,
+    pub bad_version: u64,
+    pub unknown_kind: u64,
+    pub malformed: u64,
+    /// Samples missing from sequence gaps.
+    pub samples_lost: u64,
+    /// Gap events.
+    pub gaps: u64,
+    /// Frames dropped as repeats (any type).
+    pub repeats: u64,
+    /// Non-sample frames missing from sequence gaps.
+    pub other_frames_lost: u64,
+    /// Device restarts detected.
+    pub restarts: u64,
+    /// Times the link was lost.
+    pub link_losses: u64,
+    /// Times the port was reopened after a loss.
+    pub reconnects: u64,
+    /// Bytes read from the port.
+    pub bytes: u64,
+    /// Events dropped because the consumer fell behind.
+    pub events_dropped: u64,
+    /// Commands written.
+    pub commands_sent: u64,
+    pub connected: bool,
+    pub last_error: Option<String>,
+    /// The latest device info.
+    pub device: Option<DeviceInfo>,
+    /// The latest status.
+    pub status: Option<RigStatus>,
+    /// Time of the latest sample, s.
+    pub last_sample_t_s: f64,
+    /// Tunnel speed from the latest pitot reading, m/s.
+    pub speed_m_s: f64,
+}
+
+impl LinkStats {
+    fn absorb_decoder(&mut self, d: &DecoderStats) {
+        self.frames_good = d.frames_good;
+        self.crc_errors = d.crc_errors;
+        self.cobs_errors = d.cobs_errors;
+        self.oversize = d.oversize;
+        self.truncated = d.truncated;
+        self.bad_version = d.bad_version;
+        self.unknown_kind = d.unknown_kind;
+        self.malformed = d.malformed;
+        self.frames_bad = d.frames_bad();
+        self.bytes = d.bytes;
+    }
+}
+
+/// Errors of the link.
+#[derive(Debug, thiserror::Error)]
+pub enum RigError {
+    #[error("{port}: cannot open serial port: {message}")]
+    Open { port: String, message: String },
+    #[error("{port}: not connected (the link is retrying)")]
+    NotConnected { port: String },
+    #[error("the link's reader thread has stopped")]
+    Closed,
+    #[error("{0}")]
+    Config(String),
+}
+
+/// How to run the link.
+#[derive(Debug, Clone)]
+pub struct LinkConfig {
+    pub port: String,
+    pub baud: u32,
+    pub cal: Calibration,
+    pub cal_source: CalSource,
+    /// Air density for the tunnel speed, kg/m^3.
+    pub rho_kg_m3: f64,
+    /// Poll interval of the reader when no byte arrives.
+    pub read_timeout: Duration,
+    /// Pause between attempts to reopen a lost port.
+    pub retry_interval: Duration,
+    /// No byte for this long while samples are expected counts as a lost link.
+    pub silence_timeout: Duration,
+    /// On every (re)connection send `RequestInfo` and `Start`.
+    pub auto_start: bool,
+    /// Capacity of the event channel.
+    pub channel_capacity: usize,
+}
+
+impl LinkConfig {
+    pub fn new(port: &str, baud: u32, cal: Calibration) -> LinkConfig {
+        LinkConfig {
+            port: port.to_string(),
+            baud,
+            cal,
+            cal_source: CalSource::Profile,
+            rho_kg_m3: 1.225,
+            read_timeout: Duration::from_millis(10),
+            retry_interval: Duration::from_millis(250),
+            silence_timeout: Duration::from_secs(2),
+            auto_start: true,
+            channel_capacity: 1 << 16,
+        }
+    }
+
+    /// Calibration and air density from a profile.
+    pub fn from_profile(port: &str, baud: u32, profile: &Profile) -> LinkConfig {
+        let mut c = LinkConfig::new(port, baud, Calibration::from_profile(profile));
+        c.rho_kg_m3 = profile.air.rho_kg_m3;
+        c
+    }
+}
+
+/// Turns decoded frames into events and keeps the counters: the link's logic without a port.
+pub struct LinkCore {
+    decoder: Decoder,
+    trackers: [SeqTracker; 4],
+    cal: Calibration,
+    cal_source: CalSource,
+    rho: f64,
+    stats: LinkStats,
+    /// `t_s = t_offset + (timestamp_us - epoch_us) / 1e6`.
+    epoch_us: Option<u64>,
+    t_offset: f64,
+    period_s: f64,
+    last_ts_us: u64,
+}
+
+impl LinkCore {
+    pub fn new(cal: Calibration, cal_source: CalSource, rho_kg_m3: f64) -> LinkCore {
+        LinkCore {
+            decoder: Decoder::new(),
+            trackers: [SeqTracker::new(); 4],
+            cal,
+            cal_source,
+            rho: rho_kg_m3,
+            stats: LinkStats::default(),
+            epoch_us: None,
+            t_offset: 0.0,
+            period_s: 1e-3,
+            last_ts_us: 0,
+        }
+    }
+
+    pub fn stats(&self) -> &LinkStats {
+        &self.stats
+    }
+
+    pub fn stats_mut(&mut self) -> &mut LinkStats {
+        &mut self.stats
+    }
+
+    pub fn calibration(&self) -> &Calibration {
+        &self.cal
+    }
+
+    /// The port was lost: drop any partial frame.
+    pub fn link_lost(&mut self) {
+        self.decoder.reset();
+        self.stats.absorb_decoder(self.decoder.stats());
+    }
+
+    /// Feeds bytes read from the port; `emit` receives the events in order.
+    pub fn feed(&mut self, bytes: &[u8], mut emit: impl FnMut(LinkEvent)) {
+        let mut decoder = std::mem::replace(&mut self.decoder, Decoder::placeholder());
+        decoder.feed(bytes, |r| match r {
+            Ok(frame) => self.on_frame(frame, &mut emit),
+            Err(e) => self.on_error(e),
+        });
+        self.decoder = decoder;
+        self.stats.absorb_decoder(self.decoder.stats());
+    }
+
+    fn on_error(&mut self, e: DecodeError) {
+        self.stats.last_error = Some(e.to_string());
+    }
+
+    fn on_frame(&mut self, frame: Frame, emit: &mut impl FnMut(LinkEvent)) {
+        let k = frame.body.kind();
+        let Some(ti) = tracker_index(k) else {
+            // A command frame coming from the device side: not ours; ignore it.
+            self.stats.last_error = Some(format!(
+                "unexpected {} frame from the device",
+                crate::rig::protocol::kind_name(k)
+            ));
+            return;
+        };
+        let verdict = self.trackers[ti].observe(frame.seq);
+        match verdict {
+            SeqVerdict::Repeat => {
+                self.stats.repeats += 1;
+                return;
+            }
+            SeqVerdict::Gap(n) if k != kind::SAMPLE => self.stats.other_frames_lost += n as u64,
+            _ => {}
+        }
+        match frame.body {
+            Body::Sample(raw) => self.on_sample(raw, verdict, emit),
+            Body::Info(info) => {
+                if k == kind::INFO
+                    && frame.seq == 0
+                    && verdict != SeqVerdict::First
+                    && verdict != SeqVerdict::InOrder
+                {
+                    // The device booted again; its sample counter restarts too.
+                    self.trackers[1].reset();
+                }
+                self.on_info(info, emit)
+            }
+            Body::Status(st) => {
+                self.stats.status = Some(st);
+                emit(LinkEvent::Status(st));
+            }
+            Body::Ack(a) => emit(LinkEvent::Ack(a)),
+            Body::Command(_) => {}
+        }
+    }
+
+    fn on_info(&mut self, info: DeviceInfo, emit: &mut impl FnMut(LinkEvent)) {
+        if info.sample_rate_mhz > 0 {
+            self.period_s = 1000.0 / info.sample_rate_mhz as f64;
+        }
+        if info.channels.len() != N_CHANNELS {
+            emit(LinkEvent::Warning {
+                message: format!(
+                    "device declares {} channels; flutterlab expects {N_CHANNELS}",
+                    info.channels.len()
+                ),
+            });
+        }
+        for (i, c) in info.channels.iter().enumerate().take(N_CHANNELS) {
+            let expected = Channel::ALL[i].name();
+            if c.name != expected {
+                emit(LinkEvent::Warning {
+                    message: format!(
+                        "device channel {i} is `{}`; flutterlab expects `{expected}`",
+                        c.name
+                    ),
+                });
+            }
+        }
+        match self.cal_source {
+            CalSource::Device => {
+                if info.channels.len() == N_CHANNELS {
+                    for (i, c) in info.channels.iter().enumerate() {
+                        self.cal.scale[i] = c.scale;
+                        self.cal.offset[i] = c.offset;
+                    }
+                }
+            }
+            CalSource::Profile => {
+                for (i, c) in info.channels.iter().enumerate().take(N_CHANNELS) {
+                    let (ps, po) = (self.cal.scale[i], self.cal.offset[i]);
+                    let differs = |a: f64, b: f64| {
+                        (a - b).abs() > 1e-6 * a.abs().max(b.abs()) && (a - b).abs() > 1e-12
+                    };
+                    if differs(ps, c.scale) || differs(po, c.offset) {
+                        emit(LinkEvent::Warning {
+                            message: format!(
+                                "channel `{}`: device calibration {} {} per count + {} differs from the profile's {} per count + {}; using the profile's",
+                                c.name, c.scale, c.unit, c.offset, ps, po
+                            ),
+                        });
+                    }
+                }
+            }
+        }
+        self.stats.device = Some(info.clone());
+        emit(LinkEvent::Info(info));
+    }
+
+    fn on_sample(&mut self, raw: RawSample, verdict: SeqVerdict, emit: &mut impl FnMut(LinkEvent)) {
+        if raw.n_channels as usize != N_CHANNELS {
+            self.stats.malformed += 1;
+            emit(LinkEvent::Warning {
+                message: format!(
+                    "sample frame carries {} channels; expected {N_CHANNELS}: dropped",
+                    raw.n_channels
+                ),
+            });
+            return;
+        }
+        match verdict {
+            SeqVerdict::Gap(n) => {
+                self.stats.samples_lost += n as u64;
+                self.stats.gaps += 1;
+                emit(LinkEvent::Gap { lost: n as u64 });
+            }
+            SeqVerdict::Restart => {
+                self.stats.restarts += 1;
+                self.epoch_us = None;
+                emit(LinkEvent::DeviceRestart);
+            }
+            _ => {}
+        }
+        let epoch = match self.epoch_us {
+            Some(e) if raw.timestamp_us >= e => e,
+            Some(_) => {
+                // Time went backwards without a counter restart: continue from the last time.
+                self.t_offset = self.stats.last_sample_t_s + self.period_s;
+                self.epoch_us = Some(raw.timestamp_us);
+                raw.timestamp_us
+            }
+            None => {
+                if self.stats.samples > 0 {
+                    self.t_offset = self.stats.last_sample_t_s + self.period_s;
+                }
+                self.epoch_us = Some(raw.timestamp_us);
+                raw.timestamp_us
+            }
+        };
+        self.last_ts_us = raw.timestamp_us;
+        let t_s = self.t_offset + (raw.timestamp_us - epoch) as f64 * 1e-6;
+        let mut counts = [0i32; N_CHANNELS];
+        counts.copy_from_slice(&raw.counts[..N_CHANNELS]);
+        let s = Sample::from_counts(t_s, counts, &self.cal);
+        self.stats.samples += 1;
+        self.stats.last_sample_t_s = t_s;
+        self.stats.speed_m_s = speed_from_pitot(s.get(Channel::Pitot), self.rho);
+        emit(LinkEvent::Sample(s));
+    }
+}
+
+/// Tunnel speed of a sample from its pitot channel, m/s.
+pub fn tunnel_speed(sample: &Sample, rho_kg_m3: f64) -> f64 {
+    speed_from_pitot(sample.get(Channel::Pitot), rho_kg_m3)
+}
+
+/// The live link: owns the reader thread, which owns the port.
+pub struct RigLink {
+    events: Option<mpsc::Receiver<LinkEvent>>,
+    cmd_tx: std::sync::mpsc::Sender<Command>,
+    shared: Arc<Shared>,
+    thread: Option<JoinHandle<()>>,
+    port: String,
+}
+
+struct Shared {
+    stats: Mutex<LinkStats>,
+    stop: AtomicBool,
+}
+
+fn open_port(cfg: &LinkConfig) -> Result<Box<dyn serialport::SerialPort>, String> {
+    serialport::new(&cfg.port, cfg.baud)
+        .timeout(cfg.read_timeout)
+        .open()
+        .map_err(|e| e.to_string())
+}
+
+impl RigLink {
+    /// Opens the port with the profile-free defaults of [`LinkConfig::new`].
+    pub fn open(port: &str, baud: u32, cal: Calibration) -> Result<RigLink, RigError> {
+        RigLink::open_with(LinkConfig::new(port, baud, cal))
+    }
+
+    /// Opens the port (an error if it cannot be opened now) and starts the reader thread.
+    pub fn open_with(cfg: LinkConfig) -> Result<RigLink, RigError> {
+        if cfg.channel_capacity == 0 {
+            return Err(RigError::Config(
+                "channel capacity must be at least 1".into(),
+            ));
+        }
+        if cfg.baud == 0 {
+            return Err(RigError::Config(format!(
+                "{}: baud rate must be positive",
+                cfg.port
+            )));
+        }
+        let port = open_port(&cfg).map_err(|message| RigError::Open {
+            port: cfg.port.clone(),
+            message,
+        })?;
+        let (ev_tx, ev_rx) = mpsc::channel(cfg.channel_capacity);
+        let (cmd_tx, cmd_rx) = std::sync::mpsc::channel();
+        let shared = Arc::new(Shared {
+            stats: Mutex::new(LinkStats {
+                connected: true,
+                ..LinkStats::default()
+            }),
+            stop: AtomicBool::new(false),
+        });
+        let sh = shared.clone();
+        let name = cfg.port.clone();
+        let thread = std::thread::Builder::new()
+            .name(format!("rig-link {name}"))
+            .spawn(move || reader_thread(cfg, port, ev_tx, cmd_rx, sh))
+            .map_err(|e| RigError::Config(format!("cannot start the reader thread: {e}")))?;
+        Ok(RigLink {
+            events: Some(ev_rx),
+            cmd_tx,
+            shared,
+            thread: Some(thread),
+            port: name,
+        })
+    }
+
+    /// The event channel (`recv().await`, `blocking_recv()`, `try_recv()`).
+    ///
+    /// # Panics
+    /// If [`RigLink::take_events`] took it.
+    pub fn events(&mut self) -> &mut mpsc::Receiver<LinkEvent> {
+        self.events
+            .as_mut()
+            .expect("the event receiver was taken with take_events")
+    }
+
+    /// Moves the event receiver out (e.g. into a `tokio::select!` loop).
+    pub fn take_events(&mut self) -> Option<mpsc::Receiver<LinkEvent>> {
+        self.events.take()
+    }
+
+    /// Queues a command for the device; an error while the link is down.
+    pub fn send(&self, cmd: Command) -> Result<(), RigError> {
+        if !self.shared.stats.lock().expect("stats lock").connected {
+            return Err(RigError::NotConnected {
+                port: self.port.clone(),
+            });
+        }
+        self.cmd_tx.send(cmd).map_err(|_| RigError::Closed)
+    }
+
+    /// A snapshot of the counters.
+    pub fn stats(&self) -> LinkStats {
+        self.shared.stats.lock().expect("stats lock").clone()
+    }
+
+    pub fn port(&self) -> &str {
+        &self.port
+    }
+
+    /// Stops the reader thread and closes the port; returns the final counters.
+    pub fn close(mut self) -> LinkStats {
+        self.stop_thread();
+        self.stats()
+    }
+
+    fn stop_thread(&mut self) {
+        self.shared.stop.store(true, Ordering::SeqCst);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for RigLink {
+    fn drop(&mut self) {
+        self.stop_thread();
+    }
+}
+
+fn reader_thread(
+    cfg: LinkConfig,
+    port: Box<dyn serialport::SerialPort>,
+    ev_tx: mpsc::Sender<LinkEvent>,
+    cmd_rx: std::sync::mpsc::Receiver<Command>,
+    shared: Arc<Shared>,
+) {
+    let mut core = LinkCore::new(cfg.cal, cfg.cal_source, cfg.rho_kg_m3);
+    let mut port = Some(port);
+    let mut cmd_seq: u32 = 0;
+    let mut buf = vec![0u8; 4096];
+    let mut out = Vec::with_capacity(64);
+    let mut last_byte = Instant::now();
+    let mut expect_data = false;
+    let mut dropped = 0u64;
+    let mut pending: Vec<LinkEvent> = Vec::with_capacity(256);
+    let mut need_hello = cfg.auto_start;
+
+    let publish = |core: &LinkCore, connected: bool, dropped: u64| {
+        let mut s = shared.stats.lock().expect("stats lock");
+        *s = core.stats().clone();
+        s.connected = connected;
+        s.events_dropped = dropped;
+    };
+
+    while !shared.stop.load(Ordering::SeqCst) {
+        let Some(p) = port.as_mut() else {
+            // Retry in small steps so that a stop request is seen quickly.
+            let until = Instant::now() + cfg.retry_interval;
+            while Instant::now() < until && !shared.stop.load(Ordering::SeqCst) {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            if shared.stop.load(Ordering::SeqCst) {
+                break;
+            }
+            if let Ok(p) = open_port(&cfg) {
+                port = Some(p);
+                core.stats_mut().reconnects += 1;
+                pending.push(LinkEvent::Reconnected);
+                last_byte = Instant::now();
+                need_hello = cfg.auto_start;
+                expect_data = false;
+            }
+            dropped += flush(&ev_tx, &mut pending);
+            publish(&core, port.is_some(), dropped);
+            continue;
+        };
+
+        let mut failure: Option<String> = None;
+        let mut cmds: Vec<Command> = Vec::new();
+        if need_hello {
+            cmds.push(Command::RequestInfo);
+            cmds.push(Command::Start);
+            need_hello = false;
+        }
+        while let Ok(c) = cmd_rx.try_recv() {
+            cmds.push(c);
+        }
+        for c in cmds {
+            match c {
+                Command::Start => expect_data = true,
+                Command::Stop => expect_data = false,
+                _ => {}
+            }
+            out.clear();
+            let frame = Frame {
+                seq: cmd_seq,
+                body: Body::Command(c),
+            };
+            encode_frame(&frame, &mut out).expect("commands always encode");
+            cmd_seq = cmd_seq.wrapping_add(1);
+            match p.write_all(&out).and_then(|_| p.flush()) {
+                Ok(()) => core.stats_mut().commands_sent += 1,
+                Err(e) => {
+                    failure = Some(format!("write failed: {e}"));
+                    break;
+                }
+            }
+        }
+
+        if failure.is_none() {
+            match p.read(&mut buf) {
+                Ok(0) => failure = Some("port closed (end of file)".into()),
+                Ok(n) => {
+                    last_byte = Instant::now();
+                    core.feed(&buf[..n], |e| {
+                        if matches!(e, LinkEvent::Sample(_)) {
+                            expect_data = true;
+                        }
+                        pending.push(e)
+                    });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {
+                    if expect_data && last_byte.elapsed() > cfg.silence_timeout {
+                        failure = Some(format!(
+                            "no data for {:.1} s",
+                            cfg.silence_timeout.as_secs_f64()
+                        ));
+                    }
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => failure = Some(format!("read failed: {e}")),
+            }
+        }
+
+        if let Some(reason) = failure {
+            port = None;
+            core.link_lost();
+            core.stats_mut().link_losses += 1;
+            core.stats_mut().last_error = Some(reason.clone());
+            pending.push(LinkEvent::LinkLost { reason });
+        }
+        dropped += flush(&ev_tx, &mut pending);
+        publish(&core, port.is_some(), dropped);
+    }
+}
+
+/// Sends the pending events without blocking; returns how many were dropped.
+fn flush(tx: &mpsc::Sender<LinkEvent>, pending: &mut Vec<LinkEvent>) -> u64 {
+    let mut dropped = 0;
+    for e in pending.drain(..) {
+        match tx.try_send(e) {
+            Ok(()) => {}
+            Err(mpsc::error::TrySendError::Full(_)) => dropped += 1,
+            Err(mpsc::error::TrySendError::Closed(_)) => {}
+        }
+    }
+    dropped
+}
+
+/// Headless acquisition: opens the link, hands every event to `on_event` for `duration` (or
+/// until `stop` is set), then closes the link and returns the final counters.
+pub fn acquire_until(
+    cfg: LinkConfig,
+    duration: Option<Duration>,
+    stop: &AtomicBool,
+    mut on_event: impl FnMut(&LinkEvent),
+) -> Result<LinkStats, RigError> {
+    let mut link = RigLink::open_with(cfg)?;
+    let start = Instant::now();
+    let mut rx = link.take_events().expect("fresh link has its receiver");
+    loop {
+        if stop.load(Ordering::SeqCst) || duration.is_some_and(|d| start.elapsed() >= d) {
+            break;
+        }
+        match rx.try_recv() {
+            Ok(e) => on_event(&e),
+            Err(mpsc::error::TryRecvError::Empty) => std::thread::sleep(Duration::from_millis(1)),
+            Err(mpsc::error::TryRecvError::Disconnected) => break,
+        }
+    }
+    let stats = link.close();
+    // Events already queued when the time ran out are still delivered.
+    while let Ok(e) = rx.try_recv() {
+        on_event(&e);
+    }
+    Ok(stats)
+}
+
+/// [`acquire_until`] for a fixed duration.
+pub fn acquire(
+    cfg: LinkConfig,
+    duration: Duration,
+    on_event: impl FnMut(&LinkEvent),
+) -> Result<LinkStats, RigError> {
+    acquire_until(cfg, Some(duration), &AtomicBool::new(false), on_event)
+}

@@ -1,0 +1,589 @@
+//! The flutterlab rig protocol, version 1 (docs/PROTOCOL.md is the specification).
+//!
+//! On the wire every frame is `COBS(raw) 0x00`, where
+//! `raw = version:u8 type:u8 seq:u32le payload crc32:u32le` and the CRC-32/ISO-HDLC covers
+//! everything before it. All multi-byte fields are little-endian. The device numbers its frames
+//! with one counter per frame type, starting at 0 after power-up; the console numbers its
+//! commands with its own counter and the device echoes that number in the acknowledgement.
+
+use super::cobs;
+use super::crc::crc32;
+use serde::{Deserialize, Serialize};
+
+/// Protocol version carried in byte 0 of every frame.
+pub const PROTOCOL_VERSION: u8 = 1;
+/// Most channels a device may declare or a sample frame may carry.
+pub const MAX_CHANNELS: usize = 16;
+/// Longest channel name, bytes of UTF-8.
+pub const MAX_NAME_LEN: usize = 32;
+/// Longest unit string, bytes of UTF-8.
+pub const MAX_UNIT_LEN: usize = 16;
+/// Header bytes before the payload: version, type, sequence number.
+pub const HEADER_LEN: usize = 6;
+/// CRC bytes after the payload.
+pub const CRC_LEN: usize = 4;
+/// Largest payload of any frame type (a device-info frame with the most and longest channels).
+pub const MAX_PAYLOAD_LEN: usize =
+    INFO_FIXED_LEN + MAX_CHANNELS * (1 + MAX_NAME_LEN + 1 + MAX_UNIT_LEN + 16);
+/// Largest raw (decoded) frame.
+pub const MAX_RAW_FRAME: usize = HEADER_LEN + MAX_PAYLOAD_LEN + CRC_LEN;
+/// Largest encoded frame between two delimiters; anything longer is rejected unread.
+pub const MAX_ENCODED_FRAME: usize = cobs::max_encoded_len(MAX_RAW_FRAME);
+/// Highest sample rate a device may be asked for, Hz.
+pub const MAX_SAMPLE_RATE_HZ: f64 = 2000.0;
+
+const INFO_FIXED_LEN: usize = 3 + 4 + 1;
+
+/// Frame type codes (byte 1 of a raw frame).
+pub mod kind {
+    pub const INFO: u8 = 0x01;
+    pub const SAMPLE: u8 = 0x02;
+    pub const STATUS: u8 = 0x03;
+    pub const ACK: u8 = 0x04;
+    pub const START: u8 = 0x10;
+    pub const STOP: u8 = 0x11;
+    pub const SET_RATE: u8 = 0x12;
+    pub const TARE: u8 = 0x13;
+    pub const ZERO_ENCODERS: u8 = 0x14;
+    pub const REQUEST_INFO: u8 = 0x15;
+}
+
+/// One channel as the device describes it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ChannelInfo {
+    pub name: String,
+    pub unit: String,
+    /// Engineering units per count.
+    pub scale: f64,
+    /// Engineering value at zero counts.
+    pub offset: f64,
+}
+
+/// The device-info frame: what the device is and what it measures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DeviceInfo {
+    /// Firmware version, major.minor.patch.
+    pub firmware: [u8; 3],
+    /// Current sample rate, millihertz.
+    pub sample_rate_mhz: u32,
+    pub channels: Vec<ChannelInfo>,
+}
+
+impl DeviceInfo {
+    pub fn sample_rate_hz(&self) -> f64 {
+        self.sample_rate_mhz as f64 / 1000.0
+    }
+    pub fn firmware_string(&self) -> String {
+        format!(
+            "{}.{}.{}",
+            self.firmware[0], self.firmware[1], self.firmware[2]
+        )
+    }
+}
+
+/// A sample frame: the device's time stamp and the raw counts of its channels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RawSample {
+    /// Device time since power-up, microseconds.
+    pub timestamp_us: u64,
+    /// Number of channels carried (1..=MAX_CHANNELS).
+    pub n_channels: u8,
+    /// Counts; entries past `n_channels` are zero.
+    pub counts: [i32; MAX_CHANNELS],
+}
+
+impl RawSample {
+    pub fn new(timestamp_us: u64, counts: &[i32]) -> RawSample {
+        assert!(
+            !counts.is_empty() && counts.len() <= MAX_CHANNELS,
+            "a sample carries 1 to {MAX_CHANNELS} channels, got {}",
+            counts.len()
+        );
+        let mut c = [0; MAX_CHANNELS];
+        c[..counts.len()].copy_from_slice(counts);
+        RawSample {
+            timestamp_us,
+            n_channels: counts.len() as u8,
+            counts: c,
+        }
+    }
+    pub fn counts(&self) -> &[i32] {
+        &self.counts[..self.n_channels as usize]
+    }
+}
+
+/// The status frame: locks and sensor faults.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RigStatus {
+    pub plunge_locked: bool,
+    pub pitch_locked: bool,
+    /// The device is streaming sample frames.
+    pub streaming: bool,
+    /// Bit `i` set: channel `i` has a sensor fault (open circuit, out of range, ...).
+    pub sensor_faults: u16,
+}
+
+impl RigStatus {
+    pub fn fault(&self, channel: usize) -> bool {
+        channel < 16 && self.sensor_faults & (1 << channel) != 0
+    }
+}
+
+/// A command from the console to the device.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Command {
+    /// Start streaming sample frames.
+    Start,
+    /// Stop streaming.
+    Stop,
+    /// Set the sample rate, millihertz (1 Hz to 2 kHz).
+    SetRate { millihertz: u32 },
+    /// Tare the balance: the current balance readings become zero.
+    Tare,
+    /// Zero the encoders: the current plunge and pitch become zero.
+    ZeroEncoders,
+    /// Ask for a device-info frame.
+    RequestInfo,
+}
+
+impl Command {
+    /// `SetRate` for a rate in Hz; `None` outside 1 Hz..=2 kHz or not finite.
+    pub fn set_rate_hz(hz: f64) -> Option<Command> {
+        if hz.is_finite() && (1.0..=MAX_SAMPLE_RATE_HZ).contains(&hz) {
+            Some(Command::SetRate {
+                millihertz: (hz * 1000.0).round() as u32,
+            })
+        } else {
+            None
+        }
+    }
+    pub fn kind(&self) -> u8 {
+        match self {
+            Command::Start => kind::START,
+            Command::Stop => kind::STOP,
+            Command::SetRate { .. } => kind::SET_RATE,
+            Command::Tare => kind::TARE,
+            Command::ZeroEncoders => kind::ZERO_ENCODERS,
+            Command::RequestInfo => kind::REQUEST_INFO,
+        }
+    }
+    pub fn name(&self) -> &'static str {
+        kind_name(self.kind())
+    }
+}
+
+/// Outcome the device reports for a command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum AckResult {
+    Ok,
+    /// An argument was out of range (e.g. a sample rate above 2 kHz).
+    BadArgument,
+    /// The command cannot be carried out now (e.g. a tare while the wind is on).
+    Refused,
+    /// The device does not know this command type.
+    Unknown,
+}
+
+impl AckResult {
+    pub fn code(self) -> u8 {
+        match self {
+            AckResult::Ok => 0,
+            AckResult::BadArgument => 1,
+            AckResult::Refused => 2,
+            AckResult::Unknown => 3,
+        }
+    }
+    pub fn from_code(c: u8) -> Option<AckResult> {
+        Some(match c {
+            0 => AckResult::Ok,
+            1 => AckResult::BadArgument,
+            2 => AckResult::Refused,
+            3 => AckResult::Unknown,
+            _ => return None,
+        })
+    }
+}
+
+/// Acknowledgement of a command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Ack {
+    /// Sequence number of the command frame acknowledged.
+    pub command_seq: u32,
+    /// Type code of the command acknowledged.
+    pub command_kind: u8,
+    pub result: AckResult,
+}
+
+/// The body of a frame.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Body {
+    Info(DeviceInfo),
+    Sample(RawSample),
+    Status(RigStatus),
+    Ack(Ack),
+    Command(Command),
+}
+
+impl Body {
+    pub fn kind(&self) -> u8 {
+        match self {
+            Body::Info(_) => kind::INFO,
+            Body::Sample(_) => kind::SAMPLE,
+            Body::Status(_) => kind::STATUS,
+            Body::Ack(_) => kind::ACK,
+            Body::Command(c) => c.kind(),
+        }
+    }
+}
+
+/// A decoded frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    pub seq: u32,
+    pub body: Body,
+}
+
+/// Name of a frame type code.
+pub fn kind_name(k: u8) -> &'static str {
+    match k {
+        kind::INFO => "info",
+        kind::SAMPLE => "sample",
+        kind::STATUS => "status",
+        kind::ACK => "ack",
+        kind::START => "start",
+        kind::STOP => "stop",
+        kind::SET_RATE => "set-rate",
+        kind::TARE => "tare",
+        kind::ZERO_ENCODERS => "zero-encoders",
+        kind::REQUEST_INFO => "request-info",
+        _ => "unknown",
+    }
+}
+
+/// Why a frame's contents are invalid (after COBS and CRC passed).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PayloadError {
+    /// Shorter than the header and CRC.
+    Truncated,
+    BadVersion(u8),
+    UnknownKind(u8),
+    /// The payload does not match its type's layout.
+    Malformed {
+        kind: u8,
+        reason: &'static str,
+    },
+}
+
+impl std::fmt::Display for PayloadError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PayloadError::Truncated => write!(f, "frame shorter than header and CRC"),
+            PayloadError::BadVersion(v) => {
+                write!(f, "protocol version {v}, expected {PROTOCOL_VERSION}")
+            }
+            PayloadError::UnknownKind(k) => write!(f, "unknown frame type 0x{k:02x}"),
+            PayloadError::Malformed { kind, reason } => {
+                write!(f, "malformed {} frame: {reason}", kind_name(*kind))
+            }
+        }
+    }
+}
+
+/// Why a frame could not be encoded.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum EncodeError {
+    #[error("device info declares {0} channels; at most {MAX_CHANNELS} are allowed")]
+    TooManyChannels(usize),
+    #[error("device info declares no channel")]
+    NoChannels,
+    #[error("channel {index}: {what} is {len} bytes; at most {max} are allowed")]
+    StringTooLong {
+        index: usize,
+        what: &'static str,
+        len: usize,
+        max: usize,
+    },
+    #[error("channel {0}: empty name")]
+    EmptyName(usize),
+    #[error("sample carries {0} channels; 1 to {MAX_CHANNELS} are allowed")]
+    BadSampleChannels(u8),
+}
+
+/// Raw frame bytes on the stack: `[u8; MAX_RAW_FRAME]` plus a length.
+struct RawBuf {
+    buf: [u8; MAX_RAW_FRAME],
+    len: usize,
+}
+
+impl RawBuf {
+    fn put(&mut self, b: &[u8]) {
+        self.buf[self.len..self.len + b.len()].copy_from_slice(b);
+        self.len += b.len();
+    }
+}
+
+fn write_payload(body: &Body, w: &mut RawBuf) -> Result<(), EncodeError> {
+    match body {
+        Body::Info(info) => {
+            let n = info.channels.len();
+            if n == 0 {
+                return Err(EncodeError::NoChannels);
+            }
+            if n > MAX_CHANNELS {
+                return Err(EncodeError::TooManyChannels(n));
+            }
+            w.put(&info.firmware);
+            w.put(&info.sample_rate_mhz.to_le_bytes());
+            w.put(&[n as u8]);
+            for (i, c) in info.channels.iter().enumerate() {
+                if c.name.is_empty() {
+                    return Err(EncodeError::EmptyName(i));
+                }
+                for (what, s, max) in [
+                    ("name", &c.name, MAX_NAME_LEN),
+                    ("unit", &c.unit, MAX_UNIT_LEN),
+                ] {
+                    if s.len() > max {
+                        return Err(EncodeError::StringTooLong {
+                            index: i,
+                            what,
+                            len: s.len(),
+                            max,
+                        });
+                    }
+                    w.put(&[s.len() as u8]);
+                    w.put(s.as_bytes());
+                }
+                w.put(&c.scale.to_le_bytes());
+                w.put(&c.offset.to_le_bytes());
+            }
+        }
+        Body::Sample(s) => {
+            let n = s.n_channels as usize;
+            if n == 0 || n > MAX_CHANNELS {
+                return Err(EncodeError::BadSampleChannels(s.n_channels));
+            }
+            w.put(&s.timestamp_us.to_le_bytes());
+            w.put(&[s.n_channels]);
+            for c in &s.counts[..n] {
+                w.put(&c.to_le_bytes());
+            }
+        }
+        Body::Status(st) => {
+            let flags =
+                st.plunge_locked as u8 | (st.pitch_locked as u8) << 1 | (st.streaming as u8) << 2;
+            w.put(&[flags]);
+            w.put(&st.sensor_faults.to_le_bytes());
+        }
+        Body::Ack(a) => {
+            w.put(&a.command_seq.to_le_bytes());
+            w.put(&[a.command_kind, a.result.code()]);
+        }
+        Body::Command(Command::SetRate { millihertz }) => w.put(&millihertz.to_le_bytes()),
+        Body::Command(_) => {}
+    }
+    Ok(())
+}
+
+fn build_raw(frame: &Frame) -> Result<RawBuf, EncodeError> {
+    let mut w = RawBuf {
+        buf: [0; MAX_RAW_FRAME],
+        len: 0,
+    };
+    w.put(&[PROTOCOL_VERSION, frame.body.kind()]);
+    w.put(&frame.seq.to_le_bytes());
+    write_payload(&frame.body, &mut w)?;
+    let crc = crc32(&w.buf[..w.len]);
+    w.put(&crc.to_le_bytes());
+    Ok(w)
+}
+
+/// The raw (un-stuffed) bytes of a frame: header, payload, CRC.
+pub fn raw_frame(frame: &Frame) -> Result<Vec<u8>, EncodeError> {
+    let w = build_raw(frame)?;
+    Ok(w.buf[..w.len].to_vec())
+}
+
+/// Appends the wire form of a frame, `COBS(raw) 0x00`, to `out`.
+pub fn encode_frame(frame: &Frame, out: &mut Vec<u8>) -> Result<(), EncodeError> {
+    let w = build_raw(frame)?;
+    cobs::encode(&w.buf[..w.len], out);
+    out.push(0);
+    Ok(())
+}
+
+/// Wire form of a frame as a new vector.
+pub fn encode_to_vec(frame: &Frame) -> Result<Vec<u8>, EncodeError> {
+    let mut v = Vec::with_capacity(64);
+    encode_frame(frame, &mut v)?;
+    Ok(v)
+}
+
+struct Reader<'a> {
+    b: &'a [u8],
+    kind: u8,
+}
+
+impl<'a> Reader<'a> {
+    fn take(&mut self, n: usize, reason: &'static str) -> Result<&'a [u8], PayloadError> {
+        if self.b.len() < n {
+            return Err(PayloadError::Malformed {
+                kind: self.kind,
+                reason,
+            });
+        }
+        let (h, t) = self.b.split_at(n);
+        self.b = t;
+        Ok(h)
+    }
+    fn u8(&mut self, reason: &'static str) -> Result<u8, PayloadError> {
+        Ok(self.take(1, reason)?[0])
+    }
+    fn u16(&mut self, reason: &'static str) -> Result<u16, PayloadError> {
+        let b = self.take(2, reason)?;
+        Ok(u16::from_le_bytes([b[0], b[1]]))
+    }
+    fn u32(&mut self, reason: &'static str) -> Result<u32, PayloadError> {
+        let b = self.take(4, reason)?;
+        Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    }
+    fn u64(&mut self, reason: &'static str) -> Result<u64, PayloadError> {
+        let b = self.take(8, reason)?;
+        Ok(u64::from_le_bytes(b.try_into().expect("8 bytes")))
+    }
+    fn f64(&mut self, reason: &'static str) -> Result<f64, PayloadError> {
+        Ok(f64::from_bits(self.u64(reason)?))
+    }
+    fn string(&mut self, max: usize, reason: &'static str) -> Result<String, PayloadError> {
+        let n = self.u8(reason)? as usize;
+        if n > max {
+            return Err(PayloadError::Malformed {
+                kind: self.kind,
+                reason: "string longer than allowed",
+            });
+        }
+        let b = self.take(n, reason)?;
+        String::from_utf8(b.to_vec()).map_err(|_| PayloadError::Malformed {
+            kind: self.kind,
+            reason: "string is not UTF-8",
+        })
+    }
+    fn end(&self) -> Result<(), PayloadError> {
+        if self.b.is_empty() {
+            Ok(())
+        } else {
+            Err(PayloadError::Malformed {
+                kind: self.kind,
+                reason: "bytes after the end of the payload",
+            })
+        }
+    }
+}
+
+/// Parses a raw frame whose CRC has been checked (header, payload, CRC).
+pub fn parse_checked(raw: &[u8]) -> Result<Frame, PayloadError> {
+    if raw.len() < HEADER_LEN + CRC_LEN {
+        return Err(PayloadError::Truncated);
+    }
+    if raw[0] != PROTOCOL_VERSION {
+        return Err(PayloadError::BadVersion(raw[0]));
+    }
+    let k = raw[1];
+    let seq = u32::from_le_bytes([raw[2], raw[3], raw[4], raw[5]]);
+    let mut r = Reader {
+        b: &raw[HEADER_LEN..raw.len() - CRC_LEN],
+        kind: k,
+    };
+    let body = match k {
+        kind::INFO => {
+            let mut firmware = [0u8; 3];
+            firmware.copy_from_slice(r.take(3, "missing firmware version")?);
+            let sample_rate_mhz = r.u32("missing sample rate")?;
+            let n = r.u8("missing channel count")? as usize;
+            if n == 0 || n > MAX_CHANNELS {
+                return Err(PayloadError::Malformed {
+                    kind: k,
+                    reason: "channel count outside 1..=16",
+                });
+            }
+            let mut channels = Vec::with_capacity(n);
+            for _ in 0..n {
+                let name = r.string(MAX_NAME_LEN, "channel name cut short")?;
+                if name.is_empty() {
+                    return Err(PayloadError::Malformed {
+                        kind: k,
+                        reason: "empty channel name",
+                    });
+                }
+                let unit = r.string(MAX_UNIT_LEN, "channel unit cut short")?;
+                let scale = r.f64("channel scale cut short")?;
+                let offset = r.f64("channel offset cut short")?;
+                channels.push(ChannelInfo {
+                    name,
+                    unit,
+                    scale,
+                    offset,
+                });
+            }
+            Body::Info(DeviceInfo {
+                firmware,
+                sample_rate_mhz,
+                channels,
+            })
+        }
+        kind::SAMPLE => {
+            let timestamp_us = r.u64("missing time stamp")?;
+            let n = r.u8("missing channel count")?;
+            if n == 0 || n as usize > MAX_CHANNELS {
+                return Err(PayloadError::Malformed {
+                    kind: k,
+                    reason: "channel count outside 1..=16",
+                });
+            }
+            let mut counts = [0i32; MAX_CHANNELS];
+            for c in counts.iter_mut().take(n as usize) {
+                *c = r.u32("counts cut short")? as i32;
+            }
+            Body::Sample(RawSample {
+                timestamp_us,
+                n_channels: n,
+                counts,
+            })
+        }
+        kind::STATUS => {
+            let flags = r.u8("missing flags")?;
+            let sensor_faults = r.u16("missing sensor faults")?;
+            Body::Status(RigStatus {
+                plunge_locked: flags & 1 != 0,
+                pitch_locked: flags & 2 != 0,
+                streaming: flags & 4 != 0,
+                sensor_faults,
+            })
+        }
+        kind::ACK => {
+            let command_seq = r.u32("missing command sequence number")?;
+            let command_kind = r.u8("missing command type")?;
+            let result =
+                AckResult::from_code(r.u8("missing result")?).ok_or(PayloadError::Malformed {
+                    kind: k,
+                    reason: "unknown result code",
+                })?;
+            Body::Ack(Ack {
+                command_seq,
+                command_kind,
+                result,
+            })
+        }
+        kind::START => Body::Command(Command::Start),
+        kind::STOP => Body::Command(Command::Stop),
+        kind::SET_RATE => Body::Command(Command::SetRate {
+            millihertz: r.u32("missing rate")?,
+        }),
+        kind::TARE => Body::Command(Command::Tare),
+        kind::ZERO_ENCODERS => Body::Command(Command::ZeroEncoders),
+        kind::REQUEST_INFO => Body::Command(Command::RequestInfo),
+        other => return Err(PayloadError::UnknownKind(other)),
+    };
+    r.end()?;
+    Ok(Frame { seq, body })
+}
