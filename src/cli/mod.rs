@@ -2,6 +2,7 @@
 //! `run`; `--json` prints one JSON document on stdout. Bad arguments exit with status 2.
 
 pub mod bench;
+pub mod emulate;
 pub mod flutter;
 
 use clap::{Parser, Subcommand};
@@ -20,6 +21,8 @@ pub enum Command {
     Flutter(flutter::FlutterArgs),
     /// Real-time factor of the simulator and time of the p-method on the standard cases.
     Bench(bench::BenchArgs),
+    /// Act as the rig on a pseudo-terminal or serial port (simulator behind the protocol).
+    Emulate(emulate::EmulateArgs),
 }
 
 /// An error the CLI reports: a message and the exit status.
@@ -86,5 +89,6 @@ fn run(cli: Cli) -> Result<(), CliError> {
         None => Ok(()),
         Some(Command::Flutter(args)) => flutter::run(args),
         Some(Command::Bench(args)) => bench::run(args),
+        Some(Command::Emulate(args)) => emulate::run(args),
     }
 }

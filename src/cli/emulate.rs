@@ -1,0 +1,189 @@
+//! `flutterlab emulate`: act as the rig on a pseudo-terminal or a serial port, with the
+//! simulator behind the protocol (docs/PROTOCOL.md), paced in real time.
+
+use super::{CliError, load_profile};
+use crate::model::{AeroKind, AeroModel, ModelConfig};
+use crate::rig::emulator::{
+    Action, Emulator, EmulatorConfig, Faults, RigSource, Schedule, SyntheticSource,
+};
+use crate::rig::sim_source::SimSource;
+use crate::sim::channels::Calibration;
+use clap::Args;
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// Emulate the rig: the simulator behind the serial protocol, in real time.
+#[derive(Debug, Args)]
+#[command(group(clap::ArgGroup::new("endpoint").required(true).args(["pty", "port"])))]
+pub struct EmulateArgs {
+    /// Serve on a new pseudo-terminal; its path (a symlink the emulator keeps pointing at the
+    /// pty, re-pointed after a disconnect) is printed alone on the first line of stdout.
+    #[arg(long)]
+    pub pty: bool,
+    /// Symlink path for --pty (default /tmp/flutterlab-emu-<pid>).
+    #[arg(long, value_name = "PATH", requires = "pty")]
+    pub link: Option<PathBuf>,
+    /// Serve on a real serial port.
+    #[arg(long, value_name = "PATH")]
+    pub port: Option<String>,
+    /// Baud rate for --port (at 2 kHz the stream needs about 1.1 Mbaud).
+    #[arg(long, default_value_t = 921_600)]
+    pub baud: u32,
+    /// Parameter profile (TOML).
+    #[arg(long, value_name = "PATH", default_value = "profiles/nata2.toml")]
+    pub profile: PathBuf,
+    /// Aerodynamic model of the simulated rig.
+    #[arg(long, value_name = "M", default_value = "section-6.2")]
+    pub model: String,
+    /// Initial tunnel speed, m/s.
+    #[arg(long, value_name = "U", default_value_t = 0.0)]
+    pub speed: f64,
+    /// Timed actions `T:key=value;...` (T in s): speed=U, kick=H0 (m), kick-pitch=A0 (rad),
+    /// lock-plunge=on|off, lock-pitch=on|off, gust=RAD. E.g. "0:speed=11;5:kick=0.005".
+    #[arg(long, value_name = "LIST")]
+    pub schedule: Option<String>,
+    /// Probability per frame of flipping bits of one byte.
+    #[arg(long, value_name = "F", default_value_t = 0.0)]
+    pub corrupt_rate: f64,
+    /// Probability per frame of dropping it.
+    #[arg(long, value_name = "F", default_value_t = 0.0)]
+    pub drop_rate: f64,
+    /// Probability per frame of a garbage burst before it.
+    #[arg(long, value_name = "F", default_value_t = 0.0)]
+    pub garbage_rate: f64,
+    /// Seed of the fault injection.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Disconnect once after this many seconds (pty: closed and re-created).
+    #[arg(long, value_name = "S")]
+    pub disconnect_after: Option<f64>,
+    /// Length of the disconnection, s.
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    pub disconnect_for: f64,
+    /// Stream from the start instead of waiting for the Start command.
+    #[arg(long)]
+    pub stream: bool,
+    /// Stop after this many seconds (default: until interrupted).
+    #[arg(long, value_name = "S")]
+    pub duration: Option<f64>,
+    /// Serve a synthetic signal (damped sinusoids) instead of the simulator.
+    #[arg(long)]
+    pub synthetic: bool,
+}
+
+fn seconds(name: &str, v: f64) -> Result<Duration, CliError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(Duration::from_secs_f64(v))
+    } else {
+        Err(CliError::usage(format!(
+            "--{name}: must be a non-negative number of seconds, got {v}"
+        )))
+    }
+}
+
+pub fn run(args: EmulateArgs) -> Result<(), CliError> {
+    let profile = load_profile(&args.profile)?;
+    if !(args.speed.is_finite() && args.speed >= 0.0) {
+        return Err(CliError::usage(format!(
+            "--speed: must be a non-negative speed in m/s, got {}",
+            args.speed
+        )));
+    }
+    let kind: AeroKind = args
+        .model
+        .parse()
+        .map_err(|e: String| CliError::usage(format!("--model: {e}")))?;
+    let mut schedule = match &args.schedule {
+        Some(s) => Schedule::parse(s).map_err(|e| CliError::usage(format!("--schedule: {e}")))?,
+        None => Schedule::default(),
+    };
+    schedule.items.insert(0, (0.0, Action::Speed(args.speed)));
+    let faults = Faults {
+        corrupt_rate: args.corrupt_rate,
+        drop_rate: args.drop_rate,
+        garbage_rate: args.garbage_rate,
+        seed: args.seed,
+    };
+    faults
+        .validate()
+        .map_err(|e| CliError::usage(format!("--{e}")))?;
+    let cfg = EmulatorConfig {
+        faults,
+        schedule,
+        stream_at_start: args.stream,
+        disconnect_after: args
+            .disconnect_after
+            .map(|s| seconds("disconnect-after", s))
+            .transpose()?,
+        disconnect_for: seconds("disconnect-for", args.disconnect_for)?,
+        duration: args.duration.map(|s| seconds("duration", s)).transpose()?,
+        ..EmulatorConfig::default()
+    };
+    let source: Box<dyn RigSource> = if args.synthetic {
+        Box::new(SyntheticSource::new(
+            Calibration::from_profile(&profile),
+            profile.rig.sample_rate_hz,
+            profile.air.rho_kg_m3,
+            args.seed,
+        ))
+    } else {
+        Box::new(SimSource::new(
+            &profile,
+            ModelConfig::nonlinear(AeroModel::new(kind)),
+        ))
+    };
+    let mut emu = match (&args.port, args.pty) {
+        (Some(port), _) => Emulator::on_port(source, cfg, port, args.baud),
+        (None, _) => Emulator::on_pty(source, cfg, args.link.clone()),
+    }
+    .map_err(|e| CliError::failure(e.to_string()))?;
+    {
+        let mut out = std::io::stdout().lock();
+        let _ = writeln!(out, "{}", emu.path().display());
+        let _ = out.flush();
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    watch_signals(stop.clone());
+    let report = emu
+        .run(&stop)
+        .map_err(|e| CliError::failure(e.to_string()))?;
+    eprintln!(
+        "emulate: {} samples ({} sent clean), {} frames corrupted, {} dropped, {} garbage bursts, {} disconnects, {} overruns, {} commands",
+        report.samples_generated,
+        report.samples_sent,
+        report.frames_corrupted,
+        report.frames_dropped,
+        report.garbage_bursts,
+        report.disconnects,
+        report.overruns,
+        report.commands
+    );
+    Ok(())
+}
+
+/// Sets `stop` on SIGINT or SIGTERM, so that the emulator removes its symlink on the way out.
+fn watch_signals(stop: Arc<AtomicBool>) {
+    std::thread::spawn(move || {
+        let Ok(rt) = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+        else {
+            return;
+        };
+        rt.block_on(async move {
+            let Ok(mut term) =
+                tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+            else {
+                return;
+            };
+            tokio::select! {
+                _ = tokio::signal::ctrl_c() => {}
+                _ = term.recv() => {}
+            }
+            stop.store(true, Ordering::SeqCst);
+        });
+    });
+}

@@ -1,0 +1,117 @@
+//! The simulated rig behind the emulator: the "sim" engineer's [`RigSim`] and a sensor model.
+
+use super::emulator::{Action, RigSource};
+use super::protocol::RigStatus;
+use crate::model::{ModelConfig, Profile};
+use crate::sim::channels::{Calibration, Channel, N_CHANNELS, Truth};
+use crate::sim::rig::RigSim;
+
+/// Turns the rig's exact state into raw counts.
+pub type Measure = Box<dyn FnMut(&Truth) -> [i32; N_CHANNELS] + Send>;
+
+/// Noise-free sensors: every channel's engineering value from the exact state, quantised with
+/// the calibration.
+pub fn ideal_sensors(profile: &Profile) -> (Calibration, Measure) {
+    let cal = Calibration::from_profile(profile);
+    let rho = profile.air.rho_kg_m3;
+    let sniffer_v_per_rad = profile.sensors.sniffer_v_per_rad;
+    let measure = move |t: &Truth| {
+        let mut v = [0.0; N_CHANNELS];
+        v[Channel::Plunge as usize] = t.h_m;
+        v[Channel::Pitch as usize] = t.alpha_rad;
+        v[Channel::BalanceFy as usize] = t.fy_n;
+        v[Channel::BalanceTz as usize] = t.tz_nm;
+        v[Channel::AccelH as usize] = t.hdd_m_s2;
+        v[Channel::AccelA as usize] = t.add_rad_s2;
+        v[Channel::Pitot as usize] = 0.5 * rho * t.speed_m_s * t.speed_m_s;
+        v[Channel::Sniffer as usize] =
+            cal.offset[Channel::Sniffer as usize] + sniffer_v_per_rad * t.gust_rad;
+        std::array::from_fn(|i| cal.counts(i, v[i]))
+    };
+    (cal, Box::new(measure))
+}
+
+/// The simulator as a [`RigSource`].
+pub struct SimSource {
+    rig: RigSim,
+    profile: Profile,
+    cal: Calibration,
+    measure: Measure,
+}
+
+impl SimSource {
+    /// The rig at rest, wind off, with noise-free sensors ([`ideal_sensors`]).
+    pub fn new(profile: &Profile, model: ModelConfig) -> SimSource {
+        let (cal, measure) = ideal_sensors(profile);
+        SimSource {
+            rig: RigSim::new(profile, model),
+            profile: profile.clone(),
+            cal,
+            measure,
+        }
+    }
+
+    /// Replaces the sensors (e.g. the sensor model with its noise and quantisation).
+    pub fn with_sensors(mut self, cal: Calibration, measure: Measure) -> SimSource {
+        self.cal = cal;
+        self.measure = measure;
+        self
+    }
+
+    pub fn rig(&self) -> &RigSim {
+        &self.rig
+    }
+}
+
+impl RigSource for SimSource {
+    fn sample_rate_hz(&self) -> f64 {
+        1.0 / self.rig.sample_period_s()
+    }
+
+    /// A new `RigSim` at the new rate, carrying over the structural state, speed, gust and
+    /// locks (aerodynamic lag states restart from zero).
+    fn set_sample_rate(&mut self, hz: f64) -> Result<(), String> {
+        let mut p = self.profile.clone();
+        p.rig.sample_rate_hz = hz;
+        p.validate().map_err(|(k, m)| format!("{k}: {m}"))?;
+        let t = self.rig.truth();
+        let mut rig = RigSim::new(&p, self.rig.model());
+        rig.set_speed(self.rig.speed());
+        rig.set_gust(self.rig.gust());
+        rig.set_state(t.h_m, t.hd_m_s, t.alpha_rad, t.ad_rad_s);
+        rig.lock_plunge(self.rig.plunge_locked());
+        rig.lock_pitch(self.rig.pitch_locked());
+        self.rig = rig;
+        self.profile = p;
+        Ok(())
+    }
+
+    fn calibration(&self) -> Calibration {
+        self.cal
+    }
+
+    fn next_counts(&mut self) -> [i32; N_CHANNELS] {
+        let t = self.rig.advance();
+        (self.measure)(&t)
+    }
+
+    fn apply(&mut self, action: Action) {
+        match action {
+            Action::Speed(u) => self.rig.set_speed(u),
+            Action::KickPlunge(h) => self.rig.kick_plunge(h),
+            Action::KickPitch(a) => self.rig.kick_pitch(a),
+            Action::LockPlunge(l) => self.rig.lock_plunge(l),
+            Action::LockPitch(l) => self.rig.lock_pitch(l),
+            Action::Gust(g) => self.rig.set_gust(g),
+        }
+    }
+
+    fn status(&self) -> RigStatus {
+        RigStatus {
+            plunge_locked: self.rig.plunge_locked(),
+            pitch_locked: self.rig.pitch_locked(),
+            streaming: false,
+            sensor_faults: 0,
+        }
+    }
+}
