@@ -2,6 +2,7 @@
 //! `run`; `--json` prints one JSON document on stdout. Bad arguments exit with status 2.
 
 pub mod bench;
+pub mod emulate;
 pub mod flutter;
 pub mod simulate;
 pub mod record;
@@ -28,6 +29,8 @@ pub enum Command {
     Info(record::InfoArgs),
     /// Make a cut recording (writer killed, disk full) whole again.
     Recover(record::RecoverArgs),
+    /// Act as the rig on a pseudo-terminal or serial port (simulator behind the protocol).
+    Emulate(emulate::EmulateArgs),
 }
 
 /// An error the CLI reports: a message and the exit status.
@@ -97,5 +100,6 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Some(Command::Simulate(args)) => simulate::run(args),
         Some(Command::Info(args)) => record::run_info(args),
         Some(Command::Recover(args)) => record::run_recover(args),
+        Some(Command::Emulate(args)) => emulate::run(args),
     }
 }
