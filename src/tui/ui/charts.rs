@@ -62,6 +62,18 @@ pub fn decimate<'a>(
     flush(lo, hi, out);
 }
 
+/// Steps of the time axis per window: the axis moves on in steps of a fifth of the window
+/// rather than every frame, so between steps only the newest columns change on screen (a
+/// fraction of the terminal output of a scrolling chart, which redraws every column).
+pub const SCROLL_STEPS: f64 = 5.0;
+
+/// The time span `[t0, t1]` the traces show for the newest sample time `t_last`.
+pub fn time_span(t_last: f64, window_s: f64) -> (f64, f64) {
+    let step = window_s / SCROLL_STEPS;
+    let t1 = ((t_last / step).ceil() * step).max(window_s);
+    (t1 - window_s, t1)
+}
+
 /// A round half-range (1, 2 or 5 times a power of ten) that holds `peak` with some margin,
 /// at least `floor`.
 pub fn nice_scale(peak: f64, floor: f64) -> f64 {
@@ -114,8 +126,7 @@ enum Trace {
 
 fn trace_chart(state: &State, frame: &mut Frame, area: Rect, theme: &Theme, which: Trace) {
     let trace = state.shown_trace();
-    let t1 = trace.last().map_or(0.0, |p| p.t_s).max(state.window_s);
-    let t0 = t1 - state.window_s;
+    let (t0, t1) = time_span(trace.last().map_or(0.0, |p| p.t_s), state.window_s);
     let (value, unit, name, color, limit): (ValueFn, &str, &str, Color, f64) = match which {
         Trace::Plunge => (
             |p| p.h_m * 1e3,
@@ -264,6 +275,14 @@ mod tests {
         let min = out.iter().fold(f64::MAX, |m, p| m.min(p.1));
         assert!(max > 0.9999 && min < -0.9999);
         assert!(out.windows(2).all(|w| w[0].0 <= w[1].0));
+    }
+
+    #[test]
+    fn time_axis_moves_in_fifths_of_the_window() {
+        assert_eq!(time_span(0.0, 10.0), (0.0, 10.0));
+        assert_eq!(time_span(10.5, 10.0), (2.0, 12.0));
+        assert_eq!(time_span(12.0, 10.0), (2.0, 12.0));
+        assert_eq!(time_span(12.01, 10.0), (4.0, 14.0));
     }
 
     #[test]

@@ -5,7 +5,7 @@ mod header;
 mod overlay;
 mod panel;
 
-pub use charts::{decimate, nice_scale};
+pub use charts::{SCROLL_STEPS, decimate, nice_scale, time_span};
 
 use super::app::State;
 use super::keymap;
