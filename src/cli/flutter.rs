@@ -180,16 +180,22 @@ fn human(
         "{}: p-method, speeds {}..{} {unit} step {} (linear stiffness, viscous damping)",
         profile.name, range.from, range.to, range.step
     );
+    let w = results
+        .iter()
+        .map(|a| a.model.label().len())
+        .max()
+        .unwrap_or(0)
+        .max(12);
     let _ = writeln!(
         s,
-        "{:<20} {:>10} {:>12} {:>10} {:>9} {:>10}",
-        "model", "U_F", "U_F/(b w_a)", "f_F (Hz)", "W_F/w_a", "U_div"
+        "{:<w$} {:>10} {:>12} {:>10} {:>9} {:>10}",
+        "model", "U_F", "U_F/(b w_a)", "f_F (Hz)", "W_F/w_a", "U_div",
     );
     for a in results {
         let f = a.flutter.as_ref();
         let _ = writeln!(
             s,
-            "{:<20} {} {} {} {} {}",
+            "{:<w$} {} {} {} {} {}",
             a.model.label(),
             fmt_opt(f.map(|r| r.flutter_speed), 10, 3),
             fmt_opt(f.map(|r| r.reduced_speed), 12, 4),
