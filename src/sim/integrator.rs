@@ -184,6 +184,8 @@ impl Dopri5 {
 
     /// Restarts at a new state (after a discontinuity): evaluates f there, keeps the last step
     /// size as the first guess (or estimates one). The dense output collapses to the point.
+    /// The right-hand side's last evaluation is at `(t, x)` when this returns, and after
+    /// [`Dopri5::step`] it is at the new `(t, x)` (FSAL).
     pub fn restart<R: Rhs>(&mut self, n: usize, t: f64, x: &State, rhs: &mut R) {
         assert!((1..=MAX_DIM).contains(&n), "state dimension 1..={MAX_DIM}");
         self.n = n;
@@ -200,6 +202,9 @@ impl Dopri5 {
         self.err_old = 1e-4;
         if self.h.is_nan() || self.h <= 0.0 {
             self.h = self.initial_step(rhs);
+            // Leave the right-hand side's last evaluation at the start point.
+            rhs.eval(t, &self.x, &mut self.k1);
+            self.stats.rhs_evals += 1;
         }
     }
 
@@ -288,8 +293,19 @@ impl Dopri5 {
     /// Takes one accepted step, not going beyond `t_stop` (> t). Rejected attempts are retried
     /// with smaller steps. Returns the accepted step size.
     pub fn step<R: Rhs>(&mut self, rhs: &mut R, t_stop: f64) -> f64 {
-        let n = self.n;
-        assert!(n <= MAX_DIM);
+        // Monomorphised loops for the common dimensions (section models 4, Peters N = 6: 10).
+        match self.n {
+            4 => self.step_n::<R, 4>(rhs, t_stop),
+            10 => self.step_n::<R, 10>(rhs, t_stop),
+            _ => self.step_n::<R, MAX_DIM>(rhs, t_stop),
+        }
+    }
+
+    /// One step with loops over `N` entries when `N < MAX_DIM` (then `N == n`), else over `n`.
+    #[inline(always)]
+    fn step_n<R: Rhs, const N: usize>(&mut self, rhs: &mut R, t_stop: f64) -> f64 {
+        let n = if N < MAX_DIM { N } else { self.n.min(MAX_DIM) };
+        debug_assert_eq!(n, self.n);
         let mut k2 = [0.0; MAX_DIM];
         let mut k3 = [0.0; MAX_DIM];
         let mut k4 = [0.0; MAX_DIM];

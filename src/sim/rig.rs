@@ -137,10 +137,10 @@ impl Core {
         mode
     }
 
-    /// Everything at `(t, x)`: overrides hand-driven axes in `x`, fills `dx`, returns the
-    /// accelerations and the inputs including the hand's loads.
+    /// Everything at `(t, x)`: overrides hand-driven axes in `x`, fills `dx` if given, returns
+    /// the accelerations and the inputs including the hand's loads.
     #[inline]
-    fn full(&self, t: f64, x: &mut State, dx: &mut State) -> (Accel, Inputs) {
+    fn full(&self, t: f64, x: &mut State, dx: Option<&mut State>) -> (Accel, Inputs) {
         let n = self.n;
         let mut inp = self.inp;
         let mut mode = self.mode();
@@ -171,7 +171,10 @@ impl Core {
             let a1 = self.sys.accelerations(&x[..n], &i1, &mode);
             inp.moment_nm += (a - a0.add) / (a1.add - a0.add);
         }
-        let mut acc = self.sys.derivatives(&x[..n], &inp, &mode, &mut dx[..n]);
+        let mut acc = match dx {
+            Some(dx) => self.sys.derivatives(&x[..n], &inp, &mode, &mut dx[..n]),
+            None => self.sys.accelerations(&x[..n], &inp, &mode),
+        };
         if self.plunge == PlungeRegime::HandHold {
             inp.force_n -= acc.plunge_reaction_n;
             acc.plunge_reaction_n = 0.0;
@@ -193,8 +196,7 @@ impl Core {
         let mut c = self.clone_light();
         c.plunge = PlungeRegime::Stick;
         let mut xl = *x;
-        let mut dx = [0.0; MAX_DIM];
-        c.full(t, &mut xl, &mut dx).0.plunge_reaction_n
+        c.full(t, &mut xl).0.plunge_reaction_n
     }
 
     fn clone_light(&self) -> CoreView<'_> {
@@ -212,7 +214,7 @@ struct CoreView<'a> {
 }
 
 impl CoreView<'_> {
-    fn full(&self, t: f64, x: &mut State, dx: &mut State) -> (Accel, Inputs) {
+    fn full(&self, t: f64, x: &mut State) -> (Accel, Inputs) {
         let c = self.core;
         let n = c.n;
         let mut mode = c.mode();
@@ -232,7 +234,7 @@ impl CoreView<'_> {
             let a1 = c.sys.accelerations(&x[..n], &i1, &mode);
             inp.moment_nm += (a - a0.add) / (a1.add - a0.add);
         }
-        let mut acc = c.sys.derivatives(&x[..n], &inp, &mode, &mut dx[..n]);
+        let mut acc = c.sys.accelerations(&x[..n], &inp, &mode);
         if c.pitch == PitchRegime::HandHold {
             inp.moment_nm -= acc.pitch_reaction_nm;
             acc.pitch_reaction_nm = 0.0;
@@ -246,7 +248,7 @@ impl Rhs for Core {
     fn eval(&mut self, t: f64, x: &State, dx: &mut State) {
         if self.hand_driven() {
             let mut xl = *x;
-            self.last_acc = self.full(t, &mut xl, dx).0;
+            self.last_acc = self.full(t, &mut xl, Some(dx)).0;
         } else {
             let mode = self.mode();
             let n = self.n;
@@ -536,8 +538,7 @@ impl RigSim {
         let t = self.time_s();
         let mut x = [0.0; MAX_DIM];
         self.integ.dense(t, &mut x);
-        let mut dx = [0.0; MAX_DIM];
-        let (acc, inp) = self.core.full(t, &mut x, &mut dx);
+        let (acc, inp) = self.core.full(t, &mut x, None);
         let (fy, tz) = self
             .core
             .sys
@@ -567,8 +568,7 @@ impl RigSim {
         let t = self.time_s();
         let mut x = [0.0; MAX_DIM];
         self.integ.dense(t, &mut x);
-        let mut dx = [0.0; MAX_DIM];
-        self.core.full(t, &mut x, &mut dx);
+        self.core.full(t, &mut x, None);
         x
     }
 
@@ -585,8 +585,7 @@ impl RigSim {
         }
         let mut x = [0.0; MAX_DIM];
         self.integ.dense(t, &mut x);
-        let mut dx = [0.0; MAX_DIM];
-        self.core.full(t, &mut x, &mut dx);
+        self.core.full(t, &mut x, None);
         x
     }
 
@@ -684,8 +683,9 @@ impl RigSim {
             }
             let t_stop = self.stop_time();
             let t_start = self.integ.t();
-            let x_start = *self.integ.x();
-            let g_start = self.event_value(t_start, &x_start, None);
+            // The last right-hand side evaluation was at the step's start (FSAL or restart).
+            let acc_start = self.core.last_acc;
+            let g_start = self.event_value(t_start, self.integ.x(), Some(&acc_start));
             self.integ.step(&mut self.core, t_stop);
             if !self.check_event(t_start, g_start) && self.integ.t() == t_stop {
                 self.pending = Some(Switch::HandArrived);
@@ -722,8 +722,7 @@ impl RigSim {
                     Some(a) => a.plunge_reaction_n,
                     None => {
                         let mut xl = *x;
-                        let mut dx = [0.0; MAX_DIM];
-                        self.core.full(t, &mut xl, &mut dx).0.plunge_reaction_n
+                        self.core.full(t, &mut xl, None).0.plunge_reaction_n
                     }
                 };
                 r.abs() - self.core.f_d
