@@ -1,11 +1,50 @@
 //! Simulator speed: simulated seconds per wall second for the chapter 8 case (section-6.2, cam,
 //! stick-slip Coulomb, in LCO at 13 m/s, rtol 1e-8, 1 kHz output) and Peters N = 6.
 //! Each iteration simulates one second (1000 samples); real-time factor = 1 s / time per iter.
+//!
+//! Two groups: `sim_1s` times wall clock; `sim_1s_cpu` times the thread's CPU time (from
+//! /proc/thread-self/schedstat, Linux), which is what matters on a shared, loaded machine.
 
+use criterion::measurement::{Measurement, ValueFormatter, WallTime};
 use criterion::{Criterion, criterion_group, criterion_main};
 use flutterlab::model::{AeroKind, AeroModel, ModelConfig, Profile};
 use flutterlab::sim::{RigSim, Tolerances};
 use std::hint::black_box;
+
+/// Thread CPU time in ns (Linux schedstat); falls back to 0 elsewhere.
+struct ThreadCpu;
+
+fn thread_cpu_ns() -> u64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()))
+        .unwrap_or(0)
+}
+
+static WALL: WallTime = WallTime;
+
+impl Measurement for ThreadCpu {
+    type Intermediate = u64;
+    type Value = u64;
+    fn start(&self) -> u64 {
+        thread_cpu_ns()
+    }
+    fn end(&self, i: u64) -> u64 {
+        thread_cpu_ns().saturating_sub(i)
+    }
+    fn add(&self, a: &u64, b: &u64) -> u64 {
+        a + b
+    }
+    fn zero(&self) -> u64 {
+        0
+    }
+    fn to_f64(&self, v: &u64) -> f64 {
+        *v as f64
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        WALL.formatter()
+    }
+}
 
 fn settled(model: ModelConfig, u: f64, h0: f64) -> RigSim {
     let mut rig = RigSim::new(&Profile::nata2(), model).with_tolerances(Tolerances::default());
@@ -28,34 +67,53 @@ fn settled(model: ModelConfig, u: f64, h0: f64) -> RigSim {
     rig
 }
 
-fn bench(c: &mut Criterion) {
+fn cases() -> [(&'static str, RigSim); 2] {
+    [
+        (
+            "section62_cam_coulomb_lco_13ms",
+            settled(
+                ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62)),
+                13.0,
+                0.01,
+            ),
+        ),
+        (
+            "peters6_cam_coulomb_13ms",
+            settled(
+                ModelConfig::nonlinear(AeroModel::new(AeroKind::Peters)),
+                13.0,
+                0.01,
+            ),
+        ),
+    ]
+}
+
+fn one_second(rig: &mut RigSim) -> f64 {
+    let mut acc = 0.0;
+    rig.run(1.0, |t| acc += t.h_m);
+    black_box(acc)
+}
+
+fn wall(c: &mut Criterion) {
     let mut g = c.benchmark_group("sim_1s");
-    let mut rig = settled(
-        ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62)),
-        13.0,
-        0.01,
-    );
-    g.bench_function("section62_cam_coulomb_lco_13ms", |b| {
-        b.iter(|| {
-            let mut acc = 0.0;
-            rig.run(1.0, |t| acc += t.h_m);
-            black_box(acc)
-        })
-    });
-    let mut rig = settled(
-        ModelConfig::nonlinear(AeroModel::new(AeroKind::Peters)),
-        13.0,
-        0.01,
-    );
-    g.bench_function("peters6_cam_coulomb_13ms", |b| {
-        b.iter(|| {
-            let mut acc = 0.0;
-            rig.run(1.0, |t| acc += t.h_m);
-            black_box(acc)
-        })
-    });
+    for (name, mut rig) in cases() {
+        g.bench_function(name, |b| b.iter(|| one_second(&mut rig)));
+    }
     g.finish();
 }
 
-criterion_group!(benches, bench);
-criterion_main!(benches);
+fn cpu(c: &mut Criterion<ThreadCpu>) {
+    let mut g = c.benchmark_group("sim_1s_cpu");
+    for (name, mut rig) in cases() {
+        g.bench_function(name, |b| b.iter(|| one_second(&mut rig)));
+    }
+    g.finish();
+}
+
+criterion_group!(wall_benches, wall);
+criterion_group! {
+    name = cpu_benches;
+    config = Criterion::default().with_measurement(ThreadCpu);
+    targets = cpu
+}
+criterion_main!(wall_benches, cpu_benches);
