@@ -1,6 +1,12 @@
 //! Command-line interface (clap). Each subcommand lives in its own file with its `Args` and
 //! `run`; `--json` prints one JSON document on stdout. Bad arguments exit with status 2.
 
+pub mod bench;
+pub mod emulate;
+pub mod flutter;
+pub mod simulate;
+pub mod record;
+
 use clap::{Parser, Subcommand};
 
 /// flutterlab: console for nonlinear aeroelastic wind-tunnel testing (NATA II rig).
@@ -12,7 +18,20 @@ pub struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// Flutter speed and frequency by the p-method, per aerodynamic model.
+    Flutter(flutter::FlutterArgs),
+    /// Real-time factor of the simulator and time of the p-method on the standard cases.
+    Bench(bench::BenchArgs),
+    /// One time-domain run from a displaced start: outcome, LCO amplitude and frequency.
+    Simulate(simulate::SimulateArgs),
+    /// Summary of a recording: channels, messages per topic, duration, markers.
+    Info(record::InfoArgs),
+    /// Make a cut recording (writer killed, disk full) whole again.
+    Recover(record::RecoverArgs),
+    /// Act as the rig on a pseudo-terminal or serial port (simulator behind the protocol).
+    Emulate(emulate::EmulateArgs),
+}
 
 /// An error the CLI reports: a message and the exit status.
 #[derive(Debug)]
@@ -76,5 +95,11 @@ pub fn main() -> i32 {
 fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         None => Ok(()),
+        Some(Command::Flutter(args)) => flutter::run(args),
+        Some(Command::Bench(args)) => bench::run(args),
+        Some(Command::Simulate(args)) => simulate::run(args),
+        Some(Command::Info(args)) => record::run_info(args),
+        Some(Command::Recover(args)) => record::run_recover(args),
+        Some(Command::Emulate(args)) => emulate::run(args),
     }
 }
