@@ -363,3 +363,25 @@ fn controller_power_is_close_to_powf() {
     }
     assert_eq!(pow_approx(0.0, 0.17), 0.0);
 }
+
+#[test]
+fn simulator_pairs_truth_with_sensor_samples() {
+    use flutterlab::sim::{Channel, Simulator};
+    let p = nata();
+    let mut a = Simulator::new(&p, coulomb());
+    let mut b = Simulator::new(&p, coulomb());
+    for s in [&mut a, &mut b] {
+        s.rig.set_speed(12.0);
+        s.rig.kick_plunge(0.01);
+    }
+    for i in 1..=2000u32 {
+        let (ta, sa) = a.next();
+        let (tb, sb) = b.next();
+        assert_eq!(ta, tb);
+        assert_eq!(sa, sb, "same seed, same samples");
+        assert_eq!(sa.t_s, ta.t_s);
+        assert_eq!(ta.t_s, i as f64 * 1e-3);
+        // The plunge encoder (5 um per count, PHYSICS.md rig) reads the true h to a count.
+        assert!((sa.get(Channel::Plunge) - ta.h_m).abs() <= 5e-6);
+    }
+}

@@ -11,3 +11,30 @@ pub use integrator::{Dopri5, Stats, Tolerances};
 pub use noise::NoiseGen;
 pub use rig::{HAND_MOVE_S, Hand, PitchRegime, PlungeRegime, RigSim};
 pub use sensors::SensorModel;
+
+use crate::model::{ModelConfig, Profile};
+
+/// The simulated rig with its sensors: mechanics ([`RigSim`]) and measurement
+/// ([`SensorModel`]), one [`Sample`] per sample period.
+#[derive(Debug, Clone)]
+pub struct Simulator {
+    pub rig: RigSim,
+    pub sensors: SensorModel,
+}
+
+impl Simulator {
+    /// The rig at rest, wind off, with the profile's sensors (seeded from the profile).
+    pub fn new(profile: &Profile, model: ModelConfig) -> Simulator {
+        Simulator {
+            rig: RigSim::new(profile, model),
+            sensors: SensorModel::new(profile),
+        }
+    }
+
+    /// Advances one sample period: the exact state and what the sensors report of it.
+    pub fn next(&mut self) -> (Truth, Sample) {
+        let truth = self.rig.advance();
+        let sample = self.sensors.measure(&truth);
+        (truth, sample)
+    }
+}

@@ -404,6 +404,7 @@ impl RigSim {
     }
 
     /// Displaces the plunge to `h0_m` and releases it at rest (hdot = 0). Releases the hand.
+    /// A locked plunge stays where it is (only the hand is released).
     pub fn kick_plunge(&mut self, h0_m: f64) {
         if !h0_m.is_finite() {
             tracing::warn!("RigSim::kick_plunge: displacement must be finite, got {h0_m}");
@@ -419,6 +420,7 @@ impl RigSim {
     }
 
     /// Displaces the pitch to `alpha0_rad` and releases it at rest. Releases the hand.
+    /// A locked pitch stays where it is (only the hand is released).
     pub fn kick_pitch(&mut self, alpha0_rad: f64) {
         if !alpha0_rad.is_finite() {
             tracing::warn!("RigSim::kick_pitch: angle must be finite, got {alpha0_rad}");
