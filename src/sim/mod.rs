@@ -32,6 +32,8 @@ impl Simulator {
     }
 
     /// Advances one sample period: the exact state and what the sensors report of it.
+    /// (Named as agreed in the API notes; the rig never runs out, so this is not an `Iterator`.)
+    #[allow(clippy::should_implement_trait)]
     pub fn next(&mut self) -> (Truth, Sample) {
         let truth = self.rig.advance();
         let sample = self.sensors.measure(&truth);
