@@ -2,8 +2,8 @@
 //! stick-slip Coulomb, in LCO at 13 m/s, rtol 1e-8, 1 kHz output) and Peters N = 6.
 //! Each iteration simulates one second (1000 samples); real-time factor = 1 s / time per iter.
 //!
-//! Two groups: `sim_1s` times wall clock; `sim_1s_cpu` times the thread's CPU time (from
-//! /proc/thread-self/schedstat, Linux), which is what matters on a shared, loaded machine.
+//! Two groups: `sim_1s` times wall clock; `sim_1s_cpu` times the thread's CPU time (Linux),
+//! which is what matters on a shared, loaded machine.
 
 use criterion::measurement::{Measurement, ValueFormatter, WallTime};
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -11,14 +11,36 @@ use flutterlab::model::{AeroKind, AeroModel, ModelConfig, Profile};
 use flutterlab::sim::{RigSim, Tolerances};
 use std::hint::black_box;
 
-/// Thread CPU time in ns (Linux schedstat); falls back to 0 elsewhere.
+/// Thread CPU time in ns: `clock_gettime(CLOCK_THREAD_CPUTIME_ID)` on Linux (precise, unlike
+/// /proc's tick-granular counters), a monotonic wall clock elsewhere.
 struct ThreadCpu;
 
+#[cfg(target_os = "linux")]
 fn thread_cpu_ns() -> u64 {
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()
-        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()))
-        .unwrap_or(0)
+    #[repr(C)]
+    struct Timespec {
+        tv_sec: i64,
+        tv_nsec: i64,
+    }
+    unsafe extern "C" {
+        fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
+    }
+    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+    let mut ts = Timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec through a valid pointer.
+    let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID) failed");
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+#[cfg(not(target_os = "linux"))]
+fn thread_cpu_ns() -> u64 {
+    use std::sync::OnceLock;
+    static T0: OnceLock<std::time::Instant> = OnceLock::new();
+    T0.get_or_init(std::time::Instant::now).elapsed().as_nanos() as u64
 }
 
 static WALL: WallTime = WallTime;
