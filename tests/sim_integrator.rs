@@ -385,3 +385,72 @@ fn simulator_pairs_truth_with_sensor_samples() {
         assert!((sa.get(Channel::Plunge) - ta.h_m).abs() <= 5e-6);
     }
 }
+
+#[test]
+fn random_operator_commands_keep_the_rig_consistent() {
+    // A console session: speeds, kicks, locks, hands, gusts and model switches in a
+    // pseudo-random order; the state stays finite, locks stay exact, time stays on the grid.
+    let p = nata();
+    let mut rig = RigSim::new(&p, coulomb());
+    let mut seed: u64 = 0x9e37_79b9_7f4a_7c15;
+    let mut next = || {
+        seed = seed
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let models = [
+        coulomb(),
+        ModelConfig::linear(AeroModel::new(AeroKind::Section62)),
+        ModelConfig::nonlinear(AeroModel::new(AeroKind::Peters)),
+        ModelConfig::nonlinear(AeroModel::new(AeroKind::Unsteady)),
+    ];
+    let mut k: u64 = 0;
+    for _ in 0..200 {
+        let r = next();
+        match (r * 9.0) as u32 {
+            0 => rig.set_speed(next() * 14.0),
+            1 => rig.kick_plunge((next() - 0.5) * 0.02),
+            2 => rig.kick_pitch((next() - 0.5) * 0.1),
+            3 => rig.lock_plunge(next() < 0.5),
+            4 => rig.lock_pitch(next() < 0.5),
+            5 => rig.set_hand(Hand::HoldPlunge {
+                target_m: (next() - 0.5) * 0.02,
+            }),
+            6 => rig.set_hand(if next() < 0.5 {
+                Hand::Free
+            } else {
+                Hand::HoldPitch {
+                    target_rad: (next() - 0.5) * 0.1,
+                }
+            }),
+            7 => rig.set_gust((next() - 0.5) * 0.02),
+            _ => rig.set_model(models[(next() * 4.0) as usize % 4]),
+        }
+        let steps = 1 + (next() * 300.0) as u64;
+        let before = rig.truth();
+        for _ in 0..steps {
+            let t = rig.advance();
+            k += 1;
+            assert_eq!(t.t_s, k as f64 * 1e-3);
+            for v in [t.h_m, t.hd_m_s, t.alpha_rad, t.ad_rad_s, t.fy_n, t.tz_nm] {
+                assert!(v.is_finite(), "{t:?}");
+            }
+            if t.plunge_locked {
+                assert_eq!(t.hd_m_s, 0.0);
+                if before.plunge_locked {
+                    assert_eq!(t.h_m, before.h_m);
+                }
+            }
+            if t.pitch_locked {
+                assert_eq!(t.ad_rad_s, 0.0);
+                if before.pitch_locked {
+                    assert_eq!(t.alpha_rad, before.alpha_rad);
+                }
+            }
+            if t.sticking {
+                assert_eq!(t.hd_m_s, 0.0);
+            }
+        }
+    }
+}
