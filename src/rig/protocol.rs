@@ -587,3 +587,73 @@ pub fn parse_checked(raw: &[u8]) -> Result<Frame, PayloadError> {
     r.end()?;
     Ok(Frame { seq, body })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hex(s: &str) -> Vec<u8> {
+        s.split_whitespace()
+            .map(|b| u8::from_str_radix(b, 16).unwrap())
+            .collect()
+    }
+
+    /// The examples of docs/PROTOCOL.md (computed there with an independent implementation).
+    #[test]
+    fn document_examples() {
+        let start = Frame {
+            seq: 0,
+            body: Body::Command(Command::Start),
+        };
+        assert_eq!(
+            encode_to_vec(&start).unwrap(),
+            hex("03 01 10 01 01 01 05 84 e5 7e 1a 00")
+        );
+        let sample = Frame {
+            seq: 1000,
+            body: Body::Sample(RawSample::new(
+                500_000,
+                &[800, -52, 1234, -3, 0, 17, 720, 23500],
+            )),
+        };
+        assert_eq!(
+            encode_to_vec(&sample).unwrap(),
+            hex(
+                "05 01 02 e8 03 01 04 20 a1 07 01 01 01 01 04 08 20 03 01 07 cc ff ff ff d2 04 \
+                 01 05 fd ff ff ff 01 01 01 02 11 01 01 03 d0 02 01 03 cc 5b 01 05 72 49 37 f8 00"
+            )
+        );
+        let ack = Frame {
+            seq: 0,
+            body: Body::Ack(Ack {
+                command_seq: 1,
+                command_kind: kind::SET_RATE,
+                result: AckResult::Ok,
+            }),
+        };
+        assert_eq!(
+            raw_frame(&ack).unwrap(),
+            hex("01 04 00 00 00 00 01 00 00 00 12 00 f4 5a 01 e3")
+        );
+        let info = Frame {
+            seq: 0,
+            body: Body::Info(DeviceInfo {
+                firmware: [1, 0, 0],
+                sample_rate_mhz: 1_000_000,
+                channels: vec![ChannelInfo {
+                    name: "plunge".into(),
+                    unit: "m".into(),
+                    scale: 5e-6,
+                    offset: 0.0,
+                }],
+            }),
+        };
+        assert_eq!(
+            encode_to_vec(&info).unwrap(),
+            hex(
+                "03 01 01 01 01 01 02 01 01 04 40 42 0f 13 01 06 70 6c 75 6e 67 65 01 6d f1 68 \
+                 e3 88 b5 f8 d4 3e 01 01 01 01 01 01 01 05 1e b7 15 bb 00"
+            )
+        );
+    }
+}
