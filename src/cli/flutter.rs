@@ -119,6 +119,7 @@ fn table_json(a: &FlutterAnalysis) -> Value {
                 .map(|p| {
                     json!({
                         "mode": p.mode,
+                        "structural": p.mode < t.structural,
                         "frequency_hz": p.frequency_hz,
                         "real_part": p.real_part,
                         "real_over_omega_alpha": p.real_over_omega_alpha,
@@ -147,6 +148,7 @@ fn result_json(a: &FlutterAnalysis, with_table: bool) -> Value {
         "frequency_ratio": num(f.map(|r| r.frequency_ratio)),
         "flutter_mode": f.map_or(Value::Null, |r| json!(r.mode)),
         "divergence_speed": num(a.divergence.map(|d| d.divergence_speed)),
+        "unstable_at_start": a.unstable_at_start,
     });
     if with_table {
         v["table"] = table_json(a);
@@ -178,16 +180,22 @@ fn human(
         "{}: p-method, speeds {}..{} {unit} step {} (linear stiffness, viscous damping)",
         profile.name, range.from, range.to, range.step
     );
+    let w = results
+        .iter()
+        .map(|a| a.model.label().len())
+        .max()
+        .unwrap_or(0)
+        .max(12);
     let _ = writeln!(
         s,
-        "{:<20} {:>10} {:>12} {:>10} {:>9} {:>10}",
-        "model", "U_F", "U_F/(b w_a)", "f_F (Hz)", "W_F/w_a", "U_div"
+        "{:<w$} {:>10} {:>12} {:>10} {:>9} {:>10}",
+        "model", "U_F", "U_F/(b w_a)", "f_F (Hz)", "W_F/w_a", "U_div",
     );
     for a in results {
         let f = a.flutter.as_ref();
         let _ = writeln!(
             s,
-            "{:<20} {} {} {} {} {}",
+            "{:<w$} {} {} {} {} {}",
             a.model.label(),
             fmt_opt(f.map(|r| r.flutter_speed), 10, 3),
             fmt_opt(f.map(|r| r.reduced_speed), 12, 4),
@@ -200,6 +208,14 @@ fn human(
         s,
         "U_F flutter and U_div divergence speeds in {unit}; -: no crossing in the range"
     );
+    for a in results.iter().filter(|a| a.unstable_at_start) {
+        let _ = writeln!(
+            s,
+            "warning: {} is already unstable at {} {unit}; start the range lower",
+            a.model.label(),
+            range.from
+        );
+    }
     if table {
         for a in results {
             let t = &a.table;
@@ -209,6 +225,13 @@ fn human(
                  (positive grows), zeta = -Re/|lambda|",
                 a.model.label()
             );
+            if t.structural > 0 {
+                let _ = writeln!(
+                    s,
+                    "modes 0..{}: structural (nearest the wind-off modes); higher: aerodynamic",
+                    t.structural - 1
+                );
+            }
             let mut head = format!("{:>10}", format!("U ({unit})"));
             for m in &t.modes {
                 let _ = write!(

@@ -4,6 +4,8 @@
 pub mod bench;
 pub mod emulate;
 pub mod flutter;
+pub mod simulate;
+pub mod record;
 
 use clap::{Parser, Subcommand};
 
@@ -21,6 +23,12 @@ pub enum Command {
     Flutter(flutter::FlutterArgs),
     /// Real-time factor of the simulator and time of the p-method on the standard cases.
     Bench(bench::BenchArgs),
+    /// One time-domain run from a displaced start: outcome, LCO amplitude and frequency.
+    Simulate(simulate::SimulateArgs),
+    /// Summary of a recording: channels, messages per topic, duration, markers.
+    Info(record::InfoArgs),
+    /// Make a cut recording (writer killed, disk full) whole again.
+    Recover(record::RecoverArgs),
     /// Act as the rig on a pseudo-terminal or serial port (simulator behind the protocol).
     Emulate(emulate::EmulateArgs),
 }
@@ -89,6 +97,9 @@ fn run(cli: Cli) -> Result<(), CliError> {
         None => Ok(()),
         Some(Command::Flutter(args)) => flutter::run(args),
         Some(Command::Bench(args)) => bench::run(args),
+        Some(Command::Simulate(args)) => simulate::run(args),
+        Some(Command::Info(args)) => record::run_info(args),
+        Some(Command::Recover(args)) => record::run_recover(args),
         Some(Command::Emulate(args)) => emulate::run(args),
     }
 }
