@@ -69,6 +69,9 @@ pub struct EmulateArgs {
     /// Stop after this many seconds (default: until interrupted).
     #[arg(long, value_name = "S")]
     pub duration: Option<f64>,
+    /// Noise-free sensors (the exact state quantised) instead of the profile's sensor model.
+    #[arg(long)]
+    pub ideal_sensors: bool,
     /// Serve a synthetic signal (damped sinusoids) instead of the simulator.
     #[arg(long)]
     pub synthetic: bool,
@@ -130,10 +133,12 @@ pub fn run(args: EmulateArgs) -> Result<(), CliError> {
             args.seed,
         ))
     } else {
-        Box::new(SimSource::new(
-            &profile,
-            ModelConfig::nonlinear(AeroModel::new(kind)),
-        ))
+        let model = ModelConfig::nonlinear(AeroModel::new(kind));
+        if args.ideal_sensors {
+            Box::new(SimSource::new(&profile, model))
+        } else {
+            Box::new(SimSource::with_sensor_model(&profile, model, None))
+        }
     };
     let mut emu = match (&args.port, args.pty) {
         (Some(port), _) => Emulator::on_port(source, cfg, port, args.baud),

@@ -5,6 +5,7 @@ use super::protocol::RigStatus;
 use crate::model::{ModelConfig, Profile};
 use crate::sim::channels::{Calibration, Channel, N_CHANNELS, Truth};
 use crate::sim::rig::RigSim;
+use crate::sim::sensors::SensorModel;
 
 /// Turns the rig's exact state into raw counts.
 pub type Measure = Box<dyn FnMut(&Truth) -> [i32; N_CHANNELS] + Send>;
@@ -49,6 +50,21 @@ impl SimSource {
             cal,
             measure,
         }
+    }
+
+    /// The rig with the profile's sensor model (noise seeded from the profile, or `seed`).
+    pub fn with_sensor_model(
+        profile: &Profile,
+        model: ModelConfig,
+        seed: Option<u64>,
+    ) -> SimSource {
+        let mut sensors = SensorModel::new(profile);
+        if let Some(s) = seed {
+            sensors = sensors.with_seed(s);
+        }
+        let cal = sensors.calibration();
+        SimSource::new(profile, model)
+            .with_sensors(cal, Box::new(move |t: &Truth| sensors.measure(t).counts))
     }
 
     /// Replaces the sensors (e.g. the sensor model with its noise and quantisation).
