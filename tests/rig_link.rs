@@ -234,3 +234,93 @@ fn thirty_seconds_at_1khz_without_loss() {
     assert!((s.last().unwrap().t_s - s[0].t_s - 29.999).abs() < 1e-6);
     assert!((r.stats.speed_m_s - 13.0).abs() < 0.2);
 }
+
+#[test]
+fn commands_are_acknowledged() {
+    use flutterlab::rig::{AckResult, Command};
+    let profile = Profile::nata2();
+    let cal = Calibration::from_profile(&profile);
+    let source = SyntheticSource::new(cal, 1000.0, profile.air.rho_kg_m3, 3);
+    let mut emu = Emulator::on_pty(
+        Box::new(source),
+        EmulatorConfig::default(),
+        Some(link_path("cmd")),
+    )
+    .expect("pty");
+    let path = emu.path();
+    let stop = Arc::new(AtomicBool::new(false));
+    let s2 = stop.clone();
+    let emu_thread = std::thread::spawn(move || emu.run(&s2).expect("emulator runs"));
+    let mut link = RigLink::open_with(LinkConfig::from_profile(
+        path.to_str().unwrap(),
+        115_200,
+        &profile,
+    ))
+    .unwrap();
+    let mut events = Vec::new();
+    let mut wait = |link: &mut RigLink, ms: u64, events: &mut Vec<LinkEvent>| {
+        let until = Instant::now() + Duration::from_millis(ms);
+        while Instant::now() < until {
+            while let Ok(e) = link.events().try_recv() {
+                events.push(e);
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    };
+    wait(&mut link, 500, &mut events);
+    link.send(Command::set_rate_hz(2000.0).unwrap()).unwrap();
+    link.send(Command::SetRate {
+        millihertz: 5_000_000,
+    })
+    .unwrap();
+    link.send(Command::Tare).unwrap();
+    link.send(Command::ZeroEncoders).unwrap();
+    wait(&mut link, 500, &mut events);
+    link.send(Command::Stop).unwrap();
+    wait(&mut link, 300, &mut events);
+    let n_after_stop = link.stats().samples;
+    wait(&mut link, 300, &mut events);
+    let stats = link.close();
+    stop.store(true, Ordering::SeqCst);
+    let report = emu_thread.join().unwrap();
+
+    let acks: Vec<_> = events
+        .iter()
+        .filter_map(|e| match e {
+            LinkEvent::Ack(a) => Some((a.command_kind, a.result)),
+            _ => None,
+        })
+        .collect();
+    // RequestInfo and Start (sent by the link on connection), then ours, in order.
+    assert_eq!(
+        acks,
+        vec![
+            (0x15, AckResult::Ok),
+            (0x10, AckResult::Ok),
+            (0x12, AckResult::Ok),
+            (0x12, AckResult::BadArgument),
+            (0x13, AckResult::Ok),
+            (0x14, AckResult::Ok),
+            (0x11, AckResult::Ok),
+        ]
+    );
+    assert_eq!(report.commands, 7);
+    // The rate change is announced by an info frame, and samples then come 0.5 ms apart.
+    assert!(
+        events
+            .iter()
+            .any(|e| matches!(e, LinkEvent::Info(i) if i.sample_rate_mhz == 2_000_000))
+    );
+    let s = samples(&events);
+    let w = &s[s.len() - 10..];
+    assert!(
+        (w[9].t_s - w[8].t_s - 5e-4).abs() < 2e-6,
+        "{} {}",
+        w[8].t_s,
+        w[9].t_s
+    );
+    // Stop stops the stream; the status says so.
+    assert_eq!(stats.samples, n_after_stop);
+    assert_eq!(stats.status.map(|s| s.streaming), Some(false));
+    assert_eq!(stats.samples_lost, 0);
+}
