@@ -258,7 +258,7 @@ fn commands_are_acknowledged() {
     ))
     .unwrap();
     let mut events = Vec::new();
-    let mut wait = |link: &mut RigLink, ms: u64, events: &mut Vec<LinkEvent>| {
+    let wait = |link: &mut RigLink, ms: u64, events: &mut Vec<LinkEvent>| {
         let until = Instant::now() + Duration::from_millis(ms);
         while Instant::now() < until {
             while let Ok(e) = link.events().try_recv() {
