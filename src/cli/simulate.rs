@@ -22,6 +22,8 @@ use std::time::Instant;
 
 /// The profile used without `--profile`.
 pub const DEFAULT_PROFILE: &str = "profiles/nata2.toml";
+/// Tail the amplitudes are taken over without `--tail`, s.
+pub const DEFAULT_TAIL_S: f64 = 5.0;
 /// Longest run accepted, s (ten hours of simulated time).
 pub const MAX_DURATION_S: f64 = 36_000.0;
 /// Time the run goes on after a safety limit is crossed, s.
@@ -73,14 +75,10 @@ pub struct SimulateArgs {
     /// Plunge damping: viscous or coulomb.
     #[arg(long, value_name = "LAW", default_value = "coulomb")]
     pub damping: String,
-    /// Length of the tail the amplitudes and frequency are taken over, s.
-    #[arg(
-        long,
-        value_name = "S",
-        default_value_t = 5.0,
-        allow_negative_numbers = true
-    )]
-    pub tail: f64,
+    /// Length of the tail the amplitudes and frequency are taken over, s [default: 5, or the
+    /// whole run when shorter].
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub tail: Option<f64>,
     /// Noise seed of the sensor model (default: the profile's `sensors.noise_seed`).
     #[arg(long, value_name = "SEED")]
     pub seed: Option<u64>,
@@ -151,7 +149,11 @@ fn plan(args: &SimulateArgs) -> Result<Plan, CliError> {
             "--duration: {duration} s is longer than the {MAX_DURATION_S} s a run may last"
         )));
     }
-    let tail = finite("--tail", args.tail, "s")?;
+    let tail = finite(
+        "--tail",
+        args.tail.unwrap_or(DEFAULT_TAIL_S.min(duration)),
+        "s",
+    )?;
     if tail <= 0.0 {
         return Err(CliError::usage(format!(
             "--tail: must be positive, got {tail} s"

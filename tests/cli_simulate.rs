@@ -1,0 +1,268 @@
+//! `flutterlab simulate`: JSON fields, CSV time history, argument errors, and the chapter 8
+//! cases of PHYSICS.md at the CLI level.
+
+use serde_json::Value;
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn flutterlab(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_flutterlab"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("runs the binary")
+}
+
+fn json(args: &[&str]) -> Value {
+    let mut all = vec!["simulate"];
+    all.extend_from_slice(args);
+    all.push("--json");
+    let out = flutterlab(&all);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("one JSON document")
+}
+
+fn fails(args: &[&str], needle: &str) {
+    let mut all = vec!["simulate"];
+    all.extend_from_slice(args);
+    let out = flutterlab(&all);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+    assert!(err.contains(needle), "{args:?}: `{needle}` not in: {err}");
+    assert!(out.stdout.is_empty(), "{args:?}: nothing on stdout");
+}
+
+#[test]
+fn json_fields_are_present_and_typed() {
+    let v = json(&["--speed", "13", "--h0", "0.005", "--duration", "12"]);
+    for key in [
+        "plunge_amplitude_m",
+        "pitch_amplitude_rad",
+        "frequency_hz",
+        "settle_time_s",
+        "speed_m_s",
+        "h0_m",
+        "alpha0_rad",
+        "duration_s",
+        "tail_s",
+        "sample_rate_hz",
+        "simulated_s",
+        "wall_s",
+    ] {
+        assert!(v[key].is_f64(), "{key}: {}", v[key]);
+    }
+    assert!(v["outcome"].is_string());
+    assert!(v["samples"].is_u64());
+    assert!(v["stopped_early"].is_boolean());
+    assert_eq!(v["model"], "section-6.2");
+    assert_eq!(v["stiffness"], "cam");
+    assert_eq!(v["damping"], "coulomb");
+    assert_eq!(v["speed_m_s"], 13.0);
+    assert_eq!(v["h0_m"], 0.005);
+    assert_eq!(v["tail_s"], 5.0);
+    assert_eq!(v["samples"], 12_001);
+    assert!(v["analysis"]["plunge"]["amplitude"].is_f64());
+    assert!(v["integrator"]["steps"].as_u64().unwrap() > 0);
+}
+
+#[test]
+fn thirteen_metres_per_second_from_five_millimetres_is_an_lco() {
+    // PHYSICS.md (Fig 38/39): model 5, cam, Coulomb F_d = 2 N; 13 m/s from h0 = 5 mm grows
+    // into an LCO, from 4 mm it decays; 10 m/s from 5 mm decays.
+    let v = json(&["--speed", "13", "--h0", "0.005"]);
+    assert_eq!(v["outcome"], "lco", "{v:#}");
+    let a = v["plunge_amplitude_m"].as_f64().unwrap();
+    assert!(a > 0.005 && a < 0.04, "LCO plunge amplitude {a}");
+    let f = v["frequency_hz"].as_f64().unwrap();
+    assert!(
+        f > 2.5 && f < 3.2,
+        "between the uncoupled 2.55 and 3.16 Hz: {f}"
+    );
+    assert!(v["settle_time_s"].as_f64().unwrap() < 25.0);
+    // the live analysis (on the quantised encoders) agrees with the tail of the exact motion
+    let live = v["analysis"]["plunge_amplitude_m"].as_f64().unwrap();
+    assert!((live / a - 1.0).abs() < 0.05, "{live} vs {a}");
+
+    let v = json(&["--speed", "13", "--h0", "0.004"]);
+    assert_eq!(v["outcome"], "decayed", "{v:#}");
+    let v = json(&["--speed", "10", "--h0", "0.005"]);
+    assert_eq!(v["outcome"], "decayed", "{v:#}");
+    assert!(v["plunge_amplitude_m"].as_f64().unwrap() < 1e-4);
+    assert!(v["settle_time_s"].as_f64().unwrap() < 10.0);
+}
+
+#[test]
+fn linear_flutter_above_the_boundary_diverges_and_stops() {
+    // linear stiffness, viscous damping: divergent flutter above ~10.4 m/s (Fig 49)
+    let v = json(&[
+        "--speed",
+        "13",
+        "--h0",
+        "0.005",
+        "--stiffness",
+        "linear",
+        "--damping",
+        "viscous",
+    ]);
+    assert_eq!(v["outcome"], "diverged", "{v:#}");
+    assert_eq!(v["stopped_early"], true);
+    let t_over = v["over_limit_at_s"].as_f64().unwrap();
+    assert_eq!(v["settle_time_s"].as_f64().unwrap(), t_over);
+    assert!(v["simulated_s"].as_f64().unwrap() < 30.0);
+}
+
+#[test]
+fn csv_has_a_header_and_one_row_per_sample() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.csv");
+    let p = path.to_str().unwrap();
+    let v = json(&[
+        "--speed",
+        "12",
+        "--h0",
+        "0.006",
+        "--duration",
+        "2",
+        "--tail",
+        "1",
+        "--csv",
+        p,
+    ]);
+    assert_eq!(v["csv"], p);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    // 2 s at 1 kHz: samples at 0, 1 ms, ..., 2 s
+    assert_eq!(rows.len(), 2001);
+    assert_eq!(v["samples"], 2001);
+    for name in [
+        "t_s",
+        "h_m",
+        "alpha_rad",
+        "fy_n",
+        "tz_nm",
+        "sticking",
+        "plunge_value",
+        "pitch_counts",
+        "balance_fy_value",
+        "pitot_value",
+        "sniffer_counts",
+        "state",
+    ] {
+        assert!(header.contains(&name), "{name} in {header:?}");
+    }
+    let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
+    let profile = flutterlab::model::Profile::nata2();
+    let cal = flutterlab::sim::Calibration::from_profile(&profile);
+    for (i, r) in rows.iter().enumerate() {
+        assert_eq!(r.len(), header.len(), "row {i}");
+        let t: f64 = r[col("t_s")].parse().unwrap();
+        assert!((t - i as f64 * 1e-3).abs() < 1e-9);
+        // values are what the counts give
+        let c: i32 = r[col("plunge_counts")].parse().unwrap();
+        let val: f64 = r[col("plunge_value")].parse().unwrap();
+        assert_eq!(val, cal.value(0, c));
+        let h: f64 = r[col("h_m")].parse().unwrap();
+        assert!((val - h).abs() <= 0.5 * profile.sensors.plunge_encoder_m_per_count + 1e-12);
+        let q: f64 = r[col("pitot_value")].parse().unwrap();
+        assert!(q.is_finite());
+    }
+    assert_eq!(rows[0][col("h_m")].parse::<f64>().unwrap(), 0.006);
+    assert_eq!(rows[0][col("speed_m_s")].parse::<f64>().unwrap(), 12.0);
+}
+
+#[test]
+fn text_output_by_default() {
+    let out = flutterlab(&[
+        "simulate",
+        "--speed",
+        "10",
+        "--h0",
+        "0.005",
+        "--duration",
+        "4",
+    ]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("outcome: decayed"), "{text}");
+    assert!(text.contains("U = 10 m/s"), "{text}");
+}
+
+#[test]
+fn noise_seed_changes_the_readings_not_the_motion() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a.csv");
+    let b = dir.path().join("b.csv");
+    let c = dir.path().join("c.csv");
+    for (p, seed) in [(&a, None), (&b, None), (&c, Some("99"))] {
+        let mut args = vec![
+            "simulate",
+            "--speed",
+            "11",
+            "--h0",
+            "0.003",
+            "--duration",
+            "0.5",
+            "--tail",
+            "0.5",
+            "--csv",
+        ];
+        args.push(p.to_str().unwrap());
+        if let Some(s) = seed {
+            args.extend(["--seed", s]);
+        }
+        assert!(flutterlab(&args).status.success());
+    }
+    let read = |p: &Path| std::fs::read_to_string(p).unwrap();
+    assert_eq!(read(&a), read(&b), "same seed, same file");
+    assert_ne!(read(&a), read(&c));
+    let h = |p: &Path| {
+        read(p)
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(1).unwrap().to_string())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        h(&a),
+        h(&c),
+        "the truth does not depend on the sensor noise"
+    );
+}
+
+#[test]
+fn bad_arguments_exit_2_with_a_message() {
+    fails(&["--speed", "13", "--duration", "-1"], "--duration");
+    fails(&["--speed", "13", "--duration", "0"], "must be positive");
+    fails(
+        &["--speed", "13", "--duration", "4", "--tail", "5"],
+        "longer than the run",
+    );
+    fails(&["--speed", "13", "--tail", "0"], "--tail");
+    fails(
+        &["--speed", "13", "--model", "vortex"],
+        "unknown aerodynamic model `vortex`",
+    );
+    fails(&["--speed", "13", "--stiffness", "soft"], "--stiffness");
+    fails(&["--speed", "13", "--damping", "magnetic"], "coulomb");
+    fails(&["--speed", "-3"], "cannot be negative");
+    fails(&["--speed", "NaN"], "finite");
+    fails(&["--speed", "13", "--h0", "inf"], "--h0");
+    fails(
+        &["--speed", "13", "--model", "peters", "--lag-states", "0"],
+        "--lag-states",
+    );
+    fails(
+        &["--speed", "13", "--profile", "no/such.toml"],
+        "no/such.toml",
+    );
+    fails(&["--speed", "13", "--csv", "/no/such/dir/run.csv"], "--csv");
+    fails(&["--speed", "fast"], "fast");
+    fails(&["--h0", "0.005"], "--speed");
+    fails(&["--speed", "13", "--duration", "1e9"], "--duration");
+}
