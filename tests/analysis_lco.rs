@@ -433,3 +433,68 @@ fn tail_statistics_of_a_decaying_then_steady_history() {
 fn tail_rejects_mismatched_lengths() {
     analyse_tail(&[0.0, 1.0], &[0.0], &[0.0, 1.0], 1.0);
 }
+
+#[test]
+fn lco_at_two_kilohertz_with_heavy_noise() {
+    let p = nata2();
+    let fs = 2000.0;
+    let mut an = LcoAnalyzer::new(&p, fs);
+    let qh = p.sensors.plunge_encoder_m_per_count;
+    let qa = p.sensors.pitch_encoder_rad_per_count;
+    let mut eh = Encoder::new(qh, 4.0, 21);
+    let mut ea = Encoder::new(qa, 4.0, 22);
+    let (ah, aa, f) = (0.003, 0.02, 3.05);
+    let mut states = Vec::new();
+    for i in 0..(8.0 * fs) as usize {
+        let t = i as f64 / fs;
+        an.push(
+            t,
+            eh.read(ah * (TAU * f * t).cos()),
+            ea.read(aa * (TAU * f * t - 1.0).cos()),
+        );
+        if i % 200 == 0 && t > 2.0 {
+            states.push(an.state());
+        }
+    }
+    let r = an.report();
+    assert!(
+        states.iter().all(|s| *s == ResponseState::Lco),
+        "{states:?}"
+    );
+    assert_eq!(r.outcome, Outcome::Lco);
+    // noise of 4 counts: the filter and the hysteresis keep the peaks clean
+    assert!(
+        close(r.plunge_amplitude_m, ah, 0.03),
+        "{}",
+        r.plunge_amplitude_m
+    );
+    assert!(
+        close(r.pitch_amplitude_rad, aa, 0.03),
+        "{}",
+        r.pitch_amplitude_rad
+    );
+    assert!(close(r.frequency_hz.unwrap(), f, 0.01));
+    assert!(
+        close(r.plunge.noise_sigma, 4.0 * qh, 0.3),
+        "{}",
+        r.plunge.noise_sigma
+    );
+    assert!(r.plunge.hysteresis >= 3.0 * qh);
+}
+
+#[test]
+fn nondimensional_profile_rates_work() {
+    // Hodges section: omega_alpha = 1 rad/s (0.16 Hz), 100 Hz sampling
+    let p = Profile::hodges();
+    let fs = p.rig.sample_rate_hz;
+    let mut an = LcoAnalyzer::new(&p, fs);
+    let w = 0.6;
+    for i in 0..(200.0 * fs) as usize {
+        let t = i as f64 / fs;
+        an.push(t, 0.1 * (w * t).sin(), 0.05 * (w * t).cos());
+    }
+    let r = an.report();
+    assert_eq!(r.outcome, Outcome::Lco, "{r:#?}");
+    assert!(close(r.frequency_hz.unwrap(), w / TAU, 0.01));
+    assert!(close(r.plunge_amplitude_m, 0.1, 0.01));
+}

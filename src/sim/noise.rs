@@ -31,15 +31,28 @@ fn ln_portable(x: f64) -> f64 {
     // ln m = 2 atanh(s), s = (m - 1)/(m + 1), |s| <= 0.1716
     let s = (m - 1.0) / (m + 1.0);
     let s2 = s * s;
-    let mut term = s;
-    let mut sum = 0.0;
-    let mut k = 1.0;
-    // s^2 <= 0.0295: 14 terms reach below 1e-21 relative
-    for _ in 0..14 {
-        sum += term / k;
-        term *= s2;
-        k += 2.0;
+    // atanh(s)/s = sum s^(2k)/(2k+1): s^2 <= 0.0295, so 14 terms reach below 1e-21
+    const C: [f64; 14] = [
+        1.0,
+        1.0 / 3.0,
+        1.0 / 5.0,
+        1.0 / 7.0,
+        1.0 / 9.0,
+        1.0 / 11.0,
+        1.0 / 13.0,
+        1.0 / 15.0,
+        1.0 / 17.0,
+        1.0 / 19.0,
+        1.0 / 21.0,
+        1.0 / 23.0,
+        1.0 / 25.0,
+        1.0 / 27.0,
+    ];
+    let mut p = C[13];
+    for c in C[..13].iter().rev() {
+        p = p * s2 + c;
     }
+    let sum = s * p;
     2.0 * sum + e as f64 * LN2
 }
 
