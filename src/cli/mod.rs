@@ -2,8 +2,10 @@
 //! `run`; `--json` prints one JSON document on stdout. Bad arguments exit with status 2.
 
 pub mod bench;
+pub mod emulate;
 pub mod flutter;
 pub mod simulate;
+pub mod record;
 
 use clap::{Parser, Subcommand};
 
@@ -23,6 +25,12 @@ pub enum Command {
     Bench(bench::BenchArgs),
     /// One time-domain run from a displaced start: outcome, LCO amplitude and frequency.
     Simulate(simulate::SimulateArgs),
+    /// Summary of a recording: channels, messages per topic, duration, markers.
+    Info(record::InfoArgs),
+    /// Make a cut recording (writer killed, disk full) whole again.
+    Recover(record::RecoverArgs),
+    /// Act as the rig on a pseudo-terminal or serial port (simulator behind the protocol).
+    Emulate(emulate::EmulateArgs),
 }
 
 /// An error the CLI reports: a message and the exit status.
@@ -90,5 +98,8 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Some(Command::Flutter(args)) => flutter::run(args),
         Some(Command::Bench(args)) => bench::run(args),
         Some(Command::Simulate(args)) => simulate::run(args),
+        Some(Command::Info(args)) => record::run_info(args),
+        Some(Command::Recover(args)) => record::run_recover(args),
+        Some(Command::Emulate(args)) => emulate::run(args),
     }
 }
