@@ -162,12 +162,14 @@ pub struct System {
     c_a: f64,
     f_d: f64,
     // aerodynamics
-    rho: f64,
     b: f64,
-    span: f64,
     a: f64,
-    cla: f64,
-    arm: f64,
+    /// Precomputed products: CLa*rho*b*s, pi*rho*b^2*s, that times b, b*arm, b*(1/2 - a).
+    q_coef: f64,
+    nc: f64,
+    nc_b: f64,
+    b_arm: f64,
+    w_ad: f64,
     /// Aero apparent-mass coefficients: L = la[0]*hdd + la[1]*add + ..., M = ma[0]*hdd + ...
     la: [f64; 2],
     ma: [f64; 2],
@@ -262,12 +264,13 @@ impl System {
             c_h,
             c_a,
             f_d,
-            rho,
             b,
-            span,
             a,
-            cla,
-            arm,
+            q_coef: cla * rho * b * span,
+            nc,
+            nc_b: nc * b,
+            b_arm: b * arm,
+            w_ad: b * (0.5 - a),
             la,
             ma,
             mass,
@@ -316,32 +319,36 @@ impl System {
     #[inline]
     fn loads_rest(&self, x: &[f64], inp: &Inputs) -> Loads {
         let u = inp.speed;
-        let (b, a) = (self.b, self.a);
         let alpha_eff = x[ALPHA] + inp.gust_rad;
-        let w = x[HD] + u * alpha_eff + b * (0.5 - a) * x[AD];
-        let q = self.cla * self.rho * u * b * self.span;
-        let nc = std::f64::consts::PI * self.rho * b * b * self.span;
+        let w = x[HD] + u * alpha_eff + self.w_ad * x[AD];
+        let q = self.q_coef * u;
         match self.config.aero.kind {
             AeroKind::QuasiStatic => {
                 let lift = q * u * alpha_eff;
                 Loads {
                     lift,
-                    moment: b * self.arm * lift,
+                    moment: self.b_arm * lift,
                 }
             }
-            AeroKind::QuasiSteady | AeroKind::Section62 => {
+            AeroKind::QuasiSteady => {
                 let lift = q * w;
-                let mut moment = b * self.arm * lift;
-                if self.config.aero.kind == AeroKind::Section62 {
-                    moment -= nc * b * u * x[AD];
-                }
-                Loads { lift, moment }
-            }
-            AeroKind::Unsteady | AeroKind::Peters => {
-                let lift = nc * u * x[AD] + q * (w - self.lambda0(x));
                 Loads {
                     lift,
-                    moment: b * self.arm * lift - nc * b * u * x[AD],
+                    moment: self.b_arm * lift,
+                }
+            }
+            AeroKind::Section62 => {
+                let lift = q * w;
+                Loads {
+                    lift,
+                    moment: self.b_arm * lift - self.nc_b * u * x[AD],
+                }
+            }
+            AeroKind::Unsteady | AeroKind::Peters => {
+                let lift = self.nc * u * x[AD] + q * (w - self.lambda0(x));
+                Loads {
+                    lift,
+                    moment: self.b_arm * lift - self.nc_b * u * x[AD],
                 }
             }
         }
