@@ -25,6 +25,8 @@ pub enum Command {
     Info(record::InfoArgs),
     /// Make a cut recording (writer killed, disk full) whole again.
     Recover(record::RecoverArgs),
+    /// Record a headless simulator run to MCAP.
+    Record(record::RecordArgs),
 }
 
 /// An error the CLI reports: a message and the exit status.
@@ -93,5 +95,6 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Some(Command::Bench(args)) => bench::run(args),
         Some(Command::Info(args)) => record::run_info(args),
         Some(Command::Recover(args)) => record::run_recover(args),
+        Some(Command::Record(args)) => record::run_record(args),
     }
 }

@@ -188,3 +188,174 @@ pub fn recover_text(r: &RecoverReport) -> String {
     );
     s
 }
+
+/// Records a headless run: the simulator as fast as it goes, every sample, the initial
+/// speed and kick, and the LCO analysis once a second of sample time.
+#[derive(Debug, Args)]
+pub struct RecordArgs {
+    /// Record the simulator (the only source without a rig).
+    #[arg(long, required = true)]
+    pub sim: bool,
+    /// Parameter profile (TOML).
+    #[arg(long, value_name = "PATH", default_value = "profiles/nata2.toml")]
+    pub profile: PathBuf,
+    /// Aerodynamic model (quasi-static, quasi-steady, unsteady, peters, section-6.2), with
+    /// the cam and Coulomb friction.
+    #[arg(long, value_name = "M", default_value = "section-6.2")]
+    pub model: String,
+    /// Tunnel speed, m/s.
+    #[arg(long, value_name = "U", default_value_t = 0.0)]
+    pub speed: f64,
+    /// Initial plunge kick, m (0 for none).
+    #[arg(long, value_name = "M", default_value_t = 0.01)]
+    pub h0: f64,
+    /// Sample time to record, s.
+    #[arg(long, value_name = "S")]
+    pub duration: f64,
+    /// Output file (MCAP); default logs/flutterlab-YYYYmmdd-HHMMSS.mcap.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Print one JSON document instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// What `flutterlab record` prints.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct RecordSummary {
+    pub out: String,
+    pub source: String,
+    pub samples: u64,
+    pub messages: u64,
+    pub bytes: u64,
+    /// Sample time recorded, s.
+    pub duration_s: f64,
+    pub wall_s: f64,
+    pub samples_per_s: f64,
+    pub final_state: String,
+    pub outcome: String,
+}
+
+/// Runs `flutterlab record`.
+pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
+    use crate::analysis::LcoAnalyzer;
+    use crate::model::{AeroKind, AeroModel, ModelConfig};
+    use crate::record::{Axis, Event, RecordOptions, Recorder};
+    use crate::sim::{Channel, RigSim, SensorModel};
+
+    if !(args.duration.is_finite() && args.duration > 0.0) {
+        return Err(CliError::usage(format!(
+            "--duration: expected a positive number of seconds, got {}",
+            args.duration
+        )));
+    }
+    if !(args.speed.is_finite() && args.speed >= 0.0) {
+        return Err(CliError::usage(format!(
+            "--speed: expected a speed >= 0 m/s, got {}",
+            args.speed
+        )));
+    }
+    if !args.h0.is_finite() {
+        return Err(CliError::usage(format!("--h0: expected a number, got {}", args.h0)));
+    }
+    let kind: AeroKind = args
+        .model
+        .parse()
+        .map_err(|e: String| CliError::usage(format!("--model: {e}")))?;
+    let profile = super::load_profile(&args.profile)?;
+    let profile_text = std::fs::read_to_string(&args.profile).ok();
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| crate::record::default_log_path(Path::new("logs")));
+
+    let model = ModelConfig::nonlinear(AeroModel::new(kind));
+    let mut rig = RigSim::new(&profile, model);
+    let mut sensors = SensorModel::new(&profile);
+    let rate = 1.0 / rig.sample_period_s();
+    let mut lco = LcoAnalyzer::new(&profile, rate);
+    let options = RecordOptions {
+        calibration: Some(sensors.calibration()),
+        profile_toml: profile_text,
+        ..RecordOptions::default()
+    };
+    let source = format!("sim ({})", kind.name());
+    let fail = |e: RecordError| CliError::failure(e.to_string());
+    let mut rec = Recorder::create_with(&out, &profile, &source, options).map_err(fail)?;
+    let t0 = rig.time_s();
+    rec.write_event(t0, &Event::ModelChanged { model }).map_err(fail)?;
+    rig.set_speed(args.speed);
+    rec.write_event(t0, &Event::SpeedSet { u_m_s: args.speed })
+        .map_err(fail)?;
+    if args.h0 != 0.0 {
+        rig.kick_plunge(args.h0);
+        rec.write_event(
+            t0,
+            &Event::Kick {
+                axis: Axis::Plunge,
+                size: args.h0,
+            },
+        )
+        .map_err(fail)?;
+    }
+    let n = (args.duration * rate).round().max(1.0) as u64;
+    let per_report = rate.round().max(1.0) as u64;
+    let started = std::time::Instant::now();
+    for k in 1..=n {
+        let truth = rig.advance();
+        let s = sensors.measure(&truth);
+        lco.push(s.t_s, s.get(Channel::Plunge), s.get(Channel::Pitch));
+        let step = rec
+            .write_sample(&s)
+            .and_then(|()| {
+                if k % per_report == 0 || k == n {
+                    rec.write_analysis(s.t_s, &lco.report())
+                } else {
+                    Ok(())
+                }
+            });
+        if let Err(e) = step {
+            return Err(CliError::failure(format!(
+                "recording stopped at t = {:.3} s after {} samples: {e}",
+                s.t_s,
+                rec.samples_written()
+            )));
+        }
+    }
+    let samples = rec.samples_written();
+    let messages = rec.messages_written();
+    let duration_s = rec.duration_s();
+    rec.finish().map_err(fail)?;
+    let wall_s = started.elapsed().as_secs_f64();
+    let bytes = std::fs::metadata(&out).map(|m| m.len()).unwrap_or(0);
+    let report = lco.report();
+    let summary = RecordSummary {
+        out: out.display().to_string(),
+        source,
+        samples,
+        messages,
+        bytes,
+        duration_s,
+        wall_s,
+        samples_per_s: samples as f64 / wall_s.max(1e-9),
+        final_state: report.state.name().to_string(),
+        outcome: report.outcome.name().to_string(),
+    };
+    if args.json {
+        println!("{}", json_out(&summary));
+    } else {
+        println!(
+            "recorded {} samples ({:.3} s of sample time, {} messages) to {}: {}",
+            summary.samples,
+            summary.duration_s,
+            summary.messages,
+            summary.out,
+            bytes_text(summary.bytes)
+        );
+        println!(
+            "{:.2} s wall time ({:.0} samples/s); final state {}, outcome {}",
+            summary.wall_s, summary.samples_per_s, summary.final_state, summary.outcome
+        );
+    }
+    Ok(())
+}

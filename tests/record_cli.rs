@@ -1,0 +1,241 @@
+//! `flutterlab info`, `recover` and `record --sim` as a user runs them; the Python `mcap`
+//! reader as an independent check; a recorder killed with SIGKILL.
+
+mod record_support;
+
+use flutterlab::model::Profile;
+use flutterlab::record::{Event, Recorder, Recording};
+use record_support::Synth;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+fn flutterlab(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_flutterlab"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run flutterlab")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "status {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// 3 s at 1 kHz with two markers.
+fn small_recording(dir: &Path) -> PathBuf {
+    let path = dir.join("run.mcap");
+    let profile = Profile::nata2();
+    let mut rec = Recorder::create(&path, &profile, "test synth").unwrap();
+    for s in Synth::new(&profile).take(3000) {
+        rec.write_sample(&s).unwrap();
+        if s.t_s == 0.5 {
+            rec.write_event(s.t_s, &Event::Marker { note: "LCO onset".into() })
+                .unwrap();
+        }
+        if s.t_s == 2.25 {
+            rec.write_event(s.t_s, &Event::Marker { note: "speed up".into() })
+                .unwrap();
+        }
+    }
+    rec.finish().unwrap();
+    path
+}
+
+#[test]
+fn info_shows_channels_topics_duration_rate_markers_and_profile() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = small_recording(dir.path());
+    let p = path.to_str().unwrap();
+    let o = flutterlab(&["info", p]);
+    assert!(o.status.success(), "{}", text(&o));
+    let out = String::from_utf8(o.stdout).unwrap();
+    for want in [
+        "complete",
+        "NATA II (Table 3)",
+        "test synth",
+        "3000 over 2.999 s",
+        "1000.000 Hz measured, 1000 Hz nominal",
+        "/samples",
+        "/events",
+        "/profile",
+        "plunge",
+        "balance_fy",
+        "sniffer",
+        "0.500 s  LCO onset",
+        "2.250 s  speed up",
+    ] {
+        assert!(out.contains(want), "missing `{want}` in:\n{out}");
+    }
+    let o = flutterlab(&["info", p, "--json"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["samples"], 3000);
+    assert_eq!(v["complete"], true);
+    assert_eq!(v["profile_name"], "NATA II (Table 3)");
+    assert_eq!(v["channels"].as_array().unwrap().len(), 8);
+    assert_eq!(v["channels"][1]["name"], "pitch");
+    assert_eq!(v["channels"][1]["unit"], "rad");
+    assert_eq!(v["markers"][0]["note"], "LCO onset");
+    assert_eq!(v["markers"][1]["t_s"], 2.25);
+    let topics = v["topics"].as_array().unwrap();
+    let samples = topics.iter().find(|t| t["topic"] == "/samples").unwrap();
+    assert_eq!(samples["messages"], 3000);
+    assert!((v["duration_s"].as_f64().unwrap() - 2.999).abs() < 1e-12);
+}
+
+#[test]
+fn info_and_recover_on_bad_or_cut_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let junk = dir.path().join("junk.mcap");
+    std::fs::write(&junk, b"definitely not mcap").unwrap();
+    let o = flutterlab(&["info", junk.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("junk.mcap") && err.contains("not an MCAP file"), "{err}");
+
+    // A recording cut in the middle: info says incomplete, recover makes it whole.
+    let path = small_recording(dir.path());
+    let bytes = std::fs::read(&path).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 3 / 4]).unwrap();
+    let o = flutterlab(&["info", cut.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("INCOMPLETE") && out.contains("flutterlab recover"), "{out}");
+
+    let o = flutterlab(&["recover", cut.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let fixed = dir.path().join("cut.recovered.mcap");
+    assert_eq!(v["output"], fixed.to_str().unwrap());
+    assert_eq!(v["input_was_complete"], false);
+    let n = v["samples_recovered"].as_u64().unwrap();
+    assert!((1000..3000).contains(&n), "{v}");
+    assert!(v["bytes_dropped"].as_u64().unwrap() > 0);
+    let rec = Recording::open(&fixed).unwrap();
+    assert_eq!(rec.sample_count(), n);
+
+    let other = dir.path().join("elsewhere.mcap");
+    let o = flutterlab(&["recover", cut.to_str().unwrap(), "--out", other.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains(&format!("recovered")) && out.contains("elsewhere.mcap"), "{out}");
+    assert!(out.contains("dropped"), "{out}");
+    assert_eq!(Recording::open(&other).unwrap().sample_count(), n);
+}
+
+#[test]
+fn record_sim_writes_every_sample_events_and_analysis() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sim.mcap");
+    let o = flutterlab(&[
+        "record", "--sim", "--speed", "12", "--h0", "0.005", "--duration", "3", "--out",
+        out.to_str().unwrap(), "--json",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["samples"], 3000);
+    assert_eq!(v["bytes"], std::fs::metadata(&out).unwrap().len());
+    let rec = Recording::open(&out).unwrap();
+    let samples = rec.read_samples().unwrap();
+    assert_eq!(samples.len(), 3000);
+    for (i, s) in samples.iter().enumerate() {
+        assert!((s.t_s - (i + 1) as f64 * 1e-3).abs() < 1e-9, "sample {i} at {}", s.t_s);
+    }
+    let kinds: Vec<&Event> = rec.events().iter().map(|e| &e.event).collect();
+    assert!(kinds.contains(&&Event::SpeedSet { u_m_s: 12.0 }), "{kinds:?}");
+    assert!(kinds.iter().any(|e| matches!(e, Event::Kick { size, .. } if *size == 0.005)));
+    assert_eq!(rec.analysis().len(), 3);
+    assert!(rec.analysis()[0].report.get("state").is_some());
+    assert_eq!(rec.profile().unwrap(), Profile::nata2());
+    assert!(rec.profile_record().unwrap().toml.contains("# NATA II"), "original TOML kept");
+
+    let o = flutterlab(&["record", "--sim", "--duration", "-1", "--out", "x.mcap"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--duration"));
+}
+
+#[test]
+fn a_recorder_killed_with_sigkill_is_recovered_but_for_the_last_second() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("killed.mcap");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_flutterlab"))
+        .args(["record", "--sim", "--speed", "12", "--duration", "100000", "--out"])
+        .arg(&out)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .spawn()
+        .unwrap();
+    // Wait for a few closed chunks to reach the file, then SIGKILL.
+    let start = Instant::now();
+    while std::fs::metadata(&out).map_or(0, |m| m.len()) < 120_000 {
+        assert!(start.elapsed() < Duration::from_secs(120), "the recorder wrote nothing");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().unwrap(); // SIGKILL on Unix
+    child.wait().unwrap();
+    let cut = std::fs::read(&out).unwrap();
+    let o = flutterlab(&["recover", out.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["input_was_complete"], false);
+    let fixed = dir.path().join("killed.recovered.mcap");
+    let rec = Recording::open(&fixed).unwrap();
+    let samples = rec.read_samples().unwrap();
+    assert!(samples.len() >= 2000, "{} samples", samples.len());
+    // Every sample up to the last one recovered, none missing.
+    for (i, s) in samples.iter().enumerate() {
+        assert!((s.t_s - (i + 1) as f64 * 1e-3).abs() < 1e-9, "sample {i} at {}", s.t_s);
+    }
+    // What is lost is at most the cut record at the end: less than one chunk (a second).
+    let dropped = v["bytes_dropped"].as_u64().unwrap();
+    let per_second = cut.len() as f64 / (samples.len() as f64 / 1000.0);
+    assert!((dropped as f64) < 1.5 * per_second, "dropped {dropped} B, {per_second} B/s");
+    assert!(rec.analysis().len() + 1 >= samples.len() / 1000);
+}
+
+#[test]
+fn python_mcap_reader_reads_the_files() {
+    let have = Command::new("python3")
+        .args(["-c", "import mcap, zstandard"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !have {
+        eprintln!("SKIPPED: python3 with the `mcap` and `zstandard` packages is not available");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let path = small_recording(dir.path());
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/record_support/check_mcap.py");
+    let check = |p: &Path| -> serde_json::Value {
+        let o = Command::new("python3").arg(&script).arg(p).output().unwrap();
+        assert!(o.status.success(), "{}", text(&o));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let v = check(&path);
+    assert_eq!(v["counts"]["/samples"], 3000);
+    assert_eq!(v["counts"]["/events"], 2);
+    assert_eq!(v["counts"]["/profile"], 1);
+    assert_eq!(v["encodings"]["/samples"], serde_json::json!(["jsonschema", "json"]));
+    assert_eq!(v["markers"], serde_json::json!(["LCO onset", "speed up"]));
+    assert_eq!(v["time_base_ok"], true);
+    assert_eq!(v["stats_message_count"], 3003);
+    let rec = Recording::open(&path).unwrap();
+    let first = rec.samples().next().unwrap().unwrap();
+    let py: Vec<f64> = serde_json::from_value(v["first_sample"]["values"].clone()).unwrap();
+    assert_eq!(py.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), first.values.map(f64::to_bits));
+    // A recovered file too.
+    let bytes = std::fs::read(&path).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let fixed = dir.path().join("fixed.mcap");
+    let report = flutterlab::record::recover(&cut, &fixed).unwrap();
+    let v = check(&fixed);
+    assert_eq!(v["counts"]["/samples"].as_u64(), Some(report.samples_recovered));
+    assert_eq!(v["time_base_ok"], true);
+}
