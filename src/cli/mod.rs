@@ -2,7 +2,9 @@
 //! `run`; `--json` prints one JSON document on stdout. Bad arguments exit with status 2.
 
 pub mod bench;
+pub mod emulate;
 pub mod flutter;
+pub mod simulate;
 pub mod record;
 
 use clap::{Parser, Subcommand};
@@ -21,12 +23,16 @@ pub enum Command {
     Flutter(flutter::FlutterArgs),
     /// Real-time factor of the simulator and time of the p-method on the standard cases.
     Bench(bench::BenchArgs),
+    /// One time-domain run from a displaced start: outcome, LCO amplitude and frequency.
+    Simulate(simulate::SimulateArgs),
     /// Summary of a recording: channels, messages per topic, duration, markers.
     Info(record::InfoArgs),
     /// Make a cut recording (writer killed, disk full) whole again.
     Recover(record::RecoverArgs),
     /// Record a headless simulator run to MCAP.
     Record(record::RecordArgs),
+    /// Act as the rig on a pseudo-terminal or serial port (simulator behind the protocol).
+    Emulate(emulate::EmulateArgs),
 }
 
 /// An error the CLI reports: a message and the exit status.
@@ -93,8 +99,10 @@ fn run(cli: Cli) -> Result<(), CliError> {
         None => Ok(()),
         Some(Command::Flutter(args)) => flutter::run(args),
         Some(Command::Bench(args)) => bench::run(args),
+        Some(Command::Simulate(args)) => simulate::run(args),
         Some(Command::Info(args)) => record::run_info(args),
         Some(Command::Recover(args)) => record::run_recover(args),
         Some(Command::Record(args)) => record::run_record(args),
+        Some(Command::Emulate(args)) => emulate::run(args),
     }
 }
