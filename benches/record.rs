@@ -14,12 +14,16 @@ use std::path::Path;
 
 /// Records `samples` (with a report per second and a few events) into memory.
 fn record(samples: &[Sample], profile: &Profile) -> Vec<u8> {
+    record_with(samples, profile, RecordOptions::default())
+}
+
+fn record_with(samples: &[Sample], profile: &Profile, options: RecordOptions) -> Vec<u8> {
     let mut rec = Recorder::new(
         Vec::with_capacity(8 << 20),
         Path::new("bench.mcap"),
         profile,
         "bench",
-        RecordOptions::default(),
+        options,
     )
     .unwrap();
     rec.write_event(0.0, &Event::SpeedSet { u_m_s: 11.0 })
@@ -57,6 +61,20 @@ fn bench(c: &mut Criterion) {
         bytes.len() as f64 / samples.len() as f64,
         per_hour / 1e6
     );
+    for level in [1, 3, 6, 9, 12, 15, 19] {
+        let t = std::time::Instant::now();
+        let options = RecordOptions {
+            zstd_level: level,
+            ..RecordOptions::default()
+        };
+        let n = record_with(&samples, &profile, options).len();
+        println!(
+            "size at zstd level {level:2}: {:.1} bytes/sample, {:.1} MB an hour at 1 kHz; {:.0} samples/s",
+            n as f64 / samples.len() as f64,
+            n as f64 * 60.0 / 1e6,
+            samples.len() as f64 / t.elapsed().as_secs_f64()
+        );
+    }
     let dir = std::env::temp_dir().join(format!("flutterlab-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("bench.mcap");

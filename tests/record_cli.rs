@@ -35,12 +35,22 @@ fn small_recording(dir: &Path) -> PathBuf {
     for s in Synth::new(&profile).take(3000) {
         rec.write_sample(&s).unwrap();
         if s.t_s == 0.5 {
-            rec.write_event(s.t_s, &Event::Marker { note: "LCO onset".into() })
-                .unwrap();
+            rec.write_event(
+                s.t_s,
+                &Event::Marker {
+                    note: "LCO onset".into(),
+                },
+            )
+            .unwrap();
         }
         if s.t_s == 2.25 {
-            rec.write_event(s.t_s, &Event::Marker { note: "speed up".into() })
-                .unwrap();
+            rec.write_event(
+                s.t_s,
+                &Event::Marker {
+                    note: "speed up".into(),
+                },
+            )
+            .unwrap();
         }
     }
     rec.finish().unwrap();
@@ -97,7 +107,10 @@ fn info_and_recover_on_bad_or_cut_files() {
     let o = flutterlab(&["info", junk.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("junk.mcap") && err.contains("not an MCAP file"), "{err}");
+    assert!(
+        err.contains("junk.mcap") && err.contains("not an MCAP file"),
+        "{err}"
+    );
 
     // A recording cut in the middle: info says incomplete, recover makes it whole.
     let path = small_recording(dir.path());
@@ -107,7 +120,10 @@ fn info_and_recover_on_bad_or_cut_files() {
     let o = flutterlab(&["info", cut.to_str().unwrap()]);
     assert!(o.status.success(), "{}", text(&o));
     let out = String::from_utf8_lossy(&o.stdout);
-    assert!(out.contains("INCOMPLETE") && out.contains("flutterlab recover"), "{out}");
+    assert!(
+        out.contains("INCOMPLETE") && out.contains("flutterlab recover"),
+        "{out}"
+    );
 
     let o = flutterlab(&["recover", cut.to_str().unwrap(), "--json"]);
     assert!(o.status.success(), "{}", text(&o));
@@ -122,10 +138,18 @@ fn info_and_recover_on_bad_or_cut_files() {
     assert_eq!(rec.sample_count(), n);
 
     let other = dir.path().join("elsewhere.mcap");
-    let o = flutterlab(&["recover", cut.to_str().unwrap(), "--out", other.to_str().unwrap()]);
+    let o = flutterlab(&[
+        "recover",
+        cut.to_str().unwrap(),
+        "--out",
+        other.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", text(&o));
     let out = String::from_utf8_lossy(&o.stdout);
-    assert!(out.contains(&format!("recovered")) && out.contains("elsewhere.mcap"), "{out}");
+    assert!(
+        out.contains(&format!("recovered")) && out.contains("elsewhere.mcap"),
+        "{out}"
+    );
     assert!(out.contains("dropped"), "{out}");
     assert_eq!(Recording::open(&other).unwrap().sample_count(), n);
 }
@@ -135,8 +159,17 @@ fn record_sim_writes_every_sample_events_and_analysis() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("sim.mcap");
     let o = flutterlab(&[
-        "record", "--sim", "--speed", "12", "--h0", "0.005", "--duration", "3", "--out",
-        out.to_str().unwrap(), "--json",
+        "record",
+        "--sim",
+        "--speed",
+        "12",
+        "--h0",
+        "0.005",
+        "--duration",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
     ]);
     assert!(o.status.success(), "{}", text(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -146,15 +179,29 @@ fn record_sim_writes_every_sample_events_and_analysis() {
     let samples = rec.read_samples().unwrap();
     assert_eq!(samples.len(), 3000);
     for (i, s) in samples.iter().enumerate() {
-        assert!((s.t_s - (i + 1) as f64 * 1e-3).abs() < 1e-9, "sample {i} at {}", s.t_s);
+        assert!(
+            (s.t_s - (i + 1) as f64 * 1e-3).abs() < 1e-9,
+            "sample {i} at {}",
+            s.t_s
+        );
     }
     let kinds: Vec<&Event> = rec.events().iter().map(|e| &e.event).collect();
-    assert!(kinds.contains(&&Event::SpeedSet { u_m_s: 12.0 }), "{kinds:?}");
-    assert!(kinds.iter().any(|e| matches!(e, Event::Kick { size, .. } if *size == 0.005)));
+    assert!(
+        kinds.contains(&&Event::SpeedSet { u_m_s: 12.0 }),
+        "{kinds:?}"
+    );
+    assert!(
+        kinds
+            .iter()
+            .any(|e| matches!(e, Event::Kick { size, .. } if *size == 0.005))
+    );
     assert_eq!(rec.analysis().len(), 3);
     assert!(rec.analysis()[0].report.get("state").is_some());
     assert_eq!(rec.profile().unwrap(), Profile::nata2());
-    assert!(rec.profile_record().unwrap().toml.contains("# NATA II"), "original TOML kept");
+    assert!(
+        rec.profile_record().unwrap().toml.contains("# NATA II"),
+        "original TOML kept"
+    );
 
     let o = flutterlab(&["record", "--sim", "--duration", "-1", "--out", "x.mcap"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
@@ -166,7 +213,15 @@ fn a_recorder_killed_with_sigkill_is_recovered_but_for_the_last_second() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("killed.mcap");
     let mut child = Command::new(env!("CARGO_BIN_EXE_flutterlab"))
-        .args(["record", "--sim", "--speed", "12", "--duration", "100000", "--out"])
+        .args([
+            "record",
+            "--sim",
+            "--speed",
+            "12",
+            "--duration",
+            "100000",
+            "--out",
+        ])
         .arg(&out)
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .spawn()
@@ -174,7 +229,10 @@ fn a_recorder_killed_with_sigkill_is_recovered_but_for_the_last_second() {
     // Wait for a few closed chunks to reach the file, then SIGKILL.
     let start = Instant::now();
     while std::fs::metadata(&out).map_or(0, |m| m.len()) < 120_000 {
-        assert!(start.elapsed() < Duration::from_secs(120), "the recorder wrote nothing");
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "the recorder wrote nothing"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
     child.kill().unwrap(); // SIGKILL on Unix
@@ -190,12 +248,19 @@ fn a_recorder_killed_with_sigkill_is_recovered_but_for_the_last_second() {
     assert!(samples.len() >= 2000, "{} samples", samples.len());
     // Every sample up to the last one recovered, none missing.
     for (i, s) in samples.iter().enumerate() {
-        assert!((s.t_s - (i + 1) as f64 * 1e-3).abs() < 1e-9, "sample {i} at {}", s.t_s);
+        assert!(
+            (s.t_s - (i + 1) as f64 * 1e-3).abs() < 1e-9,
+            "sample {i} at {}",
+            s.t_s
+        );
     }
     // What is lost is at most the cut record at the end: less than one chunk (a second).
     let dropped = v["bytes_dropped"].as_u64().unwrap();
     let per_second = cut.len() as f64 / (samples.len() as f64 / 1000.0);
-    assert!((dropped as f64) < 1.5 * per_second, "dropped {dropped} B, {per_second} B/s");
+    assert!(
+        (dropped as f64) < 1.5 * per_second,
+        "dropped {dropped} B, {per_second} B/s"
+    );
     assert!(rec.analysis().len() + 1 >= samples.len() / 1000);
 }
 
@@ -213,7 +278,11 @@ fn python_mcap_reader_reads_the_files() {
     let path = small_recording(dir.path());
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/record_support/check_mcap.py");
     let check = |p: &Path| -> serde_json::Value {
-        let o = Command::new("python3").arg(&script).arg(p).output().unwrap();
+        let o = Command::new("python3")
+            .arg(&script)
+            .arg(p)
+            .output()
+            .unwrap();
         assert!(o.status.success(), "{}", text(&o));
         serde_json::from_slice(&o.stdout).unwrap()
     };
@@ -221,14 +290,20 @@ fn python_mcap_reader_reads_the_files() {
     assert_eq!(v["counts"]["/samples"], 3000);
     assert_eq!(v["counts"]["/events"], 2);
     assert_eq!(v["counts"]["/profile"], 1);
-    assert_eq!(v["encodings"]["/samples"], serde_json::json!(["jsonschema", "json"]));
+    assert_eq!(
+        v["encodings"]["/samples"],
+        serde_json::json!(["jsonschema", "json"])
+    );
     assert_eq!(v["markers"], serde_json::json!(["LCO onset", "speed up"]));
     assert_eq!(v["time_base_ok"], true);
     assert_eq!(v["stats_message_count"], 3003);
     let rec = Recording::open(&path).unwrap();
     let first = rec.samples().next().unwrap().unwrap();
     let py: Vec<f64> = serde_json::from_value(v["first_sample"]["values"].clone()).unwrap();
-    assert_eq!(py.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), first.values.map(f64::to_bits));
+    assert_eq!(
+        py.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+        first.values.map(f64::to_bits)
+    );
     // A recovered file too.
     let bytes = std::fs::read(&path).unwrap();
     let cut = dir.path().join("cut.mcap");
@@ -236,6 +311,80 @@ fn python_mcap_reader_reads_the_files() {
     let fixed = dir.path().join("fixed.mcap");
     let report = flutterlab::record::recover(&cut, &fixed).unwrap();
     let v = check(&fixed);
-    assert_eq!(v["counts"]["/samples"].as_u64(), Some(report.samples_recovered));
+    assert_eq!(
+        v["counts"]["/samples"].as_u64(),
+        Some(report.samples_recovered)
+    );
     assert_eq!(v["time_base_ok"], true);
+}
+
+#[test]
+fn record_rig_records_the_emulated_rig_over_its_pty() {
+    use std::io::{BufRead, BufReader};
+    use std::process::Stdio;
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("rig-pty");
+    let mut emulator = Command::new(env!("CARGO_BIN_EXE_flutterlab"))
+        .args(["emulate", "--pty", "--duration", "8", "--speed", "10"])
+        .args([
+            "--schedule",
+            "0.2:kick=0.01",
+            "--drop-rate",
+            "0.002",
+            "--link",
+        ])
+        .arg(&link)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(emulator.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let out = dir.path().join("rig.mcap");
+    let o = flutterlab(&[
+        "record",
+        "--rig",
+        line.trim(),
+        "--duration",
+        "2.5",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    let _ = emulator.kill();
+    let _ = emulator.wait();
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let link = &v["link"];
+    let received = link["samples_received"].as_u64().unwrap();
+    assert!(received > 1500, "{v}");
+    assert_eq!(
+        v["samples"].as_u64().unwrap(),
+        received,
+        "every sample received is recorded"
+    );
+    assert!(link["frames_good"].as_u64().unwrap() >= received);
+    assert_eq!(link["crc_errors"], 0);
+    let rec = Recording::open(&out).unwrap();
+    assert_eq!(rec.sample_count(), received);
+    let samples = rec.read_samples().unwrap();
+    assert!(
+        samples.windows(2).all(|w| w[1].t_s > w[0].t_s),
+        "in time order"
+    );
+    // Dropped frames show as gap events whose sizes add up to the link's count.
+    let lost: u64 = rec
+        .events()
+        .iter()
+        .filter_map(|e| match e.event {
+            Event::Gap { lost_samples, .. } => Some(lost_samples),
+            _ => None,
+        })
+        .sum();
+    assert_eq!(lost, link["samples_lost"].as_u64().unwrap(), "{v}");
+    assert!(rec.profile_record().unwrap().source.starts_with("rig "));
+    assert!(!rec.analysis().is_empty());
 }

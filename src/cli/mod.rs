@@ -4,8 +4,8 @@
 pub mod bench;
 pub mod emulate;
 pub mod flutter;
-pub mod simulate;
 pub mod record;
+pub mod simulate;
 
 use clap::{Parser, Subcommand};
 

@@ -189,27 +189,40 @@ pub fn recover_text(r: &RecoverReport) -> String {
     s
 }
 
-/// Records a headless run: the simulator as fast as it goes, every sample, the initial
-/// speed and kick, and the LCO analysis once a second of sample time.
+/// Records a headless run: the simulator as fast as it goes (`--sim`: every sample, the
+/// initial speed and kick, the LCO analysis once a second of sample time), or the rig over
+/// its serial link (`--rig PORT`: every sample received, gaps and link losses as events).
 #[derive(Debug, Args)]
+#[command(group(clap::ArgGroup::new("source").required(true).args(["sim", "rig"])))]
 pub struct RecordArgs {
-    /// Record the simulator (the only source without a rig).
-    #[arg(long, required = true)]
+    /// Record the simulator.
+    #[arg(long)]
     pub sim: bool,
+    /// Record the rig on this serial port (or pseudo-terminal); --duration is wall time.
+    #[arg(long, value_name = "PORT")]
+    pub rig: Option<String>,
+    /// Baud rate for --rig.
+    #[arg(long, value_name = "B", default_value_t = 921_600, requires = "rig")]
+    pub baud: u32,
     /// Parameter profile (TOML).
     #[arg(long, value_name = "PATH", default_value = "profiles/nata2.toml")]
     pub profile: PathBuf,
-    /// Aerodynamic model (quasi-static, quasi-steady, unsteady, peters, section-6.2), with
-    /// the cam and Coulomb friction.
-    #[arg(long, value_name = "M", default_value = "section-6.2")]
+    /// Aerodynamic model for --sim (quasi-static, quasi-steady, unsteady, peters,
+    /// section-6.2), with the cam and Coulomb friction.
+    #[arg(
+        long,
+        value_name = "M",
+        default_value = "section-6.2",
+        conflicts_with = "rig"
+    )]
     pub model: String,
-    /// Tunnel speed, m/s.
-    #[arg(long, value_name = "U", default_value_t = 0.0)]
+    /// Tunnel speed for --sim, m/s.
+    #[arg(long, value_name = "U", default_value_t = 0.0, conflicts_with = "rig")]
     pub speed: f64,
-    /// Initial plunge kick, m (0 for none).
-    #[arg(long, value_name = "M", default_value_t = 0.01)]
+    /// Initial plunge kick for --sim, m (0 for none).
+    #[arg(long, value_name = "M", default_value_t = 0.01, conflicts_with = "rig")]
     pub h0: f64,
-    /// Sample time to record, s.
+    /// Time to record, s (sample time for --sim, wall time for --rig).
     #[arg(long, value_name = "S")]
     pub duration: f64,
     /// Output file (MCAP); default logs/flutterlab-YYYYmmdd-HHMMSS.mcap.
@@ -234,6 +247,19 @@ pub struct RecordSummary {
     pub samples_per_s: f64,
     pub final_state: String,
     pub outcome: String,
+    /// Link counters (--rig only).
+    pub link: Option<LinkSummary>,
+}
+
+/// The rig link's counters after a `--rig` recording.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct LinkSummary {
+    pub port: String,
+    pub samples_received: u64,
+    pub frames_good: u64,
+    pub crc_errors: u64,
+    pub samples_lost: u64,
+    pub reconnects: u64,
 }
 
 /// Runs `flutterlab record`.
@@ -256,7 +282,10 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
         )));
     }
     if !args.h0.is_finite() {
-        return Err(CliError::usage(format!("--h0: expected a number, got {}", args.h0)));
+        return Err(CliError::usage(format!(
+            "--h0: expected a number, got {}",
+            args.h0
+        )));
     }
     let kind: AeroKind = args
         .model
@@ -269,6 +298,9 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
         .clone()
         .unwrap_or_else(|| crate::record::default_log_path(Path::new("logs")));
 
+    if let Some(port) = args.rig.clone() {
+        return record_rig(&args, &port, &profile, profile_text, &out);
+    }
     let model = ModelConfig::nonlinear(AeroModel::new(kind));
     let mut rig = RigSim::new(&profile, model);
     let mut sensors = SensorModel::new(&profile);
@@ -283,7 +315,8 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
     let fail = |e: RecordError| CliError::failure(e.to_string());
     let mut rec = Recorder::create_with(&out, &profile, &source, options).map_err(fail)?;
     let t0 = rig.time_s();
-    rec.write_event(t0, &Event::ModelChanged { model }).map_err(fail)?;
+    rec.write_event(t0, &Event::ModelChanged { model })
+        .map_err(fail)?;
     rig.set_speed(args.speed);
     rec.write_event(t0, &Event::SpeedSet { u_m_s: args.speed })
         .map_err(fail)?;
@@ -305,15 +338,13 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
         let truth = rig.advance();
         let s = sensors.measure(&truth);
         lco.push(s.t_s, s.get(Channel::Plunge), s.get(Channel::Pitch));
-        let step = rec
-            .write_sample(&s)
-            .and_then(|()| {
-                if k % per_report == 0 || k == n {
-                    rec.write_analysis(s.t_s, &lco.report())
-                } else {
-                    Ok(())
-                }
-            });
+        let step = rec.write_sample(&s).and_then(|()| {
+            if k % per_report == 0 || k == n {
+                rec.write_analysis(s.t_s, &lco.report())
+            } else {
+                Ok(())
+            }
+        });
         if let Err(e) = step {
             return Err(CliError::failure(format!(
                 "recording stopped at t = {:.3} s after {} samples: {e}",
@@ -340,8 +371,14 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
         samples_per_s: samples as f64 / wall_s.max(1e-9),
         final_state: report.state.name().to_string(),
         outcome: report.outcome.name().to_string(),
+        link: None,
     };
-    if args.json {
+    print_summary(&summary, args.json);
+    Ok(())
+}
+
+fn print_summary(summary: &RecordSummary, json: bool) {
+    if json {
         println!("{}", json_out(&summary));
     } else {
         println!(
@@ -356,6 +393,134 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
             "{:.2} s wall time ({:.0} samples/s); final state {}, outcome {}",
             summary.wall_s, summary.samples_per_s, summary.final_state, summary.outcome
         );
+        if let Some(l) = &summary.link {
+            println!(
+                "link {}: {} samples received, {} frames good, {} CRC errors, {} samples lost, {} reconnects",
+                l.port,
+                l.samples_received,
+                l.frames_good,
+                l.crc_errors,
+                l.samples_lost,
+                l.reconnects
+            );
+        }
     }
+}
+
+/// `record --rig PORT`: every event of the link for `--duration` seconds of wall time.
+fn record_rig(
+    args: &RecordArgs,
+    port: &str,
+    profile: &crate::model::Profile,
+    profile_text: Option<String>,
+    out: &Path,
+) -> Result<(), CliError> {
+    use crate::analysis::LcoAnalyzer;
+    use crate::record::{Event, RecordOptions, Recorder};
+    use crate::rig::{LinkConfig, LinkEvent, acquire_until};
+    use crate::sim::Channel;
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    let cfg = LinkConfig::from_profile(port, args.baud, profile);
+    let options = RecordOptions {
+        calibration: Some(cfg.cal),
+        profile_toml: profile_text,
+        ..RecordOptions::default()
+    };
+    let source = format!("rig {port} at {} baud", args.baud);
+    let fail = |e: RecordError| CliError::failure(e.to_string());
+    let mut rec = Recorder::create_with(out, profile, &source, options).map_err(fail)?;
+    let mut lco = LcoAnalyzer::new(profile, profile.rig.sample_rate_hz);
+    let stop = AtomicBool::new(false);
+    let mut error: Option<String> = None;
+    let mut last_t = 0.0;
+    let mut next_report: Option<f64> = None;
+    let started = std::time::Instant::now();
+    let duration = std::time::Duration::from_secs_f64(args.duration);
+    let stats = acquire_until(cfg, Some(duration), &stop, |e| {
+        if error.is_some() {
+            return;
+        }
+        let r = match e {
+            LinkEvent::Sample(s) => {
+                last_t = s.t_s;
+                lco.push(s.t_s, s.get(Channel::Plunge), s.get(Channel::Pitch));
+                rec.write_sample(s).and_then(|()| {
+                    let due = *next_report.get_or_insert(s.t_s + 1.0);
+                    if s.t_s >= due {
+                        next_report = Some(due + 1.0);
+                        rec.write_analysis(s.t_s, &lco.report())
+                    } else {
+                        Ok(())
+                    }
+                })
+            }
+            LinkEvent::Gap { lost } => rec.write_event(
+                last_t,
+                &Event::Gap {
+                    lost_samples: *lost,
+                    reason: "sequence gap on the rig link".into(),
+                },
+            ),
+            LinkEvent::DeviceRestart => rec.write_event(
+                last_t,
+                &Event::Note {
+                    text: "the rig restarted; samples may be missing".into(),
+                },
+            ),
+            LinkEvent::LinkLost { reason } => rec.write_event(
+                last_t,
+                &Event::LinkLost {
+                    reason: reason.clone(),
+                },
+            ),
+            LinkEvent::Reconnected => rec.write_event(last_t, &Event::Reconnected),
+            LinkEvent::Warning { message } => rec.write_event(
+                last_t,
+                &Event::Alarm {
+                    message: message.clone(),
+                },
+            ),
+            _ => Ok(()),
+        };
+        if let Err(err) = r {
+            error = Some(format!(
+                "recording stopped at t = {last_t:.3} s after {} samples: {err}",
+                rec.samples_written()
+            ));
+            stop.store(true, Ordering::SeqCst);
+        }
+    })
+    .map_err(|e| CliError::usage(e.to_string()))?;
+    if let Some(e) = error {
+        return Err(CliError::failure(e));
+    }
+    let samples = rec.samples_written();
+    let messages = rec.messages_written();
+    let duration_s = rec.duration_s();
+    rec.finish().map_err(fail)?;
+    let wall_s = started.elapsed().as_secs_f64();
+    let report = lco.report();
+    let summary = RecordSummary {
+        out: out.display().to_string(),
+        source,
+        samples,
+        messages,
+        bytes: std::fs::metadata(out).map(|m| m.len()).unwrap_or(0),
+        duration_s,
+        wall_s,
+        samples_per_s: samples as f64 / wall_s.max(1e-9),
+        final_state: report.state.name().to_string(),
+        outcome: report.outcome.name().to_string(),
+        link: Some(LinkSummary {
+            port: port.to_string(),
+            samples_received: stats.samples,
+            frames_good: stats.frames_good,
+            crc_errors: stats.crc_errors,
+            samples_lost: stats.samples_lost,
+            reconnects: stats.reconnects,
+        }),
+    };
+    print_summary(&summary, args.json);
     Ok(())
 }
