@@ -147,7 +147,7 @@ fn info_and_recover_on_bad_or_cut_files() {
     assert!(o.status.success(), "{}", text(&o));
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(
-        out.contains(&format!("recovered")) && out.contains("elsewhere.mcap"),
+        out.contains("recovered") && out.contains("elsewhere.mcap"),
         "{out}"
     );
     assert!(out.contains("dropped"), "{out}");
