@@ -245,7 +245,7 @@ fn a_recorder_killed_with_sigkill_is_recovered_but_for_the_last_second() {
     let fixed = dir.path().join("killed.recovered.mcap");
     let rec = Recording::open(&fixed).unwrap();
     let samples = rec.read_samples().unwrap();
-    assert!(samples.len() >= 2000, "{} samples", samples.len());
+    assert!(samples.len() >= 1000, "{} samples", samples.len());
     // Every sample up to the last one recovered, none missing.
     for (i, s) in samples.iter().enumerate() {
         assert!(

@@ -19,7 +19,9 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 pub struct RecordOptions {
     /// Close the open chunk once it spans this much sample time (or wall-clock time), s.
     pub chunk_period_s: f64,
-    /// zstd level (1 fast .. 19 small; 0 is zstd's default, 3).
+    /// zstd level (1 fast .. 19 small; 0 is zstd's default, 3). Default 9: measured on 60 s
+    /// of 1 kHz samples, 3 gives 56.7 bytes a sample at 340k samples/s, 9 gives 50.8 at
+    /// 120k samples/s, 19 gives 42.2 at 6k samples/s (`cargo bench --bench record`).
     pub zstd_level: u32,
     /// Calibration stored in `/profile` (default: the profile's, [`Calibration::from_profile`]).
     pub calibration: Option<Calibration>,
@@ -34,7 +36,7 @@ impl Default for RecordOptions {
     fn default() -> Self {
         RecordOptions {
             chunk_period_s: 1.0,
-            zstd_level: 3,
+            zstd_level: 9,
             calibration: None,
             profile_toml: None,
             time_zero_unix_ns: None,
