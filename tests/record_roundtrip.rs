@@ -299,3 +299,42 @@ fn an_empty_recording_is_valid() {
     assert_eq!(info.sample_rate_hz, None);
     assert_eq!(rec.profile().unwrap(), Profile::hodges());
 }
+
+#[test]
+fn compact_samples_leave_out_derived_values_and_still_read_back_bit_exact() {
+    let dir = tempfile::tempdir().unwrap();
+    let profile = Profile::nata2();
+    let mut samples = Synth::new(&profile).take(3000);
+    // One sample whose values are not the calibration's (e.g. a device calibration).
+    samples[1234].values[Channel::Pitot as usize] += 1e-3;
+    let mut sizes = Vec::new();
+    for compact in [false, true] {
+        let path = dir.path().join(format!("compact-{compact}.mcap"));
+        let options = RecordOptions {
+            omit_derived_values: compact,
+            ..RecordOptions::default()
+        };
+        let mut rec = Recorder::create_with(&path, &profile, "sim", options).unwrap();
+        for s in &samples {
+            rec.write_sample(s).unwrap();
+        }
+        rec.finish().unwrap();
+        let back = Recording::open(&path).unwrap().read_samples().unwrap();
+        assert_eq!(back.len(), samples.len());
+        for (a, b) in samples.iter().zip(&back) {
+            assert_eq!(a.counts, b.counts);
+            assert_eq!(
+                a.values.map(f64::to_bits),
+                b.values.map(f64::to_bits),
+                "t {}",
+                a.t_s
+            );
+        }
+        sizes.push(std::fs::metadata(&path).unwrap().len());
+    }
+    eprintln!(
+        "3000 samples: {} bytes with values, {} compact",
+        sizes[0], sizes[1]
+    );
+    assert!(sizes[1] < sizes[0]);
+}

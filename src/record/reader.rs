@@ -383,7 +383,13 @@ impl Recording {
             }
         }
         if rec.samples > 1 {
-            rec.last_sample = Some(decode_sample(path, &last_sample_place, &last_sample_data)?);
+            let cal = rec.calibration();
+            rec.last_sample = Some(decode_sample(
+                path,
+                &last_sample_place,
+                &last_sample_data,
+                cal.as_ref(),
+            )?);
         } else {
             rec.last_sample = rec.first_sample;
         }
@@ -437,7 +443,9 @@ impl Recording {
                     schema::SAMPLES_TOPIC => {
                         self.samples += 1;
                         if self.first_sample.is_none() {
-                            self.first_sample = Some(decode_sample(&self.path, &place, &data)?);
+                            let cal = self.calibration();
+                            self.first_sample =
+                                Some(decode_sample(&self.path, &place, &data, cal.as_ref())?);
                         } else {
                             last_sample.clear();
                             last_sample.extend_from_slice(&data);
@@ -647,12 +655,28 @@ fn decode<'de, T: Deserialize<'de>>(
     serde_json::from_slice(data).map_err(|e| bad(path, place, format!("bad {what} JSON: {e}")))
 }
 
-fn decode_sample(path: &Path, place: &str, data: &[u8]) -> Result<Sample, RecordError> {
+fn decode_sample(
+    path: &Path,
+    place: &str,
+    data: &[u8],
+    cal: Option<&Calibration>,
+) -> Result<Sample, RecordError> {
     let s: SampleIn = decode(path, place, data, "sample")?;
+    let values = match (s.values, cal) {
+        (Some(v), _) => v,
+        (None, Some(c)) => c.values(&s.counts),
+        (None, None) => {
+            return Err(bad(
+                path,
+                place,
+                "the sample has no values and the recording no calibration (/profile) to compute them",
+            ));
+        }
+    };
     Ok(Sample {
         t_s: s.t_s,
         counts: s.counts,
-        values: s.values,
+        values,
     })
 }
 
@@ -679,7 +703,8 @@ impl Samples<'_> {
             return None;
         }
         let place = message_place(raw, in_chunk, index, Some(schema::SAMPLES_TOPIC));
-        let r = decode_sample(&self.rec.path, &place, data);
+        let cal = self.rec.profile.as_ref().map(|p| &p.calibration);
+        let r = decode_sample(&self.rec.path, &place, data, cal);
         if r.is_err() {
             self.done = true;
         }
@@ -894,7 +919,8 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport, RecordError
     })?;
     report.output_bytes = sink.pos;
     if let Some(d) = last_sample {
-        report.last_sample_t_s = Some(decode_sample(input, "the last recovered sample", &d)?.t_s);
+        let s: SampleIn = decode(input, "the last recovered sample", &d, "sample")?;
+        report.last_sample_t_s = Some(s.t_s);
     }
     Ok(report)
 }

@@ -26,7 +26,8 @@ pub const JSON_SCHEMA_DRAFT: &str = "http://json-schema.org/draft-07/schema#";
 pub struct SampleOut<'a> {
     pub t_s: f64,
     pub counts: &'a [i32; N_CHANNELS],
-    pub values: &'a [f64; N_CHANNELS],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub values: Option<&'a [f64; N_CHANNELS]>,
 }
 
 /// Body of a `/samples` message (owned, for reading).
@@ -35,7 +36,9 @@ pub struct SampleOut<'a> {
 pub struct SampleIn {
     pub t_s: f64,
     pub counts: [i32; N_CHANNELS],
-    pub values: [f64; N_CHANNELS],
+    /// Absent when the values are exactly the calibration's (see `RecordOptions`).
+    #[serde(default)]
+    pub values: Option<[f64; N_CHANNELS]>,
 }
 
 /// Body of an `/analysis` message.
@@ -73,13 +76,15 @@ pub fn sample_schema() -> Value {
             },
             "values": {
                 "type": "array",
-                "description": format!("Engineering values, channels in order: {}", channel_list()),
+                "description": format!("Engineering values, channels in order: {}; absent when \
+                    they are exactly offset + scale * counts with the calibration in /profile \
+                    (recordings made with omit_derived_values)", channel_list()),
                 "items": { "type": "number" },
                 "minItems": N_CHANNELS,
                 "maxItems": N_CHANNELS
             }
         },
-        "required": ["t_s", "counts", "values"],
+        "required": ["t_s", "counts"],
         "additionalProperties": false
     })
 }

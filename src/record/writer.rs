@@ -27,6 +27,11 @@ pub struct RecordOptions {
     pub calibration: Option<Calibration>,
     /// The profile's TOML text as loaded (with its comments); default: the profile serialised.
     pub profile_toml: Option<String>,
+    /// Leave out a sample's `values` when they are exactly `calibration.values(counts)` (the
+    /// reader recomputes them bit-exact from the calibration in `/profile`); samples whose
+    /// values differ still carry them. About 40% smaller files, but tools that read the
+    /// JSON directly (Foxglove) then see counts only. Off by default.
+    pub omit_derived_values: bool,
     /// Fixed wall-clock time of sample time zero, ns since the Unix epoch (default: taken from
     /// the clock when the first message is written). For reproducible files.
     pub time_zero_unix_ns: Option<u64>,
@@ -39,6 +44,7 @@ impl Default for RecordOptions {
             zstd_level: 9,
             calibration: None,
             profile_toml: None,
+            omit_derived_values: false,
             time_zero_unix_ns: None,
         }
     }
@@ -89,6 +95,7 @@ struct Ids {
 /// its last closed chunk. Dropping a recorder without `finish` still closes the file properly
 /// (errors ignored).
 pub struct Recorder<W: Write = BufWriter<File>> {
+    calibration: Calibration,
     mcap: mcap::Writer<Sink<W>>,
     path: PathBuf,
     written: Arc<AtomicU64>,
@@ -232,6 +239,7 @@ impl<W: Write> Recorder<W> {
             profile: serde_json::to_value(profile).expect("profile serialises"),
         });
         Ok(Recorder {
+            calibration,
             mcap,
             path: path.to_path_buf(),
             written,
@@ -262,12 +270,14 @@ impl<W: Write> Recorder<W> {
             )));
         }
         self.buf.clear();
+        let derived = self.options.omit_derived_values
+            && self.calibration.values(&s.counts).map(f64::to_bits) == s.values.map(f64::to_bits);
         serde_json::to_writer(
             &mut self.buf,
             &SampleOut {
                 t_s: s.t_s,
                 counts: &s.counts,
-                values: &s.values,
+                values: (!derived).then_some(&s.values),
             },
         )
         .expect("a sample serialises");
