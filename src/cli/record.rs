@@ -228,6 +228,10 @@ pub struct RecordArgs {
     /// Output file (MCAP); default logs/flutterlab-YYYYmmdd-HHMMSS.mcap.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
+    /// Leave out sample values that are exactly offset + scale * counts (smaller files;
+    /// flutterlab recomputes them bit-exact, other tools see counts only).
+    #[arg(long)]
+    pub compact: bool,
     /// Print one JSON document instead of text.
     #[arg(long)]
     pub json: bool,
@@ -309,6 +313,7 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
     let options = RecordOptions {
         calibration: Some(sensors.calibration()),
         profile_toml: profile_text,
+        omit_derived_values: args.compact,
         ..RecordOptions::default()
     };
     let source = format!("sim ({})", kind.name());
@@ -425,6 +430,7 @@ fn record_rig(
     let options = RecordOptions {
         calibration: Some(cfg.cal),
         profile_toml: profile_text,
+        omit_derived_values: args.compact,
         ..RecordOptions::default()
     };
     let source = format!("rig {port} at {} baud", args.baud);
