@@ -29,6 +29,8 @@ pub enum Command {
     Info(record::InfoArgs),
     /// Make a cut recording (writer killed, disk full) whole again.
     Recover(record::RecoverArgs),
+    /// Record a headless simulator run to MCAP.
+    Record(record::RecordArgs),
     /// Act as the rig on a pseudo-terminal or serial port (simulator behind the protocol).
     Emulate(emulate::EmulateArgs),
 }
@@ -100,6 +102,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Some(Command::Simulate(args)) => simulate::run(args),
         Some(Command::Info(args)) => record::run_info(args),
         Some(Command::Recover(args)) => record::run_recover(args),
+        Some(Command::Record(args)) => record::run_record(args),
         Some(Command::Emulate(args)) => emulate::run(args),
     }
 }

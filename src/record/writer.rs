@@ -19,12 +19,19 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 pub struct RecordOptions {
     /// Close the open chunk once it spans this much sample time (or wall-clock time), s.
     pub chunk_period_s: f64,
-    /// zstd level (1 fast .. 19 small; 0 is zstd's default, 3).
+    /// zstd level (1 fast .. 19 small; 0 is zstd's default, 3). Default 9: measured on 60 s
+    /// of 1 kHz samples, 3 gives 56.7 bytes a sample at 340k samples/s, 9 gives 50.8 at
+    /// 120k samples/s, 19 gives 42.2 at 6k samples/s (`cargo bench --bench record`).
     pub zstd_level: u32,
     /// Calibration stored in `/profile` (default: the profile's, [`Calibration::from_profile`]).
     pub calibration: Option<Calibration>,
     /// The profile's TOML text as loaded (with its comments); default: the profile serialised.
     pub profile_toml: Option<String>,
+    /// Leave out a sample's `values` when they are exactly `calibration.values(counts)` (the
+    /// reader recomputes them bit-exact from the calibration in `/profile`); samples whose
+    /// values differ still carry them. About 40% smaller files, but tools that read the
+    /// JSON directly (Foxglove) then see counts only. Off by default.
+    pub omit_derived_values: bool,
     /// Fixed wall-clock time of sample time zero, ns since the Unix epoch (default: taken from
     /// the clock when the first message is written). For reproducible files.
     pub time_zero_unix_ns: Option<u64>,
@@ -34,9 +41,10 @@ impl Default for RecordOptions {
     fn default() -> Self {
         RecordOptions {
             chunk_period_s: 1.0,
-            zstd_level: 3,
+            zstd_level: 9,
             calibration: None,
             profile_toml: None,
+            omit_derived_values: false,
             time_zero_unix_ns: None,
         }
     }
@@ -87,6 +95,7 @@ struct Ids {
 /// its last closed chunk. Dropping a recorder without `finish` still closes the file properly
 /// (errors ignored).
 pub struct Recorder<W: Write = BufWriter<File>> {
+    calibration: Calibration,
     mcap: mcap::Writer<Sink<W>>,
     path: PathBuf,
     written: Arc<AtomicU64>,
@@ -230,6 +239,7 @@ impl<W: Write> Recorder<W> {
             profile: serde_json::to_value(profile).expect("profile serialises"),
         });
         Ok(Recorder {
+            calibration,
             mcap,
             path: path.to_path_buf(),
             written,
@@ -260,12 +270,14 @@ impl<W: Write> Recorder<W> {
             )));
         }
         self.buf.clear();
+        let derived = self.options.omit_derived_values
+            && self.calibration.values(&s.counts).map(f64::to_bits) == s.values.map(f64::to_bits);
         serde_json::to_writer(
             &mut self.buf,
             &SampleOut {
                 t_s: s.t_s,
                 counts: &s.counts,
-                values: &s.values,
+                values: (!derived).then_some(&s.values),
             },
         )
         .expect("a sample serialises");
