@@ -103,6 +103,8 @@ fn every_control_is_recorded_as_an_event() {
     assert_eq!(
         kinds,
         vec![
+            // The set-up at the start of the file.
+            &ConsoleEvent::SpeedSet { u_m_s: 0.0 },
             &ConsoleEvent::SpeedSet { u_m_s: 1.0 },
             &ConsoleEvent::SpeedSet { u_m_s: 1.1 },
             &ConsoleEvent::SpeedSet { u_m_s: 12.5 },
@@ -133,7 +135,8 @@ fn every_control_is_recorded_as_an_event() {
     );
     // Events carry the sample time; every sample was recorded, the analysis is not (no
     // analyzer here).
-    assert!((l.events[0].0 - 0.5).abs() < 1e-9);
+    assert_eq!(l.events[0].0, 0.0);
+    assert!((l.events[1].0 - 0.5).abs() < 1e-9);
     assert_eq!(l.samples, 1500);
     assert_eq!(c.app.state.markers[0].note, "onset seen");
     assert_eq!(c.app.state.source.speed_m_s, 12.5);

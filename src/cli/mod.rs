@@ -2,23 +2,34 @@
 //! `run`; `--json` prints one JSON document on stdout. Bad arguments exit with status 2.
 
 pub mod bench;
+pub mod console;
 pub mod emulate;
 pub mod flutter;
-pub mod simulate;
 pub mod record;
+pub mod simulate;
 
 use clap::{Parser, Subcommand};
 
 /// flutterlab: console for nonlinear aeroelastic wind-tunnel testing (NATA II rig).
 #[derive(Debug, Parser)]
-#[command(name = "flutterlab", version, about)]
+#[command(
+    name = "flutterlab",
+    version,
+    about,
+    args_conflicts_with_subcommands = true
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Option<Command>,
+    /// Console options without a subcommand (`flutterlab` alone is `flutterlab console`).
+    #[command(flatten)]
+    pub console: console::ConsoleArgs,
 }
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// The live console (the default): simulator, rig link or a recording on one screen.
+    Console(console::ConsoleArgs),
     /// Flutter speed and frequency by the p-method, per aerodynamic model.
     Flutter(flutter::FlutterArgs),
     /// Real-time factor of the simulator and time of the p-method on the standard cases.
@@ -94,7 +105,8 @@ pub fn main() -> i32 {
 
 fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
-        None => Ok(()),
+        None => console::run(cli.console),
+        Some(Command::Console(args)) => console::run(args),
         Some(Command::Flutter(args)) => flutter::run(args),
         Some(Command::Bench(args)) => bench::run(args),
         Some(Command::Simulate(args)) => simulate::run(args),

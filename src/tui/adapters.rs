@@ -57,9 +57,7 @@ pub fn to_record_event(e: &ConsoleEvent) -> Event {
             axis: axis(*a),
             locked: *locked,
         },
-        ConsoleEvent::ModelChanged {
-            model: Some(m), ..
-        } => Event::ModelChanged { model: *m },
+        ConsoleEvent::ModelChanged { model: Some(m), .. } => Event::ModelChanged { model: *m },
         ConsoleEvent::ModelChanged { model: None, label } => Event::Command {
             text: format!("model changed to {label}"),
         },

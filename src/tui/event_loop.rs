@@ -166,6 +166,19 @@ impl App {
                 self.state.message = Some(format!("recording to {}", rec.path()));
                 self.recorder = Some(rec);
                 self.refresh_rec_status();
+                // The set-up at the start of the file: model and tunnel speed.
+                let status = self.source.status();
+                if let Some(model) = self.source.model_config() {
+                    self.record_event(ConsoleEvent::ModelChanged {
+                        model: Some(model),
+                        label: status.model.clone(),
+                    });
+                }
+                if status.kind == SourceKind::Sim {
+                    self.record_event(ConsoleEvent::SpeedSet {
+                        u_m_s: status.speed_m_s,
+                    });
+                }
             }
             Err(e) => {
                 tracing::warn!(error = %e, "cannot record");

@@ -2,11 +2,14 @@
 //! rendering ([`ui`]), the event loop and its headless twin ([`event_loop`]), sources
 //! ([`source`]), clocks ([`clock`]) and terminal setup ([`term`]).
 
+pub mod adapters;
 pub mod app;
 pub mod clock;
 pub mod event_loop;
 pub mod keymap;
 pub mod pipeline;
+pub mod replay_source;
+pub mod sim_source;
 pub mod source;
 pub mod term;
 pub mod ui;

@@ -2,7 +2,9 @@
 //! `sim::SensorModel` (quantised, noisy channels), paced in real time at the profile's sample
 //! rate by the console clock.
 
-use super::source::{Axis, Control, Health, MAX_CATCH_UP_S, Pacer, Source, SourceKind, SourceStatus};
+use super::source::{
+    Axis, Control, Health, MAX_CATCH_UP_S, Pacer, Source, SourceKind, SourceStatus,
+};
 use crate::model::{AeroModel, ModelConfig, Profile};
 use crate::sim::{RigSim, Sample, SensorModel};
 

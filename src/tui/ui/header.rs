@@ -32,8 +32,6 @@ pub fn render(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
             theme.fg(Color::Cyan).add_modifier(Modifier::BOLD),
         )),
     }
-    l1.push(Span::styled(" | ", theme.dim()));
-    l1.push(Span::raw(format!("t {:.3} s", state.t_s)));
 
     let mut l2 = vec![Span::raw(" ")];
     match &state.rec {
@@ -119,6 +117,8 @@ pub fn render(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
             ));
         }
     }
+    l2.push(Span::styled(" | ", theme.dim()));
+    l2.push(Span::raw(format!("t {:.3} s", state.t_s)));
     let mut flags = Vec::new();
     if src.plunge_locked {
         flags.push("PLUNGE LOCKED");

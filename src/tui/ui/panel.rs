@@ -23,6 +23,12 @@ fn opt(v: Option<f64>, fmt: impl Fn(f64) -> String) -> String {
     v.map_or_else(|| "--".to_string(), fmt)
 }
 
+/// A damping ratio to three decimals, without a "-0.000".
+fn zeta(z: f64) -> String {
+    let z = if z.abs() < 5e-4 { 0.0 } else { z };
+    format!("{z:.3}")
+}
+
 /// All markers on screen: this session's, then the recording's (replay).
 fn marker_lines(state: &State) -> Vec<(f64, String)> {
     let mut all: Vec<(f64, String)> = state
@@ -46,7 +52,7 @@ pub fn render_strip(state: &State, frame: &mut Frame, area: Rect, theme: &Theme)
                 v.plunge_amplitude_m * 1e3,
                 v.pitch_amplitude_rad.to_degrees(),
                 opt(v.frequency_hz, |f| format!("{f:.2} Hz")),
-                opt(v.damping_ratio, |z| format!("{z:.3}")),
+                opt(v.damping_ratio, zeta),
             )));
         }
         None => spans.push(Span::styled("no analysis yet", theme.dim())),
@@ -79,7 +85,7 @@ fn lco_lines(v: &LcoView, theme: &Theme) -> Vec<Line<'static>> {
         )),
         Line::raw(format!(
             "damping    {}",
-            opt(v.damping_ratio, |z| format!("zeta {z:.3}"))
+            opt(v.damping_ratio, |z| format!("zeta {}", zeta(z)))
         )),
     ]
 }

@@ -1,0 +1,210 @@
+//! `flutterlab console` (and `flutterlab` alone): the live console on the simulator, the rig
+//! or a recording.
+
+use super::{CliError, load_profile};
+use crate::analysis::lco::LcoAnalyzer;
+use crate::model::{AeroKind, AeroModel, ModelConfig, Profile};
+use crate::record::{self, Recorder};
+use crate::tui::app::Config;
+use crate::tui::clock::WallClock;
+use crate::tui::event_loop::App;
+use crate::tui::pipeline::{RecordSink, RecorderFactory};
+use crate::tui::replay_source::ReplaySource;
+use crate::tui::sim_source::SimSource;
+use crate::tui::source::Source;
+use crate::tui::{self, term};
+use clap::Args;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+/// Options of the console.
+#[derive(Debug, Clone, Args)]
+pub struct ConsoleArgs {
+    /// Run on the built-in simulator (the default).
+    #[arg(long, conflicts_with = "replay")]
+    pub sim: bool,
+    /// Parameter profile (TOML).
+    #[arg(long, default_value = "profiles/nata2.toml")]
+    pub profile: PathBuf,
+    /// Aerodynamic model of the simulator.
+    #[arg(long, default_value = "section-6.2", value_parser = parse_model)]
+    pub model: AeroKind,
+    /// Frame cap, frames per second (1 to 60).
+    #[arg(long, default_value_t = 20.0)]
+    pub fps: f64,
+    /// ASCII chart markers instead of Braille.
+    #[arg(long)]
+    pub ascii: bool,
+    /// Do not record.
+    #[arg(long)]
+    pub no_record: bool,
+    /// Show a recording (MCAP) instead of a live source.
+    #[arg(long, value_name = "FILE")]
+    pub replay: Option<PathBuf>,
+    /// Folder for recordings and the diagnostics log.
+    #[arg(long, default_value = "logs", value_name = "DIR")]
+    pub logs: PathBuf,
+}
+
+impl Default for ConsoleArgs {
+    fn default() -> Self {
+        ConsoleArgs {
+            sim: true,
+            profile: PathBuf::from("profiles/nata2.toml"),
+            model: AeroKind::Section62,
+            fps: 20.0,
+            ascii: false,
+            no_record: false,
+            replay: None,
+            logs: PathBuf::from("logs"),
+        }
+    }
+}
+
+fn parse_model(s: &str) -> Result<AeroKind, String> {
+    s.parse()
+}
+
+/// True when `NO_COLOR` asks for no colours (set and not empty).
+pub fn no_color() -> bool {
+    std::env::var_os("NO_COLOR").is_some_and(|v| !v.is_empty())
+}
+
+/// A fresh recording path in `dir` (a suffix keeps two recordings of one second apart).
+fn fresh_log_path(dir: &Path) -> PathBuf {
+    let base = record::default_log_path(dir);
+    if !base.exists() {
+        return base;
+    }
+    let stem = base
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "flutterlab".into());
+    (2..)
+        .map(|i| dir.join(format!("{stem}-{i}.mcap")))
+        .find(|p| !p.exists())
+        .expect("an unused name")
+}
+
+/// Checks that `dir` can hold files: creates it and a probe file.
+fn writable_dir(dir: &Path) -> Result<(), String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    let probe = dir.join(".flutterlab-write-probe");
+    std::fs::write(&probe, b"").map_err(|e| format!("cannot write in {}: {e}", dir.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
+/// A factory of recordings in `dir`.
+pub fn recorder_factory(dir: PathBuf, profile: Profile) -> RecorderFactory {
+    Box::new(move |source: &str| {
+        let path = fresh_log_path(&dir);
+        Recorder::create(&path, &profile, source)
+            .map(|r| Box::new(r) as Box<dyn RecordSink>)
+            .map_err(|e| e.to_string())
+    })
+}
+
+/// Everything that can fail before the screen opens: arguments, profile, recording file.
+pub fn build_app(args: &ConsoleArgs) -> Result<App, CliError> {
+    if !(1.0..=60.0).contains(&args.fps) {
+        return Err(CliError::usage(format!(
+            "--fps {}: the frame cap must lie between 1 and 60",
+            args.fps
+        )));
+    }
+    let config = Config {
+        fps: args.fps,
+        ascii: args.ascii,
+        color: !no_color(),
+        ..Config::default()
+    };
+    let (profile, source): (Profile, Box<dyn Source>) = match &args.replay {
+        Some(path) => {
+            let replay = ReplaySource::open(path).map_err(CliError::usage)?;
+            (replay.profile().clone(), Box::new(replay))
+        }
+        None => {
+            let profile = load_profile(&args.profile)?;
+            let model = ModelConfig::nonlinear(AeroModel::new(args.model));
+            let sim = SimSource::new(&profile, model);
+            (profile, Box::new(sim))
+        }
+    };
+    let rate = source.sample_rate_hz();
+    let replay = args.replay.is_some();
+    let app = App::new(config, &profile, source)
+        .with_analyzer(Box::new(LcoAnalyzer::new(&profile, rate)));
+    let app = if replay {
+        app.recording_off("replay")
+    } else if args.no_record {
+        app.recording_off("--no-record")
+    } else {
+        match writable_dir(&args.logs) {
+            Ok(()) => app.with_recorder(recorder_factory(args.logs.clone(), profile), true),
+            Err(e) => app.recording_off(&e),
+        }
+    };
+    Ok(app)
+}
+
+/// Diagnostics go to `dir/flutterlab-console.log`, never to the screen.
+fn init_tracing(dir: &Path) -> Option<tracing_appender::non_blocking::WorkerGuard> {
+    writable_dir(dir).ok()?;
+    let appender = tracing_appender::rolling::never(dir, "flutterlab-console.log");
+    let (writer, guard) = tracing_appender::non_blocking(appender);
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    tracing_subscriber::fmt()
+        .with_writer(writer)
+        .with_ansi(false)
+        .with_env_filter(filter)
+        .try_init()
+        .ok()?;
+    Some(guard)
+}
+
+pub fn run(args: ConsoleArgs) -> Result<(), CliError> {
+    let _log = init_tracing(&args.logs);
+    let mut app = build_app(&args)?;
+    if !std::io::stdout().is_terminal() {
+        return Err(CliError::usage(
+            "the console needs a terminal: standard output is not one",
+        ));
+    }
+    tracing::info!(?args, "console starting");
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| CliError::failure(format!("cannot start the runtime: {e}")))?;
+    let result = rt.block_on(async {
+        let (mut terminal, guard) = term::setup()
+            .map_err(|e| CliError::failure(format!("cannot set up the terminal: {e}")))?;
+        let events = ratatui::crossterm::event::EventStream::new();
+        let clock = WallClock::new();
+        let shutdown = async {
+            use tokio::signal::unix::{SignalKind, signal};
+            match (
+                signal(SignalKind::terminate()),
+                signal(SignalKind::hangup()),
+            ) {
+                (Ok(mut term), Ok(mut hup)) => {
+                    tokio::select! {
+                        _ = term.recv() => {}
+                        _ = hup.recv() => {}
+                    }
+                }
+                _ => std::future::pending::<()>().await,
+            }
+        };
+        let r = tui::run(&mut app, &mut terminal, events, &clock, shutdown).await;
+        drop(terminal);
+        drop(guard);
+        r.map_err(|e| CliError::failure(format!("console: {e}")))
+    });
+    for path in app.recordings() {
+        println!("flutterlab: recorded {path}");
+    }
+    tracing::info!("console closed");
+    result
+}

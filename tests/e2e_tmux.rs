@@ -1,0 +1,132 @@
+//! End to end: the real binary in a detached tmux session (120x40). Skipped, with a note, when
+//! tmux is not installed.
+
+use std::path::Path;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+fn tmux(args: &[&str]) -> String {
+    let out = Command::new("tmux").args(args).output().expect("tmux runs");
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn capture(session: &str) -> String {
+    tmux(&["capture-pane", "-p", "-t", session])
+}
+
+fn wait_for(session: &str, what: &str, timeout: Duration) -> String {
+    let start = Instant::now();
+    loop {
+        let screen = capture(session);
+        if screen.contains(what) {
+            return screen;
+        }
+        if start.elapsed() > timeout {
+            panic!("`{what}` did not appear within {timeout:?}; screen:\n{screen}");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+fn send(session: &str, keys: &[&str]) {
+    let mut args = vec!["send-keys", "-t", session];
+    args.extend_from_slice(keys);
+    tmux(&args);
+}
+
+struct Session(String);
+
+impl Drop for Session {
+    fn drop(&mut self) {
+        let _ = Command::new("tmux")
+            .args(["kill-session", "-t", &self.0])
+            .output();
+    }
+}
+
+#[test]
+fn console_in_tmux_speed_kick_help_quit() {
+    if Command::new("tmux").arg("-V").output().is_err() {
+        println!("note: tmux is not installed; skipping the end-to-end console test");
+        return;
+    }
+    let bin = env!("CARGO_BIN_EXE_flutterlab");
+    let root = env!("CARGO_MANIFEST_DIR");
+    let logs = tempfile::tempdir().unwrap();
+    let name = format!("flutterlab-e2e-{}", std::process::id());
+    let session = Session(name.clone());
+    tmux(&[
+        "new-session",
+        "-d",
+        "-s",
+        &name,
+        "-x",
+        "120",
+        "-y",
+        "40",
+        "-c",
+        root,
+        "env",
+        "PS1=$ ",
+        "TERM=xterm-256color",
+        "sh",
+    ]);
+    let cmd = format!(
+        "{bin} --no-record --logs {}; echo EXITED-$?",
+        logs.path().display()
+    );
+    send(&name, &["-l", &cmd]);
+    send(&name, &["Enter"]);
+    let screen = wait_for(&name, "flutterlab [sim]", Duration::from_secs(30));
+    assert!(screen.contains("NATA II (Table 3)"), "{screen}");
+    assert!(screen.contains("U 0.0 m/s"), "{screen}");
+    assert!(screen.contains("recording off (--no-record)"), "{screen}");
+    assert_eq!(
+        tmux(&["display", "-p", "-t", &name, "#{alternate_on}"]).trim(),
+        "1"
+    );
+
+    // Speed up: PgUp is +1 m/s, Up +0.1 m/s.
+    send(&name, &["PPage"]);
+    send(&name, &["PPage"]);
+    send(&name, &["Up"]);
+    wait_for(&name, "U 2.1 m/s", Duration::from_secs(5));
+    // Kick.
+    send(&name, &["k"]);
+    wait_for(&name, "plunge kick 5.0 mm", Duration::from_secs(5));
+    // Help overlay, closed by any key.
+    send(&name, &["?"]);
+    let help = wait_for(&name, "Keys", Duration::from_secs(5));
+    assert!(help.contains("lock / release pitch"), "{help}");
+    send(&name, &["Escape"]);
+    let start = Instant::now();
+    while capture(&name).contains("lock / release pitch") {
+        assert!(
+            start.elapsed() < Duration::from_secs(5),
+            "help did not close"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    // Quit: not recording, so no question.
+    send(&name, &["q"]);
+    let after = wait_for(&name, "EXITED-0", Duration::from_secs(10));
+    assert!(
+        !after.contains("flutterlab [sim]"),
+        "console still on screen:\n{after}"
+    );
+    assert_eq!(
+        tmux(&["display", "-p", "-t", &name, "#{alternate_on}"]).trim(),
+        "0"
+    );
+    // The tty is back in cooked mode: typed text echoes and a command runs.
+    send(&name, &["-l", "echo RESTORED-$((40+2))"]);
+    send(&name, &["Enter"]);
+    let shell = wait_for(&name, "RESTORED-42", Duration::from_secs(5));
+    assert!(
+        shell.contains("echo RESTORED-$((40+2))"),
+        "no echo:\n{shell}"
+    );
+    // Diagnostics went to the log file, not the screen.
+    assert!(Path::new(&logs.path().join("flutterlab-console.log")).exists());
+    drop(session);
+}
