@@ -10,6 +10,7 @@ use crate::tui::clock::WallClock;
 use crate::tui::event_loop::App;
 use crate::tui::pipeline::{RecordSink, RecorderFactory};
 use crate::tui::replay_source::ReplaySource;
+use crate::tui::rig_source::RigSource;
 use crate::tui::sim_source::SimSource;
 use crate::tui::source::Source;
 use crate::tui::{self, term};
@@ -39,8 +40,14 @@ pub struct ConsoleArgs {
     #[arg(long)]
     pub no_record: bool,
     /// Show a recording (MCAP) instead of a live source.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", conflicts_with = "rig")]
     pub replay: Option<PathBuf>,
+    /// Acquire from the rig on this serial port (e.g. /dev/ttyUSB0, or an emulator's pty).
+    #[arg(long, value_name = "PORT", conflicts_with = "sim")]
+    pub rig: Option<String>,
+    /// Baud rate of the rig's serial link.
+    #[arg(long, default_value_t = 921_600, requires = "rig")]
+    pub baud: u32,
     /// Folder for recordings and the diagnostics log.
     #[arg(long, default_value = "logs", value_name = "DIR")]
     pub logs: PathBuf,
@@ -56,6 +63,8 @@ impl Default for ConsoleArgs {
             ascii: false,
             no_record: false,
             replay: None,
+            rig: None,
+            baud: 921_600,
             logs: PathBuf::from("logs"),
         }
     }
@@ -119,12 +128,17 @@ pub fn build_app(args: &ConsoleArgs) -> Result<App, CliError> {
         color: !no_color(),
         ..Config::default()
     };
-    let (profile, source): (Profile, Box<dyn Source>) = match &args.replay {
-        Some(path) => {
+    let (profile, source): (Profile, Box<dyn Source>) = match (&args.replay, &args.rig) {
+        (Some(path), _) => {
             let replay = ReplaySource::open(path).map_err(CliError::usage)?;
             (replay.profile().clone(), Box::new(replay))
         }
-        None => {
+        (None, Some(port)) => {
+            let profile = load_profile(&args.profile)?;
+            let rig = RigSource::open(port, args.baud, &profile).map_err(CliError::usage)?;
+            (profile, Box::new(rig))
+        }
+        (None, None) => {
             let profile = load_profile(&args.profile)?;
             let model = ModelConfig::nonlinear(AeroModel::new(args.model));
             let sim = SimSource::new(&profile, model);

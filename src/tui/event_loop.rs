@@ -329,6 +329,10 @@ impl App {
                 reason: "samples lost on the link".into(),
             });
         }
+        if let Some(msg) = self.source.take_alarm() {
+            let t = self.state.t_s;
+            self.state.raise_alarm(msg, t);
+        }
         if !self.buf.is_empty() {
             self.newest_sample_at_s = Some(now_s);
         }

@@ -9,6 +9,7 @@ pub mod event_loop;
 pub mod keymap;
 pub mod pipeline;
 pub mod replay_source;
+pub mod rig_source;
 pub mod sim_source;
 pub mod source;
 pub mod term;

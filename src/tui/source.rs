@@ -124,6 +124,10 @@ pub trait Source {
     fn take_gap(&mut self) -> Option<u64> {
         None
     }
+    /// An alarm the source raises (e.g. the rig link was lost), once.
+    fn take_alarm(&mut self) -> Option<String> {
+        None
+    }
     /// The simulated model, when there is one (recorded with a model change).
     fn model_config(&self) -> Option<crate::model::ModelConfig> {
         None

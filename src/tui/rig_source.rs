@@ -1,0 +1,113 @@
+//! The rig link as a console source: samples, gaps and link health from `rig::RigLink`.
+//! The tunnel and the wing are worked at the rig, not from the console: the simulator's
+//! controls are refused with that reason.
+
+use super::source::{Control, Health, Source, SourceKind, SourceStatus};
+use crate::model::Profile;
+use crate::rig::{Command, LinkConfig, LinkEvent, RigLink};
+use crate::sim::Sample;
+
+pub struct RigSource {
+    link: RigLink,
+    events: tokio::sync::mpsc::Receiver<LinkEvent>,
+    rate_hz: f64,
+    lost: u64,
+    alarm: Option<String>,
+    plunge_locked: bool,
+    pitch_locked: bool,
+}
+
+impl RigSource {
+    /// Opens the port and starts streaming at the profile's sample rate. Errors name the port.
+    pub fn open(port: &str, baud: u32, profile: &Profile) -> Result<RigSource, String> {
+        let mut link = RigLink::open_with(LinkConfig::from_profile(port, baud, profile))
+            .map_err(|e| e.to_string())?;
+        let events = link
+            .take_events()
+            .ok_or_else(|| format!("{port}: the link's events are not available"))?;
+        if let Some(rate) = Command::set_rate_hz(profile.rig.sample_rate_hz) {
+            link.send(rate).map_err(|e| e.to_string())?;
+        }
+        link.send(Command::Start).map_err(|e| e.to_string())?;
+        Ok(RigSource {
+            link,
+            events,
+            rate_hz: profile.rig.sample_rate_hz,
+            lost: 0,
+            alarm: None,
+            plunge_locked: false,
+            pitch_locked: false,
+        })
+    }
+}
+
+impl Source for RigSource {
+    fn sample_rate_hz(&self) -> f64 {
+        self.rate_hz
+    }
+
+    fn poll(&mut self, _now_s: f64, out: &mut Vec<Sample>) {
+        while let Ok(ev) = self.events.try_recv() {
+            match ev {
+                LinkEvent::Sample(s) => out.push(s),
+                LinkEvent::Gap { lost } => self.lost += lost,
+                LinkEvent::Status(st) => {
+                    self.plunge_locked = st.plunge_locked;
+                    self.pitch_locked = st.pitch_locked;
+                }
+                LinkEvent::LinkLost { reason } => {
+                    tracing::warn!(%reason, "rig link lost");
+                    self.alarm = Some(format!("rig link lost: {reason}"));
+                }
+                LinkEvent::Reconnected => {
+                    tracing::info!("rig link back");
+                    // Streaming resumes on the device's side; ask again in case it restarted.
+                    let _ = self.link.send(Command::Start);
+                }
+                LinkEvent::DeviceRestart => {
+                    let _ = self.link.send(Command::Start);
+                }
+                LinkEvent::Warning { message } => tracing::warn!(%message, "rig link"),
+                LinkEvent::Info(_) | LinkEvent::Ack(_) => {}
+            }
+        }
+    }
+
+    fn control(&mut self, control: &Control) -> Result<(), String> {
+        Err(match control {
+            Control::SetSpeed(_) => "on the rig the tunnel speed is set at the tunnel".into(),
+            Control::Kick { .. } | Control::Lock { .. } => {
+                "on the rig kicks and locks are done by hand at the wing".into()
+            }
+            Control::NextModel => "the rig has no aerodynamic model to switch".into(),
+            _ => "playback keys work on a replay only".into(),
+        })
+    }
+
+    fn status(&self) -> SourceStatus {
+        let st = self.link.stats();
+        SourceStatus {
+            kind: SourceKind::Rig,
+            name: self.link.port().to_string(),
+            model: "measured".into(),
+            speed_m_s: st.speed_m_s,
+            plunge_locked: self.plunge_locked,
+            pitch_locked: self.pitch_locked,
+            health: Health::Link {
+                up: st.connected,
+                samples: st.samples,
+                lost: st.samples_lost,
+                crc_errors: st.crc_errors,
+                reconnects: st.reconnects,
+            },
+        }
+    }
+
+    fn take_gap(&mut self) -> Option<u64> {
+        (self.lost > 0).then(|| std::mem::take(&mut self.lost))
+    }
+
+    fn take_alarm(&mut self) -> Option<String> {
+        self.alarm.take()
+    }
+}
