@@ -123,13 +123,16 @@ fn live_figures(profile: &Profile, secs: f64) {
     let clock = WallClock::new();
     let cpu0 = cpu_seconds();
     let t0 = Instant::now();
-    rt.block_on(flutterlab::tui::run(
-        &mut a,
-        &mut terminal,
-        futures::stream::pending(),
-        &clock,
-        tokio::time::sleep(Duration::from_secs_f64(secs)),
-    ))
+    rt.block_on(async {
+        flutterlab::tui::run(
+            &mut a,
+            &mut terminal,
+            futures::stream::pending(),
+            &clock,
+            tokio::time::sleep(Duration::from_secs_f64(secs)),
+        )
+        .await
+    })
     .unwrap();
     let wall = t0.elapsed().as_secs_f64();
     let cpu = cpu_seconds().zip(cpu0).map(|(a, b)| a - b);

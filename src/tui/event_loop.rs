@@ -459,9 +459,9 @@ where
             },
             _ = tick.tick() => app.tick(clock.now_s()),
             _ = frame.tick() => {
-                let now = clock.now_s();
-                if app.frame_due(now)
-                    && let Err(e) = app.draw(terminal, now)
+                // The frame interval caps the rate; draw only when something changed.
+                if app.state.dirty
+                    && let Err(e) = app.draw(terminal, clock.now_s())
                 {
                     break Err(e);
                 }
