@@ -166,6 +166,19 @@ impl App {
                 self.state.message = Some(format!("recording to {}", rec.path()));
                 self.recorder = Some(rec);
                 self.refresh_rec_status();
+                // The set-up at the start of the file: model and tunnel speed.
+                let status = self.source.status();
+                if let Some(model) = self.source.model_config() {
+                    self.record_event(ConsoleEvent::ModelChanged {
+                        model: Some(model),
+                        label: status.model.clone(),
+                    });
+                }
+                if status.kind == SourceKind::Sim {
+                    self.record_event(ConsoleEvent::SpeedSet {
+                        u_m_s: status.speed_m_s,
+                    });
+                }
             }
             Err(e) => {
                 tracing::warn!(error = %e, "cannot record");
@@ -316,6 +329,10 @@ impl App {
                 reason: "samples lost on the link".into(),
             });
         }
+        if let Some(msg) = self.source.take_alarm() {
+            let t = self.state.t_s;
+            self.state.raise_alarm(msg, t);
+        }
         if !self.buf.is_empty() {
             self.newest_sample_at_s = Some(now_s);
         }
@@ -442,9 +459,9 @@ where
             },
             _ = tick.tick() => app.tick(clock.now_s()),
             _ = frame.tick() => {
-                let now = clock.now_s();
-                if app.frame_due(now)
-                    && let Err(e) = app.draw(terminal, now)
+                // The frame interval caps the rate; draw only when something changed.
+                if app.state.dirty
+                    && let Err(e) = app.draw(terminal, clock.now_s())
                 {
                     break Err(e);
                 }
