@@ -463,6 +463,25 @@ impl System {
         (fy, tz)
     }
 
+    /// The balance loads of [`System::balance`] from the mount's side of the balance: the
+    /// equations of motion give `F_y = (m_h - m_w)*hdd + F_ch + R_h + k_h*h` and
+    /// `T_z = (I_a - I_w)*add + c_a*adot + F_ka(alpha) + R_a` (with `m_w*x_w` the coupling), so
+    /// no aerodynamics need evaluating. `acc` must come from [`System::accelerations`] at `x`
+    /// with the same `mode` (its reactions are the locks'; the hand's loads cancel out).
+    #[inline]
+    pub fn balance_from_mount(&self, x: &[f64], acc: &Accel, mode: &Mode) -> (f64, f64) {
+        let fy = (self.m_h - self.m_w) * acc.hdd
+            + self.c_h * x[HD]
+            + mode.plunge_friction_n
+            + acc.plunge_reaction_n
+            + self.k_h * x[H];
+        let tz = (self.i_a - self.i_w) * acc.add
+            + self.c_a * x[AD]
+            + self.pitch_spring(x[ALPHA])
+            + acc.pitch_reaction_nm;
+        (fy, tz)
+    }
+
     /// Kinetic plus potential energy of the structure (linear springs), J.
     pub fn energy(&self, x: &[f64]) -> f64 {
         let (hd, ad) = (x[HD], x[AD]);
@@ -553,6 +572,45 @@ mod tests {
         let (fy, tz) = sys.balance(&x, &inp, 3.0, -2.0);
         assert!((fy + 4.03 * (3.0 + 0.0364 * -2.0)).abs() < 1e-12);
         assert!((tz + (0.026 * -2.0 + 4.03 * 0.0364 * 3.0)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn balance_from_the_mount_equals_balance_from_the_wing() {
+        for kind in AeroKind::ALL {
+            for damping in [PlungeDamping::Viscous, PlungeDamping::Coulomb] {
+                let cfg = ModelConfig {
+                    aero: AeroModel::new(kind),
+                    stiffness: PitchStiffness::Cam,
+                    damping,
+                };
+                let sys = System::new(&Profile::nata2(), cfg);
+                let mut x = [0.0; MAX_DIM];
+                for (i, v) in x.iter_mut().enumerate().take(sys.dim()) {
+                    *v = 0.003 * ((i as f64) * 1.7 + 0.4).sin();
+                }
+                let x = &x[..sys.dim()];
+                let inp = Inputs {
+                    speed: 12.0,
+                    force_n: 1.5,
+                    moment_nm: -0.2,
+                    gust_rad: 0.01,
+                };
+                for (plunge_held, pitch_held) in
+                    [(false, false), (true, false), (false, true), (true, true)]
+                {
+                    let mode = Mode {
+                        plunge_held,
+                        pitch_held,
+                        plunge_friction_n: if plunge_held { 0.0 } else { 2.0 },
+                    };
+                    let acc = sys.accelerations(x, &inp, &mode);
+                    let (fy, tz) = sys.balance(x, &inp, acc.hdd, acc.add);
+                    let (fy2, tz2) = sys.balance_from_mount(x, &acc, &mode);
+                    assert!((fy - fy2).abs() < 1e-9, "{kind:?} {mode:?}: {fy} vs {fy2}");
+                    assert!((tz - tz2).abs() < 1e-9, "{kind:?} {mode:?}: {tz} vs {tz2}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -541,10 +541,15 @@ impl RigSim {
         let mut x = [0.0; MAX_DIM];
         self.integ.dense(t, &mut x);
         let (acc, inp) = self.core.full(t, &mut x, None);
-        let (fy, tz) = self
-            .core
-            .sys
-            .balance(&x[..self.core.n], &inp, acc.hdd, acc.add);
+        let n = self.core.n;
+        let (fy, tz) = if self.core.hand_driven() {
+            self.core.sys.balance(&x[..n], &inp, acc.hdd, acc.add)
+        } else {
+            // Same loads without evaluating the aerodynamics again (the sample path is hot).
+            self.core
+                .sys
+                .balance_from_mount(&x[..n], &acc, &self.core.mode())
+        };
         Truth {
             t_s: t,
             h_m: x[H],
