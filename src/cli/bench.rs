@@ -60,13 +60,14 @@ fn time_domain(
     profile: &Profile,
     name: &str,
     model: ModelConfig,
+    (speed, kick): (f64, f64),
     seconds: f64,
     target: f64,
 ) -> TimeDomainCase {
     let tol = Tolerances::default();
     let mut sim = RigSim::new(profile, model).with_tolerances(tol);
-    sim.set_speed(13.0);
-    sim.kick_plunge(0.005);
+    sim.set_speed(speed);
+    sim.kick_plunge(kick);
     // Settle into the limit cycle before timing.
     let mut sink = 0.0;
     sim.run(30.0, |t| sink += t.h_m);
@@ -78,7 +79,7 @@ fn time_domain(
     let after = sim.stats();
     TimeDomainCase {
         name: name.to_string(),
-        speed_m_s: 13.0,
+        speed_m_s: speed,
         rtol: tol.rtol,
         simulated_s: seconds,
         wall_s: wall,
@@ -127,17 +128,23 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
         (
             "section-6.2, cam, stick-slip Coulomb, LCO at 13 m/s",
             ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62)),
+            (13.0, 0.005),
             15_000.0,
         ),
+        // Peters N = 6 flutters at 12.5 m/s: at 13 m/s a 5 mm start decays, so time its
+        // limit cycle at 14 m/s from 10 mm.
         (
-            "peters N=6, cam, stick-slip Coulomb, 13 m/s",
+            "peters N=6, cam, stick-slip Coulomb, LCO at 14 m/s",
             ModelConfig::nonlinear(AeroModel::new(AeroKind::Peters)),
+            (14.0, 0.010),
             4_000.0,
         ),
     ];
     let time_domain: Vec<_> = cases
         .into_iter()
-        .map(|(name, model, target)| time_domain(&profile, name, model, args.sim_seconds, target))
+        .map(|(name, model, start, target)| {
+            time_domain(&profile, name, model, start, args.sim_seconds, target)
+        })
         .collect();
     let report = BenchReport {
         time_domain,
