@@ -3,7 +3,7 @@
 use super::emulator::{Action, RigSource};
 use super::protocol::RigStatus;
 use crate::model::{ModelConfig, Profile};
-use crate::sim::channels::{Calibration, Channel, N_CHANNELS, Truth};
+use crate::sim::channels::{Calibration, N_CHANNELS, Truth};
 use crate::sim::rig::RigSim;
 use crate::sim::sensors::SensorModel;
 
@@ -13,20 +13,10 @@ pub type Measure = Box<dyn FnMut(&Truth) -> [i32; N_CHANNELS] + Send>;
 /// Noise-free sensors: every channel's engineering value from the exact state, quantised with
 /// the calibration.
 pub fn ideal_sensors(profile: &Profile) -> (Calibration, Measure) {
-    let cal = Calibration::from_profile(profile);
-    let rho = profile.air.rho_kg_m3;
-    let sniffer_v_per_rad = profile.sensors.sniffer_v_per_rad;
+    let sensors = SensorModel::new(profile);
+    let cal = sensors.calibration();
     let measure = move |t: &Truth| {
-        let mut v = [0.0; N_CHANNELS];
-        v[Channel::Plunge as usize] = t.h_m;
-        v[Channel::Pitch as usize] = t.alpha_rad;
-        v[Channel::BalanceFy as usize] = t.fy_n;
-        v[Channel::BalanceTz as usize] = t.tz_nm;
-        v[Channel::AccelH as usize] = t.hdd_m_s2;
-        v[Channel::AccelA as usize] = t.add_rad_s2;
-        v[Channel::Pitot as usize] = 0.5 * rho * t.speed_m_s * t.speed_m_s;
-        v[Channel::Sniffer as usize] =
-            cal.offset[Channel::Sniffer as usize] + sniffer_v_per_rad * t.gust_rad;
+        let v = sensors.ideal(t);
         std::array::from_fn(|i| cal.counts(i, v[i]))
     };
     (cal, Box::new(measure))
