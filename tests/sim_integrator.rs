@@ -454,3 +454,49 @@ fn random_operator_commands_keep_the_rig_consistent() {
         }
     }
 }
+
+/// Each sample's accelerations and balance loads (taken from the dense output while both axes
+/// are free) agree with a direct evaluation of the model at the sampled state.
+#[test]
+fn sampled_accelerations_and_balance_match_the_model() {
+    use flutterlab::model::{Inputs, Mode, System};
+    let profile = nata();
+    let cfg = ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62));
+    let sys = System::new(&profile, cfg);
+    let mut sim = RigSim::new(&profile, cfg);
+    sim.set_speed(13.0);
+    sim.kick_plunge(0.005);
+    let (mut worst_acc, mut worst_load, mut checked) = (0.0f64, 0.0f64, 0);
+    for _ in 0..10_000 {
+        let t = sim.advance();
+        if t.sticking || t.hd_m_s.abs() < 1e-6 {
+            continue;
+        }
+        let x = [t.h_m, t.hd_m_s, t.alpha_rad, t.ad_rad_s];
+        let inp = Inputs {
+            speed: 13.0,
+            ..Inputs::default()
+        };
+        let mode = Mode {
+            plunge_friction_n: 2.0 * t.hd_m_s.signum(),
+            ..Mode::default()
+        };
+        let acc = sys.accelerations(&x, &inp, &mode);
+        let (fy, tz) = sys.balance(&x, &inp, acc.hdd, acc.add);
+        worst_acc = worst_acc
+            .max((acc.hdd - t.hdd_m_s2).abs() / 10.0)
+            .max((acc.add - t.add_rad_s2).abs() / 100.0);
+        worst_load = worst_load
+            .max((fy - t.fy_n).abs())
+            .max((tz - t.tz_nm).abs());
+        checked += 1;
+    }
+    eprintln!(
+        "checked {checked} samples: acceleration error {worst_acc:e}, balance error {worst_load:e}"
+    );
+    assert!(checked > 8_000, "{checked}");
+    // Accelerations in the LCO reach about 10 m/s^2 and 100 rad/s^2; the balance resolves
+    // 0.01 N and 0.001 N m per count.
+    assert!(worst_acc < 1e-5, "relative acceleration error {worst_acc}");
+    assert!(worst_load < 1e-4, "balance error {worst_load}");
+}

@@ -307,7 +307,7 @@ impl System {
     }
 
     /// lambda0 = 1/2 sum b_n lambda_n (zero without inflow states).
-    #[inline]
+    #[inline(always)]
     fn lambda0(&self, x: &[f64]) -> f64 {
         match &self.peters {
             Some(p) => (0..p.n).map(|i| p.half_b[i] * x[LAG + i]).sum(),
@@ -316,7 +316,7 @@ impl System {
     }
 
     /// The parts of L and M that do not multiply accelerations.
-    #[inline]
+    #[inline(always)]
     fn loads_rest(&self, x: &[f64], inp: &Inputs) -> Loads {
         let u = inp.speed;
         let alpha_eff = x[ALPHA] + inp.gust_rad;
@@ -367,7 +367,7 @@ impl System {
     }
 
     /// Generalized forces on the right of `mass * [hdd, add] = f`, excluding friction.
-    #[inline]
+    #[inline(always)]
     pub fn forces(&self, x: &[f64], inp: &Inputs) -> [f64; 2] {
         let r = self.loads_rest(x, inp);
         [
@@ -377,7 +377,7 @@ impl System {
     }
 
     /// Accelerations under a mode, with the constraint forces.
-    #[inline]
+    #[inline(always)]
     pub fn accelerations(&self, x: &[f64], inp: &Inputs, mode: &Mode) -> Accel {
         let f = self.forces(x, inp);
         let wind = usize::from(inp.speed != 0.0);
@@ -421,20 +421,19 @@ impl System {
     }
 
     /// Rates of the inflow states given the accelerations.
-    #[inline]
+    #[inline(always)]
     fn lag_rates(&self, x: &[f64], inp: &Inputs, hdd: f64, add: f64, dx: &mut [f64]) {
         if let Some(p) = &self.peters {
             let u = inp.speed;
             let wdot = hdd + u * x[AD] + self.b * (0.5 - self.a) * add;
             let ub = u / self.b;
             let n = p.n;
-            for i in 0..n {
+            let lam = &x[LAG..LAG + n];
+            let out = &mut dx[LAG..LAG + n];
+            for (i, o) in out.iter_mut().enumerate() {
                 let row = &p.ainv[i * n..(i + 1) * n];
-                let mut acc = p.ainv_c[i] * wdot;
-                for (j, aij) in row.iter().enumerate() {
-                    acc -= ub * aij * x[LAG + j];
-                }
-                dx[LAG + i] = acc;
+                let dot: f64 = row.iter().zip(lam).map(|(a, l)| a * l).sum();
+                *o = p.ainv_c[i] * wdot - ub * dot;
             }
         }
     }

@@ -415,6 +415,21 @@ impl Dopri5 {
         r[0][i] + th * (r[1][i] + th1 * (r[2][i] + th * (r[3][i] + th1 * r[4][i])))
     }
 
+    /// Time derivative of the dense output of component `i` at `t` in `(t_old, t]` (of the
+    /// last step taken; not valid right after a restart, when no step spans `t`).
+    #[inline]
+    pub fn dense_rate(&self, i: usize, t: f64) -> f64 {
+        let u = (t - self.t_old) / self.h_used;
+        let v = 1.0 - u;
+        let r = &self.rcont;
+        let c = r[3][i] + v * r[4][i];
+        let b = r[2][i] + u * c;
+        let a = r[1][i] + v * b;
+        let db = c - u * r[4][i];
+        let da = -b + v * db;
+        (a + u * da) / self.h_used
+    }
+
     /// Dense output of the whole state at `t` in `[t_old, t]`. At `t` exactly it returns the
     /// step's end state bit for bit.
     #[inline]

@@ -540,15 +540,26 @@ impl RigSim {
         let t = self.time_s();
         let mut x = [0.0; MAX_DIM];
         self.integ.dense(t, &mut x);
-        let (acc, inp) = self.core.full(t, &mut x, None);
         let n = self.core.n;
+        let mode = self.core.mode();
+        let free = !self.core.hand_driven() && !mode.plunge_held && !mode.pitch_held;
+        let (acc, inp) = if free && self.integ.t_old() < t && t <= self.integ.t() {
+            // Both axes free within one step: the accelerations are the rates of the dense
+            // output (no constraint forces to find), which saves a model evaluation per sample.
+            let acc = Accel {
+                hdd: self.integ.dense_rate(HD, t),
+                add: self.integ.dense_rate(AD, t),
+                ..Accel::default()
+            };
+            (acc, self.core.inp)
+        } else {
+            self.core.full(t, &mut x, None)
+        };
         let (fy, tz) = if self.core.hand_driven() {
             self.core.sys.balance(&x[..n], &inp, acc.hdd, acc.add)
         } else {
             // Same loads without evaluating the aerodynamics again (the sample path is hot).
-            self.core
-                .sys
-                .balance_from_mount(&x[..n], &acc, &self.core.mode())
+            self.core.sys.balance_from_mount(&x[..n], &acc, &mode)
         };
         Truth {
             t_s: t,
