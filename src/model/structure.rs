@@ -441,6 +441,13 @@ impl System {
     /// `dx = f(x)` under a mode; returns the accelerations and constraint forces too.
     #[inline]
     pub fn derivatives(&self, x: &[f64], inp: &Inputs, mode: &Mode, dx: &mut [f64]) -> Accel {
+        // One check up front lets the compiler drop the per-index bounds checks below.
+        assert!(
+            x.len() >= self.dim() && dx.len() >= self.dim(),
+            "state of {} for a system of {}",
+            x.len(),
+            self.dim()
+        );
         let acc = self.accelerations(x, inp, mode);
         dx[H] = if mode.plunge_held { 0.0 } else { x[HD] };
         dx[HD] = acc.hdd;
