@@ -5,24 +5,10 @@ use flutterlab::model::Profile;
 use flutterlab::sim::channels::{Truth, speed_from_pitot};
 use flutterlab::sim::sensors::{SNIFFER_KNEE_RAD, SNIFFER_LINEAR_RAD, sniffer_angle_rad};
 use flutterlab::sim::{Calibration, Channel, N_CHANNELS, NoiseGen, Sample, SensorModel};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 
-struct Counting;
-thread_local! {
-    static ALLOCS: Cell<u64> = const { Cell::new(0) };
-}
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+#[path = "common/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::allocations;
 
 fn truth() -> Truth {
     Truth {
@@ -301,7 +287,7 @@ fn measure_does_not_allocate() {
     let p = Profile::nata2();
     let mut s = SensorModel::new(&p);
     let mut tr = truth();
-    let before = ALLOCS.with(|c| c.get());
+    let before = allocations();
     let mut acc = 0i64;
     for i in 0..10_000 {
         tr.t_s = i as f64 * 1e-3;
@@ -310,5 +296,5 @@ fn measure_does_not_allocate() {
         acc += smp.counts[0] as i64;
     }
     std::hint::black_box(acc);
-    assert_eq!(ALLOCS.with(|c| c.get()), before);
+    assert_eq!(allocations(), before);
 }

@@ -358,28 +358,39 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
             )));
         }
     }
+    let summary = finish(rec, &out, source, started, &lco, None)?;
+    print_summary(&summary, args.json);
+    Ok(())
+}
+
+/// Closes the recording and sums it up (both sources).
+fn finish(
+    rec: crate::record::Recorder,
+    out: &Path,
+    source: String,
+    started: std::time::Instant,
+    lco: &crate::analysis::LcoAnalyzer,
+    link: Option<LinkSummary>,
+) -> Result<RecordSummary, CliError> {
     let samples = rec.samples_written();
     let messages = rec.messages_written();
     let duration_s = rec.duration_s();
-    rec.finish().map_err(fail)?;
+    rec.finish().map_err(|e| CliError::failure(e.to_string()))?;
     let wall_s = started.elapsed().as_secs_f64();
-    let bytes = std::fs::metadata(&out).map(|m| m.len()).unwrap_or(0);
     let report = lco.report();
-    let summary = RecordSummary {
+    Ok(RecordSummary {
         out: out.display().to_string(),
         source,
         samples,
         messages,
-        bytes,
+        bytes: std::fs::metadata(out).map(|m| m.len()).unwrap_or(0),
         duration_s,
         wall_s,
         samples_per_s: samples as f64 / wall_s.max(1e-9),
         final_state: report.state.name().to_string(),
         outcome: report.outcome.name().to_string(),
-        link: None,
-    };
-    print_summary(&summary, args.json);
-    Ok(())
+        link,
+    })
 }
 
 fn print_summary(summary: &RecordSummary, json: bool) {
@@ -501,32 +512,15 @@ fn record_rig(
     if let Some(e) = error {
         return Err(CliError::failure(e));
     }
-    let samples = rec.samples_written();
-    let messages = rec.messages_written();
-    let duration_s = rec.duration_s();
-    rec.finish().map_err(fail)?;
-    let wall_s = started.elapsed().as_secs_f64();
-    let report = lco.report();
-    let summary = RecordSummary {
-        out: out.display().to_string(),
-        source,
-        samples,
-        messages,
-        bytes: std::fs::metadata(out).map(|m| m.len()).unwrap_or(0),
-        duration_s,
-        wall_s,
-        samples_per_s: samples as f64 / wall_s.max(1e-9),
-        final_state: report.state.name().to_string(),
-        outcome: report.outcome.name().to_string(),
-        link: Some(LinkSummary {
-            port: port.to_string(),
-            samples_received: stats.samples,
-            frames_good: stats.frames_good,
-            crc_errors: stats.crc_errors,
-            samples_lost: stats.samples_lost,
-            reconnects: stats.reconnects,
-        }),
+    let link = LinkSummary {
+        port: port.to_string(),
+        samples_received: stats.samples,
+        frames_good: stats.frames_good,
+        crc_errors: stats.crc_errors,
+        samples_lost: stats.samples_lost,
+        reconnects: stats.reconnects,
     };
+    let summary = finish(rec, out, source, started, &lco, Some(link))?;
     print_summary(&summary, args.json);
     Ok(())
 }

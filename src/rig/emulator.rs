@@ -705,14 +705,7 @@ impl Emulator {
             let n = match conn.port.read(&mut buf) {
                 Ok(0) => return Ok(rate_changed),
                 Ok(n) => n,
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        std::io::ErrorKind::TimedOut
-                            | std::io::ErrorKind::WouldBlock
-                            | std::io::ErrorKind::Interrupted
-                    ) =>
-                {
+                Err(e) if retry_later(&e) => {
                     return Ok(rate_changed);
                 }
                 Err(e) => return Err(e.to_string()),
@@ -747,14 +740,7 @@ impl Emulator {
                     self.tx_pos += n;
                     self.report.bytes_written += n as u64;
                 }
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        std::io::ErrorKind::TimedOut
-                            | std::io::ErrorKind::WouldBlock
-                            | std::io::ErrorKind::Interrupted
-                    ) =>
-                {
+                Err(e) if retry_later(&e) => {
                     break;
                 }
                 Err(e) => return Err(e.to_string()),
@@ -903,4 +889,14 @@ impl Drop for Emulator {
             }
         }
     }
+}
+
+/// An I/O error that only means "nothing now, try again" on a non-blocking or timed port.
+fn retry_later(e: &std::io::Error) -> bool {
+    matches!(
+        e.kind(),
+        std::io::ErrorKind::TimedOut
+            | std::io::ErrorKind::WouldBlock
+            | std::io::ErrorKind::Interrupted
+    )
 }
