@@ -1,13 +1,13 @@
 //! Recorder throughput (samples/s) and file size (a 60 s recording at 1 kHz, extrapolated to
-//! an hour); reader throughput.
+//! an hour: of synthetic samples, and of the simulator in LCO at 13 m/s); reader throughput.
 
 #[path = "../tests/record_support/mod.rs"]
 mod record_support;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use flutterlab::model::Profile;
+use flutterlab::model::{AeroKind, AeroModel, ModelConfig, Profile};
 use flutterlab::record::{Event, RecordOptions, Recorder, Recording};
-use flutterlab::sim::Sample;
+use flutterlab::sim::{Sample, Simulator};
 use record_support::Synth;
 use std::hint::black_box;
 use std::path::Path;
@@ -61,6 +61,29 @@ fn bench(c: &mut Criterion) {
         bytes.len() as f64 / samples.len() as f64,
         per_hour / 1e6
     );
+    // The simulator in LCO at 13 m/s after a 5 mm kick (the busiest signals), 60 s once
+    // settled: the figure the target is about.
+    let mut sim = Simulator::new(&profile, ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62)));
+    sim.rig.set_speed(13.0);
+    sim.rig.kick_plunge(0.005);
+    for _ in 0..60_000 {
+        sim.next();
+    }
+    let lco: Vec<Sample> = (0..60_000).map(|_| sim.next().1).collect();
+    for per in [1usize, 10, 50, 200] {
+        let t = std::time::Instant::now();
+        let options = RecordOptions {
+            samples_per_message: per,
+            ..RecordOptions::default()
+        };
+        let n = record_with(&lco, &profile, options).len();
+        println!(
+            "simulator LCO at 13 m/s, {per:3} samples a message: {:.1} bytes/sample, {:.1} MB an hour at 1 kHz (target < 150 MB); {:.0} samples/s",
+            n as f64 / lco.len() as f64,
+            n as f64 * 60.0 / 1e6,
+            lco.len() as f64 / t.elapsed().as_secs_f64()
+        );
+    }
     for level in [1, 3, 6, 9, 12, 15, 19] {
         let t = std::time::Instant::now();
         let options = RecordOptions {

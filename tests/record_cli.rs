@@ -95,7 +95,12 @@ fn info_shows_channels_topics_duration_rate_markers_and_profile() {
     assert_eq!(v["markers"][1]["t_s"], 2.25);
     let topics = v["topics"].as_array().unwrap();
     let samples = topics.iter().find(|t| t["topic"] == "/samples").unwrap();
-    assert_eq!(samples["messages"], 3000);
+    assert_eq!(samples["schema"], "flutterlab.SampleBlock");
+    // Blocks of 50 samples, cut short at the two events.
+    assert!(
+        (60..=62).contains(&samples["messages"].as_u64().unwrap()),
+        "{samples}"
+    );
     assert!((v["duration_s"].as_f64().unwrap() - 2.999).abs() < 1e-12);
 }
 
@@ -287,7 +292,8 @@ fn python_mcap_reader_reads_the_files() {
         serde_json::from_slice(&o.stdout).unwrap()
     };
     let v = check(&path);
-    assert_eq!(v["counts"]["/samples"], 3000);
+    assert_eq!(v["samples"], 3000);
+    assert_eq!(v["columns_ok"], true);
     assert_eq!(v["counts"]["/events"], 2);
     assert_eq!(v["counts"]["/profile"], 1);
     assert_eq!(
@@ -296,14 +302,25 @@ fn python_mcap_reader_reads_the_files() {
     );
     assert_eq!(v["markers"], serde_json::json!(["LCO onset", "speed up"]));
     assert_eq!(v["time_base_ok"], true);
-    assert_eq!(v["stats_message_count"], 3003);
     let rec = Recording::open(&path).unwrap();
-    let first = rec.samples().next().unwrap().unwrap();
-    let py: Vec<f64> = serde_json::from_value(v["first_sample"]["values"].clone()).unwrap();
     assert_eq!(
-        py.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
-        first.values.map(f64::to_bits)
+        v["stats_message_count"].as_u64(),
+        Some(rec.info().messages),
+        "the summary's count is the messages written"
     );
+    let first = rec.samples().next().unwrap().unwrap();
+    let cal = rec.calibration().unwrap();
+    for (i, ch) in flutterlab::sim::Channel::ALL.iter().enumerate() {
+        let block = &v["first_sample"];
+        assert_eq!(block["counts"][ch.name()][0], first.counts[i]);
+        let py = block["values"][ch.name()][0].as_f64().unwrap();
+        assert!(
+            (py - first.values[i]).abs() <= cal.scale[i] / 200.0,
+            "{}: {py} against {}",
+            ch.name(),
+            first.values[i]
+        );
+    }
     // A recovered file too.
     let bytes = std::fs::read(&path).unwrap();
     let cut = dir.path().join("cut.mcap");
@@ -311,10 +328,7 @@ fn python_mcap_reader_reads_the_files() {
     let fixed = dir.path().join("fixed.mcap");
     let report = flutterlab::record::recover(&cut, &fixed).unwrap();
     let v = check(&fixed);
-    assert_eq!(
-        v["counts"]["/samples"].as_u64(),
-        Some(report.samples_recovered)
-    );
+    assert_eq!(v["samples"].as_u64(), Some(report.samples_recovered));
     assert_eq!(v["time_base_ok"], true);
 }
 

@@ -162,7 +162,15 @@ fn writer_killed_mid_chunk_loses_at_most_the_last_second() {
         summary.stats.unwrap().message_count,
         report.messages_recovered
     );
-    assert_eq!(mcap::MessageStream::new(&bytes).unwrap().count(), 2001);
+    let mut streamed = 0;
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        if m.channel.topic == "/samples" {
+            let body: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            streamed += body["t_s"].as_array().unwrap().len();
+        }
+    }
+    assert_eq!(streamed, 2000);
 
     // The writer goes on and finishes: the whole file has everything.
     rec.finish().unwrap();
@@ -383,7 +391,9 @@ fn bad_files_give_errors_naming_the_file_and_the_place() {
         }
         w.finish().unwrap();
     }
+    // The file opens (its times read); the bad message is reported as the samples are read.
     let r = Recording::open(&p).unwrap();
+    assert_eq!(r.sample_count(), 4);
     let e = r.read_samples().err().unwrap().to_string();
     assert!(
         e.contains("badjson.mcap")
@@ -394,4 +404,95 @@ fn bad_files_give_errors_naming_the_file_and_the_place() {
     // Recovering over the input is refused.
     let e = recover(&good, &good).err().unwrap().to_string();
     assert!(e.contains("over its input"), "{e}");
+}
+
+/// Writes a file whose `/samples` channel has schema `schema_name` and these message bodies.
+fn file_with_samples(p: &std::path::Path, schema_name: &str, bodies: &[&[u8]]) {
+    let mut w =
+        mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(p).unwrap())).unwrap();
+    let sid = w.add_schema(schema_name, "jsonschema", b"{}").unwrap();
+    let cid = w
+        .add_channel(sid, "/samples", "json", &Default::default())
+        .unwrap();
+    for (i, d) in bodies.iter().enumerate() {
+        let h = mcap::records::MessageHeader {
+            channel_id: cid,
+            sequence: i as u32,
+            log_time: i as u64,
+            publish_time: i as u64,
+        };
+        w.write_to_known_channel(&h, d).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+#[test]
+fn bad_sample_blocks_are_reported_with_their_place() {
+    let dir = tempfile::tempdir().unwrap();
+    let cols = |n: usize| {
+        let c = vec!["1"; n].join(",");
+        format!(
+            r#"{{"plunge":[{c}],"pitch":[{c}],"balance_fy":[{c}],"balance_tz":[{c}],"accel_h":[{c}],"accel_a":[{c}],"pitot":[{c}],"sniffer":[{c}]}}"#
+        )
+    };
+    let good = format!(
+        r#"{{"t_s":[0.0,0.001],"counts":{},"values":{}}}"#,
+        cols(2),
+        cols(2)
+    );
+    let short = format!(
+        r#"{{"t_s":[0.002,0.003],"counts":{},"values":{}}}"#,
+        cols(2),
+        cols(1)
+    );
+    let empty = format!(r#"{{"t_s":[],"counts":{}}}"#, cols(0));
+    let unknown = format!(r#"{{"t_s":[0.002],"counts":{},"volts":[]}}"#, cols(1));
+    let p = dir.path().join("blocks.mcap");
+    file_with_samples(
+        &p,
+        "flutterlab.SampleBlock",
+        &[good.as_bytes(), short.as_bytes(), good.as_bytes()],
+    );
+    let r = Recording::open(&p).unwrap();
+    assert_eq!(r.sample_count(), 6);
+    let mut it = r.samples();
+    assert_eq!(it.next().unwrap().unwrap().values[0], 1.0);
+    assert_eq!(it.next().unwrap().unwrap().t_s, 0.001);
+    let e = it.next().unwrap().unwrap_err().to_string();
+    assert!(
+        e.contains("blocks.mcap")
+            && e.contains("message #1 on /samples")
+            && e.contains("2 times but 1 plunge values"),
+        "{e}"
+    );
+    assert!(it.next().is_none(), "iteration stops at the error");
+
+    for (name, body, want) in [
+        ("empty", &empty, "holds no samples"),
+        ("unknown", &unknown, "unknown field `volts`"),
+    ] {
+        let p = dir.path().join(format!("{name}.mcap"));
+        file_with_samples(&p, "flutterlab.SampleBlock", &[body.as_bytes()]);
+        let e = Recording::open(&p).err().unwrap().to_string();
+        assert!(
+            e.contains(&format!("{name}.mcap"))
+                && e.contains("message #0 on /samples")
+                && e.contains(want),
+            "{e}"
+        );
+    }
+    let p = dir.path().join("other.mcap");
+    file_with_samples(&p, "acme.Telemetry", &[good.as_bytes()]);
+    let e = Recording::open(&p).err().unwrap().to_string();
+    assert!(
+        e.contains("other.mcap")
+            && e.contains("schema `acme.Telemetry`")
+            && e.contains("flutterlab.SampleBlock"),
+        "{e}"
+    );
+    // Recovery counts the samples of the blocks it can read.
+    let out = dir.path().join("blocks.recovered.mcap");
+    let report = recover(&dir.path().join("blocks.mcap"), &out).unwrap();
+    assert_eq!(report.samples_recovered, 6);
+    assert_eq!(report.last_sample_t_s, Some(0.001));
 }

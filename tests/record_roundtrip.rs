@@ -153,8 +153,14 @@ fn every_sample_reads_back_bit_exact_and_in_order() {
         rec.calibration().unwrap(),
         flutterlab::sim::Calibration::from_profile(&Profile::nata2())
     );
+    // Samples travel in blocks of at most 50, cut short before each event and report.
     let counts = rec.topic_counts();
-    assert_eq!(counts["/samples"], 5000);
+    let blocks = counts["/samples"];
+    let cuts = (events.len() + 5) as u64;
+    assert!(
+        (5000 / 50..=5000 / 50 + cuts).contains(&blocks),
+        "{blocks} sample messages"
+    );
     assert_eq!(counts["/events"], events.len() as u64);
     assert_eq!(counts["/analysis"], 5);
     assert_eq!(counts["/profile"], 1);
@@ -207,16 +213,37 @@ fn standard_mcap_reader_sees_json_with_jsonschema_and_the_time_base() {
         assert_eq!(doc["$schema"], "http://json-schema.org/draft-07/schema#");
         assert_eq!(doc["type"], "object");
     }
+    let cal = flutterlab::sim::Calibration::from_profile(&Profile::nata2());
     let mut n = 0;
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
         let body: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
-        let t = body["t_s"].as_f64().unwrap();
+        let t = match &body["t_s"] {
+            serde_json::Value::Array(ts) => ts[0].as_f64().unwrap(),
+            other => other.as_f64().unwrap(),
+        };
         assert_eq!(m.log_time, zero + (t * 1e9).round() as u64);
         assert_eq!(m.publish_time, m.log_time);
         if m.channel.topic == SAMPLES_TOPIC {
-            assert_eq!(t.to_bits(), samples[n].t_s.to_bits());
-            n += 1;
+            // Columns by channel name: counts exact, values within 1/200 of a count.
+            let ts = body["t_s"].as_array().unwrap();
+            assert!(!ts.is_empty() && ts.len() <= 50, "{} samples", ts.len());
+            for (k, t) in ts.iter().enumerate() {
+                let s = &samples[n + k];
+                assert_eq!(t.as_f64().unwrap().to_bits(), s.t_s.to_bits());
+                for (i, ch) in Channel::ALL.iter().enumerate() {
+                    let c = body["counts"][ch.name()][k].as_i64().unwrap();
+                    assert_eq!(c, i64::from(s.counts[i]), "{} count", ch.name());
+                    let v = body["values"][ch.name()][k].as_f64().unwrap();
+                    assert!(
+                        (v - s.values[i]).abs() <= cal.scale[i] / 200.0,
+                        "{} value {v} for {}",
+                        ch.name(),
+                        s.values[i]
+                    );
+                }
+            }
+            n += ts.len();
         }
         if m.channel.topic == "/profile" {
             assert_eq!(body["time_zero_unix_ns"], zero);
@@ -337,4 +364,68 @@ fn compact_samples_leave_out_derived_values_and_still_read_back_bit_exact() {
         sizes[0], sizes[1]
     );
     assert!(sizes[1] < sizes[0]);
+}
+
+#[test]
+fn written_values_are_short_decimals_and_blocks_of_one_also_read_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let profile = Profile::nata2();
+    let samples = Synth::new(&profile).take(1200);
+    let mut sizes = Vec::new();
+    for per in [1usize, 50] {
+        let path = dir.path().join(format!("per-{per}.mcap"));
+        let options = RecordOptions {
+            samples_per_message: per,
+            ..RecordOptions::default()
+        };
+        let mut rec = Recorder::create_with(&path, &profile, "sim", options).unwrap();
+        for s in &samples {
+            rec.write_sample(s).unwrap();
+        }
+        rec.finish().unwrap();
+        let r = Recording::open(&path).unwrap();
+        assert_eq!(r.topic_counts()["/samples"], 1200usize.div_ceil(per) as u64);
+        let back = r.read_samples().unwrap();
+        assert_eq!(back.len(), samples.len());
+        for (a, b) in samples.iter().zip(&back) {
+            assert_eq!(a.t_s.to_bits(), b.t_s.to_bits());
+            assert_eq!(a.counts, b.counts);
+            assert_eq!(a.values.map(f64::to_bits), b.values.map(f64::to_bits));
+        }
+        sizes.push(std::fs::metadata(&path).unwrap().len());
+        // The JSON carries no float noise such as 0.006730000000000001: every value has at
+        // most the decimals of a hundredth of its channel's count.
+        let bytes = std::fs::read(&path).unwrap();
+        let m = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .map(Result::unwrap)
+            .find(|m| m.channel.topic == SAMPLES_TOPIC)
+            .unwrap();
+        let body: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        let text = |v: &serde_json::Value| v.to_string();
+        let pitch = text(&body["values"]["pitch"][0]);
+        let decimals = pitch.split('.').nth(1).map_or(0, str::len);
+        assert!(decimals <= 7, "pitch value {pitch}");
+    }
+    eprintln!(
+        "1200 samples: {} bytes one a message, {} in blocks of 50",
+        sizes[0], sizes[1]
+    );
+    assert!(sizes[1] * 4 < sizes[0] * 3, "{sizes:?}");
+    // Out-of-range block sizes are refused, naming the file.
+    for per in [0usize, 100_001] {
+        let path = dir.path().join("bad.mcap");
+        let options = RecordOptions {
+            samples_per_message: per,
+            ..RecordOptions::default()
+        };
+        let e = Recorder::create_with(&path, &profile, "sim", options)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("bad.mcap") && e.contains("samples a message"),
+            "{e}"
+        );
+    }
 }

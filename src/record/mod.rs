@@ -10,13 +10,20 @@
 //!
 //! | topic | one message per | body |
 //! | --- | --- | --- |
-//! | `/samples` | sample | `{"t_s", "counts": [8 x i32], "values": [8 x f64]}`, channels in [`Channel::ALL`] order |
+//! | `/samples` | block of up to 50 consecutive samples | columns: `{"t_s": [...], "counts": {"plunge": [...], ...}, "values": {"plunge": [...], ...}}`, one column per channel ([`Channel::ALL`]) |
 //! | `/events` | console event | `{"t_s", "kind", ...}`: an [`Event`] |
 //! | `/profile` | recording (once, first) | name, source, the profile's TOML text and JSON form, calibration, time zero |
 //! | `/analysis` | analysis report (about once a second) | `{"t_s", "report": {...}}` |
 //!
-//! Values are written with Rust's shortest round-trip representation, so samples read back
-//! bit-exact.
+//! Sample `k` of a `/samples` block is `t_s[k]`, `counts.<channel>[k]`, `values.<channel>[k]`;
+//! the message's `log_time` is that of the block's first sample. Blocks are cut short before
+//! an event or report (messages stay in time order) and when a chunk closes. Counts and times
+//! are exact; values (`offset + scale * counts`, calibration in `/profile`) are written to the
+//! first decimal place finer than a hundredth of a count, without float noise such as
+//! `0.006730000000000001`, and the reader turns them back into the exact calibrated value, so
+//! samples read back bit-exact. Columns and short decimals make an hour at 1 kHz about 130 MB
+//! (one message a sample with full-precision values: about 210 MB). Recordings of earlier
+//! builds (schema `flutterlab.Sample`, one sample a message) are still read.
 //!
 //! # Time base
 //!

@@ -1,9 +1,9 @@
 //! Reading recordings ([`Recording`]) and repairing cut ones ([`recover`]).
 
-use super::schema::{self, ProfileBody, SampleIn};
+use super::schema::{self, ProfileBody, SampleBlockIn, SampleIn};
 use super::{Event, RecordError, TimedEvent};
 use crate::model::Profile;
-use crate::sim::{Calibration, Sample};
+use crate::sim::{Calibration, Channel, N_CHANNELS, Sample};
 use mcap::records::{Record, op};
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
@@ -263,7 +263,8 @@ pub struct Recording {
     truncation: Option<Truncation>,
     schemas: HashMap<u16, String>,
     channels: HashMap<u16, ChannelDef>,
-    sample_channels: Vec<u16>,
+    /// The `/samples` channels and how their messages hold samples.
+    sample_channels: HashMap<u16, SampleFormat>,
     topic_counts: BTreeMap<String, (String, u64)>,
     messages: u64,
     chunks: u64,
@@ -273,6 +274,33 @@ pub struct Recording {
     events: Vec<TimedEvent>,
     analysis: Vec<AnalysisRecord>,
     profile: Option<ProfileRecord>,
+}
+
+/// The last `/samples` message seen while opening (decoded once at the end).
+#[derive(Default)]
+struct LastSamples {
+    format: Option<SampleFormat>,
+    data: Vec<u8>,
+    place: String,
+}
+
+/// How a `/samples` channel's messages hold samples (from its schema name).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum SampleFormat {
+    /// [`schema::SAMPLE_BLOCK_SCHEMA`]: columns of consecutive samples.
+    Block,
+    /// [`schema::SAMPLE_SCHEMA`]: one sample a message (earlier builds).
+    Single,
+}
+
+impl SampleFormat {
+    fn from_schema(name: &str) -> Option<SampleFormat> {
+        match name {
+            schema::SAMPLE_BLOCK_SCHEMA => Some(SampleFormat::Block),
+            schema::SAMPLE_SCHEMA => Some(SampleFormat::Single),
+            _ => None,
+        }
+    }
 }
 
 /// Where a message is, for error messages.
@@ -321,7 +349,7 @@ impl Recording {
             truncation: scan.truncation,
             schemas: HashMap::new(),
             channels: HashMap::new(),
-            sample_channels: Vec::new(),
+            sample_channels: HashMap::new(),
             topic_counts: BTreeMap::new(),
             messages: 0,
             chunks: 0,
@@ -332,8 +360,7 @@ impl Recording {
             analysis: Vec::new(),
             profile: None,
         };
-        let mut last_sample_data: Vec<u8> = Vec::new();
-        let mut last_sample_place = String::new();
+        let mut last = LastSamples::default();
         for raw in &scan.records {
             let body = &data[raw.body.clone()];
             let record = mcap::parse_record(raw.op, body).map_err(|e| {
@@ -364,34 +391,24 @@ impl Recording {
                                 format!("cannot read the chunk: {e}"),
                             )
                         })?;
-                        rec.take(
-                            raw,
-                            true,
-                            inner,
-                            &mut last_sample_data,
-                            &mut last_sample_place,
-                        )?;
+                        rec.take(raw, true, inner, &mut last)?;
                     }
                 }
-                other => rec.take(
-                    raw,
-                    false,
-                    other,
-                    &mut last_sample_data,
-                    &mut last_sample_place,
-                )?,
+                other => rec.take(raw, false, other, &mut last)?,
             }
         }
-        if rec.samples > 1 {
+        if let Some(format) = last.format {
+            let mut samples = Vec::new();
             let cal = rec.calibration();
-            rec.last_sample = Some(decode_sample(
+            decode_samples(
                 path,
-                &last_sample_place,
-                &last_sample_data,
+                &last.place,
+                &last.data,
+                format,
                 cal.as_ref(),
-            )?);
-        } else {
-            rec.last_sample = rec.first_sample;
+                &mut samples,
+            )?;
+            rec.last_sample = samples.last().copied();
         }
         rec.records = scan.records;
         rec.data = data;
@@ -404,8 +421,7 @@ impl Recording {
         raw: &Raw,
         in_chunk: bool,
         record: Record<'_>,
-        last_sample: &mut Vec<u8>,
-        last_place: &mut String,
+        last: &mut LastSamples,
     ) -> Result<(), RecordError> {
         match record {
             Record::Schema { header, .. } => {
@@ -413,8 +429,21 @@ impl Recording {
             }
             Record::Channel(c) => {
                 let schema = self.schemas.get(&c.schema_id).cloned().unwrap_or_default();
-                if c.topic == schema::SAMPLES_TOPIC && !self.sample_channels.contains(&c.id) {
-                    self.sample_channels.push(c.id);
+                if c.topic == schema::SAMPLES_TOPIC {
+                    let Some(format) = SampleFormat::from_schema(&schema) else {
+                        return Err(bad(
+                            &self.path,
+                            format!("byte {} (record #{})", raw.offset, raw.index),
+                            format!(
+                                "the {} channel has schema `{schema}`; flutterlab reads {} \
+                                 (and {} from earlier builds)",
+                                schema::SAMPLES_TOPIC,
+                                schema::SAMPLE_BLOCK_SCHEMA,
+                                schema::SAMPLE_SCHEMA
+                            ),
+                        ));
+                    };
+                    self.sample_channels.insert(c.id, format);
                 }
                 self.topic_counts
                     .entry(c.topic.clone())
@@ -441,16 +470,46 @@ impl Recording {
                 }
                 match topic.as_str() {
                     schema::SAMPLES_TOPIC => {
-                        self.samples += 1;
+                        // Opening reads every message's times only (to count the samples);
+                        // the first and the last message are decoded whole, the others as
+                        // they are iterated, so a bad one is reported where it is.
+                        let format = self.sample_channels[&header.channel_id];
+                        let cal = self.calibration();
+                        let mut decoded = Vec::new();
+                        let n = match sample_times(format, &data) {
+                            Some((n, _)) => n,
+                            None => {
+                                decode_samples(
+                                    &self.path,
+                                    &place,
+                                    &data,
+                                    format,
+                                    cal.as_ref(),
+                                    &mut decoded,
+                                )?;
+                                decoded.len() as u64
+                            }
+                        };
                         if self.first_sample.is_none() {
-                            let cal = self.calibration();
-                            self.first_sample =
-                                Some(decode_sample(&self.path, &place, &data, cal.as_ref())?);
+                            decoded.clear();
+                            decode_samples(
+                                &self.path,
+                                &place,
+                                &data,
+                                format,
+                                cal.as_ref(),
+                                &mut decoded,
+                            )?;
+                            self.first_sample = decoded.first().copied();
+                            self.last_sample = decoded.last().copied();
+                            last.format = None;
                         } else {
-                            last_sample.clear();
-                            last_sample.extend_from_slice(&data);
-                            *last_place = place;
+                            last.format = Some(format);
+                            last.data.clear();
+                            last.data.extend_from_slice(&data);
+                            last.place = place;
                         }
+                        self.samples += n;
                     }
                     schema::EVENTS_TOPIC => {
                         let e: TimedEvent = decode(&self.path, &place, &data, "event")?;
@@ -501,6 +560,7 @@ impl Recording {
     pub fn samples(&self) -> Samples<'_> {
         Samples {
             rec: self,
+            pending: Vec::new(),
             next_record: 0,
             chunk: None,
             message: 0,
@@ -680,9 +740,81 @@ fn decode_sample(
     })
 }
 
+/// Decodes the samples of one `/samples` message onto `out`.
+fn decode_samples(
+    path: &Path,
+    place: &str,
+    data: &[u8],
+    format: SampleFormat,
+    cal: Option<&Calibration>,
+    out: &mut Vec<Sample>,
+) -> Result<(), RecordError> {
+    if format == SampleFormat::Single {
+        out.push(decode_sample(path, place, data, cal)?);
+        return Ok(());
+    }
+    let b: SampleBlockIn = decode(path, place, data, "sample block")?;
+    let n = b.t_s.len();
+    if n == 0 {
+        return Err(bad(path, place, "the sample block holds no samples"));
+    }
+    let counts = b.counts.into_array();
+    let values = b.values.map(|v| v.into_array());
+    let check = |what: &str, lens: [usize; N_CHANNELS]| match lens.iter().position(|&l| l != n) {
+        Some(i) => Err(bad(
+            path,
+            place,
+            format!(
+                "the sample block has {n} times but {} {} {what}",
+                lens[i],
+                Channel::ALL[i].name()
+            ),
+        )),
+        None => Ok(()),
+    };
+    check("counts", counts.each_ref().map(Vec::len))?;
+    if let Some(v) = &values {
+        check("values", v.each_ref().map(Vec::len))?;
+    }
+    let decimals = cal.map(|c| c.scale.map(schema::value_decimals));
+    out.reserve(n);
+    for k in 0..n {
+        let c: [i32; N_CHANNELS] = std::array::from_fn(|i| counts[i][k]);
+        let v: [f64; N_CHANNELS] = match (&values, cal, &decimals) {
+            // A value that is its count's, rounded as the writer rounds, reads back exact.
+            (Some(v), Some(cal), Some(d)) => std::array::from_fn(|i| {
+                let derived = cal.value(i, c[i]);
+                if schema::is_rounded_value(v[i][k], derived, d[i]) {
+                    derived
+                } else {
+                    v[i][k]
+                }
+            }),
+            (Some(v), _, _) => std::array::from_fn(|i| v[i][k]),
+            (None, Some(cal), _) => cal.values(&c),
+            (None, None, _) => {
+                return Err(bad(
+                    path,
+                    place,
+                    "the sample block has no values and the recording no calibration \
+                     (/profile) to compute them",
+                ));
+            }
+        };
+        out.push(Sample {
+            t_s: b.t_s[k],
+            counts: c,
+            values: v,
+        });
+    }
+    Ok(())
+}
+
 /// Iterator over a recording's samples (see [`Recording::samples`]).
 pub struct Samples<'a> {
     rec: &'a Recording,
+    /// Samples of the current block not handed out yet (reversed: the next is last).
+    pending: Vec<Sample>,
     next_record: usize,
     chunk: Option<(mcap::read::ChunkReader<'a>, &'a Raw)>,
     message: u64,
@@ -699,16 +831,20 @@ impl Samples<'_> {
     ) -> Option<Result<Sample, RecordError>> {
         let index = self.message;
         self.message += 1;
-        if !self.rec.sample_channels.contains(&channel) {
-            return None;
-        }
+        let &format = self.rec.sample_channels.get(&channel)?;
         let place = message_place(raw, in_chunk, index, Some(schema::SAMPLES_TOPIC));
         let cal = self.rec.profile.as_ref().map(|p| &p.calibration);
-        let r = decode_sample(&self.rec.path, &place, data, cal);
-        if r.is_err() {
-            self.done = true;
+        self.pending.clear();
+        match decode_samples(&self.rec.path, &place, data, format, cal, &mut self.pending) {
+            Ok(()) => {
+                self.pending.reverse();
+                self.pending.pop().map(Ok)
+            }
+            Err(e) => {
+                self.done = true;
+                Some(Err(e))
+            }
         }
-        Some(r)
     }
 }
 
@@ -716,6 +852,9 @@ impl Iterator for Samples<'_> {
     type Item = Result<Sample, RecordError>;
 
     fn next(&mut self) -> Option<Self::Item> {
+        if let Some(s) = self.pending.pop() {
+            return Some(Ok(s));
+        }
         while !self.done {
             if let Some((reader, raw)) = &mut self.chunk {
                 let raw: &Raw = raw;
@@ -873,7 +1012,7 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport, RecordError
     }
 
     let mut acc = Accumulator::default();
-    let mut last_sample: Option<Vec<u8>> = None;
+    let mut last_sample: Option<f64> = None;
     for raw in &scan.records {
         let body = &data[raw.body.clone()];
         let Ok(record) = mcap::parse_record(raw.op, body) else {
@@ -918,11 +1057,26 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport, RecordError
         source,
     })?;
     report.output_bytes = sink.pos;
-    if let Some(d) = last_sample {
-        let s: SampleIn = decode(input, "the last recovered sample", &d, "sample")?;
-        report.last_sample_t_s = Some(s.t_s);
-    }
+    report.last_sample_t_s = last_sample;
     Ok(report)
+}
+
+/// The number of samples in a `/samples` message and the time of its last, if it reads.
+fn sample_times(format: SampleFormat, data: &[u8]) -> Option<(u64, f64)> {
+    #[derive(Deserialize)]
+    struct One {
+        t_s: f64,
+    }
+    #[derive(Deserialize)]
+    struct Block {
+        t_s: Vec<f64>,
+    }
+    match format {
+        SampleFormat::Single => serde_json::from_slice::<One>(data).ok().map(|s| (1, s.t_s)),
+        SampleFormat::Block => serde_json::from_slice::<Block>(data)
+            .ok()
+            .and_then(|b| Some((b.t_s.len() as u64, *b.t_s.last()?))),
+    }
 }
 
 struct SeekCounter<W: Write> {
@@ -966,7 +1120,7 @@ impl Accumulator {
         record: Record<'_>,
         out: &mut mcap::Writer<W>,
         report: &mut RecoverReport,
-        last_sample: &mut Option<Vec<u8>>,
+        last_sample: &mut Option<f64>,
     ) -> Result<(), mcap::McapError> {
         match record {
             Record::Schema { header, data } => {
@@ -999,8 +1153,15 @@ impl Accumulator {
                     return Ok(());
                 };
                 if channel.topic == schema::SAMPLES_TOPIC {
-                    report.samples_recovered += 1;
-                    *last_sample = Some(data.to_vec());
+                    // Counted as far as the times can be read (the message is copied anyway).
+                    let format = channel
+                        .schema
+                        .as_ref()
+                        .and_then(|s| SampleFormat::from_schema(&s.name));
+                    if let Some((n, last)) = format.and_then(|f| sample_times(f, &data)) {
+                        report.samples_recovered += n;
+                        *last_sample = Some(last);
+                    }
                 }
                 *report
                     .messages_per_topic

@@ -4,7 +4,8 @@ use crate::sim::{Calibration, Channel, N_CHANNELS};
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 
-/// Every sample: counts and engineering values of all channels.
+/// Every sample: counts and engineering values of all channels, in blocks of consecutive
+/// samples (see [`SampleBlockOut`]).
 pub const SAMPLES_TOPIC: &str = "/samples";
 /// Console events ([`super::Event`]).
 pub const EVENTS_TOPIC: &str = "/events";
@@ -14,6 +15,10 @@ pub const PROFILE_TOPIC: &str = "/profile";
 pub const ANALYSIS_TOPIC: &str = "/analysis";
 
 /// Schema names (MCAP `Schema.name`).
+///
+/// `/samples` in blocks of consecutive samples, columns per channel (written since 0.1).
+pub const SAMPLE_BLOCK_SCHEMA: &str = "flutterlab.SampleBlock";
+/// `/samples` one sample per message (recordings of earlier builds; still read).
 pub const SAMPLE_SCHEMA: &str = "flutterlab.Sample";
 pub const EVENT_SCHEMA: &str = "flutterlab.Event";
 pub const PROFILE_SCHEMA: &str = "flutterlab.Profile";
@@ -21,16 +26,7 @@ pub const ANALYSIS_SCHEMA: &str = "flutterlab.Analysis";
 
 pub const JSON_SCHEMA_DRAFT: &str = "http://json-schema.org/draft-07/schema#";
 
-/// Body of a `/samples` message (borrowed for writing).
-#[derive(Serialize)]
-pub struct SampleOut<'a> {
-    pub t_s: f64,
-    pub counts: &'a [i32; N_CHANNELS],
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub values: Option<&'a [f64; N_CHANNELS]>,
-}
-
-/// Body of a `/samples` message (owned, for reading).
+/// Body of a legacy one-sample `/samples` message ([`SAMPLE_SCHEMA`], read only).
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SampleIn {
@@ -39,6 +35,106 @@ pub struct SampleIn {
     /// Absent when the values are exactly the calibration's (see `RecordOptions`).
     #[serde(default)]
     pub values: Option<[f64; N_CHANNELS]>,
+}
+
+/// One column per channel, serialised as a JSON object keyed by channel name
+/// ([`Channel::name`]), in [`Channel::ALL`] order.
+pub struct Columns<'a, T>(pub &'a [Vec<T>; N_CHANNELS]);
+
+impl<T: Serialize> Serialize for Columns<'_, T> {
+    fn serialize<S: serde::Serializer>(&self, ser: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut m = ser.serialize_map(Some(N_CHANNELS))?;
+        for (ch, col) in Channel::ALL.iter().zip(self.0) {
+            m.serialize_entry(ch.name(), col)?;
+        }
+        m.end()
+    }
+}
+
+/// Body of a `/samples` message ([`SAMPLE_BLOCK_SCHEMA`], borrowed for writing): consecutive
+/// samples as columns, `t_s[k]`, `counts[channel][k]` and `values[channel][k]` being sample
+/// `k` of the block. Columns compress far better than one object per sample (an hour at
+/// 1 kHz: about 125 MB in blocks of 50 against 215 MB one sample a message).
+#[derive(Serialize)]
+pub struct SampleBlockOut<'a> {
+    pub t_s: &'a [f64],
+    pub counts: Columns<'a, i32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub values: Option<Columns<'a, f64>>,
+}
+
+/// Channel columns as read (field names are [`Channel::name`]).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ColumnsIn<T> {
+    plunge: Vec<T>,
+    pitch: Vec<T>,
+    balance_fy: Vec<T>,
+    balance_tz: Vec<T>,
+    accel_h: Vec<T>,
+    accel_a: Vec<T>,
+    pitot: Vec<T>,
+    sniffer: Vec<T>,
+}
+
+impl<T> ColumnsIn<T> {
+    /// The columns in [`Channel::ALL`] order.
+    pub fn into_array(self) -> [Vec<T>; N_CHANNELS] {
+        [
+            self.plunge,
+            self.pitch,
+            self.balance_fy,
+            self.balance_tz,
+            self.accel_h,
+            self.accel_a,
+            self.pitot,
+            self.sniffer,
+        ]
+    }
+}
+
+/// Body of a `/samples` block message (owned, for reading).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SampleBlockIn {
+    pub t_s: Vec<f64>,
+    pub counts: ColumnsIn<i32>,
+    /// Absent when every value is exactly the calibration's (`RecordOptions`).
+    #[serde(default)]
+    pub values: Option<ColumnsIn<f64>>,
+}
+
+/// Decimal places to which a derived value of a channel with this scale (unit per count) is
+/// written: the first decimal place finer than a hundredth of a count, so the rounding moves
+/// a value by at most 1/200 of a count (and the counts, written exactly beside it, say which
+/// count it was). `None` (full precision) for a scale that is not positive and finite.
+pub fn value_decimals(scale: f64) -> Option<i32> {
+    (scale > 0.0 && scale.is_finite()).then(|| ((2.0 - scale.log10()).ceil() as i32).clamp(0, 17))
+}
+
+/// `v` rounded to `decimals` places: the nearest double to that decimal, which Rust (and JSON
+/// writers generally) print with at most `decimals` places.
+pub fn round_value(v: f64, decimals: i32) -> f64 {
+    let p = 10f64.powi(decimals);
+    let scaled = v * p;
+    if scaled.abs() < 4.5e15 {
+        scaled.round() / p
+    } else {
+        v
+    }
+}
+
+/// Whether a value read from a file is `derived` (the calibration's value of its count)
+/// written with [`round_value`] to `decimals` places.
+pub fn is_rounded_value(read: f64, derived: f64, decimals: Option<i32>) -> bool {
+    if read.to_bits() == derived.to_bits() {
+        return true;
+    }
+    match decimals {
+        Some(d) => read.to_bits() == round_value(derived, d).to_bits(),
+        None => false,
+    }
 }
 
 /// Body of an `/analysis` message.
@@ -56,33 +152,48 @@ fn channel_list() -> String {
         .join(", ")
 }
 
-/// JSON Schema of `/samples`.
+/// JSON Schema of `/samples` (blocks, [`SAMPLE_BLOCK_SCHEMA`]).
 pub fn sample_schema() -> Value {
+    let columns = |item: Value, what: &str| {
+        let mut props = serde_json::Map::new();
+        for ch in Channel::ALL {
+            props.insert(
+                ch.name().to_string(),
+                json!({ "type": "array", "items": item.clone(),
+                        "description": format!("{} of {}, {}", what, ch.name(), ch.unit()) }),
+            );
+        }
+        json!({ "type": "object", "properties": props,
+                "required": Channel::ALL.iter().map(|c| c.name()).collect::<Vec<_>>(),
+                "additionalProperties": false })
+    };
+    let mut counts = columns(
+        json!({ "type": "integer", "minimum": i32::MIN, "maximum": i32::MAX }),
+        "Raw counts",
+    );
+    counts["description"] =
+        json!("Raw counts, one column per channel, sample k of the block at index k");
+    let mut values = columns(json!({ "type": "number" }), "Engineering values");
+    values["description"] = json!(
+        "Engineering values, one column per channel: offset + scale * counts (calibration in \
+         /profile), rounded to the first decimal place finer than a hundredth of a count. \
+         Absent when the recording was made with omit_derived_values (then computed from \
+         the counts)."
+    );
     json!({
         "$schema": JSON_SCHEMA_DRAFT,
-        "title": SAMPLE_SCHEMA,
+        "title": SAMPLE_BLOCK_SCHEMA,
         "description": format!(
-            "One rig sample: raw counts and engineering values (value = offset + scale * counts, \
-             calibration in /profile) of every channel, in this order: {}.", channel_list()),
+            "Consecutive rig samples as columns: t_s[k], counts.<channel>[k] and \
+             values.<channel>[k] are sample k of the block; every column has as many entries \
+             as t_s. The message's log_time is that of its first sample. Channels: {}.",
+            channel_list()),
         "type": "object",
         "properties": {
-            "t_s": { "type": "number", "description": "Sample time since the start of acquisition, s" },
-            "counts": {
-                "type": "array",
-                "description": format!("Raw counts, channels in order: {}", channel_list()),
-                "items": { "type": "integer", "minimum": i32::MIN, "maximum": i32::MAX },
-                "minItems": N_CHANNELS,
-                "maxItems": N_CHANNELS
-            },
-            "values": {
-                "type": "array",
-                "description": format!("Engineering values, channels in order: {}; absent when \
-                    they are exactly offset + scale * counts with the calibration in /profile \
-                    (recordings made with omit_derived_values)", channel_list()),
-                "items": { "type": "number" },
-                "minItems": N_CHANNELS,
-                "maxItems": N_CHANNELS
-            }
+            "t_s": { "type": "array", "items": { "type": "number" }, "minItems": 1,
+                     "description": "Sample times since the start of acquisition, s" },
+            "counts": counts,
+            "values": values
         },
         "required": ["t_s", "counts"],
         "additionalProperties": false

@@ -1,9 +1,9 @@
 //! The recorder: writes samples, events, the profile and analysis reports to an MCAP file.
 
-use super::schema::{self, AnalysisOut, ProfileBody, SampleOut};
+use super::schema::{self, AnalysisOut, Columns, ProfileBody, SampleBlockOut};
 use super::{Event, RecordError, TimedEvent};
 use crate::model::Profile;
-use crate::sim::{Calibration, Sample};
+use crate::sim::{Calibration, N_CHANNELS, Sample};
 use mcap::records::MessageHeader;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -27,11 +27,16 @@ pub struct RecordOptions {
     pub calibration: Option<Calibration>,
     /// The profile's TOML text as loaded (with its comments); default: the profile serialised.
     pub profile_toml: Option<String>,
-    /// Leave out a sample's `values` when they are exactly `calibration.values(counts)` (the
-    /// reader recomputes them bit-exact from the calibration in `/profile`); samples whose
-    /// values differ still carry them. About 40% smaller files, but tools that read the
-    /// JSON directly (Foxglove) then see counts only. Off by default.
+    /// Leave out a block's `values` when they are all exactly `calibration.values(counts)`
+    /// (the reader recomputes them bit-exact from the calibration in `/profile`); blocks with
+    /// a value that differs still carry them. About 45% smaller files, but tools that read
+    /// the JSON directly (Foxglove) then see counts only. Off by default.
     pub omit_derived_values: bool,
+    /// Samples per `/samples` message (a block; default 50, 50 ms at 1 kHz). A block is also
+    /// cut short by an event or analysis report (so messages stay in time order), when a
+    /// chunk closes and on [`Recorder::flush`]. 1 gives one message a sample (about 75% larger
+    /// files).
+    pub samples_per_message: usize,
     /// Fixed wall-clock time of sample time zero, ns since the Unix epoch (default: taken from
     /// the clock when the first message is written). For reproducible files.
     pub time_zero_unix_ns: Option<u64>,
@@ -45,6 +50,7 @@ impl Default for RecordOptions {
             calibration: None,
             profile_toml: None,
             omit_derived_values: false,
+            samples_per_message: 50,
             time_zero_unix_ns: None,
         }
     }
@@ -89,19 +95,51 @@ struct Ids {
     analysis: u16,
 }
 
+/// Samples waiting to be written as one `/samples` message, by column.
+struct Block {
+    t: Vec<f64>,
+    counts: [Vec<i32>; N_CHANNELS],
+    values: [Vec<f64>; N_CHANNELS],
+    /// Every value is the calibration's value of its count.
+    all_derived: bool,
+}
+
+impl Block {
+    fn with_capacity(n: usize) -> Block {
+        Block {
+            t: Vec::with_capacity(n),
+            counts: std::array::from_fn(|_| Vec::with_capacity(n)),
+            values: std::array::from_fn(|_| Vec::with_capacity(n)),
+            all_derived: true,
+        }
+    }
+
+    fn clear(&mut self) {
+        self.t.clear();
+        self.counts.iter_mut().for_each(Vec::clear);
+        self.values.iter_mut().for_each(Vec::clear);
+        self.all_derived = true;
+    }
+}
+
 /// Writes one recording. Create it, write samples/events/analysis in sample-time order, then
 /// [`finish`](Recorder::finish) it. Any write error (disk full...) is returned and stops the
 /// recording: later writes return [`RecordError::Stopped`], and the file stays readable up to
-/// its last closed chunk. Dropping a recorder without `finish` still closes the file properly
-/// (errors ignored).
+/// its last closed chunk. Dropping a recorder without `finish` still writes the samples it
+/// holds and closes the file properly (errors ignored).
 pub struct Recorder<W: Write = BufWriter<File>> {
     calibration: Calibration,
-    mcap: mcap::Writer<Sink<W>>,
+    /// Decimal places of each channel's derived values ([`schema::value_decimals`]).
+    decimals: [Option<i32>; N_CHANNELS],
+    /// `None` only once `finish_into` has taken it.
+    mcap: Option<mcap::Writer<Sink<W>>>,
     path: PathBuf,
     written: Arc<AtomicU64>,
     ids: Ids,
     sequence: u32,
     buf: Vec<u8>,
+    block: Block,
+    block_buf: Vec<u8>,
     options: RecordOptions,
     /// The `/profile` message body, written just before the first other message.
     pending_profile: Option<ProfileBody>,
@@ -165,6 +203,15 @@ impl<W: Write> Recorder<W> {
                 ),
             });
         }
+        if !(1..=100_000).contains(&options.samples_per_message) {
+            return Err(RecordError::Invalid {
+                path: path.to_path_buf(),
+                what: format!(
+                    "with {} samples a message (must be 1 to 100000)",
+                    options.samples_per_message
+                ),
+            });
+        }
         let written = Arc::new(AtomicU64::new(0));
         let sink = Sink {
             inner: out,
@@ -193,7 +240,8 @@ impl<W: Write> Recorder<W> {
             let data = serde_json::to_vec_pretty(&doc).expect("schema serialises");
             mcap.add_schema(name, "jsonschema", &data)
         };
-        let s_samples = schema_id(schema::SAMPLE_SCHEMA, schema::sample_schema()).map_err(wr)?;
+        let s_samples =
+            schema_id(schema::SAMPLE_BLOCK_SCHEMA, schema::sample_schema()).map_err(wr)?;
         let s_events = schema_id(schema::EVENT_SCHEMA, schema::event_schema()).map_err(wr)?;
         let s_profile = schema_id(schema::PROFILE_SCHEMA, schema::profile_schema()).map_err(wr)?;
         let s_analysis =
@@ -240,12 +288,15 @@ impl<W: Write> Recorder<W> {
         });
         Ok(Recorder {
             calibration,
-            mcap,
+            decimals: calibration.scale.map(schema::value_decimals),
+            mcap: Some(mcap),
             path: path.to_path_buf(),
             written,
             ids,
             sequence: 0,
             buf: Vec::with_capacity(512),
+            block: Block::with_capacity(options.samples_per_message),
+            block_buf: Vec::with_capacity(options.samples_per_message * 200 + 256),
             time_zero_ns: options.time_zero_unix_ns.map(i128::from),
             options,
             pending_profile,
@@ -258,7 +309,9 @@ impl<W: Write> Recorder<W> {
         })
     }
 
-    /// Records one sample (all channels, counts and values).
+    /// Records one sample (all channels, counts and values). Samples are held in a block of
+    /// [`RecordOptions::samples_per_message`] and written when it fills (or earlier, see
+    /// there).
     pub fn write_sample(&mut self, s: &Sample) -> Result<(), RecordError> {
         self.check_time(s.t_s, "a sample")?;
         if let Some(i) = s.values.iter().position(|v| !v.is_finite()) {
@@ -269,20 +322,25 @@ impl<W: Write> Recorder<W> {
                 s.values[i]
             )));
         }
-        self.buf.clear();
-        let derived = self.options.omit_derived_values
-            && self.calibration.values(&s.counts).map(f64::to_bits) == s.values.map(f64::to_bits);
-        serde_json::to_writer(
-            &mut self.buf,
-            &SampleOut {
-                t_s: s.t_s,
-                counts: &s.counts,
-                values: (!derived).then_some(&s.values),
-            },
-        )
-        .expect("a sample serialises");
-        self.put(self.ids.samples, s.t_s)?;
+        self.before(s.t_s)?;
+        for i in 0..N_CHANNELS {
+            let v = s.values[i];
+            let derived = self.calibration.value(i, s.counts[i]).to_bits() == v.to_bits();
+            self.block.all_derived &= derived;
+            let written = match self.decimals[i] {
+                Some(d) if derived => schema::round_value(v, d),
+                _ => v,
+            };
+            self.block.values[i].push(written);
+            self.block.counts[i].push(s.counts[i]);
+        }
+        self.block.t.push(s.t_s);
         self.samples += 1;
+        self.first_t.get_or_insert(s.t_s);
+        self.last_t = s.t_s;
+        if self.block.t.len() >= self.options.samples_per_message {
+            self.write_block()?;
+        }
         Ok(())
     }
 
@@ -298,6 +356,8 @@ impl<W: Write> Recorder<W> {
             },
         )
         .map_err(|err| self.invalid(format!("the event {e:?}: {err}")))?;
+        self.before(t_s)?;
+        self.write_block()?;
         self.put(self.ids.events, t_s)
     }
 
@@ -311,19 +371,23 @@ impl<W: Write> Recorder<W> {
         self.buf.clear();
         serde_json::to_writer(&mut self.buf, &AnalysisOut { t_s, report })
             .map_err(|err| self.invalid(format!("the analysis report at t = {t_s} s: {err}")))?;
+        self.before(t_s)?;
+        self.write_block()?;
         self.put(self.ids.analysis, t_s)
     }
 
-    /// Closes the open chunk and hands it to the operating system now.
+    /// Writes the samples held, closes the open chunk and hands it to the operating system.
     pub fn flush(&mut self) -> Result<(), RecordError> {
         self.live()?;
-        let r = self.mcap.flush();
+        self.write_block()?;
+        let r = self.writer().flush();
         self.chunk_first_t = None;
         self.chunk_opened = Instant::now();
         r.map_err(|e| self.fail(e))
     }
 
-    /// Bytes handed to the output so far (whole chunks; the open chunk is in memory).
+    /// Bytes handed to the output so far (whole chunks; the open chunk and the samples not
+    /// yet written as a block are in memory).
     pub fn bytes_written(&self) -> u64 {
         self.written.load(Ordering::Relaxed)
     }
@@ -361,21 +425,72 @@ impl<W: Write> Recorder<W> {
     /// [`finish`](Recorder::finish), handing back the output writer.
     pub fn finish_into(mut self) -> Result<W, RecordError> {
         self.live()?;
+        self.write_block()?;
         if self.pending_profile.is_some() {
             let t = self.first_t.unwrap_or(0.0);
             self.write_profile(t)?;
         }
-        if let Err(e) = self.mcap.finish() {
+        if let Err(e) = self.writer().finish() {
             return Err(self.fail(e));
         }
         let path = self.path.clone();
-        let mut inner = self.mcap.into_inner().inner;
+        let mcap = self.mcap.take().expect("the writer is there until finish");
+        let mut inner = mcap.into_inner().inner;
         inner.flush().map_err(|source| RecordError::Io {
             path,
             what: "cannot flush the recording",
             source,
         })?;
         Ok(inner)
+    }
+
+    fn writer(&mut self) -> &mut mcap::Writer<Sink<W>> {
+        self.mcap
+            .as_mut()
+            .expect("the writer is there until finish")
+    }
+
+    /// Before anything at sample time `t_s` joins the open chunk: closes the chunk (with the
+    /// samples held) once it spans a chunk period of sample or wall-clock time.
+    fn before(&mut self, t_s: f64) -> Result<(), RecordError> {
+        match self.chunk_first_t {
+            Some(t0)
+                if t_s - t0 >= self.options.chunk_period_s
+                    || self.chunk_opened.elapsed().as_secs_f64() >= self.options.chunk_period_s =>
+            {
+                self.flush()?;
+                self.chunk_first_t = Some(t_s);
+            }
+            Some(_) => {}
+            None => {
+                self.chunk_first_t = Some(t_s);
+                self.chunk_opened = Instant::now();
+            }
+        }
+        Ok(())
+    }
+
+    /// Writes the samples held as one `/samples` message (nothing if there are none).
+    fn write_block(&mut self) -> Result<(), RecordError> {
+        let Some(&t0) = self.block.t.first() else {
+            return Ok(());
+        };
+        let mut data = std::mem::take(&mut self.block_buf);
+        data.clear();
+        let omit = self.options.omit_derived_values && self.block.all_derived;
+        serde_json::to_writer(
+            &mut data,
+            &SampleBlockOut {
+                t_s: &self.block.t,
+                counts: Columns(&self.block.counts),
+                values: (!omit).then_some(Columns(&self.block.values)),
+            },
+        )
+        .expect("a sample block serialises");
+        let r = self.put_data(self.ids.samples, t0, &data);
+        self.block_buf = data;
+        self.block.clear();
+        r
     }
 
     fn live(&self) -> Result<(), RecordError> {
@@ -434,31 +549,21 @@ impl<W: Write> Recorder<W> {
 
     /// Writes the message in `self.buf`.
     fn put(&mut self, channel: u16, t_s: f64) -> Result<(), RecordError> {
-        if self.pending_profile.is_some() {
-            self.write_profile(t_s)?;
-        }
         let data = std::mem::take(&mut self.buf);
-        let r = self.put_raw(channel, t_s, &data);
+        let r = self.put_data(channel, t_s, &data);
         self.buf = data;
         r
     }
 
-    fn put_raw(&mut self, channel: u16, t_s: f64, data: &[u8]) -> Result<(), RecordError> {
-        // Close the chunk before it spans more than a chunk period.
-        match self.chunk_first_t {
-            Some(t0)
-                if t_s - t0 >= self.options.chunk_period_s
-                    || self.chunk_opened.elapsed().as_secs_f64() >= self.options.chunk_period_s =>
-            {
-                self.flush()?;
-                self.chunk_first_t = Some(t_s);
-            }
-            Some(_) => {}
-            None => {
-                self.chunk_first_t = Some(t_s);
-                self.chunk_opened = Instant::now();
-            }
+    /// Writes a message, the `/profile` message first if it is still pending.
+    fn put_data(&mut self, channel: u16, t_s: f64, data: &[u8]) -> Result<(), RecordError> {
+        if self.pending_profile.is_some() {
+            self.write_profile(t_s)?;
         }
+        self.put_raw(channel, t_s, data)
+    }
+
+    fn put_raw(&mut self, channel: u16, t_s: f64, data: &[u8]) -> Result<(), RecordError> {
         let log_time = self.log_time(t_s);
         let header = MessageHeader {
             channel_id: channel,
@@ -466,14 +571,20 @@ impl<W: Write> Recorder<W> {
             log_time,
             publish_time: log_time,
         };
-        if let Err(e) = self.mcap.write_to_known_channel(&header, data) {
+        if let Err(e) = self.writer().write_to_known_channel(&header, data) {
             return Err(self.fail(e));
         }
         self.sequence = self.sequence.wrapping_add(1);
-        if channel == self.ids.samples {
-            self.first_t.get_or_insert(t_s);
-            self.last_t = t_s;
-        }
         Ok(())
+    }
+}
+
+impl<W: Write> Drop for Recorder<W> {
+    /// A recorder dropped without [`Recorder::finish`] still writes the samples it holds;
+    /// the mcap writer then closes the file when it drops.
+    fn drop(&mut self) {
+        if self.mcap.is_some() && !self.failed {
+            let _ = self.write_block();
+        }
     }
 }

@@ -1,8 +1,10 @@
 """Independent check of a flutterlab recording with the Python `mcap` reader.
 
-Usage: python3 check_mcap.py FILE. Prints one JSON document: messages per topic, schema and
-message encodings, the first sample, the marker notes, and whether every message's JSON
-parsed and its log_time matches time_zero + t_s.
+Usage: python3 check_mcap.py FILE. Prints one JSON document: messages per topic, samples (the
+/samples messages hold blocks: columns per channel), schema and message encodings, the first
+sample block, the marker notes, and whether every message's JSON parsed, every block's columns
+are as long as its times, and every log_time matches time_zero + t_s (of a block's first
+sample).
 """
 import json
 import sys
@@ -12,6 +14,8 @@ from mcap.reader import make_reader
 
 def main(path):
     counts = {}
+    samples = 0
+    columns_ok = True
     encodings = {}
     first_sample = None
     markers = []
@@ -28,14 +32,24 @@ def main(path):
             json.loads(schema.data)  # every schema is a JSON document
             if channel.topic == "/profile":
                 zero = body["time_zero_unix_ns"]
-            if zero is not None and message.log_time != zero + round(body["t_s"] * 1e9):
+            t = body["t_s"]
+            if channel.topic == "/samples":
+                n = len(t)
+                samples += n
+                for part in ("counts", "values"):
+                    for column in body.get(part, {}).values():
+                        columns_ok = columns_ok and len(column) == n
+                t = t[0]
+                if first_sample is None:
+                    first_sample = body
+            if zero is not None and message.log_time != zero + round(t * 1e9):
                 time_base_ok = False
-            if channel.topic == "/samples" and first_sample is None:
-                first_sample = body
             if channel.topic == "/events" and body["kind"] == "marker":
                 markers.append(body["note"])
     print(json.dumps({
         "counts": counts,
+        "samples": samples,
+        "columns_ok": columns_ok,
         "encodings": encodings,
         "first_sample": first_sample,
         "markers": markers,
