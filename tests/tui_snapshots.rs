@@ -152,7 +152,14 @@ fn test_source_at_13() {
     let mut steps = speed("13");
     steps.extend([Step::Key(KeyCode::Char('k')), Step::Wait(12.0)]);
     c.run(&steps).unwrap();
-    insta::assert_snapshot!("test_source_ascii_80x24", screen(&c));
+    // --ascii: every cell 7-bit, borders and chart axes included.
+    let text = screen(&c);
+    assert!(
+        text.is_ascii(),
+        "non-ASCII: {:?}",
+        text.chars().filter(|c| !c.is_ascii()).collect::<String>()
+    );
+    insta::assert_snapshot!("test_source_ascii_80x24", text);
 }
 
 /// Records 12 s of the simulator (speed 13 m/s, a kick, two markers) to `path`.

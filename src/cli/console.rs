@@ -33,7 +33,7 @@ pub struct ConsoleArgs {
     /// Frame cap, frames per second (1 to 60).
     #[arg(long, default_value_t = 20.0)]
     pub fps: f64,
-    /// ASCII chart markers instead of Braille.
+    /// Draw the whole screen in 7-bit ASCII (chart points, borders and axes).
     #[arg(long)]
     pub ascii: bool,
     /// Do not record.

@@ -87,25 +87,6 @@ pub fn nice_scale(peak: f64, floor: f64) -> f64 {
     10.0 * p
 }
 
-/// In `--ascii` mode the chart's points (ratatui's `Marker::Dot`, a Unicode bullet) become a
-/// 7-bit `*`, for terminals and fonts without it.
-fn ascii_points(state: &State, frame: &mut Frame, area: Rect) {
-    if !state.config.ascii {
-        return;
-    }
-    let buf = frame.buffer_mut();
-    let area = area.intersection(buf.area);
-    for y in area.top()..area.bottom() {
-        for x in area.left()..area.right() {
-            if let Some(cell) = buf.cell_mut((x, y))
-                && cell.symbol() == "\u{2022}"
-            {
-                cell.set_symbol("*");
-            }
-        }
-    }
-}
-
 fn marker(state: &State) -> Marker {
     if state.config.ascii {
         Marker::Dot
@@ -215,7 +196,6 @@ fn trace_chart(state: &State, frame: &mut Frame, area: Rect, theme: &Theme, whic
                 .labels(vec![label(-y), "0".to_string(), label(y)]),
         );
     frame.render_widget(chart, area);
-    ascii_points(state, frame, area);
 }
 
 /// Most points the phase portrait draws.
@@ -270,7 +250,6 @@ fn phase_chart(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
             .labels(vec![label(-v), "0".into(), label(v)]),
     );
     frame.render_widget(chart, area);
-    ascii_points(state, frame, area);
 }
 
 #[cfg(test)]

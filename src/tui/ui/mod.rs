@@ -58,8 +58,52 @@ impl Theme {
     }
 }
 
-/// Draws the whole screen.
+/// Draws the whole screen; with `--ascii` every cell is 7-bit ASCII.
 pub fn render(state: &State, frame: &mut Frame) {
+    render_screen(state, frame);
+    if state.config.ascii {
+        asciify(frame.buffer_mut());
+    }
+}
+
+/// The 7-bit stand-in for a symbol ratatui draws (box lines, chart axes and the chart's dot
+/// marker), `?` for anything else outside ASCII.
+pub fn ascii_symbol(symbol: &str) -> &'static str {
+    let mut chars = symbol.chars();
+    let (Some(c), None) = (chars.next(), chars.next()) else {
+        return "?";
+    };
+    match c {
+        '\u{2022}' | '\u{00b7}' | '\u{2219}' => "*",
+        '\u{2026}' => ".",
+        '\u{2013}' | '\u{2014}' | '\u{2212}' => "-",
+        '\u{2500}'..='\u{257f}' => {
+            // Box drawing: horizontals, verticals, and the corners and tees where they meet.
+            match c {
+                '\u{2500}' | '\u{2501}' | '\u{2504}' | '\u{2505}' | '\u{2508}' | '\u{2509}'
+                | '\u{254c}' | '\u{254d}' | '\u{2550}' | '\u{2574}' | '\u{2576}' | '\u{2578}'
+                | '\u{257a}' | '\u{257c}' | '\u{257e}' => "-",
+                '\u{2502}' | '\u{2503}' | '\u{2506}' | '\u{2507}' | '\u{250a}' | '\u{250b}'
+                | '\u{254e}' | '\u{254f}' | '\u{2551}' | '\u{2575}' | '\u{2577}' | '\u{2579}'
+                | '\u{257b}' | '\u{257d}' | '\u{257f}' => "|",
+                _ => "+",
+            }
+        }
+        _ => "?",
+    }
+}
+
+/// Replaces every non-ASCII symbol in the buffer ([`ascii_symbol`]).
+fn asciify(buf: &mut ratatui::buffer::Buffer) {
+    for cell in buf.content.iter_mut() {
+        if !cell.symbol().is_ascii() {
+            let s = ascii_symbol(cell.symbol());
+            cell.set_symbol(s);
+        }
+    }
+}
+
+fn render_screen(state: &State, frame: &mut Frame) {
     let area = frame.area();
     let theme = Theme {
         color: state.config.color,
@@ -163,4 +207,30 @@ pub fn human_bytes(b: u64) -> String {
 pub fn mmss(s: f64) -> String {
     let s = s.max(0.0) as u64;
     format!("{:02}:{:02}", s / 60, s % 60)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ascii_symbol;
+
+    #[test]
+    fn ascii_stand_ins_for_box_lines_axes_and_markers() {
+        for (s, want) in [
+            ("─", "-"),
+            ("━", "-"),
+            ("═", "-"),
+            ("│", "|"),
+            ("║", "|"),
+            ("┌", "+"),
+            ("┘", "+"),
+            ("╭", "+"),
+            ("┼", "+"),
+            ("•", "*"),
+            ("…", "."),
+            ("⣿", "?"),
+            ("ab", "?"),
+        ] {
+            assert_eq!(ascii_symbol(s), want, "{s}");
+        }
+    }
 }
