@@ -63,7 +63,10 @@ fn bench(c: &mut Criterion) {
     );
     // The simulator in LCO at 13 m/s after a 5 mm kick (the busiest signals), 60 s once
     // settled: the figure the target is about.
-    let mut sim = Simulator::new(&profile, ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62)));
+    let mut sim = Simulator::new(
+        &profile,
+        ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62)),
+    );
     sim.rig.set_speed(13.0);
     sim.rig.kick_plunge(0.005);
     for _ in 0..60_000 {
