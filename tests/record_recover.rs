@@ -366,31 +366,9 @@ fn bad_files_give_errors_naming_the_file_and_the_place() {
 
     // A sample that is not what the schema says: the message index and topic are named.
     let p = dir.path().join("badjson.mcap");
-    {
-        let mut w =
-            mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(&p).unwrap())).unwrap();
-        let sid = w
-            .add_schema("flutterlab.Sample", "jsonschema", b"{}")
-            .unwrap();
-        let cid = w
-            .add_channel(sid, "/samples", "json", &Default::default())
-            .unwrap();
-        let good = br#"{"t_s":0.0,"counts":[1,2,3,4,5,6,7,8],"values":[1,2,3,4,5,6,7,8]}"#;
-        let bad = br#"{"t_s":0.001,"counts":[1,2,3],"values":[1,2,3,4,5,6,7,8]}"#;
-        for (i, d) in [&good[..], &good[..], &bad[..], &good[..]]
-            .iter()
-            .enumerate()
-        {
-            let h = mcap::records::MessageHeader {
-                channel_id: cid,
-                sequence: i as u32,
-                log_time: i as u64,
-                publish_time: i as u64,
-            };
-            w.write_to_known_channel(&h, d).unwrap();
-        }
-        w.finish().unwrap();
-    }
+    let one = br#"{"t_s":0.0,"counts":[1,2,3,4,5,6,7,8],"values":[1,2,3,4,5,6,7,8]}"#;
+    let bad = br#"{"t_s":0.001,"counts":[1,2,3],"values":[1,2,3,4,5,6,7,8]}"#;
+    file_with_samples(&p, "flutterlab.Sample", &[one, one, bad, one]);
     // The file opens (its times read); the bad message is reported as the samples are read.
     let r = Recording::open(&p).unwrap();
     assert_eq!(r.sample_count(), 4);

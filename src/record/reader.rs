@@ -475,31 +475,20 @@ impl Recording {
                         // they are iterated, so a bad one is reported where it is.
                         let format = self.sample_channels[&header.channel_id];
                         let cal = self.calibration();
+                        let whole = |out: &mut Vec<Sample>| {
+                            decode_samples(&self.path, &place, &data, format, cal.as_ref(), out)
+                        };
                         let mut decoded = Vec::new();
                         let n = match sample_times(format, &data) {
                             Some((n, _)) => n,
                             None => {
-                                decode_samples(
-                                    &self.path,
-                                    &place,
-                                    &data,
-                                    format,
-                                    cal.as_ref(),
-                                    &mut decoded,
-                                )?;
+                                whole(&mut decoded)?;
                                 decoded.len() as u64
                             }
                         };
                         if self.first_sample.is_none() {
                             decoded.clear();
-                            decode_samples(
-                                &self.path,
-                                &place,
-                                &data,
-                                format,
-                                cal.as_ref(),
-                                &mut decoded,
-                            )?;
+                            whole(&mut decoded)?;
                             self.first_sample = decoded.first().copied();
                             self.last_sample = decoded.last().copied();
                             last.format = None;
