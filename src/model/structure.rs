@@ -439,7 +439,7 @@ impl System {
     }
 
     /// `dx = f(x)` under a mode; returns the accelerations and constraint forces too.
-    #[inline]
+    #[inline(always)]
     pub fn derivatives(&self, x: &[f64], inp: &Inputs, mode: &Mode, dx: &mut [f64]) -> Accel {
         // One check up front lets the compiler drop the per-index bounds checks below.
         assert!(

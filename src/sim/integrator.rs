@@ -26,6 +26,25 @@ pub type State = [f64; MAX_DIM];
 /// A right-hand side `dx = f(t, x)`.
 pub trait Rhs {
     fn eval(&mut self, t: f64, x: &State, dx: &mut State);
+
+    /// [`Rhs::eval`] on a state of exactly `N` entries, where `N` is the dimension (or
+    /// `N == MAX_DIM`, the general case). The integrator's monomorphised steps call this, so an
+    /// implementation can work on the short arrays directly; the default pads them to a
+    /// [`State`] (zeros beyond `N`) and calls [`Rhs::eval`].
+    #[inline]
+    fn eval_fixed<const N: usize>(&mut self, t: f64, x: &[f64; N], dx: &mut [f64; N]) {
+        if let (Ok(xs), Ok(ds)) = (
+            <&State>::try_from(&x[..]),
+            <&mut State>::try_from(&mut dx[..]),
+        ) {
+            return self.eval(t, xs, ds);
+        }
+        let mut xs = [0.0; MAX_DIM];
+        xs[..N].copy_from_slice(x);
+        let mut ds = [0.0; MAX_DIM];
+        self.eval(t, &xs, &mut ds);
+        dx.copy_from_slice(&ds[..N]);
+    }
 }
 
 impl<F: FnMut(f64, &State, &mut State)> Rhs for F {
@@ -301,21 +320,22 @@ impl Dopri5 {
         }
     }
 
-    /// One step with loops over `N` entries when `N < MAX_DIM` (then `N == n`), else over `n`.
+    /// One step on `N`-entry arrays. `N < MAX_DIM` is the dimension itself (loops of known
+    /// length, no padding); `N == MAX_DIM` is the general case, with loops over `n`.
     #[inline(always)]
     fn step_n<R: Rhs, const N: usize>(&mut self, rhs: &mut R, t_stop: f64) -> f64 {
         let n = if N < MAX_DIM { N } else { self.n.min(MAX_DIM) };
         debug_assert_eq!(n, self.n);
-        let mut k2 = [0.0; MAX_DIM];
-        let mut k3 = [0.0; MAX_DIM];
-        let mut k4 = [0.0; MAX_DIM];
-        let mut k5 = [0.0; MAX_DIM];
-        let mut k6 = [0.0; MAX_DIM];
-        let mut k7 = [0.0; MAX_DIM];
-        let mut y = [0.0; MAX_DIM];
-        let mut y1 = [0.0; MAX_DIM];
-        let k1 = self.k1;
-        let x = self.x;
+        let mut k2 = [0.0; N];
+        let mut k3 = [0.0; N];
+        let mut k4 = [0.0; N];
+        let mut k5 = [0.0; N];
+        let mut k6 = [0.0; N];
+        let mut k7 = [0.0; N];
+        let mut y = [0.0; N];
+        let mut y1 = [0.0; N];
+        let k1: [f64; N] = head(&self.k1);
+        let x: [f64; N] = head(&self.x);
         let t = self.t;
         let min_step = 1e-14 * t.abs().max(1.0);
         loop {
@@ -328,30 +348,30 @@ impl Dopri5 {
             for i in 0..n {
                 y[i] = x[i] + h * A21 * k1[i];
             }
-            rhs.eval(t + C2 * h, &y, &mut k2);
+            rhs.eval_fixed(t + C2 * h, &y, &mut k2);
             for i in 0..n {
                 y[i] = x[i] + h * (A31 * k1[i] + A32 * k2[i]);
             }
-            rhs.eval(t + C3 * h, &y, &mut k3);
+            rhs.eval_fixed(t + C3 * h, &y, &mut k3);
             for i in 0..n {
                 y[i] = x[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
             }
-            rhs.eval(t + C4 * h, &y, &mut k4);
+            rhs.eval_fixed(t + C4 * h, &y, &mut k4);
             for i in 0..n {
                 y[i] = x[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
             }
-            rhs.eval(t + C5 * h, &y, &mut k5);
+            rhs.eval_fixed(t + C5 * h, &y, &mut k5);
             for i in 0..n {
                 y[i] = x[i]
                     + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
             }
             let t_new = if clipped { t_stop } else { t + h };
-            rhs.eval(t_new, &y, &mut k6);
+            rhs.eval_fixed(t_new, &y, &mut k6);
             for i in 0..n {
                 y1[i] = x[i]
                     + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
             }
-            rhs.eval(t_new, &y1, &mut k7);
+            rhs.eval_fixed(t_new, &y1, &mut k7);
             self.stats.rhs_evals += 6;
             let mut err = 0.0;
             for i in 0..n {
@@ -393,8 +413,8 @@ impl Dopri5 {
                 self.t_old = t;
                 self.h_used = h;
                 self.t = t_new;
-                self.x = y1;
-                self.k1 = k7;
+                self.x[..N].copy_from_slice(&y1);
+                self.k1[..N].copy_from_slice(&k7);
                 // A step clipped to t_stop says little about the natural step: keep the larger.
                 self.h = if clipped { h_new.max(self.h) } else { h_new };
                 self.stats.steps += 1;
@@ -472,6 +492,14 @@ impl Dopri5 {
             t_tol,
         )
     }
+}
+
+/// The first `N` entries of a state.
+#[inline(always)]
+fn head<const N: usize>(x: &State) -> [f64; N] {
+    let mut out = [0.0; N];
+    out.copy_from_slice(&x[..N]);
+    out
 }
 
 /// `x^p` for the step-size controller, good to about 1e-4 relative (a smooth, deterministic

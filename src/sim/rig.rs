@@ -246,9 +246,17 @@ impl CoreView<'_> {
 impl Rhs for Core {
     #[inline]
     fn eval(&mut self, t: f64, x: &State, dx: &mut State) {
+        self.eval_fixed(t, x, dx);
+    }
+
+    #[inline(always)]
+    fn eval_fixed<const N: usize>(&mut self, t: f64, x: &[f64; N], dx: &mut [f64; N]) {
         if self.hand_driven() {
-            let mut xl = *x;
-            self.last_acc = self.full(t, &mut xl, Some(dx)).0;
+            let mut xl = [0.0; MAX_DIM];
+            xl[..N].copy_from_slice(x);
+            let mut dl = [0.0; MAX_DIM];
+            self.last_acc = self.full(t, &mut xl, Some(&mut dl)).0;
+            dx.copy_from_slice(&dl[..N]);
         } else {
             let mode = self.mode();
             let n = self.n;
