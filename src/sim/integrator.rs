@@ -426,21 +426,23 @@ impl Dopri5 {
         }
     }
 
-    /// Dense output of component `i` at `t` in `[t_old, t]`.
-    #[inline]
-    pub fn dense_component(&self, i: usize, t: f64) -> f64 {
+    /// Position `th = (t - t_old)/h` within the last step and `1 - th`.
+    #[inline(always)]
+    fn theta(&self, t: f64) -> (f64, f64) {
         let th = (t - self.t_old) / self.h_used;
-        let th1 = 1.0 - th;
+        (th, 1.0 - th)
+    }
+
+    /// The dense output polynomial of component `i` at `theta`.
+    #[inline(always)]
+    fn poly(&self, (th, th1): (f64, f64), i: usize) -> f64 {
         let r = &self.rcont;
         r[0][i] + th * (r[1][i] + th1 * (r[2][i] + th * (r[3][i] + th1 * r[4][i])))
     }
 
-    /// Time derivative of the dense output of component `i` at `t` in `(t_old, t]` (of the
-    /// last step taken; not valid right after a restart, when no step spans `t`).
-    #[inline]
-    pub fn dense_rate(&self, i: usize, t: f64) -> f64 {
-        let u = (t - self.t_old) / self.h_used;
-        let v = 1.0 - u;
+    /// The time derivative of the dense output polynomial of component `i` at `theta`.
+    #[inline(always)]
+    fn poly_rate(&self, (u, v): (f64, f64), i: usize) -> f64 {
         let r = &self.rcont;
         let c = r[3][i] + v * r[4][i];
         let b = r[2][i] + u * c;
@@ -448,6 +450,19 @@ impl Dopri5 {
         let db = c - u * r[4][i];
         let da = -b + v * db;
         (a + u * da) / self.h_used
+    }
+
+    /// Dense output of component `i` at `t` in `[t_old, t]`.
+    #[inline]
+    pub fn dense_component(&self, i: usize, t: f64) -> f64 {
+        self.poly(self.theta(t), i)
+    }
+
+    /// Time derivative of the dense output of component `i` at `t` in `(t_old, t]` (of the
+    /// last step taken; not valid right after a restart, when no step spans `t`).
+    #[inline]
+    pub fn dense_rate(&self, i: usize, t: f64) -> f64 {
+        self.poly_rate(self.theta(t), i)
     }
 
     /// Dense output of the whole state at `t` in `[t_old, t]`. At `t` exactly it returns the
@@ -458,12 +473,29 @@ impl Dopri5 {
             *out = self.x;
             return;
         }
-        let th = (t - self.t_old) / self.h_used;
-        let th1 = 1.0 - th;
-        let r = &self.rcont;
+        let th = self.theta(t);
         for i in 0..self.n {
-            out[i] = r[0][i] + th * (r[1][i] + th1 * (r[2][i] + th * (r[3][i] + th1 * r[4][i])));
+            out[i] = self.poly(th, i);
         }
+    }
+
+    /// The first `M` components of [`Dopri5::dense`] and the [`Dopri5::dense_rate`] of the
+    /// components `rates`, at `t` in `(t_old, t]`, in one pass (bit for bit the same values).
+    /// `M` must not exceed the dimension.
+    #[inline]
+    pub fn dense_head_and_rates<const M: usize, const R: usize>(
+        &self,
+        t: f64,
+        rates: [usize; R],
+    ) -> ([f64; M], [f64; R]) {
+        debug_assert!(M <= self.n);
+        let th = self.theta(t);
+        let x: [f64; M] = if t == self.t {
+            head(&self.x)
+        } else {
+            std::array::from_fn(|i| self.poly(th, i))
+        };
+        (x, rates.map(|i| self.poly_rate(th, i)))
     }
 
     /// Locates a root of `g(t, x(t))` on the last step's dense output, given `g` at both ends of
@@ -576,3 +608,4 @@ pub fn locate_root<F: FnMut(f64) -> f64>(
     }
     (a, b)
 }
+

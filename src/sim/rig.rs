@@ -546,23 +546,26 @@ impl RigSim {
     /// The truth at the current sample time.
     pub fn truth(&self) -> Truth {
         let t = self.time_s();
-        let mut x = [0.0; MAX_DIM];
-        self.integ.dense(t, &mut x);
-        let n = self.core.n;
         let mode = self.core.mode();
         let free = !self.core.hand_driven() && !mode.plunge_held && !mode.pitch_held;
+        let mut x = [0.0; MAX_DIM];
         let (acc, inp) = if free && self.integ.t_old() < t && t <= self.integ.t() {
             // Both axes free within one step: the accelerations are the rates of the dense
-            // output (no constraint forces to find), which saves a model evaluation per sample.
+            // output (no constraint forces to find), which saves a model evaluation per sample,
+            // and only the structural states are needed.
+            let (xs, [hdd, add]) = self.integ.dense_head_and_rates::<LAG, 2>(t, [HD, AD]);
+            x[..LAG].copy_from_slice(&xs);
             let acc = Accel {
-                hdd: self.integ.dense_rate(HD, t),
-                add: self.integ.dense_rate(AD, t),
+                hdd,
+                add,
                 ..Accel::default()
             };
             (acc, self.core.inp)
         } else {
+            self.integ.dense(t, &mut x);
             self.core.full(t, &mut x, None)
         };
+        let n = self.core.n;
         let (fy, tz) = if self.core.hand_driven() {
             self.core.sys.balance(&x[..n], &inp, acc.hdd, acc.add)
         } else {
