@@ -180,6 +180,83 @@ pub struct System {
     peters: Option<Peters>,
 }
 
+/// The right-hand side of [`System::derivatives`] for fixed inputs and mode, precomputed
+/// ([`System::kernel`]): the accelerations and constraint forces are rows of coefficients on the
+/// state plus a constant plus the cam's nonlinear remainder, so an evaluation is a few short dot
+/// products with no branching on the aerodynamic model, the stiffness law or the mode. Equal to
+/// [`System::derivatives`] to rounding (the sums are associated differently).
+#[derive(Debug, Clone)]
+pub struct Kernel {
+    /// State dimension.
+    n: usize,
+    /// Coefficients on `x` of hdd, add, plunge reaction, pitch reaction.
+    rows: [[f64; MAX_DIM]; 4],
+    consts: [f64; 4],
+    /// Coefficient of the spring's remainder `alpha^2*(c0 + c1*alpha + c2*alpha^2)` in each.
+    rest: [f64; 4],
+    cam: [f64; 3],
+    plunge_held: bool,
+    pitch_held: bool,
+    lag: Option<KernelLag>,
+}
+
+/// The Peters inflow rates' data in a [`Kernel`].
+#[derive(Debug, Clone)]
+struct KernelLag {
+    n: usize,
+    ainv: [f64; MAX_DIM * MAX_DIM],
+    ainv_c: [f64; MAX_DIM],
+    u: f64,
+    w_ad: f64,
+    /// U / b.
+    ub: f64,
+}
+
+impl Kernel {
+    /// [`System::derivatives`] (under the kernel's inputs and mode) on a state of `N >= dim`
+    /// entries (those beyond the dimension must be finite: they are multiplied by zero).
+    #[inline(always)]
+    pub fn derivatives<const N: usize>(&self, x: &[f64; N], dx: &mut [f64; N]) -> Accel {
+        debug_assert!(N >= self.n, "state of {N} for a kernel of {}", self.n);
+        let alpha = x[ALPHA];
+        let a2 = alpha * alpha;
+        let [c0, c1, c2] = self.cam;
+        let rest = a2 * ((c0 + c1 * alpha) + a2 * c2);
+        let out = |k: usize| {
+            let row = &self.rows[k];
+            // Four interleaved partial sums keep the dependency chains short.
+            let mut acc = [0.0; 4];
+            for (j, (r, v)) in row.iter().zip(x).enumerate() {
+                acc[j % 4] += r * v;
+            }
+            ((acc[0] + acc[1]) + (acc[2] + acc[3])) + (self.consts[k] + self.rest[k] * rest)
+        };
+        let held = self.plunge_held || self.pitch_held;
+        let acc = Accel {
+            hdd: if self.plunge_held { 0.0 } else { out(0) },
+            add: if self.pitch_held { 0.0 } else { out(1) },
+            plunge_reaction_n: if held { out(2) } else { 0.0 },
+            pitch_reaction_nm: if held { out(3) } else { 0.0 },
+        };
+        dx[H] = if self.plunge_held { 0.0 } else { x[HD] };
+        dx[HD] = acc.hdd;
+        dx[ALPHA] = if self.pitch_held { 0.0 } else { x[AD] };
+        dx[AD] = acc.add;
+        if let Some(p) = &self.lag {
+            let wdot = acc.hdd + p.u * x[AD] + p.w_ad * acc.add;
+            let n = p.n;
+            let lam = &x[LAG..LAG + n];
+            let out = &mut dx[LAG..LAG + n];
+            for (i, o) in out.iter_mut().enumerate() {
+                let row = &p.ainv[i * n..(i + 1) * n];
+                let dot: f64 = row.iter().zip(lam).map(|(a, l)| a * l).sum();
+                *o = p.ainv_c[i] * wdot - p.ub * dot;
+            }
+        }
+        acc
+    }
+}
+
 impl System {
     pub fn new(profile: &Profile, config: ModelConfig) -> System {
         let p = profile;
@@ -369,11 +446,104 @@ impl System {
     /// Generalized forces on the right of `mass * [hdd, add] = f`, excluding friction.
     #[inline(always)]
     pub fn forces(&self, x: &[f64], inp: &Inputs) -> [f64; 2] {
+        self.forces_with_spring(x, inp, self.pitch_spring(x[ALPHA]))
+    }
+
+    /// [`System::forces`] with the pitch spring's moment given (the rest is affine in `x`).
+    #[inline(always)]
+    fn forces_with_spring(&self, x: &[f64], inp: &Inputs, spring: f64) -> [f64; 2] {
         let r = self.loads_rest(x, inp);
         [
             -r.lift - self.c_h * x[HD] - self.k_h * x[H] + inp.force_n,
-            r.moment - self.c_a * x[AD] - self.pitch_spring(x[ALPHA]) + inp.moment_nm,
+            r.moment - self.c_a * x[AD] - spring + inp.moment_nm,
         ]
+    }
+
+    /// The pitch spring as a linear part and a remainder: `F_ka(alpha) = k*alpha +
+    /// alpha^2*(c[0] + c[1]*alpha + c[2]*alpha^2)`, returned as `(k, c)`.
+    fn spring_split(&self) -> (f64, [f64; 3]) {
+        match self.config.stiffness {
+            PitchStiffness::Linear => (self.k_lin, [0.0; 3]),
+            PitchStiffness::Cam => {
+                let [k1, k2, k3, k4] = self.cam;
+                (k1, [k2, k3, k4])
+            }
+        }
+    }
+
+    /// The right-hand side under fixed inputs and mode, reduced to coefficients
+    /// ([`Kernel`]). Build it again whenever the inputs or the mode change.
+    pub fn kernel(&self, inp: &Inputs, mode: &Mode) -> Kernel {
+        let n = self.dim();
+        // Forces: f = F x + f_c - [0, rest(alpha)], F's columns from the model's own code.
+        let (k_spring, cam) = self.spring_split();
+        let speed_only = Inputs {
+            speed: inp.speed,
+            ..Inputs::default()
+        };
+        let mut f_cols = [[0.0; 2]; MAX_DIM];
+        let mut e = [0.0; MAX_DIM];
+        for (j, col) in f_cols.iter_mut().enumerate().take(n) {
+            e[..n].fill(0.0);
+            e[j] = 1.0;
+            *col = self.forces_with_spring(&e[..n], &speed_only, 0.0);
+        }
+        f_cols[ALPHA][1] -= k_spring;
+        let mut f_c = self.forces_with_spring(&[0.0; MAX_DIM][..n], inp, 0.0);
+        // Outputs (hdd, add, plunge reaction, pitch reaction) = P [f_h - friction, f_a].
+        let wind = usize::from(inp.speed != 0.0);
+        let m = &self.mass[wind];
+        let mi = &self.mass_inv[wind];
+        let p: [[f64; 2]; 4] = match (mode.plunge_held, mode.pitch_held) {
+            (false, false) => [mi[0], mi[1], [0.0; 2], [0.0; 2]],
+            (true, false) => [
+                [0.0; 2],
+                [0.0, 1.0 / m[1][1]],
+                [1.0, -m[0][1] / m[1][1]],
+                [0.0; 2],
+            ],
+            (false, true) => [
+                [1.0 / m[0][0], 0.0],
+                [0.0; 2],
+                [0.0; 2],
+                [-m[1][0] / m[0][0], 1.0],
+            ],
+            (true, true) => [[0.0; 2], [0.0; 2], [1.0, 0.0], [0.0, 1.0]],
+        };
+        if !mode.plunge_held {
+            f_c[0] -= mode.plunge_friction_n;
+        }
+        let mut rows = [[0.0; MAX_DIM]; 4];
+        let mut consts = [0.0; 4];
+        let mut rest = [0.0; 4];
+        for k in 0..4 {
+            for j in 0..n {
+                rows[k][j] = p[k][0] * f_cols[j][0] + p[k][1] * f_cols[j][1];
+            }
+            consts[k] = p[k][0] * f_c[0] + p[k][1] * f_c[1];
+            rest[k] = -p[k][1];
+        }
+        let lag = self.peters.as_ref().map(|p| {
+            let u = inp.speed;
+            KernelLag {
+                n: p.n,
+                ainv: p.ainv,
+                ainv_c: p.ainv_c,
+                u,
+                w_ad: self.b * (0.5 - self.a),
+                ub: u / self.b,
+            }
+        });
+        Kernel {
+            n,
+            rows,
+            consts,
+            rest,
+            cam,
+            plunge_held: mode.plunge_held,
+            pitch_held: mode.pitch_held,
+            lag,
+        }
     }
 
     /// Accelerations under a mode, with the constraint forces.
@@ -614,6 +784,66 @@ mod tests {
                     let (fy2, tz2) = sys.balance_from_mount(x, &acc, &mode);
                     assert!((fy - fy2).abs() < 1e-9, "{kind:?} {mode:?}: {fy} vs {fy2}");
                     assert!((tz - tz2).abs() < 1e-9, "{kind:?} {mode:?}: {tz} vs {tz2}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn kernel_equals_derivatives() {
+        for kind in AeroKind::ALL {
+            for stiffness in [PitchStiffness::Linear, PitchStiffness::Cam] {
+                for damping in [PlungeDamping::Viscous, PlungeDamping::Coulomb] {
+                    let cfg = ModelConfig {
+                        aero: AeroModel::new(kind),
+                        stiffness,
+                        damping,
+                    };
+                    let sys = System::new(&Profile::nata2(), cfg);
+                    let n = sys.dim();
+                    let mut x = [0.0; MAX_DIM];
+                    for (i, v) in x.iter_mut().enumerate().take(n) {
+                        *v = 0.03 * ((i as f64) * 1.3 + 0.2).sin();
+                    }
+                    for speed in [0.0, 13.0] {
+                        let inp = Inputs {
+                            speed,
+                            force_n: 1.5,
+                            moment_nm: -0.2,
+                            gust_rad: 0.01,
+                        };
+                        for (plunge_held, pitch_held) in
+                            [(false, false), (true, false), (false, true), (true, true)]
+                        {
+                            let mode = Mode {
+                                plunge_held,
+                                pitch_held,
+                                plunge_friction_n: if plunge_held { 0.0 } else { -2.0 },
+                            };
+                            let mut dx = [0.0; MAX_DIM];
+                            let acc = sys.derivatives(&x[..n], &inp, &mode, &mut dx[..n]);
+                            let mut dk = [0.0; MAX_DIM];
+                            let acck = sys.kernel(&inp, &mode).derivatives(&x, &mut dk);
+                            let what = format!("{cfg:?} U {speed} {mode:?}");
+                            for i in 0..n {
+                                let tol = 1e-12 * (1.0 + dx[i].abs());
+                                assert!((dx[i] - dk[i]).abs() < tol, "{what} dx[{i}]");
+                            }
+                            // Held axes stay exactly still.
+                            if plunge_held {
+                                assert_eq!((dk[H], dk[HD]), (0.0, 0.0), "{what}");
+                            }
+                            if pitch_held {
+                                assert_eq!((dk[ALPHA], dk[AD]), (0.0, 0.0), "{what}");
+                            }
+                            for (a, b) in [
+                                (acc.plunge_reaction_n, acck.plunge_reaction_n),
+                                (acc.pitch_reaction_nm, acck.pitch_reaction_nm),
+                            ] {
+                                assert!((a - b).abs() < 1e-12 * (1.0 + a.abs()), "{what}");
+                            }
+                        }
+                    }
                 }
             }
         }

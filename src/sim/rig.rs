@@ -26,7 +26,7 @@
 
 use super::channels::Truth;
 use super::integrator::{Dopri5, MAX_DIM, Rhs, State, Stats, Tolerances};
-use crate::model::structure::{AD, ALPHA, Accel, H, HD, LAG};
+use crate::model::structure::{AD, ALPHA, Accel, H, HD, Kernel, LAG};
 use crate::model::{Inputs, Mode, ModelConfig, PlungeDamping, Profile, System};
 
 /// Time the operator's hand takes to move the wing to a target, s.
@@ -119,9 +119,17 @@ struct Core {
     pitch: PitchRegime,
     /// Accelerations at the last right-hand side evaluation (the end of an accepted step).
     last_acc: Accel,
+    /// The right-hand side precomputed for `inp` and the regimes' mode (not hand-driven
+    /// regimes, which change the inputs with time); see [`Core::refresh`].
+    kernel: Kernel,
 }
 
 impl Core {
+    /// Rebuilds the kernel after a change of inputs or regimes.
+    fn refresh(&mut self) {
+        self.kernel = self.sys.kernel(&self.inp, &self.mode());
+    }
+
     fn mode(&self) -> Mode {
         let mut mode = Mode::default();
         match self.plunge {
@@ -258,11 +266,7 @@ impl Rhs for Core {
             self.last_acc = self.full(t, &mut xl, Some(&mut dl)).0;
             dx.copy_from_slice(&dl[..N]);
         } else {
-            let mode = self.mode();
-            let n = self.n;
-            self.last_acc = self
-                .sys
-                .derivatives(&x[..n], &self.inp, &mode, &mut dx[..n]);
+            self.last_acc = self.kernel.derivatives(x, dx);
         }
     }
 }
@@ -299,6 +303,7 @@ impl RigSim {
         let sys = System::new(profile, model);
         let n = sys.dim();
         let f_d = sys.friction_n();
+        let kernel = sys.kernel(&Inputs::default(), &Mode::default());
         let mut core = Core {
             sys,
             n,
@@ -307,6 +312,7 @@ impl RigSim {
             plunge: PlungeRegime::Free,
             pitch: PitchRegime::Free,
             last_acc: Accel::default(),
+            kernel,
         };
         let x = [0.0; MAX_DIM];
         core.plunge = if model.damping == PlungeDamping::Coulomb {
@@ -314,6 +320,7 @@ impl RigSim {
         } else {
             PlungeRegime::Free
         };
+        core.refresh();
         let integ = Dopri5::new(n, 0.0, &x, Tolerances::default(), &mut core);
         RigSim {
             core,
@@ -692,7 +699,13 @@ impl RigSim {
         } else {
             self.rest_regime(t, &x)
         };
-        self.integ.restart(self.core.n, t, &x, &mut self.core);
+        self.restart_integrator(t, &x);
+    }
+
+    /// Restarts the integrator at `(t, x)` under the current regimes and inputs.
+    fn restart_integrator(&mut self, t: f64, x: &State) {
+        self.core.refresh();
+        self.integ.restart(self.core.n, t, x, &mut self.core);
     }
 
     /// Stick or slip for a carriage at rest (Coulomb).
@@ -859,6 +872,6 @@ impl RigSim {
             }
         }
         self.pending = None;
-        self.integ.restart(self.core.n, t, &x, &mut self.core);
+        self.restart_integrator(t, &x);
     }
 }
