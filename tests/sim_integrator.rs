@@ -356,7 +356,7 @@ fn runs_are_bit_identical() {
 fn controller_power_is_close_to_powf() {
     use flutterlab::sim::integrator::pow_approx;
     for &x in &[1e-12, 1e-4, 0.37, 1.0, 2.5, 1e3, 1e9] {
-        for &p in &[0.17, 0.04, 0.2] {
+        for &p in &[0.17, 0.04, 0.2, 0.02, -0.085] {
             let (a, b) = (pow_approx(x, p), f64::powf(x, p));
             assert!((a - b).abs() < 1e-4 * b, "{x}^{p}: {a} vs {b}");
         }

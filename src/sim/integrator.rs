@@ -171,7 +171,9 @@ pub struct Dopri5 {
     k1: State,
     /// Proposed next step.
     h: f64,
-    err_old: f64,
+    /// The PI controller's memory, `SAFETY * err_old^BETA` (`err_old` the last accepted
+    /// step's error norm, at least 1e-4).
+    pi_memory: f64,
     last_rejected: bool,
     t_old: f64,
     h_used: f64,
@@ -190,7 +192,7 @@ impl Dopri5 {
             x: *x0,
             k1: [0.0; MAX_DIM],
             h: 0.0,
-            err_old: 1e-4,
+            pi_memory: pi_memory(1e-8),
             last_rejected: false,
             t_old: t0,
             h_used: 1.0,
@@ -218,7 +220,7 @@ impl Dopri5 {
         self.rcont = [[0.0; MAX_DIM]; 5];
         self.rcont[0] = self.x;
         self.last_rejected = false;
-        self.err_old = 1e-4;
+        self.pi_memory = pi_memory(1e-8);
         if self.h.is_nan() || self.h <= 0.0 {
             self.h = self.initial_step(rhs);
             // Leave the right-hand side's last evaluation at the start point.
@@ -373,26 +375,31 @@ impl Dopri5 {
             }
             rhs.eval_fixed(t_new, &y1, &mut k7);
             self.stats.rhs_evals += 6;
-            let mut err = 0.0;
+            // Mean square of the scaled error (the RMS norm squared: no square root on the
+            // path from the last stage to the next step size).
+            let mut err2 = 0.0;
             for i in 0..n {
                 let e = h
                     * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
                 let sk = self.tol.atol + self.tol.rtol * x[i].abs().max(y1[i].abs());
                 let r = e / sk;
-                err += r * r;
+                err2 += r * r;
             }
-            let err = (err / n as f64).sqrt();
-            let expo = 0.2 - BETA * 0.75;
-            let fac11 = pow_approx(err, expo);
-            if err <= 1.0 || h <= min_step {
-                // PI controller.
-                let mut fac = fac11 / pow_approx(self.err_old, BETA) / SAFETY;
-                fac = fac.clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
-                let mut h_new = h / fac;
+            let err2 = err2 * (1.0 / n as f64);
+            // err^-(0.2 - 0.75*BETA): Hairer's fac11, inverted so that the new step is a product.
+            let grow = if err2 > 1e-300 {
+                pow_approx(err2, -0.5 * (0.2 - BETA * 0.75))
+            } else {
+                f64::INFINITY
+            };
+            if err2 <= 1.0 || h <= min_step {
+                // PI controller: h * SAFETY * err_old^BETA / err^(0.2 - 0.75*BETA), the factor
+                // within [FAC_MIN, FAC_MAX].
+                let mut h_new = h * (self.pi_memory * grow).clamp(FAC_MIN, FAC_MAX);
                 if self.last_rejected {
                     h_new = h_new.min(h);
                 }
-                self.err_old = err.max(1e-4);
+                self.pi_memory = pi_memory(err2);
                 self.last_rejected = false;
                 // Dense output.
                 for i in 0..n {
@@ -421,7 +428,7 @@ impl Dopri5 {
                 return h;
             }
             self.stats.rejected += 1;
-            self.h = h / (1.0 / FAC_MIN).min(fac11 / SAFETY);
+            self.h = h * (SAFETY * grow).max(FAC_MIN);
             self.last_rejected = true;
         }
     }
@@ -534,6 +541,12 @@ fn head<const N: usize>(x: &State) -> [f64; N] {
     out
 }
 
+/// `SAFETY * err^BETA` from the squared error norm (`err` at least 1e-4).
+#[inline]
+fn pi_memory(err2: f64) -> f64 {
+    SAFETY * pow_approx(err2.max(1e-8), 0.5 * BETA)
+}
+
 /// `x^p` for the step-size controller, good to about 1e-4 relative (a smooth, deterministic
 /// stand-in for `powf`, several times cheaper). Returns 0 for `x <= 1e-300`.
 #[inline]
@@ -550,14 +563,17 @@ pub fn pow_approx(x: f64, p: f64) -> f64 {
     let m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | (1023u64 << 52));
     let s = (m - 1.0) / (m + 1.0);
     let s2 = s * s;
-    let ln_m = 2.0 * s * (1.0 + s2 * (1.0 / 3.0 + s2 * (1.0 / 5.0 + s2 * (1.0 / 7.0))));
+    let s4 = s2 * s2;
+    // The series' terms paired (Estrin) for a shorter dependency chain than Horner's.
+    let ln_m = 2.0 * s * ((1.0 + s2 * (1.0 / 3.0)) + s4 * (1.0 / 5.0 + s2 * (1.0 / 7.0)));
     let y = p * (e as f64 + ln_m * std::f64::consts::LOG2_E);
     // 2^y = 2^k * e^(f ln 2), f in [0, 1).
     let k = y.floor();
     let f = (y - k) * std::f64::consts::LN_2;
-    let ef = 1.0
-        + f * (1.0
-            + f * (0.5 + f * (1.0 / 6.0 + f * (1.0 / 24.0 + f * (1.0 / 120.0 + f / 720.0)))));
+    let f2 = f * f;
+    let ef = (1.0 + f)
+        + f2 * ((0.5 + f * (1.0 / 6.0))
+            + f2 * ((1.0 / 24.0 + f * (1.0 / 120.0)) + f2 * (1.0 / 720.0)));
     let k = (k as i64).clamp(-1022, 1023);
     ef * f64::from_bits(((k + 1023) as u64) << 52)
 }
@@ -608,4 +624,3 @@ pub fn locate_root<F: FnMut(f64) -> f64>(
     }
     (a, b)
 }
-
