@@ -347,31 +347,39 @@ impl Dopri5 {
                 h = t_stop - t;
                 clipped = true;
             }
+            // Each stage's newest slope enters last, as one product added to a sum formed
+            // while it was being evaluated: the stages run one after another, so this keeps
+            // the chain from one evaluation to the next short.
             for i in 0..n {
                 y[i] = x[i] + h * A21 * k1[i];
             }
             rhs.eval_fixed(t + C2 * h, &y, &mut k2);
             for i in 0..n {
-                y[i] = x[i] + h * (A31 * k1[i] + A32 * k2[i]);
+                y[i] = (x[i] + h * (A31 * k1[i])) + (h * A32) * k2[i];
             }
             rhs.eval_fixed(t + C3 * h, &y, &mut k3);
             for i in 0..n {
-                y[i] = x[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
+                y[i] = (x[i] + h * (A41 * k1[i] + A42 * k2[i])) + (h * A43) * k3[i];
             }
             rhs.eval_fixed(t + C4 * h, &y, &mut k4);
             for i in 0..n {
-                y[i] = x[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
+                y[i] = (x[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i])) + (h * A54) * k4[i];
             }
             rhs.eval_fixed(t + C5 * h, &y, &mut k5);
             for i in 0..n {
-                y[i] = x[i]
-                    + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
+                y[i] = (x[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i]))
+                    + (h * A65) * k5[i];
             }
             let t_new = if clipped { t_stop } else { t + h };
             rhs.eval_fixed(t_new, &y, &mut k6);
             for i in 0..n {
-                y1[i] = x[i]
-                    + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
+                y1[i] = (x[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i]))
+                    + (h * A76) * k6[i];
+            }
+            // The error weights depend on y1 only, so their reciprocals are ready before k7.
+            let mut inv_sk = [0.0; N];
+            for i in 0..n {
+                inv_sk[i] = 1.0 / (self.tol.atol + self.tol.rtol * x[i].abs().max(y1[i].abs()));
             }
             rhs.eval_fixed(t_new, &y1, &mut k7);
             self.stats.rhs_evals += 6;
@@ -379,10 +387,9 @@ impl Dopri5 {
             // path from the last stage to the next step size).
             let mut err2 = 0.0;
             for i in 0..n {
-                let e = h
-                    * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
-                let sk = self.tol.atol + self.tol.rtol * x[i].abs().max(y1[i].abs());
-                let r = e / sk;
+                let e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i])
+                    + (h * E7) * k7[i];
+                let r = e * inv_sk[i];
                 err2 += r * r;
             }
             let err2 = err2 * (1.0 / n as f64);
