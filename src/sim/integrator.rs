@@ -26,6 +26,25 @@ pub type State = [f64; MAX_DIM];
 /// A right-hand side `dx = f(t, x)`.
 pub trait Rhs {
     fn eval(&mut self, t: f64, x: &State, dx: &mut State);
+
+    /// [`Rhs::eval`] on a state of exactly `N` entries, where `N` is the dimension (or
+    /// `N == MAX_DIM`, the general case). The integrator's monomorphised steps call this, so an
+    /// implementation can work on the short arrays directly; the default pads them to a
+    /// [`State`] (zeros beyond `N`) and calls [`Rhs::eval`].
+    #[inline]
+    fn eval_fixed<const N: usize>(&mut self, t: f64, x: &[f64; N], dx: &mut [f64; N]) {
+        if let (Ok(xs), Ok(ds)) = (
+            <&State>::try_from(&x[..]),
+            <&mut State>::try_from(&mut dx[..]),
+        ) {
+            return self.eval(t, xs, ds);
+        }
+        let mut xs = [0.0; MAX_DIM];
+        xs[..N].copy_from_slice(x);
+        let mut ds = [0.0; MAX_DIM];
+        self.eval(t, &xs, &mut ds);
+        dx.copy_from_slice(&ds[..N]);
+    }
 }
 
 impl<F: FnMut(f64, &State, &mut State)> Rhs for F {
@@ -152,7 +171,9 @@ pub struct Dopri5 {
     k1: State,
     /// Proposed next step.
     h: f64,
-    err_old: f64,
+    /// The PI controller's memory, `SAFETY * err_old^BETA` (`err_old` the last accepted
+    /// step's error norm, at least 1e-4).
+    pi_memory: f64,
     last_rejected: bool,
     t_old: f64,
     h_used: f64,
@@ -171,7 +192,7 @@ impl Dopri5 {
             x: *x0,
             k1: [0.0; MAX_DIM],
             h: 0.0,
-            err_old: 1e-4,
+            pi_memory: pi_memory(1e-8),
             last_rejected: false,
             t_old: t0,
             h_used: 1.0,
@@ -199,7 +220,7 @@ impl Dopri5 {
         self.rcont = [[0.0; MAX_DIM]; 5];
         self.rcont[0] = self.x;
         self.last_rejected = false;
-        self.err_old = 1e-4;
+        self.pi_memory = pi_memory(1e-8);
         if self.h.is_nan() || self.h <= 0.0 {
             self.h = self.initial_step(rhs);
             // Leave the right-hand side's last evaluation at the start point.
@@ -301,21 +322,22 @@ impl Dopri5 {
         }
     }
 
-    /// One step with loops over `N` entries when `N < MAX_DIM` (then `N == n`), else over `n`.
+    /// One step on `N`-entry arrays. `N < MAX_DIM` is the dimension itself (loops of known
+    /// length, no padding); `N == MAX_DIM` is the general case, with loops over `n`.
     #[inline(always)]
     fn step_n<R: Rhs, const N: usize>(&mut self, rhs: &mut R, t_stop: f64) -> f64 {
         let n = if N < MAX_DIM { N } else { self.n.min(MAX_DIM) };
         debug_assert_eq!(n, self.n);
-        let mut k2 = [0.0; MAX_DIM];
-        let mut k3 = [0.0; MAX_DIM];
-        let mut k4 = [0.0; MAX_DIM];
-        let mut k5 = [0.0; MAX_DIM];
-        let mut k6 = [0.0; MAX_DIM];
-        let mut k7 = [0.0; MAX_DIM];
-        let mut y = [0.0; MAX_DIM];
-        let mut y1 = [0.0; MAX_DIM];
-        let k1 = self.k1;
-        let x = self.x;
+        let mut k2 = [0.0; N];
+        let mut k3 = [0.0; N];
+        let mut k4 = [0.0; N];
+        let mut k5 = [0.0; N];
+        let mut k6 = [0.0; N];
+        let mut k7 = [0.0; N];
+        let mut y = [0.0; N];
+        let mut y1 = [0.0; N];
+        let k1: [f64; N] = head(&self.k1);
+        let x: [f64; N] = head(&self.x);
         let t = self.t;
         let min_step = 1e-14 * t.abs().max(1.0);
         loop {
@@ -325,54 +347,66 @@ impl Dopri5 {
                 h = t_stop - t;
                 clipped = true;
             }
+            // Each stage's newest slope enters last, as one product added to a sum formed
+            // while it was being evaluated: the stages run one after another, so this keeps
+            // the chain from one evaluation to the next short.
             for i in 0..n {
                 y[i] = x[i] + h * A21 * k1[i];
             }
-            rhs.eval(t + C2 * h, &y, &mut k2);
+            rhs.eval_fixed(t + C2 * h, &y, &mut k2);
             for i in 0..n {
-                y[i] = x[i] + h * (A31 * k1[i] + A32 * k2[i]);
+                y[i] = (x[i] + h * (A31 * k1[i])) + (h * A32) * k2[i];
             }
-            rhs.eval(t + C3 * h, &y, &mut k3);
+            rhs.eval_fixed(t + C3 * h, &y, &mut k3);
             for i in 0..n {
-                y[i] = x[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
+                y[i] = (x[i] + h * (A41 * k1[i] + A42 * k2[i])) + (h * A43) * k3[i];
             }
-            rhs.eval(t + C4 * h, &y, &mut k4);
+            rhs.eval_fixed(t + C4 * h, &y, &mut k4);
             for i in 0..n {
-                y[i] = x[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
+                y[i] = (x[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i])) + (h * A54) * k4[i];
             }
-            rhs.eval(t + C5 * h, &y, &mut k5);
+            rhs.eval_fixed(t + C5 * h, &y, &mut k5);
             for i in 0..n {
-                y[i] = x[i]
-                    + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
+                y[i] = (x[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i]))
+                    + (h * A65) * k5[i];
             }
             let t_new = if clipped { t_stop } else { t + h };
-            rhs.eval(t_new, &y, &mut k6);
+            rhs.eval_fixed(t_new, &y, &mut k6);
             for i in 0..n {
-                y1[i] = x[i]
-                    + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
+                y1[i] = (x[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i]))
+                    + (h * A76) * k6[i];
             }
-            rhs.eval(t_new, &y1, &mut k7);
+            // The error weights depend on y1 only, so their reciprocals are ready before k7.
+            let mut inv_sk = [0.0; N];
+            for i in 0..n {
+                inv_sk[i] = 1.0 / (self.tol.atol + self.tol.rtol * x[i].abs().max(y1[i].abs()));
+            }
+            rhs.eval_fixed(t_new, &y1, &mut k7);
             self.stats.rhs_evals += 6;
-            let mut err = 0.0;
+            // Mean square of the scaled error (the RMS norm squared: no square root on the
+            // path from the last stage to the next step size).
+            let mut err2 = 0.0;
             for i in 0..n {
-                let e = h
-                    * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
-                let sk = self.tol.atol + self.tol.rtol * x[i].abs().max(y1[i].abs());
-                let r = e / sk;
-                err += r * r;
+                let e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i])
+                    + (h * E7) * k7[i];
+                let r = e * inv_sk[i];
+                err2 += r * r;
             }
-            let err = (err / n as f64).sqrt();
-            let expo = 0.2 - BETA * 0.75;
-            let fac11 = pow_approx(err, expo);
-            if err <= 1.0 || h <= min_step {
-                // PI controller.
-                let mut fac = fac11 / pow_approx(self.err_old, BETA) / SAFETY;
-                fac = fac.clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
-                let mut h_new = h / fac;
+            let err2 = err2 * (1.0 / n as f64);
+            // err^-(0.2 - 0.75*BETA): Hairer's fac11, inverted so that the new step is a product.
+            let grow = if err2 > 1e-300 {
+                pow_approx(err2, -0.5 * (0.2 - BETA * 0.75))
+            } else {
+                f64::INFINITY
+            };
+            if err2 <= 1.0 || h <= min_step {
+                // PI controller: h * SAFETY * err_old^BETA / err^(0.2 - 0.75*BETA), the factor
+                // within [FAC_MIN, FAC_MAX].
+                let mut h_new = h * (self.pi_memory * grow).clamp(FAC_MIN, FAC_MAX);
                 if self.last_rejected {
                     h_new = h_new.min(h);
                 }
-                self.err_old = err.max(1e-4);
+                self.pi_memory = pi_memory(err2);
                 self.last_rejected = false;
                 // Dense output.
                 for i in 0..n {
@@ -393,34 +427,36 @@ impl Dopri5 {
                 self.t_old = t;
                 self.h_used = h;
                 self.t = t_new;
-                self.x = y1;
-                self.k1 = k7;
+                self.x[..N].copy_from_slice(&y1);
+                self.k1[..N].copy_from_slice(&k7);
                 // A step clipped to t_stop says little about the natural step: keep the larger.
                 self.h = if clipped { h_new.max(self.h) } else { h_new };
                 self.stats.steps += 1;
                 return h;
             }
             self.stats.rejected += 1;
-            self.h = h / (1.0 / FAC_MIN).min(fac11 / SAFETY);
+            self.h = h * (SAFETY * grow).max(FAC_MIN);
             self.last_rejected = true;
         }
     }
 
-    /// Dense output of component `i` at `t` in `[t_old, t]`.
-    #[inline]
-    pub fn dense_component(&self, i: usize, t: f64) -> f64 {
+    /// Position `th = (t - t_old)/h` within the last step and `1 - th`.
+    #[inline(always)]
+    fn theta(&self, t: f64) -> (f64, f64) {
         let th = (t - self.t_old) / self.h_used;
-        let th1 = 1.0 - th;
+        (th, 1.0 - th)
+    }
+
+    /// The dense output polynomial of component `i` at `theta`.
+    #[inline(always)]
+    fn poly(&self, (th, th1): (f64, f64), i: usize) -> f64 {
         let r = &self.rcont;
         r[0][i] + th * (r[1][i] + th1 * (r[2][i] + th * (r[3][i] + th1 * r[4][i])))
     }
 
-    /// Time derivative of the dense output of component `i` at `t` in `(t_old, t]` (of the
-    /// last step taken; not valid right after a restart, when no step spans `t`).
-    #[inline]
-    pub fn dense_rate(&self, i: usize, t: f64) -> f64 {
-        let u = (t - self.t_old) / self.h_used;
-        let v = 1.0 - u;
+    /// The time derivative of the dense output polynomial of component `i` at `theta`.
+    #[inline(always)]
+    fn poly_rate(&self, (u, v): (f64, f64), i: usize) -> f64 {
         let r = &self.rcont;
         let c = r[3][i] + v * r[4][i];
         let b = r[2][i] + u * c;
@@ -428,6 +464,19 @@ impl Dopri5 {
         let db = c - u * r[4][i];
         let da = -b + v * db;
         (a + u * da) / self.h_used
+    }
+
+    /// Dense output of component `i` at `t` in `[t_old, t]`.
+    #[inline]
+    pub fn dense_component(&self, i: usize, t: f64) -> f64 {
+        self.poly(self.theta(t), i)
+    }
+
+    /// Time derivative of the dense output of component `i` at `t` in `(t_old, t]` (of the
+    /// last step taken; not valid right after a restart, when no step spans `t`).
+    #[inline]
+    pub fn dense_rate(&self, i: usize, t: f64) -> f64 {
+        self.poly_rate(self.theta(t), i)
     }
 
     /// Dense output of the whole state at `t` in `[t_old, t]`. At `t` exactly it returns the
@@ -438,12 +487,29 @@ impl Dopri5 {
             *out = self.x;
             return;
         }
-        let th = (t - self.t_old) / self.h_used;
-        let th1 = 1.0 - th;
-        let r = &self.rcont;
+        let th = self.theta(t);
         for i in 0..self.n {
-            out[i] = r[0][i] + th * (r[1][i] + th1 * (r[2][i] + th * (r[3][i] + th1 * r[4][i])));
+            out[i] = self.poly(th, i);
         }
+    }
+
+    /// The first `M` components of [`Dopri5::dense`] and the [`Dopri5::dense_rate`] of the
+    /// components `rates`, at `t` in `(t_old, t]`, in one pass (bit for bit the same values).
+    /// `M` must not exceed the dimension.
+    #[inline]
+    pub fn dense_head_and_rates<const M: usize, const R: usize>(
+        &self,
+        t: f64,
+        rates: [usize; R],
+    ) -> ([f64; M], [f64; R]) {
+        debug_assert!(M <= self.n);
+        let th = self.theta(t);
+        let x: [f64; M] = if t == self.t {
+            head(&self.x)
+        } else {
+            std::array::from_fn(|i| self.poly(th, i))
+        };
+        (x, rates.map(|i| self.poly_rate(th, i)))
     }
 
     /// Locates a root of `g(t, x(t))` on the last step's dense output, given `g` at both ends of
@@ -474,6 +540,20 @@ impl Dopri5 {
     }
 }
 
+/// The first `N` entries of a state.
+#[inline(always)]
+fn head<const N: usize>(x: &State) -> [f64; N] {
+    let mut out = [0.0; N];
+    out.copy_from_slice(&x[..N]);
+    out
+}
+
+/// `SAFETY * err^BETA` from the squared error norm (`err` at least 1e-4).
+#[inline]
+fn pi_memory(err2: f64) -> f64 {
+    SAFETY * pow_approx(err2.max(1e-8), 0.5 * BETA)
+}
+
 /// `x^p` for the step-size controller, good to about 1e-4 relative (a smooth, deterministic
 /// stand-in for `powf`, several times cheaper). Returns 0 for `x <= 1e-300`.
 #[inline]
@@ -490,14 +570,17 @@ pub fn pow_approx(x: f64, p: f64) -> f64 {
     let m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | (1023u64 << 52));
     let s = (m - 1.0) / (m + 1.0);
     let s2 = s * s;
-    let ln_m = 2.0 * s * (1.0 + s2 * (1.0 / 3.0 + s2 * (1.0 / 5.0 + s2 * (1.0 / 7.0))));
+    let s4 = s2 * s2;
+    // The series' terms paired (Estrin) for a shorter dependency chain than Horner's.
+    let ln_m = 2.0 * s * ((1.0 + s2 * (1.0 / 3.0)) + s4 * (1.0 / 5.0 + s2 * (1.0 / 7.0)));
     let y = p * (e as f64 + ln_m * std::f64::consts::LOG2_E);
     // 2^y = 2^k * e^(f ln 2), f in [0, 1).
     let k = y.floor();
     let f = (y - k) * std::f64::consts::LN_2;
-    let ef = 1.0
-        + f * (1.0
-            + f * (0.5 + f * (1.0 / 6.0 + f * (1.0 / 24.0 + f * (1.0 / 120.0 + f / 720.0)))));
+    let f2 = f * f;
+    let ef = (1.0 + f)
+        + f2 * ((0.5 + f * (1.0 / 6.0))
+            + f2 * ((1.0 / 24.0 + f * (1.0 / 120.0)) + f2 * (1.0 / 720.0)));
     let k = (k as i64).clamp(-1022, 1023);
     ef * f64::from_bits(((k + 1023) as u64) << 52)
 }

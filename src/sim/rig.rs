@@ -26,7 +26,7 @@
 
 use super::channels::Truth;
 use super::integrator::{Dopri5, MAX_DIM, Rhs, State, Stats, Tolerances};
-use crate::model::structure::{AD, ALPHA, Accel, H, HD, LAG};
+use crate::model::structure::{AD, ALPHA, Accel, H, HD, Kernel, LAG};
 use crate::model::{Inputs, Mode, ModelConfig, PlungeDamping, Profile, System};
 
 /// Time the operator's hand takes to move the wing to a target, s.
@@ -119,9 +119,17 @@ struct Core {
     pitch: PitchRegime,
     /// Accelerations at the last right-hand side evaluation (the end of an accepted step).
     last_acc: Accel,
+    /// The right-hand side precomputed for `inp` and the regimes' mode (not hand-driven
+    /// regimes, which change the inputs with time); see [`Core::refresh`].
+    kernel: Kernel,
 }
 
 impl Core {
+    /// Rebuilds the kernel after a change of inputs or regimes.
+    fn refresh(&mut self) {
+        self.kernel = self.sys.kernel(&self.inp, &self.mode());
+    }
+
     fn mode(&self) -> Mode {
         let mut mode = Mode::default();
         match self.plunge {
@@ -246,15 +254,19 @@ impl CoreView<'_> {
 impl Rhs for Core {
     #[inline]
     fn eval(&mut self, t: f64, x: &State, dx: &mut State) {
+        self.eval_fixed(t, x, dx);
+    }
+
+    #[inline(always)]
+    fn eval_fixed<const N: usize>(&mut self, t: f64, x: &[f64; N], dx: &mut [f64; N]) {
         if self.hand_driven() {
-            let mut xl = *x;
-            self.last_acc = self.full(t, &mut xl, Some(dx)).0;
+            let mut xl = [0.0; MAX_DIM];
+            xl[..N].copy_from_slice(x);
+            let mut dl = [0.0; MAX_DIM];
+            self.last_acc = self.full(t, &mut xl, Some(&mut dl)).0;
+            dx.copy_from_slice(&dl[..N]);
         } else {
-            let mode = self.mode();
-            let n = self.n;
-            self.last_acc = self
-                .sys
-                .derivatives(&x[..n], &self.inp, &mode, &mut dx[..n]);
+            self.last_acc = self.kernel.derivatives(x, dx);
         }
     }
 }
@@ -291,6 +303,7 @@ impl RigSim {
         let sys = System::new(profile, model);
         let n = sys.dim();
         let f_d = sys.friction_n();
+        let kernel = sys.kernel(&Inputs::default(), &Mode::default());
         let mut core = Core {
             sys,
             n,
@@ -299,6 +312,7 @@ impl RigSim {
             plunge: PlungeRegime::Free,
             pitch: PitchRegime::Free,
             last_acc: Accel::default(),
+            kernel,
         };
         let x = [0.0; MAX_DIM];
         core.plunge = if model.damping == PlungeDamping::Coulomb {
@@ -306,6 +320,7 @@ impl RigSim {
         } else {
             PlungeRegime::Free
         };
+        core.refresh();
         let integ = Dopri5::new(n, 0.0, &x, Tolerances::default(), &mut core);
         RigSim {
             core,
@@ -538,23 +553,26 @@ impl RigSim {
     /// The truth at the current sample time.
     pub fn truth(&self) -> Truth {
         let t = self.time_s();
-        let mut x = [0.0; MAX_DIM];
-        self.integ.dense(t, &mut x);
-        let n = self.core.n;
         let mode = self.core.mode();
         let free = !self.core.hand_driven() && !mode.plunge_held && !mode.pitch_held;
+        let mut x = [0.0; MAX_DIM];
         let (acc, inp) = if free && self.integ.t_old() < t && t <= self.integ.t() {
             // Both axes free within one step: the accelerations are the rates of the dense
-            // output (no constraint forces to find), which saves a model evaluation per sample.
+            // output (no constraint forces to find), which saves a model evaluation per sample,
+            // and only the structural states are needed.
+            let (xs, [hdd, add]) = self.integ.dense_head_and_rates::<LAG, 2>(t, [HD, AD]);
+            x[..LAG].copy_from_slice(&xs);
             let acc = Accel {
-                hdd: self.integ.dense_rate(HD, t),
-                add: self.integ.dense_rate(AD, t),
+                hdd,
+                add,
                 ..Accel::default()
             };
             (acc, self.core.inp)
         } else {
+            self.integ.dense(t, &mut x);
             self.core.full(t, &mut x, None)
         };
+        let n = self.core.n;
         let (fy, tz) = if self.core.hand_driven() {
             self.core.sys.balance(&x[..n], &inp, acc.hdd, acc.add)
         } else {
@@ -681,7 +699,13 @@ impl RigSim {
         } else {
             self.rest_regime(t, &x)
         };
-        self.integ.restart(self.core.n, t, &x, &mut self.core);
+        self.restart_integrator(t, &x);
+    }
+
+    /// Restarts the integrator at `(t, x)` under the current regimes and inputs.
+    fn restart_integrator(&mut self, t: f64, x: &State) {
+        self.core.refresh();
+        self.integ.restart(self.core.n, t, x, &mut self.core);
     }
 
     /// Stick or slip for a carriage at rest (Coulomb).
@@ -848,6 +872,6 @@ impl RigSim {
             }
         }
         self.pending = None;
-        self.integ.restart(self.core.n, t, &x, &mut self.core);
+        self.restart_integrator(t, &x);
     }
 }
