@@ -348,7 +348,7 @@ fn runs_are_bit_identical() {
     assert!(a == b);
     // And samples land on exact multiples of the sample period.
     for (i, t) in a.iter().enumerate().take(2000) {
-        assert_eq!(t.t_s, (i + 1) as f64 * 1e-3);
+        assert_eq!(t.t_s, (i + 1) as f64 / 1000.0);
     }
 }
 
@@ -380,7 +380,7 @@ fn simulator_pairs_truth_with_sensor_samples() {
         assert_eq!(ta, tb);
         assert_eq!(sa, sb, "same seed, same samples");
         assert_eq!(sa.t_s, ta.t_s);
-        assert_eq!(ta.t_s, i as f64 * 1e-3);
+        assert_eq!(ta.t_s, f64::from(i) / 1000.0);
         // The plunge encoder (5 um per count, PHYSICS.md rig) reads the true h to a count.
         assert!((sa.get(Channel::Plunge) - ta.h_m).abs() <= 5e-6);
     }
@@ -432,7 +432,7 @@ fn random_operator_commands_keep_the_rig_consistent() {
         for _ in 0..steps {
             let t = rig.advance();
             k += 1;
-            assert_eq!(t.t_s, k as f64 * 1e-3);
+            assert_eq!(t.t_s, k as f64 / 1000.0);
             for v in [t.h_m, t.hd_m_s, t.alpha_rad, t.ad_rad_s, t.fy_n, t.tz_nm] {
                 assert!(v.is_finite(), "{t:?}");
             }

@@ -380,7 +380,7 @@ impl LinkCore {
             }
         };
         self.last_ts_us = raw.timestamp_us;
-        let t_s = self.t_offset + (raw.timestamp_us - epoch) as f64 * 1e-6;
+        let t_s = self.t_offset + (raw.timestamp_us - epoch) as f64 / 1e6;
         let mut counts = [0i32; N_CHANNELS];
         counts.copy_from_slice(&raw.counts[..N_CHANNELS]);
         let s = Sample::from_counts(t_s, counts, &self.cal);

@@ -288,7 +288,9 @@ pub struct RigSim {
     core: Core,
     integ: Dopri5,
     dt: f64,
-    /// Index of the current sample (time = k*dt).
+    /// The profile's sample rate, Hz.
+    rate_hz: f64,
+    /// Index of the current sample (time = k / rate_hz).
     k: u64,
     pending: Option<Switch>,
     hand: Hand,
@@ -326,6 +328,7 @@ impl RigSim {
             core,
             integ,
             dt: 1.0 / profile.rig.sample_rate_hz,
+            rate_hz: profile.rig.sample_rate_hz,
             k: 0,
             pending: None,
             hand: Hand::Free,
@@ -356,9 +359,10 @@ impl RigSim {
         self.dt
     }
 
-    /// Current sample time, s.
+    /// Current sample time, s: `k / rate` (a division, so that at 1 kHz sample 57157 is at
+    /// exactly the double nearest 57.157 s, not at 57.157000000000004).
     pub fn time_s(&self) -> f64 {
-        self.k as f64 * self.dt
+        self.k as f64 / self.rate_hz
     }
 
     /// Integration statistics since the start.
