@@ -211,6 +211,49 @@ fn record_sim_writes_every_sample_events_and_analysis() {
     let o = flutterlab(&["record", "--sim", "--duration", "-1", "--out", "x.mcap"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--duration"));
+
+    // One message a sample on request: the same samples, one /samples message each.
+    let one = dir.path().join("one.mcap");
+    let o = flutterlab(&[
+        "record",
+        "--sim",
+        "--speed",
+        "12",
+        "--h0",
+        "0.005",
+        "--duration",
+        "3",
+        "--samples-per-message",
+        "1",
+        "--out",
+        one.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let r1 = Recording::open(&one).unwrap();
+    assert_eq!(r1.topic_counts()["/samples"], 3000);
+    assert!(rec.topic_counts()["/samples"] <= 3000 / 50 + 3 + 3);
+    assert!(
+        r1.read_samples().unwrap() == samples,
+        "same samples either way"
+    );
+    for bad in ["0", "100001", "many"] {
+        let o = flutterlab(&[
+            "record",
+            "--sim",
+            "--duration",
+            "1",
+            "--samples-per-message",
+            bad,
+            "--out",
+            "x.mcap",
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            err.contains("--samples-per-message") && err.contains(bad),
+            "{err}"
+        );
+    }
 }
 
 #[test]

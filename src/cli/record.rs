@@ -232,6 +232,11 @@ pub struct RecordArgs {
     /// flutterlab recomputes them bit-exact, other tools see counts only).
     #[arg(long)]
     pub compact: bool,
+    /// Samples per /samples message (a block of columns). 1 gives one message a sample, for
+    /// tools that plot one value a message (files about 60% larger).
+    #[arg(long, value_name = "N", default_value_t = 50,
+          value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub samples_per_message: u32,
     /// Print one JSON document instead of text.
     #[arg(long)]
     pub json: bool,
@@ -314,6 +319,7 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
         calibration: Some(sensors.calibration()),
         profile_toml: profile_text,
         omit_derived_values: args.compact,
+        samples_per_message: args.samples_per_message as usize,
         ..RecordOptions::default()
     };
     let source = format!("sim ({})", kind.name());
@@ -442,6 +448,7 @@ fn record_rig(
         calibration: Some(cfg.cal),
         profile_toml: profile_text,
         omit_derived_values: args.compact,
+        samples_per_message: args.samples_per_message as usize,
         ..RecordOptions::default()
     };
     let source = format!("rig {port} at {} baud", args.baud);
