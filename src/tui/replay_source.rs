@@ -3,14 +3,66 @@
 use super::source::{Control, Health, Source, SourceKind, SourceMarker, SourceStatus};
 use crate::model::Profile;
 use crate::record::{Event, Recording};
-use crate::sim::Sample;
+use crate::sim::{Calibration, N_CHANNELS, Sample};
+use std::collections::HashMap;
 use std::path::Path;
 
 /// After a seek, this much signal before the new position is shown again, s.
 pub const BACKFILL_S: f64 = 60.0;
 
+/// A recording's samples held compactly: times and counts (40 bytes a sample, 144 MB for an
+/// hour at 1 kHz, against 374 MB as [`Sample`]s); values are recomputed from the calibration,
+/// bit-exact, and the rare sample whose values are not the calibration's keeps its own.
+struct SampleStore {
+    cal: Calibration,
+    t: Vec<f64>,
+    counts: Vec<[i32; N_CHANNELS]>,
+    own_values: HashMap<usize, [f64; N_CHANNELS]>,
+}
+
+impl SampleStore {
+    fn new(cal: Calibration, capacity: usize) -> SampleStore {
+        SampleStore {
+            cal,
+            t: Vec::with_capacity(capacity),
+            counts: Vec::with_capacity(capacity),
+            own_values: HashMap::new(),
+        }
+    }
+
+    fn push(&mut self, s: &Sample) {
+        if self.cal.values(&s.counts).map(f64::to_bits) != s.values.map(f64::to_bits) {
+            self.own_values.insert(self.t.len(), s.values);
+        }
+        self.t.push(s.t_s);
+        self.counts.push(s.counts);
+    }
+
+    fn len(&self) -> usize {
+        self.t.len()
+    }
+
+    fn get(&self, i: usize) -> Sample {
+        let counts = self.counts[i];
+        Sample {
+            t_s: self.t[i],
+            counts,
+            values: self
+                .own_values
+                .get(&i)
+                .copied()
+                .unwrap_or_else(|| self.cal.values(&counts)),
+        }
+    }
+
+    /// Appends samples `range` to `out`.
+    fn copy_to(&self, range: std::ops::Range<usize>, out: &mut Vec<Sample>) {
+        out.extend(range.map(|i| self.get(i)));
+    }
+}
+
 pub struct ReplaySource {
-    samples: Vec<Sample>,
+    samples: SampleStore,
     profile: Profile,
     name: String,
     model: String,
@@ -35,8 +87,14 @@ impl ReplaySource {
             Err(first) => Recording::open_partial(path).map_err(|_| first.to_string())?,
         };
         let profile = rec.profile().map_err(|e| e.to_string())?;
-        let samples = rec.read_samples().map_err(|e| e.to_string())?;
-        if samples.is_empty() {
+        let cal = rec
+            .calibration()
+            .unwrap_or_else(|| Calibration::from_profile(&profile));
+        let mut samples = SampleStore::new(cal, rec.sample_count() as usize);
+        for s in rec.samples() {
+            samples.push(&s.map_err(|e| e.to_string())?);
+        }
+        if samples.len() == 0 {
             return Err(format!("{}: the recording has no samples", path.display()));
         }
         let model = rec
@@ -55,8 +113,8 @@ impl ReplaySource {
                 note: m.note,
             })
             .collect();
-        let t_first = samples[0].t_s;
-        let duration_s = samples[samples.len() - 1].t_s - t_first;
+        let t_first = samples.t[0];
+        let duration_s = samples.t[samples.len() - 1] - t_first;
         let rate_hz = if duration_s > 0.0 {
             (samples.len() - 1) as f64 / duration_s
         } else {
@@ -90,7 +148,7 @@ impl ReplaySource {
 
     fn index_at(&self, position_s: f64) -> usize {
         let t = self.t_first + position_s;
-        self.samples.partition_point(|s| s.t_s <= t + 1e-9)
+        self.samples.t.partition_point(|&s| s <= t + 1e-9)
     }
 }
 
@@ -106,7 +164,7 @@ impl Source for ReplaySource {
             self.backfill = false;
             let from = self.index_at(self.position_s - BACKFILL_S);
             self.next = self.index_at(self.position_s);
-            out.extend_from_slice(&self.samples[from..self.next]);
+            self.samples.copy_to(from..self.next, out);
         }
         if !self.playing {
             return;
@@ -114,7 +172,7 @@ impl Source for ReplaySource {
         self.position_s = (self.position_s + dt * self.rate).min(self.duration_s);
         let end = self.index_at(self.position_s);
         if end > self.next {
-            out.extend_from_slice(&self.samples[self.next..end]);
+            self.samples.copy_to(self.next..end, out);
             self.next = end;
         }
         if self.next >= self.samples.len() {
