@@ -226,3 +226,45 @@ impl Source for ReplaySource {
         self.markers.clone()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::Recorder;
+    use crate::sim::Channel;
+
+    #[test]
+    fn replay_hands_back_every_sample_exact_including_values_of_their_own() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("r.mcap");
+        let profile = Profile::nata2();
+        let cal = Calibration::from_profile(&profile);
+        let samples: Vec<Sample> = (1..=500)
+            .map(|k| {
+                let c = k as i32;
+                let mut s =
+                    Sample::from_counts(k as f64 / 1000.0, [c, -c, 3 * c, 7, -7, c, 2000, 1], &cal);
+                if k == 250 {
+                    s.values[Channel::Pitot as usize] += 0.123;
+                }
+                s
+            })
+            .collect();
+        let mut rec = Recorder::create(&path, &profile, "test").unwrap();
+        for s in &samples {
+            rec.write_sample(s).unwrap();
+        }
+        rec.finish().unwrap();
+        let mut src = ReplaySource::open(&path).unwrap();
+        assert_eq!(src.samples.own_values.len(), 1);
+        let mut out = Vec::new();
+        src.poll(0.0, &mut out);
+        src.poll(1.0, &mut out);
+        assert_eq!(out.len(), samples.len());
+        for (a, b) in samples.iter().zip(&out) {
+            assert_eq!(a.t_s.to_bits(), b.t_s.to_bits());
+            assert_eq!(a.counts, b.counts);
+            assert_eq!(a.values.map(f64::to_bits), b.values.map(f64::to_bits));
+        }
+    }
+}
