@@ -241,7 +241,7 @@ mod tests {
         let cal = Calibration::from_profile(&profile);
         let samples: Vec<Sample> = (1..=500)
             .map(|k| {
-                let c = k as i32;
+                let c = k;
                 let mut s =
                     Sample::from_counts(k as f64 / 1000.0, [c, -c, 3 * c, 7, -7, c, 2000, 1], &cal);
                 if k == 250 {
