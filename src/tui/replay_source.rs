@@ -240,10 +240,12 @@ mod tests {
         let profile = Profile::nata2();
         let cal = Calibration::from_profile(&profile);
         let samples: Vec<Sample> = (1..=500)
-            .map(|k| {
-                let c = k;
-                let mut s =
-                    Sample::from_counts(k as f64 / 1000.0, [c, -c, 3 * c, 7, -7, c, 2000, 1], &cal);
+            .map(|k: i32| {
+                let mut s = Sample::from_counts(
+                    f64::from(k) / 1000.0,
+                    [k, -k, 3 * k, 7, -7, k, 2000, 1],
+                    &cal,
+                );
                 if k == 250 {
                     s.values[Channel::Pitot as usize] += 0.123;
                 }
