@@ -266,3 +266,33 @@ fn bad_arguments_exit_2_with_a_message() {
     fails(&["--h0", "0.005"], "--speed");
     fails(&["--speed", "13", "--duration", "1e9"], "--duration");
 }
+
+#[test]
+fn far_past_flutter_the_run_ends_at_the_trip_as_diverged() {
+    // 30 and 50 m/s: the wing runs away to its stop; the interlock ends the run (it used to
+    // spin forever on a cam polynomial that no longer restores).
+    for speed in ["30", "50"] {
+        let v = json(&["--speed", speed, "--h0", "0.005", "--duration", "30"]);
+        assert_eq!(v["outcome"], "diverged", "{speed}: {v}");
+        assert_eq!(v["stopped_early"], true);
+        let t = v["trip"]["t_s"].as_f64().unwrap();
+        assert!(t < 5.0 && v["simulated_s"].as_f64().unwrap() == t, "{v}");
+        assert!(
+            v["trip"]["reason"].as_str().unwrap().contains("stop"),
+            "{v}"
+        );
+    }
+    // Starts beyond the stops are refused.
+    fails(
+        &["--speed", "13", "--h0", "0.3"],
+        "--h0 0.3 m is beyond the rig's plunge stops",
+    );
+    fails(
+        &["--speed", "13", "--alpha0", "-0.5"],
+        "--alpha0 -0.5 rad is beyond the rig's pitch stops",
+    );
+    // A normal LCO run never trips.
+    let v = json(&["--speed", "13", "--h0", "0.005", "--duration", "20"]);
+    assert_eq!(v["outcome"], "lco");
+    assert!(v["trip"].is_null());
+}

@@ -500,3 +500,74 @@ fn sampled_accelerations_and_balance_match_the_model() {
     assert!(worst_acc < 1e-5, "relative acceleration error {worst_acc}");
     assert!(worst_load < 1e-4, "balance error {worst_load}");
 }
+
+#[test]
+fn the_cam_restores_out_to_its_roots_and_the_stops_sit_inside() {
+    // PHYSICS.md's cam: F = k1 a + k2 a^2 + k3 a^3 + k4 a^4 restores only between its roots.
+    let p = nata();
+    let rig = RigSim::new(&p, coulomb());
+    let (lo, hi) = rig.system().pitch_spring_range();
+    let f = |a: f64| rig.system().pitch_spring(a);
+    assert!(lo < -0.3 && hi > 0.3, "{lo} {hi}");
+    for a in [lo * 0.999, lo * 0.5, hi.min(3.0) * 0.5] {
+        assert!(f(a) * a > 0.0, "restores at {a}");
+    }
+    assert!(
+        f(lo - 2e-3) * (lo - 2e-3) <= 0.0,
+        "does not restore just past {lo}"
+    );
+    let stops = rig.stops();
+    assert_eq!(stops.plunge_m, 2.0 * p.limits.plunge_alarm_m);
+    assert!(
+        stops.pitch_rad.0 >= 0.95 * lo - 1e-12 && stops.pitch_rad.0 < -p.limits.pitch_alarm_rad
+    );
+    assert_eq!(stops.pitch_rad.1, 2.0 * p.limits.pitch_alarm_rad);
+    // The linear spring restores everywhere.
+    let linear = RigSim::new(&p, ModelConfig::linear(AeroModel::new(AeroKind::Section62)));
+    assert_eq!(
+        linear.system().pitch_spring_range(),
+        (f64::NEG_INFINITY, f64::INFINITY)
+    );
+}
+
+#[test]
+fn beyond_the_flutter_range_the_rig_trips_at_its_stops_and_shuts_the_tunnel() {
+    // 50 m/s, far past flutter: the wing runs away; the interlock stops it at a stop, sets the
+    // speed to 0 and the wing then decays wind off. Every sample comes back, finite, inside.
+    let p = nata();
+    for model in [
+        coulomb(),
+        ModelConfig::linear(AeroModel::new(AeroKind::Peters)),
+    ] {
+        let mut rig = RigSim::new(&p, model);
+        rig.set_speed(50.0);
+        rig.kick_plunge(0.005);
+        let stops = rig.stops();
+        let mut first_trip = None;
+        for _ in 0..20_000 {
+            let t = rig.advance();
+            assert!(t.h_m.abs() <= stops.plunge_m, "{t:?}");
+            assert!(
+                (stops.pitch_rad.0..=stops.pitch_rad.1).contains(&t.alpha_rad),
+                "{t:?}"
+            );
+            if first_trip.is_none() && rig.trips() > 0 {
+                first_trip = Some(t.t_s);
+            }
+        }
+        let t_trip = first_trip.expect("the rig trips");
+        assert!(t_trip < 2.0, "tripped at {t_trip} s");
+        assert_eq!(rig.speed(), 0.0);
+        let trip = rig.trip().unwrap();
+        assert!(
+            trip.reason.contains("stop") && trip.reason.contains("tunnel shut down"),
+            "{}",
+            trip.reason
+        );
+        assert_eq!(
+            rig.trips(),
+            1,
+            "once tripped, the wind-off wing stays inside"
+        );
+    }
+}

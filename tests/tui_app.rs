@@ -321,3 +321,56 @@ fn frames_are_capped_and_coalesced() {
     // 20 fps over 10 s of samples.
     assert_eq!(c.app.stats.frames, 200);
 }
+
+#[test]
+fn a_runaway_simulator_trips_the_rig_and_the_console_stays_responsive() {
+    use flutterlab::analysis::lco::LcoAnalyzer;
+    use flutterlab::model::{AeroKind, AeroModel, ModelConfig};
+    use flutterlab::tui::sim_source::SimSource;
+    let profile = Profile::nata2();
+    let log = Rc::new(RefCell::new(Log::default()));
+    let l2 = log.clone();
+    let model = ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62));
+    let app = App::new(
+        Config::default(),
+        &profile,
+        Box::new(SimSource::new(&profile, model)),
+    )
+    .with_analyzer(Box::new(LcoAnalyzer::new(&profile, 1000.0)))
+    .with_recorder(
+        Box::new(move |_src: &str| {
+            Ok(Box::new(MemorySink {
+                log: l2.clone(),
+                fail_after: None,
+            }) as Box<dyn RecordSink>)
+        }),
+        true,
+    );
+    let mut c = Headless::new(app, TestBackend::new(80, 24)).unwrap();
+    // 50 m/s, the simulator's top speed, far past flutter; a kick.
+    c.type_text("s50");
+    c.key(KeyCode::Enter);
+    c.key(KeyCode::Char('k'));
+    c.wait(5.0).unwrap();
+    let alarm = c.app.state.alarm.clone().expect("alarm on");
+    assert!(
+        alarm.contains("simulated rig tripped") && alarm.contains("stop"),
+        "{alarm}"
+    );
+    let screen = format!("{}", c.backend());
+    assert!(screen.contains("U 0.0 m/s"), "tunnel shut down:\n{screen}");
+    let tripped =
+        log.borrow().events.iter().any(
+            |(_, e)| matches!(e, ConsoleEvent::Alarm { message } if message.contains("tripped")),
+        );
+    assert!(tripped, "the trip is recorded");
+    // The clock went on: 5 s of samples arrived, and the console still answers its keys.
+    assert!(
+        log.borrow().samples >= 4_900,
+        "{} samples",
+        log.borrow().samples
+    );
+    c.key(KeyCode::Char('q'));
+    c.key(KeyCode::Char('y'));
+    assert!(c.app.state.quit);
+}

@@ -312,6 +312,14 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
     }
     let model = ModelConfig::nonlinear(AeroModel::new(kind));
     let mut rig = RigSim::new(&profile, model);
+    let stops = rig.stops();
+    if args.h0.abs() > stops.plunge_m {
+        return Err(CliError::usage(format!(
+            "--h0 {} m is beyond the rig's plunge stops at +-{} m (twice the profile's \
+             limits.plunge_alarm_m)",
+            args.h0, stops.plunge_m
+        )));
+    }
     let mut sensors = SensorModel::new(&profile);
     let rate = 1.0 / rig.sample_period_s();
     let mut lco = LcoAnalyzer::new(&profile, rate);
@@ -345,11 +353,20 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
     let n = (args.duration * rate).round().max(1.0) as u64;
     let per_report = rate.round().max(1.0) as u64;
     let started = std::time::Instant::now();
+    let mut trips = 0;
     for k in 1..=n {
         let truth = rig.advance();
         let s = sensors.measure(&truth);
         lco.push(s.t_s, s.get(Channel::Plunge), s.get(Channel::Pitch));
+        let tripped = rig.trips() > trips;
+        trips = rig.trips();
         let step = rec.write_sample(&s).and_then(|()| {
+            // The simulated rig's interlock shut the tunnel down: say so, as the console does.
+            if tripped && let Some(t) = rig.trip() {
+                let message = format!("simulated rig tripped: {}", t.reason);
+                rec.write_event(s.t_s, &Event::Alarm { message })?;
+                rec.write_event(s.t_s, &Event::SpeedSet { u_m_s: 0.0 })?;
+            }
             if k % per_report == 0 || k == n {
                 rec.write_analysis(s.t_s, &lco.report())
             } else {

@@ -253,6 +253,8 @@ struct RunResult {
     tail: crate::analysis::TailStats,
     wall_s: f64,
     stats: crate::sim::Stats,
+    /// The simulated rig's interlock tripped (the wing reached a stop): the run ends there.
+    trip: Option<crate::sim::Trip>,
 }
 
 fn csv_error(path: &Path, e: std::io::Error) -> CliError {
@@ -319,6 +321,10 @@ fn simulate(
         tail_h.push_back(truth.h_m);
         tail_a.push_back(truth.alpha_rad);
         samples += 1;
+        if rig.trips() > 0 {
+            stopped_early = k < n;
+            break;
+        }
         if let Some(t_over) = analyzer.report().over_limit_at_s
             && truth.t_s - t_over >= STOP_AFTER_LIMIT_S
             && k < n
@@ -344,7 +350,30 @@ fn simulate(
         tail,
         wall_s: start.elapsed().as_secs_f64(),
         stats: rig.stats(),
+        trip: rig.trip().cloned(),
     })
+}
+
+/// A start beyond the rig's stops is refused (the rig would trip at once).
+fn check_start(profile: &Profile, plan: &Plan) -> Result<(), CliError> {
+    let stops = RigSim::new(profile, plan.model).stops();
+    if plan.h0.abs() > stops.plunge_m {
+        return Err(CliError::usage(format!(
+            "--h0 {} m is beyond the rig's plunge stops at +-{} m (twice the profile's \
+             limits.plunge_alarm_m)",
+            plan.h0, stops.plunge_m
+        )));
+    }
+    let (lo, hi) = stops.pitch_rad;
+    if !(lo..=hi).contains(&plan.alpha0) {
+        return Err(CliError::usage(format!(
+            "--alpha0 {} rad is beyond the rig's pitch stops at {lo:.4} / {hi:.4} rad (twice \
+             the profile's limits.pitch_alarm_rad, within the range where the pitch spring \
+             restores)",
+            plan.alpha0
+        )));
+    }
+    Ok(())
 }
 
 /// Writes to stdout; a closed pipe (e.g. `| head`) is not an error.
@@ -376,6 +405,7 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
             }
         }
     };
+    check_start(&profile, &plan)?;
     let r = simulate(&profile, &plan, args.seed, args.csv.as_deref())?;
     // a decayed run's tail is still: its frequency is the one of the decay
     let frequency = if r.report.outcome == Outcome::Decayed {
@@ -383,7 +413,12 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
     } else {
         r.tail.frequency_hz.or(r.report.frequency_hz)
     };
-    let outcome = r.report.outcome;
+    // A run the interlock stopped went beyond the stops, past the safety limits: diverged.
+    let outcome = if r.trip.is_some() {
+        Outcome::Diverged
+    } else {
+        r.report.outcome
+    };
     if args.json {
         let v = json!({
             "profile": profile_name,
@@ -410,6 +445,7 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
             "damping_ratio": opt(r.report.damping_ratio),
             "final_state": r.report.state,
             "over_limit_at_s": opt(r.report.over_limit_at_s),
+            "trip": r.trip.as_ref().map(|t| json!({ "t_s": t.t_s, "reason": t.reason })),
             "analysis": r.report,
             "csv": args.csv.as_ref().map(|p| p.display().to_string()),
             "wall_s": r.wall_s,
@@ -443,7 +479,9 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
             .settle_time_s
             .map_or("-".to_string(), |t| format!("{t:.2} s"));
         let _ = writeln!(text, "outcome: {} (settled at {settle})", outcome.name());
-        if r.stopped_early {
+        if let Some(t) = &r.trip {
+            let _ = writeln!(text, "rig tripped at {:.3} s: {}", t.t_s, t.reason);
+        } else if r.stopped_early {
             let _ = writeln!(
                 text,
                 "safety limit crossed at {:.2} s: run stopped at {:.2} s",

@@ -383,6 +383,28 @@ impl System {
         }
     }
 
+    /// The pitch angles, below and above zero, out to which the pitch spring restores the wing
+    /// (`F_ka(alpha)` has the sign of `alpha`), rad; infinite for the linear spring. Beyond them
+    /// the cam polynomial, a fit over the rig's travel, would push the wing on instead of back.
+    pub fn pitch_spring_range(&self) -> (f64, f64) {
+        const STEP: f64 = 1e-3;
+        const MAX: f64 = 3.2;
+        let PitchStiffness::Cam = self.config.stiffness else {
+            return (f64::NEG_INFINITY, f64::INFINITY);
+        };
+        let edge = |dir: f64| {
+            let mut a = 0.0;
+            while a < MAX {
+                if dir * self.pitch_spring(dir * (a + STEP)) <= 0.0 {
+                    return dir * a;
+                }
+                a += STEP;
+            }
+            dir * f64::INFINITY
+        };
+        (edge(-1.0), edge(1.0))
+    }
+
     /// lambda0 = 1/2 sum b_n lambda_n (zero without inflow states).
     #[inline(always)]
     fn lambda0(&self, x: &[f64]) -> f64 {

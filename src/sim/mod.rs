@@ -9,7 +9,9 @@ pub mod sensors;
 pub use channels::{Calibration, Channel, N_CHANNELS, Sample, Truth};
 pub use integrator::{Dopri5, Stats, Tolerances};
 pub use noise::NoiseGen;
-pub use rig::{HAND_MOVE_S, Hand, PitchRegime, PlungeRegime, RigSim};
+pub use rig::{
+    HAND_MOVE_S, Hand, MAX_STEPS_PER_SAMPLE, PitchRegime, PlungeRegime, RigSim, Stops, Trip,
+};
 pub use sensors::SensorModel;
 
 use crate::model::{ModelConfig, Profile};

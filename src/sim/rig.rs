@@ -283,6 +283,70 @@ enum Switch {
 }
 
 /// The rig's mechanics, exact state, paced by sample periods.
+/// Most integration steps one sample period may take before the rig trips (a normal sample
+/// takes well under one).
+pub const MAX_STEPS_PER_SAMPLE: u32 = 20_000;
+
+/// The simulated rig's interlock: the wing reached a stop, or the integration ran away. The
+/// tunnel is shut down (speed 0) and the wing released at rest at the stop it reached.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trip {
+    /// Sample time of the trip, s.
+    pub t_s: f64,
+    /// What happened, for the operator.
+    pub reason: String,
+}
+
+/// Where the simulated wing's travel ends: the rig trips there ([`Trip`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stops {
+    /// Plunge travel, +- m.
+    pub plunge_m: f64,
+    /// Pitch travel below and above zero, rad.
+    pub pitch_rad: (f64, f64),
+}
+
+impl Stops {
+    /// Twice the profile's alarm limits, and in pitch no further than 95 % of the range over
+    /// which the pitch spring restores the wing ([`System::pitch_spring_range`]): the cam
+    /// polynomial is a fit over the rig's travel, and beyond its range it would push the wing
+    /// on instead of back.
+    pub fn new(profile: &Profile, sys: &System) -> Stops {
+        let l = &profile.limits;
+        let (lo, hi) = sys.pitch_spring_range();
+        let p = 2.0 * l.pitch_alarm_rad;
+        Stops {
+            plunge_m: 2.0 * l.plunge_alarm_m,
+            pitch_rad: ((-p).max(0.95 * lo), p.min(0.95 * hi)),
+        }
+    }
+
+    /// Why `x` is beyond the stops (or not finite), if it is.
+    fn beyond(&self, x: &[f64]) -> Option<String> {
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            return Some(format!("state {i} of the simulation is not finite"));
+        }
+        let (h, a) = (x[H], x[ALPHA]);
+        if h.abs() > self.plunge_m {
+            return Some(format!(
+                "plunge reached {:.1} mm, its stop at +-{:.1} mm",
+                h * 1e3,
+                self.plunge_m * 1e3
+            ));
+        }
+        let (lo, hi) = self.pitch_rad;
+        if a < lo || a > hi {
+            return Some(format!(
+                "pitch reached {:.1} deg, its stops at {:.1} / {:.1} deg",
+                a.to_degrees(),
+                lo.to_degrees(),
+                hi.to_degrees()
+            ));
+        }
+        None
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct RigSim {
     core: Core,
@@ -297,6 +361,10 @@ pub struct RigSim {
     plunge_locked: bool,
     pitch_locked: bool,
     profile: Profile,
+    stops: Stops,
+    /// The last trip, and how many there have been.
+    trip: Option<Trip>,
+    trips: u64,
 }
 
 impl RigSim {
@@ -324,6 +392,7 @@ impl RigSim {
         };
         core.refresh();
         let integ = Dopri5::new(n, 0.0, &x, Tolerances::default(), &mut core);
+        let stops = Stops::new(profile, &core.sys);
         RigSim {
             core,
             integ,
@@ -335,7 +404,25 @@ impl RigSim {
             plunge_locked: false,
             pitch_locked: false,
             profile: profile.clone(),
+            stops,
+            trip: None,
+            trips: 0,
         }
+    }
+
+    /// Where the wing's travel ends.
+    pub fn stops(&self) -> Stops {
+        self.stops
+    }
+
+    /// The last trip of the interlock, if there was one.
+    pub fn trip(&self) -> Option<&Trip> {
+        self.trip.as_ref()
+    }
+
+    /// How many times the interlock has tripped.
+    pub fn trips(&self) -> u64 {
+        self.trips
     }
 
     /// Sets the integration tolerances.
@@ -413,6 +500,7 @@ impl RigSim {
         self.core.n = sys.dim();
         self.core.f_d = sys.friction_n();
         self.core.sys = sys;
+        self.stops = Stops::new(&self.profile, &self.core.sys);
         let mut x = [0.0; MAX_DIM];
         x[..LAG].copy_from_slice(&old[..LAG]);
         self.restart(x);
@@ -723,7 +811,15 @@ impl RigSim {
     }
 
     fn integrate_to(&mut self, t_target: f64) {
+        let mut steps = 0u32;
         while self.integ.t() < t_target {
+            steps += 1;
+            if steps > MAX_STEPS_PER_SAMPLE {
+                self.trip_now(format!(
+                    "the integration took more than {MAX_STEPS_PER_SAMPLE} steps for one sample"
+                ));
+                return;
+            }
             if let Some(sw) = self.pending.take() {
                 self.apply(sw);
             }
@@ -733,10 +829,35 @@ impl RigSim {
             let acc_start = self.core.last_acc;
             let g_start = self.event_value(t_start, self.integ.x(), Some(&acc_start));
             self.integ.step(&mut self.core, t_stop);
+            if let Some(reason) = self.stops.beyond(&self.integ.x()[..self.core.n]) {
+                self.trip_now(reason);
+                return;
+            }
             if !self.check_event(t_start, g_start) && self.integ.t() == t_stop {
                 self.pending = Some(Switch::HandArrived);
             }
         }
+    }
+
+    /// The interlock: shuts the tunnel down and releases the wing at rest where it is, held
+    /// inside its stops, at the current sample time.
+    fn trip_now(&mut self, reason: String) {
+        let t = self.time_s();
+        let mut x = [0.0; MAX_DIM];
+        let now = self.integ.x();
+        let (lo, hi) = self.stops.pitch_rad;
+        let inside = |v: f64, lo: f64, hi: f64| if v.is_finite() { v.clamp(lo, hi) } else { 0.0 };
+        x[H] = inside(now[H], -self.stops.plunge_m, self.stops.plunge_m);
+        x[ALPHA] = inside(now[ALPHA], lo, hi);
+        tracing::warn!("simulated rig tripped at t = {t} s: {reason}");
+        self.core.inp.speed = 0.0;
+        self.hand = Hand::Free;
+        self.trip = Some(Trip {
+            t_s: t,
+            reason: format!("{reason}: tunnel shut down, wing released at rest"),
+        });
+        self.trips += 1;
+        self.restart(x);
     }
 
     /// The end of a hand move in progress (a time the integrator must stop at).

@@ -17,6 +17,8 @@ pub struct SimSource {
     rate_hz: f64,
     k: u64,
     pacer: Pacer,
+    /// Interlock trips already reported.
+    trips_seen: u64,
 }
 
 impl SimSource {
@@ -28,6 +30,7 @@ impl SimSource {
             rate_hz: profile.rig.sample_rate_hz,
             k: 0,
             pacer: Pacer::default(),
+            trips_seen: 0,
         }
     }
 
@@ -62,6 +65,17 @@ impl Source for SimSource {
             self.k = target - max_steps;
         }
         self.pacer.update(now_s, self.k as f64 / self.rate_hz);
+    }
+
+    /// The simulated rig's interlock tripped (the wing reached a stop): the tunnel is off.
+    fn take_alarm(&mut self) -> Option<String> {
+        if self.rig.trips() == self.trips_seen {
+            return None;
+        }
+        self.trips_seen = self.rig.trips();
+        self.rig
+            .trip()
+            .map(|t| format!("simulated rig tripped: {}", t.reason))
     }
 
     fn control(&mut self, control: &Control) -> Result<(), String> {
