@@ -479,3 +479,45 @@ fn nondimensional_profile_rates_work() {
     assert!(close(r.frequency_hz.unwrap(), w / TAU, 0.01));
     assert!(close(r.plunge_amplitude_m, 0.1, 0.01));
 }
+
+#[test]
+fn an_lco_whose_peaks_cross_the_limit_stays_over_limit_between_peaks() {
+    // A steady 45 mm, 2.5 Hz plunge LCO against the profile's 40 mm limit: the samples are
+    // beyond the limit only near the peaks, but the state holds "over limit" all the way
+    // through (it used to fall back to "LCO" between the peaks).
+    let p = nata2();
+    assert_eq!(p.limits.plunge_alarm_m, 0.040);
+    let mut an = LcoAnalyzer::new(&p, FS);
+    let sig = |t: f64| (0.045 * (TAU * 2.5 * t).sin(), 0.05 * (TAU * 2.5 * t).cos());
+    let mut after = Vec::new();
+    let r = run(&mut an, 0.0, 10.0, 1.0, sig, |r| {
+        if r.over_limit_at_s.is_some() {
+            after.push(r.state);
+        }
+    });
+    assert!(r.over_limit_at_s.unwrap() < 0.2, "{:?}", r.over_limit_at_s);
+    assert!(after.len() > 90, "{} reports", after.len());
+    assert!(
+        after.iter().all(|s| *s == ResponseState::OverLimit),
+        "{after:?}"
+    );
+    // Brought back inside the limit: over limit ends OVER_LIMIT_HOLD_S after the last
+    // excursion.
+    let small = |t: f64| (0.020 * (TAU * 2.5 * t).sin(), 0.05 * (TAU * 2.5 * t).cos());
+    let r = run(&mut an, 10.001, 1.5, 1.0, small, |_| {});
+    assert_eq!(r.state, ResponseState::OverLimit, "held");
+    let r = run(
+        &mut an,
+        11.502,
+        flutterlab::analysis::lco::OVER_LIMIT_HOLD_S,
+        1.0,
+        small,
+        |_| {},
+    );
+    assert_ne!(r.state, ResponseState::OverLimit, "released");
+    assert_eq!(
+        r.outcome,
+        Outcome::Diverged,
+        "the outcome keeps the crossing"
+    );
+}

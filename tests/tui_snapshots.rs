@@ -93,6 +93,8 @@ fn alarm_beyond_a_limit() {
     for c in scenario("alarm", &steps) {
         assert!(c.app.state.alarm.is_some(), "{}", screen(&c));
         assert!(c.app.stats.bells >= 1);
+        // The LCO panel says so too, not "LCO" between the peaks.
+        assert!(screen(&c).contains("OVER LIMIT"), "{}", screen(&c));
     }
 }
 

@@ -42,6 +42,10 @@ use std::f64::consts::{PI, TAU};
 
 /// Relative amplitude change per cycle below which an oscillation counts as steady (3 %).
 pub const STEADY_TOLERANCE: f64 = 0.03;
+/// An axis stays "over limit" this long after its last sample beyond the limit, s: the state
+/// holds through the cycle of an oscillation whose peaks cross the limit (down to 0.5 Hz)
+/// instead of falling back between the peaks.
+pub const OVER_LIMIT_HOLD_S: f64 = 2.0;
 /// Successive steady half cycles before a steady oscillation counts as an LCO (two cycles).
 pub const STEADY_HALF_CYCLES: u32 = 4;
 /// Hysteresis floor in encoder counts.
@@ -354,7 +358,10 @@ struct AxisTracker {
     steady: u32,
     steady_since: Option<f64>,
     last_extremum: Option<f64>,
+    /// Beyond the limit now or within [`OVER_LIMIT_HOLD_S`].
     over: bool,
+    /// Time of the last sample beyond the limit.
+    over_last_t: Option<f64>,
 }
 
 impl AxisTracker {
@@ -407,6 +414,7 @@ impl AxisTracker {
             steady_since: None,
             last_extremum: None,
             over: false,
+            over_last_t: None,
         }
     }
 
@@ -476,7 +484,12 @@ impl AxisTracker {
             self.run_min = self.run_max;
             self.last_move_t = t;
         }
-        self.over = y.abs() > self.limit;
+        if y.abs() > self.limit {
+            self.over_last_t = Some(t);
+        }
+        self.over = self
+            .over_last_t
+            .is_some_and(|t_over| t - t_over <= OVER_LIMIT_HOLD_S);
         if self.trail_count == 0 {
             self.trail.push(Extremum { t, v: y });
         }
