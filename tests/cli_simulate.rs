@@ -296,3 +296,43 @@ fn far_past_flutter_the_run_ends_at_the_trip_as_diverged() {
     assert_eq!(v["outcome"], "lco");
     assert!(v["trip"].is_null());
 }
+
+#[test]
+fn every_command_uses_the_built_in_default_profile_outside_the_project() {
+    // From a directory without profiles/: flutter, record and simulate all run on the
+    // built-in copy of profiles/nata2.toml and say so on stderr (stdout stays JSON).
+    let dir = tempfile::tempdir().unwrap();
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_flutterlab"))
+            .args(args)
+            .current_dir(dir.path())
+            .output()
+            .unwrap()
+    };
+    for args in [
+        &["flutter", "--model", "quasi-static", "--json"][..],
+        &[
+            "record",
+            "--sim",
+            "--duration",
+            "0.5",
+            "--out",
+            "r.mcap",
+            "--json",
+        ][..],
+    ] {
+        let o = run(args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{args:?}: {err}");
+        assert!(err.contains("using the built-in copy"), "{args:?}: {err}");
+        let _: Value = serde_json::from_slice(&o.stdout).expect("JSON on stdout");
+    }
+    let o = run(&["simulate", "--speed", "5", "--duration", "1", "--json"]);
+    assert!(o.status.success());
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["profile"], "profiles/nata2.toml (built in)");
+    // A profile named explicitly that is not there is an error, naming it.
+    let o = run(&["flutter", "--profile", "mine.toml"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("mine.toml: cannot read profile"));
+}

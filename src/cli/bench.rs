@@ -13,7 +13,8 @@ use std::time::Instant;
 
 #[derive(Debug, Args)]
 pub struct BenchArgs {
-    /// Parameter profile (TOML).
+    /// Parameter profile (TOML); the built-in copy of profiles/nata2.toml when that default
+    /// is not in the working directory.
     #[arg(long, default_value = "profiles/nata2.toml")]
     pub profile: PathBuf,
     /// Simulated seconds timed per time-domain case.

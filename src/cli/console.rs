@@ -24,7 +24,8 @@ pub struct ConsoleArgs {
     /// Run on the built-in simulator (the default).
     #[arg(long, conflicts_with = "replay")]
     pub sim: bool,
-    /// Parameter profile (TOML).
+    /// Parameter profile (TOML); the built-in copy of profiles/nata2.toml when that default
+    /// is not in the working directory.
     #[arg(long, default_value = "profiles/nata2.toml")]
     pub profile: PathBuf,
     /// Aerodynamic model of the simulator.

@@ -32,7 +32,8 @@ pub struct EmulateArgs {
     /// Baud rate for --port (at 2 kHz the stream needs about 1.1 Mbaud).
     #[arg(long, default_value_t = 921_600)]
     pub baud: u32,
-    /// Parameter profile (TOML).
+    /// Parameter profile (TOML); the built-in copy of profiles/nata2.toml when that default
+    /// is not in the working directory.
     #[arg(long, value_name = "PATH", default_value = "profiles/nata2.toml")]
     pub profile: PathBuf,
     /// Aerodynamic model of the simulated rig.

@@ -13,7 +13,8 @@ use std::path::PathBuf;
 /// Flutter speed and frequency by the p-method (linear stiffness, viscous damping).
 #[derive(Debug, Args)]
 pub struct FlutterArgs {
-    /// Parameter profile (TOML).
+    /// Parameter profile (TOML); the built-in copy of profiles/nata2.toml when that default
+    /// is not in the working directory.
     #[arg(long, value_name = "PATH", default_value = "profiles/nata2.toml")]
     pub profile: PathBuf,
     /// Aerodynamic model: quasi-static, quasi-steady, unsteady, peters, section-6.2, or all.

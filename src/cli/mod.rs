@@ -77,10 +77,35 @@ impl From<crate::model::ProfileError> for CliError {
     }
 }
 
-/// Reads and checks a profile file; errors name the file, line, column and key.
+/// The default profile of every command.
+pub const DEFAULT_PROFILE: &str = "profiles/nata2.toml";
+
+/// The profile's TOML text: the file, or for the default profile missing from the working
+/// directory the built-in copy of it (with a note on stderr, the same for every command).
+pub fn profile_text(path: &std::path::Path) -> Result<String, CliError> {
+    match std::fs::read_to_string(path) {
+        Ok(text) => Ok(text),
+        Err(e)
+            if e.kind() == std::io::ErrorKind::NotFound
+                && path == std::path::Path::new(DEFAULT_PROFILE) =>
+        {
+            eprintln!(
+                "flutterlab: {DEFAULT_PROFILE} is not in this directory; using the built-in copy"
+            );
+            tracing::info!("{DEFAULT_PROFILE} not found; using the built-in copy");
+            Ok(crate::model::profile::NATA2_TOML.to_string())
+        }
+        Err(e) => Err(CliError::usage(format!(
+            "{}: cannot read profile: {e}",
+            path.display()
+        ))),
+    }
+}
+
+/// Reads and checks a profile file ([`profile_text`]); errors name the file, line, column
+/// and key.
 pub fn load_profile(path: &std::path::Path) -> Result<crate::model::Profile, CliError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| CliError::usage(format!("{}: cannot read profile: {e}", path.display())))?;
+    let text = profile_text(path)?;
     Ok(crate::model::Profile::from_toml_str(
         &text,
         &path.display().to_string(),

@@ -204,7 +204,8 @@ pub struct RecordArgs {
     /// Baud rate for --rig.
     #[arg(long, value_name = "B", default_value_t = 921_600, requires = "rig")]
     pub baud: u32,
-    /// Parameter profile (TOML).
+    /// Parameter profile (TOML); the built-in copy of profiles/nata2.toml when that default
+    /// is not in the working directory.
     #[arg(long, value_name = "PATH", default_value = "profiles/nata2.toml")]
     pub profile: PathBuf,
     /// Aerodynamic model for --sim (quasi-static, quasi-steady, unsteady, peters,
@@ -301,7 +302,7 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
         .parse()
         .map_err(|e: String| CliError::usage(format!("--model: {e}")))?;
     let profile = super::load_profile(&args.profile)?;
-    let profile_text = std::fs::read_to_string(&args.profile).ok();
+    let profile_text = super::profile_text(&args.profile).ok();
     let out = args
         .out
         .clone()

@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// The profile used without `--profile`.
-pub const DEFAULT_PROFILE: &str = "profiles/nata2.toml";
+pub const DEFAULT_PROFILE: &str = super::DEFAULT_PROFILE;
 /// Tail the amplitudes are taken over without `--tail`, s.
 pub const DEFAULT_TAIL_S: f64 = 5.0;
 /// Longest run accepted, s (ten hours of simulated time).
