@@ -145,9 +145,16 @@ fn writer_killed_mid_chunk_loses_at_most_the_last_second() {
         "{}",
         t.reason
     );
-    // The samples lost are those after the last closed chunk: less than a second.
-    let last_written = samples.last().unwrap().t_s;
-    assert!(last_written - report.last_sample_t_s.unwrap() < 1.0 + 1.0 + 1e-9);
+    // Killed while writing the third chunk: that happens when the sample at 3.000 s arrives
+    // (the chunk spans a second), so what is lost is that chunk, one second, no more.
+    // Of the 3000 samples before then, 1000 (one second at 1 kHz) are lost.
+    assert_eq!(samples[3000].t_s, 3.0);
+    let lost = 3000 - report.samples_recovered;
+    assert!(lost <= 1000, "lost {lost} samples");
+    // Killed with the file as it stood (three chunks closed, 600 samples in memory): 0.6 s.
+    let kept = partial.read_samples().unwrap().last().unwrap().t_s;
+    let lost_s = samples.last().unwrap().t_s - kept;
+    assert!(lost_s < 1.0, "lost {lost_s} s");
     let fixed = Recording::open(&out).expect("recovered file is whole");
     assert!(fixed.truncation().is_none());
     let got = fixed.read_samples().unwrap();
@@ -473,4 +480,47 @@ fn bad_sample_blocks_are_reported_with_their_place() {
     let report = recover(&dir.path().join("blocks.mcap"), &out).unwrap();
     assert_eq!(report.samples_recovered, 6);
     assert_eq!(report.last_sample_t_s, Some(0.001));
+}
+
+#[test]
+fn a_quiet_source_still_gets_its_chunk_to_disk_on_the_timer() {
+    // Ten samples and a marker, then nothing (a silent link): the open chunk reaches the
+    // output once it has been open a chunk period, without another write.
+    let profile = Profile::nata2();
+    let samples = Synth::new(&profile).take(10);
+    let file = Shared::default();
+    let options = RecordOptions {
+        chunk_period_s: 0.05,
+        ..RecordOptions::default()
+    };
+    let mut rec = Recorder::new(
+        file.clone(),
+        Path::new("quiet.mcap"),
+        &profile,
+        "rig",
+        options,
+    )
+    .unwrap();
+    for s in &samples {
+        rec.write_sample(s).unwrap();
+    }
+    rec.write_event(
+        0.009,
+        &Event::Marker {
+            note: "quiet".into(),
+        },
+    )
+    .unwrap();
+    assert!(!rec.flush_if_due().unwrap(), "not yet due");
+    let before = rec.bytes_written();
+    std::thread::sleep(std::time::Duration::from_millis(80));
+    assert!(rec.flush_if_due().unwrap(), "due");
+    assert!(rec.bytes_written() > before);
+    assert!(!rec.flush_if_due().unwrap(), "nothing open");
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("quiet.mcap");
+    std::fs::write(&p, file.0.lock().unwrap().as_slice()).unwrap();
+    let r = Recording::open_partial(&p).unwrap();
+    assert_eq!(r.read_samples().unwrap().len(), 10);
+    assert_eq!(r.markers()[0].note, "quiet");
 }

@@ -386,6 +386,20 @@ impl<W: Write> Recorder<W> {
         r.map_err(|e| self.fail(e))
     }
 
+    /// Closes the open chunk if it has been open a chunk period of wall-clock time (call it
+    /// from a timer): a source that goes quiet (a silent rig link) still gets what it sent, and
+    /// the events typed meanwhile, to disk within a period. Returns whether it closed one.
+    pub fn flush_if_due(&mut self) -> Result<bool, RecordError> {
+        self.live()?;
+        if self.chunk_first_t.is_some()
+            && self.chunk_opened.elapsed().as_secs_f64() >= self.options.chunk_period_s
+        {
+            self.flush()?;
+            return Ok(true);
+        }
+        Ok(false)
+    }
+
     /// Bytes handed to the output so far (whole chunks; the open chunk and the samples not
     /// yet written as a block are in memory).
     pub fn bytes_written(&self) -> u64 {

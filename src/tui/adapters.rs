@@ -100,6 +100,12 @@ impl RecordSink for Recorder {
         Recorder::path(self).display().to_string()
     }
 
+    fn tick(&mut self) -> Result<(), String> {
+        Recorder::flush_if_due(self)
+            .map(|_| ())
+            .map_err(|e| e.to_string())
+    }
+
     fn finish(self: Box<Self>) -> Result<(), String> {
         Recorder::finish(*self).map_err(|e| e.to_string())
     }

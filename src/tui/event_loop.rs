@@ -350,6 +350,11 @@ impl App {
             }
         }
         self.buf = buf;
+        if let Some(rec) = self.recorder.as_mut()
+            && let Err(e) = rec.tick()
+        {
+            self.recording_failed(e);
+        }
         let t = self.state.t_s;
         if let Some(a) = &self.analyzer {
             if t >= self.next_lco_s {

@@ -56,6 +56,11 @@ pub trait RecordSink {
     fn bytes_written(&self) -> u64;
     fn duration_s(&self) -> f64;
     fn path(&self) -> String;
+    /// Called on every console tick: closes a chunk that has been open long enough even when
+    /// no sample arrives (a quiet source).
+    fn tick(&mut self) -> Result<(), String> {
+        Ok(())
+    }
     /// Closes the file (flushes what is buffered).
     fn finish(self: Box<Self>) -> Result<(), String>;
 }
