@@ -1,7 +1,7 @@
 //! Every kind of bad profile gives an error naming the file, line, column and key, and saying
 //! what is wrong.
 
-use flutterlab::model::profile::{HODGES_TOML, NATA2_TOML};
+use flutterlab::model::profile::{HODGES_TOML, Location, NATA2_TOML};
 use flutterlab::model::{Profile, ProfileError};
 
 fn with(old: &str, new: &str) -> String {
@@ -14,6 +14,22 @@ fn with(old: &str, new: &str) -> String {
 
 fn err(text: &str) -> ProfileError {
     Profile::from_toml_str(text, "bad.toml").expect_err("profile should be rejected")
+}
+
+/// Line and column (1-based) where `needle` first occurs.
+fn position_of(text: &str, needle: &str) -> (usize, usize) {
+    let line = line_of(text, needle);
+    let column = text.lines().nth(line - 1).unwrap().find(needle).unwrap() + 1;
+    (line, column)
+}
+
+/// The message starts with `bad.toml:LINE:COLUMN: key `KEY`: `, and the fields agree.
+fn assert_names(e: &ProfileError, (line, column): (usize, usize), key: &str) {
+    let msg = e.to_string();
+    let head = format!("bad.toml:{line}:{column}: key `{key}`: ");
+    assert!(msg.starts_with(&head), "`{msg}` should start `{head}`");
+    assert_eq!(e.key.as_deref(), Some(key), "{msg}");
+    assert_eq!(e.location, Some(Location { line, column }), "{msg}");
 }
 
 fn line_of(text: &str, needle: &str) -> usize {
@@ -55,7 +71,7 @@ fn profile_round_trips_through_toml() {
 fn unknown_key_is_rejected_with_position() {
     let text = with("m_w_kg = 4.03", "m_w_kg = 4.03\nwing_colour = 3");
     let e = err(&text);
-    assert_eq!(e.key.as_deref(), Some("wing_colour"), "{e}");
+    assert_eq!(e.key.as_deref(), Some("inertia.wing_colour"), "{e}");
     let loc = e.location.clone().expect("location");
     assert_eq!(loc.line, line_of(&text, "wing_colour"));
     let msg = e.to_string();
@@ -67,8 +83,47 @@ fn unknown_key_is_rejected_with_position() {
 fn missing_key_is_named() {
     let text = with("k_h_n_m = 2641.8             # plunge springs\n", "");
     let e = err(&text);
-    assert_eq!(e.key.as_deref(), Some("k_h_n_m"), "{e}");
+    assert_eq!(e.key.as_deref(), Some("stiffness.k_h_n_m"), "{e}");
     assert!(e.to_string().contains("missing"), "{e}");
+    // Reported at the header of the table that lacks it.
+    assert_names(&e, position_of(&text, "[stiffness]"), "stiffness.k_h_n_m");
+    assert!(e.to_string().contains("missing field `k_h_n_m`"), "{e}");
+}
+
+#[test]
+fn missing_table_and_top_level_key_are_named_bare() {
+    let text = with(
+        "[rig]\nsample_rate_hz = 1000.0      # data acquisition\n",
+        "",
+    );
+    assert_names(&err(&text), (1, 1), "rig");
+    let text = with("name = \"NATA II (Table 3)\"\n", "");
+    assert_names(&err(&text), (1, 1), "name");
+}
+
+#[test]
+fn unknown_keys_are_named_with_their_table() {
+    let text = with("m_w_kg = 4.03", "m_w_kg = 4.03\nwing_colour = 3");
+    assert_names(
+        &err(&text),
+        position_of(&text, "wing_colour"),
+        "inertia.wing_colour",
+    );
+    let text = with("[rig]", "[foo]\nx = 1\n[rig]");
+    assert_names(&err(&text), position_of(&text, "foo"), "foo");
+    let text = with("name = \"NATA II (Table 3)\"", "name = \"x\"\ncolour = 3");
+    assert_names(&err(&text), position_of(&text, "colour"), "colour");
+    // Inline and dotted-key tables.
+    let text = with(
+        "[air]\nrho_kg_m3 = 1.225",
+        "air = { rho_kg_m3 = 1.0, wind = 2 }\n[air2]",
+    );
+    assert_names(&err(&text), position_of(&text, "wind"), "air.wind");
+    let text = with(
+        "[air]\nrho_kg_m3 = 1.225",
+        "air.rho_kg_m3 = 1.0\nair.wind = 2\n[air2]",
+    );
+    assert_names(&err(&text), position_of(&text, "wind"), "air.wind");
 }
 
 #[test]
@@ -78,6 +133,53 @@ fn wrong_type_is_reported_at_its_line() {
     let loc = e.location.clone().expect("location");
     assert_eq!(loc.line, line_of(&text, "m_h_kg"));
     assert!(loc.column > 1);
+    assert_names(&e, position_of(&text, "\"heavy\""), "inertia.m_h_kg");
+}
+
+#[test]
+fn wrong_type_names_the_dotted_key() {
+    let text = with("k_h_n_m = 2641.8", "k_h_n_m = \"ten\"");
+    let e = err(&text);
+    assert_names(&e, position_of(&text, "\"ten\""), "stiffness.k_h_n_m");
+    assert!(
+        e.to_string()
+            .ends_with("invalid type: string \"ten\", expected f64"),
+        "{e}"
+    );
+    // Top level: the backticked value in the message is not a key.
+    let text = with("name = \"NATA II (Table 3)\"", "name = 3");
+    let (line, _) = position_of(&text, "name = 3");
+    assert_names(&err(&text), (line, "name = ".len() + 1), "name");
+    let text = with("noise_seed = 1", "noise_seed = -1");
+    let (line, _) = position_of(&text, "noise_seed = -1");
+    assert_names(
+        &err(&text),
+        (line, "noise_seed = ".len() + 1),
+        "sensors.noise_seed",
+    );
+    // An element of an array, on a line of its own.
+    let text = with(
+        "cam_nm = [18.7, 10.6, 933.5, 2302.1]",
+        "cam_nm = [\n  18.7,\n  \"x\",\n  933.5, 2302.1]",
+    );
+    assert_names(&err(&text), position_of(&text, "\"x\""), "stiffness.cam_nm");
+    // A quoted `section.key` in [uncertainty] keeps its dots.
+    let text = with(
+        "\"damping.coulomb_f_d_n\" = 0.5",
+        "\"damping.coulomb_f_d_n\" = \"half\"",
+    );
+    assert_names(
+        &err(&text),
+        position_of(&text, "\"half\""),
+        "uncertainty.damping.coulomb_f_d_n",
+    );
+    // A table where a number belongs.
+    let text = with("m_w_kg = 4.03", "m_w_kg.grams = 4030.0");
+    assert_names(
+        &err(&text),
+        position_of(&text, "m_w_kg.grams"),
+        "inertia.m_w_kg",
+    );
 }
 
 #[test]
@@ -86,6 +188,42 @@ fn syntax_error_has_line_and_column() {
     let e = err(&text);
     let loc = e.location.clone().expect("location");
     assert_eq!(loc.line, line_of(&text, "[damping"));
+    // No key: the `]` the parser expected is not one.
+    let (line, _) = position_of(&text, "[damping");
+    let msg = e.to_string();
+    assert_eq!(e.key, None, "{msg}");
+    assert!(!msg.contains("key `"), "{msg}");
+    assert!(msg.starts_with(&format!("bad.toml:{line}:")), "{msg}");
+    assert!(msg.contains("unclosed table"), "{msg}");
+}
+
+#[test]
+fn syntax_error_names_the_key_of_its_line_or_none() {
+    let text = with("zeta_a = 0.0322", "zeta_a = = 0.0322");
+    let e = err(&text);
+    let (line, _) = position_of(&text, "zeta_a = =");
+    assert_names(&e, (line, "zeta_a = ".len() + 1), "damping.zeta_a");
+    assert!(e.to_string().contains("extra `=`"), "{e}");
+    let text = with("zeta_h = 0.0416", "zeta_h = 0.0416\nzeta_h = 0.1");
+    assert_names(
+        &err(&text),
+        position_of(&text, "zeta_h = 0.1"),
+        "damping.zeta_h",
+    );
+    // No `=`: nothing on the line is known to be a key.
+    let text = with("zeta_a = 0.0322", "zeta_a 0.0322");
+    let e = err(&text);
+    assert_eq!(e.key, None, "{e}");
+    assert!(!e.to_string().contains("key `"), "{e}");
+    assert_eq!(e.location.unwrap().line, line_of(&text, "zeta_a 0.0322"));
+    // Inside a multi-line array: no key, certainly not the one above.
+    let text = with(
+        "cam_nm = [18.7, 10.6, 933.5, 2302.1]",
+        "cam_nm = [\n  18.7,,\n  10.6, 933.5, 2302.1]",
+    );
+    let e = err(&text);
+    assert_eq!(e.key, None, "{e}");
+    assert_eq!(e.location.unwrap().line, line_of(&text, "18.7,,"));
 }
 
 fn physical(old: &str, new: &str, key: &str, why: &str) {
@@ -219,4 +357,16 @@ fn cam_polynomial_needs_four_terms() {
         e.location.clone().unwrap().line,
         line_of(&text, "cam_nm = [18.7, 10.6, 933.5]")
     );
+    assert_names(
+        &e,
+        position_of(&text, "[18.7, 10.6, 933.5]"),
+        "stiffness.cam_nm",
+    );
+    let text = with(
+        "cam_nm = [18.7, 10.6, 933.5, 2302.1]",
+        "cam_nm = [18.7, 10.6]",
+    );
+    let e = err(&text);
+    assert_names(&e, position_of(&text, "[18.7, 10.6]"), "stiffness.cam_nm");
+    assert!(e.to_string().contains("invalid length 2"), "{e}");
 }

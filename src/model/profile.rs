@@ -188,50 +188,246 @@ fn line_col(text: &str, offset: usize) -> Location {
     Location { line, column }
 }
 
-/// Finds the position of `section.key` (or a top-level `key`) in the text by scanning table
-/// headers; good for the flat profile layout.
-fn find_key(text: &str, path: &str) -> Option<Location> {
-    let (section, key) = match path.rsplit_once('.') {
-        Some((s, k)) if !path.starts_with("uncertainty.") => (s, k),
-        _ => match path.strip_prefix("uncertainty.") {
-            Some(k) => ("uncertainty", k),
-            None => ("", path),
-        },
-    };
-    let mut current = String::new();
-    let mut offset = 0usize;
-    for raw in text.split_inclusive('\n') {
-        let line = raw.trim();
-        if line.starts_with('[') {
-            current = line
-                .trim_start_matches('[')
-                .split(']')
-                .next()
-                .unwrap_or("")
-                .trim()
-                .to_string();
-        } else if current == section {
-            let name = line
-                .split('=')
-                .next()
-                .unwrap_or("")
-                .trim()
-                .trim_matches('"');
-            if line.contains('=') && name == key {
-                let col = raw.find(|c: char| !c.is_whitespace()).unwrap_or(0);
-                return Some(line_col(text, offset + col));
+/// A dotted key as written (`a.b`, `"inertia.m_w_kg"`): its parts, unquoted, each with the
+/// byte range it occupies in the text.
+type KeyParts = Vec<(String, std::ops::Range<usize>)>;
+
+/// Parses a (possibly dotted, possibly quoted) TOML key at the start of `s`, which begins at
+/// byte `base` of the text; returns the parts and the rest of `s` after the key.
+fn parse_key(s: &str, base: usize) -> Option<(KeyParts, &str)> {
+    let mut parts = Vec::new();
+    let mut rest = s;
+    loop {
+        let trimmed = rest.trim_start();
+        let start = base + (s.len() - trimmed.len());
+        let (name, len) = match trimmed.chars().next()? {
+            q @ ('"' | '\'') => {
+                let mut escaped = false;
+                let close = trimmed[1..].find(|c: char| {
+                    let end = c == q && !escaped;
+                    escaped = q == '"' && c == '\\' && !escaped;
+                    end
+                })?;
+                (trimmed[1..1 + close].to_string(), close + 2)
             }
+            _ => {
+                let len = trimmed
+                    .find(|c: char| !(c.is_ascii_alphanumeric() || c == '_' || c == '-'))
+                    .unwrap_or(trimmed.len());
+                if len == 0 {
+                    return None;
+                }
+                (trimmed[..len].to_string(), len)
+            }
+        };
+        parts.push((name, start..start + len));
+        rest = trimmed[len..].trim_start();
+        match rest.strip_prefix('.') {
+            Some(after) => rest = after,
+            None => return Some((parts, rest)),
         }
+    }
+}
+
+/// What a line of a profile holds, as far as keys go.
+enum LineKind {
+    /// A table header `[a.b]` or `[[a.b]]`, with the table's key.
+    Header(KeyParts),
+    /// `key = value`: the key (relative to the table) and the byte offset of the `=`.
+    KeyValue(KeyParts, usize),
+    /// Anything else: blank, comment, the continuation of a multi-line value, or broken.
+    Other,
+}
+
+/// One line of a profile: where it starts, its text, the table it sits in (the last header
+/// above it, empty for the top level) and what it holds.
+struct Line<'a> {
+    offset: usize,
+    raw: &'a str,
+    table: Vec<String>,
+    kind: LineKind,
+}
+
+/// Splits a profile into lines, tracking the table each sits in by scanning the headers.
+/// Line-based, so good for profiles as written (a key or header starts its line); a multi-line
+/// string whose lines look like headers would confuse it.
+fn lines(text: &str) -> impl Iterator<Item = Line<'_>> {
+    let mut table = Vec::new();
+    let mut offset = 0usize;
+    text.split_inclusive('\n').map(move |raw| {
+        let start = offset;
         offset += raw.len();
+        let indent = raw.len() - raw.trim_start().len();
+        let body = &raw[indent..];
+        let kind = if let Some(inner) = body.strip_prefix('[') {
+            let (inner, skip, close) = match inner.strip_prefix('[') {
+                Some(i) => (i, 2, "]]"),
+                None => (inner, 1, "]"),
+            };
+            match parse_key(inner, start + indent + skip) {
+                Some((parts, rest)) if rest.starts_with(close) => {
+                    table = parts.iter().map(|(n, _)| n.clone()).collect();
+                    LineKind::Header(parts)
+                }
+                _ => LineKind::Other,
+            }
+        } else {
+            match parse_key(body, start + indent) {
+                // `rest` is a suffix of `raw`, so this is where the `=` sits.
+                Some((parts, rest)) if rest.starts_with('=') => {
+                    LineKind::KeyValue(parts, start + raw.len() - rest.len())
+                }
+                _ => LineKind::Other,
+            }
+        };
+        Line {
+            offset: start,
+            raw,
+            table: table.clone(),
+            kind,
+        }
+    })
+}
+
+/// Joins key parts (possibly quoted, e.g. the `"section.key"` names in `[uncertainty]`) into
+/// one dotted name.
+fn dotted<S: AsRef<str>>(parts: &[S]) -> String {
+    parts
+        .iter()
+        .map(AsRef::as_ref)
+        .collect::<Vec<_>>()
+        .join(".")
+}
+
+/// What sits at a byte offset of a profile, found from the line holding it.
+struct KeyAt {
+    /// Dotted path, in parts, of the key or table at the offset.
+    path: Vec<String>,
+    /// `true` when the offset is on the key (or header) itself; `false` when it is in the
+    /// key's value (which may be an inline table or an array).
+    on_key: bool,
+}
+
+/// The key at byte `offset`: on a header, the table (up to the part the offset falls in); on a
+/// `key = value` line, the key within its table (in an inline table's value, the key the table
+/// is bound to); on a continuation line of a multi-line value (an array split over lines), the
+/// key that value belongs to when `continuation` is set.
+fn key_at(text: &str, offset: usize, continuation: bool) -> Option<KeyAt> {
+    let mut last_key: Option<Vec<String>> = None;
+    for line in lines(text) {
+        let end = line.offset + line.raw.len();
+        let here = offset < end || end == text.len();
+        // The parts up to and including the one the offset falls in (all of them when the
+        // offset is on a dot, a bracket or the blanks around them).
+        let upto = |parts: &KeyParts| -> Vec<String> {
+            let n = parts
+                .iter()
+                .position(|(_, r)| r.contains(&offset))
+                .map_or(parts.len(), |i| i + 1);
+            parts[..n].iter().map(|(p, _)| p.clone()).collect()
+        };
+        match &line.kind {
+            LineKind::Header(parts) => {
+                last_key = None;
+                if here {
+                    return Some(KeyAt {
+                        path: upto(parts),
+                        on_key: true,
+                    });
+                }
+            }
+            LineKind::KeyValue(parts, eq) => {
+                let mut full = line.table.clone();
+                if here && offset < *eq {
+                    full.extend(upto(parts));
+                    return Some(KeyAt {
+                        path: full,
+                        on_key: true,
+                    });
+                }
+                full.extend(parts.iter().map(|(p, _)| p.clone()));
+                if here {
+                    return Some(KeyAt {
+                        path: full,
+                        on_key: false,
+                    });
+                }
+                last_key = Some(full);
+            }
+            LineKind::Other if here => {
+                return continuation
+                    .then_some(last_key)
+                    .flatten()
+                    .map(|path| KeyAt {
+                        path,
+                        on_key: false,
+                    });
+            }
+            LineKind::Other => {}
+        }
     }
     None
 }
 
-/// Extracts the field name from serde messages like "unknown field `foo`".
-fn backticked(msg: &str) -> Option<&str> {
-    let start = msg.find('`')? + 1;
-    let len = msg[start..].find('`')?;
-    Some(&msg[start..start + len])
+/// Finds the position of a dotted key (`section.key`, a top-level `key`, or
+/// `uncertainty.section.key` for the quoted names in `[uncertainty]`): the start of its line.
+fn find_key(text: &str, path: &str) -> Option<Location> {
+    lines(text).find_map(|line| {
+        let LineKind::KeyValue(parts, _) = &line.kind else {
+            return None;
+        };
+        let mut full = line.table.clone();
+        full.extend(parts.iter().map(|(p, _)| p.clone()));
+        (dotted(&full) == path).then(|| {
+            let col = line.raw.len() - line.raw.trim_start().len();
+            line_col(text, line.offset + col)
+        })
+    })
+}
+
+/// The field named by serde's "unknown field `foo`" and "missing field `foo`" messages, and
+/// whether it is missing. Other messages quote values in backticks, never keys.
+fn serde_field(msg: &str) -> Option<(&str, bool)> {
+    let (rest, missing) = match msg.strip_prefix("unknown field `") {
+        Some(rest) => (rest, false),
+        None => (msg.strip_prefix("missing field `")?, true),
+    };
+    Some((&rest[..rest.find('`')?], missing))
+}
+
+/// The dotted key a TOML error is about, from its span.
+///
+/// Syntax errors name the key on the line at fault when the line starts with one, and no key
+/// otherwise. Unknown and missing fields are named with the table they are in (a missing
+/// field's span is the table lacking it: its header, its key, or the top of the file for the
+/// top level). Any other error (wrong type, wrong length, bad value) is about the value at the
+/// span, named by its key.
+fn error_key(text: &str, span: std::ops::Range<usize>, msg: &str, syntax: bool) -> Option<String> {
+    if syntax {
+        return key_at(text, span.start, false).map(|at| dotted(&at.path));
+    }
+    let path = match serde_field(msg) {
+        Some((field, true)) => {
+            // The top-level table's span is empty, at the start.
+            let mut table = if span == (0..0) {
+                Vec::new()
+            } else {
+                key_at(text, span.start, true).map_or_else(Vec::new, |at| at.path)
+            };
+            table.push(field.to_string());
+            table
+        }
+        Some((field, false)) => match key_at(text, span.start, true) {
+            Some(at) if at.on_key => at.path,
+            Some(mut at) => {
+                at.path.push(field.to_string());
+                at.path
+            }
+            None => vec![field.to_string()],
+        },
+        None => key_at(text, span.start, true)?.path,
+    };
+    Some(dotted(&path))
 }
 
 /// The parameters that may carry an uncertainty, as `section.key`.
@@ -259,7 +455,9 @@ impl Profile {
         let profile: Profile = toml::from_str(text).map_err(|e| {
             let msg = e.message().to_string();
             let location = e.span().map(|s| line_col(text, s.start));
-            let key = backticked(&msg).map(str::to_string);
+            // Syntax errors come from the parser; anything it accepts failed on the schema.
+            let syntax = toml::de::DeTable::parse(text).is_err();
+            let key = e.span().and_then(|s| error_key(text, s, &msg, syntax));
             ProfileError {
                 file: file.to_string(),
                 location,
