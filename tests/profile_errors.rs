@@ -369,4 +369,17 @@ fn cam_polynomial_needs_four_terms() {
     let e = err(&text);
     assert_names(&e, position_of(&text, "[18.7, 10.6]"), "stiffness.cam_nm");
     assert!(e.to_string().contains("invalid length 2"), "{e}");
+    // A fifth term is an error too, not dropped.
+    let text = with(
+        "cam_nm = [18.7, 10.6, 933.5, 2302.1]",
+        "cam_nm = [18.7, 10.6, 933.5, 2302.1, 50.0]",
+    );
+    let e = err(&text);
+    assert_names(
+        &e,
+        position_of(&text, "[18.7, 10.6, 933.5, 2302.1, 50.0]"),
+        "stiffness.cam_nm",
+    );
+    assert!(e.to_string().contains("invalid length 5"), "{e}");
+    assert!(e.to_string().contains("four cam terms"), "{e}");
 }

@@ -76,7 +76,20 @@ pub struct Stiffness {
     /// Linearised pitch stiffness k_a_lin, N m/rad.
     pub k_a_lin_nm_rad: f64,
     /// Cam polynomial k1..k4: F_ka = k1*a + k2*a^2 + k3*a^3 + k4*a^4, N m for a in rad.
+    #[serde(deserialize_with = "four_cam_terms")]
     pub cam_nm: [f64; 4],
+}
+
+/// Reads exactly four cam terms: serde's `[f64; 4]` takes the first four of a longer array and
+/// drops the rest without a word.
+fn four_cam_terms<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 4], D::Error> {
+    let terms = Vec::<f64>::deserialize(d)?;
+    <[f64; 4]>::try_from(terms).map_err(|terms| {
+        serde::de::Error::invalid_length(
+            terms.len(),
+            &"an array of the four cam terms k1..k4 (write 0.0 for an unused one)",
+        )
+    })
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
