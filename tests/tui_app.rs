@@ -248,7 +248,9 @@ fn a_failed_write_stops_recording_with_an_alarm() {
         "the file is closed and stays readable"
     );
     match &c.app.state.rec {
-        RecStatus::Off { reason } => assert!(reason.contains("No space left"), "{reason}"),
+        RecStatus::Failed { reason, .. } => {
+            assert!(reason.contains("No space left"), "{reason}")
+        }
         r => panic!("still recording: {r:?}"),
     }
     assert!(

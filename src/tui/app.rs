@@ -85,6 +85,9 @@ pub struct LcoView {
 pub enum RecStatus {
     /// Not recording, and why.
     Off { reason: String },
+    /// Recording stopped by an error (e.g. disk full) at sample time `t_s`; stays until the
+    /// next recording starts.
+    Failed { reason: String, t_s: f64 },
     On {
         path: String,
         bytes: u64,

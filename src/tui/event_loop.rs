@@ -206,16 +206,18 @@ impl App {
         });
     }
 
-    /// A write failed (e.g. disk full): recording stops with an alarm; the file stays readable.
+    /// A write failed (e.g. disk full): recording stops with an alarm, and the header and the
+    /// alarm line say so until the next recording; the file stays readable.
     fn recording_failed(&mut self, e: String) {
         tracing::error!(error = %e, "recording write failed");
         if let Some(rec) = self.recorder.take() {
             let _ = rec.finish();
         }
-        self.state.set_rec(RecStatus::Off {
-            reason: format!("write failed: {e}"),
-        });
         let t = self.state.t_s;
+        self.state.set_rec(RecStatus::Failed {
+            reason: format!("write failed: {e}"),
+            t_s: t,
+        });
         self.state
             .raise_alarm(format!("recording stopped, write failed: {e}"), t);
     }

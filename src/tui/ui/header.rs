@@ -1,71 +1,75 @@
-//! Header: source, profile, model, tunnel speed, sample time; recording state and source health.
+//! Header: source, profile, model, tunnel speed; source health, sample time, lock and freeze
+//! flags, recording state. Fitted to the width in that order of priority: names, paths and
+//! reasons are shortened (`...`) before anything else gives way.
 
+use super::fit::{Fit, Piece, fit_line};
 use super::{Theme, human_bytes, mmss};
 use crate::tui::app::{RecStatus, State};
 use crate::tui::source::{Health, SourceKind};
 use ratatui::Frame;
 use ratatui::layout::Rect;
-use ratatui::style::{Color, Modifier};
-use ratatui::text::{Line, Span};
+use ratatui::style::{Color, Modifier, Style};
+use ratatui::text::Line;
 use ratatui::widgets::Paragraph;
 
 pub fn render(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
-    let src = &state.source;
-    let mut l1 = vec![
-        Span::styled(" flutterlab ", theme.title()),
-        Span::styled(
-            format!("[{}]", src.kind.label()),
-            theme.fg(Color::Green).add_modifier(Modifier::BOLD),
-        ),
-        Span::raw(format!(" {}", state.profile_name)),
-        Span::styled(" | ", theme.dim()),
-        Span::raw(src.model.clone()),
-        Span::styled(" | ", theme.dim()),
-    ];
-    match src.kind {
-        SourceKind::Sim => l1.push(Span::styled(
-            format!("U {:.1} m/s", src.speed_m_s),
-            theme.fg(Color::Cyan).add_modifier(Modifier::BOLD),
-        )),
-        _ => l1.push(Span::styled(
-            format!("U {:.1} m/s", state.pitot_speed_m_s),
-            theme.fg(Color::Cyan).add_modifier(Modifier::BOLD),
-        )),
-    }
+    let cols = area.width as usize;
+    let lines = vec![line1(state, theme, cols), line2(state, theme, cols)];
+    frame.render_widget(Paragraph::new(lines), area);
+}
 
-    let mut l2 = vec![Span::raw(" ")];
-    match &state.rec {
-        RecStatus::On {
-            path,
-            bytes,
-            duration_s,
-        } => {
-            l2.push(Span::styled(
-                "REC ",
-                theme.fg(Color::Red).add_modifier(Modifier::BOLD),
-            ));
-            let name = std::path::Path::new(path)
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_else(|| path.clone());
-            l2.push(Span::raw(format!(
-                "{name} {} {}",
-                human_bytes(*bytes),
-                mmss(*duration_s)
-            )));
-        }
-        RecStatus::Off { reason } => {
-            l2.push(Span::styled(
-                format!("recording off ({reason})"),
-                theme.dim(),
-            ));
-        }
-    }
-    l2.push(Span::styled(" | ", theme.dim()));
+/// ` flutterlab [sim] profile | model | U 13.0 m/s`: profile and model give way first.
+fn line1(state: &State, theme: &Theme, cols: usize) -> Line<'static> {
+    let src = &state.source;
+    let u = match src.kind {
+        SourceKind::Sim => src.speed_m_s,
+        _ => state.pitot_speed_m_s,
+    };
+    fit_line(
+        vec![
+            Piece::whole(0, " flutterlab ", theme.title()),
+            Piece::whole(
+                0,
+                format!("[{}]", src.kind.label()),
+                theme.fg(Color::Green).add_modifier(Modifier::BOLD),
+            ),
+            Piece::free(
+                1,
+                Fit::Text,
+                " ",
+                state.profile_name.clone(),
+                "",
+                Style::default(),
+            ),
+            Piece::free(2, Fit::Text, " | ", src.model.clone(), "", Style::default())
+                .framed(theme.dim()),
+            Piece::whole(0, " | ", theme.dim()),
+            Piece::whole(
+                0,
+                format!("U {u:.1} m/s"),
+                theme.fg(Color::Cyan).add_modifier(Modifier::BOLD),
+            ),
+        ],
+        cols,
+    )
+}
+
+// Groups of line 2, most important first.
+const HEALTH: u8 = 0;
+const TIME: u8 = 1;
+const FLAGS: u8 = 2; // one group a flag: 2, 3, 4
+const REC: u8 = 5;
+
+/// ` RT 1.00x OK | t 2.251 s PLUNGE LOCKED PITCH LOCKED FROZEN | REC run.mcap 1.2 MB 00:02`.
+fn line2(state: &State, theme: &Theme, cols: usize) -> Line<'static> {
+    let src = &state.source;
+    let plain = Style::default();
+    let mut p = vec![Piece::whole(HEALTH, " ", plain)];
     match &src.health {
         Health::RealTime { factor } => {
             let ok = *factor > 0.95;
-            l2.push(Span::styled(
+            p.push(Piece::whole(
+                HEALTH,
                 format!("RT {factor:.2}x {}", if ok { "OK" } else { "BEHIND" }),
                 if ok {
                     theme.fg(Color::Green)
@@ -86,17 +90,26 @@ pub fn render(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
             } else {
                 100.0 * *samples as f64 / (*samples + *lost) as f64
             };
-            l2.push(Span::styled(
+            let style = if *up && *lost == 0 {
+                theme.fg(Color::Green)
+            } else {
+                theme.fg(Color::Yellow).add_modifier(Modifier::BOLD)
+            };
+            p.push(Piece::free(
+                HEALTH,
+                Fit::Text,
+                "",
+                src.name.clone(),
+                " ",
+                style,
+            ));
+            p.push(Piece::whole(
+                HEALTH,
                 format!(
-                    "{} {}: {q:.1}% lost {lost} crc {crc_errors} re {reconnects}",
-                    src.name,
+                    "{}: {q:.1}% lost {lost} crc {crc_errors} re {reconnects}",
                     if *up { "link up" } else { "LINK DOWN" }
                 ),
-                if *up && *lost == 0 {
-                    theme.fg(Color::Green)
-                } else {
-                    theme.fg(Color::Yellow).add_modifier(Modifier::BOLD)
-                },
+                style,
             ));
         }
         Health::Replay {
@@ -105,36 +118,84 @@ pub fn render(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
             rate,
             playing,
         } => {
-            l2.push(Span::styled(
+            let style = theme.fg(Color::Green);
+            p.push(Piece::free(
+                HEALTH,
+                Fit::Text,
+                "",
+                src.name.clone(),
+                " ",
+                style,
+            ));
+            p.push(Piece::whole(
+                HEALTH,
                 format!(
-                    "{} {} {rate}x {:.1}/{:.1} s",
-                    src.name,
+                    "{} {rate}x {position_s:.1}/{duration_s:.1} s",
                     if *playing { "playing" } else { "paused" },
-                    position_s,
-                    duration_s
                 ),
-                theme.fg(Color::Green),
+                style,
             ));
         }
     }
-    l2.push(Span::styled(" | ", theme.dim()));
-    l2.push(Span::raw(format!("t {:.3} s", state.t_s)));
-    let mut flags = Vec::new();
-    if src.plunge_locked {
-        flags.push("PLUNGE LOCKED");
+    p.push(Piece::whole(TIME, " | ", theme.dim()));
+    p.push(Piece::whole(TIME, format!("t {:.3} s", state.t_s), plain));
+    let flags = [
+        (src.plunge_locked, "PLUNGE LOCKED"),
+        (src.pitch_locked, "PITCH LOCKED"),
+        (state.frozen.is_some(), "FROZEN"),
+    ];
+    let flag_style = theme.fg(Color::Yellow).add_modifier(Modifier::REVERSED);
+    for (g, (on, f)) in (FLAGS..).zip(flags) {
+        if on {
+            p.push(Piece::whole(g, " ", plain));
+            p.push(Piece::whole(g, f, flag_style));
+        }
     }
-    if src.pitch_locked {
-        flags.push("PITCH LOCKED");
+    p.push(Piece::whole(REC, " | ", theme.dim()));
+    match &state.rec {
+        RecStatus::On {
+            path,
+            bytes,
+            duration_s,
+        } => {
+            p.push(Piece::whole(
+                REC,
+                "REC",
+                theme.fg(Color::Red).add_modifier(Modifier::BOLD),
+            ));
+            let name = std::path::Path::new(path)
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_else(|| path.clone());
+            p.push(Piece::free(REC, Fit::Text, " ", name, "", plain));
+            p.push(Piece::whole(
+                REC,
+                format!(" {} {}", human_bytes(*bytes), mmss(*duration_s)),
+                plain,
+            ));
+        }
+        RecStatus::Off { reason } => {
+            p.push(Piece::whole(REC, "recording off", theme.dim()));
+            p.push(Piece::free(
+                REC,
+                Fit::Reason,
+                " (",
+                reason.clone(),
+                ")",
+                theme.dim(),
+            ));
+        }
+        RecStatus::Failed { reason, .. } => {
+            p.push(Piece::whole(REC, "REC STOPPED", theme.alarm()));
+            p.push(Piece::free(
+                REC,
+                Fit::Reason,
+                ": ",
+                reason.clone(),
+                "",
+                plain,
+            ));
+        }
     }
-    if state.frozen.is_some() {
-        flags.push("FROZEN");
-    }
-    for f in flags {
-        l2.push(Span::raw(" "));
-        l2.push(Span::styled(
-            f,
-            theme.fg(Color::Yellow).add_modifier(Modifier::REVERSED),
-        ));
-    }
-    frame.render_widget(Paragraph::new(vec![Line::from(l1), Line::from(l2)]), area);
+    fit_line(p, cols)
 }

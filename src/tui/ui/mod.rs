@@ -1,13 +1,14 @@
 //! Rendering: a pure function of the state. Fits 80x24 and uses more room when there is some.
 
 mod charts;
+mod fit;
 mod header;
 mod overlay;
 mod panel;
 
 pub use charts::{SCROLL_STEPS, decimate, nice_scale, time_span};
 
-use super::app::State;
+use super::app::{RecStatus, State};
 use super::keymap;
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
@@ -149,10 +150,20 @@ fn too_small(area: Rect, frame: &mut Frame, theme: &Theme) {
 }
 
 fn alarm_line(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
+    let cols = area.width as usize;
     let line = if let Some(msg) = &state.alarm {
+        let msg = fit::shorten(msg, cols.saturating_sub(" ALARM:  ".len()));
         Line::styled(format!(" ALARM: {msg} "), theme.alarm())
+    } else if let RecStatus::Failed { reason, t_s } = &state.rec {
+        // Stays until the next recording: the limit alarm of the failure lasts 5 s only.
+        let head = format!(" REC STOPPED at {t_s:.3} s: ");
+        let reason = fit::shorten_reason(reason, cols.saturating_sub(fit::width(&head) + 1));
+        Line::styled(format!("{head}{reason} "), theme.alarm())
     } else if let Some(msg) = &state.message {
-        Line::styled(format!(" {msg}"), theme.dim())
+        Line::styled(
+            format!(" {}", fit::shorten(msg, cols.saturating_sub(1))),
+            theme.dim(),
+        )
     } else {
         Line::raw("")
     };
@@ -200,6 +211,25 @@ pub fn human_bytes(b: u64) -> String {
         format!("{:.1} MB", b / 1e6)
     } else {
         format!("{:.2} GB", b / 1e9)
+    }
+}
+
+/// The recording state in full (the help overlay).
+pub fn rec_text(rec: &RecStatus) -> String {
+    match rec {
+        RecStatus::On {
+            path,
+            bytes,
+            duration_s,
+        } => format!(
+            "recording to {path}, {} {}",
+            human_bytes(*bytes),
+            mmss(*duration_s)
+        ),
+        RecStatus::Off { reason } => format!("recording off: {reason}"),
+        RecStatus::Failed { reason, t_s } => {
+            format!("RECORDING STOPPED at {t_s:.3} s: {reason}; r starts a new one")
+        }
     }
 }
 

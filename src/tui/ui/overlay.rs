@@ -1,8 +1,8 @@
 //! Modal steps drawn over the screen: typed entries, the quit confirmation and the help overlay
 //! (generated from the keymap).
 
-use super::Theme;
-use crate::tui::app::{Modal, State};
+use super::{Theme, fit};
+use crate::tui::app::{Modal, RecStatus, State};
 use crate::tui::keymap;
 use crate::tui::source::Axis;
 use ratatui::Frame;
@@ -90,6 +90,7 @@ fn help(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
     );
     let note_w = note.len();
     let mut lines = vec![Line::styled(note, theme.dim())];
+    let rec_lines = lines.len();
     for r in 0..rows {
         let mut spans = Vec::new();
         for c in 0..columns {
@@ -100,8 +101,20 @@ fn help(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
         }
         lines.push(Line::from(spans));
     }
-    let w = (col_w * columns + 2 * columns + 2).max(note_w + 2) as u16;
-    let h = (rows + 3) as u16;
+    let w = (col_w * columns + 2 * columns + 2).max(note_w + 2);
+    // The recording state in full, whatever the header had room for.
+    let rec_style = if matches!(state.rec, RecStatus::Failed { .. }) {
+        theme.alarm()
+    } else {
+        theme.dim()
+    };
+    let rec: Vec<Line> = fit::wrap(&super::rec_text(&state.rec), w - 2)
+        .into_iter()
+        .map(|l| Line::styled(l, rec_style))
+        .collect();
+    let h = (lines.len() + rec.len() + 2) as u16;
+    lines.splice(rec_lines..rec_lines, rec);
+    let w = w as u16;
     let r = centered(area, w, h);
     frame.render_widget(Clear, r);
     let block = Block::bordered().title(Span::styled(" Keys ", theme.title()));
