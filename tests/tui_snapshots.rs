@@ -219,3 +219,167 @@ fn replay() {
         assert_eq!(c.app.state.replay_markers.len(), 2);
     }
 }
+
+/// The header's second line.
+fn header_line2(c: &Headless<TestBackend>) -> String {
+    screen(c).lines().nth(1).unwrap_or_default().to_string()
+}
+
+/// A simulator console at `w`x`h` recording through `factory`.
+fn recording_console(
+    w: u16,
+    h: u16,
+    factory: flutterlab::tui::pipeline::RecorderFactory,
+) -> Headless<TestBackend> {
+    let profile = Profile::nata2();
+    Headless::new(
+        sim_app(&profile).with_recorder(factory, true),
+        TestBackend::new(w, h),
+    )
+    .unwrap()
+}
+
+#[test]
+fn header_at_80_recording_locked_and_frozen() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("nata2-sim-2.mcap");
+    let profile = Profile::nata2();
+    let factory = Box::new(move |src: &str| {
+        Recorder::create(&path, &profile, src)
+            .map(|r| Box::new(r) as Box<dyn RecordSink>)
+            .map_err(|e| e.to_string())
+    });
+    let mut c = recording_console(80, 24, factory);
+    c.run(&[
+        Step::Wait(1.0),
+        Step::Key(KeyCode::Char('l')),
+        Step::Key(KeyCode::Char('L')),
+        Step::Wait(1.0),
+        Step::Key(KeyCode::Char('f')),
+        Step::Wait(0.25),
+    ])
+    .unwrap();
+    assert!(c.app.state.recording() && c.app.state.frozen.is_some());
+    // The file's size depends on when its writer flushes: `##.# kB` in the snapshot.
+    let shown = screen(&c);
+    let (head, tail) = shown.split_once("| REC ").expect("recording on");
+    let (size, rest) = tail.split_once(' ').unwrap();
+    assert!(rest.starts_with("kB "), "{tail}");
+    let size: String = size
+        .chars()
+        .map(|ch| if ch.is_ascii_digit() { '#' } else { ch })
+        .collect();
+    insta::assert_snapshot!(
+        "header_rec_locked_frozen_80x24",
+        format!("{head}| REC {size} {rest}")
+    );
+    let l2 = header_line2(&c);
+    for want in [
+        "RT 1.00x OK",
+        "t 2.250 s",
+        "PLUNGE LOCKED",
+        "PITCH LOCKED",
+        "FROZEN",
+        "REC",
+    ] {
+        assert!(l2.contains(want), "header lacks `{want}`: {l2}");
+    }
+    c.app.finish();
+}
+
+#[test]
+fn header_at_80_with_logs_not_writable() {
+    let profile = Profile::nata2();
+    let app = sim_app(&profile)
+        .recording_off("cannot create /tmp/review/notadir/logs: Not a directory (os error 20)");
+    let mut c = Headless::new(app, TestBackend::new(80, 24)).unwrap();
+    c.run(&[Step::Wait(2.0)]).unwrap();
+    insta::assert_snapshot!("header_logs_not_writable_80x24", screen(&c));
+    let l2 = header_line2(&c);
+    for want in [
+        "RT 1.00x OK",
+        "t 2.000 s",
+        "recording off (",
+        "Not a directory)",
+    ] {
+        assert!(l2.contains(want), "header lacks `{want}`: {l2}");
+    }
+}
+
+/// A recorder whose writes fail with a full disk after `n` samples.
+struct FullDisk {
+    n: u64,
+    samples: u64,
+}
+
+impl RecordSink for FullDisk {
+    fn write_sample(&mut self, _s: &flutterlab::sim::Sample) -> Result<(), String> {
+        if self.samples >= self.n {
+            return Err(format!(
+                "{}: writing the recording: No space left on device (os error 28)",
+                self.path()
+            ));
+        }
+        self.samples += 1;
+        Ok(())
+    }
+    fn write_event(
+        &mut self,
+        _t_s: f64,
+        _e: &flutterlab::tui::pipeline::ConsoleEvent,
+    ) -> Result<(), String> {
+        Ok(())
+    }
+    fn write_analysis(&mut self, _t: f64, _r: &serde_json::Value) -> Result<(), String> {
+        Ok(())
+    }
+    fn bytes_written(&self) -> u64 {
+        self.samples * 40
+    }
+    fn duration_s(&self) -> f64 {
+        self.samples as f64 * 1e-3
+    }
+    fn path(&self) -> String {
+        "/data/tunnel/campaign-2024/logs/nata2-sim-7.mcap".into()
+    }
+    fn finish(self: Box<Self>) -> Result<(), String> {
+        Ok(())
+    }
+}
+
+#[test]
+fn a_recording_stopped_by_a_full_disk_stays_on_screen() {
+    for (w, h) in SIZES {
+        let factory = Box::new(|_src: &str| {
+            Ok(Box::new(FullDisk {
+                n: 1500,
+                samples: 0,
+            }) as Box<dyn RecordSink>)
+        });
+        let mut c = recording_console(w, h, factory);
+        // Fails at 1.5 s; the alarm of the failure is gone 5 s later.
+        c.run(&[Step::Wait(8.0)]).unwrap();
+        assert_eq!(c.app.state.alarm, None);
+        insta::assert_snapshot!(format!("disk_full_{w}x{h}"), screen(&c));
+        let s = screen(&c);
+        let l2 = header_line2(&c);
+        assert!(
+            l2.contains("RT 1.00x OK") && l2.contains("t 8.000 s"),
+            "{l2}"
+        );
+        assert!(
+            l2.contains("REC STOPPED: ") && l2.contains("No space"),
+            "{l2}"
+        );
+        let alarm_line = s.lines().nth(2).unwrap();
+        assert!(alarm_line.contains("REC STOPPED at 1.50"), "{alarm_line}");
+        // The whole reason is in the help overlay.
+        c.run(&[Step::Key(KeyCode::Char('?'))]).unwrap();
+        let help = screen(&c);
+        assert!(help.contains("RECORDING STOPPED at"), "{help}");
+        assert!(help.contains("(os error 28)"), "{help}");
+        if (w, h) == (80, 24) {
+            insta::assert_snapshot!("disk_full_help_80x24", help);
+        }
+    }
+}
