@@ -1,5 +1,5 @@
 //! End to end: the real binary in a detached tmux session (120x40). Skipped, with a note, when
-//! tmux is not installed.
+//! tmux is not installed (outside .ci/run, which installs it and makes it required).
 
 use std::path::Path;
 use std::process::Command;
@@ -47,6 +47,11 @@ impl Drop for Session {
 #[test]
 fn console_in_tmux_speed_kick_help_quit() {
     if Command::new("tmux").arg("-V").output().is_err() {
+        // .ci/run installs tmux and sets FLUTTERLAB_CI: there, a missing tmux fails.
+        assert!(
+            std::env::var_os("FLUTTERLAB_CI").is_none(),
+            "tmux is required under .ci/run"
+        );
         println!("note: tmux is not installed; skipping the end-to-end console test");
         return;
     }

@@ -319,6 +319,11 @@ fn python_mcap_reader_reads_the_files() {
         .output()
         .is_ok_and(|o| o.status.success());
     if !have {
+        // .ci/run installs the reader and sets FLUTTERLAB_CI: there, a missing reader fails.
+        assert!(
+            std::env::var_os("FLUTTERLAB_CI").is_none(),
+            "python3 with the `mcap` and `zstandard` packages is required under .ci/run"
+        );
         eprintln!("SKIPPED: python3 with the `mcap` and `zstandard` packages is not available");
         return;
     }

@@ -5,6 +5,10 @@ use flutterlab::model::{AeroKind, AeroModel, ModelConfig, PitchStiffness, Plunge
 use flutterlab::sim::integrator::{Dopri5, MAX_DIM, State, Tolerances, locate_root};
 use flutterlab::sim::{Hand, PlungeRegime, RigSim, Truth};
 
+#[path = "common/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::allocations;
+
 /// Harmonic oscillator x'' = -x: x = cos t, v = -sin t.
 fn oscillator(_t: f64, x: &State, dx: &mut State) {
     dx[0] = x[1];
@@ -569,5 +573,35 @@ fn beyond_the_flutter_range_the_rig_trips_at_its_stops_and_shuts_the_tunnel() {
             1,
             "once tripped, the wind-off wing stays inside"
         );
+    }
+}
+
+#[test]
+fn stepping_allocates_nothing() {
+    // In LCO with stick-slip events (section-6.2) and with Peters' six lag states: 20 s of
+    // samples after a warm-up, not one allocation.
+    let p = nata();
+    for (model, speed) in [
+        (coulomb(), 13.0),
+        (
+            ModelConfig::nonlinear(AeroModel::new(AeroKind::Peters)),
+            14.0,
+        ),
+    ] {
+        let mut rig = RigSim::new(&p, model);
+        rig.set_speed(speed);
+        rig.kick_plunge(0.01);
+        for _ in 0..1000 {
+            rig.advance();
+        }
+        let events = rig.stats().events;
+        let before = allocations();
+        let mut sum = 0.0;
+        for _ in 0..20_000 {
+            sum += rig.advance().h_m;
+        }
+        assert_eq!(allocations() - before, 0, "{model:?}");
+        assert!(sum.is_finite());
+        assert!(rig.stats().events > events, "stick-slip events happened");
     }
 }
