@@ -20,7 +20,9 @@ pub struct BenchArgs {
     /// Simulated seconds timed per time-domain case.
     #[arg(long, default_value_t = 120.0)]
     pub sim_seconds: f64,
-    /// Repetitions of the 300-speed p-method table (the best is reported).
+    /// Repetitions of every case: the time-domain cases time this many consecutive stretches
+    /// of --sim-seconds, the p-method this many tables (best and median are reported; the
+    /// best is what the machine can do, the median how noisy it is).
     #[arg(long, default_value_t = 20)]
     pub repeats: usize,
     /// Print one JSON document.
@@ -34,8 +36,13 @@ struct TimeDomainCase {
     speed_m_s: f64,
     rtol: f64,
     simulated_s: f64,
+    /// Wall time of the fastest stretch, s.
     wall_s: f64,
+    /// Best of the stretches.
     real_time_factor: f64,
+    median_real_time_factor: f64,
+    repeats: usize,
+    /// Per stretch.
     steps: u64,
     rhs_evaluations: u64,
     events: u64,
@@ -63,6 +70,7 @@ fn time_domain(
     model: ModelConfig,
     (speed, kick): (f64, f64),
     seconds: f64,
+    repeats: usize,
     target: f64,
 ) -> TimeDomainCase {
     let tol = Tolerances::default();
@@ -72,12 +80,19 @@ fn time_domain(
     // Settle into the limit cycle before timing.
     let mut sink = 0.0;
     sim.run(30.0, |t| sink += t.h_m);
+    let repeats = repeats.max(1);
+    let mut walls = Vec::with_capacity(repeats);
     let before = sim.stats();
-    let start = Instant::now();
-    sim.run(seconds, |t| sink += t.h_m);
-    let wall = start.elapsed().as_secs_f64();
+    for _ in 0..repeats {
+        let start = Instant::now();
+        sim.run(seconds, |t| sink += t.h_m);
+        walls.push(start.elapsed().as_secs_f64());
+    }
     std::hint::black_box(sink);
     let after = sim.stats();
+    walls.sort_by(f64::total_cmp);
+    let (wall, median) = (walls[0], walls[walls.len() / 2]);
+    let per = |a: u64, b: u64| (a - b) / repeats as u64;
     TimeDomainCase {
         name: name.to_string(),
         speed_m_s: speed,
@@ -85,9 +100,11 @@ fn time_domain(
         simulated_s: seconds,
         wall_s: wall,
         real_time_factor: seconds / wall,
-        steps: after.steps - before.steps,
-        rhs_evaluations: after.rhs_evals - before.rhs_evals,
-        events: after.events - before.events,
+        median_real_time_factor: seconds / median,
+        repeats,
+        steps: per(after.steps, before.steps),
+        rhs_evaluations: per(after.rhs_evals, before.rhs_evals),
+        events: per(after.events, before.events),
         target_real_time_factor: target,
     }
 }
@@ -144,7 +161,15 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
     let time_domain: Vec<_> = cases
         .into_iter()
         .map(|(name, model, start, target)| {
-            time_domain(&profile, name, model, start, args.sim_seconds, target)
+            time_domain(
+                &profile,
+                name,
+                model,
+                start,
+                args.sim_seconds,
+                args.repeats,
+                target,
+            )
         })
         .collect();
     let report = BenchReport {
@@ -160,10 +185,13 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
         println!("time domain (rtol 1e-8, output at the profile's sample rate, one thread):");
         for c in &report.time_domain {
             println!(
-                "  {:<52} {:>9.0}x real time (target {:>6.0}x)  {} steps, {} rhs, {} events",
+                "  {:<52} {:>7.0}x best, {:.0}x median of {} (target {:.0}x)  per {} s: {} steps, {} rhs, {} events",
                 c.name,
                 c.real_time_factor,
+                c.median_real_time_factor,
+                c.repeats,
                 c.target_real_time_factor,
+                c.simulated_s,
                 c.steps,
                 c.rhs_evaluations,
                 c.events
