@@ -418,6 +418,10 @@ fn cli_bad_arguments_exit_2_naming_the_argument() {
         (vec!["--moment", "x"], "--moment"),
         (vec!["--profile", "no/such.toml"], "no/such.toml"),
         (vec!["--lag-states", "many"], "--lag-states"),
+        (
+            vec!["--model", "unsteady", "--lag-states", "6"],
+            "--lag-states sets the peters model's inflow states; --model unsteady has none",
+        ),
     ] {
         let mut full = vec!["flutter"];
         full.extend(&args);

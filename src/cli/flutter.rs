@@ -20,9 +20,9 @@ pub struct FlutterArgs {
     /// Aerodynamic model: quasi-static, quasi-steady, unsteady, peters, section-6.2, or all.
     #[arg(long, value_name = "M", default_value = "all")]
     pub model: String,
-    /// Peters inflow states N (1 to 12), for the peters model.
-    #[arg(long, value_name = "N", default_value_t = crate::model::aero::DEFAULT_LAG_STATES)]
-    pub lag_states: usize,
+    /// Peters inflow states N (1 to 12), for the peters model [default: 6].
+    #[arg(long, value_name = "N")]
+    pub lag_states: Option<usize>,
     /// Speed grid FROM:TO:STEP in profile units (default 0.1:30:0.05 m/s, or 0.01:4:0.005
     /// for nondimensional profiles).
     #[arg(long, value_name = "FROM:TO:STEP")]
@@ -85,10 +85,18 @@ struct Plan {
 
 fn plan(args: &FlutterArgs, profile: &Profile) -> Result<Plan, CliError> {
     let kinds = parse_models(&args.model)?;
-    if !(1..=MAX_LAG_STATES).contains(&args.lag_states) {
+    let lag_states = args
+        .lag_states
+        .unwrap_or(crate::model::aero::DEFAULT_LAG_STATES);
+    if !(1..=MAX_LAG_STATES).contains(&lag_states) {
         return Err(CliError::usage(format!(
-            "--lag-states: N = {} is out of range; use 1 to {MAX_LAG_STATES}",
-            args.lag_states
+            "--lag-states: N = {lag_states} is out of range; use 1 to {MAX_LAG_STATES}"
+        )));
+    }
+    if args.lag_states.is_some() && !kinds.contains(&AeroKind::Peters) {
+        return Err(CliError::usage(format!(
+            "--lag-states sets the peters model's inflow states; --model {} has none",
+            args.model
         )));
     }
     let moment = parse_moment(&args.moment)?;
@@ -100,7 +108,7 @@ fn plan(args: &FlutterArgs, profile: &Profile) -> Result<Plan, CliError> {
         .into_iter()
         .map(|kind| AeroModel {
             kind,
-            lag_states: args.lag_states,
+            lag_states,
             moment,
         })
         .collect();
