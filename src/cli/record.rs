@@ -313,14 +313,9 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
     }
     let model = ModelConfig::nonlinear(AeroModel::new(kind));
     let mut rig = RigSim::new(&profile, model);
-    let stops = rig.stops();
-    if args.h0.abs() > stops.plunge_m {
-        return Err(CliError::usage(format!(
-            "--h0 {} m is beyond the rig's plunge stops at +-{} m (twice the profile's \
-             limits.plunge_alarm_m)",
-            args.h0, stops.plunge_m
-        )));
-    }
+    rig.stops()
+        .check_start(args.h0, 0.0)
+        .map_err(CliError::usage)?;
     let mut sensors = SensorModel::new(&profile);
     let rate = 1.0 / rig.sample_period_s();
     let mut lco = LcoAnalyzer::new(&profile, rate);

@@ -356,24 +356,10 @@ fn simulate(
 
 /// A start beyond the rig's stops is refused (the rig would trip at once).
 fn check_start(profile: &Profile, plan: &Plan) -> Result<(), CliError> {
-    let stops = RigSim::new(profile, plan.model).stops();
-    if plan.h0.abs() > stops.plunge_m {
-        return Err(CliError::usage(format!(
-            "--h0 {} m is beyond the rig's plunge stops at +-{} m (twice the profile's \
-             limits.plunge_alarm_m)",
-            plan.h0, stops.plunge_m
-        )));
-    }
-    let (lo, hi) = stops.pitch_rad;
-    if !(lo..=hi).contains(&plan.alpha0) {
-        return Err(CliError::usage(format!(
-            "--alpha0 {} rad is beyond the rig's pitch stops at {lo:.4} / {hi:.4} rad (twice \
-             the profile's limits.pitch_alarm_rad, within the range where the pitch spring \
-             restores)",
-            plan.alpha0
-        )));
-    }
-    Ok(())
+    RigSim::new(profile, plan.model)
+        .stops()
+        .check_start(plan.h0, plan.alpha0)
+        .map_err(CliError::usage)
 }
 
 /// Writes to stdout; a closed pipe (e.g. `| head`) is not an error.

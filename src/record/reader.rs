@@ -55,13 +55,7 @@ pub struct AnalysisRecord {
 }
 
 /// A measurement channel as recorded.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ChannelInfo {
-    pub name: String,
-    pub unit: String,
-    pub scale: f64,
-    pub offset: f64,
-}
+pub use crate::sim::channels::ChannelInfo;
 
 /// A topic and its message count.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -479,25 +473,27 @@ impl Recording {
                             decode_samples(&self.path, &place, &data, format, cal.as_ref(), out)
                         };
                         let mut decoded = Vec::new();
-                        let n = match sample_times(format, &data) {
-                            Some((n, _)) => n,
-                            None => {
-                                whole(&mut decoded)?;
-                                decoded.len() as u64
-                            }
-                        };
-                        if self.first_sample.is_none() {
-                            decoded.clear();
+                        let n = if self.first_sample.is_none() {
                             whole(&mut decoded)?;
                             self.first_sample = decoded.first().copied();
                             self.last_sample = decoded.last().copied();
                             last.format = None;
+                            decoded.len() as u64
                         } else {
+                            let n = match sample_times(format, &data) {
+                                Some((n, _)) => n,
+                                // Not even the times read: the whole decode says why.
+                                None => {
+                                    whole(&mut decoded)?;
+                                    decoded.len() as u64
+                                }
+                            };
                             last.format = Some(format);
                             last.data.clear();
                             last.data.extend_from_slice(&data);
                             last.place = place;
-                        }
+                            n
+                        };
                         self.samples += n;
                     }
                     schema::EVENTS_TOPIC => {

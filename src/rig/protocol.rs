@@ -49,15 +49,7 @@ pub mod kind {
 }
 
 /// One channel as the device describes it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ChannelInfo {
-    pub name: String,
-    pub unit: String,
-    /// Engineering units per count.
-    pub scale: f64,
-    /// Engineering value at zero counts.
-    pub offset: f64,
-}
+pub use crate::sim::channels::ChannelInfo;
 
 /// The device-info frame: what the device is and what it measures.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -76,6 +76,17 @@ impl Channel {
     }
 }
 
+/// A measurement channel as a device describes it or a recording stores it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ChannelInfo {
+    pub name: String,
+    pub unit: String,
+    /// Engineering units per count.
+    pub scale: f64,
+    /// Engineering value at zero counts.
+    pub offset: f64,
+}
+
 /// Linear calibration of every channel: `value = offset + scale * counts`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Calibration {

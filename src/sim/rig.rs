@@ -321,6 +321,27 @@ impl Stops {
         }
     }
 
+    /// Checks a start displaced by `h0_m` and `alpha0_rad`; the error names the argument
+    /// (`--h0`, `--alpha0`) and the stop it passes.
+    pub fn check_start(&self, h0_m: f64, alpha0_rad: f64) -> Result<(), String> {
+        if h0_m.abs() > self.plunge_m {
+            return Err(format!(
+                "--h0 {h0_m} m is beyond the rig's plunge stops at +-{} m (twice the profile's \
+                 limits.plunge_alarm_m)",
+                self.plunge_m
+            ));
+        }
+        let (lo, hi) = self.pitch_rad;
+        if !(lo..=hi).contains(&alpha0_rad) {
+            return Err(format!(
+                "--alpha0 {alpha0_rad} rad is beyond the rig's pitch stops at {lo:.4} / {hi:.4} \
+                 rad (twice the profile's limits.pitch_alarm_rad, within the range where the \
+                 pitch spring restores)"
+            ));
+        }
+        Ok(())
+    }
+
     /// Why `x` is beyond the stops (or not finite), if it is.
     fn beyond(&self, x: &[f64]) -> Option<String> {
         if let Some(i) = x.iter().position(|v| !v.is_finite()) {

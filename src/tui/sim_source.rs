@@ -2,9 +2,7 @@
 //! `sim::SensorModel` (quantised, noisy channels), paced in real time at the profile's sample
 //! rate by the console clock.
 
-use super::source::{
-    Axis, Control, Health, MAX_CATCH_UP_S, Pacer, Source, SourceKind, SourceStatus,
-};
+use super::source::{Axis, Control, Health, Pacer, Source, SourceKind, SourceStatus, samples_due};
 use crate::model::{AeroModel, ModelConfig, Profile};
 use crate::sim::{RigSim, Sample, SensorModel};
 
@@ -51,19 +49,12 @@ impl Source for SimSource {
     }
 
     fn poll(&mut self, now_s: f64, out: &mut Vec<Sample>) {
-        let target = (now_s * self.rate_hz + 1e-9).floor() as u64;
-        let max_steps = (MAX_CATCH_UP_S * self.rate_hz).ceil() as u64;
-        let steps = target.saturating_sub(self.k).min(max_steps);
+        let (steps, done) = samples_due(now_s, self.rate_hz, self.k);
         for _ in 0..steps {
             let truth = self.rig.advance();
             out.push(self.sensors.measure(&truth));
-            self.k += 1;
         }
-        // Samples the console could not compute in time are skipped, not owed: the
-        // real-time factor shows the shortfall.
-        if target > self.k + max_steps {
-            self.k = target - max_steps;
-        }
+        self.k = done;
         self.pacer.update(now_s, self.k as f64 / self.rate_hz);
     }
 

@@ -138,6 +138,17 @@ pub trait Source {
 /// console does not freeze while it computes the backlog (the real-time factor then shows it).
 pub const MAX_CATCH_UP_S: f64 = 0.25;
 
+/// What a source paced at `rate_hz` owes at console time `now_s` when it has produced `done`
+/// samples: how many to produce now (at most [`MAX_CATCH_UP_S`] of signal), and how many it
+/// then counts as done. Samples too far behind are skipped, not owed: the real-time factor
+/// shows the shortfall.
+pub fn samples_due(now_s: f64, rate_hz: f64, done: u64) -> (u64, u64) {
+    let target = (now_s * rate_hz + 1e-9).floor() as u64;
+    let max_steps = (MAX_CATCH_UP_S * rate_hz).ceil() as u64;
+    let steps = target.saturating_sub(done).min(max_steps);
+    (steps, target.saturating_sub(max_steps).max(done + steps))
+}
+
 /// Tracks the real-time factor of a paced source: simulated time over console time, over the
 /// last second or so.
 #[derive(Debug, Clone)]
@@ -266,9 +277,7 @@ impl Source for TestSource {
     }
 
     fn poll(&mut self, now_s: f64, out: &mut Vec<Sample>) {
-        let target = (now_s * self.rate_hz + 1e-9).floor() as u64;
-        let max_steps = (MAX_CATCH_UP_S * self.rate_hz).ceil() as u64;
-        let steps = target.saturating_sub(self.k).min(max_steps);
+        let (steps, _) = samples_due(now_s, self.rate_hz, self.k);
         for _ in 0..steps {
             out.push(self.step());
         }
@@ -320,6 +329,16 @@ impl Source for TestSource {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn samples_due_catches_up_at_most_a_quarter_second_and_skips_the_rest() {
+        // On time: what the clock says, all counted done.
+        assert_eq!(samples_due(0.5, 1000.0, 400), (100, 500));
+        // Ahead of the clock: nothing.
+        assert_eq!(samples_due(0.5, 1000.0, 600), (0, 600));
+        // 2 s behind: 250 samples now, and all but one more catch-up window skipped.
+        assert_eq!(samples_due(3.0, 1000.0, 1000), (250, 2750));
+    }
 
     #[test]
     fn test_source_paces_to_the_clock_and_grows_to_an_lco() {

@@ -95,14 +95,7 @@ fn line2(state: &State, theme: &Theme, cols: usize) -> Line<'static> {
             } else {
                 theme.fg(Color::Yellow).add_modifier(Modifier::BOLD)
             };
-            p.push(Piece::free(
-                HEALTH,
-                Fit::Text,
-                "",
-                src.name.clone(),
-                " ",
-                style,
-            ));
+            p.push(source_name(src, style));
             p.push(Piece::whole(
                 HEALTH,
                 format!(
@@ -119,14 +112,7 @@ fn line2(state: &State, theme: &Theme, cols: usize) -> Line<'static> {
             playing,
         } => {
             let style = theme.fg(Color::Green);
-            p.push(Piece::free(
-                HEALTH,
-                Fit::Text,
-                "",
-                src.name.clone(),
-                " ",
-                style,
-            ));
+            p.push(source_name(src, style));
             p.push(Piece::whole(
                 HEALTH,
                 format!(
@@ -198,4 +184,9 @@ fn line2(state: &State, theme: &Theme, cols: usize) -> Line<'static> {
         }
     }
     fit_line(p, cols)
+}
+
+/// The source's name (port or replayed file), shortened first when room is short.
+fn source_name(src: &crate::tui::source::SourceStatus, style: Style) -> Piece {
+    Piece::free(HEALTH, Fit::Text, "", src.name.clone(), " ", style)
 }
