@@ -80,8 +80,8 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             let model = ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62));
             let mut rig = RigSim::new(&p, model);
-            rig.set_speed(13.0);
-            rig.kick_plunge(0.005);
+            rig.set_speed(13.0).unwrap();
+            rig.kick_plunge(0.005).unwrap();
             let mut s = SensorModel::new(&p);
             let mut an = LcoAnalyzer::new(&p, p.rig.sample_rate_hz);
             for _ in 0..30_000 {

@@ -7,10 +7,10 @@
 
 use criterion::Criterion;
 use flutterlab::model::{AeroKind, AeroModel, ModelConfig, Profile};
+use flutterlab::session::clock::WallClock;
+use flutterlab::session::source::Source;
 use flutterlab::tui::app::Config;
-use flutterlab::tui::clock::WallClock;
 use flutterlab::tui::event_loop::{App, Headless};
-use flutterlab::tui::source::Source;
 use ratatui::backend::{CrosstermBackend, TestBackend};
 use ratatui::crossterm::event::KeyCode;
 use ratatui::layout::Rect;
@@ -35,7 +35,7 @@ impl Write for Counting {
 }
 
 fn source(profile: &Profile) -> Box<dyn Source> {
-    Box::new(flutterlab::tui::sim_source::SimSource::new(
+    Box::new(flutterlab::session::SimSource::new(
         profile,
         ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62)),
     ))
@@ -98,7 +98,7 @@ fn headless_figures(profile: &Profile) {
         h.app
             .state
             .lco
-            .map_or("no analysis".into(), |l| l.state.label().to_string()),
+            .map_or("no analysis".into(), |l| l.state.name().to_string()),
         b as f64 / 60.0 / 1e3,
         b as f64 / frames.max(1) as f64,
         100.0 * wall / 60.0,

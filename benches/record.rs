@@ -67,8 +67,8 @@ fn bench(c: &mut Criterion) {
         &profile,
         ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62)),
     );
-    sim.rig.set_speed(13.0);
-    sim.rig.kick_plunge(0.005);
+    sim.rig.set_speed(13.0).expect("in range");
+    sim.rig.kick_plunge(0.005).expect("within the stops");
     for _ in 0..60_000 {
         sim.next();
     }

@@ -70,8 +70,8 @@ impl Measurement for ThreadCpu {
 
 fn settled(model: ModelConfig, u: f64, h0: f64) -> RigSim {
     let mut rig = RigSim::new(&Profile::nata2(), model).with_tolerances(Tolerances::default());
-    rig.set_speed(u);
-    rig.kick_plunge(h0);
+    rig.set_speed(u).expect("speed in range");
+    rig.kick_plunge(h0).expect("start within the stops");
     rig.run(20.0, |_| {});
     let s0 = rig.stats();
     let t = rig.truth();

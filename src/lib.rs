@@ -2,8 +2,11 @@
 //! pitch-plunge rig.
 //!
 //! Layers, arrows pointing down only:
-//! - `cli`, `tui` (top)
-//! - `rig` (protocol, serial, emulator), `record` (MCAP), `analysis` (LCO, identification)
+//! - `cli`, `tui` (top): the command line and the console, both drivers of `session`
+//! - `session`: the acquisition pipeline (sources, analysis and recording wired together) and
+//!   the procedures that run on it
+//! - `rig` (protocol, serial link, emulator), `record` (MCAP), `analysis` (signal processing,
+//!   LCO analysis)
 //! - `sim` (integrator, rig emulation, sensors), `model` (pure physics, no I/O)
 
 pub mod analysis;
@@ -11,5 +14,6 @@ pub mod cli;
 pub mod model;
 pub mod record;
 pub mod rig;
+pub mod session;
 pub mod sim;
 pub mod tui;

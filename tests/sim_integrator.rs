@@ -146,7 +146,7 @@ fn coulomb_oscillator_loses_four_fd_over_k_per_cycle_and_sticks() {
     let (k, f_d) = (p.stiffness.k_h_n_m, p.damping.coulomb_f_d_n);
     let mut rig = RigSim::new(&p, coulomb());
     rig.lock_pitch(true);
-    rig.kick_plunge(0.010);
+    rig.kick_plunge(0.010).unwrap();
     let mut prev: Option<Truth> = None;
     let mut peaks = Vec::new();
     let mut switches = 0;
@@ -207,7 +207,7 @@ fn coulomb_small_kick_sticks_at_once() {
     // |k_h*h0| = 2641.8*0.0005 = 1.32 N < F_d = 2 N: the carriage never moves.
     let mut rig = RigSim::new(&nata(), coulomb());
     rig.lock_pitch(true);
-    rig.kick_plunge(0.0005);
+    rig.kick_plunge(0.0005).unwrap();
     rig.run(1.0, |t| {
         assert_eq!(t.h_m, 0.0005);
         assert!(t.sticking);
@@ -228,7 +228,7 @@ fn energy_is_conserved_without_damping_and_wind() {
             damping: PlungeDamping::Viscous,
         };
         let mut rig = RigSim::new(&p, cfg);
-        rig.set_state(0.01, 0.05, 0.08, -0.3);
+        rig.set_state(0.01, 0.05, 0.08, -0.3).unwrap();
         let sys = rig.system().clone();
         let e0 = sys.energy(&rig.state()[..4]);
         let mut worst: f64 = 0.0;
@@ -245,8 +245,8 @@ fn energy_is_conserved_without_damping_and_wind() {
 fn locks_hold_their_axis_exactly() {
     let p = nata();
     let mut rig = RigSim::new(&p, coulomb());
-    rig.set_speed(12.0);
-    rig.set_state(0.008, 0.0, 0.05, 0.0);
+    rig.set_speed(12.0).unwrap();
+    rig.set_state(0.008, 0.0, 0.05, 0.0).unwrap();
     rig.run(0.3, |_| {});
     rig.lock_pitch(true);
     let a = rig.truth().alpha_rad;
@@ -267,7 +267,7 @@ fn locks_hold_their_axis_exactly() {
     });
     // Released, it moves again.
     rig.lock_plunge(false);
-    rig.kick_plunge(0.01);
+    rig.kick_plunge(0.01).unwrap();
     let mut moved = false;
     rig.run(0.5, |t| moved |= t.h_m != 0.01);
     assert!(moved);
@@ -281,7 +281,7 @@ fn hand_hold_reads_the_spring_loads() {
     let p = nata();
     let mut rig = RigSim::new(&p, coulomb());
     rig.lock_pitch(true);
-    rig.set_hand(Hand::HoldPlunge { target_m: 0.012 });
+    rig.set_hand(Hand::HoldPlunge { target_m: 0.012 }).unwrap();
     rig.run(1.0, |_| {});
     let t = rig.truth();
     assert_eq!(t.h_m, 0.012);
@@ -292,7 +292,7 @@ fn hand_hold_reads_the_spring_loads() {
     // While moving, the hand pulls through the balance and the carriage tracks the path.
     let mut rig = RigSim::new(&p, coulomb());
     rig.lock_pitch(true);
-    rig.set_hand(Hand::HoldPlunge { target_m: -0.01 });
+    rig.set_hand(Hand::HoldPlunge { target_m: -0.01 }).unwrap();
     let mut last = 0.0;
     rig.run(0.6, |t| {
         assert!(t.h_m <= last + 1e-15, "monotone path");
@@ -301,14 +301,14 @@ fn hand_hold_reads_the_spring_loads() {
     assert_eq!(rig.truth().h_m, -0.01);
     assert!((rig.truth().fy_n + 2641.8 * 0.01).abs() < 1e-9);
     // Released, it springs back and eventually sticks.
-    rig.set_hand(Hand::Free);
+    rig.set_hand(Hand::Free).unwrap();
     rig.run(8.0, |_| {});
     assert!(rig.truth().sticking);
     assert!(rig.truth().h_m.abs() <= 2.0 / 2641.8);
 
     let mut rig = RigSim::new(&p, coulomb());
     rig.lock_plunge(true);
-    rig.set_hand(Hand::HoldPitch { target_rad: 0.1 });
+    rig.set_hand(Hand::HoldPitch { target_rad: 0.1 }).unwrap();
     rig.run(1.0, |_| {});
     let t = rig.truth();
     assert_eq!(t.alpha_rad, 0.1);
@@ -322,7 +322,8 @@ fn hand_hold_reads_the_spring_loads() {
     rig.set_hand(Hand::Load {
         force_n: 5.0,
         moment_nm: 0.0,
-    });
+    })
+    .unwrap();
     rig.run(20.0, |_| {});
     let t = rig.truth();
     assert!((t.h_m - 5.0 / 2641.8).abs() < 1e-6, "{}", t.h_m);
@@ -332,14 +333,14 @@ fn hand_hold_reads_the_spring_loads() {
 fn scripted_run() -> Vec<Truth> {
     let mut rig = RigSim::new(&nata(), coulomb());
     let mut out = Vec::new();
-    rig.set_speed(13.0);
-    rig.kick_plunge(0.006);
+    rig.set_speed(13.0).unwrap();
+    rig.kick_plunge(0.006).unwrap();
     rig.run(2.0, |t| out.push(*t));
-    rig.set_gust(0.01);
+    rig.set_gust(0.01).unwrap();
     rig.run(0.5, |t| out.push(*t));
-    rig.set_hand(Hand::HoldPitch { target_rad: 0.02 });
+    rig.set_hand(Hand::HoldPitch { target_rad: 0.02 }).unwrap();
     rig.run(1.0, |t| out.push(*t));
-    rig.set_hand(Hand::Free);
+    rig.set_hand(Hand::Free).unwrap();
     rig.run(1.0, |t| out.push(*t));
     out
 }
@@ -375,8 +376,8 @@ fn simulator_pairs_truth_with_sensor_samples() {
     let mut a = Simulator::new(&p, coulomb());
     let mut b = Simulator::new(&p, coulomb());
     for s in [&mut a, &mut b] {
-        s.rig.set_speed(12.0);
-        s.rig.kick_plunge(0.01);
+        s.rig.set_speed(12.0).unwrap();
+        s.rig.kick_plunge(0.01).unwrap();
     }
     for i in 1..=2000u32 {
         let (ta, sa) = a.next();
@@ -412,12 +413,19 @@ fn random_operator_commands_keep_the_rig_consistent() {
     let mut k: u64 = 0;
     for _ in 0..200 {
         let r = next();
-        match (r * 9.0) as u32 {
+        // Every input here is within range: a refusal is a failure.
+        let ok: Result<(), flutterlab::sim::SimError> = match (r * 9.0) as u32 {
             0 => rig.set_speed(next() * 14.0),
             1 => rig.kick_plunge((next() - 0.5) * 0.02),
             2 => rig.kick_pitch((next() - 0.5) * 0.1),
-            3 => rig.lock_plunge(next() < 0.5),
-            4 => rig.lock_pitch(next() < 0.5),
+            3 => {
+                rig.lock_plunge(next() < 0.5);
+                Ok(())
+            }
+            4 => {
+                rig.lock_pitch(next() < 0.5);
+                Ok(())
+            }
             5 => rig.set_hand(Hand::HoldPlunge {
                 target_m: (next() - 0.5) * 0.02,
             }),
@@ -429,8 +437,12 @@ fn random_operator_commands_keep_the_rig_consistent() {
                 }
             }),
             7 => rig.set_gust((next() - 0.5) * 0.02),
-            _ => rig.set_model(models[(next() * 4.0) as usize % 4]),
-        }
+            _ => {
+                rig.set_model(models[(next() * 4.0) as usize % 4]);
+                Ok(())
+            }
+        };
+        ok.expect("an input within range is taken");
         let steps = 1 + (next() * 300.0) as u64;
         let before = rig.truth();
         for _ in 0..steps {
@@ -463,13 +475,13 @@ fn random_operator_commands_keep_the_rig_consistent() {
 /// are free) agree with a direct evaluation of the model at the sampled state.
 #[test]
 fn sampled_accelerations_and_balance_match_the_model() {
-    use flutterlab::model::{Inputs, Mode, System};
+    use flutterlab::model::{Constraints, Inputs, System};
     let profile = nata();
     let cfg = ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62));
     let sys = System::new(&profile, cfg);
     let mut sim = RigSim::new(&profile, cfg);
-    sim.set_speed(13.0);
-    sim.kick_plunge(0.005);
+    sim.set_speed(13.0).unwrap();
+    sim.kick_plunge(0.005).unwrap();
     let (mut worst_acc, mut worst_load, mut checked) = (0.0f64, 0.0f64, 0);
     for _ in 0..10_000 {
         let t = sim.advance();
@@ -481,9 +493,9 @@ fn sampled_accelerations_and_balance_match_the_model() {
             speed: 13.0,
             ..Inputs::default()
         };
-        let mode = Mode {
+        let mode = Constraints {
             plunge_friction_n: 2.0 * t.hd_m_s.signum(),
-            ..Mode::default()
+            ..Constraints::default()
         };
         let acc = sys.accelerations(&x, &inp, &mode);
         let (fy, tz) = sys.balance(&x, &inp, acc.hdd, acc.add);
@@ -544,8 +556,8 @@ fn beyond_the_flutter_range_the_rig_trips_at_its_stops_and_shuts_the_tunnel() {
         ModelConfig::linear(AeroModel::new(AeroKind::Peters)),
     ] {
         let mut rig = RigSim::new(&p, model);
-        rig.set_speed(50.0);
-        rig.kick_plunge(0.005);
+        rig.set_speed(50.0).unwrap();
+        rig.kick_plunge(0.005).unwrap();
         let stops = rig.stops();
         let mut first_trip = None;
         for _ in 0..20_000 {
@@ -589,8 +601,8 @@ fn stepping_allocates_nothing() {
         ),
     ] {
         let mut rig = RigSim::new(&p, model);
-        rig.set_speed(speed);
-        rig.kick_plunge(0.01);
+        rig.set_speed(speed).unwrap();
+        rig.kick_plunge(0.01).unwrap();
         for _ in 0..1000 {
             rig.advance();
         }

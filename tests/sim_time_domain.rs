@@ -22,8 +22,8 @@ struct Run {
 fn run(model: ModelConfig, u: f64, h0: f64, limit: Option<f64>) -> Run {
     let p = Profile::nata2();
     let mut rig = RigSim::new(&p, model);
-    rig.set_speed(u);
-    rig.kick_plunge(h0);
+    rig.set_speed(u).expect("speed in range");
+    rig.kick_plunge(h0).expect("start within the stops");
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     let (mut lo0, mut hi0) = (f64::INFINITY, f64::NEG_INFINITY);
     let mut peak: f64 = 0.0;

@@ -2,13 +2,17 @@
 //! recorded for every control, the quit question, alarms and the bell, freeze, recording
 //! failures, replay-only keys.
 
+use flutterlab::analysis::LcoReport;
+use flutterlab::model::Axis;
 use flutterlab::model::Profile;
+use flutterlab::record::{Event as ConsoleEvent, RecordError};
+use flutterlab::session::acquisition::RecStatus;
+use flutterlab::session::pipeline::RecordSink;
+use flutterlab::session::source::{SourceKind, TestSource};
 use flutterlab::sim::Sample;
-use flutterlab::tui::app::{Config, Modal, RecStatus, View};
+use flutterlab::tui::app::{Config, Modal, View};
 use flutterlab::tui::event_loop::{App, Headless};
 use flutterlab::tui::keymap;
-use flutterlab::tui::pipeline::{ConsoleEvent, RecordSink};
-use flutterlab::tui::source::{Axis, SourceKind, TestSource};
 use ratatui::backend::TestBackend;
 use ratatui::crossterm::event::KeyCode;
 use std::cell::RefCell;
@@ -29,19 +33,23 @@ struct MemorySink {
 }
 
 impl RecordSink for MemorySink {
-    fn write_sample(&mut self, _s: &Sample) -> Result<(), String> {
+    fn write_sample(&mut self, _s: &Sample) -> Result<(), RecordError> {
         let mut l = self.log.borrow_mut();
         if self.fail_after.is_some_and(|n| l.samples >= n) {
-            return Err("No space left on device (os error 28)".into());
+            return Err(RecordError::Io {
+                path: self.path().into(),
+                what: "writing the recording",
+                source: std::io::Error::from_raw_os_error(28),
+            });
         }
         l.samples += 1;
         Ok(())
     }
-    fn write_event(&mut self, t_s: f64, e: &ConsoleEvent) -> Result<(), String> {
+    fn write_event(&mut self, t_s: f64, e: &ConsoleEvent) -> Result<(), RecordError> {
         self.log.borrow_mut().events.push((t_s, e.clone()));
         Ok(())
     }
-    fn write_analysis(&mut self, _t: f64, _r: &serde_json::Value) -> Result<(), String> {
+    fn write_analysis(&mut self, _t: f64, _r: &LcoReport) -> Result<(), RecordError> {
         self.log.borrow_mut().analyses += 1;
         Ok(())
     }
@@ -54,7 +62,7 @@ impl RecordSink for MemorySink {
     fn path(&self) -> String {
         "logs/memory.mcap".into()
     }
-    fn finish(self: Box<Self>) -> Result<(), String> {
+    fn finish(self: Box<Self>) -> Result<(), RecordError> {
         self.log.borrow_mut().finished = true;
         Ok(())
     }
@@ -124,9 +132,8 @@ fn every_control_is_recorded_as_an_event() {
                 axis: Axis::Pitch,
                 locked: true
             },
-            &ConsoleEvent::ModelChanged {
-                model: None,
-                label: "test-signal-b".into()
+            &ConsoleEvent::Command {
+                text: "model changed to test-signal-b".into()
             },
             &ConsoleEvent::Marker {
                 note: "onset seen".into()
@@ -148,10 +155,10 @@ fn quit_asks_while_recording_and_closes_the_file() {
     let (mut c, log) = console(None);
     c.wait(0.1).unwrap();
     c.key(KeyCode::Char('q'));
-    assert_eq!(c.app.state.modal, Some(Modal::ConfirmQuit));
+    assert_eq!(c.app.state.modal(), Some(&Modal::ConfirmQuit));
     assert!(!c.app.state.quit);
     c.key(KeyCode::Char('x'));
-    assert_eq!(c.app.state.modal, None);
+    assert_eq!(c.app.state.modal(), None);
     assert!(!c.app.state.quit);
     c.key(KeyCode::Char('q'));
     c.key(KeyCode::Char('y'));
@@ -283,19 +290,19 @@ fn freeze_keeps_the_picture_while_acquisition_goes_on() {
 #[test]
 fn view_keys_zoom_scale_and_phase() {
     let (mut c, _log) = console(None);
-    assert_eq!(c.app.state.window_s, 10.0);
+    assert_eq!(c.app.state.display.window_s, 10.0);
     for _ in 0..5 {
         c.key(KeyCode::Char('+'));
     }
-    assert_eq!(c.app.state.window_s, 2.0);
+    assert_eq!(c.app.state.display.window_s, 2.0);
     for _ in 0..10 {
         c.key(KeyCode::Char('-'));
     }
-    assert_eq!(c.app.state.window_s, 60.0);
+    assert_eq!(c.app.state.display.window_s, 60.0);
     c.key(KeyCode::Char('a'));
-    assert!(!c.app.state.autoscale);
+    assert!(!c.app.state.display.autoscale);
     c.key(KeyCode::Char('p'));
-    assert_eq!(c.app.state.view, View::Phase);
+    assert_eq!(c.app.state.display.view, View::Phase);
 }
 
 #[test]
@@ -328,7 +335,7 @@ fn frames_are_capped_and_coalesced() {
 fn a_runaway_simulator_trips_the_rig_and_the_console_stays_responsive() {
     use flutterlab::analysis::lco::LcoAnalyzer;
     use flutterlab::model::{AeroKind, AeroModel, ModelConfig};
-    use flutterlab::tui::sim_source::SimSource;
+    use flutterlab::session::SimSource;
     let profile = Profile::nata2();
     let log = Rc::new(RefCell::new(Log::default()));
     let l2 = log.clone();

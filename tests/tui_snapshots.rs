@@ -4,13 +4,11 @@
 
 use flutterlab::analysis::lco::LcoAnalyzer;
 use flutterlab::model::{AeroKind, AeroModel, ModelConfig, Profile};
-use flutterlab::record::Recorder;
+use flutterlab::record::{RecordError, Recorder};
+use flutterlab::session::pipeline::RecordSink;
+use flutterlab::session::{ReplaySource, SimSource, TestSource};
 use flutterlab::tui::app::Config;
 use flutterlab::tui::event_loop::{App, Headless, Step};
-use flutterlab::tui::pipeline::RecordSink;
-use flutterlab::tui::replay_source::ReplaySource;
-use flutterlab::tui::sim_source::SimSource;
-use flutterlab::tui::source::TestSource;
 use ratatui::backend::TestBackend;
 use ratatui::crossterm::event::KeyCode;
 use std::path::Path;
@@ -79,7 +77,7 @@ fn lco_at_13_after_a_5mm_kick() {
     steps.push(Step::Wait(20.0));
     for c in scenario("lco_13ms_kick5mm", &steps) {
         let lco = c.app.state.lco.expect("analysis on screen");
-        assert_eq!(lco.state.label(), "LCO", "{lco:?}");
+        assert_eq!(lco.state.name(), "LCO", "{lco:?}");
     }
 }
 
@@ -112,7 +110,7 @@ fn frozen_with_a_marker() {
         Step::Wait(3.0),
     ]);
     for c in scenario("frozen_marker", &steps) {
-        assert!(c.app.state.frozen.is_some());
+        assert!(c.app.state.display.frozen.is_some());
         assert_eq!(c.app.state.markers.len(), 1);
     }
 }
@@ -121,7 +119,7 @@ fn frozen_with_a_marker() {
 fn help_overlay() {
     for c in scenario("help", &[Step::Wait(0.5), Step::Key(KeyCode::Char('?'))]) {
         let s = screen(&c);
-        for b in flutterlab::tui::keymap::bindings_for(flutterlab::tui::SourceKind::Sim) {
+        for b in flutterlab::tui::keymap::bindings_for(flutterlab::session::SourceKind::Sim) {
             assert!(s.contains(b.help), "help lacks `{}`:\n{s}", b.help);
         }
     }
@@ -171,9 +169,7 @@ fn make_recording(path: &Path) {
     let prof = profile.clone();
     let app = sim_app(&profile).with_recorder(
         Box::new(move |src: &str| {
-            Recorder::create(&p, &prof, src)
-                .map(|r| Box::new(r) as Box<dyn RecordSink>)
-                .map_err(|e| e.to_string())
+            Recorder::create(&p, &prof, src).map(|r| Box::new(r) as Box<dyn RecordSink>)
         }),
         true,
     );
@@ -218,7 +214,7 @@ fn replay() {
         insta::assert_snapshot!(format!("replay_{w}x{h}"), screen(&c));
         let s = screen(&c);
         assert!(s.contains("paused") && s.contains("run.mcap"), "{s}");
-        assert_eq!(c.app.state.replay_markers.len(), 2);
+        assert_eq!(c.app.state.replay_markers().len(), 2);
     }
 }
 
@@ -231,7 +227,7 @@ fn header_line2(c: &Headless<TestBackend>) -> String {
 fn recording_console(
     w: u16,
     h: u16,
-    factory: flutterlab::tui::pipeline::RecorderFactory,
+    factory: flutterlab::session::pipeline::RecorderFactory,
 ) -> Headless<TestBackend> {
     let profile = Profile::nata2();
     Headless::new(
@@ -247,9 +243,7 @@ fn header_at_80_recording_locked_and_frozen() {
     let path = dir.path().join("nata2-sim-2.mcap");
     let profile = Profile::nata2();
     let factory = Box::new(move |src: &str| {
-        Recorder::create(&path, &profile, src)
-            .map(|r| Box::new(r) as Box<dyn RecordSink>)
-            .map_err(|e| e.to_string())
+        Recorder::create(&path, &profile, src).map(|r| Box::new(r) as Box<dyn RecordSink>)
     });
     let mut c = recording_console(80, 24, factory);
     c.run(&[
@@ -261,7 +255,7 @@ fn header_at_80_recording_locked_and_frozen() {
         Step::Wait(0.25),
     ])
     .unwrap();
-    assert!(c.app.state.recording() && c.app.state.frozen.is_some());
+    assert!(c.app.state.recording() && c.app.state.display.frozen.is_some());
     // The file's size depends on when its writer flushes: `##.# kB` in the snapshot.
     let shown = screen(&c);
     let (head, tail) = shown.split_once("| REC ").expect("recording on");
@@ -315,12 +309,13 @@ struct FullDisk {
 }
 
 impl RecordSink for FullDisk {
-    fn write_sample(&mut self, _s: &flutterlab::sim::Sample) -> Result<(), String> {
+    fn write_sample(&mut self, _s: &flutterlab::sim::Sample) -> Result<(), RecordError> {
         if self.samples >= self.n {
-            return Err(format!(
-                "{}: writing the recording: No space left on device (os error 28)",
-                self.path()
-            ));
+            return Err(RecordError::Io {
+                path: self.path().into(),
+                what: "writing the recording",
+                source: std::io::Error::from_raw_os_error(28),
+            });
         }
         self.samples += 1;
         Ok(())
@@ -328,11 +323,15 @@ impl RecordSink for FullDisk {
     fn write_event(
         &mut self,
         _t_s: f64,
-        _e: &flutterlab::tui::pipeline::ConsoleEvent,
-    ) -> Result<(), String> {
+        _e: &flutterlab::record::Event,
+    ) -> Result<(), RecordError> {
         Ok(())
     }
-    fn write_analysis(&mut self, _t: f64, _r: &serde_json::Value) -> Result<(), String> {
+    fn write_analysis(
+        &mut self,
+        _t: f64,
+        _r: &flutterlab::analysis::LcoReport,
+    ) -> Result<(), RecordError> {
         Ok(())
     }
     fn bytes_written(&self) -> u64 {
@@ -344,7 +343,7 @@ impl RecordSink for FullDisk {
     fn path(&self) -> String {
         "/data/tunnel/campaign-2024/logs/nata2-sim-7.mcap".into()
     }
-    fn finish(self: Box<Self>) -> Result<(), String> {
+    fn finish(self: Box<Self>) -> Result<(), RecordError> {
         Ok(())
     }
 }

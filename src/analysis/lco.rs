@@ -124,13 +124,7 @@ impl Outcome {
     }
 }
 
-/// The two analysed axes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Axis {
-    Plunge,
-    Pitch,
-}
+pub use crate::model::Axis;
 
 /// Analysis of one axis (units of the axis: m for plunge, rad for pitch).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -75,8 +75,10 @@ fn time_domain(
 ) -> TimeDomainCase {
     let tol = Tolerances::default();
     let mut sim = RigSim::new(profile, model).with_tolerances(tol);
-    sim.set_speed(speed);
-    sim.kick_plunge(kick);
+    sim.set_speed(speed)
+        .expect("the bench's speeds are in range");
+    sim.kick_plunge(kick)
+        .expect("the bench's kicks are within the stops");
     // Settle into the limit cycle before timing.
     let mut sink = 0.0;
     sim.run(30.0, |t| sink += t.h_m);

@@ -5,14 +5,11 @@ use super::{CliError, load_profile};
 use crate::analysis::lco::LcoAnalyzer;
 use crate::model::{AeroKind, AeroModel, ModelConfig, Profile};
 use crate::record::{self, Recorder};
+use crate::session::clock::WallClock;
+use crate::session::pipeline::{RecordSink, RecorderFactory};
+use crate::session::{LinkSource, ReplaySource, SimSource, Source};
 use crate::tui::app::Config;
-use crate::tui::clock::WallClock;
 use crate::tui::event_loop::App;
-use crate::tui::pipeline::{RecordSink, RecorderFactory};
-use crate::tui::replay_source::ReplaySource;
-use crate::tui::rig_source::RigSource;
-use crate::tui::sim_source::SimSource;
-use crate::tui::source::Source;
 use crate::tui::{self, term};
 use clap::Args;
 use std::io::IsTerminal;
@@ -109,9 +106,7 @@ fn writable_dir(dir: &Path) -> Result<(), String> {
 pub fn recorder_factory(dir: PathBuf, profile: Profile) -> RecorderFactory {
     Box::new(move |source: &str| {
         let path = fresh_log_path(&dir);
-        Recorder::create(&path, &profile, source)
-            .map(|r| Box::new(r) as Box<dyn RecordSink>)
-            .map_err(|e| e.to_string())
+        Recorder::create(&path, &profile, source).map(|r| Box::new(r) as Box<dyn RecordSink>)
     })
 }
 
@@ -136,7 +131,7 @@ pub fn build_app(args: &ConsoleArgs) -> Result<App, CliError> {
         }
         (None, Some(port)) => {
             let profile = load_profile(&args.profile)?;
-            let rig = RigSource::open(port, args.baud, &profile).map_err(CliError::usage)?;
+            let rig = LinkSource::open(port, args.baud, &profile).map_err(CliError::usage)?;
             (profile, Box::new(rig))
         }
         (None, None) => {

@@ -315,7 +315,7 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
     let mut rig = RigSim::new(&profile, model);
     rig.stops()
         .check_start(args.h0, 0.0)
-        .map_err(CliError::usage)?;
+        .map_err(super::simulate::start_error)?;
     let mut sensors = SensorModel::new(&profile);
     let rate = 1.0 / rig.sample_period_s();
     let mut lco = LcoAnalyzer::new(&profile, rate);
@@ -332,11 +332,13 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
     let t0 = rig.time_s();
     rec.write_event(t0, &Event::ModelChanged { model })
         .map_err(fail)?;
-    rig.set_speed(args.speed);
+    rig.set_speed(args.speed)
+        .map_err(|e| CliError::usage(format!("--speed: {e}")))?;
     rec.write_event(t0, &Event::SpeedSet { u_m_s: args.speed })
         .map_err(fail)?;
     if args.h0 != 0.0 {
-        rig.kick_plunge(args.h0);
+        rig.kick_plunge(args.h0)
+            .map_err(super::simulate::start_error)?;
         rec.write_event(
             t0,
             &Event::Kick {

@@ -9,8 +9,10 @@
 use super::{CliError, load_profile};
 use crate::analysis::{LcoAnalyzer, LcoReport, Outcome, analyse_tail};
 use crate::model::aero::MAX_LAG_STATES;
-use crate::model::{AeroKind, AeroModel, ModelConfig, PitchStiffness, PlungeDamping, Profile};
-use crate::sim::{Channel, RigSim, Sample, SensorModel, Truth};
+use crate::model::{
+    AeroKind, AeroModel, Axis, ModelConfig, PitchStiffness, PlungeDamping, Profile,
+};
+use crate::sim::{Channel, RigSim, Sample, SensorModel, SimError, Truth};
 use clap::Args;
 use serde_json::{Value, json};
 use std::collections::VecDeque;
@@ -286,8 +288,10 @@ fn simulate(
     };
     let start = Instant::now();
     let mut rig = RigSim::new(profile, plan.model);
-    rig.set_speed(plan.speed);
-    rig.set_state(plan.h0, 0.0, plan.alpha0, 0.0);
+    rig.set_speed(plan.speed)
+        .map_err(|e| CliError::usage(format!("--speed: {e}")))?;
+    rig.set_state(plan.h0, 0.0, plan.alpha0, 0.0)
+        .map_err(start_error)?;
     let mut sensors = SensorModel::new(profile);
     if let Some(s) = seed {
         sensors = sensors.with_seed(s);
@@ -359,7 +363,33 @@ fn check_start(profile: &Profile, plan: &Plan) -> Result<(), CliError> {
     RigSim::new(profile, plan.model)
         .stops()
         .check_start(plan.h0, plan.alpha0)
-        .map_err(CliError::usage)
+        .map_err(start_error)
+}
+
+/// A refused start, said with the argument that gave it (`--h0` for plunge, `--alpha0` for
+/// pitch).
+pub(crate) fn start_error(e: SimError) -> CliError {
+    match e {
+        SimError::BeyondStops {
+            axis,
+            value,
+            lo,
+            hi,
+            why,
+        } => {
+            let flag = match axis {
+                Axis::Plunge => "--h0",
+                Axis::Pitch => "--alpha0",
+            };
+            let unit = crate::sim::rig::axis_unit(axis);
+            let range = crate::sim::rig::stops_range(lo, hi, unit);
+            CliError::usage(format!(
+                "{flag} {value} {unit} is beyond the rig's {} stops {range} ({why})",
+                axis.name()
+            ))
+        }
+        e => CliError::usage(format!("the start: {e}")),
+    }
 }
 
 /// Writes to stdout; a closed pipe (e.g. `| head`) is not an error.

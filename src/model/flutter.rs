@@ -20,7 +20,7 @@
 use super::aero::{AeroKind, AeroModel, MAX_LAG_STATES};
 use super::eigen::{self, EigenError};
 use super::profile::Profile;
-use super::structure::{Inputs, MAX_DIM, Mode, ModelConfig, System};
+use super::structure::{Constraints, Inputs, MAX_DIM, ModelConfig, System};
 use nalgebra::Complex;
 use serde::Serialize;
 use std::f64::consts::TAU;
@@ -550,7 +550,7 @@ impl PMethod {
             speed,
             ..Inputs::default()
         };
-        let mode = Mode::default();
+        let mode = Constraints::default();
         let mut x = [0.0; MAX_DIM];
         let mut dx = [0.0; MAX_DIM];
         for j in 0..n {

@@ -1,11 +1,13 @@
 //! Pure physics: profiles, aerodynamics, structure and flutter eigenanalysis. No I/O.
 
 pub mod aero;
+pub mod axis;
 pub mod eigen;
 pub mod flutter;
 pub mod profile;
 pub mod structure;
 
 pub use aero::{AeroKind, AeroModel, MomentForm};
+pub use axis::Axis;
 pub use profile::{Profile, ProfileError};
-pub use structure::{Inputs, Mode, ModelConfig, PitchStiffness, PlungeDamping, System};
+pub use structure::{Constraints, Inputs, ModelConfig, PitchStiffness, PlungeDamping, System};

@@ -111,7 +111,7 @@ pub struct Inputs {
 
 /// Which axes move and, in plunge, the friction force.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Mode {
+pub struct Constraints {
     /// Plunge held still (a lock, or the bearings sticking).
     pub plunge_held: bool,
     /// Pitch held still (the pitch lock).
@@ -495,7 +495,7 @@ impl System {
 
     /// The right-hand side under fixed inputs and mode, reduced to coefficients
     /// ([`Kernel`]). Build it again whenever the inputs or the mode change.
-    pub fn kernel(&self, inp: &Inputs, mode: &Mode) -> Kernel {
+    pub fn kernel(&self, inp: &Inputs, mode: &Constraints) -> Kernel {
         let n = self.dim();
         // Forces: f = F x + f_c - [0, rest(alpha)], F's columns from the model's own code.
         let (k_spring, cam) = self.spring_split();
@@ -570,7 +570,7 @@ impl System {
 
     /// Accelerations under a mode, with the constraint forces.
     #[inline(always)]
-    pub fn accelerations(&self, x: &[f64], inp: &Inputs, mode: &Mode) -> Accel {
+    pub fn accelerations(&self, x: &[f64], inp: &Inputs, mode: &Constraints) -> Accel {
         let f = self.forces(x, inp);
         let wind = usize::from(inp.speed != 0.0);
         let m = &self.mass[wind];
@@ -632,7 +632,13 @@ impl System {
 
     /// `dx = f(x)` under a mode; returns the accelerations and constraint forces too.
     #[inline(always)]
-    pub fn derivatives(&self, x: &[f64], inp: &Inputs, mode: &Mode, dx: &mut [f64]) -> Accel {
+    pub fn derivatives(
+        &self,
+        x: &[f64],
+        inp: &Inputs,
+        mode: &Constraints,
+        dx: &mut [f64],
+    ) -> Accel {
         // One check up front lets the compiler drop the per-index bounds checks below.
         assert!(
             x.len() >= self.dim() && dx.len() >= self.dim(),
@@ -667,7 +673,7 @@ impl System {
     /// no aerodynamics need evaluating. `acc` must come from [`System::accelerations`] at `x`
     /// with the same `mode` (its reactions are the locks'; the hand's loads cancel out).
     #[inline]
-    pub fn balance_from_mount(&self, x: &[f64], acc: &Accel, mode: &Mode) -> (f64, f64) {
+    pub fn balance_from_mount(&self, x: &[f64], acc: &Accel, mode: &Constraints) -> (f64, f64) {
         let fy = (self.m_h - self.m_w) * acc.hdd
             + self.c_h * x[HD]
             + mode.plunge_friction_n
@@ -706,7 +712,7 @@ impl System {
             speed,
             ..Inputs::default()
         };
-        let mode = Mode::default();
+        let mode = Constraints::default();
         let mut a = DMatrix::zeros(n, n);
         let mut x = [0.0; MAX_DIM];
         let mut dx = [0.0; MAX_DIM];
@@ -796,7 +802,7 @@ mod tests {
                 for (plunge_held, pitch_held) in
                     [(false, false), (true, false), (false, true), (true, true)]
                 {
-                    let mode = Mode {
+                    let mode = Constraints {
                         plunge_held,
                         pitch_held,
                         plunge_friction_n: if plunge_held { 0.0 } else { 2.0 },
@@ -837,7 +843,7 @@ mod tests {
                         for (plunge_held, pitch_held) in
                             [(false, false), (true, false), (false, true), (true, true)]
                         {
-                            let mode = Mode {
+                            let mode = Constraints {
                                 plunge_held,
                                 pitch_held,
                                 plunge_friction_n: if plunge_held { 0.0 } else { -2.0 },
@@ -883,9 +889,9 @@ mod tests {
     fn sticking_carriage_reports_the_force_friction_must_supply() {
         let sys = nata(AeroKind::Section62);
         let x = [0.002, 0.0, 0.0, 0.0];
-        let mode = Mode {
+        let mode = Constraints {
             plunge_held: true,
-            ..Mode::default()
+            ..Constraints::default()
         };
         let acc = sys.accelerations(&x, &Inputs::default(), &mode);
         assert_eq!(acc.hdd, 0.0);

@@ -125,13 +125,7 @@ impl RecordError {
     }
 }
 
-/// A rig axis.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Axis {
-    Plunge,
-    Pitch,
-}
+pub use crate::model::Axis;
 
 /// A console event, recorded on `/events` with its sample time.
 ///

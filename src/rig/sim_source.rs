@@ -82,9 +82,11 @@ impl RigSource for SimSource {
         p.validate().map_err(|(k, m)| format!("{k}: {m}"))?;
         let t = self.rig.truth();
         let mut rig = RigSim::new(&p, self.rig.model());
-        rig.set_speed(self.rig.speed());
-        rig.set_gust(self.rig.gust());
-        rig.set_state(t.h_m, t.hd_m_s, t.alpha_rad, t.ad_rad_s);
+        let carried = rig
+            .set_speed(self.rig.speed())
+            .and_then(|()| rig.set_gust(self.rig.gust()))
+            .and_then(|()| rig.set_state(t.h_m, t.hd_m_s, t.alpha_rad, t.ad_rad_s));
+        carried.map_err(|e| format!("the state does not carry over to {hz} Hz: {e}"))?;
         rig.lock_plunge(self.rig.plunge_locked());
         rig.lock_pitch(self.rig.pitch_locked());
         self.rig = rig;
@@ -102,13 +104,22 @@ impl RigSource for SimSource {
     }
 
     fn apply(&mut self, action: Action) {
-        match action {
+        let r = match action {
             Action::Speed(u) => self.rig.set_speed(u),
             Action::KickPlunge(h) => self.rig.kick_plunge(h),
             Action::KickPitch(a) => self.rig.kick_pitch(a),
-            Action::LockPlunge(l) => self.rig.lock_plunge(l),
-            Action::LockPitch(l) => self.rig.lock_pitch(l),
+            Action::LockPlunge(l) => {
+                self.rig.lock_plunge(l);
+                Ok(())
+            }
+            Action::LockPitch(l) => {
+                self.rig.lock_pitch(l);
+                Ok(())
+            }
             Action::Gust(g) => self.rig.set_gust(g),
+        };
+        if let Err(e) = r {
+            tracing::warn!(?action, error = %e, "emulated rig refused the action");
         }
     }
 

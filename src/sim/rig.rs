@@ -27,10 +27,12 @@
 use super::channels::Truth;
 use super::integrator::{Dopri5, MAX_DIM, Rhs, State, Stats, Tolerances};
 use crate::model::structure::{AD, ALPHA, Accel, H, HD, Kernel, LAG};
-use crate::model::{Inputs, Mode, ModelConfig, PlungeDamping, Profile, System};
+use crate::model::{Axis, Constraints, Inputs, ModelConfig, PlungeDamping, Profile, System};
 
 /// Time the operator's hand takes to move the wing to a target, s.
 pub const HAND_MOVE_S: f64 = 0.5;
+/// Highest tunnel speed the simulated tunnel runs, m/s.
+pub const MAX_SPEED_M_S: f64 = 50.0;
 
 /// What the operator's hand does to the wing.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -130,8 +132,8 @@ impl Core {
         self.kernel = self.sys.kernel(&self.inp, &self.mode());
     }
 
-    fn mode(&self) -> Mode {
-        let mut mode = Mode::default();
+    fn mode(&self) -> Constraints {
+        let mut mode = Constraints::default();
         match self.plunge {
             PlungeRegime::Free | PlungeRegime::HandMove(_) => {}
             PlungeRegime::Slip(pos) => {
@@ -287,6 +289,42 @@ enum Switch {
 /// takes well under one).
 pub const MAX_STEPS_PER_SAMPLE: u32 = 20_000;
 
+/// Why the simulated rig refused an input. The callers (the console, the procedures, the command
+/// line) match on it and say it in their own terms.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    #[error("{what} must be a finite number, got {value}")]
+    NotFinite { what: &'static str, value: f64 },
+    #[error("a tunnel speed of {value} m/s is outside {min} to {max} m/s")]
+    SpeedOutOfRange { value: f64, min: f64, max: f64 },
+    /// A displacement beyond the rig's stops ([`Stops`]): m for plunge, rad for pitch.
+    #[error("{axis} {value} {unit} is beyond the rig's {axis} stops {range} ({why})", axis = .axis.name(), unit = axis_unit(*.axis), range = stops_range(*.lo, *.hi, axis_unit(*.axis)))]
+    BeyondStops {
+        axis: Axis,
+        value: f64,
+        lo: f64,
+        hi: f64,
+        why: &'static str,
+    },
+}
+
+/// The SI unit of an axis's displacement.
+pub fn axis_unit(axis: Axis) -> &'static str {
+    match axis {
+        Axis::Plunge => "m",
+        Axis::Pitch => "rad",
+    }
+}
+
+/// `at +-0.08 m`, or `at -0.4150 / 0.6981 rad` for stops that are not symmetric.
+pub fn stops_range(lo: f64, hi: f64, unit: &str) -> String {
+    if lo == -hi {
+        format!("at +-{hi} {unit}")
+    } else {
+        format!("at {lo:.4} / {hi:.4} {unit}")
+    }
+}
+
 /// The simulated rig's interlock: the wing reached a stop, or the integration ran away. The
 /// tunnel is shut down (speed 0) and the wing released at rest at the stop it reached.
 #[derive(Debug, Clone, PartialEq)]
@@ -321,25 +359,45 @@ impl Stops {
         }
     }
 
-    /// Checks a start displaced by `h0_m` and `alpha0_rad`; the error names the argument
-    /// (`--h0`, `--alpha0`) and the stop it passes.
-    pub fn check_start(&self, h0_m: f64, alpha0_rad: f64) -> Result<(), String> {
-        if h0_m.abs() > self.plunge_m {
-            return Err(format!(
-                "--h0 {h0_m} m is beyond the rig's plunge stops at +-{} m (twice the profile's \
-                 limits.plunge_alarm_m)",
-                self.plunge_m
-            ));
+    /// Checks a start displaced by `h0_m` and `alpha0_rad`; the error names the axis and the
+    /// stop it passes.
+    pub fn check_start(&self, h0_m: f64, alpha0_rad: f64) -> Result<(), SimError> {
+        self.check(Axis::Plunge, h0_m)?;
+        self.check(Axis::Pitch, alpha0_rad)
+    }
+
+    /// Checks a displacement of one axis (m or rad) against its stops.
+    pub fn check(&self, axis: Axis, value: f64) -> Result<(), SimError> {
+        if !value.is_finite() {
+            return Err(SimError::NotFinite {
+                what: axis.name(),
+                value,
+            });
         }
-        let (lo, hi) = self.pitch_rad;
-        if !(lo..=hi).contains(&alpha0_rad) {
-            return Err(format!(
-                "--alpha0 {alpha0_rad} rad is beyond the rig's pitch stops at {lo:.4} / {hi:.4} \
-                 rad (twice the profile's limits.pitch_alarm_rad, within the range where the \
-                 pitch spring restores)"
-            ));
+        let (lo, hi, why) = match axis {
+            Axis::Plunge => (
+                -self.plunge_m,
+                self.plunge_m,
+                "twice the profile's limits.plunge_alarm_m",
+            ),
+            Axis::Pitch => (
+                self.pitch_rad.0,
+                self.pitch_rad.1,
+                "twice the profile's limits.pitch_alarm_rad, within the range where the pitch \
+                 spring restores",
+            ),
+        };
+        if (lo..=hi).contains(&value) {
+            Ok(())
+        } else {
+            Err(SimError::BeyondStops {
+                axis,
+                value,
+                lo,
+                hi,
+                why,
+            })
         }
-        Ok(())
     }
 
     /// Why `x` is beyond the stops (or not finite), if it is.
@@ -394,7 +452,7 @@ impl RigSim {
         let sys = System::new(profile, model);
         let n = sys.dim();
         let f_d = sys.friction_n();
-        let kernel = sys.kernel(&Inputs::default(), &Mode::default());
+        let kernel = sys.kernel(&Inputs::default(), &Constraints::default());
         let mut core = Core {
             sys,
             n,
@@ -499,15 +557,25 @@ impl RigSim {
         self.hand
     }
 
-    /// Sets the tunnel speed, m/s. Non-finite or negative values are rejected (logged).
-    pub fn set_speed(&mut self, u_m_s: f64) {
-        if !(u_m_s.is_finite() && u_m_s >= 0.0) {
-            tracing::warn!("RigSim::set_speed: speed must be finite and >= 0, got {u_m_s}");
-            return;
+    /// Sets the tunnel speed, m/s: finite, from 0 to [`MAX_SPEED_M_S`].
+    pub fn set_speed(&mut self, u_m_s: f64) -> Result<(), SimError> {
+        if !u_m_s.is_finite() {
+            return Err(SimError::NotFinite {
+                what: "the tunnel speed",
+                value: u_m_s,
+            });
+        }
+        if !(0.0..=MAX_SPEED_M_S).contains(&u_m_s) {
+            return Err(SimError::SpeedOutOfRange {
+                value: u_m_s,
+                min: 0.0,
+                max: MAX_SPEED_M_S,
+            });
         }
         let x = self.sync();
         self.core.inp.speed = u_m_s;
         self.restart(x);
+        Ok(())
     }
 
     pub fn speed(&self) -> f64 {
@@ -532,12 +600,9 @@ impl RigSim {
     }
 
     /// Displaces the plunge to `h0_m` and releases it at rest (hdot = 0). Releases the hand.
-    /// A locked plunge stays where it is (only the hand is released).
-    pub fn kick_plunge(&mut self, h0_m: f64) {
-        if !h0_m.is_finite() {
-            tracing::warn!("RigSim::kick_plunge: displacement must be finite, got {h0_m}");
-            return;
-        }
+    /// A locked plunge stays where it is (only the hand is released). Refused beyond the stops.
+    pub fn kick_plunge(&mut self, h0_m: f64) -> Result<(), SimError> {
+        self.stops.check(Axis::Plunge, h0_m)?;
         let mut x = self.sync();
         self.release_hand();
         if !self.plunge_locked {
@@ -545,15 +610,13 @@ impl RigSim {
             x[HD] = 0.0;
         }
         self.restart(x);
+        Ok(())
     }
 
     /// Displaces the pitch to `alpha0_rad` and releases it at rest. Releases the hand.
-    /// A locked pitch stays where it is (only the hand is released).
-    pub fn kick_pitch(&mut self, alpha0_rad: f64) {
-        if !alpha0_rad.is_finite() {
-            tracing::warn!("RigSim::kick_pitch: angle must be finite, got {alpha0_rad}");
-            return;
-        }
+    /// A locked pitch stays where it is (only the hand is released). Refused beyond the stops.
+    pub fn kick_pitch(&mut self, alpha0_rad: f64) -> Result<(), SimError> {
+        self.stops.check(Axis::Pitch, alpha0_rad)?;
         let mut x = self.sync();
         self.release_hand();
         if !self.pitch_locked {
@@ -561,19 +624,24 @@ impl RigSim {
             x[AD] = 0.0;
         }
         self.restart(x);
+        Ok(())
     }
 
     /// Sets the structural state (lag states restart at 0). Locked axes keep zero velocity.
-    pub fn set_state(&mut self, h_m: f64, hd_m_s: f64, alpha_rad: f64, ad_rad_s: f64) {
-        if ![h_m, hd_m_s, alpha_rad, ad_rad_s]
-            .iter()
-            .all(|v| v.is_finite())
-        {
-            tracing::warn!(
-                "RigSim::set_state: state must be finite, got h {h_m}, hd {hd_m_s}, alpha {alpha_rad}, ad {ad_rad_s}"
-            );
-            return;
+    /// Refused when a value is not finite or a displacement is beyond the stops.
+    pub fn set_state(
+        &mut self,
+        h_m: f64,
+        hd_m_s: f64,
+        alpha_rad: f64,
+        ad_rad_s: f64,
+    ) -> Result<(), SimError> {
+        for (what, value) in [("plunge rate", hd_m_s), ("pitch rate", ad_rad_s)] {
+            if !value.is_finite() {
+                return Err(SimError::NotFinite { what, value });
+            }
         }
+        self.stops.check_start(h_m, alpha_rad)?;
         self.sync();
         let mut x = [0.0; MAX_DIM];
         x[H] = h_m;
@@ -582,6 +650,7 @@ impl RigSim {
         x[AD] = if self.pitch_locked { 0.0 } else { ad_rad_s };
         self.release_hand_axis_moves();
         self.restart(x);
+        Ok(())
     }
 
     /// Engages or releases the plunge lock (the axis is held where it is, its velocity zeroed).
@@ -612,34 +681,41 @@ impl RigSim {
         self.pitch_locked
     }
 
-    /// Sets what the operator's hand does. Non-finite targets or loads are rejected (logged).
-    pub fn set_hand(&mut self, hand: Hand) {
-        let ok = match hand {
-            Hand::Free => true,
-            Hand::HoldPlunge { target_m } => target_m.is_finite(),
-            Hand::HoldPitch { target_rad } => target_rad.is_finite(),
-            Hand::Load { force_n, moment_nm } => force_n.is_finite() && moment_nm.is_finite(),
-        };
-        if !ok {
-            tracing::warn!("RigSim::set_hand: hand targets and loads must be finite, got {hand:?}");
-            return;
+    /// Sets what the operator's hand does. Refused for a non-finite load or a hold beyond the
+    /// stops.
+    pub fn set_hand(&mut self, hand: Hand) -> Result<(), SimError> {
+        match hand {
+            Hand::Free => {}
+            Hand::HoldPlunge { target_m } => self.stops.check(Axis::Plunge, target_m)?,
+            Hand::HoldPitch { target_rad } => self.stops.check(Axis::Pitch, target_rad)?,
+            Hand::Load { force_n, moment_nm } => {
+                for (what, value) in [("hand force", force_n), ("hand moment", moment_nm)] {
+                    if !value.is_finite() {
+                        return Err(SimError::NotFinite { what, value });
+                    }
+                }
+            }
         }
         let x = self.sync();
         self.hand = hand;
         // New holds start a fresh move from where the axis is.
         self.release_hand_axis_moves();
         self.restart(x);
+        Ok(())
     }
 
     /// Sets the gust (flow) angle, rad.
-    pub fn set_gust(&mut self, gust_rad: f64) {
+    pub fn set_gust(&mut self, gust_rad: f64) -> Result<(), SimError> {
         if !gust_rad.is_finite() {
-            tracing::warn!("RigSim::set_gust: gust angle must be finite, got {gust_rad}");
-            return;
+            return Err(SimError::NotFinite {
+                what: "the gust angle",
+                value: gust_rad,
+            });
         }
         let x = self.sync();
         self.core.inp.gust_rad = gust_rad;
         self.restart(x);
+        Ok(())
     }
 
     pub fn gust(&self) -> f64 {

@@ -1,10 +1,17 @@
 //! The console's state, the operator's actions and the one `update` that applies them.
 //!
-//! `update` never does I/O: what must happen outside the state (a control for the source, a
-//! marker for the recorder, the bell) is queued in [`State::outbox`] as a [`Command`] that the
-//! event loop carries out. Rendering (`ui::render`) is a pure function of the state.
+//! The console is on one [`Screen`] at a time, each with its own state and keys; modal steps
+//! (typed entries, confirmations, the help) stack above it in [`State::modals`] and get the keys
+//! first, the top one before the others. `update` never does I/O: what must happen outside the
+//! state (a control for the source, a marker for the recorder, the bell) is queued in
+//! [`State::outbox`] as an [`Effect`] that the event loop carries out. Rendering (`ui::render`)
+//! is a pure function of the state.
 
-use super::source::{Axis, Control, Health, SourceKind, SourceMarker, SourceStatus};
+use crate::analysis::LcoReport;
+use crate::model::Axis;
+use crate::session::acquisition::RecStatus;
+use crate::session::replay_source::REPLAY_RATES;
+use crate::session::source::{Control, Health, SourceKind, SourceMarker, SourceStatus};
 use crate::sim::{Channel, Sample};
 use std::collections::VecDeque;
 
@@ -12,14 +19,15 @@ use std::collections::VecDeque;
 pub const WINDOWS_S: [f64; 7] = [2.0, 5.0, 10.0, 20.0, 30.0, 45.0, 60.0];
 /// Default time window, s.
 pub const DEFAULT_WINDOW_S: f64 = 10.0;
-/// An alarm stays on this long after the last sample beyond a limit, s.
-pub const ALARM_HOLD_S: f64 = 1.0;
-/// Replay rates (`<` and `>`).
-pub const REPLAY_RATES: [f64; 6] = [0.25, 0.5, 1.0, 2.0, 4.0, 8.0];
+/// A limit alarm stays on the alarm line this long after the last sample beyond the limit,
+/// the same hold as the analysis's OVER LIMIT state, s.
+pub const ALARM_HOLD_S: f64 = crate::analysis::lco::OVER_LIMIT_HOLD_S;
+/// Other alarms (a trip, a lost link, a failed write) stay this long, s.
+pub const EVENT_ALARM_HOLD_S: f64 = 5.0;
 /// Replay seek step (Left/Right), s.
 pub const SEEK_STEP_S: f64 = 5.0;
-/// Highest tunnel speed the console sets, m/s.
-pub const MAX_SPEED_M_S: f64 = 50.0;
+/// Highest tunnel speed the console sets: the simulated tunnel's, m/s.
+pub const MAX_SPEED_M_S: f64 = crate::sim::rig::MAX_SPEED_M_S;
 
 /// Console options.
 #[derive(Debug, Clone, PartialEq)]
@@ -48,53 +56,6 @@ impl Default for Config {
     }
 }
 
-/// The live response classification shown in the LCO panel.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LiveState {
-    AtRest,
-    Decaying,
-    Lco,
-    Growing,
-    OverLimit,
-}
-
-impl LiveState {
-    pub fn label(self) -> &'static str {
-        match self {
-            LiveState::AtRest => "at rest",
-            LiveState::Decaying => "decaying",
-            LiveState::Lco => "LCO",
-            LiveState::Growing => "growing",
-            LiveState::OverLimit => "OVER LIMIT",
-        }
-    }
-}
-
-/// What the LCO panel shows (from the analysis report).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LcoView {
-    pub state: LiveState,
-    pub plunge_amplitude_m: f64,
-    pub pitch_amplitude_rad: f64,
-    pub frequency_hz: Option<f64>,
-    pub damping_ratio: Option<f64>,
-}
-
-/// Recording state for the header.
-#[derive(Debug, Clone, PartialEq)]
-pub enum RecStatus {
-    /// Not recording, and why.
-    Off { reason: String },
-    /// Recording stopped by an error (e.g. disk full) at sample time `t_s`; stays until the
-    /// next recording starts.
-    Failed { reason: String, t_s: f64 },
-    On {
-        path: String,
-        bytes: u64,
-        duration_s: f64,
-    },
-}
-
 /// What the chart area shows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum View {
@@ -102,7 +63,59 @@ pub enum View {
     Phase,
 }
 
-/// A typed-entry or confirmation step; it gets the keys first.
+/// Where the operator is. Each screen has its own state, keys (keymap contexts) and footer.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Screen {
+    /// Traces and the LCO panel of a live source (the simulator or the rig).
+    Live(LiveScreen),
+    /// The same of a recording, with playback.
+    Replay(ReplayScreen),
+}
+
+/// The live screen's own state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LiveScreen {
+    /// Preset plunge kick (`k`), m.
+    pub kick_plunge_m: f64,
+    /// Preset pitch kick (`j`), rad.
+    pub kick_pitch_rad: f64,
+}
+
+/// The replay screen's own state.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ReplayScreen {
+    /// The markers stored in the recording.
+    pub markers: Vec<SourceMarker>,
+}
+
+/// Which screen, without its state (keymap contexts name it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ScreenKind {
+    Live,
+    Replay,
+}
+
+impl Screen {
+    pub fn kind(&self) -> ScreenKind {
+        match self {
+            Screen::Live(_) => ScreenKind::Live,
+            Screen::Replay(_) => ScreenKind::Replay,
+        }
+    }
+}
+
+/// What the chart area shows and how.
+#[derive(Debug, Clone)]
+pub struct Display {
+    pub trace: Trace,
+    /// A copy of the trace taken when the display was frozen.
+    pub frozen: Option<Trace>,
+    pub window_s: f64,
+    pub autoscale: bool,
+    pub view: View,
+}
+
+/// A typed-entry or confirmation step; it sits on the modal stack and gets the keys first.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Modal {
     /// Typed tunnel speed, m/s.
@@ -126,14 +139,14 @@ pub struct Marker {
 
 /// Something the event loop must do outside the state.
 #[derive(Debug, Clone, PartialEq)]
-pub enum Command {
+pub enum Effect {
     Control(Control),
     Marker(String),
     StartRecording,
     StopRecording,
     Bell,
-    /// Record an alarm (onset) with its message.
-    Alarm(String),
+    /// Record a limit alarm (its onset) with its message.
+    RecordAlarm(String),
 }
 
 /// An operator action (from the keymap) or a console event.
@@ -224,28 +237,31 @@ impl Trace {
     }
 }
 
+/// Safety limits from the profile.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    pub plunge_m: f64,
+    pub pitch_rad: f64,
+}
+
 /// Console state.
 #[derive(Debug, Clone)]
 pub struct State {
     pub config: Config,
+    pub screen: Screen,
+    /// Modal steps above the screen, the top one last; it gets the keys first.
+    pub modals: Vec<Modal>,
     pub profile_name: String,
-    pub plunge_limit_m: f64,
-    pub pitch_limit_rad: f64,
+    pub limits: Limits,
     pub source: SourceStatus,
-    pub trace: Trace,
-    /// A copy of the trace taken when the display was frozen.
-    pub frozen: Option<Trace>,
-    pub window_s: f64,
-    pub autoscale: bool,
-    pub view: View,
-    pub lco: Option<LcoView>,
+    pub display: Display,
+    pub lco: Option<LcoReport>,
     /// Active alarm message.
     pub alarm: Option<String>,
     alarm_until_s: f64,
     pub rec: RecStatus,
+    /// Markers dropped during this session.
     pub markers: Vec<Marker>,
-    pub replay_markers: Vec<SourceMarker>,
-    pub modal: Option<Modal>,
     /// One-line status message (last control applied, or an error).
     pub message: Option<String>,
     pub width: u16,
@@ -257,7 +273,7 @@ pub struct State {
     pub quit: bool,
     /// Something changed since the last frame.
     pub dirty: bool,
-    pub outbox: Vec<Command>,
+    pub outbox: Vec<Effect>,
 }
 
 impl State {
@@ -267,17 +283,30 @@ impl State {
         source: SourceStatus,
         sample_rate_hz: f64,
     ) -> State {
+        let screen = match source.kind {
+            SourceKind::Replay => Screen::Replay(ReplayScreen::default()),
+            SourceKind::Sim | SourceKind::Rig => Screen::Live(LiveScreen {
+                kick_plunge_m: config.kick_plunge_m,
+                kick_pitch_rad: config.kick_pitch_rad,
+            }),
+        };
         State {
             config,
+            screen,
+            modals: Vec::new(),
             profile_name: profile.name.clone(),
-            plunge_limit_m: profile.limits.plunge_alarm_m,
-            pitch_limit_rad: profile.limits.pitch_alarm_rad,
+            limits: Limits {
+                plunge_m: profile.limits.plunge_alarm_m,
+                pitch_rad: profile.limits.pitch_alarm_rad,
+            },
             source,
-            trace: Trace::new(sample_rate_hz),
-            frozen: None,
-            window_s: DEFAULT_WINDOW_S,
-            autoscale: true,
-            view: View::Traces,
+            display: Display {
+                trace: Trace::new(sample_rate_hz),
+                frozen: None,
+                window_s: DEFAULT_WINDOW_S,
+                autoscale: true,
+                view: View::Traces,
+            },
             lco: None,
             alarm: None,
             alarm_until_s: f64::NEG_INFINITY,
@@ -285,8 +314,6 @@ impl State {
                 reason: "not started".into(),
             },
             markers: Vec::new(),
-            replay_markers: Vec::new(),
-            modal: None,
             message: None,
             width: 80,
             height: 24,
@@ -298,9 +325,22 @@ impl State {
         }
     }
 
+    /// The modal step on top, which gets the keys first.
+    pub fn modal(&self) -> Option<&Modal> {
+        self.modals.last()
+    }
+
+    /// The markers of a replayed recording (none on a live screen).
+    pub fn replay_markers(&self) -> &[SourceMarker] {
+        match &self.screen {
+            Screen::Replay(r) => &r.markers,
+            Screen::Live(_) => &[],
+        }
+    }
+
     /// The trace on screen (the frozen copy while frozen).
     pub fn shown_trace(&self) -> &Trace {
-        self.frozen.as_ref().unwrap_or(&self.trace)
+        self.display.frozen.as_ref().unwrap_or(&self.display.trace)
     }
 
     pub fn recording(&self) -> bool {
@@ -314,11 +354,11 @@ impl State {
             h_m: s.get(Channel::Plunge),
             alpha_rad: s.get(Channel::Pitch),
         };
-        self.trace.push(p);
+        self.display.trace.push(p);
         self.t_s = s.t_s;
         self.pitot_speed_m_s = crate::sim::channels::speed_from_pitot(s.get(Channel::Pitot), rho);
-        let over_h = p.h_m.abs() > self.plunge_limit_m;
-        let over_a = p.alpha_rad.abs() > self.pitch_limit_rad;
+        let over_h = p.h_m.abs() > self.limits.plunge_m;
+        let over_a = p.alpha_rad.abs() > self.limits.pitch_rad;
         if over_h || over_a {
             self.alarm_until_s = s.t_s + ALARM_HOLD_S;
             if self.alarm.is_none() {
@@ -326,17 +366,17 @@ impl State {
                     format!(
                         "plunge {:.1} mm beyond the {:.1} mm limit",
                         p.h_m * 1e3,
-                        self.plunge_limit_m * 1e3
+                        self.limits.plunge_m * 1e3
                     )
                 } else {
                     format!(
                         "pitch {:.1} deg beyond the {:.1} deg limit",
                         p.alpha_rad.to_degrees(),
-                        self.pitch_limit_rad.to_degrees()
+                        self.limits.pitch_rad.to_degrees()
                     )
                 };
-                self.outbox.push(Command::Bell);
-                self.outbox.push(Command::Alarm(msg.clone()));
+                self.outbox.push(Effect::Bell);
+                self.outbox.push(Effect::RecordAlarm(msg.clone()));
                 self.alarm = Some(msg);
             }
         } else if self.alarm.is_some() && s.t_s > self.alarm_until_s {
@@ -345,12 +385,12 @@ impl State {
         self.dirty = true;
     }
 
-    /// Raises an alarm that does not come from a limit (e.g. a failed write); bell once.
+    /// Shows an alarm that does not come from a limit (a trip, a lost link, a failed write;
+    /// the pipeline has recorded it); bell once.
     pub fn raise_alarm(&mut self, message: String, t_s: f64) {
-        self.outbox.push(Command::Bell);
-        self.outbox.push(Command::Alarm(message.clone()));
+        self.outbox.push(Effect::Bell);
         self.alarm = Some(message);
-        self.alarm_until_s = t_s + 5.0;
+        self.alarm_until_s = t_s + EVENT_ALARM_HOLD_S;
         self.dirty = true;
     }
 
@@ -361,7 +401,7 @@ impl State {
         }
     }
 
-    pub fn set_lco(&mut self, view: LcoView) {
+    pub fn set_lco(&mut self, view: LcoReport) {
         if self.lco != Some(view) {
             self.lco = Some(view);
             self.dirty = true;
@@ -376,7 +416,7 @@ impl State {
     }
 
     fn control(&mut self, c: Control) {
-        self.outbox.push(Command::Control(c));
+        self.outbox.push(Effect::Control(c));
     }
 
     fn live(&self) -> bool {
@@ -392,6 +432,13 @@ impl State {
                 playing,
             } => Some((position_s, duration_s, rate, playing)),
             _ => None,
+        }
+    }
+
+    fn live_screen(&mut self) -> Option<&mut LiveScreen> {
+        match &mut self.screen {
+            Screen::Live(l) => Some(l),
+            Screen::Replay(_) => None,
         }
     }
 
@@ -422,12 +469,16 @@ impl State {
             },
             Modal::Kick { axis, text } => match parse_number(&text) {
                 Ok(v) if v != 0.0 => match axis {
-                    Axis::Plunge if v.abs() <= self.plunge_limit_m * 1e3 => {
-                        self.config.kick_plunge_m = v * 1e-3;
+                    Axis::Plunge if v.abs() <= self.limits.plunge_m * 1e3 => {
+                        if let Some(l) = self.live_screen() {
+                            l.kick_plunge_m = v * 1e-3;
+                        }
                         self.kick(axis, v * 1e-3);
                     }
-                    Axis::Pitch if v.abs() <= self.pitch_limit_rad => {
-                        self.config.kick_pitch_rad = v;
+                    Axis::Pitch if v.abs() <= self.limits.pitch_rad => {
+                        if let Some(l) = self.live_screen() {
+                            l.kick_pitch_rad = v;
+                        }
                         self.kick(axis, v);
                     }
                     _ => {
@@ -447,7 +498,7 @@ impl State {
                     note: note.clone(),
                 });
                 self.message = Some(format!("marker at {:.3} s: {note}", self.t_s));
-                self.outbox.push(Command::Marker(note));
+                self.outbox.push(Effect::Marker(note));
             }
             Modal::ConfirmQuit => self.quit = true,
             Modal::Help => {}
@@ -477,11 +528,12 @@ fn window_index(w: f64) -> usize {
 /// Applies an action to the state.
 pub fn update(state: &mut State, action: Action) {
     state.dirty = true;
-    // Modal steps get the editing actions first.
-    if let Some(modal) = state.modal.take() {
+    // The modal step on top gets the action first; it is put back unless it is done.
+    if let Some(modal) = state.modals.pop() {
+        let push = |state: &mut State, m: Modal| state.modals.push(m);
         match (modal, action) {
             (Modal::Help, Action::ToggleHelp | Action::Cancel | Action::Submit) => {}
-            (Modal::Help, _) => state.modal = Some(Modal::Help),
+            (Modal::Help, _) => push(state, Modal::Help),
             (Modal::ConfirmQuit, Action::Submit | Action::Input('y' | 'Y')) => state.quit = true,
             (Modal::ConfirmQuit, Action::ForceQuit) => state.quit = true,
             (Modal::ConfirmQuit, _) => state.message = Some("quit cancelled".into()),
@@ -504,20 +556,24 @@ pub fn update(state: &mut State, action: Action) {
                         t.push(c);
                     }
                 }
-                state.modal = Some(m);
+                push(state, m);
             }
             (mut m, Action::Backspace) => {
                 if let Modal::Speed(t) | Modal::Kick { text: t, .. } | Modal::Marker(t) = &mut m {
                     t.pop();
                 }
-                state.modal = Some(m);
+                push(state, m);
+            }
+            (m, Action::ToggleHelp) => {
+                push(state, m);
+                push(state, Modal::Help);
             }
             (m, Action::Resize(w, h)) => {
                 state.width = w;
                 state.height = h;
-                state.modal = Some(m);
+                push(state, m);
             }
-            (m, _) => state.modal = Some(m),
+            (m, _) => push(state, m),
         }
         return;
     }
@@ -528,20 +584,20 @@ pub fn update(state: &mut State, action: Action) {
     match action {
         Action::SpeedStep(d) if live => state.set_speed(state.source.speed_m_s + d),
         Action::SpeedZero if live => state.set_speed(0.0),
-        Action::SpeedEntry if live => state.modal = Some(Modal::Speed(String::new())),
+        Action::SpeedEntry if live => state.modals.push(Modal::Speed(String::new())),
         Action::Kick(axis) if live => {
-            let size = match axis {
-                Axis::Plunge => state.config.kick_plunge_m,
-                Axis::Pitch => state.config.kick_pitch_rad,
-            };
-            state.kick(axis, size);
+            if let Screen::Live(l) = &state.screen {
+                let size = match axis {
+                    Axis::Plunge => l.kick_plunge_m,
+                    Axis::Pitch => l.kick_pitch_rad,
+                };
+                state.kick(axis, size);
+            }
         }
-        Action::KickEntry(axis) if live => {
-            state.modal = Some(Modal::Kick {
-                axis,
-                text: String::new(),
-            })
-        }
+        Action::KickEntry(axis) if live => state.modals.push(Modal::Kick {
+            axis,
+            text: String::new(),
+        }),
         Action::ToggleLock(axis) if live => {
             let locked = match axis {
                 Axis::Plunge => !state.source.plunge_locked,
@@ -560,9 +616,9 @@ pub fn update(state: &mut State, action: Action) {
         }
         Action::ToggleRecording if live => {
             if state.recording() {
-                state.outbox.push(Command::StopRecording);
+                state.outbox.push(Effect::StopRecording);
             } else {
-                state.outbox.push(Command::StartRecording);
+                state.outbox.push(Effect::StartRecording);
             }
         }
         Action::SpeedStep(_)
@@ -574,36 +630,38 @@ pub fn update(state: &mut State, action: Action) {
         | Action::NextModel
         | Action::ToggleRecording => live_only(state),
         Action::ToggleFreeze => {
-            if state.frozen.take().is_none() {
-                state.frozen = Some(state.trace.clone());
+            if state.display.frozen.take().is_none() {
+                state.display.frozen = Some(state.display.trace.clone());
                 state.message = Some(format!("display frozen at {:.3} s", state.t_s));
             } else {
                 state.message = Some("display live".into());
             }
         }
-        Action::MarkerEntry => state.modal = Some(Modal::Marker(String::new())),
+        Action::MarkerEntry => state.modals.push(Modal::Marker(String::new())),
         Action::Quit => {
             if state.recording() {
-                state.modal = Some(Modal::ConfirmQuit);
+                state.modals.push(Modal::ConfirmQuit);
             } else {
                 state.quit = true;
             }
         }
         Action::ForceQuit => state.quit = true,
         Action::ZoomIn => {
-            state.window_s = WINDOWS_S[window_index(state.window_s).saturating_sub(1)]
+            let d = &mut state.display;
+            d.window_s = WINDOWS_S[window_index(d.window_s).saturating_sub(1)]
         }
         Action::ZoomOut => {
-            state.window_s = WINDOWS_S[(window_index(state.window_s) + 1).min(WINDOWS_S.len() - 1)]
+            let d = &mut state.display;
+            d.window_s = WINDOWS_S[(window_index(d.window_s) + 1).min(WINDOWS_S.len() - 1)]
         }
-        Action::ToggleAutoscale => state.autoscale = !state.autoscale,
+        Action::ToggleAutoscale => state.display.autoscale = !state.display.autoscale,
         Action::TogglePhase => {
-            state.view = match state.view {
+            state.display.view = match state.display.view {
                 View::Traces => View::Phase,
                 View::Phase => View::Traces,
             }
         }
-        Action::ToggleHelp => state.modal = Some(Modal::Help),
+        Action::ToggleHelp => state.modals.push(Modal::Help),
         Action::PlayPause
         | Action::ReplayFaster
         | Action::ReplaySlower
@@ -625,8 +683,8 @@ pub fn update(state: &mut State, action: Action) {
                     _ => Control::Seek(0.0),
                 };
                 if matches!(c, Control::Seek(_)) {
-                    state.trace.clear();
-                    state.frozen = None;
+                    state.display.trace.clear();
+                    state.display.frozen = None;
                 }
                 state.control(c);
             }

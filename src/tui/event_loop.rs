@@ -4,14 +4,14 @@
 //! wrapped in synchronized updates. [`Headless`] drives the same [`App`] with scripted keys and
 //! a virtual clock, so tests and benches get deterministic frames.
 
-use super::app::{Command, Config, RecStatus, State, update};
-use super::clock::{Clock, VirtualClock};
+use super::app::{Config, Effect, Screen, State, update};
 use super::keymap;
-use super::pipeline::{Analyzer, ConsoleEvent, RecordSink, RecorderFactory};
-use super::source::{Control, Source, SourceKind};
 use super::ui;
 use crate::model::Profile;
-use crate::sim::{Channel, Sample};
+use crate::session::acquisition::{Acquisition, Notice};
+use crate::session::clock::{Clock, VirtualClock};
+use crate::session::pipeline::{Analyzer, RecorderFactory};
+use crate::session::source::{Source, SourceKind};
 use futures::{Stream, StreamExt};
 use ratatui::Terminal;
 use ratatui::backend::{Backend, CrosstermBackend, TestBackend};
@@ -24,8 +24,6 @@ use std::time::Duration;
 pub const TICK_S: f64 = 0.01;
 /// The LCO panel is refreshed this often, s of sample time.
 pub const LCO_REFRESH_S: f64 = 0.1;
-/// The analysis is recorded this often, s of sample time.
-pub const ANALYSIS_RECORD_S: f64 = 1.0;
 
 /// A ratatui backend the console can draw on: adds the bell and synchronized updates.
 pub trait ConsoleBackend: Backend {
@@ -72,77 +70,61 @@ pub struct Stats {
     pub max_latency_s: f64,
 }
 
-/// The console: state, source, analysis and recording.
+/// The console: its state on screen, and the acquisition it shows.
 pub struct App {
     pub state: State,
-    source: Box<dyn Source>,
-    analyzer: Option<Box<dyn Analyzer>>,
-    recorder: Option<Box<dyn RecordSink>>,
-    factory: Option<RecorderFactory>,
+    acq: Acquisition,
     profile: Profile,
     rho: f64,
-    buf: Vec<Sample>,
     next_lco_s: f64,
-    next_analysis_record_s: f64,
     frame_interval_s: f64,
     last_frame_s: f64,
     /// Console time when the newest sample arrived.
     newest_sample_at_s: Option<f64>,
     pending_bells: u32,
-    recordings: Vec<String>,
     pub stats: Stats,
 }
 
 impl App {
     pub fn new(config: Config, profile: &Profile, source: Box<dyn Source>) -> App {
-        let status = source.status();
-        let rate = source.sample_rate_hz();
+        let acq = Acquisition::new(source);
+        let status = acq.status();
+        let rate = acq.sample_rate_hz();
         let frame_interval_s = 1.0 / config.fps.max(1.0);
         let mut state = State::new(config, profile, status, rate);
-        state.replay_markers = source.markers();
+        if let Screen::Replay(r) = &mut state.screen {
+            r.markers = acq.markers();
+        }
         App {
             state,
-            source,
-            analyzer: None,
-            recorder: None,
-            factory: None,
+            acq,
             profile: profile.clone(),
             rho: profile.air.rho_kg_m3,
-            buf: Vec::with_capacity(1024),
             next_lco_s: 0.0,
-            next_analysis_record_s: 0.0,
             frame_interval_s,
             last_frame_s: f64::NEG_INFINITY,
             newest_sample_at_s: None,
             pending_bells: 0,
-            recordings: Vec::new(),
             stats: Stats::default(),
         }
     }
 
     pub fn with_analyzer(mut self, a: Box<dyn Analyzer>) -> App {
-        self.analyzer = Some(a);
+        self.acq = self.acq.with_analyzer(a);
         self
     }
 
     /// Records through `factory`: opens a recording now (if `start`) and on each `r`.
     pub fn with_recorder(mut self, factory: RecorderFactory, start: bool) -> App {
-        self.factory = Some(factory);
-        if start {
-            self.start_recording();
-        } else {
-            self.state.set_rec(RecStatus::Off {
-                reason: "r starts".into(),
-            });
-        }
+        self.acq = self.acq.with_recorder(factory, start);
+        self.sync_acquisition();
         self
     }
 
     /// Recording is off for a reason (e.g. `--no-record`, logs/ not writable).
     pub fn recording_off(mut self, reason: &str) -> App {
-        self.state.set_rec(RecStatus::Off {
-            reason: reason.into(),
-        });
+        self.acq = self.acq.recording_off(reason);
+        self.sync_acquisition();
         self
     }
 
@@ -150,94 +132,22 @@ impl App {
         &self.profile
     }
 
-    fn source_label(&self) -> &'static str {
-        self.state.source.kind.label()
+    /// The acquisition the console shows.
+    pub fn acquisition(&self) -> &Acquisition {
+        &self.acq
     }
 
-    fn start_recording(&mut self) {
-        let label = self.source_label();
-        let Some(factory) = self.factory.as_mut() else {
-            self.state.message = Some("recording is not available here".into());
-            return;
-        };
-        match factory(label) {
-            Ok(rec) => {
-                tracing::info!(path = %rec.path(), "recording started");
-                self.state.message = Some(format!("recording to {}", rec.path()));
-                self.recorder = Some(rec);
-                self.refresh_rec_status();
-                // The set-up at the start of the file: model and tunnel speed.
-                let status = self.source.status();
-                if let Some(model) = self.source.model_config() {
-                    self.record_event(ConsoleEvent::ModelChanged {
-                        model: Some(model),
-                        label: status.model.clone(),
-                    });
+    /// Brings what the pipeline says (recording state, notices) onto the screen.
+    fn sync_acquisition(&mut self) {
+        self.state.set_rec(self.acq.rec_status().clone());
+        for n in self.acq.take_notices() {
+            match n {
+                Notice::Message(m) => {
+                    self.state.message = Some(m);
+                    self.state.dirty = true;
                 }
-                if status.kind == SourceKind::Sim {
-                    self.record_event(ConsoleEvent::SpeedSet {
-                        u_m_s: status.speed_m_s,
-                    });
-                }
+                Notice::Alarm { message, t_s } => self.state.raise_alarm(message, t_s),
             }
-            Err(e) => {
-                tracing::warn!(error = %e, "cannot record");
-                self.state.set_rec(RecStatus::Off {
-                    reason: format!("cannot record: {e}"),
-                });
-            }
-        }
-    }
-
-    fn stop_recording(&mut self, reason: &str) {
-        if let Some(rec) = self.recorder.take() {
-            let path = rec.path();
-            self.recordings.push(path.clone());
-            match rec.finish() {
-                Ok(()) => self.state.message = Some(format!("recording closed: {path}")),
-                Err(e) => {
-                    tracing::error!(error = %e, "closing the recording failed");
-                    self.state.message = Some(format!("closing {path} failed: {e}"));
-                }
-            }
-        }
-        self.state.set_rec(RecStatus::Off {
-            reason: reason.into(),
-        });
-    }
-
-    /// A write failed (e.g. disk full): recording stops with an alarm, and the header and the
-    /// alarm line say so until the next recording; the file stays readable.
-    fn recording_failed(&mut self, e: String) {
-        tracing::error!(error = %e, "recording write failed");
-        if let Some(rec) = self.recorder.take() {
-            let _ = rec.finish();
-        }
-        let t = self.state.t_s;
-        self.state.set_rec(RecStatus::Failed {
-            reason: format!("write failed: {e}"),
-            t_s: t,
-        });
-        self.state
-            .raise_alarm(format!("recording stopped, write failed: {e}"), t);
-    }
-
-    fn refresh_rec_status(&mut self) {
-        if let Some(rec) = &self.recorder {
-            self.state.set_rec(RecStatus::On {
-                path: rec.path(),
-                bytes: rec.bytes_written(),
-                duration_s: rec.duration_s(),
-            });
-        }
-    }
-
-    fn record_event(&mut self, e: ConsoleEvent) {
-        let t = self.state.t_s;
-        if let Some(rec) = self.recorder.as_mut()
-            && let Err(err) = rec.write_event(t, &e)
-        {
-            self.recording_failed(err);
         }
     }
 
@@ -247,7 +157,7 @@ impl App {
             Event::Key(k) => {
                 if let Some(a) = keymap::action_for_event(&self.state, &k) {
                     update(&mut self.state, a);
-                    self.run_commands();
+                    self.run_effects();
                 }
             }
             Event::Resize(w, h) => update(&mut self.state, super::app::Action::Resize(w, h)),
@@ -256,126 +166,56 @@ impl App {
     }
 
     /// Carries out what `update` queued.
-    fn run_commands(&mut self) {
-        let commands = std::mem::take(&mut self.state.outbox);
-        for c in commands {
-            match c {
-                Command::Control(ctl) => self.apply_control(ctl),
-                Command::Marker(note) => self.record_event(ConsoleEvent::Marker { note }),
-                Command::StartRecording => self.start_recording(),
-                Command::StopRecording => self.stop_recording("stopped by the operator"),
-                Command::Bell => {
+    fn run_effects(&mut self) {
+        let effects = std::mem::take(&mut self.state.outbox);
+        for e in effects {
+            match e {
+                Effect::Control(ctl) => {
+                    let next_model = matches!(ctl, crate::session::Control::NextModel);
+                    match self.acq.apply(ctl) {
+                        Ok(()) => {
+                            let status = self.acq.status();
+                            if next_model {
+                                self.state.message =
+                                    Some(format!("aerodynamic model: {}", status.model));
+                            }
+                            self.state.set_source_status(status);
+                        }
+                        Err(e) => self.state.message = Some(e.to_string()),
+                    }
+                }
+                Effect::Marker(note) => self.acq.record(crate::record::Event::Marker { note }),
+                Effect::StartRecording => self.acq.start_recording(),
+                Effect::StopRecording => self.acq.stop_recording("stopped by the operator"),
+                Effect::Bell => {
                     self.pending_bells += 1;
                     self.stats.bells += 1;
                 }
-                Command::Alarm(message) => {
-                    tracing::warn!(%message, "alarm");
-                    self.record_event(ConsoleEvent::Alarm { message });
-                }
+                Effect::RecordAlarm(message) => self.acq.record_alarm(message),
             }
         }
-    }
-
-    fn apply_control(&mut self, ctl: Control) {
-        tracing::info!(?ctl, "control");
-        match self.source.control(&ctl) {
-            Ok(()) => {
-                let status = self.source.status();
-                let event = match ctl {
-                    Control::SetSpeed(u) => Some(ConsoleEvent::SpeedSet { u_m_s: u }),
-                    Control::Kick { axis, size } => {
-                        if let Some(a) = self.analyzer.as_mut() {
-                            a.reset();
-                        }
-                        Some(ConsoleEvent::Kick { axis, size })
-                    }
-                    Control::Lock { axis, locked } => Some(ConsoleEvent::Lock { axis, locked }),
-                    Control::NextModel => {
-                        self.state.message = Some(format!("aerodynamic model: {}", status.model));
-                        Some(ConsoleEvent::ModelChanged {
-                            model: self.source.model_config(),
-                            label: status.model.clone(),
-                        })
-                    }
-                    Control::Seek(_) => {
-                        if let Some(a) = self.analyzer.as_mut() {
-                            a.reset();
-                        }
-                        None
-                    }
-                    Control::SetPlaying(_) | Control::SetRate(_) => None,
-                };
-                self.state.set_source_status(status);
-                if let Some(e) = event {
-                    self.record_event(e);
-                }
-            }
-            Err(e) => {
-                tracing::warn!(error = %e, "control refused");
-                self.state.message = Some(e);
-            }
-        }
+        self.sync_acquisition();
     }
 
     /// Brings the source up to console time `now_s`: samples to the screen, the analysis and
     /// the recording.
     pub fn tick(&mut self, now_s: f64) {
-        self.buf.clear();
-        self.source.poll(now_s, &mut self.buf);
-        if let Some(lost) = self.source.take_gap() {
-            if let Some(a) = self.analyzer.as_mut() {
-                a.reset();
-            }
-            self.record_event(ConsoleEvent::Gap {
-                lost_samples: lost,
-                reason: "samples lost on the link".into(),
-            });
-        }
-        if let Some(msg) = self.source.take_alarm() {
-            let t = self.state.t_s;
-            self.state.raise_alarm(msg, t);
-        }
-        if !self.buf.is_empty() {
+        let (state, rho) = (&mut self.state, self.rho);
+        let n = self.acq.poll(now_s, |s| state.push_sample(s, rho));
+        self.stats.samples += n as u64;
+        if n > 0 {
             self.newest_sample_at_s = Some(now_s);
         }
-        let buf = std::mem::take(&mut self.buf);
-        for s in &buf {
-            self.stats.samples += 1;
-            if let Some(a) = self.analyzer.as_mut() {
-                a.push(s.t_s, s.get(Channel::Plunge), s.get(Channel::Pitch));
-            }
-            self.state.push_sample(s, self.rho);
-            if let Some(rec) = self.recorder.as_mut()
-                && let Err(e) = rec.write_sample(s)
-            {
-                self.recording_failed(e);
-            }
-        }
-        self.buf = buf;
-        if let Some(rec) = self.recorder.as_mut()
-            && let Err(e) = rec.tick()
-        {
-            self.recording_failed(e);
-        }
         let t = self.state.t_s;
-        if let Some(a) = &self.analyzer {
-            if t >= self.next_lco_s {
-                self.next_lco_s = t + LCO_REFRESH_S;
-                self.state.set_lco(a.view());
-            }
-            if t >= self.next_analysis_record_s && self.recorder.is_some() {
-                self.next_analysis_record_s = t + ANALYSIS_RECORD_S;
-                let report = a.report_json();
-                if let Some(rec) = self.recorder.as_mut()
-                    && let Err(e) = rec.write_analysis(t, &report)
-                {
-                    self.recording_failed(e);
-                }
-            }
+        if t >= self.next_lco_s
+            && let Some(report) = self.acq.report()
+        {
+            self.next_lco_s = t + LCO_REFRESH_S;
+            self.state.set_lco(report);
         }
-        self.refresh_rec_status();
-        self.state.set_source_status(self.source.status());
-        self.run_commands();
+        self.state.set_source_status(self.acq.status());
+        self.sync_acquisition();
+        self.run_effects();
     }
 
     /// True when a frame should be drawn at `now_s` (state changed, frame interval elapsed).
@@ -421,16 +261,13 @@ impl App {
 
     /// Closes the recording; call once the loop ends.
     pub fn finish(&mut self) {
-        self.stop_recording("closed");
+        self.acq.finish();
+        self.sync_acquisition();
     }
 
     /// The recordings made so far (closed ones and the open one).
     pub fn recordings(&self) -> Vec<String> {
-        let mut v = self.recordings.clone();
-        if let Some(r) = &self.recorder {
-            v.push(r.path());
-        }
-        v
+        self.acq.recordings()
     }
 
     pub fn source_kind(&self) -> SourceKind {

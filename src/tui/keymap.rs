@@ -1,7 +1,8 @@
 //! The one keymap: keys to [`Action`]s. The footer and the help overlay are generated from it.
 
 use super::app::{Action, Modal, State};
-use super::source::{Axis, SourceKind};
+use crate::model::Axis;
+use crate::session::source::SourceKind;
 use ratatui::crossterm::event::{KeyCode, KeyEvent, KeyEventKind, KeyModifiers};
 
 /// A key as the keymap names it.
@@ -297,7 +298,7 @@ pub fn bindings_for(kind: SourceKind) -> Vec<Binding> {
 
 /// The action for a key in the current state: modal steps get the keys first.
 pub fn action_for(state: &State, key: Key) -> Option<Action> {
-    if let Some(modal) = &state.modal {
+    if let Some(modal) = state.modal() {
         return match (modal, key) {
             (_, Key::CtrlC) => Some(Action::ForceQuit),
             (Modal::Help, _) => Some(Action::Cancel),

@@ -1,20 +1,16 @@
-//! The live console (ratatui): state and actions ([`app`]), one keymap ([`keymap`]), pure
-//! rendering ([`ui`]), the event loop and its headless twin ([`event_loop`]), sources
-//! ([`source`]), clocks ([`clock`]) and terminal setup ([`term`]).
+//! The live console (ratatui): screens, state and actions ([`app`]), one keymap with contexts
+//! per screen and mode ([`keymap`]), pure rendering ([`ui`]), the event loop and its headless
+//! twin ([`event_loop`]) and terminal setup ([`term`]). Where the samples come from and where
+//! they go is the session layer's (`crate::session`); the console only shows it.
+//!
+//! A new screen is a [`app::Screen`] variant with its own state, a keymap context
+//! ([`keymap::Context::Screen`]) and a `ui` module that draws it.
 
-pub mod adapters;
 pub mod app;
-pub mod clock;
 pub mod event_loop;
 pub mod keymap;
-pub mod pipeline;
-pub mod replay_source;
-pub mod rig_source;
-pub mod sim_source;
-pub mod source;
 pub mod term;
 pub mod ui;
 
-pub use app::{Action, Config, State, update};
+pub use app::{Action, Config, Screen, State, update};
 pub use event_loop::{App, ConsoleBackend, Headless, Step, run};
-pub use source::{Source, SourceKind, TestSource};

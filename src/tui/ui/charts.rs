@@ -104,7 +104,7 @@ fn label(v: f64) -> String {
 }
 
 pub fn render(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
-    match state.view {
+    match state.display.view {
         View::Traces => {
             let [top, bottom] =
                 Layout::vertical([Constraint::Percentage(50), Constraint::Percentage(50)])
@@ -126,21 +126,21 @@ enum Trace {
 
 fn trace_chart(state: &State, frame: &mut Frame, area: Rect, theme: &Theme, which: Trace) {
     let trace = state.shown_trace();
-    let (t0, t1) = time_span(trace.last().map_or(0.0, |p| p.t_s), state.window_s);
+    let (t0, t1) = time_span(trace.last().map_or(0.0, |p| p.t_s), state.display.window_s);
     let (value, unit, name, color, limit): (ValueFn, &str, &str, Color, f64) = match which {
         Trace::Plunge => (
             |p| p.h_m * 1e3,
             "mm",
             "plunge h",
             Color::Cyan,
-            state.plunge_limit_m * 1e3,
+            state.limits.plunge_m * 1e3,
         ),
         Trace::Pitch => (
             |p| p.alpha_rad.to_degrees(),
             "deg",
             "pitch alpha",
             Color::Yellow,
-            state.pitch_limit_rad.to_degrees(),
+            state.limits.pitch_rad.to_degrees(),
         ),
     };
     // Braille gives two pixels per cell across; the y labels take about 6 cells.
@@ -148,7 +148,7 @@ fn trace_chart(state: &State, frame: &mut Frame, area: Rect, theme: &Theme, whic
     let mut data = Vec::with_capacity(columns * 2);
     decimate(trace.since(t0), t0, t1, columns, value, &mut data);
     let peak = data.iter().fold(0.0f64, |m, (_, v)| m.max(v.abs()));
-    let y = if state.autoscale {
+    let y = if state.display.autoscale {
         nice_scale(peak, 0.5)
     } else {
         limit
@@ -157,7 +157,7 @@ fn trace_chart(state: &State, frame: &mut Frame, area: Rect, theme: &Theme, whic
         .markers
         .iter()
         .map(|m| m.t_s)
-        .chain(state.replay_markers.iter().map(|m| m.t_s))
+        .chain(state.replay_markers().iter().map(|m| m.t_s))
         .filter(|t| *t >= t0 && *t <= t1)
         .map(|t| [(t, -y), (t, y)])
         .collect();
@@ -177,7 +177,11 @@ fn trace_chart(state: &State, frame: &mut Frame, area: Rect, theme: &Theme, whic
                 .data(m),
         );
     }
-    let scale = if state.autoscale { "auto" } else { "fixed" };
+    let scale = if state.display.autoscale {
+        "auto"
+    } else {
+        "fixed"
+    };
     let title = format!(" {name} ({unit}, {scale}) +/-{} ", label(y));
     let chart = Chart::new(datasets)
         .block(Block::bordered().title(Span::styled(title, theme.title())))
@@ -206,7 +210,7 @@ const PHASE_SPAN_S: f64 = 2.0;
 fn phase_chart(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
     let trace = state.shown_trace();
     let t1 = trace.last().map_or(0.0, |p| p.t_s);
-    let span = PHASE_SPAN_S.min(state.window_s);
+    let span = PHASE_SPAN_S.min(state.display.window_s);
     let pts: Vec<&Point> = trace.since(t1 - span).collect();
     let stride = (pts.len() / PHASE_POINTS).max(1);
     let mut data = Vec::with_capacity(pts.len() / stride + 1);
@@ -222,10 +226,10 @@ fn phase_chart(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
     let (px, pv) = data.iter().fold((0.0f64, 0.0f64), |(x, v), (a, b)| {
         (x.max(a.abs()), v.max(b.abs()))
     });
-    let (x, v) = if state.autoscale {
+    let (x, v) = if state.display.autoscale {
         (nice_scale(px, 0.5), nice_scale(pv, 5.0))
     } else {
-        let h = state.plunge_limit_m * 1e3;
+        let h = state.limits.plunge_m * 1e3;
         (h, nice_scale(h * 40.0, 5.0))
     };
     let chart = Chart::new(vec![

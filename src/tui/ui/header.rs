@@ -2,10 +2,11 @@
 //! flags, recording state. Fitted to the width in that order of priority: names, paths and
 //! reasons are shortened (`...`) before anything else gives way.
 
-use super::fit::{Fit, Piece, fit_line};
+use super::text_fit::{Fit, Piece, fit_line};
 use super::{Theme, human_bytes, mmss};
-use crate::tui::app::{RecStatus, State};
-use crate::tui::source::{Health, SourceKind};
+use crate::session::acquisition::RecStatus;
+use crate::session::source::{Health, SourceKind};
+use crate::tui::app::State;
 use ratatui::Frame;
 use ratatui::layout::Rect;
 use ratatui::style::{Color, Modifier, Style};
@@ -128,7 +129,7 @@ fn line2(state: &State, theme: &Theme, cols: usize) -> Line<'static> {
     let flags = [
         (src.plunge_locked, "PLUNGE LOCKED"),
         (src.pitch_locked, "PITCH LOCKED"),
-        (state.frozen.is_some(), "FROZEN"),
+        (state.display.frozen.is_some(), "FROZEN"),
     ];
     let flag_style = theme.fg(Color::Yellow).add_modifier(Modifier::REVERSED);
     for (g, (on, f)) in (FLAGS..).zip(flags) {
@@ -187,6 +188,6 @@ fn line2(state: &State, theme: &Theme, cols: usize) -> Line<'static> {
 }
 
 /// The source's name (port or replayed file), shortened first when room is short.
-fn source_name(src: &crate::tui::source::SourceStatus, style: Style) -> Piece {
+fn source_name(src: &crate::session::source::SourceStatus, style: Style) -> Piece {
     Piece::free(HEALTH, Fit::Text, "", src.name.clone(), " ", style)
 }

@@ -1,15 +1,16 @@
 //! Rendering: a pure function of the state. Fits 80x24 and uses more room when there is some.
 
 mod charts;
-mod fit;
 mod header;
 mod overlay;
 mod panel;
+mod text_fit;
 
 pub use charts::{SCROLL_STEPS, decimate, nice_scale, time_span};
 
-use super::app::{RecStatus, State};
+use super::app::State;
 use super::keymap;
+use crate::session::acquisition::RecStatus;
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::{Color, Modifier, Style};
@@ -152,16 +153,17 @@ fn too_small(area: Rect, frame: &mut Frame, theme: &Theme) {
 fn alarm_line(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
     let cols = area.width as usize;
     let line = if let Some(msg) = &state.alarm {
-        let msg = fit::shorten(msg, cols.saturating_sub(" ALARM:  ".len()));
+        let msg = text_fit::shorten(msg, cols.saturating_sub(" ALARM:  ".len()));
         Line::styled(format!(" ALARM: {msg} "), theme.alarm())
     } else if let RecStatus::Failed { reason, t_s } = &state.rec {
         // Stays until the next recording: the limit alarm of the failure lasts 5 s only.
         let head = format!(" REC STOPPED at {t_s:.3} s: ");
-        let reason = fit::shorten_reason(reason, cols.saturating_sub(fit::width(&head) + 1));
+        let reason =
+            text_fit::shorten_reason(reason, cols.saturating_sub(text_fit::width(&head) + 1));
         Line::styled(format!("{head}{reason} "), theme.alarm())
     } else if let Some(msg) = &state.message {
         Line::styled(
-            format!(" {}", fit::shorten(msg, cols.saturating_sub(1))),
+            format!(" {}", text_fit::shorten(msg, cols.saturating_sub(1))),
             theme.dim(),
         )
     } else {

@@ -1,10 +1,12 @@
 //! Modal steps drawn over the screen: typed entries, the quit confirmation and the help overlay
 //! (generated from the keymap).
 
-use super::{Theme, fit};
-use crate::tui::app::{Modal, RecStatus, State};
+use super::{Theme, text_fit};
+use crate::model::Axis;
+use crate::session::acquisition::RecStatus;
+use crate::session::SourceKind;
+use crate::tui::app::{Modal, Screen, State};
 use crate::tui::keymap;
-use crate::tui::source::Axis;
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Flex, Layout, Rect};
 use ratatui::text::{Line, Span};
@@ -35,7 +37,7 @@ fn prompt(frame: &mut Frame, area: Rect, theme: &Theme, title: &str, text: &str,
 }
 
 pub fn render(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
-    let Some(modal) = &state.modal else { return };
+    let Some(modal) = &state.modal() else { return };
     let enter = "Enter to apply, Esc to cancel";
     match modal {
         Modal::Speed(t) => prompt(frame, area, theme, "Tunnel speed, m/s", t, enter),
@@ -83,11 +85,14 @@ fn help(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
     let inner_h = area.height.saturating_sub(4) as usize; // borders and the note line
     let columns = if items.len() <= inner_h { 1 } else { 2 };
     let rows = items.len().div_ceil(columns);
-    let note = format!(
-        "kick presets: plunge {:.1} mm, pitch {:.3} rad; any key closes",
-        state.config.kick_plunge_m * 1e3,
-        state.config.kick_pitch_rad
-    );
+    let note = match &state.screen {
+        Screen::Live(l) if state.source.kind == SourceKind::Sim => format!(
+            "kick presets: plunge {:.1} mm, pitch {:.3} rad; any key closes",
+            l.kick_plunge_m * 1e3,
+            l.kick_pitch_rad
+        ),
+        _ => "any key closes".to_string(),
+    };
     let note_w = note.len();
     let mut lines = vec![Line::styled(note, theme.dim())];
     let rec_lines = lines.len();
@@ -108,7 +113,7 @@ fn help(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
     } else {
         theme.dim()
     };
-    let rec: Vec<Line> = fit::wrap(&super::rec_text(&state.rec), w - 2)
+    let rec: Vec<Line> = text_fit::wrap(&super::rec_text(&state.rec), w - 2)
         .into_iter()
         .map(|l| Line::styled(l, rec_style))
         .collect();

@@ -1,21 +1,23 @@
 //! The LCO panel (state, amplitudes, frequency, damping) and the marker list.
 
 use super::Theme;
-use crate::tui::app::{LcoView, LiveState, State};
+use crate::analysis::{LcoReport, ResponseState};
+use crate::session::SourceKind;
+use crate::tui::app::{Screen, State};
 use ratatui::Frame;
 use ratatui::layout::Rect;
 use ratatui::style::{Color, Modifier, Style};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Paragraph};
 
-fn state_style(s: LiveState, theme: &Theme) -> Style {
+fn state_style(s: ResponseState, theme: &Theme) -> Style {
     let b = Modifier::BOLD;
     match s {
-        LiveState::AtRest => theme.fg(Color::Green).add_modifier(b),
-        LiveState::Decaying => theme.fg(Color::Green).add_modifier(b),
-        LiveState::Lco => theme.fg(Color::Yellow).add_modifier(b),
-        LiveState::Growing => theme.fg(Color::Yellow).add_modifier(b | Modifier::REVERSED),
-        LiveState::OverLimit => theme.alarm(),
+        ResponseState::AtRest => theme.fg(Color::Green).add_modifier(b),
+        ResponseState::Decaying => theme.fg(Color::Green).add_modifier(b),
+        ResponseState::Lco => theme.fg(Color::Yellow).add_modifier(b),
+        ResponseState::Growing => theme.fg(Color::Yellow).add_modifier(b | Modifier::REVERSED),
+        ResponseState::OverLimit => theme.alarm(),
     }
 }
 
@@ -32,7 +34,7 @@ fn zeta(z: f64) -> String {
 /// All markers on screen: this session's, then the recording's (replay).
 fn marker_lines(state: &State) -> Vec<(f64, String)> {
     let mut all: Vec<(f64, String)> = state
-        .replay_markers
+        .replay_markers()
         .iter()
         .map(|m| (m.t_s, m.note.clone()))
         .chain(state.markers.iter().map(|m| (m.t_s, m.note.clone())))
@@ -46,7 +48,7 @@ pub fn render_strip(state: &State, frame: &mut Frame, area: Rect, theme: &Theme)
     let mut spans = Vec::new();
     match &state.lco {
         Some(v) => {
-            spans.push(Span::styled(v.state.label(), state_style(v.state, theme)));
+            spans.push(Span::styled(v.state.name(), state_style(v.state, theme)));
             spans.push(Span::raw(format!(
                 "  h {:.2} mm  a {:.2} deg  f {}  zeta {}",
                 v.plunge_amplitude_m * 1e3,
@@ -68,11 +70,11 @@ pub fn render_strip(state: &State, frame: &mut Frame, area: Rect, theme: &Theme)
     frame.render_widget(Paragraph::new(Line::from(spans)).block(block), area);
 }
 
-fn lco_lines(v: &LcoView, theme: &Theme) -> Vec<Line<'static>> {
+fn lco_lines(v: &LcoReport, theme: &Theme) -> Vec<Line<'static>> {
     vec![
         Line::from(vec![
             Span::raw("state      "),
-            Span::styled(v.state.label(), state_style(v.state, theme)),
+            Span::styled(v.state.name(), state_style(v.state, theme)),
         ]),
         Line::raw(format!("plunge amp {:.2} mm", v.plunge_amplitude_m * 1e3)),
         Line::raw(format!(
@@ -99,23 +101,28 @@ pub fn render_side(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) 
     lines.push(Line::raw(""));
     lines.push(Line::raw(format!(
         "limits     {:.0} mm, {:.1} deg",
-        state.plunge_limit_m * 1e3,
-        state.pitch_limit_rad.to_degrees()
+        state.limits.plunge_m * 1e3,
+        state.limits.pitch_rad.to_degrees()
     )));
     lines.push(Line::raw(format!(
         "window     {:.0} s, {}",
-        state.window_s,
-        if state.autoscale {
+        state.display.window_s,
+        if state.display.autoscale {
             "autoscale"
         } else {
             "fixed scale"
         }
     )));
-    lines.push(Line::raw(format!(
-        "kicks      {:.1} mm, {:.3} rad",
-        state.config.kick_plunge_m * 1e3,
-        state.config.kick_pitch_rad
-    )));
+    // Kick presets where the console kicks: the simulator's live screen.
+    if let Screen::Live(l) = &state.screen
+        && state.source.kind == SourceKind::Sim
+    {
+        lines.push(Line::raw(format!(
+            "kicks      {:.1} mm, {:.3} rad",
+            l.kick_plunge_m * 1e3,
+            l.kick_pitch_rad
+        )));
+    }
     lines.push(Line::raw(""));
     let markers = marker_lines(state);
     lines.push(Line::styled(

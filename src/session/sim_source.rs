@@ -2,12 +2,11 @@
 //! `sim::SensorModel` (quantised, noisy channels), paced in real time at the profile's sample
 //! rate by the console clock.
 
-use super::source::{Axis, Control, Health, Pacer, Source, SourceKind, SourceStatus, samples_due};
+use super::source::{
+    Axis, Control, ControlError, Health, Pacer, Source, SourceKind, SourceStatus, samples_due,
+};
 use crate::model::{AeroModel, ModelConfig, Profile};
 use crate::sim::{RigSim, Sample, SensorModel};
-
-/// Highest tunnel speed the simulator accepts from the console, m/s.
-pub const SIM_MAX_SPEED_M_S: f64 = 50.0;
 
 pub struct SimSource {
     rig: RigSim,
@@ -69,24 +68,17 @@ impl Source for SimSource {
             .map(|t| format!("simulated rig tripped: {}", t.reason))
     }
 
-    fn control(&mut self, control: &Control) -> Result<(), String> {
+    fn control(&mut self, control: &Control) -> Result<(), ControlError> {
         match *control {
-            Control::SetSpeed(u) => {
-                if !(0.0..=SIM_MAX_SPEED_M_S).contains(&u) {
-                    return Err(format!(
-                        "speed {u} m/s refused: the simulator runs 0 to {SIM_MAX_SPEED_M_S} m/s"
-                    ));
-                }
-                self.rig.set_speed(u);
-            }
+            Control::SetSpeed(u) => self.rig.set_speed(u)?,
             Control::Kick {
                 axis: Axis::Plunge,
                 size,
-            } => self.rig.kick_plunge(size),
+            } => self.rig.kick_plunge(size)?,
             Control::Kick {
                 axis: Axis::Pitch,
                 size,
-            } => self.rig.kick_pitch(size),
+            } => self.rig.kick_pitch(size)?,
             Control::Lock {
                 axis: Axis::Plunge,
                 locked,
@@ -105,7 +97,7 @@ impl Source for SimSource {
                 self.rig.set_model(m);
             }
             Control::SetPlaying(_) | Control::SetRate(_) | Control::Seek(_) => {
-                return Err("playback keys work on a replay only".into());
+                return Err(ControlError::not_here(control, SourceKind::Sim));
             }
         }
         Ok(())

@@ -1,6 +1,8 @@
 //! A recording as a console source: play, pause, rate 0.25x to 8x, seek; its markers.
 
-use super::source::{Control, Health, Source, SourceKind, SourceMarker, SourceStatus};
+use super::source::{
+    Control, ControlError, Health, Source, SourceKind, SourceMarker, SourceStatus,
+};
 use crate::model::Profile;
 use crate::record::{Event, Recording};
 use crate::sim::{Calibration, N_CHANNELS, Sample};
@@ -9,6 +11,10 @@ use std::path::Path;
 
 /// After a seek, this much signal before the new position is shown again, s.
 pub const BACKFILL_S: f64 = 60.0;
+/// Playback rates a replay takes (`<` and `>` step through [`REPLAY_RATES`]).
+pub const REPLAY_RATE_MIN: f64 = 0.25;
+pub const REPLAY_RATE_MAX: f64 = 8.0;
+pub const REPLAY_RATES: [f64; 6] = [REPLAY_RATE_MIN, 0.5, 1.0, 2.0, 4.0, REPLAY_RATE_MAX];
 
 /// A recording's samples held compactly: times and counts (40 bytes a sample, 144 MB for an
 /// hour at 1 kHz, against 374 MB as [`Sample`]s); values are recomputed from the calibration,
@@ -180,7 +186,7 @@ impl Source for ReplaySource {
         }
     }
 
-    fn control(&mut self, control: &Control) -> Result<(), String> {
+    fn control(&mut self, control: &Control) -> Result<(), ControlError> {
         match *control {
             Control::SetPlaying(p) => {
                 if p && self.next >= self.samples.len() {
@@ -191,8 +197,15 @@ impl Source for ReplaySource {
                 self.playing = p;
             }
             Control::SetRate(r) => {
-                if !(0.25..=8.0).contains(&r) {
-                    return Err(format!("playback rate {r}x is outside 0.25x..8x"));
+                if !(REPLAY_RATE_MIN..=REPLAY_RATE_MAX).contains(&r) {
+                    return Err(ControlError::OutOfRange {
+                        on: SourceKind::Replay,
+                        what: "playback rate",
+                        value: r,
+                        min: REPLAY_RATE_MIN,
+                        max: REPLAY_RATE_MAX,
+                        unit: "x",
+                    });
                 }
                 self.rate = r;
             }
@@ -200,7 +213,7 @@ impl Source for ReplaySource {
                 self.position_s = t.clamp(0.0, self.duration_s);
                 self.backfill = true;
             }
-            _ => return Err("not available in replay".into()),
+            _ => return Err(ControlError::not_here(control, SourceKind::Replay)),
         }
         Ok(())
     }

@@ -6,6 +6,7 @@
 //! (an analytic oscillator with a speed-dependent growth rate) that tests and benches use to
 //! exercise the console without the simulator.
 
+pub use crate::model::Axis;
 use crate::sim::{Calibration, Channel, N_CHANNELS, Sample};
 
 /// What kind of source feeds the console (shown in the header).
@@ -22,22 +23,6 @@ impl SourceKind {
             SourceKind::Sim => "sim",
             SourceKind::Rig => "rig",
             SourceKind::Replay => "replay",
-        }
-    }
-}
-
-/// A degree of freedom of the wing.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Axis {
-    Plunge,
-    Pitch,
-}
-
-impl Axis {
-    pub fn name(self) -> &'static str {
-        match self {
-            Axis::Plunge => "plunge",
-            Axis::Pitch => "pitch",
         }
     }
 }
@@ -59,6 +44,72 @@ pub enum Control {
     SetRate(f64),
     /// Replay: jump to a time in the recording, s.
     Seek(f64),
+}
+
+impl Control {
+    /// What the control does, in a few words (for messages).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Control::SetSpeed(_) => "setting the tunnel speed",
+            Control::Kick { .. } => "a kick",
+            Control::Lock { .. } => "a lock",
+            Control::NextModel => "switching the aerodynamic model",
+            Control::SetPlaying(_) => "play/pause",
+            Control::SetRate(_) => "the playback rate",
+            Control::Seek(_) => "seeking",
+        }
+    }
+}
+
+/// Why a source refused a control. The procedures match on it; the console shows it.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ControlError {
+    /// The control does not apply to this kind of source.
+    #[error("{control} is not available on the {on}: {reason}", control = .control.name(), on = .on.label())]
+    NotHere {
+        control: Control,
+        on: SourceKind,
+        reason: &'static str,
+    },
+    /// A value outside what the source accepts.
+    #[error("{what} {value} {unit} refused: the {on} takes {min} to {max} {unit}", on = .on.label())]
+    OutOfRange {
+        on: SourceKind,
+        what: &'static str,
+        value: f64,
+        min: f64,
+        max: f64,
+        unit: &'static str,
+    },
+    /// The simulated rig refused the maneuver.
+    #[error(transparent)]
+    Sim(#[from] crate::sim::SimError),
+    /// The command could not be sent to the rig.
+    #[error("the rig link could not send it: {0}")]
+    Link(String),
+}
+
+impl ControlError {
+    /// A playback control on a live source, or a live control on a replay.
+    pub fn not_here(control: &Control, source: SourceKind) -> ControlError {
+        let reason = match (source, control) {
+            (SourceKind::Replay, _) => "a recording plays back what was measured",
+            (_, Control::SetPlaying(_) | Control::SetRate(_) | Control::Seek(_)) => {
+                "playback controls work on a replay only"
+            }
+            (SourceKind::Rig, Control::SetSpeed(_)) => "the tunnel speed is set at the tunnel",
+            (SourceKind::Rig, Control::Kick { .. } | Control::Lock { .. }) => {
+                "kicks and locks are done by hand at the wing"
+            }
+            (SourceKind::Rig, Control::NextModel) => "the rig has no aerodynamic model to switch",
+            _ => "not supported",
+        };
+        ControlError::NotHere {
+            control: control.clone(),
+            on: source,
+            reason,
+        }
+    }
 }
 
 /// How healthy the source is, for the header.
@@ -113,7 +164,7 @@ pub trait Source {
     /// appends the new samples to `out`, oldest first.
     fn poll(&mut self, now_s: f64, out: &mut Vec<Sample>);
     /// Applies an operator control; an error says why it is not possible (e.g. on a replay).
-    fn control(&mut self, control: &Control) -> Result<(), String>;
+    fn control(&mut self, control: &Control) -> Result<(), ControlError>;
     /// Status for the header.
     fn status(&self) -> SourceStatus;
     /// The markers of a recording (empty for live sources).
@@ -206,6 +257,8 @@ pub struct TestSource {
 pub const TEST_FREQUENCY_HZ: f64 = 5.0;
 /// Pitch per plunge of the test source's mode, rad/m.
 pub const TEST_PITCH_PER_PLUNGE: f64 = 4.0;
+/// Highest speed the test source takes, m/s.
+pub const TEST_MAX_SPEED_M_S: f64 = 50.0;
 const TEST_MODELS: [&str; 2] = ["test-signal", "test-signal-b"];
 
 impl TestSource {
@@ -284,11 +337,18 @@ impl Source for TestSource {
         self.pacer.update(now_s, self.time_s());
     }
 
-    fn control(&mut self, control: &Control) -> Result<(), String> {
+    fn control(&mut self, control: &Control) -> Result<(), ControlError> {
         match *control {
             Control::SetSpeed(u) => {
-                if !(0.0..=50.0).contains(&u) {
-                    return Err(format!("speed {u} m/s is outside 0..50 m/s"));
+                if !(0.0..=TEST_MAX_SPEED_M_S).contains(&u) {
+                    return Err(ControlError::OutOfRange {
+                        on: SourceKind::Sim,
+                        what: "speed",
+                        value: u,
+                        min: 0.0,
+                        max: TEST_MAX_SPEED_M_S,
+                        unit: "m/s",
+                    });
                 }
                 self.speed = u;
             }
@@ -305,7 +365,7 @@ impl Source for TestSource {
             },
             Control::NextModel => self.model = (self.model + 1) % TEST_MODELS.len(),
             Control::SetPlaying(_) | Control::SetRate(_) | Control::Seek(_) => {
-                return Err("playback controls work on a replay only".into());
+                return Err(ControlError::not_here(control, SourceKind::Sim));
             }
         }
         Ok(())

@@ -2,12 +2,12 @@
 //! The tunnel and the wing are worked at the rig, not from the console: the simulator's
 //! controls are refused with that reason.
 
-use super::source::{Control, Health, Source, SourceKind, SourceStatus};
+use super::source::{Control, ControlError, Health, Source, SourceKind, SourceStatus};
 use crate::model::Profile;
 use crate::rig::{Command, LinkConfig, LinkEvent, RigLink};
 use crate::sim::Sample;
 
-pub struct RigSource {
+pub struct LinkSource {
     link: RigLink,
     events: tokio::sync::mpsc::Receiver<LinkEvent>,
     rate_hz: f64,
@@ -17,9 +17,9 @@ pub struct RigSource {
     pitch_locked: bool,
 }
 
-impl RigSource {
+impl LinkSource {
     /// Opens the port and starts streaming at the profile's sample rate. Errors name the port.
-    pub fn open(port: &str, baud: u32, profile: &Profile) -> Result<RigSource, String> {
+    pub fn open(port: &str, baud: u32, profile: &Profile) -> Result<LinkSource, String> {
         let mut link = RigLink::open_with(LinkConfig::from_profile(port, baud, profile))
             .map_err(|e| e.to_string())?;
         let events = link
@@ -29,7 +29,7 @@ impl RigSource {
             link.send(rate).map_err(|e| e.to_string())?;
         }
         link.send(Command::Start).map_err(|e| e.to_string())?;
-        Ok(RigSource {
+        Ok(LinkSource {
             link,
             events,
             rate_hz: profile.rig.sample_rate_hz,
@@ -41,7 +41,7 @@ impl RigSource {
     }
 }
 
-impl Source for RigSource {
+impl Source for LinkSource {
     fn sample_rate_hz(&self) -> f64 {
         self.rate_hz
     }
@@ -73,15 +73,8 @@ impl Source for RigSource {
         }
     }
 
-    fn control(&mut self, control: &Control) -> Result<(), String> {
-        Err(match control {
-            Control::SetSpeed(_) => "on the rig the tunnel speed is set at the tunnel".into(),
-            Control::Kick { .. } | Control::Lock { .. } => {
-                "on the rig kicks and locks are done by hand at the wing".into()
-            }
-            Control::NextModel => "the rig has no aerodynamic model to switch".into(),
-            _ => "playback keys work on a replay only".into(),
-        })
+    fn control(&mut self, control: &Control) -> Result<(), ControlError> {
+        Err(ControlError::not_here(control, SourceKind::Rig))
     }
 
     fn status(&self) -> SourceStatus {
