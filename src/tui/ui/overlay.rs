@@ -3,8 +3,8 @@
 
 use super::{Theme, text_fit};
 use crate::model::Axis;
-use crate::session::acquisition::RecStatus;
 use crate::session::SourceKind;
+use crate::session::acquisition::RecStatus;
 use crate::tui::app::{Modal, Screen, State};
 use crate::tui::keymap;
 use ratatui::Frame;
