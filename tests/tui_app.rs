@@ -317,7 +317,7 @@ fn playback_keys_say_they_are_for_replay() {
     c.key(KeyCode::Char(' '));
     assert_eq!(c.app.state.message, None);
     assert!(
-        keymap::bindings_for(SourceKind::Sim)
+        keymap::bindings_for(flutterlab::tui::app::ScreenKind::Live, SourceKind::Sim)
             .iter()
             .all(|b| b.help != "play / pause")
     );

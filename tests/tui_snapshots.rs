@@ -119,7 +119,10 @@ fn frozen_with_a_marker() {
 fn help_overlay() {
     for c in scenario("help", &[Step::Wait(0.5), Step::Key(KeyCode::Char('?'))]) {
         let s = screen(&c);
-        for b in flutterlab::tui::keymap::bindings_for(flutterlab::session::SourceKind::Sim) {
+        for b in flutterlab::tui::keymap::bindings_for(
+            flutterlab::tui::app::ScreenKind::Live,
+            flutterlab::session::SourceKind::Sim,
+        ) {
             assert!(s.contains(b.help), "help lacks `{}`:\n{s}", b.help);
         }
     }

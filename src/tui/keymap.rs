@@ -1,6 +1,6 @@
 //! The one keymap: keys to [`Action`]s. The footer and the help overlay are generated from it.
 
-use super::app::{Action, Modal, State};
+use super::app::{Action, Modal, ScreenKind, State};
 use crate::model::Axis;
 use crate::session::source::SourceKind;
 use ratatui::crossterm::event::{KeyCode, KeyEvent, KeyEventKind, KeyModifiers};
@@ -66,12 +66,16 @@ impl Key {
     }
 }
 
-/// Where a binding applies.
+/// Where a binding applies: on a screen, in a mode of the source, or everywhere. Modal steps
+/// (typed entries, confirmations, the help) take the keys before any of these
+/// ([`action_for`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Context {
-    /// Simulator and rig.
-    Live,
-    Replay,
+    /// On one screen, whatever the source.
+    Screen(ScreenKind),
+    /// On the live screen where the console works the tunnel and the wing (the simulator; on
+    /// the rig they are worked at the tunnel and by hand).
+    Controls,
     Any,
 }
 
@@ -86,13 +90,28 @@ pub struct Binding {
     pub footer: Option<&'static str>,
 }
 
+macro_rules! ctx {
+    (Live) => {
+        Context::Screen(ScreenKind::Live)
+    };
+    (Replay) => {
+        Context::Screen(ScreenKind::Replay)
+    };
+    (Controls) => {
+        Context::Controls
+    };
+    (Any) => {
+        Context::Any
+    };
+}
+
 macro_rules! b {
     ($keys:expr, $action:expr, $ctx:ident, $help:literal) => {
         Binding {
             keys: $keys,
             action: $action,
             help: $help,
-            context: Context::$ctx,
+            context: ctx!($ctx),
             footer: None,
         }
     };
@@ -101,7 +120,7 @@ macro_rules! b {
             keys: $keys,
             action: $action,
             help: $help,
-            context: Context::$ctx,
+            context: ctx!($ctx),
             footer: Some($footer),
         }
     };
@@ -114,82 +133,82 @@ pub fn bindings() -> Vec<Binding> {
         b!(
             &[Up],
             Action::SpeedStep(0.1),
-            Live,
+            Controls,
             "tunnel speed +0.1 m/s",
             "Up/Dn speed"
         ),
         b!(
             &[Down],
             Action::SpeedStep(-0.1),
-            Live,
+            Controls,
             "tunnel speed -0.1 m/s"
         ),
         b!(
             &[PageUp],
             Action::SpeedStep(1.0),
-            Live,
+            Controls,
             "tunnel speed +1 m/s"
         ),
         b!(
             &[PageDown],
             Action::SpeedStep(-1.0),
-            Live,
+            Controls,
             "tunnel speed -1 m/s"
         ),
         b!(
             &[Char('s')],
             Action::SpeedEntry,
-            Live,
+            Controls,
             "type a tunnel speed",
             "s set U"
         ),
         b!(
             &[Char('0')],
             Action::SpeedZero,
-            Live,
+            Controls,
             "tunnel speed to 0 m/s"
         ),
         b!(
             &[Char('k')],
             Action::Kick(Axis::Plunge),
-            Live,
+            Controls,
             "plunge kick (preset size)",
             "k/j kick"
         ),
         b!(
             &[Char('K')],
             Action::KickEntry(Axis::Plunge),
-            Live,
+            Controls,
             "plunge kick, typed (mm)"
         ),
         b!(
             &[Char('j')],
             Action::Kick(Axis::Pitch),
-            Live,
+            Controls,
             "pitch kick (preset size)"
         ),
         b!(
             &[Char('J')],
             Action::KickEntry(Axis::Pitch),
-            Live,
+            Controls,
             "pitch kick, typed (rad)"
         ),
         b!(
             &[Char('l')],
             Action::ToggleLock(Axis::Plunge),
-            Live,
+            Controls,
             "lock / release plunge"
         ),
         b!(
             &[Char('L')],
             Action::ToggleLock(Axis::Pitch),
-            Live,
+            Controls,
             "lock / release pitch"
         ),
         b!(
             &[Char('m')],
             Action::NextModel,
-            Live,
+            Controls,
             "next aerodynamic model"
         ),
         b!(
@@ -280,20 +299,25 @@ pub fn bindings() -> Vec<Binding> {
     ]
 }
 
-fn applies(ctx: Context, kind: SourceKind) -> bool {
+fn applies(ctx: Context, screen: ScreenKind, kind: SourceKind) -> bool {
     match ctx {
         Context::Any => true,
-        Context::Live => kind != SourceKind::Replay,
-        Context::Replay => kind == SourceKind::Replay,
+        Context::Screen(s) => s == screen,
+        Context::Controls => screen == ScreenKind::Live && kind == SourceKind::Sim,
     }
 }
 
-/// The bindings that apply to a source kind.
-pub fn bindings_for(kind: SourceKind) -> Vec<Binding> {
+/// The bindings that apply on a screen with a kind of source.
+pub fn bindings_for(screen: ScreenKind, kind: SourceKind) -> Vec<Binding> {
     bindings()
         .into_iter()
-        .filter(|b| applies(b.context, kind))
+        .filter(|b| applies(b.context, screen, kind))
         .collect()
+}
+
+/// The bindings that apply now (the footer and the help show these).
+pub fn active_bindings(state: &State) -> Vec<Binding> {
+    bindings_for(state.screen.kind(), state.source.kind)
 }
 
 /// The action for a key in the current state: modal steps get the keys first.
@@ -311,7 +335,7 @@ pub fn action_for(state: &State, key: Key) -> Option<Action> {
             _ => None,
         };
     }
-    bindings_for(state.source.kind)
+    active_bindings(state)
         .into_iter()
         .find(|b| b.keys.contains(&key))
         .map(|b| b.action)
@@ -337,14 +361,41 @@ mod tests {
 
     #[test]
     fn no_key_is_bound_twice_in_one_context() {
-        for kind in [SourceKind::Sim, SourceKind::Replay] {
+        for (screen, kind) in [
+            (ScreenKind::Live, SourceKind::Sim),
+            (ScreenKind::Live, SourceKind::Rig),
+            (ScreenKind::Replay, SourceKind::Replay),
+        ] {
             let mut seen = Vec::new();
-            for b in bindings_for(kind) {
+            for b in bindings_for(screen, kind) {
                 for k in b.keys {
                     assert!(!seen.contains(k), "{k:?} bound twice for {kind:?}");
                     seen.push(*k);
                 }
             }
         }
+    }
+
+    #[test]
+    fn the_rig_screen_offers_no_simulator_controls() {
+        let rig = bindings_for(ScreenKind::Live, SourceKind::Rig);
+        for a in [
+            Action::SpeedEntry,
+            Action::Kick(Axis::Plunge),
+            Action::ToggleLock(Axis::Pitch),
+            Action::NextModel,
+        ] {
+            assert!(
+                rig.iter().all(|b| b.action != a),
+                "{a:?} offered on the rig"
+            );
+            assert!(
+                bindings_for(ScreenKind::Live, SourceKind::Sim)
+                    .iter()
+                    .any(|b| b.action == a),
+                "{a:?} missing on the simulator"
+            );
+        }
+        assert!(rig.iter().any(|b| b.action == Action::ToggleRecording));
     }
 }

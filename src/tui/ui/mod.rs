@@ -173,7 +173,7 @@ fn alarm_line(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
 }
 
 fn footer_line(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
-    let items: Vec<&'static str> = keymap::bindings_for(state.source.kind)
+    let items: Vec<&'static str> = keymap::active_bindings(state)
         .iter()
         .filter_map(|b| b.footer)
         .collect();

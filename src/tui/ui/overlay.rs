@@ -75,7 +75,7 @@ pub fn render(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
 }
 
 fn help(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
-    let items: Vec<(String, &str)> = keymap::bindings_for(state.source.kind)
+    let items: Vec<(String, &str)> = keymap::active_bindings(state)
         .iter()
         .map(|b| (keymap::keys_label(b), b.help))
         .collect();
