@@ -36,9 +36,10 @@
 //! linear (Coulomb) decay ends stuck at rest and is `Decayed`. Call [`LcoAnalyzer::reset`]
 //! when a new run starts (e.g. after a kick).
 
+use super::signal::{Biquad, Extremum, PeakDetector, Ring, ThirdDifferenceNoise};
 use crate::model::Profile;
 use serde::{Deserialize, Serialize};
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::TAU;
 
 /// Relative amplitude change per cycle below which an oscillation counts as steady (3 %).
 pub const STEADY_TOLERANCE: f64 = 0.03;
@@ -178,111 +179,6 @@ pub struct LcoReport {
     pub pitch: AxisReport,
 }
 
-/// A fixed-capacity ring buffer of `Copy` values (newest last).
-#[derive(Debug, Clone)]
-struct Ring<T: Copy + Default, const N: usize> {
-    buf: [T; N],
-    head: usize,
-    len: usize,
-}
-
-impl<T: Copy + Default, const N: usize> Ring<T, N> {
-    fn new() -> Self {
-        Ring {
-            buf: [T::default(); N],
-            head: 0,
-            len: 0,
-        }
-    }
-    fn clear(&mut self) {
-        self.head = 0;
-        self.len = 0;
-    }
-    fn push(&mut self, v: T) {
-        self.buf[self.head] = v;
-        self.head = (self.head + 1) % N;
-        self.len = (self.len + 1).min(N);
-    }
-    /// The value `back` places before the newest (0: newest).
-    fn back(&self, back: usize) -> Option<T> {
-        if back >= self.len {
-            None
-        } else {
-            Some(self.buf[(self.head + N - 1 - back) % N])
-        }
-    }
-    fn len(&self) -> usize {
-        self.len
-    }
-}
-
-/// Second-order low-pass, direct form II transposed.
-#[derive(Debug, Clone, Copy)]
-struct Biquad {
-    b: [f64; 3],
-    a: [f64; 2],
-    z: [f64; 2],
-}
-
-impl Biquad {
-    /// Butterworth low-pass at `fc` for sample rate `fs` (bilinear, prewarped).
-    fn butterworth(fc: f64, fs: f64) -> Biquad {
-        let k = (PI * fc / fs).tan();
-        let q = std::f64::consts::FRAC_1_SQRT_2;
-        let norm = 1.0 / (1.0 + k / q + k * k);
-        let b0 = k * k * norm;
-        Biquad {
-            b: [b0, 2.0 * b0, b0],
-            a: [2.0 * (k * k - 1.0) * norm, (1.0 - k / q + k * k) * norm],
-            z: [0.0; 2],
-        }
-    }
-
-    /// Puts the filter in its steady state for a constant input `x`.
-    fn settle(&mut self, x: f64) {
-        self.z[1] = (self.b[2] - self.a[1]) * x;
-        self.z[0] = (1.0 - self.b[0]) * x;
-    }
-
-    #[inline]
-    fn step(&mut self, x: f64) -> f64 {
-        let y = self.b[0] * x + self.z[0];
-        self.z[0] = self.b[1] * x - self.a[0] * y + self.z[1];
-        self.z[1] = self.b[2] * x - self.a[1] * y;
-        y
-    }
-
-    /// Ratio of output to input standard deviation for white noise (sum of the squared
-    /// impulse response).
-    fn noise_gain(&self) -> f64 {
-        let mut f = *self;
-        f.z = [0.0; 2];
-        let mut sum = 0.0;
-        let mut y = f.step(1.0);
-        for _ in 0..1_000_000 {
-            sum += y * y;
-            y = f.step(0.0);
-            if y.abs() < 1e-12 && sum > 0.0 {
-                break;
-            }
-        }
-        sum.sqrt()
-    }
-}
-
-#[derive(Debug, Clone, Copy, Default)]
-struct Extremum {
-    t: f64,
-    v: f64,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Dir {
-    Unknown,
-    Rising,
-    Falling,
-}
-
 /// Points of the trail kept to time the end of a motion (over two rest windows).
 const TRAIL_POINTS: usize = 128;
 
@@ -317,14 +213,9 @@ struct AxisTracker {
     noise_gain: f64,
     // input conditioning
     filter: Biquad,
-    raw: [f64; 3],
-    n_raw: u64,
-    d3_ms: f64,
+    noise: ThirdDifferenceNoise,
     y: f64,
-    // extremum detector
-    dir: Dir,
-    run_max: Extremum,
-    run_min: Extremum,
+    peaks: PeakDetector,
     /// The filtered signal every `trail_every` samples over two rest windows.
     trail: Ring<Extremum, TRAIL_POINTS>,
     trail_count: u32,
@@ -379,13 +270,9 @@ impl AxisTracker {
             floor: cfg.floor,
             noise_gain: cfg.noise_gain,
             filter: cfg.filter,
-            raw: [0.0; 3],
-            n_raw: 0,
-            d3_ms: 0.0,
+            noise: ThirdDifferenceNoise::default(),
             y: 0.0,
-            dir: Dir::Unknown,
-            run_max: Extremum::default(),
-            run_min: Extremum::default(),
+            peaks: PeakDetector::default(),
             trail: Ring::new(),
             trail_count: 0,
             last_move_t: 0.0,
@@ -418,9 +305,7 @@ impl AxisTracker {
 
     /// Forgets the cycle history (not the last frequency and damping estimates).
     fn clear_cycles(&mut self) {
-        self.dir = Dir::Unknown;
-        self.run_max = Extremum { t: 0.0, v: self.y };
-        self.run_min = self.run_max;
+        self.peaks.restart(0.0, self.y);
         self.extrema.clear();
         self.half_amps.clear();
         self.change_per_cycle = None;
@@ -429,10 +314,9 @@ impl AxisTracker {
         self.steady_since = None;
     }
 
-    /// Standard deviation of the raw noise, estimated from third differences
-    /// (var(d3) = 20 sigma^2 for white noise).
+    /// Standard deviation of the raw noise ([`ThirdDifferenceNoise`]).
     fn noise_sigma(&self) -> f64 {
-        (self.d3_ms / 20.0).sqrt()
+        self.noise.sigma()
     }
 
     fn hysteresis(&self) -> f64 {
@@ -450,19 +334,7 @@ impl AxisTracker {
 
     fn push(&mut self, t: f64, x: f64, dt: f64, first: bool) {
         // noise estimate from the raw signal
-        if self.n_raw >= 3 {
-            let d3 = x - 3.0 * self.raw[2] + 3.0 * self.raw[1] - self.raw[0];
-            let n = (self.n_raw - 2) as f64;
-            let mut d2 = d3 * d3;
-            if n > 20.0 {
-                // keep single glitches from inflating the estimate
-                d2 = d2.min(25.0 * self.d3_ms + self.floor * self.floor);
-            }
-            let w = (1.0 / n).max(dt / self.cfg.noise_tau_s);
-            self.d3_ms += w * (d2 - self.d3_ms);
-        }
-        self.raw = [self.raw[1], self.raw[2], x];
-        self.n_raw += 1;
+        self.noise.push(x, dt, self.cfg.noise_tau_s, self.floor);
 
         if first {
             self.filter.settle(x);
@@ -474,8 +346,7 @@ impl AxisTracker {
         let y = self.filter.step(x);
         self.y = y;
         if first {
-            self.run_max = Extremum { t, v: y };
-            self.run_min = self.run_max;
+            self.peaks.rebase(t, y);
             self.last_move_t = t;
         }
         if y.abs() > self.limit {
@@ -527,8 +398,7 @@ impl AxisTracker {
             self.last_move_t = settled;
             self.at_rest = true;
             self.clear_cycles();
-            self.run_max = Extremum { t, v: y };
-            self.run_min = self.run_max;
+            self.peaks.rebase(t, y);
         } else if !still && self.at_rest {
             // moving again: a fresh motion counts as decaying until its cycles show otherwise
             self.at_rest = false;
@@ -557,46 +427,8 @@ impl AxisTracker {
 
     fn detect(&mut self, t: f64, y: f64) {
         let hyst = self.hysteresis();
-        match self.dir {
-            Dir::Unknown => {
-                if y > self.run_max.v {
-                    self.run_max = Extremum { t, v: y };
-                }
-                if y < self.run_min.v {
-                    self.run_min = Extremum { t, v: y };
-                }
-                if y < self.run_max.v - hyst {
-                    let e = self.run_max;
-                    self.confirm(e);
-                    self.dir = Dir::Falling;
-                    self.run_min = Extremum { t, v: y };
-                } else if y > self.run_min.v + hyst {
-                    let e = self.run_min;
-                    self.confirm(e);
-                    self.dir = Dir::Rising;
-                    self.run_max = Extremum { t, v: y };
-                }
-            }
-            Dir::Rising => {
-                if y > self.run_max.v {
-                    self.run_max = Extremum { t, v: y };
-                } else if y < self.run_max.v - hyst {
-                    let e = self.run_max;
-                    self.confirm(e);
-                    self.dir = Dir::Falling;
-                    self.run_min = Extremum { t, v: y };
-                }
-            }
-            Dir::Falling => {
-                if y < self.run_min.v {
-                    self.run_min = Extremum { t, v: y };
-                } else if y > self.run_min.v + hyst {
-                    let e = self.run_min;
-                    self.confirm(e);
-                    self.dir = Dir::Rising;
-                    self.run_max = Extremum { t, v: y };
-                }
-            }
+        if let Some(e) = self.peaks.push(t, y, hyst) {
+            self.confirm(e);
         }
     }
 

@@ -1,7 +1,12 @@
-//! Analysis layer: streaming LCO analysis of the response (and, from other engineers,
-//! identification, sweeps and the flutter margin).
+//! Analysis layer: pure functions and streaming estimators over measured or simulated
+//! signals. [`signal`] holds the shared signal processing (ring buffers, low-pass, noise
+//! estimate, peak detector); [`lco`] the streaming response analysis (amplitude, frequency,
+//! damping, live state and outcome). A new fit (identification, flutter margin) goes here as
+//! its own module on top of [`signal`]; the procedures that collect its data live in
+//! `session`.
 
 pub mod lco;
+pub mod signal;
 
 pub use lco::{
     Axis, AxisReport, LcoAnalyzer, LcoReport, Outcome, ResponseState, TailStats, analyse_tail,
