@@ -404,7 +404,7 @@ impl AxisTracker {
             self.at_rest = false;
             self.state = ResponseState::Decaying;
         }
-        if self.at_rest || self.half_amps.len() == 0 {
+        if self.at_rest || self.half_amps.is_empty() {
             // no full half cycle yet: the range of motion over the rest window
             self.amplitude = 0.5 * (hi - lo);
             self.mean = 0.5 * (hi + lo);
