@@ -4,10 +4,12 @@ pub mod aero;
 pub mod axis;
 pub mod eigen;
 pub mod flutter;
+pub mod params;
 pub mod profile;
 pub mod structure;
 
 pub use aero::{AeroKind, AeroModel, MomentForm};
 pub use axis::Axis;
+pub use params::{CAM_TERMS, Param, Params};
 pub use profile::{Profile, ProfileError};
 pub use structure::{Constraints, Inputs, ModelConfig, PitchStiffness, PlungeDamping, System};

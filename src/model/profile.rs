@@ -4,6 +4,7 @@
 //! Parsing is pure: [`Profile::from_toml_str`] takes the text and a name to report errors
 //! against; reading the file is the caller's business (the model layer does no I/O).
 
+use super::params::CAM_TERMS;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt;
@@ -77,14 +78,14 @@ pub struct Stiffness {
     pub k_a_lin_nm_rad: f64,
     /// Cam polynomial k1..k4: F_ka = k1*a + k2*a^2 + k3*a^3 + k4*a^4, N m for a in rad.
     #[serde(deserialize_with = "four_cam_terms")]
-    pub cam_nm: [f64; 4],
+    pub cam_nm: [f64; CAM_TERMS],
 }
 
 /// Reads exactly four cam terms: serde's `[f64; 4]` takes the first four of a longer array and
 /// drops the rest without a word.
-fn four_cam_terms<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 4], D::Error> {
+fn four_cam_terms<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; CAM_TERMS], D::Error> {
     let terms = Vec::<f64>::deserialize(d)?;
-    <[f64; 4]>::try_from(terms).map_err(|terms| {
+    <[f64; CAM_TERMS]>::try_from(terms).map_err(|terms| {
         serde::de::Error::invalid_length(
             terms.len(),
             &"an array of the four cam terms k1..k4 (write 0.0 for an unused one)",

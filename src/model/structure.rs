@@ -9,6 +9,7 @@
 //! p-method builds its state matrix from the same code.
 
 use super::aero::{AeroKind, AeroModel, Loads, MomentForm, PetersMatrices};
+use super::params::{CAM_TERMS, Param, Params};
 use super::profile::Profile;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
@@ -157,7 +158,7 @@ pub struct System {
     i_w: f64,
     k_h: f64,
     k_lin: f64,
-    cam: [f64; 4],
+    cam: [f64; CAM_TERMS],
     c_h: f64,
     c_a: f64,
     f_d: f64,
@@ -258,27 +259,28 @@ impl Kernel {
 }
 
 impl System {
+    /// The section with a profile's parameters.
     pub fn new(profile: &Profile, config: ModelConfig) -> System {
-        let p = profile;
-        let (b, span, a) = (
-            p.geometry.semichord_m,
-            p.geometry.span_m,
-            p.geometry.pitch_axis_a,
-        );
-        let rho = p.air.rho_kg_m3;
+        System::from_params(&Params::from_profile(profile), config)
+    }
+
+    /// The section with the parameters of a vector (e.g. identified, or varied for a band).
+    pub fn from_params(p: &Params, config: ModelConfig) -> System {
+        let (b, span, a) = (p[Param::SemichordM], p[Param::SpanM], p[Param::PitchAxisA]);
+        let rho = p[Param::RhoKgM3];
         let pi = std::f64::consts::PI;
-        let (m_h, i_a) = (p.inertia.m_h_kg, p.inertia.i_a_kg_m2);
-        let s = p.inertia.m_w_kg * p.inertia.x_w_m;
-        let (k_h, k_lin) = (p.stiffness.k_h_n_m, p.stiffness.k_a_lin_nm_rad);
-        let c_a = 2.0 * p.damping.zeta_a * (i_a * k_lin).sqrt();
+        let (m_h, i_a) = (p[Param::MhKg], p[Param::IaKgM2]);
+        let s = p[Param::MwKg] * p[Param::XwM];
+        let (k_h, k_lin) = (p[Param::KhNM], p[Param::KaLinNmRad]);
+        let c_a = 2.0 * p[Param::ZetaA] * (i_a * k_lin).sqrt();
         let (c_h, f_d) = match config.damping {
-            PlungeDamping::Viscous => (2.0 * p.damping.zeta_h * (m_h * k_h).sqrt(), 0.0),
-            PlungeDamping::Coulomb => (0.0, p.damping.coulomb_f_d_n),
+            PlungeDamping::Viscous => (2.0 * p[Param::ZetaH] * (m_h * k_h).sqrt(), 0.0),
+            PlungeDamping::Coulomb => (0.0, p[Param::CoulombFdN]),
         };
-        let cla = p.aero.cl_alpha_per_rad;
+        let cla = p[Param::ClAlphaPerRad];
         let arm = match config.aero.moment {
             MomentForm::Geometric => 0.5 + a,
-            MomentForm::CmAlpha => p.aero.cm_alpha_per_rad / cla,
+            MomentForm::CmAlpha => p[Param::CmAlphaPerRad] / cla,
         };
         // Apparent-mass parts of L and M.
         let nc = pi * rho * b * b * span;
@@ -332,12 +334,12 @@ impl System {
             m_h,
             i_a,
             s,
-            m_w: p.inertia.m_w_kg,
-            x_w: p.inertia.x_w_m,
-            i_w: p.inertia.i_w_kg_m2,
+            m_w: p[Param::MwKg],
+            x_w: p[Param::XwM],
+            i_w: p[Param::IwKgM2],
             k_h,
             k_lin,
-            cam: p.stiffness.cam_nm,
+            cam: p.cam(),
             c_h,
             c_a,
             f_d,

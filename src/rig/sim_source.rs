@@ -1,4 +1,4 @@
-//! The simulated rig behind the emulator: the "sim" engineer's [`RigSim`] and a sensor model.
+//! The simulated rig behind the emulator: [`RigSim`] and a sensor model.
 
 use super::emulator::{Action, RigSource};
 use super::protocol::RigStatus;

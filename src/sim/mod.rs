@@ -34,8 +34,8 @@ impl Simulator {
         }
     }
 
-    /// Advances one sample period: the exact state and what the sensors report of it.
-    /// (Named as agreed in the API notes; the rig never runs out, so this is not an `Iterator`.)
+    /// Advances one sample period: the exact state and what the sensors report of it. The rig
+    /// never runs out, so this is a method rather than an `Iterator`.
     #[allow(clippy::should_implement_trait)]
     pub fn next(&mut self) -> (Truth, Sample) {
         let truth = self.rig.advance();

@@ -426,6 +426,8 @@ impl Stops {
     }
 }
 
+/// The simulated rig: the section's state integrated exactly between sample times, with the
+/// locks, the operator's hand, the tunnel speed and the interlock at the stops.
 #[derive(Debug, Clone)]
 pub struct RigSim {
     core: Core,
