@@ -126,12 +126,13 @@ pub fn build_app(args: &ConsoleArgs) -> Result<App, CliError> {
     };
     let (profile, source): (Profile, Box<dyn Source>) = match (&args.replay, &args.rig) {
         (Some(path), _) => {
-            let replay = ReplaySource::open(path).map_err(CliError::usage)?;
+            let replay = ReplaySource::open(path).map_err(|e| CliError::usage(e.to_string()))?;
             (replay.profile().clone(), Box::new(replay))
         }
         (None, Some(port)) => {
             let profile = load_profile(&args.profile)?;
-            let rig = LinkSource::open(port, args.baud, &profile).map_err(CliError::usage)?;
+            let rig = LinkSource::open(port, args.baud, &profile)
+                .map_err(|e| CliError::usage(e.to_string()))?;
             (profile, Box::new(rig))
         }
         (None, None) => {

@@ -46,6 +46,15 @@ pub enum PlungeDamping {
     Coulomb,
 }
 
+/// A name that is none of the known ones (a model, a law).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown {what} `{got}`; expected one of {}", .expected.join(", "))]
+pub struct UnknownName {
+    pub what: &'static str,
+    pub got: String,
+    pub expected: &'static [&'static str],
+}
+
 macro_rules! named_enum {
     ($t:ty, $what:literal, $($v:path => $s:literal),+) => {
         impl $t {
@@ -55,12 +64,11 @@ macro_rules! named_enum {
             fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result { f.write_str(self.name()) }
         }
         impl FromStr for $t {
-            type Err = String;
-            fn from_str(s: &str) -> Result<Self, String> {
+            type Err = UnknownName;
+            fn from_str(s: &str) -> Result<Self, UnknownName> {
                 match s {
                     $($s => Ok($v),)+
-                    _ => Err(format!(concat!("unknown ", $what, " `{}`; expected one of {}"),
-                        s, [$($s),+].join(", "))),
+                    _ => Err(UnknownName { what: $what, got: s.to_string(), expected: &[$($s),+] }),
                 }
             }
         }

@@ -4,7 +4,7 @@
 
 use super::source::{Control, ControlError, Health, Source, SourceKind, SourceStatus};
 use crate::model::Profile;
-use crate::rig::{Command, LinkConfig, LinkEvent, RigLink};
+use crate::rig::{Command, LinkConfig, LinkEvent, RigError, RigLink};
 use crate::sim::Sample;
 
 pub struct LinkSource {
@@ -19,16 +19,13 @@ pub struct LinkSource {
 
 impl LinkSource {
     /// Opens the port and starts streaming at the profile's sample rate. Errors name the port.
-    pub fn open(port: &str, baud: u32, profile: &Profile) -> Result<LinkSource, String> {
-        let mut link = RigLink::open_with(LinkConfig::from_profile(port, baud, profile))
-            .map_err(|e| e.to_string())?;
-        let events = link
-            .take_events()
-            .ok_or_else(|| format!("{port}: the link's events are not available"))?;
+    pub fn open(port: &str, baud: u32, profile: &Profile) -> Result<LinkSource, RigError> {
+        let mut link = RigLink::open_with(LinkConfig::from_profile(port, baud, profile))?;
+        let events = link.take_events().ok_or(RigError::Closed)?;
         if let Some(rate) = Command::set_rate_hz(profile.rig.sample_rate_hz) {
-            link.send(rate).map_err(|e| e.to_string())?;
+            link.send(rate)?;
         }
-        link.send(Command::Start).map_err(|e| e.to_string())?;
+        link.send(Command::Start)?;
         Ok(LinkSource {
             link,
             events,

@@ -4,7 +4,7 @@ use super::source::{
     Control, ControlError, Health, Source, SourceKind, SourceMarker, SourceStatus,
 };
 use crate::model::Profile;
-use crate::record::{Event, Recording};
+use crate::record::{Event, RecordError, Recording};
 use crate::sim::{Calibration, N_CHANNELS, Sample};
 use std::collections::HashMap;
 use std::path::Path;
@@ -87,21 +87,25 @@ pub struct ReplaySource {
 
 impl ReplaySource {
     /// Opens a recording (a truncated one is shown up to where it stops). Errors name the file.
-    pub fn open(path: &Path) -> Result<ReplaySource, String> {
+    pub fn open(path: &Path) -> Result<ReplaySource, RecordError> {
         let rec = match Recording::open(path) {
             Ok(r) => r,
-            Err(first) => Recording::open_partial(path).map_err(|_| first.to_string())?,
+            Err(first) => Recording::open_partial(path).map_err(|_| first)?,
         };
-        let profile = rec.profile().map_err(|e| e.to_string())?;
+        let profile = rec.profile()?;
         let cal = rec
             .calibration()
             .unwrap_or_else(|| Calibration::from_profile(&profile));
         let mut samples = SampleStore::new(cal, rec.sample_count() as usize);
         for s in rec.samples() {
-            samples.push(&s.map_err(|e| e.to_string())?);
+            samples.push(&s?);
         }
         if samples.len() == 0 {
-            return Err(format!("{}: the recording has no samples", path.display()));
+            return Err(RecordError::BadData {
+                path: path.to_path_buf(),
+                place: "/samples".into(),
+                message: "the recording has no samples".into(),
+            });
         }
         let model = rec
             .events()

@@ -77,27 +77,28 @@ impl Default for Tolerances {
 
 impl Tolerances {
     /// Checks the tolerances, naming the bad field.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ToleranceError> {
+        let bad = |field, must, value| Err(ToleranceError { field, must, value });
         if !(self.rtol.is_finite() && self.rtol > 0.0 && self.rtol < 1.0) {
-            return Err(format!(
-                "tolerances.rtol must be in (0, 1), got {}",
-                self.rtol
-            ));
+            return bad("rtol", "in (0, 1)", self.rtol);
         }
         if !(self.atol.is_finite() && self.atol > 0.0) {
-            return Err(format!(
-                "tolerances.atol must be positive, got {}",
-                self.atol
-            ));
+            return bad("atol", "positive", self.atol);
         }
         if !(self.max_step_s.is_finite() && self.max_step_s > 0.0) {
-            return Err(format!(
-                "tolerances.max_step_s must be positive, got {}",
-                self.max_step_s
-            ));
+            return bad("max_step_s", "positive", self.max_step_s);
         }
         Ok(())
     }
+}
+
+/// A tolerance out of its range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("tolerances.{field} must be {must}, got {value}")]
+pub struct ToleranceError {
+    pub field: &'static str,
+    pub must: &'static str,
+    pub value: f64,
 }
 
 /// Integration statistics.

@@ -7,7 +7,7 @@ pub mod rig;
 pub mod sensors;
 
 pub use channels::{Calibration, Channel, N_CHANNELS, Sample, Truth};
-pub use integrator::{Dopri5, Stats, Tolerances};
+pub use integrator::{Dopri5, Stats, ToleranceError, Tolerances};
 pub use noise::NoiseGen;
 pub use rig::{
     HAND_MOVE_S, Hand, MAX_STEPS_PER_SAMPLE, PitchRegime, PlungeRegime, RigSim, SimError, Stops,
