@@ -98,7 +98,8 @@ fn every_control_is_recorded_as_an_event() {
     c.type_text("s12.5");
     c.key(KeyCode::Enter);
     c.key(KeyCode::Char('k'));
-    c.type_text("J0.02");
+    // Pitch kicks are typed in degrees and recorded in radians.
+    c.type_text("J2");
     c.key(KeyCode::Enter);
     c.key(KeyCode::Char('l'));
     c.key(KeyCode::Char('L'));
@@ -122,7 +123,7 @@ fn every_control_is_recorded_as_an_event() {
             },
             &ConsoleEvent::Kick {
                 axis: Axis::Pitch,
-                size: 0.02
+                size: 2f64.to_radians()
             },
             &ConsoleEvent::Lock {
                 axis: Axis::Plunge,
@@ -224,7 +225,7 @@ fn alarm_rings_once_per_onset_and_is_recorded() {
     c.key(KeyCode::Enter);
     c.key(KeyCode::Char('k'));
     c.wait(10.0).unwrap();
-    let alarm = c.app.state.alarm.clone().expect("alarm on");
+    let alarm = c.app.state.alarm().expect("alarm on").0.text.clone();
     assert!(alarm.contains("beyond the 40.0 mm limit"), "{alarm}");
     assert_eq!(c.app.stats.bells, 1, "many crossings, one onset");
     let alarms = log
@@ -234,10 +235,27 @@ fn alarm_rings_once_per_onset_and_is_recorded() {
         .filter(|(_, e)| matches!(e, ConsoleEvent::Alarm { .. }))
         .count();
     assert_eq!(alarms, 1);
-    // Back to rest: the alarm clears, and a new onset rings again.
+    // Back to rest: the alarm stays latched until acknowledged, and a status message does
+    // not take its place on the alarm line.
     c.key(KeyCode::Char('0'));
     c.wait(15.0).unwrap();
-    assert_eq!(c.app.state.alarm, None);
+    assert!(c.app.state.alarm().is_some(), "latched");
+    let screen = format!("{}", c.backend());
+    assert!(
+        screen.contains("ALARM") && screen.contains("x ack"),
+        "{screen}"
+    );
+    c.key(KeyCode::Char('x'));
+    assert!(c.app.state.alarm().is_none());
+    // The log keeps it, acknowledged.
+    assert!(
+        c.app
+            .state
+            .log
+            .iter()
+            .any(|e| e.acknowledged && e.text.contains("40.0 mm"))
+    );
+    // A new onset rings again and latches again.
     c.type_text("s25");
     c.key(KeyCode::Enter);
     c.key(KeyCode::Char('k'));
@@ -263,9 +281,10 @@ fn a_failed_write_stops_recording_with_an_alarm() {
     assert!(
         c.app
             .state
-            .alarm
-            .as_deref()
+            .alarm()
             .unwrap()
+            .0
+            .text
             .contains("recording stopped")
     );
     assert_eq!(c.app.stats.bells, 1);
@@ -361,7 +380,7 @@ fn a_runaway_simulator_trips_the_rig_and_the_console_stays_responsive() {
     c.key(KeyCode::Enter);
     c.key(KeyCode::Char('k'));
     c.wait(5.0).unwrap();
-    let alarm = c.app.state.alarm.clone().expect("alarm on");
+    let alarm = c.app.state.alarm().expect("alarm on").0.text.clone();
     assert!(
         alarm.contains("simulated rig tripped") && alarm.contains("stop"),
         "{alarm}"

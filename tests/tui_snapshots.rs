@@ -89,7 +89,7 @@ fn alarm_beyond_a_limit() {
     steps.push(Step::Key(KeyCode::Enter));
     steps.push(Step::Wait(6.0));
     for c in scenario("alarm", &steps) {
-        assert!(c.app.state.alarm.is_some(), "{}", screen(&c));
+        assert!(c.app.state.alarm().is_some(), "{}", screen(&c));
         assert!(c.app.stats.bells >= 1);
         // The LCO panel says so too, not "LCO" between the peaks.
         assert!(screen(&c).contains("OVER LIMIT"), "{}", screen(&c));
@@ -361,9 +361,12 @@ fn a_recording_stopped_by_a_full_disk_stays_on_screen() {
             }) as Box<dyn RecordSink>)
         });
         let mut c = recording_console(w, h, factory);
-        // Fails at 1.5 s; the alarm of the failure is gone 5 s later.
+        // Fails at 1.5 s; the alarm latches until acknowledged, then the alarm line keeps
+        // saying the recording stopped.
         c.run(&[Step::Wait(8.0)]).unwrap();
-        assert_eq!(c.app.state.alarm, None);
+        assert!(c.app.state.alarm().is_some());
+        c.run(&[Step::Key(KeyCode::Char('x'))]).unwrap();
+        assert!(c.app.state.alarm().is_none());
         insta::assert_snapshot!(format!("disk_full_{w}x{h}"), screen(&c));
         let s = screen(&c);
         let l2 = header_line2(&c);

@@ -19,11 +19,13 @@ use std::collections::VecDeque;
 pub const WINDOWS_S: [f64; 7] = [2.0, 5.0, 10.0, 20.0, 30.0, 45.0, 60.0];
 /// Default time window, s.
 pub const DEFAULT_WINDOW_S: f64 = 10.0;
-/// A limit alarm stays on the alarm line this long after the last sample beyond the limit,
-/// the same hold as the analysis's OVER LIMIT state, s.
+/// A limit alarm counts as one onset while samples cross the limit within this long of each
+/// other (the same hold as the analysis's OVER LIMIT state), s.
 pub const ALARM_HOLD_S: f64 = crate::analysis::lco::OVER_LIMIT_HOLD_S;
-/// Other alarms (a trip, a lost link, a failed write) stay this long, s.
-pub const EVENT_ALARM_HOLD_S: f64 = 5.0;
+/// Entries the alarm and event log keeps (the oldest go first).
+pub const LOG_ENTRIES: usize = 500;
+/// A live source whose newest sample is older than this shows its numbers as stale, s.
+pub const STALE_AFTER_S: f64 = 0.5;
 /// Replay seek step (Left/Right), s.
 pub const SEEK_STEP_S: f64 = 5.0;
 /// Highest tunnel speed the console sets: the simulated tunnel's, m/s.
@@ -40,7 +42,7 @@ pub struct Config {
     pub color: bool,
     /// Default plunge kick, m.
     pub kick_plunge_m: f64,
-    /// Default pitch kick, rad.
+    /// Default pitch kick, rad (typed and shown in degrees).
     pub kick_pitch_rad: f64,
 }
 
@@ -120,7 +122,7 @@ pub struct Display {
 pub enum Modal {
     /// Typed tunnel speed, m/s.
     Speed(String),
-    /// Typed kick size: mm for plunge, rad for pitch.
+    /// Typed kick size: mm for plunge, degrees for pitch.
     Kick { axis: Axis, text: String },
     /// Marker note.
     Marker(String),
@@ -128,6 +130,28 @@ pub enum Modal {
     ConfirmQuit,
     /// The key list.
     Help,
+    /// The alarm and event log, newest first.
+    Log,
+}
+
+/// What a log entry is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LogKind {
+    /// Latched until the operator acknowledges it.
+    Alarm,
+    /// A control applied, a recording opened or closed, a refusal.
+    Event,
+}
+
+/// One line of the alarm and event log.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LogEntry {
+    /// Sample time, s.
+    pub t_s: f64,
+    pub kind: LogKind,
+    pub text: String,
+    /// Alarms only: the operator has seen it (`x`).
+    pub acknowledged: bool,
 }
 
 /// A marker dropped during this session.
@@ -174,6 +198,10 @@ pub enum Action {
     ReplaySlower,
     SeekBy(f64),
     SeekStart,
+    /// Acknowledge the alarms on the alarm line.
+    AcknowledgeAlarms,
+    /// Open the alarm and event log.
+    ShowLog,
     // Modal editing.
     Input(char),
     Backspace,
@@ -256,9 +284,13 @@ pub struct State {
     pub source: SourceStatus,
     pub display: Display,
     pub lco: Option<LcoReport>,
-    /// Active alarm message.
-    pub alarm: Option<String>,
-    alarm_until_s: f64,
+    /// Alarms (latched until acknowledged) and events, oldest first.
+    pub log: VecDeque<LogEntry>,
+    /// A limit alarm is in progress until this sample time (a new one is not raised before).
+    limit_alarm_until_s: f64,
+    /// Age of the newest sample of a live source when it is late (the numbers on screen are
+    /// stale), s; `None` while the data is current.
+    pub stale_s: Option<f64>,
     pub rec: RecStatus,
     /// Markers dropped during this session.
     pub markers: Vec<Marker>,
@@ -308,8 +340,9 @@ impl State {
                 view: View::Traces,
             },
             lco: None,
-            alarm: None,
-            alarm_until_s: f64::NEG_INFINITY,
+            log: VecDeque::new(),
+            limit_alarm_until_s: f64::NEG_INFINITY,
+            stale_s: None,
             rec: RecStatus::Off {
                 reason: "not started".into(),
             },
@@ -323,6 +356,49 @@ impl State {
             dirty: true,
             outbox: Vec::new(),
         }
+    }
+
+    /// The newest alarm not yet acknowledged, and how many others are waiting.
+    pub fn alarm(&self) -> Option<(&LogEntry, usize)> {
+        let mut open = self
+            .log
+            .iter()
+            .rev()
+            .filter(|e| e.kind == LogKind::Alarm && !e.acknowledged);
+        let newest = open.next()?;
+        Some((newest, open.count()))
+    }
+
+    fn push_log(&mut self, kind: LogKind, text: String, t_s: f64) {
+        if self.log.len() == LOG_ENTRIES {
+            self.log.pop_front();
+        }
+        self.log.push_back(LogEntry {
+            t_s,
+            kind,
+            text,
+            acknowledged: false,
+        });
+        self.dirty = true;
+    }
+
+    /// A status message for the operator: on the alarm line while no alarm waits, and in the
+    /// log.
+    pub fn say(&mut self, text: String) {
+        let t = self.t_s;
+        self.push_log(LogKind::Event, text.clone(), t);
+        self.message = Some(text);
+        self.dirty = true;
+    }
+
+    /// Marks the data late (`Some(age)`) or current (`None`).
+    pub fn set_stale(&mut self, age_s: Option<f64>) {
+        // Redraw when it changes state, and as the age grows by a tenth of a second.
+        let tenth = |a: Option<f64>| a.map(|a| (a * 10.0) as u64);
+        if tenth(age_s) != tenth(self.stale_s) {
+            self.dirty = true;
+        }
+        self.stale_s = age_s;
     }
 
     /// The modal step on top, which gets the keys first.
@@ -360,8 +436,9 @@ impl State {
         let over_h = p.h_m.abs() > self.limits.plunge_m;
         let over_a = p.alpha_rad.abs() > self.limits.pitch_rad;
         if over_h || over_a {
-            self.alarm_until_s = s.t_s + ALARM_HOLD_S;
-            if self.alarm.is_none() {
+            let onset = s.t_s > self.limit_alarm_until_s;
+            self.limit_alarm_until_s = s.t_s + ALARM_HOLD_S;
+            if onset {
                 let msg = if over_h {
                     format!(
                         "plunge {:.1} mm beyond the {:.1} mm limit",
@@ -377,10 +454,8 @@ impl State {
                 };
                 self.outbox.push(Effect::Bell);
                 self.outbox.push(Effect::RecordAlarm(msg.clone()));
-                self.alarm = Some(msg);
+                self.push_log(LogKind::Alarm, msg, s.t_s);
             }
-        } else if self.alarm.is_some() && s.t_s > self.alarm_until_s {
-            self.alarm = None;
         }
         self.dirty = true;
     }
@@ -389,9 +464,7 @@ impl State {
     /// the pipeline has recorded it); bell once.
     pub fn raise_alarm(&mut self, message: String, t_s: f64) {
         self.outbox.push(Effect::Bell);
-        self.alarm = Some(message);
-        self.alarm_until_s = t_s + EVENT_ALARM_HOLD_S;
-        self.dirty = true;
+        self.push_log(LogKind::Alarm, message, t_s);
     }
 
     pub fn set_source_status(&mut self, status: SourceStatus) {
@@ -445,14 +518,14 @@ impl State {
     fn set_speed(&mut self, u: f64) {
         let u = (u.clamp(0.0, MAX_SPEED_M_S) * 10.0).round() / 10.0;
         self.control(Control::SetSpeed(u));
-        self.message = Some(format!("tunnel speed set to {u:.1} m/s"));
+        self.say(format!("tunnel speed set to {u:.1} m/s"));
     }
 
     fn kick(&mut self, axis: Axis, size: f64) {
         self.control(Control::Kick { axis, size });
-        self.message = Some(match axis {
+        self.say(match axis {
             Axis::Plunge => format!("plunge kick {:.1} mm", size * 1e3),
-            Axis::Pitch => format!("pitch kick {size:.3} rad"),
+            Axis::Pitch => format!("pitch kick {:.2} deg", size.to_degrees()),
         });
     }
 
@@ -460,12 +533,10 @@ impl State {
         match modal {
             Modal::Speed(text) => match parse_number(&text) {
                 Ok(u) if (0.0..=MAX_SPEED_M_S).contains(&u) => self.set_speed(u),
-                Ok(u) => {
-                    self.message = Some(format!(
-                        "speed {u} m/s refused: the console sets 0 to {MAX_SPEED_M_S} m/s"
-                    ))
-                }
-                Err(e) => self.message = Some(format!("speed not set: {e}")),
+                Ok(u) => self.say(format!(
+                    "speed {u} m/s refused: the console sets 0 to {MAX_SPEED_M_S} m/s"
+                )),
+                Err(e) => self.say(format!("speed not set: {e}")),
             },
             Modal::Kick { axis, text } => match parse_number(&text) {
                 Ok(v) if v != 0.0 => match axis {
@@ -475,21 +546,20 @@ impl State {
                         }
                         self.kick(axis, v * 1e-3);
                     }
-                    Axis::Pitch if v.abs() <= self.limits.pitch_rad => {
+                    Axis::Pitch if v.abs() <= self.limits.pitch_rad.to_degrees() => {
+                        let rad = v.to_radians();
                         if let Some(l) = self.live_screen() {
-                            l.kick_pitch_rad = v;
+                            l.kick_pitch_rad = rad;
                         }
-                        self.kick(axis, v);
+                        self.kick(axis, rad);
                     }
-                    _ => {
-                        self.message = Some(format!(
-                            "kick {v} refused: larger than the {} limit",
-                            axis.name()
-                        ))
-                    }
+                    _ => self.say(format!(
+                        "kick {v} refused: larger than the {} limit",
+                        axis.name()
+                    )),
                 },
-                Ok(_) => self.message = Some("kick of zero ignored".into()),
-                Err(e) => self.message = Some(format!("no kick: {e}")),
+                Ok(_) => self.say("kick of zero ignored".into()),
+                Err(e) => self.say(format!("no kick: {e}")),
             },
             Modal::Marker(note) => {
                 let note = note.trim().to_string();
@@ -497,11 +567,11 @@ impl State {
                     t_s: self.t_s,
                     note: note.clone(),
                 });
-                self.message = Some(format!("marker at {:.3} s: {note}", self.t_s));
+                self.say(format!("marker at {:.3} s: {note}", self.t_s));
                 self.outbox.push(Effect::Marker(note));
             }
             Modal::ConfirmQuit => self.quit = true,
-            Modal::Help => {}
+            Modal::Help | Modal::Log => {}
         }
     }
 }
@@ -534,13 +604,15 @@ pub fn update(state: &mut State, action: Action) {
         match (modal, action) {
             (Modal::Help, Action::ToggleHelp | Action::Cancel | Action::Submit) => {}
             (Modal::Help, _) => push(state, Modal::Help),
+            (Modal::Log, Action::ShowLog | Action::Cancel | Action::Submit) => {}
+            (Modal::Log, _) => push(state, Modal::Log),
             (Modal::ConfirmQuit, Action::Submit | Action::Input('y' | 'Y')) => state.quit = true,
             (Modal::ConfirmQuit, Action::ForceQuit) => state.quit = true,
-            (Modal::ConfirmQuit, _) => state.message = Some("quit cancelled".into()),
+            (Modal::ConfirmQuit, _) => state.say("quit cancelled".into()),
             (_, Action::ForceQuit) => state.quit = true,
             (m, Action::Cancel) => {
-                if !matches!(m, Modal::Help) {
-                    state.message = Some("cancelled".into());
+                if !matches!(m, Modal::Help | Modal::Log) {
+                    state.say("cancelled".into());
                 }
             }
             (m, Action::Submit) => state.submit_modal(m),
@@ -579,7 +651,7 @@ pub fn update(state: &mut State, action: Action) {
     }
     let live = state.live();
     let live_only = |state: &mut State| {
-        state.message = Some("not available in replay".into());
+        state.say("not available in replay".into());
     };
     match action {
         Action::SpeedStep(d) if live => state.set_speed(state.source.speed_m_s + d),
@@ -604,7 +676,7 @@ pub fn update(state: &mut State, action: Action) {
                 Axis::Pitch => !state.source.pitch_locked,
             };
             state.control(Control::Lock { axis, locked });
-            state.message = Some(format!(
+            state.say(format!(
                 "{} {}",
                 axis.name(),
                 if locked { "locked" } else { "released" }
@@ -612,7 +684,7 @@ pub fn update(state: &mut State, action: Action) {
         }
         Action::NextModel if live => {
             state.control(Control::NextModel);
-            state.message = Some("switching aerodynamic model".into());
+            state.say("switching aerodynamic model".into());
         }
         Action::ToggleRecording if live => {
             if state.recording() {
@@ -632,9 +704,9 @@ pub fn update(state: &mut State, action: Action) {
         Action::ToggleFreeze => {
             if state.display.frozen.take().is_none() {
                 state.display.frozen = Some(state.display.trace.clone());
-                state.message = Some(format!("display frozen at {:.3} s", state.t_s));
+                state.say(format!("display frozen at {:.3} s", state.t_s));
             } else {
-                state.message = Some("display live".into());
+                state.say("display live".into());
             }
         }
         Action::MarkerEntry => state.modals.push(Modal::Marker(String::new())),
@@ -662,12 +734,27 @@ pub fn update(state: &mut State, action: Action) {
             }
         }
         Action::ToggleHelp => state.modals.push(Modal::Help),
+        Action::ShowLog => state.modals.push(Modal::Log),
+        Action::AcknowledgeAlarms => {
+            let mut n = 0;
+            for e in state.log.iter_mut() {
+                if e.kind == LogKind::Alarm && !e.acknowledged {
+                    e.acknowledged = true;
+                    n += 1;
+                }
+            }
+            if n == 0 {
+                state.say("no alarm to acknowledge".into());
+            } else {
+                state.say(format!("{n} alarm(s) acknowledged (h shows the log)"));
+            }
+        }
         Action::PlayPause
         | Action::ReplayFaster
         | Action::ReplaySlower
         | Action::SeekBy(_)
         | Action::SeekStart => match state.replay_health() {
-            None => state.message = Some("playback keys work on a replay only".into()),
+            None => state.say("playback keys work on a replay only".into()),
             Some((pos, dur, rate, playing)) => {
                 let i = REPLAY_RATES
                     .iter()

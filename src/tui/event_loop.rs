@@ -142,10 +142,7 @@ impl App {
         self.state.set_rec(self.acq.rec_status().clone());
         for n in self.acq.take_notices() {
             match n {
-                Notice::Message(m) => {
-                    self.state.message = Some(m);
-                    self.state.dirty = true;
-                }
+                Notice::Message(m) => self.state.say(m),
                 Notice::Alarm { message, t_s } => self.state.raise_alarm(message, t_s),
             }
         }
@@ -176,12 +173,12 @@ impl App {
                         Ok(()) => {
                             let status = self.acq.status();
                             if next_model {
-                                self.state.message =
-                                    Some(format!("aerodynamic model: {}", status.model));
+                                self.state
+                                    .say(format!("aerodynamic model: {}", status.model));
                             }
                             self.state.set_source_status(status);
                         }
-                        Err(e) => self.state.message = Some(e.to_string()),
+                        Err(e) => self.state.say(e.to_string()),
                     }
                 }
                 Effect::Marker(note) => self.acq.record(crate::record::Event::Marker { note }),
@@ -206,6 +203,17 @@ impl App {
         if n > 0 {
             self.newest_sample_at_s = Some(now_s);
         }
+        // A live source's numbers are stale once its newest sample is late (a replay that is
+        // paused is not late: it shows what it shows on purpose).
+        let stale = match self.state.source.kind {
+            SourceKind::Replay => None,
+            SourceKind::Sim | SourceKind::Rig => {
+                let since = self.newest_sample_at_s.unwrap_or(0.0);
+                let age = now_s - since;
+                (age > super::app::STALE_AFTER_S).then_some(age)
+            }
+        };
+        self.state.set_stale(stale);
         let t = self.state.t_s;
         if t >= self.next_lco_s
             && let Some(report) = self.acq.report()

@@ -191,7 +191,7 @@ pub fn bindings() -> Vec<Binding> {
             &[Char('J')],
             Action::KickEntry(Axis::Pitch),
             Controls,
-            "pitch kick, typed (rad)"
+            "pitch kick, typed (deg)"
         ),
         b!(
             &[Char('l')],
@@ -287,6 +287,20 @@ pub fn bindings() -> Vec<Binding> {
             "traces / phase portrait",
             "p phase"
         ),
+        b!(
+            &[Char('x')],
+            Action::AcknowledgeAlarms,
+            Any,
+            "acknowledge the alarms",
+            "x ack"
+        ),
+        b!(
+            &[Char('h')],
+            Action::ShowLog,
+            Any,
+            "alarm and event log",
+            "h log"
+        ),
         b!(&[Char('?')], Action::ToggleHelp, Any, "this help", "? help"),
         b!(
             &[Char('q')],
@@ -325,7 +339,7 @@ pub fn action_for(state: &State, key: Key) -> Option<Action> {
     if let Some(modal) = state.modal() {
         return match (modal, key) {
             (_, Key::CtrlC) => Some(Action::ForceQuit),
-            (Modal::Help, _) => Some(Action::Cancel),
+            (Modal::Help | Modal::Log, _) => Some(Action::Cancel),
             (_, Key::Enter) => Some(Action::Submit),
             (_, Key::Esc) => Some(Action::Cancel),
             (_, Key::Backspace) => Some(Action::Backspace),

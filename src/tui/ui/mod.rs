@@ -152,9 +152,17 @@ fn too_small(area: Rect, frame: &mut Frame, theme: &Theme) {
 
 fn alarm_line(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
     let cols = area.width as usize;
-    let line = if let Some(msg) = &state.alarm {
-        let msg = text_fit::shorten(msg, cols.saturating_sub(" ALARM:  ".len()));
-        Line::styled(format!(" ALARM: {msg} "), theme.alarm())
+    let line = if let Some((a, more)) = state.alarm() {
+        // The newest alarm waiting for acknowledgement, with its time; it stays until `x`.
+        let head = format!(" ALARM {:.1} s: ", a.t_s);
+        let tail = if more > 0 {
+            format!(" (+{more}, x ack) ")
+        } else {
+            " (x ack) ".to_string()
+        };
+        let room = cols.saturating_sub(text_fit::width(&head) + text_fit::width(&tail));
+        let msg = text_fit::shorten(&a.text, room);
+        Line::styled(format!("{head}{msg}{tail}"), theme.alarm())
     } else if let RecStatus::Failed { reason, t_s } = &state.rec {
         // Stays until the next recording: the limit alarm of the failure lasts 5 s only.
         let head = format!(" REC STOPPED at {t_s:.3} s: ");

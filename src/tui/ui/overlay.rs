@@ -5,7 +5,7 @@ use super::{Theme, text_fit};
 use crate::model::Axis;
 use crate::session::SourceKind;
 use crate::session::acquisition::RecStatus;
-use crate::tui::app::{Modal, Screen, State};
+use crate::tui::app::{LogKind, Modal, Screen, State};
 use crate::tui::keymap;
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Flex, Layout, Rect};
@@ -48,7 +48,7 @@ pub fn render(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
         Modal::Kick {
             axis: Axis::Pitch,
             text,
-        } => prompt(frame, area, theme, "Pitch kick, rad", text, enter),
+        } => prompt(frame, area, theme, "Pitch kick, deg", text, enter),
         Modal::Marker(t) => prompt(
             frame,
             area,
@@ -71,7 +71,45 @@ pub fn render(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
             );
         }
         Modal::Help => help(state, frame, area, theme),
+        Modal::Log => log(state, frame, area, theme),
     }
+}
+
+/// The alarm and event log, newest first, as many lines as fit.
+fn log(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
+    let w = area.width.saturating_sub(4).min(100);
+    let h = area.height.saturating_sub(2);
+    let rows = h.saturating_sub(3) as usize;
+    let text_w = (w as usize).saturating_sub(2 + 12);
+    let mut lines = vec![Line::styled(
+        format!(
+            "{} entries, newest first; ALARM: not yet acknowledged (x); any key closes",
+            state.log.len()
+        ),
+        theme.dim(),
+    )];
+    if state.log.is_empty() {
+        lines.push(Line::raw("nothing yet"));
+    }
+    for e in state.log.iter().rev().take(rows) {
+        let (tag, style) = match (e.kind, e.acknowledged) {
+            (LogKind::Alarm, false) => ("ALARM", theme.alarm()),
+            (LogKind::Alarm, true) => ("alarm", theme.fg(ratatui::style::Color::Red)),
+            (LogKind::Event, _) => ("", ratatui::style::Style::default()),
+        };
+        lines.push(Line::from(vec![
+            Span::styled(format!("{:>9.3} s ", e.t_s), theme.dim()),
+            Span::styled(format!("{tag:<5}"), style),
+            Span::raw(format!(
+                " {}",
+                text_fit::shorten(&e.text, text_w.saturating_sub(6))
+            )),
+        ]));
+    }
+    let r = centered(area, w, (lines.len() as u16 + 2).min(h));
+    frame.render_widget(Clear, r);
+    let block = Block::bordered().title(Span::styled(" Alarms and events ", theme.title()));
+    frame.render_widget(Paragraph::new(lines).block(block), r);
 }
 
 fn help(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
@@ -87,9 +125,9 @@ fn help(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
     let rows = items.len().div_ceil(columns);
     let note = match &state.screen {
         Screen::Live(l) if state.source.kind == SourceKind::Sim => format!(
-            "kick presets: plunge {:.1} mm, pitch {:.3} rad; any key closes",
+            "kick presets: plunge {:.1} mm, pitch {:.2} deg; any key closes",
             l.kick_plunge_m * 1e3,
-            l.kick_pitch_rad
+            l.kick_pitch_rad.to_degrees()
         ),
         _ => "any key closes".to_string(),
     };

@@ -118,9 +118,9 @@ pub fn render_side(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) 
         && state.source.kind == SourceKind::Sim
     {
         lines.push(Line::raw(format!(
-            "kicks      {:.1} mm, {:.3} rad",
+            "kicks      {:.1} mm, {:.2} deg",
             l.kick_plunge_m * 1e3,
-            l.kick_pitch_rad
+            l.kick_pitch_rad.to_degrees()
         )));
     }
     lines.push(Line::raw(""));
