@@ -161,13 +161,19 @@ fn trace_chart(state: &State, frame: &mut Frame, area: Rect, theme: &Theme, whic
         .filter(|t| *t >= t0 && *t <= t1)
         .map(|t| [(t, -y), (t, y)])
         .collect();
-    let mut datasets = vec![
-        Dataset::default()
-            .marker(marker(state))
-            .graph_type(GraphType::Line)
-            .style(theme.fg(color))
-            .data(&data),
-    ];
+    // A gap in the data (lost frames, the link down) is drawn as a gap, not bridged.
+    let gap_s = 2.5 * (t1 - t0) / columns.max(1) as f64;
+    let segments = split_at_gaps(&data, gap_s);
+    let mut datasets: Vec<Dataset> = segments
+        .iter()
+        .map(|seg| {
+            Dataset::default()
+                .marker(marker(state))
+                .graph_type(GraphType::Line)
+                .style(theme.fg(color))
+                .data(seg)
+        })
+        .collect();
     for m in &markers {
         datasets.push(
             Dataset::default()
@@ -200,6 +206,22 @@ fn trace_chart(state: &State, frame: &mut Frame, area: Rect, theme: &Theme, whic
                 .labels(vec![label(-y), "0".to_string(), label(y)]),
         );
     frame.render_widget(chart, area);
+}
+
+/// The runs of `data` (time, value) between jumps in time longer than `gap_s`.
+pub fn split_at_gaps(data: &[(f64, f64)], gap_s: f64) -> Vec<&[(f64, f64)]> {
+    let mut out = Vec::new();
+    let mut start = 0;
+    for i in 1..data.len() {
+        if data[i].0 - data[i - 1].0 > gap_s {
+            out.push(&data[start..i]);
+            start = i;
+        }
+    }
+    if start < data.len() {
+        out.push(&data[start..]);
+    }
+    out
 }
 
 /// Most points the phase portrait draws.
@@ -259,6 +281,19 @@ fn phase_chart(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_gap_in_time_splits_the_trace() {
+        let mut data: Vec<(f64, f64)> = (0..100).map(|i| (i as f64 * 0.01, 1.0)).collect();
+        // 0.5 s lost after 1 s.
+        data.extend((150..200).map(|i| (i as f64 * 0.01, 2.0)));
+        let segs = split_at_gaps(&data, 0.025);
+        assert_eq!(segs.len(), 2);
+        assert_eq!(segs[0].len(), 100);
+        assert_eq!(segs[1][0], (1.5, 2.0));
+        assert_eq!(split_at_gaps(&data[..100], 0.025).len(), 1);
+        assert!(split_at_gaps(&[], 0.025).is_empty());
+    }
 
     #[test]
     fn decimation_keeps_extremes_and_bounds_the_points() {

@@ -100,7 +100,7 @@ fn line2(state: &State, theme: &Theme, cols: usize) -> Line<'static> {
             p.push(Piece::whole(
                 HEALTH,
                 format!(
-                    "{}: {q:.1}% lost {lost} crc {crc_errors} re {reconnects}",
+                    "{}: {q:.1}% lost {lost} crc {crc_errors} reconnects {reconnects}",
                     if *up { "link up" } else { "LINK DOWN" }
                 ),
                 style,

@@ -174,6 +174,13 @@ fn alarm_line(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
             format!(" {}", text_fit::shorten(msg, cols.saturating_sub(1))),
             theme.dim(),
         )
+    } else if state.source.kind == crate::session::SourceKind::Sim && state.source.speed_m_s == 0.0
+    {
+        // The first screen tells a newcomer where to start.
+        Line::styled(
+            " Wind off. s sets a tunnel speed, k kicks the wing, ? lists every key.",
+            theme.dim(),
+        )
     } else {
         Line::raw("")
     };

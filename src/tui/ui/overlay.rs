@@ -120,7 +120,14 @@ fn help(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
     let key_w = items.iter().map(|(k, _)| k.len()).max().unwrap_or(4);
     let text_w = items.iter().map(|(_, h)| h.len()).max().unwrap_or(10);
     let col_w = key_w + 2 + text_w;
-    let inner_h = area.height.saturating_sub(4) as usize; // borders and the note line
+    // The abbreviations the screen uses, wrapped to the screen.
+    let glossary = text_fit::wrap(
+        "RT: real-time factor; amplitude: half peak-to-peak; crc: frames with a bad checksum; \
+         STALE: the newest sample is late",
+        (area.width as usize).saturating_sub(4).clamp(20, 76),
+    );
+    // Borders, the note line and the glossary.
+    let inner_h = (area.height as usize).saturating_sub(4 + glossary.len());
     let columns = if items.len() <= inner_h { 1 } else { 2 };
     let rows = items.len().div_ceil(columns);
     let note = match &state.screen {
@@ -131,8 +138,14 @@ fn help(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
         ),
         _ => "any key closes".to_string(),
     };
-    let note_w = note.len();
+    let note_w = glossary
+        .iter()
+        .map(|g| g.len())
+        .fold(note.len(), usize::max);
     let mut lines = vec![Line::styled(note, theme.dim())];
+    for g in glossary {
+        lines.push(Line::styled(g, theme.dim()));
+    }
     let rec_lines = lines.len();
     for r in 0..rows {
         let mut spans = Vec::new();

@@ -3,6 +3,7 @@
 use super::Theme;
 use crate::analysis::{LcoReport, ResponseState};
 use crate::session::SourceKind;
+use crate::session::source::Health;
 use crate::tui::app::{Screen, State};
 use ratatui::Frame;
 use ratatui::layout::Rect;
@@ -46,23 +47,31 @@ fn marker_lines(state: &State) -> Vec<(f64, String)> {
 /// The narrow layout: one line in a box under the charts.
 pub fn render_strip(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
     let mut spans = Vec::new();
+    if let Some(s) = stale_label(state) {
+        spans.push(Span::styled(s, theme.alarm()));
+        spans.push(Span::raw(" "));
+    }
+    let numbers = numbers_style(state, theme);
     match &state.lco {
         Some(v) => {
             spans.push(Span::styled(v.state.name(), state_style(v.state, theme)));
-            spans.push(Span::raw(format!(
-                "  h {:.2} mm  a {:.2} deg  f {}  zeta {}",
-                v.plunge_amplitude_m * 1e3,
-                v.pitch_amplitude_rad.to_degrees(),
-                opt(v.frequency_hz, |f| format!("{f:.2} Hz")),
-                opt(v.damping_ratio, zeta),
-            )));
+            spans.push(Span::styled(
+                format!(
+                    "  h {:.2} mm  a {:.2} deg (half p-p)  {}  zeta {}",
+                    v.plunge_amplitude_m * 1e3,
+                    v.pitch_amplitude_rad.to_degrees(),
+                    opt(v.frequency_hz, |f| format!("{f:.2} Hz")),
+                    opt(v.damping_ratio, zeta),
+                ),
+                numbers,
+            ));
         }
-        None => spans.push(Span::styled("no analysis yet", theme.dim())),
+        None => spans.push(Span::styled(first_steps(state), theme.dim())),
     }
     let markers = marker_lines(state);
     if let Some((t, note)) = markers.last() {
         spans.push(Span::styled(
-            format!("  | {} mk, last {t:.1} s {note}", markers.len()),
+            format!("  | {} markers, last {t:.1} s {note}", markers.len()),
             theme.fg(Color::Magenta),
         ));
     }
@@ -70,34 +79,76 @@ pub fn render_strip(state: &State, frame: &mut Frame, area: Rect, theme: &Theme)
     frame.render_widget(Paragraph::new(Line::from(spans)).block(block), area);
 }
 
-fn lco_lines(v: &LcoReport, theme: &Theme) -> Vec<Line<'static>> {
+/// `STALE 3.2 s` while a live source's newest sample is late or its link is down.
+fn stale_label(state: &State) -> Option<String> {
+    let link_down = matches!(state.source.health, Health::Link { up: false, .. });
+    match (state.stale_s, link_down) {
+        (Some(age), _) => Some(format!("STALE {age:.1} s")),
+        (None, true) => Some("LINK DOWN".to_string()),
+        (None, false) => None,
+    }
+}
+
+/// Numbers that are not current are dimmed.
+fn numbers_style(state: &State, theme: &Theme) -> Style {
+    if stale_label(state).is_some() {
+        theme.dim()
+    } else {
+        Style::default()
+    }
+}
+
+/// What a newcomer does first, before there is anything to analyse.
+fn first_steps(state: &State) -> &'static str {
+    match (&state.screen, state.source.kind) {
+        (Screen::Live(_), SourceKind::Sim) => "tunnel at rest: s sets a speed, k kicks the wing",
+        (Screen::Live(_), _) => "waiting for samples from the rig",
+        (Screen::Replay(_), _) => "Space plays the recording",
+    }
+}
+
+fn lco_lines(v: &LcoReport, numbers: Style, theme: &Theme) -> Vec<Line<'static>> {
     vec![
         Line::from(vec![
             Span::raw("state      "),
             Span::styled(v.state.name(), state_style(v.state, theme)),
         ]),
-        Line::raw(format!("plunge amp {:.2} mm", v.plunge_amplitude_m * 1e3)),
-        Line::raw(format!(
-            "pitch amp  {:.2} deg",
-            v.pitch_amplitude_rad.to_degrees()
-        )),
-        Line::raw(format!(
-            "frequency  {}",
-            opt(v.frequency_hz, |f| format!("{f:.2} Hz"))
-        )),
-        Line::raw(format!(
-            "damping    {}",
-            opt(v.damping_ratio, |z| format!("zeta {}", zeta(z)))
-        )),
+        Line::styled("amplitude, half peak-to-peak", theme.dim()),
+        Line::styled(
+            format!("  plunge   {:.2} mm", v.plunge_amplitude_m * 1e3),
+            numbers,
+        ),
+        Line::styled(
+            format!("  pitch    {:.2} deg", v.pitch_amplitude_rad.to_degrees()),
+            numbers,
+        ),
+        Line::styled(
+            format!(
+                "frequency  {}",
+                opt(v.frequency_hz, |f| format!("{f:.2} Hz"))
+            ),
+            numbers,
+        ),
+        Line::styled(
+            format!(
+                "damping    {}",
+                opt(v.damping_ratio, |z| format!("zeta {}", zeta(z)))
+            ),
+            numbers,
+        ),
     ]
 }
 
 /// The wide layout: a column beside the charts.
 pub fn render_side(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
-    let mut lines = match &state.lco {
-        Some(v) => lco_lines(v, theme),
-        None => vec![Line::styled("no analysis yet", theme.dim())],
-    };
+    let mut lines = Vec::new();
+    if let Some(s) = stale_label(state) {
+        lines.push(Line::styled(s, theme.alarm()));
+    }
+    match &state.lco {
+        Some(v) => lines.extend(lco_lines(v, numbers_style(state, theme), theme)),
+        None => lines.push(Line::styled(first_steps(state), theme.dim())),
+    }
     lines.push(Line::raw(""));
     lines.push(Line::raw(format!(
         "limits     {:.0} mm, {:.1} deg",
