@@ -402,3 +402,68 @@ fn a_runaway_simulator_trips_the_rig_and_the_console_stays_responsive() {
     c.key(KeyCode::Char('y'));
     assert!(c.app.state.quit);
 }
+
+/// A source that goes silent between two console times (a link that stops delivering).
+struct Silent {
+    inner: TestSource,
+    from_s: f64,
+    to_s: f64,
+}
+
+impl flutterlab::session::Source for Silent {
+    fn sample_rate_hz(&self) -> f64 {
+        self.inner.sample_rate_hz()
+    }
+    fn poll(&mut self, now_s: f64, out: &mut Vec<Sample>) {
+        let mut all = Vec::new();
+        self.inner.poll(now_s, &mut all);
+        out.extend(
+            all.into_iter()
+                .filter(|s| s.t_s < self.from_s || s.t_s >= self.to_s),
+        );
+    }
+    fn control(
+        &mut self,
+        c: &flutterlab::session::Control,
+    ) -> Result<(), flutterlab::session::ControlError> {
+        self.inner.control(c)
+    }
+    fn status(&self) -> flutterlab::session::SourceStatus {
+        self.inner.status()
+    }
+}
+
+#[test]
+fn numbers_of_a_silent_source_are_marked_stale_with_their_age() {
+    let profile = Profile::nata2();
+    let app = App::new(
+        Config::default(),
+        &profile,
+        Box::new(Silent {
+            inner: TestSource::new(1000.0),
+            from_s: 2.0,
+            to_s: 6.0,
+        }),
+    )
+    .with_analyzer(Box::new(flutterlab::analysis::LcoAnalyzer::new(
+        &profile, 1000.0,
+    )))
+    .recording_off("test");
+    let mut c = Headless::new(app, TestBackend::new(80, 24)).unwrap();
+    c.type_text("s13");
+    c.key(KeyCode::Enter);
+    c.key(KeyCode::Char('k'));
+    c.wait(1.9).unwrap();
+    assert_eq!(c.app.state.stale_s, None, "current while samples arrive");
+    c.wait(2.0).unwrap();
+    c.draw_now().unwrap();
+    let age = c.app.state.stale_s.expect("stale after 2 s of silence");
+    assert!((age - 1.9).abs() < 0.05, "{age}");
+    let screen = format!("{}", c.backend());
+    assert!(screen.contains("STALE 1.9 s"), "{screen}");
+    // Samples again: current again.
+    c.wait(2.5).unwrap();
+    c.draw_now().unwrap();
+    assert_eq!(c.app.state.stale_s, None);
+    assert!(!format!("{}", c.backend()).contains("STALE"));
+}
