@@ -46,13 +46,18 @@
 //! [`Sample::t_s`]: crate::sim::Sample::t_s
 
 mod reader;
+mod recover;
+mod samples;
+mod scan;
 mod schema;
 mod writer;
 
 pub use reader::{
-    AnalysisRecord, ChannelInfo, Marker, ProfileRecord, Recording, RecordingInfo, RecoverReport,
-    Samples, TopicInfo, Truncation, recover,
+    AnalysisRecord, ChannelInfo, Marker, ProfileRecord, Recording, RecordingInfo, Samples,
+    TopicInfo,
 };
+pub use recover::{RecoverReport, recover};
+pub use scan::Truncation;
 pub use schema::{ANALYSIS_TOPIC, EVENTS_TOPIC, PROFILE_TOPIC, SAMPLES_TOPIC};
 pub use writer::{RecordOptions, Recorder};
 
