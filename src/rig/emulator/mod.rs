@@ -1,0 +1,616 @@
+//! The rig emulator: a [`RigSource`] (the simulator and sensor model, or a synthetic
+//! generator) behind the protocol, paced in real time at the sample rate, on a pseudo-terminal
+//! or a real serial port, with fault injection.
+//!
+//! Behaviour, as a device:
+//! - after start it sends a device-info frame and a status frame, then waits for `Start`
+//!   (unless [`EmulatorConfig::stream_at_start`]); the rig's mechanics run in real time
+//!   whether it streams or not;
+//! - a status frame every [`EmulatorConfig::status_interval`] and after every change;
+//! - every command is acknowledged; `SetRate` and `RequestInfo` are followed by an info frame;
+//! - `Tare` makes the current balance readings zero, `ZeroEncoders` the current plunge and
+//!   pitch (offsets subtracted from the counts sent).
+//!
+//! Pseudo-terminal endpoint: the emulator holds the pty master and keeps a symlink (by
+//! default `/tmp/flutterlab-emu-<pid>`) pointing at the slave (`/dev/pts/N`); that symlink is
+//! the path to give the reader. A disconnect closes the master (the reader sees a hang-up),
+//! removes the symlink for [`EmulatorConfig::disconnect_for`], then opens a new pty and points
+//! the symlink at its slave. The device keeps running meanwhile, so the samples of the
+//! disconnection are missing from the sequence numbers. The master is non-blocking and the
+//! transmit queue bounded ([`TX_QUEUE_BYTES`]): frames that do not fit are dropped and counted
+//! as overruns, like a UART FIFO overflowing, so a stalled reader never stalls the rig.
+//!
+//! Faults (per frame, any type, from a seeded generator): `corrupt_rate` flips bits of one
+//! byte (never into a zero, so exactly one frame is spoiled), `drop_rate` drops the frame,
+//! `garbage_rate` puts a burst of 1 to 32 random bytes and a delimiter before the frame. With
+//! [`EmulatorConfig::max_samples`] the last sample is never faulted, so a reader can account
+//! for every sample.
+
+mod faults;
+mod port;
+mod schedule;
+mod source;
+
+pub use faults::Faults;
+pub use port::default_link_path;
+pub use schedule::{Action, Schedule};
+pub use source::{RigSource, SyntheticSource};
+
+use super::decoder::Decoder;
+use super::protocol::{
+    Ack, AckResult, Body, ChannelInfo, Command, DeviceInfo, Frame, MAX_SAMPLE_RATE_HZ, RawSample,
+    RigStatus, encode_frame,
+};
+use crate::sim::channels::{Channel, N_CHANNELS};
+use faults::FaultInjector;
+use port::{Conn, Endpoint, retry_later};
+use serde::Serialize;
+use std::io::{Read, Write};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// Bound of the transmit queue, bytes.
+pub const TX_QUEUE_BYTES: usize = 1 << 18;
+
+/// How the emulator behaves.
+#[derive(Debug, Clone)]
+pub struct EmulatorConfig {
+    pub faults: Faults,
+    pub schedule: Schedule,
+    pub stream_at_start: bool,
+    /// Disconnect once, this long after the start.
+    pub disconnect_after: Option<Duration>,
+    /// How long the disconnection lasts.
+    pub disconnect_for: Duration,
+    /// Stop streaming after this many samples (the emulator keeps answering commands).
+    pub max_samples: Option<u64>,
+    /// Stop the emulator after this long.
+    pub duration: Option<Duration>,
+    pub status_interval: Duration,
+    pub firmware: [u8; 3],
+}
+
+impl Default for EmulatorConfig {
+    fn default() -> Self {
+        EmulatorConfig {
+            faults: Faults::default(),
+            schedule: Schedule::default(),
+            stream_at_start: false,
+            disconnect_after: None,
+            disconnect_for: Duration::from_secs(1),
+            max_samples: None,
+            duration: None,
+            status_interval: Duration::from_millis(500),
+            firmware: [1, 0, 0],
+        }
+    }
+}
+
+/// What the emulator did.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct EmulatorReport {
+    /// Samples the rig produced while streaming (sequence numbers used).
+    pub samples_generated: u64,
+    /// Sample frames put on the wire unharmed.
+    pub samples_sent: u64,
+    pub frames_sent: u64,
+    pub frames_corrupted: u64,
+    pub sample_frames_corrupted: u64,
+    pub frames_dropped: u64,
+    pub sample_frames_dropped: u64,
+    pub garbage_bursts: u64,
+    pub disconnects: u64,
+    /// Samples produced while disconnected (never sent).
+    pub samples_while_disconnected: u64,
+    /// Frames dropped because the transmit queue was full.
+    pub overruns: u64,
+    pub sample_overruns: u64,
+    pub commands: u64,
+    pub bytes_written: u64,
+}
+
+/// Errors of the emulator.
+#[derive(Debug, thiserror::Error)]
+pub enum EmulatorError {
+    #[error("cannot open a pseudo-terminal: {0}")]
+    Pty(String),
+    #[error("{path}: cannot {what}: {message}")]
+    Io {
+        path: String,
+        what: &'static str,
+        message: String,
+    },
+    #[error("{0}")]
+    Config(String),
+}
+
+/// The emulator.
+pub struct Emulator {
+    source: Box<dyn RigSource>,
+    cfg: EmulatorConfig,
+    endpoint: Endpoint,
+    conn: Option<Conn>,
+    /// Counts subtracted by tare and zero.
+    zero: [i32; N_CHANNELS],
+    last_counts: [i32; N_CHANNELS],
+    seq: [u32; 4],
+    streaming: bool,
+    report: EmulatorReport,
+    faults: FaultInjector,
+    tx: Vec<u8>,
+    tx_pos: usize,
+    scratch: Vec<u8>,
+    decoder: Decoder,
+    device_time_s: f64,
+}
+
+impl Emulator {
+    fn build(
+        source: Box<dyn RigSource>,
+        cfg: EmulatorConfig,
+        endpoint: Endpoint,
+        conn: Conn,
+    ) -> Emulator {
+        let faults = FaultInjector::new(cfg.faults);
+        Emulator {
+            source,
+            streaming: cfg.stream_at_start,
+            cfg,
+            endpoint,
+            conn: Some(conn),
+            zero: [0; N_CHANNELS],
+            last_counts: [0; N_CHANNELS],
+            seq: [0; 4],
+            report: EmulatorReport::default(),
+            faults,
+            tx: Vec::with_capacity(TX_QUEUE_BYTES),
+            tx_pos: 0,
+            scratch: Vec::with_capacity(2048),
+            decoder: Decoder::new(),
+            device_time_s: 0.0,
+        }
+    }
+
+    fn check(cfg: &EmulatorConfig, source: &dyn RigSource) -> Result<(), EmulatorError> {
+        cfg.faults.validate().map_err(EmulatorError::Config)?;
+        let r = source.sample_rate_hz();
+        if !(r.is_finite() && (1.0..=MAX_SAMPLE_RATE_HZ).contains(&r)) {
+            return Err(EmulatorError::Config(format!(
+                "sample rate {r} Hz is outside 1 Hz..=2 kHz"
+            )));
+        }
+        Ok(())
+    }
+
+    /// An emulator on a new pseudo-terminal whose slave `link` (a symlink the emulator owns,
+    /// replaced if present) points at.
+    pub fn on_pty(
+        source: Box<dyn RigSource>,
+        cfg: EmulatorConfig,
+        link: Option<PathBuf>,
+    ) -> Result<Emulator, EmulatorError> {
+        Self::check(&cfg, source.as_ref())?;
+        let endpoint = Endpoint::Pty {
+            link: link.unwrap_or_else(default_link_path),
+        };
+        let conn = endpoint.open()?;
+        Ok(Self::build(source, cfg, endpoint, conn))
+    }
+
+    /// An emulator serving a real serial port.
+    pub fn on_port(
+        source: Box<dyn RigSource>,
+        cfg: EmulatorConfig,
+        path: &str,
+        baud: u32,
+    ) -> Result<Emulator, EmulatorError> {
+        Self::check(&cfg, source.as_ref())?;
+        let endpoint = Endpoint::Port {
+            path: path.to_string(),
+            baud,
+        };
+        let conn = endpoint.open()?;
+        Ok(Self::build(source, cfg, endpoint, conn))
+    }
+
+    /// The path a reader opens: the pty symlink, or the serial port.
+    pub fn path(&self) -> PathBuf {
+        self.endpoint.path()
+    }
+
+    pub fn report(&self) -> &EmulatorReport {
+        &self.report
+    }
+
+    fn info(&self) -> DeviceInfo {
+        let cal = self.source.calibration();
+        DeviceInfo {
+            firmware: self.cfg.firmware,
+            sample_rate_mhz: (self.source.sample_rate_hz() * 1000.0).round() as u32,
+            channels: Channel::ALL
+                .iter()
+                .map(|c| ChannelInfo {
+                    name: c.name().to_string(),
+                    unit: c.unit().to_string(),
+                    scale: cal.scale[*c as usize],
+                    offset: cal.offset[*c as usize],
+                })
+                .collect(),
+        }
+    }
+
+    fn status(&self) -> RigStatus {
+        RigStatus {
+            streaming: self.streaming,
+            ..self.source.status()
+        }
+    }
+
+    /// Encodes a frame with the next sequence number of its type and queues it, applying the
+    /// faults. `protect` exempts it from faults.
+    fn queue(&mut self, body: Body, protect: bool) {
+        let (ti, is_sample) = match body {
+            Body::Info(_) => (0, false),
+            Body::Sample(_) => (1, true),
+            Body::Status(_) => (2, false),
+            _ => (3, false),
+        };
+        let seq = self.seq[ti];
+        self.seq[ti] = seq.wrapping_add(1);
+        if self.conn.is_none() {
+            if is_sample {
+                self.report.samples_while_disconnected += 1;
+            }
+            return;
+        }
+        if !protect && self.faults.drop_frame() {
+            self.report.frames_dropped += 1;
+            self.report.sample_frames_dropped += is_sample as u64;
+            return;
+        }
+        self.scratch.clear();
+        if !protect && self.faults.garbage(&mut self.scratch) {
+            self.report.garbage_bursts += 1;
+        }
+        let start = self.scratch.len();
+        encode_frame(&Frame { seq, body }, &mut self.scratch).expect("device frames encode");
+        let corrupted = !protect && self.faults.corrupt(&mut self.scratch[start..]);
+        let pending = self.tx.len() - self.tx_pos;
+        if pending + self.scratch.len() > TX_QUEUE_BYTES {
+            self.report.overruns += 1;
+            self.report.sample_overruns += is_sample as u64;
+            return;
+        }
+        self.tx.extend_from_slice(&self.scratch);
+        self.report.frames_sent += 1;
+        if corrupted {
+            self.report.frames_corrupted += 1;
+            self.report.sample_frames_corrupted += is_sample as u64;
+        } else if is_sample {
+            self.report.samples_sent += 1;
+        }
+    }
+
+    fn ack(&mut self, seq: u32, cmd_kind: u8, result: AckResult) {
+        self.queue(
+            Body::Ack(Ack {
+                command_seq: seq,
+                command_kind: cmd_kind,
+                result,
+            }),
+            false,
+        );
+    }
+
+    fn on_command(&mut self, seq: u32, cmd: Command) -> bool {
+        self.report.commands += 1;
+        let mut rate_changed = false;
+        let result = match cmd {
+            Command::Start => {
+                self.streaming = true;
+                AckResult::Ok
+            }
+            Command::Stop => {
+                self.streaming = false;
+                AckResult::Ok
+            }
+            Command::SetRate { millihertz } => {
+                let hz = millihertz as f64 / 1000.0;
+                if !(1.0..=MAX_SAMPLE_RATE_HZ).contains(&hz) {
+                    AckResult::BadArgument
+                } else if self.source.set_sample_rate(hz).is_ok() {
+                    rate_changed = true;
+                    AckResult::Ok
+                } else {
+                    AckResult::Refused
+                }
+            }
+            Command::Tare => {
+                for ch in [Channel::BalanceFy, Channel::BalanceTz] {
+                    self.zero[ch as usize] = self.last_counts[ch as usize];
+                }
+                AckResult::Ok
+            }
+            Command::ZeroEncoders => {
+                for ch in [Channel::Plunge, Channel::Pitch] {
+                    self.zero[ch as usize] = self.last_counts[ch as usize];
+                }
+                AckResult::Ok
+            }
+            Command::RequestInfo => AckResult::Ok,
+        };
+        self.ack(seq, cmd.kind(), result);
+        if rate_changed || cmd == Command::RequestInfo {
+            let info = self.info();
+            self.queue(Body::Info(info), false);
+        }
+        if matches!(cmd, Command::Start | Command::Stop) {
+            let st = self.status();
+            self.queue(Body::Status(st), false);
+        }
+        rate_changed
+    }
+
+    /// Reads and handles commands; false if the connection failed.
+    fn poll_commands(&mut self) -> Result<bool, String> {
+        let mut buf = [0u8; 512];
+        let mut rate_changed = false;
+        loop {
+            let Some(conn) = self.conn.as_mut() else {
+                return Ok(false);
+            };
+            let n = match conn.port.read(&mut buf) {
+                Ok(0) => return Ok(rate_changed),
+                Ok(n) => n,
+                Err(e) if retry_later(&e) => {
+                    return Ok(rate_changed);
+                }
+                Err(e) => return Err(e.to_string()),
+            };
+            let mut cmds = Vec::new();
+            self.decoder.feed(&buf[..n], |r| {
+                if let Ok(Frame {
+                    seq,
+                    body: Body::Command(c),
+                }) = r
+                {
+                    cmds.push((seq, c));
+                }
+            });
+            for (seq, c) in cmds {
+                rate_changed |= self.on_command(seq, c);
+            }
+        }
+    }
+
+    /// Writes as much of the transmit queue as the port takes now.
+    fn write_pending(&mut self) -> Result<(), String> {
+        let Some(conn) = self.conn.as_mut() else {
+            self.tx.clear();
+            self.tx_pos = 0;
+            return Ok(());
+        };
+        while self.tx_pos < self.tx.len() {
+            match conn.port.write(&self.tx[self.tx_pos..]) {
+                Ok(0) => break,
+                Ok(n) => {
+                    self.tx_pos += n;
+                    self.report.bytes_written += n as u64;
+                }
+                Err(e) if retry_later(&e) => {
+                    break;
+                }
+                Err(e) => return Err(e.to_string()),
+            }
+        }
+        if self.tx_pos == self.tx.len() {
+            self.tx.clear();
+            self.tx_pos = 0;
+        } else if self.tx_pos > TX_QUEUE_BYTES / 2 {
+            self.tx.drain(..self.tx_pos);
+            self.tx_pos = 0;
+        }
+        Ok(())
+    }
+
+    fn disconnect(&mut self) {
+        self.conn = None;
+        self.tx.clear();
+        self.tx_pos = 0;
+        self.decoder.reset();
+        self.report.disconnects += 1;
+        if let Endpoint::Pty { link } = &self.endpoint {
+            let _ = std::fs::remove_file(link);
+        }
+    }
+
+    fn reconnect(&mut self) -> Result<(), EmulatorError> {
+        self.conn = Some(self.endpoint.open()?);
+        Ok(())
+    }
+
+    /// Runs until `stop` is set or the configured duration ends; returns the report.
+    pub fn run(&mut self, stop: &AtomicBool) -> Result<EmulatorReport, EmulatorError> {
+        let start = Instant::now();
+        let mut pace = Pace::new(start, self.source.sample_rate_hz());
+        let mut link = LinkPlan::new(&self.cfg);
+        let mut sched = 0usize;
+        let info = self.info();
+        self.queue(Body::Info(info), true);
+        let st = self.status();
+        self.queue(Body::Status(st), true);
+        let mut status = StatusClock {
+            last: st,
+            next: start,
+        };
+        while !stop.load(Ordering::SeqCst) {
+            let now = Instant::now();
+            if self.cfg.duration.is_some_and(|d| now - start >= d) {
+                break;
+            }
+            self.connection(&mut link, now - start, now)?;
+            match self.poll_commands() {
+                Ok(true) => pace = Pace::new(Instant::now(), self.source.sample_rate_hz()),
+                Ok(false) => {}
+                Err(e) => tracing::warn!("emulator: read failed: {e}"),
+            }
+            while pace.sample_due(Instant::now()) {
+                self.device_time_s += pace.period_s;
+                sched = self.apply_schedule(sched, (Instant::now() - start).as_secs_f64());
+                self.produce_sample();
+            }
+            self.send_status(&mut status);
+            if let Err(e) = self.write_pending() {
+                tracing::warn!("emulator: write failed: {e}");
+                if let Endpoint::Port { .. } = self.endpoint {
+                    self.disconnect();
+                    link.down_until = Some(Instant::now() + self.cfg.disconnect_for);
+                }
+            }
+            pace.nap();
+        }
+        let _ = self.write_pending();
+        Ok(self.report.clone())
+    }
+
+    /// The configured disconnection: drops the connection once, and re-creates it when the
+    /// disconnection is over (announcing the device again with an info frame).
+    fn connection(
+        &mut self,
+        link: &mut LinkPlan,
+        elapsed: Duration,
+        now: Instant,
+    ) -> Result<(), EmulatorError> {
+        if link
+            .disconnect_after
+            .take_if(|after| elapsed >= *after)
+            .is_some()
+        {
+            self.disconnect();
+            link.down_until = Some(now + self.cfg.disconnect_for);
+        }
+        if link.down_until.take_if(|until| now >= *until).is_some() {
+            self.reconnect()?;
+            let info = self.info();
+            self.queue(Body::Info(info), true);
+        }
+        Ok(())
+    }
+
+    /// Applies the schedule's actions due by `elapsed_s` from item `next` on; returns the
+    /// next item not applied.
+    fn apply_schedule(&mut self, mut next: usize, elapsed_s: f64) -> usize {
+        let items = &self.cfg.schedule.items;
+        while next < items.len() && items[next].0 <= elapsed_s {
+            self.source.apply(items[next].1);
+            next += 1;
+        }
+        next
+    }
+
+    /// One sample period of the rig: its counts, sent while streaming (up to
+    /// [`EmulatorConfig::max_samples`], the last of which is never faulted).
+    fn produce_sample(&mut self) {
+        let raw = self.source.next_counts();
+        self.last_counts = raw;
+        let limit_reached = self
+            .cfg
+            .max_samples
+            .is_some_and(|m| self.report.samples_generated >= m);
+        if self.streaming && !limit_reached {
+            let counts: [i32; N_CHANNELS] =
+                std::array::from_fn(|i| raw[i].wrapping_sub(self.zero[i]));
+            self.report.samples_generated += 1;
+            let last = self
+                .cfg
+                .max_samples
+                .is_some_and(|m| self.report.samples_generated == m);
+            let ts = (self.device_time_s * 1e6).round() as u64;
+            self.queue(Body::Sample(RawSample::new(ts, &counts)), last);
+        }
+    }
+
+    /// A status frame after every change and every [`EmulatorConfig::status_interval`].
+    fn send_status(&mut self, clock: &mut StatusClock) {
+        let st = self.status();
+        if st != clock.last || Instant::now() >= clock.next {
+            self.queue(Body::Status(st), false);
+            clock.last = st;
+            clock.next = Instant::now() + self.cfg.status_interval;
+        }
+    }
+}
+
+/// Real-time pacing of the samples: sample `k` is due at `base + k * period`.
+struct Pace {
+    base: Instant,
+    period: Duration,
+    period_s: f64,
+    /// Samples produced since `base`.
+    k: u64,
+}
+
+impl Pace {
+    fn new(base: Instant, rate_hz: f64) -> Pace {
+        let period = Duration::from_secs_f64(1.0 / rate_hz);
+        Pace {
+            base,
+            period,
+            period_s: period.as_secs_f64(),
+            k: 0,
+        }
+    }
+
+    fn next_due(&self) -> Instant {
+        self.base + self.period.mul_f64(self.k as f64 + 1.0)
+    }
+
+    /// Whether the next sample is due at `now`; counts it if so.
+    fn sample_due(&mut self, now: Instant) -> bool {
+        let due = self.next_due() <= now;
+        self.k += due as u64;
+        due
+    }
+
+    /// Sleeps until the next sample, at most 2 ms (to poll commands and drain the queue).
+    fn nap(&self) {
+        let next = self.next_due();
+        let now = Instant::now();
+        if next > now {
+            std::thread::sleep((next - now).min(Duration::from_millis(2)));
+        }
+    }
+}
+
+/// The configured disconnection: when it starts (until it has), and when it ends.
+struct LinkPlan {
+    disconnect_after: Option<Duration>,
+    down_until: Option<Instant>,
+}
+
+impl LinkPlan {
+    fn new(cfg: &EmulatorConfig) -> LinkPlan {
+        LinkPlan {
+            disconnect_after: cfg.disconnect_after,
+            down_until: None,
+        }
+    }
+}
+
+/// The last status sent and when the next periodic one is due.
+struct StatusClock {
+    last: RigStatus,
+    next: Instant,
+}
+
+impl Drop for Emulator {
+    fn drop(&mut self) {
+        if let Endpoint::Pty { link } = &self.endpoint {
+            // Only remove the symlink if it is ours (still points at a pty).
+            if std::fs::read_link(link).is_ok() {
+                let _ = std::fs::remove_file(link);
+            }
+        }
+    }
+}

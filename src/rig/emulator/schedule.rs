@@ -1,0 +1,95 @@
+//! Timed actions of the emulated rig (`--schedule`).
+
+use serde::Serialize;
+
+/// An action of a schedule (or of the operator).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub enum Action {
+    /// Tunnel speed, m/s.
+    Speed(f64),
+    /// Displace the plunge by this much (m) and release.
+    KickPlunge(f64),
+    /// Displace the pitch by this much (rad) and release.
+    KickPitch(f64),
+    LockPlunge(bool),
+    LockPitch(bool),
+    /// Gust angle, rad.
+    Gust(f64),
+}
+
+/// Timed actions, sorted by time.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Schedule {
+    pub items: Vec<(f64, Action)>,
+}
+
+impl Schedule {
+    /// Parses `T:key=value;T:key=value;...` (T in seconds from the emulator's start).
+    /// Keys: `speed` (m/s), `kick` (plunge, m), `kick-pitch` (rad), `lock-plunge` and
+    /// `lock-pitch` (`on`/`off`), `gust` (rad). Example: `0:speed=11;5:kick=0.005;20:speed=13`.
+    pub fn parse(text: &str) -> Result<Schedule, String> {
+        let mut items = Vec::new();
+        for (i, item) in text.split(';').enumerate() {
+            let item = item.trim();
+            if item.is_empty() {
+                continue;
+            }
+            let at = |msg: String| format!("schedule item {} `{item}`: {msg}", i + 1);
+            let (t, rest) = item
+                .split_once(':')
+                .ok_or_else(|| at("expected `TIME:key=value`".into()))?;
+            let t: f64 = t
+                .trim()
+                .parse()
+                .map_err(|_| at(format!("time `{}` is not a number of seconds", t.trim())))?;
+            if !t.is_finite() || t < 0.0 {
+                return Err(at(format!(
+                    "time {t} must be a non-negative number of seconds"
+                )));
+            }
+            let (key, value) = rest
+                .split_once('=')
+                .ok_or_else(|| at("expected `key=value` after the time".into()))?;
+            let (key, value) = (key.trim(), value.trim());
+            let num = || -> Result<f64, String> {
+                let v: f64 = value
+                    .parse()
+                    .map_err(|_| at(format!("value `{value}` of `{key}` is not a number")))?;
+                if v.is_finite() {
+                    Ok(v)
+                } else {
+                    Err(at(format!("value of `{key}` must be finite")))
+                }
+            };
+            let flag = || -> Result<bool, String> {
+                match value {
+                    "on" | "1" | "true" => Ok(true),
+                    "off" | "0" | "false" => Ok(false),
+                    _ => Err(at(format!("value `{value}` of `{key}` must be on or off"))),
+                }
+            };
+            let action = match key {
+                "speed" => {
+                    let v = num()?;
+                    if v < 0.0 {
+                        return Err(at(format!("speed {v} m/s must not be negative")));
+                    }
+                    Action::Speed(v)
+                }
+                "kick" => Action::KickPlunge(num()?),
+                "kick-pitch" => Action::KickPitch(num()?),
+                "lock-plunge" => Action::LockPlunge(flag()?),
+                "lock-pitch" => Action::LockPitch(flag()?),
+                "gust" => Action::Gust(num()?),
+                other => {
+                    return Err(at(format!(
+                        "unknown key `{other}`; expected speed, kick, kick-pitch, lock-plunge, lock-pitch or gust"
+                    )));
+                }
+            };
+            items.push((t, action));
+        }
+        items.sort_by(|a, b| a.0.total_cmp(&b.0));
+        Ok(Schedule { items })
+    }
+}

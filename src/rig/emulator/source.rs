@@ -1,0 +1,125 @@
+//! What the emulator serves ([`RigSource`]) and the synthetic stand-in for the rig.
+
+use super::schedule::Action;
+use crate::rig::protocol::RigStatus;
+use crate::sim::NoiseGen;
+use crate::sim::channels::{Calibration, N_CHANNELS};
+
+/// What the emulator serves: the rig's measurements, one sample period at a time.
+pub trait RigSource: Send {
+    fn sample_rate_hz(&self) -> f64;
+    /// Changes the sample rate (already checked to be within 1 Hz..=2 kHz).
+    fn set_sample_rate(&mut self, hz: f64) -> Result<(), String>;
+    /// The calibration the device reports in its info frame.
+    fn calibration(&self) -> Calibration;
+    /// Advances one sample period and returns the raw counts of every channel.
+    fn next_counts(&mut self) -> [i32; N_CHANNELS];
+    fn apply(&mut self, action: Action);
+    /// Locks engaged (the emulator fills in streaming) and sensor faults.
+    fn status(&self) -> RigStatus;
+}
+
+/// A deterministic stand-in for the rig: damped oscillations after kicks, the pitot's dynamic
+/// pressure for the set speed, and a small pseudo-random noise.
+pub struct SyntheticSource {
+    cal: Calibration,
+    rate_hz: f64,
+    rho: f64,
+    t: f64,
+    speed: f64,
+    gust: f64,
+    h_amp: f64,
+    a_amp: f64,
+    kick_t: f64,
+    locks: (bool, bool),
+    rng: NoiseGen,
+}
+
+impl SyntheticSource {
+    pub fn new(cal: Calibration, rate_hz: f64, rho_kg_m3: f64, seed: u64) -> SyntheticSource {
+        SyntheticSource {
+            cal,
+            rate_hz,
+            rho: rho_kg_m3,
+            t: 0.0,
+            speed: 0.0,
+            gust: 0.0,
+            h_amp: 0.0,
+            a_amp: 0.0,
+            kick_t: 0.0,
+            locks: (false, false),
+            rng: NoiseGen::new(seed),
+        }
+    }
+}
+
+impl RigSource for SyntheticSource {
+    fn sample_rate_hz(&self) -> f64 {
+        self.rate_hz
+    }
+    fn set_sample_rate(&mut self, hz: f64) -> Result<(), String> {
+        self.rate_hz = hz;
+        Ok(())
+    }
+    fn calibration(&self) -> Calibration {
+        self.cal
+    }
+    fn next_counts(&mut self) -> [i32; N_CHANNELS] {
+        self.t += 1.0 / self.rate_hz;
+        let tau = self.t - self.kick_t;
+        let w_h = 2.0 * std::f64::consts::PI * 2.56;
+        let w_a = 2.0 * std::f64::consts::PI * 4.4;
+        let env = (-0.25 * tau).exp();
+        let h = if self.locks.0 {
+            0.0
+        } else {
+            self.h_amp * env * (w_h * tau).cos()
+        };
+        let a = if self.locks.1 {
+            0.0
+        } else {
+            self.a_amp * env * (w_a * tau).cos()
+        };
+        let q = 0.5 * self.rho * self.speed * self.speed;
+        let v = [
+            h,
+            a,
+            2641.8 * h,
+            23.2 * a,
+            -w_h * w_h * h,
+            -w_a * w_a * a,
+            q,
+            23.5 + 11.459 * self.gust,
+        ];
+        let mut c = [0i32; N_CHANNELS];
+        for (i, c) in c.iter_mut().enumerate() {
+            let noise = (self.rng.uniform() - 0.5) * 2.0 * self.cal.scale[i];
+            *c = self.cal.counts(i, v[i] + noise);
+        }
+        c
+    }
+    fn apply(&mut self, action: Action) {
+        match action {
+            Action::Speed(u) => self.speed = u,
+            Action::KickPlunge(h) => {
+                self.h_amp = h;
+                self.kick_t = self.t;
+            }
+            Action::KickPitch(a) => {
+                self.a_amp = a;
+                self.kick_t = self.t;
+            }
+            Action::LockPlunge(l) => self.locks.0 = l,
+            Action::LockPitch(l) => self.locks.1 = l,
+            Action::Gust(g) => self.gust = g,
+        }
+    }
+    fn status(&self) -> RigStatus {
+        RigStatus {
+            plunge_locked: self.locks.0,
+            pitch_locked: self.locks.1,
+            streaming: false,
+            sensor_faults: 0,
+        }
+    }
+}
