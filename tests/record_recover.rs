@@ -212,9 +212,16 @@ fn recovering_cuts_at_every_kind_of_place() {
         let input = dir.path().join(format!("cut-{cut}.mcap"));
         std::fs::write(&input, &bytes[..cut]).unwrap();
         let out = dir.path().join(format!("cut-{cut}.recovered.mcap"));
-        let report = recover(&input, &out).unwrap();
         let whole_chunks = chunks.iter().filter(|c| c.1 <= cut).count();
         let expect = (whole_chunks * 1000).min(2500);
+        if whole_chunks == 0 {
+            // Nothing before the first whole chunk: an error, and no output file.
+            let e = recover(&input, &out).unwrap_err();
+            assert!(matches!(e, RecordError::NothingRecovered { .. }), "{e:?}");
+            assert!(!out.exists(), "cut at {cut}");
+            continue;
+        }
+        let report = recover(&input, &out).unwrap();
         assert_eq!(report.samples_recovered as usize, expect, "cut at {cut}");
         let fixed = Recording::open(&out).unwrap();
         let got = fixed.read_samples().unwrap();

@@ -45,6 +45,7 @@
 //! [`Channel::ALL`]: crate::sim::Channel::ALL
 //! [`Sample::t_s`]: crate::sim::Sample::t_s
 
+mod output;
 mod reader;
 mod recover;
 mod samples;
@@ -52,11 +53,12 @@ mod scan;
 mod schema;
 mod writer;
 
+pub use output::OutputFile;
 pub use reader::{
     AnalysisRecord, ChannelInfo, Marker, ProfileRecord, Recording, RecordingInfo, Samples,
     TopicInfo,
 };
-pub use recover::{RecoverReport, recover};
+pub use recover::{RecoverReport, recover, recover_to};
 pub use scan::Truncation;
 pub use schema::{ANALYSIS_TOPIC, EVENTS_TOPIC, PROFILE_TOPIC, SAMPLES_TOPIC};
 pub use writer::{RecordOptions, Recorder};
@@ -97,6 +99,25 @@ pub enum RecordError {
         place: String,
         message: String,
     },
+    /// An output file that is not written: it exists (and replacing it was not asked for),
+    /// or its directory does not.
+    #[error("{path}: {message}")]
+    Refused { path: PathBuf, message: String },
+    /// The file is damaged at `at_byte` (a bad chunk CRC, an impossible length, bytes that
+    /// are not a record); what is intact may still be recovered.
+    #[error(
+        "{path}: damaged at byte {at_byte} ({place}): {message}; `flutterlab recover {path}` \
+         copies what is intact into a new file"
+    )]
+    Damaged {
+        path: PathBuf,
+        at_byte: u64,
+        place: String,
+        message: String,
+    },
+    /// `recover` found nothing to recover.
+    #[error("{path}: nothing could be recovered ({reason}); no output was written")]
+    NothingRecovered { path: PathBuf, reason: String },
     /// The file ends early: no summary and footer, perhaps cut in the middle of a chunk.
     #[error(
         "{path}: the recording is incomplete ({truncation}); read it with \
@@ -125,6 +146,9 @@ impl RecordError {
             | RecordError::Stopped { path }
             | RecordError::Invalid { path, .. }
             | RecordError::BadData { path, .. }
+            | RecordError::Refused { path, .. }
+            | RecordError::Damaged { path, .. }
+            | RecordError::NothingRecovered { path, .. }
             | RecordError::Incomplete { path, .. } => path,
         }
     }

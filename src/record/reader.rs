@@ -1,14 +1,13 @@
 //! Reading recordings ([`Recording`]): open, summary, events, and samples iterated lazily.
 
 use super::samples::{SampleFormat, decode, decode_samples, sample_times};
-use super::scan::{Raw, Truncation, bad, op_name, read_file, scan};
+use super::scan::{ChunkRecords, Raw, Resync, Truncation, bad, op_name, read_file, scan};
 use super::schema::{self, ProfileBody};
 use super::{Event, RecordError, TimedEvent};
 use crate::model::Profile;
 use crate::sim::{Calibration, Sample};
 use mcap::records::{Record, op};
 use serde::{Deserialize, Serialize};
-use std::borrow::Cow;
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
@@ -103,6 +102,16 @@ struct LastSamples {
     place: String,
 }
 
+/// Damage in the record `raw` (a chunk that does not read, a record that does not parse).
+fn damaged(path: &Path, raw: &Raw, place: String, message: impl Into<String>) -> RecordError {
+    RecordError::Damaged {
+        path: path.to_path_buf(),
+        at_byte: raw.offset as u64,
+        place,
+        message: message.into(),
+    }
+}
+
 /// Where a message is, for error messages.
 fn message_place(raw: &Raw, chunk: bool, message: u64, topic: Option<&str>) -> String {
     let what = if chunk { "chunk" } else { "record" };
@@ -141,7 +150,7 @@ impl Recording {
 
     /// Reads a recording held in memory; `path` names it in errors.
     pub fn from_bytes(path: &Path, data: Vec<u8>) -> Result<Recording, RecordError> {
-        let scan = scan(path, &data)?;
+        let scan = scan(path, &data, Resync::Refuse)?;
         let mut rec = Recording {
             path: path.to_path_buf(),
             data: Vec::new(),
@@ -164,29 +173,24 @@ impl Recording {
         for raw in &scan.records {
             let body = &data[raw.body.clone()];
             let record = mcap::parse_record(raw.op, body).map_err(|e| {
-                bad(
+                damaged(
                     path,
-                    format!("byte {} (record #{})", raw.offset, raw.index),
+                    raw,
+                    format!("record #{}", raw.index),
                     format!("bad {} record: {e}", op_name(raw.op)),
                 )
             })?;
             match record {
-                Record::Chunk {
-                    header,
-                    data: cdata,
-                } => {
+                Record::Chunk { .. } => {
                     rec.chunks += 1;
-                    let reader = mcap::read::ChunkReader::new(header, &cdata).map_err(|e| {
-                        bad(
-                            path,
-                            format!("chunk at byte {} (record #{})", raw.offset, raw.index),
-                            e.to_string(),
-                        )
+                    let reader = ChunkRecords::new(&data, raw).map_err(|e| {
+                        damaged(path, raw, format!("chunk, record #{}", raw.index), e)
                     })?;
                     for inner in reader {
                         let inner = inner.map_err(|e| {
-                            bad(
+                            damaged(
                                 path,
+                                raw,
                                 message_place(raw, true, rec.messages, None),
                                 format!("cannot read the chunk: {e}"),
                             )
@@ -503,7 +507,7 @@ pub struct Samples<'a> {
     /// Samples of the current block not handed out yet (reversed: the next is last).
     pending: Vec<Sample>,
     next_record: usize,
-    chunk: Option<(mcap::read::ChunkReader<'a>, &'a Raw)>,
+    chunk: Option<(ChunkRecords<'a>, &'a Raw)>,
     message: u64,
     done: bool,
 }
@@ -554,8 +558,9 @@ impl Iterator for Samples<'_> {
                     Some(Ok(_)) => {}
                     Some(Err(e)) => {
                         self.done = true;
-                        return Some(Err(bad(
+                        return Some(Err(damaged(
                             &self.rec.path,
+                            raw,
                             message_place(raw, true, self.message, None),
                             format!("cannot read the chunk: {e}"),
                         )));
@@ -575,22 +580,18 @@ impl Iterator for Samples<'_> {
             }
             // `open` parsed every record already, so these cannot fail.
             match mcap::parse_record(raw.op, &rec.data[raw.body.clone()]) {
-                Ok(Record::Chunk { header, data }) => {
-                    let Cow::Borrowed(data) = data else {
-                        unreachable!("parse_record borrows")
-                    };
-                    match mcap::read::ChunkReader::new(header, data) {
-                        Ok(r) => self.chunk = Some((r, raw)),
-                        Err(e) => {
-                            self.done = true;
-                            return Some(Err(bad(
-                                &rec.path,
-                                format!("chunk at byte {}", raw.offset),
-                                e.to_string(),
-                            )));
-                        }
+                Ok(Record::Chunk { .. }) => match ChunkRecords::new(&rec.data, raw) {
+                    Ok(r) => self.chunk = Some((r, raw)),
+                    Err(e) => {
+                        self.done = true;
+                        return Some(Err(damaged(
+                            &rec.path,
+                            raw,
+                            format!("chunk, record #{}", raw.index),
+                            e,
+                        )));
                     }
-                }
+                },
                 Ok(Record::Message { header, data }) => {
                     if let Some(r) = self.message(raw, false, header.channel_id, &data) {
                         return Some(r);
@@ -599,9 +600,10 @@ impl Iterator for Samples<'_> {
                 Ok(_) => {}
                 Err(e) => {
                     self.done = true;
-                    return Some(Err(bad(
+                    return Some(Err(damaged(
                         &rec.path,
-                        format!("byte {}", raw.offset),
+                        raw,
+                        format!("record #{}", raw.index),
                         e.to_string(),
                     )));
                 }

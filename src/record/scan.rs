@@ -45,7 +45,35 @@ pub(super) struct Scan {
     pub(super) truncation: Option<Truncation>,
     /// The data end record was reached (only the summary may be missing).
     pub(super) data_whole: bool,
+    /// Damaged stretches skipped to the next plausible record (only when resynchronising).
+    pub(super) skipped: Vec<Skipped>,
 }
+
+/// A damaged stretch of a file that [`scan`] skipped (see [`Resync`]).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Skipped {
+    /// First byte skipped.
+    pub from_byte: u64,
+    /// First byte after the stretch: the next plausible record, or the end of the file.
+    pub to_byte: u64,
+    /// What was wrong at `from_byte`.
+    pub reason: String,
+}
+
+/// What [`scan`] does at damage (a record that cannot be one, a length past the data end of
+/// a finished file).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Resync {
+    /// Stop with [`RecordError::Damaged`] (readers: the file is refused, naming the offset).
+    Refuse,
+    /// Skip to the next plausible record and go on (`recover`).
+    Skip,
+}
+
+/// The largest chunk, uncompressed, and so the largest record inside one, a reader accepts:
+/// twice the writer's chunk size bound (64 MiB). Every length read from a file is checked
+/// against this or against the bytes that are there before anything is allocated for it.
+pub const MAX_CHUNK_BYTES: u64 = 128 << 20;
 
 pub(super) fn bad(
     path: &Path,
@@ -76,8 +104,156 @@ pub(super) fn op_name(op: u8) -> &'static str {
     }
 }
 
-/// Walks the top-level records up to the data end record, stopping at the first cut one.
-pub(super) fn scan(path: &Path, buf: &[u8]) -> Result<Scan, RecordError> {
+/// Whether `op` may stand at the top level of a data section (after the header).
+fn data_op(op: u8) -> bool {
+    matches!(
+        op,
+        op::SCHEMA
+            | op::CHANNEL
+            | op::MESSAGE
+            | op::CHUNK
+            | op::MESSAGE_INDEX
+            | op::ATTACHMENT
+            | op::METADATA
+            | op::DATA_END
+    ) || op >= 0x80
+}
+
+fn le_u64(b: &[u8]) -> u64 {
+    u64::from_le_bytes(b[..8].try_into().expect("8 bytes"))
+}
+
+fn le_u32(b: &[u8]) -> u32 {
+    u32::from_le_bytes(b[..4].try_into().expect("4 bytes"))
+}
+
+/// Whether a chunk record's body is laid out as the writer lays it out: a known compression,
+/// a compressed size that fills the record exactly, an uncompressed size within
+/// [`MAX_CHUNK_BYTES`], start time before end time.
+fn plausible_chunk(body: &[u8]) -> Result<(), String> {
+    if body.len() < 40 {
+        return Err(format!(
+            "a chunk record of {} bytes cannot hold a chunk header",
+            body.len()
+        ));
+    }
+    let clen = le_u32(&body[28..]) as usize;
+    if clen > 16 || 40 + clen > body.len() {
+        return Err(format!("the chunk's compression name claims {clen} bytes"));
+    }
+    let compression = &body[32..32 + clen];
+    if !matches!(compression, b"" | b"zstd" | b"lz4") {
+        return Err(format!(
+            "the chunk's compression `{}` is not one MCAP knows",
+            String::from_utf8_lossy(compression)
+        ));
+    }
+    let compressed = le_u64(&body[32 + clen..]);
+    let room = (body.len() - 40 - clen) as u64;
+    if compressed != room {
+        return Err(format!(
+            "the chunk claims {compressed} compressed bytes where its record holds {room}"
+        ));
+    }
+    let uncompressed = le_u64(&body[16..]);
+    if uncompressed > MAX_CHUNK_BYTES {
+        return Err(format!(
+            "the chunk claims {uncompressed} bytes uncompressed, more than the \
+             {MAX_CHUNK_BYTES} a chunk may hold"
+        ));
+    }
+    if le_u64(body) > le_u64(&body[8..]) {
+        return Err("the chunk's first message time is after its last".into());
+    }
+    Ok(())
+}
+
+/// Whether a plausible data-section record starts at `pos` (and ends by `end`): used to find
+/// where the records go on after damage.
+fn plausible_at(buf: &[u8], pos: usize, end: usize) -> bool {
+    if pos + 9 > end {
+        return false;
+    }
+    let op = buf[pos];
+    if !data_op(op) || op >= 0x80 {
+        return false;
+    }
+    let rlen = le_u64(&buf[pos + 1..]);
+    if rlen > (end - pos - 9) as u64 {
+        return false;
+    }
+    let body = &buf[pos + 9..pos + 9 + rlen as usize];
+    match op {
+        op::CHUNK => plausible_chunk(body).is_ok(),
+        op::MESSAGE_INDEX => {
+            body.len() >= 6 && {
+                let n = le_u32(&body[2..]) as usize;
+                n.is_multiple_of(16) && 6 + n == body.len()
+            }
+        }
+        op::DATA_END => body.len() == 4,
+        _ => mcap::parse_record(op, body).is_ok(),
+    }
+}
+
+/// The first offset from `from` on where a plausible record starts, or `end`.
+fn next_plausible(buf: &[u8], from: usize, end: usize) -> usize {
+    (from..end)
+        .find(|&p| plausible_at(buf, p, end))
+        .unwrap_or(end)
+}
+
+/// Where the data section of a finished file ends (the summary's start, or the footer's), if
+/// the file ends with a footer and the end magic.
+fn data_section_end(buf: &[u8]) -> Option<usize> {
+    const FOOTER_RECORD: usize = 1 + 8 + 8 + 8 + 4;
+    let len = buf.len();
+    let tail = mcap::MAGIC.len() + FOOTER_RECORD;
+    if len < 2 * mcap::MAGIC.len() + FOOTER_RECORD || &buf[len - mcap::MAGIC.len()..] != mcap::MAGIC
+    {
+        return None;
+    }
+    let footer = mcap::read::footer(buf).ok()?;
+    let footer_at = len - tail;
+    match footer.summary_start {
+        0 => Some(footer_at),
+        s if s as usize >= mcap::MAGIC.len() && s as usize <= footer_at => Some(s as usize),
+        _ => None,
+    }
+}
+
+/// The top-level records of a finished file's summary section (schemas, channels, indexes,
+/// statistics), each within the section; empty for a file without a summary.
+pub(super) fn summary_records(buf: &[u8]) -> Vec<Raw> {
+    const FOOTER_RECORD: usize = 1 + 8 + 8 + 8 + 4;
+    let Some(start) = data_section_end(buf) else {
+        return Vec::new();
+    };
+    let end = buf.len() - mcap::MAGIC.len() - FOOTER_RECORD;
+    let mut pos = start;
+    let mut out = Vec::new();
+    while pos + 9 <= end {
+        let rlen = le_u64(&buf[pos + 1..]);
+        if rlen > (end - pos - 9) as u64 {
+            break;
+        }
+        let body = pos + 9..pos + 9 + rlen as usize;
+        out.push(Raw {
+            offset: pos,
+            index: out.len() as u64,
+            op: buf[pos],
+            body: body.clone(),
+        });
+        pos = body.end;
+    }
+    out
+}
+
+/// Walks the top-level records up to the data end record. A record cut short by the end of
+/// the file ends the walk (a truncation); damage (an opcode that is no data record, a length
+/// past the data section of a finished file, a chunk header that does not add up) is refused
+/// or skipped to the next plausible record, as `resync` says.
+pub(super) fn scan(path: &Path, buf: &[u8], resync: Resync) -> Result<Scan, RecordError> {
     let len = buf.len();
     if len < mcap::MAGIC.len() || &buf[..mcap::MAGIC.len()] != mcap::MAGIC {
         return Err(bad(
@@ -86,9 +262,12 @@ pub(super) fn scan(path: &Path, buf: &[u8]) -> Result<Scan, RecordError> {
             "not an MCAP file (the MCAP magic bytes are missing)",
         ));
     }
+    let data_end = data_section_end(buf);
+    let end = data_end.unwrap_or(len);
     let mut pos = mcap::MAGIC.len();
     let mut index = 0u64;
     let mut records = Vec::new();
+    let mut skipped = Vec::new();
     let cut = |pos: usize, index: u64, reason: String| Truncation {
         at_byte: pos as u64,
         file_bytes: len as u64,
@@ -96,47 +275,35 @@ pub(super) fn scan(path: &Path, buf: &[u8]) -> Result<Scan, RecordError> {
         reason,
     };
     loop {
-        if pos == len {
-            let t = cut(
-                pos,
-                index,
-                "the file ends before its data end record".into(),
-            );
+        if pos >= end {
+            let reason = if data_end.is_some() {
+                "the data section ends before its data end record"
+            } else {
+                "the file ends before its data end record"
+            };
+            let t = cut(pos, index, reason.into());
             return Ok(Scan {
                 records,
                 truncation: Some(t),
                 data_whole: false,
+                skipped,
             });
         }
-        if len - pos < 9 {
+        if end - pos < 9 && data_end.is_none() {
             let t = cut(pos, index, "a record header is cut short".into());
             return Ok(Scan {
                 records,
                 truncation: Some(t),
                 data_whole: false,
+                skipped,
             });
         }
-        let op = buf[pos];
-        let rlen = u64::from_le_bytes(buf[pos + 1..pos + 9].try_into().expect("8 bytes"));
-        let avail = (len - pos - 9) as u64;
-        if rlen > avail {
-            let t = cut(
-                pos,
-                index,
-                format!(
-                    "the {} record is cut short ({} of its {} bytes are there)",
-                    op_name(op),
-                    avail,
-                    rlen
-                ),
-            );
-            return Ok(Scan {
-                records,
-                truncation: Some(t),
-                data_whole: false,
-            });
-        }
-        let body = pos + 9..pos + 9 + rlen as usize;
+        let (op, rlen) = if end - pos >= 9 {
+            (buf[pos], le_u64(&buf[pos + 1..]))
+        } else {
+            (0, 0)
+        };
+        let avail = (end - pos).saturating_sub(9) as u64;
         if index == 0 && op != op::HEADER {
             return Err(bad(
                 path,
@@ -147,13 +314,79 @@ pub(super) fn scan(path: &Path, buf: &[u8]) -> Result<Scan, RecordError> {
                 ),
             ));
         }
+        let damage = if end - pos < 9 {
+            Some(format!(
+                "{} bytes before the summary are no record",
+                end - pos
+            ))
+        } else if index > 0 && !data_op(op) {
+            Some(format!(
+                "opcode {op:#04x} ({}) cannot stand in the data section",
+                op_name(op)
+            ))
+        } else if rlen > avail && data_end.is_some() {
+            Some(format!(
+                "the {} record claims {rlen} bytes, past the end of the data section at \
+                 byte {end}",
+                op_name(op)
+            ))
+        } else if rlen > avail {
+            // No footer: the file was cut here, unless records go on further (damage).
+            match resync {
+                Resync::Skip if next_plausible(buf, pos + 1, end) < end => Some(format!(
+                    "the {} record claims {rlen} bytes, more than the {avail} left in the file",
+                    op_name(op)
+                )),
+                _ => {
+                    let t = cut(
+                        pos,
+                        index,
+                        format!(
+                            "the {} record is cut short ({avail} of its {rlen} bytes are there)",
+                            op_name(op)
+                        ),
+                    );
+                    return Ok(Scan {
+                        records,
+                        truncation: Some(t),
+                        data_whole: false,
+                        skipped,
+                    });
+                }
+            }
+        } else if op == op::CHUNK {
+            plausible_chunk(&buf[pos + 9..pos + 9 + rlen as usize]).err()
+        } else {
+            None
+        };
+        if let Some(reason) = damage {
+            match resync {
+                Resync::Refuse => {
+                    return Err(RecordError::Damaged {
+                        path: path.to_path_buf(),
+                        at_byte: pos as u64,
+                        place: format!("record #{index}"),
+                        message: reason,
+                    });
+                }
+                Resync::Skip => {
+                    let to = next_plausible(buf, pos + 1, end);
+                    skipped.push(Skipped {
+                        from_byte: pos as u64,
+                        to_byte: to as u64,
+                        reason,
+                    });
+                    pos = to;
+                    index += 1;
+                    continue;
+                }
+            }
+        }
+        let body = pos + 9..pos + 9 + rlen as usize;
         let next = body.end;
         if op == op::DATA_END {
             // The summary and the footer follow; a file that ends with the magic is whole.
-            let whole = len >= next + mcap::MAGIC.len()
-                && &buf[len - mcap::MAGIC.len()..] == mcap::MAGIC
-                && mcap::read::footer(buf).is_ok();
-            let truncation = (!whole).then(|| {
+            let truncation = data_end.is_none().then(|| {
                 cut(
                     next,
                     index + 1,
@@ -164,6 +397,7 @@ pub(super) fn scan(path: &Path, buf: &[u8]) -> Result<Scan, RecordError> {
                 records,
                 truncation,
                 data_whole: true,
+                skipped,
             });
         }
         records.push(Raw {
@@ -174,6 +408,72 @@ pub(super) fn scan(path: &Path, buf: &[u8]) -> Result<Scan, RecordError> {
         });
         pos = next;
         index += 1;
+    }
+}
+
+/// The records inside a chunk, read with every length bounded: the chunk's uncompressed size
+/// is checked against [`MAX_CHUNK_BYTES`] and no record inside may claim more than that size,
+/// so a damaged length fails with an error instead of an allocation of whatever it says. The
+/// chunk is decompressed and its CRC checked before the first record comes out.
+pub(super) struct ChunkRecords<'a> {
+    reader: mcap::sans_io::LinearReader,
+    /// The chunk record's bytes not yet handed to the reader.
+    rest: &'a [u8],
+    done: bool,
+}
+
+impl<'a> ChunkRecords<'a> {
+    /// `buf` is the file, `raw` a chunk record in it.
+    pub(super) fn new(buf: &'a [u8], raw: &Raw) -> Result<ChunkRecords<'a>, String> {
+        let body = &buf[raw.body.clone()];
+        plausible_chunk(body)?;
+        let uncompressed = le_u64(&body[16..]);
+        // Room for the compressed input a decoder buffers too (it may exceed the output).
+        let limit = (uncompressed + (1 << 20)).min(MAX_CHUNK_BYTES) as usize;
+        let options = mcap::sans_io::LinearReaderOptions::default()
+            .with_skip_start_magic(true)
+            .with_skip_end_magic(true)
+            // The whole chunk is checked against its CRC before any record of it is handed
+            // out: damage is reported as damage, not as a bad message inside.
+            .with_prevalidate_chunk_crcs(true)
+            .with_record_length_limit(limit);
+        Ok(ChunkRecords {
+            reader: mcap::sans_io::LinearReader::new_with_options(options),
+            rest: &buf[raw.offset..raw.body.end],
+            done: false,
+        })
+    }
+}
+
+impl Iterator for ChunkRecords<'_> {
+    type Item = Result<mcap::records::Record<'static>, mcap::McapError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        use mcap::sans_io::LinearReadEvent;
+        if self.done {
+            return None;
+        }
+        loop {
+            match self.reader.next_event()? {
+                Ok(LinearReadEvent::ReadRequest(need)) => {
+                    let n = need.min(self.rest.len());
+                    self.reader.insert(n).copy_from_slice(&self.rest[..n]);
+                    self.reader.notify_read(n);
+                    self.rest = &self.rest[n..];
+                }
+                Ok(LinearReadEvent::Record { data, opcode }) => {
+                    let r = mcap::parse_record(opcode, data).map(|r| r.into_owned());
+                    if r.is_err() {
+                        self.done = true;
+                    }
+                    return Some(r);
+                }
+                Err(e) => {
+                    self.done = true;
+                    return Some(Err(e));
+                }
+            }
+        }
     }
 }
 
