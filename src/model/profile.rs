@@ -150,7 +150,8 @@ pub struct Sensors {
     pub noise_seed: u64,
 }
 
-/// Safety limits: the console alarms, and a run counts as diverged, beyond these.
+/// Safety limits: the console alarms, and a run counts as diverged, beyond these; and the
+/// tunnel's speed range, the one place every command takes its speed limits from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Limits {
@@ -158,6 +159,73 @@ pub struct Limits {
     pub plunge_alarm_m: f64,
     /// Pitch amplitude alarm, rad.
     pub pitch_alarm_rad: f64,
+    /// Lowest tunnel speed a command accepts, m/s (profile units for nondimensional
+    /// profiles); default 0.
+    #[serde(default = "default_tunnel_speed_min")]
+    pub tunnel_speed_min_m_s: f64,
+    /// Highest tunnel speed a command accepts, m/s; default 50.
+    #[serde(default = "default_tunnel_speed_max")]
+    pub tunnel_speed_max_m_s: f64,
+}
+
+fn default_tunnel_speed_min() -> f64 {
+    0.0
+}
+
+fn default_tunnel_speed_max() -> f64 {
+    50.0
+}
+
+impl Limits {
+    /// Checks a tunnel speed against the profile's range; the error names `what` (e.g. the
+    /// command-line argument) and the range's keys.
+    pub fn check_speed(&self, what: &str, u_m_s: f64) -> Result<(), String> {
+        let (lo, hi) = (self.tunnel_speed_min_m_s, self.tunnel_speed_max_m_s);
+        if u_m_s.is_finite() && (lo..=hi).contains(&u_m_s) {
+            Ok(())
+        } else {
+            Err(format!(
+                "{what}: {} m/s is outside the tunnel's range, {} to {} m/s \
+                 (limits.tunnel_speed_min_m_s, limits.tunnel_speed_max_m_s in the profile)",
+                num(u_m_s),
+                num(lo),
+                num(hi)
+            ))
+        }
+    }
+}
+
+/// A computed number for a message, to four significant digits (`0.002654`, `-0.2327`,
+/// `4.971e148`).
+pub fn approx(v: f64) -> String {
+    let a = v.abs();
+    if !v.is_finite() || a == 0.0 || !(1e-4..1e7).contains(&a) {
+        return num(v);
+    }
+    let decimals = (3 - a.log10().floor() as i32).max(0) as usize;
+    let s = format!("{v:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
+/// A number for a message: as written for ordinary magnitudes, in exponent form with at most
+/// four significant digits for very large or very small ones (`1e300`, `4.971e148`; never
+/// 300 digits).
+pub fn num(v: f64) -> String {
+    let a = v.abs();
+    if !v.is_finite() || a == 0.0 || (1e-4..1e7).contains(&a) {
+        return format!("{v}");
+    }
+    let s = format!("{v:.3e}");
+    match s.split_once('e') {
+        Some((m, e)) if m.contains('.') => {
+            format!("{}e{e}", m.trim_end_matches('0').trim_end_matches('.'))
+        }
+        _ => s,
+    }
 }
 
 /// Where an error was found in a profile.
@@ -517,6 +585,14 @@ impl Profile {
             ("rig.sample_rate_hz", self.rig.sample_rate_hz),
             ("limits.plunge_alarm_m", self.limits.plunge_alarm_m),
             ("limits.pitch_alarm_rad", self.limits.pitch_alarm_rad),
+            (
+                "limits.tunnel_speed_min_m_s",
+                self.limits.tunnel_speed_min_m_s,
+            ),
+            (
+                "limits.tunnel_speed_max_m_s",
+                self.limits.tunnel_speed_max_m_s,
+            ),
         ];
         for (key, v) in finite {
             if !v.is_finite() {
@@ -567,7 +643,7 @@ impl Profile {
         ];
         for (key, v, what) in positive {
             if v <= 0.0 {
-                return err(key, format!("must be positive ({what}), got {v}"));
+                return err(key, format!("must be positive ({what}), got {}", num(v)));
             }
         }
         if !(-1.0..=1.0).contains(&self.geometry.pitch_axis_a) {
@@ -575,7 +651,7 @@ impl Profile {
                 "geometry.pitch_axis_a",
                 format!(
                     "must lie on the chord, between -1 (leading edge) and 1 (trailing edge), got {}",
-                    self.geometry.pitch_axis_a
+                    num(self.geometry.pitch_axis_a)
                 ),
             );
         }
@@ -584,7 +660,8 @@ impl Profile {
                 "inertia.m_w_kg",
                 format!(
                     "the wing mass {} kg exceeds the whole plunging mass m_h_kg {} kg",
-                    self.inertia.m_w_kg, self.inertia.m_h_kg
+                    num(self.inertia.m_w_kg),
+                    num(self.inertia.m_h_kg)
                 ),
             );
         }
@@ -593,7 +670,8 @@ impl Profile {
                 "inertia.i_w_kg_m2",
                 format!(
                     "the wing inertia {} exceeds the whole pitch inertia i_a_kg_m2 {}",
-                    self.inertia.i_w_kg_m2, self.inertia.i_a_kg_m2
+                    num(self.inertia.i_w_kg_m2),
+                    num(self.inertia.i_a_kg_m2)
                 ),
             );
         }
@@ -611,7 +689,7 @@ impl Profile {
             if !(0.0..1.0).contains(&z) {
                 return err(
                     key,
-                    format!("a damping ratio must satisfy 0 <= zeta < 1, got {z}"),
+                    format!("a damping ratio must satisfy 0 <= zeta < 1, got {}", num(z)),
                 );
             }
         }
@@ -620,7 +698,7 @@ impl Profile {
                 "damping.coulomb_f_d_n",
                 format!(
                     "a friction force cannot be negative, got {}",
-                    self.damping.coulomb_f_d_n
+                    num(self.damping.coulomb_f_d_n)
                 ),
             );
         }
@@ -629,7 +707,40 @@ impl Profile {
                 "stiffness.cam_nm",
                 format!(
                     "the linear cam term k1 must be positive, got {}",
-                    self.stiffness.cam_nm[0]
+                    num(self.stiffness.cam_nm[0])
+                ),
+            );
+        }
+        if let Some(a) = self.cam_pushes_at() {
+            return err(
+                "stiffness.cam_nm",
+                format!(
+                    "the cam must restore the wing over the pitch alarm range (+-{} rad, \
+                     limits.pitch_alarm_rad), but at {} rad its moment is {} N m, pushing the \
+                     wing away from zero",
+                    num(self.limits.pitch_alarm_rad),
+                    approx(a),
+                    approx(self.cam_moment(a))
+                ),
+            );
+        }
+        let (lo, hi) = (
+            self.limits.tunnel_speed_min_m_s,
+            self.limits.tunnel_speed_max_m_s,
+        );
+        if lo < 0.0 {
+            return err(
+                "limits.tunnel_speed_min_m_s",
+                format!("a tunnel speed cannot be negative, got {}", num(lo)),
+            );
+        }
+        if hi <= lo {
+            return err(
+                "limits.tunnel_speed_max_m_s",
+                format!(
+                    "must be above limits.tunnel_speed_min_m_s ({} m/s), got {}",
+                    num(lo),
+                    num(hi)
                 ),
             );
         }
@@ -637,19 +748,52 @@ impl Profile {
         if !(1.0..=MAX_SAMPLE_RATE_HZ).contains(&rate) {
             return err(
                 "rig.sample_rate_hz",
-                format!("must be between 1 and {MAX_SAMPLE_RATE_HZ} Hz, got {rate}"),
+                format!(
+                    "must be between 1 and {MAX_SAMPLE_RATE_HZ} Hz, got {}",
+                    num(rate)
+                ),
             );
         }
-        let fastest = self
-            .uncoupled_frequencies_hz()
-            .1
-            .max(self.uncoupled_frequencies_hz().0);
+        // A mode no sample rate can follow is the structure's fault, not the rate's.
+        let (f_h, f_a) = self.uncoupled_frequencies_hz();
+        let fastest_followed = MAX_SAMPLE_RATE_HZ / 10.0;
+        for (key, f, mode, k, inertia) in [
+            (
+                "stiffness.k_h_n_m",
+                f_h,
+                "plunge",
+                self.stiffness.k_h_n_m,
+                format!("inertia.m_h_kg = {} kg", num(self.inertia.m_h_kg)),
+            ),
+            (
+                "stiffness.k_a_lin_nm_rad",
+                f_a,
+                "pitch",
+                self.stiffness.k_a_lin_nm_rad,
+                format!("inertia.i_a_kg_m2 = {} kg m^2", num(self.inertia.i_a_kg_m2)),
+            ),
+        ] {
+            if f.is_nan() || f > fastest_followed {
+                return err(
+                    key,
+                    format!(
+                        "{} with {inertia} puts the {mode} mode at {} Hz, faster than the \
+                         {MAX_SAMPLE_RATE_HZ} Hz the rig samples at most can follow (ten \
+                         samples a period: at most {fastest_followed} Hz)",
+                        num(k),
+                        approx(f)
+                    ),
+                );
+            }
+        }
+        let fastest = f_h.max(f_a);
         if rate < 10.0 * fastest {
             return err(
                 "rig.sample_rate_hz",
                 format!(
-                    "{rate} Hz is too slow for a structure with a {fastest:.2} Hz mode: \
+                    "{} Hz is too slow for a structure with a {fastest:.2} Hz mode: \
                      use at least ten samples per period ({:.0} Hz)",
+                    num(rate),
                     10.0 * fastest
                 ),
             );
@@ -682,7 +826,7 @@ impl Profile {
             if !(v.is_finite() && v != 0.0) {
                 return err(
                     key,
-                    format!("a scale factor must be finite and non-zero, got {v}"),
+                    format!("a scale factor must be finite and non-zero, got {}", num(v)),
                 );
             }
         }
@@ -699,7 +843,7 @@ impl Profile {
             if !v.is_finite() || (v < 0.0 && !key.ends_with("offset_v")) {
                 return err(
                     key,
-                    format!("must be a finite, non-negative number, got {v}"),
+                    format!("must be a finite, non-negative number, got {}", num(v)),
                 );
             }
         }
@@ -717,11 +861,34 @@ impl Profile {
             if !(v.is_finite() && *v >= 0.0) {
                 return err(
                     &full,
-                    format!("an uncertainty must be finite and non-negative, got {v}"),
+                    format!(
+                        "an uncertainty must be finite and non-negative, got {}",
+                        num(*v)
+                    ),
                 );
             }
         }
         Ok(())
+    }
+
+    /// The cam's moment F_ka(alpha) = k1*a + k2*a^2 + k3*a^3 + k4*a^4, N m.
+    fn cam_moment(&self, a: f64) -> f64 {
+        let [k1, k2, k3, k4] = self.stiffness.cam_nm;
+        a * (k1 + a * (k2 + a * (k3 + a * k4)))
+    }
+
+    /// The first pitch angle within the alarm range (checked every 0.1 mrad out from zero,
+    /// both ways) where the cam's moment does not have the sign of the angle, if any.
+    fn cam_pushes_at(&self) -> Option<f64> {
+        const STEP: f64 = 1e-4;
+        let range = self.limits.pitch_alarm_rad;
+        let n = (range / STEP).ceil().min(1e6) as u64;
+        (1..=n).find_map(|i| {
+            let a = (i as f64 * STEP).min(range);
+            [a, -a]
+                .into_iter()
+                .find(|&a| (a * self.cam_moment(a)).is_nan() || a * self.cam_moment(a) <= 0.0)
+        })
     }
 
     /// Uncoupled plunge and pitch natural frequencies, Hz: sqrt(k_h/m_h), sqrt(k_a_lin/I_a).

@@ -399,7 +399,9 @@ impl Dopri5 {
             } else {
                 f64::INFINITY
             };
-            if err2 <= 1.0 || h <= min_step {
+            // A NaN error (the right-hand side overflowed) never shrinks the step: take the
+            // step, so that the caller sees the non-finite state, instead of retrying forever.
+            if err2 <= 1.0 || h <= min_step || err2.is_nan() {
                 // PI controller: h * SAFETY * err_old^BETA / err^(0.2 - 0.75*BETA), the factor
                 // within [FAC_MIN, FAC_MAX].
                 let mut h_new = h * (self.pi_memory * grow).clamp(FAC_MIN, FAC_MAX);
