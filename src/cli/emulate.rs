@@ -1,7 +1,7 @@
 //! `flutterlab emulate`: act as the rig on a pseudo-terminal or a serial port, with the
 //! simulator behind the protocol (docs/PROTOCOL.md), paced in real time.
 
-use super::{CliError, load_profile};
+use super::{CliError, load_profile, note};
 use crate::model::{AeroKind, AeroModel, ModelConfig};
 use crate::rig::emulator::{
     Action, Emulator, EmulatorConfig, Faults, RigSource, Schedule, SyntheticSource,
@@ -40,35 +40,60 @@ pub struct EmulateArgs {
     #[arg(long, value_name = "M", default_value = "section-6.2")]
     pub model: String,
     /// Initial tunnel speed, m/s.
-    #[arg(long, value_name = "U", default_value_t = 0.0)]
+    #[arg(
+        long,
+        value_name = "U",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
     pub speed: f64,
     /// Timed actions `T:key=value;...` (T in s): speed=U, kick=H0 (m), kick-pitch=A0 (rad),
     /// lock-plunge=on|off, lock-pitch=on|off, gust=RAD. E.g. "0:speed=11;5:kick=0.005".
     #[arg(long, value_name = "LIST")]
     pub schedule: Option<String>,
     /// Probability per frame of flipping bits of one byte.
-    #[arg(long, value_name = "F", default_value_t = 0.0)]
+    #[arg(
+        long,
+        value_name = "F",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
     pub corrupt_rate: f64,
     /// Probability per frame of dropping it.
-    #[arg(long, value_name = "F", default_value_t = 0.0)]
+    #[arg(
+        long,
+        value_name = "F",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
     pub drop_rate: f64,
     /// Probability per frame of a garbage burst before it.
-    #[arg(long, value_name = "F", default_value_t = 0.0)]
+    #[arg(
+        long,
+        value_name = "F",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
     pub garbage_rate: f64,
     /// Seed of the fault injection.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Disconnect once after this many seconds (pty: closed and re-created).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub disconnect_after: Option<f64>,
     /// Length of the disconnection, s.
-    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    #[arg(
+        long,
+        value_name = "S",
+        default_value_t = 1.0,
+        allow_negative_numbers = true
+    )]
     pub disconnect_for: f64,
     /// Stream from the start instead of waiting for the Start command.
     #[arg(long)]
     pub stream: bool,
     /// Stop after this many seconds (default: until interrupted).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// Noise-free sensors (the exact state quantised) instead of the profile's sensor model.
     #[arg(long)]
@@ -90,20 +115,20 @@ fn seconds(name: &str, v: f64) -> Result<Duration, CliError> {
 
 pub fn run(args: EmulateArgs) -> Result<(), CliError> {
     let profile = load_profile(&args.profile)?;
-    if !(args.speed.is_finite() && args.speed >= 0.0) {
-        return Err(CliError::usage(format!(
-            "--speed: must be a non-negative speed in m/s, got {}",
-            args.speed
-        )));
-    }
+    profile
+        .limits
+        .check_speed("--speed", args.speed)
+        .map_err(CliError::usage)?;
     let kind: AeroKind = args
         .model
         .parse()
         .map_err(|e: String| CliError::usage(format!("--model: {e}")))?;
+    let model = ModelConfig::nonlinear(AeroModel::new(kind));
     let mut schedule = match &args.schedule {
         Some(s) => Schedule::parse(s).map_err(|e| CliError::usage(format!("--schedule: {e}")))?,
         None => Schedule::default(),
     };
+    check_schedule(&profile, model, &schedule)?;
     schedule.items.insert(0, (0.0, Action::Speed(args.speed)));
     let faults = Faults {
         corrupt_rate: args.corrupt_rate,
@@ -134,7 +159,6 @@ pub fn run(args: EmulateArgs) -> Result<(), CliError> {
             args.seed,
         ))
     } else {
-        let model = ModelConfig::nonlinear(AeroModel::new(kind));
         if args.ideal_sensors {
             Box::new(SimSource::new(&profile, model))
         } else {
@@ -156,7 +180,7 @@ pub fn run(args: EmulateArgs) -> Result<(), CliError> {
     let report = emu
         .run(&stop)
         .map_err(|e| CliError::failure(e.to_string()))?;
-    eprintln!(
+    note(&format!(
         "emulate: {} samples ({} sent clean), {} frames corrupted, {} dropped, {} garbage bursts, {} disconnects, {} overruns, {} commands",
         report.samples_generated,
         report.samples_sent,
@@ -166,7 +190,40 @@ pub fn run(args: EmulateArgs) -> Result<(), CliError> {
         report.disconnects,
         report.overruns,
         report.commands
-    );
+    ));
+    Ok(())
+}
+
+/// Refuses what the simulator would refuse: speeds outside the profile's tunnel range and
+/// kicks beyond the rig's stops, naming the schedule item.
+fn check_schedule(
+    profile: &crate::model::Profile,
+    model: ModelConfig,
+    schedule: &Schedule,
+) -> Result<(), CliError> {
+    let stops = crate::sim::RigSim::new(profile, model).stops();
+    for (i, (t, action)) in schedule.items.iter().enumerate() {
+        let what = format!("--schedule: item {} at {t} s", i + 1);
+        let r = match *action {
+            Action::Speed(u) => profile.limits.check_speed(&format!("{what}, speed"), u),
+            Action::KickPlunge(h) if h.abs() > stops.plunge_m => Err(format!(
+                "{what}: kick={h} m is beyond the rig's plunge stops at +-{} m (twice the \
+                 profile's limits.plunge_alarm_m)",
+                stops.plunge_m
+            )),
+            Action::KickPitch(a) if !(stops.pitch_rad.0..=stops.pitch_rad.1).contains(&a) => {
+                Err(format!(
+                    "{what}: kick-pitch={a} rad is beyond the rig's pitch stops at {:.4} / \
+                     {:.4} rad (twice the profile's limits.pitch_alarm_rad, within the range \
+                     where the pitch spring restores)",
+                    stops.pitch_rad.0, stops.pitch_rad.1
+                ))
+            }
+            Action::KickPlunge(_) | Action::KickPitch(_) => Ok(()),
+            Action::LockPlunge(_) | Action::LockPitch(_) | Action::Gust(_) => Ok(()),
+        };
+        r.map_err(CliError::usage)?;
+    }
     Ok(())
 }
 

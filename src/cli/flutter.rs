@@ -1,7 +1,7 @@
 //! `flutterlab flutter`: p-method flutter speeds of the linearised section, per aerodynamic
 //! model, with an optional V-g / V-f table.
 
-use super::{CliError, load_profile};
+use super::{CliError, emit, load_profile};
 use crate::model::aero::MAX_LAG_STATES;
 use crate::model::flutter::{self, FlutterAnalysis, SpeedRange};
 use crate::model::{AeroKind, AeroModel, MomentForm, Profile};
@@ -282,11 +282,10 @@ pub fn run(args: FlutterArgs) -> Result<(), CliError> {
         let list: Vec<Value> = results.iter().map(|a| result_json(a, args.table)).collect();
         let text = serde_json::to_string_pretty(&Value::Array(list))
             .map_err(|e| CliError::failure(format!("cannot serialise JSON: {e}")))?;
-        println!("{text}");
+        emit(&format!("{text}\n"))
     } else {
-        print!("{}", human(&profile, &plan.range, &results, args.table));
+        emit(&human(&profile, &plan.range, &results, args.table))
     }
-    Ok(())
 }
 
 #[cfg(test)]

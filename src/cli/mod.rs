@@ -77,6 +77,35 @@ impl From<crate::model::ProfileError> for CliError {
     }
 }
 
+/// Writes to stdout; a closed pipe (e.g. `| head -1`) ends the output quietly, not with an
+/// error or a panic.
+pub fn emit(text: &str) -> Result<(), CliError> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(CliError::failure(format!("cannot write to stdout: {e}")))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// Writes a line to stderr, ignoring a closed stderr (never a panic).
+pub fn note(text: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr().lock(), "{text}");
+}
+
+/// Lets a write to a closed pipe end the process the conventional way (killed by SIGPIPE,
+/// quietly) for the commands that only print and write no files of their own; the Rust
+/// runtime ignores SIGPIPE, which turns `println!` into a panic.
+fn default_sigpipe() {
+    // SAFETY: installs the default disposition of SIGPIPE; no handler runs.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 /// The default profile of every command.
 pub const DEFAULT_PROFILE: &str = "profiles/nata2.toml";
 
@@ -89,9 +118,9 @@ pub fn profile_text(path: &std::path::Path) -> Result<String, CliError> {
             if e.kind() == std::io::ErrorKind::NotFound
                 && path == std::path::Path::new(DEFAULT_PROFILE) =>
         {
-            eprintln!(
+            note(&format!(
                 "flutterlab: {DEFAULT_PROFILE} is not in this directory; using the built-in copy"
-            );
+            ));
             tracing::info!("{DEFAULT_PROFILE} not found; using the built-in copy");
             Ok(crate::model::profile::NATA2_TOML.to_string())
         }
@@ -124,7 +153,9 @@ pub fn main() -> i32 {
     match run(cli) {
         Ok(()) => 0,
         Err(e) => {
-            eprintln!("flutterlab: {}", e.message);
+            if !e.message.is_empty() {
+                note(&format!("flutterlab: {}", e.message));
+            }
             e.status
         }
     }
@@ -135,7 +166,10 @@ fn run(cli: Cli) -> Result<(), CliError> {
         None => console::run(cli.console),
         Some(Command::Console(args)) => console::run(args),
         Some(Command::Flutter(args)) => flutter::run(args),
-        Some(Command::Bench(args)) => bench::run(args),
+        Some(Command::Bench(args)) => {
+            default_sigpipe();
+            bench::run(args)
+        }
         Some(Command::Simulate(args)) => simulate::run(args),
         Some(Command::Info(args)) => record::run_info(args),
         Some(Command::Recover(args)) => record::run_recover(args),

@@ -6,7 +6,7 @@
 //! the exact simulated motion over the last `--tail` seconds. Like the rig's safety stop, a
 //! run ends one second after a safety limit (`profile.limits`) is crossed.
 
-use super::{CliError, load_profile};
+use super::{CliError, emit, load_profile};
 use crate::analysis::{LcoAnalyzer, LcoReport, Outcome, analyse_tail};
 use crate::model::aero::MAX_LAG_STATES;
 use crate::model::{AeroKind, AeroModel, ModelConfig, PitchStiffness, PlungeDamping, Profile};
@@ -130,12 +130,8 @@ fn plan(args: &SimulateArgs) -> Result<Plan, CliError> {
         .damping
         .parse()
         .map_err(|e| CliError::usage(format!("--damping: {e}")))?;
+    // The range is the profile's (checked in `run`, once the profile is loaded).
     let speed = finite("--speed", args.speed, "m/s")?;
-    if speed < 0.0 {
-        return Err(CliError::usage(format!(
-            "--speed: a tunnel speed cannot be negative, got {speed} m/s"
-        )));
-    }
     let h0 = finite("--h0", args.h0, "m")?;
     let alpha0 = finite("--alpha0", args.alpha0, "rad")?;
     let duration = finite("--duration", args.duration, "s")?;
@@ -362,17 +358,6 @@ fn check_start(profile: &Profile, plan: &Plan) -> Result<(), CliError> {
         .map_err(CliError::usage)
 }
 
-/// Writes to stdout; a closed pipe (e.g. `| head`) is not an error.
-fn emit(text: &str) -> Result<(), CliError> {
-    let mut out = std::io::stdout().lock();
-    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
-        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
-            Err(CliError::failure(format!("cannot write to stdout: {e}")))
-        }
-        _ => Ok(()),
-    }
-}
-
 fn opt(v: Option<f64>) -> Value {
     v.map_or(Value::Null, |x| json!(x))
 }
@@ -391,6 +376,10 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
             }
         }
     };
+    profile
+        .limits
+        .check_speed("--speed", plan.speed)
+        .map_err(CliError::usage)?;
     check_start(&profile, &plan)?;
     let r = simulate(&profile, &plan, args.seed, args.csv.as_deref())?;
     // a decayed run's tail is still: its frequency is the one of the decay
