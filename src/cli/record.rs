@@ -1,11 +1,12 @@
 //! `flutterlab info`, `flutterlab recover` and `flutterlab record`: MCAP recordings from the
 //! command line.
 
-use super::CliError;
-use crate::record::{RecordError, Recording, RecordingInfo, RecoverReport, recover};
+use super::{CliError, emit};
+use crate::record::{OutputFile, RecordError, Recording, RecordingInfo, RecoverReport, recover_to};
 use clap::Args;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 
 /// Summary of a recording: channels, messages per topic, duration, sample rate, markers.
 #[derive(Debug, Args)]
@@ -24,9 +25,13 @@ pub struct RecoverArgs {
     /// The cut recording (MCAP).
     #[arg(value_name = "FILE")]
     pub file: PathBuf,
-    /// Where to write the repaired recording (default: FILE with `.recovered.mcap`).
+    /// Where to write the repaired recording (default: FILE with `.recovered.mcap`); it must
+    /// not exist.
     #[arg(long, value_name = "FILE2")]
     pub out: Option<PathBuf>,
+    /// Replace an existing output file (written beside it, renamed over it when complete).
+    #[arg(long)]
+    pub force: bool,
     /// Print one JSON document instead of text.
     #[arg(long)]
     pub json: bool,
@@ -34,9 +39,11 @@ pub struct RecoverArgs {
 
 fn record_error(e: RecordError) -> CliError {
     match e {
-        RecordError::Io { .. } | RecordError::BadData { .. } | RecordError::Incomplete { .. } => {
-            CliError::usage(e.to_string())
-        }
+        RecordError::Io { .. }
+        | RecordError::BadData { .. }
+        | RecordError::Damaged { .. }
+        | RecordError::Refused { .. }
+        | RecordError::Incomplete { .. } => CliError::usage(e.to_string()),
         _ => CliError::failure(e.to_string()),
     }
 }
@@ -51,11 +58,10 @@ pub fn run_info(args: InfoArgs) -> Result<(), CliError> {
     let rec = Recording::open_partial(&args.file).map_err(record_error)?;
     let info = rec.info();
     if args.json {
-        println!("{}", json_out(&info));
+        emit(&format!("{}\n", json_out(&info)))
     } else {
-        print!("{}", info_text(&info));
+        emit(&info_text(&info))
     }
-    Ok(())
 }
 
 fn bytes_text(n: u64) -> String {
@@ -146,25 +152,35 @@ pub fn run_recover(args: RecoverArgs) -> Result<(), CliError> {
         .out
         .clone()
         .unwrap_or_else(|| default_recovered_path(&args.file));
-    let report = recover(&args.file, &out).map_err(record_error)?;
+    let report = recover_to(&args.file, &out, args.force).map_err(record_error)?;
     if args.json {
-        println!("{}", json_out(&report));
+        emit(&format!("{}\n", json_out(&report)))
     } else {
-        print!("{}", recover_text(&report));
+        emit(&recover_text(&report))
     }
-    Ok(())
 }
 
 /// The text `flutterlab recover` prints.
 pub fn recover_text(r: &RecoverReport) -> String {
     let mut s = String::new();
     match &r.truncation {
-        None => {
+        None if r.skipped.is_empty() => {
             let _ = writeln!(s, "{}: already complete; copied", r.input);
         }
+        None => {}
         Some(t) => {
             let _ = writeln!(s, "{}: {t}", r.input);
         }
+    }
+    for k in &r.skipped {
+        let _ = writeln!(
+            s,
+            "skipped bytes {}..{} ({}): {}",
+            k.from_byte,
+            k.to_byte,
+            bytes_text(k.to_byte - k.from_byte),
+            k.reason
+        );
     }
     let _ = writeln!(
         s,
@@ -192,6 +208,7 @@ pub fn recover_text(r: &RecoverReport) -> String {
 /// Records a headless run: the simulator as fast as it goes (`--sim`: every sample, the
 /// initial speed and kick, the LCO analysis once a second of sample time), or the rig over
 /// its serial link (`--rig PORT`: every sample received, gaps and link losses as events).
+/// SIGINT and SIGTERM end the recording early, closed properly (exit status 128 + signal).
 #[derive(Debug, Args)]
 #[command(group(clap::ArgGroup::new("source").required(true).args(["sim", "rig"])))]
 pub struct RecordArgs {
@@ -217,18 +234,35 @@ pub struct RecordArgs {
         conflicts_with = "rig"
     )]
     pub model: String,
-    /// Tunnel speed for --sim, m/s.
-    #[arg(long, value_name = "U", default_value_t = 0.0, conflicts_with = "rig")]
+    /// Tunnel speed for --sim, m/s (within the profile's limits.tunnel_speed_*_m_s).
+    #[arg(
+        long,
+        value_name = "U",
+        default_value_t = 0.0,
+        conflicts_with = "rig",
+        allow_negative_numbers = true
+    )]
     pub speed: f64,
     /// Initial plunge kick for --sim, m (0 for none).
-    #[arg(long, value_name = "M", default_value_t = 0.01, conflicts_with = "rig")]
+    #[arg(
+        long,
+        value_name = "M",
+        default_value_t = 0.01,
+        conflicts_with = "rig",
+        allow_negative_numbers = true
+    )]
     pub h0: f64,
-    /// Time to record, s (sample time for --sim, wall time for --rig).
-    #[arg(long, value_name = "S")]
+    /// Time to record, s (sample time for --sim, at most 36000; wall time for --rig).
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub duration: f64,
-    /// Output file (MCAP); default logs/flutterlab-YYYYmmdd-HHMMSS.mcap.
+    /// Output file (MCAP); default logs/flutterlab-YYYYmmdd-HHMMSS.mcap. Its directory must
+    /// exist, and the file must not (see --force).
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
+    /// Replace an existing --out file: the recording is written beside it and renamed over it
+    /// only when complete, so a failed run leaves the old file as it was.
+    #[arg(long)]
+    pub force: bool,
     /// Leave out sample values that are exactly offset + scale * counts (smaller files;
     /// flutterlab recomputes them bit-exact, other tools see counts only).
     #[arg(long)]
@@ -247,6 +281,8 @@ pub struct RecordArgs {
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct RecordSummary {
     pub out: String,
+    /// The recording was written to `out` (false when nothing was recorded).
+    pub written: bool,
     pub source: String,
     pub samples: u64,
     pub messages: u64,
@@ -257,6 +293,8 @@ pub struct RecordSummary {
     pub samples_per_s: f64,
     pub final_state: String,
     pub outcome: String,
+    /// The signal (SIGINT, SIGTERM) that ended the recording early, if one did.
+    pub interrupted_by: Option<String>,
     /// Link counters (--rig only).
     pub link: Option<LinkSummary>,
 }
@@ -266,29 +304,178 @@ pub struct RecordSummary {
 pub struct LinkSummary {
     pub port: String,
     pub samples_received: u64,
+    pub bytes: u64,
     pub frames_good: u64,
+    /// Rejected runs of bytes, every class (the sum of the counters below).
+    pub frames_bad: u64,
+    pub cobs_errors: u64,
     pub crc_errors: u64,
+    pub oversize: u64,
+    pub truncated: u64,
+    pub malformed: u64,
+    pub bad_version: u64,
+    pub unknown_kind: u64,
     pub samples_lost: u64,
+    pub gaps: u64,
+    /// Sequence jumps the device clock did not bear out (not counted as losses).
+    pub resyncs: u64,
+    pub restarts: u64,
+    pub link_losses: u64,
     pub reconnects: u64,
+}
+
+impl LinkSummary {
+    fn new(port: &str, s: &crate::rig::LinkStats) -> LinkSummary {
+        LinkSummary {
+            port: port.to_string(),
+            samples_received: s.samples,
+            bytes: s.bytes,
+            frames_good: s.frames_good,
+            frames_bad: s.frames_bad,
+            cobs_errors: s.cobs_errors,
+            crc_errors: s.crc_errors,
+            oversize: s.oversize,
+            truncated: s.truncated,
+            malformed: s.malformed,
+            bad_version: s.bad_version,
+            unknown_kind: s.unknown_kind,
+            samples_lost: s.samples_lost,
+            gaps: s.gaps,
+            resyncs: s.resyncs,
+            restarts: s.restarts,
+            link_losses: s.link_losses,
+            reconnects: s.reconnects,
+        }
+    }
+
+    /// The counters as one line of text.
+    pub fn text(&self) -> String {
+        format!(
+            "link {}: {} samples received, {} bytes, {} frames good, {} bad ({} COBS, {} CRC, \
+             {} oversize, {} truncated, {} malformed, {} bad version, {} unknown kind); \
+             {} samples lost in {} gaps, {} resynchronisations, {} restarts, {} link losses, \
+             {} reconnects",
+            self.port,
+            self.samples_received,
+            self.bytes,
+            self.frames_good,
+            self.frames_bad,
+            self.cobs_errors,
+            self.crc_errors,
+            self.oversize,
+            self.truncated,
+            self.malformed,
+            self.bad_version,
+            self.unknown_kind,
+            self.samples_lost,
+            self.gaps,
+            self.resyncs,
+            self.restarts,
+            self.link_losses,
+            self.reconnects
+        )
+    }
+}
+
+/// The signal that asked `record` to stop (0: none yet).
+static SIGNAL: AtomicI32 = AtomicI32::new(0);
+/// Set by the signal handler (and by the rig recording on a write error).
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(sig: libc::c_int) {
+    // Only atomic stores: async-signal-safe.
+    SIGNAL.store(sig, Ordering::SeqCst);
+    STOP.store(true, Ordering::SeqCst);
+}
+
+/// From now on SIGINT and SIGTERM ask the recording to stop (it then closes its file).
+fn catch_stop_signals() {
+    SIGNAL.store(0, Ordering::SeqCst);
+    STOP.store(false, Ordering::SeqCst);
+    for sig in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: a handler that only stores to atomics; the sigaction struct is zeroed and
+        // its mask emptied before use.
+        unsafe {
+            let mut sa: libc::sigaction = std::mem::zeroed();
+            sa.sa_sigaction = on_signal as *const () as libc::sighandler_t;
+            libc::sigemptyset(&mut sa.sa_mask);
+            sa.sa_flags = libc::SA_RESTART;
+            libc::sigaction(sig, &sa, std::ptr::null_mut());
+        }
+    }
+}
+
+fn signal_name(sig: i32) -> String {
+    match sig {
+        libc::SIGINT => "SIGINT".into(),
+        libc::SIGTERM => "SIGTERM".into(),
+        n => format!("signal {n}"),
+    }
+}
+
+/// The signal that stopped the recording, if one did.
+fn stopped_by() -> Option<i32> {
+    match SIGNAL.load(Ordering::SeqCst) {
+        0 => None,
+        n => Some(n),
+    }
+}
+
+/// Where the recording goes: `--out` (its directory must exist) or the default under `logs/`
+/// (created if needed); an existing file only with `--force`.
+fn plan_output(args: &RecordArgs) -> Result<OutputFile, CliError> {
+    let out = match &args.out {
+        Some(p) => p.clone(),
+        None => {
+            let dir = Path::new("logs");
+            std::fs::create_dir_all(dir).map_err(|e| {
+                CliError::usage(format!(
+                    "{}: cannot create the directory: {e}",
+                    dir.display()
+                ))
+            })?;
+            crate::record::default_log_path(dir)
+        }
+    };
+    OutputFile::plan(&out, args.force, "--out").map_err(record_error)
+}
+
+/// Creates the recording in `target` (the source is open by now).
+fn create_recorder(
+    target: &mut OutputFile,
+    profile: &crate::model::Profile,
+    source: &str,
+    options: crate::record::RecordOptions,
+) -> Result<crate::record::Recorder, CliError> {
+    let file = target.create().map_err(record_error)?;
+    crate::record::Recorder::new(
+        std::io::BufWriter::with_capacity(256 * 1024, file),
+        target.path(),
+        profile,
+        source,
+        options,
+    )
+    .map_err(|e| CliError::failure(e.to_string()))
 }
 
 /// Runs `flutterlab record`.
 pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
     use crate::analysis::LcoAnalyzer;
     use crate::model::{AeroKind, AeroModel, ModelConfig};
-    use crate::record::{Axis, Event, RecordOptions, Recorder};
+    use crate::record::{Axis, Event, RecordOptions};
     use crate::sim::{Channel, RigSim, SensorModel};
 
     if !(args.duration.is_finite() && args.duration > 0.0) {
         return Err(CliError::usage(format!(
             "--duration: expected a positive number of seconds, got {}",
-            args.duration
+            crate::model::profile::num(args.duration)
         )));
     }
-    if !(args.speed.is_finite() && args.speed >= 0.0) {
+    let max_s = super::simulate::MAX_DURATION_S;
+    if args.sim && args.duration > max_s {
         return Err(CliError::usage(format!(
-            "--speed: expected a speed >= 0 m/s, got {}",
-            args.speed
+            "--duration: {} s of simulated time is longer than the {max_s} s a run may last",
+            crate::model::profile::num(args.duration)
         )));
     }
     if !args.h0.is_finite() {
@@ -301,16 +488,18 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
         .model
         .parse()
         .map_err(|e: String| CliError::usage(format!("--model: {e}")))?;
-    let profile = super::load_profile(&args.profile)?;
-    let profile_text = super::profile_text(&args.profile).ok();
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| crate::record::default_log_path(Path::new("logs")));
+    let text = super::profile_text(&args.profile)?;
+    let profile = crate::model::Profile::from_toml_str(&text, &args.profile.display().to_string())?;
+    let profile_text = Some(text);
+    let mut target = plan_output(&args)?;
 
     if let Some(port) = args.rig.clone() {
-        return record_rig(&args, &port, &profile, profile_text, &out);
+        return record_rig(&args, &port, &profile, profile_text, target);
     }
+    profile
+        .limits
+        .check_speed("--speed", args.speed)
+        .map_err(CliError::usage)?;
     let model = ModelConfig::nonlinear(AeroModel::new(kind));
     let mut rig = RigSim::new(&profile, model);
     rig.stops()
@@ -328,7 +517,8 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
     };
     let source = format!("sim ({})", kind.name());
     let fail = |e: RecordError| CliError::failure(e.to_string());
-    let mut rec = Recorder::create_with(&out, &profile, &source, options).map_err(fail)?;
+    catch_stop_signals();
+    let mut rec = create_recorder(&mut target, &profile, &source, options)?;
     let t0 = rig.time_s();
     rec.write_event(t0, &Event::ModelChanged { model })
         .map_err(fail)?;
@@ -350,7 +540,13 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
     let per_report = rate.round().max(1.0) as u64;
     let started = std::time::Instant::now();
     let mut trips = 0;
+    let mut last_t = t0;
     for k in 1..=n {
+        if STOP.load(Ordering::Relaxed) {
+            // A signal: the analysis so far, then the file is closed as after a full run.
+            rec.write_analysis(last_t, &lco.report()).map_err(fail)?;
+            break;
+        }
         let truth = rig.advance();
         let s = sensors.measure(&truth);
         lco.push(s.t_s, s.get(Channel::Plunge), s.get(Channel::Pitch));
@@ -376,16 +572,33 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
                 rec.samples_written()
             )));
         }
+        last_t = s.t_s;
     }
-    let summary = finish(rec, &out, source, started, &lco, None)?;
-    print_summary(&summary, args.json);
-    Ok(())
+    let summary = finish(rec, target, source, started, &lco, None)?;
+    print_summary(&summary, args.json)?;
+    interrupted(&summary)
 }
 
-/// Closes the recording and sums it up (both sources).
+/// After the summary: exit status 128 + signal when a signal ended the recording.
+fn interrupted(summary: &RecordSummary) -> Result<(), CliError> {
+    match stopped_by() {
+        Some(sig) => Err(CliError {
+            message: format!(
+                "{} ended the recording at t = {:.3} s; {} is complete and readable",
+                signal_name(sig),
+                summary.duration_s,
+                summary.out
+            ),
+            status: 128 + sig,
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Closes the recording, puts it in place and sums it up (both sources).
 fn finish(
     rec: crate::record::Recorder,
-    out: &Path,
+    target: OutputFile,
     source: String,
     started: std::time::Instant,
     lco: &crate::analysis::LcoAnalyzer,
@@ -395,28 +608,36 @@ fn finish(
     let messages = rec.messages_written();
     let duration_s = rec.duration_s();
     rec.finish().map_err(|e| CliError::failure(e.to_string()))?;
+    let out = target
+        .commit()
+        .map_err(|e| CliError::failure(e.to_string()))?;
     let wall_s = started.elapsed().as_secs_f64();
     let report = lco.report();
     Ok(RecordSummary {
         out: out.display().to_string(),
+        written: true,
         source,
         samples,
         messages,
-        bytes: std::fs::metadata(out).map(|m| m.len()).unwrap_or(0),
+        bytes: std::fs::metadata(&out).map(|m| m.len()).unwrap_or(0),
         duration_s,
         wall_s,
         samples_per_s: samples as f64 / wall_s.max(1e-9),
         final_state: report.state.name().to_string(),
         outcome: report.outcome.name().to_string(),
+        interrupted_by: stopped_by().map(signal_name),
         link,
     })
 }
 
-fn print_summary(summary: &RecordSummary, json: bool) {
+fn print_summary(summary: &RecordSummary, json: bool) -> Result<(), CliError> {
     if json {
-        println!("{}", json_out(&summary));
-    } else {
-        println!(
+        return emit(&format!("{}\n", json_out(&summary)));
+    }
+    let mut s = String::new();
+    if summary.written {
+        let _ = writeln!(
+            s,
             "recorded {} samples ({:.3} s of sample time, {} messages) to {}: {}",
             summary.samples,
             summary.duration_s,
@@ -424,22 +645,18 @@ fn print_summary(summary: &RecordSummary, json: bool) {
             summary.out,
             bytes_text(summary.bytes)
         );
-        println!(
+        let _ = writeln!(
+            s,
             "{:.2} s wall time ({:.0} samples/s); final state {}, outcome {}",
             summary.wall_s, summary.samples_per_s, summary.final_state, summary.outcome
         );
-        if let Some(l) = &summary.link {
-            println!(
-                "link {}: {} samples received, {} frames good, {} CRC errors, {} samples lost, {} reconnects",
-                l.port,
-                l.samples_received,
-                l.frames_good,
-                l.crc_errors,
-                l.samples_lost,
-                l.reconnects
-            );
-        }
+    } else {
+        let _ = writeln!(s, "nothing recorded; {} not written", summary.out);
     }
+    if let Some(l) = &summary.link {
+        let _ = writeln!(s, "{}", l.text());
+    }
+    emit(&s)
 }
 
 /// `record --rig PORT`: every event of the link for `--duration` seconds of wall time.
@@ -448,13 +665,12 @@ fn record_rig(
     port: &str,
     profile: &crate::model::Profile,
     profile_text: Option<String>,
-    out: &Path,
+    mut target: OutputFile,
 ) -> Result<(), CliError> {
     use crate::analysis::LcoAnalyzer;
-    use crate::record::{Event, RecordOptions, Recorder};
-    use crate::rig::{LinkConfig, LinkEvent, acquire_until};
+    use crate::record::{Event, RecordOptions};
+    use crate::rig::{LinkConfig, LinkEvent, RigLink, acquire_on};
     use crate::sim::Channel;
-    use std::sync::atomic::{AtomicBool, Ordering};
 
     let cfg = LinkConfig::from_profile(port, args.baud, profile);
     let options = RecordOptions {
@@ -465,16 +681,17 @@ fn record_rig(
         ..RecordOptions::default()
     };
     let source = format!("rig {port} at {} baud", args.baud);
-    let fail = |e: RecordError| CliError::failure(e.to_string());
-    let mut rec = Recorder::create_with(out, profile, &source, options).map_err(fail)?;
+    // The source first: a port that does not open leaves no file behind.
+    let link = RigLink::open_with(cfg).map_err(|e| CliError::usage(e.to_string()))?;
+    catch_stop_signals();
+    let mut rec = create_recorder(&mut target, profile, &source, options)?;
     let mut lco = LcoAnalyzer::new(profile, profile.rig.sample_rate_hz);
-    let stop = AtomicBool::new(false);
     let mut error: Option<String> = None;
     let mut last_t = 0.0;
     let mut next_report: Option<f64> = None;
     let started = std::time::Instant::now();
     let duration = std::time::Duration::from_secs_f64(args.duration);
-    let stats = acquire_until(cfg, Some(duration), &stop, |e| {
+    let stats = acquire_on(link, Some(duration), &STOP, |e| {
         if error.is_some() {
             return;
         }
@@ -525,22 +742,49 @@ fn record_rig(
                 "recording stopped at t = {last_t:.3} s after {} samples: {err}",
                 rec.samples_written()
             ));
-            stop.store(true, Ordering::SeqCst);
+            STOP.store(true, Ordering::SeqCst);
         }
-    })
-    .map_err(|e| CliError::usage(e.to_string()))?;
+    });
     if let Some(e) = error {
         return Err(CliError::failure(e));
     }
-    let link = LinkSummary {
-        port: port.to_string(),
-        samples_received: stats.samples,
-        frames_good: stats.frames_good,
-        crc_errors: stats.crc_errors,
-        samples_lost: stats.samples_lost,
-        reconnects: stats.reconnects,
-    };
-    let summary = finish(rec, out, source, started, &lco, Some(link))?;
-    print_summary(&summary, args.json);
-    Ok(())
+    let link = LinkSummary::new(port, &stats);
+    if stats.frames_good == 0 {
+        // Garbage or silence only: no recording, and an error (not a 0-sample success).
+        let out = target.path().display().to_string();
+        drop(rec);
+        target.discard();
+        let summary = RecordSummary {
+            out: out.clone(),
+            written: false,
+            source,
+            samples: 0,
+            messages: 0,
+            bytes: 0,
+            duration_s: 0.0,
+            wall_s: started.elapsed().as_secs_f64(),
+            samples_per_s: 0.0,
+            final_state: lco.report().state.name().to_string(),
+            outcome: lco.report().outcome.name().to_string(),
+            interrupted_by: stopped_by().map(signal_name),
+            link: Some(link.clone()),
+        };
+        print_summary(&summary, args.json)?;
+        return Err(CliError::failure(format!(
+            "{port}: no valid frame arrived in {:.1} s ({} bytes read, {} rejected: {} COBS, \
+             {} CRC, {} oversize, {} truncated, {} malformed); nothing recorded, {out} not \
+             written",
+            summary.wall_s,
+            link.bytes,
+            link.frames_bad,
+            link.cobs_errors,
+            link.crc_errors,
+            link.oversize,
+            link.truncated,
+            link.malformed
+        )));
+    }
+    let summary = finish(rec, target, source, started, &lco, Some(link))?;
+    print_summary(&summary, args.json)?;
+    interrupted(&summary)
 }

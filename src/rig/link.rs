@@ -86,6 +86,10 @@ pub struct LinkStats {
     pub other_frames_lost: u64,
     /// Device restarts detected.
     pub restarts: u64,
+    /// Sample sequence jumps the device time stamps do not bear out (a forged or corrupted
+    /// sequence number that passed the CRC): the counter is followed from there on, and no
+    /// samples are counted lost.
+    pub resyncs: u64,
     /// Times the link was lost.
     pub link_losses: u64,
     /// Times the port was reopened after a loss.
@@ -339,6 +343,19 @@ impl LinkCore {
         emit(LinkEvent::Info(info));
     }
 
+    /// Whether a jump of the sample counter by `lost + 1` agrees with the device's clock:
+    /// the time stamp must have moved on by as many sample periods (within half a period and
+    /// 1 %, the clock's jitter and a rate known only to 1 part in 10^6).
+    fn gap_agrees_with_clock(&self, lost: u32, timestamp_us: u64) -> bool {
+        if self.stats.samples == 0 || self.epoch_us.is_none() {
+            return true;
+        }
+        let dt_s = (timestamp_us as f64 - self.last_ts_us as f64) * 1e-6;
+        let periods = dt_s / self.period_s;
+        let want = lost as f64 + 1.0;
+        dt_s > 0.0 && (periods - want).abs() <= 0.5 + 0.01 * want
+    }
+
     fn on_sample(&mut self, raw: RawSample, verdict: SeqVerdict, emit: &mut impl FnMut(LinkEvent)) {
         if raw.n_channels as usize != N_CHANNELS {
             self.stats.malformed += 1;
@@ -351,6 +368,22 @@ impl LinkCore {
             return;
         }
         match verdict {
+            SeqVerdict::Gap(n) if !self.gap_agrees_with_clock(n, raw.timestamp_us) => {
+                self.stats.resyncs += 1;
+                // Said once, then at every power of ten (a stream of forged frames must not
+                // flood the events).
+                let r = self.stats.resyncs;
+                if power_of_ten(r) {
+                    emit(LinkEvent::Warning {
+                        message: format!(
+                            "sample counter jumped by {} but the device clock by {} us: \
+                             resynchronised, no samples counted lost ({r} so far)",
+                            n as u64 + 1,
+                            raw.timestamp_us as i128 - self.last_ts_us as i128
+                        ),
+                    });
+                }
+            }
             SeqVerdict::Gap(n) => {
                 self.stats.samples_lost += n as u64;
                 self.stats.gaps += 1;
@@ -389,6 +422,14 @@ impl LinkCore {
         self.stats.speed_m_s = speed_from_pitot(s.get(Channel::Pitot), self.rho);
         emit(LinkEvent::Sample(s));
     }
+}
+
+/// 1, 10, 100, ...
+fn power_of_ten(mut n: u64) -> bool {
+    while n >= 10 && n.is_multiple_of(10) {
+        n /= 10;
+    }
+    n == 1
 }
 
 /// Tunnel speed of a sample from its pitot channel, m/s.
@@ -654,9 +695,20 @@ pub fn acquire_until(
     cfg: LinkConfig,
     duration: Option<Duration>,
     stop: &AtomicBool,
-    mut on_event: impl FnMut(&LinkEvent),
+    on_event: impl FnMut(&LinkEvent),
 ) -> Result<LinkStats, RigError> {
-    let mut link = RigLink::open_with(cfg)?;
+    let link = RigLink::open_with(cfg)?;
+    Ok(acquire_on(link, duration, stop, on_event))
+}
+
+/// [`acquire_until`] on a link opened already (so that a caller can open its source before
+/// it creates its output).
+pub fn acquire_on(
+    mut link: RigLink,
+    duration: Option<Duration>,
+    stop: &AtomicBool,
+    mut on_event: impl FnMut(&LinkEvent),
+) -> LinkStats {
     let start = Instant::now();
     let mut rx = link.take_events().expect("fresh link has its receiver");
     loop {
@@ -674,7 +726,7 @@ pub fn acquire_until(
     while let Ok(e) = rx.try_recv() {
         on_event(&e);
     }
-    Ok(stats)
+    stats
 }
 
 /// [`acquire_until`] for a fixed duration.

@@ -12,7 +12,7 @@ pub mod sim_source;
 
 pub use decoder::{DecodeError, Decoder, DecoderStats, SeqTracker, SeqVerdict};
 pub use link::{
-    CalSource, LinkConfig, LinkCore, LinkEvent, LinkStats, RigError, RigLink, acquire,
+    CalSource, LinkConfig, LinkCore, LinkEvent, LinkStats, RigError, RigLink, acquire, acquire_on,
     acquire_until, tunnel_speed,
 };
 pub use protocol::{
