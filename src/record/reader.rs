@@ -1,44 +1,18 @@
-//! Reading recordings ([`Recording`]) and repairing cut ones ([`recover`]).
+//! Reading recordings ([`Recording`]): open, summary, events, and samples iterated lazily.
 
-use super::schema::{self, ProfileBody, SampleBlockIn, SampleIn};
+use super::samples::{SampleFormat, decode, decode_samples, sample_times};
+use super::scan::{ChunkRecords, Raw, Resync, Truncation, bad, op_name, read_file, scan};
+use super::schema::{self, ProfileBody};
 use super::{Event, RecordError, TimedEvent};
 use crate::model::Profile;
-use crate::sim::{Calibration, Channel, N_CHANNELS, Sample};
+use crate::sim::{Calibration, Sample};
 use mcap::records::{Record, op};
 use serde::{Deserialize, Serialize};
-use std::borrow::Cow;
 use std::collections::{BTreeMap, HashMap};
-use std::fmt;
-use std::io::{BufWriter, Write};
-use std::ops::Range;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 /// The `/profile` message: profile name, source, TOML and JSON form, calibration, time zero.
 pub type ProfileRecord = ProfileBody;
-
-/// Where and why a file stops early.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Truncation {
-    /// Offset of the first byte that is not part of a whole record.
-    pub at_byte: u64,
-    /// Size of the file.
-    pub file_bytes: u64,
-    /// Index of the record (top level, from 0 after the magic) that is cut or missing.
-    pub record: u64,
-    /// What is missing.
-    pub reason: String,
-}
-
-impl fmt::Display for Truncation {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "{} at byte {} of {} (record #{})",
-            self.reason, self.at_byte, self.file_bytes, self.record
-        )
-    }
-}
 
 /// An operator's marker.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -93,159 +67,9 @@ pub struct RecordingInfo {
     pub markers: Vec<Marker>,
 }
 
-/// A top-level record of the data section.
-#[derive(Debug, Clone)]
-struct Raw {
-    offset: usize,
-    index: u64,
-    op: u8,
-    body: Range<usize>,
-}
-
-struct Scan {
-    records: Vec<Raw>,
-    truncation: Option<Truncation>,
-    /// The data end record was reached (only the summary may be missing).
-    data_whole: bool,
-}
-
-fn bad(path: &Path, place: impl Into<String>, message: impl Into<String>) -> RecordError {
-    RecordError::BadData {
-        path: path.to_path_buf(),
-        place: place.into(),
-        message: message.into(),
-    }
-}
-
-fn op_name(op: u8) -> &'static str {
-    match op {
-        op::HEADER => "header",
-        op::FOOTER => "footer",
-        op::SCHEMA => "schema",
-        op::CHANNEL => "channel",
-        op::MESSAGE => "message",
-        op::CHUNK => "chunk",
-        op::MESSAGE_INDEX => "message index",
-        op::CHUNK_INDEX => "chunk index",
-        op::ATTACHMENT => "attachment",
-        op::METADATA => "metadata",
-        op::DATA_END => "data end",
-        _ => "record",
-    }
-}
-
-/// Walks the top-level records up to the data end record, stopping at the first cut one.
-fn scan(path: &Path, buf: &[u8]) -> Result<Scan, RecordError> {
-    let len = buf.len();
-    if len < mcap::MAGIC.len() || &buf[..mcap::MAGIC.len()] != mcap::MAGIC {
-        return Err(bad(
-            path,
-            "byte 0",
-            "not an MCAP file (the MCAP magic bytes are missing)",
-        ));
-    }
-    let mut pos = mcap::MAGIC.len();
-    let mut index = 0u64;
-    let mut records = Vec::new();
-    let cut = |pos: usize, index: u64, reason: String| Truncation {
-        at_byte: pos as u64,
-        file_bytes: len as u64,
-        record: index,
-        reason,
-    };
-    loop {
-        if pos == len {
-            let t = cut(
-                pos,
-                index,
-                "the file ends before its data end record".into(),
-            );
-            return Ok(Scan {
-                records,
-                truncation: Some(t),
-                data_whole: false,
-            });
-        }
-        if len - pos < 9 {
-            let t = cut(pos, index, "a record header is cut short".into());
-            return Ok(Scan {
-                records,
-                truncation: Some(t),
-                data_whole: false,
-            });
-        }
-        let op = buf[pos];
-        let rlen = u64::from_le_bytes(buf[pos + 1..pos + 9].try_into().expect("8 bytes"));
-        let avail = (len - pos - 9) as u64;
-        if rlen > avail {
-            let t = cut(
-                pos,
-                index,
-                format!(
-                    "the {} record is cut short ({} of its {} bytes are there)",
-                    op_name(op),
-                    avail,
-                    rlen
-                ),
-            );
-            return Ok(Scan {
-                records,
-                truncation: Some(t),
-                data_whole: false,
-            });
-        }
-        let body = pos + 9..pos + 9 + rlen as usize;
-        if index == 0 && op != op::HEADER {
-            return Err(bad(
-                path,
-                format!("byte {pos}, record #0"),
-                format!(
-                    "the first record must be the header, found opcode {op:#04x} ({})",
-                    op_name(op)
-                ),
-            ));
-        }
-        let next = body.end;
-        if op == op::DATA_END {
-            // The summary and the footer follow; a file that ends with the magic is whole.
-            let whole = len >= next + mcap::MAGIC.len()
-                && &buf[len - mcap::MAGIC.len()..] == mcap::MAGIC
-                && mcap::read::footer(buf).is_ok();
-            let truncation = (!whole).then(|| {
-                cut(
-                    next,
-                    index + 1,
-                    "the summary or footer after the data is missing or cut".into(),
-                )
-            });
-            return Ok(Scan {
-                records,
-                truncation,
-                data_whole: true,
-            });
-        }
-        records.push(Raw {
-            offset: pos,
-            index,
-            op,
-            body,
-        });
-        pos = next;
-        index += 1;
-    }
-}
-
 #[derive(Debug, Clone)]
 struct ChannelDef {
     topic: String,
-}
-
-fn read_file(path: &Path) -> Result<Vec<u8>, RecordError> {
-    std::fs::read(path).map_err(|source| RecordError::Io {
-        path: path.to_path_buf(),
-        what: "cannot read the recording",
-        source,
-    })
 }
 
 /// A recording opened for reading: samples (iterated lazily, in order), events, markers,
@@ -278,22 +102,13 @@ struct LastSamples {
     place: String,
 }
 
-/// How a `/samples` channel's messages hold samples (from its schema name).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum SampleFormat {
-    /// [`schema::SAMPLE_BLOCK_SCHEMA`]: columns of consecutive samples.
-    Block,
-    /// [`schema::SAMPLE_SCHEMA`]: one sample a message (earlier builds).
-    Single,
-}
-
-impl SampleFormat {
-    fn from_schema(name: &str) -> Option<SampleFormat> {
-        match name {
-            schema::SAMPLE_BLOCK_SCHEMA => Some(SampleFormat::Block),
-            schema::SAMPLE_SCHEMA => Some(SampleFormat::Single),
-            _ => None,
-        }
+/// Damage in the record `raw` (a chunk that does not read, a record that does not parse).
+fn damaged(path: &Path, raw: &Raw, place: String, message: impl Into<String>) -> RecordError {
+    RecordError::Damaged {
+        path: path.to_path_buf(),
+        at_byte: raw.offset as u64,
+        place,
+        message: message.into(),
     }
 }
 
@@ -335,7 +150,7 @@ impl Recording {
 
     /// Reads a recording held in memory; `path` names it in errors.
     pub fn from_bytes(path: &Path, data: Vec<u8>) -> Result<Recording, RecordError> {
-        let scan = scan(path, &data)?;
+        let scan = scan(path, &data, Resync::Refuse)?;
         let mut rec = Recording {
             path: path.to_path_buf(),
             data: Vec::new(),
@@ -358,29 +173,24 @@ impl Recording {
         for raw in &scan.records {
             let body = &data[raw.body.clone()];
             let record = mcap::parse_record(raw.op, body).map_err(|e| {
-                bad(
+                damaged(
                     path,
-                    format!("byte {} (record #{})", raw.offset, raw.index),
+                    raw,
+                    format!("record #{}", raw.index),
                     format!("bad {} record: {e}", op_name(raw.op)),
                 )
             })?;
             match record {
-                Record::Chunk {
-                    header,
-                    data: cdata,
-                } => {
+                Record::Chunk { .. } => {
                     rec.chunks += 1;
-                    let reader = mcap::read::ChunkReader::new(header, &cdata).map_err(|e| {
-                        bad(
-                            path,
-                            format!("chunk at byte {} (record #{})", raw.offset, raw.index),
-                            e.to_string(),
-                        )
+                    let reader = ChunkRecords::new(&data, raw).map_err(|e| {
+                        damaged(path, raw, format!("chunk, record #{}", raw.index), e)
                     })?;
                     for inner in reader {
                         let inner = inner.map_err(|e| {
-                            bad(
+                            damaged(
                                 path,
+                                raw,
                                 message_place(raw, true, rec.messages, None),
                                 format!("cannot read the chunk: {e}"),
                             )
@@ -691,117 +501,13 @@ impl Recording {
     }
 }
 
-fn decode<'de, T: Deserialize<'de>>(
-    path: &Path,
-    place: &str,
-    data: &'de [u8],
-    what: &str,
-) -> Result<T, RecordError> {
-    serde_json::from_slice(data).map_err(|e| bad(path, place, format!("bad {what} JSON: {e}")))
-}
-
-fn decode_sample(
-    path: &Path,
-    place: &str,
-    data: &[u8],
-    cal: Option<&Calibration>,
-) -> Result<Sample, RecordError> {
-    let s: SampleIn = decode(path, place, data, "sample")?;
-    let values = match (s.values, cal) {
-        (Some(v), _) => v,
-        (None, Some(c)) => c.values(&s.counts),
-        (None, None) => {
-            return Err(bad(
-                path,
-                place,
-                "the sample has no values and the recording no calibration (/profile) to compute them",
-            ));
-        }
-    };
-    Ok(Sample {
-        t_s: s.t_s,
-        counts: s.counts,
-        values,
-    })
-}
-
-/// Decodes the samples of one `/samples` message onto `out`.
-fn decode_samples(
-    path: &Path,
-    place: &str,
-    data: &[u8],
-    format: SampleFormat,
-    cal: Option<&Calibration>,
-    out: &mut Vec<Sample>,
-) -> Result<(), RecordError> {
-    if format == SampleFormat::Single {
-        out.push(decode_sample(path, place, data, cal)?);
-        return Ok(());
-    }
-    let b: SampleBlockIn = decode(path, place, data, "sample block")?;
-    let n = b.t_s.len();
-    if n == 0 {
-        return Err(bad(path, place, "the sample block holds no samples"));
-    }
-    let counts = b.counts.into_array();
-    let values = b.values.map(|v| v.into_array());
-    let check = |what: &str, lens: [usize; N_CHANNELS]| match lens.iter().position(|&l| l != n) {
-        Some(i) => Err(bad(
-            path,
-            place,
-            format!(
-                "the sample block has {n} times but {} {} {what}",
-                lens[i],
-                Channel::ALL[i].name()
-            ),
-        )),
-        None => Ok(()),
-    };
-    check("counts", counts.each_ref().map(Vec::len))?;
-    if let Some(v) = &values {
-        check("values", v.each_ref().map(Vec::len))?;
-    }
-    let decimals = cal.map(|c| c.scale.map(schema::value_decimals));
-    out.reserve(n);
-    for k in 0..n {
-        let c: [i32; N_CHANNELS] = std::array::from_fn(|i| counts[i][k]);
-        let v: [f64; N_CHANNELS] = match (&values, cal, &decimals) {
-            // A value that is its count's, rounded as the writer rounds, reads back exact.
-            (Some(v), Some(cal), Some(d)) => std::array::from_fn(|i| {
-                let derived = cal.value(i, c[i]);
-                if schema::is_rounded_value(v[i][k], derived, d[i]) {
-                    derived
-                } else {
-                    v[i][k]
-                }
-            }),
-            (Some(v), _, _) => std::array::from_fn(|i| v[i][k]),
-            (None, Some(cal), _) => cal.values(&c),
-            (None, None, _) => {
-                return Err(bad(
-                    path,
-                    place,
-                    "the sample block has no values and the recording no calibration \
-                     (/profile) to compute them",
-                ));
-            }
-        };
-        out.push(Sample {
-            t_s: b.t_s[k],
-            counts: c,
-            values: v,
-        });
-    }
-    Ok(())
-}
-
 /// Iterator over a recording's samples (see [`Recording::samples`]).
 pub struct Samples<'a> {
     rec: &'a Recording,
     /// Samples of the current block not handed out yet (reversed: the next is last).
     pending: Vec<Sample>,
     next_record: usize,
-    chunk: Option<(mcap::read::ChunkReader<'a>, &'a Raw)>,
+    chunk: Option<(ChunkRecords<'a>, &'a Raw)>,
     message: u64,
     done: bool,
 }
@@ -852,8 +558,9 @@ impl Iterator for Samples<'_> {
                     Some(Ok(_)) => {}
                     Some(Err(e)) => {
                         self.done = true;
-                        return Some(Err(bad(
+                        return Some(Err(damaged(
                             &self.rec.path,
+                            raw,
                             message_place(raw, true, self.message, None),
                             format!("cannot read the chunk: {e}"),
                         )));
@@ -873,22 +580,18 @@ impl Iterator for Samples<'_> {
             }
             // `open` parsed every record already, so these cannot fail.
             match mcap::parse_record(raw.op, &rec.data[raw.body.clone()]) {
-                Ok(Record::Chunk { header, data }) => {
-                    let Cow::Borrowed(data) = data else {
-                        unreachable!("parse_record borrows")
-                    };
-                    match mcap::read::ChunkReader::new(header, data) {
-                        Ok(r) => self.chunk = Some((r, raw)),
-                        Err(e) => {
-                            self.done = true;
-                            return Some(Err(bad(
-                                &rec.path,
-                                format!("chunk at byte {}", raw.offset),
-                                e.to_string(),
-                            )));
-                        }
+                Ok(Record::Chunk { .. }) => match ChunkRecords::new(&rec.data, raw) {
+                    Ok(r) => self.chunk = Some((r, raw)),
+                    Err(e) => {
+                        self.done = true;
+                        return Some(Err(damaged(
+                            &rec.path,
+                            raw,
+                            format!("chunk, record #{}", raw.index),
+                            e,
+                        )));
                     }
-                }
+                },
                 Ok(Record::Message { header, data }) => {
                     if let Some(r) = self.message(raw, false, header.channel_id, &data) {
                         return Some(r);
@@ -897,272 +600,15 @@ impl Iterator for Samples<'_> {
                 Ok(_) => {}
                 Err(e) => {
                     self.done = true;
-                    return Some(Err(bad(
+                    return Some(Err(damaged(
                         &rec.path,
-                        format!("byte {}", raw.offset),
+                        raw,
+                        format!("record #{}", raw.index),
                         e.to_string(),
                     )));
                 }
             }
         }
         None
-    }
-}
-
-/// What [`recover`] did.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RecoverReport {
-    pub input: String,
-    pub output: String,
-    /// The input was already whole (summary and footer present).
-    pub input_was_complete: bool,
-    pub truncation: Option<Truncation>,
-    pub messages_recovered: u64,
-    pub messages_per_topic: BTreeMap<String, u64>,
-    pub samples_recovered: u64,
-    /// Sample time of the last recovered sample, s.
-    pub last_sample_t_s: Option<f64>,
-    pub chunks_recovered: u64,
-    /// Chunks that were whole but could not be read (bad CRC, bad compression).
-    pub chunks_dropped: u64,
-    pub input_bytes: u64,
-    /// Bytes of the input's data section that could not be recovered (the cut record, bad
-    /// chunks, anything after the last whole record).
-    pub bytes_dropped: u64,
-    pub output_bytes: u64,
-}
-
-/// Rebuilds a whole recording from one that was cut short (writer killed mid-chunk, disk
-/// full: no summary or footer): copies every whole, readable chunk and message to `output`
-/// and writes a proper summary. `output` must differ from `input`.
-pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport, RecordError> {
-    let data = read_file(input)?;
-    if let (Ok(a), Ok(b)) = (input.canonicalize(), output.canonicalize())
-        && a == b
-    {
-        return Err(RecordError::Invalid {
-            path: output.to_path_buf(),
-            what: "the recovered file over its input (choose another output)".into(),
-        });
-    }
-    let scan = scan(input, &data)?;
-    let out_err = |source| RecordError::Write {
-        path: output.to_path_buf(),
-        source,
-    };
-    let file = std::fs::File::create(output).map_err(|source| RecordError::Io {
-        path: output.to_path_buf(),
-        what: "cannot create the recovered file",
-        source,
-    })?;
-    let mut out = mcap::WriteOptions::new()
-        .compression(Some(mcap::Compression::Zstd))
-        .compression_threads(0)
-        .disable_seeking(true)
-        .chunk_size(Some(64 * 1024 * 1024))
-        .emit_message_indexes(false)
-        .library(format!(
-            "flutterlab {} (recovered)",
-            env!("CARGO_PKG_VERSION")
-        ))
-        .create(SeekCounter {
-            inner: BufWriter::new(file),
-            pos: 0,
-        })
-        .map_err(out_err)?;
-
-    let mut report = RecoverReport {
-        input: input.display().to_string(),
-        output: output.display().to_string(),
-        input_was_complete: scan.truncation.is_none(),
-        truncation: scan.truncation.clone(),
-        messages_recovered: 0,
-        messages_per_topic: BTreeMap::new(),
-        samples_recovered: 0,
-        last_sample_t_s: None,
-        chunks_recovered: 0,
-        chunks_dropped: 0,
-        input_bytes: data.len() as u64,
-        bytes_dropped: 0,
-        output_bytes: 0,
-    };
-    // A cut data section loses everything after its last whole record (a file whose summary
-    // alone is missing loses nothing).
-    if scan.truncation.is_some() && !scan.data_whole {
-        let kept_to = scan
-            .records
-            .last()
-            .map_or(mcap::MAGIC.len(), |r| r.body.end);
-        report.bytes_dropped += (data.len() - kept_to.min(data.len())) as u64;
-    }
-
-    let mut acc = Accumulator::default();
-    let mut last_sample: Option<f64> = None;
-    for raw in &scan.records {
-        let body = &data[raw.body.clone()];
-        let Ok(record) = mcap::parse_record(raw.op, body) else {
-            report.bytes_dropped += (raw.body.end - raw.offset) as u64;
-            continue;
-        };
-        match record {
-            Record::Chunk {
-                header,
-                data: cdata,
-            } => {
-                // Read the chunk whole first: a chunk with a bad CRC is dropped whole.
-                let records: Result<Vec<Record<'static>>, _> =
-                    match mcap::read::ChunkReader::new(header, &cdata) {
-                        Ok(r) => r.map(|r| r.map(|r| r.into_owned())).collect(),
-                        Err(e) => Err(e),
-                    };
-                let Ok(records) = records else {
-                    report.chunks_dropped += 1;
-                    report.bytes_dropped += (raw.body.end - raw.offset) as u64;
-                    continue;
-                };
-                report.chunks_recovered += 1;
-                for r in records {
-                    acc.copy(r, &mut out, &mut report, &mut last_sample)
-                        .map_err(out_err)?;
-                }
-                // Keep the input's chunk boundaries (each at most a second long).
-                out.flush().map_err(out_err)?;
-            }
-            Record::Metadata(m) => out.write_metadata(&m).map_err(out_err)?,
-            other => acc
-                .copy(other, &mut out, &mut report, &mut last_sample)
-                .map_err(out_err)?,
-        }
-    }
-    out.finish().map_err(out_err)?;
-    let mut sink = out.into_inner();
-    sink.inner.flush().map_err(|source| RecordError::Io {
-        path: output.to_path_buf(),
-        what: "cannot write the recovered file",
-        source,
-    })?;
-    report.output_bytes = sink.pos;
-    report.last_sample_t_s = last_sample;
-    Ok(report)
-}
-
-/// The number of samples in a `/samples` message and the time of its last, if it reads.
-fn sample_times(format: SampleFormat, data: &[u8]) -> Option<(u64, f64)> {
-    #[derive(Deserialize)]
-    struct One {
-        t_s: f64,
-    }
-    #[derive(Deserialize)]
-    struct Block {
-        t_s: Vec<f64>,
-    }
-    match format {
-        SampleFormat::Single => serde_json::from_slice::<One>(data).ok().map(|s| (1, s.t_s)),
-        SampleFormat::Block => serde_json::from_slice::<Block>(data)
-            .ok()
-            .and_then(|b| Some((b.t_s.len() as u64, *b.t_s.last()?))),
-    }
-}
-
-struct SeekCounter<W: Write> {
-    inner: W,
-    pos: u64,
-}
-
-impl<W: Write> Write for SeekCounter<W> {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        let n = self.inner.write(buf)?;
-        self.pos += n as u64;
-        Ok(n)
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        self.inner.flush()
-    }
-}
-
-impl<W: Write> std::io::Seek for SeekCounter<W> {
-    fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
-        match pos {
-            std::io::SeekFrom::Current(0) => Ok(self.pos),
-            _ => Err(std::io::Error::new(
-                std::io::ErrorKind::Unsupported,
-                "sequential output",
-            )),
-        }
-    }
-}
-
-/// Schemas and channels seen so far while recovering.
-#[derive(Default)]
-struct Accumulator {
-    schemas: HashMap<u16, Arc<mcap::Schema<'static>>>,
-    channels: HashMap<u16, Arc<mcap::Channel<'static>>>,
-}
-
-impl Accumulator {
-    fn copy<W: Write + std::io::Seek>(
-        &mut self,
-        record: Record<'_>,
-        out: &mut mcap::Writer<W>,
-        report: &mut RecoverReport,
-        last_sample: &mut Option<f64>,
-    ) -> Result<(), mcap::McapError> {
-        match record {
-            Record::Schema { header, data } => {
-                self.schemas.insert(
-                    header.id,
-                    Arc::new(mcap::Schema {
-                        id: header.id,
-                        name: header.name,
-                        encoding: header.encoding,
-                        data: Cow::Owned(data.into_owned()),
-                    }),
-                );
-            }
-            Record::Channel(c) => {
-                let schema = self.schemas.get(&c.schema_id).cloned();
-                self.channels.insert(
-                    c.id,
-                    Arc::new(mcap::Channel {
-                        id: c.id,
-                        topic: c.topic,
-                        schema,
-                        message_encoding: c.message_encoding,
-                        metadata: c.metadata,
-                    }),
-                );
-            }
-            Record::Message { header, data } => {
-                // A message on a channel that was never defined cannot be placed: skip it.
-                let Some(channel) = self.channels.get(&header.channel_id).cloned() else {
-                    return Ok(());
-                };
-                if channel.topic == schema::SAMPLES_TOPIC {
-                    // Counted as far as the times can be read (the message is copied anyway).
-                    let format = channel
-                        .schema
-                        .as_ref()
-                        .and_then(|s| SampleFormat::from_schema(&s.name));
-                    if let Some((n, last)) = format.and_then(|f| sample_times(f, &data)) {
-                        report.samples_recovered += n;
-                        *last_sample = Some(last);
-                    }
-                }
-                *report
-                    .messages_per_topic
-                    .entry(channel.topic.clone())
-                    .or_insert(0) += 1;
-                report.messages_recovered += 1;
-                out.write(&mcap::Message {
-                    channel,
-                    sequence: header.sequence,
-                    log_time: header.log_time,
-                    publish_time: header.publish_time,
-                    data: Cow::Borrowed(&data),
-                })?;
-            }
-            _ => {}
-        }
-        Ok(())
     }
 }
