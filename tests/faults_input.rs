@@ -134,10 +134,18 @@ fn the_tunnel_speed_range_comes_from_the_profile() {
 fn no_speed_makes_a_step_loop_forever() {
     // 1e25 m/s overflows the loads to NaN: the integrator used to retry the step forever.
     let p = Profile::nata2();
+    let model = ModelConfig::nonlinear(AeroModel::new(AeroKind::Peters));
+    // The simulated rig refuses such speeds outright...
+    let mut rig = RigSim::new(&p, model);
+    assert!(rig.set_speed(1e25).is_err());
+    assert_eq!(rig.speed(), 0.0);
+    // ...and a profile whose tunnel range takes them still cannot make a step loop forever.
+    let mut wide = p.clone();
+    wide.limits.tunnel_speed_max_m_s = f64::MAX;
     for u in [1e25, 1e200, f64::MAX] {
-        let mut rig = RigSim::new(&p, ModelConfig::nonlinear(AeroModel::new(AeroKind::Peters)));
-        rig.set_speed(u);
-        rig.kick_plunge(0.01);
+        let mut rig = RigSim::new(&wide, model);
+        rig.set_speed(u).unwrap();
+        rig.kick_plunge(0.01).unwrap();
         for _ in 0..5 {
             rig.advance();
         }

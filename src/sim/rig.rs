@@ -31,8 +31,6 @@ use crate::model::{Axis, Constraints, Inputs, ModelConfig, PlungeDamping, Profil
 
 /// Time the operator's hand takes to move the wing to a target, s.
 pub const HAND_MOVE_S: f64 = 0.5;
-/// Highest tunnel speed the simulated tunnel runs, m/s.
-pub const MAX_SPEED_M_S: f64 = 50.0;
 
 /// What the operator's hand does to the wing.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -559,7 +557,8 @@ impl RigSim {
         self.hand
     }
 
-    /// Sets the tunnel speed, m/s: finite, from 0 to [`MAX_SPEED_M_S`].
+    /// Sets the tunnel speed, m/s: finite, within the profile's tunnel range
+    /// (`limits.tunnel_speed_min_m_s` to `limits.tunnel_speed_max_m_s`).
     pub fn set_speed(&mut self, u_m_s: f64) -> Result<(), SimError> {
         if !u_m_s.is_finite() {
             return Err(SimError::NotFinite {
@@ -567,11 +566,14 @@ impl RigSim {
                 value: u_m_s,
             });
         }
-        if !(0.0..=MAX_SPEED_M_S).contains(&u_m_s) {
+        let l = &self.profile.limits;
+        let (min, max) = (l.tunnel_speed_min_m_s, l.tunnel_speed_max_m_s);
+        // Zero is wind off, and always allowed: the interlock sets it.
+        if u_m_s != 0.0 && !(min..=max).contains(&u_m_s) {
             return Err(SimError::SpeedOutOfRange {
                 value: u_m_s,
-                min: 0.0,
-                max: MAX_SPEED_M_S,
+                min,
+                max,
             });
         }
         let x = self.sync();

@@ -28,8 +28,6 @@ pub const LOG_ENTRIES: usize = 500;
 pub const STALE_AFTER_S: f64 = 0.5;
 /// Replay seek step (Left/Right), s.
 pub const SEEK_STEP_S: f64 = 5.0;
-/// Highest tunnel speed the console sets: the simulated tunnel's, m/s.
-pub const MAX_SPEED_M_S: f64 = crate::sim::rig::MAX_SPEED_M_S;
 
 /// Console options.
 #[derive(Debug, Clone, PartialEq)]
@@ -270,6 +268,8 @@ impl Trace {
 pub struct Limits {
     pub plunge_m: f64,
     pub pitch_rad: f64,
+    /// The tunnel's speed range, m/s.
+    pub speed_m_s: (f64, f64),
 }
 
 /// Console state.
@@ -330,6 +330,10 @@ impl State {
             limits: Limits {
                 plunge_m: profile.limits.plunge_alarm_m,
                 pitch_rad: profile.limits.pitch_alarm_rad,
+                speed_m_s: (
+                    profile.limits.tunnel_speed_min_m_s,
+                    profile.limits.tunnel_speed_max_m_s,
+                ),
             },
             source,
             display: Display {
@@ -516,7 +520,9 @@ impl State {
     }
 
     fn set_speed(&mut self, u: f64) {
-        let u = (u.clamp(0.0, MAX_SPEED_M_S) * 10.0).round() / 10.0;
+        let (lo, hi) = self.limits.speed_m_s;
+        let u = (u.clamp(lo, hi) * 10.0).round() / 10.0;
+        let u = if u < lo { 0.0 } else { u };
         self.control(Control::SetSpeed(u));
         self.say(format!("tunnel speed set to {u:.1} m/s"));
     }
@@ -532,9 +538,13 @@ impl State {
     fn submit_modal(&mut self, modal: Modal) {
         match modal {
             Modal::Speed(text) => match parse_number(&text) {
-                Ok(u) if (0.0..=MAX_SPEED_M_S).contains(&u) => self.set_speed(u),
+                Ok(u) if u == 0.0 || (self.limits.speed_m_s.0..=self.limits.speed_m_s.1).contains(&u) => {
+                    self.set_speed(u)
+                }
                 Ok(u) => self.say(format!(
-                    "speed {u} m/s refused: the console sets 0 to {MAX_SPEED_M_S} m/s"
+                    "speed {u} m/s refused: the tunnel runs {} to {} m/s (the profile's limits)",
+                    self.limits.speed_m_s.0,
+                    self.limits.speed_m_s.1
                 )),
                 Err(e) => self.say(format!("speed not set: {e}")),
             },
