@@ -267,7 +267,7 @@ fn a_recorder_killed_with_sigkill_is_recovered_but_for_the_last_second() {
             "--speed",
             "12",
             "--duration",
-            "100000",
+            "36000",
             "--out",
         ])
         .arg(&out)

@@ -130,8 +130,13 @@ fn plan(args: &SimulateArgs) -> Result<Plan, CliError> {
         .damping
         .parse()
         .map_err(|e| CliError::usage(format!("--damping: {e}")))?;
-    // The range is the profile's (checked in `run`, once the profile is loaded).
     let speed = finite("--speed", args.speed, "m/s")?;
+    if speed < 0.0 {
+        return Err(CliError::usage(format!(
+            "--speed: a tunnel speed cannot be negative, got {speed} m/s"
+        )));
+    }
+    // The upper end is the profile's (checked in `run`, once the profile is loaded).
     let h0 = finite("--h0", args.h0, "m")?;
     let alpha0 = finite("--alpha0", args.alpha0, "rad")?;
     let duration = finite("--duration", args.duration, "s")?;
