@@ -56,6 +56,7 @@ static GLOBAL: Capped = Capped;
 
 fn assert_sane_allocations() {
     let largest = LARGEST.load(Ordering::Relaxed);
+    println!("largest single allocation so far: {largest} bytes");
     assert!(
         largest <= SANE,
         "largest single allocation {largest} bytes, more than {SANE}"
