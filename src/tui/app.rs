@@ -538,13 +538,15 @@ impl State {
     fn submit_modal(&mut self, modal: Modal) {
         match modal {
             Modal::Speed(text) => match parse_number(&text) {
-                Ok(u) if u == 0.0 || (self.limits.speed_m_s.0..=self.limits.speed_m_s.1).contains(&u) => {
+                Ok(u)
+                    if u == 0.0
+                        || (self.limits.speed_m_s.0..=self.limits.speed_m_s.1).contains(&u) =>
+                {
                     self.set_speed(u)
                 }
                 Ok(u) => self.say(format!(
                     "speed {u} m/s refused: the tunnel runs {} to {} m/s (the profile's limits)",
-                    self.limits.speed_m_s.0,
-                    self.limits.speed_m_s.1
+                    self.limits.speed_m_s.0, self.limits.speed_m_s.1
                 )),
                 Err(e) => self.say(format!("speed not set: {e}")),
             },
