@@ -4,9 +4,9 @@
 use super::{CliError, load_profile, note};
 use crate::model::{AeroKind, AeroModel, ModelConfig};
 use crate::rig::emulator::{
-    Action, Emulator, EmulatorConfig, Faults, RigSource, Schedule, SyntheticSource,
+    DeviceModel, Emulator, EmulatorConfig, Faults, RigAction, Schedule, SyntheticSource,
 };
-use crate::rig::sim_source::SimSource;
+use crate::rig::sim_device::SimDevice;
 use crate::sim::channels::Calibration;
 use clap::Args;
 use std::io::Write;
@@ -129,7 +129,9 @@ pub fn run(args: EmulateArgs) -> Result<(), CliError> {
         None => Schedule::default(),
     };
     check_schedule(&profile, model, &schedule)?;
-    schedule.items.insert(0, (0.0, Action::Speed(args.speed)));
+    schedule
+        .items
+        .insert(0, (0.0, RigAction::Speed(args.speed)));
     let faults = Faults {
         corrupt_rate: args.corrupt_rate,
         drop_rate: args.drop_rate,
@@ -151,7 +153,7 @@ pub fn run(args: EmulateArgs) -> Result<(), CliError> {
         duration: args.duration.map(|s| seconds("duration", s)).transpose()?,
         ..EmulatorConfig::default()
     };
-    let source: Box<dyn RigSource> = if args.synthetic {
+    let source: Box<dyn DeviceModel> = if args.synthetic {
         Box::new(SyntheticSource::new(
             Calibration::from_profile(&profile),
             profile.rig.sample_rate_hz,
@@ -160,9 +162,9 @@ pub fn run(args: EmulateArgs) -> Result<(), CliError> {
         ))
     } else {
         if args.ideal_sensors {
-            Box::new(SimSource::new(&profile, model))
+            Box::new(SimDevice::new(&profile, model))
         } else {
-            Box::new(SimSource::with_sensor_model(&profile, model, None))
+            Box::new(SimDevice::with_sensor_model(&profile, model, None))
         }
     };
     let mut emu = match (&args.port, args.pty) {
@@ -205,13 +207,13 @@ fn check_schedule(
     for (i, (t, action)) in schedule.items.iter().enumerate() {
         let what = format!("--schedule: item {} at {t} s", i + 1);
         let r = match *action {
-            Action::Speed(u) => profile.limits.check_speed(&format!("{what}, speed"), u),
-            Action::KickPlunge(h) if h.abs() > stops.plunge_m => Err(format!(
+            RigAction::Speed(u) => profile.limits.check_speed(&format!("{what}, speed"), u),
+            RigAction::KickPlunge(h) if h.abs() > stops.plunge_m => Err(format!(
                 "{what}: kick={h} m is beyond the rig's plunge stops at +-{} m (twice the \
                  profile's limits.plunge_alarm_m)",
                 stops.plunge_m
             )),
-            Action::KickPitch(a) if !(stops.pitch_rad.0..=stops.pitch_rad.1).contains(&a) => {
+            RigAction::KickPitch(a) if !(stops.pitch_rad.0..=stops.pitch_rad.1).contains(&a) => {
                 Err(format!(
                     "{what}: kick-pitch={a} rad is beyond the rig's pitch stops at {:.4} / \
                      {:.4} rad (twice the profile's limits.pitch_alarm_rad, within the range \
@@ -219,8 +221,8 @@ fn check_schedule(
                     stops.pitch_rad.0, stops.pitch_rad.1
                 ))
             }
-            Action::KickPlunge(_) | Action::KickPitch(_) => Ok(()),
-            Action::LockPlunge(_) | Action::LockPitch(_) | Action::Gust(_) => Ok(()),
+            RigAction::KickPlunge(_) | RigAction::KickPitch(_) => Ok(()),
+            RigAction::LockPlunge(_) | RigAction::LockPitch(_) | RigAction::Gust(_) => Ok(()),
         };
         r.map_err(CliError::usage)?;
     }

@@ -20,14 +20,14 @@ use clap::{Parser, Subcommand};
 )]
 pub struct Cli {
     #[command(subcommand)]
-    pub command: Option<Command>,
+    pub command: Option<CliCommand>,
     /// Console options without a subcommand (`flutterlab` alone is `flutterlab console`).
     #[command(flatten)]
     pub console: console::ConsoleArgs,
 }
 
 #[derive(Debug, Subcommand)]
-pub enum Command {
+pub enum CliCommand {
     /// The live console (the default): simulator, rig link or a recording on one screen.
     Console(console::ConsoleArgs),
     /// Flutter speed and frequency by the p-method, per aerodynamic model.
@@ -164,16 +164,16 @@ pub fn main() -> i32 {
 fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         None => console::run(cli.console),
-        Some(Command::Console(args)) => console::run(args),
-        Some(Command::Flutter(args)) => flutter::run(args),
-        Some(Command::Bench(args)) => {
+        Some(CliCommand::Console(args)) => console::run(args),
+        Some(CliCommand::Flutter(args)) => flutter::run(args),
+        Some(CliCommand::Bench(args)) => {
             default_sigpipe();
             bench::run(args)
         }
-        Some(Command::Simulate(args)) => simulate::run(args),
-        Some(Command::Info(args)) => record::run_info(args),
-        Some(Command::Recover(args)) => record::run_recover(args),
-        Some(Command::Record(args)) => record::run_record(args),
-        Some(Command::Emulate(args)) => emulate::run(args),
+        Some(CliCommand::Simulate(args)) => simulate::run(args),
+        Some(CliCommand::Info(args)) => record::run_info(args),
+        Some(CliCommand::Recover(args)) => record::run_recover(args),
+        Some(CliCommand::Record(args)) => record::run_record(args),
+        Some(CliCommand::Emulate(args)) => emulate::run(args),
     }
 }

@@ -8,7 +8,7 @@ pub mod decoder;
 pub mod emulator;
 pub mod link;
 pub mod protocol;
-pub mod sim_source;
+pub mod sim_device;
 
 pub use decoder::{DecodeError, Decoder, DecoderStats, SeqTracker, SeqVerdict};
 pub use link::{

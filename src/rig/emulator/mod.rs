@@ -1,4 +1,4 @@
-//! The rig emulator: a [`RigSource`] (the simulator and sensor model, or a synthetic
+//! The rig emulator: a [`DeviceModel`] (the simulator and sensor model, or a synthetic
 //! generator) behind the protocol, paced in real time at the sample rate, on a pseudo-terminal
 //! or a real serial port, with fault injection.
 //!
@@ -33,8 +33,8 @@ mod source;
 
 pub use faults::Faults;
 pub use port::default_link_path;
-pub use schedule::{Action, Schedule};
-pub use source::{RigSource, SyntheticSource};
+pub use schedule::{RigAction, Schedule};
+pub use source::{DeviceModel, SyntheticSource};
 
 use super::decoder::Decoder;
 use super::protocol::{
@@ -127,7 +127,7 @@ pub enum EmulatorError {
 
 /// The emulator.
 pub struct Emulator {
-    source: Box<dyn RigSource>,
+    source: Box<dyn DeviceModel>,
     cfg: EmulatorConfig,
     endpoint: Endpoint,
     conn: Option<Conn>,
@@ -147,7 +147,7 @@ pub struct Emulator {
 
 impl Emulator {
     fn build(
-        source: Box<dyn RigSource>,
+        source: Box<dyn DeviceModel>,
         cfg: EmulatorConfig,
         endpoint: Endpoint,
         conn: Conn,
@@ -172,7 +172,7 @@ impl Emulator {
         }
     }
 
-    fn check(cfg: &EmulatorConfig, source: &dyn RigSource) -> Result<(), EmulatorError> {
+    fn check(cfg: &EmulatorConfig, source: &dyn DeviceModel) -> Result<(), EmulatorError> {
         cfg.faults.validate().map_err(EmulatorError::Config)?;
         let r = source.sample_rate_hz();
         if !(r.is_finite() && (1.0..=MAX_SAMPLE_RATE_HZ).contains(&r)) {
@@ -186,7 +186,7 @@ impl Emulator {
     /// An emulator on a new pseudo-terminal whose slave `link` (a symlink the emulator owns,
     /// replaced if present) points at.
     pub fn on_pty(
-        source: Box<dyn RigSource>,
+        source: Box<dyn DeviceModel>,
         cfg: EmulatorConfig,
         link: Option<PathBuf>,
     ) -> Result<Emulator, EmulatorError> {
@@ -200,7 +200,7 @@ impl Emulator {
 
     /// An emulator serving a real serial port.
     pub fn on_port(
-        source: Box<dyn RigSource>,
+        source: Box<dyn DeviceModel>,
         cfg: EmulatorConfig,
         path: &str,
         baud: u32,

@@ -4,7 +4,7 @@ use serde::Serialize;
 
 /// An action of a schedule (or of the operator).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub enum Action {
+pub enum RigAction {
     /// Tunnel speed, m/s.
     Speed(f64),
     /// Displace the plunge by this much (m) and release.
@@ -20,7 +20,7 @@ pub enum Action {
 /// Timed actions, sorted by time.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct Schedule {
-    pub items: Vec<(f64, Action)>,
+    pub items: Vec<(f64, RigAction)>,
 }
 
 impl Schedule {
@@ -74,13 +74,13 @@ impl Schedule {
                     if v < 0.0 {
                         return Err(at(format!("speed {v} m/s must not be negative")));
                     }
-                    Action::Speed(v)
+                    RigAction::Speed(v)
                 }
-                "kick" => Action::KickPlunge(num()?),
-                "kick-pitch" => Action::KickPitch(num()?),
-                "lock-plunge" => Action::LockPlunge(flag()?),
-                "lock-pitch" => Action::LockPitch(flag()?),
-                "gust" => Action::Gust(num()?),
+                "kick" => RigAction::KickPlunge(num()?),
+                "kick-pitch" => RigAction::KickPitch(num()?),
+                "lock-plunge" => RigAction::LockPlunge(flag()?),
+                "lock-pitch" => RigAction::LockPitch(flag()?),
+                "gust" => RigAction::Gust(num()?),
                 other => {
                     return Err(at(format!(
                         "unknown key `{other}`; expected speed, kick, kick-pitch, lock-plunge, lock-pitch or gust"

@@ -1,12 +1,12 @@
-//! What the emulator serves ([`RigSource`]) and the synthetic stand-in for the rig.
+//! What the emulator serves ([`DeviceModel`]) and the synthetic stand-in for the rig.
 
-use super::schedule::Action;
+use super::schedule::RigAction;
 use crate::rig::protocol::RigStatus;
 use crate::sim::NoiseGen;
 use crate::sim::channels::{Calibration, N_CHANNELS};
 
 /// What the emulator serves: the rig's measurements, one sample period at a time.
-pub trait RigSource: Send {
+pub trait DeviceModel: Send {
     fn sample_rate_hz(&self) -> f64;
     /// Changes the sample rate (already checked to be within 1 Hz..=2 kHz).
     fn set_sample_rate(&mut self, hz: f64) -> Result<(), String>;
@@ -14,7 +14,7 @@ pub trait RigSource: Send {
     fn calibration(&self) -> Calibration;
     /// Advances one sample period and returns the raw counts of every channel.
     fn next_counts(&mut self) -> [i32; N_CHANNELS];
-    fn apply(&mut self, action: Action);
+    fn apply(&mut self, action: RigAction);
     /// Locks engaged (the emulator fills in streaming) and sensor faults.
     fn status(&self) -> RigStatus;
 }
@@ -53,7 +53,7 @@ impl SyntheticSource {
     }
 }
 
-impl RigSource for SyntheticSource {
+impl DeviceModel for SyntheticSource {
     fn sample_rate_hz(&self) -> f64 {
         self.rate_hz
     }
@@ -98,20 +98,20 @@ impl RigSource for SyntheticSource {
         }
         c
     }
-    fn apply(&mut self, action: Action) {
+    fn apply(&mut self, action: RigAction) {
         match action {
-            Action::Speed(u) => self.speed = u,
-            Action::KickPlunge(h) => {
+            RigAction::Speed(u) => self.speed = u,
+            RigAction::KickPlunge(h) => {
                 self.h_amp = h;
                 self.kick_t = self.t;
             }
-            Action::KickPitch(a) => {
+            RigAction::KickPitch(a) => {
                 self.a_amp = a;
                 self.kick_t = self.t;
             }
-            Action::LockPlunge(l) => self.locks.0 = l,
-            Action::LockPitch(l) => self.locks.1 = l,
-            Action::Gust(g) => self.gust = g,
+            RigAction::LockPlunge(l) => self.locks.0 = l,
+            RigAction::LockPitch(l) => self.locks.1 = l,
+            RigAction::Gust(g) => self.gust = g,
         }
     }
     fn status(&self) -> RigStatus {

@@ -1,6 +1,6 @@
 //! The simulated rig behind the emulator: [`RigSim`] and a sensor model.
 
-use super::emulator::{Action, RigSource};
+use super::emulator::{DeviceModel, RigAction};
 use super::protocol::RigStatus;
 use crate::model::{ModelConfig, Profile};
 use crate::sim::channels::{Calibration, N_CHANNELS, Truth};
@@ -22,19 +22,19 @@ pub fn ideal_sensors(profile: &Profile) -> (Calibration, Measure) {
     (cal, Box::new(measure))
 }
 
-/// The simulator as a [`RigSource`].
-pub struct SimSource {
+/// The simulator as a [`DeviceModel`].
+pub struct SimDevice {
     rig: RigSim,
     profile: Profile,
     cal: Calibration,
     measure: Measure,
 }
 
-impl SimSource {
+impl SimDevice {
     /// The rig at rest, wind off, with noise-free sensors ([`ideal_sensors`]).
-    pub fn new(profile: &Profile, model: ModelConfig) -> SimSource {
+    pub fn new(profile: &Profile, model: ModelConfig) -> SimDevice {
         let (cal, measure) = ideal_sensors(profile);
-        SimSource {
+        SimDevice {
             rig: RigSim::new(profile, model),
             profile: profile.clone(),
             cal,
@@ -47,18 +47,18 @@ impl SimSource {
         profile: &Profile,
         model: ModelConfig,
         seed: Option<u64>,
-    ) -> SimSource {
+    ) -> SimDevice {
         let mut sensors = SensorModel::new(profile);
         if let Some(s) = seed {
             sensors = sensors.with_seed(s);
         }
         let cal = sensors.calibration();
-        SimSource::new(profile, model)
+        SimDevice::new(profile, model)
             .with_sensors(cal, Box::new(move |t: &Truth| sensors.measure(t).counts))
     }
 
     /// Replaces the sensors (e.g. the sensor model with its noise and quantisation).
-    pub fn with_sensors(mut self, cal: Calibration, measure: Measure) -> SimSource {
+    pub fn with_sensors(mut self, cal: Calibration, measure: Measure) -> SimDevice {
         self.cal = cal;
         self.measure = measure;
         self
@@ -69,7 +69,7 @@ impl SimSource {
     }
 }
 
-impl RigSource for SimSource {
+impl DeviceModel for SimDevice {
     fn sample_rate_hz(&self) -> f64 {
         1.0 / self.rig.sample_period_s()
     }
@@ -103,20 +103,20 @@ impl RigSource for SimSource {
         (self.measure)(&t)
     }
 
-    fn apply(&mut self, action: Action) {
+    fn apply(&mut self, action: RigAction) {
         let r = match action {
-            Action::Speed(u) => self.rig.set_speed(u),
-            Action::KickPlunge(h) => self.rig.kick_plunge(h),
-            Action::KickPitch(a) => self.rig.kick_pitch(a),
-            Action::LockPlunge(l) => {
+            RigAction::Speed(u) => self.rig.set_speed(u),
+            RigAction::KickPlunge(h) => self.rig.kick_plunge(h),
+            RigAction::KickPitch(a) => self.rig.kick_pitch(a),
+            RigAction::LockPlunge(l) => {
                 self.rig.lock_plunge(l);
                 Ok(())
             }
-            Action::LockPitch(l) => {
+            RigAction::LockPitch(l) => {
                 self.rig.lock_pitch(l);
                 Ok(())
             }
-            Action::Gust(g) => self.rig.set_gust(g),
+            RigAction::Gust(g) => self.rig.set_gust(g),
         };
         if let Err(e) = r {
             tracing::warn!(?action, error = %e, "emulated rig refused the action");
