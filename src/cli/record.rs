@@ -2,7 +2,9 @@
 //! command line.
 
 use super::{CliError, emit};
-use crate::record::{OutputFile, RecordError, Recording, RecordingInfo, RecoverReport, recover_to};
+use crate::record::{
+    OutputFile, RecordError, Recording, RecordingInfo, RecoverReport, Refusal, recover_to,
+};
 use clap::Args;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -39,10 +41,21 @@ pub struct RecoverArgs {
 
 fn record_error(e: RecordError) -> CliError {
     match e {
+        // The command line says which argument and which flag.
+        RecordError::Refused {
+            path,
+            reason: Refusal::Exists,
+        } => CliError::usage(format!(
+            "{}: --out: the file exists; pass --force to replace it (the new file is written \
+             beside it and replaces it only when complete)",
+            path.display()
+        )),
+        RecordError::Refused { path, reason } => {
+            CliError::usage(format!("{}: --out: {reason}", path.display()))
+        }
         RecordError::Io { .. }
         | RecordError::BadData { .. }
         | RecordError::Damaged { .. }
-        | RecordError::Refused { .. }
         | RecordError::Incomplete { .. } => CliError::usage(e.to_string()),
         _ => CliError::failure(e.to_string()),
     }
@@ -437,7 +450,7 @@ fn plan_output(args: &RecordArgs) -> Result<OutputFile, CliError> {
             crate::record::default_log_path(dir)
         }
     };
-    OutputFile::plan(&out, args.force, "--out").map_err(record_error)
+    OutputFile::plan(&out, args.force).map_err(record_error)
 }
 
 /// Creates the recording in `target` (the source is open by now).

@@ -67,6 +67,20 @@ use crate::model::ModelConfig;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
+/// Why an output file is not written.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum Refusal {
+    /// It exists, and replacing it was not asked for.
+    #[error("the file exists (it is replaced only when asked to)")]
+    Exists,
+    /// Its directory does not exist (it is not created).
+    #[error("the directory {} does not exist (create it first)", .0.display())]
+    NoDirectory(PathBuf),
+    /// The path is a directory.
+    #[error("is a directory")]
+    IsDirectory,
+}
+
 /// An error while recording, reading or recovering; every variant names the file.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
@@ -101,8 +115,8 @@ pub enum RecordError {
     },
     /// An output file that is not written: it exists (and replacing it was not asked for),
     /// or its directory does not.
-    #[error("{path}: {message}")]
-    Refused { path: PathBuf, message: String },
+    #[error("{path}: {reason}")]
+    Refused { path: PathBuf, reason: Refusal },
     /// The file is damaged at `at_byte` (a bad chunk CRC, an impossible length, bytes that
     /// are not a record); what is intact may still be recovered.
     #[error(

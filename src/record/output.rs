@@ -1,9 +1,9 @@
 //! Output files that never replace an existing file by accident: a new file is created
-//! exclusively (it must not exist); replacing one (`--force`) writes a temporary file beside
+//! exclusively (it must not exist); replacing one (when asked to) writes a temporary file beside
 //! it and renames it over the old one only once the new one is complete. Either way a failed
 //! command leaves what was there before.
 
-use super::RecordError;
+use super::{RecordError, Refusal};
 use std::fs::{File, OpenOptions};
 use std::path::{Path, PathBuf};
 
@@ -18,32 +18,25 @@ pub struct OutputFile {
 
 impl OutputFile {
     /// Checks that `path` can be written: its directory exists, and the file does not, unless
-    /// `replace` (`--force`). Nothing is created yet. `what` names the argument in errors
-    /// (e.g. `--out`).
-    pub fn plan(path: &Path, replace: bool, what: &str) -> Result<OutputFile, RecordError> {
-        let refuse = |message: String| RecordError::Refused {
+    /// `replace`. Nothing is created yet.
+    pub fn plan(path: &Path, replace: bool) -> Result<OutputFile, RecordError> {
+        let refuse = |reason: Refusal| RecordError::Refused {
             path: path.to_path_buf(),
-            message,
+            reason,
         };
         let dir = match path.parent() {
             Some(d) if !d.as_os_str().is_empty() => d,
             _ => Path::new("."),
         };
         if !dir.is_dir() {
-            return Err(refuse(format!(
-                "{what}: the directory {} does not exist (create it first)",
-                dir.display()
-            )));
+            return Err(refuse(Refusal::NoDirectory(dir.to_path_buf())));
         }
         if path.is_dir() {
-            return Err(refuse(format!("{what}: is a directory")));
+            return Err(refuse(Refusal::IsDirectory));
         }
         let exists = std::fs::symlink_metadata(path).is_ok();
         if exists && !replace {
-            return Err(refuse(format!(
-                "{what}: the file exists; pass --force to replace it (the new file is written \
-                 beside it and replaces it only when complete)"
-            )));
+            return Err(refuse(Refusal::Exists));
         }
         let tmp = exists.then(|| {
             let name = path

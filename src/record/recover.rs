@@ -66,7 +66,7 @@ pub fn recover_to(
     }
     let data = read_file(input)?;
     let scan = scan(input, &data, Resync::Skip)?;
-    let mut target = OutputFile::plan(output, replace, "--out")?;
+    let mut target = OutputFile::plan(output, replace)?;
     let out_err = |source| RecordError::Write {
         path: output.to_path_buf(),
         source,
