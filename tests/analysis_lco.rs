@@ -154,7 +154,15 @@ fn exponential_decay_recovers_damping_and_ends_at_rest() {
         .rposition(|s| *s != ResponseState::AtRest)
         .unwrap()
         + 1;
-    assert!(decaying <= 1, "{states:?}");
+    // From the release it settles (too few cycles to say) and then reads decaying, never
+    // anything else.
+    assert!(
+        states[1..decaying]
+            .iter()
+            .all(|s| *s == ResponseState::Settling),
+        "{states:?}"
+    );
+    assert!(decaying <= 15, "decided within 1.5 s: {states:?}");
     assert!(
         states[decaying..rest]
             .iter()
@@ -300,7 +308,10 @@ fn reset_starts_a_new_run() {
         |t| (0.05 * (TAU * 2.0 * t).sin(), 0.0),
         |_| {},
     );
-    assert_eq!(r.outcome, Outcome::Diverged);
+    // A steady 50 mm oscillation is an LCO over the 40 mm limit, not a divergence.
+    assert_eq!(r.state, ResponseState::OverLimit);
+    assert_eq!(r.outcome, Outcome::Lco);
+    assert!(r.over_limit_at_s.is_some());
     an.reset();
     let r = an.report();
     assert_eq!(r.outcome, Outcome::Undecided);
@@ -515,9 +526,59 @@ fn an_lco_whose_peaks_cross_the_limit_stays_over_limit_between_peaks() {
         |_| {},
     );
     assert_ne!(r.state, ResponseState::OverLimit, "released");
-    assert_eq!(
-        r.outcome,
-        Outcome::Diverged,
-        "the outcome keeps the crossing"
-    );
+    assert_ne!(r.outcome, Outcome::Diverged, "back inside the limit");
+    // Steady below the limit for ten cycles: an LCO, and the report keeps the crossing.
+    let r = run(&mut an, 13.503, 5.0, 1.0, small, |_| {});
+    assert_eq!(r.outcome, Outcome::Lco, "{r:#?}");
+    assert!(r.over_limit_at_s.is_some(), "the report keeps the crossing");
+}
+
+/// Issue 14: a slow monotonic change of the envelope, within the per-cycle tolerance, is not
+/// an LCO: the linear section just below or above its flutter speed decays or grows by well
+/// under 3 % a cycle, and must read decaying or growing, with its drift reported.
+#[test]
+fn a_slow_monotonic_envelope_is_not_an_lco() {
+    let p = nata2();
+    for (per_cycle, want) in [
+        (-0.006, ResponseState::Decaying),
+        (0.006, ResponseState::Growing),
+    ] {
+        let mut an = LcoAnalyzer::new(&p, FS);
+        let f = 2.9;
+        // amplitude * (1 + per_cycle)^(f t)
+        let sig = move |t: f64| {
+            let a = 0.01 * (1.0 + per_cycle as f64).powf(f * t);
+            (a * (TAU * f * t).sin(), 0.0)
+        };
+        let mut lco_after = None;
+        let r = run(&mut an, 0.0, 20.0, 1.0, sig, |r| {
+            if r.t_s > 6.0 && r.state == ResponseState::Lco && lco_after.is_none() {
+                lco_after = Some(r.t_s);
+            }
+        });
+        assert_eq!(lco_after, None, "{per_cycle}: called an LCO");
+        assert_eq!(r.state, want, "{per_cycle}: {r:#?}");
+        assert_ne!(r.outcome, Outcome::Lco);
+        // The drift over ten cycles is about ten times the change per cycle.
+        let drift = r.plunge.drift.unwrap();
+        assert!(
+            (drift / (10.0 * per_cycle) - 1.0).abs() < 0.25,
+            "{per_cycle}: drift {drift}"
+        );
+    }
+}
+
+/// Issue 14: after a kick the state claims nothing for the first cycles ("settling"), and
+/// the report says how long and how many cycles it has been.
+#[test]
+fn after_a_kick_the_state_is_settling_until_the_cycles_show_more() {
+    let p = nata2();
+    let mut an = LcoAnalyzer::new(&p, FS);
+    let sig = |t: f64| (0.006 * (TAU * 3.0 * t).sin(), 0.0);
+    let r = run(&mut an, 0.0, 0.8, 1.0, sig, |_| {});
+    assert_eq!(r.state, ResponseState::Settling, "{r:#?}");
+    assert!((r.run_s - 0.8).abs() < 1e-9);
+    assert!(r.plunge.extrema >= 4, "{}", r.plunge.extrema);
+    let r = run(&mut an, 0.801, 5.0, 1.0, sig, |_| {});
+    assert_eq!(r.state, ResponseState::Lco);
 }

@@ -336,3 +336,17 @@ fn every_command_uses_the_built_in_default_profile_outside_the_project() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("mine.toml: cannot read profile"));
 }
+
+/// Issue 14: a bounded oscillation larger than the 40 mm alarm limit is not a divergence
+/// (from 30 mm at 16.5 to 20 m/s; the rig's stops are at 80 mm and it does not trip).
+#[test]
+fn a_bounded_motion_beyond_the_alarm_limit_is_not_a_divergence() {
+    for u in ["16.5", "20"] {
+        let v = json(&["--speed", u, "--h0", "0.03", "--duration", "40"]);
+        assert_ne!(v["outcome"], "diverged", "{u} m/s: {v:#}");
+        assert!(v["trip"].is_null(), "{u} m/s: {v:#}");
+        let a = v["plunge_amplitude_m"].as_f64().unwrap();
+        assert!(a > 0.035 && a < 0.080, "{u} m/s: {a}");
+        assert!(v["analysis"]["over_limit_at_s"].is_f64(), "{u} m/s: {v:#}");
+    }
+}

@@ -49,6 +49,11 @@ pub const STEADY_TOLERANCE: f64 = 0.03;
 pub const OVER_LIMIT_HOLD_S: f64 = 2.0;
 /// Successive steady half cycles before a steady oscillation counts as an LCO (two cycles).
 pub const STEADY_HALF_CYCLES: u32 = 4;
+/// Half cycles since a motion began before it is anything but settling.
+pub const SETTLE_HALF_CYCLES: usize = 6;
+/// The envelope's drift is measured over up to this many half cycles (ten cycles): an LCO
+/// drifts by no more than [`STEADY_TOLERANCE`] over them.
+pub const DRIFT_HALF_CYCLES: usize = 20;
 /// Hysteresis floor in encoder counts.
 pub const HYSTERESIS_COUNTS: f64 = 3.0;
 /// Hysteresis in standard deviations of the filtered noise.
@@ -64,6 +69,9 @@ pub const RELIABLE_FLOORS: f64 = 5.0;
 pub enum ResponseState {
     /// No axis moves beyond the noise and quantisation band.
     AtRest,
+    /// Moving, but too few cycles since the motion began (or the last kick) to say more, or
+    /// the envelope is within the steadiness tolerance but not yet for long enough.
+    Settling,
     /// The amplitude falls by more than a few percent per cycle.
     Decaying,
     /// A steady oscillation: a limit-cycle oscillation.
@@ -80,6 +88,7 @@ impl ResponseState {
     pub fn key(self) -> &'static str {
         match self {
             ResponseState::AtRest => "at-rest",
+            ResponseState::Settling => "settling",
             ResponseState::Decaying => "decaying",
             ResponseState::Lco => "lco",
             ResponseState::Growing => "growing",
@@ -91,6 +100,7 @@ impl ResponseState {
     pub fn name(self) -> &'static str {
         match self {
             ResponseState::AtRest => "at rest",
+            ResponseState::Settling => "settling",
             ResponseState::Decaying => "decaying",
             ResponseState::Lco => "LCO",
             ResponseState::Growing => "growing",
@@ -143,6 +153,10 @@ pub struct AxisReport {
     pub change_per_cycle: Option<f64>,
     /// Amplitude drop over the latest cycle, in the axis unit (constant for a Coulomb decay).
     pub drop_per_cycle: Option<f64>,
+    /// Relative change of the envelope over up to ten cycles ([`DRIFT_HALF_CYCLES`]); an LCO
+    /// stays within [`STEADY_TOLERANCE`].
+    #[serde(default)]
+    pub drift: Option<f64>,
     /// Extrema confirmed since the last reset.
     pub extrema: u64,
     /// Time of the latest confirmed extremum, s.
@@ -175,6 +189,9 @@ pub struct LcoReport {
     pub leader: Axis,
     /// First time a safety limit was crossed since the last reset, s.
     pub over_limit_at_s: Option<f64>,
+    /// Time since the analysis started (the last kick or reset), s.
+    #[serde(default)]
+    pub run_s: f64,
     pub plunge: AxisReport,
     pub pitch: AxisReport,
 }
@@ -225,6 +242,9 @@ struct AxisTracker {
     last_move_t: f64,
     extrema: Ring<Extremum, 16>,
     half_amps: Ring<f64, 16>,
+    /// The amplitude after each confirmed extremum (the envelope), for its drift.
+    amp_hist: Ring<f64, 32>,
+    drift: Option<f64>,
     n_extrema: u64,
     // rest window: min and max of the filtered signal per block
     blocks: [(f64, f64); REST_BLOCKS],
@@ -278,6 +298,8 @@ impl AxisTracker {
             last_move_t: 0.0,
             extrema: Ring::new(),
             half_amps: Ring::new(),
+            amp_hist: Ring::new(),
+            drift: None,
             n_extrema: 0,
             blocks: [(0.0, 0.0); REST_BLOCKS],
             block_idx: 0,
@@ -308,6 +330,8 @@ impl AxisTracker {
         self.peaks.restart(0.0, self.y);
         self.extrema.clear();
         self.half_amps.clear();
+        self.amp_hist.clear();
+        self.drift = None;
         self.change_per_cycle = None;
         self.drop_per_cycle = None;
         self.steady = 0;
@@ -400,9 +424,9 @@ impl AxisTracker {
             self.clear_cycles();
             self.peaks.rebase(t, y);
         } else if !still && self.at_rest {
-            // moving again: a fresh motion counts as decaying until its cycles show otherwise
+            // moving again: a fresh motion is settling until its cycles show what it does
             self.at_rest = false;
-            self.state = ResponseState::Decaying;
+            self.state = ResponseState::Settling;
         }
         if self.at_rest || self.half_amps.is_empty() {
             // no full half cycle yet: the range of motion over the rest window
@@ -509,12 +533,34 @@ impl AxisTracker {
             self.steady = 0;
             self.steady_since = None;
         }
-        self.state = if self.steady >= STEADY_HALF_CYCLES {
-            ResponseState::Lco
-        } else if rel > 0.0 {
+        // drift of the envelope over up to DRIFT_HALF_CYCLES: a slow monotonic change that
+        // stays within the tolerance from one cycle to the next is not an LCO
+        // (from the second full half cycle on: the first runs from the start, not a peak)
+        if self.half_amps.len() >= 3 {
+            self.amp_hist.push(self.amplitude);
+        }
+        let k = self.amp_hist.len().saturating_sub(1).min(DRIFT_HALF_CYCLES);
+        let drift = match (self.amp_hist.back(0), self.amp_hist.back(k)) {
+            (Some(now), Some(then)) if k > 0 && then > 0.0 => now / then - 1.0,
+            _ => 0.0,
+        };
+        self.drift = Some(drift);
+        self.state = if self.half_amps.len() < SETTLE_HALF_CYCLES {
+            ResponseState::Settling
+        } else if self.steady >= STEADY_HALF_CYCLES {
+            if drift > STEADY_TOLERANCE {
+                ResponseState::Growing
+            } else if drift < -STEADY_TOLERANCE {
+                ResponseState::Decaying
+            } else {
+                ResponseState::Lco
+            }
+        } else if rel > STEADY_TOLERANCE {
             ResponseState::Growing
-        } else {
+        } else if rel < -STEADY_TOLERANCE {
             ResponseState::Decaying
+        } else {
+            ResponseState::Settling
         };
     }
 
@@ -527,6 +573,7 @@ impl AxisTracker {
             damping_ratio: self.damping_ratio,
             change_per_cycle: self.change_per_cycle,
             drop_per_cycle: self.drop_per_cycle,
+            drift: self.drift,
             extrema: self.n_extrema,
             last_extremum_s: self.last_extremum,
             hysteresis: self.hysteresis(),
@@ -659,8 +706,15 @@ impl LcoAnalyzer {
 
     /// Outcome so far and when it settled.
     pub fn outcome(&self) -> (Outcome, Option<f64>) {
+        let lead = &self.axes[self.leader as usize];
         if let Some(t) = self.over_limit_at {
-            return (Outcome::Diverged, Some(t));
+            // Beyond the alarm limit and still growing counts as diverged; a bounded motion
+            // beyond it is judged as any other (an LCO over the limit is an LCO), and the
+            // report keeps when the limit was crossed. The rig's trip at its stops is the
+            // other divergence; the caller knows of it.
+            if lead.state == ResponseState::Growing {
+                return (Outcome::Diverged, Some(t));
+            }
         }
         let Some(t0) = self.t_start else {
             return (Outcome::Undecided, None);
@@ -670,7 +724,10 @@ impl LcoAnalyzer {
                 let t = self.axes.iter().map(|a| a.last_move_t).fold(t0, f64::max);
                 (Outcome::Decayed, Some(t))
             }
-            ResponseState::Lco => (Outcome::Lco, self.axes[self.leader as usize].steady_since),
+            ResponseState::Lco => (Outcome::Lco, lead.steady_since),
+            ResponseState::OverLimit if lead.state == ResponseState::Lco && !lead.at_rest => {
+                (Outcome::Lco, lead.steady_since)
+            }
             _ => (Outcome::Undecided, None),
         }
     }
@@ -690,6 +747,7 @@ impl LcoAnalyzer {
             settle_time_s: settle,
             leader: self.leader,
             over_limit_at_s: self.over_limit_at,
+            run_s: self.t_start.map_or(0.0, |t0| self.t_last - t0),
             plunge: self.axes[0].report(),
             pitch: self.axes[1].report(),
         }

@@ -15,6 +15,7 @@ fn state_style(s: ResponseState, theme: &Theme) -> Style {
     let b = Modifier::BOLD;
     match s {
         ResponseState::AtRest => theme.fg(Color::Green).add_modifier(b),
+        ResponseState::Settling => theme.fg(Color::Cyan).add_modifier(b),
         ResponseState::Decaying => theme.fg(Color::Green).add_modifier(b),
         ResponseState::Lco => theme.fg(Color::Yellow).add_modifier(b),
         ResponseState::Growing => theme.fg(Color::Yellow).add_modifier(b | Modifier::REVERSED),
@@ -57,11 +58,11 @@ pub fn render_strip(state: &State, frame: &mut Frame, area: Rect, theme: &Theme)
             spans.push(Span::styled(v.state.name(), state_style(v.state, theme)));
             spans.push(Span::styled(
                 format!(
-                    "  h {:.2} mm  a {:.2} deg (half p-p)  {}  zeta {}",
+                    "  h {:.2} mm  a {:.2} deg (half p-p)  {}  {}",
                     v.plunge_amplitude_m * 1e3,
                     v.pitch_amplitude_rad.to_degrees(),
                     opt(v.frequency_hz, |f| format!("{f:.2} Hz")),
-                    opt(v.damping_ratio, zeta),
+                    progress(v),
                 ),
                 numbers,
             ));
@@ -132,11 +133,71 @@ fn lco_lines(v: &LcoReport, numbers: Style, theme: &Theme) -> Vec<Line<'static>>
         Line::styled(
             format!(
                 "damping    {}",
-                opt(v.damping_ratio, |z| format!("zeta {}", zeta(z)))
+                damping(v).unwrap_or_else(|| "--".to_string())
             ),
             numbers,
         ),
+        Line::styled(
+            format!("envelope   {}", envelope(v).unwrap_or_else(|| "--".into())),
+            numbers,
+        ),
+        Line::styled(format!("since kick {}", since(v)), theme.dim()),
     ]
+}
+
+/// The leading axis's report.
+fn lead(v: &LcoReport) -> &crate::analysis::AxisReport {
+    match v.leader {
+        crate::model::Axis::Plunge => &v.plunge,
+        crate::model::Axis::Pitch => &v.pitch,
+    }
+}
+
+/// The damping ratio where it means something: a decay or a growth (not an LCO, not while
+/// settling).
+fn damping(v: &LcoReport) -> Option<String> {
+    match v.state {
+        ResponseState::Decaying | ResponseState::Growing => {
+            v.damping_ratio.map(|z| format!("zeta {}", zeta(z)))
+        }
+        _ => None,
+    }
+}
+
+/// The envelope's change per cycle, and for a decay the drop per cycle (constant for Coulomb
+/// friction).
+fn envelope(v: &LcoReport) -> Option<String> {
+    let a = lead(v);
+    let rel = a.change_per_cycle?;
+    let pct = rel * 100.0;
+    let pct = if pct.abs() < 0.05 { 0.0 } else { pct };
+    let mut s = format!("{pct:+.1} %/cycle");
+    if v.state == ResponseState::Decaying
+        && let Some(d) = a.drop_per_cycle
+    {
+        match v.leader {
+            crate::model::Axis::Plunge => s.push_str(&format!(", -{:.2} mm", d * 1e3)),
+            crate::model::Axis::Pitch => s.push_str(&format!(", -{:.2} deg", d.to_degrees())),
+        }
+    }
+    Some(s)
+}
+
+/// Time and cycles since the analysis began (the last kick).
+fn since(v: &LcoReport) -> String {
+    format!("{:.1} s, {} cycles", v.run_s, lead(v).extrema / 2)
+}
+
+/// The strip's last figure: damping where it means something, else what settling waits on.
+fn progress(v: &LcoReport) -> String {
+    match v.state {
+        ResponseState::Settling => format!(
+            "{} {}",
+            since(v),
+            envelope(v).map(|e| format!("({e})")).unwrap_or_default()
+        ),
+        _ => damping(v).unwrap_or_else(|| envelope(v).unwrap_or_default()),
+    }
 }
 
 /// The wide layout: a column beside the charts.
