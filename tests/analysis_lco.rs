@@ -547,7 +547,7 @@ fn a_slow_monotonic_envelope_is_not_an_lco() {
         let f = 2.9;
         // amplitude * (1 + per_cycle)^(f t)
         let sig = move |t: f64| {
-            let a = 0.01 * (1.0 + per_cycle as f64).powf(f * t);
+            let a = 0.01 * (1.0 + per_cycle).powf(f * t);
             (a * (TAU * f * t).sin(), 0.0)
         };
         let mut lco_after = None;
