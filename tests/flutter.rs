@@ -28,9 +28,18 @@ fn flutter_of(profile: &Profile, kind: AeroKind, range: &SpeedRange) -> (f64, f6
 }
 
 #[test]
-fn hodges_quasi_static_flutter() {
-    // PHYSICS.md: "Hodges typical section ..., quasi-static | U_F/(b w_a) = 1.843,
-    // W_F/w_a = 0.5565".
+fn hodges_quasi_static_flutter_to_the_analytic_solution() {
+    // PHYSICS.md: "the Hodges quasi-static case solved analytically gives U_F/(b w_a) =
+    // 1.842517, W_F/w_a = 0.556787" (the document rounds these to 1.843 and 0.5565).
+    let (_, us, ratio) = flutter_of(&Profile::hodges(), AeroKind::QuasiStatic, &hodges_range());
+    assert!((us - 1.842517).abs() < 1e-4, "U_F/(b w_a) = {us}");
+    assert!((ratio - 0.556787).abs() < 1e-4, "W_F/w_a = {ratio}");
+}
+
+#[test]
+fn hodges_quasi_static_flutter_against_the_document_loosely() {
+    // Looser check against the document's printed values (PHYSICS.md: "Hodges typical section
+    // ..., quasi-static | U_F/(b w_a) = 1.843, W_F/w_a = 0.5565").
     let (_, us, ratio) = flutter_of(&Profile::hodges(), AeroKind::QuasiStatic, &hodges_range());
     assert!(rel(us, 1.843) < 0.005, "U_F/(b w_a) = {us}");
     assert!(rel(ratio, 0.5565) < 0.005, "W_F/w_a = {ratio}");
@@ -47,11 +56,34 @@ fn hodges_peters_six_state_flutter() {
 }
 
 #[test]
-fn nata_flutter_speeds_of_fig_36() {
-    // PHYSICS.md: "NATA II wing, Table 3, zeta_h 0.0416, zeta_a 0.0322 (Fig 36) | quasi-static
-    // 9.73 m/s; unsteady 10.57 m/s; Peters N=6 12.57 m/s".
+fn nata_flutter_speeds_pinned_to_the_independent_implementation() {
+    // PHYSICS.md: "An independent implementation of exactly these equations (Table 3,
+    // rho = 1.225, Peters N = 6) gives quasi-static 9.757, unsteady 10.800, Peters 12.534 m/s".
+    // Held within 0.1 %: a few-percent error in any aerodynamic term fails this (doubling the
+    // U*alphadot apparent-mass lift term moves the unsteady speed by -5 %).
     let p = Profile::nata2();
     assert_eq!((p.damping.zeta_h, p.damping.zeta_a), (0.0416, 0.0322));
+    assert_eq!(p.air.rho_kg_m3, 1.225);
+    for (kind, want) in [
+        (AeroKind::QuasiStatic, 9.757),
+        (AeroKind::Unsteady, 10.800),
+        (AeroKind::Peters, 12.534),
+    ] {
+        let (u, _, _) = flutter_of(&p, kind, &nata_range());
+        assert!(
+            rel(u, want) < 0.001,
+            "{kind}: U_F = {u} m/s, independent implementation {want} m/s"
+        );
+    }
+}
+
+#[test]
+fn nata_flutter_speeds_against_the_document_loosely() {
+    // Looser check against the document's Fig 36 (PHYSICS.md: "NATA II wing, Table 3, zeta_h
+    // 0.0416, zeta_a 0.0322 (Fig 36) | quasi-static 9.73 m/s; unsteady 10.57 m/s; Peters N=6
+    // 12.57 m/s"). The document's unsteady value is 2 % below its own equations', so this
+    // check is loose (4 %); the tight one is against the independent implementation above.
+    let p = Profile::nata2();
     for (kind, want) in [
         (AeroKind::QuasiStatic, 9.73),
         (AeroKind::Unsteady, 10.57),
@@ -103,7 +135,11 @@ fn flutter_point_is_the_zero_damping_crossing() {
 }
 
 #[test]
-fn eigenvalues_match_the_state_matrix_of_the_model() {
+fn consistency_p_method_eigenvalues_equal_those_of_the_state_matrix() {
+    // A consistency check, not a physics check: the p-method's matrix and
+    // `System::state_matrix` are both built from `System::derivatives`, so this shows only
+    // that the two constructions agree. The physics of the matrix is checked against the
+    // equations written out by hand in `state_matrix_entries_follow_the_equations_by_hand`.
     let p = Profile::nata2();
     for kind in AeroKind::ALL {
         let aero = AeroModel::new(kind);
@@ -125,6 +161,233 @@ fn eigenvalues_match_the_state_matrix_of_the_model() {
             }
         }
     }
+}
+
+/// The linearised section of PHYSICS.md written out by hand (eqs 37-40 with models 1, 3, 4
+/// and 5, linear pitch stiffness, viscous damping), as `Mass * [hdd, add] + C * [hd, ad] +
+/// K * [h, alpha] + G * lambda = 0` and, for Peters, `A lambdadot + (U/b) lambda =
+/// c (hdd + U ad + b (1/2 - a) add)`; returns the first-order state matrix for
+/// `x = [h, hdot, alpha, alphadot, lambda...]`. Independent of `System`.
+fn hand_state_matrix(p: &Profile, kind: AeroKind, n_lag: usize, u: f64) -> Vec<Vec<f64>> {
+    let pi = std::f64::consts::PI;
+    let (rho, b, s, a) = (
+        p.air.rho_kg_m3,
+        p.geometry.semichord_m,
+        p.geometry.span_m,
+        p.geometry.pitch_axis_a,
+    );
+    let (m_h, i_a) = (p.inertia.m_h_kg, p.inertia.i_a_kg_m2);
+    let sx = p.inertia.m_w_kg * p.inertia.x_w_m;
+    let (k_h, k_a) = (p.stiffness.k_h_n_m, p.stiffness.k_a_lin_nm_rad);
+    // c = 2 zeta sqrt(m k)
+    let c_h = 2.0 * p.damping.zeta_h * (m_h * k_h).sqrt();
+    let c_a = 2.0 * p.damping.zeta_a * (i_a * k_a).sqrt();
+    let cla = p.aero.cl_alpha_per_rad;
+    let nc = pi * rho * b * b * s; // pi rho b^2 s
+    let q = cla * rho * u * b * s; // circulatory lift per unit downwash
+    let e = b * (0.5 + a); // circulatory moment arm
+    let wa = b * (0.5 - a); // downwash at 3/4 chord per alphadot
+    // Lift L and moment M as coefficients on [hdd, add, hd, ad, h, alpha].
+    let (lift, moment): ([f64; 6], [f64; 6]) = match kind {
+        AeroKind::QuasiStatic => {
+            // L = CLa rho U^2 b s alpha, M = b (1/2 + a) L
+            let l = [0.0, 0.0, 0.0, 0.0, 0.0, q * u];
+            (l, l.map(|v| e * v))
+        }
+        AeroKind::QuasiSteady => {
+            // L = CLa rho U b s w, w = hd + U alpha + b (1/2 - a) ad
+            let l = [0.0, 0.0, q, q * wa, 0.0, q * u];
+            (l, l.map(|v| e * v))
+        }
+        AeroKind::Unsteady | AeroKind::Peters => {
+            // L = pi rho b^2 s (hdd + U ad - b a add) + CLa rho U b s w
+            let l = [nc, -nc * b * a, q, nc * u + q * wa, 0.0, q * u];
+            // M = b (1/2 + a) L - pi rho b^3 s (hdd/2 + U ad + b (1/8 - a/2) add)
+            let nm = [
+                nc * b / 2.0,
+                nc * b * b * (0.125 - a / 2.0),
+                0.0,
+                nc * b * u,
+                0.0,
+                0.0,
+            ];
+            let mut m = [0.0; 6];
+            for k in 0..6 {
+                m[k] = e * l[k] - nm[k];
+            }
+            (l, m)
+        }
+        AeroKind::Section62 => {
+            // circulatory lift only; the moment of model 3 (at a = -1/2: its apparent-mass
+            // part alone)
+            assert_eq!(a, -0.5, "hand model of section-6.2 written for a = -1/2");
+            let l = [0.0, 0.0, q, q * wa, 0.0, q * u];
+            let nm = [
+                nc * b / 2.0,
+                nc * b * b * (0.125 - a / 2.0),
+                0.0,
+                nc * b * u,
+                0.0,
+                0.0,
+            ];
+            (l, nm.map(|v| -v))
+        }
+    };
+    // Left sides: plunge m_h hdd + S add + c_h hd + k_h h + L = 0,
+    //             pitch  I_a add + S hdd + c_a ad + k_a alpha - M = 0.
+    let mut r1 = [m_h, sx, c_h, 0.0, k_h, 0.0];
+    let mut r2 = [sx, i_a, 0.0, c_a, 0.0, k_a];
+    for k in 0..6 {
+        r1[k] += lift[k];
+        r2[k] -= moment[k];
+    }
+    // Inflow: lambda0 = 1/2 sum b_n lambda_n enters the circulatory lift as w - lambda0.
+    let n_lag = if kind == AeroKind::Peters { n_lag } else { 0 };
+    let nn = n_lag as i64;
+    let fact = |k: i64| (1..=k).map(|v| v as f64).product::<f64>();
+    let bv: Vec<f64> = (1..=nn)
+        .map(|n| {
+            let sign = if n % 2 == 1 { 1.0 } else { -1.0 };
+            if n < nn {
+                sign * fact(nn + n - 1) / fact(nn - n - 1) / (fact(n) * fact(n))
+            } else {
+                sign
+            }
+        })
+        .collect();
+    let g1: Vec<f64> = bv.iter().map(|bn| -q * bn / 2.0).collect();
+    let g2: Vec<f64> = bv.iter().map(|bn| e * q * bn / 2.0).collect();
+    // Solve the 2 x 2 mass system for hdd and add as rows on x.
+    let dim = 4 + n_lag;
+    let det = r1[0] * r2[1] - r1[1] * r2[0];
+    let inv = [[r2[1] / det, -r1[1] / det], [-r2[0] / det, r1[0] / det]];
+    // Right side -(C, K, G) in state order.
+    let rhs = |r: &[f64; 6], g: &[f64]| {
+        let mut v = vec![-r[4], -r[2], -r[5], -r[3]];
+        v.extend(g.iter().map(|x| -x));
+        v
+    };
+    let (f1, f2) = (rhs(&r1, &g1), rhs(&r2, &g2));
+    let mut m = vec![vec![0.0; dim]; dim];
+    m[0][1] = 1.0;
+    m[2][3] = 1.0;
+    for j in 0..dim {
+        m[1][j] = inv[0][0] * f1[j] + inv[0][1] * f2[j];
+        m[3][j] = inv[1][0] * f1[j] + inv[1][1] * f2[j];
+    }
+    if n_lag > 0 {
+        // A = D + d b^T + c d^T + 1/2 c b^T, D[n][m] = 1/(2n) if n = m+1, -1/(2n) if n = m-1.
+        let cv: Vec<f64> = (1..=n_lag).map(|n| 2.0 / n as f64).collect();
+        let mut dv = vec![0.0; n_lag];
+        dv[0] = 0.5;
+        let mut am = nalgebra::DMatrix::<f64>::zeros(n_lag, n_lag);
+        for i in 0..n_lag {
+            for j in 0..n_lag {
+                let (ni, nj) = (i + 1, j + 1);
+                let d = if ni == nj + 1 {
+                    1.0 / (2.0 * ni as f64)
+                } else if nj == ni + 1 {
+                    -1.0 / (2.0 * ni as f64)
+                } else {
+                    0.0
+                };
+                am[(i, j)] = d + dv[i] * bv[j] + cv[i] * dv[j] + 0.5 * cv[i] * bv[j];
+            }
+        }
+        let ainv = am.try_inverse().unwrap();
+        // lambdadot = A^-1 (c (hdd + U ad + wa add) - (U/b) lambda)
+        let mut forcing = vec![0.0; dim];
+        for j in 0..dim {
+            forcing[j] = m[1][j] + wa * m[3][j];
+        }
+        forcing[3] += u;
+        for i in 0..n_lag {
+            for j in 0..dim {
+                let mut v = 0.0;
+                for k in 0..n_lag {
+                    let lam = if j == 4 + k { u / b } else { 0.0 };
+                    v += ainv[(i, k)] * (cv[k] * forcing[j] - lam);
+                }
+                m[4 + i][j] = v;
+            }
+        }
+    }
+    m
+}
+
+#[test]
+fn state_matrix_entries_follow_the_equations_by_hand() {
+    // A physics check of the matrix the p-method and the simulator share: every entry of
+    // `System::state_matrix` against the equations of PHYSICS.md written out independently
+    // above, on NATA II (a = -1/2), on NATA II with the pitch axis moved to a = -0.3 (so that
+    // the circulatory moment arm b (1/2 + a) is not zero) and on the Hodges section.
+    let nata = Profile::nata2();
+    let mut moved = Profile::nata2();
+    moved.geometry.pitch_axis_a = -0.3;
+    let hodges = Profile::hodges();
+    let cases: Vec<(&Profile, AeroKind, usize, f64)> = vec![
+        (&nata, AeroKind::QuasiStatic, 0, 9.0),
+        (&nata, AeroKind::QuasiSteady, 0, 9.0),
+        (&nata, AeroKind::Unsteady, 0, 10.8),
+        (&nata, AeroKind::Section62, 0, 10.8),
+        (&nata, AeroKind::Peters, 6, 12.5),
+        (&nata, AeroKind::Peters, 2, 7.0),
+        (&moved, AeroKind::QuasiStatic, 0, 9.0),
+        (&moved, AeroKind::QuasiSteady, 0, 9.0),
+        (&moved, AeroKind::Unsteady, 0, 11.0),
+        (&moved, AeroKind::Peters, 3, 11.0),
+        (&hodges, AeroKind::QuasiStatic, 0, 1.8),
+        (&hodges, AeroKind::Peters, 6, 2.1),
+    ];
+    for (p, kind, n_lag, u) in cases {
+        let mut aero = AeroModel::new(kind);
+        if kind == AeroKind::Peters {
+            aero.lag_states = n_lag;
+        }
+        let sys = System::new(p, ModelConfig::linear(aero));
+        let got = sys.state_matrix(u);
+        let want = hand_state_matrix(p, kind, n_lag, u);
+        assert_eq!(got.nrows(), want.len(), "{kind} N={n_lag}");
+        let scale = want
+            .iter()
+            .flatten()
+            .fold(0.0f64, |acc, v| acc.max(v.abs()));
+        for (i, row) in want.iter().enumerate() {
+            for (j, w) in row.iter().enumerate() {
+                let g = got[(i, j)];
+                assert!(
+                    (g - w).abs() <= 1e-9 * w.abs() + 1e-12 * scale,
+                    "{} a = {} {kind} N={n_lag} U {u}: A[{i}][{j}] = {g}, by hand {w}",
+                    p.name,
+                    p.geometry.pitch_axis_a
+                );
+            }
+        }
+    }
+    // A few entries with Table 3's numbers written in: NATA II quasi-static at 9 m/s, where
+    // the mass matrix is [[m_h, S], [S, I_a]] (S = m_w x_w, no apparent mass), the lift
+    // stiffness is CLa rho U^2 b s, and with the pitch axis at the quarter chord the
+    // aerodynamic moment vanishes.
+    let sys = System::new(
+        &nata,
+        ModelConfig::linear(AeroModel::new(AeroKind::QuasiStatic)),
+    );
+    let a = sys.state_matrix(9.0);
+    let s = 4.03 * 0.0364;
+    let det = 10.25 * 0.0587 - s * s;
+    let lift_slope = 5.45 * 1.225 * 81.0 * 0.149 * 1.206;
+    assert!(rel(a[(1, 2)], (-lift_slope * 0.0587 + 23.201 * s) / det) < 1e-12);
+    assert!(rel(a[(1, 0)], -2641.8 * 0.0587 / det) < 1e-12);
+    assert!(rel(a[(3, 0)], 2641.8 * s / det) < 1e-12);
+    assert!(rel(a[(3, 2)], (s * lift_slope - 10.25 * 23.201) / det) < 1e-12);
+    let c_h = 2.0 * 0.0416 * (10.25f64 * 2641.8).sqrt();
+    let c_a = 2.0 * 0.0322 * (0.0587f64 * 23.201).sqrt();
+    assert!(rel(a[(1, 1)], -c_h * 0.0587 / det) < 1e-12);
+    assert!(rel(a[(3, 3)], -c_a * 10.25 / det) < 1e-12);
+    assert_eq!(
+        (a[(0, 1)], a[(2, 3)], a[(0, 0)], a[(2, 2)]),
+        (1.0, 1.0, 0.0, 0.0)
+    );
 }
 
 #[test]
