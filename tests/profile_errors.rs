@@ -42,13 +42,35 @@ fn line_of(text: &str, needle: &str) -> usize {
 #[test]
 fn shipped_profiles_load_with_table_3_values() {
     let p = Profile::nata2();
-    // PHYSICS.md Table 3.
+    // PHYSICS.md Table 3, every value. Inertial: "m_w 4.03 kg; I_w 0.0260 kg m^2; x_w
+    // 0.0364 m; m_h 10.25 kg; I_a 0.0587 +/- 0.0025 kg m^2".
     assert_eq!(p.inertia.m_w_kg, 4.03);
+    assert_eq!(p.inertia.i_w_kg_m2, 0.0260);
+    assert_eq!(p.inertia.x_w_m, 0.0364);
+    assert_eq!(p.inertia.m_h_kg, 10.25);
     assert_eq!(p.inertia.i_a_kg_m2, 0.0587);
     assert_eq!(p.spread("inertia.i_a_kg_m2"), 0.0025);
+    // Stiffness: "k1 18.7; k2 10.6; k3 933.5; k4 2302.1; k_a_lin 23.201 N m/rad; k_h 2641.8
+    // N/m".
+    assert_eq!(p.stiffness.cam_nm, [18.7, 10.6, 933.5, 2302.1]);
+    assert_eq!(p.stiffness.k_a_lin_nm_rad, 23.201);
+    assert_eq!(p.stiffness.k_h_n_m, 2641.8);
+    // Damping: "zeta_a 0.0322; zeta_h 0.0416 (viscous case); F_d 2.0 +/- 0.5 N".
+    assert_eq!(p.damping.zeta_a, 0.0322);
+    assert_eq!(p.damping.zeta_h, 0.0416);
     assert_eq!(p.damping.coulomb_f_d_n, 2.0);
     assert_eq!(p.spread("damping.coulomb_f_d_n"), 0.5);
-    assert_eq!(p.stiffness.cam_nm, [18.7, 10.6, 933.5, 2302.1]);
+    // Aero: "CL_alpha 5.45 /rad; CM_alpha 0.183 /rad".
+    assert_eq!(p.aero.cl_alpha_per_rad, 5.45);
+    assert_eq!(p.aero.cm_alpha_per_rad, 0.183);
+    // Geometry: "b 0.149 m; s 1.206 m"; pitch axis at the quarter chord, a = -1/2; air
+    // density 1.225 kg/m^3.
+    assert_eq!(p.geometry.semichord_m, 0.149);
+    assert_eq!(p.geometry.span_m, 1.206);
+    assert_eq!(p.geometry.pitch_axis_a, -0.5);
+    assert_eq!(p.air.rho_kg_m3, 1.225);
+    // Only the two spreads Table 3 gives.
+    assert_eq!(p.uncertainty.len(), 2, "{:?}", p.uncertainty);
     assert_eq!(p.rig.sample_rate_hz, 1000.0);
     // Uncoupled frequencies: plunge 2.55 Hz, pitch 3.16 Hz.
     let (fh, fa) = p.uncoupled_frequencies_hz();
