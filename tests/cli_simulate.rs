@@ -75,17 +75,35 @@ fn thirteen_metres_per_second_from_five_millimetres_is_an_lco() {
     // into an LCO, from 4 mm it decays; 10 m/s from 5 mm decays.
     let v = json(&["--speed", "13", "--h0", "0.005"]);
     assert_eq!(v["outcome"], "lco", "{v:#}");
+    // PHYSICS.md, independent integrator: "LCO plunge amplitude ... 16.130 mm at 13 [m/s];
+    // pitch 0.1128 rad at 13 m/s" (from 30 mm; "LCO amplitude is independent of the start",
+    // and by 30 s the run from 5 mm has settled on it). Within 0.5 %.
     let a = v["plunge_amplitude_m"].as_f64().unwrap();
-    assert!(a > 0.005 && a < 0.04, "LCO plunge amplitude {a}");
+    assert!(
+        (a - 0.016130).abs() < 0.005 * 0.016130,
+        "LCO plunge amplitude {a} m, independent integrator 0.016130 m"
+    );
+    let pa = v["pitch_amplitude_rad"].as_f64().unwrap();
+    assert!(
+        (pa - 0.1128).abs() < 0.005 * 0.1128,
+        "LCO pitch amplitude {pa} rad, independent integrator 0.1128 rad"
+    );
+    // PHYSICS.md gives no LCO frequency. Between the uncoupled 2.55 and 3.16 Hz, and pinned
+    // within 1 % to 2.991 Hz, the value this simulator gave when the amplitudes above were
+    // checked against the independent integrator (a regression pin, not an independent value).
     let f = v["frequency_hz"].as_f64().unwrap();
     assert!(
-        f > 2.5 && f < 3.2,
-        "between the uncoupled 2.55 and 3.16 Hz: {f}"
+        f > 2.55 && f < 3.16,
+        "between the uncoupled frequencies: {f}"
     );
+    assert!((f - 2.991).abs() < 0.01 * 2.991, "LCO frequency {f} Hz");
+    // The live analysis (on the encoders) gives the same frequency as the exact tail.
+    let live_f = v["analysis"]["frequency_hz"].as_f64().unwrap();
+    assert!((live_f / f - 1.0).abs() < 0.005, "{live_f} vs {f}");
     assert!(v["settle_time_s"].as_f64().unwrap() < 25.0);
     // the live analysis (on the quantised encoders) agrees with the tail of the exact motion
     let live = v["analysis"]["plunge_amplitude_m"].as_f64().unwrap();
-    assert!((live / a - 1.0).abs() < 0.05, "{live} vs {a}");
+    assert!((live / a - 1.0).abs() < 0.01, "{live} vs {a}");
 
     let v = json(&["--speed", "13", "--h0", "0.004"]);
     assert_eq!(v["outcome"], "decayed", "{v:#}");
