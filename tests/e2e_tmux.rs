@@ -1,5 +1,8 @@
-//! End to end: the real binary in a detached tmux session (120x40). Skipped, with a note, when
-//! tmux is not installed (outside .ci/run, which installs it and makes it required).
+//! End to end: the real binary in a detached tmux session (120x40).
+//!
+//! These tests need tmux, so they are `#[ignore]`d with that reason: a plain `cargo test`
+//! lists them as ignored (never as passed), and `cargo test -- --include-ignored` runs them,
+//! as `.ci/run` does after installing tmux. Once running, a missing tmux is a failure.
 
 use std::path::Path;
 use std::process::Command;
@@ -44,17 +47,22 @@ impl Drop for Session {
     }
 }
 
+/// Fails (never skips) when tmux is missing: the tests that call it are `#[ignore]`d instead.
+fn require_tmux() {
+    let ok = Command::new("tmux")
+        .arg("-V")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    assert!(
+        ok,
+        "this test needs tmux (install it, or run without --include-ignored to leave it out)"
+    );
+}
+
 #[test]
+#[ignore = "needs tmux; run with --include-ignored (.ci/run does)"]
 fn console_in_tmux_speed_kick_help_quit() {
-    if Command::new("tmux").arg("-V").output().is_err() {
-        // .ci/run installs tmux and sets FLUTTERLAB_CI: there, a missing tmux fails.
-        assert!(
-            std::env::var_os("FLUTTERLAB_CI").is_none(),
-            "tmux is required under .ci/run"
-        );
-        println!("note: tmux is not installed; skipping the end-to-end console test");
-        return;
-    }
+    require_tmux();
     let bin = env!("CARGO_BIN_EXE_flutterlab");
     let root = env!("CARGO_MANIFEST_DIR");
     let logs = tempfile::tempdir().unwrap();

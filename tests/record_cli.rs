@@ -313,20 +313,19 @@ fn a_recorder_killed_with_sigkill_is_recovered_but_for_the_last_second() {
 }
 
 #[test]
+#[ignore = "needs python3 with the mcap and zstandard packages; run with --include-ignored (.ci/run does)"]
 fn python_mcap_reader_reads_the_files() {
+    // Ignored by default (listed as ignored, never as passed); once run, a missing reader is
+    // a failure, not a skip.
     let have = Command::new("python3")
         .args(["-c", "import mcap, zstandard"])
         .output()
         .is_ok_and(|o| o.status.success());
-    if !have {
-        // .ci/run installs the reader and sets FLUTTERLAB_CI: there, a missing reader fails.
-        assert!(
-            std::env::var_os("FLUTTERLAB_CI").is_none(),
-            "python3 with the `mcap` and `zstandard` packages is required under .ci/run"
-        );
-        eprintln!("SKIPPED: python3 with the `mcap` and `zstandard` packages is not available");
-        return;
-    }
+    assert!(
+        have,
+        "this test needs python3 with the `mcap` and `zstandard` packages \
+         (pip install mcap zstandard)"
+    );
     let dir = tempfile::tempdir().unwrap();
     let path = small_recording(dir.path());
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/record_support/check_mcap.py");
@@ -437,16 +436,22 @@ fn record_rig_records_the_emulated_rig_over_its_pty() {
         samples.windows(2).all(|w| w[1].t_s > w[0].t_s),
         "in time order"
     );
-    // Dropped frames show as gap events whose sizes add up to the link's count.
-    let lost: u64 = rec
+    // Dropped frames show as gap events whose sizes add up to the link's count; and frames
+    // were dropped (at 0.002 per frame over some 2500 frames, about five; the emulator's
+    // fault injection is seeded, so the first thousands of draws are always the same).
+    let gaps: Vec<u64> = rec
         .events()
         .iter()
         .filter_map(|e| match e.event {
             Event::Gap { lost_samples, .. } => Some(lost_samples),
             _ => None,
         })
-        .sum();
-    assert_eq!(lost, link["samples_lost"].as_u64().unwrap(), "{v}");
+        .collect();
+    let lost: u64 = gaps.iter().sum();
+    let link_lost = link["samples_lost"].as_u64().unwrap();
+    assert!(link_lost > 0, "no sample lost under --drop-rate 0.002: {v}");
+    assert!(!gaps.is_empty(), "no gap event in the recording: {v}");
+    assert_eq!(lost, link_lost, "{v}");
     assert!(rec.profile_record().unwrap().source.starts_with("rig "));
     assert!(!rec.analysis().is_empty());
 }
