@@ -485,12 +485,16 @@ fn bad_sample_blocks_are_reported_with_their_place() {
 #[test]
 fn a_quiet_source_still_gets_its_chunk_to_disk_on_the_timer() {
     // Ten samples and a marker, then nothing (a silent link): the open chunk reaches the
-    // output once it has been open a chunk period, without another write.
+    // output once it has been open a chunk period, without another write. The timer's clock
+    // is given (`flush_if_due_at`), so nothing here depends on how fast the test runs: with
+    // an hour's chunk period the chunk is not due now, and is due an hour from now.
+    use std::time::{Duration, Instant};
+    const PERIOD_S: f64 = 3600.0;
     let profile = Profile::nata2();
     let samples = Synth::new(&profile).take(10);
     let file = Shared::default();
     let options = RecordOptions {
-        chunk_period_s: 0.05,
+        chunk_period_s: PERIOD_S,
         ..RecordOptions::default()
     };
     let mut rec = Recorder::new(
@@ -511,12 +515,14 @@ fn a_quiet_source_still_gets_its_chunk_to_disk_on_the_timer() {
         },
     )
     .unwrap();
+    let now = Instant::now();
     assert!(!rec.flush_if_due().unwrap(), "not yet due");
+    assert!(!rec.flush_if_due_at(now).unwrap(), "not yet due");
     let before = rec.bytes_written();
-    std::thread::sleep(std::time::Duration::from_millis(80));
-    assert!(rec.flush_if_due().unwrap(), "due");
+    let later = now + Duration::from_secs_f64(PERIOD_S);
+    assert!(rec.flush_if_due_at(later).unwrap(), "due");
     assert!(rec.bytes_written() > before);
-    assert!(!rec.flush_if_due().unwrap(), "nothing open");
+    assert!(!rec.flush_if_due_at(later).unwrap(), "nothing open");
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("quiet.mcap");
     std::fs::write(&p, file.0.lock().unwrap().as_slice()).unwrap();

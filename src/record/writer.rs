@@ -390,9 +390,19 @@ impl<W: Write> Recorder<W> {
     /// from a timer): a source that goes quiet (a silent rig link) still gets what it sent, and
     /// the events typed meanwhile, to disk within a period. Returns whether it closed one.
     pub fn flush_if_due(&mut self) -> Result<bool, RecordError> {
+        self.flush_if_due_at(Instant::now())
+    }
+
+    /// [`Recorder::flush_if_due`] with the timer's clock reading given: closes the open chunk
+    /// if at `now` it has been open a chunk period. Lets a test decide the time instead of
+    /// sleeping through it.
+    pub fn flush_if_due_at(&mut self, now: Instant) -> Result<bool, RecordError> {
         self.live()?;
         if self.chunk_first_t.is_some()
-            && self.chunk_opened.elapsed().as_secs_f64() >= self.options.chunk_period_s
+            && now
+                .saturating_duration_since(self.chunk_opened)
+                .as_secs_f64()
+                >= self.options.chunk_period_s
         {
             self.flush()?;
             return Ok(true);
