@@ -521,3 +521,113 @@ fn an_lco_whose_peaks_cross_the_limit_stays_over_limit_between_peaks() {
         "the outcome keeps the crossing"
     );
 }
+
+/// A sine whose amplitude changes by the factor `per_cycle` every cycle, from `a0`.
+fn drifting(a0: f64, f: f64, per_cycle: f64) -> impl Fn(f64) -> (f64, f64) {
+    move |t: f64| {
+        let env = a0 * per_cycle.powf(f * t);
+        (
+            env * (TAU * f * t).sin(),
+            5.0 * env * (TAU * f * t + 0.5).sin(),
+        )
+    }
+}
+
+#[test]
+fn slowly_growing_and_decaying_oscillations_are_not_lcos() {
+    // 5 % per cycle either way is beyond the steadiness tolerance (STEADY_TOLERANCE, 3 %):
+    // growing or decaying throughout, never an LCO. (With the tolerance raised to 10 % both
+    // would read as LCOs.)
+    let p = nata2();
+    let f = 2.8;
+    for (per_cycle, want) in [
+        (1.05, ResponseState::Growing),
+        (1.0 / 1.05, ResponseState::Decaying),
+    ] {
+        let mut an = LcoAnalyzer::new(&p, FS);
+        let a0 = if per_cycle > 1.0 { 0.002 } else { 0.015 };
+        let mut states = Vec::new();
+        let r = run(&mut an, 0.0, 8.0, 1.0, drifting(a0, f, per_cycle), |r| {
+            if r.t_s > 2.0 {
+                states.push(r.state);
+            }
+        });
+        assert!(
+            states.iter().all(|s| *s == want),
+            "{per_cycle} per cycle: {states:?}"
+        );
+        assert_eq!(r.outcome, Outcome::Undecided, "{per_cycle}: {r:#?}");
+        let c = r.plunge.change_per_cycle.unwrap();
+        assert!(close(c, per_cycle - 1.0, 0.1), "{per_cycle}: change {c}");
+        // The damping ratio of a 5 % change per cycle: zeta = -ln(1.05)/sqrt(4 pi^2 + ...).
+        let d = -per_cycle.ln();
+        let z = r.damping_ratio.unwrap();
+        assert!(
+            close(z, d / (TAU * TAU + d * d).sqrt(), 0.1),
+            "{per_cycle}: zeta {z}"
+        );
+    }
+}
+
+#[test]
+fn a_drift_within_the_tolerance_is_an_lco() {
+    // 1 % per cycle is within the 3 % steadiness tolerance: an LCO (the console's "steady"),
+    // with the amplitude of the latest cycle.
+    let p = nata2();
+    let f = 2.8;
+    for per_cycle in [1.01, 1.0 / 1.01] {
+        let mut an = LcoAnalyzer::new(&p, FS);
+        let sig = drifting(0.008, f, per_cycle);
+        let r = run(&mut an, 0.0, 6.0, 1.0, &sig, |_| {});
+        assert_eq!(r.state, ResponseState::Lco, "{per_cycle}: {r:#?}");
+        assert_eq!(r.outcome, Outcome::Lco);
+        let env_now = 0.008 * per_cycle.powf(f * 6.0);
+        assert!(
+            close(r.plunge_amplitude_m, env_now, 0.02),
+            "{per_cycle}: {} vs {env_now}",
+            r.plunge_amplitude_m
+        );
+    }
+}
+
+#[test]
+fn time_gaps_in_a_steady_lco() {
+    // A link that loses samples: a steady 2.8 Hz LCO fed with holes in its time axis. Short
+    // gaps (20 ms, the samples of a few lost frames) change nothing. A long one (0.5 s, 1.4
+    // cycles) swallows extrema; the frequency comes from the extremum spacing over up to four
+    // cycles, so it reads low (about 2.25 Hz) until the gap has left that window, and the
+    // analysis is back on the LCO with the right amplitude and frequency five cycles after it.
+    let p = nata2();
+    let (ah, aa, f) = (0.008, 0.05, 2.8);
+    let sig = |t: f64| (ah * (TAU * f * t).sin(), aa * (TAU * f * t + 0.5).sin());
+    let mut eh = Encoder::new(p.sensors.plunge_encoder_m_per_count, 1.0, 21);
+    let mut ea = Encoder::new(p.sensors.pitch_encoder_rad_per_count, 1.0, 22);
+    let mut an = LcoAnalyzer::new(&p, FS);
+    let lost = |i: usize| {
+        let t = i as f64 / FS;
+        // short gaps: 20 ms every 0.7 s from 1 s to 6 s; a long one 6.0-6.5 s
+        (1.0..6.0).contains(&t) && (i % 700) < 20 || (6.0..6.5).contains(&t)
+    };
+    let mut checked = 0;
+    for i in 0..=12_000 {
+        if lost(i) {
+            continue;
+        }
+        let t = i as f64 / FS;
+        let (h, a) = sig(t);
+        an.push(t, eh.read(h), ea.read(a));
+        // At the end of the short-gap stretch and from five cycles after the long gap on.
+        let steady_due = (5.9..6.0).contains(&t) || t > 6.5 + 5.0 / f;
+        if steady_due && i % 50 == 0 {
+            let r = an.report();
+            assert_eq!(r.state, ResponseState::Lco, "t {t}: {r:#?}");
+            assert!(close(r.plunge_amplitude_m, ah, 0.02), "t {t}: {r:#?}");
+            assert!(close(r.pitch_amplitude_rad, aa, 0.02), "t {t}: {r:#?}");
+            assert!(close(r.frequency_hz.unwrap(), f, 0.01), "t {t}: {r:#?}");
+            checked += 1;
+        }
+    }
+    assert!(checked > 40, "{checked}");
+    assert_eq!(an.skipped(), 0, "gaps are not bad samples");
+    assert_eq!(an.report().over_limit_at_s, None);
+}
