@@ -576,6 +576,54 @@ fn beyond_the_flutter_range_the_rig_trips_at_its_stops_and_shuts_the_tunnel() {
     }
 }
 
+/// The rig at 12 m/s after a 10 mm kick, integrated with steps of at most one sample period
+/// over `steps_per_sample`.
+fn rig_with_steps_per_sample(steps_per_sample: f64) -> RigSim {
+    let p = nata();
+    let dt = 1.0 / p.rig.sample_rate_hz;
+    let mut rig = RigSim::new(&p, coulomb()).with_tolerances(Tolerances {
+        max_step_s: dt / steps_per_sample,
+        ..Tolerances::default()
+    });
+    rig.set_speed(12.0);
+    rig.kick_plunge(0.010);
+    rig
+}
+
+#[test]
+fn the_interlock_trips_when_a_sample_needs_more_than_its_step_budget() {
+    // MAX_STEPS_PER_SAMPLE (20,000) integration steps for one sample period, then the
+    // interlock trips (a runaway integration must not hang the console): bracketed from both
+    // sides, 19,000 steps a sample run on, 21,000 trip at the first sample.
+    use flutterlab::sim::MAX_STEPS_PER_SAMPLE;
+    assert_eq!(MAX_STEPS_PER_SAMPLE, 20_000);
+    let mut under = rig_with_steps_per_sample(19_000.0);
+    for _ in 0..3 {
+        let t = under.advance();
+        assert!(t.h_m.is_finite());
+    }
+    assert_eq!(under.trips(), 0, "{:?}", under.trip());
+    assert_eq!(under.speed(), 12.0);
+    assert!(under.stats().steps >= 3 * 19_000, "{:?}", under.stats());
+
+    let mut over = rig_with_steps_per_sample(21_000.0);
+    let t = over.advance();
+    assert_eq!(over.trips(), 1);
+    let trip = over.trip().expect("tripped").clone();
+    assert_eq!(trip.t_s, t.t_s);
+    assert!(
+        trip.reason
+            .contains("the integration took more than 20000 steps for one sample")
+            && trip.reason.contains("tunnel shut down"),
+        "{}",
+        trip.reason
+    );
+    // The tunnel is off and the wing released at rest where it was, inside its stops.
+    assert_eq!(over.speed(), 0.0);
+    assert_eq!((t.hd_m_s, t.ad_rad_s), (0.0, 0.0));
+    assert!(t.h_m.abs() <= 0.010 + 1e-9, "{t:?}");
+}
+
 #[test]
 fn stepping_allocates_nothing() {
     // In LCO with stick-slip events (section-6.2) and with Peters' six lag states: 20 s of
