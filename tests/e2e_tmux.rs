@@ -143,3 +143,126 @@ fn console_in_tmux_speed_kick_help_quit() {
     assert!(Path::new(&logs.path().join("flutterlab-console.log")).exists());
     drop(session);
 }
+
+/// Waits for the `EXITED-<status>` line that the shell prints after the console (the typed
+/// command holds `EXITED-$?`, which does not count); returns the status and the screen.
+fn exit_status(session: &str, timeout: Duration) -> (i32, String) {
+    let start = Instant::now();
+    loop {
+        let screen = capture(session);
+        let status = screen.lines().find_map(|l| {
+            let rest = l.trim().strip_prefix("EXITED-")?;
+            rest.parse::<i32>().ok()
+        });
+        if let Some(code) = status {
+            return (code, screen);
+        }
+        if start.elapsed() > timeout {
+            panic!("no exit status within {timeout:?}; screen:\n{screen}");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+/// Starts the console (simulator, recording into `logs`) in a tmux session through a shell
+/// that records its pid and `exec`s it, waits for its screen and for a couple of seconds of
+/// recording, sends it `signal` with kill(1) from outside, and checks what it leaves: exit
+/// status 0, the terminal back in cooked mode off the alternate screen, and a finished
+/// (complete, not cut) recording.
+fn signal_ends_the_console_cleanly(signal: &str) {
+    require_tmux();
+    let bin = env!("CARGO_BIN_EXE_flutterlab");
+    let root = env!("CARGO_MANIFEST_DIR");
+    let logs = tempfile::tempdir().unwrap();
+    let pid_file = logs.path().join("console.pid");
+    let name = format!("flutterlab-sig{signal}-{}", std::process::id());
+    let session = Session(name.clone());
+    tmux(&[
+        "new-session",
+        "-d",
+        "-s",
+        &name,
+        "-x",
+        "120",
+        "-y",
+        "40",
+        "-c",
+        root,
+        "env",
+        "PS1=$ ",
+        "TERM=xterm-256color",
+        "sh",
+    ]);
+    let cmd = format!(
+        "sh -c 'echo $$ > {pid}; exec {bin} --logs {logs}'; echo EXITED-$?",
+        pid = pid_file.display(),
+        logs = logs.path().display()
+    );
+    send(&name, &["-l", &cmd]);
+    send(&name, &["Enter"]);
+    let screen = wait_for(&name, "flutterlab [sim]", Duration::from_secs(30));
+    assert!(screen.contains("REC"), "{screen}");
+    // Two seconds of recording: the header's recording clock shows 00:02.
+    wait_for(&name, "00:02", Duration::from_secs(10));
+    let pid = std::fs::read_to_string(&pid_file).unwrap();
+    let pid = pid.trim();
+    let killed = Command::new("kill")
+        .args([&format!("-{signal}"), pid])
+        .status()
+        .unwrap();
+    assert!(killed.success(), "kill -{signal} {pid}");
+    let (code, after) = exit_status(&name, Duration::from_secs(10));
+    assert_eq!(code, 0, "SIG{signal}: {after}");
+    assert!(
+        after.contains("flutterlab: recorded"),
+        "SIG{signal}: {after}"
+    );
+    assert_eq!(
+        tmux(&["display", "-p", "-t", &name, "#{alternate_on}"]).trim(),
+        "0",
+        "SIG{signal}: still on the alternate screen"
+    );
+    // Cooked mode: typed text echoes and a command runs.
+    send(&name, &["-l", "echo RESTORED-$((40+2))"]);
+    send(&name, &["Enter"]);
+    let shell = wait_for(&name, "RESTORED-42", Duration::from_secs(5));
+    assert!(
+        shell.contains("echo RESTORED-$((40+2))"),
+        "SIG{signal}: no echo:\n{shell}"
+    );
+    // The recording was finished: it opens as complete and holds the two seconds.
+    let files: Vec<_> = std::fs::read_dir(logs.path())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .collect();
+    assert_eq!(files.len(), 1, "SIG{signal}: {files:?}");
+    let rec = flutterlab::record::Recording::open(&files[0])
+        .unwrap_or_else(|e| panic!("SIG{signal}: the recording is not finished: {e}"));
+    assert!(rec.info().complete);
+    assert!(
+        rec.sample_count() >= 1500,
+        "SIG{signal}: {} samples",
+        rec.sample_count()
+    );
+    drop(session);
+}
+
+#[test]
+#[ignore = "needs tmux; run with --include-ignored (.ci/run does)"]
+fn sigterm_from_outside_restores_the_terminal_and_finishes_the_recording() {
+    signal_ends_the_console_cleanly("TERM");
+}
+
+#[test]
+#[ignore = "needs tmux; run with --include-ignored (.ci/run does)"]
+fn sighup_from_outside_restores_the_terminal_and_finishes_the_recording() {
+    signal_ends_the_console_cleanly("HUP");
+}
+
+#[test]
+#[ignore = "needs tmux; run with --include-ignored (.ci/run does)"]
+fn sigint_from_outside_restores_the_terminal_and_finishes_the_recording() {
+    // It used to exit 130 (the default action), leaving the tty in raw mode.
+    signal_ends_the_console_cleanly("INT");
+}

@@ -197,16 +197,20 @@ pub fn run(args: ConsoleArgs) -> Result<(), CliError> {
             .map_err(|e| CliError::failure(format!("cannot set up the terminal: {e}")))?;
         let events = ratatui::crossterm::event::EventStream::new();
         let clock = WallClock::new();
+        // SIGTERM, SIGHUP and SIGINT from outside (in raw mode Ctrl-C is a key, not a
+        // signal): the loop ends, the recording is finished and the terminal restored.
         let shutdown = async {
             use tokio::signal::unix::{SignalKind, signal};
             match (
                 signal(SignalKind::terminate()),
                 signal(SignalKind::hangup()),
+                signal(SignalKind::interrupt()),
             ) {
-                (Ok(mut term), Ok(mut hup)) => {
+                (Ok(mut term), Ok(mut hup), Ok(mut int)) => {
                     tokio::select! {
                         _ = term.recv() => {}
                         _ = hup.recv() => {}
+                        _ = int.recv() => {}
                     }
                 }
                 _ => std::future::pending::<()>().await,
