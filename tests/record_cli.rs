@@ -455,3 +455,95 @@ fn record_rig_records_the_emulated_rig_over_its_pty() {
     assert!(rec.profile_record().unwrap().source.starts_with("rig "));
     assert!(!rec.analysis().is_empty());
 }
+
+#[test]
+fn record_rig_through_a_disconnect_marks_it_and_goes_on_after_the_reconnect() {
+    // The emulator drops the link 1 s into the run for 0.5 s (its pty closed, then re-created
+    // at the same path); the recorder writes LinkLost and Reconnected events, the samples the
+    // rig produced meanwhile show as a gap, and recording goes on after it.
+    use std::io::{BufRead, BufReader};
+    use std::process::Stdio;
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("rig-pty");
+    let mut emulator = Command::new(env!("CARGO_BIN_EXE_flutterlab"))
+        .args(["emulate", "--pty", "--duration", "8", "--speed", "10"])
+        .args([
+            "--disconnect-after",
+            "1",
+            "--disconnect-for",
+            "0.5",
+            "--link",
+        ])
+        .arg(&link)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(emulator.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let out = dir.path().join("rig.mcap");
+    let o = flutterlab(&[
+        "record",
+        "--rig",
+        line.trim(),
+        "--duration",
+        "3.5",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    let _ = emulator.kill();
+    let _ = emulator.wait();
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["link"]["reconnects"], 1, "{v}");
+    let rec = Recording::open(&out).unwrap();
+    let events = rec.events();
+    let at = |want: fn(&Event) -> bool| {
+        events
+            .iter()
+            .filter(|e| want(&e.event))
+            .map(|e| e.t_s)
+            .collect::<Vec<f64>>()
+    };
+    let lost = at(|e| matches!(e, Event::LinkLost { .. }));
+    let back = at(|e| matches!(e, Event::Reconnected));
+    assert_eq!(lost.len(), 1, "{events:?}");
+    assert_eq!(back.len(), 1, "{events:?}");
+    assert!(lost[0] <= back[0], "{events:?}");
+    let reason = events
+        .iter()
+        .find_map(|e| match &e.event {
+            Event::LinkLost { reason } => Some(reason.clone()),
+            _ => None,
+        })
+        .unwrap();
+    assert!(!reason.is_empty());
+    // The samples of the half second without a link are missing, as a gap after the
+    // reconnect (about 500 at 1 kHz), and counted as lost.
+    let gap: u64 = events
+        .iter()
+        .filter_map(|e| match e.event {
+            Event::Gap { lost_samples, .. } if e.t_s >= back[0] => Some(lost_samples),
+            _ => None,
+        })
+        .sum();
+    assert!(
+        (300..800).contains(&gap),
+        "gap of {gap} samples: {events:?}"
+    );
+    assert_eq!(v["link"]["samples_lost"].as_u64().unwrap(), gap, "{v}");
+    // Recording went on after the link came back, in time order, with the gap in time too.
+    let samples = rec.read_samples().unwrap();
+    assert!(samples.windows(2).all(|w| w[1].t_s > w[0].t_s));
+    let after = samples.iter().filter(|s| s.t_s > back[0]).count();
+    assert!(after > 1000, "{after} samples after the reconnect");
+    let widest = samples
+        .windows(2)
+        .map(|w| w[1].t_s - w[0].t_s)
+        .fold(0.0, f64::max);
+    assert!((0.3..0.8).contains(&widest), "widest step {widest} s");
+}
