@@ -1,0 +1,312 @@
+//! The console on the rig link (`tui::rig_source`), fed by a scripted device on a real
+//! pseudo-terminal: the test writes every frame itself (device info, status, samples with
+//! chosen sequence numbers), closes the device side to lose the link and opens a new one to
+//! bring it back, and reads the commands the console sends. The header's link health and the
+//! link-lost alarm are snapshotted (the lines above the charts), and the start command is
+//! checked to be sent again after the reconnect.
+//!
+//! Waits are for the link's reader thread to pass on what was written (real time, with a
+//! timeout); nothing is timed. The console itself runs headless on its virtual clock, and it
+//! draws from the data alone, so the snapshots do not depend on how fast the link was.
+
+use flutterlab::analysis::lco::LcoAnalyzer;
+use flutterlab::model::Profile;
+use flutterlab::rig::protocol::encode_frame;
+use flutterlab::rig::{
+    Body, ChannelInfo, Command, Decoder, DeviceInfo, Frame, RawSample, RigStatus,
+};
+use flutterlab::sim::{Calibration, Channel, N_CHANNELS};
+use flutterlab::tui::app::Config;
+use flutterlab::tui::event_loop::{App, Headless};
+use flutterlab::tui::rig_source::RigSource;
+use flutterlab::tui::source::Health;
+use ratatui::backend::TestBackend;
+use serialport::{SerialPort, TTYPort};
+use std::io::{ErrorKind, Read, Write};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+const RATE_HZ: f64 = 1000.0;
+const WAIT: Duration = Duration::from_secs(20);
+
+/// The device end of the link: the master of a pty whose slave the link opens through a
+/// symlink (re-pointed on a reconnect, as the emulator does).
+struct Device {
+    master: TTYPort,
+    _slave: TTYPort,
+    /// Next sequence number per frame type: info, sample, status.
+    seq: [u32; 3],
+    decoder: Decoder,
+}
+
+impl Device {
+    fn open(link: &Path) -> Device {
+        let (mut master, slave) = TTYPort::pair().expect("a pseudo-terminal");
+        master.set_timeout(Duration::from_millis(20)).unwrap();
+        let name = slave.name().expect("slave name");
+        let tmp = link.with_extension("new");
+        let _ = std::fs::remove_file(&tmp);
+        std::os::unix::fs::symlink(&name, &tmp).unwrap();
+        std::fs::rename(&tmp, link).unwrap();
+        Device {
+            master,
+            _slave: slave,
+            seq: [0; 3],
+            decoder: Decoder::new(),
+        }
+    }
+
+    /// Continues the sequence numbers of an earlier connection (the same device).
+    fn continuing(mut self, seq: [u32; 3]) -> Device {
+        self.seq = seq;
+        self
+    }
+
+    fn send(&mut self, body: Body) {
+        let ti = match body {
+            Body::Info(_) => 0,
+            Body::Sample(_) => 1,
+            _ => 2,
+        };
+        let frame = Frame {
+            seq: self.seq[ti],
+            body,
+        };
+        self.seq[ti] += 1;
+        let mut out = Vec::new();
+        encode_frame(&frame, &mut out).unwrap();
+        let mut pos = 0;
+        let start = Instant::now();
+        while pos < out.len() {
+            match self.master.write(&out[pos..]) {
+                Ok(n) => pos += n,
+                Err(e) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock) => {
+                    assert!(start.elapsed() < WAIT, "the link does not read");
+                }
+                Err(e) => panic!("device write: {e}"),
+            }
+        }
+    }
+
+    fn hello(&mut self, cal: &Calibration) {
+        self.send(Body::Info(DeviceInfo {
+            firmware: [1, 0, 0],
+            sample_rate_mhz: (RATE_HZ * 1000.0) as u32,
+            channels: Channel::ALL
+                .iter()
+                .map(|c| ChannelInfo {
+                    name: c.name().to_string(),
+                    unit: c.unit().to_string(),
+                    scale: cal.scale[*c as usize],
+                    offset: cal.offset[*c as usize],
+                })
+                .collect(),
+        }));
+        self.send(Body::Status(RigStatus {
+            streaming: true,
+            ..RigStatus::default()
+        }));
+    }
+
+    /// Samples `k0..k0 + n` of a steady 2.8 Hz oscillation at 12 m/s (device time k ms).
+    fn samples(&mut self, cal: &Calibration, k0: u64, n: u64) {
+        for k in k0..k0 + n {
+            let t = k as f64 / RATE_HZ;
+            let w = std::f64::consts::TAU * 2.8 * t;
+            let mut v = [0.0; N_CHANNELS];
+            v[Channel::Plunge as usize] = 0.008 * w.sin();
+            v[Channel::Pitch as usize] = 0.05 * (w + 0.5).sin();
+            v[Channel::Pitot as usize] = 0.5 * 1.225 * 12.0 * 12.0;
+            v[Channel::Sniffer as usize] = cal.offset[Channel::Sniffer as usize];
+            let counts: Vec<i32> = (0..N_CHANNELS).map(|i| cal.counts(i, v[i])).collect();
+            self.send(Body::Sample(RawSample::new(k * 1000, &counts)));
+        }
+    }
+
+    /// Reads what the link has sent so far (waiting at most the port's timeout) and appends
+    /// the commands to `got`.
+    fn read_commands(&mut self, got: &mut Vec<Command>) {
+        let mut buf = [0u8; 256];
+        match self.master.read(&mut buf) {
+            Ok(n) => self.decoder.feed(&buf[..n], |r| {
+                if let Ok(Frame {
+                    body: Body::Command(c),
+                    ..
+                }) = r
+                {
+                    got.push(c);
+                }
+            }),
+            Err(e) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock) => {}
+            Err(e) => panic!("device read: {e}"),
+        }
+    }
+}
+
+/// Steps the console (which passes link events on, and answers a reconnect) while the device
+/// reads commands, until `done` holds for those read; returns them.
+fn commands_until(
+    dev: &mut Device,
+    c: &mut Headless<TestBackend>,
+    done: impl Fn(&[Command]) -> bool,
+) -> Vec<Command> {
+    let mut got = Vec::new();
+    let start = Instant::now();
+    while !done(&got) {
+        assert!(start.elapsed() < WAIT, "commands so far: {got:?}");
+        c.wait(0.01).unwrap();
+        dev.read_commands(&mut got);
+    }
+    got
+}
+
+fn starts(c: &[Command]) -> usize {
+    c.iter().filter(|c| **c == Command::Start).count()
+}
+
+/// The link health the header shows, as (up, samples, lost, reconnects).
+fn health(c: &Headless<TestBackend>) -> (bool, u64, u64, u64) {
+    match c.app.state.source.health {
+        Health::Link {
+            up,
+            samples,
+            lost,
+            reconnects,
+            ..
+        } => (up, samples, lost, reconnects),
+        ref h => panic!("not a link: {h:?}"),
+    }
+}
+
+/// Steps the console on its virtual clock until it has taken `samples` samples in all and
+/// `done` holds for the link health (the link's counters run ahead of the samples it has
+/// handed over).
+fn wait_for(
+    c: &mut Headless<TestBackend>,
+    what: &str,
+    samples: u64,
+    done: impl Fn((bool, u64, u64, u64)) -> bool,
+) {
+    let start = Instant::now();
+    while !(c.app.stats.samples == samples && done(health(c))) {
+        assert!(
+            start.elapsed() < WAIT,
+            "{what}: health {:?}; screen:\n{}",
+            health(c),
+            c.backend()
+        );
+        c.wait(0.01).unwrap();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    c.draw_now().unwrap();
+}
+
+/// The header and alarm lines (above the charts), with the digits of the link's folder
+/// (`/tmp/flutterlab-rig-NNNNNNN`, the test's pid) masked.
+fn head(c: &Headless<TestBackend>) -> String {
+    let text = format!("{}", c.backend())
+        .lines()
+        .take(3)
+        .collect::<Vec<_>>()
+        .join("\n");
+    match text.split_once(DIR_PREFIX) {
+        Some((a, b)) => {
+            let digits = b.chars().take_while(|ch| ch.is_ascii_digit()).count();
+            format!("{a}{DIR_PREFIX}{}{}", "#".repeat(digits), &b[digits..])
+        }
+        None => text,
+    }
+}
+
+const DIR_PREFIX: &str = "/tmp/flutterlab-rig-";
+
+/// A folder of fixed length for the link (the header shows the port's path, shortened to fit
+/// the width, so its length must not vary from run to run).
+struct LinkDir(PathBuf);
+
+impl LinkDir {
+    fn new() -> LinkDir {
+        let dir = PathBuf::from(format!("{DIR_PREFIX}{:07}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        LinkDir(dir)
+    }
+}
+
+impl Drop for LinkDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+#[test]
+fn console_on_the_rig_link_shows_health_alarms_a_lost_link_and_restarts_after_reconnect() {
+    let profile = Profile::nata2();
+    let cal = Calibration::from_profile(&profile);
+    let dir = LinkDir::new();
+    let link = dir.0.join("rig");
+    for (w, h) in [(80u16, 24u16), (120, 40)] {
+        let mut dev = Device::open(&link);
+        let rig = RigSource::open(link.to_str().unwrap(), 921_600, &profile).expect("opens");
+        let app = App::new(Config::default(), &profile, Box::new(rig))
+            .with_analyzer(Box::new(LcoAnalyzer::new(&profile, RATE_HZ)))
+            .recording_off("--no-record");
+        let mut c = Headless::new(app, TestBackend::new(w, h)).unwrap();
+
+        // On opening: the console sets the rate and starts the stream.
+        let cmds = commands_until(&mut dev, &mut c, |c| starts(c) >= 2);
+        assert!(
+            cmds.contains(&Command::SetRate {
+                millihertz: 1_000_000
+            }),
+            "{cmds:?}"
+        );
+        dev.hello(&cal);
+        dev.samples(&cal, 0, 3000);
+        wait_for(&mut c, "3 s of samples", 3000, |(up, n, _, _)| {
+            up && n == 3000
+        });
+        let s = head(&c);
+        assert!(s.contains("link up: 100.0% lost 0 crc 0 re 0"), "{s}");
+        assert!(s.contains("[rig]") && s.contains("U 12.0 m/s"), "{s}");
+        assert_eq!(c.app.state.alarm, None);
+        insta::assert_snapshot!(format!("rig_link_up_{w}x{h}"), s);
+
+        // The device goes away: LINK DOWN in the header and the alarm.
+        let seq = dev.seq;
+        drop(dev);
+        let _ = std::fs::remove_file(&link);
+        wait_for(&mut c, "link down", 3000, |(up, _, _, _)| !up);
+        let s = head(&c);
+        assert!(s.contains("LINK DOWN"), "{s}");
+        let alarm = c.app.state.alarm.clone().expect("an alarm");
+        assert!(alarm.starts_with("rig link lost: "), "{alarm}");
+        insta::assert_snapshot!(format!("rig_link_lost_{w}x{h}"), s);
+
+        // It comes back (a new pty at the same path), 500 samples later: the console starts
+        // the stream again, and the missing samples count as lost.
+        // On the new connection the link asks for the device info and starts the stream, and
+        // the console, told of the reconnect, sends Start once more.
+        let mut dev = Device::open(&link).continuing(seq);
+        let cmds = commands_until(&mut dev, &mut c, |c| starts(c) >= 2);
+        assert_eq!(
+            cmds,
+            [Command::RequestInfo, Command::Start, Command::Start],
+            "after the reconnect"
+        );
+        dev.seq[1] += 500;
+        dev.hello(&cal);
+        dev.samples(&cal, 3500, 1000);
+        wait_for(&mut c, "back with 1 s more", 4000, |(up, n, _, re)| {
+            up && n == 4000 && re == 1
+        });
+        let (_, _, lost, _) = health(&c);
+        assert_eq!(lost, 500);
+        let s = head(&c);
+        assert!(s.contains("link up: 88.9% lost 500 crc 0 re 1"), "{s}");
+        insta::assert_snapshot!(format!("rig_link_back_{w}x{h}"), s);
+        drop(c);
+        drop(dev);
+        let _ = std::fs::remove_file(&link);
+    }
+}
