@@ -3,7 +3,7 @@
 
 use flutterlab::model::eigen;
 use flutterlab::model::flutter::{ModeTracker, PMethod, SpeedRange, analyze};
-use flutterlab::model::{AeroKind, AeroModel, ModelConfig, Profile, System};
+use flutterlab::model::{AeroKind, AeroModel, Inputs, ModelConfig, Profile, System};
 use nalgebra::Complex;
 use std::process::Command;
 
@@ -163,12 +163,9 @@ fn consistency_p_method_eigenvalues_equal_those_of_the_state_matrix() {
     }
 }
 
-/// The linearised section of PHYSICS.md written out by hand (eqs 37-40 with models 1, 3, 4
-/// and 5, linear pitch stiffness, viscous damping), as `Mass * [hdd, add] + C * [hd, ad] +
-/// K * [h, alpha] + G * lambda = 0` and, for Peters, `A lambdadot + (U/b) lambda =
-/// c (hdd + U ad + b (1/2 - a) add)`; returns the first-order state matrix for
-/// `x = [h, hdot, alpha, alphadot, lambda...]`. Independent of `System`.
-fn hand_state_matrix(p: &Profile, kind: AeroKind, n_lag: usize, u: f64) -> Vec<Vec<f64>> {
+/// Lift and moment of the aerodynamic models of PHYSICS.md written out by hand, as
+/// coefficients on `[hdd, add, hd, ad, h, alpha]` (Peters: with its inflow at zero).
+fn hand_load_coefficients(p: &Profile, kind: AeroKind, u: f64) -> ([f64; 6], [f64; 6]) {
     let pi = std::f64::consts::PI;
     let (rho, b, s, a) = (
         p.air.rho_kg_m3,
@@ -176,19 +173,13 @@ fn hand_state_matrix(p: &Profile, kind: AeroKind, n_lag: usize, u: f64) -> Vec<V
         p.geometry.span_m,
         p.geometry.pitch_axis_a,
     );
-    let (m_h, i_a) = (p.inertia.m_h_kg, p.inertia.i_a_kg_m2);
-    let sx = p.inertia.m_w_kg * p.inertia.x_w_m;
-    let (k_h, k_a) = (p.stiffness.k_h_n_m, p.stiffness.k_a_lin_nm_rad);
-    // c = 2 zeta sqrt(m k)
-    let c_h = 2.0 * p.damping.zeta_h * (m_h * k_h).sqrt();
-    let c_a = 2.0 * p.damping.zeta_a * (i_a * k_a).sqrt();
     let cla = p.aero.cl_alpha_per_rad;
     let nc = pi * rho * b * b * s; // pi rho b^2 s
     let q = cla * rho * u * b * s; // circulatory lift per unit downwash
     let e = b * (0.5 + a); // circulatory moment arm
     let wa = b * (0.5 - a); // downwash at 3/4 chord per alphadot
     // Lift L and moment M as coefficients on [hdd, add, hd, ad, h, alpha].
-    let (lift, moment): ([f64; 6], [f64; 6]) = match kind {
+    match kind {
         AeroKind::QuasiStatic => {
             // L = CLa rho U^2 b s alpha, M = b (1/2 + a) L
             let l = [0.0, 0.0, 0.0, 0.0, 0.0, q * u];
@@ -232,7 +223,32 @@ fn hand_state_matrix(p: &Profile, kind: AeroKind, n_lag: usize, u: f64) -> Vec<V
             ];
             (l, nm.map(|v| -v))
         }
-    };
+    }
+}
+
+/// The linearised section of PHYSICS.md written out by hand (eqs 37-40 with models 1, 3, 4
+/// and 5, linear pitch stiffness, viscous damping), as `Mass * [hdd, add] + C * [hd, ad] +
+/// K * [h, alpha] + G * lambda = 0` and, for Peters, `A lambdadot + (U/b) lambda =
+/// c (hdd + U ad + b (1/2 - a) add)`; returns the first-order state matrix for
+/// `x = [h, hdot, alpha, alphadot, lambda...]`. Independent of `System`.
+fn hand_state_matrix(p: &Profile, kind: AeroKind, n_lag: usize, u: f64) -> Vec<Vec<f64>> {
+    let (rho, b, s, a) = (
+        p.air.rho_kg_m3,
+        p.geometry.semichord_m,
+        p.geometry.span_m,
+        p.geometry.pitch_axis_a,
+    );
+    let (m_h, i_a) = (p.inertia.m_h_kg, p.inertia.i_a_kg_m2);
+    let sx = p.inertia.m_w_kg * p.inertia.x_w_m;
+    let (k_h, k_a) = (p.stiffness.k_h_n_m, p.stiffness.k_a_lin_nm_rad);
+    // c = 2 zeta sqrt(m k)
+    let c_h = 2.0 * p.damping.zeta_h * (m_h * k_h).sqrt();
+    let c_a = 2.0 * p.damping.zeta_a * (i_a * k_a).sqrt();
+    let cla = p.aero.cl_alpha_per_rad;
+    let q = cla * rho * u * b * s; // circulatory lift per unit downwash
+    let e = b * (0.5 + a); // circulatory moment arm
+    let wa = b * (0.5 - a); // downwash at 3/4 chord per alphadot
+    let (lift, moment) = hand_load_coefficients(p, kind, u);
     // Left sides: plunge m_h hdd + S add + c_h hd + k_h h + L = 0,
     //             pitch  I_a add + S hdd + c_a ad + k_a alpha - M = 0.
     let mut r1 = [m_h, sx, c_h, 0.0, k_h, 0.0];
@@ -388,6 +404,72 @@ fn state_matrix_entries_follow_the_equations_by_hand() {
         (a[(0, 1)], a[(2, 3)], a[(0, 0)], a[(2, 2)]),
         (1.0, 1.0, 0.0, 0.0)
     );
+}
+
+#[test]
+fn loads_follow_the_equations_by_hand_and_the_gust_adds_to_the_angle() {
+    // `System::loads` (the lift and moment the balance reads) against the equations of
+    // PHYSICS.md written out by hand, at a state with velocities and accelerations, for every
+    // model; with a gust angle the loads are those of the angle of attack alpha + gust.
+    let nata = Profile::nata2();
+    let mut moved = Profile::nata2();
+    moved.geometry.pitch_axis_a = -0.3;
+    let (hdd, add) = (0.7, -3.0);
+    let (h, hd, alpha, ad) = (0.004, 0.05, 0.02, -0.4);
+    for p in [&nata, &moved] {
+        for kind in AeroKind::ALL {
+            if kind == AeroKind::Section62 && p.geometry.pitch_axis_a != -0.5 {
+                continue;
+            }
+            let sys = System::new(p, ModelConfig::linear(AeroModel::new(kind)));
+            let u = 11.0;
+            let mut x = vec![0.0; sys.dim()];
+            x[..4].copy_from_slice(&[h, hd, alpha, ad]);
+            let inp = Inputs {
+                speed: u,
+                ..Inputs::default()
+            };
+            let got = sys.loads(&x, &inp, hdd, add);
+            let (lc, mc) = hand_load_coefficients(p, kind, u);
+            let v = [hdd, add, hd, ad, h, alpha];
+            let dot = |c: &[f64; 6]| c.iter().zip(&v).map(|(c, v)| c * v).sum::<f64>();
+            let what = format!("{kind} a = {}", p.geometry.pitch_axis_a);
+            assert!(rel(got.lift, dot(&lc)) < 1e-12, "{what}: L {}", got.lift);
+            assert!(
+                (got.moment - dot(&mc)).abs() < 1e-12 * (1.0 + dot(&mc).abs()),
+                "{what}: M {} vs {}",
+                got.moment,
+                dot(&mc)
+            );
+            // A gust angle adds to the angle of attack (not to the pitch of the wing).
+            let gust = 0.015;
+            let with_gust = sys.loads(
+                &x,
+                &Inputs {
+                    gust_rad: gust,
+                    ..inp
+                },
+                hdd,
+                add,
+            );
+            let mut x2 = x.clone();
+            x2[2] += gust;
+            let pitched = sys.loads(&x2, &inp, hdd, add);
+            assert!(rel(with_gust.lift, pitched.lift) < 1e-12, "{what}");
+            assert!((with_gust.moment - pitched.moment).abs() < 1e-12, "{what}");
+            assert!(
+                rel(with_gust.lift, got.lift) > 1e-3,
+                "{what}: the gust changes the lift"
+            );
+        }
+    }
+    // Wind off there are no aerodynamic loads at all.
+    let sys = System::new(
+        &nata,
+        ModelConfig::linear(AeroModel::new(AeroKind::Unsteady)),
+    );
+    let off = sys.loads(&[h, hd, alpha, ad], &Inputs::default(), hdd, add);
+    assert_eq!((off.lift, off.moment), (0.0, 0.0));
 }
 
 #[test]
@@ -560,6 +642,33 @@ fn bad_lag_states_are_rejected() {
     m.lag_states = 0;
     let e = PMethod::new(&Profile::nata2(), m).unwrap_err();
     assert!(e.to_string().contains("N = 0"), "{e}");
+}
+
+#[test]
+fn model_names_labels_and_the_console_switch_order() {
+    // The console's `m` key steps through the five models in this order and wraps.
+    let order = [
+        AeroKind::QuasiStatic,
+        AeroKind::QuasiSteady,
+        AeroKind::Unsteady,
+        AeroKind::Peters,
+        AeroKind::Section62,
+    ];
+    assert_eq!(AeroKind::ALL, order);
+    for (i, k) in order.iter().enumerate() {
+        assert_eq!(k.next(), order[(i + 1) % order.len()], "after {k}");
+        assert_eq!(format!("{k}"), k.name());
+    }
+    // Labels: the inflow states for Peters only, the moment form when it is not geometric.
+    let mut peters = AeroModel::new(AeroKind::Peters);
+    assert_eq!(peters.label(), "peters N=6");
+    peters.lag_states = 4;
+    peters.moment = flutterlab::model::MomentForm::CmAlpha;
+    assert_eq!(peters.label(), "peters N=4 (CM_alpha)");
+    assert_eq!(AeroModel::new(AeroKind::Unsteady).label(), "unsteady");
+    assert_eq!(AeroModel::new(AeroKind::Section62).label(), "section-6.2");
+    assert_eq!(AeroModel::new(AeroKind::Section62).states(), 0);
+    assert_eq!(AeroModel::new(AeroKind::Peters).states(), 6);
 }
 
 // ---- command line ----
