@@ -714,7 +714,9 @@ fn cli_json_lists_every_model() {
         assert!(o.get("table").is_none());
         if o["model"] == "peters" {
             assert_eq!(o["lag_states"], 6);
-            assert!(rel(o["flutter_speed"].as_f64().unwrap(), 12.57) < 0.04);
+            // PHYSICS.md, independent implementation: Peters N = 6 at 12.534 m/s (0.1 %).
+            let u = o["flutter_speed"].as_f64().unwrap();
+            assert!(rel(u, 12.534) < 0.001, "peters: {u} m/s");
         } else {
             assert!(o["lag_states"].is_null());
         }
