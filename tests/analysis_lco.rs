@@ -540,7 +540,7 @@ fn an_lco_whose_peaks_cross_the_limit_stays_over_limit_between_peaks() {
 fn a_slow_monotonic_envelope_is_not_an_lco() {
     let p = nata2();
     for (per_cycle, want) in [
-        (-0.006, ResponseState::Decaying),
+        (-0.006f64, ResponseState::Decaying),
         (0.006, ResponseState::Growing),
     ] {
         let mut an = LcoAnalyzer::new(&p, FS);
@@ -631,24 +631,20 @@ fn slowly_growing_and_decaying_oscillations_are_not_lcos() {
 }
 
 #[test]
-fn a_drift_within_the_tolerance_is_an_lco() {
-    // 1 % per cycle is within the 3 % steadiness tolerance: an LCO (the console's "steady"),
-    // with the amplitude of the latest cycle.
+fn a_wobble_within_the_tolerance_is_an_lco() {
+    // An envelope that wobbles by +-1 % (over three cycles) is within the 3 % steadiness
+    // tolerance and goes nowhere: an LCO (the console's "steady"), with the amplitude of the
+    // latest cycle. (A monotonic drift of the same size per cycle is not: see
+    // `a_slow_monotonic_envelope_is_not_an_lco`.)
     let p = nata2();
     let f = 2.8;
-    for per_cycle in [1.01, 1.0 / 1.01] {
-        let mut an = LcoAnalyzer::new(&p, FS);
-        let sig = drifting(0.008, f, per_cycle);
-        let r = run(&mut an, 0.0, 6.0, 1.0, &sig, |_| {});
-        assert_eq!(r.state, ResponseState::Lco, "{per_cycle}: {r:#?}");
-        assert_eq!(r.outcome, Outcome::Lco);
-        let env_now = 0.008 * per_cycle.powf(f * 6.0);
-        assert!(
-            close(r.plunge_amplitude_m, env_now, 0.02),
-            "{per_cycle}: {} vs {env_now}",
-            r.plunge_amplitude_m
-        );
-    }
+    let env = |t: f64| 0.008 * (1.0 + 0.01 * (TAU * f / 3.0 * t).sin());
+    let sig = move |t: f64| (env(t) * (TAU * f * t).sin(), 0.0);
+    let mut an = LcoAnalyzer::new(&p, FS);
+    let r = run(&mut an, 0.0, 8.0, 1.0, sig, |_| {});
+    assert_eq!(r.state, ResponseState::Lco, "{r:#?}");
+    assert_eq!(r.outcome, Outcome::Lco);
+    assert!(close(r.plunge_amplitude_m, env(8.0), 0.02), "{r:#?}");
 }
 
 #[test]
@@ -690,5 +686,13 @@ fn time_gaps_in_a_steady_lco() {
     }
     assert!(checked > 40, "{checked}");
     assert_eq!(an.skipped(), 0, "gaps are not bad samples");
-    assert_eq!(an.report().over_limit_at_s, None);
+    let r = an.report();
+    assert_eq!(r.over_limit_at_s, None);
+    // The 20 ms gaps are bridged (a tenth of the fastest structural period, 32 ms for NATA
+    // II); the 0.5 s one restarted the cycle analysis once.
+    assert!((r.max_bridged_gap_s - 0.1 / 3.16).abs() < 1e-3, "{r:#?}");
+    assert!(r.gaps_bridged >= 7, "{r:#?}");
+    assert!((r.longest_bridged_gap_s - 0.021).abs() < 1.5e-3, "{r:#?}");
+    assert_eq!(r.gap_restarts, 1);
+    assert!((r.restarted_at_s.unwrap() - 6.5).abs() < 1e-3);
 }

@@ -547,3 +547,68 @@ fn record_rig_through_a_disconnect_marks_it_and_goes_on_after_the_reconnect() {
         .fold(0.0, f64::max);
     assert!((0.3..0.8).contains(&widest), "widest step {widest} s");
 }
+
+#[test]
+fn record_rig_through_an_emulator_restart_keeps_one_timeline() {
+    // Issue 14: the rig restarts (a new emulator at the same link path, its clock back at
+    // zero): time in the recording never goes back, and the new epoch is noted with both
+    // clocks.
+    use std::io::{BufRead, BufReader};
+    use std::process::Stdio;
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("rig-pty");
+    let start = |duration: &str| {
+        let mut e = Command::new(env!("CARGO_BIN_EXE_flutterlab"))
+            .args(["emulate", "--pty", "--duration", duration, "--speed", "10"])
+            .arg("--link")
+            .arg(&link)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut line = String::new();
+        BufReader::new(e.stdout.take().unwrap())
+            .read_line(&mut line)
+            .unwrap();
+        e
+    };
+    let mut first = start("1.5");
+    let out = dir.path().join("rig.mcap");
+    let recorder = Command::new(env!("CARGO_BIN_EXE_flutterlab"))
+        .args(["record", "--rig"])
+        .arg(&link)
+        .args(["--duration", "4", "--json", "--out"])
+        .arg(&out)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The first rig stops after 1.5 s; the second starts at once, its clock at zero.
+    let _ = first.wait();
+    let mut second = start("6");
+    let o = recorder.wait_with_output().unwrap();
+    let _ = second.kill();
+    let _ = second.wait();
+    assert!(o.status.success(), "{}", text(&o));
+    let rec = Recording::open(&out).unwrap();
+    let samples = rec.read_samples().unwrap();
+    assert!(
+        samples.windows(2).all(|w| w[1].t_s > w[0].t_s),
+        "time went back in the recording"
+    );
+    let notes: Vec<String> = rec
+        .events()
+        .iter()
+        .filter_map(|e| match &e.event {
+            Event::Note { text } if text.contains("link epoch") => Some(text.clone()),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(notes.len(), 1, "{:?}", rec.events());
+    assert!(notes[0].contains("back to"), "{}", notes[0]);
+    // Samples of both rigs are there: over the 1.5 s of the first and well past it.
+    let last = samples.last().unwrap().t_s;
+    assert!(last > 2.5, "last sample at {last} s");
+}

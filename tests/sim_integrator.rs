@@ -597,8 +597,8 @@ fn rig_with_steps_per_sample(steps_per_sample: f64) -> RigSim {
         max_step_s: dt / steps_per_sample,
         ..Tolerances::default()
     });
-    rig.set_speed(12.0);
-    rig.kick_plunge(0.010);
+    rig.set_speed(12.0).unwrap();
+    rig.kick_plunge(0.010).unwrap();
     rig
 }
 

@@ -166,8 +166,8 @@ fn reference_lco(u: f64) -> (f64, f64) {
     const RUN: f64 = 60.0;
     let p = Profile::nata2();
     let mut rig = RigSim::new(&p, chapter8());
-    rig.set_speed(u);
-    rig.kick_plunge(0.030);
+    rig.set_speed(u).unwrap();
+    rig.kick_plunge(0.030).unwrap();
     let (mut hl, mut hh) = (f64::INFINITY, f64::NEG_INFINITY);
     let (mut al, mut ah) = (f64::INFINITY, f64::NEG_INFINITY);
     let n = (RUN / rig.sample_period_s()).round() as u64;
@@ -215,8 +215,8 @@ fn lco_amplitudes_match_the_independent_integrator() {
 fn linear_envelopes(u: f64) -> (f64, f64) {
     let p = Profile::nata2();
     let mut rig = RigSim::new(&p, ModelConfig::linear(AeroModel::new(AeroKind::Section62)));
-    rig.set_speed(u);
-    rig.kick_plunge(0.005);
+    rig.set_speed(u).unwrap();
+    rig.kick_plunge(0.005).unwrap();
     let (mut early, mut late) = (0.0f64, 0.0f64);
     let n = (40.0 / rig.sample_period_s()).round() as u64;
     for _ in 0..n {

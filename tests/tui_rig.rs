@@ -15,11 +15,11 @@ use flutterlab::rig::protocol::encode_frame;
 use flutterlab::rig::{
     Body, ChannelInfo, Command, Decoder, DeviceInfo, Frame, RawSample, RigStatus,
 };
+use flutterlab::session::LinkSource;
+use flutterlab::session::source::Health;
 use flutterlab::sim::{Calibration, Channel, N_CHANNELS};
 use flutterlab::tui::app::Config;
 use flutterlab::tui::event_loop::{App, Headless};
-use flutterlab::tui::rig_source::RigSource;
-use flutterlab::tui::source::Health;
 use ratatui::backend::TestBackend;
 use serialport::{SerialPort, TTYPort};
 use std::io::{ErrorKind, Read, Write};
@@ -247,7 +247,7 @@ fn console_on_the_rig_link_shows_health_alarms_a_lost_link_and_restarts_after_re
     let link = dir.0.join("rig");
     for (w, h) in [(80u16, 24u16), (120, 40)] {
         let mut dev = Device::open(&link);
-        let rig = RigSource::open(link.to_str().unwrap(), 921_600, &profile).expect("opens");
+        let rig = LinkSource::open(link.to_str().unwrap(), 921_600, &profile).expect("opens");
         let app = App::new(Config::default(), &profile, Box::new(rig))
             .with_analyzer(Box::new(LcoAnalyzer::new(&profile, RATE_HZ)))
             .recording_off("--no-record");
@@ -267,9 +267,12 @@ fn console_on_the_rig_link_shows_health_alarms_a_lost_link_and_restarts_after_re
             up && n == 3000
         });
         let s = head(&c);
-        assert!(s.contains("link up: 100.0% lost 0 crc 0 re 0"), "{s}");
+        assert!(
+            s.contains("link up: 100.0% lost 0 crc 0 reconnects 0"),
+            "{s}"
+        );
         assert!(s.contains("[rig]") && s.contains("U 12.0 m/s"), "{s}");
-        assert_eq!(c.app.state.alarm, None);
+        assert!(c.app.state.alarm().is_none());
         insta::assert_snapshot!(format!("rig_link_up_{w}x{h}"), s);
 
         // The device goes away: LINK DOWN in the header and the alarm.
@@ -279,7 +282,7 @@ fn console_on_the_rig_link_shows_health_alarms_a_lost_link_and_restarts_after_re
         wait_for(&mut c, "link down", 3000, |(up, _, _, _)| !up);
         let s = head(&c);
         assert!(s.contains("LINK DOWN"), "{s}");
-        let alarm = c.app.state.alarm.clone().expect("an alarm");
+        let alarm = c.app.state.alarm().expect("an alarm").0.text.clone();
         assert!(alarm.starts_with("rig link lost: "), "{alarm}");
         insta::assert_snapshot!(format!("rig_link_lost_{w}x{h}"), s);
 
@@ -303,7 +306,10 @@ fn console_on_the_rig_link_shows_health_alarms_a_lost_link_and_restarts_after_re
         let (_, _, lost, _) = health(&c);
         assert_eq!(lost, 500);
         let s = head(&c);
-        assert!(s.contains("link up: 88.9% lost 500 crc 0 re 1"), "{s}");
+        assert!(
+            s.contains("link up: 88.9% lost 500 crc 0 reconnects 1"),
+            "{s}"
+        );
         insta::assert_snapshot!(format!("rig_link_back_{w}x{h}"), s);
         drop(c);
         drop(dev);

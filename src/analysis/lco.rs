@@ -49,6 +49,11 @@ pub const STEADY_TOLERANCE: f64 = 0.03;
 pub const OVER_LIMIT_HOLD_S: f64 = 2.0;
 /// Successive steady half cycles before a steady oscillation counts as an LCO (two cycles).
 pub const STEADY_HALF_CYCLES: u32 = 4;
+/// Gaps in the samples up to this fraction of the fastest uncoupled structural period are
+/// bridged (for NATA II 32 ms): two extrema are half a period apart, so no extremum can be lost
+/// inside such a gap and the amplitude and frequency stay right. A longer gap restarts the
+/// cycle analysis ([`LcoReport::gap_restarts`]).
+pub const BRIDGE_PERIOD_FRACTION: f64 = 0.1;
 /// Half cycles since a motion began before it is anything but settling.
 pub const SETTLE_HALF_CYCLES: usize = 6;
 /// The envelope's drift is measured over up to this many half cycles (ten cycles): an LCO
@@ -192,6 +197,20 @@ pub struct LcoReport {
     /// Time since the analysis started (the last kick or reset), s.
     #[serde(default)]
     pub run_s: f64,
+    /// Gaps in the samples bridged, the longest of them (s), and the longest the analysis
+    /// bridges (s).
+    #[serde(default)]
+    pub gaps_bridged: u64,
+    #[serde(default)]
+    pub longest_bridged_gap_s: f64,
+    #[serde(default)]
+    pub max_bridged_gap_s: f64,
+    /// Gaps too long to bridge: the cycle analysis restarted after each, the last at
+    /// `restarted_at_s`.
+    #[serde(default)]
+    pub gap_restarts: u64,
+    #[serde(default)]
+    pub restarted_at_s: Option<f64>,
     pub plunge: AxisReport,
     pub pitch: AxisReport,
 }
@@ -323,6 +342,23 @@ impl AxisTracker {
 
     fn reset(&mut self) {
         *self = AxisTracker::fresh(self.cfg);
+    }
+
+    /// Starts the cycle analysis over after a gap in the data too long to bridge: the filter
+    /// settles on the first sample after it, the cycles seen before are forgotten (their
+    /// frequency and damping estimates are kept until new ones come).
+    fn restart_after_gap(&mut self, t: f64, x: f64) {
+        self.filter.settle(x);
+        self.y = x;
+        self.clear_cycles();
+        self.peaks.restart(t, x);
+        self.blocks = [(x, x); REST_BLOCKS];
+        self.blocks_used = 1;
+        self.block_idx = 0;
+        self.block_start = t;
+        if !self.at_rest {
+            self.state = ResponseState::Settling;
+        }
     }
 
     /// Forgets the cycle history (not the last frequency and damping estimates).
@@ -588,6 +624,12 @@ pub struct LcoAnalyzer {
     axes: [AxisTracker; 2],
     dt: f64,
     rest_window_s: f64,
+    /// Longest gap in the samples bridged as if nothing was lost, s.
+    max_bridged_gap_s: f64,
+    gaps_bridged: u64,
+    gap_restarts: u64,
+    longest_bridged_gap_s: f64,
+    restarted_at_s: Option<f64>,
     t_start: Option<f64>,
     t_last: f64,
     over_limit_at: Option<f64>,
@@ -628,6 +670,11 @@ impl LcoAnalyzer {
             ],
             dt: 1.0 / fs,
             rest_window_s,
+            max_bridged_gap_s: BRIDGE_PERIOD_FRACTION / fh.max(fa),
+            gaps_bridged: 0,
+            gap_restarts: 0,
+            longest_bridged_gap_s: 0.0,
+            restarted_at_s: None,
             t_start: None,
             t_last: 0.0,
             over_limit_at: None,
@@ -658,6 +705,20 @@ impl LcoAnalyzer {
         if !first && t_s <= self.t_last {
             self.skipped += 1;
             return;
+        }
+        if !first {
+            let gap = t_s - self.t_last;
+            if gap > 1.5 * self.dt {
+                if gap <= self.max_bridged_gap_s {
+                    self.gaps_bridged += 1;
+                    self.longest_bridged_gap_s = self.longest_bridged_gap_s.max(gap);
+                } else {
+                    self.gap_restarts += 1;
+                    self.restarted_at_s = Some(t_s);
+                    self.axes[0].restart_after_gap(t_s, h_m);
+                    self.axes[1].restart_after_gap(t_s, alpha_rad);
+                }
+            }
         }
         if first {
             self.t_start = Some(t_s);
@@ -691,6 +752,10 @@ impl LcoAnalyzer {
         self.over_limit_at = None;
         self.leader = Axis::Plunge;
         self.skipped = 0;
+        self.gaps_bridged = 0;
+        self.gap_restarts = 0;
+        self.longest_bridged_gap_s = 0.0;
+        self.restarted_at_s = None;
     }
 
     /// Live state (see the module documentation).
@@ -748,6 +813,11 @@ impl LcoAnalyzer {
             leader: self.leader,
             over_limit_at_s: self.over_limit_at,
             run_s: self.t_start.map_or(0.0, |t0| self.t_last - t0),
+            gaps_bridged: self.gaps_bridged,
+            longest_bridged_gap_s: self.longest_bridged_gap_s,
+            max_bridged_gap_s: self.max_bridged_gap_s,
+            gap_restarts: self.gap_restarts,
+            restarted_at_s: self.restarted_at_s,
             plunge: self.axes[0].report(),
             pitch: self.axes[1].report(),
         }

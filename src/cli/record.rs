@@ -706,13 +706,28 @@ fn record_rig(
     let mut next_report: Option<f64> = None;
     let started = std::time::Instant::now();
     let duration = std::time::Duration::from_secs_f64(args.duration);
+    // One session timeline across the rig's restarts (time never goes back in the file).
+    let mut timeline = crate::session::timeline::Timeline::new(1.0 / profile.rig.sample_rate_hz);
     let stats = acquire_on(link, Some(duration), &STOP, |e| {
         if error.is_some() {
             return;
         }
         let r = match e {
             LinkEvent::Sample(s) => {
+                let (t, change) = timeline.map(s.t_s);
+                let mut s = *s;
+                s.t_s = t;
+                let s = &s;
+                let noted = match change {
+                    Some(c) => rec.write_event(last_t, &Event::Note { text: c.describe() }),
+                    None => Ok(()),
+                };
                 last_t = s.t_s;
+                if let Err(e) = noted {
+                    error = Some(format!("recording stopped: {e}"));
+                    STOP.store(true, Ordering::SeqCst);
+                    return;
+                }
                 lco.push(s.t_s, s.get(Channel::Plunge), s.get(Channel::Pitch));
                 rec.write_sample(s).and_then(|()| {
                     let due = *next_report.get_or_insert(s.t_s + 1.0);

@@ -295,12 +295,17 @@ impl Acquisition {
     pub fn poll(&mut self, now_s: f64, mut on_sample: impl FnMut(&Sample)) -> usize {
         self.buf.clear();
         self.source.poll(now_s, &mut self.buf);
+        // Lost samples are recorded; the analysis bridges short gaps in time and restarts
+        // after long ones by itself (analysis::lco::BRIDGE_PERIOD_FRACTION).
         if let Some(lost) = self.source.take_gap() {
-            self.reset_analysis();
             self.record(Event::Gap {
                 lost_samples: lost,
                 reason: "samples lost on the link".into(),
             });
+        }
+        while let Some(text) = self.source.take_note() {
+            self.record(Event::Note { text: text.clone() });
+            self.notices.push(Notice::Message(text));
         }
         if let Some(message) = self.source.take_alarm() {
             self.record_alarm(message.clone());

@@ -3,6 +3,7 @@
 //! controls are refused with that reason.
 
 use super::source::{Control, ControlError, Health, Source, SourceKind, SourceStatus};
+use super::timeline::Timeline;
 use crate::model::Profile;
 use crate::rig::{Command, LinkConfig, LinkEvent, RigError, RigLink};
 use crate::sim::Sample;
@@ -15,6 +16,9 @@ pub struct LinkSource {
     alarm: Option<String>,
     plunge_locked: bool,
     pitch_locked: bool,
+    /// Device time onto one session timeline across the rig's restarts.
+    timeline: Timeline,
+    notes: Vec<String>,
 }
 
 impl LinkSource {
@@ -34,6 +38,8 @@ impl LinkSource {
             alarm: None,
             plunge_locked: false,
             pitch_locked: false,
+            timeline: Timeline::new(1.0 / profile.rig.sample_rate_hz),
+            notes: Vec::new(),
         })
     }
 }
@@ -46,7 +52,15 @@ impl Source for LinkSource {
     fn poll(&mut self, _now_s: f64, out: &mut Vec<Sample>) {
         while let Ok(ev) = self.events.try_recv() {
             match ev {
-                LinkEvent::Sample(s) => out.push(s),
+                LinkEvent::Sample(mut s) => {
+                    let (t, change) = self.timeline.map(s.t_s);
+                    if let Some(c) = change {
+                        tracing::info!(note = %c.describe(), "new link epoch");
+                        self.notes.push(c.describe());
+                    }
+                    s.t_s = t;
+                    out.push(s)
+                }
                 LinkEvent::Gap { lost } => self.lost += lost,
                 LinkEvent::Status(st) => {
                     self.plunge_locked = st.plunge_locked;
@@ -99,5 +113,9 @@ impl Source for LinkSource {
 
     fn take_alarm(&mut self) -> Option<String> {
         self.alarm.take()
+    }
+
+    fn take_note(&mut self) -> Option<String> {
+        (!self.notes.is_empty()).then(|| self.notes.remove(0))
     }
 }

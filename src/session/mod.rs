@@ -9,6 +9,7 @@
 //! - [`acquisition`]: the pipeline itself: polls the source, passes samples to the analysis
 //!   and the recorder, records operator controls as events, raises the source's alarms.
 //! - [`clock`]: wall and virtual clocks (tests and snapshots run on virtual time).
+//! - [`timeline`]: one monotonic session timeline across the rig's restarts and clock wraps.
 //!
 //! A procedure (a guided identification step, a sweep point) goes here as its own module: a
 //! state machine that consumes the samples and operator input that [`acquisition`] hands it and
@@ -22,6 +23,7 @@ pub mod pipeline;
 pub mod replay_source;
 pub mod sim_source;
 pub mod source;
+pub mod timeline;
 
 pub use acquisition::Acquisition;
 pub use clock::{Clock, VirtualClock, WallClock};

@@ -179,6 +179,11 @@ pub trait Source {
     fn take_alarm(&mut self) -> Option<String> {
         None
     }
+    /// Something to note in the recording and tell the operator (e.g. a new link epoch with
+    /// both clocks), once.
+    fn take_note(&mut self) -> Option<String> {
+        None
+    }
     /// The simulated model, when there is one (recorded with a model change).
     fn model_config(&self) -> Option<crate::model::ModelConfig> {
         None
