@@ -57,6 +57,28 @@ fn small_recording(dir: &Path) -> PathBuf {
     path
 }
 
+/// Starts `flutterlab emulate --pty --link LINK ARGS...` and waits for the line that says it
+/// serves; returns the process and that line (the pty's path).
+fn emulator(link: &Path, args: &[&str]) -> (std::process::Child, String) {
+    use std::io::{BufRead, BufReader};
+    use std::process::Stdio;
+    let mut e = Command::new(env!("CARGO_BIN_EXE_flutterlab"))
+        .args(["emulate", "--pty"])
+        .args(args)
+        .arg("--link")
+        .arg(link)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(e.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    (e, line.trim().to_string())
+}
+
 #[test]
 fn info_shows_channels_topics_duration_rate_markers_and_profile() {
     let dir = tempfile::tempdir().unwrap();
@@ -381,34 +403,26 @@ fn python_mcap_reader_reads_the_files() {
 
 #[test]
 fn record_rig_records_the_emulated_rig_over_its_pty() {
-    use std::io::{BufRead, BufReader};
-    use std::process::Stdio;
     let dir = tempfile::tempdir().unwrap();
     let link = dir.path().join("rig-pty");
-    let mut emulator = Command::new(env!("CARGO_BIN_EXE_flutterlab"))
-        .args(["emulate", "--pty", "--duration", "8", "--speed", "10"])
-        .args([
+    let (mut emulator, pty) = emulator(
+        &link,
+        &[
+            "--duration",
+            "8",
+            "--speed",
+            "10",
             "--schedule",
             "0.2:kick=0.01",
             "--drop-rate",
             "0.002",
-            "--link",
-        ])
-        .arg(&link)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(emulator.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
+        ],
+    );
     let out = dir.path().join("rig.mcap");
     let o = flutterlab(&[
         "record",
         "--rig",
-        line.trim(),
+        &pty,
         "--duration",
         "2.5",
         "--out",
@@ -461,34 +475,26 @@ fn record_rig_through_a_disconnect_marks_it_and_goes_on_after_the_reconnect() {
     // The emulator drops the link 1 s into the run for 0.5 s (its pty closed, then re-created
     // at the same path); the recorder writes LinkLost and Reconnected events, the samples the
     // rig produced meanwhile show as a gap, and recording goes on after it.
-    use std::io::{BufRead, BufReader};
-    use std::process::Stdio;
     let dir = tempfile::tempdir().unwrap();
     let link = dir.path().join("rig-pty");
-    let mut emulator = Command::new(env!("CARGO_BIN_EXE_flutterlab"))
-        .args(["emulate", "--pty", "--duration", "8", "--speed", "10"])
-        .args([
+    let (mut emulator, pty) = emulator(
+        &link,
+        &[
+            "--duration",
+            "8",
+            "--speed",
+            "10",
             "--disconnect-after",
             "1",
             "--disconnect-for",
             "0.5",
-            "--link",
-        ])
-        .arg(&link)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(emulator.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
+        ],
+    );
     let out = dir.path().join("rig.mcap");
     let o = flutterlab(&[
         "record",
         "--rig",
-        line.trim(),
+        &pty,
         "--duration",
         "3.5",
         "--out",
@@ -553,26 +559,10 @@ fn record_rig_through_an_emulator_restart_keeps_one_timeline() {
     // Issue 14: the rig restarts (a new emulator at the same link path, its clock back at
     // zero): time in the recording never goes back, and the new epoch is noted with both
     // clocks.
-    use std::io::{BufRead, BufReader};
     use std::process::Stdio;
     let dir = tempfile::tempdir().unwrap();
     let link = dir.path().join("rig-pty");
-    let start = |duration: &str| {
-        let mut e = Command::new(env!("CARGO_BIN_EXE_flutterlab"))
-            .args(["emulate", "--pty", "--duration", duration, "--speed", "10"])
-            .arg("--link")
-            .arg(&link)
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let mut line = String::new();
-        BufReader::new(e.stdout.take().unwrap())
-            .read_line(&mut line)
-            .unwrap();
-        e
-    };
+    let start = |duration: &str| emulator(&link, &["--duration", duration, "--speed", "10"]).0;
     let mut first = start("1.5");
     let out = dir.path().join("rig.mcap");
     let recorder = Command::new(env!("CARGO_BIN_EXE_flutterlab"))
