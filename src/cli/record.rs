@@ -306,6 +306,12 @@ pub struct RecordSummary {
     pub samples_per_s: f64,
     pub final_state: String,
     pub outcome: String,
+    /// The live analysis at the end, as `simulate --json` gives it: amplitudes (half
+    /// peak-to-peak), frequency, and the whole report.
+    pub plunge_amplitude_m: f64,
+    pub pitch_amplitude_rad: f64,
+    pub frequency_hz: Option<f64>,
+    pub analysis: crate::analysis::LcoReport,
     /// The signal (SIGINT, SIGTERM) that ended the recording early, if one did.
     pub interrupted_by: Option<String>,
     /// Link counters (--rig only).
@@ -640,6 +646,10 @@ fn finish(
         samples_per_s: samples as f64 / wall_s.max(1e-9),
         final_state: report.state.name().to_string(),
         outcome: report.outcome.name().to_string(),
+        plunge_amplitude_m: report.plunge_amplitude_m,
+        pitch_amplitude_rad: report.pitch_amplitude_rad,
+        frequency_hz: report.frequency_hz,
+        analysis: report,
         interrupted_by: stopped_by().map(signal_name),
         link,
     })
@@ -796,6 +806,10 @@ fn record_rig(
             samples_per_s: 0.0,
             final_state: lco.report().state.name().to_string(),
             outcome: lco.report().outcome.name().to_string(),
+            plunge_amplitude_m: lco.report().plunge_amplitude_m,
+            pitch_amplitude_rad: lco.report().pitch_amplitude_rad,
+            frequency_hz: lco.report().frequency_hz,
+            analysis: lco.report(),
             interrupted_by: stopped_by().map(signal_name),
             link: Some(link.clone()),
         };
