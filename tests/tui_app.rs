@@ -467,3 +467,47 @@ fn numbers_of_a_silent_source_are_marked_stale_with_their_age() {
     assert_eq!(c.app.state.stale_s, None);
     assert!(!format!("{}", c.backend()).contains("STALE"));
 }
+
+#[test]
+fn a_marker_on_a_replay_is_refused_not_dropped() {
+    // Issue 14: markers typed during a replay were shown and then lost with the session. A
+    // replay does not write its recording, so the key says so instead.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("r.mcap");
+    let profile = Profile::nata2();
+    {
+        let mut rec = flutterlab::record::Recorder::create(&path, &profile, "test").unwrap();
+        let mut src = TestSource::new(1000.0);
+        let mut out = Vec::new();
+        flutterlab::session::Source::poll(&mut src, 1.0, &mut out);
+        for s in &out {
+            rec.write_sample(s).unwrap();
+        }
+        rec.finish().unwrap();
+    }
+    let replay = flutterlab::session::ReplaySource::open(&path).unwrap();
+    let app = App::new(Config::default(), &profile, Box::new(replay)).recording_off("replay");
+    let mut c = Headless::new(app, TestBackend::new(80, 24)).unwrap();
+    // The key is not offered on the replay screen (footer and help), and does nothing there.
+    assert!(
+        keymap::active_bindings(&c.app.state)
+            .iter()
+            .all(|b| b.action != flutterlab::tui::Action::MarkerEntry)
+    );
+    c.key(KeyCode::Char('n'));
+    assert_eq!(c.app.state.modal(), None, "no note prompt");
+    assert!(c.app.state.markers.is_empty());
+    // Were it asked for anyway, the console says why instead of dropping the marker later.
+    flutterlab::tui::update(&mut c.app.state, flutterlab::tui::Action::MarkerEntry);
+    assert_eq!(c.app.state.modal(), None);
+    assert!(
+        c.app
+            .state
+            .message
+            .as_deref()
+            .unwrap()
+            .contains("not saved on a replay"),
+        "{:?}",
+        c.app.state.message
+    );
+}

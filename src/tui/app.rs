@@ -721,6 +721,12 @@ pub fn update(state: &mut State, action: Action) {
                 state.say("display live".into());
             }
         }
+        // A replay is read, not written: a marker typed there would be lost, so it is refused.
+        Action::MarkerEntry if !live => state.say(
+            "markers are not saved on a replay (the recording is read only); note the time \
+             shown in the header"
+                .into(),
+        ),
         Action::MarkerEntry => state.modals.push(Modal::Marker(String::new())),
         Action::Quit => {
             if state.recording() {

@@ -257,7 +257,7 @@ pub fn bindings() -> Vec<Binding> {
         b!(
             &[Char('n')],
             Action::MarkerEntry,
-            Any,
+            Live,
             "drop a marker with a note",
             "n marker"
         ),
