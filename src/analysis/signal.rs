@@ -192,54 +192,29 @@ impl PeakDetector {
 
     /// Takes a sample; returns the extremum it confirms, if any.
     pub fn push(&mut self, t: f64, y: f64, hyst: f64) -> Option<Extremum> {
-        match self.dir {
-            Dir::Unknown => {
-                if y > self.run_max.v {
-                    self.run_max = Extremum { t, v: y };
-                }
-                if y < self.run_min.v {
-                    self.run_min = Extremum { t, v: y };
-                }
-                if y < self.run_max.v - hyst {
-                    self.dir = Dir::Falling;
-                    let e = self.run_max;
-                    self.run_min = Extremum { t, v: y };
-                    Some(e)
-                } else if y > self.run_min.v + hyst {
-                    self.dir = Dir::Rising;
-                    let e = self.run_min;
-                    self.run_max = Extremum { t, v: y };
-                    Some(e)
-                } else {
-                    None
-                }
-            }
-            Dir::Rising => {
-                if y > self.run_max.v {
-                    self.run_max = Extremum { t, v: y };
-                    None
-                } else if y < self.run_max.v - hyst {
-                    self.dir = Dir::Falling;
-                    let e = self.run_max;
-                    self.run_min = Extremum { t, v: y };
-                    Some(e)
-                } else {
-                    None
-                }
-            }
-            Dir::Falling => {
-                if y < self.run_min.v {
-                    self.run_min = Extremum { t, v: y };
-                    None
-                } else if y > self.run_min.v + hyst {
-                    self.dir = Dir::Rising;
-                    let e = self.run_min;
-                    self.run_max = Extremum { t, v: y };
-                    Some(e)
-                } else {
-                    None
-                }
-            }
+        let here = Extremum { t, v: y };
+        let (look_up, look_down) = match self.dir {
+            Dir::Unknown => (true, true),
+            Dir::Rising => (true, false),
+            Dir::Falling => (false, true),
+        };
+        if look_up && y > self.run_max.v {
+            self.run_max = here;
+        }
+        if look_down && y < self.run_min.v {
+            self.run_min = here;
+        }
+        if look_up && y < self.run_max.v - hyst {
+            // fallen `hyst` below the running maximum: that maximum is confirmed
+            self.dir = Dir::Falling;
+            self.run_min = here;
+            Some(self.run_max)
+        } else if look_down && y > self.run_min.v + hyst {
+            self.dir = Dir::Rising;
+            self.run_max = here;
+            Some(self.run_min)
+        } else {
+            None
         }
     }
 }

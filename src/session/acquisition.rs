@@ -106,10 +106,6 @@ impl Acquisition {
         self.source.status()
     }
 
-    pub fn kind(&self) -> SourceKind {
-        self.source.status().kind
-    }
-
     /// The markers stored in a replayed recording.
     pub fn markers(&self) -> Vec<SourceMarker> {
         self.source.markers()
@@ -119,17 +115,8 @@ impl Acquisition {
         self.source.model_config()
     }
 
-    /// Time of the latest sample, s.
-    pub fn t_s(&self) -> f64 {
-        self.t_s
-    }
-
     pub fn rec_status(&self) -> &RecStatus {
         &self.rec
-    }
-
-    pub fn recording(&self) -> bool {
-        self.recorder.is_some()
     }
 
     /// The analysis now, if there is one.
