@@ -76,6 +76,13 @@ impl Source for LinkSource {
                     let _ = self.link.send(Command::Start);
                 }
                 LinkEvent::DeviceRestart => {
+                    // The link continues the rig's new clock after the last sample (and the
+                    // timeline here catches what it lets through): say so where it happened.
+                    self.notes.push(format!(
+                        "the rig restarted (its sample counter went back to 0); its samples \
+                         go on after session time {:.3} s",
+                        self.timeline.last_session_s().unwrap_or(0.0)
+                    ));
                     let _ = self.link.send(Command::Start);
                 }
                 LinkEvent::Warning { message } => tracing::warn!(%message, "rig link"),

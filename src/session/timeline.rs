@@ -73,6 +73,11 @@ impl Timeline {
         (t, change)
     }
 
+    /// Session time of the latest sample mapped.
+    pub fn last_session_s(&self) -> Option<f64> {
+        self.last_session_s
+    }
+
     /// Epochs so far after the first.
     pub fn epochs(&self) -> u64 {
         self.epoch
