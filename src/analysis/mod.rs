@@ -5,6 +5,7 @@
 //! its own module on top of [`signal`]; the procedures that collect its data live in
 //! `session`.
 
+pub mod identify;
 pub mod lco;
 pub mod signal;
 

@@ -1,6 +1,7 @@
-//! Streaming signal processing shared by the analyses: fixed ring buffers, a Butterworth
-//! low-pass, a raw-noise estimate from third differences, and an extremum (peak) detector with
-//! hysteresis. Everything works one sample at a time, in O(1) and without allocating.
+//! Signal processing shared by the analyses: fixed ring buffers, a Butterworth low-pass, a
+//! raw-noise estimate from third differences, and an extremum (peak) detector with hysteresis,
+//! which work one sample at a time, in O(1) and without allocating; and the smoothing
+//! differentiator ([`KernelDiff`]) that the identification fits apply to whole records.
 
 use std::f64::consts::PI;
 
@@ -219,9 +220,105 @@ impl PeakDetector {
     }
 }
 
+/// A smoothing second-differentiator and its matching smoother.
+///
+/// The smoother is the window `w(u) = (1 - u^2)^4` over `|u| <= 1`, `u = t/T` (half-width `T`),
+/// normalised to unit sum; the differentiator is convolution with the window's exact second
+/// derivative `w''`, so that `diff(x) = d^2/dt^2 smooth(x)` exactly (up to the sums standing
+/// for integrals, which are made exact for polynomials to second order by moment
+/// normalisation). A fit of a balance load against an acceleration applies [`KernelDiff::smooth`]
+/// to the load and [`KernelDiff::second_derivative`] to the encoder: both sides see the same
+/// window, so its attenuation cancels at every frequency, jumps included (the Coulomb friction
+/// reversals), and no model of the motion is needed. The window is an eighth-order polynomial
+/// whose first three derivatives vanish at its ends, so `w''` is continuous and its sums are
+/// accurate with a few tens of samples per half-width.
+#[derive(Debug, Clone)]
+pub struct KernelDiff {
+    half: usize,
+    w: Vec<f64>,
+    w2: Vec<f64>,
+}
+
+impl KernelDiff {
+    /// The window of half-width `half_width_s` at sample period `dt_s` (at least 4 samples).
+    pub fn new(half_width_s: f64, dt_s: f64) -> KernelDiff {
+        let half = ((half_width_s / dt_s).round() as usize).max(4);
+        let mut w = Vec::with_capacity(2 * half + 1);
+        let mut w2 = Vec::with_capacity(2 * half + 1);
+        for k in 0..=2 * half {
+            let u = (k as f64 - half as f64) / half as f64;
+            let a = 1.0 - u * u;
+            w.push(a.powi(4));
+            w2.push(a * a * (56.0 * u * u - 8.0));
+        }
+        let sw: f64 = w.iter().sum();
+        w.iter_mut().for_each(|v| *v /= sw);
+        // Moments: sum w2 = 0, sum w2*tau^2 = 2 (so t^2 differentiates to exactly 2).
+        let mean: f64 = w2.iter().sum::<f64>() / w2.len() as f64;
+        w2.iter_mut().for_each(|v| *v -= mean);
+        let m2: f64 = w2
+            .iter()
+            .enumerate()
+            .map(|(k, v)| {
+                let tau = (k as f64 - half as f64) * dt_s;
+                v * tau * tau
+            })
+            .sum();
+        w2.iter_mut().for_each(|v| *v *= 2.0 / m2);
+        KernelDiff { half, w, w2 }
+    }
+
+    /// Samples lost at each end of a record.
+    pub fn half(&self) -> usize {
+        self.half
+    }
+
+    fn apply(k: &[f64], x: &[f64]) -> Vec<f64> {
+        if x.len() < k.len() {
+            return Vec::new();
+        }
+        (0..=x.len() - k.len())
+            .map(|i| k.iter().zip(&x[i..]).map(|(a, b)| a * b).sum())
+            .collect()
+    }
+
+    /// The smoothed signal at samples `half..len-half` (empty if too short).
+    pub fn smooth(&self, x: &[f64]) -> Vec<f64> {
+        KernelDiff::apply(&self.w, x)
+    }
+
+    /// The second derivative of the smoothed signal at samples `half..len-half`.
+    pub fn second_derivative(&self, x: &[f64]) -> Vec<f64> {
+        KernelDiff::apply(&self.w2, x)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn kernel_differentiator_is_exact_for_the_smoothed_signal() {
+        let dt = 1e-3;
+        let k = KernelDiff::new(0.04, dt);
+        // A parabola differentiates exactly.
+        let x: Vec<f64> = (0..500)
+            .map(|i| 3.0 * (i as f64 * dt).powi(2) + 1.0)
+            .collect();
+        for v in k.second_derivative(&x) {
+            assert!((v - 6.0).abs() < 1e-9, "{v}");
+        }
+        // A 3 Hz sine: the derivative of the smoothed sine equals -omega^2 times the smoothed
+        // sine (the window attenuates both alike), within 1e-5 relative.
+        let w = 2.0 * PI * 3.0;
+        let x: Vec<f64> = (0..2000).map(|i| (w * i as f64 * dt).sin()).collect();
+        let (s, d) = (k.smooth(&x), k.second_derivative(&x));
+        let peak = s.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(peak > 0.9 && peak < 1.0, "window attenuation {peak}");
+        for (a, b) in s.iter().zip(&d) {
+            assert!((b + w * w * a).abs() < 1e-5 * w * w, "{a} {b}");
+        }
+    }
 
     #[test]
     fn peak_detector_confirms_alternating_extrema_of_a_sine() {

@@ -1,0 +1,1282 @@
+//! Wind-off identification fits: the rig's masses, stiffnesses and damping from the maneuvers of
+//! the dissertation's section 4.2 (docs/PHYSICS.md, "Wind-off identification").
+//!
+//! Everything here is a pure function of a [`Record`] (one maneuver's channels at a constant
+//! sample period): the same fits serve the console's wizard, `flutterlab identify` on the
+//! simulator, on a recording and on CSV files from another acquisition system.
+//!
+//! - **What the operator did** is found in the data: [`spans`] splits an axis into steady and
+//!   moving stretches, [`holds`] are steady stretches away from rest (with the direction they
+//!   were reached from), [`free_motions`] are oscillations after a release, with their extrema
+//!   from the shared [`PeakDetector`].
+//! - **Accelerations** come from the encoders through [`KernelDiff`] (the second derivative of
+//!   a smooth window of half-width [`DIFF_HALF_WIDTH_S`]), and each balance load is smoothed by
+//!   the same window, so the fits compare like with like at every frequency. The accelerometer
+//!   channels, where a record has them, give a cross-check only (data from older acquisition
+//!   systems has none, and the encoders are the better signal at these frequencies).
+//! - **Balance convention** (`sim::channels`): `F_y` and `T_z` are the load the wing applies to
+//!   the mount, down and nose up positive. Plunge only (pitch locked): `F_y = -m_w*hdd`,
+//!   `T_z = -m_w*x_w*hdd`; pitch only (plunge locked): `T_z = -I_w*add`; held still:
+//!   `F_y = k_h*h + f` (f the bearing friction, up to `F_d` against the last motion) and
+//!   `T_z = F_ka(alpha)`. Every fit has an intercept, so a constant balance offset is harmless.
+//! - **Uncertainties** are standard uncertainties. Dynamic fits: the spread of the estimate over
+//!   consecutive blocks of the data, combined with the change when the window's width is
+//!   changed by half (the method's own sensitivity). Static and peak fits: least squares
+//!   covariances, inflated for few degrees of freedom (the variance of Student's t).
+
+use super::signal::{Extremum, KernelDiff, PeakDetector};
+use crate::model::Axis;
+use std::fmt;
+
+/// Half-width of the differentiating window, s: 40 ms is an eighth of the fastest period of
+/// interest (pitch, about 3.2 Hz), long enough that the encoders' quantisation (5 um, 0.1 mrad)
+/// differentiates to well under 1 % of the accelerations of a 2 mm or 0.02 rad motion, short
+/// enough that the window keeps the waveform's detail; the fits do not depend on it otherwise
+/// (both sides are smoothed alike), and the method term of the uncertainty measures that.
+pub const DIFF_HALF_WIDTH_S: f64 = 0.04;
+
+/// A steady stretch must last this long to count as a hold, s.
+pub const HOLD_MIN_S: f64 = 1.0;
+
+/// The pitch decay is used below this amplitude (the cam's small-amplitude range), rad.
+pub const PITCH_DECAY_MAX_RAD: f64 = 0.06;
+
+/// `k_a_lin` is the linear fit of the static pitch holds within this angle, rad.
+pub const K_A_LIN_RANGE_RAD: f64 = 0.05;
+
+/// One maneuver's channels at a constant sample period (SI, balance convention above).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Record {
+    /// Time of the first sample, s.
+    pub t0_s: f64,
+    /// Sample period, s.
+    pub dt_s: f64,
+    pub h_m: Vec<f64>,
+    pub alpha_rad: Vec<f64>,
+    pub fy_n: Vec<f64>,
+    pub tz_nm: Vec<f64>,
+    /// Accelerometers, where the acquisition has them.
+    pub acc_h: Option<Vec<f64>>,
+    pub acc_a: Option<Vec<f64>>,
+}
+
+impl Record {
+    pub fn len(&self) -> usize {
+        self.h_m.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.h_m.is_empty()
+    }
+
+    pub fn t(&self, i: usize) -> f64 {
+        self.t0_s + i as f64 * self.dt_s
+    }
+
+    pub fn duration_s(&self) -> f64 {
+        self.len() as f64 * self.dt_s
+    }
+
+    pub fn axis(&self, axis: Axis) -> &[f64] {
+        match axis {
+            Axis::Plunge => &self.h_m,
+            Axis::Pitch => &self.alpha_rad,
+        }
+    }
+
+    /// The balance channel that carries an axis's load (`F_y` for plunge, `T_z` for pitch).
+    pub fn load(&self, axis: Axis) -> &[f64] {
+        match axis {
+            Axis::Plunge => &self.fy_n,
+            Axis::Pitch => &self.tz_nm,
+        }
+    }
+
+    fn accel(&self, axis: Axis) -> Option<&Vec<f64>> {
+        match axis {
+            Axis::Plunge => self.acc_h.as_ref(),
+            Axis::Pitch => self.acc_a.as_ref(),
+        }
+    }
+
+    /// Appends one sample.
+    #[allow(clippy::too_many_arguments)]
+    pub fn push(&mut self, h: f64, alpha: f64, fy: f64, tz: f64, acc: Option<(f64, f64)>) {
+        self.h_m.push(h);
+        self.alpha_rad.push(alpha);
+        self.fy_n.push(fy);
+        self.tz_nm.push(tz);
+        if let Some((ah, aa)) = acc {
+            self.acc_h.get_or_insert_with(Vec::new).push(ah);
+            self.acc_a.get_or_insert_with(Vec::new).push(aa);
+        }
+    }
+}
+
+/// How steady is steady: the band (peak to peak) an axis stays within while held or at rest.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Detection {
+    pub plunge_band_m: f64,
+    pub pitch_band_rad: f64,
+}
+
+impl Detection {
+    /// Four encoder counts, and at least 20 um / 0.3 mrad (a hand holding still).
+    pub fn for_encoders(plunge_m_per_count: f64, pitch_rad_per_count: f64) -> Detection {
+        Detection {
+            plunge_band_m: (4.0 * plunge_m_per_count).max(20e-6),
+            pitch_band_rad: (4.0 * pitch_rad_per_count).max(3e-4),
+        }
+    }
+
+    pub fn band(&self, axis: Axis) -> f64 {
+        match axis {
+            Axis::Plunge => self.plunge_band_m,
+            Axis::Pitch => self.pitch_band_rad,
+        }
+    }
+}
+
+/// A value with its standard uncertainty.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Estimate {
+    pub value: f64,
+    pub uncertainty: f64,
+}
+
+impl Estimate {
+    pub fn new(value: f64, uncertainty: f64) -> Estimate {
+        Estimate { value, uncertainty }
+    }
+
+    /// Relative uncertainty.
+    pub fn rel(&self) -> f64 {
+        (self.uncertainty / self.value).abs()
+    }
+}
+
+impl fmt::Display for Estimate {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{} +- {}",
+            crate::model::profile::approx(self.value),
+            crate::model::profile::approx(self.uncertainty)
+        )
+    }
+}
+
+/// Why a maneuver's data cannot give its value. The message says what was seen and what is
+/// needed; the wizard shows it and offers the step again.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FitError {
+    #[error("too small: {0}")]
+    TooSmall(String),
+    #[error("too large: {0}")]
+    TooLarge(String),
+    #[error("too short: {0}")]
+    TooShort(String),
+    #[error("wrong axis: {0}")]
+    WrongAxis(String),
+    #[error("noisy: {0}")]
+    Noisy(String),
+    #[error("clipped: {0}")]
+    Clipped(String),
+    #[error("missing: {0}")]
+    Missing(String),
+}
+
+/// A stretch of an axis: steady (within the band) or moving. Sample indices, `end` exclusive.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Span {
+    Steady { start: usize, end: usize, mean: f64 },
+    Motion { start: usize, end: usize },
+}
+
+impl Span {
+    pub fn range(&self) -> (usize, usize) {
+        match *self {
+            Span::Steady { start, end, .. } | Span::Motion { start, end } => (start, end),
+        }
+    }
+}
+
+/// Splits `x` into steady stretches of at least `min_s` within `band` (peak to peak) and the
+/// motion between them.
+pub fn spans(x: &[f64], dt_s: f64, band: f64, min_s: f64) -> Vec<Span> {
+    let min_n = ((min_s / dt_s).round() as usize).max(2);
+    let mut out = Vec::new();
+    let mut motion_start = 0;
+    let mut i = 0;
+    while i < x.len() {
+        let (mut lo, mut hi) = (x[i], x[i]);
+        let mut j = i + 1;
+        while j < x.len() {
+            let v = x[j];
+            let (l, h) = (lo.min(v), hi.max(v));
+            if h - l > band {
+                break;
+            }
+            (lo, hi) = (l, h);
+            j += 1;
+        }
+        if j - i >= min_n {
+            if i > motion_start {
+                out.push(Span::Motion {
+                    start: motion_start,
+                    end: i,
+                });
+            }
+            let mean = x[i..j].iter().sum::<f64>() / (j - i) as f64;
+            out.push(Span::Steady {
+                start: i,
+                end: j,
+                mean,
+            });
+            motion_start = j;
+            i = j;
+        } else {
+            i += 1;
+        }
+    }
+    if motion_start < x.len() {
+        out.push(Span::Motion {
+            start: motion_start,
+            end: x.len(),
+        });
+    }
+    out
+}
+
+/// A static hold: the axis steady away from rest, with the mean load it carried.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Hold {
+    /// Times of the stretch averaged, s.
+    pub t_start_s: f64,
+    pub t_end_s: f64,
+    /// Mean displacement (m or rad) and load (N or N m) over the stretch.
+    pub x: f64,
+    pub load: f64,
+    /// Standard deviation of the load over the stretch.
+    pub load_sd: f64,
+    /// The direction the hold was reached from: +1 moving in +x, -1 moving in -x, 0 unknown.
+    pub dir: f64,
+}
+
+/// Trimmed off each end of a steady stretch before averaging, s.
+const HOLD_TRIM_S: f64 = 0.1;
+
+/// The holds of `axis`: steady stretches of at least [`HOLD_MIN_S`] at least `min_x` from
+/// zero.
+pub fn holds(rec: &Record, axis: Axis, det: &Detection, min_x: f64) -> Vec<Hold> {
+    let x = rec.axis(axis);
+    let load = rec.load(axis);
+    let band = det.band(axis);
+    let trim = (HOLD_TRIM_S / rec.dt_s).round() as usize;
+    let back = (0.3 / rec.dt_s).round() as usize;
+    let mut out = Vec::new();
+    for span in spans(x, rec.dt_s, band, HOLD_MIN_S) {
+        let Span::Steady { start, end, mean } = span else {
+            continue;
+        };
+        if mean.abs() < min_x || end - start <= 2 * trim + 2 {
+            continue;
+        }
+        let (a, b) = (start + trim, end - trim);
+        let n = (b - a) as f64;
+        let xm = x[a..b].iter().sum::<f64>() / n;
+        let lm = load[a..b].iter().sum::<f64>() / n;
+        let sd = (load[a..b].iter().map(|v| (v - lm).powi(2)).sum::<f64>() / n).sqrt();
+        // Direction of the last motion before the stretch.
+        let mut dir = 0.0;
+        let mut k = start;
+        while k > 0 && start - k < 3 * back {
+            k = k.saturating_sub(back.max(1));
+            let d = x[start] - x[k];
+            if d.abs() > band {
+                dir = d.signum();
+                break;
+            }
+        }
+        out.push(Hold {
+            t_start_s: rec.t(a),
+            t_end_s: rec.t(b),
+            x: xm,
+            load: lm,
+            load_sd: sd,
+            dir,
+        });
+    }
+    out
+}
+
+/// An oscillation after a release: from the release to the next steady stretch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FreeMotion {
+    /// Sample indices of the release and of the end.
+    pub start: usize,
+    pub end: usize,
+    /// The confirmed extrema, refined, alternating, the release's first.
+    pub extrema: Vec<Extremum>,
+}
+
+/// The free motions of `axis`: moving stretches with at least three extrema. The release is the
+/// last sample near the first extremum (the operator lets go there), so a push that led up to
+/// it is left out.
+pub fn free_motions(rec: &Record, axis: Axis, det: &Detection) -> Vec<FreeMotion> {
+    let x = rec.axis(axis);
+    let band = det.band(axis);
+    let mut out = Vec::new();
+    for span in spans(x, rec.dt_s, band, 0.3) {
+        let Span::Motion { start, end } = span else {
+            continue;
+        };
+        let mut pd = PeakDetector::default();
+        // From the steady value just before, if there is one.
+        let from = start.saturating_sub(1);
+        pd.restart(rec.t(from), x[from]);
+        let mut idx = Vec::new();
+        for (i, &v) in x.iter().enumerate().take(end).skip(start) {
+            if let Some(e) = pd.push(rec.t(i), v, 2.0 * band) {
+                idx.push(((e.t - rec.t0_s) / rec.dt_s).round() as usize);
+            }
+        }
+        if idx.len() < 3 {
+            continue;
+        }
+        // The release: the last sample within the band of the first extremum.
+        let v1 = x[idx[0]];
+        let mut rel = idx[0];
+        while rel + 1 < end && (x[rel + 1] - v1).abs() <= band {
+            rel += 1;
+        }
+        let half_period = (idx[2] - idx[1]).max(4);
+        let extrema = idx
+            .iter()
+            .map(|&i| refine_extremum(rec, x, i, (half_period / 8).max(2)))
+            .collect();
+        out.push(FreeMotion {
+            start: rel,
+            end,
+            extrema,
+        });
+    }
+    out
+}
+
+/// The extremum near sample `i`: the vertex of a parabola fitted over `i +- m` samples.
+fn refine_extremum(rec: &Record, x: &[f64], i: usize, m: usize) -> Extremum {
+    let a = i.saturating_sub(m);
+    let b = (i + m + 1).min(x.len());
+    let ts: Vec<f64> = (a..b).map(|k| (k as f64 - i as f64) * rec.dt_s).collect();
+    let ys = &x[a..b];
+    if let Some(c) = lstsq(
+        &ts.iter().map(|&t| vec![1.0, t, t * t]).collect::<Vec<_>>(),
+        ys,
+    ) && c.coef[2] != 0.0
+    {
+        let tv = -c.coef[1] / (2.0 * c.coef[2]);
+        if tv.abs() <= m as f64 * rec.dt_s {
+            let v = c.coef[0] + c.coef[1] * tv + c.coef[2] * tv * tv;
+            return Extremum {
+                t: rec.t(i) + tv,
+                v,
+            };
+        }
+    }
+    Extremum {
+        t: rec.t(i),
+        v: x[i],
+    }
+}
+
+/// A linear least-squares solution with its covariance.
+#[derive(Debug, Clone)]
+pub struct LstSq {
+    pub coef: Vec<f64>,
+    pub cov: Vec<Vec<f64>>,
+    pub resid_rms: f64,
+    pub dof: usize,
+}
+
+impl LstSq {
+    /// Standard uncertainty of coefficient `i`, inflated for few degrees of freedom.
+    pub fn u(&self, i: usize) -> f64 {
+        self.cov[i][i].max(0.0).sqrt() * t_inflation(self.dof)
+    }
+}
+
+/// `sqrt(nu/(nu-2))`: the standard deviation of Student's t with `nu` degrees of freedom, so that
+/// a residual-based standard error with few points is not over-confident.
+fn t_inflation(dof: usize) -> f64 {
+    if dof > 2 {
+        (dof as f64 / (dof as f64 - 2.0)).sqrt()
+    } else {
+        3.0
+    }
+}
+
+/// Least squares of `y` on the rows of `a` (columns scaled for conditioning). `None` when
+/// singular or with no degrees of freedom.
+pub fn lstsq(rows: &[Vec<f64>], y: &[f64]) -> Option<LstSq> {
+    let n = rows.len();
+    let p = rows.first()?.len();
+    if n <= p || y.len() != n {
+        return None;
+    }
+    let mut scale = vec![0.0f64; p];
+    for r in rows {
+        for (s, v) in scale.iter_mut().zip(r) {
+            *s = s.max(v.abs());
+        }
+    }
+    if scale.contains(&0.0) {
+        return None;
+    }
+    let a = nalgebra::DMatrix::from_fn(n, p, |i, j| rows[i][j] / scale[j]);
+    let b = nalgebra::DVector::from_column_slice(y);
+    let ata = a.transpose() * &a;
+    let inv = ata.clone().try_inverse()?;
+    let c = &inv * (a.transpose() * &b);
+    let r = &b - &a * &c;
+    let dof = n - p;
+    let s2 = r.norm_squared() / dof as f64;
+    let coef = (0..p).map(|j| c[j] / scale[j]).collect();
+    let cov = (0..p)
+        .map(|i| {
+            (0..p)
+                .map(|j| inv[(i, j)] * s2 / (scale[i] * scale[j]))
+                .collect()
+        })
+        .collect();
+    Some(LstSq {
+        coef,
+        cov,
+        resid_rms: (r.norm_squared() / n as f64).sqrt(),
+        dof,
+    })
+}
+
+/// Mean and the standard error of the mean of `v`.
+fn mean_se(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    if v.len() < 2 {
+        return (m, f64::INFINITY);
+    }
+    let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0);
+    (m, (var / n).sqrt() * t_inflation(v.len() - 1))
+}
+
+// ----- dynamic fits (steps 1 and 2) -----
+
+/// The data of a dynamic fit: smoothed loads against smoothed accelerations.
+#[derive(Debug, Clone, Default)]
+struct Dynamic {
+    acc: Vec<f64>,
+    fy: Vec<f64>,
+    tz: Vec<f64>,
+    acc_meter: Option<Vec<f64>>,
+    free_s: f64,
+}
+
+fn dynamic_data(rec: &Record, axis: Axis, motions: &[FreeMotion], half_width_s: f64) -> Dynamic {
+    let kd = KernelDiff::new(half_width_s, rec.dt_s);
+    let x = rec.axis(axis);
+    let mut d = Dynamic {
+        acc_meter: rec.accel(axis).map(|_| Vec::new()),
+        ..Dynamic::default()
+    };
+    for m in motions {
+        let (a, b) = (m.start, m.end);
+        if b - a <= 2 * kd.half() + 1 {
+            continue;
+        }
+        d.free_s += (b - a) as f64 * rec.dt_s;
+        d.acc.extend(kd.second_derivative(&x[a..b]));
+        d.fy.extend(kd.smooth(&rec.fy_n[a..b]));
+        d.tz.extend(kd.smooth(&rec.tz_nm[a..b]));
+        if let (Some(out), Some(acc)) = (d.acc_meter.as_mut(), rec.accel(axis)) {
+            out.extend(kd.smooth(&acc[a..b]));
+        }
+    }
+    d
+}
+
+/// Slope of `y` on `x` with an intercept.
+fn slope(x: &[f64], y: &[f64]) -> Option<f64> {
+    let n = x.len() as f64;
+    if x.len() < 3 {
+        return None;
+    }
+    let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+    let (mut sxx, mut sxy) = (0.0, 0.0);
+    for (a, b) in x.iter().zip(y) {
+        sxx += (a - mx) * (a - mx);
+        sxy += (a - mx) * (b - my);
+    }
+    (sxx > 0.0).then(|| sxy / sxx)
+}
+
+/// Residual rms of the line of `y` on `x`, and the rms of `y` about its mean.
+fn residual(x: &[f64], y: &[f64], k: f64) -> (f64, f64) {
+    let n = x.len() as f64;
+    let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+    let r = x
+        .iter()
+        .zip(y)
+        .map(|(a, b)| (b - my - k * (a - mx)).powi(2))
+        .sum::<f64>()
+        / n;
+    let s = y.iter().map(|b| (b - my).powi(2)).sum::<f64>() / n;
+    (r.sqrt(), s.sqrt())
+}
+
+/// Number of blocks the dynamic data is split into for its uncertainty.
+const BLOCKS: usize = 16;
+
+/// `f` over the whole data and over [`BLOCKS`] consecutive blocks: the estimate and the
+/// standard error from the blocks' spread.
+fn blocked(d: &Dynamic, f: impl Fn(&[f64], &[f64], &[f64]) -> Option<f64>) -> Option<(f64, f64)> {
+    let all = f(&d.acc, &d.fy, &d.tz)?;
+    let n = d.acc.len();
+    let k = BLOCKS.min(n / 200).max(4);
+    let len = n / k;
+    let v: Vec<f64> = (0..k)
+        .filter_map(|i| {
+            let (a, b) = (i * len, (i + 1) * len);
+            f(&d.acc[a..b], &d.fy[a..b], &d.tz[a..b])
+        })
+        .collect();
+    if v.len() < 4 {
+        return None;
+    }
+    let (_, se) = mean_se(&v);
+    Some((all, se))
+}
+
+/// A dynamic (inertia) fit's result.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct InertiaFit {
+    /// `m_w` (plunge) or `I_w` (pitch).
+    pub inertia: Estimate,
+    /// `x_w` (plunge only).
+    pub x_w: Option<Estimate>,
+    /// Free motions used and their total length, s.
+    pub motions: usize,
+    pub free_s: f64,
+    /// Residual rms of the load fit, and as a fraction of the load's rms.
+    pub resid: f64,
+    pub resid_frac: f64,
+    /// The same fit on the accelerometer channel, where there is one.
+    pub accel_crosscheck: Option<f64>,
+    /// Up to 400 (acceleration, load) points of the fit, for the plot.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// Axis moved although locked: its range over the record, when above three bands.
+fn other_axis_moved(rec: &Record, axis: Axis, det: &Detection) -> Option<String> {
+    let other = match axis {
+        Axis::Plunge => Axis::Pitch,
+        Axis::Pitch => Axis::Plunge,
+    };
+    let x = rec.axis(other);
+    let (lo, hi) = x
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
+            (l.min(v), h.max(v))
+        });
+    (hi - lo > 3.0 * det.band(other)).then(|| {
+        let (unit, scale) = unit_scale(other);
+        format!(
+            "{} moved {:.2} {unit} during the maneuver: lock {} and do it again",
+            other.name(),
+            (hi - lo) * scale,
+            other.name()
+        )
+    })
+}
+
+fn unit_scale(axis: Axis) -> (&'static str, f64) {
+    match axis {
+        Axis::Plunge => ("mm", 1e3),
+        Axis::Pitch => ("mrad", 1e3),
+    }
+}
+
+fn decimate(x: &[f64], y: &[f64], n: usize) -> Vec<(f64, f64)> {
+    let step = (x.len() / n).max(1);
+    x.iter()
+        .zip(y)
+        .step_by(step)
+        .map(|(a, b)| (*a, *b))
+        .collect()
+}
+
+/// Plunge only, pitch locked (eqs 42-45): `m_w` from `F_y = -m_w*hdd`, `x_w` from
+/// `T_z = x_w*F_y` (both through hdd, so the noise of F_y does not bias `x_w`).
+pub fn plunge_inertia(rec: &Record, det: &Detection) -> Result<InertiaFit, FitError> {
+    inertia(rec, det, Axis::Plunge)
+}
+
+/// Pitch only, plunge locked (eqs 46-47): `I_w` from `T_z = -I_w*add`.
+pub fn pitch_inertia(rec: &Record, det: &Detection) -> Result<InertiaFit, FitError> {
+    inertia(rec, det, Axis::Pitch)
+}
+
+/// Least motion for a dynamic fit (peak to peak): 2 mm in plunge, 0.02 rad in pitch.
+fn min_motion(axis: Axis) -> f64 {
+    match axis {
+        Axis::Plunge => 2e-3,
+        Axis::Pitch => 0.02,
+    }
+}
+
+fn inertia(rec: &Record, det: &Detection, axis: Axis) -> Result<InertiaFit, FitError> {
+    if let Some(m) = other_axis_moved(rec, axis, det) {
+        return Err(FitError::WrongAxis(m));
+    }
+    let (unit, scale) = unit_scale(axis);
+    let motions: Vec<FreeMotion> = free_motions(rec, axis, det)
+        .into_iter()
+        .filter(|m| {
+            let (lo, hi) = m
+                .extrema
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), e| {
+                    (l.min(e.v), h.max(e.v))
+                });
+            hi - lo >= min_motion(axis)
+        })
+        .collect();
+    if motions.is_empty() {
+        let biggest = free_motions(rec, axis, det)
+            .iter()
+            .flat_map(|m| m.extrema.iter().map(|e| e.v.abs()))
+            .fold(0.0, f64::max);
+        return Err(FitError::TooSmall(format!(
+            "no free {} motion of at least {:.1} {unit} peak to peak (largest extremum {:.2} {unit}): \
+             release from a larger displacement",
+            axis.name(),
+            min_motion(axis) * scale,
+            biggest * scale
+        )));
+    }
+    let d = dynamic_data(rec, axis, &motions, DIFF_HALF_WIDTH_S);
+    if d.acc.len() < (1.0 / rec.dt_s) as usize {
+        return Err(FitError::TooShort(format!(
+            "{:.2} s of free motion, 1 s needed: let it oscillate longer",
+            d.free_s
+        )));
+    }
+    let load = |fy: &[f64], tz: &[f64]| -> Vec<f64> {
+        match axis {
+            Axis::Plunge => fy.to_vec(),
+            Axis::Pitch => tz.to_vec(),
+        }
+    };
+    let inertia_of = |acc: &[f64], fy: &[f64], tz: &[f64]| slope(acc, &load(fy, tz)).map(|k| -k);
+    let (value, se) =
+        blocked(&d, inertia_of).ok_or_else(|| FitError::TooShort("too few samples".into()))?;
+    let wide = dynamic_data(rec, axis, &motions, 1.5 * DIFF_HALF_WIDTH_S);
+    let method = inertia_of(&wide.acc, &wide.fy, &wide.tz).map_or(0.0, |v| (v - value).abs());
+    let l = load(&d.fy, &d.tz);
+    let (resid, rms) = residual(&d.acc, &l, -value);
+    let resid_frac = resid / rms;
+    if !(value > 0.0) || resid_frac > 0.2 {
+        return Err(FitError::Noisy(format!(
+            "the load follows the acceleration poorly (residual {:.0} % of the load): \
+             move only the {} axis, smoothly, and do it again",
+            resid_frac * 100.0,
+            axis.name()
+        )));
+    }
+    let x_w = match axis {
+        Axis::Plunge => {
+            let xw = |acc: &[f64], fy: &[f64], tz: &[f64]| Some(slope(acc, tz)? / slope(acc, fy)?);
+            let (v, se) = blocked(&d, xw).ok_or_else(|| FitError::TooShort("too few".into()))?;
+            let m = xw(&wide.acc, &wide.fy, &wide.tz).map_or(0.0, |w| (w - v).abs());
+            Some(Estimate::new(v, se.hypot(m)))
+        }
+        Axis::Pitch => None,
+    };
+    let accel_crosscheck = d
+        .acc_meter
+        .as_ref()
+        .filter(|a| a.len() == d.acc.len())
+        .and_then(|a| slope(a, &l).map(|k| -k));
+    Ok(InertiaFit {
+        inertia: Estimate::new(value, se.hypot(method)),
+        x_w,
+        motions: motions.len(),
+        free_s: d.free_s,
+        resid,
+        resid_frac,
+        accel_crosscheck,
+        points: decimate(&d.acc, &l, 400),
+    })
+}
+
+// ----- static fits (steps 3 and 4) -----
+
+/// Static plunge stiffness (eq 48) with the bearings' friction.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PlungeStaticFit {
+    pub k_h: Estimate,
+    /// The friction the holds carried (half the loop's width): a cross-check of `F_d`.
+    pub f_d_loop: Estimate,
+    /// The plain regression of F_y on h, for comparison (biased by the loop).
+    pub k_h_plain: f64,
+    pub offset_n: f64,
+    pub resid_n: f64,
+    pub holds: Vec<Hold>,
+}
+
+/// Least |h| of a plunge hold, m (the carriage can stick anywhere within `F_d/k_h`, < 1 mm).
+pub const PLUNGE_HOLD_MIN_M: f64 = 1.5e-3;
+/// Least |alpha| of a pitch hold, rad.
+pub const PITCH_HOLD_MIN_RAD: f64 = 0.005;
+
+/// Static plunge stiffness, pitch locked: `F_y = k_h*h + f*dir + c` over the holds, `dir` the
+/// direction each hold was reached from. The friction `f` makes the loop; with it in the fit the
+/// extreme holds (reached from one side only) do not bias `k_h`.
+pub fn plunge_static(rec: &Record, det: &Detection) -> Result<PlungeStaticFit, FitError> {
+    if let Some(m) = other_axis_moved(rec, Axis::Plunge, det) {
+        return Err(FitError::WrongAxis(m));
+    }
+    let hs = holds(rec, Axis::Plunge, det, PLUNGE_HOLD_MIN_M);
+    let up = hs.iter().filter(|h| h.dir > 0.0).count();
+    let down = hs.iter().filter(|h| h.dir < 0.0).count();
+    let pos = hs.iter().filter(|h| h.x > 0.0).count();
+    let neg = hs.len() - pos;
+    if hs.len() < 6 || up < 2 || down < 2 || pos < 2 || neg < 2 {
+        return Err(FitError::TooShort(format!(
+            "{} holds ({} reached moving down, {} moving up; {} below rest, {} above); \
+             6 needed, at least 2 of each, each steady for {HOLD_MIN_S} s at least {:.1} mm from rest",
+            hs.len(),
+            up,
+            down,
+            pos,
+            neg,
+            PLUNGE_HOLD_MIN_M * 1e3
+        )));
+    }
+    let rows: Vec<Vec<f64>> = hs.iter().map(|h| vec![h.x, h.dir, 1.0]).collect();
+    let y: Vec<f64> = hs.iter().map(|h| h.load).collect();
+    let fit = lstsq(&rows, &y).ok_or_else(|| FitError::Missing("holds are degenerate".into()))?;
+    let xs: Vec<f64> = hs.iter().map(|h| h.x).collect();
+    let plain = slope(&xs, &y).unwrap_or(f64::NAN);
+    Ok(PlungeStaticFit {
+        k_h: Estimate::new(fit.coef[0], fit.u(0)),
+        f_d_loop: Estimate::new(fit.coef[1], fit.u(1)),
+        k_h_plain: plain,
+        offset_n: fit.coef[2],
+        resid_n: fit.resid_rms,
+        holds: hs,
+    })
+}
+
+/// Static pitch stiffness: the cam polynomial and `k_a_lin`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PitchStaticFit {
+    /// k1..k4 of `F_ka = k1*a + k2*a^2 + k3*a^3 + k4*a^4`.
+    pub cam: [Estimate; 4],
+    /// Covariance of k1..k4.
+    pub cam_cov: [[f64; 4]; 4],
+    pub k_a_lin: Estimate,
+    pub offset_nm: f64,
+    pub resid_nm: f64,
+    pub holds: Vec<Hold>,
+}
+
+impl PitchStaticFit {
+    pub fn cam_values(&self) -> [f64; 4] {
+        self.cam.map(|e| e.value)
+    }
+}
+
+/// The cam's moment at `alpha`.
+pub fn cam_moment(cam: &[f64; 4], alpha: f64) -> f64 {
+    alpha * (cam[0] + alpha * (cam[1] + alpha * (cam[2] + alpha * cam[3])))
+}
+
+/// The cam's equivalent linear stiffness at amplitude `a` (the first harmonic of its moment in
+/// a motion `a*cos(wt)`: the even terms give none): `k1 + 3/4*k3*a^2`.
+pub fn cam_equivalent_stiffness(cam: &[f64; 4], a: f64) -> f64 {
+    cam[0] + 0.75 * cam[2] * a * a
+}
+
+/// The slope of the least-squares line through the cam's moment over `|alpha| <= range`
+/// (uniformly weighted): what `k_a_lin` is for a cam known exactly.
+pub fn cam_linearised(cam: &[f64; 4], range: f64) -> f64 {
+    // Odd terms only contribute: slope = k1 + k3 * E[a^4]/E[a^2] = k1 + k3 * 3/5 * range^2.
+    cam[0] + cam[2] * 0.6 * range * range
+}
+
+/// Static pitch stiffness, plunge locked (eq 49): a fourth-order fit of `T_z` against alpha over
+/// the holds (with an offset), and a linear fit over `|alpha| <` [`K_A_LIN_RANGE_RAD`].
+pub fn pitch_static(rec: &Record, det: &Detection) -> Result<PitchStaticFit, FitError> {
+    if let Some(m) = other_axis_moved(rec, Axis::Pitch, det) {
+        return Err(FitError::WrongAxis(m));
+    }
+    let hs = holds(rec, Axis::Pitch, det, PITCH_HOLD_MIN_RAD);
+    let max_pos = hs.iter().map(|h| h.x).fold(0.0, f64::max);
+    let max_neg = hs.iter().map(|h| -h.x).fold(0.0, f64::max);
+    let small: Vec<&Hold> = hs
+        .iter()
+        .filter(|h| h.x.abs() <= K_A_LIN_RANGE_RAD + 1e-3)
+        .collect();
+    let small_pos = small.iter().filter(|h| h.x > 0.0).count();
+    let small_neg = small.len() - small_pos;
+    if hs.len() < 8 || max_pos < 0.2 || max_neg < 0.2 || small_pos < 2 || small_neg < 2 {
+        return Err(FitError::TooShort(format!(
+            "{} holds, reaching {:.2} rad nose up and {:.2} rad nose down, {} within {} rad; \
+             8 needed, out to 0.2 rad or more each way, with at least 2 each way within {} rad",
+            hs.len(),
+            max_pos,
+            max_neg,
+            small.len(),
+            K_A_LIN_RANGE_RAD,
+            K_A_LIN_RANGE_RAD
+        )));
+    }
+    let rows: Vec<Vec<f64>> = hs
+        .iter()
+        .map(|h| vec![h.x, h.x.powi(2), h.x.powi(3), h.x.powi(4), 1.0])
+        .collect();
+    let y: Vec<f64> = hs.iter().map(|h| h.load).collect();
+    let fit = lstsq(&rows, &y).ok_or_else(|| FitError::Missing("holds are degenerate".into()))?;
+    let rows_lin: Vec<Vec<f64>> = small.iter().map(|h| vec![h.x, 1.0]).collect();
+    let y_lin: Vec<f64> = small.iter().map(|h| h.load).collect();
+    let lin = lstsq(&rows_lin, &y_lin)
+        .ok_or_else(|| FitError::Missing("small holds are degenerate".into()))?;
+    let infl = t_inflation(fit.dof).powi(2);
+    let mut cam_cov = [[0.0; 4]; 4];
+    for (i, row) in cam_cov.iter_mut().enumerate() {
+        for (j, c) in row.iter_mut().enumerate() {
+            *c = fit.cov[i][j] * infl;
+        }
+    }
+    Ok(PitchStaticFit {
+        cam: [0, 1, 2, 3].map(|i| Estimate::new(fit.coef[i], fit.u(i))),
+        cam_cov,
+        k_a_lin: Estimate::new(lin.coef[0], lin.u(0)),
+        offset_nm: fit.coef[4],
+        resid_nm: fit.resid_rms,
+        holds: hs,
+    })
+}
+
+// ----- free decays (steps 5 and 6) -----
+
+/// One half cycle of a decay: between consecutive extrema.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct HalfCycle {
+    /// Mid time, s; half the peak-to-peak; duration, s.
+    pub t_s: f64,
+    pub amplitude: f64,
+    pub duration_s: f64,
+    /// Which release it belongs to.
+    pub motion: usize,
+}
+
+fn half_cycles(motions: &[FreeMotion], keep: impl Fn(f64) -> bool) -> Vec<HalfCycle> {
+    let mut out = Vec::new();
+    for (k, m) in motions.iter().enumerate() {
+        for w in m.extrema.windows(2) {
+            let a = (w[1].v - w[0].v).abs() / 2.0;
+            if keep(a) {
+                out.push(HalfCycle {
+                    t_s: 0.5 * (w[0].t + w[1].t),
+                    amplitude: a,
+                    duration_s: w[1].t - w[0].t,
+                    motion: k,
+                });
+            }
+        }
+    }
+    out
+}
+
+/// A slope of `y` on `x` pooled over groups (each with its own intercept), with its standard
+/// uncertainty and the residual rms.
+fn pooled_slope(g: &[usize], x: &[f64], y: &[f64]) -> Option<(f64, f64, f64)> {
+    let groups: std::collections::BTreeSet<usize> = g.iter().copied().collect();
+    let mut xc = vec![0.0; x.len()];
+    let mut yc = vec![0.0; x.len()];
+    for &k in &groups {
+        let idx: Vec<usize> = (0..x.len()).filter(|&i| g[i] == k).collect();
+        let n = idx.len() as f64;
+        let mx = idx.iter().map(|&i| x[i]).sum::<f64>() / n;
+        let my = idx.iter().map(|&i| y[i]).sum::<f64>() / n;
+        for &i in &idx {
+            xc[i] = x[i] - mx;
+            yc[i] = y[i] - my;
+        }
+    }
+    let sxx: f64 = xc.iter().map(|v| v * v).sum();
+    if sxx <= 0.0 {
+        return None;
+    }
+    let k = xc.iter().zip(&yc).map(|(a, b)| a * b).sum::<f64>() / sxx;
+    let dof = x.len().checked_sub(groups.len() + 1)?;
+    if dof == 0 {
+        return None;
+    }
+    let rss: f64 = xc.iter().zip(&yc).map(|(a, b)| (b - k * a).powi(2)).sum();
+    let se = (rss / dof as f64 / sxx).sqrt() * t_inflation(dof);
+    Some((k, se, (rss / x.len() as f64).sqrt()))
+}
+
+/// Pitch free decay, plunge locked (Fig 28).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PitchDecayFit {
+    pub zeta_a: Estimate,
+    pub i_a: Estimate,
+    /// The envelope's decay rate `c_a/(2 I_a)`, 1/s.
+    pub decay_rate: Estimate,
+    /// Damped frequency at the smallest amplitudes used, Hz, and that amplitude, rad.
+    pub small_freq_hz: f64,
+    pub small_amplitude_rad: f64,
+    /// `k_a_lin / omega^2` from the small peaks only, the document's reading (a cross-check).
+    pub i_a_small_peaks: f64,
+    pub releases: usize,
+    pub half_cycles: Vec<HalfCycle>,
+}
+
+/// Least pitch half-cycle amplitude used, rad (8 encoder counts at 0.1 mrad).
+pub const PITCH_DECAY_MIN_RAD: f64 = 0.006;
+
+/// Pitch decay: the envelope's decay rate `s = c_a/(2 I_a)` from `ln(amplitude)` against time
+/// (viscous damping decays exponentially whatever the stiffness), and `I_a` corrected for
+/// amplitude: each half cycle gives `I_a = k_eq(A)/(omega_d^2 + s^2)` with `k_eq` the static cam
+/// fit's equivalent stiffness at that half cycle's amplitude. `zeta_a = c_a/(2 sqrt(I_a k_a_lin))`
+/// as the profile defines it.
+pub fn pitch_decay(
+    rec: &Record,
+    det: &Detection,
+    stiffness: &PitchStaticFit,
+) -> Result<PitchDecayFit, FitError> {
+    if let Some(m) = other_axis_moved(rec, Axis::Pitch, det) {
+        return Err(FitError::WrongAxis(m));
+    }
+    let motions = free_motions(rec, Axis::Pitch, det);
+    let first = motions
+        .iter()
+        .map(|m| m.extrema[0].v.abs())
+        .fold(0.0, f64::max);
+    if motions.is_empty() {
+        return Err(FitError::Missing(
+            "no release found: twist the wing and let go".into(),
+        ));
+    }
+    if first > 1.5 * PITCH_DECAY_MAX_RAD {
+        return Err(FitError::TooLarge(format!(
+            "released from {first:.3} rad: the cam stiffens beyond {PITCH_DECAY_MAX_RAD} rad; \
+             release from 0.03-0.05 rad"
+        )));
+    }
+    let hc = half_cycles(&motions, |a| {
+        (PITCH_DECAY_MIN_RAD..=PITCH_DECAY_MAX_RAD).contains(&a)
+    });
+    if hc.len() < 6 {
+        return Err(FitError::TooShort(format!(
+            "{} usable half cycles between {PITCH_DECAY_MIN_RAD} and {PITCH_DECAY_MAX_RAD} rad, 6 needed: \
+             release from 0.03-0.05 rad and let it ring down",
+            hc.len()
+        )));
+    }
+    let g: Vec<usize> = hc.iter().map(|c| c.motion).collect();
+    let t: Vec<f64> = hc.iter().map(|c| c.t_s).collect();
+    let ln: Vec<f64> = hc.iter().map(|c| c.amplitude.ln()).collect();
+    let (k, se, _) = pooled_slope(&g, &t, &ln)
+        .ok_or_else(|| FitError::TooShort("too few half cycles per release".into()))?;
+    let s = -k;
+    if s <= 0.0 {
+        return Err(FitError::Noisy(
+            "the amplitude does not decay: hands off the wing and do it again".into(),
+        ));
+    }
+    let cam = stiffness.cam_values();
+    let per: Vec<f64> = hc
+        .iter()
+        .map(|c| {
+            let wd = std::f64::consts::PI / c.duration_s;
+            cam_equivalent_stiffness(&cam, c.amplitude) / (wd * wd + s * s)
+        })
+        .collect();
+    let (i_a, i_se) = mean_se(&per);
+    // The cam's uncertainty at the typical amplitude, through k1 and k3.
+    let a2 = hc.iter().map(|c| c.amplitude.powi(2)).sum::<f64>() / hc.len() as f64;
+    let c = &stiffness.cam_cov;
+    let var_keq = c[0][0] + 1.5 * a2 * c[0][2] + 0.5625 * a2 * a2 * c[2][2];
+    let keq = cam_equivalent_stiffness(&cam, a2.sqrt());
+    let i_u = i_se.hypot(i_a * var_keq.max(0.0).sqrt() / keq);
+    let i_a = Estimate::new(i_a, i_u);
+    let kl = stiffness.k_a_lin;
+    let zeta = s * (i_a.value / kl.value).sqrt();
+    let zeta_u =
+        zeta * ((se / s).powi(2) + (i_a.rel() / 2.0).powi(2) + (kl.rel() / 2.0).powi(2)).sqrt();
+    // The document's reading, from the smallest third of the amplitudes.
+    let mut by_amp = hc.clone();
+    by_amp.sort_by(|a, b| a.amplitude.total_cmp(&b.amplitude));
+    let small = &by_amp[..(by_amp.len() / 3).max(2)];
+    let wd =
+        std::f64::consts::PI * small.len() as f64 / small.iter().map(|c| c.duration_s).sum::<f64>();
+    let small_amp = small.iter().map(|c| c.amplitude).sum::<f64>() / small.len() as f64;
+    Ok(PitchDecayFit {
+        zeta_a: Estimate::new(zeta, zeta_u),
+        i_a,
+        decay_rate: Estimate::new(s, se),
+        small_freq_hz: wd / (2.0 * std::f64::consts::PI),
+        small_amplitude_rad: small_amp,
+        i_a_small_peaks: kl.value / (wd * wd + s * s),
+        releases: motions.len(),
+        half_cycles: hc,
+    })
+}
+
+/// Plunge free decay, pitch locked (Fig 29).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PlungeDecayFit {
+    /// `F_d = k_h*dy/4` with `dy` the drop between peaks one cycle apart.
+    pub f_d: Estimate,
+    /// The drop per full cycle, m, and its range over the peak pairs.
+    pub dy_m: f64,
+    pub f_d_range_n: (f64, f64),
+    /// The viscous reading of the same record: `zeta_h = s/omega_n`.
+    pub zeta_h: Estimate,
+    /// Natural frequency, Hz, and the plunging mass it implies with `k_h`, kg.
+    pub freq_hz: f64,
+    pub m_h_from_frequency: f64,
+    /// Which law the peaks follow better: "coulomb" (linear) or "viscous" (exponential).
+    pub law: &'static str,
+    pub releases: usize,
+    pub half_cycles: Vec<HalfCycle>,
+}
+
+/// Least plunge half-cycle amplitude used, m (the carriage sticks within `F_d/k_h`).
+pub const PLUNGE_DECAY_MIN_M: f64 = 1.0e-3;
+
+/// Plunge decay: the Coulomb drop from the half-cycle amplitudes (half peak to peak, so an
+/// offset does not matter), which fall by `2 F_d/k_h` per half cycle; the drop per full cycle
+/// `dy` gives `F_d = k_h*dy/4`. The viscous reading fits `ln(amplitude)` against time.
+pub fn plunge_decay(
+    rec: &Record,
+    det: &Detection,
+    k_h: Estimate,
+) -> Result<PlungeDecayFit, FitError> {
+    if let Some(m) = other_axis_moved(rec, Axis::Plunge, det) {
+        return Err(FitError::WrongAxis(m));
+    }
+    let motions = free_motions(rec, Axis::Plunge, det);
+    if motions.is_empty() {
+        return Err(FitError::Missing(
+            "no release found: push the wing down and let go".into(),
+        ));
+    }
+    let hc = half_cycles(&motions, |a| a >= PLUNGE_DECAY_MIN_M);
+    if hc.len() < 6 {
+        let first = motions
+            .iter()
+            .map(|m| m.extrema[0].v.abs())
+            .fold(0.0, f64::max);
+        return Err(FitError::TooSmall(format!(
+            "{} usable half cycles above {:.1} mm (largest release {:.1} mm), 6 needed: \
+             release from 10-20 mm",
+            hc.len(),
+            PLUNGE_DECAY_MIN_M * 1e3,
+            first * 1e3
+        )));
+    }
+    let g: Vec<usize> = hc.iter().map(|c| c.motion).collect();
+    // Half-cycle index within its release.
+    let mut idx = Vec::with_capacity(hc.len());
+    let mut last = (usize::MAX, 0.0);
+    for c in &hc {
+        if c.motion != last.0 {
+            last = (c.motion, 0.0);
+        } else {
+            last.1 += 1.0;
+        }
+        idx.push(last.1);
+    }
+    let amp: Vec<f64> = hc.iter().map(|c| c.amplitude).collect();
+    let (k, se, resid_lin) = pooled_slope(&g, &idx, &amp)
+        .ok_or_else(|| FitError::TooShort("too few half cycles per release".into()))?;
+    // k = -2 F_d/k_h per half cycle; dy = -2k per full cycle.
+    let dy = -2.0 * k;
+    let f_d = k_h.value * dy / 4.0;
+    let f_u = f_d.abs() * ((2.0 * se / dy).powi(2) + k_h.rel().powi(2)).sqrt();
+    // Spread over the choice of peaks: each pair of same-sign peaks one cycle apart.
+    let mut f_pairs = Vec::new();
+    for m in &motions {
+        for w in m.extrema.windows(3) {
+            if w[0].v.abs() / 1.0 >= PLUNGE_DECAY_MIN_M && w[2].v.abs() >= PLUNGE_DECAY_MIN_M {
+                let drop = (w[0].v - w[2].v) * w[0].v.signum();
+                f_pairs.push(k_h.value * drop / 4.0);
+            }
+        }
+    }
+    let range = f_pairs
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
+            (l.min(v), h.max(v))
+        });
+    // Viscous reading.
+    let t: Vec<f64> = hc.iter().map(|c| c.t_s).collect();
+    let ln: Vec<f64> = amp.iter().map(|a| a.ln()).collect();
+    let (kv, sev, _) = pooled_slope(&g, &t, &ln)
+        .ok_or_else(|| FitError::TooShort("too few half cycles per release".into()))?;
+    let s = -kv;
+    let wd = std::f64::consts::PI * hc.len() as f64 / hc.iter().map(|c| c.duration_s).sum::<f64>();
+    let wn = (wd * wd + s * s).sqrt();
+    // Which law: compare the relative residuals of the two fits.
+    let (_, _, resid_log) = pooled_slope(&g, &t, &ln).unwrap_or((0.0, 0.0, 0.0));
+    let mean_amp = amp.iter().sum::<f64>() / amp.len() as f64;
+    let law = if resid_lin / mean_amp <= resid_log {
+        "coulomb"
+    } else {
+        "viscous"
+    };
+    Ok(PlungeDecayFit {
+        f_d: Estimate::new(f_d, f_u),
+        dy_m: dy,
+        f_d_range_n: range,
+        zeta_h: Estimate::new(s / wn, sev / wn),
+        freq_hz: wn / (2.0 * std::f64::consts::PI),
+        m_h_from_frequency: k_h.value / (wn * wn),
+        law,
+        releases: motions.len(),
+        half_cycles: hc,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rec_from(dt: f64, h: &[f64], a: &[f64], fy: &[f64], tz: &[f64]) -> Record {
+        Record {
+            t0_s: 0.0,
+            dt_s: dt,
+            h_m: h.to_vec(),
+            alpha_rad: a.to_vec(),
+            fy_n: fy.to_vec(),
+            tz_nm: tz.to_vec(),
+            acc_h: None,
+            acc_a: None,
+        }
+    }
+
+    #[test]
+    fn spans_find_steady_and_moving_stretches() {
+        let dt = 1e-3;
+        let mut x = vec![0.0; 2000];
+        x.extend((0..500).map(|i| (i as f64 * 0.05).sin() * 1e-3));
+        x.extend(vec![3e-3; 1500]);
+        let s = spans(&x, dt, 2e-5, 1.0);
+        assert!(matches!(s[0], Span::Steady { start: 0, .. }));
+        assert!(matches!(s[1], Span::Motion { .. }));
+        assert!(
+            matches!(s.last().unwrap(), Span::Steady { mean, .. } if (mean - 3e-3).abs() < 1e-12)
+        );
+    }
+
+    #[test]
+    fn lstsq_recovers_a_polynomial() {
+        let xs: Vec<f64> = (0..20).map(|i| -0.3 + 0.03 * i as f64).collect();
+        let rows: Vec<Vec<f64>> = xs
+            .iter()
+            .map(|&x| vec![x, x * x, x.powi(3), x.powi(4), 1.0])
+            .collect();
+        let cam = [18.7, 10.6, 933.5, 2302.1];
+        let y: Vec<f64> = xs.iter().map(|&x| cam_moment(&cam, x) + 0.1).collect();
+        let f = lstsq(&rows, &y).unwrap();
+        for i in 0..4 {
+            assert!(
+                (f.coef[i] - cam[i]).abs() < 1e-6 * cam[i].abs().max(1.0),
+                "{i} {}",
+                f.coef[i]
+            );
+        }
+        assert!((f.coef[4] - 0.1).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_synthetic_plunge_shake_gives_the_mass_exactly() {
+        // h = A sin(wt) with pitch still: F_y = -m_w hdd, T_z = -m_w x_w hdd.
+        let dt = 1e-3;
+        let (m_w, x_w) = (4.03, 0.0364);
+        let w = 2.0 * std::f64::consts::PI * 3.0;
+        let n = 6000;
+        let mut h = vec![0.0; 1500];
+        let mut fy = vec![0.0; 1500];
+        for i in 0..n {
+            let t = i as f64 * dt;
+            let env = (-0.2 * t).exp();
+            h.push(5e-3 * env * (w * t).cos());
+            // d2/dt2 of env*cos(wt)
+            let hdd = 5e-3 * env * ((0.04 - w * w) * (w * t).cos() + 0.4 * w * (w * t).sin());
+            fy.push(-m_w * hdd + 0.3);
+        }
+        let tz: Vec<f64> = fy.iter().map(|f| (f - 0.3) * x_w).collect();
+        let a = vec![0.0; h.len()];
+        let rec = rec_from(dt, &h, &a, &fy, &tz);
+        let det = Detection::for_encoders(5e-6, 1e-4);
+        let fit = plunge_inertia(&rec, &det).unwrap();
+        assert!(fit.inertia.rel() < 1e-3, "{:?}", fit.inertia);
+        assert!(
+            (fit.inertia.value - m_w).abs() < 1e-3 * m_w,
+            "{:?}",
+            fit.inertia
+        );
+        let xw = fit.x_w.unwrap();
+        assert!((xw.value - x_w).abs() < 1e-3 * x_w, "{xw:?}");
+    }
+
+    #[test]
+    fn the_friction_loop_does_not_bias_the_plunge_stiffness() {
+        // Holds reached from below read k h + F_d, from above k h - F_d; the extremes one side only.
+        let dt = 1e-3;
+        let (k, f) = (2641.8, 2.0);
+        let targets = [
+            2e-3, 4e-3, 6e-3, 8e-3, 5e-3, 2e-3, -2e-3, -4e-3, -6e-3, -8e-3, -5e-3, -2e-3,
+        ];
+        let (mut h, mut fy) = (vec![0.0; 1500], vec![0.0; 1500]);
+        let mut prev = 0.0;
+        for &tg in &targets {
+            for i in 0..500 {
+                let x = prev + (tg - prev) * i as f64 / 500.0;
+                h.push(x);
+                fy.push(k * x + f * (tg - prev).signum());
+            }
+            for _ in 0..1500 {
+                h.push(tg);
+                fy.push(k * tg + f * (tg - prev).signum());
+            }
+            prev = tg;
+        }
+        let a = vec![0.0; h.len()];
+        let tz = vec![0.0; h.len()];
+        let rec = rec_from(dt, &h, &a, &fy, &tz);
+        let fit = plunge_static(&rec, &Detection::for_encoders(5e-6, 1e-4)).unwrap();
+        assert_eq!(fit.holds.len(), targets.len());
+        assert!((fit.k_h.value - k).abs() < 1e-6 * k, "{:?}", fit.k_h);
+        assert!((fit.f_d_loop.value - f).abs() < 1e-6, "{:?}", fit.f_d_loop);
+        assert!(
+            (fit.k_h_plain - k).abs() > 1.0,
+            "the plain fit is biased: {}",
+            fit.k_h_plain
+        );
+    }
+
+    #[test]
+    fn cam_linearisation_matches_a_fit_of_the_cam() {
+        let cam = [18.7, 10.6, 933.5, 2302.1];
+        let xs: Vec<f64> = (0..=1000).map(|i| -0.05 + 1e-4 * i as f64).collect();
+        let ys: Vec<f64> = xs.iter().map(|&x| cam_moment(&cam, x)).collect();
+        let k = slope(&xs, &ys).unwrap();
+        assert!((k - cam_linearised(&cam, 0.05)).abs() < 1e-3 * k, "{k}");
+    }
+}
