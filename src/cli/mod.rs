@@ -5,6 +5,7 @@ pub mod bench;
 pub mod console;
 pub mod emulate;
 pub mod flutter;
+pub mod identify;
 pub mod record;
 pub mod simulate;
 
@@ -42,6 +43,9 @@ pub enum CliCommand {
     Recover(record::RecoverArgs),
     /// Record a headless simulator run to MCAP.
     Record(record::RecordArgs),
+    /// Wind-off identification (simulator, a recorded session, or CSV files): masses,
+    /// stiffnesses and damping with uncertainties, and a new profile.
+    Identify(identify::IdentifyArgs),
     /// Act as the rig on a pseudo-terminal or serial port (simulator behind the protocol).
     Emulate(emulate::EmulateArgs),
 }
@@ -175,5 +179,6 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Some(CliCommand::Recover(args)) => record::run_recover(args),
         Some(CliCommand::Record(args)) => record::run_record(args),
         Some(CliCommand::Emulate(args)) => emulate::run(args),
+        Some(CliCommand::Identify(args)) => identify::run(args),
     }
 }

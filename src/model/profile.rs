@@ -34,6 +34,10 @@ pub struct Profile {
     /// of that key.
     #[serde(default)]
     pub uncertainty: BTreeMap<String, f64>,
+    /// Where identified values came from (an identification's recording, step and times), keyed
+    /// like `[uncertainty]`.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub provenance: BTreeMap<String, String>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -521,6 +525,10 @@ pub const UNCERTAIN_KEYS: &[&str] = &[
     "inertia.i_a_kg_m2",
     "stiffness.k_h_n_m",
     "stiffness.k_a_lin_nm_rad",
+    "stiffness.cam_nm[0]",
+    "stiffness.cam_nm[1]",
+    "stiffness.cam_nm[2]",
+    "stiffness.cam_nm[3]",
     "damping.zeta_a",
     "damping.zeta_h",
     "damping.coulomb_f_d_n",
@@ -865,6 +873,17 @@ impl Profile {
                     format!(
                         "an uncertainty must be finite and non-negative, got {}",
                         num(*v)
+                    ),
+                );
+            }
+        }
+        for key in self.provenance.keys() {
+            if !UNCERTAIN_KEYS.contains(&key.as_str()) && key != "stiffness.cam_nm" {
+                return err(
+                    &format!("provenance.{key}"),
+                    format!(
+                        "names no identified parameter; use one of {}",
+                        UNCERTAIN_KEYS.join(", ")
                     ),
                 );
             }

@@ -60,7 +60,7 @@ pub use reader::{
 };
 pub use recover::{RecoverReport, recover, recover_to};
 pub use scan::Truncation;
-pub use schema::{ANALYSIS_TOPIC, EVENTS_TOPIC, PROFILE_TOPIC, SAMPLES_TOPIC};
+pub use schema::{ANALYSIS_TOPIC, EVENTS_TOPIC, IDENTIFY_TOPIC, PROFILE_TOPIC, SAMPLES_TOPIC};
 pub use writer::{RecordOptions, Recorder};
 
 use crate::model::ModelConfig;
@@ -183,6 +183,10 @@ pub enum Event {
     Kick { axis: Axis, size: f64 },
     /// An axis lock engaged or released.
     Lock { axis: Axis, locked: bool },
+    /// The operator's hand took an axis to `target` (m or rad) to hold it there.
+    Hold { axis: Axis, target: f64 },
+    /// The operator's hand let go of the wing.
+    Release,
     /// An operator's marker with its note.
     Marker { note: String },
     /// An alarm raised by the console (limits, link, recorder).

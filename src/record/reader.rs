@@ -70,6 +70,8 @@ pub struct RecordingInfo {
 #[derive(Debug, Clone)]
 struct ChannelDef {
     topic: String,
+    /// A procedure's topic (schema [`schema::PROCEDURE_SCHEMA`]).
+    procedure: bool,
 }
 
 /// A recording opened for reading: samples (iterated lazily, in order), events, markers,
@@ -92,6 +94,8 @@ pub struct Recording {
     events: Vec<TimedEvent>,
     analysis: Vec<AnalysisRecord>,
     profile: Option<ProfileRecord>,
+    /// Messages of the procedures' topics (`/identify`, ...), by topic, in order.
+    procedures: BTreeMap<String, Vec<serde_json::Value>>,
 }
 
 /// The last `/samples` message seen while opening (decoded once at the end).
@@ -167,6 +171,7 @@ impl Recording {
             last_sample: None,
             events: Vec::new(),
             analysis: Vec::new(),
+            procedures: BTreeMap::new(),
             profile: None,
         };
         let mut last = LastSamples::default();
@@ -249,10 +254,17 @@ impl Recording {
                     };
                     self.sample_channels.insert(c.id, format);
                 }
+                let procedure = schema == schema::PROCEDURE_SCHEMA;
                 self.topic_counts
                     .entry(c.topic.clone())
                     .or_insert_with(|| (schema, 0));
-                self.channels.insert(c.id, ChannelDef { topic: c.topic });
+                self.channels.insert(
+                    c.id,
+                    ChannelDef {
+                        topic: c.topic,
+                        procedure,
+                    },
+                );
             }
             Record::Message { header, data } => {
                 let index = self.messages;
@@ -269,6 +281,7 @@ impl Recording {
                 };
                 let place = message_place(raw, in_chunk, index, Some(&ch.topic));
                 let topic = ch.topic.clone();
+                let procedure = ch.procedure;
                 if let Some(c) = self.topic_counts.get_mut(&topic) {
                     c.1 += 1;
                 }
@@ -320,6 +333,11 @@ impl Recording {
                         if self.profile.is_none() {
                             self.profile = Some(p);
                         }
+                    }
+                    t if procedure => {
+                        let m: serde_json::Value =
+                            decode(&self.path, &place, &data, "procedure message")?;
+                        self.procedures.entry(t.to_string()).or_default().push(m);
                     }
                     _ => {}
                 }
@@ -397,6 +415,11 @@ impl Recording {
     }
 
     /// Every analysis report, in order.
+    /// The messages of a procedure's topic (e.g. `/identify`), in order.
+    pub fn procedure(&self, topic: &str) -> &[serde_json::Value] {
+        self.procedures.get(topic).map_or(&[], Vec::as_slice)
+    }
+
     pub fn analysis(&self) -> &[AnalysisRecord] {
         &self.analysis
     }

@@ -23,6 +23,10 @@ pub const SAMPLE_SCHEMA: &str = "flutterlab.Sample";
 pub const EVENT_SCHEMA: &str = "flutterlab.Event";
 pub const PROFILE_SCHEMA: &str = "flutterlab.Profile";
 pub const ANALYSIS_SCHEMA: &str = "flutterlab.Analysis";
+/// Schema of a procedure's messages (`/identify`, `/sweep`).
+pub const PROCEDURE_SCHEMA: &str = "flutterlab.Procedure";
+/// The wind-off identification's steps, holds, releases and results.
+pub const IDENTIFY_TOPIC: &str = "/identify";
 
 pub const JSON_SCHEMA_DRAFT: &str = "http://json-schema.org/draft-07/schema#";
 
@@ -236,7 +240,7 @@ pub fn event_schema() -> Value {
         "properties": {
             "t_s": { "type": "number", "description": "Sample time of the event, s" },
             "kind": { "type": "string", "enum": [
-                "speed_set", "kick", "lock", "marker", "alarm", "model_changed", "gap", "note",
+                "speed_set", "kick", "lock", "hold", "release", "marker", "alarm", "model_changed", "gap", "note",
                 "link_lost", "reconnected", "gust", "command"] }
         },
         "required": ["t_s", "kind"],
@@ -249,6 +253,11 @@ pub fn event_schema() -> Value {
                 &["axis", "size"]),
             event_kind("lock", "Axis lock engaged or released",
                 json!({ "axis": axis_schema(), "locked": { "type": "boolean" } }), &["axis", "locked"]),
+            event_kind("hold", "The operator's hand took an axis to a target to hold it",
+                json!({ "axis": axis_schema(),
+                        "target": { "type": "number", "description": "Target: m (plunge) or rad (pitch)" } }),
+                &["axis", "target"]),
+            event_kind("release", "The operator's hand let go of the wing", json!({}), &[]),
             event_kind("marker", "Operator's marker",
                 json!({ "note": text }), &["note"]),
             event_kind("alarm", "Alarm raised by the console",
@@ -268,6 +277,22 @@ pub fn event_schema() -> Value {
                 json!({ "gust_rad": { "type": "number", "description": "Gust angle, rad" } }), &["gust_rad"]),
             event_kind("command", "Other operator command", json!({ "text": text }), &["text"])
         ]
+    })
+}
+
+/// JSON Schema of a procedure's messages: each has its sample time and a `kind`; the rest
+/// depends on the kind (documented with the procedure, e.g. `session::identify`).
+pub fn procedure_schema() -> Value {
+    json!({
+        "$schema": JSON_SCHEMA_DRAFT,
+        "title": PROCEDURE_SCHEMA,
+        "description": "A procedure's step, check or result; `kind` tells which.",
+        "type": "object",
+        "properties": {
+            "t_s": { "type": "number", "description": "Sample time, s" },
+            "kind": { "type": "string" }
+        },
+        "required": ["t_s", "kind"]
     })
 }
 

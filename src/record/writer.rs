@@ -87,12 +87,15 @@ impl<W: Write> Seek for Sink<W> {
     }
 }
 
-#[derive(Clone, Copy)]
+#[derive(Clone)]
 struct Ids {
     samples: u16,
     events: u16,
     profile: u16,
     analysis: u16,
+    /// Schema of the procedures' topics, and the topics opened so far.
+    procedure_schema: u16,
+    procedures: BTreeMap<String, u16>,
 }
 
 /// Samples waiting to be written as one `/samples` message, by column.
@@ -246,6 +249,8 @@ impl<W: Write> Recorder<W> {
         let s_profile = schema_id(schema::PROFILE_SCHEMA, schema::profile_schema()).map_err(wr)?;
         let s_analysis =
             schema_id(schema::ANALYSIS_SCHEMA, schema::analysis_schema()).map_err(wr)?;
+        let s_procedure =
+            schema_id(schema::PROCEDURE_SCHEMA, schema::procedure_schema()).map_err(wr)?;
         let no_meta = BTreeMap::new();
         let mut sample_meta = BTreeMap::new();
         for (i, ch) in crate::sim::Channel::ALL.iter().enumerate() {
@@ -267,6 +272,8 @@ impl<W: Write> Recorder<W> {
             analysis: mcap
                 .add_channel(s_analysis, schema::ANALYSIS_TOPIC, "json", &no_meta)
                 .map_err(wr)?,
+            procedure_schema: s_procedure,
+            procedures: BTreeMap::new(),
         };
         let calibration = options
             .calibration
@@ -359,6 +366,45 @@ impl<W: Write> Recorder<W> {
         self.before(t_s)?;
         self.write_block()?;
         self.put(self.ids.events, t_s)
+    }
+
+    /// Records a procedure's message (a JSON object with `kind`) on `topic` (e.g.
+    /// [`schema::IDENTIFY_TOPIC`]) at sample time `t_s`; the topic is opened on first use.
+    pub fn write_procedure(
+        &mut self,
+        topic: &str,
+        t_s: f64,
+        message: &serde_json::Value,
+    ) -> Result<(), RecordError> {
+        self.check_time(t_s, "a procedure message")?;
+        let id = match self.ids.procedures.get(topic) {
+            Some(&id) => id,
+            None => {
+                let schema = self.ids.procedure_schema;
+                let id = match self
+                    .writer()
+                    .add_channel(schema, topic, "json", &BTreeMap::new())
+                {
+                    Ok(id) => id,
+                    Err(e) => return Err(self.fail(e)),
+                };
+                self.ids.procedures.insert(topic.to_string(), id);
+                id
+            }
+        };
+        self.buf.clear();
+        let mut body = serde_json::Map::new();
+        body.insert("t_s".into(), serde_json::json!(t_s));
+        if let serde_json::Value::Object(m) = message {
+            for (k, v) in m {
+                body.insert(k.clone(), v.clone());
+            }
+        }
+        serde_json::to_writer(&mut self.buf, &serde_json::Value::Object(body))
+            .map_err(|err| self.invalid(format!("the {topic} message at t = {t_s} s: {err}")))?;
+        self.before(t_s)?;
+        self.write_block()?;
+        self.put(id, t_s)
     }
 
     /// Records an analysis report at sample time `t_s` (any serialisable report).

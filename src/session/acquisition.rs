@@ -231,6 +231,17 @@ impl Acquisition {
         }
     }
 
+    /// Records a procedure's message on its topic at the latest sample time (nothing when not
+    /// recording).
+    pub fn record_procedure(&mut self, topic: &str, message: &serde_json::Value) {
+        let t = self.t_s;
+        if let Some(rec) = self.recorder.as_mut()
+            && let Err(err) = rec.write_procedure(topic, t, message)
+        {
+            self.recording_failed(err);
+        }
+    }
+
     /// Records an alarm raised above the pipeline (e.g. a safety limit seen by the console).
     pub fn record_alarm(&mut self, message: String) {
         tracing::warn!(%message, "alarm");
@@ -252,6 +263,8 @@ impl Acquisition {
                 Some(Event::Kick { axis, size })
             }
             Control::Lock { axis, locked } => Some(Event::Lock { axis, locked }),
+            Control::Hold { axis, target } => Some(Event::Hold { axis, target }),
+            Control::Release => Some(Event::Release),
             Control::NextModel => Some(match self.source.model_config() {
                 Some(model) => Event::ModelChanged { model },
                 None => Event::Command {

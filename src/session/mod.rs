@@ -18,6 +18,7 @@
 
 pub mod acquisition;
 pub mod clock;
+pub mod identify;
 pub mod link_source;
 pub mod pipeline;
 pub mod replay_source;

@@ -34,6 +34,16 @@ pub trait RecordSink {
     fn write_sample(&mut self, s: &Sample) -> Result<(), RecordError>;
     fn write_event(&mut self, t_s: f64, e: &Event) -> Result<(), RecordError>;
     fn write_analysis(&mut self, t_s: f64, report: &LcoReport) -> Result<(), RecordError>;
+    /// A procedure's message on its own topic (e.g. `/identify`). Sinks that keep no
+    /// procedures (tests of the live screen) may leave the default, which keeps nothing.
+    fn write_procedure(
+        &mut self,
+        _topic: &str,
+        _t_s: f64,
+        _message: &serde_json::Value,
+    ) -> Result<(), RecordError> {
+        Ok(())
+    }
     fn bytes_written(&self) -> u64;
     fn duration_s(&self) -> f64;
     fn path(&self) -> String;
@@ -57,6 +67,15 @@ impl RecordSink for Recorder {
 
     fn write_analysis(&mut self, t_s: f64, report: &LcoReport) -> Result<(), RecordError> {
         Recorder::write_analysis(self, t_s, report)
+    }
+
+    fn write_procedure(
+        &mut self,
+        topic: &str,
+        t_s: f64,
+        message: &serde_json::Value,
+    ) -> Result<(), RecordError> {
+        Recorder::write_procedure(self, topic, t_s, message)
     }
 
     fn bytes_written(&self) -> u64 {

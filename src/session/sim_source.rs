@@ -6,7 +6,7 @@ use super::source::{
     Axis, Control, ControlError, Health, Pacer, Source, SourceKind, SourceStatus, samples_due,
 };
 use crate::model::{AeroModel, ModelConfig, Profile};
-use crate::sim::{RigSim, Sample, SensorModel};
+use crate::sim::{Hand, RigSim, Sample, SensorModel};
 
 pub struct SimSource {
     rig: RigSim,
@@ -87,6 +87,15 @@ impl Source for SimSource {
                 axis: Axis::Pitch,
                 locked,
             } => self.rig.lock_pitch(locked),
+            Control::Hold {
+                axis: Axis::Plunge,
+                target,
+            } => self.rig.set_hand(Hand::HoldPlunge { target_m: target })?,
+            Control::Hold {
+                axis: Axis::Pitch,
+                target,
+            } => self.rig.set_hand(Hand::HoldPitch { target_rad: target })?,
+            Control::Release => self.rig.set_hand(Hand::Free)?,
             Control::NextModel => {
                 let mut m = self.rig.model();
                 let old = m.aero;

@@ -36,6 +36,10 @@ pub enum Control {
     Kick { axis: Axis, size: f64 },
     /// Lock or release an axis.
     Lock { axis: Axis, locked: bool },
+    /// The operator's hand moves an axis to `target` (m or rad) and holds it there.
+    Hold { axis: Axis, target: f64 },
+    /// The operator's hand lets go of the wing.
+    Release,
     /// Switch to the next aerodynamic model.
     NextModel,
     /// Replay: play or pause.
@@ -53,6 +57,8 @@ impl Control {
             Control::SetSpeed(_) => "setting the tunnel speed",
             Control::Kick { .. } => "a kick",
             Control::Lock { .. } => "a lock",
+            Control::Hold { .. } => "a hold by hand",
+            Control::Release => "letting go of the wing",
             Control::NextModel => "switching the aerodynamic model",
             Control::SetPlaying(_) => "play/pause",
             Control::SetRate(_) => "the playback rate",
@@ -98,9 +104,13 @@ impl ControlError {
                 "playback controls work on a replay only"
             }
             (SourceKind::Rig, Control::SetSpeed(_)) => "the tunnel speed is set at the tunnel",
-            (SourceKind::Rig, Control::Kick { .. } | Control::Lock { .. }) => {
-                "kicks and locks are done by hand at the wing"
-            }
+            (
+                SourceKind::Rig,
+                Control::Kick { .. }
+                | Control::Lock { .. }
+                | Control::Hold { .. }
+                | Control::Release,
+            ) => "kicks, holds and locks are done by hand at the wing",
             (SourceKind::Rig, Control::NextModel) => "the rig has no aerodynamic model to switch",
             _ => "not supported",
         };
@@ -369,6 +379,13 @@ impl Source for TestSource {
                 Axis::Pitch => self.pitch_locked = locked,
             },
             Control::NextModel => self.model = (self.model + 1) % TEST_MODELS.len(),
+            Control::Hold { .. } | Control::Release => {
+                return Err(ControlError::NotHere {
+                    control: control.clone(),
+                    on: SourceKind::Sim,
+                    reason: "the test signal has no hand",
+                });
+            }
             Control::SetPlaying(_) | Control::SetRate(_) | Control::Seek(_) => {
                 return Err(ControlError::not_here(control, SourceKind::Sim));
             }

@@ -1,0 +1,342 @@
+//! `flutterlab identify`: the wind-off identification headless: on the simulator (the
+//! rehearsal's hand does every maneuver), refitted from a recorded session, or fitted from CSV
+//! files of another acquisition system. The procedure and the fits are the console's
+//! (`session::identify`, `analysis::identify`).
+
+use super::{CliError, emit, load_profile};
+use crate::analysis::identify::Estimate;
+use crate::model::{AeroKind, AeroModel, ModelConfig, PlungeDamping, Profile};
+use crate::session::identify::{
+    self as id, Identification, Offline, Phase, Rehearsal, Step, StepResult,
+};
+use crate::session::{Acquisition, SimSource};
+use clap::Args;
+use serde_json::json;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Longest a simulated session may take before it is given up, s of simulated time.
+pub const MAX_SESSION_S: f64 = 900.0;
+/// A refused maneuver is redone this often before the step is given up.
+const MAX_REDOS: usize = 2;
+
+/// Wind-off identification: masses, stiffnesses and damping from the maneuvers, with
+/// uncertainties, and a new profile.
+#[derive(Debug, Args)]
+pub struct IdentifyArgs {
+    /// Run every step on the built-in simulator (the simulated hand does the maneuvers).
+    #[arg(long, conflicts_with_all = ["from", "csv"])]
+    pub sim: bool,
+    /// Refit a recorded identification session (its /identify messages and samples).
+    #[arg(long, value_name = "RECORDING", conflicts_with = "csv")]
+    pub from: Option<PathBuf>,
+    /// Fit CSV files of another acquisition system: DIR holds plunge_inertia.csv,
+    /// pitch_inertia.csv, plunge_static.csv, pitch_static.csv, pitch_decay.csv and
+    /// plunge_decay.csv, each with the columns t_s,h_m,alpha_rad,fy_n,tz_nm.
+    #[arg(long, value_name = "DIR")]
+    pub csv: Option<PathBuf>,
+    /// The weighed plunge mass, kg (with --csv; overrides a recorded one with --from).
+    #[arg(long, value_name = "KG", allow_negative_numbers = true)]
+    pub plunge_mass_kg: Option<f64>,
+    /// Profile: the simulator's truth with --sim, and the values compared against [default:
+    /// profiles/nata2.toml].
+    #[arg(long, value_name = "PATH", default_value = super::DEFAULT_PROFILE)]
+    pub profile: PathBuf,
+    /// Sensor noise seed of the simulator (with --sim).
+    #[arg(long, value_name = "N")]
+    pub seed: Option<u64>,
+    /// Plunge damping law of the simulator: coulomb (the rig's bearings) or viscous.
+    #[arg(long, value_name = "LAW", default_value = "coulomb")]
+    pub damping: String,
+    /// Record the simulated session to this MCAP file (with --sim).
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
+    /// Write the identified profile to this file (it must not exist, see --force).
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Replace existing --out / --record files.
+    #[arg(long)]
+    pub force: bool,
+    /// Print one JSON document instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(args: IdentifyArgs) -> Result<(), CliError> {
+    let profile = load_profile(&args.profile)?;
+    if let Some(m) = args.plunge_mass_kg
+        && !(m.is_finite() && m > 0.0)
+    {
+        return Err(CliError::usage(format!(
+            "--plunge-mass-kg: expected a positive mass in kg, got {m}"
+        )));
+    }
+    if let Some(out) = &args.out {
+        check_new_file(out, args.force, "--out")?;
+    }
+    let typed = args.plunge_mass_kg.map(|m| Estimate::new(m, 0.005));
+    let (offline, source) = if args.sim {
+        (simulate(&args, &profile)?, "sim".to_string())
+    } else if let Some(path) = &args.from {
+        let rec =
+            crate::record::Recording::open(path).map_err(|e| CliError::usage(e.to_string()))?;
+        let (records, mass) = id::recorded_session(&rec).map_err(CliError::usage)?;
+        if records.is_empty() && mass.is_none() {
+            return Err(CliError::usage(format!(
+                "{}: the session has no accepted step",
+                path.display()
+            )));
+        }
+        (
+            id::fit_offline(records, typed.or(mass), &profile),
+            path.display().to_string(),
+        )
+    } else if let Some(dir) = &args.csv {
+        let Some(m) = typed else {
+            return Err(CliError::usage(
+                "--csv needs --plunge-mass-kg (the plunge mass is weighed, not fitted)",
+            ));
+        };
+        let (records, mut errors) = read_csv_dir(dir)?;
+        let mut off = id::fit_offline(records, Some(m), &profile);
+        off.errors.append(&mut errors);
+        off.errors.sort_by_key(|(s, _)| s.number());
+        (off, dir.display().to_string())
+    } else {
+        return Err(CliError::usage(
+            "say where the data come from: --sim, --from RECORDING or --csv DIR",
+        ));
+    };
+    let results: Vec<&StepResult> = offline.results.iter().collect();
+    let values: Vec<id::Identified> = results.iter().flat_map(|r| r.values()).collect();
+    if let Some(out) = &args.out {
+        let name = format!("{} (identified)", profile.name);
+        let p = id::identified_profile(&profile, &values, &name, |v| {
+            format!("{source}: step {}, {}", v.step, v.method)
+        });
+        write_new_file(out, &p.to_toml_string(), args.force, "--out")?;
+    }
+    if args.json {
+        let mut doc = id::report_json(&results, &offline.errors, &offline.warnings);
+        if let Some(o) = &args.out {
+            doc["profile_written"] = json!(o.display().to_string());
+        }
+        emit(&serde_json::to_string_pretty(&doc).expect("report serialises"))?;
+    } else {
+        emit(&text_report(&offline, &values, &profile))?;
+    }
+    if offline.results.is_empty() {
+        return Err(CliError::failure("no step gave a value"));
+    }
+    if !offline.errors.is_empty() {
+        return Err(CliError {
+            message: format!(
+                "{} step(s) gave no value: {}",
+                offline.errors.len(),
+                offline
+                    .errors
+                    .iter()
+                    .map(|(s, _)| s.key())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+            status: 1,
+        });
+    }
+    Ok(())
+}
+
+fn text_report(off: &Offline, values: &[id::Identified], profile: &Profile) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<26} {:>14} {:>12} {:>14} {:>8}",
+        "parameter", "value", "+- (1 sd)", "profile", "change"
+    );
+    for r in id::summary_rows(values, profile) {
+        let _ = writeln!(
+            s,
+            "{:<26} {:>14.6} {:>12.3e} {:>14.6} {:>7.2}%",
+            r.key,
+            r.value,
+            r.uncertainty,
+            r.current,
+            r.change_pct()
+        );
+    }
+    for (step, e) in &off.errors {
+        let _ = writeln!(s, "{}: no value: {e}", step.key());
+    }
+    for w in &off.warnings {
+        let _ = writeln!(s, "warning: {w}");
+    }
+    s
+}
+
+/// Refuses an existing file without `--force`, and a missing directory.
+fn check_new_file(path: &Path, force: bool, flag: &str) -> Result<(), CliError> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        return Err(CliError::usage(format!(
+            "{}: {flag}: the directory {} does not exist",
+            path.display(),
+            dir.display()
+        )));
+    }
+    if path.exists() && !force {
+        return Err(CliError::usage(format!(
+            "{}: {flag}: the file exists; pass --force to replace it",
+            path.display()
+        )));
+    }
+    Ok(())
+}
+
+/// Writes `text` beside `path` and renames it into place, so a failure leaves no half file.
+fn write_new_file(path: &Path, text: &str, force: bool, flag: &str) -> Result<(), CliError> {
+    check_new_file(path, force, flag)?;
+    let tmp = path.with_extension(format!("tmp-{}", std::process::id()));
+    std::fs::write(&tmp, text)
+        .and_then(|_| std::fs::rename(&tmp, path))
+        .map_err(|e| {
+            let _ = std::fs::remove_file(&tmp);
+            CliError::failure(format!("{}: {flag}: cannot write: {e}", path.display()))
+        })
+}
+
+/// Every step on the simulator with the rehearsal's hand; the accepted results.
+fn simulate(args: &IdentifyArgs, truth: &Profile) -> Result<Offline, CliError> {
+    let damping = match args.damping.as_str() {
+        "coulomb" => PlungeDamping::Coulomb,
+        "viscous" => PlungeDamping::Viscous,
+        other => {
+            return Err(CliError::usage(format!(
+                "--damping: `{other}`: expected coulomb or viscous"
+            )));
+        }
+    };
+    let mut model = ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62));
+    model.damping = damping;
+    let mut src = SimSource::new(truth, model);
+    if let Some(seed) = args.seed {
+        src = src.with_seed(seed);
+    }
+    let rate = truth.rig.sample_rate_hz;
+    let mut acq = Acquisition::new(Box::new(src));
+    let mut target = None;
+    if let Some(path) = &args.record {
+        check_new_file(path, args.force, "--record")?;
+        let plan = crate::record::OutputFile::plan(path, args.force)
+            .map_err(|e| CliError::usage(e.to_string()))?;
+        target = Some(std::rc::Rc::new(std::cell::RefCell::new(Some(plan))));
+        let cell = target.clone().expect("set above");
+        let profile = truth.clone();
+        let record_path = path.clone();
+        let factory: crate::session::RecorderFactory = Box::new(move |source| {
+            let mut guard = cell.borrow_mut();
+            let plan = guard
+                .as_mut()
+                .ok_or_else(|| crate::record::RecordError::Invalid {
+                    path: record_path.clone(),
+                    what: "one recording per session".into(),
+                })?;
+            let file = plan.create()?;
+            let rec = crate::record::Recorder::new(
+                std::io::BufWriter::new(file),
+                plan.path(),
+                &profile,
+                source,
+                crate::record::RecordOptions::default(),
+            )?;
+            Ok(Box::new(rec) as Box<dyn crate::session::RecordSink>)
+        });
+        acq = acq.with_recorder(factory, true);
+    }
+    let mut session = Identification::new(truth, rate);
+    let mut hand = Rehearsal::new(truth.inertia.m_h_kg);
+    let mut redos = 0;
+    let mut t = 0.0;
+    let chunk = 0.01;
+    let mut samples = Vec::new();
+    while *session.phase() != Phase::Summary {
+        t += chunk;
+        if t > MAX_SESSION_S {
+            return Err(CliError::failure(format!(
+                "the simulated session did not finish in {MAX_SESSION_S} s (at step {}, {})",
+                session.step().number(),
+                session.step().key()
+            )));
+        }
+        samples.clear();
+        acq.poll(t, |s| samples.push(*s));
+        let cond = id::conditions(&acq.status());
+        for s in &samples {
+            session.push(s, cond);
+        }
+        if let Phase::Refused { reason } = session.phase().clone() {
+            redos += 1;
+            if redos > MAX_REDOS {
+                return Err(CliError::failure(format!(
+                    "step {} ({}) refused {redos} times, last: {reason}",
+                    session.step().number(),
+                    session.step().key()
+                )));
+            }
+            tracing::warn!(step = session.step().key(), %reason, "refused; redoing");
+            let _ = session.input(id::Input::Redo);
+        }
+        id::service(&mut acq, &mut session, Some(&mut hand), t).map_err(CliError::failure)?;
+        if matches!(session.phase(), Phase::Checking) {
+            redos = redos.min(MAX_REDOS);
+        }
+    }
+    acq.finish();
+    if let Some(cell) = target
+        && let Some(plan) = cell.borrow_mut().take()
+    {
+        plan.commit()
+            .map_err(|e| CliError::failure(e.to_string()))?;
+    }
+    Ok(Offline {
+        results: session.accepted_results().into_iter().cloned().collect(),
+        errors: Vec::new(),
+        warnings: session.warnings().to_vec(),
+    })
+}
+
+/// The CSV files of a directory, one per step; a missing or bad file is that step's error.
+fn read_csv_dir(
+    dir: &Path,
+) -> Result<
+    (
+        Vec<(Step, crate::analysis::identify::Record)>,
+        Vec<(Step, String)>,
+    ),
+    CliError,
+> {
+    if !dir.is_dir() {
+        return Err(CliError::usage(format!(
+            "{}: --csv: not a directory",
+            dir.display()
+        )));
+    }
+    let mut records = Vec::new();
+    let mut errors = Vec::new();
+    for step in Step::ALL {
+        let Some(name) = step.csv_file() else {
+            continue;
+        };
+        let path = dir.join(name);
+        match std::fs::read_to_string(&path) {
+            Ok(text) => match id::record_from_csv(&text, &path.display().to_string()) {
+                Ok(r) => records.push((step, r)),
+                Err(e) => errors.push((step, e)),
+            },
+            Err(e) => errors.push((step, format!("{}: cannot read: {e}", path.display()))),
+        }
+    }
+    Ok((records, errors))
+}
