@@ -275,9 +275,10 @@ fn locks_hold_their_axis_exactly() {
 
 #[test]
 fn hand_hold_reads_the_spring_loads() {
-    // PHYSICS.md section 4.2 items 3 and 4: displace and hold, k_h*h = F_y (k_h 2641.8 N/m);
-    // twist and hold, T_z = F_ka(alpha) with the cam polynomial k1..k4 = 18.7, 10.6, 933.5,
-    // 2302.1.
+    // PHYSICS.md section 4.2 items 3 and 4: displace and hold, k_h*h = F_y (k_h 2641.8 N/m),
+    // here with Coulomb friction, which the hold keeps from the last motion (F_d 2 N against
+    // it; tests/sim_hand_hold.rs); twist and hold, T_z = F_ka(alpha) with the cam polynomial
+    // k1..k4 = 18.7, 10.6, 933.5, 2302.1.
     let p = nata();
     let mut rig = RigSim::new(&p, coulomb());
     rig.lock_pitch(true);
@@ -286,7 +287,8 @@ fn hand_hold_reads_the_spring_loads() {
     let t = rig.truth();
     assert_eq!(t.h_m, 0.012);
     assert_eq!(t.hd_m_s, 0.0);
-    let expect = 2641.8 * 0.012;
+    // Reached moving down.
+    let expect = 2641.8 * 0.012 + 2.0;
     assert!((t.fy_n - expect).abs() < 1e-9, "F_y {} vs {expect}", t.fy_n);
     assert!((t.hand_force_n - expect).abs() < 1e-9);
     // While moving, the hand pulls through the balance and the carriage tracks the path.
@@ -299,7 +301,8 @@ fn hand_hold_reads_the_spring_loads() {
         last = t.h_m;
     });
     assert_eq!(rig.truth().h_m, -0.01);
-    assert!((rig.truth().fy_n + 2641.8 * 0.01).abs() < 1e-9);
+    // Reached moving up.
+    assert!((rig.truth().fy_n + 2641.8 * 0.01 + 2.0).abs() < 1e-9);
     // Released, it springs back and eventually sticks.
     rig.set_hand(Hand::Free).unwrap();
     rig.run(8.0, |_| {});

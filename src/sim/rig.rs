@@ -16,10 +16,17 @@
 //! - **Hand loads** ([`Hand`]): the operator moves the wing to a target along a smooth path
 //!   (quintic, zero acceleration at both ends, starting with the axis's current velocity) over
 //!   [`HAND_MOVE_S`] and then holds it. The hand is a kinematic constraint on the wing: its load
-//!   is the constraint reaction, and it passes through the balance. While held static the balance
-//!   reads `F_y = k_h*h` (plunge) or `T_z = F_ka(alpha)` (pitch), wind off. While moving, the
-//!   carriage slips with friction opposing the motion; while held, friction carries nothing
-//!   (static friction is indeterminate, the hand takes the whole load).
+//!   is the constraint reaction, and it passes through the balance. While moving, the carriage
+//!   slips with friction opposing the motion. With Coulomb damping the hand keeps pushing as it
+//!   stops, so in a plunge hold the bearing friction stays as it was in the last motion: `F_d`,
+//!   against the direction the wing was moving just before it arrived. The hand holds the wing
+//!   against the spring and that friction, so held static, wind off, the balance and the hand's
+//!   force read `F_y = k_h*h + F_d` for a hold reached moving down (+h) and `k_h*h - F_d` for
+//!   one reached moving up. A new target starts a new move; a hold at the position the wing is
+//!   already at does not move it and keeps the friction it had (none if it was not held). With
+//!   viscous damping (no friction at rest), and in pitch (no friction), a static hold reads
+//!   `F_y = k_h*h` or `T_z = F_ka(alpha)`. Letting go ends the hold: the carriage sticks where it
+//!   is, or slips if the spring load there exceeds `F_d`.
 //! - A kick releases the hand.
 //!
 //! Wind off (`U = 0`) the model drops the aerodynamic loads (see `model::structure`).
@@ -79,6 +86,24 @@ impl Move {
     pub fn end(&self) -> f64 {
         self.t0 + self.dur
     }
+
+    /// The direction the axis moves in just before the end: `1.0`, `-1.0`, or `0.0` for no
+    /// move at all (`p1 == p0` from rest). Without a starting velocity it is the sign of
+    /// `p1 - p0`; with one the path may overshoot the target and come back to it. The velocity
+    /// and acceleration vanish at the end, so near it the velocity has the sign of the jerk there
+    /// (`60*(p1 - p0) - 24*v0*dur`, over `dur^3`), or where that is zero, of `v0`.
+    pub fn end_direction(&self) -> f64 {
+        let (dp, vt) = (self.p1 - self.p0, self.v0 * self.dur);
+        let jerk = 5.0 * dp - 2.0 * vt;
+        let s = if jerk != 0.0 { jerk } else { vt };
+        if s > 0.0 {
+            1.0
+        } else if s < 0.0 {
+            -1.0
+        } else {
+            0.0
+        }
+    }
 }
 
 /// The regime of the plunge axis.
@@ -94,7 +119,8 @@ pub enum PlungeRegime {
     Locked,
     /// The hand is moving the plunge.
     HandMove(Move),
-    /// The hand holds the plunge at a position.
+    /// The hand holds the plunge at a position. With Coulomb damping the bearings keep the
+    /// friction of the hand's last motion (see the module doc).
     HandHold,
 }
 
@@ -117,6 +143,11 @@ struct Core {
     f_d: f64,
     plunge: PlungeRegime,
     pitch: PitchRegime,
+    /// The direction the hand last moved the plunge in (`1.0` down, `-1.0` up, `0.0` not yet),
+    /// while the hand has the plunge: in a hold the bearings keep the friction `f_d` times this
+    /// (the hand pushed through the friction to get there and keeps pushing). Zero for viscous
+    /// damping since `f_d` is.
+    hold_dir: f64,
     /// Accelerations at the last right-hand side evaluation (the end of an accepted step).
     last_acc: Accel,
     /// The right-hand side precomputed for `inp` and the regimes' mode (not hand-driven
@@ -161,7 +192,10 @@ impl Core {
             } else if v < 0.0 {
                 -self.f_d
             } else {
-                0.0
+                // At rest (the end of the move, the instant a move from rest starts, or a move
+                // that does not move) the bearings keep the friction of the last motion.
+                let dir = if t >= m.end() { m.end_direction() } else { 0.0 };
+                self.f_d * if dir != 0.0 { dir } else { self.hold_dir }
             };
             let a0 = self.sys.accelerations(&x[..n], &inp, &mode);
             let mut i1 = inp;
@@ -184,14 +218,25 @@ impl Core {
             None => self.sys.accelerations(&x[..n], &inp, &mode),
         };
         if self.plunge == PlungeRegime::HandHold {
-            inp.force_n -= acc.plunge_reaction_n;
-            acc.plunge_reaction_n = 0.0;
+            // Of the force holding the carriage, the bearings carry the friction of the last
+            // motion (on the left of the plunge equation, like a slip's) and the hand the rest;
+            // the friction stays a reaction on the carriage (not through the balance), the
+            // hand's share becomes its load on the wing.
+            let friction = self.hold_friction_n();
+            inp.force_n += friction - acc.plunge_reaction_n;
+            acc.plunge_reaction_n = friction;
         }
         if self.pitch == PitchRegime::HandHold {
             inp.moment_nm -= acc.pitch_reaction_nm;
             acc.pitch_reaction_nm = 0.0;
         }
         (acc, inp)
+    }
+
+    /// The friction the bearings carry in a plunge hold, N (on the left of the plunge
+    /// equation: positive after a move down).
+    fn hold_friction_n(&self) -> f64 {
+        self.f_d * self.hold_dir
     }
 
     fn hand_driven(&self) -> bool {
@@ -460,6 +505,7 @@ impl RigSim {
             f_d,
             plunge: PlungeRegime::Free,
             pitch: PitchRegime::Free,
+            hold_dir: 0.0,
             last_acc: Accel::default(),
             kernel,
         };
@@ -653,6 +699,8 @@ impl RigSim {
         x[ALPHA] = alpha_rad;
         x[AD] = if self.pitch_locked { 0.0 } else { ad_rad_s };
         self.release_hand_axis_moves();
+        // A new state has no history: a hold from it starts with no friction to keep.
+        self.core.hold_dir = 0.0;
         self.restart(x);
         Ok(())
     }
@@ -892,6 +940,13 @@ impl RigSim {
         } else {
             self.rest_regime(t, &x)
         };
+        if !matches!(
+            self.core.plunge,
+            PlungeRegime::HandMove(_) | PlungeRegime::HandHold
+        ) {
+            // The hand let go (or the lock took the load): the friction it held is gone.
+            self.core.hold_dir = 0.0;
+        }
         self.restart_integrator(t, &x);
     }
 
@@ -1086,6 +1141,12 @@ impl RigSim {
                 {
                     x[H] = m.p1;
                     x[HD] = 0.0;
+                    // The friction of the last motion stays; a move that did not move keeps
+                    // what the hold before it had.
+                    let dir = m.end_direction();
+                    if dir != 0.0 {
+                        self.core.hold_dir = dir;
+                    }
                     self.core.plunge = PlungeRegime::HandHold;
                 }
                 if let PitchRegime::HandMove(m) = self.core.pitch
