@@ -5,7 +5,9 @@
 //! wing applies to the balance (the mount), in the rig's axes: `F_y` positive down (the `h`
 //! direction), `T_z` positive nose up (the `alpha` direction). Wind off and hands off,
 //! `F_y = -m_w*(hdd + x_w*add)` and `T_z = -(I_w*add + m_w*x_w*hdd)`; held still against the
-//! springs by a hand, `F_y = k_h*h` and `T_z = F_ka(alpha)`.
+//! springs by a hand, `F_y = k_h*h` and `T_z = F_ka(alpha)`, plus in plunge, with Coulomb
+//! friction, the friction the hold keeps from its last motion: `+F_d` for a hold reached moving
+//! down, `-F_d` moving up (see `sim::rig`).
 
 use crate::model::Profile;
 use serde::{Deserialize, Serialize};
