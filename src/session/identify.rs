@@ -1062,7 +1062,13 @@ impl Identification {
                     .collect::<String>()
             )]
         };
-        let nothing_done = holds.is_empty() && motions.is_empty();
+        // Nothing to judge yet: no hold for a static step, no release for the others (a wing
+        // held still before its release is not a maneuver yet).
+        let nothing_done = if statik {
+            holds.is_empty()
+        } else {
+            motions.is_empty()
+        };
         match fitted {
             Ok(r) => {
                 if (complete(&r) && rest) || now {
