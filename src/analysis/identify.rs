@@ -324,6 +324,13 @@ pub struct FreeMotion {
 /// last sample near the first extremum (the operator lets go there), so a push that led up to
 /// it is left out.
 pub fn free_motions(rec: &Record, axis: Axis, det: &Detection) -> Vec<FreeMotion> {
+    free_motions_refined(rec, axis, det, REFINE_DIV)
+}
+
+/// The extrema are refined over a half-width of a half period over this.
+const REFINE_DIV: usize = 20;
+
+fn free_motions_refined(rec: &Record, axis: Axis, det: &Detection, div: usize) -> Vec<FreeMotion> {
     let x = rec.axis(axis);
     let band = det.band(axis);
     let mut out = Vec::new();
@@ -353,7 +360,7 @@ pub fn free_motions(rec: &Record, axis: Axis, det: &Detection) -> Vec<FreeMotion
         let half_period = (idx[2] - idx[1]).max(4);
         let extrema = idx
             .iter()
-            .map(|&i| refine_extremum(rec, x, i, (half_period / 8).max(2)))
+            .map(|&i| refine_extremum(rec, x, i, (half_period / div).max(2)))
             .collect();
         out.push(FreeMotion {
             start: rel,
@@ -683,7 +690,7 @@ fn inertia(rec: &Record, det: &Detection, axis: Axis) -> Result<InertiaFit, FitE
     let l = load(&d.fy, &d.tz);
     let (resid, rms) = residual(&d.acc, &l, -value);
     let resid_frac = resid / rms;
-    if !(value > 0.0) || resid_frac > 0.2 {
+    if value.is_nan() || value <= 0.0 || resid_frac > 0.2 {
         return Err(FitError::Noisy(format!(
             "the load follows the acceleration poorly (residual {:.0} % of the load): \
              move only the {} axis, smoothly, and do it again",
@@ -883,7 +890,8 @@ pub struct HalfCycle {
 fn half_cycles(motions: &[FreeMotion], keep: impl Fn(f64) -> bool) -> Vec<HalfCycle> {
     let mut out = Vec::new();
     for (k, m) in motions.iter().enumerate() {
-        for w in m.extrema.windows(2) {
+        // The first extremum is the release (the hand's hold), not a peak of the free motion.
+        for w in m.extrema[1..].windows(2) {
             let a = (w[1].v - w[0].v).abs() / 2.0;
             if keep(a) {
                 out.push(HalfCycle {
@@ -957,10 +965,25 @@ pub fn pitch_decay(
     det: &Detection,
     stiffness: &PitchStaticFit,
 ) -> Result<PitchDecayFit, FitError> {
+    let mut f = pitch_decay_refined(rec, det, stiffness, REFINE_DIV)?;
+    // The method's sensitivity: the peaks refined over twice the width.
+    if let Ok(g) = pitch_decay_refined(rec, det, stiffness, REFINE_DIV / 2) {
+        f.zeta_a.uncertainty = f.zeta_a.uncertainty.hypot(g.zeta_a.value - f.zeta_a.value);
+        f.i_a.uncertainty = f.i_a.uncertainty.hypot(g.i_a.value - f.i_a.value);
+    }
+    Ok(f)
+}
+
+fn pitch_decay_refined(
+    rec: &Record,
+    det: &Detection,
+    stiffness: &PitchStaticFit,
+    div: usize,
+) -> Result<PitchDecayFit, FitError> {
     if let Some(m) = other_axis_moved(rec, Axis::Pitch, det) {
         return Err(FitError::WrongAxis(m));
     }
-    let motions = free_motions(rec, Axis::Pitch, det);
+    let motions = free_motions_refined(rec, Axis::Pitch, det, div);
     let first = motions
         .iter()
         .map(|m| m.extrema[0].v.abs())
@@ -1066,10 +1089,25 @@ pub fn plunge_decay(
     det: &Detection,
     k_h: Estimate,
 ) -> Result<PlungeDecayFit, FitError> {
+    let mut f = plunge_decay_refined(rec, det, k_h, REFINE_DIV)?;
+    // The method's sensitivity: the peaks refined over twice the width.
+    if let Ok(g) = plunge_decay_refined(rec, det, k_h, REFINE_DIV / 2) {
+        f.f_d.uncertainty = f.f_d.uncertainty.hypot(g.f_d.value - f.f_d.value);
+        f.zeta_h.uncertainty = f.zeta_h.uncertainty.hypot(g.zeta_h.value - f.zeta_h.value);
+    }
+    Ok(f)
+}
+
+fn plunge_decay_refined(
+    rec: &Record,
+    det: &Detection,
+    k_h: Estimate,
+    div: usize,
+) -> Result<PlungeDecayFit, FitError> {
     if let Some(m) = other_axis_moved(rec, Axis::Plunge, det) {
         return Err(FitError::WrongAxis(m));
     }
-    let motions = free_motions(rec, Axis::Plunge, det);
+    let motions = free_motions_refined(rec, Axis::Plunge, det, div);
     if motions.is_empty() {
         return Err(FitError::Missing(
             "no release found: push the wing down and let go".into(),
@@ -1111,8 +1149,8 @@ pub fn plunge_decay(
     // Spread over the choice of peaks: each pair of same-sign peaks one cycle apart.
     let mut f_pairs = Vec::new();
     for m in &motions {
-        for w in m.extrema.windows(3) {
-            if w[0].v.abs() / 1.0 >= PLUNGE_DECAY_MIN_M && w[2].v.abs() >= PLUNGE_DECAY_MIN_M {
+        for w in m.extrema[1..].windows(3) {
+            if w[0].v.abs() >= PLUNGE_DECAY_MIN_M && w[2].v.abs() >= PLUNGE_DECAY_MIN_M {
                 let drop = (w[0].v - w[2].v) * w[0].v.signum();
                 f_pairs.push(k_h.value * drop / 4.0);
             }
@@ -1193,9 +1231,9 @@ mod tests {
         let cam = [18.7, 10.6, 933.5, 2302.1];
         let y: Vec<f64> = xs.iter().map(|&x| cam_moment(&cam, x) + 0.1).collect();
         let f = lstsq(&rows, &y).unwrap();
-        for i in 0..4 {
+        for (i, k) in cam.iter().enumerate() {
             assert!(
-                (f.coef[i] - cam[i]).abs() < 1e-6 * cam[i].abs().max(1.0),
+                (f.coef[i] - k).abs() < 1e-6 * k.abs().max(1.0),
                 "{i} {}",
                 f.coef[i]
             );

@@ -6,9 +6,7 @@
 use super::{CliError, emit, load_profile};
 use crate::analysis::identify::Estimate;
 use crate::model::{AeroKind, AeroModel, ModelConfig, PlungeDamping, Profile};
-use crate::session::identify::{
-    self as id, Identification, Offline, Phase, Rehearsal, Step, StepResult,
-};
+use crate::session::identify::{self as id, Offline, Step, StepResult};
 use crate::session::{Acquisition, SimSource};
 use clap::Args;
 use serde_json::json;
@@ -17,8 +15,6 @@ use std::path::{Path, PathBuf};
 
 /// Longest a simulated session may take before it is given up, s of simulated time.
 pub const MAX_SESSION_S: f64 = 900.0;
-/// A refused maneuver is redone this often before the step is given up.
-const MAX_REDOS: usize = 2;
 
 /// Wind-off identification: masses, stiffnesses and damping from the maneuvers, with
 /// uncertainties, and a new profile.
@@ -224,7 +220,6 @@ fn simulate(args: &IdentifyArgs, truth: &Profile) -> Result<Offline, CliError> {
     if let Some(seed) = args.seed {
         src = src.with_seed(seed);
     }
-    let rate = truth.rig.sample_rate_hz;
     let mut acq = Acquisition::new(Box::new(src));
     let mut target = None;
     if let Some(path) = &args.record {
@@ -255,44 +250,8 @@ fn simulate(args: &IdentifyArgs, truth: &Profile) -> Result<Offline, CliError> {
         });
         acq = acq.with_recorder(factory, true);
     }
-    let mut session = Identification::new(truth, rate);
-    let mut hand = Rehearsal::new(truth.inertia.m_h_kg);
-    let mut redos = 0;
-    let mut t = 0.0;
-    let chunk = 0.01;
-    let mut samples = Vec::new();
-    while *session.phase() != Phase::Summary {
-        t += chunk;
-        if t > MAX_SESSION_S {
-            return Err(CliError::failure(format!(
-                "the simulated session did not finish in {MAX_SESSION_S} s (at step {}, {})",
-                session.step().number(),
-                session.step().key()
-            )));
-        }
-        samples.clear();
-        acq.poll(t, |s| samples.push(*s));
-        let cond = id::conditions(&acq.status());
-        for s in &samples {
-            session.push(s, cond);
-        }
-        if let Phase::Refused { reason } = session.phase().clone() {
-            redos += 1;
-            if redos > MAX_REDOS {
-                return Err(CliError::failure(format!(
-                    "step {} ({}) refused {redos} times, last: {reason}",
-                    session.step().number(),
-                    session.step().key()
-                )));
-            }
-            tracing::warn!(step = session.step().key(), %reason, "refused; redoing");
-            let _ = session.input(id::Input::Redo);
-        }
-        id::service(&mut acq, &mut session, Some(&mut hand), t).map_err(CliError::failure)?;
-        if matches!(session.phase(), Phase::Checking) {
-            redos = redos.min(MAX_REDOS);
-        }
-    }
+    let session = id::rehearse(&mut acq, truth, truth.inertia.m_h_kg, MAX_SESSION_S)
+        .map_err(CliError::failure)?;
     acq.finish();
     if let Some(cell) = target
         && let Some(plan) = cell.borrow_mut().take()
@@ -308,15 +267,7 @@ fn simulate(args: &IdentifyArgs, truth: &Profile) -> Result<Offline, CliError> {
 }
 
 /// The CSV files of a directory, one per step; a missing or bad file is that step's error.
-fn read_csv_dir(
-    dir: &Path,
-) -> Result<
-    (
-        Vec<(Step, crate::analysis::identify::Record)>,
-        Vec<(Step, String)>,
-    ),
-    CliError,
-> {
+fn read_csv_dir(dir: &Path) -> Result<(id::StepRecords, Vec<(Step, String)>), CliError> {
     if !dir.is_dir() {
         return Err(CliError::usage(format!(
             "{}: --csv: not a directory",

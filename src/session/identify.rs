@@ -569,7 +569,16 @@ pub fn fit_step(
                     )
                 }
             };
-            StepResult::PlungeDecay(fit::plunge_decay(rec, &ctx.det, k_h)?)
+            let f = fit::plunge_decay(rec, &ctx.det, k_h)?;
+            warnings.push(match f.law {
+                "coulomb" => "plunge decay: the peaks fall linearly (Coulomb friction); zeta_h is \
+                              their viscous reading and depends on the amplitudes used"
+                    .into(),
+                _ => "plunge decay: the peaks fall exponentially (viscous damping); F_d is their \
+                      Coulomb reading and depends on the amplitudes used"
+                    .to_string(),
+            });
+            StepResult::PlungeDecay(f)
         }
         Step::PlungeMass => {
             return Err(FitError::Missing(
@@ -1522,15 +1531,17 @@ pub fn record_from_csv(text: &str, file: &str) -> Result<Record, String> {
     if times.len() < 3 {
         return Err(format!("{file}: {} data lines, far too few", times.len()));
     }
-    let dt = (times[times.len() - 1].1 - times[0].1) / (times.len() - 1) as f64;
-    if !(dt > 0.0) {
+    let mut steps: Vec<f64> = times.windows(2).map(|w| w[1].1 - w[0].1).collect();
+    steps.sort_by(f64::total_cmp);
+    let dt = steps[steps.len() / 2];
+    if dt.is_nan() || dt <= 0.0 {
         return Err(format!("{file}: time does not increase"));
     }
     for w in times.windows(2) {
         let d = w[1].1 - w[0].1;
         if (d - dt).abs() > 0.01 * dt {
             return Err(format!(
-                "{file}:{}: the sample rate is not constant: t_s steps by {d} s here, {dt} s on average",
+                "{file}:{}: the sample rate is not constant: t_s steps by {d} s here, {dt} s elsewhere",
                 w[1].0
             ));
         }
@@ -1589,6 +1600,53 @@ pub fn service(
     Ok(())
 }
 
+/// Runs a whole session on a simulator source with the rehearsal's hand (`scale_kg` on the
+/// scale), accepting every result and redoing a refused maneuver up to twice; `on_sample` sees
+/// every sample. The headless `flutterlab identify --sim` and the tests run this.
+pub fn rehearse(
+    acq: &mut crate::session::Acquisition,
+    current: &Profile,
+    scale_kg: f64,
+    max_s: f64,
+) -> Result<Identification, String> {
+    let mut session = Identification::new(current, acq.sample_rate_hz());
+    let mut hand = Rehearsal::new(scale_kg);
+    let mut redos = 0;
+    let mut t = 0.0;
+    let chunk = 0.01;
+    let mut samples = Vec::new();
+    while *session.phase() != Phase::Summary {
+        t += chunk;
+        if t > max_s {
+            return Err(format!(
+                "the rehearsed session did not finish in {max_s} s (at step {}, {})",
+                session.step().number(),
+                session.step().key()
+            ));
+        }
+        samples.clear();
+        acq.poll(t, |s| samples.push(*s));
+        let cond = conditions(&acq.status());
+        for s in &samples {
+            session.push(s, cond);
+        }
+        if let Phase::Refused { reason } = session.phase().clone() {
+            redos += 1;
+            if redos > 2 {
+                return Err(format!(
+                    "step {} ({}) refused {redos} times, last: {reason}",
+                    session.step().number(),
+                    session.step().key()
+                ));
+            }
+            tracing::warn!(step = session.step().key(), %reason, "refused; redoing");
+            session.input(Input::Redo).map_err(|e| e.to_string())?;
+        }
+        service(acq, &mut session, Some(&mut hand), t)?;
+    }
+    Ok(session)
+}
+
 /// The steps' data fitted offline (CSV files, a recording): results in step order, and the
 /// steps that could not give their values with the reason.
 #[derive(Debug, Clone, Default)]
@@ -1640,12 +1698,15 @@ pub fn fit_offline(
     out
 }
 
+/// Each step's record.
+pub type StepRecords = Vec<(Step, Record)>;
+
 /// The accepted steps of a recorded identification session: each step's data window and tare
 /// from its last accepted result on `/identify`, cut from the recording's samples, and the
 /// typed plunge mass.
 pub fn recorded_session(
     rec: &crate::record::Recording,
-) -> Result<(Vec<(Step, Record)>, Option<Estimate>), String> {
+) -> Result<(StepRecords, Option<Estimate>), String> {
     let msgs = rec.procedure(crate::record::IDENTIFY_TOPIC);
     if msgs.is_empty() {
         return Err(format!(
@@ -1731,7 +1792,7 @@ pub fn recorded_session(
         };
         for s in samples
             .iter()
-            .filter(|s| s.t_s >= w.t0 - 0.5 * dt && s.t_s <= w.t1 + 0.5 * dt)
+            .filter(|s| s.t_s >= w.t0 - 0.5 * dt && s.t_s < w.t1 - 0.5 * dt)
         {
             r.push(
                 s.get(Channel::Plunge),
