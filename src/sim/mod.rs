@@ -10,8 +10,8 @@ pub use channels::{Calibration, Channel, N_CHANNELS, Sample, Truth};
 pub use integrator::{Dopri5, Stats, ToleranceError, Tolerances};
 pub use noise::NoiseGen;
 pub use rig::{
-    HAND_MOVE_S, Hand, MAX_STEPS_PER_SAMPLE, PitchRegime, PlungeRegime, RigSim, SimError, Stops,
-    Trip,
+    HAND_MOVE_S, Hand, MAX_STEPS_PER_SAMPLE, PitchRegime, PlungeRegime, RigSim, SimError, StepSpan,
+    StepsEnd, Stops, Trip,
 };
 pub use sensors::SensorModel;
 

@@ -1101,3 +1101,178 @@ impl RigSim {
         self.restart_integrator(t, &x);
     }
 }
+
+/// A stretch of the exact motion covered by one integrator step (or the part of it within a
+/// [`RigSim::run_steps`] call): the dense output between `from_s` and `to_s`.
+///
+/// The values are the integrator's states, exact for free, stuck and locked axes (a held axis
+/// is held exactly); an axis the hand is moving reads its path from [`RigSim::truth`] instead.
+#[derive(Clone, Copy)]
+pub struct StepSpan<'a> {
+    /// Start of the stretch, s.
+    pub from_s: f64,
+    /// End of the stretch, s.
+    pub to_s: f64,
+    integ: &'a Dopri5,
+}
+
+impl StepSpan<'_> {
+    /// Plunge h (m), plunge rate (m/s), pitch alpha (rad) and pitch rate (rad/s) at `t` in
+    /// `[from_s, to_s]`.
+    #[inline]
+    pub fn at(&self, t: f64) -> [f64; 4] {
+        if t == self.integ.t() {
+            let x = self.integ.x();
+            return [x[H], x[HD], x[ALPHA], x[AD]];
+        }
+        let (x, _) = self.integ.dense_head_and_rates::<LAG, 0>(t, []);
+        [x[H], x[HD], x[ALPHA], x[AD]]
+    }
+
+    /// One structural state (`0` h, `1` hdot, `2` alpha, `3` alphadot) at `t` in
+    /// `[from_s, to_s]`.
+    #[inline]
+    pub fn component(&self, i: usize, t: f64) -> f64 {
+        assert!(i < LAG, "structural states are 0..{LAG}");
+        if t == self.integ.t() {
+            self.integ.x()[i]
+        } else {
+            self.integ.dense_component(i, t)
+        }
+    }
+}
+
+impl std::fmt::Debug for StepSpan<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("StepSpan")
+            .field("from_s", &self.from_s)
+            .field("to_s", &self.to_s)
+            .finish_non_exhaustive()
+    }
+}
+
+/// How [`RigSim::run_steps`] ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StepsEnd {
+    /// The whole duration was run.
+    Completed,
+    /// The caller's function stopped the run (at the first sample time at or after the step it
+    /// stopped at).
+    Stopped,
+    /// The rig tripped at its stops (see [`RigSim::trip`]), at the sample time the step was
+    /// taken for.
+    Tripped,
+}
+
+// Batch runs (the model's bifurcation diagram): the motion by integrator steps, no samples.
+impl RigSim {
+    /// Runs for `duration_s` (rounded to whole samples, like [`RigSim::run`]) without forming
+    /// samples: `f` sees the motion step by step, as the integrator's own steps and their dense
+    /// output ([`StepSpan`]), covering the run from the current sample time on without gaps or
+    /// overlaps, and may stop the run early by returning [`std::ops::ControlFlow::Break`]. Events, hand
+    /// moves and the interlock behave exactly as under [`RigSim::advance`], and a run of the
+    /// whole duration ends at the same sample time and state. A trip ends the run early, at the
+    /// sample time [`RigSim::advance`] would have tripped at; so does a stop, at the first
+    /// sample time at or after the step it was asked at.
+    pub fn run_steps(
+        &mut self,
+        duration_s: f64,
+        mut f: impl FnMut(&StepSpan<'_>) -> std::ops::ControlFlow<()>,
+    ) -> StepsEnd {
+        let n = (duration_s / self.dt).round().max(0.0) as u64;
+        let t_begin = self.time_s();
+        let mut k_end = self.k + n;
+        let mut t_end = k_end as f64 / self.rate_hz;
+        if n == 0 {
+            return StepsEnd::Completed;
+        }
+        let mut end = StepsEnd::Completed;
+        // The last step may already reach past the current sample time (as after `advance`).
+        let mut reported = t_begin;
+        if self.integ.t() > t_begin {
+            let to = self.integ.t().min(t_end);
+            let span = StepSpan {
+                from_s: t_begin,
+                to_s: to,
+                integ: &self.integ,
+            };
+            reported = to;
+            if f(&span).is_break() {
+                k_end = self.k;
+                t_end = t_begin;
+                end = StepsEnd::Stopped;
+            }
+        }
+        let mut steps = 0u32;
+        let mut sample = self.sample_after(self.integ.t());
+        while self.integ.t() < t_end {
+            steps += 1;
+            if steps > MAX_STEPS_PER_SAMPLE {
+                self.k = self.sample_after(self.integ.t()).min(k_end);
+                self.trip_now(format!(
+                    "the integration took more than {MAX_STEPS_PER_SAMPLE} steps for one sample"
+                ));
+                return StepsEnd::Tripped;
+            }
+            if let Some(sw) = self.pending.take() {
+                self.apply(sw);
+            }
+            let t_stop = self.stop_time();
+            let t_start = self.integ.t();
+            let acc_start = self.core.last_acc;
+            let g_start = self.event_value(t_start, self.integ.x(), Some(&acc_start));
+            self.integ.step(&mut self.core, t_stop);
+            if let Some(reason) = self.stops.beyond(&self.integ.x()[..self.core.n]) {
+                // The interlock acts at the sample the step was taken for under `advance`:
+                // the first after the step's start.
+                self.k = self.sample_after(t_start).min(k_end);
+                self.trip_now(reason);
+                return StepsEnd::Tripped;
+            }
+            if !self.check_event(t_start, g_start) && self.integ.t() == t_stop {
+                self.pending = Some(Switch::HandArrived);
+            }
+            let to = self.integ.t().min(t_end);
+            if end == StepsEnd::Completed && to > reported {
+                let span = StepSpan {
+                    from_s: reported,
+                    to_s: to,
+                    integ: &self.integ,
+                };
+                reported = to;
+                if f(&span).is_break() {
+                    // End at the first sample time at or after the step's end.
+                    end = StepsEnd::Stopped;
+                    let k = self.sample_after(self.integ.t());
+                    k_end = if (k - 1) as f64 / self.rate_hz == self.integ.t() {
+                        k - 1
+                    } else {
+                        k
+                    }
+                    .min(k_end);
+                    t_end = k_end as f64 / self.rate_hz;
+                }
+            }
+            // The step limit counts per sample period of progress, as under `advance`.
+            let now = self.sample_after(self.integ.t());
+            if now > sample {
+                sample = now;
+                steps = 0;
+            }
+        }
+        self.k = k_end;
+        end
+    }
+
+    /// The index of the first sample time after `t` (`k / rate > t`).
+    fn sample_after(&self, t: f64) -> u64 {
+        let mut k = (t * self.rate_hz).floor().max(0.0) as u64;
+        while k > 0 && k as f64 / self.rate_hz > t {
+            k -= 1;
+        }
+        while k as f64 / self.rate_hz <= t {
+            k += 1;
+        }
+        k
+    }
+}
