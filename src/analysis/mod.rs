@@ -1,11 +1,13 @@
 //! Analysis layer: pure functions and streaming estimators over measured or simulated
 //! signals. [`signal`] holds the shared signal processing (ring buffers, low-pass, noise
 //! estimate, peak detector); [`lco`] the streaming response analysis (amplitude, frequency,
-//! damping, live state and outcome). A new fit (identification, flutter margin) goes here as
-//! its own module on top of [`signal`]; the procedures that collect its data live in
-//! `session`.
+//! damping, live state and outcome); [`predict`] the model's bifurcation diagram by
+//! simulation (batch runs of the simulator, analysed at the integrator's steps). A new fit
+//! (identification, flutter margin) goes here as its own module on top of [`signal`]; the
+//! procedures that collect its data live in `session`.
 
 pub mod lco;
+pub mod predict;
 pub mod signal;
 
 pub use lco::{
