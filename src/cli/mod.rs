@@ -5,6 +5,7 @@ pub mod bench;
 pub mod console;
 pub mod emulate;
 pub mod flutter;
+pub mod predict;
 pub mod record;
 pub mod simulate;
 
@@ -32,10 +33,14 @@ pub enum CliCommand {
     Console(console::ConsoleArgs),
     /// Flutter speed and frequency by the p-method, per aerodynamic model.
     Flutter(flutter::FlutterArgs),
-    /// Real-time factor of the simulator and time of the p-method on the standard cases.
+    /// Real-time factor of the simulator, time of the p-method and of `predict` on the
+    /// standard cases.
     Bench(bench::BenchArgs),
     /// One time-domain run from a displaced start: outcome, LCO amplitude and frequency.
     Simulate(simulate::SimulateArgs),
+    /// The model's bifurcation diagram by simulation: outcome and amplitudes per speed and
+    /// start, stable amplitude and unstable boundary per speed, LCO onset speed.
+    Predict(predict::PredictArgs),
     /// Summary of a recording: channels, messages per topic, duration, markers.
     Info(record::InfoArgs),
     /// Make a cut recording (writer killed, disk full) whole again.
@@ -171,6 +176,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
             bench::run(args)
         }
         Some(CliCommand::Simulate(args)) => simulate::run(args),
+        Some(CliCommand::Predict(args)) => predict::run(args),
         Some(CliCommand::Info(args)) => record::run_info(args),
         Some(CliCommand::Recover(args)) => record::run_recover(args),
         Some(CliCommand::Record(args)) => record::run_record(args),

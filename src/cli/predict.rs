@@ -1,0 +1,405 @@
+//! `flutterlab predict`: the model's bifurcation diagram by simulation
+//! ([`crate::analysis::predict`]): per speed and plunge start the outcome and amplitudes, per
+//! speed the stable amplitude and the unstable boundary, the LCO onset speed, and with
+//! `--bands` the same at the ends of the profile's `[uncertainty]` ranges.
+
+use super::{CliError, emit, load_profile};
+use crate::analysis::Outcome;
+use crate::analysis::predict::{
+    self, Band, DEFAULT_BISECT_TOL_M, DEFAULT_DURATION_S, DEFAULT_TAIL_S, MAX_DURATION_S,
+    MAX_POINTS, PredictError, PredictPlan, Prediction, SpeedSummary,
+};
+use crate::model::{AeroKind, AeroModel, ModelConfig, Profile};
+use clap::Args;
+use serde_json::{Value, json};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Speeds without `--speeds`, m/s (61 speeds).
+pub const DEFAULT_SPEEDS: &str = "8:20:0.2";
+/// Plunge starts without `--starts`, m (12 starts, 2.5 to 30 mm).
+pub const DEFAULT_STARTS: &str = "0.0025:0.03:0.0025";
+
+/// The model's bifurcation diagram by simulation: outcome and amplitudes per speed and start,
+/// stable amplitude and unstable boundary per speed, LCO onset speed.
+#[derive(Debug, Args)]
+pub struct PredictArgs {
+    /// Parameter profile (TOML) [default: profiles/nata2.toml, or the built-in copy of it
+    /// when that file is not there].
+    #[arg(long, value_name = "PATH")]
+    pub profile: Option<PathBuf>,
+    /// Aerodynamic model: quasi-static, quasi-steady, unsteady, peters, section-6.2 (cam
+    /// stiffness and Coulomb friction, as `flutterlab simulate` by default).
+    #[arg(long, value_name = "M", default_value = "section-6.2")]
+    pub model: String,
+    /// Tunnel speeds FROM:TO:STEP, m/s (TO is included).
+    #[arg(long, value_name = "FROM:TO:STEP", default_value = DEFAULT_SPEEDS)]
+    pub speeds: String,
+    /// Plunge starts h0 FROM:TO:STEP, m (down, released at rest; TO is included).
+    #[arg(long, value_name = "FROM:TO:STEP", default_value = DEFAULT_STARTS)]
+    pub starts: String,
+    /// Simulated time per run, s.
+    #[arg(long, value_name = "S", default_value_t = DEFAULT_DURATION_S, allow_negative_numbers = true)]
+    pub duration: f64,
+    /// Tail the amplitudes and frequency are taken over, s [default: 5, or the whole run
+    /// when shorter].
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub tail: Option<f64>,
+    /// Bisection tolerance of the unstable boundary, m [default: 20e-6].
+    #[arg(
+        long,
+        value_name = "M",
+        allow_negative_numbers = true,
+        conflicts_with = "no_bisect"
+    )]
+    pub bisect_tol: Option<f64>,
+    /// Skip the bisection: the unstable boundary is the largest decaying start of the grid.
+    #[arg(long)]
+    pub no_bisect: bool,
+    /// Also predict at both ends of each of the profile's `[uncertainty]` ranges.
+    #[arg(long)]
+    pub bands: bool,
+    /// Print one JSON document instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Parses `FROM:TO:STEP` (`FROM <= TO`, `STEP > 0`) into its values, `TO` included (as the
+/// last value when the steps do not land on it). Values are rounded to 1e-9 of the unit, so
+/// that `8:20:0.2` gives 8.2, not 8.200000000000001.
+pub fn parse_grid(flag: &str, text: &str, unit: &str) -> Result<Vec<f64>, CliError> {
+    let bad = |m: String| Err(CliError::usage(format!("{flag}: {m}")));
+    let parts: Vec<&str> = text.split(':').collect();
+    if parts.len() != 3 {
+        return bad(format!(
+            "expected FROM:TO:STEP (three numbers in {unit} separated by colons), got `{text}`"
+        ));
+    }
+    let mut v = [0.0; 3];
+    for (slot, (name, part)) in v.iter_mut().zip(["FROM", "TO", "STEP"].iter().zip(&parts)) {
+        match part.trim().parse::<f64>() {
+            Ok(x) if x.is_finite() => *slot = x,
+            _ => {
+                return bad(format!(
+                    "{name} `{part}` in `{text}` is not a finite number (expected FROM:TO:STEP in {unit})"
+                ));
+            }
+        }
+    }
+    let [from, to, step] = v;
+    if from > to {
+        return bad(format!("FROM ({from}) must not be above TO ({to})"));
+    }
+    if step <= 0.0 {
+        return bad(format!("STEP must be positive, got {step}"));
+    }
+    let intervals = (to - from) / step;
+    if intervals + 1.0 > MAX_POINTS as f64 {
+        return bad(format!(
+            "{text} holds about {:.0} values; at most {MAX_POINTS} allowed",
+            intervals + 1.0
+        ));
+    }
+    let round = |x: f64| (x * 1e9).round() / 1e9;
+    let k = (intervals + 1e-9).floor() as usize;
+    let mut out: Vec<f64> = (0..=k).map(|i| round(from + i as f64 * step)).collect();
+    let last = *out.last().expect("at least FROM");
+    if to - last > 1e-9 * step.max(1e-300) && round(to) > last {
+        out.push(round(to));
+    }
+    Ok(out)
+}
+
+fn finite(flag: &str, v: f64, unit: &str) -> Result<f64, CliError> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(CliError::usage(format!(
+            "{flag}: must be a finite number ({unit}), got {v}"
+        )))
+    }
+}
+
+/// The plan from the arguments, checked against the profile.
+fn plan(args: &PredictArgs, profile: &Profile) -> Result<PredictPlan, CliError> {
+    let kind: AeroKind = args
+        .model
+        .parse()
+        .map_err(|e| CliError::usage(format!("--model: {e}")))?;
+    let speeds = parse_grid("--speeds", &args.speeds, "m/s")?;
+    for &u in &speeds {
+        profile
+            .limits
+            .check_speed("--speeds", u)
+            .map_err(CliError::usage)?;
+    }
+    let starts = parse_grid("--starts", &args.starts, "m")?;
+    let duration = finite("--duration", args.duration, "s")?;
+    let tail = finite(
+        "--tail",
+        args.tail.unwrap_or(DEFAULT_TAIL_S.min(duration.max(0.0))),
+        "s",
+    )?;
+    let bisect_tol_m = if args.no_bisect {
+        None
+    } else {
+        Some(finite(
+            "--bisect-tol",
+            args.bisect_tol.unwrap_or(DEFAULT_BISECT_TOL_M),
+            "m",
+        )?)
+    };
+    let plan = PredictPlan {
+        duration_s: duration,
+        tail_s: tail,
+        bisect_tol_m,
+        ..PredictPlan::new(ModelConfig::nonlinear(AeroModel::new(kind)), speeds, starts)
+    };
+    plan.validate(profile).map_err(plan_error)?;
+    Ok(plan)
+}
+
+/// A refused plan, said with the argument that gave it.
+fn plan_error(e: PredictError) -> CliError {
+    let flag = match &e {
+        PredictError::Empty { what } | PredictError::TooMany { what, .. } => {
+            if *what == "speeds" {
+                "--speeds"
+            } else {
+                "--starts"
+            }
+        }
+        PredictError::Speed { .. } => "--speeds",
+        PredictError::StartNotPositive { .. } | PredictError::Start { .. } => "--starts",
+        PredictError::Duration { .. } => "--duration",
+        PredictError::Tail { .. } => "--tail",
+        PredictError::BisectTol { .. } => "--bisect-tol",
+        PredictError::Band { .. } => "--bands",
+    };
+    let msg = match e {
+        PredictError::Duration { duration_s } if duration_s > MAX_DURATION_S => {
+            format!("{duration_s} s is longer than the {MAX_DURATION_S} s a run may last")
+        }
+        e => e.to_string(),
+    };
+    CliError::usage(format!("{flag}: {msg}"))
+}
+
+fn opt(v: Option<f64>) -> Value {
+    v.map_or(Value::Null, |x| json!(x))
+}
+
+fn speeds_json(speeds: &[SpeedSummary]) -> Value {
+    serde_json::to_value(speeds).expect("summaries serialise")
+}
+
+fn bands_json(bands: &[Band]) -> Value {
+    Value::Array(
+        bands
+            .iter()
+            .map(|b| {
+                json!({
+                    "parameter": b.key,
+                    "end": b.end.name(),
+                    "value": b.value,
+                    "speeds": speeds_json(&b.prediction.speeds),
+                    "onset_speed_m_s": opt(b.prediction.onset_speed_m_s),
+                })
+            })
+            .collect(),
+    )
+}
+
+/// One letter per outcome in the table.
+fn mark(r: &predict::Run) -> char {
+    match r.outcome {
+        Outcome::Decayed => '.',
+        Outcome::Lco if r.over_limit => 'O',
+        Outcome::Lco => 'o',
+        Outcome::Diverged => 'x',
+        Outcome::Undecided => '?',
+    }
+}
+
+fn mm(v: Option<f64>, width: usize) -> String {
+    v.map_or(format!("{:>width$}", "-"), |m| {
+        format!("{:>width$.3}", m * 1e3)
+    })
+}
+
+fn table(
+    profile: &Profile,
+    plan: &PredictPlan,
+    p: &Prediction,
+    bands: Option<&[Band]>,
+    wall_s: f64,
+) -> String {
+    let mut s = String::new();
+    let first = plan.starts_m.first().copied().unwrap_or(0.0);
+    let last = plan.starts_m.last().copied().unwrap_or(0.0);
+    let _ = writeln!(
+        s,
+        "{}: {}, {} stiffness, {} damping",
+        profile.name,
+        plan.model.aero.label(),
+        plan.model.stiffness,
+        plan.model.damping
+    );
+    let _ = writeln!(
+        s,
+        "{} speeds x {} starts ({}..{} mm), {} s runs, amplitudes over the last {} s; {}",
+        plan.speeds_m_s.len(),
+        plan.starts_m.len(),
+        first * 1e3,
+        last * 1e3,
+        plan.duration_s,
+        plan.tail_s,
+        match plan.bisect_tol_m {
+            Some(tol) => format!("unstable boundary by bisection to {} mm", tol * 1e3),
+            None => "no bisection".to_string(),
+        }
+    );
+    let _ = writeln!(
+        s,
+        "runs by start: . decayed  o LCO  O LCO over the alarm limit  x diverged (stops)  ? undecided"
+    );
+    let band_col = bands.is_some();
+    let _ = write!(
+        s,
+        "\n{:>6} {:>10} {:>10} {:>11}",
+        "U m/s", "stable mm", "pitch deg", "boundary mm"
+    );
+    if band_col {
+        let _ = write!(s, " {:>17}", "stable band mm");
+    }
+    let _ = writeln!(s, "  runs");
+    let n = plan.starts_m.len();
+    for (i, sp) in p.speeds.iter().enumerate() {
+        let marks: String = p.runs[i * n..(i + 1) * n].iter().map(mark).collect();
+        let pitch = sp
+            .stable_pitch_amplitude_rad
+            .map_or(format!("{:>10}", "-"), |a| {
+                format!("{:>10.2}", a.to_degrees())
+            });
+        let _ = write!(
+            s,
+            "{:>6.2} {} {} {}",
+            sp.speed_m_s,
+            mm(sp.stable_amplitude_m, 10),
+            pitch,
+            mm(sp.unstable_boundary_m, 11)
+        );
+        if let Some(bands) = bands {
+            let amps: Vec<f64> = bands
+                .iter()
+                .filter_map(|b| {
+                    b.prediction
+                        .speeds
+                        .get(i)
+                        .and_then(|x| x.stable_amplitude_m)
+                })
+                .chain(sp.stable_amplitude_m)
+                .collect();
+            let cell = if amps.is_empty() {
+                "-".to_string()
+            } else {
+                let lo = amps.iter().copied().fold(f64::INFINITY, f64::min);
+                let hi = amps.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                let some = amps.len() < bands.len() + 1;
+                format!(
+                    "{:.3}..{:.3}{}",
+                    lo * 1e3,
+                    hi * 1e3,
+                    if some { "*" } else { "" }
+                )
+            };
+            let _ = write!(s, " {cell:>17}");
+        }
+        let _ = writeln!(s, "  {marks}");
+    }
+    let onset = |o: Option<f64>| o.map_or("none in the speeds".to_string(), |u| format!("{u} m/s"));
+    let _ = writeln!(
+        s,
+        "\nonset (the largest start, {} mm, reaches an LCO): {}",
+        last.max(first) * 1e3,
+        onset(p.onset_speed_m_s)
+    );
+    if let Some(bands) = bands {
+        if bands.is_empty() {
+            let _ = writeln!(s, "bands: the profile's [uncertainty] gives no ranges");
+        } else {
+            let _ = writeln!(
+                s,
+                "bands (ends of the profile's [uncertainty] ranges; * in the table: not every end has an LCO there):"
+            );
+            for b in bands {
+                let _ = writeln!(
+                    s,
+                    "  {} = {} ({}): onset {}",
+                    b.key,
+                    crate::model::profile::approx(b.value),
+                    b.end.name(),
+                    onset(b.prediction.onset_speed_m_s)
+                );
+            }
+        }
+    }
+    let runs = p.runs.len() + bands.map_or(0, |b| b.iter().map(|x| x.prediction.runs.len()).sum());
+    let _ = writeln!(s, "{runs} runs in {wall_s:.2} s");
+    s
+}
+
+/// Runs `flutterlab predict`.
+pub fn run(args: PredictArgs) -> Result<(), CliError> {
+    let (profile, profile_name) = match &args.profile {
+        Some(p) => (load_profile(p)?, p.display().to_string()),
+        None => {
+            let default = Path::new(super::DEFAULT_PROFILE);
+            if default.exists() {
+                (load_profile(default)?, super::DEFAULT_PROFILE.to_string())
+            } else {
+                (
+                    Profile::nata2(),
+                    format!("{} (built in)", super::DEFAULT_PROFILE),
+                )
+            }
+        }
+    };
+    let plan = plan(&args, &profile)?;
+    let start = Instant::now();
+    let (nominal, bands) = if args.bands {
+        // Check the bands before the long work.
+        predict::band_profiles(&profile).map_err(plan_error)?;
+        let (n, b) = rayon::join(
+            || predict::predict(&profile, &plan),
+            || predict::predict_bands(&profile, &plan),
+        );
+        (n.map_err(plan_error)?, Some(b.map_err(plan_error)?))
+    } else {
+        (predict::predict(&profile, &plan).map_err(plan_error)?, None)
+    };
+    let wall_s = start.elapsed().as_secs_f64();
+    if args.json {
+        let v = json!({
+            "profile": profile_name,
+            "model": plan.model.aero.label(),
+            "stiffness": plan.model.stiffness.name(),
+            "damping": plan.model.damping.name(),
+            "duration_s": plan.duration_s,
+            "tail_s": plan.tail_s,
+            "bisect_tol_m": opt(plan.bisect_tol_m),
+            "runs": serde_json::to_value(&nominal.runs).expect("runs serialise"),
+            "speeds": speeds_json(&nominal.speeds),
+            "onset_speed_m_s": opt(nominal.onset_speed_m_s),
+            "bands": bands.as_deref().map_or(Value::Null, bands_json),
+            "wall_s": wall_s,
+        });
+        emit(&format!(
+            "{}\n",
+            serde_json::to_string_pretty(&v).expect("JSON serialises")
+        ))
+    } else {
+        emit(&table(&profile, &plan, &nominal, bands.as_deref(), wall_s))
+    }
+}
