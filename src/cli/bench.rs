@@ -1,5 +1,6 @@
 //! `flutterlab bench`: the simulator's real-time factor and the p-method's time on the standard
-//! cases (one thread). The criterion benches in `benches/` measure the same with statistics.
+//! cases (one thread), and the time of `flutterlab predict --no-bisect` on its default grid
+//! (every core). The criterion benches in `benches/` measure the same with statistics.
 
 use super::{CliError, load_profile};
 use crate::model::flutter::{PMethod, SpeedRange, VgTable};
@@ -59,9 +60,23 @@ struct PMethodCase {
 }
 
 #[derive(Debug, Serialize)]
+struct PredictCase {
+    name: String,
+    runs: usize,
+    /// Simulated seconds per prediction (runs that ended early count what they ran).
+    simulated_s: f64,
+    threads: usize,
+    best_s: f64,
+    median_s: f64,
+    repeats: usize,
+    target_s: f64,
+}
+
+#[derive(Debug, Serialize)]
 struct BenchReport {
     time_domain: Vec<TimeDomainCase>,
     p_method: Vec<PMethodCase>,
+    predict: Vec<PredictCase>,
 }
 
 fn time_domain(
@@ -136,6 +151,48 @@ fn p_method(profile: &Profile, repeats: usize) -> Result<PMethodCase, CliError> 
     })
 }
 
+/// `flutterlab predict --no-bisect` on its default grid (61 speeds x 12 starts x 60 s), on
+/// every core; at most five repetitions (each takes a good fraction of a second).
+fn predict_case(profile: &Profile, repeats: usize) -> Result<PredictCase, CliError> {
+    use crate::analysis::predict::{PredictPlan, predict};
+    use crate::cli::predict::{DEFAULT_SPEEDS, DEFAULT_STARTS, parse_grid};
+    let plan = PredictPlan {
+        bisect_tol_m: None,
+        ..PredictPlan::new(
+            ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62)),
+            parse_grid("--speeds", DEFAULT_SPEEDS, "m/s")?,
+            parse_grid("--starts", DEFAULT_STARTS, "m")?,
+        )
+    };
+    let repeats = repeats.clamp(1, 5);
+    let mut times = Vec::with_capacity(repeats);
+    let mut simulated_s = 0.0;
+    let mut runs = 0;
+    for _ in 0..repeats {
+        let start = Instant::now();
+        let p = predict(profile, &plan).map_err(|e| CliError::failure(e.to_string()))?;
+        times.push(start.elapsed().as_secs_f64());
+        simulated_s = p.runs.iter().map(|r| r.simulated_s).sum();
+        runs = p.runs.len();
+    }
+    times.sort_by(f64::total_cmp);
+    Ok(PredictCase {
+        name: format!(
+            "predict --no-bisect, {} speeds x {} starts x {} s",
+            plan.speeds_m_s.len(),
+            plan.starts_m.len(),
+            plan.duration_s
+        ),
+        runs,
+        simulated_s,
+        threads: rayon::current_num_threads(),
+        best_s: times[0],
+        median_s: times[times.len() / 2],
+        repeats,
+        target_s: 1.0,
+    })
+}
+
 pub fn run(args: BenchArgs) -> Result<(), CliError> {
     if !(args.sim_seconds.is_finite() && args.sim_seconds > 0.0) {
         return Err(CliError::usage(format!(
@@ -177,6 +234,7 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
     let report = BenchReport {
         time_domain,
         p_method: vec![p_method(&profile, args.repeats)?],
+        predict: vec![predict_case(&profile, args.repeats)?],
     };
     if args.json {
         println!(
@@ -203,6 +261,19 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
             println!(
                 "  {:<52} {:>9.3} ms best, {:.3} ms median, {} speeds (target < {} ms)",
                 c.name, c.best_ms, c.median_ms, c.speeds, c.target_ms
+            );
+        }
+        for c in &report.predict {
+            println!(
+                "  {:<52} {:>9.3} s best, {:.3} s median of {}, {} threads (target < {} s)  {} runs, {:.0} s simulated",
+                c.name,
+                c.best_s,
+                c.median_s,
+                c.repeats,
+                c.threads,
+                c.target_s,
+                c.runs,
+                c.simulated_s
             );
         }
     }
