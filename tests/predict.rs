@@ -5,7 +5,7 @@
 
 use flutterlab::analysis::Outcome;
 use flutterlab::analysis::predict::{
-    BandEnd, PredictError, PredictPlan, Prediction, predict, predict_bands, run_one,
+    BandEnd, PredictError, PredictPlan, Prediction, envelope, predict, predict_bands, run_one,
 };
 use flutterlab::cli::predict::parse_grid;
 use flutterlab::model::{AeroKind, AeroModel, ModelConfig, Param, Params, Profile};
@@ -214,6 +214,28 @@ fn onset_moves_up_with_friction_and_down_with_pitch_inertia() {
     assert!(o[3] < nominal && nominal < o[2], "I_a band onsets {o:?}");
     assert_eq!(bands[0].value, 1.5);
     assert_eq!(bands[0].param, Param::CoulombFdN);
+    // The envelope spans the nominal prediction and the bands.
+    let pn = predict(&p, &pl).unwrap();
+    let env = envelope(&pn, &bands);
+    let lo = o.iter().copied().fold(nominal, f64::min);
+    let hi = o.iter().copied().fold(nominal, f64::max);
+    assert_eq!(env.onset_speed_m_s, Some((lo, hi)));
+    assert!(env.onset_in_all);
+    assert_eq!(env.speeds.len(), pn.speeds.len());
+    for (e, s) in env.speeds.iter().zip(&pn.speeds) {
+        assert_eq!(e.speed_m_s, s.speed_m_s);
+        if let Some(a) = s.stable_amplitude_m {
+            let (lo, hi) = e.stable_amplitude_m.unwrap();
+            assert!(lo <= a && a <= hi);
+        }
+        // Below the lowest onset no prediction has an LCO; above the highest, all have.
+        if e.speed_m_s < lo {
+            assert!(e.stable_amplitude_m.is_none());
+        }
+        if e.speed_m_s >= hi {
+            assert!(e.stable_in_all, "{e:?}");
+        }
+    }
 }
 
 fn small() -> PredictPlan {

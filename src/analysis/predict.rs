@@ -344,8 +344,9 @@ pub fn predict(profile: &Profile, plan: &PredictPlan) -> Result<Prediction, Pred
 pub fn predict_bands(profile: &Profile, plan: &PredictPlan) -> Result<Vec<Band>, PredictError> {
     plan.validate(profile)?;
     let profiles = band_profiles(profile)?;
-    // The uncertain parameters leave the stops where they are (alarm limits, cam), so the
-    // plan's starts stay valid.
+    for b in &profiles {
+        plan.validate(&b.profile)?;
+    }
     Ok(profiles
         .into_par_iter()
         .map(|b| Band {
@@ -356,6 +357,75 @@ pub fn predict_bands(profile: &Profile, plan: &PredictPlan) -> Result<Vec<Band>,
             value: b.value,
         })
         .collect())
+}
+
+/// What the nominal prediction and its bands span at one speed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EnvelopeAt {
+    pub speed_m_s: f64,
+    /// Smallest and largest stable amplitude over the predictions that have one there, m.
+    pub stable_amplitude_m: Option<(f64, f64)>,
+    /// Every prediction (nominal and each band) has a stable amplitude there.
+    pub stable_in_all: bool,
+    /// Smallest and largest unstable boundary over the predictions that have one there, m.
+    pub unstable_boundary_m: Option<(f64, f64)>,
+    /// Every prediction has an unstable boundary there.
+    pub boundary_in_all: bool,
+}
+
+/// The band of the prediction: per speed and for the onset, the range over the nominal
+/// prediction and the bands (the bands of [`predict_bands`] for the same plan).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Envelope {
+    /// One per speed of the nominal prediction, in its order.
+    pub speeds: Vec<EnvelopeAt>,
+    /// Lowest and highest onset speed over the predictions that have one, m/s.
+    pub onset_speed_m_s: Option<(f64, f64)>,
+    /// Every prediction has an onset.
+    pub onset_in_all: bool,
+}
+
+/// The range of the values that are there, and whether all are.
+fn span(values: impl Iterator<Item = Option<f64>>) -> (Option<(f64, f64)>, bool) {
+    let mut all = true;
+    let mut out: Option<(f64, f64)> = None;
+    for v in values {
+        match v {
+            Some(x) => out = Some(out.map_or((x, x), |(lo, hi)| (lo.min(x), hi.max(x)))),
+            None => all = false,
+        }
+    }
+    (out, all)
+}
+
+/// The envelope of `nominal` and its `bands` (see [`Envelope`]). A band without a speed of
+/// the nominal prediction counts as having nothing there.
+pub fn envelope(nominal: &Prediction, bands: &[Band]) -> Envelope {
+    let all = || std::iter::once(nominal).chain(bands.iter().map(|b| &b.prediction));
+    let speeds = nominal
+        .speeds
+        .iter()
+        .map(|s| {
+            let at = |p: &Prediction| p.at_speed(s.speed_m_s).copied();
+            let (stable, stable_in_all) =
+                span(all().map(|p| at(p).and_then(|x| x.stable_amplitude_m)));
+            let (boundary, boundary_in_all) =
+                span(all().map(|p| at(p).and_then(|x| x.unstable_boundary_m)));
+            EnvelopeAt {
+                speed_m_s: s.speed_m_s,
+                stable_amplitude_m: stable,
+                stable_in_all,
+                unstable_boundary_m: boundary,
+                boundary_in_all,
+            }
+        })
+        .collect();
+    let (onset, onset_in_all) = span(all().map(|p| p.onset_speed_m_s));
+    Envelope {
+        speeds,
+        onset_speed_m_s: onset,
+        onset_in_all,
+    }
 }
 
 fn predict_checked(profile: &Profile, plan: &PredictPlan) -> Prediction {

@@ -264,7 +264,8 @@ fn table(
         s,
         "runs by start: . decayed  o LCO  O LCO over the alarm limit  x diverged (stops)  ? undecided"
     );
-    let band_col = bands.is_some();
+    let env = bands.map(|b| predict::envelope(p, b));
+    let band_col = env.is_some();
     let _ = write!(
         s,
         "\n{:>6} {:>10} {:>10} {:>11}",
@@ -290,29 +291,16 @@ fn table(
             pitch,
             mm(sp.unstable_boundary_m, 11)
         );
-        if let Some(bands) = bands {
-            let amps: Vec<f64> = bands
-                .iter()
-                .filter_map(|b| {
-                    b.prediction
-                        .speeds
-                        .get(i)
-                        .and_then(|x| x.stable_amplitude_m)
-                })
-                .chain(sp.stable_amplitude_m)
-                .collect();
-            let cell = if amps.is_empty() {
-                "-".to_string()
-            } else {
-                let lo = amps.iter().copied().fold(f64::INFINITY, f64::min);
-                let hi = amps.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-                let some = amps.len() < bands.len() + 1;
-                format!(
+        if let Some(env) = &env {
+            let e = &env.speeds[i];
+            let cell = match e.stable_amplitude_m {
+                None => "-".to_string(),
+                Some((lo, hi)) => format!(
                     "{:.3}..{:.3}{}",
                     lo * 1e3,
                     hi * 1e3,
-                    if some { "*" } else { "" }
-                )
+                    if e.stable_in_all { "" } else { "*" }
+                ),
             };
             let _ = write!(s, " {cell:>17}");
         }
@@ -341,6 +329,12 @@ fn table(
                     crate::model::profile::approx(b.value),
                     b.end.name(),
                     onset(b.prediction.onset_speed_m_s)
+                );
+            }
+            if let Some((lo, hi)) = env.as_ref().and_then(|e| e.onset_speed_m_s) {
+                let _ = writeln!(
+                    s,
+                    "  onset over the prediction and its bands: {lo} to {hi} m/s"
                 );
             }
         }
