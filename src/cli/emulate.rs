@@ -48,7 +48,8 @@ pub struct EmulateArgs {
     )]
     pub speed: f64,
     /// Timed actions `T:key=value;...` (T in s): speed=U, kick=H0 (m), kick-pitch=A0 (rad),
-    /// lock-plunge=on|off, lock-pitch=on|off, gust=RAD. E.g. "0:speed=11;5:kick=0.005".
+    /// lock-plunge=on|off, lock-pitch=on|off, gust=RAD, hold-plunge=H (m), hold-pitch=A (rad),
+    /// release=now. E.g. "0:speed=11;5:kick=0.005".
     #[arg(long, value_name = "LIST")]
     pub schedule: Option<String>,
     /// Probability per frame of flipping bits of one byte.
@@ -208,6 +209,17 @@ fn check_schedule(
         let what = format!("--schedule: item {} at {t} s", i + 1);
         let r = match *action {
             RigAction::Speed(u) => profile.limits.check_speed(&format!("{what}, speed"), u),
+            RigAction::HoldPlunge(h) if h.abs() > stops.plunge_m => Err(format!(
+                "{what}: hold-plunge={h} m is beyond the rig's plunge stops at +-{} m",
+                stops.plunge_m
+            )),
+            RigAction::HoldPitch(a) if !(stops.pitch_rad.0..=stops.pitch_rad.1).contains(&a) => {
+                Err(format!(
+                    "{what}: hold-pitch={a} rad is beyond the rig's pitch stops at {:.4} / {:.4} rad",
+                    stops.pitch_rad.0, stops.pitch_rad.1
+                ))
+            }
+            RigAction::HoldPlunge(_) | RigAction::HoldPitch(_) | RigAction::Release => Ok(()),
             RigAction::KickPlunge(h) if h.abs() > stops.plunge_m => Err(format!(
                 "{what}: kick={h} m is beyond the rig's plunge stops at +-{} m (twice the \
                  profile's limits.plunge_alarm_m)",

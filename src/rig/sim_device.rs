@@ -4,7 +4,7 @@ use super::emulator::{DeviceModel, RigAction};
 use super::protocol::RigStatus;
 use crate::model::{ModelConfig, Profile};
 use crate::sim::channels::{Calibration, N_CHANNELS, Truth};
-use crate::sim::rig::RigSim;
+use crate::sim::rig::{Hand, RigSim};
 use crate::sim::sensors::SensorModel;
 
 /// Turns the rig's exact state into raw counts.
@@ -117,6 +117,9 @@ impl DeviceModel for SimDevice {
                 Ok(())
             }
             RigAction::Gust(g) => self.rig.set_gust(g),
+            RigAction::HoldPlunge(h) => self.rig.set_hand(Hand::HoldPlunge { target_m: h }),
+            RigAction::HoldPitch(a) => self.rig.set_hand(Hand::HoldPitch { target_rad: a }),
+            RigAction::Release => self.rig.set_hand(Hand::Free),
         };
         if let Err(e) = r {
             tracing::warn!(?action, error = %e, "emulated rig refused the action");

@@ -13,6 +13,12 @@ pub enum RigAction {
     KickPitch(f64),
     LockPlunge(bool),
     LockPitch(bool),
+    /// The operator's hand takes the plunge to this displacement (m) and holds it.
+    HoldPlunge(f64),
+    /// The operator's hand twists the pitch to this angle (rad) and holds it.
+    HoldPitch(f64),
+    /// The operator's hand lets go.
+    Release,
     /// Gust angle, rad.
     Gust(f64),
 }
@@ -26,7 +32,8 @@ pub struct Schedule {
 impl Schedule {
     /// Parses `T:key=value;T:key=value;...` (T in seconds from the emulator's start).
     /// Keys: `speed` (m/s), `kick` (plunge, m), `kick-pitch` (rad), `lock-plunge` and
-    /// `lock-pitch` (`on`/`off`), `gust` (rad). Example: `0:speed=11;5:kick=0.005;20:speed=13`.
+    /// `lock-pitch` (`on`/`off`), `gust` (rad), `hold-plunge` (m) and `hold-pitch` (rad) (the
+    /// hand takes the axis there and holds it), `release` (value `now`: the hand lets go). Example: `0:speed=11;5:kick=0.005;20:speed=13`.
     pub fn parse(text: &str) -> Result<Schedule, String> {
         let mut items = Vec::new();
         for (i, item) in text.split(';').enumerate() {
@@ -81,9 +88,13 @@ impl Schedule {
                 "lock-plunge" => RigAction::LockPlunge(flag()?),
                 "lock-pitch" => RigAction::LockPitch(flag()?),
                 "gust" => RigAction::Gust(num()?),
+                "hold-plunge" => RigAction::HoldPlunge(num()?),
+                "hold-pitch" => RigAction::HoldPitch(num()?),
+                "release" => RigAction::Release,
                 other => {
                     return Err(at(format!(
-                        "unknown key `{other}`; expected speed, kick, kick-pitch, lock-plunge, lock-pitch or gust"
+                        "unknown key `{other}`; expected speed, kick, kick-pitch, lock-plunge, \
+                         lock-pitch, gust, hold-plunge, hold-pitch or release"
                     )));
                 }
             };

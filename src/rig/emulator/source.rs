@@ -112,6 +112,17 @@ impl DeviceModel for SyntheticSource {
             RigAction::LockPlunge(l) => self.locks.0 = l,
             RigAction::LockPitch(l) => self.locks.1 = l,
             RigAction::Gust(g) => self.gust = g,
+            // The synthetic signal has no hand: a hold displaces like a kick, a release is a
+            // no-op.
+            RigAction::HoldPlunge(h) => {
+                self.h_amp = h;
+                self.kick_t = self.t;
+            }
+            RigAction::HoldPitch(a) => {
+                self.a_amp = a;
+                self.kick_t = self.t;
+            }
+            RigAction::Release => {}
         }
     }
     fn status(&self) -> RigStatus {
