@@ -117,12 +117,9 @@ fn info_shows_channels_topics_duration_rate_markers_and_profile() {
     assert_eq!(v["markers"][1]["t_s"], 2.25);
     let topics = v["topics"].as_array().unwrap();
     let samples = topics.iter().find(|t| t["topic"] == "/samples").unwrap();
-    assert_eq!(samples["schema"], "flutterlab.SampleBlock");
-    // Blocks of 50 samples, cut short at the two events.
-    assert!(
-        (60..=62).contains(&samples["messages"].as_u64().unwrap()),
-        "{samples}"
-    );
+    // One CDR message a sample.
+    assert_eq!(samples["schema"], "flutterlab_msgs/msg/Sample");
+    assert_eq!(samples["messages"], 3000, "{samples}");
     assert!((v["duration_s"].as_f64().unwrap() - 2.999).abs() < 1e-12);
 }
 
@@ -234,7 +231,7 @@ fn record_sim_writes_every_sample_events_and_analysis() {
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--duration"));
 
-    // One message a sample on request: the same samples, one /samples message each.
+    // JSON blocks on request (the earlier format): the same samples, blocks of 50.
     let one = dir.path().join("one.mcap");
     let o = flutterlab(&[
         "record",
@@ -245,15 +242,15 @@ fn record_sim_writes_every_sample_events_and_analysis() {
         "0.005",
         "--duration",
         "3",
-        "--samples-per-message",
-        "1",
+        "--sample-encoding",
+        "json",
         "--out",
         one.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", text(&o));
     let r1 = Recording::open(&one).unwrap();
-    assert_eq!(r1.topic_counts()["/samples"], 3000);
-    assert!(rec.topic_counts()["/samples"] <= 3000 / 50 + 3 + 3);
+    assert!(r1.topic_counts()["/samples"] <= 3000 / 50 + 3 + 3);
+    assert_eq!(rec.topic_counts()["/samples"], 3000);
     assert!(
         r1.read_samples().unwrap() == samples,
         "same samples either way"
@@ -335,18 +332,18 @@ fn a_recorder_killed_with_sigkill_is_recovered_but_for_the_last_second() {
 }
 
 #[test]
-#[ignore = "needs python3 with the mcap and zstandard packages; run with --include-ignored (.ci/run does)"]
+#[ignore = "needs python3 with the mcap, mcap-ros2-support and zstandard packages; run with --include-ignored (.ci/run does)"]
 fn python_mcap_reader_reads_the_files() {
     // Ignored by default (listed as ignored, never as passed); once run, a missing reader is
     // a failure, not a skip.
     let have = Command::new("python3")
-        .args(["-c", "import mcap, zstandard"])
+        .args(["-c", "import mcap, mcap_ros2, zstandard"])
         .output()
         .is_ok_and(|o| o.status.success());
     assert!(
         have,
-        "this test needs python3 with the `mcap` and `zstandard` packages \
-         (pip install mcap zstandard)"
+        "this test needs python3 with the `mcap`, `mcap-ros2-support` and `zstandard` packages \
+         (pip install mcap mcap-ros2-support zstandard)"
     );
     let dir = tempfile::tempdir().unwrap();
     let path = small_recording(dir.path());
@@ -367,7 +364,7 @@ fn python_mcap_reader_reads_the_files() {
     assert_eq!(v["counts"]["/profile"], 1);
     assert_eq!(
         v["encodings"]["/samples"],
-        serde_json::json!(["jsonschema", "json"])
+        serde_json::json!(["ros2msg", "cdr"])
     );
     assert_eq!(v["markers"], serde_json::json!(["LCO onset", "speed up"]));
     assert_eq!(v["time_base_ok"], true);

@@ -173,8 +173,12 @@ fn writer_killed_mid_chunk_loses_at_most_the_last_second() {
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
         if m.channel.topic == "/samples" {
-            let body: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
-            streamed += body["t_s"].as_array().unwrap().len();
+            if m.channel.message_encoding == "cdr" {
+                streamed += 1;
+            } else {
+                let body: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+                streamed += body["t_s"].as_array().unwrap().len();
+            }
         }
     }
     assert_eq!(streamed, 2000);

@@ -5,7 +5,7 @@ mod record_support;
 
 use flutterlab::model::{AeroKind, AeroModel, ModelConfig, Profile};
 use flutterlab::record::{
-    Axis, Event, RecordOptions, Recorder, Recording, SAMPLES_TOPIC, TimedEvent,
+    Axis, Event, RecordOptions, Recorder, Recording, SAMPLES_TOPIC, SampleEncoding, TimedEvent,
 };
 use flutterlab::sim::{Channel, Sample};
 use record_support::Synth;
@@ -63,12 +63,23 @@ fn all_events() -> Vec<Event> {
 }
 
 /// Writes `n` samples, every event once (spread over the run) and a report per second.
+/// A run in the JSON block format of earlier builds (which must keep reading).
 fn write_run(path: &Path, n: usize, time_zero: Option<u64>) -> (Vec<Sample>, Vec<TimedEvent>) {
+    write_run_as(path, n, time_zero, SampleEncoding::JsonBlocks)
+}
+
+fn write_run_as(
+    path: &Path,
+    n: usize,
+    time_zero: Option<u64>,
+    sample_encoding: SampleEncoding,
+) -> (Vec<Sample>, Vec<TimedEvent>) {
     let profile = Profile::nata2();
     let mut synth = Synth::new(&profile);
     let samples = synth.take(n);
     let options = RecordOptions {
         time_zero_unix_ns: time_zero,
+        sample_encoding,
         ..RecordOptions::default()
     };
     let mut rec = Recorder::create_with(path, &profile, "test synth", options).unwrap();
@@ -339,6 +350,7 @@ fn compact_samples_leave_out_derived_values_and_still_read_back_bit_exact() {
         let path = dir.path().join(format!("compact-{compact}.mcap"));
         let options = RecordOptions {
             omit_derived_values: compact,
+            sample_encoding: SampleEncoding::JsonBlocks,
             ..RecordOptions::default()
         };
         let mut rec = Recorder::create_with(&path, &profile, "sim", options).unwrap();
@@ -376,6 +388,7 @@ fn written_values_are_short_decimals_and_blocks_of_one_also_read_back() {
         let path = dir.path().join(format!("per-{per}.mcap"));
         let options = RecordOptions {
             samples_per_message: per,
+            sample_encoding: SampleEncoding::JsonBlocks,
             ..RecordOptions::default()
         };
         let mut rec = Recorder::create_with(&path, &profile, "sim", options).unwrap();
@@ -427,5 +440,75 @@ fn written_values_are_short_decimals_and_blocks_of_one_also_read_back() {
             e.contains("bad.mcap") && e.contains("samples a message"),
             "{e}"
         );
+    }
+}
+
+#[test]
+fn cdr_samples_are_one_message_each_at_their_time_and_read_back_bit_exact() {
+    // The default encoding: one ROS 2 CDR message a sample (a float32 field per channel in
+    // engineering units), log time the sample's time; counts and values come back exact.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("cdr.mcap");
+    let zero = 1_797_125_400_000_000_000u64;
+    let (samples, events) = write_run_as(&path, 3000, Some(zero), SampleEncoding::Cdr);
+    let rec = Recording::open(&path).unwrap();
+    let back = rec.read_samples().unwrap();
+    assert_eq!(back.len(), samples.len());
+    for (a, b) in samples.iter().zip(&back) {
+        assert!((a.t_s - b.t_s).abs() < 1e-9, "{} vs {}", a.t_s, b.t_s);
+        assert_eq!(a.counts, b.counts);
+        assert_eq!(a.values.map(f64::to_bits), b.values.map(f64::to_bits));
+    }
+    assert_eq!(rec.events(), &events[..]);
+    assert_eq!(rec.topic_counts()["/samples"], 3000);
+    let bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let ch = summary
+        .channels
+        .values()
+        .find(|c| c.topic == "/samples")
+        .unwrap();
+    assert_eq!(ch.message_encoding, "cdr");
+    let schema = ch.schema.as_ref().unwrap();
+    assert_eq!(schema.encoding, "ros2msg");
+    assert_eq!(schema.name, "flutterlab_msgs/msg/Sample");
+    let def = String::from_utf8(schema.data.to_vec()).unwrap();
+    assert!(
+        def.contains("float32 plunge_m") && def.contains("int64 t_ns"),
+        "{def}"
+    );
+    let mut k = 0;
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        if m.channel.topic == "/samples" {
+            assert_eq!(m.data.len(), 44);
+            assert_eq!(m.log_time, zero + (samples[k].t_s * 1e9).round() as u64);
+            k += 1;
+        }
+    }
+    assert_eq!(k, 3000);
+}
+
+#[test]
+fn a_sample_cdr_cannot_hold_exactly_goes_in_a_json_block_beside_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("mixed.mcap");
+    let profile = Profile::nata2();
+    let mut samples = Synth::new(&profile).take(100);
+    samples[40].values[2] += 1e-7; // not its count's value
+    let mut rec = Recorder::create(&path, &profile, "sim").unwrap();
+    for s in &samples {
+        rec.write_sample(s).unwrap();
+    }
+    rec.finish().unwrap();
+    let back = Recording::open(&path).unwrap().read_samples().unwrap();
+    assert_eq!(back.len(), 100);
+    assert_eq!(
+        back[40].values[2].to_bits(),
+        samples[40].values[2].to_bits()
+    );
+    for (a, b) in samples.iter().zip(&back) {
+        assert_eq!(a.t_s.to_bits(), b.t_s.to_bits());
+        assert_eq!(a.counts, b.counts);
     }
 }

@@ -276,12 +276,17 @@ pub struct RecordArgs {
     /// only when complete, so a failed run leaves the old file as it was.
     #[arg(long)]
     pub force: bool,
-    /// Leave out sample values that are exactly offset + scale * counts (smaller files;
-    /// flutterlab recomputes them bit-exact, other tools see counts only).
+    /// How samples are stored: `cdr` (the default: one ROS 2 CDR message a sample, a float32
+    /// field per channel in engineering units, which Foxglove and PlotJuggler plot at full
+    /// rate; about 145 MB an hour at 1 kHz) or `json` (blocks of --samples-per-message samples,
+    /// columns of counts and values; the format of earlier builds).
+    #[arg(long, value_name = "ENC", default_value = "cdr", value_parser = ["cdr", "json"])]
+    pub sample_encoding: String,
+    /// With --sample-encoding json: leave out sample values that are exactly offset + scale *
+    /// counts (smaller files; flutterlab recomputes them bit-exact, other tools see counts only).
     #[arg(long)]
     pub compact: bool,
-    /// Samples per /samples message (a block of columns). 1 gives one message a sample, for
-    /// tools that plot one value a message (files about 60% larger).
+    /// With --sample-encoding json: samples per /samples message (a block of columns).
     #[arg(long, value_name = "N", default_value_t = 50,
           value_parser = clap::value_parser!(u32).range(1..=100_000))]
     pub samples_per_message: u32,
@@ -477,6 +482,13 @@ fn create_recorder(
     .map_err(|e| CliError::failure(e.to_string()))
 }
 
+fn sample_encoding(args: &RecordArgs) -> crate::record::SampleEncoding {
+    match args.sample_encoding.as_str() {
+        "json" => crate::record::SampleEncoding::JsonBlocks,
+        _ => crate::record::SampleEncoding::Cdr,
+    }
+}
+
 /// Runs `flutterlab record`.
 pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
     use crate::analysis::LcoAnalyzer;
@@ -484,6 +496,11 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
     use crate::record::{Axis, Event, RecordOptions};
     use crate::sim::{Channel, RigSim, SensorModel};
 
+    if args.compact && args.sample_encoding != "json" {
+        return Err(CliError::usage(
+            "--compact applies to --sample-encoding json (CDR samples hold values only)",
+        ));
+    }
     if !(args.duration.is_finite() && args.duration > 0.0) {
         return Err(CliError::usage(format!(
             "--duration: expected a positive number of seconds, got {}",
@@ -532,6 +549,7 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
         profile_toml: profile_text,
         omit_derived_values: args.compact,
         samples_per_message: args.samples_per_message as usize,
+        sample_encoding: sample_encoding(&args),
         ..RecordOptions::default()
     };
     let source = format!("sim ({})", kind.name());
@@ -703,6 +721,7 @@ fn record_rig(
         profile_toml: profile_text,
         omit_derived_values: args.compact,
         samples_per_message: args.samples_per_message as usize,
+        sample_encoding: sample_encoding(args),
         ..RecordOptions::default()
     };
     let source = format!("rig {port} at {} baud", args.baud);

@@ -61,7 +61,7 @@ pub use reader::{
 pub use recover::{RecoverReport, recover, recover_to};
 pub use scan::Truncation;
 pub use schema::{ANALYSIS_TOPIC, EVENTS_TOPIC, IDENTIFY_TOPIC, PROFILE_TOPIC, SAMPLES_TOPIC};
-pub use writer::{RecordOptions, Recorder};
+pub use writer::{RecordOptions, Recorder, SampleEncoding};
 
 use crate::model::ModelConfig;
 use serde::{Deserialize, Serialize};

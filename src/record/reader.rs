@@ -94,6 +94,8 @@ pub struct Recording {
     events: Vec<TimedEvent>,
     analysis: Vec<AnalysisRecord>,
     profile: Option<ProfileRecord>,
+    /// The calibration on the `/samples` channel's metadata (for a file without `/profile`).
+    channel_calibration: Option<Calibration>,
     /// Messages of the procedures' topics (`/identify`, ...), by topic, in order.
     procedures: BTreeMap<String, Vec<serde_json::Value>>,
 }
@@ -172,6 +174,7 @@ impl Recording {
             events: Vec::new(),
             analysis: Vec::new(),
             procedures: BTreeMap::new(),
+            channel_calibration: None,
             profile: None,
         };
         let mut last = LastSamples::default();
@@ -253,6 +256,17 @@ impl Recording {
                         ));
                     };
                     self.sample_channels.insert(c.id, format);
+                    let arr = |k: &str| {
+                        c.metadata.get(k).and_then(|v| {
+                            serde_json::from_str::<[f64; crate::sim::N_CHANNELS]>(v).ok()
+                        })
+                    };
+                    if let (Some(scale), Some(offset)) = (
+                        arr(schema::CALIBRATION_SCALE_KEY),
+                        arr(schema::CALIBRATION_OFFSET_KEY),
+                    ) {
+                        self.channel_calibration = Some(Calibration { scale, offset });
+                    }
                 }
                 let procedure = schema == schema::PROCEDURE_SCHEMA;
                 self.topic_counts
@@ -444,7 +458,10 @@ impl Recording {
 
     /// The calibration the recording was made with.
     pub fn calibration(&self) -> Option<Calibration> {
-        self.profile.as_ref().map(|p| p.calibration)
+        self.profile
+            .as_ref()
+            .map(|p| p.calibration)
+            .or(self.channel_calibration)
     }
 
     /// Channel names, in [`crate::sim::Channel::ALL`] order.
@@ -547,9 +564,16 @@ impl Samples<'_> {
         self.message += 1;
         let &format = self.rec.sample_channels.get(&channel)?;
         let place = message_place(raw, in_chunk, index, Some(schema::SAMPLES_TOPIC));
-        let cal = self.rec.profile.as_ref().map(|p| &p.calibration);
+        let cal = self.rec.calibration();
         self.pending.clear();
-        match decode_samples(&self.rec.path, &place, data, format, cal, &mut self.pending) {
+        match decode_samples(
+            &self.rec.path,
+            &place,
+            data,
+            format,
+            cal.as_ref(),
+            &mut self.pending,
+        ) {
             Ok(()) => {
                 self.pending.reverse();
                 self.pending.pop().map(Ok)

@@ -14,6 +14,8 @@ pub(super) enum SampleFormat {
     Block,
     /// [`schema::SAMPLE_SCHEMA`]: one sample a message (earlier builds).
     Single,
+    /// [`schema::SAMPLE_CDR_SCHEMA`]: one ROS 2 CDR sample a message (the default).
+    Cdr,
 }
 
 impl SampleFormat {
@@ -21,6 +23,7 @@ impl SampleFormat {
         match name {
             schema::SAMPLE_BLOCK_SCHEMA => Some(SampleFormat::Block),
             schema::SAMPLE_SCHEMA => Some(SampleFormat::Single),
+            schema::SAMPLE_CDR_SCHEMA => Some(SampleFormat::Cdr),
             _ => None,
         }
     }
@@ -71,6 +74,25 @@ pub(super) fn decode_samples(
 ) -> Result<(), RecordError> {
     if format == SampleFormat::Single {
         out.push(decode_sample(path, place, data, cal)?);
+        return Ok(());
+    }
+    if format == SampleFormat::Cdr {
+        let (t_s, stored) = schema::decode_sample_cdr(data)
+            .map_err(|e| bad(path, place, format!("bad CDR sample: {e}")))?;
+        let Some(cal) = cal else {
+            return Err(bad(
+                path,
+                place,
+                "a CDR sample needs the recording's calibration (/profile) for its counts",
+            ));
+        };
+        // Each count is the value's; the value is then exactly the count's.
+        let counts: [i32; N_CHANNELS] = std::array::from_fn(|i| cal.counts(i, stored[i]));
+        out.push(Sample {
+            t_s,
+            counts,
+            values: cal.values(&counts),
+        });
         return Ok(());
     }
     let b: SampleBlockIn = decode(path, place, data, "sample block")?;
@@ -142,6 +164,7 @@ pub(super) fn sample_times(format: SampleFormat, data: &[u8]) -> Option<(u64, f6
     }
     match format {
         SampleFormat::Single => serde_json::from_slice::<One>(data).ok().map(|s| (1, s.t_s)),
+        SampleFormat::Cdr => schema::decode_sample_cdr(data).ok().map(|s| (1, s.0)),
         SampleFormat::Block => serde_json::from_slice::<Block>(data)
             .ok()
             .and_then(|b| Some((b.t_s.len() as u64, *b.t_s.last()?))),

@@ -20,6 +20,10 @@ pub const ANALYSIS_TOPIC: &str = "/analysis";
 pub const SAMPLE_BLOCK_SCHEMA: &str = "flutterlab.SampleBlock";
 /// `/samples` one sample per message (recordings of earlier builds; still read).
 pub const SAMPLE_SCHEMA: &str = "flutterlab.Sample";
+/// Schema of `/samples` in ROS 2 CDR, one sample a message (the default): a `ros2msg` schema
+/// that Foxglove and PlotJuggler decode natively, so their plots show every sample.
+pub const SAMPLE_CDR_SCHEMA: &str = "flutterlab_msgs/msg/Sample";
+
 pub const EVENT_SCHEMA: &str = "flutterlab.Event";
 pub const PROFILE_SCHEMA: &str = "flutterlab.Profile";
 pub const ANALYSIS_SCHEMA: &str = "flutterlab.Analysis";
@@ -376,4 +380,94 @@ pub fn channel_names() -> Vec<ChannelName> {
             unit: c.unit().to_string(),
         })
         .collect()
+}
+
+/// `/samples` channel metadata keys holding the calibration (JSON arrays, channel order).
+pub const CALIBRATION_SCALE_KEY: &str = "calibration.scale";
+pub const CALIBRATION_OFFSET_KEY: &str = "calibration.offset";
+
+/// Bytes of one CDR sample message: the 4-byte encapsulation header, the sample time in ns
+/// (int64) and one float32 per channel.
+pub const SAMPLE_CDR_LEN: usize = 4 + 8 + 4 * N_CHANNELS;
+
+/// The `ros2msg` definition of [`SAMPLE_CDR_SCHEMA`]: the sample time and one field per
+/// channel, its engineering unit in its name.
+///
+/// The raw counts are not stored beside the values: every value is `offset + scale * count`
+/// with the calibration in `/profile`, and float32 holds it to better than 1/100 of a count
+/// on every channel, so the reader recovers each count exactly (and the value bit-exact). Both
+/// in one message would double the file: float mantissas do not compress, and one sample costs
+/// about 34 bytes after zstd as counts, 36 as values, 61 as both (60 s of the 13 m/s LCO).
+pub fn sample_cdr_msgdef() -> String {
+    let mut s = String::from(
+        "# One sample of the NATA II rig: the sample time (ns since the recording's time zero,\n\
+         # t_s = t_ns / 1e9) and each channel in engineering units. Raw counts are\n\
+         # round((value - offset) / scale) with the calibration in /profile.\n\
+         int64 t_ns\n",
+    );
+    for ch in crate::sim::Channel::ALL {
+        s += &format!("float32 {}\n", cdr_field(ch));
+    }
+    s
+}
+
+/// The CDR field name of a channel: its name and unit.
+pub fn cdr_field(ch: crate::sim::Channel) -> &'static str {
+    use crate::sim::Channel::*;
+    match ch {
+        Plunge => "plunge_m",
+        Pitch => "pitch_rad",
+        BalanceFy => "balance_fy_n",
+        BalanceTz => "balance_tz_nm",
+        AccelH => "accel_h_m_s2",
+        AccelA => "accel_a_rad_s2",
+        Pitot => "pitot_pa",
+        Sniffer => "sniffer_v",
+    }
+}
+
+/// Whether a sample can be stored as CDR: every value is its count's, and float32 of it
+/// rounds back to the count.
+pub fn cdr_exact(
+    values: &[f64; N_CHANNELS],
+    counts: &[i32; N_CHANNELS],
+    cal: &Calibration,
+) -> bool {
+    (0..N_CHANNELS).all(|i| {
+        cal.value(i, counts[i]).to_bits() == values[i].to_bits()
+            && cal.counts(i, f64::from(values[i] as f32)) == counts[i]
+    })
+}
+
+/// One sample as a CDR message (little endian, fields naturally aligned after the header).
+pub fn encode_sample_cdr(t_s: f64, values: &[f64; N_CHANNELS], out: &mut Vec<u8>) {
+    out.clear();
+    out.extend_from_slice(&[0x00, 0x01, 0x00, 0x00]);
+    out.extend_from_slice(&((t_s * 1e9).round() as i64).to_le_bytes());
+    for v in values {
+        out.extend_from_slice(&(*v as f32).to_le_bytes());
+    }
+}
+
+/// The time and the values of a CDR sample message, or why it does not read.
+pub fn decode_sample_cdr(data: &[u8]) -> Result<(f64, [f64; N_CHANNELS]), String> {
+    if data.len() != SAMPLE_CDR_LEN {
+        return Err(format!(
+            "{} bytes, a CDR sample has {SAMPLE_CDR_LEN}",
+            data.len()
+        ));
+    }
+    if data[..2] != [0x00, 0x01] {
+        return Err(format!(
+            "encapsulation {:02x}{:02x}, expected 0001 (CDR little endian)",
+            data[0], data[1]
+        ));
+    }
+    let t_ns = i64::from_le_bytes(data[4..12].try_into().expect("8 bytes"));
+    let values = std::array::from_fn(|k| {
+        f64::from(f32::from_le_bytes(
+            data[12 + 4 * k..16 + 4 * k].try_into().expect("4 bytes"),
+        ))
+    });
+    Ok((t_ns as f64 / 1e9, values))
 }

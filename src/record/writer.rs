@@ -14,6 +14,18 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
+/// How `/samples` messages hold samples.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SampleEncoding {
+    /// One ROS 2 CDR message a sample ([`schema::SAMPLE_CDR_SCHEMA`]), log time the sample's
+    /// time: Foxglove and PlotJuggler plot every sample. About 10 bytes a sample after zstd.
+    #[default]
+    Cdr,
+    /// JSON blocks of `samples_per_message` samples, columns per channel
+    /// ([`schema::SAMPLE_BLOCK_SCHEMA`]; the format of earlier builds).
+    JsonBlocks,
+}
+
 /// Recorder settings beyond the file, the profile and the source.
 #[derive(Debug, Clone)]
 pub struct RecordOptions {
@@ -37,6 +49,8 @@ pub struct RecordOptions {
     /// chunk closes and on [`Recorder::flush`]. 1 gives one message a sample (about 75% larger
     /// files).
     pub samples_per_message: usize,
+    /// How samples are encoded (default one CDR message a sample).
+    pub sample_encoding: SampleEncoding,
     /// Fixed wall-clock time of sample time zero, ns since the Unix epoch (default: taken from
     /// the clock when the first message is written). For reproducible files.
     pub time_zero_unix_ns: Option<u64>,
@@ -51,6 +65,7 @@ impl Default for RecordOptions {
             profile_toml: None,
             omit_derived_values: false,
             samples_per_message: 50,
+            sample_encoding: SampleEncoding::Cdr,
             time_zero_unix_ns: None,
         }
     }
@@ -93,6 +108,9 @@ struct Ids {
     events: u16,
     profile: u16,
     analysis: u16,
+    /// With CDR samples: the JSON block channel on `/samples` for the samples CDR cannot hold
+    /// exactly, opened on first use.
+    samples_json: Option<u16>,
     /// Schema of the procedures' topics, and the topics opened so far.
     procedure_schema: u16,
     procedures: BTreeMap<String, u16>,
@@ -239,12 +257,27 @@ impl<W: Write> Recorder<W> {
             .library(format!("flutterlab {}", env!("CARGO_PKG_VERSION")))
             .create(sink)
             .map_err(wr)?;
+        let cdr = options.sample_encoding == SampleEncoding::Cdr;
+        let s_cdr = if cdr {
+            Some(
+                mcap.add_schema(
+                    schema::SAMPLE_CDR_SCHEMA,
+                    "ros2msg",
+                    schema::sample_cdr_msgdef().as_bytes(),
+                )
+                .map_err(wr)?,
+            )
+        } else {
+            None
+        };
         let mut schema_id = |name: &str, doc: serde_json::Value| {
             let data = serde_json::to_vec_pretty(&doc).expect("schema serialises");
             mcap.add_schema(name, "jsonschema", &data)
         };
-        let s_samples =
-            schema_id(schema::SAMPLE_BLOCK_SCHEMA, schema::sample_schema()).map_err(wr)?;
+        let s_samples = match s_cdr {
+            Some(id) => id,
+            None => schema_id(schema::SAMPLE_BLOCK_SCHEMA, schema::sample_schema()).map_err(wr)?,
+        };
         let s_events = schema_id(schema::EVENT_SCHEMA, schema::event_schema()).map_err(wr)?;
         let s_profile = schema_id(schema::PROFILE_SCHEMA, schema::profile_schema()).map_err(wr)?;
         let s_analysis =
@@ -259,12 +292,30 @@ impl<W: Write> Recorder<W> {
                 format!("{} [{}]", ch.name(), ch.unit()),
             );
         }
+        let calibration = options
+            .calibration
+            .unwrap_or_else(|| Calibration::from_profile(profile));
+        // The calibration on the channel too: channel records are repeated in the summary, so
+        // a file whose first chunk (with /profile) is lost still has it for its counts.
+        sample_meta.insert(
+            schema::CALIBRATION_SCALE_KEY.to_string(),
+            serde_json::to_string(&calibration.scale).expect("numbers serialise"),
+        );
+        sample_meta.insert(
+            schema::CALIBRATION_OFFSET_KEY.to_string(),
+            serde_json::to_string(&calibration.offset).expect("numbers serialise"),
+        );
         let ids = Ids {
             profile: mcap
                 .add_channel(s_profile, schema::PROFILE_TOPIC, "json", &no_meta)
                 .map_err(wr)?,
             samples: mcap
-                .add_channel(s_samples, schema::SAMPLES_TOPIC, "json", &sample_meta)
+                .add_channel(
+                    s_samples,
+                    schema::SAMPLES_TOPIC,
+                    if cdr { "cdr" } else { "json" },
+                    &sample_meta,
+                )
                 .map_err(wr)?,
             events: mcap
                 .add_channel(s_events, schema::EVENTS_TOPIC, "json", &no_meta)
@@ -272,12 +323,10 @@ impl<W: Write> Recorder<W> {
             analysis: mcap
                 .add_channel(s_analysis, schema::ANALYSIS_TOPIC, "json", &no_meta)
                 .map_err(wr)?,
+            samples_json: None,
             procedure_schema: s_procedure,
             procedures: BTreeMap::new(),
         };
-        let calibration = options
-            .calibration
-            .unwrap_or_else(|| Calibration::from_profile(profile));
         let pending_profile = Some(ProfileBody {
             t_s: 0.0,
             name: profile.name.clone(),
@@ -330,6 +379,21 @@ impl<W: Write> Recorder<W> {
             )));
         }
         self.before(s.t_s)?;
+        // A sample whose values are not its counts' (never from the simulator or the rig
+        // link) goes in a JSON block, on a second /samples channel, so nothing is lost.
+        if self.options.sample_encoding == SampleEncoding::Cdr
+            && schema::cdr_exact(&s.values, &s.counts, &self.calibration)
+        {
+            self.write_block()?;
+            self.samples += 1;
+            self.first_t.get_or_insert(s.t_s);
+            self.last_t = s.t_s;
+            let mut data = std::mem::take(&mut self.block_buf);
+            schema::encode_sample_cdr(s.t_s, &s.values, &mut data);
+            let r = self.put_data(self.ids.samples, s.t_s, &data);
+            self.block_buf = data;
+            return r;
+        }
         for i in 0..N_CHANNELS {
             let v = s.values[i];
             let derived = self.calibration.value(i, s.counts[i]).to_bits() == v.to_bits();
@@ -557,10 +621,50 @@ impl<W: Write> Recorder<W> {
             },
         )
         .expect("a sample block serialises");
-        let r = self.put_data(self.ids.samples, t0, &data);
+        let channel = match self.block_channel() {
+            Ok(c) => c,
+            Err(e) => {
+                self.block_buf = data;
+                return Err(e);
+            }
+        };
+        let r = self.put_data(channel, t0, &data);
         self.block_buf = data;
         self.block.clear();
         r
+    }
+
+    /// The channel of JSON sample blocks: `/samples` itself, or with CDR samples the second
+    /// `/samples` channel (opened now if needed).
+    fn block_channel(&mut self) -> Result<u16, RecordError> {
+        if self.options.sample_encoding != SampleEncoding::Cdr {
+            return Ok(self.ids.samples);
+        }
+        if let Some(id) = self.ids.samples_json {
+            return Ok(id);
+        }
+        let doc = serde_json::to_vec_pretty(&schema::sample_schema()).expect("schema serialises");
+        let mut meta = BTreeMap::new();
+        for (i, ch) in crate::sim::Channel::ALL.iter().enumerate() {
+            meta.insert(
+                format!("channel.{i}"),
+                format!("{} [{}]", ch.name(), ch.unit()),
+            );
+        }
+        let r = self
+            .writer()
+            .add_schema(schema::SAMPLE_BLOCK_SCHEMA, "jsonschema", &doc)
+            .and_then(|s| {
+                self.writer()
+                    .add_channel(s, schema::SAMPLES_TOPIC, "json", &meta)
+            });
+        match r {
+            Ok(id) => {
+                self.ids.samples_json = Some(id);
+                Ok(id)
+            }
+            Err(e) => Err(self.fail(e)),
+        }
     }
 
     fn live(&self) -> Result<(), RecordError> {

@@ -1,8 +1,9 @@
 """Independent check of a flutterlab recording with the Python `mcap` reader.
 
 Usage: python3 check_mcap.py FILE. Prints one JSON document: messages per topic, samples (the
-/samples messages hold blocks: columns per channel), schema and message encodings, the first
-sample block, the marker notes, and whether every message's JSON parsed, every block's columns
+/samples messages hold one ROS 2 CDR sample each, decoded by `mcap_ros2`, or JSON blocks of
+columns per channel from earlier builds), schema and message encodings, the first sample (as a
+block of one for CDR), the marker notes, and whether every message parsed, every block's columns
 are as long as its times, and every log_time matches time_zero + t_s (of a block's first
 sample).
 """
@@ -10,6 +11,13 @@ import json
 import sys
 
 from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+CDR_FIELDS = {
+    "plunge": "plunge_m", "pitch": "pitch_rad", "balance_fy": "balance_fy_n",
+    "balance_tz": "balance_tz_nm", "accel_h": "accel_h_m_s2", "accel_a": "accel_a_rad_s2",
+    "pitot": "pitot_pa", "sniffer": "sniffer_v",
+}
 
 
 def main(path):
@@ -25,11 +33,32 @@ def main(path):
         reader = make_reader(f)
         summary = reader.get_summary()
         stats = summary.statistics
+        calibration = None
+        ros2 = DecoderFactory()
+        decoders = {}
         for schema, channel, message in reader.iter_messages(log_time_order=False):
-            body = json.loads(message.data)
+            if channel.message_encoding == "cdr":
+                if schema.id not in decoders:
+                    decoders[schema.id] = ros2.decoder_for("cdr", schema)
+                decoded = decoders[schema.id](message.data)
+                # One sample: its time in ns, a float32 per channel; counts from the
+                # calibration of /profile (or the channel's metadata).
+                if calibration is None:
+                    calibration = (json.loads(channel.metadata["calibration.scale"]),
+                                   json.loads(channel.metadata["calibration.offset"]))
+                scale, offset = calibration
+                values = {name: [getattr(decoded, field)] for name, field in CDR_FIELDS.items()}
+                raw = {name: [round((v[0] - offset[i]) / scale[i])]
+                       for i, (name, v) in enumerate(values.items())}
+                body = {"t_s": [decoded.t_ns / 1e9], "values": values, "counts": raw}
+            else:
+                body = json.loads(message.data)
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
             encodings[channel.topic] = [schema.encoding, channel.message_encoding]
-            json.loads(schema.data)  # every schema is a JSON document
+            if schema.encoding == "ros2msg":
+                assert b"float32 plunge_m" in schema.data
+            else:
+                json.loads(schema.data)  # every JSON schema is a JSON document
             if channel.topic == "/profile":
                 zero = body["time_zero_unix_ns"]
             t = body["t_s"]
