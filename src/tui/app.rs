@@ -209,12 +209,21 @@ pub enum Action {
     Resize(u16, u16),
 }
 
-/// One plotted point: time, plunge (m), pitch (rad).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// One plotted point: time, plunge (m), pitch (rad), and the balance and accelerometer
+/// channels the identification shows.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Point {
     pub t_s: f64,
     pub h_m: f64,
     pub alpha_rad: f64,
+    /// Balance normal force, N (raw, not tared).
+    pub fy_n: f64,
+    /// Balance pitching moment, N m (raw).
+    pub tz_nm: f64,
+    /// Plunge accelerometer, m/s^2.
+    pub accel_h: f64,
+    /// Pitch accelerometer, rad/s^2.
+    pub accel_a: f64,
 }
 
 /// A bounded ring buffer of the latest points (up to the longest window).
@@ -433,6 +442,10 @@ impl State {
             t_s: s.t_s,
             h_m: s.get(Channel::Plunge),
             alpha_rad: s.get(Channel::Pitch),
+            fy_n: s.get(Channel::BalanceFy),
+            tz_nm: s.get(Channel::BalanceTz),
+            accel_h: s.get(Channel::AccelH),
+            accel_a: s.get(Channel::AccelA),
         };
         self.display.trace.push(p);
         self.t_s = s.t_s;

@@ -303,7 +303,7 @@ mod tests {
                 Point {
                     t_s: t,
                     h_m: (t * 40.0).sin(),
-                    alpha_rad: 0.0,
+                    ..Point::default()
                 }
             })
             .collect();
