@@ -10,10 +10,13 @@
 use crate::analysis::LcoReport;
 use crate::model::Axis;
 use crate::session::acquisition::RecStatus;
+use crate::session::identify::{Input, Phase};
 use crate::session::replay_source::REPLAY_RATES;
 use crate::session::source::{Control, Health, SourceKind, SourceMarker, SourceStatus};
 use crate::sim::{Channel, Sample};
 use std::collections::VecDeque;
+
+pub use super::wizard::{IdentifyScreen, WizardView};
 
 /// Time windows of the traces, s (zoom steps).
 pub const WINDOWS_S: [f64; 7] = [2.0, 5.0, 10.0, 20.0, 30.0, 45.0, 60.0];
@@ -70,6 +73,9 @@ pub enum Screen {
     Live(LiveScreen),
     /// The same of a recording, with playback.
     Replay(ReplayScreen),
+    /// The guided wind-off identification (`i` from the live screen): one screen per step, then
+    /// the summary. The procedure runs in the event loop; this is what it shows.
+    Identify(Box<IdentifyScreen>),
 }
 
 /// The live screen's own state.
@@ -93,6 +99,10 @@ pub struct ReplayScreen {
 pub enum ScreenKind {
     Live,
     Replay,
+    /// A step of the identification.
+    Identify,
+    /// The identification's summary (every step done).
+    IdentifySummary,
 }
 
 impl Screen {
@@ -100,6 +110,8 @@ impl Screen {
         match self {
             Screen::Live(_) => ScreenKind::Live,
             Screen::Replay(_) => ScreenKind::Replay,
+            Screen::Identify(w) if w.view.phase == Phase::Summary => ScreenKind::IdentifySummary,
+            Screen::Identify(_) => ScreenKind::Identify,
         }
     }
 }
@@ -126,6 +138,11 @@ pub enum Modal {
     Marker(String),
     /// Quit while recording?
     ConfirmQuit,
+    /// Typed plunge mass of the identification, kg; `error` says why the last one was not
+    /// taken.
+    Mass { text: String, error: Option<String> },
+    /// Leave the identification although a step has data?
+    ConfirmLeave,
     /// The key list.
     Help,
     /// The alarm and event log, newest first.
@@ -169,6 +186,18 @@ pub enum Effect {
     Bell,
     /// Record a limit alarm (its onset) with its message.
     RecordAlarm(String),
+    /// Start the identification procedure (the wizard screen is up).
+    StartIdentification,
+    /// Drop the identification procedure (the live screen is back).
+    EndIdentification,
+    /// An operator input to the identification procedure.
+    Identify(Input),
+    /// The operator's hand on the simulated wing: hold an axis at a target, or let go.
+    Hand(Option<(Axis, f64)>),
+    /// Start or stop the rehearsal's hand on the current step.
+    Rehearse(bool),
+    /// Write the identified profile to `profiles/`.
+    WriteProfile,
 }
 
 /// An operator action (from the keymap) or a console event.
@@ -200,6 +229,25 @@ pub enum Action {
     AcknowledgeAlarms,
     /// Open the alarm and event log.
     ShowLog,
+    /// Open the identification wizard.
+    OpenIdentify,
+    /// Wizard: accept the result, fit now while collecting, or type the mass.
+    IdentifyEnter,
+    /// Wizard: redo the step.
+    IdentifyRedo,
+    /// Wizard: skip the step.
+    IdentifySkip,
+    /// Wizard: back to the live screen (asks if a step has data).
+    IdentifyLeave,
+    /// Wizard, simulator: the hand moves the step's axis one increment (+1 further in the
+    /// positive direction, -1 the other way) and holds it there.
+    HandStep(i8),
+    /// Wizard, simulator: the hand lets go.
+    HandRelease,
+    /// Wizard, simulator: the rehearsal does the step's maneuvers (again: stops it).
+    Rehearse,
+    /// Wizard summary: write the identified profile.
+    WriteProfile,
     // Modal editing.
     Input(char),
     Backspace,
@@ -404,6 +452,12 @@ impl State {
         self.dirty = true;
     }
 
+    /// An event for the log only (the alarm line keeps its message).
+    pub fn note(&mut self, text: String) {
+        let t = self.t_s;
+        self.push_log(LogKind::Event, text, t);
+    }
+
     /// Marks the data late (`Some(age)`) or current (`None`).
     pub fn set_stale(&mut self, age_s: Option<f64>) {
         // Redraw when it changes state, and as the age grows by a tenth of a second.
@@ -423,7 +477,22 @@ impl State {
     pub fn replay_markers(&self) -> &[SourceMarker] {
         match &self.screen {
             Screen::Replay(r) => &r.markers,
-            Screen::Live(_) => &[],
+            Screen::Live(_) | Screen::Identify(_) => &[],
+        }
+    }
+
+    /// The identification wizard on screen, if it is.
+    pub fn wizard(&self) -> Option<&IdentifyScreen> {
+        match &self.screen {
+            Screen::Identify(w) => Some(w),
+            _ => None,
+        }
+    }
+
+    pub fn wizard_mut(&mut self) -> Option<&mut IdentifyScreen> {
+        match &mut self.screen {
+            Screen::Identify(w) => Some(w),
+            _ => None,
         }
     }
 
@@ -528,7 +597,7 @@ impl State {
     fn live_screen(&mut self) -> Option<&mut LiveScreen> {
         match &mut self.screen {
             Screen::Live(l) => Some(l),
-            Screen::Replay(_) => None,
+            Screen::Replay(_) | Screen::Identify(_) => None,
         }
     }
 
@@ -546,6 +615,118 @@ impl State {
             Axis::Plunge => format!("plunge kick {:.1} mm", size * 1e3),
             Axis::Pitch => format!("pitch kick {:.2} deg", size.to_degrees()),
         });
+    }
+
+    /// Opens the identification wizard from the live screen.
+    fn open_identify(&mut self) {
+        match &self.screen {
+            _ if self.source.kind == SourceKind::Replay => self.say(
+                "the identification needs a live source: it asks for each maneuver and checks \
+                 it as it is done; refit a recorded session with `flutterlab identify --from \
+                 FILE`"
+                    .into(),
+            ),
+            Screen::Live(l) => {
+                self.screen = Screen::Identify(Box::new(IdentifyScreen::new(l.clone())));
+                self.outbox.push(Effect::StartIdentification);
+                self.say(
+                    "identification: step 1 of 7; the checks on the left say what is missing"
+                        .into(),
+                );
+            }
+            Screen::Identify(_) | Screen::Replay(_) => {}
+        }
+    }
+
+    /// Back to the live screen; the procedure is dropped (what it recorded stays).
+    fn leave_identify(&mut self) {
+        if let Screen::Identify(w) = &self.screen {
+            let held = w.hand.is_some();
+            self.screen = Screen::Live(w.back.clone());
+            // The operator's hand lets go with the wizard.
+            if held {
+                self.outbox.push(Effect::Hand(None));
+            }
+            self.outbox.push(Effect::EndIdentification);
+            self.say("identification left".into());
+        }
+    }
+
+    /// A wizard key: its effect on the procedure for the phase on screen.
+    fn wizard_action(&mut self, action: Action) {
+        let Some(w) = self.wizard() else {
+            self.say("that key works in the identification wizard (i opens it)".into());
+            return;
+        };
+        let phase = w.view.phase.clone();
+        let step = w.view.step;
+        let summary = phase == Phase::Summary;
+        let sim = self.source.kind == SourceKind::Sim;
+        match action {
+            Action::IdentifyEnter => match phase {
+                Phase::Collecting => self.outbox.push(Effect::Identify(Input::FitNow)),
+                Phase::Result => self.outbox.push(Effect::Identify(Input::Accept)),
+                Phase::Typing => self.modals.push(Modal::Mass {
+                    text: String::new(),
+                    error: None,
+                }),
+                Phase::Checking | Phase::Taring { .. } => {
+                    let missing = w.view.checks.iter().find(|c| !c.ok).map(|c| c.what.clone());
+                    self.say(match missing {
+                        Some(m) => format!("waiting for the preconditions: {m}"),
+                        None if matches!(phase, Phase::Taring { .. }) => {
+                            "taring the balance: keep the wing still".into()
+                        }
+                        None => "checking the preconditions".into(),
+                    })
+                }
+                Phase::Refused { .. } => self.say("refused: r redoes the step, s skips it".into()),
+                Phase::Summary => self.say("w writes the profile, Esc leaves".into()),
+            },
+            Action::IdentifyRedo | Action::IdentifySkip if summary => {
+                self.say("the session is finished: w writes the profile, Esc leaves".into())
+            }
+            Action::IdentifyRedo => self.outbox.push(Effect::Identify(Input::Redo)),
+            Action::IdentifySkip => self.outbox.push(Effect::Identify(Input::Skip)),
+            Action::IdentifyLeave => {
+                let written = matches!(w.written, Some(Ok(_)));
+                if w.view.has_data && !written {
+                    self.modals.push(Modal::ConfirmLeave);
+                } else {
+                    self.leave_identify();
+                }
+            }
+            Action::HandStep(_) | Action::HandRelease | Action::Rehearse if !sim => self
+                .say("on the rig the operator moves the wing by hand; the screen checks it".into()),
+            Action::HandStep(dir) => match step.moving() {
+                None => self.say("no maneuver in this step: type the mass".into()),
+                Some(_) if summary => self.say("the session is finished".into()),
+                Some(axis) => {
+                    let target = w.next_hand_target(axis, dir, self.display.trace.last());
+                    let rehearsing = w.rehearsing;
+                    if rehearsing {
+                        self.outbox.push(Effect::Rehearse(false));
+                    }
+                    self.outbox.push(Effect::Hand(Some((axis, target))));
+                }
+            },
+            Action::HandRelease => {
+                if w.rehearsing {
+                    self.outbox.push(Effect::Rehearse(false));
+                }
+                self.outbox.push(Effect::Hand(None));
+            }
+            Action::Rehearse => {
+                let on = !w.rehearsing;
+                self.outbox.push(Effect::Rehearse(on));
+            }
+            Action::WriteProfile if summary => self.outbox.push(Effect::WriteProfile),
+            Action::WriteProfile => self.say(format!(
+                "the profile is written at the summary, after step 7 (now step {})",
+                step.number()
+            )),
+            _ => {}
+        }
     }
 
     fn submit_modal(&mut self, modal: Modal) {
@@ -595,7 +776,21 @@ impl State {
                 self.say(format!("marker at {:.3} s: {note}", self.t_s));
                 self.outbox.push(Effect::Marker(note));
             }
+            Modal::Mass { text, .. } => match parse_number(&text) {
+                Ok(kg) => self.outbox.push(Effect::Identify(Input::Mass {
+                    kg,
+                    uncertainty_kg: super::wizard::MASS_UNCERTAINTY_KG,
+                })),
+                // Stays open: the step cannot go on without it.
+                Err(e) => {
+                    self.modals.push(Modal::Mass {
+                        text,
+                        error: Some(format!("mass not taken: {e}")),
+                    });
+                }
+            },
             Modal::ConfirmQuit => self.quit = true,
+            Modal::ConfirmLeave => self.leave_identify(),
             Modal::Help | Modal::Log => {}
         }
     }
@@ -634,6 +829,14 @@ pub fn update(state: &mut State, action: Action) {
             (Modal::ConfirmQuit, Action::Submit | Action::Input('y' | 'Y')) => state.quit = true,
             (Modal::ConfirmQuit, Action::ForceQuit) => state.quit = true,
             (Modal::ConfirmQuit, _) => state.say("quit cancelled".into()),
+            (Modal::ConfirmLeave, Action::Submit | Action::Input('y' | 'Y')) => {
+                state.leave_identify()
+            }
+            (Modal::ConfirmLeave, Action::ForceQuit) => state.quit = true,
+            (Modal::ConfirmLeave, _) => state.say("the identification goes on".into()),
+            (Modal::Mass { .. }, Action::Cancel) => {
+                state.say("no mass typed: Enter types it, s skips the step".into())
+            }
             (_, Action::ForceQuit) => state.quit = true,
             (m, Action::Cancel) => {
                 if !matches!(m, Modal::Help | Modal::Log) {
@@ -643,7 +846,11 @@ pub fn update(state: &mut State, action: Action) {
             (m, Action::Submit) => state.submit_modal(m),
             (mut m, Action::Input(c)) => {
                 let numeric = !matches!(m, Modal::Marker(_));
-                if let Modal::Speed(t) | Modal::Kick { text: t, .. } | Modal::Marker(t) = &mut m {
+                if let Modal::Speed(t)
+                | Modal::Kick { text: t, .. }
+                | Modal::Marker(t)
+                | Modal::Mass { text: t, .. } = &mut m
+                {
                     let ok = if numeric {
                         c.is_ascii_digit() || matches!(c, '.' | '-' | 'e' | 'E' | '+')
                     } else {
@@ -656,7 +863,11 @@ pub fn update(state: &mut State, action: Action) {
                 push(state, m);
             }
             (mut m, Action::Backspace) => {
-                if let Modal::Speed(t) | Modal::Kick { text: t, .. } | Modal::Marker(t) = &mut m {
+                if let Modal::Speed(t)
+                | Modal::Kick { text: t, .. }
+                | Modal::Marker(t)
+                | Modal::Mass { text: t, .. } = &mut m
+                {
                     t.pop();
                 }
                 push(state, m);
@@ -764,6 +975,15 @@ pub fn update(state: &mut State, action: Action) {
                 View::Phase => View::Traces,
             }
         }
+        Action::OpenIdentify => state.open_identify(),
+        Action::IdentifyEnter
+        | Action::IdentifyRedo
+        | Action::IdentifySkip
+        | Action::IdentifyLeave
+        | Action::HandStep(_)
+        | Action::HandRelease
+        | Action::Rehearse
+        | Action::WriteProfile => state.wizard_action(action),
         Action::ToggleHelp => state.modals.push(Modal::Help),
         Action::ShowLog => state.modals.push(Modal::Log),
         Action::AcknowledgeAlarms => {

@@ -7,6 +7,7 @@
 use super::app::{Config, Effect, Screen, State, update};
 use super::keymap;
 use super::ui;
+use super::wizard::{ProfileOutput, Wizard};
 use crate::model::Profile;
 use crate::session::acquisition::{Acquisition, Notice};
 use crate::session::clock::{Clock, VirtualClock};
@@ -82,6 +83,10 @@ pub struct App {
     /// Console time when the newest sample arrived.
     newest_sample_at_s: Option<f64>,
     pending_bells: u32,
+    /// The identification procedure while its wizard is on screen.
+    wizard: Option<Wizard>,
+    /// Where the wizard writes the identified profile.
+    profile_out: ProfileOutput,
     pub stats: Stats,
 }
 
@@ -105,8 +110,31 @@ impl App {
             last_frame_s: f64::NEG_INFINITY,
             newest_sample_at_s: None,
             pending_bells: 0,
+            wizard: None,
+            profile_out: ProfileOutput::for_profile(profile),
             stats: Stats::default(),
         }
+    }
+
+    /// The wizard writes identified profiles to `dir` as `<rig>-identified-<date>.toml`.
+    pub fn with_profile_output(mut self, dir: impl Into<std::path::PathBuf>, rig: &str) -> App {
+        self.profile_out = ProfileOutput {
+            dir: dir.into(),
+            rig: rig.to_string(),
+        };
+        self
+    }
+
+    /// Opens the identification wizard (as `i` does on the live screen).
+    pub fn open_identify(mut self) -> App {
+        update(&mut self.state, super::app::Action::OpenIdentify);
+        self.run_effects();
+        self
+    }
+
+    /// The identification procedure, while its wizard is open.
+    pub fn identification(&self) -> Option<&crate::session::identify::Identification> {
+        self.wizard.as_ref().map(|w| w.procedure())
     }
 
     pub fn with_analyzer(mut self, a: Box<dyn Analyzer>) -> App {
@@ -189,16 +217,89 @@ impl App {
                     self.stats.bells += 1;
                 }
                 Effect::RecordAlarm(message) => self.acq.record_alarm(message),
+                Effect::StartIdentification => {
+                    if let Some(w) = self.state.wizard_mut() {
+                        w.target = self.profile_out.describe();
+                    }
+                    let mut w = Wizard::new(&self.profile, self.acq.sample_rate_hz());
+                    w.service(&mut self.acq, &mut self.state);
+                    self.wizard = Some(w);
+                }
+                Effect::EndIdentification => {
+                    if let Some(mut w) = self.wizard.take() {
+                        w.stop_rehearsal(&mut self.acq, &mut self.state);
+                    }
+                }
+                Effect::Identify(input) => {
+                    if let Some(w) = self.wizard.as_mut() {
+                        w.input(input, &mut self.acq, &mut self.state);
+                    }
+                }
+                Effect::Rehearse(on) => {
+                    if let Some(w) = self.wizard.as_mut() {
+                        w.rehearse(on, &mut self.acq, &mut self.state);
+                    }
+                }
+                Effect::Hand(hold) => self.hand(hold),
+                Effect::WriteProfile => {
+                    if let Some(w) = self.wizard.as_mut() {
+                        w.write_profile(
+                            &self.acq,
+                            &mut self.state,
+                            &self.profile,
+                            &self.profile_out,
+                        );
+                    }
+                }
             }
         }
         self.sync_acquisition();
     }
 
+    /// The operator's hand on the simulated wing (`]`/`[` hold, Space lets go).
+    fn hand(&mut self, hold: Option<(crate::model::Axis, f64)>) {
+        use crate::session::Control;
+        let control = match hold {
+            Some((axis, target)) => Control::Hold { axis, target },
+            None => Control::Release,
+        };
+        match self.acq.apply(control) {
+            Ok(()) => {
+                let Some(w) = self.state.wizard_mut() else {
+                    return; // the wizard closed: its hand let go
+                };
+                w.hand = hold;
+                self.state.say(match hold {
+                    Some((axis, x)) => format!(
+                        "hand: {} held at {}",
+                        axis.name(),
+                        super::wizard::displacement(axis, x)
+                    ),
+                    None => "hand: let go".into(),
+                });
+            }
+            Err(e) => self.state.say(e.to_string()),
+        }
+    }
+
     /// Brings the source up to console time `now_s`: samples to the screen, the analysis and
-    /// the recording.
+    /// the recording (and the identification, while its wizard is open).
     pub fn tick(&mut self, now_s: f64) {
         let (state, rho) = (&mut self.state, self.rho);
-        let n = self.acq.poll(now_s, |s| state.push_sample(s, rho));
+        let cond = match &self.wizard {
+            Some(_) => crate::session::identify::conditions(&self.acq.status()),
+            None => Default::default(),
+        };
+        let wizard = &mut self.wizard;
+        let n = self.acq.poll(now_s, |s| {
+            state.push_sample(s, rho);
+            if let Some(w) = wizard.as_mut() {
+                w.push(s, cond);
+            }
+        });
+        if let Some(w) = self.wizard.as_mut() {
+            w.service(&mut self.acq, &mut self.state);
+        }
         self.stats.samples += n as u64;
         if n > 0 {
             self.newest_sample_at_s = Some(now_s);

@@ -76,6 +76,13 @@ pub enum Context {
     /// On the live screen where the console works the tunnel and the wing (the simulator; on
     /// the rig they are worked at the tunnel and by hand).
     Controls,
+    /// Where the traces fill the screen: the live and the replay screens.
+    Traces,
+    /// The identification wizard: at a step or at its summary.
+    Wizard,
+    /// The wizard's steps on the simulator: the operator's hand and the locks are keys (on the
+    /// rig the operator moves and locks the wing by hand).
+    Hand,
     Any,
 }
 
@@ -99,6 +106,21 @@ macro_rules! ctx {
     };
     (Controls) => {
         Context::Controls
+    };
+    (Traces) => {
+        Context::Traces
+    };
+    (Identify) => {
+        Context::Screen(ScreenKind::Identify)
+    };
+    (Summary) => {
+        Context::Screen(ScreenKind::IdentifySummary)
+    };
+    (Wizard) => {
+        Context::Wizard
+    };
+    (Hand) => {
+        Context::Hand
     };
     (Any) => {
         Context::Any
@@ -126,10 +148,84 @@ macro_rules! b {
     };
 }
 
-/// Every binding, in help order.
+/// Every binding, in help order (the footer shows the first that fit).
 pub fn bindings() -> Vec<Binding> {
     use Key::*;
     vec![
+        b!(
+            &[Enter],
+            Action::IdentifyEnter,
+            Identify,
+            "accept / fit now / mass",
+            "Enter ok"
+        ),
+        b!(
+            &[Char('r')],
+            Action::IdentifyRedo,
+            Identify,
+            "redo the step",
+            "r redo"
+        ),
+        b!(
+            &[Char('s')],
+            Action::IdentifySkip,
+            Identify,
+            "skip the step",
+            "s skip"
+        ),
+        b!(
+            &[Char('w')],
+            Action::WriteProfile,
+            Summary,
+            "write the new profile",
+            "w write"
+        ),
+        b!(
+            &[Esc],
+            Action::IdentifyLeave,
+            Wizard,
+            "leave (asks if data)",
+            "Esc back"
+        ),
+        b!(
+            &[Char(']')],
+            Action::HandStep(1),
+            Hand,
+            "hand: +1 mm/+0.01 rad",
+            "]/[ hold"
+        ),
+        b!(
+            &[Char('[')],
+            Action::HandStep(-1),
+            Hand,
+            "hand: -1 mm/-0.01 rad"
+        ),
+        b!(
+            &[Space],
+            Action::HandRelease,
+            Hand,
+            "hand: let go",
+            "Space let go"
+        ),
+        b!(
+            &[Char('l')],
+            Action::ToggleLock(Axis::Plunge),
+            Hand,
+            "lock / release plunge"
+        ),
+        b!(
+            &[Char('L')],
+            Action::ToggleLock(Axis::Pitch),
+            Hand,
+            "lock / release pitch"
+        ),
+        b!(
+            &[Char('a')],
+            Action::Rehearse,
+            Hand,
+            "rehearse this step",
+            "a auto"
+        ),
         b!(
             &[Up],
             Action::SpeedStep(0.1),
@@ -277,13 +373,13 @@ pub fn bindings() -> Vec<Binding> {
         b!(
             &[Char('a')],
             Action::ToggleAutoscale,
-            Any,
+            Traces,
             "autoscale / fixed scale"
         ),
         b!(
             &[Char('p')],
             Action::TogglePhase,
-            Any,
+            Traces,
             "traces / phase portrait",
             "p phase"
         ),
@@ -300,6 +396,19 @@ pub fn bindings() -> Vec<Binding> {
             Any,
             "alarm and event log",
             "h log"
+        ),
+        b!(
+            &[Char('i')],
+            Action::OpenIdentify,
+            Live,
+            "identification wizard",
+            "i identify"
+        ),
+        b!(
+            &[Char('i')],
+            Action::OpenIdentify,
+            Replay,
+            "identify: live only"
         ),
         b!(&[Char('?')], Action::ToggleHelp, Any, "this help", "? help"),
         b!(
@@ -318,6 +427,9 @@ fn applies(ctx: Context, screen: ScreenKind, kind: SourceKind) -> bool {
         Context::Any => true,
         Context::Screen(s) => s == screen,
         Context::Controls => screen == ScreenKind::Live && kind == SourceKind::Sim,
+        Context::Traces => matches!(screen, ScreenKind::Live | ScreenKind::Replay),
+        Context::Wizard => matches!(screen, ScreenKind::Identify | ScreenKind::IdentifySummary),
+        Context::Hand => screen == ScreenKind::Identify && kind == SourceKind::Sim,
     }
 }
 
@@ -379,6 +491,10 @@ mod tests {
             (ScreenKind::Live, SourceKind::Sim),
             (ScreenKind::Live, SourceKind::Rig),
             (ScreenKind::Replay, SourceKind::Replay),
+            (ScreenKind::Identify, SourceKind::Sim),
+            (ScreenKind::Identify, SourceKind::Rig),
+            (ScreenKind::IdentifySummary, SourceKind::Sim),
+            (ScreenKind::IdentifySummary, SourceKind::Rig),
         ] {
             let mut seen = Vec::new();
             for b in bindings_for(screen, kind) {
@@ -411,5 +527,52 @@ mod tests {
             );
         }
         assert!(rig.iter().any(|b| b.action == Action::ToggleRecording));
+    }
+
+    #[test]
+    fn the_wizard_offers_the_hand_on_the_simulator_only() {
+        let hand = [
+            Action::HandStep(1),
+            Action::HandStep(-1),
+            Action::HandRelease,
+            Action::Rehearse,
+            Action::ToggleLock(Axis::Plunge),
+            Action::ToggleLock(Axis::Pitch),
+        ];
+        let sim = bindings_for(ScreenKind::Identify, SourceKind::Sim);
+        let rig = bindings_for(ScreenKind::Identify, SourceKind::Rig);
+        for a in &hand {
+            assert!(
+                sim.iter().any(|b| b.action == *a),
+                "{a:?} missing on the sim"
+            );
+            assert!(
+                rig.iter().all(|b| b.action != *a),
+                "{a:?} offered on the rig"
+            );
+        }
+        for a in [
+            Action::IdentifyEnter,
+            Action::IdentifyRedo,
+            Action::IdentifySkip,
+            Action::IdentifyLeave,
+        ] {
+            assert!(
+                rig.iter().any(|b| b.action == a),
+                "{a:?} missing on the rig"
+            );
+        }
+        // The live screen's keys that mean something else here are not offered.
+        for a in [
+            Action::ToggleAutoscale,
+            Action::TogglePhase,
+            Action::SpeedEntry,
+        ] {
+            assert!(sim.iter().all(|b| b.action != a), "{a:?} on the wizard");
+        }
+        let summary = bindings_for(ScreenKind::IdentifySummary, SourceKind::Sim);
+        assert!(summary.iter().any(|b| b.action == Action::WriteProfile));
+        assert!(summary.iter().all(|b| b.action != Action::HandRelease));
+        assert!(sim.iter().all(|b| b.action != Action::WriteProfile));
     }
 }

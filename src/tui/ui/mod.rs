@@ -2,6 +2,7 @@
 
 mod charts;
 mod header;
+mod identify;
 mod overlay;
 mod panel;
 mod text_fit;
@@ -68,8 +69,8 @@ pub fn render(state: &State, frame: &mut Frame) {
     }
 }
 
-/// The 7-bit stand-in for a symbol ratatui draws (box lines, chart axes and the chart's dot
-/// marker), `?` for anything else outside ASCII.
+/// The 7-bit stand-in for a symbol ratatui draws (box lines, chart axes and the charts' dot
+/// and block markers), `?` for anything else outside ASCII.
 pub fn ascii_symbol(symbol: &str) -> &'static str {
     let mut chars = symbol.chars();
     let (Some(c), None) = (chars.next(), chars.next()) else {
@@ -77,6 +78,7 @@ pub fn ascii_symbol(symbol: &str) -> &'static str {
     };
     match c {
         '\u{2022}' | '\u{00b7}' | '\u{2219}' => "*",
+        '\u{2588}' => "#",
         '\u{2026}' => ".",
         '\u{2013}' | '\u{2014}' | '\u{2212}' => "-",
         '\u{2500}'..='\u{257f}' => {
@@ -123,7 +125,9 @@ fn render_screen(state: &State, frame: &mut Frame) {
     .areas(area);
     header::render(state, frame, head, &theme);
     alarm_line(state, frame, alarm, &theme);
-    if area.width >= WIDE {
+    if let super::app::Screen::Identify(w) = &state.screen {
+        identify::render(state, w, frame, body, &theme);
+    } else if area.width >= WIDE {
         let [charts_area, side] =
             Layout::horizontal([Constraint::Min(40), Constraint::Length(34)]).areas(body);
         charts::render(state, frame, charts_area, &theme);
@@ -174,7 +178,9 @@ fn alarm_line(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
             format!(" {}", text_fit::shorten(msg, cols.saturating_sub(1))),
             theme.dim(),
         )
-    } else if state.source.kind == crate::session::SourceKind::Sim && state.source.speed_m_s == 0.0
+    } else if state.source.kind == crate::session::SourceKind::Sim
+        && state.source.speed_m_s == 0.0
+        && matches!(state.screen, super::app::Screen::Live(_))
     {
         // The first screen tells a newcomer where to start.
         Line::styled(
@@ -273,6 +279,7 @@ mod tests {
             ("╭", "+"),
             ("┼", "+"),
             ("•", "*"),
+            ("█", "#"),
             ("…", "."),
             ("⣿", "?"),
             ("ab", "?"),

@@ -70,6 +70,47 @@ pub fn render(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
                 r,
             );
         }
+        Modal::Mass { text, error } => {
+            let r = centered(area, 64, if error.is_some() { 7 } else { 5 });
+            frame.render_widget(Clear, r);
+            let mut lines = vec![Line::from(vec![
+                Span::raw("> "),
+                Span::styled(format!("{text}_"), theme.title()),
+                Span::raw(" kg"),
+            ])];
+            if let Some(e) = error {
+                for l in text_fit::wrap(e, r.width.saturating_sub(2) as usize)
+                    .into_iter()
+                    .take(3)
+                {
+                    lines.push(Line::styled(l, theme.fg(ratatui::style::Color::Red)));
+                }
+            }
+            lines.push(Line::styled(
+                "Enter takes it (scale uncertainty 5 g), Esc cancels",
+                theme.dim(),
+            ));
+            let block = Block::bordered().title(Span::styled(
+                " Plunge mass m_h, kg (weighed) ",
+                theme.title(),
+            ));
+            frame.render_widget(Paragraph::new(lines).block(block), r);
+        }
+        Modal::ConfirmLeave => {
+            let r = centered(area, 60, 5);
+            frame.render_widget(Clear, r);
+            let block =
+                Block::bordered().title(Span::styled(" Leave the identification? ", theme.alarm()));
+            frame.render_widget(
+                Paragraph::new(vec![
+                    Line::raw("The steps done so far are dropped (the recording keeps"),
+                    Line::raw("them: flutterlab identify --from refits a recording)."),
+                    Line::styled("y or Enter leaves, any other key stays", theme.dim()),
+                ])
+                .block(block),
+                r,
+            );
+        }
         Modal::Help => help(state, frame, area, theme),
         Modal::Log => log(state, frame, area, theme),
     }
@@ -136,6 +177,14 @@ fn help(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
             l.kick_plunge_m * 1e3,
             l.kick_pitch_rad.to_degrees()
         ),
+        Screen::Identify(_) if state.source.kind == SourceKind::Sim => format!(
+            "hand steps: {:.0} mm plunge, {:.2} rad pitch; any key closes",
+            crate::tui::wizard::HAND_STEP_PLUNGE_M * 1e3,
+            crate::tui::wizard::HAND_STEP_PITCH_RAD
+        ),
+        Screen::Identify(_) => {
+            "on the rig the wing is moved and locked by hand; any key closes".to_string()
+        }
         _ => "any key closes".to_string(),
     };
     let note_w = glossary

@@ -105,6 +105,7 @@ fn first_steps(state: &State) -> &'static str {
         (Screen::Live(_), SourceKind::Sim) => "tunnel at rest: s sets a speed, k kicks the wing",
         (Screen::Live(_), _) => "waiting for samples from the rig",
         (Screen::Replay(_), _) => "Space plays the recording",
+        (Screen::Identify(_), _) => "identification",
     }
 }
 
