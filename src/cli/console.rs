@@ -49,6 +49,10 @@ pub struct ConsoleArgs {
     /// Folder for recordings and the diagnostics log.
     #[arg(long, default_value = "logs", value_name = "DIR")]
     pub logs: PathBuf,
+    /// Start in the identification wizard (the wind-off maneuvers, step by step; `i` opens
+    /// it from the live screen). Live sources only.
+    #[arg(long, conflicts_with = "replay")]
+    pub identify: bool,
 }
 
 impl Default for ConsoleArgs {
@@ -64,6 +68,7 @@ impl Default for ConsoleArgs {
             rig: None,
             baud: 921_600,
             logs: PathBuf::from("logs"),
+            identify: false,
         }
     }
 }
@@ -144,8 +149,12 @@ pub fn build_app(args: &ConsoleArgs) -> Result<App, CliError> {
     };
     let rate = source.sample_rate_hz();
     let replay = args.replay.is_some();
+    // Identified profiles go beside the others, named after the rig's profile file.
+    let rig = crate::tui::wizard::rig_from_path(&args.profile)
+        .unwrap_or_else(|| crate::tui::wizard::rig_from_name(&profile.name));
     let app = App::new(config, &profile, source)
-        .with_analyzer(Box::new(LcoAnalyzer::new(&profile, rate)));
+        .with_analyzer(Box::new(LcoAnalyzer::new(&profile, rate)))
+        .with_profile_output("profiles", &rig);
     let app = if replay {
         app.recording_off("replay")
     } else if args.no_record {
@@ -156,7 +165,11 @@ pub fn build_app(args: &ConsoleArgs) -> Result<App, CliError> {
             Err(e) => app.recording_off(&e),
         }
     };
-    Ok(app)
+    Ok(if args.identify {
+        app.open_identify()
+    } else {
+        app
+    })
 }
 
 /// Diagnostics go to `dir/flutterlab-console.log`, never to the screen.
