@@ -6,7 +6,7 @@ mod record_support;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use flutterlab::model::{AeroKind, AeroModel, ModelConfig, Profile};
-use flutterlab::record::{Event, RecordOptions, Recorder, Recording};
+use flutterlab::record::{Event, RecordOptions, Recorder, Recording, SampleEncoding};
 use flutterlab::sim::{Sample, Simulator};
 use record_support::Synth;
 use std::hint::black_box;
@@ -73,15 +73,24 @@ fn bench(c: &mut Criterion) {
         sim.next();
     }
     let lco: Vec<Sample> = (0..60_000).map(|_| sim.next().1).collect();
-    for per in [1usize, 10, 50, 200] {
+    for (label, enc, per) in [
+        (
+            "CDR, one message a sample (default)",
+            SampleEncoding::Cdr,
+            1usize,
+        ),
+        ("JSON blocks of 50", SampleEncoding::JsonBlocks, 50),
+        ("JSON, one message a sample", SampleEncoding::JsonBlocks, 1),
+    ] {
         let t = std::time::Instant::now();
         let options = RecordOptions {
             samples_per_message: per,
+            sample_encoding: enc,
             ..RecordOptions::default()
         };
         let n = record_with(&lco, &profile, options).len();
         println!(
-            "simulator LCO at 13 m/s, {per:3} samples a message: {:.1} bytes/sample, {:.1} MB an hour at 1 kHz (target < 150 MB); {:.0} samples/s",
+            "simulator LCO at 13 m/s, {label}: {:.1} bytes/sample, {:.1} MB an hour at 1 kHz (target < 150 MB); {:.0} samples/s",
             n as f64 / lco.len() as f64,
             n as f64 * 60.0 / 1e6,
             lco.len() as f64 / t.elapsed().as_secs_f64()

@@ -348,8 +348,9 @@ impl StepResult {
         match self {
             StepResult::PlungeInertia(f) | StepResult::PitchInertia(f) => {
                 out.push(format!(
-                    "{} releases, {:.1} s of free motion; residual {:.1} % of the load",
+                    "{} release{}, {:.1} s of free motion; residual {:.1} % of the load",
                     f.motions,
+                    if f.motions == 1 { "" } else { "s" },
                     f.free_s,
                     f.resid_frac * 100.0
                 ));
@@ -384,9 +385,10 @@ impl StepResult {
             }
             StepResult::PitchDecay(f) => {
                 out.push(format!(
-                    "{} half cycles from {} releases; {:.3} Hz at {:.3} rad",
+                    "{} half cycles from {} release{}; {:.3} Hz at {:.3} rad",
                     f.half_cycles.len(),
                     f.releases,
+                    if f.releases == 1 { "" } else { "s" },
                     f.small_freq_hz,
                     f.small_amplitude_rad
                 ));
@@ -760,6 +762,16 @@ impl Identification {
             t_s: 0.0,
             dt_s: 1.0 / sample_rate_hz,
         };
+        let cam_lin = fit::cam_linearised(&profile.stiffness.cam_nm, fit::K_A_LIN_RANGE_RAD);
+        let k = profile.stiffness.k_a_lin_nm_rad;
+        if profile.stiffness.cam_nm[0] > 0.0 && ((k - cam_lin) / cam_lin).abs() > 0.05 {
+            id.warnings.push(format!(
+                "the current profile's k_a_lin ({k:.3} N m/rad) is not its cam's linearisation \
+                 over {} rad ({cam_lin:.3}): the identified k_a_lin follows the holds, and zeta_a \
+                 (c_a = 2 zeta_a sqrt(I_a k_a_lin)) and the linear flutter speed move with it",
+                fit::K_A_LIN_RANGE_RAD
+            ));
+        }
         id.enter_step();
         id
     }
@@ -1039,7 +1051,13 @@ impl Identification {
         let mut warnings = Vec::new();
         let ctx = self.context();
         let fitted = fit_step(step, &self.rec, &ctx, &mut warnings);
-        let rest = self.at_rest();
+        // Done means the operator let go: at rest, and for a static step back near zero (a
+        // hold is steady too).
+        let near_zero = self.recent.back().is_some_and(|&(h, a)| match axis {
+            Axis::Plunge => h.abs() < min_x,
+            Axis::Pitch => a.abs() < min_x,
+        });
+        let rest = self.at_rest() && (!statik || near_zero);
         let (unit, scale) = match axis {
             Axis::Plunge => ("mm", 1e3),
             Axis::Pitch => ("rad", 1.0),
@@ -1099,8 +1117,9 @@ impl Identification {
                 progress.push(format!("still {e}"));
             }
             Err(e) => {
-                // A bad maneuver: judged once the wing has settled (mid-motion data are partial).
-                if rest || now {
+                // A bad maneuver: judged once the wing has settled (mid-motion data are
+                // partial), except a release too large, which is known at once.
+                if rest || now || matches!(e, FitError::TooLarge(_)) {
                     self.refuse(e.to_string());
                     return;
                 }
@@ -1114,7 +1133,9 @@ impl Identification {
         let step = self.step();
         let i = step.number() - 1;
         let window = (self.rec.t0_s, self.rec.t0_s + self.rec.duration_s());
-        self.windows[i] = Some(window);
+        if step != Step::PlungeMass {
+            self.windows[i] = Some(window);
+        }
         let values: Vec<Value> = r
             .values()
             .iter()
