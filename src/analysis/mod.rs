@@ -2,12 +2,18 @@
 //! signals. [`signal`] holds the shared signal processing (ring buffers, low-pass, noise
 //! estimate, peak detector); [`lco`] the streaming response analysis (amplitude, frequency,
 //! damping, live state and outcome); [`predict`] the model's bifurcation diagram by
-//! simulation (batch runs of the simulator, analysed at the integrator's steps). A new fit
+//! simulation (batch runs of the simulator, analysed at the integrator's steps); [`envelope`] what a sweep
+//! point decides from the envelope (steady for N cycles, spread, jumps of semi-stable LCOs);
+//! [`modal`] the two modes of a free decay (matrix pencil); [`margin`] the flutter speed
+//! extrapolated from subcritical decays (flutter margin, damping). A new fit
 //! (identification, flutter margin) goes here as its own module on top of [`signal`]; the
 //! procedures that collect its data live in `session`.
 
+pub mod envelope;
 pub mod identify;
 pub mod lco;
+pub mod margin;
+pub mod modal;
 pub mod predict;
 pub mod signal;
 

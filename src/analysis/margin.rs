@@ -1,0 +1,416 @@
+//! Flutter prediction from subcritical decays: the speed at which the section would flutter
+//! (linearly), extrapolated from the frequencies and damping of the two modes measured at
+//! speeds below it.
+//!
+//! Two methods, each with a predicted flutter speed and a 95 % confidence interval:
+//!
+//! - **Flutter margin** (Zimmerman & Weissenburger 1964). The two modes' poles
+//!   `s = -beta_i +- i*omega_i` give the quartic `(s^2 + 2 beta_1 s + beta_1^2 + omega_1^2)
+//!   (s^2 + 2 beta_2 s + beta_2^2 + omega_2^2) = s^4 + A3 s^3 + A2 s^2 + A1 s + A0`, and Routh's
+//!   criterion its stability margin `F = A2*(A1/A3) - (A1/A3)^2 - A0`: positive while stable,
+//!   zero at flutter. For a two-degree-of-freedom section with quasi-steady aerodynamics `F`
+//!   is a quadratic in the dynamic pressure `q`, so a quadratic fitted to `F(q)` (a line with
+//!   three points) is extrapolated to `F = 0`. `F` is scaled by the fourth power of the
+//!   lowest-speed mean frequency, so the fit is well conditioned.
+//! - **Damping extrapolation** of the critical mode: each mode's damping ratio against the
+//!   speed (a quadratic, a line with three points), extrapolated to zero; the mode that gets
+//!   there first is the critical one. Simple and common, but a mode whose damping rises before
+//!   it falls (a hump mode) fools it; the flutter margin does not need to know which mode goes.
+//!
+//! Intervals: least squares gives the coefficients' covariance from the residual scatter; the
+//! root's standard error follows by the delta method (`d root = -grad_B F / F'(root)`), times
+//! Student's t at 95 % for the degrees of freedom. An exact fit (as many points as
+//! coefficients) has no interval.
+
+use super::modal::ModeEstimate;
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::TAU;
+
+/// A decayed response at a speed below flutter: its two modes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Subcritical {
+    pub speed_m_s: f64,
+    /// By increasing frequency.
+    pub modes: [ModeEstimate; 2],
+}
+
+/// How a flutter speed was extrapolated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    FlutterMargin,
+    DampingExtrapolation,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::FlutterMargin => "flutter_margin",
+            Method::DampingExtrapolation => "damping_extrapolation",
+        }
+    }
+}
+
+/// One extrapolation to flutter.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Extrapolation {
+    pub method: Method,
+    /// Predicted linear flutter speed, m/s.
+    pub flutter_speed_m_s: Option<f64>,
+    /// 95 % confidence interval, m/s.
+    pub interval_m_s: Option<(f64, f64)>,
+    /// Points fitted and distinct speeds among them.
+    pub points: usize,
+    pub speeds: usize,
+    /// Degree of the fitted polynomial.
+    pub degree: usize,
+    /// The fitted data: dynamic pressure (Pa) and scaled margin for the flutter margin; speed
+    /// (m/s) and damping ratio of the critical mode for the damping extrapolation.
+    pub data: Vec<(f64, f64)>,
+    /// Coefficients of the fit, constant first, in the data's units.
+    pub coefficients: Vec<f64>,
+    /// For the damping extrapolation: the critical mode (0 the lower frequency).
+    pub mode: Option<usize>,
+    /// Why there is no prediction, when there is none.
+    pub note: Option<String>,
+}
+
+/// Both extrapolations.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FlutterPrediction {
+    pub margin: Extrapolation,
+    pub damping: Extrapolation,
+}
+
+/// The flutter margin `F = A2*(A1/A3) - (A1/A3)^2 - A0` of two modes (rad^4/s^4).
+pub fn flutter_margin(modes: &[ModeEstimate; 2]) -> f64 {
+    let b1 = modes[0].decay_rate_per_s;
+    let b2 = modes[1].decay_rate_per_s;
+    let w1 = TAU * modes[0].frequency_hz;
+    let w2 = TAU * modes[1].frequency_hz;
+    let n1 = b1 * b1 + w1 * w1;
+    let n2 = b2 * b2 + w2 * w2;
+    let a3 = 2.0 * (b1 + b2);
+    let a2 = n1 + n2 + 4.0 * b1 * b2;
+    let a1 = 2.0 * (b1 * n2 + b2 * n1);
+    let a0 = n1 * n2;
+    let r = a1 / a3;
+    a2 * r - r * r - a0
+}
+
+/// Student's t at 97.5 % (a two-sided 95 % interval) for `dof` degrees of freedom.
+pub fn t95(dof: usize) -> f64 {
+    const T: [f64; 10] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228,
+    ];
+    match dof {
+        0 => f64::INFINITY,
+        1..=10 => T[dof - 1],
+        11..=15 => 2.131,
+        16..=20 => 2.086,
+        21..=30 => 2.042,
+        _ => 1.96,
+    }
+}
+
+/// A polynomial fitted by least squares, with the covariance of its coefficients.
+struct Fit {
+    coef: Vec<f64>,
+    cov: Option<DMatrix<f64>>,
+    dof: usize,
+}
+
+fn polyfit(data: &[(f64, f64)], degree: usize) -> Option<Fit> {
+    let n = data.len();
+    let k = degree + 1;
+    if n < k {
+        return None;
+    }
+    // Scaled abscissa for conditioning.
+    let scale = data.iter().map(|p| p.0.abs()).fold(0.0, f64::max);
+    if !(scale > 0.0) {
+        return None;
+    }
+    let x = DMatrix::from_fn(n, k, |r, c| (data[r].0 / scale).powi(c as i32));
+    let y = DVector::from_iterator(n, data.iter().map(|p| p.1));
+    let xtx = x.transpose() * &x;
+    let inv = xtx.try_inverse()?;
+    let b = &inv * x.transpose() * &y;
+    let dof = n - k;
+    let cov = (dof > 0).then(|| {
+        let r = &y - &x * &b;
+        let s2 = r.dot(&r) / dof as f64;
+        &inv * s2
+    });
+    // Back to unscaled coefficients: b_c / scale^c.
+    let coef: Vec<f64> = (0..k).map(|c| b[c] / scale.powi(c as i32)).collect();
+    let cov = cov.map(|c| {
+        DMatrix::from_fn(k, k, |i, j| {
+            c[(i, j)] / (scale.powi(i as i32) * scale.powi(j as i32))
+        })
+    });
+    Some(Fit { coef, cov, dof })
+}
+
+fn eval(coef: &[f64], x: f64) -> f64 {
+    coef.iter().rev().fold(0.0, |acc, c| acc * x + c)
+}
+
+fn deriv(coef: &[f64], x: f64) -> f64 {
+    coef.iter()
+        .enumerate()
+        .skip(1)
+        .rev()
+        .fold(0.0, |acc, (i, c)| acc * x + i as f64 * c)
+}
+
+/// The smallest real root of the polynomial above `from`.
+fn root_above(coef: &[f64], from: f64) -> Option<f64> {
+    let roots: Vec<f64> = match coef.len() {
+        2 if coef[1] != 0.0 => vec![-coef[0] / coef[1]],
+        3 if coef[2] != 0.0 => {
+            let (c, b, a) = (coef[0], coef[1], coef[2]);
+            let disc = b * b - 4.0 * a * c;
+            if disc < 0.0 {
+                return None;
+            }
+            let sq = disc.sqrt();
+            // numerically stable pair
+            let qq = -0.5 * (b + b.signum() * sq);
+            let mut v = vec![qq / a];
+            if qq != 0.0 {
+                v.push(c / qq);
+            }
+            v
+        }
+        3 => return root_above(&coef[..2], from),
+        _ => return None,
+    };
+    roots
+        .into_iter()
+        .filter(|r| r.is_finite() && *r > from)
+        .min_by(f64::total_cmp)
+}
+
+/// Root and its 95 % interval, in the fit's abscissa.
+fn root_with_interval(fit: &Fit, from: f64) -> (Option<f64>, Option<(f64, f64)>) {
+    let Some(r) = root_above(&fit.coef, from) else {
+        return (None, None);
+    };
+    let slope = deriv(&fit.coef, r);
+    let interval = fit.cov.as_ref().and_then(|cov| {
+        if slope == 0.0 {
+            return None;
+        }
+        let g = DVector::from_iterator(
+            fit.coef.len(),
+            (0..fit.coef.len()).map(|i| -r.powi(i as i32) / slope),
+        );
+        let var = (g.transpose() * cov * &g)[(0, 0)];
+        (var >= 0.0).then(|| {
+            let h = t95(fit.dof) * var.sqrt();
+            (r - h, r + h)
+        })
+    });
+    (Some(r), interval)
+}
+
+fn distinct(speeds: impl Iterator<Item = f64>) -> usize {
+    let mut v: Vec<f64> = speeds.collect();
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    v.len()
+}
+
+fn empty(method: Method, note: String, points: usize, speeds: usize) -> Extrapolation {
+    Extrapolation {
+        method,
+        flutter_speed_m_s: None,
+        interval_m_s: None,
+        points,
+        speeds,
+        degree: 0,
+        data: Vec::new(),
+        coefficients: Vec::new(),
+        mode: None,
+        note: Some(note),
+    }
+}
+
+/// Degree of the fit for `speeds` distinct speeds: a quadratic from four, a line from three.
+fn degree_for(speeds: usize) -> Option<usize> {
+    match speeds {
+        0..=2 => None,
+        3 => Some(1),
+        _ => Some(2),
+    }
+}
+
+/// The flutter margin against dynamic pressure, extrapolated to zero (see the module
+/// documentation); `rho` the air density, kg/m^3.
+pub fn margin_extrapolation(points: &[Subcritical], rho: f64) -> Extrapolation {
+    let n = points.len();
+    let speeds = distinct(points.iter().map(|p| p.speed_m_s));
+    let Some(degree) = degree_for(speeds) else {
+        return empty(
+            Method::FlutterMargin,
+            format!("needs decays at three speeds or more below onset, has {speeds}"),
+            n,
+            speeds,
+        );
+    };
+    let lowest = points
+        .iter()
+        .min_by(|a, b| a.speed_m_s.total_cmp(&b.speed_m_s))
+        .expect("points");
+    let w_ref = TAU * 0.5 * (lowest.modes[0].frequency_hz + lowest.modes[1].frequency_hz);
+    let data: Vec<(f64, f64)> = points
+        .iter()
+        .map(|p| {
+            (
+                0.5 * rho * p.speed_m_s * p.speed_m_s,
+                flutter_margin(&p.modes) / w_ref.powi(4),
+            )
+        })
+        .collect();
+    let q_max = data.iter().map(|d| d.0).fold(0.0, f64::max);
+    let mut out = Extrapolation {
+        method: Method::FlutterMargin,
+        flutter_speed_m_s: None,
+        interval_m_s: None,
+        points: n,
+        speeds,
+        degree,
+        data: data.clone(),
+        coefficients: Vec::new(),
+        mode: None,
+        note: None,
+    };
+    let Some(fit) = polyfit(&data, degree) else {
+        out.note = Some("the fit is singular".into());
+        return out;
+    };
+    out.coefficients = fit.coef.clone();
+    let (root, interval) = root_with_interval(&fit, 0.0);
+    let to_u = |q: f64| (2.0 * q.max(0.0) / rho).sqrt();
+    match root {
+        Some(q) => {
+            out.flutter_speed_m_s = Some(to_u(q));
+            out.interval_m_s = interval.map(|(a, b)| (to_u(a), to_u(b)));
+            if q < q_max {
+                out.note = Some("the margin is already negative among the points".into());
+            }
+        }
+        None => out.note = Some("the fitted margin does not reach zero".into()),
+    }
+    out
+}
+
+/// Each mode's damping ratio against speed extrapolated to zero; the first to get there.
+pub fn damping_extrapolation(points: &[Subcritical]) -> Extrapolation {
+    let n = points.len();
+    let speeds = distinct(points.iter().map(|p| p.speed_m_s));
+    let Some(degree) = degree_for(speeds) else {
+        return empty(
+            Method::DampingExtrapolation,
+            format!("needs decays at three speeds or more below onset, has {speeds}"),
+            n,
+            speeds,
+        );
+    };
+    let u_min = points
+        .iter()
+        .map(|p| p.speed_m_s)
+        .fold(f64::INFINITY, f64::min);
+    let mut best: Option<(f64, usize, Fit, Option<(f64, f64)>, Vec<(f64, f64)>)> = None;
+    for mode in 0..2 {
+        let data: Vec<(f64, f64)> = points
+            .iter()
+            .map(|p| (p.speed_m_s, p.modes[mode].damping_ratio))
+            .collect();
+        let Some(fit) = polyfit(&data, degree) else {
+            continue;
+        };
+        let (root, interval) = root_with_interval(&fit, u_min);
+        if let Some(r) = root
+            && best.as_ref().is_none_or(|b| r < b.0)
+        {
+            best = Some((r, mode, fit, interval, data));
+        }
+    }
+    match best {
+        Some((r, mode, fit, interval, data)) => Extrapolation {
+            method: Method::DampingExtrapolation,
+            flutter_speed_m_s: Some(r),
+            interval_m_s: interval,
+            points: n,
+            speeds,
+            degree,
+            data,
+            coefficients: fit.coef,
+            mode: Some(mode),
+            note: None,
+        },
+        None => {
+            let mut e = empty(
+                Method::DampingExtrapolation,
+                "no mode's fitted damping reaches zero".into(),
+                n,
+                speeds,
+            );
+            e.degree = degree;
+            e
+        }
+    }
+}
+
+/// Both extrapolations from the subcritical decays.
+pub fn predict_flutter(points: &[Subcritical], rho: f64) -> FlutterPrediction {
+    FlutterPrediction {
+        margin: margin_extrapolation(points, rho),
+        damping: damping_extrapolation(points),
+    }
+}
+
+/// The value of a fitted extrapolation at `x` (its data's abscissa).
+pub fn evaluate(e: &Extrapolation, x: f64) -> Option<f64> {
+    (!e.coefficients.is_empty()).then(|| eval(&e.coefficients, x))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn mode(f: f64, z: f64) -> ModeEstimate {
+        let w = TAU * f / (1.0 - z * z).sqrt();
+        ModeEstimate {
+            frequency_hz: f,
+            damping_ratio: z,
+            decay_rate_per_s: z * w,
+        }
+    }
+
+    #[test]
+    fn margin_is_zero_when_a_mode_is_undamped() {
+        let f = flutter_margin(&[mode(2.5, 0.0), mode(3.1, 0.05)]);
+        assert!(f.abs() < 1e-6 * (TAU * 3.1f64).powi(4), "{f}");
+        assert!(flutter_margin(&[mode(2.5, 0.02), mode(3.1, 0.05)]) > 0.0);
+    }
+
+    #[test]
+    fn a_quadratic_margin_extrapolates_to_its_root() {
+        // damping of mode 0 falling linearly to zero at 12 m/s, mode 1 steady
+        let pts: Vec<Subcritical> = [4.0, 6.0, 8.0, 10.0]
+            .iter()
+            .map(|&u| Subcritical {
+                speed_m_s: u,
+                modes: [mode(2.6, 0.04 * (1.0 - u / 12.0)), mode(3.1, 0.03)],
+            })
+            .collect();
+        let d = damping_extrapolation(&pts);
+        assert!((d.flutter_speed_m_s.unwrap() - 12.0).abs() < 1e-6, "{d:?}");
+        assert_eq!(d.mode, Some(0));
+        assert!(t95(3) > 3.0 && t95(100) < 2.0);
+    }
+}
