@@ -516,6 +516,37 @@ fn error_key(text: &str, span: std::ops::Range<usize>, msg: &str, syntax: bool) 
     Some(dotted(&path))
 }
 
+/// Any TOML document of flutterlab (a profile, a sweep plan) read into `T`; an error names the
+/// file, the line and column, and the dotted key at fault, as for a profile.
+pub fn from_toml_located<T: serde::de::DeserializeOwned>(
+    text: &str,
+    file: &str,
+) -> Result<T, ProfileError> {
+    toml::from_str(text).map_err(|e| {
+        let msg = e.message().to_string();
+        let location = e.span().map(|s| line_col(text, s.start));
+        // Syntax errors come from the parser; anything it accepts failed on the schema.
+        let syntax = toml::de::DeTable::parse(text).is_err();
+        let key = e.span().and_then(|s| error_key(text, s, &msg, syntax));
+        ProfileError {
+            file: file.to_string(),
+            location,
+            key,
+            message: msg,
+        }
+    })
+}
+
+/// An error about the dotted `key` of a TOML document (`section.key`), located at its line.
+pub fn key_error(text: &str, file: &str, key: String, message: String) -> ProfileError {
+    ProfileError {
+        file: file.to_string(),
+        location: find_key(text, &key),
+        key: Some(key),
+        message,
+    }
+}
+
 /// The parameters that may carry an uncertainty, as `section.key`.
 pub const UNCERTAIN_KEYS: &[&str] = &[
     "inertia.m_w_kg",
@@ -542,25 +573,10 @@ pub const MAX_SAMPLE_RATE_HZ: f64 = 2000.0;
 impl Profile {
     /// Parses and checks a profile. `file` names the source in error messages.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Profile, ProfileError> {
-        let profile: Profile = toml::from_str(text).map_err(|e| {
-            let msg = e.message().to_string();
-            let location = e.span().map(|s| line_col(text, s.start));
-            // Syntax errors come from the parser; anything it accepts failed on the schema.
-            let syntax = toml::de::DeTable::parse(text).is_err();
-            let key = e.span().and_then(|s| error_key(text, s, &msg, syntax));
-            ProfileError {
-                file: file.to_string(),
-                location,
-                key,
-                message: msg,
-            }
-        })?;
-        profile.validate().map_err(|(key, message)| ProfileError {
-            file: file.to_string(),
-            location: find_key(text, &key),
-            key: Some(key),
-            message,
-        })?;
+        let profile: Profile = from_toml_located(text, file)?;
+        profile
+            .validate()
+            .map_err(|(key, message)| key_error(text, file, key, message))?;
         Ok(profile)
     }
 

@@ -60,7 +60,9 @@ pub use reader::{
 };
 pub use recover::{RecoverReport, recover, recover_to};
 pub use scan::Truncation;
-pub use schema::{ANALYSIS_TOPIC, EVENTS_TOPIC, IDENTIFY_TOPIC, PROFILE_TOPIC, SAMPLES_TOPIC};
+pub use schema::{
+    ANALYSIS_TOPIC, EVENTS_TOPIC, IDENTIFY_TOPIC, PROFILE_TOPIC, SAMPLES_TOPIC, SWEEP_TOPIC,
+};
 pub use writer::{RecordOptions, Recorder};
 
 use crate::model::ModelConfig;

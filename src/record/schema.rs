@@ -27,6 +27,8 @@ pub const ANALYSIS_SCHEMA: &str = "flutterlab.Analysis";
 pub const PROCEDURE_SCHEMA: &str = "flutterlab.Procedure";
 /// The wind-off identification's steps, holds, releases and results.
 pub const IDENTIFY_TOPIC: &str = "/identify";
+/// The bifurcation sweep's plan, points, boundaries and predictions (`session::sweep`).
+pub const SWEEP_TOPIC: &str = "/sweep";
 
 pub const JSON_SCHEMA_DRAFT: &str = "http://json-schema.org/draft-07/schema#";
 
