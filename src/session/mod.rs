@@ -24,6 +24,7 @@ pub mod pipeline;
 pub mod replay_source;
 pub mod sim_source;
 pub mod source;
+pub mod sweep;
 pub mod timeline;
 
 pub use acquisition::Acquisition;
