@@ -9,6 +9,7 @@ pub mod identify;
 pub mod predict;
 pub mod record;
 pub mod simulate;
+pub mod sweep;
 
 use clap::{Parser, Subcommand};
 
@@ -42,6 +43,10 @@ pub enum CliCommand {
     /// The model's bifurcation diagram by simulation: outcome and amplitudes per speed and
     /// start, stable amplitude and unstable boundary per speed, LCO onset speed.
     Predict(predict::PredictArgs),
+    /// The bifurcation sweep point by point (simulator automatic, rig guided, or a recorded
+    /// sweep's table): outcomes, LCO amplitudes, unstable boundary by bisection, flutter
+    /// prediction from the decays below onset.
+    Sweep(sweep::SweepArgs),
     /// Summary of a recording: channels, messages per topic, duration, markers.
     Info(record::InfoArgs),
     /// Make a cut recording (writer killed, disk full) whole again.
@@ -181,6 +186,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
         }
         Some(CliCommand::Simulate(args)) => simulate::run(args),
         Some(CliCommand::Predict(args)) => predict::run(args),
+        Some(CliCommand::Sweep(args)) => sweep::run(args),
         Some(CliCommand::Info(args)) => record::run_info(args),
         Some(CliCommand::Recover(args)) => record::run_recover(args),
         Some(CliCommand::Record(args)) => record::run_record(args),

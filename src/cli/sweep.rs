@@ -1,0 +1,571 @@
+//! `flutterlab sweep`: the bifurcation sweep headless: automatic on the simulator, guided on the
+//! rig (prompts on stderr, the operator's inputs on stdin), or the table of a recorded sweep
+//! rebuilt from its `/sweep` messages. The procedure is the console's (`session::sweep`).
+
+use super::{CliError, emit, load_profile, note};
+use crate::analysis::predict::{self, PredictPlan};
+use crate::model::{AeroKind, AeroModel, ModelConfig, PitchStiffness, PlungeDamping, Profile};
+use crate::session::sweep::{
+    self as sw, Drive, FlutterEstimate, Input, ModelPrediction, Phase, Point, SpeedRow, Sweep,
+    SweepPlan,
+};
+use crate::session::{Acquisition, LinkSource, SimSource};
+use clap::Args;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Speeds without `--speeds` or `--plan`, m/s.
+pub const DEFAULT_SPEEDS: &str = "9:15:1";
+/// Kicks without `--kicks` or `--plan`, m.
+pub const DEFAULT_KICKS: &str = "0.003,0.008,0.012";
+/// Longest a simulated sweep may take, s of simulated time.
+pub const MAX_SWEEP_S: f64 = 36_000.0;
+
+/// The bifurcation sweep, point by point: outcome, LCO amplitudes, unstable boundary by
+/// bisection, flutter prediction from the decays below onset.
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    /// Run on the built-in simulator, automatically.
+    #[arg(long, conflicts_with_all = ["rig", "from"])]
+    pub sim: bool,
+    /// Run on the rig through its link, guided: the operator sets the speed and kicks as
+    /// prompted on stderr, and types on stdin: l (log the point now), x (stop: diverged), s
+    /// (skip), r (redo the last point), p (pause), c (continue).
+    #[arg(long, value_name = "PORT", conflicts_with = "from")]
+    pub rig: Option<String>,
+    /// Baud rate of the rig link.
+    #[arg(long, value_name = "BAUD", default_value_t = 921_600)]
+    pub baud: u32,
+    /// Rebuild the table of a recorded sweep (its /sweep messages).
+    #[arg(long, value_name = "RECORDING")]
+    pub from: Option<PathBuf>,
+    /// The plan as a TOML file (speeds, kicks, [decision], [flow], [bisection]).
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["speeds", "kicks"])]
+    pub plan: Option<PathBuf>,
+    /// Speeds, m/s: FROM:TO:STEP (up or down, TO included) or a list [default: 9:15:1].
+    #[arg(long, value_name = "SPEEDS", allow_hyphen_values = true)]
+    pub speeds: Option<String>,
+    /// Kicks per speed: plunge in m (0.003,0.006) or pitch with a unit (2deg)
+    /// [default: 0.003,0.008,0.012].
+    #[arg(long, value_name = "KICKS", allow_hyphen_values = true)]
+    pub kicks: Option<String>,
+    /// Bisection tolerance of the unstable boundary in plunge, m [default: 0.0002].
+    #[arg(
+        long,
+        value_name = "M",
+        allow_negative_numbers = true,
+        conflicts_with = "no_bisect"
+    )]
+    pub bisect_tol: Option<f64>,
+    /// No bisection of the unstable boundary.
+    #[arg(long)]
+    pub no_bisect: bool,
+    /// A point not decided this long after its kick is undecided, s [default: 120].
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub time_limit: Option<f64>,
+    /// A steady LCO is watched this long more for a jump, s [default: 30].
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub watch: Option<f64>,
+    /// Parameter profile [default: profiles/nata2.toml].
+    #[arg(long, value_name = "PATH", default_value = super::DEFAULT_PROFILE)]
+    pub profile: PathBuf,
+    /// Aerodynamic model of the simulator (and of the prediction).
+    #[arg(long, value_name = "M", default_value = "section-6.2")]
+    pub model: String,
+    /// Pitch stiffness of the simulator: cam or linear.
+    #[arg(long, value_name = "LAW", default_value = "cam")]
+    pub stiffness: String,
+    /// Plunge damping of the simulator: coulomb or viscous.
+    #[arg(long, value_name = "LAW", default_value = "coulomb")]
+    pub damping: String,
+    /// Sensor noise seed of the simulator.
+    #[arg(long, value_name = "N")]
+    pub seed: Option<u64>,
+    /// Leave out the model's prediction (predict and its bands).
+    #[arg(long)]
+    pub no_prediction: bool,
+    /// Record the sweep to this MCAP file.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Write the diagram as SVG.
+    #[arg(long, value_name = "FILE")]
+    pub svg: Option<PathBuf>,
+    /// Write the points as CSV.
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+    /// Replace existing output files.
+    #[arg(long)]
+    pub force: bool,
+    /// Print one JSON document instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// A plan error from the plan's keys, said with the flag that set it.
+fn flag_of(key: &str) -> &'static str {
+    match key {
+        "speeds" => "--speeds",
+        "kicks" => "--kicks",
+        "bisection.tolerance_m" => "--bisect-tol",
+        "decision.time_limit_s" => "--time-limit",
+        "decision.watch_s" => "--watch",
+        _ => "--plan",
+    }
+}
+
+/// The plan from the arguments (a file, or the flags), with the flags' overrides.
+fn plan(args: &SweepArgs) -> Result<SweepPlan, CliError> {
+    let mut plan = match &args.plan {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).map_err(|e| {
+                CliError::usage(format!("{}: --plan: cannot read: {e}", path.display()))
+            })?;
+            SweepPlan::from_toml_str(&text, &path.display().to_string())
+                .map_err(|e| CliError::usage(format!("--plan: {e}")))?
+        }
+        None => {
+            let speeds = sw::parse_speeds(args.speeds.as_deref().unwrap_or(DEFAULT_SPEEDS))
+                .map_err(|e| CliError::usage(format!("--speeds: {e}")))?;
+            let kicks = sw::parse_kicks(args.kicks.as_deref().unwrap_or(DEFAULT_KICKS))
+                .map_err(|e| CliError::usage(format!("--kicks: {e}")))?;
+            SweepPlan::new(speeds, kicks)
+        }
+    };
+    if let Some(t) = args.bisect_tol {
+        plan.bisection.tolerance_m = t;
+    }
+    if args.no_bisect {
+        plan.bisection.enabled = false;
+    }
+    if let Some(t) = args.time_limit {
+        plan.decision.time_limit_s = t;
+    }
+    if let Some(w) = args.watch {
+        plan.decision.watch_s = w;
+    }
+    plan.validate()
+        .map_err(|(k, m)| CliError::usage(format!("{}: {k}: {m}", flag_of(&k))))?;
+    Ok(plan)
+}
+
+fn model_config(args: &SweepArgs) -> Result<ModelConfig, CliError> {
+    let kind: AeroKind = args
+        .model
+        .parse()
+        .map_err(|e| CliError::usage(format!("--model: {e}")))?;
+    let stiffness: PitchStiffness = args
+        .stiffness
+        .parse()
+        .map_err(|e| CliError::usage(format!("--stiffness: {e}")))?;
+    let damping: PlungeDamping = args
+        .damping
+        .parse()
+        .map_err(|e| CliError::usage(format!("--damping: {e}")))?;
+    Ok(ModelConfig {
+        aero: AeroModel::new(kind),
+        stiffness,
+        damping,
+    })
+}
+
+/// Refuses an existing file without `--force`, and a missing directory.
+fn check_new_file(path: &Path, force: bool, flag: &str) -> Result<(), CliError> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        return Err(CliError::usage(format!(
+            "{}: {flag}: the directory {} does not exist",
+            path.display(),
+            dir.display()
+        )));
+    }
+    if path.exists() && !force {
+        return Err(CliError::usage(format!(
+            "{}: {flag}: the file exists; pass --force to replace it",
+            path.display()
+        )));
+    }
+    Ok(())
+}
+
+fn write_file(path: &Path, text: &str, flag: &str) -> Result<(), CliError> {
+    let tmp = path.with_extension(format!("tmp-{}", std::process::id()));
+    std::fs::write(&tmp, text)
+        .and_then(|_| std::fs::rename(&tmp, path))
+        .map_err(|e| {
+            let _ = std::fs::remove_file(&tmp);
+            CliError::failure(format!("{}: {flag}: cannot write: {e}", path.display()))
+        })
+}
+
+/// The model's prediction for the plan's speeds, from its plunge kicks (or predict's default
+/// starts), with its band from the profile's `[uncertainty]`.
+pub fn model_prediction(
+    profile: &Profile,
+    model: ModelConfig,
+    plan: &SweepPlan,
+) -> Result<ModelPrediction, String> {
+    let mut starts: Vec<f64> = plan
+        .kicks
+        .iter()
+        .filter(|k| k.axis == crate::model::Axis::Plunge)
+        .map(|k| k.size)
+        .collect();
+    if starts.is_empty() {
+        starts = super::predict::parse_grid("--starts", super::predict::DEFAULT_STARTS, "m")
+            .map_err(|e| e.message)?;
+    }
+    starts.sort_by(f64::total_cmp);
+    starts.dedup();
+    let pp = PredictPlan::new(model, plan.speeds_m_s.clone(), starts);
+    let (nominal, bands) = rayon::join(
+        || predict::predict(profile, &pp),
+        || predict::predict_bands(profile, &pp),
+    );
+    let nominal = nominal.map_err(|e| e.to_string())?;
+    let envelope = bands.ok().map(|b| predict::envelope(&nominal, &b));
+    Ok(ModelPrediction {
+        prediction: nominal,
+        envelope,
+    })
+}
+
+/// The p-method's flutter speed of the profile's linearised model.
+pub fn p_method(profile: &Profile, aero: AeroModel) -> Option<f64> {
+    crate::model::flutter::analyze(
+        profile,
+        aero,
+        &crate::model::flutter::default_range(profile),
+    )
+    .ok()?
+    .flutter
+    .map(|f| f.flutter_speed)
+}
+
+struct Outcome {
+    plan: SweepPlan,
+    points: Vec<Point>,
+    rows: Vec<SpeedRow>,
+    flutter: FlutterEstimate,
+    model: Option<ModelPrediction>,
+    title: String,
+}
+
+pub fn run(args: SweepArgs) -> Result<(), CliError> {
+    for (path, flag) in [
+        (&args.out, "--out"),
+        (&args.svg, "--svg"),
+        (&args.csv, "--csv"),
+    ] {
+        if let Some(p) = path {
+            check_new_file(p, args.force, flag)?;
+        }
+    }
+    let start = Instant::now();
+    let out = if let Some(path) = &args.from {
+        from_recording(path)?
+    } else if args.sim {
+        simulate(&args)?
+    } else if let Some(port) = &args.rig {
+        guided(&args, port)?
+    } else {
+        return Err(CliError::usage(
+            "say where the sweep runs: --sim, --rig PORT, or --from RECORDING",
+        ));
+    };
+    let wall_s = start.elapsed().as_secs_f64();
+    if let Some(p) = &args.svg {
+        let d = sw::Diagram::new(&out.points, &out.rows, out.model.as_ref(), None);
+        write_file(p, &d.to_svg(&out.title), "--svg")?;
+    }
+    if let Some(p) = &args.csv {
+        write_file(p, &sw::points_csv(&out.points), "--csv")?;
+    }
+    if args.json {
+        let mut v = sw::report_json(
+            &out.plan,
+            &out.points,
+            &out.rows,
+            &out.flutter,
+            out.model.as_ref(),
+        );
+        v["wall_s"] = serde_json::json!(wall_s);
+        emit(&format!(
+            "{}\n",
+            serde_json::to_string_pretty(&v).expect("JSON serialises")
+        ))
+    } else {
+        emit(&format!(
+            "{}\n{}{} points in {wall_s:.2} s\n",
+            out.title,
+            sw::table_text(
+                &out.plan,
+                &out.points,
+                &out.rows,
+                &out.flutter,
+                out.model.as_ref()
+            ),
+            out.points.len()
+        ))
+    }
+}
+
+fn from_recording(path: &Path) -> Result<Outcome, CliError> {
+    let rec =
+        crate::record::Recording::open_partial(path).map_err(|e| CliError::usage(e.to_string()))?;
+    let msgs = rec.procedure(sw::SWEEP_TOPIC);
+    if msgs.is_empty() {
+        return Err(CliError::usage(format!(
+            "{}: --from: no {} messages: not a recorded sweep",
+            path.display(),
+            sw::SWEEP_TOPIC
+        )));
+    }
+    let rho = rec
+        .profile()
+        .map(|p| p.air.rho_kg_m3)
+        .unwrap_or(Profile::nata2().air.rho_kg_m3);
+    let r = sw::rebuild(msgs, rho)
+        .map_err(|e| CliError::usage(format!("{}: --from: {e}", path.display())))?;
+    let title = format!(
+        "sweep rebuilt from {}{}",
+        path.display(),
+        if r.finished { "" } else { " (not finished)" }
+    );
+    Ok(Outcome {
+        plan: r.plan,
+        points: r.points,
+        rows: r.rows,
+        flutter: r.flutter,
+        model: r.model,
+        title,
+    })
+}
+
+/// A recorder for `--out` (one recording, written beside and renamed into place at the end).
+fn recorder(
+    path: &Path,
+    force: bool,
+    profile: &Profile,
+) -> Result<
+    (
+        crate::session::RecorderFactory,
+        std::rc::Rc<std::cell::RefCell<Option<crate::record::OutputFile>>>,
+    ),
+    CliError,
+> {
+    let plan =
+        crate::record::OutputFile::plan(path, force).map_err(|e| CliError::usage(e.to_string()))?;
+    let cell = std::rc::Rc::new(std::cell::RefCell::new(Some(plan)));
+    let inner = cell.clone();
+    let profile = profile.clone();
+    let record_path = path.to_path_buf();
+    let factory: crate::session::RecorderFactory = Box::new(move |source| {
+        let mut guard = inner.borrow_mut();
+        let plan = guard
+            .as_mut()
+            .ok_or_else(|| crate::record::RecordError::Invalid {
+                path: record_path.clone(),
+                what: "one recording per sweep".into(),
+            })?;
+        let file = plan.create()?;
+        let rec = crate::record::Recorder::new(
+            std::io::BufWriter::new(file),
+            plan.path(),
+            &profile,
+            source,
+            crate::record::RecordOptions::default(),
+        )?;
+        Ok(Box::new(rec) as Box<dyn crate::session::RecordSink>)
+    });
+    Ok((factory, cell))
+}
+
+fn commit(
+    cell: std::rc::Rc<std::cell::RefCell<Option<crate::record::OutputFile>>>,
+) -> Result<(), CliError> {
+    if let Some(plan) = cell.borrow_mut().take() {
+        plan.commit()
+            .map_err(|e| CliError::failure(e.to_string()))?;
+    }
+    Ok(())
+}
+
+fn prepare(
+    args: &SweepArgs,
+    profile: &Profile,
+    model: ModelConfig,
+    plan: &SweepPlan,
+    drive: Drive,
+    rate: f64,
+) -> Sweep {
+    let mut sweep =
+        Sweep::new(plan.clone(), profile, drive, rate).with_p_method(p_method(profile, model.aero));
+    if !args.no_prediction {
+        match model_prediction(profile, model, plan) {
+            Ok(m) => sweep.set_model_prediction(m),
+            Err(e) => note(&format!("flutterlab: no model prediction: {e}")),
+        }
+    }
+    sweep
+}
+
+/// The sweep on the simulator: automatic, on one simulated rig from start to end, as it would
+/// run on the rig (one continuous recording; the bisection's next kick depends on the last).
+fn simulate(args: &SweepArgs) -> Result<Outcome, CliError> {
+    let profile = load_profile(&args.profile)?;
+    let model = model_config(args)?;
+    let plan = plan(args)?;
+    let stops = crate::sim::RigSim::new(&profile, model).stops();
+    plan.validate_for(&profile, &stops)
+        .map_err(|(k, m)| CliError::usage(format!("{}: {m}", flag_of(&k))))?;
+    let mut src = SimSource::new(&profile, model);
+    if let Some(seed) = args.seed {
+        src = src.with_seed(seed);
+    }
+    let rate = profile.rig.sample_rate_hz;
+    let mut acq = Acquisition::new(Box::new(src))
+        .with_analyzer(Box::new(crate::analysis::LcoAnalyzer::new(&profile, rate)));
+    let mut cell = None;
+    if let Some(path) = &args.out {
+        let (factory, c) = recorder(path, args.force, &profile)?;
+        acq = acq.with_recorder(factory, true);
+        cell = Some(c);
+    }
+    let mut sweep = prepare(args, &profile, model, &plan, Drive::Automatic, rate);
+    sw::run(&mut acq, &mut sweep, 0.0, MAX_SWEEP_S, |_| {}).map_err(CliError::failure)?;
+    acq.finish();
+    if let Some(c) = cell {
+        commit(c)?;
+    }
+    let title = format!(
+        "sweep on the simulator: {} ({} stiffness, {} damping), {}",
+        model.aero.label(),
+        model.stiffness.name(),
+        model.damping.name(),
+        profile.name
+    );
+    let rows = sweep.speeds();
+    Ok(Outcome {
+        plan,
+        points: sweep.points().to_vec(),
+        rows,
+        flutter: sweep.flutter().cloned().unwrap_or_else(|| {
+            sw::flutter_estimate(&[], profile.air.rho_kg_m3, p_method(&profile, model.aero))
+        }),
+        model: sweep.model_prediction().cloned(),
+        title,
+    })
+}
+
+/// The sweep on the rig, guided: prompts on stderr, the operator's inputs on stdin.
+fn guided(args: &SweepArgs, port: &str) -> Result<Outcome, CliError> {
+    let profile = load_profile(&args.profile)?;
+    let model = model_config(args)?;
+    let plan = plan(args)?;
+    for &u in &plan.speeds_m_s {
+        profile
+            .limits
+            .check_speed("--speeds", u)
+            .map_err(CliError::usage)?;
+    }
+    let src = LinkSource::open(port, args.baud, &profile)
+        .map_err(|e| CliError::usage(format!("--rig: {e}")))?;
+    let rate = crate::session::Source::sample_rate_hz(&src);
+    let mut acq = Acquisition::new(Box::new(src))
+        .with_analyzer(Box::new(crate::analysis::LcoAnalyzer::new(&profile, rate)));
+    let mut cell = None;
+    if let Some(path) = &args.out {
+        let (factory, c) = recorder(path, args.force, &profile)?;
+        acq = acq.with_recorder(factory, true);
+        cell = Some(c);
+    }
+    let mut sweep = prepare(args, &profile, model, &plan, Drive::Guided, rate);
+    note(
+        "flutterlab sweep: guided on the rig. Type l (log now), x (stop: diverged), s (skip), r (redo), p (pause), c (continue), q (quit), then Enter.",
+    );
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    std::thread::spawn(move || {
+        let stdin = std::io::stdin();
+        let mut line = String::new();
+        while stdin.read_line(&mut line).map(|n| n > 0).unwrap_or(false) {
+            if tx.send(line.trim().to_string()).is_err() {
+                break;
+            }
+            line.clear();
+        }
+    });
+    let clock = Instant::now();
+    let mut last_prompt = String::new();
+    let mut last_status = 0.0;
+    while sweep.phase() != Phase::Finished {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        let t = clock.elapsed().as_secs_f64();
+        acq.poll(t, |s| sweep.push(s));
+        for n in acq.take_notices() {
+            match n {
+                crate::session::acquisition::Notice::Alarm { message, .. } => {
+                    note(&format!("ALARM: {message}"));
+                    sweep.alarm(&message);
+                }
+                crate::session::acquisition::Notice::Message(m) => note(&m),
+            }
+        }
+        sw::service(&mut acq, &mut sweep).map_err(CliError::failure)?;
+        while let Ok(cmd) = rx.try_recv() {
+            let input = match cmd.as_str() {
+                "l" => Input::LogNow,
+                "x" => Input::Stop,
+                "s" => Input::Skip,
+                "r" => Input::Redo,
+                "p" => Input::Pause,
+                "c" => Input::Resume,
+                "q" => {
+                    note("flutterlab sweep: quit before the end");
+                    acq.finish();
+                    if let Some(c) = cell.take() {
+                        commit(c)?;
+                    }
+                    return Err(CliError::failure("the sweep was quit before its end"));
+                }
+                "" => continue,
+                other => {
+                    note(&format!("unknown input `{other}`: l x s r p c q"));
+                    continue;
+                }
+            };
+            if let Err(e) = sweep.input(input) {
+                note(&e.to_string());
+            }
+            sw::service(&mut acq, &mut sweep).map_err(CliError::failure)?;
+        }
+        if let Some(p) = sweep.prompt()
+            && p != last_prompt
+        {
+            note(&format!(">> {p}"));
+            last_prompt = p;
+        }
+        if t - last_status >= 2.0 {
+            last_status = t;
+            note(&format!("   {}", sweep.waiting_for()));
+        }
+    }
+    acq.finish();
+    if let Some(c) = cell {
+        commit(c)?;
+    }
+    let rows = sweep.speeds();
+    Ok(Outcome {
+        plan,
+        points: sweep.points().to_vec(),
+        rows,
+        flutter: sweep
+            .flutter()
+            .cloned()
+            .unwrap_or_else(|| sw::flutter_estimate(&[], profile.air.rho_kg_m3, None)),
+        model: sweep.model_prediction().cloned(),
+        title: format!("sweep on the rig at {port}, {}", profile.name),
+    })
+}
