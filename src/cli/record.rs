@@ -70,11 +70,65 @@ pub fn run_info(args: InfoArgs) -> Result<(), CliError> {
     // A cut file is shown as it stands (up to its last whole record), marked incomplete.
     let rec = Recording::open_partial(&args.file).map_err(record_error)?;
     let info = rec.info();
+    let sweep = sweep_points(&rec);
     if args.json {
-        emit(&format!("{}\n", json_out(&info)))
+        let mut v = serde_json::to_value(&info).expect("info serialises");
+        if let Some((points, _)) = &sweep {
+            v["sweep"] = serde_json::json!({ "points": points });
+        }
+        emit(&format!("{}\n", json_out(&v)))
     } else {
-        emit(&info_text(&info))
+        let mut text = info_text(&info);
+        if let Some((_, lines)) = sweep {
+            text.push_str(&lines);
+        }
+        emit(&text)
     }
+}
+
+/// The points of a recorded sweep (its `/sweep` messages), and their lines for `info`.
+fn sweep_points(rec: &Recording) -> Option<(Vec<crate::session::sweep::Point>, String)> {
+    use crate::session::sweep;
+    let msgs = rec.procedure(sweep::SWEEP_TOPIC);
+    if msgs.is_empty() {
+        return None;
+    }
+    let rho = rec.profile().map_or(1.225, |p| p.air.rho_kg_m3);
+    let r = match sweep::rebuild(msgs, rho) {
+        Ok(r) => r,
+        Err(e) => return Some((Vec::new(), format!("sweep     unreadable: {e}\n"))),
+    };
+    let mut s = format!(
+        "sweep     {} points at {} speeds{}\n",
+        r.points.len(),
+        r.plan.speeds_m_s.len(),
+        if r.finished { "" } else { " (not finished)" }
+    );
+    for p in &r.points {
+        let kick = sweep::Kick {
+            axis: p.kick_axis,
+            size: p.kick_measured,
+        };
+        let amp = p
+            .plunge_amplitude_m
+            .filter(|_| p.outcome == crate::analysis::Outcome::Lco)
+            .map_or(String::new(), |a| format!(" {:.3} mm", a * 1e3));
+        let _ = writeln!(
+            s,
+            "  {:>3} {:>10.3} s  {:>6.2} m/s  kick {:>9}  {}{amp}{}",
+            p.index,
+            p.t_kick_s,
+            p.speed_m_s,
+            kick.label(),
+            p.outcome.name(),
+            if p.semi_stable.is_some() {
+                " (semi-stable)"
+            } else {
+                ""
+            }
+        );
+    }
+    Some((r.points, s))
 }
 
 fn bytes_text(n: u64) -> String {

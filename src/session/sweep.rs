@@ -1443,22 +1443,28 @@ impl Sweep {
             self.flow.pop_front();
         }
         let (h, a) = (s.get(Channel::Plunge), s.get(Channel::Pitch));
-        if let Some(c) = self.cur.as_mut()
-            && matches!(self.phase, Phase::Response | Phase::Watch)
-        {
-            c.u_sum += u;
-            c.u_sq += u * u;
-            c.u_n += 1;
-            c.buf[0].push(h);
-            c.buf[1].push(a);
-            if c.env[0].is_empty() && c.env[1].is_empty() {
+        let guided = self.drive == Drive::Guided;
+        let phase = self.phase;
+        if let Some(c) = self.cur.as_mut() {
+            let responding = matches!(phase, Phase::Response | Phase::Watch);
+            if responding {
+                c.u_sum += u;
+                c.u_sq += u * u;
+                c.u_n += 1;
+                c.buf[0].push(h);
+                c.buf[1].push(a);
+            }
+            // Guided: the kick as measured, the largest displacement along its axis from the
+            // wait for it to the first swing back.
+            if guided
+                && (phase == Phase::Kick
+                    || (responding && c.env[0].is_empty() && c.env[1].is_empty()))
+            {
                 let x = match c.kick.axis {
                     Axis::Plunge => h,
                     Axis::Pitch => a,
                 };
-                if self.drive == Drive::Guided && x.abs() > c.max_disp {
-                    c.max_disp = x.abs();
-                }
+                c.max_disp = c.max_disp.max(x.abs());
             }
         }
     }
@@ -1572,6 +1578,7 @@ impl Sweep {
                     if let Some(c) = self.cur.as_mut() {
                         c.moved = false;
                         c.held = None;
+                        c.max_disp = 0.0;
                     }
                 }
             }
@@ -1590,7 +1597,6 @@ impl Sweep {
                     // The wing moves: the kick (a hold still away from rest sends it back here,
                     // and the release is the motion after it).
                     if c.moved && r.state != ResponseState::AtRest {
-                        c.max_disp = 0.0;
                         self.begin_response(false);
                     }
                 }
@@ -1741,10 +1747,14 @@ impl Sweep {
                     json!({ "reason": reason, "speed_index": c.speed_index, "kick": c.kick }),
                 );
             }
-        } else if let Some(c) = self.cur.take()
+        } else if matches!(self.phase, Phase::Flow | Phase::Rest | Phase::Kick)
+            && let Some(c) = self.cur.take()
             && !c.bisection
         {
             self.pending[c.speed_index].push_front(c.kick);
+        } else if self.phase == Phase::Stopping {
+            // the point is logged already
+            self.cur = None;
         }
     }
 
