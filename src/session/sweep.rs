@@ -2606,11 +2606,7 @@ pub fn svg(d: &Diagram, title: &str) -> String {
     let _ = writeln!(s, r#"<g id="points">"#);
     for p in &pts {
         let (x, y) = (sx(p.speed_m_s), sy(p.start));
-        let class = if p.semi_stable {
-            "semi-stable"
-        } else {
-            p.outcome.name()
-        };
+        let semi = if p.semi_stable { " semi-stable" } else { "" };
         let bis = if p.bisection { " bisection" } else { "" };
         let m = match (p.outcome, p.semi_stable) {
             (Outcome::Lco, true) => format!(
@@ -2653,7 +2649,7 @@ pub fn svg(d: &Diagram, title: &str) -> String {
         {
             let _ = writeln!(
                 s,
-                r##"<circle class="lco-amplitude {class}" cx="{x:.1}" cy="{:.1}" r="3.5" fill="#1f77b4"/>"##,
+                r##"<circle class="lco-amplitude{semi}" cx="{x:.1}" cy="{:.1}" r="3.5" fill="#1f77b4"/>"##,
                 sy(a)
             );
         }
