@@ -129,7 +129,7 @@ fn polyfit(data: &[(f64, f64)], degree: usize) -> Option<Fit> {
     }
     // Scaled abscissa for conditioning.
     let scale = data.iter().map(|p| p.0.abs()).fold(0.0, f64::max);
-    if !(scale > 0.0) {
+    if scale.is_nan() || scale <= 0.0 {
         return None;
     }
     let x = DMatrix::from_fn(n, k, |r, c| (data[r].0 / scale).powi(c as i32));
@@ -323,7 +323,8 @@ pub fn damping_extrapolation(points: &[Subcritical]) -> Extrapolation {
         .iter()
         .map(|p| p.speed_m_s)
         .fold(f64::INFINITY, f64::min);
-    let mut best: Option<(f64, usize, Fit, Option<(f64, f64)>, Vec<(f64, f64)>)> = None;
+    type Best = (f64, usize, Fit, Option<(f64, f64)>, Vec<(f64, f64)>);
+    let mut best: Option<Best> = None;
     for mode in 0..2 {
         let data: Vec<(f64, f64)> = points
             .iter()

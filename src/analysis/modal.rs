@@ -82,7 +82,7 @@ pub fn fit_decay(
     modes: usize,
 ) -> Result<ModalFit, ModalError> {
     let n = h.len().min(alpha.len());
-    if n < 4 || !(dt_s > 0.0) || modes == 0 {
+    if n < 4 || dt_s.is_nan() || dt_s <= 0.0 || modes == 0 {
         return Err(ModalError::TooShort(n));
     }
     // Where the response has died into the noise: the final value is what it comes to.

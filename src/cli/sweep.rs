@@ -344,18 +344,15 @@ fn from_recording(path: &Path) -> Result<Outcome, CliError> {
     })
 }
 
+/// The output file of `--out`, committed at the end.
+type OutCell = std::rc::Rc<std::cell::RefCell<Option<crate::record::OutputFile>>>;
+
 /// A recorder for `--out` (one recording, written beside and renamed into place at the end).
 fn recorder(
     path: &Path,
     force: bool,
     profile: &Profile,
-) -> Result<
-    (
-        crate::session::RecorderFactory,
-        std::rc::Rc<std::cell::RefCell<Option<crate::record::OutputFile>>>,
-    ),
-    CliError,
-> {
+) -> Result<(crate::session::RecorderFactory, OutCell), CliError> {
     let plan =
         crate::record::OutputFile::plan(path, force).map_err(|e| CliError::usage(e.to_string()))?;
     let cell = std::rc::Rc::new(std::cell::RefCell::new(Some(plan)));
@@ -383,9 +380,7 @@ fn recorder(
     Ok((factory, cell))
 }
 
-fn commit(
-    cell: std::rc::Rc<std::cell::RefCell<Option<crate::record::OutputFile>>>,
-) -> Result<(), CliError> {
+fn commit(cell: OutCell) -> Result<(), CliError> {
     if let Some(plan) = cell.borrow_mut().take() {
         plan.commit()
             .map_err(|e| CliError::failure(e.to_string()))?;

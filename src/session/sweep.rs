@@ -1759,7 +1759,7 @@ impl Sweep {
     }
 
     /// Brings the wing to rest, then the next point.
-    fn to_stopping(&mut self) {
+    fn bring_to_rest(&mut self) {
         self.phase = Phase::Stopping;
         self.applied = false;
         self.rest_since = None;
@@ -1864,7 +1864,7 @@ impl Sweep {
         self.say("point", json!({ "point": p }));
         self.points.push(p);
         self.refresh_flutter();
-        self.to_stopping();
+        self.bring_to_rest();
     }
 
     fn refresh_flutter(&mut self) {
@@ -2018,7 +2018,7 @@ impl Sweep {
                 if c.bisection {
                     self.bisect_stopped[c.speed_index][c.kick.axis as usize] = true;
                 }
-                self.to_stopping();
+                self.bring_to_rest();
             }
             Input::Redo => {
                 let Some(last) = self.points.last().cloned() else {
@@ -2039,7 +2039,7 @@ impl Sweep {
                         size: last.kick_size,
                     });
                 }
-                self.to_stopping();
+                self.bring_to_rest();
             }
             Input::Pause => {
                 if matches!(self.phase, Phase::Paused | Phase::Finished) {
@@ -2723,7 +2723,7 @@ pub fn svg(d: &Diagram, title: &str) -> String {
 
 /// 1, 2 or 5 times a power of ten, at least `x`.
 fn nice(x: f64) -> f64 {
-    if !(x > 0.0) {
+    if x.is_nan() || x <= 0.0 {
         return 1.0;
     }
     let p = 10f64.powf(x.log10().floor());
