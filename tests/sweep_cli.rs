@@ -211,3 +211,81 @@ fn bad_arguments_exit_2_naming_the_argument() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains(&format!("{p}:4")), "{err}");
 }
+
+#[test]
+fn a_guided_sweep_on_the_emulated_rig_prompts_the_operator_and_takes_inputs() {
+    use std::io::{BufRead, BufReader, Write};
+    use std::process::Stdio;
+    use std::time::{Duration, Instant};
+    let link = std::env::temp_dir().join(format!("flutterlab-sweep-test-{}", std::process::id()));
+    let mut emu = Command::new(env!("CARGO_BIN_EXE_flutterlab"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["emulate", "--pty", "--duration", "30", "--speed", "13"])
+        .args(["--schedule", "2.5:kick=0.008", "--link"])
+        .arg(&link)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn the emulator");
+    let mut port = String::new();
+    BufReader::new(emu.stdout.take().unwrap())
+        .read_line(&mut port)
+        .unwrap();
+    let mut sweep = Command::new(env!("CARGO_BIN_EXE_flutterlab"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args([
+            "sweep",
+            "--rig",
+            port.trim(),
+            "--speeds",
+            "13",
+            "--kicks",
+            "0.008",
+        ])
+        .args(["--no-bisect", "--no-prediction"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn the sweep");
+    let mut stdin = sweep.stdin.take().unwrap();
+    let err = BufReader::new(sweep.stderr.take().unwrap());
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    std::thread::spawn(move || {
+        for l in err.lines().map_while(Result::ok) {
+            let _ = tx.send(l);
+        }
+    });
+    let start = Instant::now();
+    let mut seen = Vec::new();
+    let mut logged = false;
+    while start.elapsed() < Duration::from_secs(25) {
+        let Ok(l) = rx.recv_timeout(Duration::from_millis(100)) else {
+            continue;
+        };
+        seen.push(l.clone());
+        if !logged && l.contains("cycles since the kick") {
+            writeln!(stdin, "l").unwrap();
+            logged = true;
+        }
+        if l.contains(">> stop the LCO") {
+            writeln!(stdin, "q").unwrap();
+            break;
+        }
+    }
+    let status = sweep.wait().unwrap();
+    let _ = emu.kill();
+    let _ = emu.wait();
+    let all = seen.join("\n");
+    assert!(all.contains(">> set the tunnel to 13.00 m/s"), "{all}");
+    assert!(
+        all.contains(">> kick: displace the plunge to 8.00 mm down"),
+        "{all}"
+    );
+    assert!(logged, "{all}");
+    assert!(
+        all.contains(">> stop the LCO: hold the wing still"),
+        "{all}"
+    );
+    assert_eq!(status.code(), Some(1), "{all}");
+}

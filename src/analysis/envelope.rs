@@ -238,7 +238,8 @@ mod tests {
         match e.after_steady(0.008, 40, 10, 0.03, 0.1) {
             AfterSteady::Jumped(j) => {
                 assert!((j.at_s - at20 as f64 * 0.17).abs() < 1e-9);
-                assert_eq!((j.from, j.to), (0.008, 0.012));
+                assert_eq!(j.from, 0.008);
+                assert!((j.to - 0.012).abs() < 1e-12, "{j:?}");
             }
             other => panic!("{other:?}"),
         }
