@@ -13,6 +13,7 @@ fn model(damping: PlungeDamping) -> ModelConfig {
         aero: AeroModel::new(AeroKind::Section62),
         stiffness: PitchStiffness::Cam,
         damping,
+        gust: flutterlab::model::GustModel::QuasiSteady,
     }
 }
 

@@ -226,6 +226,7 @@ fn energy_is_conserved_without_damping_and_wind() {
             aero: AeroModel::new(AeroKind::Section62),
             stiffness,
             damping: PlungeDamping::Viscous,
+            gust: flutterlab::model::GustModel::QuasiSteady,
         };
         let mut rig = RigSim::new(&p, cfg);
         rig.set_state(0.01, 0.05, 0.08, -0.3).unwrap();

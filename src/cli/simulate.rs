@@ -174,6 +174,7 @@ fn plan(args: &SimulateArgs) -> Result<Plan, CliError> {
             aero,
             stiffness,
             damping,
+            gust: crate::model::GustModel::QuasiSteady,
         },
         speed,
         h0,

@@ -1,15 +1,17 @@
-//! Pure physics: profiles, aerodynamics, structure and flutter eigenanalysis. No I/O.
+//! Pure physics: profiles, aerodynamics, gusts, structure and flutter eigenanalysis. No I/O.
 
 pub mod aero;
 pub mod axis;
 pub mod eigen;
 pub mod flutter;
+pub mod gust;
 pub mod params;
 pub mod profile;
 pub mod structure;
 
 pub use aero::{AeroKind, AeroModel, MomentForm};
 pub use axis::Axis;
+pub use gust::{Gust, GustError, GustHistory, GustLength, GustModel, GustSignal};
 pub use params::{CAM_TERMS, Param, Params};
 pub use profile::{Profile, ProfileError};
 pub use structure::{Constraints, Inputs, ModelConfig, PitchStiffness, PlungeDamping, System};

@@ -1,5 +1,7 @@
 //! The pitch-plunge section: structure (eqs 37-40) coupled with an aerodynamic model, as a
-//! first-order system `x' = f(x, inputs, mode)` with `x = [h, hdot, alpha, alphadot, lambda...]`.
+//! first-order system `x' = f(x, inputs, mode)` with
+//! `x = [h, hdot, alpha, alphadot, lambda..., z...]`: the Peters inflow states `lambda` (with that
+//! model) and the gust lift model's states `z` (Kussner, eq 87; see [`super::gust`]).
 //!
 //! Sign conventions (PHYSICS.md): `h` down positive, `alpha` nose up positive, lift up positive,
 //! moment about the pitch axis nose up positive. External loads (the operator's hand, through the
@@ -9,9 +11,10 @@
 //! p-method builds its state matrix from the same code.
 
 use super::aero::{AeroKind, AeroModel, Loads, MomentForm, PetersMatrices};
+use super::gust::{GUST_STATES, GustFilter, GustModel};
 use super::params::{CAM_TERMS, Param, Params};
 use super::profile::Profile;
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
@@ -23,8 +26,8 @@ pub const ALPHA: usize = 2;
 pub const AD: usize = 3;
 /// First Peters inflow state.
 pub const LAG: usize = 4;
-/// Largest state dimension (four structural states plus the most lag states).
-pub const MAX_DIM: usize = 4 + super::aero::MAX_LAG_STATES;
+/// Largest state dimension (four structural states, the most inflow states, the gust states).
+pub const MAX_DIM: usize = 4 + super::aero::MAX_LAG_STATES + GUST_STATES;
 
 /// Pitch stiffness law.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -77,12 +80,16 @@ macro_rules! named_enum {
 named_enum!(PitchStiffness, "pitch stiffness", PitchStiffness::Linear => "linear", PitchStiffness::Cam => "cam");
 named_enum!(PlungeDamping, "plunge damping", PlungeDamping::Viscous => "viscous", PlungeDamping::Coulomb => "coulomb");
 
-/// What is simulated: aerodynamics, stiffness and damping laws.
+/// What is simulated: aerodynamics, stiffness and damping laws, gust lift model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ModelConfig {
     pub aero: AeroModel,
     pub stiffness: PitchStiffness,
     pub damping: PlungeDamping,
+    /// How the gust angle makes lift (quasi-steady unless chosen; recordings made before gusts
+    /// were an input read as quasi-steady).
+    #[serde(default)]
+    pub gust: GustModel,
 }
 
 impl ModelConfig {
@@ -92,6 +99,7 @@ impl ModelConfig {
             aero,
             stiffness: PitchStiffness::Cam,
             damping: PlungeDamping::Coulomb,
+            gust: GustModel::QuasiSteady,
         }
     }
 
@@ -101,7 +109,13 @@ impl ModelConfig {
             aero,
             stiffness: PitchStiffness::Linear,
             damping: PlungeDamping::Viscous,
+            gust: GustModel::QuasiSteady,
         }
+    }
+
+    /// The same with another gust lift model.
+    pub fn with_gust(self, gust: GustModel) -> Self {
+        ModelConfig { gust, ..self }
     }
 }
 
@@ -114,7 +128,8 @@ pub struct Inputs {
     pub force_n: f64,
     /// External moment on the wing about the pitch axis, N m, nose up positive.
     pub moment_nm: f64,
-    /// Gust (flow) angle, rad, adding to the angle of attack.
+    /// Gust (flow) angle, rad: adds to the angle of attack (quasi-steady gust lift) or drives
+    /// the gust lift model's states.
     pub gust_rad: f64,
 }
 
@@ -187,6 +202,16 @@ pub struct System {
     mass: [[[f64; 2]; 2]; 2],
     mass_inv: [[[f64; 2]; 2]; 2],
     peters: Option<Peters>,
+    gust: Option<GustLag>,
+}
+
+/// A gust lift model's states in a [`System`] (or a [`Kernel`]): `dz/dt = (U/b)(A z + B
+/// alpha_g)`, effective gust angle `C z`.
+#[derive(Debug, Clone, Copy)]
+struct GustLag {
+    /// Index of the first gust state in `x`.
+    idx: usize,
+    filter: GustFilter,
 }
 
 /// The right-hand side of [`System::derivatives`] for fixed inputs and mode, precomputed
@@ -207,6 +232,21 @@ pub struct Kernel {
     plunge_held: bool,
     pitch_held: bool,
     lag: Option<KernelLag>,
+    /// Coefficients of a time-driven gust angle in hdd, add, plunge and pitch reaction
+    /// (nonzero for the quasi-steady gust lift only: with states, the gust drives them).
+    gust_col: [f64; 4],
+    gust: Option<KernelGust>,
+}
+
+/// The gust states' rates in a [`Kernel`]: `dz = a z + b (alpha_const + alpha_g(t))`, `a` and
+/// `b` scaled by U/b.
+#[derive(Debug, Clone, Copy)]
+struct KernelGust {
+    idx: usize,
+    a: [[f64; 2]; 2],
+    b: [f64; 2],
+    /// The kernel's constant gust angle (its inputs'), rad.
+    alpha: f64,
 }
 
 /// The Peters inflow rates' data in a [`Kernel`].
@@ -226,6 +266,28 @@ impl Kernel {
     /// entries (those beyond the dimension must be finite: they are multiplied by zero).
     #[inline(always)]
     pub fn derivatives<const N: usize>(&self, x: &[f64; N], dx: &mut [f64; N]) -> Accel {
+        self.eval::<N, false>(x, dx, 0.0)
+    }
+
+    /// [`Kernel::derivatives`] with a time-driven gust angle `gust_rad` added to the kernel's
+    /// inputs' (equal to [`System::derivatives`] with that total gust angle, to rounding).
+    #[inline(always)]
+    pub fn derivatives_with_gust<const N: usize>(
+        &self,
+        x: &[f64; N],
+        dx: &mut [f64; N],
+        gust_rad: f64,
+    ) -> Accel {
+        self.eval::<N, true>(x, dx, gust_rad)
+    }
+
+    #[inline(always)]
+    fn eval<const N: usize, const GUST: bool>(
+        &self,
+        x: &[f64; N],
+        dx: &mut [f64; N],
+        gust_rad: f64,
+    ) -> Accel {
         debug_assert!(N >= self.n, "state of {N} for a kernel of {}", self.n);
         let alpha = x[ALPHA];
         let a2 = alpha * alpha;
@@ -238,7 +300,13 @@ impl Kernel {
             for (j, (r, v)) in row.iter().zip(x).enumerate() {
                 acc[j % 4] += r * v;
             }
-            ((acc[0] + acc[1]) + (acc[2] + acc[3])) + (self.consts[k] + self.rest[k] * rest)
+            let sum =
+                ((acc[0] + acc[1]) + (acc[2] + acc[3])) + (self.consts[k] + self.rest[k] * rest);
+            if GUST {
+                sum + self.gust_col[k] * gust_rad
+            } else {
+                sum
+            }
         };
         let held = self.plunge_held || self.pitch_held;
         let acc = Accel {
@@ -261,6 +329,12 @@ impl Kernel {
                 let dot: f64 = row.iter().zip(lam).map(|(a, l)| a * l).sum();
                 *o = p.ainv_c[i] * wdot - p.ub * dot;
             }
+        }
+        if let Some(g) = &self.gust {
+            let alpha = if GUST { g.alpha + gust_rad } else { g.alpha };
+            let (z0, z1) = (x[g.idx], x[g.idx + 1]);
+            dx[g.idx] = g.a[0][0] * z0 + g.a[0][1] * z1 + g.b[0] * alpha;
+            dx[g.idx + 1] = g.a[1][0] * z0 + g.a[1][1] * z1 + g.b[1] * alpha;
         }
         acc
     }
@@ -337,6 +411,13 @@ impl System {
                 half_b,
             }
         });
+        let gust = config
+            .gust
+            .filter(cla * rho * b * span)
+            .map(|filter| GustLag {
+                idx: LAG + config.aero.states(),
+                filter,
+            });
         System {
             config,
             m_h,
@@ -363,12 +444,29 @@ impl System {
             mass,
             mass_inv,
             peters,
+            gust,
         }
     }
 
-    /// State dimension: 4 plus the aerodynamic lag states.
+    /// State dimension: 4 plus the aerodynamic lag states plus the gust states.
     pub fn dim(&self) -> usize {
-        4 + self.config.aero.states()
+        4 + self.config.aero.states() + self.config.gust.states()
+    }
+
+    /// Index of the first gust lift state in `x` (`None` for the quasi-steady gust lift, which
+    /// has none).
+    pub fn gust_state_index(&self) -> Option<usize> {
+        self.gust.map(|g| g.idx)
+    }
+
+    /// The effective gust angle in the circulatory lift, rad: the gust angle itself for the
+    /// quasi-steady gust lift, `C z` of the gust states for the others.
+    #[inline(always)]
+    pub fn effective_gust(&self, x: &[f64], inp: &Inputs) -> f64 {
+        match &self.gust {
+            None => inp.gust_rad,
+            Some(g) => g.filter.c[0] * x[g.idx] + g.filter.c[1] * x[g.idx + 1],
+        }
     }
 
     /// The Coulomb friction force F_d, N (zero for viscous damping).
@@ -428,7 +526,7 @@ impl System {
     #[inline(always)]
     fn loads_rest(&self, x: &[f64], inp: &Inputs) -> Loads {
         let u = inp.speed;
-        let alpha_eff = x[ALPHA] + inp.gust_rad;
+        let alpha_eff = x[ALPHA] + self.effective_gust(x, inp);
         let w = x[HD] + u * alpha_eff + self.w_ad * x[AD];
         let q = self.q_coef * u;
         match self.config.aero.kind {
@@ -555,6 +653,30 @@ impl System {
             consts[k] = p[k][0] * f_c[0] + p[k][1] * f_c[1];
             rest[k] = -p[k][1];
         }
+        // A time-driven gust angle: the forces' change per radian of gust at the kernel's speed
+        // (linear in the gust), through the same outputs.
+        let mut gust_col = [0.0; 4];
+        if self.gust.is_none() && inp.speed != 0.0 {
+            let zero = [0.0; MAX_DIM];
+            let with = Inputs {
+                speed: inp.speed,
+                gust_rad: 1.0,
+                ..Inputs::default()
+            };
+            let f1 = self.forces_with_spring(&zero[..n], &with, 0.0);
+            let f0 = self.forces_with_spring(&zero[..n], &speed_only, 0.0);
+            let df = [f1[0] - f0[0], f1[1] - f0[1]];
+            for k in 0..4 {
+                gust_col[k] = p[k][0] * df[0] + p[k][1] * df[1];
+            }
+        }
+        let ub = inp.speed / self.b;
+        let gust = self.gust.map(|g| KernelGust {
+            idx: g.idx,
+            a: g.filter.a.map(|row| row.map(|v| ub * v)),
+            b: g.filter.b.map(|v| ub * v),
+            alpha: inp.gust_rad,
+        });
         let lag = self.peters.as_ref().map(|p| {
             let u = inp.speed;
             KernelLag {
@@ -575,6 +697,8 @@ impl System {
             plunge_held: mode.plunge_held,
             pitch_held: mode.pitch_held,
             lag,
+            gust_col,
+            gust,
         }
     }
 
@@ -662,7 +786,20 @@ impl System {
         dx[ALPHA] = if mode.pitch_held { 0.0 } else { x[AD] };
         dx[AD] = acc.add;
         self.lag_rates(x, inp, acc.hdd, acc.add, dx);
+        self.gust_rates(x, inp, dx);
         acc
+    }
+
+    /// Rates of the gust lift states: `(U/b)(A z + B alpha_g)`.
+    #[inline(always)]
+    fn gust_rates(&self, x: &[f64], inp: &Inputs, dx: &mut [f64]) {
+        if let Some(g) = &self.gust {
+            let ub = inp.speed / self.b;
+            let (a, b) = (&g.filter.a, &g.filter.b);
+            let (z0, z1) = (x[g.idx], x[g.idx + 1]);
+            dx[g.idx] = ub * (a[0][0] * z0 + a[0][1] * z1 + b[0] * inp.gust_rad);
+            dx[g.idx + 1] = ub * (a[1][0] * z0 + a[1][1] * z1 + b[1] * inp.gust_rad);
+        }
     }
 
     /// Loads the wing applies to the balance (the mount), in the rig's axes: `F_y` down positive
@@ -737,6 +874,58 @@ impl System {
         a
     }
 
+    /// The gust input of the linear system `x' = A(U) x + B_g(U) alpha_g`: the rates per radian
+    /// of gust angle at the rest state (free axes, no friction), from [`System::derivatives`]
+    /// like [`System::state_matrix`].
+    pub fn gust_input(&self, speed: f64) -> DVector<f64> {
+        let n = self.dim();
+        let inp = Inputs {
+            speed,
+            gust_rad: 1.0,
+            ..Inputs::default()
+        };
+        let x = [0.0; MAX_DIM];
+        let mut dx = [0.0; MAX_DIM];
+        self.derivatives(&x[..n], &inp, &Constraints::default(), &mut dx[..n]);
+        DVector::from_column_slice(&dx[..n])
+    }
+
+    /// The lift and the balance's `F_y` of the linear system (free axes, hands off) as linear
+    /// outputs `c . x + d alpha_g`: `(c, d)` for the lift (N, up positive), then for `F_y` (N,
+    /// down positive), from [`System::loads`] and [`System::balance`] with the accelerations
+    /// of [`System::accelerations`].
+    pub fn linear_outputs(&self, speed: f64) -> [(DVector<f64>, f64); 2] {
+        let n = self.dim();
+        let mode = Constraints::default();
+        let eval = |x: &[f64], inp: &Inputs| {
+            let acc = self.accelerations(x, inp, &mode);
+            let lift = self.loads(x, inp, acc.hdd, acc.add).lift;
+            let fy = self.balance(x, inp, acc.hdd, acc.add).0;
+            (lift, fy)
+        };
+        let still = Inputs {
+            speed,
+            ..Inputs::default()
+        };
+        let mut c_lift = DVector::zeros(n);
+        let mut c_fy = DVector::zeros(n);
+        let mut x = [0.0; MAX_DIM];
+        for j in 0..n {
+            x[..n].fill(0.0);
+            x[j] = 1.0;
+            (c_lift[j], c_fy[j]) = eval(&x[..n], &still);
+        }
+        x[..n].fill(0.0);
+        let (d_lift, d_fy) = eval(
+            &x[..n],
+            &Inputs {
+                gust_rad: 1.0,
+                ..still
+            },
+        );
+        [(c_lift, d_lift), (c_fy, d_fy)]
+    }
+
     /// Pitch natural frequency sqrt(k_a_lin/I_a), rad/s.
     pub fn omega_alpha(&self) -> f64 {
         (self.k_lin / self.i_a).sqrt()
@@ -757,6 +946,31 @@ impl System {
 mod tests {
     use super::*;
     use crate::model::aero::AeroKind;
+
+    #[test]
+    fn gust_states_follow_the_model_and_the_inflow() {
+        let p = Profile::nata2();
+        for (aero, lag) in [(AeroKind::Section62, 0), (AeroKind::Peters, 6)] {
+            for g in GustModel::ALL {
+                let sys = System::new(&p, ModelConfig::linear(AeroModel::new(aero)).with_gust(g));
+                assert_eq!(sys.dim(), 4 + lag + g.states());
+                assert_eq!(
+                    sys.gust_state_index(),
+                    (g.states() > 0).then_some(LAG + lag)
+                );
+                // The gust enters the rates either directly (quasi-steady) or through the
+                // gust states only.
+                let b = sys.gust_input(10.0);
+                match sys.gust_state_index() {
+                    None => assert!(b[HD] != 0.0),
+                    Some(i) => {
+                        assert_eq!(b[HD], 0.0);
+                        assert!(b[i + 1] != 0.0);
+                    }
+                }
+            }
+        }
+    }
 
     fn nata(kind: AeroKind) -> System {
         System::new(
@@ -790,12 +1004,16 @@ mod tests {
 
     #[test]
     fn balance_from_the_mount_equals_balance_from_the_wing() {
-        for kind in AeroKind::ALL {
+        for (kind, gust) in AeroKind::ALL
+            .into_iter()
+            .zip(GustModel::ALL.into_iter().cycle())
+        {
             for damping in [PlungeDamping::Viscous, PlungeDamping::Coulomb] {
                 let cfg = ModelConfig {
                     aero: AeroModel::new(kind),
                     stiffness: PitchStiffness::Cam,
                     damping,
+                    gust,
                 };
                 let sys = System::new(&Profile::nata2(), cfg);
                 let mut x = [0.0; MAX_DIM];
@@ -829,13 +1047,17 @@ mod tests {
 
     #[test]
     fn kernel_equals_derivatives() {
-        for kind in AeroKind::ALL {
+        for (kind, gust) in AeroKind::ALL
+            .into_iter()
+            .flat_map(|k| GustModel::ALL.map(|g| (k, g)))
+        {
             for stiffness in [PitchStiffness::Linear, PitchStiffness::Cam] {
                 for damping in [PlungeDamping::Viscous, PlungeDamping::Coulomb] {
                     let cfg = ModelConfig {
                         aero: AeroModel::new(kind),
                         stiffness,
                         damping,
+                        gust,
                     };
                     let sys = System::new(&Profile::nata2(), cfg);
                     let n = sys.dim();
@@ -867,6 +1089,24 @@ mod tests {
                                 let tol = 1e-12 * (1.0 + dx[i].abs());
                                 assert!((dx[i] - dk[i]).abs() < tol, "{what} dx[{i}]");
                             }
+                            // The same gust angle, part constant and part time-driven.
+                            let part = Inputs {
+                                gust_rad: 0.004,
+                                ..inp
+                            };
+                            let mut dg = [0.0; MAX_DIM];
+                            let accg = sys
+                                .kernel(&part, &mode)
+                                .derivatives_with_gust(&x, &mut dg, 0.006);
+                            for i in 0..n {
+                                let tol = 1e-12 * (1.0 + dx[i].abs());
+                                assert!((dx[i] - dg[i]).abs() < tol, "{what} gust dx[{i}]");
+                            }
+                            assert!(
+                                (acc.plunge_reaction_n - accg.plunge_reaction_n).abs()
+                                    < 1e-12 * (1.0 + acc.plunge_reaction_n.abs()),
+                                "{what}"
+                            );
                             // Held axes stay exactly still.
                             if plunge_held {
                                 assert_eq!((dk[H], dk[HD]), (0.0, 0.0), "{what}");
