@@ -315,10 +315,13 @@ impl Dopri5 {
     /// Takes one accepted step, not going beyond `t_stop` (> t). Rejected attempts are retried
     /// with smaller steps. Returns the accepted step size.
     pub fn step<R: Rhs>(&mut self, rhs: &mut R, t_stop: f64) -> f64 {
-        // Monomorphised loops for the common dimensions (section models 4, Peters N = 6: 10).
+        // Monomorphised loops for the common dimensions (section models 4, Peters N = 6: 10;
+        // with a gust lift model's two states 6 and 12).
         match self.n {
             4 => self.step_n::<R, 4>(rhs, t_stop),
+            6 => self.step_n::<R, 6>(rhs, t_stop),
             10 => self.step_n::<R, 10>(rhs, t_stop),
+            12 => self.step_n::<R, 12>(rhs, t_stop),
             _ => self.step_n::<R, MAX_DIM>(rhs, t_stop),
         }
     }

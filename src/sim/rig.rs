@@ -28,11 +28,18 @@
 //!   `F_y = k_h*h` or `T_z = F_ka(alpha)`. Letting go ends the hold: the carriage sticks where it
 //!   is, or slips if the spring load there exceeds `F_d`.
 //! - A kick releases the hand.
+//! - **Gusts** ([`RigSim::set_gust_input`]): the gust angle is a time-driven input, a
+//!   [`GustSignal`] the right-hand side evaluates at every stage's time (with the gust lift
+//!   model's states, if any, part of the state). It is smooth between its breakpoints (its
+//!   start, the end of a 1-cos gust, the ends of a record): the integrator stops at each and
+//!   restarts once there, never per sample. A constant gust angle ([`RigSim::set_gust`]) is a
+//!   constant input, as it always was.
 //!
 //! Wind off (`U = 0`) the model drops the aerodynamic loads (see `model::structure`).
 
 use super::channels::Truth;
 use super::integrator::{Dopri5, MAX_DIM, Rhs, State, Stats, Tolerances};
+use crate::model::gust::{Gust, GustError, GustSignal};
 use crate::model::structure::{AD, ALPHA, Accel, H, HD, Kernel, LAG};
 use crate::model::{Axis, Constraints, Inputs, ModelConfig, PlungeDamping, Profile, System};
 
@@ -153,12 +160,35 @@ struct Core {
     /// The right-hand side precomputed for `inp` and the regimes' mode (not hand-driven
     /// regimes, which change the inputs with time); see [`Core::refresh`].
     kernel: Kernel,
+    /// A time-driven gust (its angle adds to `inp.gust_rad`, which is then zero).
+    gust: Option<GustSignal>,
+    /// The gust's piece the integrator is in (see [`GustSignal::eval`]).
+    gust_piece: usize,
 }
 
 impl Core {
     /// Rebuilds the kernel after a change of inputs or regimes.
     fn refresh(&mut self) {
         self.kernel = self.sys.kernel(&self.inp, &self.mode());
+    }
+
+    /// The time-driven gust angle at `t` in the integrator's piece, rad (zero without one).
+    #[inline(always)]
+    fn gust_angle(&self, t: f64) -> f64 {
+        match &self.gust {
+            Some(g) => g.angle(t, self.gust_piece),
+            None => 0.0,
+        }
+    }
+
+    /// The inputs at `t`: the constant ones and the time-driven gust.
+    #[inline(always)]
+    fn inputs_at(&self, t: f64) -> Inputs {
+        let mut inp = self.inp;
+        if self.gust.is_some() {
+            inp.gust_rad += self.gust_angle(t);
+        }
+        inp
     }
 
     fn mode(&self) -> Constraints {
@@ -181,7 +211,7 @@ impl Core {
     #[inline]
     fn full(&self, t: f64, x: &mut State, dx: Option<&mut State>) -> (Accel, Inputs) {
         let n = self.n;
-        let mut inp = self.inp;
+        let mut inp = self.inputs_at(t);
         let mut mode = self.mode();
         if let PlungeRegime::HandMove(m) = self.plunge {
             let (p, v, a) = m.at(t);
@@ -276,7 +306,7 @@ impl CoreView<'_> {
             PlungeRegime::Stick | PlungeRegime::Locked | PlungeRegime::HandHold
         );
         mode.plunge_friction_n = 0.0;
-        let mut inp = c.inp;
+        let mut inp = c.inputs_at(t);
         if let PitchRegime::HandMove(m) = c.pitch {
             let (p, v, a) = m.at(t);
             x[ALPHA] = p;
@@ -310,6 +340,9 @@ impl Rhs for Core {
             let mut dl = [0.0; MAX_DIM];
             self.last_acc = self.full(t, &mut xl, Some(&mut dl)).0;
             dx.copy_from_slice(&dl[..N]);
+        } else if let Some(g) = &self.gust {
+            let a = g.angle(t, self.gust_piece);
+            self.last_acc = self.kernel.derivatives_with_gust(x, dx, a);
         } else {
             self.last_acc = self.kernel.derivatives(x, dx);
         }
@@ -323,8 +356,8 @@ enum Switch {
     Stopped,
     /// The friction needed to hold the carriage exceeded F_d.
     Breakaway,
-    /// A hand move ended.
-    HandArrived,
+    /// A stop time was reached: a hand move ended, or the gust reached a breakpoint.
+    StopReached,
 }
 
 /// The rig's mechanics, exact state, paced by sample periods.
@@ -340,6 +373,9 @@ pub enum SimError {
     NotFinite { what: &'static str, value: f64 },
     #[error("a tunnel speed of {value} m/s is outside {min} to {max} m/s")]
     SpeedOutOfRange { value: f64, min: f64, max: f64 },
+    /// A gust the simulated rig cannot start.
+    #[error(transparent)]
+    Gust(#[from] GustError),
     /// A displacement beyond the rig's stops ([`Stops`]): m for plunge, rad for pitch.
     #[error("{axis} {value} {unit} is beyond the rig's {axis} stops {range} ({why})", axis = .axis.name(), unit = axis_unit(*.axis), range = stops_range(*.lo, *.hi, axis_unit(*.axis)))]
     BeyondStops {
@@ -508,6 +544,8 @@ impl RigSim {
             hold_dir: 0.0,
             last_acc: Accel::default(),
             kernel,
+            gust: None,
+            gust_piece: 0,
         };
         let x = [0.0; MAX_DIM];
         core.plunge = if model.damping == PlungeDamping::Coulomb {
@@ -632,7 +670,8 @@ impl RigSim {
         self.core.inp.speed
     }
 
-    /// Switches the model; keeps h, hdot, alpha, alphadot (aerodynamic lag states restart at 0).
+    /// Switches the model; keeps h, hdot, alpha, alphadot (inflow and gust lift states restart
+    /// at 0) and the gust input.
     pub fn set_model(&mut self, model: ModelConfig) {
         let old = self.sync();
         let sys = System::new(&self.profile, model);
@@ -677,7 +716,8 @@ impl RigSim {
         Ok(())
     }
 
-    /// Sets the structural state (lag states restart at 0). Locked axes keep zero velocity.
+    /// Sets the structural state (the inflow states restart at 0; the gust lift states carry
+    /// on). Locked axes keep zero velocity.
     /// Refused when a value is not finite or a displacement is beyond the stops.
     pub fn set_state(
         &mut self,
@@ -692,8 +732,12 @@ impl RigSim {
             }
         }
         self.stops.check_start(h_m, alpha_rad)?;
-        self.sync();
+        let old = self.sync();
         let mut x = [0.0; MAX_DIM];
+        // The gust lift states are the flow's history, not the wing's: they carry on.
+        if let Some(i) = self.core.sys.gust_state_index() {
+            x[i..i + 2].copy_from_slice(&old[i..i + 2]);
+        }
         x[H] = h_m;
         x[HD] = if self.plunge_locked { 0.0 } else { hd_m_s };
         x[ALPHA] = alpha_rad;
@@ -766,12 +810,53 @@ impl RigSim {
         }
         let x = self.sync();
         self.core.inp.gust_rad = gust_rad;
+        self.core.gust = None;
         self.restart(x);
         Ok(())
     }
 
+    /// The constant gust angle of [`RigSim::set_gust`], rad (zero while a time-driven gust
+    /// runs; see [`RigSim::gust_angle_rad`]).
     pub fn gust(&self) -> f64 {
         self.core.inp.gust_rad
+    }
+
+    /// Starts a time-driven gust at the current sample time (replacing the constant gust angle
+    /// and any gust before it). The gust lift model's states carry on from where they are.
+    /// Refused, naming what is wrong, for a gust whose numbers are not usable, or a 1-cos
+    /// length in semichords with the wind off.
+    pub fn set_gust_input(&mut self, gust: &Gust) -> Result<(), SimError> {
+        let signal = gust.start(self.time_s(), self.speed(), self.core.sys.semichord())?;
+        self.set_gust_signal(signal);
+        Ok(())
+    }
+
+    /// Runs an already started gust (e.g. one carried over from another simulator, with its
+    /// start time on this one's clock).
+    pub fn set_gust_signal(&mut self, signal: GustSignal) {
+        let x = self.sync();
+        self.core.inp.gust_rad = 0.0;
+        self.core.gust = Some(signal);
+        self.restart(x);
+    }
+
+    /// Ends any gust: time-driven or constant, the gust angle is zero from now on.
+    pub fn clear_gust(&mut self) {
+        let x = self.sync();
+        self.core.inp.gust_rad = 0.0;
+        self.core.gust = None;
+        self.restart(x);
+    }
+
+    /// The time-driven gust running, if any.
+    pub fn gust_signal(&self) -> Option<&GustSignal> {
+        self.core.gust.as_ref()
+    }
+
+    /// The gust angle at the current sample time, rad: the constant one plus the time-driven
+    /// gust's.
+    pub fn gust_angle_rad(&self) -> f64 {
+        self.core.inputs_at(self.time_s()).gust_rad
     }
 
     /// Advances one sample period; returns the truth at the new sample time.
@@ -808,7 +893,7 @@ impl RigSim {
                 add,
                 ..Accel::default()
             };
-            (acc, self.core.inp)
+            (acc, self.core.inputs_at(t))
         } else {
             self.integ.dense(t, &mut x);
             self.core.full(t, &mut x, None)
@@ -952,6 +1037,9 @@ impl RigSim {
 
     /// Restarts the integrator at `(t, x)` under the current regimes and inputs.
     fn restart_integrator(&mut self, t: f64, x: &State) {
+        if let Some(g) = &self.core.gust {
+            self.core.gust_piece = g.piece_at(t);
+        }
         self.core.refresh();
         self.integ.restart(self.core.n, t, x, &mut self.core);
     }
@@ -990,7 +1078,7 @@ impl RigSim {
                 return;
             }
             if !self.check_event(t_start, g_start) && self.integ.t() == t_stop {
-                self.pending = Some(Switch::HandArrived);
+                self.pending = Some(Switch::StopReached);
             }
         }
     }
@@ -1024,6 +1112,14 @@ impl RigSim {
         }
         if let PitchRegime::HandMove(m) = self.core.pitch {
             t = t.min(m.end());
+        }
+        if let Some(end) = self
+            .core
+            .gust
+            .as_ref()
+            .and_then(|g| g.piece_end(self.core.gust_piece))
+        {
+            t = t.min(end);
         }
         t
     }
@@ -1135,7 +1231,7 @@ impl RigSim {
                 x[HD] = 0.0;
                 self.core.plunge = PlungeRegime::Slip(r > 0.0);
             }
-            Switch::HandArrived => {
+            Switch::StopReached => {
                 if let PlungeRegime::HandMove(m) = self.core.plunge
                     && m.end() <= t
                 {
@@ -1291,7 +1387,7 @@ impl RigSim {
                 return StepsEnd::Tripped;
             }
             if !self.check_event(t_start, g_start) && self.integ.t() == t_stop {
-                self.pending = Some(Switch::HandArrived);
+                self.pending = Some(Switch::StopReached);
             }
             let to = self.integ.t().min(t_end);
             if end == StepsEnd::Completed && to > reported {
