@@ -1,0 +1,352 @@
+//! The section's response to harmonic gusts (the dissertation's Fig 46): plunge, pitch, lift
+//! and the balance's `F_y` per unit gust angle, frequency by frequency.
+//!
+//! - [`linear_response`]: the frequency response of the linearised model (linear stiffness,
+//!   viscous damping), `H(i omega) = (i omega I - A)^-1 B_g` from its state matrix
+//!   ([`System::state_matrix`]) and gust input vector ([`System::gust_input`]), the lift and
+//!   `F_y` from its output rows ([`System::linear_outputs`]).
+//! - [`simulated_response`]: the same by simulation on the simulated rig (any stiffness and
+//!   damping law): a harmonic gust from rest, a wait for the steady response, then the first
+//!   harmonic of each signal fitted by least squares over whole gust periods.
+//!
+//! Phasors: for a gust `alpha_g = A sin(omega t)`, a response of phasor `H` is
+//! `|H| A sin(omega t + arg H)`: `|H|` per radian of gust, `arg H` its phase lead.
+
+use crate::model::eigen;
+use crate::model::gust::Gust;
+use crate::model::structure::{ALPHA, H};
+use crate::model::{ModelConfig, PitchStiffness, PlungeDamping, Profile, System};
+use crate::sim::{RigSim, SimError};
+use nalgebra::{Complex, DMatrix, DVector};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::f64::consts::TAU;
+
+/// Decay (relative to the start's transient) the automatic settling time waits for.
+pub const SETTLE_DECAY: f64 = 1e-6;
+/// Shortest and longest automatic settling time, s.
+pub const SETTLE_MIN_S: f64 = 10.0;
+pub const SETTLE_MAX_S: f64 = 600.0;
+/// Gust periods the steady response is fitted over, by default.
+pub const DEFAULT_FIT_CYCLES: usize = 20;
+
+/// Why a gust response cannot be computed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GustResponseError {
+    #[error(
+        "the linear gust response needs linear pitch stiffness and viscous plunge damping \
+         (got {stiffness} and {damping})"
+    )]
+    NotLinear {
+        stiffness: PitchStiffness,
+        damping: PlungeDamping,
+    },
+    #[error("a gust frequency must be positive and finite, got {0} Hz")]
+    BadFrequency(f64),
+    #[error("the state matrix at {speed} m/s has no eigenvalues: {reason}")]
+    Eigen { speed: f64, reason: String },
+    #[error("the simulated rig refused the gust response run: {0}")]
+    Sim(#[from] SimError),
+    #[error("the simulated rig tripped at {frequency_hz} Hz ({reason}): no steady response to fit")]
+    Tripped { frequency_hz: f64, reason: String },
+}
+
+/// The response at one gust frequency, per radian of gust angle (see the module doc for the
+/// phasor convention).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ResponsePoint {
+    pub frequency_hz: f64,
+    /// Plunge, m per rad of gust.
+    pub plunge: Complex<f64>,
+    /// Pitch, rad per rad of gust.
+    pub pitch: Complex<f64>,
+    /// Aerodynamic lift on the wing (up positive), N per rad of gust.
+    pub lift: Complex<f64>,
+    /// The balance's normal force `F_y` (down positive), N per rad of gust.
+    pub balance_fy: Complex<f64>,
+}
+
+/// Amplitude and phase of a phasor, in the units of the JSON output.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Polar {
+    pub amplitude: f64,
+    pub phase_deg: f64,
+}
+
+/// `|z|` and `arg z` in degrees, in (-180, 180].
+pub fn polar(z: Complex<f64>) -> Polar {
+    Polar {
+        amplitude: z.norm(),
+        phase_deg: z.im.atan2(z.re).to_degrees(),
+    }
+}
+
+/// The linearised model's gust response over a list of frequencies.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinearResponse {
+    pub speed_m_s: f64,
+    pub points: Vec<ResponsePoint>,
+    /// All eigenvalues of the state matrix have negative real parts: the responses are the
+    /// steady ones a simulation reaches.
+    pub stable: bool,
+    /// The slowest decay rate of the free motion, 1/s (`-max Re(lambda)`; negative when
+    /// unstable).
+    pub slowest_decay_per_s: f64,
+}
+
+fn check_frequencies(freqs: &[f64]) -> Result<(), GustResponseError> {
+    match freqs.iter().find(|f| !(f.is_finite() && **f > 0.0)) {
+        Some(f) => Err(GustResponseError::BadFrequency(*f)),
+        None => Ok(()),
+    }
+}
+
+/// The frequency response of the linear system `x' = A x + B_g alpha_g` at `speed` (m/s), at
+/// each frequency of `freqs_hz`. `sys` must have linear stiffness and viscous damping (the
+/// p-method's linearisation, [`ModelConfig::linear`]).
+pub fn linear_response(
+    sys: &System,
+    speed: f64,
+    freqs_hz: &[f64],
+) -> Result<LinearResponse, GustResponseError> {
+    let cfg = sys.config;
+    if cfg.stiffness != PitchStiffness::Linear || cfg.damping != PlungeDamping::Viscous {
+        return Err(GustResponseError::NotLinear {
+            stiffness: cfg.stiffness,
+            damping: cfg.damping,
+        });
+    }
+    check_frequencies(freqs_hz)?;
+    let a = sys.state_matrix(speed);
+    let b = sys.gust_input(speed);
+    let [(c_lift, d_lift), (c_fy, d_fy)] = sys.linear_outputs(speed);
+    let eig = eigen::eigenvalues(&a).map_err(|e| GustResponseError::Eigen {
+        speed,
+        reason: e.to_string(),
+    })?;
+    let max_re = eig.iter().map(|l| l.re).fold(f64::NEG_INFINITY, f64::max);
+    let n = a.nrows();
+    let ac: DMatrix<Complex<f64>> = a.map(|v| Complex::new(-v, 0.0));
+    let bc: DVector<Complex<f64>> = b.map(|v| Complex::new(v, 0.0));
+    let dot = |c: &DVector<f64>, d: f64, x: &DVector<Complex<f64>>| {
+        c.iter()
+            .zip(x.iter())
+            .map(|(ci, xi)| xi * *ci)
+            .sum::<Complex<f64>>()
+            + d
+    };
+    let mut points = Vec::with_capacity(freqs_hz.len());
+    for &f in freqs_hz {
+        let w = TAU * f;
+        let mut m = ac.clone();
+        for i in 0..n {
+            m[(i, i)] += Complex::new(0.0, w);
+        }
+        let x = m.lu().solve(&bc).ok_or_else(|| GustResponseError::Eigen {
+            speed,
+            reason: format!("i omega - A is singular at {f} Hz"),
+        })?;
+        points.push(ResponsePoint {
+            frequency_hz: f,
+            plunge: x[H],
+            pitch: x[ALPHA],
+            lift: dot(&c_lift, d_lift, &x),
+            balance_fy: dot(&c_fy, d_fy, &x),
+        });
+    }
+    Ok(LinearResponse {
+        speed_m_s: speed,
+        points,
+        stable: max_re < 0.0,
+        slowest_decay_per_s: -max_re,
+    })
+}
+
+/// How a simulated gust response is run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimPlan {
+    /// Gust amplitude, rad.
+    pub amplitude_rad: f64,
+    /// Time from the gust's start to the fit, s; `None`: long enough for the linearised
+    /// model's slowest free motion to decay by [`SETTLE_DECAY`] (within [`SETTLE_MIN_S`] and
+    /// [`SETTLE_MAX_S`]).
+    pub settle_s: Option<f64>,
+    /// Gust periods fitted.
+    pub cycles: usize,
+}
+
+impl SimPlan {
+    pub fn new(amplitude_rad: f64) -> SimPlan {
+        SimPlan {
+            amplitude_rad,
+            settle_s: None,
+            cycles: DEFAULT_FIT_CYCLES,
+        }
+    }
+}
+
+/// A simulated point: the first harmonic of each signal per radian of gust, and what the
+/// motion did over the fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimulatedPoint {
+    pub response: ResponsePoint,
+    /// Half peak-to-peak of the plunge (m) and pitch (rad) over the fit.
+    pub plunge_half_p2p_m: f64,
+    pub pitch_half_p2p_rad: f64,
+    /// Mean plunge (m) and pitch (rad) over the fit.
+    pub plunge_mean_m: f64,
+    pub pitch_mean_rad: f64,
+    /// The settling time used and the time fitted, s.
+    pub settle_s: f64,
+    pub fit_s: f64,
+}
+
+/// The automatic settling time at `speed` for `model`'s linearisation.
+pub fn auto_settle_s(profile: &Profile, model: ModelConfig, speed: f64) -> f64 {
+    let lin = ModelConfig::linear(model.aero).with_gust(model.gust);
+    let sys = System::new(profile, lin);
+    let sigma = eigen::eigenvalues(&sys.state_matrix(speed))
+        .ok()
+        .map(|e| -e.iter().map(|l| l.re).fold(f64::NEG_INFINITY, f64::max))
+        .unwrap_or(0.0);
+    if sigma > 0.0 {
+        (-SETTLE_DECAY.ln() / sigma).clamp(SETTLE_MIN_S, SETTLE_MAX_S)
+    } else {
+        SETTLE_MAX_S
+    }
+}
+
+/// Least-squares fit of `y = c + p sin(w t) + q cos(w t)`; returns `(c, p, q)`.
+fn fit_harmonic(t: &[f64], y: &[f64], w: f64) -> (f64, f64, f64) {
+    let mut m = nalgebra::Matrix3::<f64>::zeros();
+    let mut r = nalgebra::Vector3::<f64>::zeros();
+    for (&ti, &yi) in t.iter().zip(y) {
+        let (s, c) = (w * ti).sin_cos();
+        let v = nalgebra::Vector3::new(1.0, s, c);
+        m += v * v.transpose();
+        r += v * yi;
+    }
+    let sol = m.lu().solve(&r).unwrap_or_else(nalgebra::Vector3::zeros);
+    (sol[0], sol[1], sol[2])
+}
+
+/// The gust response at one frequency by simulation: the rig at rest at `speed`, a harmonic
+/// gust of `plan.amplitude_rad` at `freq_hz` from `t = 0`, the first harmonic of plunge,
+/// pitch, lift and `F_y` fitted over `plan.cycles` periods after the settling time.
+pub fn simulated_point(
+    profile: &Profile,
+    model: ModelConfig,
+    speed: f64,
+    freq_hz: f64,
+    plan: &SimPlan,
+) -> Result<SimulatedPoint, GustResponseError> {
+    check_frequencies(&[freq_hz])?;
+    let settle = plan
+        .settle_s
+        .unwrap_or_else(|| auto_settle_s(profile, model, speed));
+    let mut rig = RigSim::new(profile, model);
+    rig.set_speed(speed)?;
+    let gust = Gust::Harmonic {
+        freq_hz,
+        amp_rad: plan.amplitude_rad,
+        phase_rad: 0.0,
+    };
+    rig.set_gust_input(&gust)?;
+    let t0 = rig.time_s();
+    rig.run(settle, |_| {});
+    let fit_s = plan.cycles.max(1) as f64 / freq_hz;
+    let n = (fit_s / rig.sample_period_s()).round().max(3.0) as usize;
+    let (m_w, x_w) = (profile.inertia.m_w_kg, profile.inertia.x_w_m);
+    let mut t = Vec::with_capacity(n);
+    let mut sig: [Vec<f64>; 4] = std::array::from_fn(|_| Vec::with_capacity(n));
+    for _ in 0..n {
+        let tr = rig.advance();
+        t.push(tr.t_s - t0);
+        sig[0].push(tr.h_m);
+        sig[1].push(tr.alpha_rad);
+        // The balance reads F_y = F_hand - L - m_w (hdd + x_w add), hands off.
+        sig[2].push(-tr.fy_n - m_w * (tr.hdd_m_s2 + x_w * tr.add_rad_s2));
+        sig[3].push(tr.fy_n);
+    }
+    if let Some(trip) = rig.trip() {
+        return Err(GustResponseError::Tripped {
+            frequency_hz: freq_hz,
+            reason: trip.reason.clone(),
+        });
+    }
+    let w = TAU * freq_hz;
+    let a = plan.amplitude_rad;
+    let fit: [(f64, Complex<f64>); 4] = std::array::from_fn(|k| {
+        let (c, p, q) = fit_harmonic(&t, &sig[k], w);
+        (c, Complex::new(p, q) / a)
+    });
+    let half_p2p = |v: &[f64]| {
+        let (lo, hi) = v
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
+                (lo.min(x), hi.max(x))
+            });
+        0.5 * (hi - lo)
+    };
+    Ok(SimulatedPoint {
+        response: ResponsePoint {
+            frequency_hz: freq_hz,
+            plunge: fit[0].1,
+            pitch: fit[1].1,
+            lift: fit[2].1,
+            balance_fy: fit[3].1,
+        },
+        plunge_half_p2p_m: half_p2p(&sig[0]),
+        pitch_half_p2p_rad: half_p2p(&sig[1]),
+        plunge_mean_m: fit[0].0,
+        pitch_mean_rad: fit[1].0,
+        settle_s: settle,
+        fit_s: n as f64 * rig.sample_period_s(),
+    })
+}
+
+/// [`simulated_point`] at every frequency, in parallel (the result does not depend on the
+/// number of threads), in the order of `freqs_hz`.
+pub fn simulated_response(
+    profile: &Profile,
+    model: ModelConfig,
+    speed: f64,
+    freqs_hz: &[f64],
+    plan: &SimPlan,
+) -> Result<Vec<SimulatedPoint>, GustResponseError> {
+    check_frequencies(freqs_hz)?;
+    freqs_hz
+        .par_iter()
+        .map(|&f| simulated_point(profile, model, speed, f, plan))
+        .collect()
+}
+
+/// The frequency of the largest response of the points by `pick` (e.g. the pitch amplitude),
+/// refined by a parabola through the largest and its neighbours; NaN when nothing responds.
+pub fn peak_frequency(points: &[ResponsePoint], pick: impl Fn(&ResponsePoint) -> f64) -> f64 {
+    let v: Vec<f64> = points.iter().map(&pick).collect();
+    let Some(i) = (0..v.len()).max_by(|&a, &b| v[a].total_cmp(&v[b])) else {
+        return f64::NAN;
+    };
+    // No response at all (e.g. a carriage stuck by its friction): no peak.
+    if v[i].is_nan() || v[i] <= 0.0 {
+        return f64::NAN;
+    }
+    if i == 0 || i + 1 == v.len() {
+        return points[i].frequency_hz;
+    }
+    let (f0, f1, f2) = (
+        points[i - 1].frequency_hz,
+        points[i].frequency_hz,
+        points[i + 1].frequency_hz,
+    );
+    let (y0, y1, y2) = (v[i - 1], v[i], v[i + 1]);
+    // Vertex of the parabola through the three points.
+    let d0 = (y1 - y0) / (f1 - f0);
+    let d1 = (y2 - y1) / (f2 - f1);
+    let curv = (d1 - d0) / (f2 - f0);
+    if curv >= 0.0 {
+        return f1;
+    }
+    (0.5 * (f0 + f1) - d0 / (2.0 * curv)).clamp(f0, f2)
+}
