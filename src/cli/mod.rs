@@ -5,6 +5,7 @@ pub mod bench;
 pub mod console;
 pub mod emulate;
 pub mod flutter;
+pub mod gust;
 pub mod identify;
 pub mod predict;
 pub mod record;
@@ -53,6 +54,9 @@ pub enum CliCommand {
     Identify(identify::IdentifyArgs),
     /// Act as the rig on a pseudo-terminal or serial port (simulator behind the protocol).
     Emulate(emulate::EmulateArgs),
+    /// The model's response to harmonic gusts (plunge, pitch, lift per unit gust angle,
+    /// frequency by frequency), from its linearised state matrices or by simulation.
+    GustResponse(gust::GustResponseArgs),
 }
 
 /// An error the CLI reports: a message and the exit status.
@@ -186,5 +190,6 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Some(CliCommand::Record(args)) => record::run_record(args),
         Some(CliCommand::Emulate(args)) => emulate::run(args),
         Some(CliCommand::Identify(args)) => identify::run(args),
+        Some(CliCommand::GustResponse(args)) => gust::run_response(args),
     }
 }

@@ -288,6 +288,9 @@ pub struct RecordArgs {
     /// Print one JSON document instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Gust options for --sim.
+    #[command(flatten)]
+    pub gust: super::gust::GustArgs,
 }
 
 /// What `flutterlab record` prints.
@@ -510,6 +513,13 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
     let text = super::profile_text(&args.profile)?;
     let profile = crate::model::Profile::from_toml_str(&text, &args.profile.display().to_string())?;
     let profile_text = Some(text);
+    if args.rig.is_some() && args.gust.is_set() {
+        return Err(CliError::usage(
+            "--gust, --gust-model: for --sim only (the rig's gusts come from its PPDS)",
+        ));
+    }
+    let gust_model = args.gust.model()?;
+    let gust = args.gust.gust()?;
     let mut target = plan_output(&args)?;
 
     if let Some(port) = args.rig.clone() {
@@ -519,11 +529,16 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
         .limits
         .check_speed("--speed", args.speed)
         .map_err(CliError::usage)?;
-    let model = ModelConfig::nonlinear(AeroModel::new(kind));
+    let model = ModelConfig::nonlinear(AeroModel::new(kind)).with_gust(gust_model);
     let mut rig = RigSim::new(&profile, model);
     rig.stops()
         .check_start(args.h0, 0.0)
         .map_err(super::simulate::start_error)?;
+    if let Some(g) = &gust {
+        // Refused before the file is made (e.g. a length in semichords with the wind off).
+        g.start(0.0, args.speed, rig.system().semichord())
+            .map_err(|e| CliError::usage(format!("--gust: {e}")))?;
+    }
     let mut sensors = SensorModel::new(&profile);
     let rate = 1.0 / rig.sample_period_s();
     let mut lco = LcoAnalyzer::new(&profile, rate);
@@ -556,6 +571,12 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
             },
         )
         .map_err(fail)?;
+    }
+    if let Some(g) = &gust {
+        rig.set_gust_input(g)
+            .map_err(|e| CliError::usage(format!("--gust: {e}")))?;
+        let text = format!("gust: {} ({} gust lift)", g.label(), gust_model);
+        rec.write_event(t0, &Event::Note { text }).map_err(fail)?;
     }
     let n = (args.duration * rate).round().max(1.0) as u64;
     let per_report = rate.round().max(1.0) as u64;

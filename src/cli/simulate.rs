@@ -10,7 +10,7 @@ use super::{CliError, emit, load_profile};
 use crate::analysis::{LcoAnalyzer, LcoReport, Outcome, analyse_tail};
 use crate::model::aero::MAX_LAG_STATES;
 use crate::model::{
-    AeroKind, AeroModel, Axis, ModelConfig, PitchStiffness, PlungeDamping, Profile,
+    AeroKind, AeroModel, Axis, Gust, ModelConfig, PitchStiffness, PlungeDamping, Profile,
 };
 use crate::sim::{Channel, RigSim, Sample, SensorModel, SimError, Truth};
 use clap::Args;
@@ -87,15 +87,19 @@ pub struct SimulateArgs {
     /// Write the whole time history (truth, sensor values and counts, live state) as CSV.
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
+    #[command(flatten)]
+    pub gust: super::gust::GustArgs,
     /// Print one JSON document instead of text.
     #[arg(long)]
     pub json: bool,
 }
 
 /// The checked options of one run.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 struct Plan {
     model: ModelConfig,
+    /// A gust from the start of the run.
+    gust: Option<Gust>,
     speed: f64,
     h0: f64,
     alpha0: f64,
@@ -174,8 +178,9 @@ fn plan(args: &SimulateArgs) -> Result<Plan, CliError> {
             aero,
             stiffness,
             damping,
-            gust: crate::model::GustModel::QuasiSteady,
+            gust: args.gust.model()?,
         },
+        gust: args.gust.gust()?,
         speed,
         h0,
         alpha0,
@@ -294,6 +299,10 @@ fn simulate(
         .map_err(|e| CliError::usage(format!("--speed: {e}")))?;
     rig.set_state(plan.h0, 0.0, plan.alpha0, 0.0)
         .map_err(start_error)?;
+    if let Some(g) = &plan.gust {
+        rig.set_gust_input(g)
+            .map_err(|e| CliError::usage(format!("--gust: {e}")))?;
+    }
     let mut sensors = SensorModel::new(profile);
     if let Some(s) = seed {
         sensors = sensors.with_seed(s);
@@ -437,6 +446,8 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
             "lag_states": plan.model.aero.states(),
             "stiffness": plan.model.stiffness.name(),
             "damping": plan.model.damping.name(),
+            "gust": plan.gust.as_ref().map(|g| g.label()),
+            "gust_model": plan.model.gust.name(),
             "speed_m_s": plan.speed,
             "h0_m": plan.h0,
             "alpha0_rad": plan.alpha0,
@@ -485,6 +496,9 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
             mm(plan.h0),
             deg(plan.alpha0)
         );
+        if let Some(g) = &plan.gust {
+            let _ = writeln!(text, "gust: {} ({} gust lift)", g.label(), plan.model.gust);
+        }
         let settle = r
             .report
             .settle_time_s

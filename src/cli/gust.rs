@@ -1,0 +1,610 @@
+//! Gusts on the command line: the `--gust SPEC` and `--gust-model M` options of `simulate`,
+//! `record --sim` and `emulate` (with the reading of recorded gust histories from CSV), and
+//! `flutterlab gust-response --predict`, the model's response to harmonic gusts.
+
+use super::predict::parse_grid;
+use super::{CliError, emit, load_profile};
+use crate::analysis::gust::{
+    self, LinearResponse, ResponsePoint, SimPlan, SimulatedPoint, peak_frequency, polar,
+};
+use crate::model::gust::{Gust, GustError, GustHistory, GustLength, GustModel, MAX_GUST_RAD};
+use crate::model::{
+    AeroKind, AeroModel, ModelConfig, PitchStiffness, PlungeDamping, Profile, System,
+};
+use clap::Args;
+use serde_json::{Value, json};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// What the `--gust` option takes, for messages.
+pub const GUST_SPECS: &str = "harmonic:F_HZ:AMP_DEG, 1cos:LEN_S:AMP_DEG (LEN in s, or in semichords as e.g. 20b), \
+     step:AMP_DEG or csv:FILE";
+
+/// The gust options shared by `simulate`, `record --sim` and `emulate`.
+#[derive(Debug, Clone, Default, Args)]
+pub struct GustArgs {
+    /// Gust from the start of the run: harmonic:F_HZ:AMP_DEG, 1cos:LEN_S:AMP_DEG (a 1-cos gust
+    /// lasting LEN_S seconds, or LENb for a length in semichords, e.g. 1cos:20b:2), step:AMP_DEG,
+    /// or csv:FILE (a recorded angle history, columns t_s,alpha_g_rad).
+    #[arg(long, value_name = "SPEC", allow_hyphen_values = true)]
+    pub gust: Option<String>,
+    /// Gust lift model: quasi-steady (the gust angle adds to the angle of attack), kussner
+    /// (Sears-Sparks), eq87 (the transfer function identified on the rig).
+    #[arg(long, value_name = "M", default_value = "quasi-steady")]
+    pub gust_model: String,
+}
+
+impl GustArgs {
+    /// The gust lift model, the error naming `--gust-model`.
+    pub fn model(&self) -> Result<GustModel, CliError> {
+        self.gust_model
+            .parse()
+            .map_err(|e| CliError::usage(format!("--gust-model: {e}")))
+    }
+
+    /// The gust, if one was asked for (a CSV file is read here), errors naming `--gust`.
+    pub fn gust(&self) -> Result<Option<Gust>, CliError> {
+        self.gust.as_deref().map(parse_gust).transpose()
+    }
+
+    /// Anything set away from the defaults (for commands where gusts do not apply).
+    pub fn is_set(&self) -> bool {
+        self.gust.is_some() || self.gust_model != GustModel::QuasiSteady.name()
+    }
+}
+
+fn gust_error(spec: &str, e: GustError) -> CliError {
+    CliError::usage(format!("--gust `{spec}`: {e}"))
+}
+
+/// Parses a `--gust` specification (reading the CSV file of `csv:FILE`).
+pub fn parse_gust(spec: &str) -> Result<Gust, CliError> {
+    let bad = |m: String| CliError::usage(format!("--gust `{spec}`: {m}"));
+    let (kind, rest) = spec.split_once(':').unwrap_or((spec, ""));
+    let fields: Vec<&str> = if rest.is_empty() {
+        Vec::new()
+    } else {
+        rest.split(':').collect()
+    };
+    let num = |name: &str, text: &str, unit: &str| -> Result<f64, CliError> {
+        match text.trim().parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            _ => Err(bad(format!(
+                "{name} `{text}` is not a finite number ({unit})"
+            ))),
+        }
+    };
+    let want = |n: usize, form: &str| -> Result<(), CliError> {
+        if fields.len() == n {
+            Ok(())
+        } else {
+            Err(bad(format!("expected {form}")))
+        }
+    };
+    let gust = match kind {
+        "harmonic" => {
+            want(2, "harmonic:F_HZ:AMP_DEG")?;
+            Gust::harmonic_deg(
+                num("the frequency", fields[0], "Hz")?,
+                num("the amplitude", fields[1], "deg")?,
+            )
+        }
+        "1cos" => {
+            want(2, "1cos:LEN_S:AMP_DEG (or 1cos:LENb:AMP_DEG in semichords)")?;
+            let len = fields[0].trim();
+            let length = match len.strip_suffix('b') {
+                Some(n) => GustLength::Semichords(num("the length", n, "semichords")?),
+                None => GustLength::Seconds(num(
+                    "the length",
+                    len.strip_suffix('s').unwrap_or(len),
+                    "s",
+                )?),
+            };
+            Gust::OneMinusCos {
+                length,
+                amp_rad: num("the amplitude", fields[1], "deg")?.to_radians(),
+            }
+        }
+        "step" => {
+            want(1, "step:AMP_DEG")?;
+            Gust::Step {
+                amp_rad: num("the amplitude", fields[0], "deg")?.to_radians(),
+            }
+        }
+        "csv" => {
+            if rest.is_empty() {
+                return Err(bad("expected csv:FILE".into()));
+            }
+            Gust::Recorded(read_gust_csv(Path::new(rest))?)
+        }
+        other => {
+            return Err(bad(format!(
+                "unknown gust `{other}`; expected {GUST_SPECS}"
+            )));
+        }
+    };
+    gust.validate().map_err(|e| gust_error(spec, e))?;
+    Ok(gust)
+}
+
+/// Parses a recorded gust history: a header line naming the columns `t_s` and `alpha_g_rad`
+/// (in any order, other columns ignored), then one sample a line, times in s from the gust's
+/// start (not negative, strictly increasing), angles in rad. Blank lines and lines starting
+/// with `#` are skipped. Errors name the file (`name`) and line.
+pub fn parse_gust_csv(text: &str, name: &str) -> Result<GustHistory, CliError> {
+    let at =
+        |line: usize, m: String| CliError::usage(format!("--gust csv:{name}: line {line}: {m}"));
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| (i + 1, l.trim()))
+        .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
+    let Some((hline, header)) = lines.next() else {
+        return Err(CliError::usage(format!(
+            "--gust csv:{name}: the file is empty; expected a header `t_s,alpha_g_rad` and samples"
+        )));
+    };
+    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    let find = |c: &str| {
+        cols.iter().position(|h| *h == c).ok_or_else(|| {
+            at(
+                hline,
+                format!("the header `{header}` has no column `{c}` (expected t_s,alpha_g_rad)"),
+            )
+        })
+    };
+    let (it, ia) = (find("t_s")?, find("alpha_g_rad")?);
+    let mut t = Vec::new();
+    let mut a = Vec::new();
+    for (line, l) in lines {
+        let f: Vec<&str> = l.split(',').map(str::trim).collect();
+        if f.len() != cols.len() {
+            return Err(at(
+                line,
+                format!("{} fields where the header has {}", f.len(), cols.len()),
+            ));
+        }
+        let value = |i: usize| -> Result<f64, CliError> {
+            match f[i].parse::<f64>() {
+                Ok(v) if v.is_finite() => Ok(v),
+                _ => Err(at(
+                    line,
+                    format!("{} `{}` is not a finite number", cols[i], f[i]),
+                )),
+            }
+        };
+        let (ti, ai) = (value(it)?, value(ia)?);
+        if ti < 0.0 {
+            return Err(at(
+                line,
+                format!("t_s {ti} is before the gust's start (0 s)"),
+            ));
+        }
+        if let Some(&prev) = t.last()
+            && ti <= prev
+        {
+            return Err(at(line, format!("t_s {ti} does not come after {prev}")));
+        }
+        if ai.abs() > MAX_GUST_RAD {
+            return Err(at(
+                line,
+                format!(
+                    "alpha_g_rad {ai} is beyond the {:.4} rad ({} deg) accepted",
+                    MAX_GUST_RAD,
+                    MAX_GUST_RAD.to_degrees().round()
+                ),
+            ));
+        }
+        t.push(ti);
+        a.push(ai);
+    }
+    GustHistory::new(t, a).map_err(|e| CliError::usage(format!("--gust csv:{name}: {e}")))
+}
+
+/// Reads a recorded gust history file ([`parse_gust_csv`]).
+pub fn read_gust_csv(path: &Path) -> Result<GustHistory, CliError> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        CliError::usage(format!(
+            "--gust csv:{}: cannot read the file: {e}",
+            path.display()
+        ))
+    })?;
+    parse_gust_csv(&text, &path.display().to_string())
+}
+
+/// Default gust frequencies of `gust-response`, Hz (the dissertation's Fig 46: 1.5-4.5 Hz;
+/// 31 frequencies).
+pub const DEFAULT_FREQS: &str = "1.5:4.5:0.1";
+/// Default gust amplitude of `gust-response`, deg.
+pub const DEFAULT_AMP_DEG: f64 = 1.0;
+
+/// The model's response to harmonic gusts: plunge, pitch, lift and the balance's F_y per unit
+/// gust angle, frequency by frequency.
+#[derive(Debug, Args)]
+pub struct GustResponseArgs {
+    /// The model alone (the measured sweep on the simulator or the rig is not built yet).
+    #[arg(long)]
+    pub predict: bool,
+    /// Parameter profile (TOML) [default: profiles/nata2.toml, or the built-in copy of it
+    /// when that file is not there].
+    #[arg(long, value_name = "PATH")]
+    pub profile: Option<PathBuf>,
+    /// Aerodynamic model: quasi-static, quasi-steady, unsteady, peters, section-6.2.
+    #[arg(long, value_name = "M", default_value = "section-6.2")]
+    pub model: String,
+    /// Tunnel speed, m/s.
+    #[arg(long, value_name = "U", allow_negative_numbers = true)]
+    pub speed: f64,
+    /// Gust frequencies FROM:TO:STEP, Hz (both ends included).
+    #[arg(long, value_name = "GRID", default_value = DEFAULT_FREQS)]
+    pub freqs: String,
+    /// Gust amplitude, deg (scales the linear response; the simulated gust's amplitude).
+    #[arg(long, value_name = "A", default_value_t = DEFAULT_AMP_DEG, allow_negative_numbers = true)]
+    pub amp_deg: f64,
+    /// Gust lift model: quasi-steady, kussner, eq87, or all.
+    #[arg(long, value_name = "M", default_value = "all")]
+    pub gust_model: String,
+    /// linear: the frequency response of the linearised model (linear stiffness, viscous
+    /// damping) from its state matrices; simulation: harmonic gusts on the simulated rig,
+    /// first harmonics fitted after the response settles.
+    #[arg(long, value_name = "METHOD", default_value = "linear")]
+    pub method: String,
+    /// Pitch stiffness for --method simulation: linear or cam [default: cam].
+    #[arg(long, value_name = "LAW")]
+    pub stiffness: Option<String>,
+    /// Plunge damping for --method simulation: viscous or coulomb [default: coulomb].
+    #[arg(long, value_name = "LAW")]
+    pub damping: Option<String>,
+    /// Time from the gust's start to the fit for --method simulation, s [default: long enough
+    /// for the linearised model's free motion to decay by 1e-6, 10 to 600 s].
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub settle: Option<f64>,
+    /// Gust periods fitted for --method simulation.
+    #[arg(long, value_name = "N", default_value_t = gust::DEFAULT_FIT_CYCLES)]
+    pub cycles: usize,
+    /// Print one JSON document instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// How `gust-response` computes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    Linear,
+    Simulation,
+}
+
+/// The checked options of `gust-response`.
+#[derive(Debug, Clone)]
+pub struct ResponsePlan {
+    pub models: Vec<ModelConfig>,
+    pub speed: f64,
+    pub freqs_hz: Vec<f64>,
+    pub amp_rad: f64,
+    pub method: Method,
+    pub settle_s: Option<f64>,
+    pub cycles: usize,
+}
+
+/// Checks the options of `gust-response` (the speed against the profile's tunnel range).
+pub fn response_plan(args: &GustResponseArgs, profile: &Profile) -> Result<ResponsePlan, CliError> {
+    let kind: AeroKind = args
+        .model
+        .parse()
+        .map_err(|e| CliError::usage(format!("--model: {e}")))?;
+    let method = match args.method.as_str() {
+        "linear" => Method::Linear,
+        "simulation" => Method::Simulation,
+        other => {
+            return Err(CliError::usage(format!(
+                "--method: unknown method `{other}`; expected linear or simulation"
+            )));
+        }
+    };
+    let stiffness: PitchStiffness = match (&args.stiffness, method) {
+        (None, Method::Linear) => PitchStiffness::Linear,
+        (None, Method::Simulation) => PitchStiffness::Cam,
+        (Some(s), _) => s
+            .parse()
+            .map_err(|e| CliError::usage(format!("--stiffness: {e}")))?,
+    };
+    let damping: PlungeDamping = match (&args.damping, method) {
+        (None, Method::Linear) => PlungeDamping::Viscous,
+        (None, Method::Simulation) => PlungeDamping::Coulomb,
+        (Some(s), _) => s
+            .parse()
+            .map_err(|e| CliError::usage(format!("--damping: {e}")))?,
+    };
+    if method == Method::Linear
+        && (stiffness != PitchStiffness::Linear || damping != PlungeDamping::Viscous)
+    {
+        return Err(CliError::usage(format!(
+            "--stiffness/--damping: the linear method is for linear stiffness and viscous \
+             damping (got {stiffness} and {damping}); use --method simulation for the others"
+        )));
+    }
+    if method == Method::Linear && (args.settle.is_some()) {
+        return Err(CliError::usage(
+            "--settle: applies to --method simulation only",
+        ));
+    }
+    if !args.speed.is_finite() || args.speed <= 0.0 {
+        return Err(CliError::usage(format!(
+            "--speed: a gust needs the wind on: expected a positive speed in m/s, got {}",
+            args.speed
+        )));
+    }
+    profile
+        .limits
+        .check_speed("--speed", args.speed)
+        .map_err(CliError::usage)?;
+    let freqs_hz = parse_grid("--freqs", &args.freqs, "Hz")?;
+    if let Some(f) = freqs_hz.iter().find(|f| **f <= 0.0) {
+        return Err(CliError::usage(format!(
+            "--freqs: gust frequencies must be positive, got {f} Hz"
+        )));
+    }
+    if !args.amp_deg.is_finite() || args.amp_deg <= 0.0 {
+        return Err(CliError::usage(format!(
+            "--amp-deg: expected a positive gust amplitude in deg, got {}",
+            args.amp_deg
+        )));
+    }
+    let amp_rad = args.amp_deg.to_radians();
+    if amp_rad > MAX_GUST_RAD {
+        return Err(CliError::usage(format!(
+            "--amp-deg: {} deg is beyond the {} deg accepted",
+            args.amp_deg,
+            MAX_GUST_RAD.to_degrees().round()
+        )));
+    }
+    if let Some(s) = args.settle
+        && !(s.is_finite() && s >= 0.0)
+    {
+        return Err(CliError::usage(format!(
+            "--settle: expected a time in s, not negative, got {s}"
+        )));
+    }
+    if args.cycles == 0 {
+        return Err(CliError::usage("--cycles: at least one gust period"));
+    }
+    let gust_models: Vec<GustModel> = if args.gust_model == "all" {
+        GustModel::ALL.to_vec()
+    } else {
+        vec![
+            args.gust_model
+                .parse()
+                .map_err(|e| CliError::usage(format!("--gust-model: {e} (or all)")))?,
+        ]
+    };
+    let aero = AeroModel::new(kind);
+    let models = gust_models
+        .into_iter()
+        .map(|gust| ModelConfig {
+            aero,
+            stiffness,
+            damping,
+            gust,
+        })
+        .collect();
+    Ok(ResponsePlan {
+        models,
+        speed: args.speed,
+        freqs_hz,
+        amp_rad,
+        method,
+        settle_s: args.settle,
+        cycles: args.cycles,
+    })
+}
+
+/// One gust lift model's response.
+#[derive(Debug, Clone)]
+pub struct ModelResponse {
+    pub model: ModelConfig,
+    pub points: Vec<ResponsePoint>,
+    /// The simulated points' extra data (simulation only).
+    pub simulated: Option<Vec<SimulatedPoint>>,
+    /// The linearised model's stability and slowest decay rate, 1/s.
+    pub stable: bool,
+    pub slowest_decay_per_s: f64,
+}
+
+/// Computes the response of every model of the plan.
+pub fn respond(profile: &Profile, plan: &ResponsePlan) -> Result<Vec<ModelResponse>, CliError> {
+    let fail = |e: gust::GustResponseError| CliError::failure(e.to_string());
+    plan.models
+        .iter()
+        .map(|&model| {
+            let lin_sys = System::new(
+                profile,
+                ModelConfig::linear(model.aero).with_gust(model.gust),
+            );
+            let lin: LinearResponse = gust::linear_response(
+                &lin_sys,
+                plan.speed,
+                if plan.method == Method::Linear {
+                    &plan.freqs_hz
+                } else {
+                    &[]
+                },
+            )
+            .map_err(fail)?;
+            let (points, simulated) = match plan.method {
+                Method::Linear => (lin.points, None),
+                Method::Simulation => {
+                    let sim_plan = SimPlan {
+                        amplitude_rad: plan.amp_rad,
+                        settle_s: plan.settle_s,
+                        cycles: plan.cycles,
+                    };
+                    let pts = gust::simulated_response(
+                        profile,
+                        model,
+                        plan.speed,
+                        &plan.freqs_hz,
+                        &sim_plan,
+                    )
+                    .map_err(fail)?;
+                    (pts.iter().map(|p| p.response).collect(), Some(pts))
+                }
+            };
+            Ok(ModelResponse {
+                model,
+                points,
+                simulated,
+                stable: lin.stable,
+                slowest_decay_per_s: lin.slowest_decay_per_s,
+            })
+        })
+        .collect()
+}
+
+fn point_json(p: &ResponsePoint, amp_rad: f64, sim: Option<&SimulatedPoint>) -> Value {
+    let (h, a, l, f) = (
+        polar(p.plunge),
+        polar(p.pitch),
+        polar(p.lift),
+        polar(p.balance_fy),
+    );
+    let mut v = json!({
+        "frequency_hz": p.frequency_hz,
+        "plunge_m_per_rad": h.amplitude,
+        "plunge_phase_deg": h.phase_deg,
+        "pitch_rad_per_rad": a.amplitude,
+        "pitch_phase_deg": a.phase_deg,
+        "lift_n_per_rad": l.amplitude,
+        "lift_phase_deg": l.phase_deg,
+        "balance_fy_n_per_rad": f.amplitude,
+        "balance_fy_phase_deg": f.phase_deg,
+        "plunge_amplitude_m": h.amplitude * amp_rad,
+        "pitch_amplitude_rad": a.amplitude * amp_rad,
+        "lift_amplitude_n": l.amplitude * amp_rad,
+    });
+    if let Some(s) = sim {
+        let o = v.as_object_mut().expect("an object");
+        o.insert("plunge_half_p2p_m".into(), json!(s.plunge_half_p2p_m));
+        o.insert("pitch_half_p2p_rad".into(), json!(s.pitch_half_p2p_rad));
+        o.insert("plunge_mean_m".into(), json!(s.plunge_mean_m));
+        o.insert("pitch_mean_rad".into(), json!(s.pitch_mean_rad));
+        o.insert("settle_s".into(), json!(s.settle_s));
+        o.insert("fit_s".into(), json!(s.fit_s));
+    }
+    v
+}
+
+/// Runs `flutterlab gust-response`.
+pub fn run_response(args: GustResponseArgs) -> Result<(), CliError> {
+    if !args.predict {
+        return Err(CliError::usage(
+            "gust-response: only --predict (the model alone) is available; the measured gust \
+             response sweep (--sim, --rig) is not built yet",
+        ));
+    }
+    let (profile, profile_name) = match &args.profile {
+        Some(p) => (load_profile(p)?, p.display().to_string()),
+        None => {
+            let default = Path::new(super::DEFAULT_PROFILE);
+            if default.exists() {
+                (load_profile(default)?, super::DEFAULT_PROFILE.to_string())
+            } else {
+                (
+                    Profile::nata2(),
+                    format!("{} (built in)", super::DEFAULT_PROFILE),
+                )
+            }
+        }
+    };
+    let plan = response_plan(&args, &profile)?;
+    let start = Instant::now();
+    let responses = respond(&profile, &plan)?;
+    let wall_s = start.elapsed().as_secs_f64();
+    let method = match plan.method {
+        Method::Linear => "linear",
+        Method::Simulation => "simulation",
+    };
+    let first = plan.models[0];
+    if args.json {
+        let models: Vec<Value> = responses
+            .iter()
+            .map(|r| {
+                let points: Vec<Value> = r
+                    .points
+                    .iter()
+                    .enumerate()
+                    .map(|(i, p)| point_json(p, plan.amp_rad, r.simulated.as_ref().map(|s| &s[i])))
+                    .collect();
+                json!({
+                    "gust_model": r.model.gust.name(),
+                    "linear_stable": r.stable,
+                    "slowest_decay_per_s": r.slowest_decay_per_s,
+                    "peak_plunge_frequency_hz": peak_frequency(&r.points, |p| p.plunge.norm()),
+                    "peak_pitch_frequency_hz": peak_frequency(&r.points, |p| p.pitch.norm()),
+                    "points": points,
+                })
+            })
+            .collect();
+        let v = json!({
+            "profile": profile_name,
+            "model": first.aero.label(),
+            "stiffness": first.stiffness.name(),
+            "damping": first.damping.name(),
+            "method": method,
+            "speed_m_s": plan.speed,
+            "amplitude_deg": plan.amp_rad.to_degrees(),
+            "models": models,
+            "wall_s": wall_s,
+        });
+        emit(&format!(
+            "{}\n",
+            serde_json::to_string_pretty(&v).expect("JSON serialises")
+        ))
+    } else {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "{} | {} stiffness, {} damping | U = {} m/s | gust amplitude {} deg | {method}",
+            first.aero.label(),
+            first.stiffness,
+            first.damping,
+            plan.speed,
+            plan.amp_rad.to_degrees()
+        );
+        for r in &responses {
+            let _ = writeln!(
+                s,
+                "\ngust model {}: peaks at {:.3} Hz (plunge), {:.3} Hz (pitch){}",
+                r.model.gust,
+                peak_frequency(&r.points, |p| p.plunge.norm()),
+                peak_frequency(&r.points, |p| p.pitch.norm()),
+                if r.stable {
+                    ""
+                } else {
+                    " (the linearised model is unstable here: no steady response)"
+                }
+            );
+            let _ = writeln!(
+                s,
+                "{:>7}  {:>10} {:>7}  {:>10} {:>7}  {:>9} {:>7}",
+                "f Hz", "plunge mm", "deg", "pitch deg", "deg", "lift N", "deg"
+            );
+            for p in &r.points {
+                let (h, a, l) = (polar(p.plunge), polar(p.pitch), polar(p.lift));
+                let _ = writeln!(
+                    s,
+                    "{:>7.3}  {:>10.4} {:>7.1}  {:>10.4} {:>7.1}  {:>9.4} {:>7.1}",
+                    p.frequency_hz,
+                    h.amplitude * plan.amp_rad * 1e3,
+                    h.phase_deg,
+                    (a.amplitude * plan.amp_rad).to_degrees(),
+                    a.phase_deg,
+                    l.amplitude * plan.amp_rad,
+                    l.phase_deg
+                );
+            }
+        }
+        let _ = writeln!(s, "\n{} frequencies in {wall_s:.3} s", plan.freqs_hz.len());
+        emit(&s)
+    }
+}
