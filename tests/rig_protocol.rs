@@ -58,6 +58,12 @@ fn all_frames() -> Vec<Frame> {
         Command::Tare,
         Command::ZeroEncoders,
         Command::RequestInfo,
+        Command::PpdsGust { on: true },
+        Command::PpdsGust { on: false },
+        Command::PpdsFrequency { millihertz: 3160 },
+        Command::PpdsAmplitude {
+            millidegrees: 20_000,
+        },
     ] {
         bodies.push(Body::Command(c));
     }

@@ -49,7 +49,8 @@ pub struct EmulateArgs {
     pub speed: f64,
     /// Timed actions `T:key=value;...` (T in s): speed=U, kick=H0 (m), kick-pitch=A0 (rad),
     /// lock-plunge=on|off, lock-pitch=on|off, gust=RAD, hold-plunge=H (m), hold-pitch=A (rad),
-    /// release=now. E.g. "0:speed=11;5:kick=0.005".
+    /// release=now, and the PPDS gust generator ppds=on|off, ppds-frequency=HZ,
+    /// ppds-amplitude=DEG. E.g. "0:speed=11;5:kick=0.005;8:ppds-amplitude=1;8:ppds=on".
     #[arg(long, value_name = "LIST")]
     pub schedule: Option<String>,
     /// Probability per frame of flipping bits of one byte.
@@ -102,6 +103,8 @@ pub struct EmulateArgs {
     /// Serve a synthetic signal (damped sinusoids) instead of the simulator.
     #[arg(long)]
     pub synthetic: bool,
+    #[command(flatten)]
+    pub gust: super::gust::GustArgs,
 }
 
 fn seconds(name: &str, v: f64) -> Result<Duration, CliError> {
@@ -124,7 +127,18 @@ pub fn run(args: EmulateArgs) -> Result<(), CliError> {
         .model
         .parse()
         .map_err(|e: String| CliError::usage(format!("--model: {e}")))?;
-    let model = ModelConfig::nonlinear(AeroModel::new(kind));
+    let model = ModelConfig::nonlinear(AeroModel::new(kind)).with_gust(args.gust.model()?);
+    if args.synthetic && args.gust.is_set() {
+        return Err(CliError::usage(
+            "--gust, --gust-model: for the simulator only (not with --synthetic)",
+        ));
+    }
+    let gust = args.gust.gust()?;
+    if let Some(g) = &gust {
+        let b = profile.geometry.semichord_m;
+        g.start(0.0, args.speed, b)
+            .map_err(|e| CliError::usage(format!("--gust: {e}")))?;
+    }
     let mut schedule = match &args.schedule {
         Some(s) => Schedule::parse(s).map_err(|e| CliError::usage(format!("--schedule: {e}")))?,
         None => Schedule::default(),
@@ -162,11 +176,20 @@ pub fn run(args: EmulateArgs) -> Result<(), CliError> {
             args.seed,
         ))
     } else {
-        if args.ideal_sensors {
-            Box::new(SimDevice::new(&profile, model))
+        let mut device = if args.ideal_sensors {
+            SimDevice::new(&profile, model)
         } else {
-            Box::new(SimDevice::with_sensor_model(&profile, model, None))
+            SimDevice::with_sensor_model(&profile, model, None)
+        };
+        if let Some(g) = &gust {
+            // The speed is the schedule's first item: a 1-cos length in semichords is taken
+            // at --speed.
+            device.apply(RigAction::Speed(args.speed));
+            device
+                .set_gust(g)
+                .map_err(|e| CliError::usage(format!("--gust: {e}")))?;
         }
+        Box::new(device)
     };
     let mut emu = match (&args.port, args.pty) {
         (Some(port), _) => Emulator::on_port(source, cfg, port, args.baud),
@@ -235,6 +258,10 @@ fn check_schedule(
             }
             RigAction::KickPlunge(_) | RigAction::KickPitch(_) => Ok(()),
             RigAction::LockPlunge(_) | RigAction::LockPitch(_) | RigAction::Gust(_) => Ok(()),
+            // Checked by the schedule's parser.
+            RigAction::PpdsGust(_) | RigAction::PpdsFrequency(_) | RigAction::PpdsAmplitude(_) => {
+                Ok(())
+            }
         };
         r.map_err(CliError::usage)?;
     }

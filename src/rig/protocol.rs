@@ -46,7 +46,16 @@ pub mod kind {
     pub const TARE: u8 = 0x13;
     pub const ZERO_ENCODERS: u8 = 0x14;
     pub const REQUEST_INFO: u8 = 0x15;
+    pub const PPDS_GUST: u8 = 0x16;
+    pub const PPDS_FREQUENCY: u8 = 0x17;
+    pub const PPDS_AMPLITUDE: u8 = 0x18;
 }
+
+/// Highest PPDS gust frequency a device may be asked for, millihertz (the vane's pitch servo
+/// goes to 10 Hz).
+pub const MAX_PPDS_FREQUENCY_MHZ: u32 = 10_000;
+/// Largest PPDS gust amplitude a device may be asked for, millidegrees of gust angle (20 deg).
+pub const MAX_PPDS_AMPLITUDE_MDEG: u32 = 20_000;
 
 /// One channel as the device describes it.
 pub use crate::sim::channels::ChannelInfo;
@@ -136,6 +145,14 @@ pub enum Command {
     ZeroEncoders,
     /// Ask for a device-info frame.
     RequestInfo,
+    /// The upstream pitching vane (PPDS, the gust generator) on or off: a harmonic gust of the
+    /// set frequency and amplitude.
+    PpdsGust { on: bool },
+    /// The PPDS gust frequency, millihertz (1 mHz to 10 Hz).
+    PpdsFrequency { millihertz: u32 },
+    /// The PPDS gust amplitude: the gust angle at the section (what the sniffer reads),
+    /// millidegrees (0 to 20 deg); the PPDS controller sets its vane's pitch for it.
+    PpdsAmplitude { millidegrees: u32 },
 }
 
 impl Command {
@@ -149,6 +166,26 @@ impl Command {
             None
         }
     }
+    /// `PpdsFrequency` for a frequency in Hz; `None` outside (0, 10 Hz] or not finite.
+    pub fn ppds_frequency_hz(hz: f64) -> Option<Command> {
+        let mhz = (hz * 1000.0).round();
+        (hz.is_finite() && (1.0..=MAX_PPDS_FREQUENCY_MHZ as f64).contains(&mhz)).then_some(
+            Command::PpdsFrequency {
+                millihertz: mhz as u32,
+            },
+        )
+    }
+
+    /// `PpdsAmplitude` for an amplitude in degrees; `None` outside [0, 20 deg] or not finite.
+    pub fn ppds_amplitude_deg(deg: f64) -> Option<Command> {
+        let mdeg = (deg * 1000.0).round();
+        (deg.is_finite() && (0.0..=MAX_PPDS_AMPLITUDE_MDEG as f64).contains(&mdeg)).then_some(
+            Command::PpdsAmplitude {
+                millidegrees: mdeg as u32,
+            },
+        )
+    }
+
     pub fn kind(&self) -> u8 {
         match self {
             Command::Start => kind::START,
@@ -157,6 +194,9 @@ impl Command {
             Command::Tare => kind::TARE,
             Command::ZeroEncoders => kind::ZERO_ENCODERS,
             Command::RequestInfo => kind::REQUEST_INFO,
+            Command::PpdsGust { .. } => kind::PPDS_GUST,
+            Command::PpdsFrequency { .. } => kind::PPDS_FREQUENCY,
+            Command::PpdsAmplitude { .. } => kind::PPDS_AMPLITUDE,
         }
     }
     pub fn name(&self) -> &'static str {
@@ -248,6 +288,9 @@ pub fn kind_name(k: u8) -> &'static str {
         kind::TARE => "tare",
         kind::ZERO_ENCODERS => "zero-encoders",
         kind::REQUEST_INFO => "request-info",
+        kind::PPDS_GUST => "ppds-gust",
+        kind::PPDS_FREQUENCY => "ppds-frequency",
+        kind::PPDS_AMPLITUDE => "ppds-amplitude",
         _ => "unknown",
     }
 }
@@ -372,6 +415,11 @@ fn write_payload(body: &Body, w: &mut RawBuf) -> Result<(), EncodeError> {
             w.put(&[a.command_kind, a.result.code()]);
         }
         Body::Command(Command::SetRate { millihertz }) => w.put(&millihertz.to_le_bytes()),
+        Body::Command(Command::PpdsGust { on }) => w.put(&[u8::from(*on)]),
+        Body::Command(Command::PpdsFrequency { millihertz }) => w.put(&millihertz.to_le_bytes()),
+        Body::Command(Command::PpdsAmplitude { millidegrees }) => {
+            w.put(&millidegrees.to_le_bytes())
+        }
         Body::Command(_) => {}
     }
     Ok(())
@@ -574,6 +622,24 @@ pub fn parse_checked(raw: &[u8]) -> Result<Frame, PayloadError> {
         kind::TARE => Body::Command(Command::Tare),
         kind::ZERO_ENCODERS => Body::Command(Command::ZeroEncoders),
         kind::REQUEST_INFO => Body::Command(Command::RequestInfo),
+        kind::PPDS_GUST => Body::Command(Command::PpdsGust {
+            on: match r.u8("missing on/off")? {
+                0 => false,
+                1 => true,
+                _ => {
+                    return Err(PayloadError::Malformed {
+                        kind: k,
+                        reason: "on/off byte other than 0 or 1",
+                    });
+                }
+            },
+        }),
+        kind::PPDS_FREQUENCY => Body::Command(Command::PpdsFrequency {
+            millihertz: r.u32("missing frequency")?,
+        }),
+        kind::PPDS_AMPLITUDE => Body::Command(Command::PpdsAmplitude {
+            millidegrees: r.u32("missing amplitude")?,
+        }),
         other => return Err(PayloadError::UnknownKind(other)),
     };
     r.end()?;
@@ -588,6 +654,33 @@ mod tests {
         s.split_whitespace()
             .map(|b| u8::from_str_radix(b, 16).unwrap())
             .collect()
+    }
+
+    #[test]
+    fn ppds_commands_check_their_payloads() {
+        // An on/off byte other than 0 or 1 is malformed (the CRC is not checked here).
+        let raw = hex("01 16 00 00 00 00 02 00 00 00 00");
+        assert!(matches!(
+            parse_checked(&raw),
+            Err(PayloadError::Malformed {
+                kind: kind::PPDS_GUST,
+                ..
+            })
+        ));
+        let raw = hex("01 17 00 00 00 00 58 0c 00 00 00");
+        assert!(matches!(
+            parse_checked(&raw),
+            Err(PayloadError::Malformed { .. })
+        ));
+        assert_eq!(Command::ppds_frequency_hz(0.0), None);
+        assert_eq!(Command::ppds_frequency_hz(10.5), None);
+        assert_eq!(
+            Command::ppds_frequency_hz(10.0),
+            Some(Command::PpdsFrequency { millihertz: 10_000 })
+        );
+        assert_eq!(Command::ppds_amplitude_deg(-1.0), None);
+        assert_eq!(Command::ppds_amplitude_deg(f64::NAN), None);
+        assert_eq!(kind_name(kind::PPDS_AMPLITUDE), "ppds-amplitude");
     }
 
     /// The examples of docs/PROTOCOL.md (computed there with an independent implementation).
@@ -626,6 +719,43 @@ mod tests {
         assert_eq!(
             raw_frame(&ack).unwrap(),
             hex("01 04 00 00 00 00 01 00 00 00 12 00 f4 5a 01 e3")
+        );
+        // The PPDS commands: gust on (command 2), 3.16 Hz (3), 1.5 deg (4), gust off (5).
+        for (seq, cmd, wire) in [
+            (
+                2,
+                Command::PpdsGust { on: true },
+                "04 01 16 02 01 01 06 01 ba 56 53 e3 00",
+            ),
+            (
+                3,
+                Command::ppds_frequency_hz(3.16).unwrap(),
+                "04 01 17 03 01 01 03 58 0c 01 05 3a f5 c5 4d 00",
+            ),
+            (
+                4,
+                Command::ppds_amplitude_deg(1.5).unwrap(),
+                "04 01 18 04 01 01 03 dc 05 01 05 11 29 53 f5 00",
+            ),
+            (
+                5,
+                Command::PpdsGust { on: false },
+                "04 01 16 05 01 01 01 05 3c ba 74 26 00",
+            ),
+        ] {
+            let f = Frame {
+                seq,
+                body: Body::Command(cmd),
+            };
+            assert_eq!(encode_to_vec(&f).unwrap(), hex(wire), "{cmd:?}");
+        }
+        assert_eq!(
+            raw_frame(&Frame {
+                seq: 3,
+                body: Body::Command(Command::PpdsFrequency { millihertz: 3160 }),
+            })
+            .unwrap(),
+            hex("01 17 03 00 00 00 58 0c 00 00 3a f5 c5 4d")
         );
         let info = Frame {
             seq: 0,

@@ -2,6 +2,7 @@
 
 use super::emulator::{DeviceModel, RigAction};
 use super::protocol::RigStatus;
+use crate::model::gust::Gust;
 use crate::model::{ModelConfig, Profile};
 use crate::sim::channels::{Calibration, N_CHANNELS, Truth};
 use crate::sim::rig::{Hand, RigSim};
@@ -28,6 +29,8 @@ pub struct SimDevice {
     profile: Profile,
     cal: Calibration,
     measure: Measure,
+    /// The PPDS gust generator: on, frequency (Hz), amplitude (rad).
+    ppds: (bool, f64, f64),
 }
 
 impl SimDevice {
@@ -39,6 +42,7 @@ impl SimDevice {
             profile: profile.clone(),
             cal,
             measure,
+            ppds: (false, super::emulator::PPDS_DEFAULT_HZ, 0.0),
         }
     }
 
@@ -67,6 +71,38 @@ impl SimDevice {
     pub fn rig(&self) -> &RigSim {
         &self.rig
     }
+
+    /// Starts a gust now (e.g. `emulate --gust`): it runs until a PPDS command or another gust
+    /// replaces it.
+    pub fn set_gust(&mut self, gust: &Gust) -> Result<(), crate::sim::SimError> {
+        self.rig.set_gust_input(gust)
+    }
+
+    /// The PPDS gust generator's state: on, frequency (Hz), amplitude (rad).
+    pub fn ppds(&self) -> (bool, f64, f64) {
+        self.ppds
+    }
+
+    /// Runs the PPDS's harmonic gust at its current settings, continuing the phase of the
+    /// harmonic gust running, if any (a new frequency does not make the angle jump).
+    fn run_ppds(&mut self) -> Result<(), crate::sim::SimError> {
+        let (on, freq_hz, amp_rad) = self.ppds;
+        if !on {
+            self.rig.clear_gust();
+            return Ok(());
+        }
+        let t = self.rig.time_s();
+        let phase_rad = self
+            .rig
+            .gust_signal()
+            .and_then(|g| g.harmonic_phase(t))
+            .unwrap_or(0.0);
+        self.rig.set_gust_input(&Gust::Harmonic {
+            freq_hz,
+            amp_rad,
+            phase_rad,
+        })
+    }
 }
 
 impl DeviceModel for SimDevice {
@@ -87,6 +123,10 @@ impl DeviceModel for SimDevice {
             .and_then(|()| rig.set_gust(self.rig.gust()))
             .and_then(|()| rig.set_state(t.h_m, t.hd_m_s, t.alpha_rad, t.ad_rad_s));
         carried.map_err(|e| format!("the state does not carry over to {hz} Hz: {e}"))?;
+        // A time-driven gust goes on where it was: its start moves to the new clock.
+        if let Some(g) = self.rig.gust_signal() {
+            rig.set_gust_signal(g.shifted(-self.rig.time_s()));
+        }
         rig.lock_plunge(self.rig.plunge_locked());
         rig.lock_pitch(self.rig.pitch_locked());
         self.rig = rig;
@@ -120,6 +160,18 @@ impl DeviceModel for SimDevice {
             RigAction::HoldPlunge(h) => self.rig.set_hand(Hand::HoldPlunge { target_m: h }),
             RigAction::HoldPitch(a) => self.rig.set_hand(Hand::HoldPitch { target_rad: a }),
             RigAction::Release => self.rig.set_hand(Hand::Free),
+            RigAction::PpdsGust(on) => {
+                self.ppds.0 = on;
+                self.run_ppds()
+            }
+            RigAction::PpdsFrequency(f) => {
+                self.ppds.1 = f;
+                if self.ppds.0 { self.run_ppds() } else { Ok(()) }
+            }
+            RigAction::PpdsAmplitude(a) => {
+                self.ppds.2 = a;
+                if self.ppds.0 { self.run_ppds() } else { Ok(()) }
+            }
         };
         if let Err(e) = r {
             tracing::warn!(?action, error = %e, "emulated rig refused the action");

@@ -9,7 +9,10 @@
 //! - a status frame every [`EmulatorConfig::status_interval`] and after every change;
 //! - every command is acknowledged; `SetRate` and `RequestInfo` are followed by an info frame;
 //! - `Tare` makes the current balance readings zero, `ZeroEncoders` the current plunge and
-//!   pitch (offsets subtracted from the counts sent).
+//!   pitch (offsets subtracted from the counts sent);
+//! - the PPDS commands (`PpdsGust`, `PpdsFrequency`, `PpdsAmplitude`) run the gust generator:
+//!   the device model gets them as [`RigAction`]s (on the simulator, a harmonic gust; its
+//!   angle is what the sniffer channel reads).
 //!
 //! Pseudo-terminal endpoint: the emulator holds the pty master and keeps a symlink (by
 //! default `/tmp/flutterlab-emu-<pid>`) pointing at the slave (`/dev/pts/N`); that symlink is
@@ -33,13 +36,13 @@ mod source;
 
 pub use faults::Faults;
 pub use port::default_link_path;
-pub use schedule::{RigAction, Schedule};
+pub use schedule::{PPDS_DEFAULT_HZ, RigAction, Schedule};
 pub use source::{DeviceModel, SyntheticSource};
 
 use super::decoder::Decoder;
 use super::protocol::{
-    Ack, AckResult, Body, ChannelInfo, Command, DeviceInfo, Frame, MAX_SAMPLE_RATE_HZ, RawSample,
-    RigStatus, encode_frame,
+    Ack, AckResult, Body, ChannelInfo, Command, DeviceInfo, Frame, MAX_PPDS_AMPLITUDE_MDEG,
+    MAX_PPDS_FREQUENCY_MHZ, MAX_SAMPLE_RATE_HZ, RawSample, RigStatus, encode_frame,
 };
 use crate::sim::channels::{Channel, N_CHANNELS};
 use faults::FaultInjector;
@@ -339,6 +342,28 @@ impl Emulator {
                 AckResult::Ok
             }
             Command::RequestInfo => AckResult::Ok,
+            Command::PpdsGust { on } => {
+                self.source.apply(RigAction::PpdsGust(on));
+                AckResult::Ok
+            }
+            Command::PpdsFrequency { millihertz } => {
+                if (1..=MAX_PPDS_FREQUENCY_MHZ).contains(&millihertz) {
+                    self.source
+                        .apply(RigAction::PpdsFrequency(millihertz as f64 / 1000.0));
+                    AckResult::Ok
+                } else {
+                    AckResult::BadArgument
+                }
+            }
+            Command::PpdsAmplitude { millidegrees } => {
+                if millidegrees <= MAX_PPDS_AMPLITUDE_MDEG {
+                    let rad = (millidegrees as f64 / 1000.0).to_radians();
+                    self.source.apply(RigAction::PpdsAmplitude(rad));
+                    AckResult::Ok
+                } else {
+                    AckResult::BadArgument
+                }
+            }
         };
         self.ack(seq, cmd.kind(), result);
         if rate_changed || cmd == Command::RequestInfo {

@@ -21,7 +21,17 @@ pub enum RigAction {
     Release,
     /// Gust angle, rad.
     Gust(f64),
+    /// The PPDS (the upstream pitching vane) on or off: a harmonic gust of the set frequency
+    /// and amplitude.
+    PpdsGust(bool),
+    /// The PPDS gust frequency, Hz.
+    PpdsFrequency(f64),
+    /// The PPDS gust amplitude (gust angle at the section), rad.
+    PpdsAmplitude(f64),
 }
+
+/// The PPDS gust generator after power-up: off, 1 Hz, zero amplitude.
+pub const PPDS_DEFAULT_HZ: f64 = 1.0;
 
 /// Timed actions, sorted by time.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
@@ -33,7 +43,9 @@ impl Schedule {
     /// Parses `T:key=value;T:key=value;...` (T in seconds from the emulator's start).
     /// Keys: `speed` (m/s), `kick` (plunge, m), `kick-pitch` (rad), `lock-plunge` and
     /// `lock-pitch` (`on`/`off`), `gust` (rad), `hold-plunge` (m) and `hold-pitch` (rad) (the
-    /// hand takes the axis there and holds it), `release` (value `now`: the hand lets go). Example: `0:speed=11;5:kick=0.005;20:speed=13`.
+    /// hand takes the axis there and holds it), `release` (value `now`: the hand lets go), and
+    /// the PPDS gust generator: `ppds` (`on`/`off`), `ppds-frequency` (Hz, above 0 up to 10)
+    /// and `ppds-amplitude` (deg, 0 to 20). Example: `0:speed=11;5:kick=0.005;20:speed=13`.
     pub fn parse(text: &str) -> Result<Schedule, String> {
         let mut items = Vec::new();
         for (i, item) in text.split(';').enumerate() {
@@ -91,10 +103,29 @@ impl Schedule {
                 "hold-plunge" => RigAction::HoldPlunge(num()?),
                 "hold-pitch" => RigAction::HoldPitch(num()?),
                 "release" => RigAction::Release,
+                "ppds" => RigAction::PpdsGust(flag()?),
+                "ppds-frequency" => {
+                    let v = num()?;
+                    if !(v > 0.0 && v <= 10.0) {
+                        return Err(at(format!(
+                            "ppds-frequency {v} Hz is outside the PPDS's range (above 0, up to \
+                             10 Hz)"
+                        )));
+                    }
+                    RigAction::PpdsFrequency(v)
+                }
+                "ppds-amplitude" => {
+                    let v = num()?;
+                    if !(0.0..=20.0).contains(&v) {
+                        return Err(at(format!("ppds-amplitude {v} deg is outside 0 to 20 deg")));
+                    }
+                    RigAction::PpdsAmplitude(v.to_radians())
+                }
                 other => {
                     return Err(at(format!(
                         "unknown key `{other}`; expected speed, kick, kick-pitch, lock-plunge, \
-                         lock-pitch, gust, hold-plunge, hold-pitch or release"
+                         lock-pitch, gust, hold-plunge, hold-pitch, release, ppds, \
+                         ppds-frequency or ppds-amplitude"
                     )));
                 }
             };

@@ -28,6 +28,8 @@ pub struct SyntheticSource {
     t: f64,
     speed: f64,
     gust: f64,
+    /// The PPDS gust generator: on, frequency (Hz), amplitude (rad).
+    ppds: (bool, f64, f64),
     h_amp: f64,
     a_amp: f64,
     kick_t: f64,
@@ -44,6 +46,7 @@ impl SyntheticSource {
             t: 0.0,
             speed: 0.0,
             gust: 0.0,
+            ppds: (false, super::schedule::PPDS_DEFAULT_HZ, 0.0),
             h_amp: 0.0,
             a_amp: 0.0,
             kick_t: 0.0,
@@ -81,6 +84,12 @@ impl DeviceModel for SyntheticSource {
             self.a_amp * env * (w_a * tau).cos()
         };
         let q = 0.5 * self.rho * self.speed * self.speed;
+        let (on, f, amp) = self.ppds;
+        let ppds = if on {
+            amp * (std::f64::consts::TAU * f * self.t).sin()
+        } else {
+            0.0
+        };
         let v = [
             h,
             a,
@@ -89,7 +98,7 @@ impl DeviceModel for SyntheticSource {
             -w_h * w_h * h,
             -w_a * w_a * a,
             q,
-            23.5 + 11.459 * self.gust,
+            23.5 + 11.459 * (self.gust + ppds),
         ];
         let mut c = [0i32; N_CHANNELS];
         for (i, c) in c.iter_mut().enumerate() {
@@ -123,6 +132,9 @@ impl DeviceModel for SyntheticSource {
                 self.kick_t = self.t;
             }
             RigAction::Release => {}
+            RigAction::PpdsGust(on) => self.ppds.0 = on,
+            RigAction::PpdsFrequency(f) => self.ppds.1 = f,
+            RigAction::PpdsAmplitude(a) => self.ppds.2 = a,
         }
     }
     fn status(&self) -> RigStatus {
