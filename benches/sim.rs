@@ -1,5 +1,7 @@
 //! Simulator speed: simulated seconds per wall second for the chapter 8 case (section-6.2, cam,
-//! stick-slip Coulomb, in LCO at 13 m/s, rtol 1e-8, 1 kHz output) and Peters N = 6.
+//! stick-slip Coulomb, in LCO at 13 m/s, rtol 1e-8, 1 kHz output) and Peters N = 6, and the
+//! chapter 8 case under a harmonic gust (3 Hz, 0.5 deg) with the quasi-steady and the Kussner
+//! gust lift: a gust may cost at most 20 % of the real-time factor.
 //! Each iteration simulates one second (1000 samples); real-time factor = 1 s / time per iter.
 //!
 //! Two groups: `sim_1s` times wall clock; `sim_1s_cpu` times the thread's CPU time (Linux),
@@ -7,7 +9,7 @@
 
 use criterion::measurement::{Measurement, ValueFormatter, WallTime};
 use criterion::{Criterion, criterion_group, criterion_main};
-use flutterlab::model::{AeroKind, AeroModel, ModelConfig, Profile};
+use flutterlab::model::{AeroKind, AeroModel, Gust, GustModel, ModelConfig, Profile};
 use flutterlab::sim::{RigSim, Tolerances};
 use std::hint::black_box;
 
@@ -68,10 +70,13 @@ impl Measurement for ThreadCpu {
     }
 }
 
-fn settled(model: ModelConfig, u: f64, h0: f64) -> RigSim {
+fn settled(model: ModelConfig, u: f64, h0: f64, gust: Option<Gust>) -> RigSim {
     let mut rig = RigSim::new(&Profile::nata2(), model).with_tolerances(Tolerances::default());
     rig.set_speed(u).expect("speed in range");
     rig.kick_plunge(h0).expect("start within the stops");
+    if let Some(g) = gust {
+        rig.set_gust_input(&g).expect("a valid gust");
+    }
     rig.run(20.0, |_| {});
     let s0 = rig.stats();
     let t = rig.truth();
@@ -89,15 +94,21 @@ fn settled(model: ModelConfig, u: f64, h0: f64) -> RigSim {
     rig
 }
 
-fn cases() -> [(&'static str, RigSim); 2] {
+fn cases() -> [(&'static str, RigSim); 4] {
+    let chapter8 = ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62));
+    let gust = || Some(Gust::harmonic_deg(3.0, 0.5));
     [
         (
             "section62_cam_coulomb_lco_13ms",
-            settled(
-                ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62)),
-                13.0,
-                0.01,
-            ),
+            settled(chapter8, 13.0, 0.01, None),
+        ),
+        (
+            "section62_cam_coulomb_lco_13ms_harmonic_gust",
+            settled(chapter8, 13.0, 0.01, gust()),
+        ),
+        (
+            "section62_cam_coulomb_lco_13ms_harmonic_gust_kussner",
+            settled(chapter8.with_gust(GustModel::Kussner), 13.0, 0.01, gust()),
         ),
         (
             "peters6_cam_coulomb_13ms",
@@ -105,6 +116,7 @@ fn cases() -> [(&'static str, RigSim); 2] {
                 ModelConfig::nonlinear(AeroModel::new(AeroKind::Peters)),
                 13.0,
                 0.01,
+                None,
             ),
         ),
     ]

@@ -1,10 +1,12 @@
 //! `flutterlab bench`: the simulator's real-time factor and the p-method's time on the standard
-//! cases (one thread), and the time of `flutterlab predict --no-bisect` on its default grid
-//! (every core). The criterion benches in `benches/` measure the same with statistics.
+//! cases (one thread), what a harmonic gust costs the simulator, the time of the predicted gust
+//! response over 31 frequencies, and the time of `flutterlab predict --no-bisect` on its
+//! default grid (every core). The criterion benches in `benches/` measure the same with
+//! statistics.
 
 use super::{CliError, load_profile};
 use crate::model::flutter::{PMethod, SpeedRange, VgTable};
-use crate::model::{AeroKind, AeroModel, ModelConfig, Profile};
+use crate::model::{AeroKind, AeroModel, Gust, GustModel, ModelConfig, Profile};
 use crate::sim::RigSim;
 use crate::sim::integrator::Tolerances;
 use clap::Args;
@@ -72,18 +74,48 @@ struct PredictCase {
     target_s: f64,
 }
 
+/// What a gust costs the simulator: a case with a gust against the same without.
+#[derive(Debug, Serialize)]
+struct GustCostCase {
+    name: String,
+    /// Best real-time factor with the gust over the best without.
+    real_time_factor_ratio: f64,
+    median_real_time_factor_ratio: f64,
+    /// The ratio must not fall below this (a gust costs at most 20 %).
+    target_min_ratio: f64,
+}
+
+#[derive(Debug, Serialize)]
+struct GustResponseCase {
+    name: String,
+    frequencies: usize,
+    gust_models: usize,
+    best_ms: f64,
+    median_ms: f64,
+    target_ms: f64,
+}
+
 #[derive(Debug, Serialize)]
 struct BenchReport {
     time_domain: Vec<TimeDomainCase>,
+    gust_cost: Vec<GustCostCase>,
     p_method: Vec<PMethodCase>,
+    gust_response: Vec<GustResponseCase>,
     predict: Vec<PredictCase>,
 }
 
+/// The bench's harmonic gust: 3 Hz (near the pitch frequency), 0.5 deg.
+fn bench_gust() -> Gust {
+    Gust::harmonic_deg(3.0, 0.5)
+}
+
+#[allow(clippy::too_many_arguments)]
 fn time_domain(
     profile: &Profile,
     name: &str,
     model: ModelConfig,
     (speed, kick): (f64, f64),
+    gust: Option<&Gust>,
     seconds: f64,
     repeats: usize,
     target: f64,
@@ -94,6 +126,9 @@ fn time_domain(
         .expect("the bench's speeds are in range");
     sim.kick_plunge(kick)
         .expect("the bench's kicks are within the stops");
+    if let Some(g) = gust {
+        sim.set_gust_input(g).expect("the bench's gust is valid");
+    }
     // Settle into the limit cycle before timing.
     let mut sink = 0.0;
     sim.run(30.0, |t| sink += t.h_m);
@@ -193,6 +228,45 @@ fn predict_case(profile: &Profile, repeats: usize) -> Result<PredictCase, CliErr
     })
 }
 
+/// `gust-response --predict` over its 31 default frequencies for every gust lift model
+/// (linear method, section-6.2 at 10 m/s).
+fn gust_response_case(profile: &Profile, repeats: usize) -> Result<GustResponseCase, CliError> {
+    use crate::cli::gust::{DEFAULT_FREQS, Method, ResponsePlan, respond};
+    use crate::cli::predict::parse_grid;
+    let aero = AeroModel::new(AeroKind::Section62);
+    let plan = ResponsePlan {
+        models: GustModel::ALL
+            .map(|g| ModelConfig::linear(aero).with_gust(g))
+            .to_vec(),
+        speed: 10.0,
+        freqs_hz: parse_grid("--freqs", DEFAULT_FREQS, "Hz")?,
+        amp_rad: 1f64.to_radians(),
+        method: Method::Linear,
+        settle_s: None,
+        cycles: 1,
+    };
+    let mut times = Vec::with_capacity(repeats.max(1));
+    for _ in 0..repeats.max(1) {
+        let start = Instant::now();
+        let r = respond(profile, &plan)?;
+        times.push(start.elapsed().as_secs_f64() * 1e3);
+        std::hint::black_box(r);
+    }
+    times.sort_by(f64::total_cmp);
+    Ok(GustResponseCase {
+        name: format!(
+            "gust-response --predict, {} frequencies x {} gust models",
+            plan.freqs_hz.len(),
+            plan.models.len()
+        ),
+        frequencies: plan.freqs_hz.len(),
+        gust_models: plan.models.len(),
+        best_ms: times[0],
+        median_ms: times[times.len() / 2],
+        target_ms: 500.0,
+    })
+}
+
 pub fn run(args: BenchArgs) -> Result<(), CliError> {
     if !(args.sim_seconds.is_finite() && args.sim_seconds > 0.0) {
         return Err(CliError::usage(format!(
@@ -201,12 +275,31 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
         )));
     }
     let profile = load_profile(&args.profile)?;
+    let gust = bench_gust();
+    let section62 = ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62));
     let cases = [
         (
             "section-6.2, cam, stick-slip Coulomb, LCO at 13 m/s",
-            ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62)),
+            section62,
             (13.0, 0.005),
+            None,
             15_000.0,
+        ),
+        // The same with a harmonic gust (quasi-steady gust lift), then with Kussner's lift (two
+        // more states): at most 20 % slower than without.
+        (
+            "the same + harmonic gust 3 Hz 0.5 deg",
+            section62,
+            (13.0, 0.005),
+            Some(&gust),
+            12_000.0,
+        ),
+        (
+            "the same, kussner gust lift",
+            section62.with_gust(GustModel::Kussner),
+            (13.0, 0.005),
+            Some(&gust),
+            12_000.0,
         ),
         // Peters N = 6 flutters at 12.5 m/s: at 13 m/s a 5 mm start decays, so time its
         // limit cycle at 14 m/s from 10 mm.
@@ -214,26 +307,41 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
             "peters N=6, cam, stick-slip Coulomb, LCO at 14 m/s",
             ModelConfig::nonlinear(AeroModel::new(AeroKind::Peters)),
             (14.0, 0.010),
+            None,
             4_000.0,
         ),
     ];
     let time_domain: Vec<_> = cases
         .into_iter()
-        .map(|(name, model, start, target)| {
+        .map(|(name, model, start, gust, target)| {
             time_domain(
                 &profile,
                 name,
                 model,
                 start,
+                gust,
                 args.sim_seconds,
                 args.repeats,
                 target,
             )
         })
         .collect();
+    let ratio = |with: &TimeDomainCase, name: &str| GustCostCase {
+        name: name.to_string(),
+        real_time_factor_ratio: with.real_time_factor / time_domain[0].real_time_factor,
+        median_real_time_factor_ratio: with.median_real_time_factor
+            / time_domain[0].median_real_time_factor,
+        target_min_ratio: 0.8,
+    };
+    let gust_cost = vec![
+        ratio(&time_domain[1], "harmonic gust, quasi-steady lift"),
+        ratio(&time_domain[2], "harmonic gust, kussner lift"),
+    ];
     let report = BenchReport {
+        gust_cost,
         time_domain,
         p_method: vec![p_method(&profile, args.repeats)?],
+        gust_response: vec![gust_response_case(&profile, args.repeats)?],
         predict: vec![predict_case(&profile, args.repeats)?],
     };
     if args.json {
@@ -257,10 +365,25 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
                 c.events
             );
         }
+        for c in &report.gust_cost {
+            println!(
+                "  {:<52} {:>7.3} of the rate without, best ({:.3} median) (target >= {})",
+                c.name,
+                c.real_time_factor_ratio,
+                c.median_real_time_factor_ratio,
+                c.target_min_ratio
+            );
+        }
         for c in &report.p_method {
             println!(
                 "  {:<52} {:>9.3} ms best, {:.3} ms median, {} speeds (target < {} ms)",
                 c.name, c.best_ms, c.median_ms, c.speeds, c.target_ms
+            );
+        }
+        for c in &report.gust_response {
+            println!(
+                "  {:<52} {:>9.3} ms best, {:.3} ms median (target < {} ms)",
+                c.name, c.best_ms, c.median_ms, c.target_ms
             );
         }
         for c in &report.predict {
