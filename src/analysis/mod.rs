@@ -5,11 +5,13 @@
 //! simulation (batch runs of the simulator, analysed at the integrator's steps); [`envelope`] what a sweep
 //! point decides from the envelope (steady for N cycles, spread, jumps of semi-stable LCOs);
 //! [`modal`] the two modes of a free decay (matrix pencil); [`margin`] the flutter speed
-//! extrapolated from subcritical decays (flutter margin, damping). A new fit
-//! (identification, flutter margin) goes here as its own module on top of [`signal`]; the
+//! extrapolated from subcritical decays (flutter margin, damping); [`gust`] the response to
+//! harmonic gusts (linearised frequency response and by simulation); [`identify`] the wind-off
+//! identification fits. A new fit goes here as its own module on top of [`signal`]; the
 //! procedures that collect its data live in `session`.
 
 pub mod envelope;
+pub mod gust;
 pub mod identify;
 pub mod lco;
 pub mod margin;

@@ -165,6 +165,7 @@ fn model_config(args: &SweepArgs) -> Result<ModelConfig, CliError> {
         aero: AeroModel::new(kind),
         stiffness,
         damping,
+        gust: Default::default(),
     })
 }
 
