@@ -53,6 +53,11 @@ pub struct ConsoleArgs {
     /// it from the live screen). Live sources only.
     #[arg(long, conflicts_with = "replay")]
     pub identify: bool,
+    /// Start in the bifurcation sweep (`b` opens it from the live screen), with the plan of
+    /// this TOML file (as `flutterlab sweep --plan` reads it) or, without one, the default
+    /// plan. Live sources only.
+    #[arg(long, value_name = "PLAN", num_args = 0..=1, conflicts_with_all = ["replay", "identify"])]
+    pub sweep: Option<Option<PathBuf>>,
 }
 
 impl Default for ConsoleArgs {
@@ -69,6 +74,7 @@ impl Default for ConsoleArgs {
             baud: 921_600,
             logs: PathBuf::from("logs"),
             identify: false,
+            sweep: None,
         }
     }
 }
@@ -152,9 +158,25 @@ pub fn build_app(args: &ConsoleArgs) -> Result<App, CliError> {
     // Identified profiles go beside the others, named after the rig's profile file.
     let rig = crate::tui::wizard::rig_from_path(&args.profile)
         .unwrap_or_else(|| crate::tui::wizard::rig_from_name(&profile.name));
+    let mut setup = crate::tui::sweep::SweepSetup::default_for(ModelConfig::nonlinear(
+        AeroModel::new(args.model),
+    ));
+    setup.export_dir = args.logs.clone();
+    if let Some(Some(path)) = &args.sweep {
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            CliError::usage(format!("{}: --sweep: cannot read: {e}", path.display()))
+        })?;
+        let plan =
+            crate::session::sweep::SweepPlan::from_toml_str(&text, &path.display().to_string())
+                .map_err(|e| CliError::usage(format!("--sweep: {e}")))?;
+        plan.validate()
+            .map_err(|(k, m)| CliError::usage(format!("{}: --sweep: {k}: {m}", path.display())))?;
+        setup.plan = plan;
+    }
     let app = App::new(config, &profile, source)
         .with_analyzer(Box::new(LcoAnalyzer::new(&profile, rate)))
-        .with_profile_output("profiles", &rig);
+        .with_profile_output("profiles", &rig)
+        .with_sweep_setup(setup);
     let app = if replay {
         app.recording_off("replay")
     } else if args.no_record {
@@ -167,6 +189,8 @@ pub fn build_app(args: &ConsoleArgs) -> Result<App, CliError> {
     };
     Ok(if args.identify {
         app.open_identify()
+    } else if args.sweep.is_some() {
+        app.open_sweep()
     } else {
         app
     })

@@ -3,11 +3,10 @@
 //! rebuilt from its `/sweep` messages. The procedure is the console's (`session::sweep`).
 
 use super::{CliError, emit, load_profile, note};
-use crate::analysis::predict::{self, PredictPlan};
 use crate::model::{AeroKind, AeroModel, ModelConfig, PitchStiffness, PlungeDamping, Profile};
 use crate::session::sweep::{
     self as sw, Drive, FlutterEstimate, Input, ModelPrediction, Phase, Point, SpeedRow, Sweep,
-    SweepPlan,
+    SweepPlan, model_prediction, p_method,
 };
 use crate::session::{Acquisition, LinkSource, SimSource};
 use clap::Args;
@@ -198,50 +197,6 @@ fn write_file(path: &Path, text: &str, flag: &str) -> Result<(), CliError> {
             let _ = std::fs::remove_file(&tmp);
             CliError::failure(format!("{}: {flag}: cannot write: {e}", path.display()))
         })
-}
-
-/// The model's prediction for the plan's speeds, from its plunge kicks (or predict's default
-/// starts), with its band from the profile's `[uncertainty]`.
-pub fn model_prediction(
-    profile: &Profile,
-    model: ModelConfig,
-    plan: &SweepPlan,
-) -> Result<ModelPrediction, String> {
-    let mut starts: Vec<f64> = plan
-        .kicks
-        .iter()
-        .filter(|k| k.axis == crate::model::Axis::Plunge)
-        .map(|k| k.size)
-        .collect();
-    if starts.is_empty() {
-        starts = super::predict::parse_grid("--starts", super::predict::DEFAULT_STARTS, "m")
-            .map_err(|e| e.message)?;
-    }
-    starts.sort_by(f64::total_cmp);
-    starts.dedup();
-    let pp = PredictPlan::new(model, plan.speeds_m_s.clone(), starts);
-    let (nominal, bands) = rayon::join(
-        || predict::predict(profile, &pp),
-        || predict::predict_bands(profile, &pp),
-    );
-    let nominal = nominal.map_err(|e| e.to_string())?;
-    let envelope = bands.ok().map(|b| predict::envelope(&nominal, &b));
-    Ok(ModelPrediction {
-        prediction: nominal,
-        envelope,
-    })
-}
-
-/// The p-method's flutter speed of the profile's linearised model.
-pub fn p_method(profile: &Profile, aero: AeroModel) -> Option<f64> {
-    crate::model::flutter::analyze(
-        profile,
-        aero,
-        &crate::model::flutter::default_range(profile),
-    )
-    .ok()?
-    .flutter
-    .map(|f| f.flutter_speed)
 }
 
 struct Outcome {

@@ -780,6 +780,52 @@ pub struct ModelPrediction {
     pub envelope: Option<predict::Envelope>,
 }
 
+/// The model's prediction for the plan's speeds, from its plunge kicks (or predict's default
+/// starts), with its band from the profile's `[uncertainty]`.
+pub fn model_prediction(
+    profile: &Profile,
+    model: crate::model::ModelConfig,
+    plan: &SweepPlan,
+) -> Result<ModelPrediction, String> {
+    let mut starts: Vec<f64> = plan
+        .kicks
+        .iter()
+        .filter(|k| k.axis == crate::model::Axis::Plunge)
+        .map(|k| k.size)
+        .collect();
+    if starts.is_empty() {
+        // `flutterlab predict`'s default starts (0.0025:0.03:0.0025 m).
+        starts = (0..12)
+            .map(|i| ((0.0025 + i as f64 * 0.0025) * 1e9).round() / 1e9)
+            .collect();
+    }
+    starts.sort_by(f64::total_cmp);
+    starts.dedup();
+    let pp = predict::PredictPlan::new(model, plan.speeds_m_s.clone(), starts);
+    let (nominal, bands) = rayon::join(
+        || predict::predict(profile, &pp),
+        || predict::predict_bands(profile, &pp),
+    );
+    let nominal = nominal.map_err(|e| e.to_string())?;
+    let envelope = bands.ok().map(|b| predict::envelope(&nominal, &b));
+    Ok(ModelPrediction {
+        prediction: nominal,
+        envelope,
+    })
+}
+
+/// The p-method's flutter speed of the profile's linearised model.
+pub fn p_method(profile: &Profile, aero: crate::model::AeroModel) -> Option<f64> {
+    crate::model::flutter::analyze(
+        profile,
+        aero,
+        &crate::model::flutter::default_range(profile),
+    )
+    .ok()?
+    .flutter
+    .map(|f| f.flutter_speed)
+}
+
 // ---------------------------------------------------------------------------------------------
 // The diagram
 

@@ -16,7 +16,9 @@ use crate::session::source::{Control, Health, SourceKind, SourceMarker, SourceSt
 use crate::sim::{Channel, Sample};
 use std::collections::VecDeque;
 
+pub use super::sweep::{SweepScreen, SweepView};
 pub use super::wizard::{IdentifyScreen, WizardView};
+use crate::session::sweep::Input as SweepInput;
 
 /// Time windows of the traces, s (zoom steps).
 pub const WINDOWS_S: [f64; 7] = [2.0, 5.0, 10.0, 20.0, 30.0, 45.0, 60.0];
@@ -76,6 +78,9 @@ pub enum Screen {
     /// The guided wind-off identification (`i` from the live screen): one screen per step, then
     /// the summary. The procedure runs in the event loop; this is what it shows.
     Identify(Box<IdentifyScreen>),
+    /// The bifurcation sweep (`b` from the live screen): the live diagram, the points and the
+    /// flutter prediction. The procedure runs in the event loop; this is what it shows.
+    Sweep(Box<SweepScreen>),
 }
 
 /// The live screen's own state.
@@ -103,6 +108,8 @@ pub enum ScreenKind {
     Identify,
     /// The identification's summary (every step done).
     IdentifySummary,
+    /// The bifurcation sweep.
+    Sweep,
 }
 
 impl Screen {
@@ -112,6 +119,7 @@ impl Screen {
             Screen::Replay(_) => ScreenKind::Replay,
             Screen::Identify(w) if w.view.phase == Phase::Summary => ScreenKind::IdentifySummary,
             Screen::Identify(_) => ScreenKind::Identify,
+            Screen::Sweep(_) => ScreenKind::Sweep,
         }
     }
 }
@@ -143,6 +151,8 @@ pub enum Modal {
     Mass { text: String, error: Option<String> },
     /// Leave the identification although a step has data?
     ConfirmLeave,
+    /// Leave the sweep although points are logged?
+    ConfirmLeaveSweep,
     /// The key list.
     Help,
     /// The alarm and event log, newest first.
@@ -198,6 +208,14 @@ pub enum Effect {
     Rehearse(bool),
     /// Write the identified profile to `profiles/`.
     WriteProfile,
+    /// Start the sweep procedure (the sweep screen is up).
+    StartSweep,
+    /// Drop the sweep procedure (the live screen is back).
+    EndSweep,
+    /// An operator input to the sweep.
+    Sweep(SweepInput),
+    /// Export the sweep's diagram (SVG) and points (CSV).
+    ExportSweep,
 }
 
 /// An operator action (from the keymap) or a console event.
@@ -248,6 +266,18 @@ pub enum Action {
     Rehearse,
     /// Wizard summary: write the identified profile.
     WriteProfile,
+    /// Open the sweep screen.
+    OpenSweep,
+    /// Sweep: an input to the procedure (log now, stop, skip, redo).
+    SweepInput(SweepInput),
+    /// Sweep: pause, or resume when paused.
+    SweepPause,
+    /// Sweep: export the diagram and the points.
+    SweepExport,
+    /// Sweep: plunge or pitch diagram.
+    SweepToggleAxis,
+    /// Sweep: back to the live screen (asks if points are logged).
+    SweepLeave,
     // Modal editing.
     Input(char),
     Backspace,
@@ -477,7 +507,7 @@ impl State {
     pub fn replay_markers(&self) -> &[SourceMarker] {
         match &self.screen {
             Screen::Replay(r) => &r.markers,
-            Screen::Live(_) | Screen::Identify(_) => &[],
+            Screen::Live(_) | Screen::Identify(_) | Screen::Sweep(_) => &[],
         }
     }
 
@@ -485,6 +515,21 @@ impl State {
     pub fn wizard(&self) -> Option<&IdentifyScreen> {
         match &self.screen {
             Screen::Identify(w) => Some(w),
+            _ => None,
+        }
+    }
+
+    /// The sweep screen, if it is on.
+    pub fn sweep(&self) -> Option<&SweepScreen> {
+        match &self.screen {
+            Screen::Sweep(w) => Some(w),
+            _ => None,
+        }
+    }
+
+    pub fn sweep_mut(&mut self) -> Option<&mut SweepScreen> {
+        match &mut self.screen {
+            Screen::Sweep(w) => Some(w),
             _ => None,
         }
     }
@@ -597,7 +642,7 @@ impl State {
     fn live_screen(&mut self) -> Option<&mut LiveScreen> {
         match &mut self.screen {
             Screen::Live(l) => Some(l),
-            Screen::Replay(_) | Screen::Identify(_) => None,
+            Screen::Replay(_) | Screen::Identify(_) | Screen::Sweep(_) => None,
         }
     }
 
@@ -634,7 +679,68 @@ impl State {
                         .into(),
                 );
             }
-            Screen::Identify(_) | Screen::Replay(_) => {}
+            Screen::Identify(_) | Screen::Replay(_) | Screen::Sweep(_) => {}
+        }
+    }
+
+    /// Opens the sweep screen from the live screen.
+    fn open_sweep(&mut self) {
+        match &self.screen {
+            _ if self.source.kind == SourceKind::Replay => self.say(
+                "the sweep needs a live source: it sets the speed and kicks (or asks for them) and \
+                 decides each point as it happens; rebuild a recorded sweep with `flutterlab \
+                 sweep --from FILE`"
+                    .into(),
+            ),
+            Screen::Live(l) => {
+                self.screen = Screen::Sweep(Box::new(SweepScreen::new(l.clone())));
+                self.outbox.push(Effect::StartSweep);
+                self.say("sweep: the first point waits for steady flow".into());
+            }
+            Screen::Identify(_) | Screen::Replay(_) | Screen::Sweep(_) => {}
+        }
+    }
+
+    /// Back to the live screen; the procedure is dropped (what it recorded stays).
+    fn leave_sweep(&mut self) {
+        if let Screen::Sweep(w) = &self.screen {
+            self.screen = Screen::Live(w.back.clone());
+            self.outbox.push(Effect::EndSweep);
+            self.say("sweep left".into());
+        }
+    }
+
+    /// A sweep key.
+    fn sweep_action(&mut self, action: Action) {
+        let Some(w) = self.sweep() else {
+            self.say("that key works on the sweep screen (b opens it)".into());
+            return;
+        };
+        let paused = w.view.phase == crate::session::sweep::Phase::Paused;
+        let logged = !w.view.points.is_empty();
+        match action {
+            Action::SweepInput(i) => self.outbox.push(Effect::Sweep(i)),
+            Action::SweepPause => self.outbox.push(Effect::Sweep(if paused {
+                SweepInput::Resume
+            } else {
+                SweepInput::Pause
+            })),
+            Action::SweepExport => self.outbox.push(Effect::ExportSweep),
+            Action::SweepToggleAxis => {
+                if let Some(w) = self.sweep_mut() {
+                    w.pitch = !w.pitch;
+                    let which = if w.pitch { "pitch" } else { "plunge" };
+                    self.say(format!("{which} diagram"));
+                }
+            }
+            Action::SweepLeave => {
+                if logged {
+                    self.modals.push(Modal::ConfirmLeaveSweep);
+                } else {
+                    self.leave_sweep();
+                }
+            }
+            _ => {}
         }
     }
 
@@ -791,6 +897,7 @@ impl State {
             },
             Modal::ConfirmQuit => self.quit = true,
             Modal::ConfirmLeave => self.leave_identify(),
+            Modal::ConfirmLeaveSweep => self.leave_sweep(),
             Modal::Help | Modal::Log => {}
         }
     }
@@ -834,6 +941,11 @@ pub fn update(state: &mut State, action: Action) {
             }
             (Modal::ConfirmLeave, Action::ForceQuit) => state.quit = true,
             (Modal::ConfirmLeave, _) => state.say("the identification goes on".into()),
+            (Modal::ConfirmLeaveSweep, Action::Submit | Action::Input('y' | 'Y')) => {
+                state.leave_sweep()
+            }
+            (Modal::ConfirmLeaveSweep, Action::ForceQuit) => state.quit = true,
+            (Modal::ConfirmLeaveSweep, _) => state.say("the sweep goes on".into()),
             (Modal::Mass { .. }, Action::Cancel) => {
                 state.say("no mass typed: Enter types it, s skips the step".into())
             }
@@ -984,6 +1096,12 @@ pub fn update(state: &mut State, action: Action) {
         | Action::HandRelease
         | Action::Rehearse
         | Action::WriteProfile => state.wizard_action(action),
+        Action::OpenSweep => state.open_sweep(),
+        Action::SweepInput(_)
+        | Action::SweepPause
+        | Action::SweepExport
+        | Action::SweepToggleAxis
+        | Action::SweepLeave => state.sweep_action(action),
         Action::ToggleHelp => state.modals.push(Modal::Help),
         Action::ShowLog => state.modals.push(Modal::Log),
         Action::AcknowledgeAlarms => {

@@ -6,6 +6,7 @@
 
 use super::app::{Config, Effect, Screen, State, update};
 use super::keymap;
+use super::sweep::{SweepRun, SweepSetup};
 use super::ui;
 use super::wizard::{ProfileOutput, Wizard};
 use crate::model::Profile;
@@ -87,6 +88,10 @@ pub struct App {
     wizard: Option<Wizard>,
     /// Where the wizard writes the identified profile.
     profile_out: ProfileOutput,
+    /// The sweep procedure while its screen is open.
+    sweep: Option<SweepRun>,
+    /// What a sweep runs (plan, prediction, where exports go).
+    sweep_setup: SweepSetup,
     pub stats: Stats,
 }
 
@@ -112,6 +117,10 @@ impl App {
             pending_bells: 0,
             wizard: None,
             profile_out: ProfileOutput::for_profile(profile),
+            sweep: None,
+            sweep_setup: SweepSetup::default_for(crate::model::ModelConfig::nonlinear(
+                crate::model::AeroModel::new(crate::model::AeroKind::Section62),
+            )),
             stats: Stats::default(),
         }
     }
@@ -130,6 +139,24 @@ impl App {
         update(&mut self.state, super::app::Action::OpenIdentify);
         self.run_effects();
         self
+    }
+
+    /// The sweep runs `setup` (plan, the prediction's model, the export folder).
+    pub fn with_sweep_setup(mut self, setup: SweepSetup) -> App {
+        self.sweep_setup = setup;
+        self
+    }
+
+    /// Opens the sweep screen (as `b` does on the live screen).
+    pub fn open_sweep(mut self) -> App {
+        update(&mut self.state, super::app::Action::OpenSweep);
+        self.run_effects();
+        self
+    }
+
+    /// The sweep procedure, while its screen is open.
+    pub fn sweep(&self) -> Option<&crate::session::sweep::Sweep> {
+        self.sweep.as_ref().map(|s| s.procedure())
     }
 
     /// The identification procedure, while its wizard is open.
@@ -171,7 +198,12 @@ impl App {
         for n in self.acq.take_notices() {
             match n {
                 Notice::Message(m) => self.state.say(m),
-                Notice::Alarm { message, t_s } => self.state.raise_alarm(message, t_s),
+                Notice::Alarm { message, t_s } => {
+                    if let Some(s) = self.sweep.as_mut() {
+                        s.alarm(&message);
+                    }
+                    self.state.raise_alarm(message, t_s)
+                }
             }
         }
     }
@@ -241,6 +273,33 @@ impl App {
                     }
                 }
                 Effect::Hand(hold) => self.hand(hold),
+                Effect::StartSweep => {
+                    let (mut s, problem) = SweepRun::new(
+                        &self.sweep_setup,
+                        &self.profile,
+                        self.state.source.kind,
+                        self.acq.sample_rate_hz(),
+                    );
+                    if let Some(w) = self.state.sweep_mut() {
+                        w.plan = super::sweep::plan_label(&self.sweep_setup.plan);
+                    }
+                    if let Some(p) = problem {
+                        self.state.say(p);
+                    }
+                    s.service(&mut self.acq, &mut self.state);
+                    self.sweep = Some(s);
+                }
+                Effect::EndSweep => self.sweep = None,
+                Effect::Sweep(input) => {
+                    if let Some(s) = self.sweep.as_mut() {
+                        s.input(input, &mut self.acq, &mut self.state);
+                    }
+                }
+                Effect::ExportSweep => {
+                    if let Some(s) = self.sweep.as_mut() {
+                        s.export(&self.acq, &mut self.state, &self.sweep_setup.export_dir);
+                    }
+                }
                 Effect::WriteProfile => {
                     if let Some(w) = self.wizard.as_mut() {
                         w.write_profile(
@@ -291,14 +350,25 @@ impl App {
             None => Default::default(),
         };
         let wizard = &mut self.wizard;
+        let sweep = &mut self.sweep;
         let n = self.acq.poll(now_s, |s| {
             state.push_sample(s, rho);
             if let Some(w) = wizard.as_mut() {
                 w.push(s, cond);
             }
+            if let Some(w) = sweep.as_mut() {
+                w.push(s);
+            }
         });
         if let Some(w) = self.wizard.as_mut() {
             w.service(&mut self.acq, &mut self.state);
+        }
+        if self.sweep.is_some() {
+            // The source's alarms (a trip) reach the sweep before it decides.
+            self.sync_acquisition();
+            if let Some(s) = self.sweep.as_mut() {
+                s.service(&mut self.acq, &mut self.state);
+            }
         }
         self.stats.samples += n as u64;
         if n > 0 {

@@ -3,6 +3,7 @@
 use super::app::{Action, Modal, ScreenKind, State};
 use crate::model::Axis;
 use crate::session::source::SourceKind;
+use crate::session::sweep::Input as SweepInput;
 use ratatui::crossterm::event::{KeyCode, KeyEvent, KeyEventKind, KeyModifiers};
 
 /// A key as the keymap names it.
@@ -83,6 +84,10 @@ pub enum Context {
     /// The wizard's steps on the simulator: the operator's hand and the locks are keys (on the
     /// rig the operator moves and locks the wing by hand).
     Hand,
+    /// The sweep screen on the rig (guided): the operator logs and stops points by hand.
+    SweepRig,
+    /// Everywhere but the sweep on the rig (where `x` stops the run).
+    NotSweepRig,
     Any,
 }
 
@@ -122,6 +127,15 @@ macro_rules! ctx {
     (Hand) => {
         Context::Hand
     };
+    (Sweep) => {
+        Context::Screen(ScreenKind::Sweep)
+    };
+    (SweepRig) => {
+        Context::SweepRig
+    };
+    (NotSweepRig) => {
+        Context::NotSweepRig
+    };
     (Any) => {
         Context::Any
     };
@@ -152,6 +166,68 @@ macro_rules! b {
 pub fn bindings() -> Vec<Binding> {
     use Key::*;
     vec![
+        b!(
+            &[Char('l')],
+            Action::SweepInput(SweepInput::LogNow),
+            SweepRig,
+            "log the point now",
+            "l log"
+        ),
+        b!(
+            &[Char('x')],
+            Action::SweepInput(SweepInput::Stop),
+            SweepRig,
+            "stop the run: diverged",
+            "x stop"
+        ),
+        b!(
+            &[Char('a')],
+            Action::AcknowledgeAlarms,
+            SweepRig,
+            "acknowledge the alarms"
+        ),
+        b!(
+            &[Char('s')],
+            Action::SweepInput(SweepInput::Skip),
+            Sweep,
+            "skip the point",
+            "s skip"
+        ),
+        b!(
+            &[Char('r')],
+            Action::SweepInput(SweepInput::Redo),
+            Sweep,
+            "redo the last point",
+            "r redo"
+        ),
+        b!(
+            &[Char('p')],
+            Action::SweepPause,
+            Sweep,
+            "pause / resume the sweep",
+            "p pause"
+        ),
+        b!(
+            &[Char('e')],
+            Action::SweepExport,
+            Sweep,
+            "export SVG and CSV beside the recording",
+            "e export"
+        ),
+        b!(
+            &[Char('t')],
+            Action::SweepToggleAxis,
+            Sweep,
+            "plunge / pitch diagram",
+            "t pitch"
+        ),
+        b!(
+            &[Esc],
+            Action::SweepLeave,
+            Sweep,
+            "leave (asks if points)",
+            "Esc back"
+        ),
         b!(
             &[Enter],
             Action::IdentifyEnter,
@@ -386,7 +462,7 @@ pub fn bindings() -> Vec<Binding> {
         b!(
             &[Char('x')],
             Action::AcknowledgeAlarms,
-            Any,
+            NotSweepRig,
             "acknowledge the alarms",
             "x ack"
         ),
@@ -410,6 +486,14 @@ pub fn bindings() -> Vec<Binding> {
             Replay,
             "identify: live only"
         ),
+        b!(
+            &[Char('b')],
+            Action::OpenSweep,
+            Live,
+            "bifurcation sweep",
+            "b sweep"
+        ),
+        b!(&[Char('b')], Action::OpenSweep, Replay, "sweep: live only"),
         b!(&[Char('?')], Action::ToggleHelp, Any, "this help", "? help"),
         b!(
             &[Char('q')],
@@ -430,6 +514,8 @@ fn applies(ctx: Context, screen: ScreenKind, kind: SourceKind) -> bool {
         Context::Traces => matches!(screen, ScreenKind::Live | ScreenKind::Replay),
         Context::Wizard => matches!(screen, ScreenKind::Identify | ScreenKind::IdentifySummary),
         Context::Hand => screen == ScreenKind::Identify && kind == SourceKind::Sim,
+        Context::SweepRig => screen == ScreenKind::Sweep && kind == SourceKind::Rig,
+        Context::NotSweepRig => !(screen == ScreenKind::Sweep && kind == SourceKind::Rig),
     }
 }
 
@@ -495,6 +581,8 @@ mod tests {
             (ScreenKind::Identify, SourceKind::Rig),
             (ScreenKind::IdentifySummary, SourceKind::Sim),
             (ScreenKind::IdentifySummary, SourceKind::Rig),
+            (ScreenKind::Sweep, SourceKind::Sim),
+            (ScreenKind::Sweep, SourceKind::Rig),
         ] {
             let mut seen = Vec::new();
             for b in bindings_for(screen, kind) {

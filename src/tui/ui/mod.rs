@@ -5,6 +5,7 @@ mod header;
 mod identify;
 mod overlay;
 mod panel;
+mod sweep;
 mod text_fit;
 
 pub use charts::{SCROLL_STEPS, decimate, nice_scale, time_span};
@@ -127,6 +128,8 @@ fn render_screen(state: &State, frame: &mut Frame) {
     alarm_line(state, frame, alarm, &theme);
     if let super::app::Screen::Identify(w) = &state.screen {
         identify::render(state, w, frame, body, &theme);
+    } else if let super::app::Screen::Sweep(w) = &state.screen {
+        sweep::render(state, w, frame, body, &theme);
     } else if area.width >= WIDE {
         let [charts_area, side] =
             Layout::horizontal([Constraint::Min(40), Constraint::Length(34)]).areas(body);

@@ -111,6 +111,20 @@ pub fn render(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
                 r,
             );
         }
+        Modal::ConfirmLeaveSweep => {
+            let r = centered(area, 60, 5);
+            frame.render_widget(Clear, r);
+            let block = Block::bordered().title(Span::styled(" Leave the sweep? ", theme.alarm()));
+            frame.render_widget(
+                Paragraph::new(vec![
+                    Line::raw("The points logged so far leave the screen (the recording"),
+                    Line::raw("keeps them: flutterlab sweep --from rebuilds the table)."),
+                    Line::styled("y or Enter leaves, any other key stays", theme.dim()),
+                ])
+                .block(block),
+                r,
+            );
+        }
         Modal::Help => help(state, frame, area, theme),
         Modal::Log => log(state, frame, area, theme),
     }
@@ -184,6 +198,12 @@ fn help(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
         ),
         Screen::Identify(_) => {
             "on the rig the wing is moved and locked by hand; any key closes".to_string()
+        }
+        Screen::Sweep(_) if state.source.kind == SourceKind::Sim => {
+            "the simulator sets the speed and kicks; any key closes".to_string()
+        }
+        Screen::Sweep(_) => {
+            "on the rig the operator sets the speed and kicks as asked; any key closes".to_string()
         }
         _ => "any key closes".to_string(),
     };

@@ -106,6 +106,7 @@ fn first_steps(state: &State) -> &'static str {
         (Screen::Live(_), _) => "waiting for samples from the rig",
         (Screen::Replay(_), _) => "Space plays the recording",
         (Screen::Identify(_), _) => "identification",
+        (Screen::Sweep(_), _) => "sweep",
     }
 }
 

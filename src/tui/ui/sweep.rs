@@ -1,0 +1,540 @@
+//! The sweep's screen: what the current point waits for, the live bifurcation diagram (LCO
+//! amplitude against speed: the points by outcome, the measured stable and unstable
+//! boundaries, the model's prediction and its band, the current point), the table of the
+//! logged points (newest at the bottom) and the flutter prediction.
+
+use super::charts::nice_scale;
+use super::{Theme, text_fit};
+use crate::analysis::Outcome;
+use crate::model::Axis;
+use crate::session::sweep::{Diagram, Drive, Phase, Point};
+use crate::tui::app::State;
+use crate::tui::sweep::{SweepScreen, SweepView};
+use ratatui::Frame;
+use ratatui::layout::{Constraint, Layout, Rect};
+use ratatui::style::{Color, Modifier};
+use ratatui::symbols::Marker;
+use ratatui::text::{Line, Span};
+use ratatui::widgets::canvas::{Canvas, Line as CLine};
+use ratatui::widgets::{Block, Paragraph};
+
+/// From this width on the table shows frequency, damping and settling time.
+const WIDE_TABLE: u16 = 110;
+
+/// A point's marker on the diagram: (unicode, ASCII, colour, legend word).
+pub fn marker(
+    outcome: Outcome,
+    semi_stable: bool,
+) -> (&'static str, &'static str, Color, &'static str) {
+    if semi_stable {
+        return ("◆", "s", Color::Magenta, "semi-stable");
+    }
+    match outcome {
+        Outcome::Lco => ("●", "o", Color::Red, "LCO"),
+        Outcome::Decayed => ("○", ".", Color::Green, "decayed"),
+        Outcome::Diverged => ("✕", "x", Color::LightRed, "diverged"),
+        Outcome::Undecided => ("?", "?", Color::Yellow, "undecided"),
+    }
+}
+
+const CURRENT: (&str, &str) = ("◎", "@");
+
+pub fn render(state: &State, w: &SweepScreen, frame: &mut Frame, area: Rect, theme: &Theme) {
+    let v = &w.view;
+    let (f1, f2) = flutter_text(v);
+    let one_line = text_fit::width(&f1) + text_fit::width(&f2) + 2 <= area.width as usize;
+    let [title, waiting, prompt, middle, flutter] = Layout::vertical([
+        Constraint::Length(1),
+        Constraint::Length(1),
+        Constraint::Length(1),
+        Constraint::Min(6),
+        Constraint::Length(if one_line || f2.is_empty() { 1 } else { 2 }),
+    ])
+    .areas(area);
+    title_line(w, frame, title, theme);
+    let cols = area.width as usize;
+    let wait = format!(" waiting: {}", v.waiting_for);
+    let wait_style = match v.phase {
+        Phase::Finished => theme.fg(Color::Green),
+        Phase::Paused => theme.fg(Color::Yellow).add_modifier(Modifier::BOLD),
+        _ => theme.fg(Color::Yellow),
+    };
+    let wait = if v.phase == Phase::Finished {
+        format!(" {}", v.waiting_for)
+    } else {
+        wait
+    };
+    frame.render_widget(
+        Paragraph::new(Line::styled(text_fit::shorten(&wait, cols), wait_style)),
+        waiting,
+    );
+    let ask = match (&v.prompt, v.drive) {
+        (Some(p), Drive::Guided) => format!(" DO: {p}"),
+        (Some(p), Drive::Automatic) => format!(" {p}"),
+        (None, _) => match &w.exported {
+            Some(Ok((s, c))) => format!(" exported {s} and {c}"),
+            Some(Err(e)) => format!(" not exported: {e}"),
+            None => String::new(),
+        },
+    };
+    let ask_style = if v.drive == Drive::Guided && v.prompt.is_some() {
+        theme.fg(Color::Cyan).add_modifier(Modifier::BOLD)
+    } else {
+        theme.dim()
+    };
+    frame.render_widget(
+        Paragraph::new(Line::styled(text_fit::shorten(&ask, cols), ask_style)),
+        prompt,
+    );
+    let table_w = if area.width >= WIDE_TABLE { 54 } else { 34 };
+    let [diagram_area, table_area] =
+        Layout::horizontal([Constraint::Min(30), Constraint::Length(table_w)]).areas(middle);
+    diagram(state, w, frame, diagram_area, theme);
+    table(v, frame, table_area, theme, area.width >= WIDE_TABLE);
+    let lines = if f2.is_empty() {
+        vec![f1]
+    } else if one_line {
+        vec![format!("{f1}; {}", f2.trim_start())]
+    } else {
+        vec![f1, f2]
+    };
+    let lines: Vec<Line> = lines
+        .into_iter()
+        .map(|l| Line::styled(text_fit::shorten(&l, cols), theme.title()))
+        .collect();
+    frame.render_widget(Paragraph::new(lines), flutter);
+}
+
+/// ` Sweep  speed 2/3  point 4: 11.00 m/s, kick 3.00 mm (bisection)` and the phase at the right.
+fn title_line(w: &SweepScreen, frame: &mut Frame, area: Rect, theme: &Theme) {
+    let v = &w.view;
+    let cols = area.width as usize;
+    let head = " Sweep".to_string();
+    let what = match v.current {
+        Some((u, k)) => format!(
+            "  speed {}/{}  point {}: {u:.2} m/s, kick {}{}",
+            (v.speeds_done + 1).min(v.speeds),
+            v.speeds,
+            v.points.len() + 1,
+            k.label(),
+            if v.bisection { " (bisection)" } else { "" }
+        ),
+        None => format!("  {}", w.plan),
+    };
+    let (status, style) = match v.phase {
+        Phase::Finished => ("finished".to_string(), theme.fg(Color::Green)),
+        Phase::Paused => ("PAUSED".to_string(), theme.alarm()),
+        p => (p.name().to_string(), theme.fg(Color::Yellow)),
+    };
+    let room = cols.saturating_sub(head.len() + status.len() + 2);
+    let what = text_fit::shorten(&what, room);
+    let pad = cols.saturating_sub(head.len() + text_fit::width(&what) + status.len() + 1);
+    frame.render_widget(
+        Paragraph::new(Line::from(vec![
+            Span::styled(head, theme.title()),
+            Span::raw(what),
+            Span::raw(" ".repeat(pad)),
+            Span::styled(status, style),
+        ])),
+        area,
+    );
+}
+
+/// A value on the diagram's vertical axis: plunge in mm, pitch in degrees.
+fn y_of(pitch: bool, v: f64) -> f64 {
+    if pitch { v.to_degrees() } else { v * 1e3 }
+}
+
+/// Everything the diagram draws, in its units: (lines, points).
+struct Drawn {
+    stable: Vec<(f64, f64)>,
+    unstable: Vec<(f64, f64)>,
+    predicted_stable: Vec<(f64, f64)>,
+    predicted_unstable: Vec<(f64, f64)>,
+    band: Vec<(f64, f64, f64)>,
+    /// (speed, value, outcome, semi-stable).
+    marks: Vec<(f64, f64, Outcome, bool)>,
+    current: Option<(f64, f64)>,
+}
+
+fn drawn(d: &Diagram, pitch: bool) -> Drawn {
+    let axis = if pitch { Axis::Pitch } else { Axis::Plunge };
+    let amp = |m: f64, rad: f64| if pitch { rad.to_degrees() } else { m * 1e3 };
+    let mut marks = Vec::new();
+    for p in &d.points {
+        if p.axis == axis {
+            marks.push((p.speed_m_s, y_of(pitch, p.start), p.outcome, p.semi_stable));
+        }
+        let a = if pitch {
+            p.pitch_amplitude_rad.map(f64::to_degrees)
+        } else {
+            p.plunge_amplitude_m.map(|m| m * 1e3)
+        };
+        if p.outcome == Outcome::Lco
+            && let Some(a) = a
+        {
+            marks.push((p.speed_m_s, a, p.outcome, p.semi_stable));
+        }
+    }
+    let finite = |v: Vec<(f64, f64)>| v.into_iter().filter(|p| p.1.is_finite()).collect();
+    Drawn {
+        stable: finite(d.stable.iter().map(|s| (s.0, amp(s.1, s.2))).collect()),
+        unstable: if pitch {
+            Vec::new()
+        } else {
+            d.unstable.iter().map(|s| (s.0, s.1 * 1e3)).collect()
+        },
+        predicted_stable: finite(
+            d.predicted_stable
+                .iter()
+                .map(|s| (s.0, amp(s.1, s.2)))
+                .collect(),
+        ),
+        predicted_unstable: if pitch {
+            Vec::new()
+        } else {
+            d.predicted_unstable
+                .iter()
+                .map(|s| (s.0, s.1 * 1e3))
+                .collect()
+        },
+        band: if pitch {
+            Vec::new()
+        } else {
+            d.band_stable
+                .iter()
+                .map(|b| (b.0, b.1 * 1e3, b.2 * 1e3))
+                .collect()
+        },
+        marks,
+        current: d
+            .current
+            .filter(|(_, k)| k.axis == axis)
+            .map(|(u, k)| (u, y_of(pitch, k.size))),
+    }
+}
+
+fn polyline(pts: &[(f64, f64)], color: Color) -> Vec<CLine> {
+    pts.windows(2)
+        .map(|w| CLine::new(w[0].0, w[0].1, w[1].0, w[1].1, color))
+        .collect()
+}
+
+fn diagram(state: &State, w: &SweepScreen, frame: &mut Frame, area: Rect, theme: &Theme) {
+    let v = &w.view;
+    let pitch = w.pitch;
+    let ascii = state.config.ascii;
+    let d = drawn(&v.diagram, pitch);
+    let (unit, what) = if pitch {
+        ("deg", "pitch")
+    } else {
+        ("mm", "plunge")
+    };
+    let title = format!(" {what} LCO amplitude, {unit}, vs speed, m/s ");
+    let block = Block::bordered().title(Span::styled(title, theme.title()));
+    let inner = block.inner(area);
+    frame.render_widget(block, area);
+    if inner.height < 4 || inner.width < 12 {
+        return;
+    }
+    // Bounds: the plan's speeds half a step beyond, amplitudes from 0 to a round top.
+    let (u0, u1) = v.speed_range;
+    let (u0, u1) = if u1 > u0 {
+        (u0, u1)
+    } else {
+        (u0 - 1.0, u0 + 1.0)
+    };
+    let pad = ((u1 - u0) * 0.08).max(0.3);
+    let (x0, x1) = (u0 - pad, u1 + pad);
+    let top = d
+        .marks
+        .iter()
+        .map(|m| m.1)
+        .chain(d.stable.iter().map(|p| p.1))
+        .chain(d.predicted_stable.iter().map(|p| p.1))
+        .chain(d.band.iter().map(|b| b.2))
+        .chain(d.current.iter().map(|c| c.1))
+        .filter(|y| y.is_finite())
+        .fold(0.0f64, f64::max);
+    let step = nice_scale(top.max(1.0) / 4.0, 0.1);
+    let y1 = ((top / step).floor() + 1.0) * step;
+    let legend_rows = if inner.width >= 70 { 1 } else { 2 };
+    let [plot, xlabels, legend] = Layout::vertical([
+        Constraint::Min(2),
+        Constraint::Length(1),
+        Constraint::Length(legend_rows),
+    ])
+    .areas(inner);
+    let [ylabels, canvas_area] =
+        Layout::horizontal([Constraint::Length(5), Constraint::Min(4)]).areas(plot);
+    // Vertical axis labels: top, middle, 0.
+    let lab = |y: f64| {
+        if (y - y.round()).abs() < 1e-9 {
+            format!("{y:>4.0}")
+        } else {
+            format!("{y:>4.1}")
+        }
+    };
+    let rows = ylabels.height as usize;
+    let mut ylines = vec![Line::raw(""); rows];
+    if rows >= 1 {
+        ylines[0] = Line::styled(lab(y1), theme.dim());
+        ylines[rows - 1] = Line::styled(lab(0.0), theme.dim());
+    }
+    if rows >= 5 {
+        ylines[(rows - 1) / 2] = Line::styled(lab(y1 / 2.0), theme.dim());
+    }
+    frame.render_widget(Paragraph::new(ylines), ylabels);
+    // Speed labels under the canvas: the plan's ends.
+    let cw = canvas_area.width as usize;
+    let col = |u: f64| (((u - x0) / (x1 - x0)) * (cw.saturating_sub(1)) as f64).round() as usize;
+    let mut xl = vec![' '; cw + 6];
+    let mut put = |at: usize, s: &str| {
+        let at = at
+            .saturating_sub(s.len() / 2)
+            .min(cw.saturating_sub(s.len()));
+        for (i, c) in s.chars().enumerate() {
+            if at + i < xl.len() {
+                xl[at + i] = c;
+            }
+        }
+    };
+    put(col(u0), &format!("{u0:.1}"));
+    if u1 > u0 {
+        put(col(u1), &format!("{u1:.1}"));
+    }
+    let xs: String = xl.into_iter().take(cw).collect();
+    let [_, xl_area] =
+        Layout::horizontal([Constraint::Length(5), Constraint::Min(4)]).areas(xlabels);
+    frame.render_widget(Paragraph::new(Line::styled(xs, theme.dim())), xl_area);
+    let c = |col: Color| if theme.color { col } else { Color::Reset };
+    let canvas = Canvas::default()
+        .marker(if ascii { Marker::Dot } else { Marker::Braille })
+        .x_bounds([x0, x1])
+        .y_bounds([0.0, y1])
+        .paint(|ctx| {
+            // The band first, then the prediction, the measured boundaries, the points.
+            for b in &d.band {
+                ctx.draw(&CLine::new(b.0, b.1, b.0, b.2, c(Color::DarkGray)));
+            }
+            for l in polyline(
+                &d.band.iter().map(|b| (b.0, b.1)).collect::<Vec<_>>(),
+                c(Color::DarkGray),
+            ) {
+                ctx.draw(&l);
+            }
+            for l in polyline(
+                &d.band.iter().map(|b| (b.0, b.2)).collect::<Vec<_>>(),
+                c(Color::DarkGray),
+            ) {
+                ctx.draw(&l);
+            }
+            for l in polyline(&d.predicted_stable, c(Color::Cyan)) {
+                ctx.draw(&l);
+            }
+            for l in polyline(&d.predicted_unstable, c(Color::Blue)) {
+                ctx.draw(&l);
+            }
+            ctx.layer();
+            for l in polyline(&d.stable, c(Color::White)) {
+                ctx.draw(&l);
+            }
+            for l in polyline(&d.unstable, c(Color::LightYellow)) {
+                ctx.draw(&l);
+            }
+            for &(u, y, o, semi) in &d.marks {
+                let (uni, asc, col, _) = marker(o, semi);
+                let sym = if ascii { asc } else { uni };
+                ctx.print(
+                    u,
+                    y,
+                    Span::styled(sym, theme.fg(col).add_modifier(Modifier::BOLD)),
+                );
+            }
+            if let Some((u, y)) = d.current {
+                let sym = if ascii { CURRENT.1 } else { CURRENT.0 };
+                let style = theme
+                    .fg(Color::LightCyan)
+                    .add_modifier(Modifier::BOLD | Modifier::REVERSED);
+                ctx.print(u, y, Span::styled(sym, style));
+            }
+        });
+    frame.render_widget(canvas, canvas_area);
+    // The legend: markers, then the lines.
+    let mut spans = vec![Span::raw(" ")];
+    for (o, semi) in [
+        (Outcome::Lco, false),
+        (Outcome::Decayed, false),
+        (Outcome::Diverged, false),
+        (Outcome::Undecided, false),
+        (Outcome::Lco, true),
+    ] {
+        let (uni, asc, col, word) = marker(o, semi);
+        let word = if inner.width >= 60 {
+            word
+        } else {
+            match o {
+                _ if semi => "semi",
+                Outcome::Lco => "LCO",
+                Outcome::Decayed => "decay",
+                Outcome::Diverged => "div",
+                Outcome::Undecided => "undec",
+            }
+        };
+        spans.push(Span::styled(if ascii { asc } else { uni }, theme.fg(col)));
+        spans.push(Span::raw(format!(" {word} ")));
+    }
+    spans.push(Span::styled(
+        if ascii { CURRENT.1 } else { CURRENT.0 },
+        theme.fg(Color::LightCyan).add_modifier(Modifier::REVERSED),
+    ));
+    spans.push(Span::raw(" now"));
+    let mut lines = vec![Line::from(spans)];
+    let wide = inner.width >= 60;
+    let mut l2 = vec![Span::raw(if wide { " lines: " } else { " " })];
+    l2.push(Span::styled("stable", theme.fg(Color::White)));
+    if !pitch {
+        l2.push(Span::raw(if wide { ", " } else { " " }));
+        l2.push(Span::styled("unstable", theme.fg(Color::LightYellow)));
+    }
+    if v.has_prediction {
+        l2.push(Span::raw("; model "));
+        l2.push(Span::styled("stable", theme.fg(Color::Cyan)));
+        if !pitch {
+            l2.push(Span::raw(if wide { ", " } else { " " }));
+            l2.push(Span::styled("unstable", theme.fg(Color::Blue)));
+            l2.push(Span::raw(if wide { ", " } else { " " }));
+            l2.push(Span::styled("band", theme.fg(Color::DarkGray)));
+        }
+    }
+    if legend_rows == 1 {
+        let mut all = lines.pop().unwrap_or_default().spans;
+        all.push(Span::raw(" "));
+        all.extend(l2);
+        lines.push(Line::from(all));
+    } else {
+        lines.push(Line::from(l2));
+    }
+    frame.render_widget(Paragraph::new(lines), legend);
+}
+
+/// An outcome as the table writes it.
+fn outcome_word(p: &Point) -> String {
+    let w = if p.semi_stable.is_some() {
+        "semi-st"
+    } else {
+        match p.outcome {
+            Outcome::Lco => "LCO",
+            Outcome::Decayed => "decayed",
+            Outcome::Diverged => "diverged",
+            Outcome::Undecided => "undecid",
+        }
+    };
+    if p.by_hand {
+        format!("{w}*")
+    } else {
+        w.to_string()
+    }
+}
+
+fn opt(v: Option<f64>, scale: f64, prec: usize, w: usize) -> String {
+    match v {
+        Some(x) => format!("{:>w$.prec$}", x * scale),
+        None => format!("{:>w$}", "--"),
+    }
+}
+
+fn table(v: &SweepView, frame: &mut Frame, area: Rect, theme: &Theme, wide: bool) {
+    let title = format!(" Points ({}) ", v.points.len());
+    let block = Block::bordered().title(Span::styled(title, theme.title()));
+    let inner = block.inner(area);
+    frame.render_widget(block, area);
+    let head = if wide {
+        format!(
+            "{:>2} {:>5} {:>7} {:<9} {:>5} {:>5} {:>6} {:>6}",
+            "#", "U m/s", "kick", "outcome", "A mm", "f Hz", "zeta", "t s"
+        )
+    } else {
+        format!(
+            "{:>2} {:>5} {:>7} {:<9} {:>5}",
+            "#", "U m/s", "kick", "outcome", "A mm"
+        )
+    };
+    let mut lines = vec![Line::styled(head, theme.dim())];
+    let room = (inner.height as usize).saturating_sub(1);
+    if v.points.is_empty() && room > 0 {
+        lines.push(Line::styled("no point logged yet", theme.dim()));
+    }
+    // The newest at the bottom: the table scrolls as points come.
+    let skip = v.points.len().saturating_sub(room);
+    for p in v.points.iter().skip(skip) {
+        let kick = match p.kick_axis {
+            Axis::Plunge => format!("{:.2}mm", p.kick_measured * 1e3),
+            Axis::Pitch => format!("{:.1}deg", p.kick_measured.to_degrees()),
+        };
+        let (_, _, col, _) = marker(p.outcome, p.semi_stable.is_some());
+        let mut row = format!(
+            "{:>2} {:>5.2} {:>7} {:<9} {}",
+            p.index + 1,
+            p.speed_m_s,
+            kick,
+            outcome_word(p),
+            opt(p.plunge_amplitude_m, 1e3, 2, 5)
+        );
+        if wide {
+            row.push_str(&format!(
+                " {} {} {}",
+                opt(p.frequency_hz, 1.0, 2, 5),
+                opt(p.damping_ratio, 1.0, 3, 6),
+                opt(p.settle_time_s, 1.0, 1, 6)
+            ));
+        }
+        let style = if p.bisection {
+            theme.fg(col).add_modifier(Modifier::ITALIC)
+        } else {
+            theme.fg(col)
+        };
+        lines.push(Line::styled(row, style));
+    }
+    frame.render_widget(Paragraph::new(lines), inner);
+}
+
+/// The flutter prediction from the decays below onset with the p-method, and the model's
+/// onset.
+fn flutter_text(v: &SweepView) -> (String, String) {
+    let mut s = String::from(" flutter: ");
+    match &v.flutter {
+        Some(f) => {
+            let p = f.primary();
+            let method = match p.method {
+                crate::analysis::margin::Method::FlutterMargin => "margin",
+                crate::analysis::margin::Method::DampingExtrapolation => "damping",
+            };
+            match p.flutter_speed_m_s {
+                Some(u) => {
+                    s.push_str(&format!("{method} {u:.2} m/s"));
+                    if let Some((a, b)) = p.interval_m_s {
+                        s.push_str(&format!(" [{a:.2}, {b:.2}]"));
+                    }
+                    s.push_str(&format!(" from {} decays", p.points));
+                }
+                None if p.points == 0 => s.push_str("no decays below onset yet"),
+                None => s.push_str(&format!("{} decays below onset: not enough", p.points)),
+            }
+            if let Some(pm) = f.p_method_m_s {
+                s.push_str(&format!("; p-method {pm:.2} m/s"));
+            }
+        }
+        None => s.push_str("after the first decays below onset"),
+    }
+    let mut m = String::new();
+    if let Some(o) = v.diagram.predicted_onset_m_s {
+        m.push_str(&format!(" model onset {o:.2} m/s"));
+        if let Some((a, b)) = v.diagram.onset_band_m_s {
+            m.push_str(&format!(", band {a:.2} to {b:.2} m/s"));
+        }
+    } else if v.has_prediction {
+        m.push_str(" model: no onset in the plan's speeds");
+    }
+    (s, m)
+}
