@@ -303,3 +303,46 @@ fn e_exports_svg_and_csv_and_never_overwrites() {
     assert_eq!(std::fs::read_to_string(&first.0).unwrap(), svg);
     assert_eq!(std::fs::read_to_string(&first.1).unwrap(), csv);
 }
+
+#[test]
+fn ascii_and_no_color_draw_the_markers_in_seven_bits() {
+    let dir = tempfile::tempdir().unwrap();
+    let profile = Profile::nata2();
+    let config = Config {
+        ascii: true,
+        color: false,
+        ..Config::default()
+    };
+    let app = App::new(
+        config,
+        &profile,
+        Box::new(SimSource::new(&profile, model()).with_seed(7)),
+    )
+    .with_analyzer(Box::new(LcoAnalyzer::new(
+        &profile,
+        profile.rig.sample_rate_hz,
+    )))
+    .recording_off("--no-record")
+    .with_sweep_setup(SweepSetup {
+        plan: short_plan(),
+        model: Some(model()),
+        export_dir: dir.path().to_path_buf(),
+    })
+    .open_sweep();
+    let mut c = Headless::new(app, TestBackend::new(80, 24)).unwrap();
+    wait_until(&mut c, 300.0, |c| points(c) >= 2);
+    c.draw_now().unwrap();
+    let s = screen(&c);
+    assert!(s.is_ascii(), "{s}");
+    assert!(s.contains("o LCO") && s.contains(". decay"), "{s}");
+    for cell in c.backend().buffer().content.iter() {
+        assert_eq!(cell.fg, ratatui::style::Color::Reset, "{s}");
+    }
+    // t: the pitch diagram.
+    c.run(&keys("t")).unwrap();
+    assert!(
+        screen(&c).contains("pitch LCO amplitude, deg"),
+        "{}",
+        screen(&c)
+    );
+}

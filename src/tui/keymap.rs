@@ -663,4 +663,52 @@ mod tests {
         assert!(summary.iter().all(|b| b.action != Action::HandRelease));
         assert!(sim.iter().all(|b| b.action != Action::WriteProfile));
     }
+
+    #[test]
+    fn the_sweep_logs_and_stops_by_hand_on_the_rig_only() {
+        let sim = bindings_for(ScreenKind::Sweep, SourceKind::Sim);
+        let rig = bindings_for(ScreenKind::Sweep, SourceKind::Rig);
+        for a in [
+            Action::SweepInput(SweepInput::LogNow),
+            Action::SweepInput(SweepInput::Stop),
+        ] {
+            assert!(
+                rig.iter().any(|b| b.action == a),
+                "{a:?} missing on the rig"
+            );
+            assert!(
+                sim.iter().all(|b| b.action != a),
+                "{a:?} offered on the sim"
+            );
+        }
+        for a in [
+            Action::SweepInput(SweepInput::Skip),
+            Action::SweepInput(SweepInput::Redo),
+            Action::SweepPause,
+            Action::SweepExport,
+            Action::SweepToggleAxis,
+            Action::SweepLeave,
+            Action::AcknowledgeAlarms,
+        ] {
+            assert!(
+                sim.iter().any(|b| b.action == a),
+                "{a:?} missing on the sim"
+            );
+            assert!(
+                rig.iter().any(|b| b.action == a),
+                "{a:?} missing on the rig"
+            );
+        }
+        // x stops the run on the rig; the alarms are acknowledged with a there.
+        let x = rig
+            .iter()
+            .find(|b| b.keys.contains(&Key::Char('x')))
+            .unwrap();
+        assert_eq!(x.action, Action::SweepInput(SweepInput::Stop));
+        assert!(
+            bindings_for(ScreenKind::Live, SourceKind::Sim)
+                .iter()
+                .any(|b| b.action == Action::OpenSweep)
+        );
+    }
 }
