@@ -77,3 +77,43 @@ fn without_a_terminal_the_console_says_so() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("needs a terminal"));
 }
+
+#[test]
+fn console_sweep_reads_its_plan_and_names_a_bad_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let logs = dir.path().join("logs");
+    let bad = dir.path().join("plan.toml");
+    std::fs::write(
+        &bad,
+        "speeds = \"11:12:1\"\nkicks = [0.003]\n[decision]\nwatch_s = -1\n",
+    )
+    .unwrap();
+    let out = flutterlab(&[
+        "console",
+        "--no-record",
+        "--logs",
+        logs.to_str().unwrap(),
+        "--sweep",
+        bad.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("plan.toml") && err.contains("watch_s"),
+        "{err}"
+    );
+    // A good plan: the console starts in the sweep with it.
+    let good = dir.path().join("good.toml");
+    std::fs::write(&good, "speeds = \"11:12:1\"\nkicks = [0.003, 0.008]\n").unwrap();
+    let args = flutterlab::cli::console::ConsoleArgs {
+        no_record: true,
+        logs: logs.clone(),
+        sweep: Some(Some(good)),
+        ..Default::default()
+    };
+    let app = flutterlab::cli::console::build_app(&args).unwrap();
+    assert!(app.state.sweep().is_some());
+    let plan = app.sweep().unwrap().plan();
+    assert_eq!(plan.speeds_m_s, vec![11.0, 12.0]);
+    assert_eq!(plan.kicks.len(), 2);
+}

@@ -162,10 +162,18 @@ fn alarm_line(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
     let line = if let Some((a, more)) = state.alarm() {
         // The newest alarm waiting for acknowledgement, with its time; it stays until `x`.
         let head = format!(" ALARM {:.1} s: ", a.t_s);
-        let tail = if more > 0 {
-            format!(" (+{more}, x ack) ")
+        // On the rig's sweep `x` stops the run: the alarms are acknowledged with `a` there.
+        let ack = if state.screen.kind() == super::app::ScreenKind::Sweep
+            && state.source.kind == crate::session::SourceKind::Rig
+        {
+            "a ack"
         } else {
-            " (x ack) ".to_string()
+            "x ack"
+        };
+        let tail = if more > 0 {
+            format!(" (+{more}, {ack}) ")
+        } else {
+            format!(" ({ack}) ")
         };
         let room = cols.saturating_sub(text_fit::width(&head) + text_fit::width(&tail));
         let msg = text_fit::shorten(&a.text, room);
