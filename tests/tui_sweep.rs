@@ -346,3 +346,82 @@ fn ascii_and_no_color_draw_the_markers_in_seven_bits() {
         screen(&c)
     );
 }
+
+/// The simulator dressed as the rig: the console drives it as it drives the rig (guided, no
+/// controls sent), the test's hand sets the tunnel and kicks through the shared simulator.
+struct FakeRig(std::rc::Rc<std::cell::RefCell<SimSource>>);
+
+impl flutterlab::session::Source for FakeRig {
+    fn sample_rate_hz(&self) -> f64 {
+        self.0.borrow().sample_rate_hz()
+    }
+    fn poll(&mut self, now_s: f64, out: &mut Vec<flutterlab::sim::Sample>) {
+        self.0.borrow_mut().poll(now_s, out)
+    }
+    fn control(
+        &mut self,
+        control: &flutterlab::session::Control,
+    ) -> Result<(), flutterlab::session::source::ControlError> {
+        self.0.borrow_mut().control(control)
+    }
+    fn status(&self) -> flutterlab::session::SourceStatus {
+        let mut s = self.0.borrow().status();
+        s.kind = flutterlab::session::SourceKind::Rig;
+        s
+    }
+    fn take_alarm(&mut self) -> Option<String> {
+        self.0.borrow_mut().take_alarm()
+    }
+}
+
+#[test]
+fn on_the_rig_the_screen_asks_and_l_logs_and_x_stops_by_hand() {
+    use flutterlab::session::{Control, Source as _};
+    let dir = tempfile::tempdir().unwrap();
+    let profile = Profile::nata2();
+    let sim = std::rc::Rc::new(std::cell::RefCell::new(
+        SimSource::new(&profile, model()).with_seed(7),
+    ));
+    let app = App::new(Config::default(), &profile, Box::new(FakeRig(sim.clone())))
+        .with_analyzer(Box::new(LcoAnalyzer::new(
+            &profile,
+            profile.rig.sample_rate_hz,
+        )))
+        .recording_off("--no-record")
+        .with_sweep_setup(SweepSetup {
+            plan: short_plan(),
+            model: None,
+            export_dir: dir.path().to_path_buf(),
+        })
+        .open_sweep();
+    let mut c = Headless::new(app, TestBackend::new(80, 24)).unwrap();
+    c.wait(0.3).unwrap();
+    c.draw_now().unwrap();
+    let s = screen(&c);
+    assert!(s.contains("DO: set the tunnel to 11.00 m/s"), "{s}");
+    assert!(s.contains("l log") && s.contains("x stop"), "{s}");
+    // l before a kick is refused with the reason.
+    c.run(&keys("l")).unwrap();
+    let msg = c.app.state.message.clone().unwrap();
+    assert!(msg.contains("no point is waiting for its outcome"), "{msg}");
+    // The operator sets the tunnel; the point waits for the kick.
+    sim.borrow_mut().control(&Control::SetSpeed(11.0)).unwrap();
+    wait_until(&mut c, 30.0, |c| phase(c) == Phase::Kick);
+    sim.borrow_mut()
+        .control(&Control::Kick {
+            axis: flutterlab::model::Axis::Plunge,
+            size: 0.008,
+        })
+        .unwrap();
+    wait_until(&mut c, 10.0, |c| phase(c) == Phase::Response);
+    c.wait(1.0).unwrap();
+    // x: the run stopped by hand, logged as diverged.
+    c.run(&keys("x")).unwrap();
+    let p = c.app.sweep().unwrap().points()[0].clone();
+    assert_eq!(p.outcome, flutterlab::analysis::Outcome::Diverged);
+    assert!(p.by_hand);
+    c.draw_now().unwrap();
+    let s = screen(&c);
+    assert!(s.contains("DO: stop the LCO"), "{s}");
+    assert!(s.contains("diverged*"), "{s}");
+}
