@@ -52,7 +52,13 @@ fn kussner_states_reproduce_the_sears_sparks_function() {
         let tr = rig.advance();
         let s = u * (tr.t_s - t0) / B;
         let x = rig.state();
-        let psi = (x[idx] + x[idx + 1]) / amp;
+        // The effective gust angle C z of the states (kept scaled, KUSSNER_STATE_SCALE).
+        let inp = flutterlab::model::Inputs {
+            speed: u,
+            gust_rad: amp,
+            ..Default::default()
+        };
+        let psi = rig.system().effective_gust(&x[..idx + 2], &inp) / amp;
         worst_state = worst_state.max((psi - kussner_psi(s)).abs());
         // Locked, the balance reads the lift: F_y = -L.
         let lift = -tr.fy_n / (q_lift(u) * amp);

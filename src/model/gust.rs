@@ -24,6 +24,13 @@ use std::sync::Arc;
 /// Lag states of a gust lift model with states (Kussner, eq 87).
 pub const GUST_STATES: usize = 2;
 
+/// Kussner's two lags are kept in units of 20 rad (state = 0.05 * the lag's angle). The
+/// integrator's absolute tolerance (1e-10 in every state's unit) then asks of them about the
+/// precision in lift it asks of the plunge (`k_h * 1e-10 m` = 2.6e-7 N, `CL_alpha*rho*U^2*b*s *
+/// 2e-9 rad` = 2.4e-7 to 4e-7 N at 10-13 m/s); in radians it would ask twenty times more, and
+/// the fast lag (`U/b` = 87 /s at 13 m/s) would cost a fifth more steps under a harmonic gust.
+pub const KUSSNER_STATE_SCALE: f64 = 0.05;
+
 /// The speed at which eq 87 was identified and at which its lift reads in N per degree, m/s
 /// (the dissertation: "identified near 10 m/s", Figs 43-46 at U ~ 10 m/s).
 pub const EQ87_SPEED_M_S: f64 = 10.0;
@@ -108,10 +115,11 @@ impl GustModel {
             // psi(s) = 1 - 0.5 e^(-0.13 s) - 0.5 e^(-s): the lift of a sharp-edged gust is the
             // Duhamel integral of d(alpha_g)/ds against psi, i.e. the transfer function
             // p*Psi(p) = 0.5*0.13/(p + 0.13) + 0.5/(p + 1), one first-order lag each.
+            // The states are kept in units of 1/KUSSNER_STATE_SCALE rad (see there).
             GustModel::Kussner => Some(GustFilter {
                 a: [[-0.13, 0.0], [0.0, -1.0]],
-                b: [0.5 * 0.13, 0.5],
-                c: [1.0, 1.0],
+                b: [0.5 * 0.13 * KUSSNER_STATE_SCALE, 0.5 * KUSSNER_STATE_SCALE],
+                c: [1.0 / KUSSNER_STATE_SCALE, 1.0 / KUSSNER_STATE_SCALE],
             }),
             // Controllable canonical form of eq 87: z1' = z2, z2' = -D0 z1 - D1 z2 + alpha_g,
             // L_g [N] = N0 z1 + N1 z2 with alpha_g in degrees at U = 10 m/s. The lift scales
@@ -446,10 +454,19 @@ impl Gust {
             Gust::OneMinusCos { length, .. } => length.seconds(u, b)?,
             _ => 0.0,
         };
+        let harmonic = match *self {
+            Gust::Harmonic {
+                freq_hz,
+                amp_rad,
+                phase_rad,
+            } => Some([freq_hz, phase_rad * (1.0 / TAU), amp_rad]),
+            _ => None,
+        };
         Ok(GustSignal {
             gust: self.clone(),
             t0,
             duration,
+            harmonic,
         })
     }
 
@@ -476,6 +493,96 @@ impl Gust {
     }
 }
 
+/// `(sin(2 pi x), cos(2 pi x))` for a phase `x` in cycles, to about an ulp: the whole cycles
+/// and the quadrant come off exactly (`x - round(x)`, then the nearest quarter), and the
+/// remainder, within an eighth of a cycle (`|z| <= pi/4`), goes through fdlibm's minimax kernels
+/// (`__kernel_sin`, `__kernel_cos`, degree 13 and 14). Several times cheaper than `sin_cos`,
+/// and the same on every machine (basic arithmetic only); the simulator evaluates the gust at
+/// every stage of a step.
+#[inline(always)]
+pub fn sin_cos_cycles(x: f64) -> (f64, f64) {
+    let (z, q) = reduce_cycles(x);
+    let (s, c) = (kernel_sin(z), kernel_cos(z));
+    match q {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
+/// `sin(2 pi x)` alone ([`sin_cos_cycles`]'s first value, bit for bit, with one kernel).
+#[inline(always)]
+pub fn sin_cycles(x: f64) -> f64 {
+    let (z, q) = reduce_cycles(x);
+    match q {
+        0 => kernel_sin(z),
+        1 => kernel_cos(z),
+        2 => -kernel_sin(z),
+        _ => -kernel_cos(z),
+    }
+}
+
+/// `x` in cycles as `2 pi x = z + q pi/2` (mod `2 pi`), `|z| <= pi/4`, `q` in 0..4.
+#[inline(always)]
+fn reduce_cycles(x: f64) -> (f64, u8) {
+    let r = x - round_near(x);
+    // |4 r| <= 2: no range check needed.
+    let q = (4.0 * r + ROUND_MAGIC) - ROUND_MAGIC;
+    let z = TAU * (r - 0.25 * q);
+    // q is -2..=2: the quarter turns, as 0..4.
+    (z, ((q as i8) & 3) as u8)
+}
+
+/// fdlibm's `__kernel_sin` (no tail), `|z| <= pi/4`.
+// fdlibm's coefficients as it prints them.
+#[allow(clippy::excessive_precision)]
+#[inline(always)]
+fn kernel_sin(z: f64) -> f64 {
+    const S1: f64 = -1.666_666_666_666_663_243_48e-1;
+    const S2: f64 = 8.333_333_333_322_489_461_24e-3;
+    const S3: f64 = -1.984_126_982_985_794_931_34e-4;
+    const S4: f64 = 2.755_731_370_707_006_767_89e-6;
+    const S5: f64 = -2.505_076_025_340_686_341_95e-8;
+    const S6: f64 = 1.589_690_995_211_550_102_21e-10;
+    let z2 = z * z;
+    let r = S2 + z2 * (S3 + z2 * (S4 + z2 * (S5 + z2 * S6)));
+    z + z * z2 * (S1 + z2 * r)
+}
+
+/// fdlibm's `__kernel_cos` (no tail), `|z| <= pi/4`.
+// fdlibm's coefficients as it prints them.
+#[allow(clippy::excessive_precision)]
+#[inline(always)]
+fn kernel_cos(z: f64) -> f64 {
+    const C1: f64 = 4.166_666_666_666_660_190_37e-2;
+    const C2: f64 = -1.388_888_888_887_410_957_49e-3;
+    const C3: f64 = 2.480_158_728_947_672_941_78e-5;
+    const C4: f64 = -2.755_731_435_139_066_330_35e-7;
+    const C5: f64 = 2.087_572_321_298_174_827_90e-9;
+    const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+    let z2 = z * z;
+    let r = z2 * (C1 + z2 * (C2 + z2 * (C3 + z2 * (C4 + z2 * (C5 + z2 * C6)))));
+    let hz = 0.5 * z2;
+    let w = 1.0 - hz;
+    w + (((1.0 - w) - hz) + z2 * r)
+}
+
+/// The integer nearest `x` (ties to even) for `|x| < 2^51`, by adding and taking away 1.5*2^52
+/// (exact; `f64::round` is a library call on the baseline x86-64). Beyond `2^51` (a harmonic
+/// gust's phase after more than 10^15 cycles) `x` is returned, already whole.
+#[inline(always)]
+fn round_near(x: f64) -> f64 {
+    if x.abs() < 2_251_799_813_685_248.0 {
+        (x + ROUND_MAGIC) - ROUND_MAGIC
+    } else {
+        x
+    }
+}
+
+/// 1.5 * 2^52: adding and taking it away rounds to the nearest integer (`|x| < 2^51`).
+const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+
 /// A number to six significant digits, for labels.
 fn round6(v: f64) -> f64 {
     if v == 0.0 || !v.is_finite() {
@@ -496,6 +603,9 @@ pub struct GustSignal {
     t0: f64,
     /// Duration of a 1-cos gust, s.
     duration: f64,
+    /// A harmonic gust's frequency (Hz), phase (cycles) and amplitude (rad), for the
+    /// integrator's fast path ([`GustSignal::angle`]).
+    harmonic: Option<[f64; 3]>,
 }
 
 impl GustSignal {
@@ -549,12 +659,9 @@ impl GustSignal {
     /// The angle alone at `t` in piece `piece` (the integrator's right-hand side).
     #[inline(always)]
     pub fn angle(&self, t: f64, piece: usize) -> f64 {
-        match &self.gust {
-            Gust::Harmonic {
-                freq_hz,
-                amp_rad,
-                phase_rad,
-            } if piece >= 1 => amp_rad * (TAU * freq_hz * (t - self.t0) + phase_rad).sin(),
+        match self.harmonic {
+            // The same arithmetic as `eval`'s (`harmonic_cycles`), so the same bits.
+            Some([f, phase, amp]) if piece >= 1 => amp * sin_cycles(f * (t - self.t0) + phase),
             _ => self.eval(t, piece).0,
         }
     }
@@ -572,9 +679,8 @@ impl GustSignal {
                 amp_rad,
                 phase_rad,
             } => {
-                let w = TAU * freq_hz;
-                let (s, c) = (w * tau + phase_rad).sin_cos();
-                (amp_rad * s, amp_rad * w * c)
+                let (s, c) = sin_cos_cycles(harmonic_cycles(*freq_hz, *phase_rad, tau));
+                (amp_rad * s, amp_rad * TAU * freq_hz * c)
             }
             Gust::OneMinusCos { amp_rad, .. } => {
                 if piece >= 2 {
@@ -601,15 +707,136 @@ impl GustSignal {
         match self.gust {
             Gust::Harmonic {
                 freq_hz, phase_rad, ..
-            } => Some((TAU * freq_hz * (t - self.t0) + phase_rad).rem_euclid(TAU)),
+            } => Some(TAU * harmonic_cycles(freq_hz, phase_rad, t - self.t0).rem_euclid(1.0)),
             _ => None,
         }
     }
 }
 
+/// A harmonic gust evaluated near a reference time by rotation: with `s`, `c` the sine and
+/// cosine of the phase at `t_ref`, `sin(phase(t)) = s cos(w d) + c sin(w d)` for `d = t - t_ref`,
+/// the small angle `w d` (at most [`HarmonicNear::REACH_RAD`]) through short Taylor series. A
+/// time farther away becomes the new reference (evaluated in full, [`sin_cos_cycles`]). The
+/// simulator keeps one beside the integrator, whose stages are close together in time: the
+/// angle costs about half a full evaluation, and agrees with it to the rounding of the phase.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HarmonicNear {
+    freq_hz: f64,
+    phase_cycles: f64,
+    amp_rad: f64,
+    t0: f64,
+    w: f64,
+    t_ref: f64,
+    s: f64,
+    c: f64,
+}
+
+impl HarmonicNear {
+    /// Largest rotation from the reference, rad (the series' truncation: below 1e-18).
+    pub const REACH_RAD: f64 = 0.1;
+
+    /// For a harmonic gust; `None` for the others.
+    pub fn new(signal: &GustSignal) -> Option<HarmonicNear> {
+        let [freq_hz, phase_cycles, amp_rad] = signal.harmonic?;
+        Some(HarmonicNear {
+            freq_hz,
+            phase_cycles,
+            amp_rad,
+            t0: signal.t0,
+            w: TAU * freq_hz,
+            t_ref: f64::NAN,
+            s: 0.0,
+            c: 1.0,
+        })
+    }
+
+    /// The angle at `t` (after the gust's start), moving the reference to `t` when it is out
+    /// of reach.
+    #[inline(always)]
+    pub fn angle(&mut self, t: f64) -> f64 {
+        let wd = self.w * (t - self.t_ref);
+        if wd.abs() <= Self::REACH_RAD {
+            return self.amp_rad * self.rotate(wd);
+        }
+        let (s, c) = sin_cos_cycles(self.freq_hz * (t - self.t0) + self.phase_cycles);
+        (self.t_ref, self.s, self.c) = (t, s, c);
+        self.amp_rad * s
+    }
+
+    /// The angle at `t` without moving the reference (in full when out of reach).
+    #[inline(always)]
+    pub fn angle_at(&self, t: f64) -> f64 {
+        let wd = self.w * (t - self.t_ref);
+        if wd.abs() <= Self::REACH_RAD {
+            self.amp_rad * self.rotate(wd)
+        } else {
+            self.amp_rad * sin_cycles(self.freq_hz * (t - self.t0) + self.phase_cycles)
+        }
+    }
+
+    #[inline(always)]
+    fn rotate(&self, x: f64) -> f64 {
+        let x2 = x * x;
+        let sd = x
+            * (1.0
+                - x2 * (1.0 / 6.0)
+                    * (1.0
+                        - x2 * (1.0 / 20.0)
+                            * (1.0 - x2 * (1.0 / 42.0) * (1.0 - x2 * (1.0 / 72.0)))));
+        let cd = 1.0
+            - x2 * 0.5
+                * (1.0
+                    - x2 * (1.0 / 12.0)
+                        * (1.0
+                            - x2 * (1.0 / 30.0)
+                                * (1.0 - x2 * (1.0 / 56.0) * (1.0 - x2 * (1.0 / 90.0)))));
+        self.s * cd + self.c * sd
+    }
+}
+
+/// The phase of a harmonic gust in cycles, `f tau + phase/(2 pi)`.
+#[inline(always)]
+fn harmonic_cycles(freq_hz: f64, phase_rad: f64, tau: f64) -> f64 {
+    freq_hz * tau + phase_rad * (1.0 / TAU)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sin_cos_cycles_is_sin_cos_to_an_ulp() {
+        let mut worst: f64 = 0.0;
+        for i in 0..200_001 {
+            let x = -50.0 + i as f64 * 5e-4 + 1e-7 * (i as f64).sin();
+            let (s, c) = sin_cos_cycles(x);
+            let (es, ec) = (TAU * (x - x.round())).sin_cos();
+            worst = worst.max((s - es).abs()).max((c - ec).abs());
+        }
+        assert!(worst < 1e-15, "{worst:e}");
+        for x in [0.0, 0.1, 0.3, -0.45, 7.77, 1e6 + 0.2] {
+            assert_eq!(sin_cycles(x), sin_cos_cycles(x).0, "{x}");
+        }
+        assert_eq!(sin_cos_cycles(0.0), (0.0, 1.0));
+        // Near a reference, by rotation, to the rounding of the phase.
+        let g = Gust::harmonic_deg(3.0, 1.0).start(0.3, 0.0, 0.149).unwrap();
+        let mut near = HarmonicNear::new(&g).unwrap();
+        let mut worst: f64 = 0.0;
+        for i in 0..20_000 {
+            // Forward in small steps with stages around each, like an integrator.
+            let t = 0.3 + i as f64 * 1.3e-3;
+            for c in [0.0, 0.2, 0.3, 0.8, 0.889, 1.0] {
+                let tt = t + c * 1.3e-3;
+                let a = near.angle(tt);
+                worst = worst.max((a - g.angle(tt, 1)).abs());
+                worst = worst.max((near.angle_at(tt) - a).abs());
+            }
+        }
+        // The phase itself, some 80 cycles in, is known to an ulp of 80 (1.4e-14 cycles).
+        assert!(worst < 1e-12 * 1f64.to_radians(), "{worst:e} rad");
+        assert_eq!(sin_cos_cycles(0.25).0, 1.0);
+        assert_eq!(sin_cos_cycles(-0.5).1, -1.0);
+    }
 
     #[test]
     fn names_round_trip() {

@@ -39,7 +39,7 @@
 
 use super::channels::Truth;
 use super::integrator::{Dopri5, MAX_DIM, Rhs, State, Stats, Tolerances};
-use crate::model::gust::{Gust, GustError, GustSignal};
+use crate::model::gust::{Gust, GustError, GustSignal, HarmonicNear};
 use crate::model::structure::{AD, ALPHA, Accel, H, HD, Kernel, LAG};
 use crate::model::{Axis, Constraints, Inputs, ModelConfig, PlungeDamping, Profile, System};
 
@@ -164,6 +164,8 @@ struct Core {
     gust: Option<GustSignal>,
     /// The gust's piece the integrator is in (see [`GustSignal::eval`]).
     gust_piece: usize,
+    /// A harmonic gust near the integrator's last stage (cheap evaluation at every stage).
+    harmonic: Option<HarmonicNear>,
 }
 
 impl Core {
@@ -175,10 +177,17 @@ impl Core {
     /// The time-driven gust angle at `t` in the integrator's piece, rad (zero without one).
     #[inline(always)]
     fn gust_angle(&self, t: f64) -> f64 {
-        match &self.gust {
-            Some(g) => g.angle(t, self.gust_piece),
-            None => 0.0,
+        match (&self.gust, &self.harmonic) {
+            (Some(_), Some(h)) if self.gust_piece >= 1 => h.angle_at(t),
+            (Some(g), _) => g.angle(t, self.gust_piece),
+            (None, _) => 0.0,
         }
+    }
+
+    /// Sets the time-driven gust (or none).
+    fn set_gust(&mut self, signal: Option<GustSignal>) {
+        self.harmonic = signal.as_ref().and_then(HarmonicNear::new);
+        self.gust = signal;
     }
 
     /// The inputs at `t`: the constant ones and the time-driven gust.
@@ -341,7 +350,10 @@ impl Rhs for Core {
             self.last_acc = self.full(t, &mut xl, Some(&mut dl)).0;
             dx.copy_from_slice(&dl[..N]);
         } else if let Some(g) = &self.gust {
-            let a = g.angle(t, self.gust_piece);
+            let a = match &mut self.harmonic {
+                Some(h) if self.gust_piece >= 1 => h.angle(t),
+                _ => g.angle(t, self.gust_piece),
+            };
             self.last_acc = self.kernel.derivatives_with_gust(x, dx, a);
         } else {
             self.last_acc = self.kernel.derivatives(x, dx);
@@ -546,6 +558,7 @@ impl RigSim {
             kernel,
             gust: None,
             gust_piece: 0,
+            harmonic: None,
         };
         let x = [0.0; MAX_DIM];
         core.plunge = if model.damping == PlungeDamping::Coulomb {
@@ -810,7 +823,7 @@ impl RigSim {
         }
         let x = self.sync();
         self.core.inp.gust_rad = gust_rad;
-        self.core.gust = None;
+        self.core.set_gust(None);
         self.restart(x);
         Ok(())
     }
@@ -836,7 +849,7 @@ impl RigSim {
     pub fn set_gust_signal(&mut self, signal: GustSignal) {
         let x = self.sync();
         self.core.inp.gust_rad = 0.0;
-        self.core.gust = Some(signal);
+        self.core.set_gust(Some(signal));
         self.restart(x);
     }
 
@@ -844,7 +857,7 @@ impl RigSim {
     pub fn clear_gust(&mut self) {
         let x = self.sync();
         self.core.inp.gust_rad = 0.0;
-        self.core.gust = None;
+        self.core.set_gust(None);
         self.restart(x);
     }
 
