@@ -94,7 +94,7 @@ fn settled(model: ModelConfig, u: f64, h0: f64, gust: Option<Gust>) -> RigSim {
     rig
 }
 
-fn cases() -> [(&'static str, RigSim); 4] {
+fn cases() -> [(&'static str, RigSim); 5] {
     let chapter8 = ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62));
     let gust = || Some(Gust::harmonic_deg(3.0, 0.5));
     [
@@ -105,6 +105,10 @@ fn cases() -> [(&'static str, RigSim); 4] {
         (
             "section62_cam_coulomb_lco_13ms_harmonic_gust",
             settled(chapter8, 13.0, 0.01, gust()),
+        ),
+        (
+            "section62_cam_coulomb_lco_13ms_kussner",
+            settled(chapter8.with_gust(GustModel::Kussner), 13.0, 0.01, None),
         ),
         (
             "section62_cam_coulomb_lco_13ms_harmonic_gust_kussner",

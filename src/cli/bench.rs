@@ -285,8 +285,8 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
             None,
             15_000.0,
         ),
-        // The same with a harmonic gust (quasi-steady gust lift), then with Kussner's lift (two
-        // more states): at most 20 % slower than without.
+        // The same with a harmonic gust (quasi-steady gust lift): at most 20 % slower than
+        // without. Then Kussner's gust lift (two more states) without and with the gust.
         (
             "the same + harmonic gust 3 Hz 0.5 deg",
             section62,
@@ -295,11 +295,18 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
             12_000.0,
         ),
         (
-            "the same, kussner gust lift",
+            "the same, kussner gust lift, no gust",
+            section62.with_gust(GustModel::Kussner),
+            (13.0, 0.005),
+            None,
+            12_000.0,
+        ),
+        (
+            "the same, kussner gust lift + harmonic gust",
             section62.with_gust(GustModel::Kussner),
             (13.0, 0.005),
             Some(&gust),
-            12_000.0,
+            9_600.0,
         ),
         // Peters N = 6 flutters at 12.5 m/s: at 13 m/s a 5 mm start decays, so time its
         // limit cycle at 14 m/s from 10 mm.
@@ -326,16 +333,25 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
             )
         })
         .collect();
-    let ratio = |with: &TimeDomainCase, name: &str| GustCostCase {
+    // What the gust costs, each lift model against itself without a gust.
+    let ratio = |with: &TimeDomainCase, without: &TimeDomainCase, name: &str| GustCostCase {
         name: name.to_string(),
-        real_time_factor_ratio: with.real_time_factor / time_domain[0].real_time_factor,
+        real_time_factor_ratio: with.real_time_factor / without.real_time_factor,
         median_real_time_factor_ratio: with.median_real_time_factor
-            / time_domain[0].median_real_time_factor,
+            / without.median_real_time_factor,
         target_min_ratio: 0.8,
     };
     let gust_cost = vec![
-        ratio(&time_domain[1], "harmonic gust, quasi-steady lift"),
-        ratio(&time_domain[2], "harmonic gust, kussner lift"),
+        ratio(
+            &time_domain[1],
+            &time_domain[0],
+            "harmonic gust, quasi-steady lift",
+        ),
+        ratio(
+            &time_domain[3],
+            &time_domain[2],
+            "harmonic gust, kussner lift",
+        ),
     ];
     let report = BenchReport {
         gust_cost,
