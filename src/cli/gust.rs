@@ -3,7 +3,7 @@
 //! `flutterlab gust-response --predict`, the model's response to harmonic gusts.
 
 use super::predict::parse_grid;
-use super::{CliError, emit, load_profile};
+use super::{CliError, emit};
 use crate::analysis::gust::{
     self, LinearResponse, ResponsePoint, SimPlan, SimulatedPoint, peak_frequency, polar,
 };
@@ -502,20 +502,7 @@ pub fn run_response(args: GustResponseArgs) -> Result<(), CliError> {
              response sweep (--sim, --rig) is not built yet",
         ));
     }
-    let (profile, profile_name) = match &args.profile {
-        Some(p) => (load_profile(p)?, p.display().to_string()),
-        None => {
-            let default = Path::new(super::DEFAULT_PROFILE);
-            if default.exists() {
-                (load_profile(default)?, super::DEFAULT_PROFILE.to_string())
-            } else {
-                (
-                    Profile::nata2(),
-                    format!("{} (built in)", super::DEFAULT_PROFILE),
-                )
-            }
-        }
-    };
+    let (profile, profile_name) = super::load_profile_named(args.profile.as_deref())?;
     let plan = response_plan(&args, &profile)?;
     let start = Instant::now();
     let responses = respond(&profile, &plan)?;

@@ -67,9 +67,10 @@ pub fn run(args: IdentifyArgs) -> Result<(), CliError> {
             "--plunge-mass-kg: expected a positive mass in kg, got {m}"
         )));
     }
-    if let Some(out) = &args.out {
-        check_new_file(out, args.force, "--out")?;
-    }
+    let out_plan = match &args.out {
+        Some(out) => Some(super::plan_file(out, args.force, "--out")?),
+        None => None,
+    };
     let typed = args.plunge_mass_kg.map(|m| Estimate::new(m, 0.005));
     let (offline, source) = if args.sim {
         (simulate(&args, &profile)?, "sim".to_string())
@@ -105,12 +106,12 @@ pub fn run(args: IdentifyArgs) -> Result<(), CliError> {
     };
     let results: Vec<&StepResult> = offline.results.iter().collect();
     let values: Vec<id::Identified> = results.iter().flat_map(|r| r.values()).collect();
-    if let Some(out) = &args.out {
+    if let Some(plan) = out_plan {
         let name = format!("{} (identified)", profile.name);
         let p = id::identified_profile(&profile, &values, &name, |v| {
             format!("{source}: step {}, {}", v.step, v.method)
         });
-        write_new_file(out, &p.to_toml_string(), args.force, "--out")?;
+        super::write_planned(plan, &p.to_toml_string(), "--out")?;
     }
     if args.json {
         let mut doc = id::report_json(&results, &offline.errors, &offline.warnings);
@@ -169,40 +170,6 @@ fn text_report(off: &Offline, values: &[id::Identified], profile: &Profile) -> S
     s
 }
 
-/// Refuses an existing file without `--force`, and a missing directory.
-fn check_new_file(path: &Path, force: bool, flag: &str) -> Result<(), CliError> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    if !dir.is_dir() {
-        return Err(CliError::usage(format!(
-            "{}: {flag}: the directory {} does not exist",
-            path.display(),
-            dir.display()
-        )));
-    }
-    if path.exists() && !force {
-        return Err(CliError::usage(format!(
-            "{}: {flag}: the file exists; pass --force to replace it",
-            path.display()
-        )));
-    }
-    Ok(())
-}
-
-/// Writes `text` beside `path` and renames it into place, so a failure leaves no half file.
-fn write_new_file(path: &Path, text: &str, force: bool, flag: &str) -> Result<(), CliError> {
-    check_new_file(path, force, flag)?;
-    let tmp = path.with_extension(format!("tmp-{}", std::process::id()));
-    std::fs::write(&tmp, text)
-        .and_then(|_| std::fs::rename(&tmp, path))
-        .map_err(|e| {
-            let _ = std::fs::remove_file(&tmp);
-            CliError::failure(format!("{}: {flag}: cannot write: {e}", path.display()))
-        })
-}
-
 /// Every step on the simulator with the rehearsal's hand; the accepted results.
 fn simulate(args: &IdentifyArgs, truth: &Profile) -> Result<Offline, CliError> {
     let damping = match args.damping.as_str() {
@@ -223,9 +190,7 @@ fn simulate(args: &IdentifyArgs, truth: &Profile) -> Result<Offline, CliError> {
     let mut acq = Acquisition::new(Box::new(src));
     let mut target = None;
     if let Some(path) = &args.record {
-        check_new_file(path, args.force, "--record")?;
-        let plan = crate::record::OutputFile::plan(path, args.force)
-            .map_err(|e| CliError::usage(e.to_string()))?;
+        let plan = super::plan_file(path, args.force, "--record")?;
         target = Some(std::rc::Rc::new(std::cell::RefCell::new(Some(plan))));
         let cell = target.clone().expect("set above");
         let profile = truth.clone();

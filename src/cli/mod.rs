@@ -159,6 +159,64 @@ pub fn load_profile(path: &std::path::Path) -> Result<crate::model::Profile, Cli
     )?)
 }
 
+/// The profile at `path`, or the default one (the built-in copy when its file is not here,
+/// as [`profile_text`] says), with the name it is reported under.
+pub(crate) fn load_profile_named(
+    path: Option<&std::path::Path>,
+) -> Result<(crate::model::Profile, String), CliError> {
+    let p = path.unwrap_or(std::path::Path::new(DEFAULT_PROFILE));
+    let built_in = path.is_none() && !p.exists();
+    let profile = load_profile(p)?;
+    let name = if built_in {
+        format!("{DEFAULT_PROFILE} (built in)")
+    } else {
+        p.display().to_string()
+    };
+    Ok((profile, name))
+}
+
+/// Plans a file a command writes, `flag` naming it in errors: its directory must exist, and it
+/// must not unless `force` (then the new file is written beside it and renamed over it only
+/// when complete). The one rule for every output (`record::OutputFile`).
+pub(crate) fn plan_file(
+    path: &std::path::Path,
+    force: bool,
+    flag: &str,
+) -> Result<crate::record::OutputFile, CliError> {
+    use crate::record::{RecordError, Refusal};
+    crate::record::OutputFile::plan(path, force).map_err(|e| match e {
+        RecordError::Refused {
+            path,
+            reason: Refusal::Exists,
+        } => CliError::usage(format!(
+            "{}: {flag}: the file exists; pass --force to replace it (the new file is written \
+             beside it and replaces it only when complete)",
+            path.display()
+        )),
+        RecordError::Refused { path, reason } => {
+            CliError::usage(format!("{}: {flag}: {reason}", path.display()))
+        }
+        e => CliError::usage(e.to_string()),
+    })
+}
+
+/// Writes `text` into a planned file ([`plan_file`]).
+pub(crate) fn write_planned(
+    mut plan: crate::record::OutputFile,
+    text: &str,
+    flag: &str,
+) -> Result<(), CliError> {
+    use std::io::Write;
+    let shown = plan.path().display().to_string();
+    let fail = |e: String| CliError::failure(format!("{shown}: {flag}: cannot write: {e}"));
+    let mut f = plan.create().map_err(|e| fail(e.to_string()))?;
+    f.write_all(text.as_bytes())
+        .and_then(|_| f.sync_all())
+        .map_err(|e| fail(e.to_string()))?;
+    drop(f);
+    plan.commit().map(|_| ()).map_err(|e| fail(e.to_string()))
+}
+
 /// Entry point of the binary; returns the process exit code.
 pub fn main() -> i32 {
     let cli = match Cli::try_parse() {

@@ -3,7 +3,7 @@
 //! speed the stable amplitude and the unstable boundary, the LCO onset speed, and with
 //! `--bands` the same at the ends of the profile's `[uncertainty]` ranges.
 
-use super::{CliError, emit, load_profile};
+use super::{CliError, emit};
 use crate::analysis::Outcome;
 use crate::analysis::predict::{
     self, Band, DEFAULT_BISECT_TOL_M, DEFAULT_DURATION_S, DEFAULT_TAIL_S, MAX_DURATION_S,
@@ -13,7 +13,7 @@ use crate::model::{AeroKind, AeroModel, ModelConfig, Profile};
 use clap::Args;
 use serde_json::{Value, json};
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 /// Speeds without `--speeds`, m/s (61 speeds).
@@ -346,20 +346,7 @@ fn table(
 
 /// Runs `flutterlab predict`.
 pub fn run(args: PredictArgs) -> Result<(), CliError> {
-    let (profile, profile_name) = match &args.profile {
-        Some(p) => (load_profile(p)?, p.display().to_string()),
-        None => {
-            let default = Path::new(super::DEFAULT_PROFILE);
-            if default.exists() {
-                (load_profile(default)?, super::DEFAULT_PROFILE.to_string())
-            } else {
-                (
-                    Profile::nata2(),
-                    format!("{} (built in)", super::DEFAULT_PROFILE),
-                )
-            }
-        }
-    };
+    let (profile, profile_name) = super::load_profile_named(args.profile.as_deref())?;
     let plan = plan(&args, &profile)?;
     let start = Instant::now();
     let (nominal, bands) = if args.bands {

@@ -518,7 +518,7 @@ fn plan_output(args: &RecordArgs) -> Result<OutputFile, CliError> {
             crate::record::default_log_path(dir)
         }
     };
-    OutputFile::plan(&out, args.force).map_err(record_error)
+    super::plan_file(&out, args.force, "--out")
 }
 
 /// Creates the recording in `target` (the source is open by now).

@@ -168,38 +168,6 @@ fn model_config(args: &SweepArgs) -> Result<ModelConfig, CliError> {
     })
 }
 
-/// Refuses an existing file without `--force`, and a missing directory.
-fn check_new_file(path: &Path, force: bool, flag: &str) -> Result<(), CliError> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    if !dir.is_dir() {
-        return Err(CliError::usage(format!(
-            "{}: {flag}: the directory {} does not exist",
-            path.display(),
-            dir.display()
-        )));
-    }
-    if path.exists() && !force {
-        return Err(CliError::usage(format!(
-            "{}: {flag}: the file exists; pass --force to replace it",
-            path.display()
-        )));
-    }
-    Ok(())
-}
-
-fn write_file(path: &Path, text: &str, flag: &str) -> Result<(), CliError> {
-    let tmp = path.with_extension(format!("tmp-{}", std::process::id()));
-    std::fs::write(&tmp, text)
-        .and_then(|_| std::fs::rename(&tmp, path))
-        .map_err(|e| {
-            let _ = std::fs::remove_file(&tmp);
-            CliError::failure(format!("{}: {flag}: cannot write: {e}", path.display()))
-        })
-}
-
 struct Outcome {
     plan: SweepPlan,
     points: Vec<Point>,
@@ -210,15 +178,14 @@ struct Outcome {
 }
 
 pub fn run(args: SweepArgs) -> Result<(), CliError> {
-    for (path, flag) in [
-        (&args.out, "--out"),
-        (&args.svg, "--svg"),
-        (&args.csv, "--csv"),
-    ] {
-        if let Some(p) = path {
-            check_new_file(p, args.force, flag)?;
-        }
-    }
+    let plan = |path: &Option<PathBuf>, flag| -> Result<_, CliError> {
+        path.as_ref()
+            .map(|p| super::plan_file(p, args.force, flag))
+            .transpose()
+    };
+    // Every output is checked before the sweep runs; the recording is opened by the run.
+    plan(&args.out, "--out")?;
+    let (svg_plan, csv_plan) = (plan(&args.svg, "--svg")?, plan(&args.csv, "--csv")?);
     let start = Instant::now();
     let out = if let Some(path) = &args.from {
         from_recording(path)?
@@ -232,12 +199,12 @@ pub fn run(args: SweepArgs) -> Result<(), CliError> {
         ));
     };
     let wall_s = start.elapsed().as_secs_f64();
-    if let Some(p) = &args.svg {
+    if let Some(p) = svg_plan {
         let d = sw::Diagram::new(&out.points, &out.rows, out.model.as_ref(), None);
-        write_file(p, &d.to_svg(&out.title), "--svg")?;
+        super::write_planned(p, &d.to_svg(&out.title), "--svg")?;
     }
-    if let Some(p) = &args.csv {
-        write_file(p, &sw::points_csv(&out.points), "--csv")?;
+    if let Some(p) = csv_plan {
+        super::write_planned(p, &sw::points_csv(&out.points), "--csv")?;
     }
     if args.json {
         let mut v = sw::report_json(
