@@ -29,6 +29,8 @@ pub const PITOT_OFF_PA: f64 = 2.0;
 pub const TARE_S: f64 = 2.0;
 /// The wing is at rest when both axes stayed within their bands this long, s.
 pub const REST_S: f64 = 1.0;
+/// At most this many consecutive lost samples are bridged in a step's data (20 ms at 1 kHz).
+pub const MAX_BRIDGED_SAMPLES: usize = 20;
 /// The data are looked at again this often while collecting, s.
 const EVALUATE_EVERY_S: f64 = 0.5;
 
@@ -724,6 +726,8 @@ pub struct Identification {
     messages: Vec<Value>,
     t_s: f64,
     dt_s: f64,
+    /// Samples lost on the link and bridged in the current step's data.
+    bridged: u64,
 }
 
 impl Identification {
@@ -761,6 +765,7 @@ impl Identification {
             messages: Vec::new(),
             t_s: 0.0,
             dt_s: 1.0 / sample_rate_hz,
+            bridged: 0,
         };
         let cam_lin = fit::cam_linearised(&profile.stiffness.cam_nm, fit::K_A_LIN_RANGE_RAD);
         let k = profile.stiffness.k_a_lin_nm_rad;
@@ -859,6 +864,7 @@ impl Identification {
 
     fn enter_step(&mut self) {
         self.rec = Record::default();
+        self.bridged = 0;
         self.progress.clear();
         self.seen_holds = 0;
         self.seen_releases = 0;
@@ -970,8 +976,51 @@ impl Identification {
             }
             Phase::Collecting => {
                 let acc = Some((s.get(Channel::AccelH), s.get(Channel::AccelA)));
-                self.rec
-                    .push(h, a, fy - self.tare[0], tz - self.tare[1], acc);
+                let (fy, tz) = (fy - self.tare[0], tz - self.tare[1]);
+                // The fits need a constant sample period: samples lost on the link are
+                // bridged by straight lines when few (a short gap barely bends a slow
+                // motion), and a long gap refuses the maneuver.
+                let expected = self.rec.t0_s + self.rec.len() as f64 * self.dt_s;
+                let missing = ((s.t_s - expected) / self.dt_s).round();
+                if missing >= 1.0 && !self.rec.is_empty() {
+                    if missing > MAX_BRIDGED_SAMPLES as f64 {
+                        self.refuse(format!(
+                            "link gap: {missing} samples ({:.3} s) lost during the maneuver; \
+                             do it again",
+                            missing * self.dt_s
+                        ));
+                        return;
+                    }
+                    let n = self.rec.len() - 1;
+                    let last = (
+                        self.rec.h_m[n],
+                        self.rec.alpha_rad[n],
+                        self.rec.fy_n[n],
+                        self.rec.tz_nm[n],
+                    );
+                    let last_acc = self
+                        .rec
+                        .acc_h
+                        .as_ref()
+                        .zip(self.rec.acc_a.as_ref())
+                        .map(|(x, y)| (x[n], y[n]));
+                    let m = missing as usize;
+                    for k in 1..=m {
+                        let f = k as f64 / (m + 1) as f64;
+                        let lerp = |x0: f64, x1: f64| x0 + f * (x1 - x0);
+                        self.rec.push(
+                            lerp(last.0, h),
+                            lerp(last.1, a),
+                            lerp(last.2, fy),
+                            lerp(last.3, tz),
+                            last_acc
+                                .zip(acc)
+                                .map(|(p, q)| (lerp(p.0, q.0), lerp(p.1, q.1))),
+                        );
+                    }
+                    self.bridged += m as u64;
+                }
+                self.rec.push(h, a, fy, tz, acc);
                 if self.pitot_pa >= PITOT_OFF_PA {
                     self.refuse(format!(
                         "tunnel on: pitot reads {:.1} Pa during a wind-off maneuver",
@@ -1031,6 +1080,7 @@ impl Identification {
             Axis::Plunge => fit::PLUNGE_HOLD_MIN_M,
             Axis::Pitch => fit::PITCH_HOLD_MIN_RAD,
         };
+        let mut progress_note = None;
         let holds = fit::holds(&self.rec, axis, &self.det, min_x);
         let motions = fit::free_motions(&self.rec, axis, &self.det);
         let statik = matches!(step, Step::PlungeStatic | Step::PitchStatic);
@@ -1048,6 +1098,12 @@ impl Identification {
             self.say("release", msg);
         }
         self.seen_releases = motions.len();
+        if self.bridged > 0 {
+            progress_note = Some(format!(
+                "{} samples lost on the link, bridged (at most {MAX_BRIDGED_SAMPLES} in a row)",
+                self.bridged
+            ));
+        }
         let mut warnings = Vec::new();
         let ctx = self.context();
         let fitted = fit_step(step, &self.rec, &ctx, &mut warnings);
@@ -1126,6 +1182,7 @@ impl Identification {
                 progress.push(format!("so far {e}"));
             }
         }
+        progress.extend(progress_note);
         self.progress = progress;
     }
 
@@ -1144,7 +1201,8 @@ impl Identification {
         self.say(
             "result",
             json!({ "values": values, "used": r.used(), "t_start_s": window.0, "t_end_s": window.1,
-                    "tare": { "fy_n": self.tare[0], "tz_nm": self.tare[1] } }),
+                    "tare": { "fy_n": self.tare[0], "tz_nm": self.tare[1] },
+                    "bridged_samples": self.bridged }),
         );
         self.results[i] = Some(r);
         self.phase = Phase::Result;
