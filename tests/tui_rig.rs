@@ -280,6 +280,18 @@ fn console_on_the_rig_link_shows_health_alarms_a_lost_link_and_restarts_after_re
         drop(dev);
         let _ = std::fs::remove_file(&link);
         wait_for(&mut c, "link down", 3000, |(up, _, _, _)| !up);
+        // The alarm is raised on the poll that finds the link down, or the next.
+        let start = Instant::now();
+        while c.app.state.alarm().is_none() {
+            assert!(
+                start.elapsed() < WAIT,
+                "no alarm after the link went down:\n{}",
+                c.backend()
+            );
+            c.wait(0.01).unwrap();
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        c.draw_now().unwrap();
         let s = head(&c);
         assert!(s.contains("LINK DOWN"), "{s}");
         let alarm = c.app.state.alarm().expect("an alarm").0.text.clone();
