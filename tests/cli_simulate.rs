@@ -368,3 +368,50 @@ fn a_bounded_motion_beyond_the_alarm_limit_is_not_a_divergence() {
         assert!(v["analysis"]["over_limit_at_s"].is_f64(), "{u} m/s: {v:#}");
     }
 }
+
+/// Without `--csv` the run senses the encoders alone (the other channels' noise is not
+/// drawn); with it every channel. The figures must not depend on which.
+#[test]
+fn the_figures_are_the_same_with_and_without_the_csv() {
+    let dir = std::env::temp_dir().join(format!("flutterlab-simcsv-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("run.csv");
+    for (speed, h0) in [("13", "0.005"), ("11", "0.006"), ("9", "0.004")] {
+        let base = ["--speed", speed, "--h0", h0, "--duration", "15"];
+        let mut with = base.to_vec();
+        with.extend(["--csv", csv.to_str().unwrap()]);
+        let (mut a, mut b) = (json(&base), json(&with));
+        for v in [&mut a, &mut b] {
+            let o = v.as_object_mut().unwrap();
+            o.remove("wall_s");
+            o.remove("csv");
+        }
+        assert_eq!(a, b, "at {speed} m/s from {h0} m");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn bench_reports_simulate_against_the_integrator() {
+    let out = flutterlab(&["bench", "--sim-seconds", "2", "--repeats", "1", "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let c = &v["simulate_path"][0];
+    assert_eq!(c["target_min_ratio"], 0.5);
+    for key in [
+        "ratio",
+        "median_ratio",
+        "integrator_real_time_factor",
+        "simulate_real_time_factor",
+    ] {
+        assert!(
+            c[key].as_f64().is_some_and(|x| x > 0.0),
+            "{key}: {}",
+            c[key]
+        );
+    }
+}

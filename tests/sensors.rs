@@ -298,3 +298,74 @@ fn measure_does_not_allocate() {
     std::hint::black_box(acc);
     assert_eq!(allocations(), before);
 }
+
+#[test]
+fn encoders_alone_read_what_the_full_measurement_reads() {
+    let p = Profile::nata2();
+    let mut full = SensorModel::new(&p);
+    let fast = SensorModel::new(&p);
+    // sweep plunge and pitch over the rig's range, including values on count boundaries
+    let cal = full.calibration();
+    for k in -2000..2000 {
+        let mut t = truth();
+        t.h_m = k as f64 * 7.3e-6;
+        t.alpha_rad = k as f64 * 1.9e-4;
+        if k % 7 == 0 {
+            // exactly half way between two counts
+            let h = Channel::Plunge as usize;
+            t.h_m = 0.5 * (cal.value(h, k) + cal.value(h, k + 1));
+        }
+        let s = full.measure(&t);
+        let (h, a) = fast.measure_encoders(&t);
+        assert_eq!(h, s.get(Channel::Plunge), "plunge at k = {k}");
+        assert_eq!(a, s.get(Channel::Pitch), "pitch at k = {k}");
+    }
+}
+
+mod rounding {
+    use flutterlab::sim::channels::round_half_away;
+    use proptest::prelude::*;
+
+    #[test]
+    fn half_way_and_edges_round_as_the_library_does() {
+        for x in [
+            0.5,
+            -0.5,
+            1.5,
+            -1.5,
+            2.5,
+            0.499_999_999_999_999_94,
+            -0.499_999_999_999_999_94,
+            4_503_599_627_370_495.5,
+            -4_503_599_627_370_495.5,
+            4_503_599_627_370_496.0,
+            1e300,
+            -1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            0.0,
+            -0.0,
+        ] {
+            assert_eq!(round_half_away(x), x.round(), "x = {x:e}");
+        }
+        assert!(round_half_away(f64::NAN).is_nan());
+    }
+
+    proptest! {
+        #[test]
+        fn rounds_as_the_library_does(x in -1e7f64..1e7, scale in prop::sample::select(vec![1.0, 1e-3, 1e3, 1e9])) {
+            let v = x * scale;
+            prop_assert_eq!(round_half_away(v), v.round());
+        }
+
+        #[test]
+        fn rounds_any_bit_pattern_as_the_library_does(bits in any::<u64>()) {
+            let v = f64::from_bits(bits);
+            if v.is_nan() {
+                prop_assert!(round_half_away(v).is_nan());
+            } else {
+                prop_assert_eq!(round_half_away(v), v.round());
+            }
+        }
+    }
+}

@@ -8,7 +8,10 @@
 //! 1. a second-order Butterworth low-pass at ten times the profile's fastest uncoupled
 //!    frequency (at most a fifth of the sample rate) takes the edge off noise and encoder steps;
 //! 2. the noise of the raw signal is estimated from its third differences (which a smooth
-//!    oscillation barely excites), and carried through the filter's noise gain;
+//!    oscillation barely excites), and carried through the filter's noise gain (its standard
+//!    deviation is refreshed every [`SIGMA_EVERY`] samples once the estimate has averaged
+//!    its first second of data: it has a 1 s time constant, and a square root per sample
+//!    was a fifth of the analysis);
 //! 3. extrema are found with hysteresis: a maximum is confirmed once the signal has fallen
 //!    `hyst` below it (and a minimum likewise), `hyst = max(3 encoder counts, 10 sigma of the
 //!    filtered noise, 10 % of the latest half-cycle amplitude)`;
@@ -221,6 +224,12 @@ const TRAIL_POINTS: usize = 128;
 /// Number of blocks of the rest window.
 const REST_BLOCKS: usize = 16;
 
+/// Samples between refreshes of an axis's noise standard deviation.
+pub const SIGMA_EVERY: u32 = 8;
+
+/// The range of no values: (min, max) = (+inf, -inf).
+const EMPTY_RANGE: (f64, f64) = (f64::INFINITY, f64::NEG_INFINITY);
+
 /// Fixed configuration of an axis.
 #[derive(Debug, Clone, Copy)]
 struct AxisConfig {
@@ -234,8 +243,9 @@ struct AxisConfig {
     block_s: f64,
     /// The low-pass, unfiltered state.
     filter: Biquad,
-    /// Time constant of the noise estimate, s.
-    noise_tau_s: f64,
+    /// Weight per sample of the noise estimate's exponential average (`dt / tau`, a time
+    /// constant of 1 s).
+    noise_w: f64,
     /// Samples between points of the trail.
     trail_every: u32,
 }
@@ -250,6 +260,10 @@ struct AxisTracker {
     // input conditioning
     filter: Biquad,
     noise: ThirdDifferenceNoise,
+    /// `noise.sigma()`, refreshed every [`SIGMA_EVERY`] samples (every sample while the
+    /// estimate is still a plain average).
+    sigma: f64,
+    sigma_count: u32,
     y: f64,
     peaks: PeakDetector,
     /// The filtered signal every `trail_every` samples over two rest windows.
@@ -269,6 +283,8 @@ struct AxisTracker {
     blocks: [(f64, f64); REST_BLOCKS],
     block_idx: usize,
     blocks_used: usize,
+    /// Min and max over the window's closed blocks (all but the current one).
+    closed: (f64, f64),
     block_start: f64,
     // results
     state: ResponseState,
@@ -297,7 +313,7 @@ impl AxisTracker {
             noise_gain: filter.noise_gain(),
             block_s: rest_window_s / REST_BLOCKS as f64,
             filter,
-            noise_tau_s: 1.0,
+            noise_w: (1.0 / fs) / 1.0,
             trail_every: ((2.0 * rest_window_s * fs / TRAIL_POINTS as f64).round() as u32).max(1),
         })
     }
@@ -310,6 +326,8 @@ impl AxisTracker {
             noise_gain: cfg.noise_gain,
             filter: cfg.filter,
             noise: ThirdDifferenceNoise::default(),
+            sigma: 0.0,
+            sigma_count: 0,
             y: 0.0,
             peaks: PeakDetector::default(),
             trail: Ring::new(),
@@ -323,6 +341,7 @@ impl AxisTracker {
             blocks: [(0.0, 0.0); REST_BLOCKS],
             block_idx: 0,
             blocks_used: 0,
+            closed: EMPTY_RANGE,
             block_start: 0.0,
             state: ResponseState::AtRest,
             at_rest: true,
@@ -355,6 +374,7 @@ impl AxisTracker {
         self.blocks = [(x, x); REST_BLOCKS];
         self.blocks_used = 1;
         self.block_idx = 0;
+        self.closed = EMPTY_RANGE;
         self.block_start = t;
         if !self.at_rest {
             self.state = ResponseState::Settling;
@@ -376,7 +396,7 @@ impl AxisTracker {
 
     /// Standard deviation of the raw noise ([`ThirdDifferenceNoise`]).
     fn noise_sigma(&self) -> f64 {
-        self.noise.sigma()
+        self.sigma
     }
 
     fn hysteresis(&self) -> f64 {
@@ -392,9 +412,14 @@ impl AxisTracker {
             .max(HYSTERESIS_SIGMAS * self.noise_gain * self.noise_sigma())
     }
 
-    fn push(&mut self, t: f64, x: f64, dt: f64, first: bool) {
+    fn push(&mut self, t: f64, x: f64, first: bool) {
         // noise estimate from the raw signal
-        self.noise.push(x, dt, self.cfg.noise_tau_s, self.floor);
+        self.noise.push(x, self.cfg.noise_w, self.floor);
+        self.sigma_count += 1;
+        if self.sigma_count >= SIGMA_EVERY || !self.noise.exponential() {
+            self.sigma = self.noise.sigma();
+            self.sigma_count = 0;
+        }
 
         if first {
             self.filter.settle(x);
@@ -402,6 +427,7 @@ impl AxisTracker {
             self.blocks[0] = (x, x);
             self.blocks_used = 1;
             self.block_idx = 0;
+            self.closed = EMPTY_RANGE;
         }
         let y = self.filter.step(x);
         self.y = y;
@@ -418,7 +444,10 @@ impl AxisTracker {
         if self.trail_count == 0 {
             self.trail.push(Extremum { t, v: y });
         }
-        self.trail_count = (self.trail_count + 1) % self.cfg.trail_every;
+        self.trail_count += 1;
+        if self.trail_count >= self.cfg.trail_every {
+            self.trail_count = 0;
+        }
 
         // rest window
         if t - self.block_start >= self.cfg.block_s {
@@ -426,6 +455,13 @@ impl AxisTracker {
             self.blocks[self.block_idx] = (y, y);
             self.blocks_used = (self.blocks_used + 1).min(REST_BLOCKS);
             self.block_start = t;
+            // the closed blocks change only here: their range is kept, not refolded per sample
+            let mut c = EMPTY_RANGE;
+            for i in 1..self.blocks_used {
+                let (a, b) = self.blocks[(self.block_idx + REST_BLOCKS - i) % REST_BLOCKS];
+                c = (c.0.min(a), c.1.max(b));
+            }
+            self.closed = c;
         } else {
             let b = &mut self.blocks[self.block_idx];
             b.0 = b.0.min(y);
@@ -475,14 +511,11 @@ impl AxisTracker {
     }
 
     fn window_range(&self) -> (f64, f64) {
-        let mut lo = f64::INFINITY;
-        let mut hi = f64::NEG_INFINITY;
-        for i in 0..self.blocks_used {
-            let (a, b) = self.blocks[(self.block_idx + REST_BLOCKS - i) % REST_BLOCKS];
-            lo = lo.min(a);
-            hi = hi.max(b);
+        if self.blocks_used == 0 {
+            return EMPTY_RANGE;
         }
-        (lo, hi)
+        let (a, b) = self.blocks[self.block_idx];
+        (self.closed.0.min(a), self.closed.1.max(b))
     }
 
     fn detect(&mut self, t: f64, y: f64) {
@@ -724,18 +757,19 @@ impl LcoAnalyzer {
             self.t_start = Some(t_s);
         }
         self.t_last = t_s;
-        self.axes[0].push(t_s, h_m, self.dt, first);
-        self.axes[1].push(t_s, alpha_rad, self.dt, first);
+        self.axes[0].push(t_s, h_m, first);
+        self.axes[1].push(t_s, alpha_rad, first);
         if self.over_limit_at.is_none() && self.axes.iter().any(|a| a.over) {
             self.over_limit_at = Some(t_s);
         }
         // leader: the moving axis with the largest amplitude relative to its limit
-        let rel = |a: &AxisTracker| a.amplitude / a.limit;
-        let moving: [bool; 2] = [!self.axes[0].at_rest, !self.axes[1].at_rest];
+        // (amplitude / limit compared across, without dividing: the limits are positive)
+        let [ph, pa] = &self.axes;
+        let moving: [bool; 2] = [!ph.at_rest, !pa.at_rest];
         self.leader = match moving {
             [true, false] => Axis::Plunge,
             [false, true] => Axis::Pitch,
-            [true, true] if rel(&self.axes[1]) > rel(&self.axes[0]) => Axis::Pitch,
+            [true, true] if pa.amplitude * ph.limit > ph.amplitude * pa.limit => Axis::Pitch,
             [true, true] => Axis::Plunge,
             [false, false] => self.leader,
         };
@@ -767,6 +801,12 @@ impl LcoAnalyzer {
         } else {
             self.axes[self.leader as usize].state
         }
+    }
+
+    /// First time a safety limit was crossed since the last reset, s (as in the report,
+    /// without building it).
+    pub fn over_limit_at_s(&self) -> Option<f64> {
+        self.over_limit_at
     }
 
     /// Outcome so far and when it settled.

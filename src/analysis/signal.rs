@@ -120,17 +120,20 @@ pub struct Extremum {
 
 /// The standard deviation of a signal's noise, from its third differences, which a smooth
 /// oscillation barely excites: `var(d3) = 20 sigma^2` for white noise. The mean square is
-/// averaged over the samples so far, then exponentially over `tau_s`; past the first 20
-/// differences a single glitch is capped at 25 times the running mean square (plus `floor^2`).
+/// averaged over the samples so far, then exponentially with weight `w_min` per sample
+/// (`dt / tau_s` for a time constant `tau_s`); past the first 20 differences a single glitch
+/// is capped at 25 times the running mean square (plus `floor^2`).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct ThirdDifferenceNoise {
     raw: [f64; 3],
     n: u64,
     ms: f64,
+    /// The running average's weight `1/n` has fallen below `w_min` (it stays below).
+    exponential: bool,
 }
 
 impl ThirdDifferenceNoise {
-    pub fn push(&mut self, x: f64, dt: f64, tau_s: f64, floor: f64) {
+    pub fn push(&mut self, x: f64, w_min: f64, floor: f64) {
         if self.n >= 3 {
             let d3 = x - 3.0 * self.raw[2] + 3.0 * self.raw[1] - self.raw[0];
             let n = (self.n - 2) as f64;
@@ -138,11 +141,25 @@ impl ThirdDifferenceNoise {
             if n > 20.0 {
                 d2 = d2.min(25.0 * self.ms + floor * floor);
             }
-            let w = (1.0 / n).max(dt / tau_s);
+            // max(1/n, w_min), without the division once 1/n has fallen below w_min
+            let w = if self.exponential {
+                w_min
+            } else {
+                let inv = 1.0 / n;
+                if inv < w_min {
+                    self.exponential = true;
+                }
+                inv.max(w_min)
+            };
             self.ms += w * (d2 - self.ms);
         }
         self.raw = [self.raw[1], self.raw[2], x];
         self.n += 1;
+    }
+
+    /// The plain average over the samples so far has given way to the exponential one.
+    pub fn exponential(&self) -> bool {
+        self.exponential
     }
 
     /// Estimated standard deviation of the raw noise.
@@ -350,7 +367,7 @@ mod tests {
         let mut n = ThirdDifferenceNoise::default();
         for k in 0..20_000 {
             let x = (k as f64 * 0.01).sin() * 1e-3 + 0.5 * rng.normal();
-            n.push(x, 1e-3, 1e9, 0.0);
+            n.push(x, 1e-3 / 1e9, 0.0);
         }
         assert!((n.sigma() - 0.5).abs() < 0.02, "{}", n.sigma());
     }

@@ -4,6 +4,7 @@
 //! default grid (every core). The criterion benches in `benches/` measure the same with
 //! statistics.
 
+use super::simulate::{DEFAULT_TAIL_S, Plan, simulate};
 use super::{CliError, load_profile};
 use crate::model::flutter::{PMethod, SpeedRange, VgTable};
 use crate::model::{AeroKind, AeroModel, Gust, GustModel, ModelConfig, Profile};
@@ -52,6 +53,77 @@ struct TimeDomainCase {
     target_real_time_factor: f64,
 }
 
+/// `flutterlab simulate`'s own loop (sensors and live analysis) against the integrator alone,
+/// on the same run from the same start.
+#[derive(Debug, Serialize)]
+struct SimulatePathCase {
+    name: String,
+    simulated_s: f64,
+    repeats: usize,
+    /// Best real-time factor of the integrator alone (`RigSim::run`).
+    integrator_real_time_factor: f64,
+    /// Best real-time factor of `flutterlab simulate`'s loop.
+    simulate_real_time_factor: f64,
+    median_simulate_real_time_factor: f64,
+    /// Best over best.
+    ratio: f64,
+    /// Median over median.
+    median_ratio: f64,
+    /// `simulate` keeps at least this share of the integrator's rate.
+    target_min_ratio: f64,
+}
+
+/// `flutterlab simulate --speed 13 --h0 0.005 --duration SECONDS` against the integrator
+/// alone on the same run, alternating the two `repeats` times.
+fn simulate_path_case(
+    profile: &Profile,
+    seconds: f64,
+    repeats: usize,
+) -> Result<SimulatePathCase, CliError> {
+    let model = ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62));
+    let plan = Plan {
+        model,
+        gust: None,
+        speed: 13.0,
+        h0: 0.005,
+        alpha0: 0.0,
+        duration: seconds,
+        tail: DEFAULT_TAIL_S.min(seconds),
+    };
+    let repeats = repeats.max(1);
+    let (mut alone, mut path) = (Vec::with_capacity(repeats), Vec::with_capacity(repeats));
+    let mut sink = 0.0;
+    for _ in 0..repeats {
+        let start = Instant::now();
+        let mut sim = RigSim::new(profile, model);
+        sim.set_speed(plan.speed)
+            .map_err(|e| CliError::failure(e.to_string()))?;
+        sim.set_state(plan.h0, 0.0, 0.0, 0.0)
+            .map_err(|e| CliError::failure(e.to_string()))?;
+        sim.run(seconds, |t| sink += t.h_m);
+        alone.push(start.elapsed().as_secs_f64());
+        let r = simulate(profile, &plan, None, None)?;
+        sink += r.simulated_s;
+        path.push(r.wall_s);
+    }
+    std::hint::black_box(sink);
+    alone.sort_by(f64::total_cmp);
+    path.sort_by(f64::total_cmp);
+    let (a_best, a_med) = (alone[0], alone[repeats / 2]);
+    let (p_best, p_med) = (path[0], path[repeats / 2]);
+    Ok(SimulatePathCase {
+        name: "flutterlab simulate (sensors + live analysis) vs integrator".into(),
+        simulated_s: seconds,
+        repeats,
+        integrator_real_time_factor: seconds / a_best,
+        simulate_real_time_factor: seconds / p_best,
+        median_simulate_real_time_factor: seconds / p_med,
+        ratio: a_best / p_best,
+        median_ratio: a_med / p_med,
+        target_min_ratio: 0.5,
+    })
+}
+
 #[derive(Debug, Serialize)]
 struct PMethodCase {
     name: String,
@@ -98,6 +170,7 @@ struct GustResponseCase {
 #[derive(Debug, Serialize)]
 struct BenchReport {
     time_domain: Vec<TimeDomainCase>,
+    simulate_path: Vec<SimulatePathCase>,
     gust_cost: Vec<GustCostCase>,
     p_method: Vec<PMethodCase>,
     gust_response: Vec<GustResponseCase>,
@@ -354,6 +427,11 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
         ),
     ];
     let report = BenchReport {
+        simulate_path: vec![simulate_path_case(
+            &profile,
+            args.sim_seconds,
+            args.repeats,
+        )?],
         gust_cost,
         time_domain,
         p_method: vec![p_method(&profile, args.repeats)?],
@@ -379,6 +457,17 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
                 c.steps,
                 c.rhs_evaluations,
                 c.events
+            );
+        }
+        for c in &report.simulate_path {
+            println!(
+                "  {:<52} {:>7.3} of the integrator's rate, best ({:.3} median) (target >= {})  {:.0}x vs {:.0}x",
+                c.name,
+                c.ratio,
+                c.median_ratio,
+                c.target_min_ratio,
+                c.simulate_real_time_factor,
+                c.integrator_real_time_factor
             );
         }
         for c in &report.gust_cost {

@@ -15,7 +15,6 @@ use crate::model::{
 use crate::sim::{Channel, RigSim, Sample, SensorModel, SimError, Truth};
 use clap::Args;
 use serde_json::{Value, json};
-use std::collections::VecDeque;
 use std::fmt::Write as _;
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -96,15 +95,15 @@ pub struct SimulateArgs {
 
 /// The checked options of one run.
 #[derive(Debug, Clone)]
-struct Plan {
-    model: ModelConfig,
+pub(crate) struct Plan {
+    pub(crate) model: ModelConfig,
     /// A gust from the start of the run.
-    gust: Option<Gust>,
-    speed: f64,
-    h0: f64,
-    alpha0: f64,
-    duration: f64,
-    tail: f64,
+    pub(crate) gust: Option<Gust>,
+    pub(crate) speed: f64,
+    pub(crate) h0: f64,
+    pub(crate) alpha0: f64,
+    pub(crate) duration: f64,
+    pub(crate) tail: f64,
 }
 
 fn finite(name: &str, v: f64, unit: &str) -> Result<f64, CliError> {
@@ -254,13 +253,13 @@ fn csv_row(w: &mut impl Write, tr: &Truth, s: &Sample, state: &str) -> std::io::
 }
 
 /// What a run produced.
-struct RunResult {
+pub(crate) struct RunResult {
     samples: usize,
-    simulated_s: f64,
+    pub(crate) simulated_s: f64,
     stopped_early: bool,
     report: LcoReport,
     tail: crate::analysis::TailStats,
-    wall_s: f64,
+    pub(crate) wall_s: f64,
     stats: crate::sim::Stats,
     /// The simulated rig's interlock tripped (the wing reached a stop): the run ends there.
     trip: Option<crate::sim::Trip>,
@@ -273,7 +272,7 @@ fn csv_error(path: &Path, e: std::io::Error) -> CliError {
     ))
 }
 
-fn simulate(
+pub(crate) fn simulate(
     profile: &Profile,
     plan: &Plan,
     seed: Option<u64>,
@@ -311,9 +310,9 @@ fn simulate(
     let mut analyzer = LcoAnalyzer::new(profile, rate);
     let n = (plan.duration * rate).round() as usize;
     let keep = (plan.tail * rate).ceil() as usize + 1;
-    let mut tail_t = VecDeque::with_capacity(keep + 1);
-    let mut tail_h = VecDeque::with_capacity(keep + 1);
-    let mut tail_a = VecDeque::with_capacity(keep + 1);
+    // the last `keep` samples (t, h, alpha) of the truth, a ring
+    let mut tail: Vec<[f64; 3]> = Vec::with_capacity(keep);
+    let mut tail_next = 0usize;
     let mut samples = 0usize;
     let mut stopped_early = false;
     let mut truth = rig.truth();
@@ -321,26 +320,34 @@ fn simulate(
         if k > 0 {
             truth = rig.advance();
         }
-        let s = sensors.measure(&truth);
-        analyzer.push(s.t_s, s.get(Channel::Plunge), s.get(Channel::Pitch));
         if let Some((w, path)) = out.as_mut() {
+            let s = sensors.measure(&truth);
+            analyzer.push(s.t_s, s.get(Channel::Plunge), s.get(Channel::Pitch));
             let state = analyzer.state();
             csv_row(w, &truth, &s, state.key()).map_err(|e| csv_error(path, e))?;
+        } else {
+            // only the encoders are analysed: the other channels are not sensed (the figures
+            // are the same as with --csv, which senses every channel)
+            let (h, a) = sensors.measure_encoders(&truth);
+            analyzer.push(truth.t_s, h, a);
         }
-        if tail_t.len() == keep {
-            tail_t.pop_front();
-            tail_h.pop_front();
-            tail_a.pop_front();
+        let point = [truth.t_s, truth.h_m, truth.alpha_rad];
+        if tail.len() < keep {
+            tail.push(point);
+        } else {
+            tail[tail_next] = point;
+            tail_next = if tail_next + 1 == keep {
+                0
+            } else {
+                tail_next + 1
+            };
         }
-        tail_t.push_back(truth.t_s);
-        tail_h.push_back(truth.h_m);
-        tail_a.push_back(truth.alpha_rad);
         samples += 1;
         if rig.trips() > 0 {
             stopped_early = k < n;
             break;
         }
-        if let Some(t_over) = analyzer.report().over_limit_at_s
+        if let Some(t_over) = analyzer.over_limit_at_s()
             && truth.t_s - t_over >= STOP_AFTER_LIMIT_S
             && k < n
         {
@@ -351,12 +358,10 @@ fn simulate(
     if let Some((mut w, path)) = out {
         w.flush().map_err(|e| csv_error(path, e))?;
     }
-    let tail = analyse_tail(
-        tail_t.make_contiguous(),
-        tail_h.make_contiguous(),
-        tail_a.make_contiguous(),
-        plan.tail,
-    );
+    // oldest first
+    tail.rotate_left(tail_next);
+    let column = |i: usize| tail.iter().map(|p| p[i]).collect::<Vec<f64>>();
+    let tail = analyse_tail(&column(0), &column(1), &column(2), plan.tail);
     Ok(RunResult {
         samples,
         simulated_s: truth.t_s,

@@ -126,7 +126,7 @@ impl Calibration {
     /// Nearest count for an engineering value (saturating at the i32 range).
     #[inline]
     pub fn counts(&self, ch: usize, value: f64) -> i32 {
-        let c = ((value - self.offset[ch]) / self.scale[ch]).round();
+        let c = round_half_away((value - self.offset[ch]) / self.scale[ch]);
         c.clamp(i32::MIN as f64, i32::MAX as f64) as i32
     }
 
@@ -134,6 +134,24 @@ impl Calibration {
     pub fn values(&self, counts: &[i32; N_CHANNELS]) -> [f64; N_CHANNELS] {
         std::array::from_fn(|i| self.value(i, counts[i]))
     }
+}
+
+/// `x.round()` (half way rounds away from zero), without the library call `f64::round` is on
+/// baseline x86-64: the conversion to an integer truncates in one instruction, and the
+/// fraction `x - trunc(x)` is exact. The one difference: a negative value that rounds to zero
+/// gives `+0.0` (equal to `-0.0`, and the same count).
+#[inline]
+pub fn round_half_away(x: f64) -> f64 {
+    // 2^52: from here on every f64 is an integer (and NaN falls through unchanged)
+    if x.is_nan() || x.abs() >= 4_503_599_627_370_496.0 {
+        return x;
+    }
+    let t = x as i64 as f64;
+    let d = x - t;
+    // without branches: the fractions are noise, a branch on them is mispredicted half the time
+    let up = f64::from(u8::from(d >= 0.5));
+    let down = f64::from(u8::from(d <= -0.5));
+    t + up - down
 }
 
 /// Tunnel speed from the pitot's dynamic pressure, m/s (zero for non-positive pressure).

@@ -120,4 +120,23 @@ impl SensorModel {
         }
         Sample::from_counts(truth.t_s, counts, &self.cal)
     }
+
+    /// The encoders alone: plunge (m) and pitch (rad) exactly as [`SensorModel::measure`]
+    /// gives them (quantised to counts; the encoders carry no noise), without sensing the
+    /// other channels. For runs that only analyse the motion (`flutterlab simulate` without
+    /// `--csv`, `predict`): the other channels' noise, which such a run never reads, is not
+    /// drawn, so a later `measure` continues the noise sequence from where it stood.
+    #[inline]
+    pub fn measure_encoders(&self, truth: &Truth) -> (f64, f64) {
+        debug_assert!(
+            self.sigma[Channel::Plunge as usize] == 0.0
+                && self.sigma[Channel::Pitch as usize] == 0.0
+        );
+        let h = Channel::Plunge as usize;
+        let a = Channel::Pitch as usize;
+        (
+            self.cal.value(h, self.cal.counts(h, truth.h_m)),
+            self.cal.value(a, self.cal.counts(a, truth.alpha_rad)),
+        )
+    }
 }
