@@ -425,3 +425,50 @@ fn on_the_rig_the_screen_asks_and_l_logs_and_x_stops_by_hand() {
     assert!(s.contains("DO: stop the LCO"), "{s}");
     assert!(s.contains("diverged*"), "{s}");
 }
+
+/// The row of the table (right of the diagram) that starts with point number `n`.
+fn table_has_point(s: &str, n: usize) -> bool {
+    s.lines().any(|l| {
+        l.split('│')
+            .nth(3)
+            .is_some_and(|cell| cell.trim_start().starts_with(&format!("{n} ")))
+    })
+}
+
+#[test]
+fn the_table_scrolls_back_and_end_follows_the_newest_again() {
+    let dir = tempfile::tempdir().unwrap();
+    // 80x18: the table has room for six points of the eight
+    let mut c = console(80, 18, dir.path());
+    wait_until(&mut c, 1500.0, |c| phase(c) == Phase::Finished);
+    c.draw_now().unwrap();
+    let s = screen(&c);
+    assert!(s.contains("Points 3-8 of 8, Up: older"), "{s}");
+    assert!(table_has_point(&s, 8) && !table_has_point(&s, 2), "{s}");
+    // Up: one point back
+    c.run(&[Step::Key(KeyCode::Up)]).unwrap();
+    c.draw_now().unwrap();
+    let s = screen(&c);
+    assert!(s.contains("Points 2-7 of 8, End: newest"), "{s}");
+    assert!(table_has_point(&s, 2) && !table_has_point(&s, 8), "{s}");
+    // Home: the first point; PgUp beyond the top stays there
+    c.run(&[Step::Key(KeyCode::Home), Step::Key(KeyCode::PageUp)])
+        .unwrap();
+    c.draw_now().unwrap();
+    let s = screen(&c);
+    assert!(s.contains("Points 1-6 of 8"), "{s}");
+    assert!(table_has_point(&s, 1), "{s}");
+    // Down, then End: back to the newest
+    c.run(&[Step::Key(KeyCode::Down)]).unwrap();
+    c.draw_now().unwrap();
+    assert!(screen(&c).contains("Points 2-7 of 8"), "{}", screen(&c));
+    c.run(&[Step::Key(KeyCode::End)]).unwrap();
+    c.draw_now().unwrap();
+    let s = screen(&c);
+    assert!(s.contains("Points 3-8 of 8, Up: older"), "{s}");
+    // the keys are in the help
+    c.run(&keys("?")).unwrap();
+    c.draw_now().unwrap();
+    let s = screen(&c);
+    assert!(s.contains("table: one point back"), "{s}");
+}

@@ -276,6 +276,9 @@ pub enum Action {
     SweepExport,
     /// Sweep: plunge or pitch diagram.
     SweepToggleAxis,
+    /// Sweep: scroll the table of points by rows toward older points (negative: newer;
+    /// `i32::MAX` the first point, `i32::MIN` back to the newest, following new points).
+    SweepScroll(i32),
     /// Sweep: back to the live screen (asks if points are logged).
     SweepLeave,
     // Modal editing.
@@ -733,6 +736,19 @@ impl State {
                     self.say(format!("{which} diagram"));
                 }
             }
+            Action::SweepScroll(rows) => {
+                let (width, height) = (self.width, self.height);
+                if let Some(w) = self.sweep_mut() {
+                    let room = super::ui::sweep::table_room(width, height, &w.view);
+                    let most = w.view.points.len().saturating_sub(room);
+                    w.scroll = match rows {
+                        i32::MAX => most,
+                        i32::MIN => 0,
+                        r if r >= 0 => w.scroll.saturating_add(r as usize).min(most),
+                        r => w.scroll.saturating_sub(r.unsigned_abs() as usize),
+                    };
+                }
+            }
             Action::SweepLeave => {
                 if logged {
                     self.modals.push(Modal::ConfirmLeaveSweep);
@@ -1101,6 +1117,7 @@ pub fn update(state: &mut State, action: Action) {
         | Action::SweepPause
         | Action::SweepExport
         | Action::SweepToggleAxis
+        | Action::SweepScroll(_)
         | Action::SweepLeave => state.sweep_action(action),
         Action::ToggleHelp => state.modals.push(Modal::Help),
         Action::ShowLog => state.modals.push(Modal::Log),

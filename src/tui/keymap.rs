@@ -17,6 +17,7 @@ pub enum Key {
     PageUp,
     PageDown,
     Home,
+    End,
     Enter,
     Esc,
     Backspace,
@@ -35,6 +36,7 @@ impl Key {
             Key::PageUp => "PgUp".into(),
             Key::PageDown => "PgDn".into(),
             Key::Home => "Home".into(),
+            Key::End => "End".into(),
             Key::Enter => "Enter".into(),
             Key::Esc => "Esc".into(),
             Key::Backspace => "Bksp".into(),
@@ -59,6 +61,7 @@ impl Key {
             KeyCode::PageUp => Key::PageUp,
             KeyCode::PageDown => Key::PageDown,
             KeyCode::Home => Key::Home,
+            KeyCode::End => Key::End,
             KeyCode::Enter => Key::Enter,
             KeyCode::Esc => Key::Esc,
             KeyCode::Backspace => Key::Backspace,
@@ -162,6 +165,9 @@ macro_rules! b {
     };
 }
 
+/// Rows a page key moves the sweep's table.
+pub const SWEEP_PAGE: i32 = 10;
+
 /// Every binding, in help order (the footer shows the first that fit).
 pub fn bindings() -> Vec<Binding> {
     use Key::*;
@@ -220,6 +226,42 @@ pub fn bindings() -> Vec<Binding> {
             Sweep,
             "plunge / pitch diagram",
             "t pitch"
+        ),
+        b!(
+            &[Up],
+            Action::SweepScroll(1),
+            Sweep,
+            "table: one point back"
+        ),
+        b!(
+            &[Down],
+            Action::SweepScroll(-1),
+            Sweep,
+            "table: one point on"
+        ),
+        b!(
+            &[PageUp],
+            Action::SweepScroll(SWEEP_PAGE),
+            Sweep,
+            "table: a page back"
+        ),
+        b!(
+            &[PageDown],
+            Action::SweepScroll(-SWEEP_PAGE),
+            Sweep,
+            "table: a page on"
+        ),
+        b!(
+            &[Home],
+            Action::SweepScroll(i32::MAX),
+            Sweep,
+            "table: the first point"
+        ),
+        b!(
+            &[End],
+            Action::SweepScroll(i32::MIN),
+            Sweep,
+            "table: the newest point (follows new points)"
         ),
         b!(
             &[Esc],

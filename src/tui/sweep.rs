@@ -69,6 +69,9 @@ pub struct SweepScreen {
     pub plan: String,
     /// Where the last export went (SVG, CSV), or why it did not.
     pub exported: Option<Result<(String, String), String>>,
+    /// Rows the table is scrolled back from the newest point (0: it shows the newest and
+    /// follows new points).
+    pub scroll: usize,
 }
 
 impl SweepScreen {
@@ -79,6 +82,7 @@ impl SweepScreen {
             pitch: false,
             plan: String::new(),
             exported: None,
+            scroll: 0,
         }
     }
 }
@@ -315,6 +319,11 @@ impl SweepRun {
         if let Some(w) = state.sweep_mut()
             && w.view != view
         {
+            // a table scrolled back keeps its rows as points come (a redo may also take one)
+            if w.scroll > 0 {
+                let (old, new) = (w.view.points.len(), view.points.len());
+                w.scroll = (w.scroll + new).saturating_sub(old);
+            }
             w.view = view;
             state.dirty = true;
         }

@@ -5,7 +5,7 @@ mod header;
 mod identify;
 mod overlay;
 mod panel;
-mod sweep;
+pub(crate) mod sweep;
 mod text_fit;
 
 pub use charts::{SCROLL_STEPS, decimate, nice_scale, time_span};
@@ -108,6 +108,22 @@ fn asciify(buf: &mut ratatui::buffer::Buffer) {
     }
 }
 
+/// Header, alarm line, the screen's body and the footer.
+fn frame_areas(area: Rect) -> [Rect; 4] {
+    Layout::vertical([
+        Constraint::Length(2),
+        Constraint::Length(1),
+        Constraint::Min(8),
+        Constraint::Length(1),
+    ])
+    .areas(area)
+}
+
+/// The screen's body in a terminal of this size.
+pub fn body_area(width: u16, height: u16) -> Rect {
+    frame_areas(Rect::new(0, 0, width, height))[2]
+}
+
 fn render_screen(state: &State, frame: &mut Frame) {
     let area = frame.area();
     let theme = Theme {
@@ -117,13 +133,7 @@ fn render_screen(state: &State, frame: &mut Frame) {
         too_small(area, frame, &theme);
         return;
     }
-    let [head, alarm, body, footer] = Layout::vertical([
-        Constraint::Length(2),
-        Constraint::Length(1),
-        Constraint::Min(8),
-        Constraint::Length(1),
-    ])
-    .areas(area);
+    let [head, alarm, body, footer] = frame_areas(area);
     header::render(state, frame, head, &theme);
     alarm_line(state, frame, alarm, &theme);
     if let super::app::Screen::Identify(w) = &state.screen {

@@ -39,11 +39,12 @@ pub fn marker(
 
 const CURRENT: (&str, &str) = ("◎", "@");
 
-pub fn render(state: &State, w: &SweepScreen, frame: &mut Frame, area: Rect, theme: &Theme) {
-    let v = &w.view;
+/// The screen's rows (title, waiting, prompt, diagram and table, flutter) and whether the
+/// flutter text takes one line.
+fn areas(area: Rect, v: &SweepView) -> ([Rect; 5], bool) {
     let (f1, f2) = flutter_text(v);
     let one_line = text_fit::width(&f1) + text_fit::width(&f2) + 2 <= area.width as usize;
-    let [title, waiting, prompt, middle, flutter] = Layout::vertical([
+    let rows = Layout::vertical([
         Constraint::Length(1),
         Constraint::Length(1),
         Constraint::Length(1),
@@ -51,6 +52,27 @@ pub fn render(state: &State, w: &SweepScreen, frame: &mut Frame, area: Rect, the
         Constraint::Length(if one_line || f2.is_empty() { 1 } else { 2 }),
     ])
     .areas(area);
+    (rows, one_line)
+}
+
+/// The diagram's and the table's areas within the middle rows.
+fn middle_areas(middle: Rect, width: u16) -> [Rect; 2] {
+    let table_w = if width >= WIDE_TABLE { 54 } else { 34 };
+    Layout::horizontal([Constraint::Min(30), Constraint::Length(table_w)]).areas(middle)
+}
+
+/// Points the table shows at once in a terminal of this size (what its scroll keys page by).
+pub fn table_room(width: u16, height: u16, v: &SweepView) -> usize {
+    let body = super::body_area(width, height);
+    let ([_, _, _, middle, _], _) = areas(body, v);
+    let [_, table] = middle_areas(middle, body.width);
+    (block_inner_height(table) as usize).saturating_sub(1)
+}
+
+pub fn render(state: &State, w: &SweepScreen, frame: &mut Frame, area: Rect, theme: &Theme) {
+    let v = &w.view;
+    let (f1, f2) = flutter_text(v);
+    let ([title, waiting, prompt, middle, flutter], one_line) = areas(area, v);
     title_line(w, frame, title, theme);
     let cols = area.width as usize;
     let wait = format!(" waiting: {}", v.waiting_for);
@@ -86,11 +108,16 @@ pub fn render(state: &State, w: &SweepScreen, frame: &mut Frame, area: Rect, the
         Paragraph::new(Line::styled(text_fit::shorten(&ask, cols), ask_style)),
         prompt,
     );
-    let table_w = if area.width >= WIDE_TABLE { 54 } else { 34 };
-    let [diagram_area, table_area] =
-        Layout::horizontal([Constraint::Min(30), Constraint::Length(table_w)]).areas(middle);
+    let [diagram_area, table_area] = middle_areas(middle, area.width);
     diagram(state, w, frame, diagram_area, theme);
-    table(v, frame, table_area, theme, area.width >= WIDE_TABLE);
+    table(
+        v,
+        w.scroll,
+        frame,
+        table_area,
+        theme,
+        area.width >= WIDE_TABLE,
+    );
     let lines = if f2.is_empty() {
         vec![f1]
     } else if one_line {
@@ -444,8 +471,24 @@ fn opt(v: Option<f64>, scale: f64, prec: usize, w: usize) -> String {
     }
 }
 
-fn table(v: &SweepView, frame: &mut Frame, area: Rect, theme: &Theme, wide: bool) {
-    let title = format!(" Points ({}) ", v.points.len());
+fn table(v: &SweepView, scroll: usize, frame: &mut Frame, area: Rect, theme: &Theme, wide: bool) {
+    let n = v.points.len();
+    let room = (block_inner_height(area) as usize).saturating_sub(1);
+    // The newest at the bottom: the table follows new points unless scrolled back (Up, PgUp,
+    // Home); then it keeps its rows and the title says which are shown.
+    let scroll = scroll.min(n.saturating_sub(room));
+    let end = n - scroll;
+    let skip = end.saturating_sub(room);
+    let title = if n > room && room > 0 {
+        let more = if scroll > 0 {
+            ", End: newest"
+        } else {
+            ", Up: older"
+        };
+        format!(" Points {}-{} of {n}{more} ", skip + 1, end)
+    } else {
+        format!(" Points ({n}) ")
+    };
     let block = Block::bordered().title(Span::styled(title, theme.title()));
     let inner = block.inner(area);
     frame.render_widget(block, area);
@@ -461,13 +504,10 @@ fn table(v: &SweepView, frame: &mut Frame, area: Rect, theme: &Theme, wide: bool
         )
     };
     let mut lines = vec![Line::styled(head, theme.dim())];
-    let room = (inner.height as usize).saturating_sub(1);
     if v.points.is_empty() && room > 0 {
         lines.push(Line::styled("no point logged yet", theme.dim()));
     }
-    // The newest at the bottom: the table scrolls as points come.
-    let skip = v.points.len().saturating_sub(room);
-    for p in v.points.iter().skip(skip) {
+    for p in v.points[skip..end].iter() {
         let kick = match p.kick_axis {
             Axis::Plunge => format!("{:.2}mm", p.kick_measured * 1e3),
             Axis::Pitch => format!("{:.1}deg", p.kick_measured.to_degrees()),
@@ -497,6 +537,11 @@ fn table(v: &SweepView, frame: &mut Frame, area: Rect, theme: &Theme, wide: bool
         lines.push(Line::styled(row, style));
     }
     frame.render_widget(Paragraph::new(lines), inner);
+}
+
+/// Rows inside a bordered block of this area.
+fn block_inner_height(area: Rect) -> u16 {
+    area.height.saturating_sub(2)
 }
 
 /// The flutter prediction from the decays below onset with the p-method, and the model's
