@@ -328,10 +328,12 @@ fn view_keys_zoom_scale_and_phase() {
 fn playback_keys_say_they_are_for_replay() {
     let (mut c, _log) = console(None);
     c.app.state.message = None;
+    // Right moves the cursor of a frozen display on the live screen, not a replay's seek
     c.key(KeyCode::Right);
-    assert_eq!(
-        c.app.state.message, None,
-        "Right is not bound on the simulator"
+    let m = c.app.state.message.take().unwrap_or_default();
+    assert!(
+        m.contains("frozen display") && m.contains("f freezes"),
+        "{m}"
     );
     c.key(KeyCode::Char(' '));
     assert_eq!(c.app.state.message, None);

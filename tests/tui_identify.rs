@@ -274,7 +274,10 @@ fn i_opens_the_wizard_and_esc_leaves_asking_once_a_step_has_data() {
     // Nothing done yet: Esc leaves at once.
     c.run(&[Step::Key(KeyCode::Esc)]).unwrap();
     assert!(c.app.state.wizard().is_none() && c.app.identification().is_none());
-    assert!(screen(&c).contains("LCO"), "the live screen is back");
+    assert!(
+        screen(&c).contains("plunge h (mm"),
+        "the live screen is back"
+    );
     // A step with data: Esc asks; any other key stays, y leaves.
     c.run(&keys("iL")).unwrap();
     wait_until(&mut c, 10.0, |c| phase(c) == Phase::Collecting);

@@ -21,6 +21,12 @@ pub use super::wizard::{IdentifyScreen, WizardView};
 use crate::session::sweep::Input as SweepInput;
 
 /// Time windows of the traces, s (zoom steps).
+/// History kept for the traces, s: a frozen display pans back through it.
+pub const HISTORY_S: f64 = 600.0;
+
+/// Cursor steps per window on a frozen display.
+pub const CURSOR_STEPS: f64 = 40.0;
+
 pub const WINDOWS_S: [f64; 7] = [2.0, 5.0, 10.0, 20.0, 30.0, 45.0, 60.0];
 /// Default time window, s.
 pub const DEFAULT_WINDOW_S: f64 = 10.0;
@@ -133,6 +139,12 @@ pub struct Display {
     pub window_s: f64,
     pub autoscale: bool,
     pub view: View,
+    /// Frozen: how far the view's end lies before the frozen trace's end, s.
+    pub pan_s: f64,
+    /// Frozen: the cursor's time, s (none until Left/Right).
+    pub cursor_s: Option<f64>,
+    /// The second chart's channel.
+    pub second: SecondTrace,
 }
 
 /// A typed-entry or confirmation step; it sits on the modal stack and gets the keys first.
@@ -281,6 +293,13 @@ pub enum Action {
     SweepScroll(i32),
     /// Sweep: back to the live screen (asks if points are logged).
     SweepLeave,
+    /// Frozen display: move the cursor by steps of a fortieth of the window (the view pans
+    /// when it passes an edge).
+    CursorStep(i32),
+    /// Frozen display: pan the view by this many windows (negative: back in time).
+    Pan(f64),
+    /// The second chart's channel: the next one ([`SecondTrace`]).
+    NextChannel,
     // Modal editing.
     Input(char),
     Backspace,
@@ -305,6 +324,80 @@ pub struct Point {
     pub accel_h: f64,
     /// Pitch accelerometer, rad/s^2.
     pub accel_a: f64,
+    /// Tunnel speed from the pitot, m/s.
+    pub speed_m_s: f64,
+    /// Gust sniffer, V.
+    pub sniffer_v: f64,
+}
+
+/// What the second chart shows (`c` steps through them): pitch by default, or one of the
+/// other recorded channels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SecondTrace {
+    #[default]
+    Pitch,
+    BalanceFy,
+    BalanceTz,
+    AccelH,
+    AccelA,
+    Speed,
+    Sniffer,
+}
+
+impl SecondTrace {
+    pub const ALL: [SecondTrace; 7] = [
+        SecondTrace::Pitch,
+        SecondTrace::BalanceFy,
+        SecondTrace::BalanceTz,
+        SecondTrace::AccelH,
+        SecondTrace::AccelA,
+        SecondTrace::Speed,
+        SecondTrace::Sniffer,
+    ];
+
+    pub fn next(self) -> SecondTrace {
+        let i = Self::ALL.iter().position(|c| *c == self).unwrap_or(0);
+        Self::ALL[(i + 1) % Self::ALL.len()]
+    }
+
+    /// Its name on the chart and in messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            SecondTrace::Pitch => "pitch alpha",
+            SecondTrace::BalanceFy => "balance F_y",
+            SecondTrace::BalanceTz => "balance T_z",
+            SecondTrace::AccelH => "plunge accel",
+            SecondTrace::AccelA => "pitch accel",
+            SecondTrace::Speed => "tunnel speed (pitot)",
+            SecondTrace::Sniffer => "gust sniffer",
+        }
+    }
+
+    /// The unit it is drawn in.
+    pub fn unit(self) -> &'static str {
+        match self {
+            SecondTrace::Pitch => "deg",
+            SecondTrace::BalanceFy => "N",
+            SecondTrace::BalanceTz => "N m",
+            SecondTrace::AccelH => "m/s^2",
+            SecondTrace::AccelA => "rad/s^2",
+            SecondTrace::Speed => "m/s",
+            SecondTrace::Sniffer => "V",
+        }
+    }
+
+    /// The point's value in that unit.
+    pub fn value(self, p: &Point) -> f64 {
+        match self {
+            SecondTrace::Pitch => p.alpha_rad.to_degrees(),
+            SecondTrace::BalanceFy => p.fy_n,
+            SecondTrace::BalanceTz => p.tz_nm,
+            SecondTrace::AccelH => p.accel_h,
+            SecondTrace::AccelA => p.accel_a,
+            SecondTrace::Speed => p.speed_m_s,
+            SecondTrace::Sniffer => p.sniffer_v,
+        }
+    }
 }
 
 /// A bounded ring buffer of the latest points (up to the longest window).
@@ -316,7 +409,8 @@ pub struct Trace {
 
 impl Trace {
     pub fn new(sample_rate_hz: f64) -> Trace {
-        let capacity = (WINDOWS_S[WINDOWS_S.len() - 1] * sample_rate_hz).ceil() as usize + 2;
+        let capacity =
+            (HISTORY_S.max(WINDOWS_S[WINDOWS_S.len() - 1]) * sample_rate_hz).ceil() as usize + 2;
         Trace {
             points: VecDeque::with_capacity(capacity),
             capacity,
@@ -344,6 +438,32 @@ impl Trace {
 
     pub fn last(&self) -> Option<&Point> {
         self.points.back()
+    }
+
+    /// The first and the last point's time, s (zeros when empty).
+    pub fn span(&self) -> (f64, f64) {
+        match (self.points.front(), self.points.back()) {
+            (Some(a), Some(b)) => (a.t_s, b.t_s),
+            _ => (0.0, 0.0),
+        }
+    }
+
+    /// Points with `t0 <= t <= t1`, oldest first.
+    pub fn between(&self, t0: f64, t1: f64) -> impl Iterator<Item = &Point> {
+        let start = self.points.partition_point(|p| p.t_s < t0);
+        let end = self.points.partition_point(|p| p.t_s <= t1);
+        self.points.range(start..end.max(start))
+    }
+
+    /// The point nearest to `t`.
+    pub fn nearest(&self, t: f64) -> Option<&Point> {
+        let i = self.points.partition_point(|p| p.t_s < t);
+        let after = self.points.get(i);
+        let before = i.checked_sub(1).and_then(|j| self.points.get(j));
+        match (before, after) {
+            (Some(b), Some(a)) => Some(if t - b.t_s <= a.t_s - t { b } else { a }),
+            (b, a) => b.or(a),
+        }
     }
 
     /// Points with `t >= t0`, oldest first (binary search; the buffer is in time order).
@@ -432,6 +552,9 @@ impl State {
                 window_s: DEFAULT_WINDOW_S,
                 autoscale: true,
                 view: View::Traces,
+                pan_s: 0.0,
+                cursor_s: None,
+                second: SecondTrace::Pitch,
             },
             lco: None,
             log: VecDeque::new(),
@@ -563,6 +686,8 @@ impl State {
             tz_nm: s.get(Channel::BalanceTz),
             accel_h: s.get(Channel::AccelH),
             accel_a: s.get(Channel::AccelA),
+            speed_m_s: crate::sim::channels::speed_from_pitot(s.get(Channel::Pitot), rho),
+            sniffer_v: s.get(Channel::Sniffer),
         };
         self.display.trace.push(p);
         self.t_s = s.t_s;
@@ -1066,12 +1191,61 @@ pub fn update(state: &mut State, action: Action) {
         | Action::NextModel
         | Action::ToggleRecording => live_only(state),
         Action::ToggleFreeze => {
-            if state.display.frozen.take().is_none() {
-                state.display.frozen = Some(state.display.trace.clone());
-                state.say(format!("display frozen at {:.3} s", state.t_s));
+            let d = &mut state.display;
+            d.pan_s = 0.0;
+            d.cursor_s = None;
+            if d.frozen.take().is_none() {
+                d.frozen = Some(d.trace.clone());
+                state.say(format!(
+                    "display frozen at {:.3} s: Left/Right cursor, ,/. pan back and on",
+                    state.t_s
+                ));
             } else {
                 state.say("display live".into());
             }
+        }
+        Action::CursorStep(_) | Action::Pan(_) if state.display.frozen.is_none() => {
+            state.say("the cursor and panning work on a frozen display: f freezes".into());
+        }
+        Action::CursorStep(steps) => {
+            let d = &mut state.display;
+            let (first, last) = d.frozen.as_ref().map_or((0.0, 0.0), |t| t.span());
+            let end = last - d.pan_s;
+            let step = d.window_s / CURSOR_STEPS;
+            let t = (d.cursor_s.unwrap_or(end) + f64::from(steps) * step).clamp(first, last);
+            d.cursor_s = Some(t);
+            // the view follows the cursor past its edges
+            if t > end {
+                d.pan_s = (last - t).max(0.0);
+            } else if t < end - d.window_s {
+                d.pan_s = (last - t - d.window_s).max(0.0);
+            }
+        }
+        Action::Pan(windows) => {
+            let d = &mut state.display;
+            let (first, last) = d.frozen.as_ref().map_or((0.0, 0.0), |t| t.span());
+            let most = (last - first - d.window_s).max(0.0);
+            d.pan_s = (d.pan_s - windows * d.window_s).clamp(0.0, most);
+            let end = last - d.pan_s;
+            if let Some(c) = d.cursor_s {
+                d.cursor_s = Some(c.clamp(end - d.window_s, end).max(first));
+            }
+            let msg = if d.pan_s > 0.0 {
+                format!("frozen view ends {:.1} s before the freeze", d.pan_s)
+            } else {
+                "frozen view at the freeze".to_string()
+            };
+            state.say(msg);
+        }
+        Action::NextChannel => {
+            let d = &mut state.display;
+            d.second = d.second.next();
+            let c = d.second;
+            state.say(format!(
+                "second chart: {} ({}); c for the next",
+                c.name(),
+                c.unit()
+            ));
         }
         // A replay is read, not written: a marker typed there would be lost, so it is refused.
         Action::MarkerEntry if !live => state.say(

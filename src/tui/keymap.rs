@@ -261,7 +261,7 @@ pub fn bindings() -> Vec<Binding> {
             &[End],
             Action::SweepScroll(i32::MIN),
             Sweep,
-            "table: the newest point (follows new points)"
+            "table: newest (follows)"
         ),
         b!(
             &[Esc],
@@ -494,6 +494,16 @@ pub fn bindings() -> Vec<Binding> {
             Traces,
             "autoscale / fixed scale"
         ),
+        b!(
+            &[Char('c')],
+            Action::NextChannel,
+            Traces,
+            "second chart: next channel"
+        ),
+        b!(&[Left], Action::CursorStep(-1), Live, "frozen: cursor back"),
+        b!(&[Right], Action::CursorStep(1), Live, "frozen: cursor on"),
+        b!(&[Char(',')], Action::Pan(-0.5), Live, "frozen: pan back"),
+        b!(&[Char('.')], Action::Pan(0.5), Live, "frozen: pan on"),
         b!(
             &[Char('p')],
             Action::TogglePhase,

@@ -2,7 +2,7 @@
 //! is decimated to the chart's pixel width (min and max per column).
 
 use super::Theme;
-use crate::tui::app::{Point, State, View};
+use crate::tui::app::{Point, SecondTrace, State, View};
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::Color;
@@ -17,7 +17,7 @@ pub fn decimate<'a>(
     t0: f64,
     t1: f64,
     columns: usize,
-    value: impl Fn(&Point) -> f64,
+    value: &dyn Fn(&Point) -> f64,
     out: &mut Vec<(f64, f64)>,
 ) {
     if columns == 0 || t1 <= t0 {
@@ -98,79 +98,242 @@ fn marker(state: &State) -> Marker {
 fn label(v: f64) -> String {
     if v.abs() >= 10.0 || v == 0.0 {
         format!("{v:.0}")
-    } else {
+    } else if v.abs() >= 0.1 {
         format!("{v:.1}")
+    } else {
+        format!("{v:.2}")
+    }
+}
+
+/// A round step (1, 2 or 5 times a power of ten) of at least `x`.
+fn nice_step(x: f64) -> f64 {
+    let x = x.max(f64::MIN_POSITIVE);
+    let p = 10f64.powf(x.log10().floor());
+    for m in [1.0, 2.0, 5.0, 10.0] {
+        if m * p >= x {
+            return m * p;
+        }
+    }
+    10.0 * p
+}
+
+/// Bounds on round steps that hold `[lo, hi]`, at least `min_span` wide (for channels that
+/// do not swing about zero: the speed, the balance with its tare, the sniffer's offset).
+pub fn nice_range(lo: f64, hi: f64, min_span: f64) -> (f64, f64) {
+    let (lo, hi) = if lo <= hi { (lo, hi) } else { (0.0, 0.0) };
+    let mid = 0.5 * (lo + hi);
+    let span = (hi - lo).max(min_span) * 1.1;
+    let step = nice_step(span / 4.0);
+    let a = ((mid - 0.5 * span) / step).floor() * step;
+    let b = ((mid + 0.5 * span) / step).ceil() * step;
+    (a, b)
+}
+
+/// The share of the window, at its newest end, whose envelope sets the autoscale (at least
+/// [`RECENT_MIN_S`]): an old transient still in the window does not hold the scale wide.
+pub const RECENT_FRACTION: f64 = 0.3;
+pub const RECENT_MIN_S: f64 = 1.0;
+
+/// The time span the traces show: the newest samples (moving on in fifths of the window), or
+/// on a frozen display the panned view.
+pub fn view_span(state: &State) -> (f64, f64) {
+    let trace = state.shown_trace();
+    let last = trace.last().map_or(0.0, |p| p.t_s);
+    let w = state.display.window_s;
+    if state.display.frozen.is_some() && state.display.pan_s > 0.0 {
+        let t1 = last - state.display.pan_s;
+        (t1 - w, t1)
+    } else {
+        time_span(last, w)
     }
 }
 
 pub fn render(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
     match state.display.view {
         View::Traces => {
+            // Equal rows of data in both charts: the lower one also carries the time axis.
+            let top_h = area.height.saturating_sub(2) / 2;
             let [top, bottom] =
-                Layout::vertical([Constraint::Percentage(50), Constraint::Percentage(50)])
-                    .areas(area);
-            trace_chart(state, frame, top, theme, Trace::Plunge);
-            trace_chart(state, frame, bottom, theme, Trace::Pitch);
+                Layout::vertical([Constraint::Length(top_h), Constraint::Min(4)]).areas(area);
+            let (t0, t1) = view_span(state);
+            let plunge = TraceSpec::new(state, Series::Plunge, top.width, (t0, t1));
+            let second = TraceSpec::new(
+                state,
+                Series::Second(state.display.second),
+                bottom.width,
+                (t0, t1),
+            );
+            // One y gutter for both, so the two time axes line up: as wide as the widest
+            // y label, and as the time axis's first label (the chart reserves room for it;
+            // the unit is on the last label only).
+            let x_first = format!("{t0:.1}");
+            let gutter = plunge
+                .labels
+                .iter()
+                .chain(second.labels.iter())
+                .map(|l| l.chars().count())
+                .chain([x_first.chars().count().saturating_sub(1)])
+                .max()
+                .unwrap_or(1);
+            trace_chart(state, frame, top, theme, &plunge, gutter, None);
+            trace_chart(
+                state,
+                frame,
+                bottom,
+                theme,
+                &second,
+                gutter,
+                Some([x_first, format!("{t1:.1} s")]),
+            );
         }
         View::Phase => phase_chart(state, frame, area, theme),
     }
 }
 
-type ValueFn = fn(&Point) -> f64;
+/// A series' value, unit, name, colour and alarm limit (none: not about zero).
+type SeriesLook = (
+    Box<dyn Fn(&Point) -> f64>,
+    &'static str,
+    &'static str,
+    Color,
+    Option<f64>,
+);
 
 #[derive(Clone, Copy, PartialEq)]
-enum Trace {
+enum Series {
     Plunge,
-    Pitch,
+    Second(SecondTrace),
 }
 
-fn trace_chart(state: &State, frame: &mut Frame, area: Rect, theme: &Theme, which: Trace) {
-    let trace = state.shown_trace();
-    let (t0, t1) = time_span(trace.last().map_or(0.0, |p| p.t_s), state.display.window_s);
-    let (value, unit, name, color, limit): (ValueFn, &str, &str, Color, f64) = match which {
-        Trace::Plunge => (
-            |p| p.h_m * 1e3,
-            "mm",
-            "plunge h",
-            Color::Cyan,
-            state.limits.plunge_m * 1e3,
-        ),
-        Trace::Pitch => (
-            |p| p.alpha_rad.to_degrees(),
-            "deg",
-            "pitch alpha",
-            Color::Yellow,
-            state.limits.pitch_rad.to_degrees(),
-        ),
-    };
-    // Braille gives two pixels per cell across; the y labels take about 6 cells.
-    let columns = (area.width.saturating_sub(8) as usize) * if state.config.ascii { 1 } else { 2 };
-    let mut data = Vec::with_capacity(columns * 2);
-    decimate(trace.since(t0), t0, t1, columns, value, &mut data);
-    let peak = data.iter().fold(0.0f64, |m, (_, v)| m.max(v.abs()));
-    let y = if state.display.autoscale {
-        nice_scale(peak, 0.5)
-    } else {
-        limit
-    };
+/// One chart's data and scale, worked out before drawing (both charts' labels set the gutter).
+struct TraceSpec {
+    data: Vec<(f64, f64)>,
+    bounds: (f64, f64),
+    labels: Vec<String>,
+    title: String,
+    color: Color,
+    t_span: (f64, f64),
+    columns: usize,
+}
+
+impl TraceSpec {
+    fn new(state: &State, which: Series, width: u16, (t0, t1): (f64, f64)) -> TraceSpec {
+        let trace = state.shown_trace();
+        let (value, unit, name, color, limit): SeriesLook = match which {
+            Series::Plunge => (
+                Box::new(|p: &Point| p.h_m * 1e3),
+                "mm",
+                "plunge h",
+                Color::Cyan,
+                Some(state.limits.plunge_m * 1e3),
+            ),
+            Series::Second(SecondTrace::Pitch) => (
+                Box::new(|p: &Point| p.alpha_rad.to_degrees()),
+                "deg",
+                "pitch alpha",
+                Color::Yellow,
+                Some(state.limits.pitch_rad.to_degrees()),
+            ),
+            Series::Second(c) => (
+                Box::new(move |p: &Point| c.value(p)),
+                c.unit(),
+                c.name(),
+                Color::LightGreen,
+                None,
+            ),
+        };
+        // Braille gives two pixels per cell across; the y labels take about 6 cells.
+        let columns = (width.saturating_sub(8) as usize) * if state.config.ascii { 1 } else { 2 };
+        let mut data = Vec::with_capacity(columns * 2);
+        decimate(trace.between(t0, t1), t0, t1, columns, &value, &mut data);
+        // the newest samples, not the end of the axis (which runs up to a fifth ahead)
+        let newest = trace.last().map_or(t1, |p| p.t_s.min(t1));
+        let recent_from = newest - (RECENT_FRACTION * (t1 - t0)).max(RECENT_MIN_S);
+        let auto = state.display.autoscale;
+        let scale_from = if auto { recent_from } else { t0 };
+        let scaled = data.iter().filter(|(t, _)| *t >= scale_from);
+        let (bounds, labels) = match limit {
+            // Plunge and pitch swing about zero: a symmetric scale, or the alarm limit.
+            Some(limit) => {
+                let peak = scaled.fold(0.0f64, |m, (_, v)| m.max(v.abs()));
+                let y = if auto { nice_scale(peak, 0.5) } else { limit };
+                ((-y, y), vec![label(-y), "0".to_string(), label(y)])
+            }
+            None => {
+                let (lo, hi) = scaled.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (_, v)| {
+                    (a.min(*v), b.max(*v))
+                });
+                let (a, b) = nice_range(lo, hi, 1e-3);
+                ((a, b), vec![label(a), label(0.5 * (a + b)), label(b)])
+            }
+        };
+        let clipped = data.iter().any(|(_, v)| *v < bounds.0 || *v > bounds.1);
+        let scale = if auto { "auto" } else { "fixed" };
+        let range = if limit.is_some() {
+            format!("+/-{}", label(bounds.1))
+        } else {
+            format!("{} to {}", label(bounds.0), label(bounds.1))
+        };
+        let mut title = format!(" {name} ({unit}, {scale}) {range}");
+        if clipped {
+            title.push_str(", older peaks clipped");
+        }
+        let at_cursor = state
+            .display
+            .cursor_s
+            .filter(|_| state.display.frozen.is_some())
+            .and_then(|t| trace.nearest(t))
+            .map(&value);
+        if let (Some(v), Some(t)) = (at_cursor, state.display.cursor_s) {
+            title.push_str(&format!(" | {t:.3} s: {v:.3} {unit}"));
+        }
+        title.push(' ');
+        TraceSpec {
+            data,
+            bounds,
+            labels,
+            title,
+            color,
+            t_span: (t0, t1),
+            columns,
+        }
+    }
+}
+
+fn trace_chart(
+    state: &State,
+    frame: &mut Frame,
+    area: Rect,
+    theme: &Theme,
+    spec: &TraceSpec,
+    gutter: usize,
+    x_labels: Option<[String; 2]>,
+) {
+    let (t0, t1) = spec.t_span;
+    let (lo, hi) = spec.bounds;
     let markers: Vec<[(f64, f64); 2]> = state
         .markers
         .iter()
         .map(|m| m.t_s)
         .chain(state.replay_markers().iter().map(|m| m.t_s))
         .filter(|t| *t >= t0 && *t <= t1)
-        .map(|t| [(t, -y), (t, y)])
+        .map(|t| [(t, lo), (t, hi)])
         .collect();
+    let cursor: Option<[(f64, f64); 2]> = state
+        .display
+        .cursor_s
+        .filter(|t| state.display.frozen.is_some() && *t >= t0 && *t <= t1)
+        .map(|t| [(t, lo), (t, hi)]);
     // A gap in the data (lost frames, the link down) is drawn as a gap, not bridged.
-    let gap_s = 2.5 * (t1 - t0) / columns.max(1) as f64;
-    let segments = split_at_gaps(&data, gap_s);
+    let gap_s = 2.5 * (t1 - t0) / spec.columns.max(1) as f64;
+    let segments = split_at_gaps(&spec.data, gap_s);
     let mut datasets: Vec<Dataset> = segments
         .iter()
         .map(|seg| {
             Dataset::default()
                 .marker(marker(state))
                 .graph_type(GraphType::Line)
-                .style(theme.fg(color))
+                .style(theme.fg(spec.color))
                 .data(seg)
         })
         .collect();
@@ -183,27 +346,27 @@ fn trace_chart(state: &State, frame: &mut Frame, area: Rect, theme: &Theme, whic
                 .data(m),
         );
     }
-    let scale = if state.display.autoscale {
-        "auto"
-    } else {
-        "fixed"
-    };
-    let title = format!(" {name} ({unit}, {scale}) +/-{} ", label(y));
+    if let Some(c) = &cursor {
+        datasets.push(
+            Dataset::default()
+                .marker(marker(state))
+                .graph_type(GraphType::Line)
+                .style(theme.fg(Color::White))
+                .data(c),
+        );
+    }
+    let pad = |l: &String| format!("{l:>gutter$}");
     let chart = Chart::new(datasets)
-        .block(Block::bordered().title(Span::styled(title, theme.title())))
+        .block(Block::bordered().title(Span::styled(spec.title.clone(), theme.title())))
         .x_axis(
             Axis::default()
                 .bounds([t0, t1])
-                .labels(if which == Trace::Pitch {
-                    vec![format!("{t0:.1} s"), format!("{t1:.1} s")]
-                } else {
-                    Vec::new()
-                }),
+                .labels(x_labels.map_or_else(Vec::new, |l| l.to_vec())),
         )
         .y_axis(
             Axis::default()
-                .bounds([-y, y])
-                .labels(vec![label(-y), "0".to_string(), label(y)]),
+                .bounds([lo, hi])
+                .labels(spec.labels.iter().map(pad).collect::<Vec<_>>()),
         );
     frame.render_widget(chart, area);
 }
@@ -308,7 +471,7 @@ mod tests {
             })
             .collect();
         let mut out = Vec::new();
-        decimate(pts.iter(), 0.0, 10.0, 100, |p| p.h_m, &mut out);
+        decimate(pts.iter(), 0.0, 10.0, 100, &|p| p.h_m, &mut out);
         assert!(out.len() <= 200);
         let max = out.iter().fold(f64::MIN, |m, p| m.max(p.1));
         let min = out.iter().fold(f64::MAX, |m, p| m.min(p.1));

@@ -147,7 +147,7 @@ fn render_screen(state: &State, frame: &mut Frame) {
         panel::render_side(state, frame, side, &theme);
     } else {
         let [charts_area, panel_area] =
-            Layout::vertical([Constraint::Min(6), Constraint::Length(3)]).areas(body);
+            Layout::vertical([Constraint::Min(6), Constraint::Length(1)]).areas(body);
         charts::render(state, frame, charts_area, &theme);
         panel::render_strip(state, frame, panel_area, &theme);
     }

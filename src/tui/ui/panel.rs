@@ -76,8 +76,9 @@ pub fn render_strip(state: &State, frame: &mut Frame, area: Rect, theme: &Theme)
             theme.fg(Color::Magenta),
         ));
     }
-    let block = Block::bordered().title(Span::styled(" LCO ", theme.title()));
-    frame.render_widget(Paragraph::new(Line::from(spans)).block(block), area);
+    // One line under the charts (the charts take the rows a border would).
+    spans.insert(0, Span::raw(" "));
+    frame.render_widget(Paragraph::new(Line::from(spans)), area);
 }
 
 /// `STALE 3.2 s` while a live source's newest sample is late or its link is down.
