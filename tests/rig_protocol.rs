@@ -1,7 +1,7 @@
 //! Protocol and decoder tests: round trips of every frame type, error counting, and property
 //! tests over streams split anywhere with garbage and bit flips.
 
-use flutterlab::model::Profile;
+use flutterlab::model::{Axis, Profile};
 use flutterlab::rig::decoder::decode_frame;
 use flutterlab::rig::protocol::{
     MAX_CHANNELS, MAX_ENCODED_FRAME, MAX_NAME_LEN, encode_to_vec, raw_frame,
@@ -41,7 +41,17 @@ fn all_frames() -> Vec<Frame> {
             plunge_locked: true,
             pitch_locked: false,
             streaming: true,
+            takes_tunnel_speed: false,
+            takes_kick: false,
             sensor_faults: 0b1000_0001,
+        }),
+        Body::Status(RigStatus {
+            plunge_locked: false,
+            pitch_locked: true,
+            streaming: false,
+            takes_tunnel_speed: true,
+            takes_kick: true,
+            sensor_faults: 0,
         }),
         Body::Ack(Ack {
             command_seq: 77,
@@ -63,6 +73,22 @@ fn all_frames() -> Vec<Frame> {
         Command::PpdsFrequency { millihertz: 3160 },
         Command::PpdsAmplitude {
             millidegrees: 20_000,
+        },
+        Command::TunnelSpeed { mm_per_s: 0 },
+        Command::TunnelSpeed { mm_per_s: 60_000 },
+        // Out of range on the device (bad argument), but a well-formed frame.
+        Command::TunnelSpeed { mm_per_s: u32::MAX },
+        Command::Kick {
+            axis: Axis::Plunge,
+            size: 6000,
+        },
+        Command::Kick {
+            axis: Axis::Pitch,
+            size: i32::MIN,
+        },
+        Command::Kick {
+            axis: Axis::Pitch,
+            size: 0,
         },
     ] {
         bodies.push(Body::Command(c));
@@ -161,6 +187,65 @@ fn errors_are_named_and_counted() {
     assert!(msg.contains("version 2"), "{msg}");
 }
 
+/// A frame of `kind` with `payload` and a good CRC, on the wire.
+fn wire_with_payload(kind: u8, payload: &[u8]) -> Vec<u8> {
+    let mut raw = vec![1, kind, 9, 0, 0, 0];
+    raw.extend_from_slice(payload);
+    let crc = flutterlab::rig::crc::crc32(&raw);
+    raw.extend_from_slice(&crc.to_le_bytes());
+    let mut wire = Vec::new();
+    flutterlab::rig::cobs::encode(&raw, &mut wire);
+    wire.push(0);
+    wire
+}
+
+#[test]
+fn remote_commands_with_bad_payloads_are_malformed() {
+    use flutterlab::rig::protocol::kind;
+    let mut d = Decoder::new();
+    for (k, payload, why) in [
+        (kind::TUNNEL_SPEED, &[0xc8, 0x32, 0x00][..], "missing speed"),
+        (
+            kind::TUNNEL_SPEED,
+            &[0xc8, 0x32, 0, 0, 0][..],
+            "bytes after the end of the payload",
+        ),
+        (kind::KICK, &[][..], "missing axis"),
+        (kind::KICK, &[0, 0x70, 0x17][..], "missing kick size"),
+        (
+            kind::KICK,
+            &[2, 0x70, 0x17, 0, 0][..],
+            "axis other than 0 (plunge) or 1 (pitch)",
+        ),
+        (
+            kind::KICK,
+            &[1, 0, 0, 0, 0, 0][..],
+            "bytes after the end of the payload",
+        ),
+    ] {
+        let got = d.feed_collect(&wire_with_payload(k, payload));
+        assert_eq!(got.len(), 1, "{payload:?}");
+        let msg = match &got[0] {
+            Err(e @ DecodeError::Malformed { .. }) => e.to_string(),
+            other => panic!("{payload:?}: {other:?}"),
+        };
+        assert!(msg.contains(why), "{msg}");
+    }
+    assert_eq!(d.stats().malformed, 6);
+    // The good ones decode.
+    let got = d.feed_collect(&wire_with_payload(kind::KICK, &[1, 0xa5, 0x77, 0xff, 0xff]));
+    assert_eq!(
+        got,
+        vec![Ok(Frame {
+            seq: 9,
+            body: Body::Command(Command::Kick {
+                axis: Axis::Pitch,
+                size: -34_907,
+            }),
+        })]
+    );
+}
+
 #[test]
 fn encoder_refuses_unbounded_content() {
     let mut i = info(MAX_CHANNELS + 1);
@@ -227,15 +312,24 @@ fn arb_frame() -> impl Strategy<Value = Frame> {
         prop::collection::vec(any::<i32>(), 1..=MAX_CHANNELS),
     )
         .prop_map(|(t, c)| Body::Sample(RawSample::new(t, &c)));
-    let status =
-        (any::<bool>(), any::<bool>(), any::<bool>(), any::<u16>()).prop_map(|(a, b, c, f)| {
-            Body::Status(RigStatus {
-                plunge_locked: a,
-                pitch_locked: b,
-                streaming: c,
-                sensor_faults: f,
-            })
-        });
+    let status = (any::<[bool; 5]>(), any::<u16>()).prop_map(|(b, f)| {
+        Body::Status(RigStatus {
+            plunge_locked: b[0],
+            pitch_locked: b[1],
+            streaming: b[2],
+            takes_tunnel_speed: b[3],
+            takes_kick: b[4],
+            sensor_faults: f,
+        })
+    });
+    let remote = prop_oneof![
+        any::<u32>().prop_map(|mm_per_s| Command::TunnelSpeed { mm_per_s }),
+        (any::<bool>(), any::<i32>()).prop_map(|(pitch, size)| Command::Kick {
+            axis: if pitch { Axis::Pitch } else { Axis::Plunge },
+            size,
+        }),
+    ]
+    .prop_map(Body::Command);
     let ack = (any::<u32>(), any::<u8>(), 0u8..4).prop_map(|(s, k, r)| {
         Body::Ack(Ack {
             command_seq: s,
@@ -246,7 +340,7 @@ fn arb_frame() -> impl Strategy<Value = Frame> {
     let inf = (1usize..=MAX_CHANNELS).prop_map(|n| Body::Info(info(n)));
     (
         any::<u32>(),
-        prop_oneof![4 => sample, 1 => status, 1 => ack, 1 => inf],
+        prop_oneof![4 => sample, 1 => status, 1 => ack, 1 => inf, 1 => remote],
     )
         .prop_map(|(seq, body)| Frame { seq, body })
 }

@@ -100,9 +100,14 @@ pub struct EmulateArgs {
     /// Noise-free sensors (the exact state quantised) instead of the profile's sensor model.
     #[arg(long)]
     pub ideal_sensors: bool,
-    /// Serve a synthetic signal (damped sinusoids) instead of the simulator.
+    /// Serve a synthetic signal (damped sinusoids) instead of the simulator. It takes no
+    /// tunnel-speed or kick command (status bits 3 and 4 clear; the commands are refused).
     #[arg(long)]
     pub synthetic: bool,
+    /// Emulate a rig without fan control or kicker: status bits 3 and 4 clear, tunnel-speed
+    /// and kick refused (a sweep on it runs guided).
+    #[arg(long)]
+    pub no_remote: bool,
     #[command(flatten)]
     pub gust: super::gust::GustArgs,
 }
@@ -166,6 +171,7 @@ pub fn run(args: EmulateArgs) -> Result<(), CliError> {
             .transpose()?,
         disconnect_for: seconds("disconnect-for", args.disconnect_for)?,
         duration: args.duration.map(|s| seconds("duration", s)).transpose()?,
+        remote: !args.no_remote,
         ..EmulatorConfig::default()
     };
     let source: Box<dyn DeviceModel> = if args.synthetic {

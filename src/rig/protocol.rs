@@ -8,6 +8,7 @@
 
 use super::cobs;
 use super::crc::crc32;
+pub use crate::model::Axis;
 use serde::{Deserialize, Serialize};
 
 /// Protocol version carried in byte 0 of every frame.
@@ -49,6 +50,8 @@ pub mod kind {
     pub const PPDS_GUST: u8 = 0x16;
     pub const PPDS_FREQUENCY: u8 = 0x17;
     pub const PPDS_AMPLITUDE: u8 = 0x18;
+    pub const TUNNEL_SPEED: u8 = 0x19;
+    pub const KICK: u8 = 0x1a;
 }
 
 /// Highest PPDS gust frequency a device may be asked for, millihertz (the vane's pitch servo
@@ -56,6 +59,20 @@ pub mod kind {
 pub const MAX_PPDS_FREQUENCY_MHZ: u32 = 10_000;
 /// Largest PPDS gust amplitude a device may be asked for, millidegrees of gust angle (20 deg).
 pub const MAX_PPDS_AMPLITUDE_MDEG: u32 = 20_000;
+
+/// Highest tunnel speed set point a device may be asked for, mm/s (60 m/s).
+pub const MAX_TUNNEL_SPEED_MM_S: u32 = 60_000;
+
+/// Status flag bits (byte 0 of the status payload).
+pub mod status_bit {
+    pub const PLUNGE_LOCKED: u8 = 1 << 0;
+    pub const PITCH_LOCKED: u8 = 1 << 1;
+    pub const STREAMING: u8 = 1 << 2;
+    /// The device takes `tunnel-speed` (it passes it to the tunnel's fan controller).
+    pub const TAKES_TUNNEL_SPEED: u8 = 1 << 3;
+    /// The device takes `kick` (a kicker is fitted).
+    pub const TAKES_KICK: u8 = 1 << 4;
+}
 
 /// One channel as the device describes it.
 pub use crate::sim::channels::ChannelInfo;
@@ -113,13 +130,19 @@ impl RawSample {
     }
 }
 
-/// The status frame: locks and sensor faults.
+/// The status frame: locks, what the device takes, and sensor faults.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct RigStatus {
     pub plunge_locked: bool,
     pub pitch_locked: bool,
     /// The device is streaming sample frames.
     pub streaming: bool,
+    /// The device takes `tunnel-speed` (flags bit 3): it sets the tunnel's fan.
+    #[serde(default)]
+    pub takes_tunnel_speed: bool,
+    /// The device takes `kick` (flags bit 4): a kicker is fitted.
+    #[serde(default)]
+    pub takes_kick: bool,
     /// Bit `i` set: channel `i` has a sensor fault (open circuit, out of range, ...).
     pub sensor_faults: u16,
 }
@@ -153,6 +176,12 @@ pub enum Command {
     /// The PPDS gust amplitude: the gust angle at the section (what the sniffer reads),
     /// millidegrees (0 to 20 deg); the PPDS controller sets its vane's pitch for it.
     PpdsAmplitude { millidegrees: u32 },
+    /// The tunnel speed set point, mm/s (0 to 60000); the device passes it to the fan
+    /// controller.
+    TunnelSpeed { mm_per_s: u32 },
+    /// Displace an axis and release it at rest: plunge in micrometres (down positive), pitch
+    /// in microradians (nose up positive); 0 brings the axis to rest at zero.
+    Kick { axis: Axis, size: i32 },
 }
 
 impl Command {
@@ -186,6 +215,26 @@ impl Command {
         )
     }
 
+    /// `TunnelSpeed` for a speed in m/s; `None` outside 0..=60 m/s or not finite.
+    pub fn tunnel_speed_m_s(u: f64) -> Option<Command> {
+        let mm = (u * 1000.0).round();
+        (u.is_finite() && (0.0..=MAX_TUNNEL_SPEED_MM_S as f64).contains(&mm)).then_some(
+            Command::TunnelSpeed {
+                mm_per_s: mm as u32,
+            },
+        )
+    }
+
+    /// `Kick` for a displacement in m (plunge) or rad (pitch), in micrometres or microradians;
+    /// `None` when not finite or beyond what an i32 holds.
+    pub fn kick_si(axis: Axis, size: f64) -> Option<Command> {
+        let micro = (size * 1e6).round();
+        (size.is_finite() && micro.abs() <= i32::MAX as f64).then_some(Command::Kick {
+            axis,
+            size: micro as i32,
+        })
+    }
+
     pub fn kind(&self) -> u8 {
         match self {
             Command::Start => kind::START,
@@ -197,6 +246,8 @@ impl Command {
             Command::PpdsGust { .. } => kind::PPDS_GUST,
             Command::PpdsFrequency { .. } => kind::PPDS_FREQUENCY,
             Command::PpdsAmplitude { .. } => kind::PPDS_AMPLITUDE,
+            Command::TunnelSpeed { .. } => kind::TUNNEL_SPEED,
+            Command::Kick { .. } => kind::KICK,
         }
     }
     pub fn name(&self) -> &'static str {
@@ -291,6 +342,8 @@ pub fn kind_name(k: u8) -> &'static str {
         kind::PPDS_GUST => "ppds-gust",
         kind::PPDS_FREQUENCY => "ppds-frequency",
         kind::PPDS_AMPLITUDE => "ppds-amplitude",
+        kind::TUNNEL_SPEED => "tunnel-speed",
+        kind::KICK => "kick",
         _ => "unknown",
     }
 }
@@ -405,8 +458,13 @@ fn write_payload(body: &Body, w: &mut RawBuf) -> Result<(), EncodeError> {
             }
         }
         Body::Status(st) => {
-            let flags =
-                st.plunge_locked as u8 | (st.pitch_locked as u8) << 1 | (st.streaming as u8) << 2;
+            use status_bit as b;
+            let bit = |on: bool, b: u8| if on { b } else { 0 };
+            let flags = bit(st.plunge_locked, b::PLUNGE_LOCKED)
+                | bit(st.pitch_locked, b::PITCH_LOCKED)
+                | bit(st.streaming, b::STREAMING)
+                | bit(st.takes_tunnel_speed, b::TAKES_TUNNEL_SPEED)
+                | bit(st.takes_kick, b::TAKES_KICK);
             w.put(&[flags]);
             w.put(&st.sensor_faults.to_le_bytes());
         }
@@ -419,6 +477,14 @@ fn write_payload(body: &Body, w: &mut RawBuf) -> Result<(), EncodeError> {
         Body::Command(Command::PpdsFrequency { millihertz }) => w.put(&millihertz.to_le_bytes()),
         Body::Command(Command::PpdsAmplitude { millidegrees }) => {
             w.put(&millidegrees.to_le_bytes())
+        }
+        Body::Command(Command::TunnelSpeed { mm_per_s }) => w.put(&mm_per_s.to_le_bytes()),
+        Body::Command(Command::Kick { axis, size }) => {
+            w.put(&[match axis {
+                Axis::Plunge => 0,
+                Axis::Pitch => 1,
+            }]);
+            w.put(&size.to_le_bytes());
         }
         Body::Command(_) => {}
     }
@@ -593,10 +659,14 @@ pub fn parse_checked(raw: &[u8]) -> Result<Frame, PayloadError> {
         kind::STATUS => {
             let flags = r.u8("missing flags")?;
             let sensor_faults = r.u16("missing sensor faults")?;
+            // Bits 5 to 7 are reserved: ignored (a newer device may use them).
+            use status_bit as b;
             Body::Status(RigStatus {
-                plunge_locked: flags & 1 != 0,
-                pitch_locked: flags & 2 != 0,
-                streaming: flags & 4 != 0,
+                plunge_locked: flags & b::PLUNGE_LOCKED != 0,
+                pitch_locked: flags & b::PITCH_LOCKED != 0,
+                streaming: flags & b::STREAMING != 0,
+                takes_tunnel_speed: flags & b::TAKES_TUNNEL_SPEED != 0,
+                takes_kick: flags & b::TAKES_KICK != 0,
                 sensor_faults,
             })
         }
@@ -640,6 +710,25 @@ pub fn parse_checked(raw: &[u8]) -> Result<Frame, PayloadError> {
         kind::PPDS_AMPLITUDE => Body::Command(Command::PpdsAmplitude {
             millidegrees: r.u32("missing amplitude")?,
         }),
+        kind::TUNNEL_SPEED => Body::Command(Command::TunnelSpeed {
+            mm_per_s: r.u32("missing speed")?,
+        }),
+        kind::KICK => {
+            let axis = match r.u8("missing axis")? {
+                0 => Axis::Plunge,
+                1 => Axis::Pitch,
+                _ => {
+                    return Err(PayloadError::Malformed {
+                        kind: k,
+                        reason: "axis other than 0 (plunge) or 1 (pitch)",
+                    });
+                }
+            };
+            Body::Command(Command::Kick {
+                axis,
+                size: r.u32("missing kick size")? as i32,
+            })
+        }
         other => return Err(PayloadError::UnknownKind(other)),
     };
     r.end()?;
@@ -681,6 +770,75 @@ mod tests {
         assert_eq!(Command::ppds_amplitude_deg(-1.0), None);
         assert_eq!(Command::ppds_amplitude_deg(f64::NAN), None);
         assert_eq!(kind_name(kind::PPDS_AMPLITUDE), "ppds-amplitude");
+    }
+
+    #[test]
+    fn remote_commands_check_their_payloads_and_ranges() {
+        // Axis byte 2: malformed (the CRC is not checked here).
+        let raw = hex("01 1a 00 00 00 00 02 70 17 00 00 00 00 00 00");
+        assert_eq!(
+            parse_checked(&raw),
+            Err(PayloadError::Malformed {
+                kind: kind::KICK,
+                reason: "axis other than 0 (plunge) or 1 (pitch)",
+            })
+        );
+        // A kick without its size, a speed one byte short, a speed one byte long.
+        for raw in [
+            "01 1a 00 00 00 00 00 70 17 00 00 00 00 00",
+            "01 19 00 00 00 00 c8 32 00 00 00 00 00",
+            "01 19 00 00 00 00 c8 32 00 00 00 00 00 00 00",
+        ] {
+            assert!(
+                matches!(
+                    parse_checked(&hex(raw)),
+                    Err(PayloadError::Malformed { .. })
+                ),
+                "{raw}"
+            );
+        }
+        assert_eq!(
+            Command::tunnel_speed_m_s(13.0),
+            Some(Command::TunnelSpeed { mm_per_s: 13_000 })
+        );
+        assert_eq!(
+            Command::tunnel_speed_m_s(60.0),
+            Some(Command::TunnelSpeed { mm_per_s: 60_000 })
+        );
+        assert_eq!(Command::tunnel_speed_m_s(60.001), None);
+        assert_eq!(Command::tunnel_speed_m_s(-0.01), None);
+        assert_eq!(Command::tunnel_speed_m_s(f64::NAN), None);
+        assert_eq!(
+            Command::kick_si(Axis::Pitch, -2f64.to_radians()),
+            Some(Command::Kick {
+                axis: Axis::Pitch,
+                size: -34_907
+            })
+        );
+        assert_eq!(Command::kick_si(Axis::Plunge, f64::INFINITY), None);
+        assert_eq!(Command::kick_si(Axis::Plunge, 3000.0), None);
+        assert_eq!(kind_name(kind::TUNNEL_SPEED), "tunnel-speed");
+        assert_eq!(kind_name(kind::KICK), "kick");
+    }
+
+    #[test]
+    fn status_capability_bits() {
+        // Bits 3 and 4: the device takes tunnel-speed and kick; reserved bits 5..7 ignored.
+        let f = parse_checked(&hex("01 03 00 00 00 00 fc 00 00 00 00 00 00")).unwrap();
+        let Body::Status(st) = f.body else {
+            panic!("{f:?}")
+        };
+        assert!(st.takes_tunnel_speed && st.takes_kick && st.streaming);
+        assert!(!st.plunge_locked && !st.pitch_locked);
+        let f = parse_checked(&hex("01 03 00 00 00 00 08 00 00 00 00 00 00")).unwrap();
+        assert!(matches!(
+            f.body,
+            Body::Status(RigStatus {
+                takes_tunnel_speed: true,
+                takes_kick: false,
+                ..
+            })
+        ));
     }
 
     /// The examples of docs/PROTOCOL.md (computed there with an independent implementation).
@@ -756,6 +914,68 @@ mod tests {
             })
             .unwrap(),
             hex("01 17 03 00 00 00 58 0c 00 00 3a f5 c5 4d")
+        );
+        // The remote commands: 13 m/s (command 6), kicks of 6 mm (7), -2 deg (8), 0 (9).
+        for (seq, cmd, raw, wire) in [
+            (
+                6,
+                Command::tunnel_speed_m_s(13.0).unwrap(),
+                "01 19 06 00 00 00 c8 32 00 00 f2 09 52 5e",
+                "04 01 19 06 01 01 03 c8 32 01 05 f2 09 52 5e 00",
+            ),
+            (
+                7,
+                Command::kick_si(Axis::Plunge, 0.006).unwrap(),
+                "01 1a 07 00 00 00 00 70 17 00 00 ad 07 b2 8c",
+                "04 01 1a 07 01 01 01 03 70 17 01 05 ad 07 b2 8c 00",
+            ),
+            (
+                8,
+                Command::kick_si(Axis::Pitch, -2f64.to_radians()).unwrap(),
+                "01 1a 08 00 00 00 01 a5 77 ff ff b8 71 10 89",
+                "04 01 1a 08 01 01 0a 01 a5 77 ff ff b8 71 10 89 00",
+            ),
+            (
+                9,
+                Command::Kick {
+                    axis: Axis::Plunge,
+                    size: 0,
+                },
+                "01 1a 09 00 00 00 00 00 00 00 00 56 c9 26 36",
+                "04 01 1a 09 01 01 01 01 01 01 01 05 56 c9 26 36 00",
+            ),
+        ] {
+            let f = Frame {
+                seq,
+                body: Body::Command(cmd),
+            };
+            assert_eq!(raw_frame(&f).unwrap(), hex(raw), "{cmd:?}");
+            assert_eq!(encode_to_vec(&f).unwrap(), hex(wire), "{cmd:?}");
+        }
+        let status = Frame {
+            seq: 6,
+            body: Body::Status(RigStatus {
+                streaming: true,
+                takes_tunnel_speed: true,
+                takes_kick: true,
+                ..RigStatus::default()
+            }),
+        };
+        assert_eq!(
+            encode_to_vec(&status).unwrap(),
+            hex("04 01 03 06 01 01 02 1c 01 05 20 68 11 09 00")
+        );
+        let refused = Frame {
+            seq: 3,
+            body: Body::Ack(Ack {
+                command_seq: 7,
+                command_kind: kind::KICK,
+                result: AckResult::Refused,
+            }),
+        };
+        assert_eq!(
+            encode_to_vec(&refused).unwrap(),
+            hex("04 01 04 03 01 01 02 07 01 01 07 1a 02 ce e9 b8 f8 00")
         );
         let info = Frame {
             seq: 0,

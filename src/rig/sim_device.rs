@@ -183,7 +183,22 @@ impl DeviceModel for SimDevice {
             plunge_locked: self.rig.plunge_locked(),
             pitch_locked: self.rig.pitch_locked(),
             streaming: false,
+            takes_tunnel_speed: true,
+            takes_kick: true,
             sensor_faults: 0,
         }
+    }
+
+    /// The tunnel speed and the kicks by remote command: exactly what the schedule's `speed`,
+    /// `kick` and `kick-pitch` do (a kick of 0 brings the axis to rest at zero), refused with
+    /// the simulated rig's reason (outside the profile's tunnel range, beyond the stops).
+    fn remote(&mut self, action: RigAction) -> Result<(), String> {
+        let r = match action {
+            RigAction::Speed(u) => self.rig.set_speed(u),
+            RigAction::KickPlunge(h) => self.rig.kick_plunge(h),
+            RigAction::KickPitch(a) => self.rig.kick_pitch(a),
+            other => return Err(format!("{other:?} is not a remote command")),
+        };
+        r.map_err(|e| e.to_string())
     }
 }

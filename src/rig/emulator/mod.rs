@@ -13,6 +13,10 @@
 //! - the PPDS commands (`PpdsGust`, `PpdsFrequency`, `PpdsAmplitude`) run the gust generator:
 //!   the device model gets them as [`RigAction`]s (on the simulator, a harmonic gust; its
 //!   angle is what the sniffer channel reads).
+//! - the remote commands `TunnelSpeed` and `Kick` go to [`DeviceModel::remote`] when the
+//!   model takes them (the simulator does, status bits 3 and 4 set) and
+//!   [`EmulatorConfig::remote`] is on; a value the rig refuses is acknowledged as a bad
+//!   argument (the reason logged), a device that does not take them answers *refused*.
 //!
 //! Pseudo-terminal endpoint: the emulator holds the pty master and keeps a symlink (by
 //! default `/tmp/flutterlab-emu-<pid>`) pointing at the slave (`/dev/pts/N`); that symlink is
@@ -41,8 +45,9 @@ pub use source::{DeviceModel, SyntheticSource};
 
 use super::decoder::Decoder;
 use super::protocol::{
-    Ack, AckResult, Body, ChannelInfo, Command, DeviceInfo, Frame, MAX_PPDS_AMPLITUDE_MDEG,
-    MAX_PPDS_FREQUENCY_MHZ, MAX_SAMPLE_RATE_HZ, RawSample, RigStatus, encode_frame,
+    Ack, AckResult, Axis, Body, ChannelInfo, Command, DeviceInfo, Frame, MAX_PPDS_AMPLITUDE_MDEG,
+    MAX_PPDS_FREQUENCY_MHZ, MAX_SAMPLE_RATE_HZ, MAX_TUNNEL_SPEED_MM_S, RawSample, RigStatus,
+    encode_frame,
 };
 use crate::sim::channels::{Channel, N_CHANNELS};
 use faults::FaultInjector;
@@ -72,6 +77,9 @@ pub struct EmulatorConfig {
     pub duration: Option<Duration>,
     pub status_interval: Duration,
     pub firmware: [u8; 3],
+    /// The device takes `tunnel-speed` and `kick` where its model can obey them (false: a
+    /// rig without fan control or kicker: status bits 3 and 4 clear, the commands refused).
+    pub remote: bool,
 }
 
 impl Default for EmulatorConfig {
@@ -86,6 +94,7 @@ impl Default for EmulatorConfig {
             duration: None,
             status_interval: Duration::from_millis(500),
             firmware: [1, 0, 0],
+            remote: true,
         }
     }
 }
@@ -244,9 +253,31 @@ impl Emulator {
     }
 
     fn status(&self) -> RigStatus {
+        let st = self.source.status();
         RigStatus {
             streaming: self.streaming,
-            ..self.source.status()
+            takes_tunnel_speed: st.takes_tunnel_speed && self.cfg.remote,
+            takes_kick: st.takes_kick && self.cfg.remote,
+            ..st
+        }
+    }
+
+    /// A remote command the device takes (`takes`): carried out by the model, or a bad
+    /// argument with the rig's reason logged; refused when the device does not take it.
+    fn remote(&mut self, takes: bool, cmd: Command, action: RigAction) -> AckResult {
+        if !takes {
+            tracing::info!(command = cmd.name(), "emulated rig: not taken (refused)");
+            return AckResult::Refused;
+        }
+        match self.source.remote(action) {
+            Ok(()) => {
+                tracing::info!(?action, "emulated rig: {}", cmd.name());
+                AckResult::Ok
+            }
+            Err(reason) => {
+                tracing::warn!(command = cmd.name(), %reason, "emulated rig: bad argument");
+                AckResult::BadArgument
+            }
         }
     }
 
@@ -363,6 +394,25 @@ impl Emulator {
                 } else {
                     AckResult::BadArgument
                 }
+            }
+            Command::TunnelSpeed { mm_per_s } => {
+                let takes = self.status().takes_tunnel_speed;
+                if takes && mm_per_s > MAX_TUNNEL_SPEED_MM_S {
+                    tracing::warn!(mm_per_s, "emulated rig: tunnel-speed above 60000 mm/s");
+                    AckResult::BadArgument
+                } else {
+                    let u = mm_per_s as f64 / 1000.0;
+                    self.remote(takes, cmd, RigAction::Speed(u))
+                }
+            }
+            Command::Kick { axis, size } => {
+                let takes = self.status().takes_kick;
+                let x = size as f64 * 1e-6;
+                let action = match axis {
+                    Axis::Plunge => RigAction::KickPlunge(x),
+                    Axis::Pitch => RigAction::KickPitch(x),
+                };
+                self.remote(takes, cmd, action)
             }
         };
         self.ack(seq, cmd.kind(), result);

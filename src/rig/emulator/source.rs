@@ -15,12 +15,23 @@ pub trait DeviceModel: Send {
     /// Advances one sample period and returns the raw counts of every channel.
     fn next_counts(&mut self) -> [i32; N_CHANNELS];
     fn apply(&mut self, action: RigAction);
-    /// Locks engaged (the emulator fills in streaming) and sensor faults.
+    /// Locks engaged (the emulator fills in streaming), sensor faults, and whether the device
+    /// takes the remote commands `tunnel-speed` and `kick`.
     fn status(&self) -> RigStatus;
+    /// Carries out a remote command (`tunnel-speed` as [`RigAction::Speed`], `kick` as
+    /// [`RigAction::KickPlunge`] or [`RigAction::KickPitch`]) on a device whose status says it
+    /// takes it; `Err(reason)` when the rig refuses the value (outside the tunnel's range,
+    /// beyond the stops). A device without fan control or kicker refuses everything.
+    fn remote(&mut self, action: RigAction) -> Result<(), String> {
+        Err(format!(
+            "{action:?}: this device has no fan control or kicker"
+        ))
+    }
 }
 
 /// A deterministic stand-in for the rig: damped oscillations after kicks, the pitot's dynamic
-/// pressure for the set speed, and a small pseudo-random noise.
+/// pressure for the set speed, and a small pseudo-random noise. It takes no remote commands
+/// (its status bits 3 and 4 are 0): its oscillation is not the rig's response to a kick.
 pub struct SyntheticSource {
     cal: Calibration,
     rate_hz: f64,
@@ -142,6 +153,8 @@ impl DeviceModel for SyntheticSource {
             plunge_locked: self.locks.0,
             pitch_locked: self.locks.1,
             streaming: false,
+            takes_tunnel_speed: false,
+            takes_kick: false,
             sensor_faults: 0,
         }
     }
