@@ -4,7 +4,9 @@
 //! [`Acquisition`]; what one shows, the other records.
 
 use super::pipeline::{Analyzer, RecordSink, RecorderFactory};
-use super::source::{Control, ControlError, Source, SourceKind, SourceMarker, SourceStatus};
+use super::source::{
+    Control, ControlError, Remote, Source, SourceKind, SourceMarker, SourceStatus,
+};
 use crate::analysis::LcoReport;
 use crate::model::ModelConfig;
 use crate::record::Event;
@@ -113,6 +115,11 @@ impl Acquisition {
 
     pub fn model_config(&self) -> Option<ModelConfig> {
         self.source.model_config()
+    }
+
+    /// What the source carries out itself (the tunnel speed, the kicks).
+    pub fn remote(&self) -> Remote {
+        self.source.remote()
     }
 
     pub fn rec_status(&self) -> &RecStatus {

@@ -1,24 +1,47 @@
 //! The rig link as a console source: samples, gaps and link health from `rig::RigLink`.
-//! The tunnel and the wing are worked at the rig, not from the console: the simulator's
-//! controls are refused with that reason.
+//! The tunnel speed and the kicks go to the device as its `tunnel-speed` and `kick` commands
+//! when its latest status says it takes them (status bits 3 and 4: fan control, a kicker);
+//! otherwise, and for the locks and holds, they are worked at the rig, not from the console,
+//! and refused with that reason. A device that answers one of those commands with anything
+//! but ok raises an alarm naming the command and the result.
 
-use super::source::{Control, ControlError, Health, Source, SourceKind, SourceStatus};
+use super::source::{Control, ControlError, Health, Remote, Source, SourceKind, SourceStatus};
 use super::timeline::Timeline;
 use crate::model::Profile;
-use crate::rig::{Command, LinkConfig, LinkEvent, RigError, RigLink};
+use crate::rig::protocol::{MAX_TUNNEL_SPEED_MM_S, kind, kind_name};
+use crate::rig::{AckResult, Command, LinkConfig, LinkEvent, RigError, RigLink, RigStatus};
 use crate::sim::Sample;
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+/// How an alarm for a remote command the device did not carry out begins (the command and
+/// the result follow): `the rig did not carry out kick (command 7): result 1, bad argument`.
+pub const NOT_CARRIED_OUT: &str = "the rig did not carry out";
 
 pub struct LinkSource {
     link: RigLink,
     events: tokio::sync::mpsc::Receiver<LinkEvent>,
     rate_hz: f64,
     lost: u64,
-    alarm: Option<String>,
+    alarms: VecDeque<String>,
     plunge_locked: bool,
     pitch_locked: bool,
+    /// The latest status frame.
+    status: Option<RigStatus>,
+    /// Samples that came while waiting for the first status, for the next poll.
+    held: Vec<Sample>,
     /// Device time onto one session timeline across the rig's restarts.
     timeline: Timeline,
     notes: Vec<String>,
+}
+
+fn result_text(r: AckResult) -> &'static str {
+    match r {
+        AckResult::Ok => "ok",
+        AckResult::BadArgument => "bad argument",
+        AckResult::Refused => "refused",
+        AckResult::Unknown => "unknown command",
+    }
 }
 
 impl LinkSource {
@@ -35,12 +58,58 @@ impl LinkSource {
             events,
             rate_hz: profile.rig.sample_rate_hz,
             lost: 0,
-            alarm: None,
+            alarms: VecDeque::new(),
             plunge_locked: false,
             pitch_locked: false,
+            status: None,
+            held: Vec::new(),
             timeline: Timeline::new(1.0 / profile.rig.sample_rate_hz),
             notes: Vec::new(),
         })
+    }
+
+    /// The device's latest status frame, if one came.
+    pub fn rig_status(&self) -> Option<RigStatus> {
+        self.status
+    }
+
+    /// Waits up to `timeout` for the device's first status frame (it says what the device
+    /// takes); the samples that come meanwhile are kept for the next poll.
+    pub fn wait_for_status(&mut self, timeout: Duration) -> Option<RigStatus> {
+        let end = Instant::now() + timeout;
+        let mut held = std::mem::take(&mut self.held);
+        while self.status.is_none() && Instant::now() < end {
+            self.poll(0.0, &mut held);
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        self.held = held;
+        self.status
+    }
+
+    /// Refuses `control` for want of a capability the device's status does not show.
+    fn missing(&self, control: &Control, what: &'static str) -> ControlError {
+        let reason = match (self.status.is_some(), what) {
+            (false, _) => "no status frame from the device yet says it takes it",
+            (true, "tunnel-speed") => {
+                "the device does not take tunnel-speed (status bit 3 clear): the tunnel speed \
+                 is set at the tunnel"
+            }
+            _ => {
+                "the device does not take kick (no kicker, status bit 4 clear): kicks are done \
+                 by hand at the wing"
+            }
+        };
+        ControlError::NotHere {
+            control: control.clone(),
+            on: SourceKind::Rig,
+            reason,
+        }
+    }
+
+    fn send(&self, cmd: Command) -> Result<(), ControlError> {
+        self.link
+            .send(cmd)
+            .map_err(|e| ControlError::Link(e.to_string()))
     }
 }
 
@@ -50,6 +119,7 @@ impl Source for LinkSource {
     }
 
     fn poll(&mut self, _now_s: f64, out: &mut Vec<Sample>) {
+        out.append(&mut self.held);
         while let Ok(ev) = self.events.try_recv() {
             match ev {
                 LinkEvent::Sample(mut s) => {
@@ -65,10 +135,11 @@ impl Source for LinkSource {
                 LinkEvent::Status(st) => {
                     self.plunge_locked = st.plunge_locked;
                     self.pitch_locked = st.pitch_locked;
+                    self.status = Some(st);
                 }
                 LinkEvent::LinkLost { reason } => {
                     tracing::warn!(%reason, "rig link lost");
-                    self.alarm = Some(format!("rig link lost: {reason}"));
+                    self.alarms.push_back(format!("rig link lost: {reason}"));
                 }
                 LinkEvent::Reconnected => {
                     tracing::info!("rig link back");
@@ -86,13 +157,58 @@ impl Source for LinkSource {
                     let _ = self.link.send(Command::Start);
                 }
                 LinkEvent::Warning { message } => tracing::warn!(%message, "rig link"),
+                LinkEvent::Ack(a)
+                    if matches!(a.command_kind, kind::TUNNEL_SPEED | kind::KICK)
+                        && a.result != AckResult::Ok =>
+                {
+                    let message = format!(
+                        "{NOT_CARRIED_OUT} {} (command {}): result {}, {}",
+                        kind_name(a.command_kind),
+                        a.command_seq,
+                        a.result.code(),
+                        result_text(a.result)
+                    );
+                    tracing::warn!(%message, "rig command");
+                    self.alarms.push_back(message);
+                }
                 LinkEvent::Info(_) | LinkEvent::Ack(_) => {}
             }
         }
     }
 
     fn control(&mut self, control: &Control) -> Result<(), ControlError> {
-        Err(ControlError::not_here(control, SourceKind::Rig))
+        let remote = self.remote();
+        match *control {
+            Control::SetSpeed(u) => {
+                if !remote.speed {
+                    return Err(self.missing(control, "tunnel-speed"));
+                }
+                let cmd = Command::tunnel_speed_m_s(u).ok_or(ControlError::OutOfRange {
+                    on: SourceKind::Rig,
+                    what: "speed",
+                    value: u,
+                    min: 0.0,
+                    max: MAX_TUNNEL_SPEED_MM_S as f64 / 1000.0,
+                    unit: "m/s",
+                })?;
+                self.send(cmd)
+            }
+            Control::Kick { axis, size } => {
+                if !remote.kick {
+                    return Err(self.missing(control, "kick"));
+                }
+                let cmd = Command::kick_si(axis, size).ok_or(ControlError::OutOfRange {
+                    on: SourceKind::Rig,
+                    what: "kick",
+                    value: size,
+                    min: i32::MIN as f64 * 1e-6,
+                    max: i32::MAX as f64 * 1e-6,
+                    unit: crate::sim::rig::axis_unit(axis),
+                })?;
+                self.send(cmd)
+            }
+            _ => Err(ControlError::not_here(control, SourceKind::Rig)),
+        }
     }
 
     fn status(&self) -> SourceStatus {
@@ -119,10 +235,18 @@ impl Source for LinkSource {
     }
 
     fn take_alarm(&mut self) -> Option<String> {
-        self.alarm.take()
+        self.alarms.pop_front()
     }
 
     fn take_note(&mut self) -> Option<String> {
         (!self.notes.is_empty()).then(|| self.notes.remove(0))
+    }
+
+    /// What the latest status frame says the device takes.
+    fn remote(&self) -> Remote {
+        self.status.map_or(Remote::NONE, |st| Remote {
+            speed: st.takes_tunnel_speed,
+            kick: st.takes_kick,
+        })
     }
 }

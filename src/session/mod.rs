@@ -33,4 +33,6 @@ pub use link_source::LinkSource;
 pub use pipeline::{Analyzer, RecordSink, RecorderFactory};
 pub use replay_source::ReplaySource;
 pub use sim_source::SimSource;
-pub use source::{Control, ControlError, Health, Source, SourceKind, SourceStatus, TestSource};
+pub use source::{
+    Control, ControlError, Health, Remote, Source, SourceKind, SourceStatus, TestSource,
+};

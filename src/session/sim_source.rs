@@ -3,7 +3,8 @@
 //! rate by the console clock.
 
 use super::source::{
-    Axis, Control, ControlError, Health, Pacer, Source, SourceKind, SourceStatus, samples_due,
+    Axis, Control, ControlError, Health, Pacer, Remote, Source, SourceKind, SourceStatus,
+    samples_due,
 };
 use crate::model::{AeroModel, ModelConfig, Profile};
 use crate::sim::{Hand, RigSim, Sample, SensorModel};
@@ -134,5 +135,9 @@ impl Source for SimSource {
 
     fn model_config(&self) -> Option<ModelConfig> {
         Some(self.rig.model())
+    }
+
+    fn remote(&self) -> Remote {
+        Remote::ALL
     }
 }

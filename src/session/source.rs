@@ -122,6 +122,47 @@ impl ControlError {
     }
 }
 
+/// What a source carries out itself for a procedure, rather than the operator at the tunnel
+/// and the wing: the tunnel speed ([`Control::SetSpeed`]) and the kicks ([`Control::Kick`],
+/// a size of 0 bringing the axis to rest at zero). The simulator takes both; the rig link
+/// takes what the device's latest status says it takes (status bits 3 and 4).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Remote {
+    /// The source sets the tunnel speed (the rig's `tunnel-speed` command).
+    pub speed: bool,
+    /// The source kicks the wing (the rig's `kick` command: a kicker is fitted).
+    pub kick: bool,
+}
+
+impl Remote {
+    pub const ALL: Remote = Remote {
+        speed: true,
+        kick: true,
+    };
+    pub const NONE: Remote = Remote {
+        speed: false,
+        kick: false,
+    };
+
+    /// Both: a procedure can run automatically.
+    pub fn all(self) -> bool {
+        self.speed && self.kick
+    }
+
+    /// What is missing, as the rig's commands and status bits
+    /// (`tunnel-speed (status bit 3)`, `kick (status bit 4)`).
+    pub fn missing(self) -> Vec<&'static str> {
+        let mut v = Vec::new();
+        if !self.speed {
+            v.push("tunnel-speed (status bit 3)");
+        }
+        if !self.kick {
+            v.push("kick (status bit 4)");
+        }
+        v
+    }
+}
+
 /// How healthy the source is, for the header.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Health {
@@ -197,6 +238,10 @@ pub trait Source {
     /// The simulated model, when there is one (recorded with a model change).
     fn model_config(&self) -> Option<crate::model::ModelConfig> {
         None
+    }
+    /// What the source carries out itself (the tunnel speed, the kicks); none by default.
+    fn remote(&self) -> Remote {
+        Remote::NONE
     }
 }
 
@@ -405,6 +450,10 @@ impl Source for TestSource {
                 factor: self.pacer.factor(),
             },
         }
+    }
+
+    fn remote(&self) -> Remote {
+        Remote::ALL
     }
 }
 

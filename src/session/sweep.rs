@@ -45,7 +45,7 @@ use crate::analysis::predict::{self, Prediction};
 use crate::analysis::{LcoReport, Outcome, ResponseState};
 use crate::model::profile::{ProfileError, from_toml_located, key_error};
 use crate::model::{Axis, Profile};
-use crate::session::{Control, SourceKind, SourceStatus};
+use crate::session::{Control, Remote, SourceKind, SourceStatus};
 use crate::sim::channels::speed_from_pitot;
 use crate::sim::{Channel, Sample};
 use serde::{Deserialize, Serialize};
@@ -977,6 +977,16 @@ impl Drive {
         match kind {
             SourceKind::Sim => Drive::Automatic,
             _ => Drive::Guided,
+        }
+    }
+
+    /// Automatic on a source that takes both the tunnel speed and the kicks (the simulator; a
+    /// rig whose device takes `tunnel-speed` and `kick`), guided otherwise.
+    pub fn for_remote(remote: Remote) -> Drive {
+        if remote.all() {
+            Drive::Automatic
+        } else {
+            Drive::Guided
         }
     }
 }
