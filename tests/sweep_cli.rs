@@ -242,7 +242,8 @@ fn a_guided_sweep_on_the_emulated_rig_prompts_the_operator_and_takes_inputs() {
             "--kicks",
             "0.008",
         ])
-        .args(["--no-bisect", "--no-prediction"])
+        // The emulator takes the speed and the kicks: guided only when asked.
+        .args(["--drive", "guided", "--no-bisect", "--no-prediction"])
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())

@@ -1,6 +1,8 @@
-//! `flutterlab sweep`: the bifurcation sweep headless: automatic on the simulator, guided on the
-//! rig (prompts on stderr, the operator's inputs on stdin), or the table of a recorded sweep
-//! rebuilt from its `/sweep` messages. The procedure is the console's (`session::sweep`).
+//! `flutterlab sweep`: the bifurcation sweep headless: automatic on the simulator; on the rig
+//! automatic where the device takes the `tunnel-speed` and `kick` commands (its status says
+//! so), otherwise guided (prompts on stderr, the operator's inputs on stdin); or the table of a
+//! recorded sweep rebuilt from its `/sweep` messages. The procedure is the console's
+//! (`session::sweep`).
 
 use super::{CliError, emit, load_profile, note};
 use crate::model::{AeroKind, AeroModel, ModelConfig, PitchStiffness, PlungeDamping, Profile};
@@ -27,11 +29,17 @@ pub struct SweepArgs {
     /// Run on the built-in simulator, automatically.
     #[arg(long, conflicts_with_all = ["rig", "from"])]
     pub sim: bool,
-    /// Run on the rig through its link, guided: the operator sets the speed and kicks as
-    /// prompted on stderr, and types on stdin: l (log the point now), x (stop: diverged), s
-    /// (skip), r (redo the last point), p (pause), c (continue).
+    /// Run on the rig through its link: automatic when the device takes the tunnel-speed and
+    /// kick commands (its status frame says so), otherwise guided: the operator sets the speed
+    /// and kicks as prompted on stderr. Either way, type on stdin: l (log the point now), x
+    /// (stop: diverged), s (skip), r (redo the last point), p (pause), c (continue), q (quit).
     #[arg(long, value_name = "PORT", conflicts_with = "from")]
     pub rig: Option<String>,
+    /// On the rig: auto (the sweep sets the speed and kicks through the link; the device must
+    /// take tunnel-speed and kick) or guided (the operator does) [default: auto when the
+    /// device takes both, else guided].
+    #[arg(long, value_name = "MODE", value_parser = ["auto", "guided"], requires = "rig")]
+    pub drive: Option<String>,
     /// Baud rate of the rig link.
     #[arg(long, value_name = "BAUD", default_value_t = 921_600)]
     pub baud: u32,
@@ -169,6 +177,7 @@ fn model_config(args: &SweepArgs) -> Result<ModelConfig, CliError> {
 }
 
 struct Outcome {
+    drive: Drive,
     plan: SweepPlan,
     points: Vec<Point>,
     rows: Vec<SpeedRow>,
@@ -192,7 +201,7 @@ pub fn run(args: SweepArgs) -> Result<(), CliError> {
     } else if args.sim {
         simulate(&args)?
     } else if let Some(port) = &args.rig {
-        guided(&args, port)?
+        on_rig(&args, port)?
     } else {
         return Err(CliError::usage(
             "say where the sweep runs: --sim, --rig PORT, or --from RECORDING",
@@ -215,6 +224,7 @@ pub fn run(args: SweepArgs) -> Result<(), CliError> {
             out.model.as_ref(),
         );
         v["wall_s"] = serde_json::json!(wall_s);
+        v["drive"] = serde_json::json!(out.drive);
         emit(&format!(
             "{}\n",
             serde_json::to_string_pretty(&v).expect("JSON serialises")
@@ -258,6 +268,7 @@ fn from_recording(path: &Path) -> Result<Outcome, CliError> {
         if r.finished { "" } else { " (not finished)" }
     );
     Ok(Outcome {
+        drive: r.drive,
         plan: r.plan,
         points: r.points,
         rows: r.rows,
@@ -367,6 +378,7 @@ fn simulate(args: &SweepArgs) -> Result<Outcome, CliError> {
     );
     let rows = sweep.speeds();
     Ok(Outcome {
+        drive: Drive::Automatic,
         plan,
         points: sweep.points().to_vec(),
         rows,
@@ -378,8 +390,48 @@ fn simulate(args: &SweepArgs) -> Result<Outcome, CliError> {
     })
 }
 
-/// The sweep on the rig, guided: prompts on stderr, the operator's inputs on stdin.
-fn guided(args: &SweepArgs, port: &str) -> Result<Outcome, CliError> {
+/// How long `sweep --rig` waits for the device's first status frame.
+pub const STATUS_WAIT: std::time::Duration = std::time::Duration::from_secs(2);
+
+/// The drive on the rig: what `--drive` asks for, or what the device takes (its status), and
+/// why; `--drive auto` on a device that does not take both commands is a usage error.
+fn rig_drive(
+    asked: Option<&str>,
+    port: &str,
+    status: Option<crate::rig::RigStatus>,
+    remote: crate::session::Remote,
+) -> Result<(Drive, String), CliError> {
+    let missing = remote.missing().join(" and ");
+    let lacks = match status {
+        None => format!(
+            "no status frame from the device in {} s, so nothing says it takes tunnel-speed \
+             and kick",
+            STATUS_WAIT.as_secs()
+        ),
+        Some(_) => format!("the device does not take {missing}"),
+    };
+    match (asked, remote.all()) {
+        (Some("guided"), _) => Ok((Drive::Guided, "--drive guided".into())),
+        (Some(_), false) => Err(CliError::usage(format!(
+            "--drive auto: {port}: {lacks}; run guided (--drive guided) or on a device with fan \
+             control and a kicker"
+        ))),
+        (_, true) => Ok((
+            Drive::Automatic,
+            if asked.is_some() {
+                "--drive auto".into()
+            } else {
+                "the device takes tunnel-speed and kick".into()
+            },
+        )),
+        (None, false) => Ok((Drive::Guided, lacks)),
+    }
+}
+
+/// The sweep on the rig: automatic when the device takes the speed and the kicks (or
+/// `--drive` says which), otherwise guided; prompts on stderr, the operator's inputs on stdin.
+/// Driven by wall time: the link's samples come as the rig produces them.
+fn on_rig(args: &SweepArgs, port: &str) -> Result<Outcome, CliError> {
     let profile = load_profile(&args.profile)?;
     let model = model_config(args)?;
     let plan = plan(args)?;
@@ -389,8 +441,11 @@ fn guided(args: &SweepArgs, port: &str) -> Result<Outcome, CliError> {
             .check_speed("--speeds", u)
             .map_err(CliError::usage)?;
     }
-    let src = LinkSource::open(port, args.baud, &profile)
+    let mut src = LinkSource::open(port, args.baud, &profile)
         .map_err(|e| CliError::usage(format!("--rig: {e}")))?;
+    let status = src.wait_for_status(STATUS_WAIT);
+    let remote = crate::session::Source::remote(&src);
+    let (drive, why) = rig_drive(args.drive.as_deref(), port, status, remote)?;
     let rate = crate::session::Source::sample_rate_hz(&src);
     let mut acq = Acquisition::new(Box::new(src))
         .with_analyzer(Box::new(crate::analysis::LcoAnalyzer::new(&profile, rate)));
@@ -400,10 +455,15 @@ fn guided(args: &SweepArgs, port: &str) -> Result<Outcome, CliError> {
         acq = acq.with_recorder(factory, true);
         cell = Some(c);
     }
-    let mut sweep = prepare(args, &profile, model, &plan, Drive::Guided, rate);
-    note(
-        "flutterlab sweep: guided on the rig. Type l (log now), x (stop: diverged), s (skip), r (redo), p (pause), c (continue), q (quit), then Enter.",
-    );
+    let mut sweep = prepare(args, &profile, model, &plan, drive, rate);
+    match drive {
+        Drive::Guided => note(&format!(
+            "flutterlab sweep: guided on the rig ({why}). Type l (log now), x (stop: diverged), s (skip), r (redo), p (pause), c (continue), q (quit), then Enter."
+        )),
+        Drive::Automatic => note(&format!(
+            "flutterlab sweep: automatic on the rig ({why}): the sweep sets the tunnel speed and kicks through the link. Type s (skip), r (redo), p (pause), c (continue), q (quit), then Enter."
+        )),
+    }
     let (tx, rx) = std::sync::mpsc::channel::<String>();
     std::thread::spawn(move || {
         let stdin = std::io::stdin();
@@ -427,6 +487,19 @@ fn guided(args: &SweepArgs, port: &str) -> Result<Outcome, CliError> {
                 crate::session::acquisition::Notice::Alarm { message, .. } => {
                     note(&format!("ALARM: {message}"));
                     sweep.alarm(&message);
+                    // The rig did not take the sweep's speed or kick: the point would be
+                    // judged on a response that never came.
+                    if drive == Drive::Automatic
+                        && message.starts_with(crate::session::link_source::NOT_CARRIED_OUT)
+                    {
+                        acq.finish();
+                        if let Some(c) = cell.take() {
+                            commit(c)?;
+                        }
+                        return Err(CliError::failure(format!(
+                            "the automatic sweep stopped: {message}"
+                        )));
+                    }
                 }
                 crate::session::acquisition::Notice::Message(m) => note(&m),
             }
@@ -484,6 +557,14 @@ fn guided(args: &SweepArgs, port: &str) -> Result<Outcome, CliError> {
             .cloned()
             .unwrap_or_else(|| sw::flutter_estimate(&[], profile.air.rho_kg_m3, None)),
         model: sweep.model_prediction().cloned(),
-        title: format!("sweep on the rig at {port}, {}", profile.name),
+        title: format!(
+            "sweep on the rig at {port}, {}, {}",
+            match drive {
+                Drive::Automatic => "automatic",
+                Drive::Guided => "guided",
+            },
+            profile.name
+        ),
+        drive,
     })
 }
