@@ -236,3 +236,31 @@ fn a_kick_the_rig_refuses_stops_the_automatic_sweep_naming_the_command_and_resul
         "{err}"
     );
 }
+
+#[test]
+fn a_trip_of_the_emulated_rig_is_logged_as_diverged() {
+    // At 25 m/s a 6 mm kick grows to the stops within a second (`sweep --sim` says diverged):
+    // the simulated rig's interlock stops the tunnel, which the pitot shows.
+    let emu = Emulator::start("trip", &[]);
+    let out = sweep(
+        &emu.link,
+        &[
+            "--speeds",
+            "25",
+            "--kicks",
+            "0.006",
+            "--time-limit",
+            "20",
+            "--watch",
+            "5",
+            "--no-prediction",
+            "--json",
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let v: Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let p = &v["points"][0];
+    assert_eq!(p["outcome"], "diverged", "{p:#}\n{err}");
+    assert_eq!(p["note"], "the rig tripped at its stops", "{p:#}");
+}

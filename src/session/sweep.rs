@@ -1588,15 +1588,26 @@ impl Sweep {
         } else {
             self.rest_since = None;
         }
-        // A trip of the simulated rig sets the tunnel to zero.
+        // A trip of the simulated rig sets the tunnel to zero. On the rig (automatic, through
+        // a device that sets the speed) the interlock's trip shows as the pitot's speed below
+        // half the set point after the kick.
         if self.drive == Drive::Automatic
             && let Some(c) = &self.cur
             && c.speed_set_at.is_some()
-            && status.kind == SourceKind::Sim
-            && status.speed_m_s == 0.0
             && self.plan.speeds_m_s[c.speed_index] > 0.0
         {
-            self.tripped = true;
+            let target = self.plan.speeds_m_s[c.speed_index];
+            let stopped = match status.kind {
+                SourceKind::Sim => status.speed_m_s == 0.0,
+                SourceKind::Rig => {
+                    matches!(self.phase, Phase::Response | Phase::Watch)
+                        && status.speed_m_s < 0.5 * target
+                }
+                SourceKind::Replay => false,
+            };
+            if stopped {
+                self.tripped = true;
+            }
         }
         // New extrema: the envelope of each axis.
         if let Some(c) = self.cur.as_mut()
