@@ -196,6 +196,11 @@ fn bad_arguments_exit_2_naming_the_argument() {
         (vec!["--sim", "--plan", "/nonexistent/plan.toml"], "--plan"),
         (vec!["--sim", "--plan", p], "decision.watch"),
         (vec!["--from", "/nonexistent.mcap"], "nonexistent"),
+        (vec!["--sim", "--drive", "auto"], "--drive"),
+        (
+            vec!["--rig", "/dev/null", "--drive", "sometimes"],
+            "--drive",
+        ),
         (vec![], "--sim"),
     ];
     for (args, name) in cases {

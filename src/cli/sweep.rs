@@ -38,7 +38,7 @@ pub struct SweepArgs {
     /// On the rig: auto (the sweep sets the speed and kicks through the link; the device must
     /// take tunnel-speed and kick) or guided (the operator does) [default: auto when the
     /// device takes both, else guided].
-    #[arg(long, value_name = "MODE", value_parser = ["auto", "guided"], requires = "rig")]
+    #[arg(long, value_name = "MODE", value_parser = ["auto", "guided"])]
     pub drive: Option<String>,
     /// Baud rate of the rig link.
     #[arg(long, value_name = "BAUD", default_value_t = 921_600)]
@@ -195,6 +195,11 @@ pub fn run(args: SweepArgs) -> Result<(), CliError> {
     // Every output is checked before the sweep runs; the recording is opened by the run.
     plan(&args.out, "--out")?;
     let (svg_plan, csv_plan) = (plan(&args.svg, "--svg")?, plan(&args.csv, "--csv")?);
+    if args.drive.is_some() && args.rig.is_none() {
+        return Err(CliError::usage(
+            "--drive: for --rig only (the simulator's sweep is automatic, a recorded one is rebuilt)",
+        ));
+    }
     let start = Instant::now();
     let out = if let Some(path) = &args.from {
         from_recording(path)?
