@@ -196,6 +196,11 @@ fn bad_arguments_exit_2_naming_the_argument() {
         (vec!["--sim", "--plan", "/nonexistent/plan.toml"], "--plan"),
         (vec!["--sim", "--plan", p], "decision.watch"),
         (vec!["--from", "/nonexistent.mcap"], "nonexistent"),
+        (vec!["--sim", "--drive", "auto"], "--drive"),
+        (
+            vec!["--rig", "/dev/null", "--drive", "sometimes"],
+            "--drive",
+        ),
         (vec![], "--sim"),
     ];
     for (args, name) in cases {
@@ -242,7 +247,8 @@ fn a_guided_sweep_on_the_emulated_rig_prompts_the_operator_and_takes_inputs() {
             "--kicks",
             "0.008",
         ])
-        .args(["--no-bisect", "--no-prediction"])
+        // The emulator takes the speed and the kicks: guided only when asked.
+        .args(["--drive", "guided", "--no-bisect", "--no-prediction"])
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())

@@ -45,7 +45,7 @@ use crate::analysis::predict::{self, Prediction};
 use crate::analysis::{LcoReport, Outcome, ResponseState};
 use crate::model::profile::{ProfileError, from_toml_located, key_error};
 use crate::model::{Axis, Profile};
-use crate::session::{Control, SourceKind, SourceStatus};
+use crate::session::{Control, Remote, SourceKind, SourceStatus};
 use crate::sim::channels::speed_from_pitot;
 use crate::sim::{Channel, Sample};
 use serde::{Deserialize, Serialize};
@@ -979,6 +979,16 @@ impl Drive {
             _ => Drive::Guided,
         }
     }
+
+    /// Automatic on a source that takes both the tunnel speed and the kicks (the simulator; a
+    /// rig whose device takes `tunnel-speed` and `kick`), guided otherwise.
+    pub fn for_remote(remote: Remote) -> Drive {
+        if remote.all() {
+            Drive::Automatic
+        } else {
+            Drive::Guided
+        }
+    }
 }
 
 /// Where the current point is.
@@ -1578,15 +1588,26 @@ impl Sweep {
         } else {
             self.rest_since = None;
         }
-        // A trip of the simulated rig sets the tunnel to zero.
+        // A trip of the simulated rig sets the tunnel to zero. On the rig (automatic, through
+        // a device that sets the speed) the interlock's trip shows as the pitot's speed below
+        // half the set point after the kick.
         if self.drive == Drive::Automatic
             && let Some(c) = &self.cur
             && c.speed_set_at.is_some()
-            && status.kind == SourceKind::Sim
-            && status.speed_m_s == 0.0
             && self.plan.speeds_m_s[c.speed_index] > 0.0
         {
-            self.tripped = true;
+            let target = self.plan.speeds_m_s[c.speed_index];
+            let stopped = match status.kind {
+                SourceKind::Sim => status.speed_m_s == 0.0,
+                SourceKind::Rig => {
+                    matches!(self.phase, Phase::Response | Phase::Watch)
+                        && status.speed_m_s < 0.5 * target
+                }
+                SourceKind::Replay => false,
+            };
+            if stopped {
+                self.tripped = true;
+            }
         }
         // New extrema: the envelope of each axis.
         if let Some(c) = self.cur.as_mut()
