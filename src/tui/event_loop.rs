@@ -278,6 +278,7 @@ impl App {
                         &self.sweep_setup,
                         &self.profile,
                         self.state.source.kind,
+                        crate::session::sweep::Drive::for_remote(self.acq.remote()),
                         self.acq.sample_rate_hz(),
                     );
                     if let Some(w) = self.state.sweep_mut() {

@@ -185,20 +185,17 @@ pub struct SweepRun {
 }
 
 impl SweepRun {
-    /// A sweep of `setup`'s plan on a source of `kind` (automatic on the simulator, guided on
-    /// the rig), with the model's prediction when `setup` names a model.
+    /// A sweep of `setup`'s plan on a source of `kind`, `drive`n as the source allows
+    /// (automatic where it takes the speed and the kicks: the simulator, a rig whose device
+    /// does; guided otherwise), with the model's prediction when `setup` names a model.
     pub fn new(
         setup: &SweepSetup,
         profile: &Profile,
         kind: SourceKind,
+        drive: Drive,
         sample_rate_hz: f64,
     ) -> (SweepRun, Option<String>) {
-        let mut sweep = Sweep::new(
-            setup.plan.clone(),
-            profile,
-            Drive::for_source(kind),
-            sample_rate_hz,
-        );
+        let mut sweep = Sweep::new(setup.plan.clone(), profile, drive, sample_rate_hz);
         let mut problem = None;
         let mut title = format!("sweep on the {}, {}", kind_name(kind), profile.name);
         if let Some(model) = setup.model {

@@ -202,6 +202,9 @@ fn help(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
         Screen::Sweep(_) if state.source.kind == SourceKind::Sim => {
             "the simulator sets the speed and kicks; any key closes".to_string()
         }
+        Screen::Sweep(w) if w.view.drive == crate::session::sweep::Drive::Automatic => {
+            "the rig's device sets the speed and kicks; any key closes".to_string()
+        }
         Screen::Sweep(_) => {
             "on the rig the operator sets the speed and kicks as asked; any key closes".to_string()
         }
