@@ -812,13 +812,20 @@ fn record_rig(
     let duration = std::time::Duration::from_secs_f64(args.duration);
     // One session timeline across the rig's restarts (time never goes back in the file).
     let mut timeline = crate::session::timeline::Timeline::new(1.0 / profile.rig.sample_rate_hz);
+    let mut last_sample_at: Option<std::time::Instant> = None;
     let stats = acquire_on(link, Some(duration), &STOP, |e| {
         if error.is_some() {
             return;
         }
         let r = match e {
             LinkEvent::Sample(s) => {
-                let (t, change) = timeline.map(s.t_s);
+                // the wall time since the last sample: a new epoch keeps the outage as a gap
+                let now = std::time::Instant::now();
+                let pause = last_sample_at.map_or(0.0, |t: std::time::Instant| {
+                    now.duration_since(t).as_secs_f64()
+                });
+                last_sample_at = Some(now);
+                let (t, change) = timeline.map_after_pause(s.t_s, pause);
                 let mut s = *s;
                 s.t_s = t;
                 let s = &s;
@@ -850,19 +857,22 @@ fn record_rig(
                     reason: "sequence gap on the rig link".into(),
                 },
             ),
-            LinkEvent::DeviceRestart => rec.write_event(
-                last_t,
-                &Event::Note {
-                    text: "the rig restarted; samples may be missing".into(),
-                },
-            ),
+            LinkEvent::DeviceRestart => {
+                // its first sample begins a new epoch, noted with both clocks
+                timeline.restart_next("the rig restarted");
+                Ok(())
+            }
             LinkEvent::LinkLost { reason } => rec.write_event(
                 last_t,
                 &Event::LinkLost {
                     reason: reason.clone(),
                 },
             ),
-            LinkEvent::Reconnected => rec.write_event(last_t, &Event::Reconnected),
+            LinkEvent::Reconnected => {
+                // what arrives now is a new epoch, after the outage
+                timeline.restart_next("the link reconnected");
+                rec.write_event(last_t, &Event::Reconnected)
+            }
             LinkEvent::Warning { message } => rec.write_event(
                 last_t,
                 &Event::Alarm {

@@ -32,6 +32,8 @@ pub struct LinkSource {
     held: Vec<Sample>,
     /// Device time onto one session timeline across the rig's restarts.
     timeline: Timeline,
+    /// When the latest sample was taken from the link (the pause before a new epoch).
+    last_sample_at: Option<std::time::Instant>,
     notes: Vec<String>,
 }
 
@@ -64,6 +66,7 @@ impl LinkSource {
             status: None,
             held: Vec::new(),
             timeline: Timeline::new(1.0 / profile.rig.sample_rate_hz),
+            last_sample_at: None,
             notes: Vec::new(),
         })
     }
@@ -123,7 +126,13 @@ impl Source for LinkSource {
         while let Ok(ev) = self.events.try_recv() {
             match ev {
                 LinkEvent::Sample(mut s) => {
-                    let (t, change) = self.timeline.map(s.t_s);
+                    // The wall time since the last sample: a new epoch keeps the outage.
+                    let now = std::time::Instant::now();
+                    let pause = self
+                        .last_sample_at
+                        .map_or(0.0, |t| now.duration_since(t).as_secs_f64());
+                    self.last_sample_at = Some(now);
+                    let (t, change) = self.timeline.map_after_pause(s.t_s, pause);
                     if let Some(c) = change {
                         tracing::info!(note = %c.describe(), "new link epoch");
                         self.notes.push(c.describe());
@@ -143,17 +152,16 @@ impl Source for LinkSource {
                 }
                 LinkEvent::Reconnected => {
                     tracing::info!("rig link back");
+                    // what arrives now is a new epoch, after the outage
+                    self.timeline.restart_next("the link reconnected");
                     // Streaming resumes on the device's side; ask again in case it restarted.
                     let _ = self.link.send(Command::Start);
                 }
                 LinkEvent::DeviceRestart => {
-                    // The link continues the rig's new clock after the last sample (and the
-                    // timeline here catches what it lets through): say so where it happened.
-                    self.notes.push(format!(
-                        "the rig restarted (its sample counter went back to 0); its samples \
-                         go on after session time {:.3} s",
-                        self.timeline.last_session_s().unwrap_or(0.0)
-                    ));
+                    // The link continues the rig's new clock after the last sample: its first
+                    // sample begins a new epoch here all the same (noted with both clocks,
+                    // after the outage), so the analysis does not join it to the old one.
+                    self.timeline.restart_next("the rig restarted");
                     let _ = self.link.send(Command::Start);
                 }
                 LinkEvent::Warning { message } => tracing::warn!(%message, "rig link"),
