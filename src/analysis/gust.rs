@@ -13,7 +13,7 @@
 //! `|H| A sin(omega t + arg H)`: `|H|` per radian of gust, `arg H` its phase lead.
 
 use crate::model::eigen;
-use crate::model::gust::Gust;
+use crate::model::gust::{EQ87_D0, EQ87_D1, EQ87_N0, EQ87_N1, EQ87_SPEED_M_S, Gust};
 use crate::model::structure::{ALPHA, H};
 use crate::model::{ModelConfig, PitchStiffness, PlungeDamping, Profile, System};
 use crate::sim::{RigSim, SimError};
@@ -216,8 +216,9 @@ pub fn auto_settle_s(profile: &Profile, model: ModelConfig, speed: f64) -> f64 {
     }
 }
 
-/// Least-squares fit of `y = c + p sin(w t) + q cos(w t)`; returns `(c, p, q)`.
-fn fit_harmonic(t: &[f64], y: &[f64], w: f64) -> (f64, f64, f64) {
+/// Least-squares fit of `y = c + p sin(w t) + q cos(w t)`; returns `(c, p, q)`. The phasor of
+/// the first harmonic (the module doc's convention) is `p + i q`.
+pub fn fit_harmonic(t: &[f64], y: &[f64], w: f64) -> (f64, f64, f64) {
     let mut m = nalgebra::Matrix3::<f64>::zeros();
     let mut r = nalgebra::Vector3::<f64>::zeros();
     for (&ti, &yi) in t.iter().zip(y) {
@@ -349,4 +350,135 @@ pub fn peak_frequency(points: &[ResponsePoint], pick: impl Fn(&ResponsePoint) ->
         return f1;
     }
     (0.5 * (f0 + f1) - d0 / (2.0 * curv)).clamp(f0, f2)
+}
+
+/// A second-order gust-to-lift transfer function in the form of eq 87,
+/// `G(p) = (n1 p + n0) / (p^2 + d1 p + d0)` in the Laplace variable `p` of the nondimensional
+/// time `s = U t / b`, lift in N per degree of gust at [`EQ87_SPEED_M_S`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LiftTransfer {
+    pub n1: f64,
+    pub n0: f64,
+    pub d1: f64,
+    pub d0: f64,
+}
+
+impl LiftTransfer {
+    /// Eq 87's coefficients.
+    pub fn eq87() -> LiftTransfer {
+        LiftTransfer {
+            n1: EQ87_N1,
+            n0: EQ87_N0,
+            d1: EQ87_D1,
+            d0: EQ87_D0,
+        }
+    }
+
+    /// Kussner's function (Sears-Sparks) in the same form: the quasi-steady lift per degree at
+    /// [`EQ87_SPEED_M_S`] (`q_deg`, N/deg) times `p Psi(p) = 0.065/(p + 0.13) + 0.5/(p + 1)`,
+    /// i.e. `q_deg (0.565 p + 0.13) / (p^2 + 1.13 p + 0.13)`.
+    pub fn kussner(q_deg: f64) -> LiftTransfer {
+        LiftTransfer {
+            n1: 0.565 * q_deg,
+            n0: 0.13 * q_deg,
+            d1: 1.13,
+            d0: 0.13,
+        }
+    }
+
+    /// `G(i k)`, N per degree at [`EQ87_SPEED_M_S`].
+    pub fn at(&self, k: f64) -> Complex<f64> {
+        Complex::new(self.n0, self.n1 * k) / Complex::new(self.d0 - k * k, self.d1 * k)
+    }
+
+    /// The steady gain `G(0) = n0/d0`, N/deg.
+    pub fn steady_gain(&self) -> f64 {
+        self.n0 / self.d0
+    }
+}
+
+/// The quasi-steady lift per degree of gust at [`EQ87_SPEED_M_S`], N/deg:
+/// `CL_alpha rho b s U_id^2 * pi/180` (2.094 N/deg with Table 3).
+pub fn quasi_steady_lift_per_deg(profile: &Profile) -> f64 {
+    profile.aero.cl_alpha_per_rad
+        * profile.air.rho_kg_m3
+        * profile.geometry.semichord_m
+        * profile.geometry.span_m
+        * EQ87_SPEED_M_S
+        * EQ87_SPEED_M_S
+        * std::f64::consts::PI
+        / 180.0
+}
+
+/// A measured gust lift per radian of gust `lift` (N/rad) at `freq_hz` and speed `speed` (m/s)
+/// on a section of semichord `b` (m), as eq 87 reads: `(k, G)` with `k = omega b / U` and `G`
+/// in N per degree scaled to [`EQ87_SPEED_M_S`] by the dynamic pressure.
+pub fn eq87_units(lift: Complex<f64>, freq_hz: f64, speed: f64, b: f64) -> (f64, Complex<f64>) {
+    let k = TAU * freq_hz * b / speed;
+    let scale = (EQ87_SPEED_M_S / speed).powi(2) * std::f64::consts::PI / 180.0;
+    (k, lift * scale)
+}
+
+/// Why a transfer function could not be fitted.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TransferFitError {
+    #[error("a second-order fit needs at least 2 frequencies, got {0}")]
+    TooFew(usize),
+    #[error(
+        "the fit's equations are singular (the frequencies do not tell the coefficients apart)"
+    )]
+    Singular,
+}
+
+/// Fits `G(p) = (n1 p + n0) / (p^2 + d1 p + d0)` to frequency response points `(k, G(i k))` by
+/// Levy's linear least squares: `G (d0 - k^2 + i d1 k) = n0 + i n1 k` is linear in the four
+/// coefficients; its real and imaginary parts at every point are the equations. Exact on exact
+/// data of a second-order function; with noise it weights each point by `|D(i k)|`.
+pub fn fit_lift_transfer(points: &[(f64, Complex<f64>)]) -> Result<LiftTransfer, TransferFitError> {
+    if points.len() < 2 {
+        return Err(TransferFitError::TooFew(points.len()));
+    }
+    // Unknowns x = [n1, n0, d1, d0]:
+    //   re: n0 - Re(G) d0 + k Im(G) d1 = -k^2 Re(G)
+    //   im: k n1 - Im(G) d0 - k Re(G) d1 = -k^2 Im(G)
+    let n = points.len();
+    let mut a = DMatrix::<f64>::zeros(2 * n, 4);
+    let mut y = DVector::<f64>::zeros(2 * n);
+    for (i, &(k, g)) in points.iter().enumerate() {
+        let (re, im) = (2 * i, 2 * i + 1);
+        a[(re, 1)] = 1.0;
+        a[(re, 2)] = k * g.im;
+        a[(re, 3)] = -g.re;
+        y[re] = -k * k * g.re;
+        a[(im, 0)] = k;
+        a[(im, 2)] = -k * g.re;
+        a[(im, 3)] = -g.im;
+        y[im] = -k * k * g.im;
+    }
+    // Columns scaled to unit norm before the SVD (the k's are small): least squares that
+    // does not square the condition number.
+    let norms: Vec<f64> = (0..4).map(|j| a.column(j).norm()).collect();
+    if norms.iter().any(|v| *v == 0.0 || !v.is_finite()) {
+        return Err(TransferFitError::Singular);
+    }
+    for (j, nj) in norms.iter().enumerate() {
+        a.column_mut(j).scale_mut(1.0 / nj);
+    }
+    let svd = a.svd(true, true);
+    let sv = &svd.singular_values;
+    let (smax, smin) = (sv.max(), sv.min());
+    if smin.is_nan() || smin <= 1e-12 * smax {
+        return Err(TransferFitError::Singular);
+    }
+    let z = svd.solve(&y, 0.0).map_err(|_| TransferFitError::Singular)?;
+    let x: Vec<f64> = (0..4).map(|j| z[j] / norms[j]).collect();
+    if x.iter().any(|v| !v.is_finite()) {
+        return Err(TransferFitError::Singular);
+    }
+    Ok(LiftTransfer {
+        n1: x[0],
+        n0: x[1],
+        d1: x[2],
+        d0: x[3],
+    })
 }

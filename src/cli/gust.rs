@@ -11,6 +11,7 @@ use crate::model::gust::{Gust, GustError, GustHistory, GustLength, GustModel, MA
 use crate::model::{
     AeroKind, AeroModel, ModelConfig, PitchStiffness, PlungeDamping, Profile, System,
 };
+use crate::session::gust_sweep::{self as gs, GustPlan, GustSweep};
 use clap::Args;
 use serde_json::{Value, json};
 use std::fmt::Write as _;
@@ -219,13 +220,21 @@ pub const DEFAULT_FREQS: &str = "1.5:4.5:0.1";
 /// Default gust amplitude of `gust-response`, deg.
 pub const DEFAULT_AMP_DEG: f64 = 1.0;
 
-/// The model's response to harmonic gusts: plunge, pitch, lift and the balance's F_y per unit
-/// gust angle, frequency by frequency.
+/// The response to harmonic gusts: plunge, pitch, lift and the balance's F_y per unit gust
+/// angle, frequency by frequency: the model alone (`--predict`), or the gust response sweep
+/// measured on the simulator (`--sim`).
 #[derive(Debug, Args)]
 pub struct GustResponseArgs {
-    /// The model alone (the measured sweep on the simulator or the rig is not built yet).
-    #[arg(long)]
+    /// The model alone.
+    #[arg(long, conflicts_with_all = ["sim", "rig"])]
     pub predict: bool,
+    /// The gust response sweep on the built-in simulator (with sensor noise), automatic.
+    #[arg(long, conflicts_with = "rig")]
+    pub sim: bool,
+    /// The gust response sweep on the rig (not built yet: the PPDS gust generator is not
+    /// driven through the rig link).
+    #[arg(long, value_name = "PORT")]
+    pub rig: Option<String>,
     /// Parameter profile (TOML) [default: profiles/nata2.toml, or the built-in copy of it
     /// when that file is not there].
     #[arg(long, value_name = "PATH")]
@@ -236,13 +245,16 @@ pub struct GustResponseArgs {
     /// Tunnel speed, m/s.
     #[arg(long, value_name = "U", allow_negative_numbers = true)]
     pub speed: f64,
-    /// Gust frequencies FROM:TO:STEP, Hz (both ends included).
-    #[arg(long, value_name = "GRID", default_value = DEFAULT_FREQS)]
-    pub freqs: String,
-    /// Gust amplitude, deg (scales the linear response; the simulated gust's amplitude).
-    #[arg(long, value_name = "A", default_value_t = DEFAULT_AMP_DEG, allow_negative_numbers = true)]
-    pub amp_deg: f64,
-    /// Gust lift model: quasi-steady, kussner, eq87, or all.
+    /// Gust frequencies FROM:TO:STEP, Hz (both ends included) [default: 1.5:4.5:0.1 with
+    /// --predict, 1.5:4.5:0.5 with --sim].
+    #[arg(long, value_name = "GRID")]
+    pub freqs: Option<String>,
+    /// Gust amplitude, deg (scales the linear response; the simulated gust's amplitude)
+    /// [default: 1 with --predict, 0.5 with --sim].
+    #[arg(long, value_name = "A", allow_negative_numbers = true)]
+    pub amp_deg: Option<f64>,
+    /// Gust lift model: quasi-steady, kussner, eq87, or all (--predict); the simulator's with
+    /// --sim (all there means eq87, the model identified on the rig; the prediction shows all).
     #[arg(long, value_name = "M", default_value = "all")]
     pub gust_model: String,
     /// linear: the frequency response of the linearised model (linear stiffness, viscous
@@ -266,6 +278,35 @@ pub struct GustResponseArgs {
     /// Print one JSON document instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Sensor noise seed of the simulator (--sim).
+    #[arg(long, value_name = "N")]
+    pub seed: Option<u64>,
+    /// --sim: gust periods in each window of the steadiness test and the fit.
+    #[arg(long, value_name = "N", default_value_t = gs::DEFAULT_WINDOW_CYCLES)]
+    pub window_cycles: usize,
+    /// --sim: steady when the plunge and pitch per gust angle of two successive windows differ
+    /// by at most this fraction.
+    #[arg(long, value_name = "FRACTION", default_value_t = gs::DEFAULT_TOLERANCE, allow_negative_numbers = true)]
+    pub tolerance: f64,
+    /// --sim: longest wait for the steady response at one frequency, s.
+    #[arg(long, value_name = "S", default_value_t = gs::DEFAULT_TIME_LIMIT_S, allow_negative_numbers = true)]
+    pub time_limit: f64,
+    /// --sim: leave out the locked wing's gust lift (and so the transfer function fit).
+    #[arg(long)]
+    pub no_locked_lift: bool,
+    /// --sim: write the frequency response (plunge and pitch per gust angle, measured and the
+    /// model's) as SVG.
+    #[arg(long, value_name = "FILE")]
+    pub svg: Option<PathBuf>,
+    /// --sim: write the points as CSV.
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+    /// --sim: record the session (samples, events, the /gust_sweep topic) to this MCAP file.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Replace existing output files (written beside and renamed over them when complete).
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// How `gust-response` computes.
@@ -339,23 +380,26 @@ pub fn response_plan(args: &GustResponseArgs, profile: &Profile) -> Result<Respo
         .limits
         .check_speed("--speed", args.speed)
         .map_err(CliError::usage)?;
-    let freqs_hz = parse_grid("--freqs", &args.freqs, "Hz")?;
+    let freqs_hz = parse_grid(
+        "--freqs",
+        args.freqs.as_deref().unwrap_or(DEFAULT_FREQS),
+        "Hz",
+    )?;
     if let Some(f) = freqs_hz.iter().find(|f| **f <= 0.0) {
         return Err(CliError::usage(format!(
             "--freqs: gust frequencies must be positive, got {f} Hz"
         )));
     }
-    if !args.amp_deg.is_finite() || args.amp_deg <= 0.0 {
+    let amp_deg = args.amp_deg.unwrap_or(DEFAULT_AMP_DEG);
+    if !amp_deg.is_finite() || amp_deg <= 0.0 {
         return Err(CliError::usage(format!(
-            "--amp-deg: expected a positive gust amplitude in deg, got {}",
-            args.amp_deg
+            "--amp-deg: expected a positive gust amplitude in deg, got {amp_deg}"
         )));
     }
-    let amp_rad = args.amp_deg.to_radians();
+    let amp_rad = amp_deg.to_radians();
     if amp_rad > MAX_GUST_RAD {
         return Err(CliError::usage(format!(
-            "--amp-deg: {} deg is beyond the {} deg accepted",
-            args.amp_deg,
+            "--amp-deg: {amp_deg} deg is beyond the {} deg accepted",
             MAX_GUST_RAD.to_degrees().round()
         )));
     }
@@ -496,11 +540,31 @@ fn point_json(p: &ResponsePoint, amp_rad: f64, sim: Option<&SimulatedPoint>) -> 
 
 /// Runs `flutterlab gust-response`.
 pub fn run_response(args: GustResponseArgs) -> Result<(), CliError> {
+    if args.rig.is_some() {
+        return Err(CliError::usage(
+            "--rig: the gust response sweep on the rig is not built yet (the PPDS gust \
+             generator is not driven through the rig link); use --sim or --predict",
+        ));
+    }
+    if args.sim {
+        return run_sweep(&args);
+    }
     if !args.predict {
         return Err(CliError::usage(
-            "gust-response: only --predict (the model alone) is available; the measured gust \
-             response sweep (--sim, --rig) is not built yet",
+            "gust-response: say what to run: --predict (the model alone) or --sim (the sweep \
+             on the simulator)",
         ));
+    }
+    for (set, flag) in [
+        (args.svg.is_some(), "--svg"),
+        (args.csv.is_some(), "--csv"),
+        (args.out.is_some(), "--out"),
+        (args.seed.is_some(), "--seed"),
+        (args.no_locked_lift, "--no-locked-lift"),
+    ] {
+        if set {
+            return Err(CliError::usage(format!("{flag}: applies to --sim only")));
+        }
     }
     let (profile, profile_name) = super::load_profile_named(args.profile.as_deref())?;
     let plan = response_plan(&args, &profile)?;
@@ -593,5 +657,277 @@ pub fn run_response(args: GustResponseArgs) -> Result<(), CliError> {
         }
         let _ = writeln!(s, "\n{} frequencies in {wall_s:.3} s", plan.freqs_hz.len());
         emit(&s)
+    }
+}
+
+/// Longest simulated time the gust response sweep may take, s.
+pub const MAX_GUST_SWEEP_S: f64 = 36_000.0;
+
+/// The checked options of `gust-response --sim`.
+struct SweepSetup {
+    model: ModelConfig,
+    plan: GustPlan,
+}
+
+fn sweep_setup(args: &GustResponseArgs, profile: &Profile) -> Result<SweepSetup, CliError> {
+    if args.method != "linear" || args.settle.is_some() || args.cycles != gust::DEFAULT_FIT_CYCLES {
+        return Err(CliError::usage(
+            "--method/--settle/--cycles: apply to --predict only (--sim waits for the steady \
+             response itself: see --window-cycles, --tolerance, --time-limit)",
+        ));
+    }
+    let kind: AeroKind = args
+        .model
+        .parse()
+        .map_err(|e| CliError::usage(format!("--model: {e}")))?;
+    let stiffness: PitchStiffness = args
+        .stiffness
+        .as_deref()
+        .unwrap_or("cam")
+        .parse()
+        .map_err(|e| CliError::usage(format!("--stiffness: {e}")))?;
+    let damping: PlungeDamping = args
+        .damping
+        .as_deref()
+        .unwrap_or("coulomb")
+        .parse()
+        .map_err(|e| CliError::usage(format!("--damping: {e}")))?;
+    let gust_model = if args.gust_model == "all" {
+        GustModel::Eq87
+    } else {
+        args.gust_model
+            .parse()
+            .map_err(|e| CliError::usage(format!("--gust-model: {e}")))?
+    };
+    if !args.speed.is_finite() || args.speed <= 0.0 {
+        return Err(CliError::usage(format!(
+            "--speed: a gust needs the wind on: expected a positive speed in m/s, got {}",
+            args.speed
+        )));
+    }
+    profile
+        .limits
+        .check_speed("--speed", args.speed)
+        .map_err(CliError::usage)?;
+    let freqs_hz = parse_grid(
+        "--freqs",
+        args.freqs.as_deref().unwrap_or(gs::DEFAULT_FREQS),
+        "Hz",
+    )?;
+    let amp_deg = args.amp_deg.unwrap_or(gs::DEFAULT_AMP_DEG);
+    let mut plan = GustPlan::new(args.speed, freqs_hz, amp_deg.to_radians());
+    plan.window_cycles = args.window_cycles;
+    plan.tolerance = args.tolerance;
+    plan.time_limit_s = args.time_limit;
+    plan.locked_lift = !args.no_locked_lift;
+    plan.validate().map_err(|(what, m)| {
+        let flag = match what {
+            "speed" => "--speed",
+            "freqs" => "--freqs",
+            "amp" => "--amp-deg",
+            "window_cycles" => "--window-cycles",
+            "tolerance" => "--tolerance",
+            _ => "--time-limit",
+        };
+        CliError::usage(format!("{flag}: {m}"))
+    })?;
+    Ok(SweepSetup {
+        model: ModelConfig {
+            aero: AeroModel::new(kind),
+            stiffness,
+            damping,
+            gust: gust_model,
+        },
+        plan,
+    })
+}
+
+/// The model's curves for the SVG: the linearised model on 121 frequencies over the plan's.
+fn curves(
+    profile: &Profile,
+    aero: AeroModel,
+    plan: &GustPlan,
+) -> Result<Vec<(GustModel, LinearResponse)>, CliError> {
+    let lo = plan.freqs_hz.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = plan
+        .freqs_hz
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    let fine: Vec<f64> = if hi > lo {
+        (0..=120)
+            .map(|i| lo + (hi - lo) * i as f64 / 120.0)
+            .collect()
+    } else {
+        vec![lo]
+    };
+    gs::model_predictions(profile, aero, plan.speed_m_s, &fine).map_err(CliError::failure)
+}
+
+fn coefficients_json(c: &gust::LiftTransfer) -> Value {
+    json!({ "n1": c.n1, "n0": c.n0, "d1": c.d1, "d0": c.d0,
+            "steady_gain_n_per_deg": c.steady_gain() })
+}
+
+/// `flutterlab gust-response --sim`: the gust response sweep on the simulator.
+fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
+    let (profile, profile_name) = super::load_profile_named(args.profile.as_deref())?;
+    let setup = sweep_setup(args, &profile)?;
+    // Every output is checked before the sweep runs.
+    let planned = |path: &Option<PathBuf>, flag| -> Result<_, CliError> {
+        path.as_ref()
+            .map(|p| super::plan_file(p, args.force, flag))
+            .transpose()
+    };
+    let out_plan = planned(&args.out, "--out")?;
+    let (svg_plan, csv_plan) = (planned(&args.svg, "--svg")?, planned(&args.csv, "--csv")?);
+    let start = Instant::now();
+    let model = setup.model;
+    let mut src = crate::session::SimSource::new(&profile, model);
+    if let Some(seed) = args.seed {
+        src = src.with_seed(seed);
+    }
+    let rate = profile.rig.sample_rate_hz;
+    let mut acq = crate::session::Acquisition::new(Box::new(src));
+    let mut target = None;
+    if let (Some(plan), Some(path)) = (out_plan, &args.out) {
+        let cell = std::rc::Rc::new(std::cell::RefCell::new(Some(plan)));
+        target = Some(cell.clone());
+        let rec_profile = profile.clone();
+        let record_path = path.clone();
+        let factory: crate::session::RecorderFactory = Box::new(move |source| {
+            let mut guard = cell.borrow_mut();
+            let plan = guard
+                .as_mut()
+                .ok_or_else(|| crate::record::RecordError::Invalid {
+                    path: record_path.clone(),
+                    what: "one recording per sweep".into(),
+                })?;
+            let file = plan.create()?;
+            let rec = crate::record::Recorder::new(
+                std::io::BufWriter::new(file),
+                plan.path(),
+                &rec_profile,
+                source,
+                crate::record::RecordOptions::default(),
+            )?;
+            Ok(Box::new(rec) as Box<dyn crate::session::RecordSink>)
+        });
+        acq = acq.with_recorder(factory, true);
+    }
+    let mut sweep = GustSweep::new(setup.plan.clone(), &profile, rate);
+    let ran = gs::run(&mut acq, &mut sweep, 0.0, MAX_GUST_SWEEP_S, |_| {});
+    acq.finish();
+    if let Some(cell) = target
+        && let Some(plan) = cell.borrow_mut().take()
+    {
+        plan.commit()
+            .map_err(|e| CliError::failure(e.to_string()))?;
+    }
+    let sim_s = ran.map_err(CliError::failure)?;
+    let plan = &setup.plan;
+    let predictions = gs::model_predictions(&profile, model.aero, plan.speed_m_s, &plan.freqs_hz)
+        .map_err(CliError::failure)?;
+    let points = sweep.points();
+    let title = format!(
+        "gust response at {} m/s on the simulator: {} ({} stiffness, {} damping, {} gust lift), \
+         gust {} deg",
+        plan.speed_m_s,
+        model.aero.label(),
+        model.stiffness.name(),
+        model.damping.name(),
+        model.gust.name(),
+        plan.amp_rad.to_degrees()
+    );
+    if let Some(p) = svg_plan {
+        let c = curves(&profile, model.aero, plan)?;
+        super::write_planned(p, &gs::svg(points, &c, &title), "--svg")?;
+    }
+    if let Some(p) = csv_plan {
+        super::write_planned(p, &gs::points_csv(points), "--csv")?;
+    }
+    let measured: Vec<ResponsePoint> = points
+        .iter()
+        .map(|p| ResponsePoint {
+            frequency_hz: p.frequency_hz,
+            plunge: p.plunge(),
+            pitch: p.pitch(),
+            lift: nalgebra::Complex::new(0.0, 0.0),
+            balance_fy: nalgebra::Complex::new(0.0, 0.0),
+        })
+        .collect();
+    let peak_h = peak_frequency(&measured, |p| p.plunge.norm());
+    let peak_a = peak_frequency(&measured, |p| p.pitch.norm());
+    let wall_s = start.elapsed().as_secs_f64();
+    if args.json {
+        let pts: Vec<Value> = points
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let mut v = serde_json::to_value(p).expect("a point serialises");
+                let mut m = serde_json::Map::new();
+                for (g, r) in &predictions {
+                    let q = &r.points[i];
+                    let (h, a, l) = (polar(q.plunge), polar(q.pitch), polar(q.lift));
+                    m.insert(
+                        g.name().into(),
+                        json!({
+                            "plunge_per_gust_m_per_rad": h.amplitude,
+                            "plunge_phase_deg": h.phase_deg,
+                            "pitch_per_gust_rad_per_rad": a.amplitude,
+                            "pitch_phase_deg": a.phase_deg,
+                            "lift_per_gust_n_per_rad": l.amplitude,
+                            "lift_phase_deg": l.phase_deg,
+                        }),
+                    );
+                }
+                v["model"] = Value::Object(m);
+                v
+            })
+            .collect();
+        let transfer = sweep.transfer().map(|t| {
+            json!({
+                "form": "(n1 p + n0) / (p^2 + d1 p + d0), lift in N per deg of gust at 10 m/s, \
+                         p the Laplace variable of s = U t / b",
+                "fitted": coefficients_json(&t.fitted),
+                "eq87": coefficients_json(&t.eq87),
+                "kussner": coefficients_json(&t.kussner),
+                "points": t.points,
+                "reduced_frequency_min": t.k_min,
+                "reduced_frequency_max": t.k_max,
+                "relative_rms_misfit": t.relative_rms_misfit,
+            })
+        });
+        let v = json!({
+            "profile": profile_name,
+            "source": "sim",
+            "model": model.aero.label(),
+            "stiffness": model.stiffness.name(),
+            "damping": model.damping.name(),
+            "gust_model": model.gust.name(),
+            "seed": args.seed.unwrap_or(profile.sensors.noise_seed),
+            "speed_m_s": plan.speed_m_s,
+            "amplitude_deg": plan.amp_rad.to_degrees(),
+            "window_cycles": plan.window_cycles,
+            "tolerance": plan.tolerance,
+            "time_limit_s": plan.time_limit_s,
+            "points": pts,
+            "peak_plunge_frequency_hz": peak_h,
+            "peak_pitch_frequency_hz": peak_a,
+            "transfer_function": transfer,
+            "sim_time_s": sim_s,
+            "wall_s": wall_s,
+        });
+        emit(&format!(
+            "{}\n",
+            serde_json::to_string_pretty(&v).expect("JSON serialises")
+        ))
+    } else {
+        emit(&format!(
+            "{title}\n{}\npeaks at {peak_h:.3} Hz (plunge), {peak_a:.3} Hz (pitch)\n{} frequencies, \
+             {sim_s:.1} s simulated in {wall_s:.2} s\n",
+            gs::table_text(points, &predictions, sweep.transfer()),
+            points.len()
+        ))
     }
 }

@@ -61,7 +61,8 @@ pub use reader::{
 pub use recover::{RecoverReport, recover, recover_to};
 pub use scan::Truncation;
 pub use schema::{
-    ANALYSIS_TOPIC, EVENTS_TOPIC, IDENTIFY_TOPIC, PROFILE_TOPIC, SAMPLES_TOPIC, SWEEP_TOPIC,
+    ANALYSIS_TOPIC, EVENTS_TOPIC, GUST_SWEEP_TOPIC, IDENTIFY_TOPIC, PROFILE_TOPIC, SAMPLES_TOPIC,
+    SWEEP_TOPIC,
 };
 pub use writer::{RecordOptions, Recorder, SampleEncoding};
 

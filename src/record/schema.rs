@@ -33,6 +33,9 @@ pub const PROCEDURE_SCHEMA: &str = "flutterlab.Procedure";
 pub const IDENTIFY_TOPIC: &str = "/identify";
 /// The bifurcation sweep's plan, points, boundaries and predictions (`session::sweep`).
 pub const SWEEP_TOPIC: &str = "/sweep";
+/// The gust response sweep's plan, points and fitted transfer function
+/// (`session::gust_sweep`).
+pub const GUST_SWEEP_TOPIC: &str = "/gust_sweep";
 
 pub const JSON_SCHEMA_DRAFT: &str = "http://json-schema.org/draft-07/schema#";
 

@@ -276,6 +276,16 @@ impl Acquisition {
                 None
             }
             Control::SetPlaying(_) | Control::SetRate(_) => None,
+            Control::Gust(g) => Some(Event::Command {
+                text: match g {
+                    Some(g) => format!(
+                        "gust generator: harmonic {} Hz, {} deg",
+                        g.freq_hz,
+                        g.amp_rad.to_degrees()
+                    ),
+                    None => "gust generator off".into(),
+                },
+            }),
         };
         if let Some(e) = event {
             self.record(e);

@@ -18,6 +18,7 @@
 
 pub mod acquisition;
 pub mod clock;
+pub mod gust_sweep;
 pub mod identify;
 pub mod link_source;
 pub mod pipeline;
@@ -33,4 +34,6 @@ pub use link_source::LinkSource;
 pub use pipeline::{Analyzer, RecordSink, RecorderFactory};
 pub use replay_source::ReplaySource;
 pub use sim_source::SimSource;
-pub use source::{Control, ControlError, Health, Source, SourceKind, SourceStatus, TestSource};
+pub use source::{
+    Control, ControlError, HarmonicGust, Health, Source, SourceKind, SourceStatus, TestSource,
+};

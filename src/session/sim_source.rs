@@ -5,6 +5,7 @@
 use super::source::{
     Axis, Control, ControlError, Health, Pacer, Source, SourceKind, SourceStatus, samples_due,
 };
+use crate::model::gust::Gust;
 use crate::model::{AeroModel, ModelConfig, Profile};
 use crate::sim::{Hand, RigSim, Sample, SensorModel};
 
@@ -105,6 +106,12 @@ impl Source for SimSource {
                 };
                 self.rig.set_model(m);
             }
+            Control::Gust(Some(g)) => self.rig.set_gust_input(&Gust::Harmonic {
+                freq_hz: g.freq_hz,
+                amp_rad: g.amp_rad,
+                phase_rad: 0.0,
+            })?,
+            Control::Gust(None) => self.rig.clear_gust(),
             Control::SetPlaying(_) | Control::SetRate(_) | Control::Seek(_) => {
                 return Err(ControlError::not_here(control, SourceKind::Sim));
             }

@@ -48,6 +48,15 @@ pub enum Control {
     SetRate(f64),
     /// Replay: jump to a time in the recording, s.
     Seek(f64),
+    /// The gust generator (the PPDS upstream vane): a harmonic gust from now on, or none.
+    Gust(Option<HarmonicGust>),
+}
+
+/// A harmonic gust `alpha_g = amp sin(2 pi f t)` from the time it is set.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HarmonicGust {
+    pub freq_hz: f64,
+    pub amp_rad: f64,
 }
 
 impl Control {
@@ -63,6 +72,7 @@ impl Control {
             Control::SetPlaying(_) => "play/pause",
             Control::SetRate(_) => "the playback rate",
             Control::Seek(_) => "seeking",
+            Control::Gust(_) => "the gust generator",
         }
     }
 }
@@ -112,6 +122,9 @@ impl ControlError {
                 | Control::Release,
             ) => "kicks, holds and locks are done by hand at the wing",
             (SourceKind::Rig, Control::NextModel) => "the rig has no aerodynamic model to switch",
+            (SourceKind::Rig, Control::Gust(_)) => {
+                "the gust generator (PPDS) is not driven through the rig link yet"
+            }
             _ => "not supported",
         };
         ControlError::NotHere {
@@ -384,6 +397,13 @@ impl Source for TestSource {
                     control: control.clone(),
                     on: SourceKind::Sim,
                     reason: "the test signal has no hand",
+                });
+            }
+            Control::Gust(_) => {
+                return Err(ControlError::NotHere {
+                    control: control.clone(),
+                    on: SourceKind::Sim,
+                    reason: "the test signal has no gust",
                 });
             }
             Control::SetPlaying(_) | Control::SetRate(_) | Control::Seek(_) => {
