@@ -1,6 +1,8 @@
 //! Gusts on the command line: the `--gust SPEC` and `--gust-model M` options of `simulate`,
 //! `record --sim` and `emulate` (with the reading of recorded gust histories from CSV), and
-//! `flutterlab gust-response --predict`, the model's response to harmonic gusts.
+//! `flutterlab gust-response --predict`, the model's response to harmonic gusts, and
+//! `flutterlab gust-response --sim`, the gust response sweep measured on the simulator
+//! (`session::gust_sweep`).
 
 use super::predict::parse_grid;
 use super::{CliError, emit};
