@@ -264,10 +264,12 @@ pub struct GustResponseArgs {
     /// first harmonics fitted after the response settles.
     #[arg(long, value_name = "METHOD", default_value = "linear")]
     pub method: String,
-    /// Pitch stiffness for --method simulation: linear or cam [default: cam].
+    /// Pitch stiffness for --method simulation [default: cam] and --sim [default: linear, the
+    /// prediction's]: linear or cam.
     #[arg(long, value_name = "LAW")]
     pub stiffness: Option<String>,
-    /// Plunge damping for --method simulation: viscous or coulomb [default: coulomb].
+    /// Plunge damping for --method simulation [default: coulomb] and --sim [default: viscous]:
+    /// viscous or coulomb.
     #[arg(long, value_name = "LAW")]
     pub damping: Option<String>,
     /// Time from the gust's start to the fit for --method simulation, s [default: long enough
@@ -685,13 +687,13 @@ fn sweep_setup(args: &GustResponseArgs, profile: &Profile) -> Result<SweepSetup,
     let stiffness: PitchStiffness = args
         .stiffness
         .as_deref()
-        .unwrap_or("cam")
+        .unwrap_or("linear")
         .parse()
         .map_err(|e| CliError::usage(format!("--stiffness: {e}")))?;
     let damping: PlungeDamping = args
         .damping
         .as_deref()
-        .unwrap_or("coulomb")
+        .unwrap_or("viscous")
         .parse()
         .map_err(|e| CliError::usage(format!("--damping: {e}")))?;
     let gust_model = if args.gust_model == "all" {
@@ -858,6 +860,17 @@ fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
             balance_fy: nalgebra::Complex::new(0.0, 0.0),
         })
         .collect();
+    let still = points
+        .iter()
+        .filter(|p| p.plunge_per_gust_m_per_rad == 0.0)
+        .count();
+    if still > 0 {
+        super::note(&format!(
+            "flutterlab: the plunge did not move at {still} of {} frequencies (with Coulomb \
+             friction a small gust leaves the carriage stuck)",
+            points.len()
+        ));
+    }
     let peak_h = peak_frequency(&measured, |p| p.plunge.norm());
     let peak_a = peak_frequency(&measured, |p| p.pitch.norm());
     let wall_s = start.elapsed().as_secs_f64();
