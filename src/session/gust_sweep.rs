@@ -941,7 +941,7 @@ pub fn svg(points: &[GustPoint], curves: &[(GustModel, LinearResponse)], title: 
     let _ = writeln!(s, r#"<rect width="{w}" height="{h}" fill="white"/>"#);
     let _ = writeln!(
         s,
-        r#"<text x="{}" y="24" text-anchor="middle" font-size="15">{}</text>"#,
+        r#"<text x="{}" y="24" text-anchor="middle" font-size="12">{}</text>"#,
         l + pw / 2.0,
         xml_escape(title)
     );
