@@ -18,6 +18,7 @@
 
 pub mod acquisition;
 pub mod clock;
+pub mod gust_sweep;
 pub mod identify;
 pub mod link_source;
 pub mod pipeline;
@@ -34,5 +35,6 @@ pub use pipeline::{Analyzer, RecordSink, RecorderFactory};
 pub use replay_source::ReplaySource;
 pub use sim_source::SimSource;
 pub use source::{
-    Control, ControlError, Health, Remote, Source, SourceKind, SourceStatus, TestSource,
+    Control, ControlError, HarmonicGust, Health, Remote, Source, SourceKind, SourceStatus,
+    TestSource,
 };
