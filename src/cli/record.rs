@@ -10,7 +10,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 
-/// Summary of a recording: channels, messages per topic, duration, sample rate, markers.
+/// Summary of a recording: channels, messages per topic, duration, sample rate, the controls
+/// (kicks, speed set points, locks, holds, releases, gusts) and the markers with their times.
 #[derive(Debug, Args)]
 pub struct InfoArgs {
     /// The recording (MCAP).
@@ -192,6 +193,15 @@ pub fn info_text(info: &RecordingInfo) -> String {
         }
     }
     let _ = writeln!(s, "events    {}", info.events);
+    // Kicks, speed set points, locks, the hand, gusts: what was done, beside the markers.
+    if info.controls.is_empty() {
+        let _ = writeln!(s, "controls  none");
+    } else {
+        let _ = writeln!(s, "controls  {}", info.controls.len());
+        for c in &info.controls {
+            let _ = writeln!(s, "  {:>10.3} s  {}", c.t_s, c.label);
+        }
+    }
     if info.markers.is_empty() {
         let _ = writeln!(s, "markers   none");
     } else {

@@ -218,6 +218,90 @@ pub struct TimedEvent {
     pub event: Event,
 }
 
+/// What a mark on the time axis stands for: the events the console draws on the traces and
+/// jumps between on a replay, and `flutterlab info` lists.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MarkKind {
+    Kick,
+    /// A tunnel speed set point.
+    Speed,
+    Lock,
+    Hold,
+    Release,
+    Gust,
+    Alarm,
+    Marker,
+}
+
+impl MarkKind {
+    /// The operator's controls (what `info` lists beside the markers).
+    pub fn is_control(self) -> bool {
+        !matches!(self, MarkKind::Alarm | MarkKind::Marker)
+    }
+}
+
+/// An event as a mark on the time axis: its sample time, kind and a short text.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Mark {
+    /// Sample time, s.
+    pub t_s: f64,
+    pub kind: MarkKind,
+    /// E.g. `plunge kick 5.0 mm`, `speed 13.0 m/s`, `marker: LCO onset`.
+    pub label: String,
+}
+
+impl Event {
+    /// The event as a mark on the time axis at `t_s` (None for model changes, gaps, notes,
+    /// link changes and other commands).
+    pub fn mark(&self, t_s: f64) -> Option<Mark> {
+        let (kind, label) = match self {
+            Event::SpeedSet { u_m_s } => (MarkKind::Speed, format!("speed {u_m_s:.1} m/s")),
+            Event::Kick { axis, size } => (MarkKind::Kick, kick_label(*axis, *size)),
+            Event::Lock { axis, locked } => (
+                MarkKind::Lock,
+                format!(
+                    "{} {}",
+                    axis.name(),
+                    if *locked { "locked" } else { "released" }
+                ),
+            ),
+            Event::Hold { axis, target } => (
+                MarkKind::Hold,
+                format!("hand holds {} at {}", axis.name(), size_text(*axis, *target)),
+            ),
+            Event::Release => (MarkKind::Release, "hand lets go".to_string()),
+            Event::Gust { gust_rad } => (
+                MarkKind::Gust,
+                format!("gust vane {:.2} deg", gust_rad.to_degrees()),
+            ),
+            Event::Alarm { message } => (MarkKind::Alarm, format!("alarm: {message}")),
+            Event::Marker { note } => (MarkKind::Marker, format!("marker: {note}")),
+            _ => return None,
+        };
+        Some(Mark { t_s, kind, label })
+    }
+}
+
+/// A plunge size in mm, a pitch size in degrees.
+fn size_text(axis: Axis, size: f64) -> String {
+    match axis {
+        Axis::Plunge => format!("{:.1} mm", size * 1e3),
+        Axis::Pitch => format!("{:.2} deg", size.to_degrees()),
+    }
+}
+
+fn kick_label(axis: Axis, size: f64) -> String {
+    format!("{} kick {}", axis.name(), size_text(axis, size))
+}
+
+impl TimedEvent {
+    /// The event as a mark on the time axis ([`Event::mark`]).
+    pub fn mark(&self) -> Option<Mark> {
+        self.event.mark(self.t_s)
+    }
+}
+
 /// `dir/flutterlab-YYYYmmdd-HHMMSS.mcap` for the current UTC time (the caller passes e.g.
 /// `logs`; the directory is not created here).
 pub fn default_log_path(dir: &Path) -> PathBuf {

@@ -3,7 +3,7 @@
 use super::samples::{SampleFormat, decode, decode_samples, sample_times};
 use super::scan::{ChunkRecords, Raw, Resync, Truncation, bad, op_name, read_file, scan};
 use super::schema::{self, ProfileBody};
-use super::{Event, RecordError, TimedEvent};
+use super::{Event, Mark, RecordError, TimedEvent};
 use crate::model::Profile;
 use crate::sim::{Calibration, Sample};
 use mcap::records::{Record, op};
@@ -65,6 +65,12 @@ pub struct RecordingInfo {
     pub nominal_sample_rate_hz: Option<f64>,
     pub events: u64,
     pub markers: Vec<Marker>,
+    /// The operator's controls with their times: kicks, speed set points, locks, the hand's
+    /// holds and releases, gusts ([`Mark`]s whose kind [`is_control`]).
+    ///
+    /// [`is_control`]: super::MarkKind::is_control
+    #[serde(default)]
+    pub controls: Vec<Mark>,
 }
 
 #[derive(Debug, Clone)]
@@ -428,12 +434,17 @@ impl Recording {
             .collect()
     }
 
-    /// Every analysis report, in order.
+    /// The events that are marks on the time axis (controls, alarms, markers), in order.
+    pub fn marks(&self) -> Vec<Mark> {
+        self.events.iter().filter_map(TimedEvent::mark).collect()
+    }
+
     /// The messages of a procedure's topic (e.g. `/identify`), in order.
     pub fn procedure(&self, topic: &str) -> &[serde_json::Value] {
         self.procedures.get(topic).map_or(&[], Vec::as_slice)
     }
 
+    /// Every analysis report, in order.
     pub fn analysis(&self) -> &[AnalysisRecord] {
         &self.analysis
     }
@@ -537,6 +548,11 @@ impl Recording {
             nominal_sample_rate_hz: self.profile.as_ref().map(|p| p.sample_rate_hz),
             events: self.events.len() as u64,
             markers: self.markers(),
+            controls: self
+                .marks()
+                .into_iter()
+                .filter(|m| m.kind.is_control())
+                .collect(),
         }
     }
 }
