@@ -7,8 +7,12 @@ use super::pipeline::{Analyzer, RecordSink, RecorderFactory};
 use super::source::{Control, ControlError, Source, SourceKind, SourceMarker, SourceStatus};
 use crate::analysis::LcoReport;
 use crate::model::ModelConfig;
-use crate::record::Event;
+use crate::record::{Event, Mark};
 use crate::sim::Sample;
+
+/// Marks of a live session kept until the driver takes them ([`Acquisition::take_marks`]);
+/// the oldest go first.
+pub const PENDING_MARKS: usize = 1000;
 
 /// The analysis is recorded this often, s of sample time.
 pub const ANALYSIS_RECORD_S: f64 = 1.0;
@@ -51,6 +55,9 @@ pub struct Acquisition {
     next_analysis_record_s: f64,
     /// Time of the latest sample, s.
     t_s: f64,
+    /// The controls, alarms and markers recorded (or that would be, when not recording) since
+    /// the driver last took them: what the console draws on the traces.
+    marks: Vec<Mark>,
 }
 
 impl Acquisition {
@@ -68,6 +75,7 @@ impl Acquisition {
             notices: Vec::new(),
             next_analysis_record_s: 0.0,
             t_s: 0.0,
+            marks: Vec::new(),
         }
     }
 
@@ -109,6 +117,18 @@ impl Acquisition {
     /// The markers stored in a replayed recording.
     pub fn markers(&self) -> Vec<SourceMarker> {
         self.source.markers()
+    }
+
+    /// A recording's marks on the time axis (replay; none live) and the sample time of its
+    /// first sample (playback position 0).
+    pub fn recorded_marks(&self) -> (Vec<Mark>, f64) {
+        (self.source.marks(), self.source.start_s())
+    }
+
+    /// The marks of this session since the last call (kicks, speed set points, locks, the
+    /// hand, alarms, markers), oldest first: recorded or not, as they happen.
+    pub fn take_marks(&mut self) -> Vec<Mark> {
+        std::mem::take(&mut self.marks)
     }
 
     pub fn model_config(&self) -> Option<ModelConfig> {
@@ -156,10 +176,11 @@ impl Acquisition {
                 self.refresh_rec_status();
                 let status = self.source.status();
                 if let Some(model) = self.source.model_config() {
-                    self.record(Event::ModelChanged { model });
+                    self.write_event(Event::ModelChanged { model });
                 }
+                // The speed at the start of the file, not a change: no mark.
                 if status.kind == SourceKind::Sim {
-                    self.record(Event::SpeedSet {
+                    self.write_event(Event::SpeedSet {
                         u_m_s: status.speed_m_s,
                     });
                 }
@@ -221,8 +242,20 @@ impl Acquisition {
         }
     }
 
-    /// Records an event at the latest sample time (nothing when not recording).
+    /// Records an event at the latest sample time (nothing when not recording); a control,
+    /// an alarm or a marker is also a mark ([`Acquisition::take_marks`]).
     pub fn record(&mut self, e: Event) {
+        if let Some(m) = e.mark(self.t_s) {
+            if self.marks.len() == PENDING_MARKS {
+                self.marks.remove(0);
+            }
+            self.marks.push(m);
+        }
+        self.write_event(e);
+    }
+
+    /// Writes an event at the latest sample time (nothing when not recording).
+    fn write_event(&mut self, e: Event) {
         let t = self.t_s;
         if let Some(rec) = self.recorder.as_mut()
             && let Err(err) = rec.write_event(t, &e)

@@ -1,10 +1,11 @@
-//! A recording as a console source: play, pause, rate 0.25x to 8x, seek; its markers.
+//! A recording as a console source: play, pause, rate 0.25x to 8x, seek; its markers and the
+//! other events drawn on the traces (kicks, speed set points, ...).
 
 use super::source::{
     Control, ControlError, Health, Source, SourceKind, SourceMarker, SourceStatus,
 };
 use crate::model::Profile;
-use crate::record::{Event, RecordError, Recording};
+use crate::record::{Event, Mark, RecordError, Recording};
 use crate::sim::{Calibration, N_CHANNELS, Sample};
 use std::collections::HashMap;
 use std::path::Path;
@@ -73,6 +74,7 @@ pub struct ReplaySource {
     name: String,
     model: String,
     markers: Vec<SourceMarker>,
+    marks: Vec<Mark>,
     rate_hz: f64,
     t_first: f64,
     duration_s: f64,
@@ -123,6 +125,7 @@ impl ReplaySource {
                 note: m.note,
             })
             .collect();
+        let marks = rec.marks();
         let t_first = samples.t[0];
         let duration_s = samples.t[samples.len() - 1] - t_first;
         let rate_hz = if duration_s > 0.0 {
@@ -139,6 +142,7 @@ impl ReplaySource {
             profile,
             model,
             markers,
+            marks,
             rate_hz,
             t_first,
             duration_s,
@@ -241,6 +245,14 @@ impl Source for ReplaySource {
 
     fn markers(&self) -> Vec<SourceMarker> {
         self.markers.clone()
+    }
+
+    fn marks(&self) -> Vec<Mark> {
+        self.marks.clone()
+    }
+
+    fn start_s(&self) -> f64 {
+        self.t_first
     }
 }
 

@@ -181,6 +181,15 @@ pub trait Source {
     fn markers(&self) -> Vec<SourceMarker> {
         Vec::new()
     }
+    /// The events of a recording that are marks on the time axis: controls, alarms, markers
+    /// (empty for live sources; the acquisition keeps a live session's own).
+    fn marks(&self) -> Vec<crate::record::Mark> {
+        Vec::new()
+    }
+    /// Sample time of a recording's first sample, s: playback position 0 (0 for live sources).
+    fn start_s(&self) -> f64 {
+        0.0
+    }
     /// Samples lost since the last call, if any (the analysis restarts).
     fn take_gap(&mut self) -> Option<u64> {
         None
