@@ -9,6 +9,7 @@
 
 use crate::analysis::LcoReport;
 use crate::model::Axis;
+use crate::record::Mark;
 use crate::session::acquisition::RecStatus;
 use crate::session::identify::{Input, Phase};
 use crate::session::replay_source::REPLAY_RATES;
@@ -33,6 +34,11 @@ pub const LOG_ENTRIES: usize = 500;
 pub const STALE_AFTER_S: f64 = 0.5;
 /// Replay seek step (Left/Right), s.
 pub const SEEK_STEP_S: f64 = 5.0;
+/// Marks of a live session the console keeps for the traces (the oldest go first).
+pub const MARKS_KEPT: usize = 500;
+/// Jumping to the previous mark during playback skips one passed less than this long ago (so
+/// that `[` just after a jump goes on back), s.
+pub const JUMP_BACK_GRACE_S: f64 = 0.5;
 
 /// Console options.
 #[derive(Debug, Clone, PartialEq)]
@@ -97,6 +103,10 @@ pub struct LiveScreen {
 pub struct ReplayScreen {
     /// The markers stored in the recording.
     pub markers: Vec<SourceMarker>,
+    /// The recording's controls, alarms and markers as marks on the time axis, in time order.
+    pub marks: Vec<Mark>,
+    /// Sample time of the recording's first sample (playback position 0), s.
+    pub start_s: f64,
 }
 
 /// Which screen, without its state (keymap contexts name it).
@@ -144,6 +154,8 @@ pub enum Modal {
     Kick { axis: Axis, text: String },
     /// Marker note.
     Marker(String),
+    /// Replay: a time to go to, s or m:ss.
+    SeekTime(String),
     /// Quit while recording?
     ConfirmQuit,
     /// Typed plunge mass of the identification, kg; `error` says why the last one was not
@@ -243,6 +255,14 @@ pub enum Action {
     ReplaySlower,
     SeekBy(f64),
     SeekStart,
+    /// Replay: to the end.
+    SeekEnd,
+    /// Replay: a page (the trace window's length) on (+1) or back (-1).
+    SeekPage(i8),
+    /// Replay: to the next (+1) or the previous (-1) event or marker.
+    SeekMark(i8),
+    /// Replay: type a time to go to.
+    SeekEntry,
     /// Acknowledge the alarms on the alarm line.
     AcknowledgeAlarms,
     /// Open the alarm and event log.
@@ -384,6 +404,9 @@ pub struct State {
     pub rec: RecStatus,
     /// Markers dropped during this session.
     pub markers: Vec<Marker>,
+    /// This live session's controls, alarms and markers as marks on the time axis, oldest
+    /// first (at most [`MARKS_KEPT`]; a replay's are its screen's).
+    pub marks: VecDeque<Mark>,
     /// One-line status message (last control applied, or an error).
     pub message: Option<String>,
     pub width: u16,
@@ -441,6 +464,7 @@ impl State {
                 reason: "not started".into(),
             },
             markers: Vec::new(),
+            marks: VecDeque::new(),
             message: None,
             width: 80,
             height: 24,
@@ -911,11 +935,166 @@ impl State {
                     });
                 }
             },
+            Modal::SeekTime(text) => self.seek_typed(&text),
             Modal::ConfirmQuit => self.quit = true,
             Modal::ConfirmLeave => self.leave_identify(),
             Modal::ConfirmLeaveSweep => self.leave_sweep(),
             Modal::Help | Modal::Log => {}
         }
+    }
+}
+
+/// Replay: playback, seeks and jumps; the marks on the traces.
+impl State {
+    /// Takes a live session's new marks (a replay shows its recording's instead).
+    pub fn add_marks(&mut self, marks: Vec<Mark>) {
+        if !self.live() || marks.is_empty() {
+            return;
+        }
+        for m in marks {
+            if self.marks.len() == MARKS_KEPT {
+                self.marks.pop_front();
+            }
+            self.marks.push_back(m);
+        }
+        self.dirty = true;
+    }
+
+    /// The marks the traces show: the recording's on a replay, this session's live.
+    pub fn chart_marks(&self) -> Vec<&Mark> {
+        match &self.screen {
+            Screen::Replay(r) => r.marks.iter().collect(),
+            _ => self.marks.iter().collect(),
+        }
+    }
+
+    /// A playback key.
+    fn replay_action(&mut self, action: Action) {
+        let Some((pos, dur, rate, playing)) = self.replay_health() else {
+            self.say("playback keys work on a replay only".into());
+            return;
+        };
+        let i = REPLAY_RATES
+            .iter()
+            .position(|r| (*r - rate).abs() < 1e-9)
+            .unwrap_or(2);
+        match action {
+            Action::PlayPause => self.control(Control::SetPlaying(!playing)),
+            Action::ReplayFaster => self.control(Control::SetRate(
+                REPLAY_RATES[(i + 1).min(REPLAY_RATES.len() - 1)],
+            )),
+            Action::ReplaySlower => {
+                self.control(Control::SetRate(REPLAY_RATES[i.saturating_sub(1)]))
+            }
+            Action::SeekBy(d) => self.seek(pos + d),
+            Action::SeekStart => self.seek(0.0),
+            Action::SeekEnd => self.seek(dur),
+            Action::SeekPage(dir) => self.seek(pos + f64::from(dir) * self.display.window_s),
+            Action::SeekMark(dir) => self.jump(dir, pos, dur, playing),
+            Action::SeekEntry => self.modals.push(Modal::SeekTime(String::new())),
+            _ => {}
+        }
+    }
+
+    /// Seeks the replay to `position_s` (clamped to the recording): the traces start again
+    /// there, and the header shows the new position at once.
+    fn seek(&mut self, position_s: f64) {
+        let Some((_, dur, ..)) = self.replay_health() else {
+            return;
+        };
+        let p = position_s.clamp(0.0, dur);
+        self.display.trace.clear();
+        self.display.frozen = None;
+        if let Health::Replay { position_s, .. } = &mut self.source.health {
+            *position_s = p;
+        }
+        self.control(Control::Seek(p));
+    }
+
+    /// Jumps to the next (`dir` > 0) or previous event or marker; the message says what and
+    /// when (playback position).
+    fn jump(&mut self, dir: i8, pos: f64, dur: f64, playing: bool) {
+        let Screen::Replay(r) = &self.screen else {
+            return;
+        };
+        if r.marks.is_empty() {
+            self.say("the recording has no events or markers to jump to".into());
+            return;
+        }
+        let start = r.start_s;
+        let at = |m: &Mark| (m.t_s - start).clamp(0.0, dur);
+        let back_from = pos - if playing { JUMP_BACK_GRACE_S } else { 1e-6 };
+        let target = if dir > 0 {
+            r.marks.iter().map(at).find(|p| *p > pos + 1e-6)
+        } else {
+            r.marks.iter().map(at).rev().find(|p| *p < back_from)
+        };
+        let Some(target) = target else {
+            self.say(if dir > 0 {
+                format!("no event or marker after {pos:.1} s (the recording ends at {dur:.1} s)")
+            } else {
+                format!("no event or marker before {pos:.1} s")
+            });
+            return;
+        };
+        let what: Vec<&str> = r
+            .marks
+            .iter()
+            .filter(|m| (at(m) - target).abs() < 1e-6)
+            .map(|m| m.label.as_str())
+            .collect();
+        let text = format!(
+            "{}: {} at {target:.3} s",
+            if dir > 0 { "next" } else { "previous" },
+            what.join("; ")
+        );
+        self.seek(target);
+        self.say(text);
+    }
+
+    /// The typed time of the go-to prompt.
+    fn seek_typed(&mut self, text: &str) {
+        let Some((_, dur, ..)) = self.replay_health() else {
+            return;
+        };
+        let typed = text.trim();
+        match parse_time(typed) {
+            Ok(t) if t <= dur + 1e-9 => {
+                self.seek(t);
+                self.say(format!("to {t:.1} s of {dur:.1} s"));
+            }
+            Ok(_) => self.say(format!("time {typed}: the recording ends at {dur:.1} s")),
+            Err(e) if typed.is_empty() => self.say(format!("no seek: {e}")),
+            Err(e) => self.say(format!("time {typed}: {e}")),
+        }
+    }
+}
+
+/// Parses a typed time: seconds (`75.5`) or minutes and seconds (`1:15.5`).
+pub fn parse_time(text: &str) -> Result<f64, String> {
+    const HOW: &str = "type seconds (e.g. 75.5) or m:ss (e.g. 1:15.5)";
+    let t = text.trim();
+    if t.is_empty() {
+        return Err("nothing typed".into());
+    }
+    let seconds = |s: &str| match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 && !s.starts_with('+') => Ok(v),
+        _ => Err(format!("`{s}` is not a number of seconds; {HOW}")),
+    };
+    match t.split(':').collect::<Vec<_>>()[..] {
+        [s] => seconds(s),
+        [m, s] => {
+            let minutes = match m.parse::<u64>() {
+                Ok(m) => m,
+                Err(_) => return Err(format!("`{m}` is not a number of minutes; {HOW}")),
+            };
+            let secs = seconds(s)?;
+            if secs >= 60.0 {
+                return Err("seconds must be below 60".into());
+            }
+            Ok(minutes as f64 * 60.0 + secs)
+        }
+        _ => Err(HOW.into()),
     }
 }
 
@@ -973,14 +1152,18 @@ pub fn update(state: &mut State, action: Action) {
             }
             (m, Action::Submit) => state.submit_modal(m),
             (mut m, Action::Input(c)) => {
-                let numeric = !matches!(m, Modal::Marker(_));
+                let numeric = !matches!(m, Modal::Marker(_) | Modal::SeekTime(_));
+                let time = matches!(m, Modal::SeekTime(_));
                 if let Modal::Speed(t)
                 | Modal::Kick { text: t, .. }
                 | Modal::Marker(t)
+                | Modal::SeekTime(t)
                 | Modal::Mass { text: t, .. } = &mut m
                 {
                     let ok = if numeric {
                         c.is_ascii_digit() || matches!(c, '.' | '-' | 'e' | 'E' | '+')
+                    } else if time {
+                        c.is_ascii_digit() || matches!(c, '.' | ':')
                     } else {
                         !c.is_control()
                     };
@@ -994,6 +1177,7 @@ pub fn update(state: &mut State, action: Action) {
                 if let Modal::Speed(t)
                 | Modal::Kick { text: t, .. }
                 | Modal::Marker(t)
+                | Modal::SeekTime(t)
                 | Modal::Mass { text: t, .. } = &mut m
                 {
                     t.pop();
@@ -1139,29 +1323,11 @@ pub fn update(state: &mut State, action: Action) {
         | Action::ReplayFaster
         | Action::ReplaySlower
         | Action::SeekBy(_)
-        | Action::SeekStart => match state.replay_health() {
-            None => state.say("playback keys work on a replay only".into()),
-            Some((pos, dur, rate, playing)) => {
-                let i = REPLAY_RATES
-                    .iter()
-                    .position(|r| (*r - rate).abs() < 1e-9)
-                    .unwrap_or(2);
-                let c = match action {
-                    Action::PlayPause => Control::SetPlaying(!playing),
-                    Action::ReplayFaster => {
-                        Control::SetRate(REPLAY_RATES[(i + 1).min(REPLAY_RATES.len() - 1)])
-                    }
-                    Action::ReplaySlower => Control::SetRate(REPLAY_RATES[i.saturating_sub(1)]),
-                    Action::SeekBy(d) => Control::Seek((pos + d).clamp(0.0, dur)),
-                    _ => Control::Seek(0.0),
-                };
-                if matches!(c, Control::Seek(_)) {
-                    state.display.trace.clear();
-                    state.display.frozen = None;
-                }
-                state.control(c);
-            }
-        },
+        | Action::SeekStart
+        | Action::SeekEnd
+        | Action::SeekPage(_)
+        | Action::SeekMark(_)
+        | Action::SeekEntry => state.replay_action(action),
         Action::Resize(w, h) => {
             state.width = w;
             state.height = h;

@@ -104,6 +104,7 @@ impl App {
         let mut state = State::new(config, profile, status, rate);
         if let Screen::Replay(r) = &mut state.screen {
             r.markers = acq.markers();
+            (r.marks, r.start_s) = acq.recorded_marks();
         }
         App {
             state,
@@ -195,6 +196,9 @@ impl App {
     /// Brings what the pipeline says (recording state, notices) onto the screen.
     fn sync_acquisition(&mut self) {
         self.state.set_rec(self.acq.rec_status().clone());
+        // The controls, alarms and markers, as the recording gets them, for the traces.
+        let marks = self.acq.take_marks();
+        self.state.add_marks(marks);
         for n in self.acq.take_notices() {
             match n {
                 Notice::Message(m) => self.state.say(m),

@@ -460,7 +460,35 @@ pub fn bindings() -> Vec<Binding> {
             "Left/Right seek"
         ),
         b!(&[Left], Action::SeekBy(-5.0), Replay, "seek back 5 s"),
+        b!(
+            &[Char(']')],
+            Action::SeekMark(1),
+            Replay,
+            "next event or marker (kick, speed, lock, hand, alarm)",
+            "[/] event"
+        ),
+        b!(
+            &[Char('[')],
+            Action::SeekMark(-1),
+            Replay,
+            "previous event or marker"
+        ),
+        b!(
+            &[Char('g')],
+            Action::SeekEntry,
+            Replay,
+            "go to a typed time (s or m:ss)",
+            "g go to"
+        ),
+        b!(
+            &[PageDown],
+            Action::SeekPage(1),
+            Replay,
+            "seek a page on (the window's length)"
+        ),
+        b!(&[PageUp], Action::SeekPage(-1), Replay, "seek a page back"),
         b!(&[Home], Action::SeekStart, Replay, "back to the start"),
+        b!(&[End], Action::SeekEnd, Replay, "to the end"),
         b!(
             &[Char('f')],
             Action::ToggleFreeze,

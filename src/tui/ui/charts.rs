@@ -206,6 +206,9 @@ fn trace_chart(state: &State, frame: &mut Frame, area: Rect, theme: &Theme, whic
                 .labels(vec![label(-y), "0".to_string(), label(y)]),
         );
     frame.render_widget(chart, area);
+    // Kicks, speed set points, markers, ... on the time axis (ui/events.rs).
+    let text = which == Trace::Plunge;
+    super::events::draw(state, frame.buffer_mut(), area, (t0, t1), text, theme);
 }
 
 /// The runs of `data` (time, value) between jumps in time longer than `gap_s`.

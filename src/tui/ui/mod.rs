@@ -1,6 +1,7 @@
 //! Rendering: a pure function of the state. Fits 80x24 and uses more room when there is some.
 
 mod charts;
+pub mod events;
 mod header;
 mod identify;
 mod overlay;

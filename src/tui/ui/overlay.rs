@@ -57,6 +57,22 @@ pub fn render(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
             t,
             "Enter to drop the marker, Esc to cancel",
         ),
+        Modal::SeekTime(t) => {
+            let title = match state.source.health {
+                crate::session::Health::Replay { duration_s, .. } => {
+                    format!("Go to time, s or m:ss (0 to {duration_s:.1} s)")
+                }
+                _ => "Go to time, s or m:ss".to_string(),
+            };
+            prompt(
+                frame,
+                area,
+                theme,
+                &title,
+                t,
+                "Enter to go there, Esc to cancel",
+            )
+        }
         Modal::ConfirmQuit => {
             let r = centered(area, 46, 4);
             frame.render_widget(Clear, r);
