@@ -390,3 +390,57 @@ fn a_recording_stopped_by_a_full_disk_stays_on_screen() {
         }
     }
 }
+
+/// The replay of `make_recording` on a console of `config`, played 4 s, paused, then back to
+/// the previous mark (the marker "kick" at 3 s): the traces show the kick and the speed set
+/// at the start as marks on the time axis.
+fn replay_at_the_kick(path: &Path, config: Config, w: u16, h: u16) -> Headless<TestBackend> {
+    let src = ReplaySource::open(path).unwrap();
+    let profile = src.profile().clone();
+    let app = App::new(config, &profile, Box::new(src))
+        .with_analyzer(Box::new(LcoAnalyzer::new(&profile, 1000.0)))
+        .recording_off("replay");
+    let mut c = Headless::new(app, TestBackend::new(w, h)).unwrap();
+    c.run(&[
+        Step::Key(KeyCode::Char('>')),
+        Step::Wait(2.0),
+        Step::Key(KeyCode::Char(' ')),
+        Step::Key(KeyCode::Char('[')),
+        Step::Wait(0.5),
+    ])
+    .unwrap();
+    c
+}
+
+#[test]
+fn replay_marks_the_kick_on_the_traces() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.mcap");
+    make_recording(&path);
+    for (w, h) in SIZES {
+        let c = replay_at_the_kick(&path, Config::default(), w, h);
+        let s = screen(&c);
+        insta::assert_snapshot!(format!("replay_kick_mark_{w}x{h}"), s);
+        assert!(s.contains("previous: marker: kick at "), "{s}");
+        assert!(s.contains("K plunge kick 5.0 mm"), "{s}");
+        assert!(s.contains('\u{250a}'), "no tick: {s}");
+    }
+    // --ascii: the ticks are colons, every cell 7-bit.
+    let c = replay_at_the_kick(
+        &path,
+        Config {
+            ascii: true,
+            ..Config::default()
+        },
+        80,
+        24,
+    );
+    let s = screen(&c);
+    assert!(s.is_ascii(), "{s}");
+    assert!(
+        s.contains("K plunge kick 5.0 mm") && s.contains("M kick"),
+        "{s}"
+    );
+    assert!(s.contains("|:"), "no ASCII tick beside the axis: {s}");
+    insta::assert_snapshot!("replay_kick_mark_ascii_80x24", s);
+}
