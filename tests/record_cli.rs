@@ -599,3 +599,50 @@ fn record_rig_through_an_emulator_restart_keeps_one_timeline() {
     let last = samples.last().unwrap().t_s;
     assert!(last > 2.5, "last sample at {last} s");
 }
+
+#[test]
+fn info_lists_the_controls_beside_the_markers() {
+    // Issue 14: `info` lists the kicks and speed changes with their times, not only markers.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sim.mcap");
+    let o = flutterlab(&[
+        "record",
+        "--sim",
+        "--speed",
+        "13",
+        "--h0",
+        "0.005",
+        "--duration",
+        "0.2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let o = flutterlab(&["info", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let s = String::from_utf8(o.stdout).unwrap();
+    for want in [
+        "controls  2",
+        "0.000 s  speed 13.0 m/s",
+        "0.000 s  plunge kick 5.0 mm",
+        "markers   none",
+    ] {
+        assert!(s.contains(want), "missing `{want}` in:\n{s}");
+    }
+    let o = flutterlab(&["info", out.to_str().unwrap(), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let c = v["controls"].as_array().unwrap();
+    assert_eq!(c.len(), 2, "{c:?}");
+    assert_eq!(c[0]["kind"], "speed");
+    assert_eq!(c[1]["kind"], "kick");
+    assert_eq!(c[1]["label"], "plunge kick 5.0 mm");
+    assert_eq!(c[1]["t_s"], 0.0);
+    // A recording without controls says so; its markers stay listed as before.
+    let small = small_recording(dir.path());
+    let o = flutterlab(&["info", small.to_str().unwrap()]);
+    let s = String::from_utf8(o.stdout).unwrap();
+    assert!(
+        s.contains("controls  none") && s.contains("2.250 s  speed up"),
+        "{s}"
+    );
+}
