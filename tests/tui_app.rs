@@ -511,3 +511,49 @@ fn a_marker_on_a_replay_is_refused_not_dropped() {
         c.app.state.message
     );
 }
+
+#[test]
+fn the_live_traces_get_the_controls_and_markers_as_they_are_recorded() {
+    // Issue 14: kicks, speed changes and markers are drawn on the live traces too.
+    use flutterlab::record::MarkKind;
+    let (mut c, log) = console(None);
+    c.wait(0.5).unwrap();
+    c.type_text("s13");
+    c.key(KeyCode::Enter);
+    c.wait(0.2).unwrap();
+    c.key(KeyCode::Char('k'));
+    c.wait(0.2).unwrap();
+    c.key(KeyCode::Char('n'));
+    c.type_text("onset");
+    c.key(KeyCode::Enter);
+    c.wait(0.2).unwrap();
+    let marks: Vec<_> = c
+        .app
+        .state
+        .chart_marks()
+        .iter()
+        .map(|m| (m.kind, m.label.clone()))
+        .collect();
+    assert_eq!(
+        marks,
+        [
+            (MarkKind::Speed, "speed 13.0 m/s".to_string()),
+            (MarkKind::Kick, "plunge kick 5.0 mm".to_string()),
+            (MarkKind::Marker, "marker: onset".to_string()),
+        ],
+        "the speed at the recording's start is not a mark"
+    );
+    // At the times the recording has them.
+    let recorded: Vec<f64> = log
+        .borrow()
+        .events
+        .iter()
+        .filter(|(_, e)| !matches!(e, ConsoleEvent::ModelChanged { .. }))
+        .skip(1)
+        .map(|(t, _)| *t)
+        .collect();
+    let drawn: Vec<f64> = c.app.state.chart_marks().iter().map(|m| m.t_s).collect();
+    assert_eq!(recorded, drawn);
+    let screen = format!("{}", c.backend());
+    assert!(screen.contains("M onset"), "{screen}");
+}
