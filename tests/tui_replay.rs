@@ -158,7 +158,7 @@ fn next_and_previous_event_or_marker() {
     for want in [
         "next event or marker",
         "go to a typed time",
-        "seek a page on",
+        "seek a page (window) on",
     ] {
         assert!(screen.contains(want), "help lacks `{want}`:\n{screen}");
     }

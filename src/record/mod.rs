@@ -268,7 +268,11 @@ impl Event {
             ),
             Event::Hold { axis, target } => (
                 MarkKind::Hold,
-                format!("hand holds {} at {}", axis.name(), size_text(*axis, *target)),
+                format!(
+                    "hand holds {} at {}",
+                    axis.name(),
+                    size_text(*axis, *target)
+                ),
             ),
             Event::Release => (MarkKind::Release, "hand lets go".to_string()),
             Event::Gust { gust_rad } => (

@@ -464,7 +464,7 @@ pub fn bindings() -> Vec<Binding> {
             &[Char(']')],
             Action::SeekMark(1),
             Replay,
-            "next event or marker (kick, speed, lock, hand, alarm)",
+            "next event or marker",
             "[/] event"
         ),
         b!(
@@ -477,14 +477,14 @@ pub fn bindings() -> Vec<Binding> {
             &[Char('g')],
             Action::SeekEntry,
             Replay,
-            "go to a typed time (s or m:ss)",
+            "go to a typed time (s, m:ss)",
             "g go to"
         ),
         b!(
             &[PageDown],
             Action::SeekPage(1),
             Replay,
-            "seek a page on (the window's length)"
+            "seek a page (window) on"
         ),
         b!(&[PageUp], Action::SeekPage(-1), Replay, "seek a page back"),
         b!(&[Home], Action::SeekStart, Replay, "back to the start"),
