@@ -355,6 +355,8 @@ fn trace_chart(
                 .data(c),
         );
     }
+    // the plunge chart (no time labels) carries the events' text
+    let text = x_labels.is_none();
     let pad = |l: &String| format!("{l:>gutter$}");
     let chart = Chart::new(datasets)
         .block(Block::bordered().title(Span::styled(spec.title.clone(), theme.title())))
@@ -369,6 +371,8 @@ fn trace_chart(
                 .labels(spec.labels.iter().map(pad).collect::<Vec<_>>()),
         );
     frame.render_widget(chart, area);
+    // Kicks, speed set points, markers, ... on the time axis (ui/events.rs).
+    super::events::draw(state, frame.buffer_mut(), area, (t0, t1), text, theme);
 }
 
 /// The runs of `data` (time, value) between jumps in time longer than `gap_s`.
