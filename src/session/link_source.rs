@@ -166,8 +166,14 @@ impl Source for LinkSource {
                 }
                 LinkEvent::Warning { message } => tracing::warn!(%message, "rig link"),
                 LinkEvent::Ack(a)
-                    if matches!(a.command_kind, kind::TUNNEL_SPEED | kind::KICK)
-                        && a.result != AckResult::Ok =>
+                    if matches!(
+                        a.command_kind,
+                        kind::TUNNEL_SPEED
+                            | kind::KICK
+                            | kind::PPDS_GUST
+                            | kind::PPDS_FREQUENCY
+                            | kind::PPDS_AMPLITUDE
+                    ) && a.result != AckResult::Ok =>
                 {
                     let message = format!(
                         "{NOT_CARRIED_OUT} {} (command {}): result {}, {}",
@@ -215,6 +221,32 @@ impl Source for LinkSource {
                 })?;
                 self.send(cmd)
             }
+            // The device passes the PPDS commands to the gust generator's controller (its
+            // acks say if it did not): the frequency and the amplitude, then on; or off.
+            Control::Gust(Some(g)) => {
+                let deg = g.amp_rad.to_degrees();
+                let freq =
+                    Command::ppds_frequency_hz(g.freq_hz).ok_or(ControlError::OutOfRange {
+                        on: SourceKind::Rig,
+                        what: "gust frequency",
+                        value: g.freq_hz,
+                        min: 0.001,
+                        max: 10.0,
+                        unit: "Hz",
+                    })?;
+                let amp = Command::ppds_amplitude_deg(deg).ok_or(ControlError::OutOfRange {
+                    on: SourceKind::Rig,
+                    what: "gust amplitude",
+                    value: deg,
+                    min: 0.0,
+                    max: 20.0,
+                    unit: "deg",
+                })?;
+                self.send(freq)?;
+                self.send(amp)?;
+                self.send(Command::PpdsGust { on: true })
+            }
+            Control::Gust(None) => self.send(Command::PpdsGust { on: false }),
             _ => Err(ControlError::not_here(control, SourceKind::Rig)),
         }
     }

@@ -122,9 +122,6 @@ impl ControlError {
                 | Control::Release,
             ) => "kicks, holds and locks are done by hand at the wing",
             (SourceKind::Rig, Control::NextModel) => "the rig has no aerodynamic model to switch",
-            (SourceKind::Rig, Control::Gust(_)) => {
-                "the gust generator (PPDS) is not driven through the rig link yet"
-            }
             _ => "not supported",
         };
         ControlError::NotHere {

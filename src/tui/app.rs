@@ -22,6 +22,42 @@ pub use super::wizard::{IdentifyScreen, WizardView};
 use crate::session::sweep::Input as SweepInput;
 
 /// Time windows of the traces, s (zoom steps).
+/// The gust prompt's text: `F A` (frequency in Hz, amplitude in degrees, separated by a
+/// space, `:` or `,`) for the PPDS's harmonic gust, or `off` (or `0`). The PPDS makes up to
+/// 10 Hz and 20 deg; the sniffer reads linearly within 5 deg.
+pub fn parse_gust(text: &str) -> Result<Option<crate::session::HarmonicGust>, String> {
+    let t = text.trim();
+    if t.eq_ignore_ascii_case("off") || t == "0" {
+        return Ok(None);
+    }
+    let parts: Vec<&str> = t.split([' ', ':', ',']).filter(|p| !p.is_empty()).collect();
+    let [f, a] = parts[..] else {
+        return Err(format!(
+            "`{t}`: type the frequency in Hz and the amplitude in deg (e.g. `3 0.5`), or `off`"
+        ));
+    };
+    let num = |s: &str, what: &str| {
+        s.parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("{what} `{s}` is not a number"))
+    };
+    let f = num(f, "frequency")?;
+    let a = num(a, "amplitude")?;
+    if !(f > 0.0 && f <= 10.0) {
+        return Err(format!(
+            "frequency {f} Hz: the PPDS makes above 0 up to 10 Hz"
+        ));
+    }
+    if !(0.0..=20.0).contains(&a) {
+        return Err(format!("amplitude {a} deg: the PPDS makes 0 to 20 deg"));
+    }
+    Ok(Some(crate::session::HarmonicGust {
+        freq_hz: f,
+        amp_rad: a.to_radians(),
+    }))
+}
+
 /// History kept for the traces, s: a frozen display pans back through it.
 pub const HISTORY_S: f64 = 600.0;
 
@@ -168,6 +204,8 @@ pub enum Modal {
     Marker(String),
     /// Replay: a time to go to, s or m:ss.
     SeekTime(String),
+    /// The gust generator: `F A` (Hz, deg) for a harmonic gust, or `off`.
+    Gust(String),
     /// Quit while recording?
     ConfirmQuit,
     /// Typed plunge mass of the identification, kg; `error` says why the last one was not
@@ -275,6 +313,8 @@ pub enum Action {
     SeekMark(i8),
     /// Replay: type a time to go to.
     SeekEntry,
+    /// Live: the gust prompt (the PPDS's harmonic gust, or off).
+    GustEntry,
     /// Acknowledge the alarms on the alarm line.
     AcknowledgeAlarms,
     /// Open the alarm and event log.
@@ -510,6 +550,8 @@ pub struct State {
     /// Modal steps above the screen, the top one last; it gets the keys first.
     pub modals: Vec<Modal>,
     pub profile_name: String,
+    /// The gust the generator was last told to make (shown in the header and recorded).
+    pub gust: Option<crate::session::HarmonicGust>,
     pub limits: Limits,
     pub source: SourceStatus,
     pub display: Display,
@@ -560,6 +602,7 @@ impl State {
             screen,
             modals: Vec::new(),
             profile_name: profile.name.clone(),
+            gust: None,
             limits: Limits {
                 plunge_m: profile.limits.plunge_alarm_m,
                 pitch_rad: profile.limits.pitch_alarm_rad,
@@ -1061,6 +1104,21 @@ impl State {
                 }
             },
             Modal::SeekTime(text) => self.seek_typed(&text),
+            Modal::Gust(text) => match parse_gust(&text) {
+                Ok(g) => {
+                    let said = match g {
+                        Some(g) => format!(
+                            "gust: {:.2} Hz, {:.2} deg",
+                            g.freq_hz,
+                            g.amp_rad.to_degrees()
+                        ),
+                        None => "gust off".to_string(),
+                    };
+                    self.say(said);
+                    self.control(crate::session::Control::Gust(g));
+                }
+                Err(e) => self.say(format!("gust not set: {e}")),
+            },
             Modal::ConfirmQuit => self.quit = true,
             Modal::ConfirmLeave => self.leave_identify(),
             Modal::ConfirmLeaveSweep => self.leave_sweep(),
@@ -1277,15 +1335,19 @@ pub fn update(state: &mut State, action: Action) {
             }
             (m, Action::Submit) => state.submit_modal(m),
             (mut m, Action::Input(c)) => {
-                let numeric = !matches!(m, Modal::Marker(_) | Modal::SeekTime(_));
+                let numeric = !matches!(m, Modal::Marker(_) | Modal::SeekTime(_) | Modal::Gust(_));
+                let gust = matches!(m, Modal::Gust(_));
                 let time = matches!(m, Modal::SeekTime(_));
                 if let Modal::Speed(t)
                 | Modal::Kick { text: t, .. }
                 | Modal::Marker(t)
                 | Modal::SeekTime(t)
+                | Modal::Gust(t)
                 | Modal::Mass { text: t, .. } = &mut m
                 {
-                    let ok = if numeric {
+                    let ok = if gust {
+                        c.is_ascii_alphanumeric() || matches!(c, '.' | ' ' | ':' | ',')
+                    } else if numeric {
                         c.is_ascii_digit() || matches!(c, '.' | '-' | 'e' | 'E' | '+')
                     } else if time {
                         c.is_ascii_digit() || matches!(c, '.' | ':')
@@ -1303,6 +1365,7 @@ pub fn update(state: &mut State, action: Action) {
                 | Modal::Kick { text: t, .. }
                 | Modal::Marker(t)
                 | Modal::SeekTime(t)
+                | Modal::Gust(t)
                 | Modal::Mass { text: t, .. } = &mut m
                 {
                     t.pop();
@@ -1330,6 +1393,7 @@ pub fn update(state: &mut State, action: Action) {
         Action::SpeedStep(d) if live => state.set_speed(state.source.speed_m_s + d),
         Action::SpeedZero if live => state.set_speed(0.0),
         Action::SpeedEntry if live => state.modals.push(Modal::Speed(String::new())),
+        Action::GustEntry if live => state.modals.push(Modal::Gust(String::new())),
         Action::Kick(axis) if live => {
             if let Screen::Live(l) = &state.screen {
                 let size = match axis {
@@ -1369,6 +1433,7 @@ pub fn update(state: &mut State, action: Action) {
         Action::SpeedStep(_)
         | Action::SpeedZero
         | Action::SpeedEntry
+        | Action::GustEntry
         | Action::Kick(_)
         | Action::KickEntry(_)
         | Action::ToggleLock(_)

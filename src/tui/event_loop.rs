@@ -233,8 +233,15 @@ impl App {
             match e {
                 Effect::Control(ctl) => {
                     let next_model = matches!(ctl, crate::session::Control::NextModel);
+                    let gust = match &ctl {
+                        crate::session::Control::Gust(g) => Some(*g),
+                        _ => None,
+                    };
                     match self.acq.apply(ctl) {
                         Ok(()) => {
+                            if let Some(g) = gust {
+                                self.state.gust = g;
+                            }
                             let status = self.acq.status();
                             if next_model {
                                 self.state

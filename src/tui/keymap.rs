@@ -475,6 +475,12 @@ pub fn bindings() -> Vec<Binding> {
         ),
         b!(
             &[Char('g')],
+            Action::GustEntry,
+            Live,
+            "gust: F A (Hz, deg) or off"
+        ),
+        b!(
+            &[Char('g')],
             Action::SeekEntry,
             Replay,
             "go to a typed time (s, m:ss)",
@@ -528,10 +534,21 @@ pub fn bindings() -> Vec<Binding> {
             Traces,
             "second chart: next channel"
         ),
-        b!(&[Left], Action::CursorStep(-1), Live, "frozen: cursor back"),
-        b!(&[Right], Action::CursorStep(1), Live, "frozen: cursor on"),
-        b!(&[Char(',')], Action::Pan(-0.5), Live, "frozen: pan back"),
-        b!(&[Char('.')], Action::Pan(0.5), Live, "frozen: pan on"),
+        b!(
+            &[Left],
+            Action::CursorStep(-1),
+            Live,
+            "frozen: Left/Right cursor"
+        ),
+        // (Right and `.` are in the help with Left and `,`: a blank help is not listed)
+        b!(&[Right], Action::CursorStep(1), Live, ""),
+        b!(
+            &[Char(',')],
+            Action::Pan(-0.5),
+            Live,
+            "frozen: ,/. pan back/on"
+        ),
+        b!(&[Char('.')], Action::Pan(0.5), Live, ""),
         b!(
             &[Char('p')],
             Action::TogglePhase,

@@ -50,6 +50,17 @@ fn line1(state: &State, theme: &Theme, cols: usize) -> Line<'static> {
                 format!("U {u:.1} m/s"),
                 theme.fg(Color::Cyan).add_modifier(Modifier::BOLD),
             ),
+            Piece::whole(
+                0,
+                state.gust.map_or(String::new(), |g| {
+                    format!(
+                        " gust {:.2} Hz {:.2} deg",
+                        g.freq_hz,
+                        g.amp_rad.to_degrees()
+                    )
+                }),
+                theme.fg(Color::LightGreen).add_modifier(Modifier::BOLD),
+            ),
         ],
         cols,
     )

@@ -57,6 +57,14 @@ pub fn render(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
             t,
             "Enter to drop the marker, Esc to cancel",
         ),
+        Modal::Gust(t) => prompt(
+            frame,
+            area,
+            theme,
+            "Gust: F Hz A deg (3 0.5), or off",
+            t,
+            enter,
+        ),
         Modal::SeekTime(t) => {
             let title = match state.source.health {
                 crate::session::Health::Replay { duration_s, .. } => {
@@ -186,6 +194,7 @@ fn log(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
 fn help(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
     let items: Vec<(String, &str)> = keymap::active_bindings(state)
         .iter()
+        .filter(|b| !b.help.is_empty())
         .map(|b| (keymap::keys_label(b), b.help))
         .collect();
     let key_w = items.iter().map(|(k, _)| k.len()).max().unwrap_or(4);
