@@ -188,7 +188,7 @@ fn c_picks_the_second_charts_channel() {
             "plunge accel (m/s^2",
             "pitch accel (rad/s^2",
             "tunnel speed (pitot) (m/s",
-            "gust sniffer (V",
+            "gust angle (sniffer) (deg",
             "pitch alpha (deg",
         ] {
             c.run(&[key('c')]).unwrap();

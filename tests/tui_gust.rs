@@ -91,32 +91,32 @@ fn a_gust_is_set_shown_and_read_on_the_sniffer_trace() {
     assert!(s.contains("gust 3.00 Hz 0.50 deg"), "{s}");
     let g = c.app.state.gust.expect("the gust is on");
     assert_eq!(g.freq_hz, 3.0);
-    // the sniffer swings with the gust: its standard deviation is the sine's (amplitude over
-    // root 2, the amplitude 0.5 deg times the sniffer's slope) with its noise in quadrature
+    // the sniffer's gust angle swings with the gust: its standard deviation is the sine's
+    // (0.5 deg over root 2) with the sniffer's noise (through its slope) in quadrature
     let profile = Profile::nata2();
-    let amp_v = 0.5f64.to_radians() * profile.sensors.sniffer_v_per_rad;
-    let noise_v = profile.sensors.sniffer_noise_v;
-    let want = (amp_v * amp_v / 2.0 + noise_v * noise_v).sqrt();
+    let noise_deg =
+        (profile.sensors.sniffer_noise_v / profile.sensors.sniffer_v_per_rad).to_degrees();
+    let want = (0.5f64 * 0.5 / 2.0 + noise_deg * noise_deg).sqrt();
     let pts: Vec<f64> = c
         .app
         .state
         .shown_trace()
         .since(3.0)
-        .map(|p| p.sniffer_v)
+        .map(|p| p.gust_rad.to_degrees())
         .collect();
     let n = pts.len() as f64;
     let mean = pts.iter().sum::<f64>() / n;
     let sd = (pts.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n).sqrt();
     assert!(
         (sd / want - 1.0).abs() < 0.1,
-        "sniffer sd {sd} V against {want} V"
+        "sniffer sd {sd} deg against {want} deg"
     );
     for _ in 0..6 {
         c.run(&[key('c')]).unwrap();
     }
     c.draw_now().unwrap();
     assert!(
-        screen(&c).contains("gust sniffer (V, auto)"),
+        screen(&c).contains("gust angle (sniffer) (deg, auto)"),
         "{}",
         screen(&c)
     );

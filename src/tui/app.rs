@@ -388,6 +388,9 @@ pub struct Point {
     pub speed_m_s: f64,
     /// Gust sniffer, V.
     pub sniffer_v: f64,
+    /// The gust angle the sniffer reads, rad (its linear calibration: the profile's offset
+    /// and slope; it holds within about 5 deg).
+    pub gust_rad: f64,
 }
 
 /// What the second chart shows (`c` steps through them): pitch by default, or one of the
@@ -429,7 +432,7 @@ impl SecondTrace {
             SecondTrace::AccelH => "plunge accel",
             SecondTrace::AccelA => "pitch accel",
             SecondTrace::Speed => "tunnel speed (pitot)",
-            SecondTrace::Sniffer => "gust sniffer",
+            SecondTrace::Sniffer => "gust angle (sniffer)",
         }
     }
 
@@ -442,7 +445,7 @@ impl SecondTrace {
             SecondTrace::AccelH => "m/s^2",
             SecondTrace::AccelA => "rad/s^2",
             SecondTrace::Speed => "m/s",
-            SecondTrace::Sniffer => "V",
+            SecondTrace::Sniffer => "deg",
         }
     }
 
@@ -455,7 +458,7 @@ impl SecondTrace {
             SecondTrace::AccelH => p.accel_h,
             SecondTrace::AccelA => p.accel_a,
             SecondTrace::Speed => p.speed_m_s,
-            SecondTrace::Sniffer => p.sniffer_v,
+            SecondTrace::Sniffer => p.gust_rad.to_degrees(),
         }
     }
 }
@@ -552,6 +555,8 @@ pub struct State {
     pub profile_name: String,
     /// The gust the generator was last told to make (shown in the header and recorded).
     pub gust: Option<crate::session::HarmonicGust>,
+    /// The sniffer's calibration: offset, V, and slope, V/rad (the profile's).
+    pub sniffer_cal: (f64, f64),
     pub limits: Limits,
     pub source: SourceStatus,
     pub display: Display,
@@ -603,6 +608,14 @@ impl State {
             modals: Vec::new(),
             profile_name: profile.name.clone(),
             gust: None,
+            sniffer_cal: (
+                profile.sensors.sniffer_offset_v,
+                if profile.sensors.sniffer_v_per_rad != 0.0 {
+                    profile.sensors.sniffer_v_per_rad
+                } else {
+                    1.0
+                },
+            ),
             limits: Limits {
                 plunge_m: profile.limits.plunge_alarm_m,
                 pitch_rad: profile.limits.pitch_alarm_rad,
@@ -755,6 +768,7 @@ impl State {
             accel_a: s.get(Channel::AccelA),
             speed_m_s: crate::sim::channels::speed_from_pitot(s.get(Channel::Pitot), rho),
             sniffer_v: s.get(Channel::Sniffer),
+            gust_rad: (s.get(Channel::Sniffer) - self.sniffer_cal.0) / self.sniffer_cal.1,
         };
         self.display.trace.push(p);
         self.t_s = s.t_s;
