@@ -795,38 +795,16 @@ fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
     let mut acq = crate::session::Acquisition::new(Box::new(src));
     let mut target = None;
     if let (Some(plan), Some(path)) = (out_plan, &args.out) {
-        let cell = std::rc::Rc::new(std::cell::RefCell::new(Some(plan)));
-        target = Some(cell.clone());
-        let rec_profile = profile.clone();
-        let record_path = path.clone();
-        let factory: crate::session::RecorderFactory = Box::new(move |source| {
-            let mut guard = cell.borrow_mut();
-            let plan = guard
-                .as_mut()
-                .ok_or_else(|| crate::record::RecordError::Invalid {
-                    path: record_path.clone(),
-                    what: "one recording per sweep".into(),
-                })?;
-            let file = plan.create()?;
-            let rec = crate::record::Recorder::new(
-                std::io::BufWriter::new(file),
-                plan.path(),
-                &rec_profile,
-                source,
-                crate::record::RecordOptions::default(),
-            )?;
-            Ok(Box::new(rec) as Box<dyn crate::session::RecordSink>)
-        });
+        let (factory, cell) =
+            super::planned_recorder(plan, path, &profile, "one recording per sweep");
+        target = Some(cell);
         acq = acq.with_recorder(factory, true);
     }
     let mut sweep = GustSweep::new(setup.plan.clone(), &profile, rate);
     let ran = gs::run(&mut acq, &mut sweep, 0.0, MAX_GUST_SWEEP_S, |_| {});
     acq.finish();
-    if let Some(cell) = target
-        && let Some(plan) = cell.borrow_mut().take()
-    {
-        plan.commit()
-            .map_err(|e| CliError::failure(e.to_string()))?;
+    if let Some(cell) = target {
+        super::commit_output(cell)?;
     }
     let sim_s = ran.map_err(CliError::failure)?;
     let plan = &setup.plan;

@@ -191,38 +191,16 @@ fn simulate(args: &IdentifyArgs, truth: &Profile) -> Result<Offline, CliError> {
     let mut target = None;
     if let Some(path) = &args.record {
         let plan = super::plan_file(path, args.force, "--record")?;
-        target = Some(std::rc::Rc::new(std::cell::RefCell::new(Some(plan))));
-        let cell = target.clone().expect("set above");
-        let profile = truth.clone();
-        let record_path = path.clone();
-        let factory: crate::session::RecorderFactory = Box::new(move |source| {
-            let mut guard = cell.borrow_mut();
-            let plan = guard
-                .as_mut()
-                .ok_or_else(|| crate::record::RecordError::Invalid {
-                    path: record_path.clone(),
-                    what: "one recording per session".into(),
-                })?;
-            let file = plan.create()?;
-            let rec = crate::record::Recorder::new(
-                std::io::BufWriter::new(file),
-                plan.path(),
-                &profile,
-                source,
-                crate::record::RecordOptions::default(),
-            )?;
-            Ok(Box::new(rec) as Box<dyn crate::session::RecordSink>)
-        });
+        let (factory, cell) =
+            super::planned_recorder(plan, path, truth, "one recording per session");
+        target = Some(cell);
         acq = acq.with_recorder(factory, true);
     }
     let session = id::rehearse(&mut acq, truth, truth.inertia.m_h_kg, MAX_SESSION_S)
         .map_err(CliError::failure)?;
     acq.finish();
-    if let Some(cell) = target
-        && let Some(plan) = cell.borrow_mut().take()
-    {
-        plan.commit()
-            .map_err(|e| CliError::failure(e.to_string()))?;
+    if let Some(cell) = target {
+        super::commit_output(cell)?;
     }
     Ok(Offline {
         results: session.accepted_results().into_iter().cloned().collect(),

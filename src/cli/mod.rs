@@ -178,6 +178,52 @@ pub(crate) fn load_profile_named(
 /// Plans a file a command writes, `flag` naming it in errors: its directory must exist, and it
 /// must not unless `force` (then the new file is written beside it and renamed over it only
 /// when complete). The one rule for every output (`record::OutputFile`).
+/// A planned output file shared with the recorder that writes it, until it is committed.
+pub(crate) type OutCell = std::rc::Rc<std::cell::RefCell<Option<crate::record::OutputFile>>>;
+
+/// The recorder factory for one planned recording of a procedure run on an `Acquisition`
+/// (written beside `path` and put in place by [`commit_output`]); a second recording is
+/// refused with `what` (e.g. "one recording per sweep").
+pub(crate) fn planned_recorder(
+    plan: crate::record::OutputFile,
+    path: &std::path::Path,
+    profile: &crate::model::Profile,
+    what: &'static str,
+) -> (crate::session::RecorderFactory, OutCell) {
+    let cell = std::rc::Rc::new(std::cell::RefCell::new(Some(plan)));
+    let inner = cell.clone();
+    let profile = profile.clone();
+    let record_path = path.to_path_buf();
+    let factory: crate::session::RecorderFactory = Box::new(move |source| {
+        let mut guard = inner.borrow_mut();
+        let plan = guard
+            .as_mut()
+            .ok_or_else(|| crate::record::RecordError::Invalid {
+                path: record_path.clone(),
+                what: what.into(),
+            })?;
+        let file = plan.create()?;
+        let rec = crate::record::Recorder::new(
+            std::io::BufWriter::new(file),
+            plan.path(),
+            &profile,
+            source,
+            crate::record::RecordOptions::default(),
+        )?;
+        Ok(Box::new(rec) as Box<dyn crate::session::RecordSink>)
+    });
+    (factory, cell)
+}
+
+/// Puts a planned recording in place (after the acquisition finished it).
+pub(crate) fn commit_output(cell: OutCell) -> Result<(), CliError> {
+    if let Some(plan) = cell.borrow_mut().take() {
+        plan.commit()
+            .map_err(|e| CliError::failure(e.to_string()))?;
+    }
+    Ok(())
+}
+
 pub(crate) fn plan_file(
     path: &std::path::Path,
     force: bool,

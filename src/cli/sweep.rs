@@ -284,7 +284,7 @@ fn from_recording(path: &Path) -> Result<Outcome, CliError> {
 }
 
 /// The output file of `--out`, committed at the end.
-type OutCell = std::rc::Rc<std::cell::RefCell<Option<crate::record::OutputFile>>>;
+use super::{OutCell, commit_output as commit};
 
 /// A recorder for `--out` (one recording, written beside and renamed into place at the end).
 fn recorder(
@@ -294,37 +294,12 @@ fn recorder(
 ) -> Result<(crate::session::RecorderFactory, OutCell), CliError> {
     let plan =
         crate::record::OutputFile::plan(path, force).map_err(|e| CliError::usage(e.to_string()))?;
-    let cell = std::rc::Rc::new(std::cell::RefCell::new(Some(plan)));
-    let inner = cell.clone();
-    let profile = profile.clone();
-    let record_path = path.to_path_buf();
-    let factory: crate::session::RecorderFactory = Box::new(move |source| {
-        let mut guard = inner.borrow_mut();
-        let plan = guard
-            .as_mut()
-            .ok_or_else(|| crate::record::RecordError::Invalid {
-                path: record_path.clone(),
-                what: "one recording per sweep".into(),
-            })?;
-        let file = plan.create()?;
-        let rec = crate::record::Recorder::new(
-            std::io::BufWriter::new(file),
-            plan.path(),
-            &profile,
-            source,
-            crate::record::RecordOptions::default(),
-        )?;
-        Ok(Box::new(rec) as Box<dyn crate::session::RecordSink>)
-    });
-    Ok((factory, cell))
-}
-
-fn commit(cell: OutCell) -> Result<(), CliError> {
-    if let Some(plan) = cell.borrow_mut().take() {
-        plan.commit()
-            .map_err(|e| CliError::failure(e.to_string()))?;
-    }
-    Ok(())
+    Ok(super::planned_recorder(
+        plan,
+        path,
+        profile,
+        "one recording per sweep",
+    ))
 }
 
 fn prepare(

@@ -758,6 +758,7 @@ impl State {
 
     /// Adds a sample; checks the safety limits (alarm onset rings the bell once).
     pub fn push_sample(&mut self, s: &Sample, rho: f64) {
+        let speed_m_s = crate::sim::channels::speed_from_pitot(s.get(Channel::Pitot), rho);
         let p = Point {
             t_s: s.t_s,
             h_m: s.get(Channel::Plunge),
@@ -766,13 +767,13 @@ impl State {
             tz_nm: s.get(Channel::BalanceTz),
             accel_h: s.get(Channel::AccelH),
             accel_a: s.get(Channel::AccelA),
-            speed_m_s: crate::sim::channels::speed_from_pitot(s.get(Channel::Pitot), rho),
+            speed_m_s,
             sniffer_v: s.get(Channel::Sniffer),
             gust_rad: (s.get(Channel::Sniffer) - self.sniffer_cal.0) / self.sniffer_cal.1,
         };
         self.display.trace.push(p);
         self.t_s = s.t_s;
-        self.pitot_speed_m_s = crate::sim::channels::speed_from_pitot(s.get(Channel::Pitot), rho);
+        self.pitot_speed_m_s = speed_m_s;
         let over_h = p.h_m.abs() > self.limits.plunge_m;
         let over_a = p.alpha_rad.abs() > self.limits.pitch_rad;
         if over_h || over_a {
