@@ -646,3 +646,71 @@ fn info_lists_the_controls_beside_the_markers() {
         "{s}"
     );
 }
+
+#[test]
+fn record_rig_runs_the_consoles_pipeline_device_warnings_are_alarms_in_the_file() {
+    // `record --rig` drives the same `session::Acquisition` on a `LinkSource` as the console:
+    // a device whose calibration differs from the profile's is an alarm there (the operator
+    // is told) and so an alarm event in the recording, printed on stderr with its time; the
+    // final analysis is in the JSON as `simulate --json` gives it.
+    let dir = tempfile::tempdir().unwrap();
+    let profile = dir.path().join("other-cal.toml");
+    let toml =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("profiles/nata2.toml"))
+            .unwrap();
+    assert!(toml.contains("sniffer_v_per_count = 0.001"));
+    std::fs::write(
+        &profile,
+        toml.replace("sniffer_v_per_count = 0.001", "sniffer_v_per_count = 0.002"),
+    )
+    .unwrap();
+    let link = dir.path().join("rig-pty");
+    let (mut emulator, pty) = emulator(&link, &["--duration", "6", "--speed", "10"]);
+    let out = dir.path().join("rig.mcap");
+    let o = flutterlab(&[
+        "record",
+        "--rig",
+        &pty,
+        "--profile",
+        profile.to_str().unwrap(),
+        "--duration",
+        "1.5",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    let _ = emulator.kill();
+    let _ = emulator.wait();
+    assert!(o.status.success(), "{}", text(&o));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("alarm at t = ") && stderr.contains("device calibration"),
+        "{stderr}"
+    );
+    let rec = Recording::open(&out).unwrap();
+    let alarms: Vec<String> = rec
+        .events()
+        .iter()
+        .filter_map(|e| match &e.event {
+            Event::Alarm { message } => Some(message.clone()),
+            _ => None,
+        })
+        .collect();
+    assert!(
+        alarms
+            .iter()
+            .any(|m| m.contains("channel `sniffer`") && m.contains("using the profile's")),
+        "{alarms:?}"
+    );
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for key in [
+        "plunge_amplitude_m",
+        "pitch_amplitude_rad",
+        "final_state",
+        "analysis",
+    ] {
+        assert!(v.get(key).is_some(), "{key} missing: {v}");
+    }
+    assert_eq!(v["samples"].as_u64(), Some(rec.sample_count()), "{v}");
+    assert!(v["messages"].as_u64().unwrap() >= rec.sample_count(), "{v}");
+}

@@ -190,6 +190,23 @@ pub(crate) fn planned_recorder(
     profile: &crate::model::Profile,
     what: &'static str,
 ) -> (crate::session::RecorderFactory, OutCell) {
+    planned_recorder_with(
+        plan,
+        path,
+        profile,
+        what,
+        crate::record::RecordOptions::default(),
+    )
+}
+
+/// [`planned_recorder`] with the recorder's options (calibration, sample encoding, ...).
+pub(crate) fn planned_recorder_with(
+    plan: crate::record::OutputFile,
+    path: &std::path::Path,
+    profile: &crate::model::Profile,
+    what: &'static str,
+    options: crate::record::RecordOptions,
+) -> (crate::session::RecorderFactory, OutCell) {
     let cell = std::rc::Rc::new(std::cell::RefCell::new(Some(plan)));
     let inner = cell.clone();
     let profile = profile.clone();
@@ -204,11 +221,11 @@ pub(crate) fn planned_recorder(
             })?;
         let file = plan.create()?;
         let rec = crate::record::Recorder::new(
-            std::io::BufWriter::new(file),
+            std::io::BufWriter::with_capacity(256 * 1024, file),
             plan.path(),
             &profile,
             source,
-            crate::record::RecordOptions::default(),
+            options.clone(),
         )?;
         Ok(Box::new(rec) as Box<dyn crate::session::RecordSink>)
     });

@@ -787,22 +787,25 @@ fn print_summary(summary: &RecordSummary, json: bool) -> Result<(), CliError> {
     emit(&s)
 }
 
-/// `record --rig PORT`: every event of the link for `--duration` seconds of wall time.
+/// `record --rig PORT`: the rig link for `--duration` seconds of wall time, through the same
+/// pipeline as the console (`session::Acquisition` on a `LinkSource`): every sample received,
+/// gaps, link losses and reconnects, the device's warnings as alarms, the rig's restarts on
+/// one session timeline, and the live analysis once a second of sample time.
 fn record_rig(
     args: &RecordArgs,
     port: &str,
     profile: &crate::model::Profile,
     profile_text: Option<String>,
-    mut target: OutputFile,
+    target: OutputFile,
 ) -> Result<(), CliError> {
     use crate::analysis::LcoAnalyzer;
-    use crate::record::{Event, RecordOptions};
-    use crate::rig::{LinkConfig, LinkEvent, RigLink, acquire_on};
-    use crate::sim::Channel;
+    use crate::record::RecordOptions;
+    use crate::session::acquisition::{Notice, RecStatus};
+    use crate::session::{Acquisition, LinkSource};
 
-    let cfg = LinkConfig::from_profile(port, args.baud, profile);
+    let cal = crate::rig::LinkConfig::from_profile(port, args.baud, profile).cal;
     let options = RecordOptions {
-        calibration: Some(cfg.cal),
+        calibration: Some(cal),
         profile_toml: profile_text,
         omit_derived_values: args.compact,
         samples_per_message: args.samples_per_message as usize,
@@ -811,122 +814,98 @@ fn record_rig(
     };
     let source = format!("rig {port} at {} baud", args.baud);
     // The source first: a port that does not open leaves no file behind.
-    let link = RigLink::open_with(cfg).map_err(|e| CliError::usage(e.to_string()))?;
+    let link =
+        LinkSource::open(port, args.baud, profile).map_err(|e| CliError::usage(e.to_string()))?;
     catch_stop_signals();
-    let mut rec = create_recorder(&mut target, profile, &source, options)?;
-    let mut lco = LcoAnalyzer::new(profile, profile.rig.sample_rate_hz);
-    let mut error: Option<String> = None;
-    let mut last_t = 0.0;
-    let mut next_report: Option<f64> = None;
+    let out_path = target.path().to_path_buf();
+    let (mut factory, cell) =
+        super::planned_recorder_with(target, &out_path, profile, "one recording per run", options);
+    let name = source.clone();
+    let factory: crate::session::RecorderFactory = Box::new(move |_| factory(&name));
+    let mut acq = Acquisition::new(Box::new(link))
+        .with_analyzer(Box::new(LcoAnalyzer::new(
+            profile,
+            profile.rig.sample_rate_hz,
+        )))
+        .with_recorder(factory, true);
+    if let RecStatus::Off { reason } = acq.rec_status() {
+        return Err(CliError::failure(format!(
+            "{}: {reason}",
+            out_path.display()
+        )));
+    }
     let started = std::time::Instant::now();
     let duration = std::time::Duration::from_secs_f64(args.duration);
-    // One session timeline across the rig's restarts (time never goes back in the file).
-    let mut timeline = crate::session::timeline::Timeline::new(1.0 / profile.rig.sample_rate_hz);
-    let mut last_sample_at: Option<std::time::Instant> = None;
-    let stats = acquire_on(link, Some(duration), &STOP, |e| {
-        if error.is_some() {
-            return;
+    let mut counts = (0, 0);
+    let mut failed: Option<String> = None;
+    let mut last = false;
+    loop {
+        // Once more after the time is up or a signal: what the link already delivered.
+        last |= STOP.load(Ordering::SeqCst) || started.elapsed() >= duration;
+        acq.poll(started.elapsed().as_secs_f64(), |_| {});
+        if let Some(c) = acq.recorded_counts() {
+            counts = c;
         }
-        let r = match e {
-            LinkEvent::Sample(s) => {
-                // the wall time since the last sample: a new epoch keeps the outage as a gap
-                let now = std::time::Instant::now();
-                let pause = last_sample_at.map_or(0.0, |t: std::time::Instant| {
-                    now.duration_since(t).as_secs_f64()
-                });
-                last_sample_at = Some(now);
-                let (t, change) = timeline.map_after_pause(s.t_s, pause);
-                let mut s = *s;
-                s.t_s = t;
-                let s = &s;
-                let noted = match change {
-                    Some(c) => rec.write_event(last_t, &Event::Note { text: c.describe() }),
-                    None => Ok(()),
-                };
-                last_t = s.t_s;
-                if let Err(e) = noted {
-                    error = Some(format!("recording stopped: {e}"));
-                    STOP.store(true, Ordering::SeqCst);
-                    return;
-                }
-                lco.push(s.t_s, s.get(Channel::Plunge), s.get(Channel::Pitch));
-                rec.write_sample(s).and_then(|()| {
-                    let due = *next_report.get_or_insert(s.t_s + 1.0);
-                    if s.t_s >= due {
-                        next_report = Some(due + 1.0);
-                        rec.write_analysis(s.t_s, &lco.report())
-                    } else {
-                        Ok(())
-                    }
-                })
+        for n in acq.take_notices() {
+            if let Notice::Alarm { message, t_s } = n {
+                eprintln!("flutterlab record: alarm at t = {t_s:.3} s: {message}");
             }
-            LinkEvent::Gap { lost } => rec.write_event(
-                last_t,
-                &Event::Gap {
-                    lost_samples: *lost,
-                    reason: "sequence gap on the rig link".into(),
-                },
-            ),
-            LinkEvent::DeviceRestart => {
-                // its first sample begins a new epoch, noted with both clocks
-                timeline.restart_next("the rig restarted");
-                Ok(())
-            }
-            LinkEvent::LinkLost { reason } => rec.write_event(
-                last_t,
-                &Event::LinkLost {
-                    reason: reason.clone(),
-                },
-            ),
-            LinkEvent::Reconnected => {
-                // what arrives now is a new epoch, after the outage
-                timeline.restart_next("the link reconnected");
-                rec.write_event(last_t, &Event::Reconnected)
-            }
-            LinkEvent::Warning { message } => rec.write_event(
-                last_t,
-                &Event::Alarm {
-                    message: message.clone(),
-                },
-            ),
-            _ => Ok(()),
-        };
-        if let Err(err) = r {
-            error = Some(format!(
-                "recording stopped at t = {last_t:.3} s after {} samples: {err}",
-                rec.samples_written()
+        }
+        if let RecStatus::Failed { reason, t_s } = acq.rec_status() {
+            failed = Some(format!(
+                "recording stopped at t = {t_s:.3} s after {} samples: {reason}",
+                counts.0
             ));
-            STOP.store(true, Ordering::SeqCst);
+            break;
         }
-    });
-    if let Some(e) = error {
+        if last {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let duration_s = match acq.rec_status() {
+        RecStatus::On { duration_s, .. } => *duration_s,
+        _ => 0.0,
+    };
+    let stats = acq.link_stats().unwrap_or_default();
+    let report = acq
+        .report()
+        .unwrap_or_else(|| LcoAnalyzer::new(profile, profile.rig.sample_rate_hz).report());
+    acq.finish();
+    if let Some(e) = failed {
         return Err(CliError::failure(e));
     }
     let link = LinkSummary::new(port, &stats);
+    let wall_s = started.elapsed().as_secs_f64();
+    let mut summary = RecordSummary {
+        out: out_path.display().to_string(),
+        written: false,
+        source,
+        samples: counts.0,
+        messages: counts.1,
+        bytes: 0,
+        duration_s,
+        wall_s,
+        samples_per_s: counts.0 as f64 / wall_s.max(1e-9),
+        final_state: report.state.name().to_string(),
+        outcome: report.outcome.name().to_string(),
+        plunge_amplitude_m: report.plunge_amplitude_m,
+        pitch_amplitude_rad: report.pitch_amplitude_rad,
+        frequency_hz: report.frequency_hz,
+        analysis: report,
+        interrupted_by: stopped_by().map(signal_name),
+        link: Some(link.clone()),
+    };
     if stats.frames_good == 0 {
         // Garbage or silence only: no recording, and an error (not a 0-sample success).
-        let out = target.path().display().to_string();
-        drop(rec);
-        target.discard();
-        let summary = RecordSummary {
-            out: out.clone(),
-            written: false,
-            source,
-            samples: 0,
-            messages: 0,
-            bytes: 0,
-            duration_s: 0.0,
-            wall_s: started.elapsed().as_secs_f64(),
-            samples_per_s: 0.0,
-            final_state: lco.report().state.name().to_string(),
-            outcome: lco.report().outcome.name().to_string(),
-            plunge_amplitude_m: lco.report().plunge_amplitude_m,
-            pitch_amplitude_rad: lco.report().pitch_amplitude_rad,
-            frequency_hz: lco.report().frequency_hz,
-            analysis: lco.report(),
-            interrupted_by: stopped_by().map(signal_name),
-            link: Some(link.clone()),
-        };
+        if let Some(plan) = cell.borrow_mut().take() {
+            plan.discard();
+        }
+        let out = summary.out.clone();
+        summary.samples = 0;
+        summary.messages = 0;
+        summary.duration_s = 0.0;
+        summary.samples_per_s = 0.0;
         print_summary(&summary, args.json)?;
         return Err(CliError::failure(format!(
             "{port}: no valid frame arrived in {:.1} s ({} bytes read, {} rejected: {} COBS, \
@@ -942,7 +921,9 @@ fn record_rig(
             link.malformed
         )));
     }
-    let summary = finish(rec, target, source, started, &lco, Some(link))?;
+    super::commit_output(cell)?;
+    summary.written = true;
+    summary.bytes = std::fs::metadata(&out_path).map(|m| m.len()).unwrap_or(0);
     print_summary(&summary, args.json)?;
     interrupted(&summary)
 }

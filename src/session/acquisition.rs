@@ -142,6 +142,18 @@ impl Acquisition {
         self.source.remote()
     }
 
+    /// The link's counters, on a rig link.
+    pub fn link_stats(&self) -> Option<crate::rig::LinkStats> {
+        self.source.link_stats()
+    }
+
+    /// Samples and messages written to the open recording, if one is open.
+    pub fn recorded_counts(&self) -> Option<(u64, u64)> {
+        self.recorder
+            .as_ref()
+            .map(|r| (r.samples_written(), r.messages_written()))
+    }
+
     pub fn rec_status(&self) -> &RecStatus {
         &self.rec
     }
@@ -345,6 +357,9 @@ impl Acquisition {
     pub fn poll(&mut self, now_s: f64, mut on_sample: impl FnMut(&Sample)) -> usize {
         self.buf.clear();
         self.source.poll(now_s, &mut self.buf);
+        while let Some(e) = self.source.take_event() {
+            self.record(e);
+        }
         // Lost samples are recorded; the analysis bridges short gaps in time and restarts
         // after long ones by itself (analysis::lco::BRIDGE_PERIOD_FRACTION).
         if let Some(lost) = self.source.take_gap() {

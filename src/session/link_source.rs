@@ -35,6 +35,8 @@ pub struct LinkSource {
     /// When the latest sample was taken from the link (the pause before a new epoch).
     last_sample_at: Option<std::time::Instant>,
     notes: Vec<String>,
+    /// The link's own events to record as they are (lost, back).
+    link_events: VecDeque<crate::record::Event>,
 }
 
 fn result_text(r: AckResult) -> &'static str {
@@ -68,6 +70,7 @@ impl LinkSource {
             timeline: Timeline::new(1.0 / profile.rig.sample_rate_hz),
             last_sample_at: None,
             notes: Vec::new(),
+            link_events: VecDeque::new(),
         })
     }
 
@@ -149,9 +152,13 @@ impl Source for LinkSource {
                 LinkEvent::LinkLost { reason } => {
                     tracing::warn!(%reason, "rig link lost");
                     self.alarms.push_back(format!("rig link lost: {reason}"));
+                    self.link_events
+                        .push_back(crate::record::Event::LinkLost { reason });
                 }
                 LinkEvent::Reconnected => {
                     tracing::info!("rig link back");
+                    self.link_events
+                        .push_back(crate::record::Event::Reconnected);
                     // what arrives now is a new epoch, after the outage
                     self.timeline.restart_next("the link reconnected");
                     // Streaming resumes on the device's side; ask again in case it restarted.
@@ -164,7 +171,12 @@ impl Source for LinkSource {
                     self.timeline.restart_next("the rig restarted");
                     let _ = self.link.send(Command::Start);
                 }
-                LinkEvent::Warning { message } => tracing::warn!(%message, "rig link"),
+                // A device that does not match the profile, a frame dropped as malformed, a
+                // counter that jumped: the operator and the recording are told.
+                LinkEvent::Warning { message } => {
+                    tracing::warn!(%message, "rig link");
+                    self.alarms.push_back(message);
+                }
                 LinkEvent::Ack(a)
                     if matches!(
                         a.command_kind,
@@ -280,6 +292,14 @@ impl Source for LinkSource {
 
     fn take_note(&mut self) -> Option<String> {
         (!self.notes.is_empty()).then(|| self.notes.remove(0))
+    }
+
+    fn take_event(&mut self) -> Option<crate::record::Event> {
+        self.link_events.pop_front()
+    }
+
+    fn link_stats(&self) -> Option<crate::rig::LinkStats> {
+        Some(self.link.stats())
     }
 
     /// What the latest status frame says the device takes.

@@ -45,6 +45,13 @@ pub trait RecordSink {
         Ok(())
     }
     fn bytes_written(&self) -> u64;
+    /// Samples and messages written so far (0 for sinks that do not count).
+    fn samples_written(&self) -> u64 {
+        0
+    }
+    fn messages_written(&self) -> u64 {
+        0
+    }
     fn duration_s(&self) -> f64;
     fn path(&self) -> String;
     /// Called on every tick of the session: closes a chunk that has been open long enough even
@@ -80,6 +87,14 @@ impl RecordSink for Recorder {
 
     fn bytes_written(&self) -> u64 {
         Recorder::bytes_written(self)
+    }
+
+    fn samples_written(&self) -> u64 {
+        Recorder::samples_written(self)
+    }
+
+    fn messages_written(&self) -> u64 {
+        Recorder::messages_written(self)
     }
 
     fn duration_s(&self) -> f64 {

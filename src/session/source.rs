@@ -254,6 +254,14 @@ pub trait Source {
     fn take_note(&mut self) -> Option<String> {
         None
     }
+    /// An event of the source itself to record as it is (the rig link lost, back), once.
+    fn take_event(&mut self) -> Option<crate::record::Event> {
+        None
+    }
+    /// The link's counters, for a source on a rig link.
+    fn link_stats(&self) -> Option<crate::rig::LinkStats> {
+        None
+    }
     /// The simulated model, when there is one (recorded with a model change).
     fn model_config(&self) -> Option<crate::model::ModelConfig> {
         None

@@ -1,9 +1,9 @@
-//! Events on the traces' time axis: kicks, speed set points, locks, the hand, gusts and
-//! markers, each a dotted vertical tick at its time headed by a one-letter tag (K kick,
-//! U speed, L lock, H hold, R release, G gust, M marker) and, along the top of the upper
-//! chart, its text where the cells are free; each kind in its own 16-colour (the tag says
-//! the kind without colours, `NO_COLOR`).
-//! Alarms are not drawn (the alarm line and the log show them; `]`/`[` jump to them).
+//! Events on the traces' time axis: kicks, speed set points, locks, the hand, gusts, markers
+//! and alarms, each a dotted vertical tick at its time headed by a one-letter tag (K kick,
+//! U speed, L lock, H hold, R release, G gust, M marker, A alarm) and, along the top of the
+//! upper chart, its text where the cells are free; each kind in its own 16-colour (the tag
+//! says the kind without colours, `NO_COLOR`). An alarm's whole text is on the alarm line and
+//! in the log; `]`/`[` jump to it on a replay.
 //!
 //! The charts draw themselves (`charts.rs`); [`draw`] goes over a rendered trace chart, finds
 //! its plot area from the axis ratatui drew, and puts the marks in the blank cells of their
@@ -26,7 +26,7 @@ pub fn mark_style(kind: MarkKind) -> Option<(Color, &'static str)> {
         MarkKind::Release => (Color::LightBlue, "R"),
         MarkKind::Gust => (Color::LightCyan, "G"),
         MarkKind::Marker => (Color::Magenta, "M"),
-        MarkKind::Alarm => return None,
+        MarkKind::Alarm => (Color::Red, "A"),
     })
 }
 
@@ -151,7 +151,7 @@ mod tests {
     }
 
     #[test]
-    fn marks_in_the_span_in_time_order_without_alarms() {
+    fn marks_in_the_span_in_time_order_alarms_too() {
         let m = [
             mark(5.0, MarkKind::Speed, "speed 13.0 m/s"),
             mark(1.0, MarkKind::Kick, "plunge kick 5.0 mm"),
@@ -166,11 +166,13 @@ mod tests {
             tags,
             [
                 (1.0, "K", "plunge kick 5.0 mm"),
+                (2.0, "A", "alarm: plunge beyond"),
                 (3.0, "M", "LCO onset"),
                 (5.0, "U", "speed 13.0 m/s")
             ]
         );
         assert_eq!(v[0].1, Color::LightRed);
+        assert_eq!(v[1].1, Color::Red);
     }
 
     #[test]
