@@ -444,3 +444,20 @@ fn replay_marks_the_kick_on_the_traces() {
     assert!(s.contains("|:"), "no ASCII tick beside the axis: {s}");
     insta::assert_snapshot!("replay_kick_mark_ascii_80x24", s);
 }
+
+#[test]
+fn a_decay_to_rest_shows_no_frequency_or_envelope_of_the_motion_that_stopped() {
+    // Wind off, a 5 mm kick: the Coulomb friction stops the wing within seconds. At rest the
+    // panel and the strip show no frequency and no %/cycle (those of the last cycles belong
+    // to a motion that has stopped).
+    for (w, h) in SIZES {
+        let mut c = sim_console(w, h);
+        c.run(&[Step::Key(KeyCode::Char('k')), Step::Wait(20.0)])
+            .unwrap();
+        let lco = c.app.state.lco.expect("analysis on screen");
+        assert_eq!(lco.state.name(), "at rest", "{lco:?}");
+        let s = screen(&c);
+        assert!(s.contains("at rest"), "{s}");
+        assert!(!s.contains(" Hz") && !s.contains("%/cycle"), "{s}");
+    }
+}

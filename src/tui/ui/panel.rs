@@ -61,7 +61,7 @@ pub fn render_strip(state: &State, frame: &mut Frame, area: Rect, theme: &Theme)
                     "  h {:.2} mm  a {:.2} deg (half p-p)  {}  {}",
                     v.plunge_amplitude_m * 1e3,
                     v.pitch_amplitude_rad.to_degrees(),
-                    opt(v.frequency_hz, |f| format!("{f:.2} Hz")),
+                    opt(frequency(v), |f| format!("{f:.2} Hz")),
                     progress(v),
                 ),
                 numbers,
@@ -127,10 +127,7 @@ fn lco_lines(v: &LcoReport, numbers: Style, theme: &Theme) -> Vec<Line<'static>>
             numbers,
         ),
         Line::styled(
-            format!(
-                "frequency  {}",
-                opt(v.frequency_hz, |f| format!("{f:.2} Hz"))
-            ),
+            format!("frequency  {}", opt(frequency(v), |f| format!("{f:.2} Hz"))),
             numbers,
         ),
         Line::styled(
@@ -146,6 +143,15 @@ fn lco_lines(v: &LcoReport, numbers: Style, theme: &Theme) -> Vec<Line<'static>>
         ),
         Line::styled(format!("since kick {}", since(v)), theme.dim()),
     ]
+}
+
+/// The frequency of the motion there is: none at rest (the last cycles' frequency and
+/// envelope belong to a motion that has stopped).
+fn frequency(v: &LcoReport) -> Option<f64> {
+    match v.state {
+        ResponseState::AtRest => None,
+        _ => v.frequency_hz,
+    }
 }
 
 /// The leading axis's report.
@@ -170,6 +176,9 @@ fn damping(v: &LcoReport) -> Option<String> {
 /// The envelope's change per cycle, and for a decay the drop per cycle (constant for Coulomb
 /// friction).
 fn envelope(v: &LcoReport) -> Option<String> {
+    if v.state == ResponseState::AtRest {
+        return None;
+    }
     let a = lead(v);
     let rel = a.change_per_cycle?;
     let pct = rel * 100.0;
