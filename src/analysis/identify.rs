@@ -1208,6 +1208,26 @@ mod tests {
     }
 
     #[test]
+    fn an_extremum_is_refined_only_inside_its_window() {
+        // A peak's parabola vertex is taken when it lies within the +-m samples fitted; on a
+        // stretch that is nearly straight (the vertex far outside) the sample itself stays.
+        let dt = 1e-3;
+        let peak: Vec<f64> = (0..21)
+            .map(|k| 1e-3 - 4.0 * (k as f64 * dt - 0.0103).powi(2))
+            .collect();
+        let rec = rec_from(dt, &peak, &peak, &peak, &peak);
+        let e = refine_extremum(&rec, &peak, 10, 3);
+        assert!((e.t - 0.0103).abs() < 1e-9, "{e:?}");
+        assert!((e.v - 1e-3).abs() < 1e-12, "{e:?}");
+        let ramp: Vec<f64> = (0..21)
+            .map(|k| 1e-3 * k as f64 + 1e-9 * (k * k) as f64)
+            .collect();
+        let rec = rec_from(dt, &ramp, &ramp, &ramp, &ramp);
+        let e = refine_extremum(&rec, &ramp, 10, 3);
+        assert_eq!((e.t, e.v), (rec.t(10), ramp[10]), "{e:?}");
+    }
+
+    #[test]
     fn spans_find_steady_and_moving_stretches() {
         let dt = 1e-3;
         let mut x = vec![0.0; 2000];
