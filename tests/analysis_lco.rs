@@ -696,3 +696,29 @@ fn time_gaps_in_a_steady_lco() {
     assert_eq!(r.gap_restarts, 1);
     assert!((r.restarted_at_s.unwrap() - 6.5).abs() < 1e-3);
 }
+
+#[test]
+fn an_offset_lco_reports_its_mid_level() {
+    // An LCO about a shifted rest position (the Coulomb friction can leave the wing off
+    // centre): the mid level over the latest cycle is the offset, the amplitude unchanged.
+    let p = nata2();
+    let mut an = LcoAnalyzer::new(&p, FS);
+    let (ah, h0, aa, a0, f) = (0.008, 0.002, 0.05, -0.01, 2.8);
+    let r = run(
+        &mut an,
+        0.0,
+        10.0,
+        1.0,
+        |t| {
+            (
+                h0 + ah * (TAU * f * t).sin(),
+                a0 + aa * (TAU * f * t + 0.5).sin(),
+            )
+        },
+        |_| {},
+    );
+    assert_eq!(r.state, ResponseState::Lco, "{r:#?}");
+    assert!(close(r.plunge.mean, h0, 0.01), "{}", r.plunge.mean);
+    assert!(close(r.pitch.mean, a0, 0.01), "{}", r.pitch.mean);
+    assert!(close(r.plunge_amplitude_m, ah, 0.02));
+}

@@ -111,6 +111,11 @@ fn bound(key: &str) -> f64 {
     }
 }
 
+/// Bound of the small-peaks reading of I_a, relative. Measured +8.4 % (Table 3) and +8.7 % (a
+/// rig unlike it): k_a_lin, the slope within 0.05 rad, is stiffer than the cam near zero
+/// where the smallest peaks ring, so the reading runs high; the corrected I_a is the result.
+const SMALL_PEAKS_BOUND: f64 = 0.12;
+
 /// Every value within its bound, and the fitted cam within 2 % of the true one over
 /// |alpha| <= 0.2 rad.
 fn assert_identified(s: &Identification, truth: &Profile, what: &str) {
@@ -126,6 +131,19 @@ fn assert_identified(s: &Identification, truth: &Profile, what: &str) {
     let Some(StepResult::PitchStatic(statik)) = s.result(id::Step::PitchStatic) else {
         panic!("{what}: no static pitch result");
     };
+    // The document's cross-check, I_a = k_a_lin / omega^2 from the smallest peaks only
+    // (PHYSICS.md: estimate omega_alpha from small peaks): near the amplitude-corrected I_a.
+    let Some(StepResult::PitchDecay(decay)) = s.result(id::Step::PitchDecay) else {
+        panic!("{what}: no pitch decay result");
+    };
+    let i_a = truth.inertia.i_a_kg_m2;
+    let err = (decay.i_a_small_peaks - i_a) / i_a;
+    assert!(
+        err.abs() <= SMALL_PEAKS_BOUND,
+        "{what}: I_a from the small peaks {} vs {i_a}: {:+.2} %",
+        decay.i_a_small_peaks,
+        100.0 * err
+    );
     let fitted = statik.cam_values();
     let cam = truth.stiffness.cam_nm;
     let scale = cam_moment(&cam, 0.2).abs();

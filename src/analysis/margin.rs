@@ -400,6 +400,37 @@ mod tests {
     }
 
     #[test]
+    fn margin_is_the_hurwitz_determinant_of_the_two_modes_quartic() {
+        // Zimmerman-Weissenburger: with the quartic s^4 + a3 s^3 + a2 s^2 + a1 s + a0 of the
+        // two modes (the product of s^2 + 2 b s + b^2 + w^2), F = (a3 a2 a1 - a1^2 - a3^2 a0)
+        // / a3^2, the third Hurwitz determinant over a3^2. The quartic multiplied out here.
+        for (m0, m1) in [
+            (mode(2.5, 0.02), mode(3.1, 0.05)),
+            (mode(1.2, 0.10), mode(4.0, 0.01)),
+            (mode(2.9, 0.03), mode(3.0, 0.03)),
+        ] {
+            let quad = |m: &ModeEstimate| {
+                let (b, w) = (m.decay_rate_per_s, TAU * m.frequency_hz);
+                [1.0, 2.0 * b, b * b + w * w]
+            };
+            let (p, q) = (quad(&m0), quad(&m1));
+            let mut c = [0.0; 5];
+            for i in 0..3 {
+                for j in 0..3 {
+                    c[i + j] += p[i] * q[j];
+                }
+            }
+            let (a3, a2, a1, a0) = (c[1], c[2], c[3], c[4]);
+            let want = (a3 * a2 * a1 - a1 * a1 - a3 * a3 * a0) / (a3 * a3);
+            let f = flutter_margin(&[m0, m1]);
+            assert!(
+                (f - want).abs() <= 1e-9 * want.abs().max(1.0),
+                "{f} vs {want}"
+            );
+        }
+    }
+
+    #[test]
     fn a_quadratic_margin_extrapolates_to_its_root() {
         // damping of mode 0 falling linearly to zero at 12 m/s, mode 1 steady
         let pts: Vec<Subcritical> = [4.0, 6.0, 8.0, 10.0]
