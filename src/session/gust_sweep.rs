@@ -7,8 +7,12 @@
 //! ([`GustSweep::push`]), it asks for controls ([`GustSweep::controls_due`], confirmed with
 //! [`GustSweep::controls_applied`]; [`service`] does both on an [`Acquisition`]) and emits JSON
 //! messages for the recording's `/gust_sweep` topic ([`GustSweep::take_messages`]; kinds `plan`,
-//! `point_started`, `window`, `point`, `transfer_fit`, `finished`, `failed`). It drives the source
-//! itself ([`Drive`] automatic: the simulator); on the rig the gust generator is not driven yet.
+//! `point_started`, `window`, `point`, `operator`, `confirmed`, `transfer_fit`, `finished`,
+//! `failed`). [`Drive::Automatic`] (the simulator, a rig whose device takes `tunnel-speed`): the
+//! sweep sets the speed and the PPDS gust itself; [`Drive::Guided`]: it asks the operator to
+//! (its [`GustSweep::prompt`]) and goes on when told ([`GustSweep::confirm`]). On the rig the
+//! locks are the operator's either way ([`GustSweep::with_drive`]): asked for, and done when
+//! confirmed or when the device's status shows them ([`GustSweep::status_locks`]).
 //! A point goes through [`Phase`]s:
 //!
 //! 1. [`Phase::Flow`] (first point only): the speed is set and the flow given `plan.flow_s`;
@@ -43,7 +47,7 @@ use crate::analysis::gust::{
 };
 use crate::model::gust::GustModel;
 use crate::model::{AeroModel, ModelConfig, Profile, System};
-use crate::session::{Acquisition, Control, HarmonicGust};
+use crate::session::{Acquisition, Control, HarmonicGust, Remote};
 use crate::sim::sensors::SNIFFER_LINEAR_RAD;
 use crate::sim::{Channel, Sample};
 use nalgebra::Complex;
@@ -156,11 +160,71 @@ impl GustPlan {
     }
 }
 
-/// How the sweep is driven: only automatic (the source takes the controls) is built.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+/// How the sweep is driven: automatic (the source takes the tunnel speed and the gust
+/// generator's commands: the simulator, a rig whose device takes `tunnel-speed`) or guided (the
+/// operator sets the speed and the PPDS as prompted and confirms with [`GustSweep::confirm`]).
+/// The locks are the source's where it takes them (the simulator) and the operator's on the
+/// rig ([`GustSweep::with_drive`]'s `hand_locks`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Drive {
     Automatic,
+    Guided,
+}
+
+impl Drive {
+    /// Automatic where the source sets the tunnel speed (the PPDS commands always go out on
+    /// the link: the device's acks say if the gust generator did not take them), else guided.
+    pub fn for_remote(remote: Remote) -> Drive {
+        if remote.speed {
+            Drive::Automatic
+        } else {
+            Drive::Guided
+        }
+    }
+
+    /// What an automatic sweep needs that `remote` lacks, as the rig's commands and status
+    /// bits (empty: it can run automatically).
+    pub fn missing(remote: Remote) -> Vec<&'static str> {
+        let mut v = remote.missing();
+        v.retain(|m| m.starts_with("tunnel-speed"));
+        v
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Drive::Automatic => "automatic",
+            Drive::Guided => "guided",
+        }
+    }
+}
+
+/// Something the operator does by hand before a phase can go on (guided, or the locks on the
+/// rig).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum HandStep {
+    /// Set the tunnel speed, m/s.
+    Speed(f64),
+    /// Set the PPDS to a harmonic gust and switch it on, or switch it off.
+    Gust(Option<HarmonicGust>),
+    /// Lock (true) or release both axes.
+    Locks(bool),
+}
+
+impl HandStep {
+    pub fn text(&self) -> String {
+        match self {
+            HandStep::Speed(u) => format!("set the tunnel speed to {u:.2} m/s"),
+            HandStep::Gust(Some(g)) => format!(
+                "set the PPDS to {:.3} Hz, {:.2} deg and switch the gust on",
+                g.freq_hz,
+                g.amp_rad.to_degrees()
+            ),
+            HandStep::Gust(None) => "switch the PPDS gust off".into(),
+            HandStep::Locks(true) => "lock the plunge and the pitch".into(),
+            HandStep::Locks(false) => "release the plunge and pitch locks".into(),
+        }
+    }
 }
 
 /// Where the sweep is.
@@ -258,6 +322,48 @@ pub struct TransferReport {
     pub relative_rms_misfit: f64,
 }
 
+impl TransferReport {
+    /// How far `reference` lies from the fitted function over the fitted reduced frequencies:
+    /// the RMS of `|G_fit - G_ref|` relative to the RMS of `|G_ref|` on 41 points from `k_min`
+    /// to `k_max`.
+    pub fn distance(&self, reference: &LiftTransfer) -> f64 {
+        let (mut num, mut den) = (0.0, 0.0);
+        for i in 0..=40 {
+            let k = self.k_min + (self.k_max - self.k_min) * i as f64 / 40.0;
+            let r = reference.at(k);
+            num += (self.fitted.at(k) - r).norm_sqr();
+            den += r.norm_sqr();
+        }
+        if den > 0.0 {
+            (num / den).sqrt()
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// One line saying how the fitted function compares with eq 87 and Kussner's: how far
+    /// apart ([`TransferReport::distance`]), the ratio of the steady gains, and which is nearer.
+    pub fn comparison(&self) -> String {
+        let (e, k) = (self.distance(&self.eq87), self.distance(&self.kussner));
+        let g = self.fitted.steady_gain();
+        let pct = |x: f64| {
+            if x < 0.1 {
+                format!("{:.1} %", x * 100.0)
+            } else {
+                format!("{:.0} %", x * 100.0)
+            }
+        };
+        format!(
+            "fit vs eq 87 {}, G(0) x{:.2}; vs Kussner {}, G(0) x{:.2}: nearer {}",
+            pct(e),
+            g / self.eq87.steady_gain(),
+            pct(k),
+            g / self.kussner.steady_gain(),
+            if e <= k { "eq 87" } else { "Kussner" }
+        )
+    }
+}
+
 /// First harmonics of one window (phasors `p + i q`).
 #[derive(Debug, Clone, Copy)]
 struct WindowFit {
@@ -299,6 +405,13 @@ impl Window {
 /// The gust response sweep (see the module documentation).
 pub struct GustSweep {
     plan: GustPlan,
+    drive: Drive,
+    /// The locks are worked by hand (the rig): the sweep asks for them.
+    hand_locks: bool,
+    /// The operator's steps of this phase are asked for and not yet confirmed.
+    hand_pending: bool,
+    /// The plan locked the wing (by hand) and has not released it yet.
+    hand_locked: bool,
     rate_hz: f64,
     sniffer_offset_v: f64,
     sniffer_v_per_rad: f64,
@@ -328,7 +441,24 @@ impl GustSweep {
     /// A sweep of `plan` (checked with [`GustPlan::validate`]) against `profile` (sniffer
     /// calibration, wing mass, semichord) at `sample_rate_hz`.
     pub fn new(plan: GustPlan, profile: &Profile, sample_rate_hz: f64) -> GustSweep {
+        GustSweep::with_drive(plan, profile, sample_rate_hz, Drive::Automatic, false)
+    }
+
+    /// A sweep `drive`n so, the locks worked by hand when `hand_locks` (the rig: the link
+    /// takes no lock command; the sweep asks for them and goes on when the operator confirms
+    /// or the source's status shows them, [`GustSweep::status_locks`]).
+    pub fn with_drive(
+        plan: GustPlan,
+        profile: &Profile,
+        sample_rate_hz: f64,
+        drive: Drive,
+        hand_locks: bool,
+    ) -> GustSweep {
         let mut s = GustSweep {
+            drive,
+            hand_locks,
+            hand_pending: false,
+            hand_locked: false,
             rate_hz: sample_rate_hz,
             sniffer_offset_v: profile.sensors.sniffer_offset_v,
             sniffer_v_per_rad: profile.sensors.sniffer_v_per_rad,
@@ -356,7 +486,8 @@ impl GustSweep {
         let plan = serde_json::to_value(&s.plan).expect("the plan serialises");
         s.say(
             "plan",
-            json!({ "plan": plan, "drive": Drive::Automatic, "sample_rate_hz": sample_rate_hz }),
+            json!({ "plan": plan, "drive": drive, "hand_locks": hand_locks,
+                    "sample_rate_hz": sample_rate_hz }),
         );
         s
     }
@@ -366,6 +497,13 @@ impl GustSweep {
     }
     pub fn phase(&self) -> Phase {
         self.phase
+    }
+    pub fn drive(&self) -> Drive {
+        self.drive
+    }
+    /// The operator's steps asked for and not yet confirmed ([`GustSweep::confirm`]).
+    pub fn hand_pending(&self) -> Option<Vec<HandStep>> {
+        self.hand_pending.then(|| self.hand_steps())
     }
     pub fn points(&self) -> &[GustPoint] {
         &self.points
@@ -398,49 +536,156 @@ impl GustSweep {
         self.messages.push(body);
     }
 
-    /// The controls the current phase needs (once; none once applied).
+    /// The controls the current phase needs from the source (once; none once applied; those
+    /// the operator does are [`GustSweep::hand_steps`]).
     pub fn controls_due(&self) -> Vec<Control> {
         if self.applied {
             return Vec::new();
         }
+        let auto = self.drive == Drive::Automatic;
         let lock = |locked| {
-            [
-                Control::Lock {
-                    axis: crate::model::Axis::Plunge,
-                    locked,
-                },
-                Control::Lock {
-                    axis: crate::model::Axis::Pitch,
-                    locked,
-                },
-            ]
+            if self.hand_locks {
+                Vec::new()
+            } else {
+                vec![
+                    Control::Lock {
+                        axis: crate::model::Axis::Plunge,
+                        locked,
+                    },
+                    Control::Lock {
+                        axis: crate::model::Axis::Pitch,
+                        locked,
+                    },
+                ]
+            }
         };
+        let mut v = Vec::new();
         match self.phase {
-            Phase::Flow => vec![Control::SetSpeed(self.plan.speed_m_s)],
+            Phase::Flow if auto => v.push(Control::SetSpeed(self.plan.speed_m_s)),
+            Phase::Flow => {}
             Phase::Free => {
-                let mut v = lock(false).to_vec();
-                v.push(Control::Gust(Some(HarmonicGust {
-                    freq_hz: self.plan.freqs_hz[self.index],
-                    amp_rad: self.plan.amp_rad,
-                })));
-                v
-            }
-            Phase::Locked => lock(true).to_vec(),
-            Phase::Ending => {
-                let mut v = vec![Control::Gust(None)];
                 v.extend(lock(false));
-                v
+                if auto {
+                    v.push(Control::Gust(Some(self.gust_now())));
+                }
             }
-            Phase::Finished => Vec::new(),
+            Phase::Locked => v.extend(lock(true)),
+            Phase::Ending => {
+                if auto {
+                    v.push(Control::Gust(None));
+                }
+                v.extend(lock(false));
+            }
+            Phase::Finished => {}
+        }
+        v
+    }
+
+    fn gust_now(&self) -> HarmonicGust {
+        HarmonicGust {
+            freq_hz: self.plan.freqs_hz[self.index.min(self.plan.freqs_hz.len() - 1)],
+            amp_rad: self.plan.amp_rad,
         }
     }
 
-    /// The source carried out [`GustSweep::controls_due`] (at the latest sample time).
+    /// The current phase's controls are not yet carried out ([`service`] applies
+    /// [`GustSweep::controls_due`], possibly none, and confirms with
+    /// [`GustSweep::controls_applied`]).
+    pub fn controls_pending(&self) -> bool {
+        !self.applied && self.phase != Phase::Finished
+    }
+
+    /// What the operator does by hand for the current phase (guided: the speed and the PPDS;
+    /// with the locks by hand: locking and releasing the wing).
+    pub fn hand_steps(&self) -> Vec<HandStep> {
+        let guided = self.drive == Drive::Guided;
+        let mut v = Vec::new();
+        match self.phase {
+            Phase::Flow if guided => v.push(HandStep::Speed(self.plan.speed_m_s)),
+            Phase::Free => {
+                if self.hand_locks && self.hand_locked {
+                    v.push(HandStep::Locks(false));
+                }
+                if guided {
+                    v.push(HandStep::Gust(Some(self.gust_now())));
+                }
+            }
+            Phase::Locked if self.hand_locks => v.push(HandStep::Locks(true)),
+            Phase::Ending => {
+                if guided {
+                    v.push(HandStep::Gust(None));
+                }
+                if self.hand_locks && self.hand_locked {
+                    v.push(HandStep::Locks(false));
+                }
+            }
+            _ => {}
+        }
+        v
+    }
+
+    /// The source carried out [`GustSweep::controls_due`] (at the latest sample time); the
+    /// phase begins, or waits for the operator's steps ([`GustSweep::confirm`]).
     pub fn controls_applied(&mut self) {
         if self.applied {
             return;
         }
         self.applied = true;
+        let hand = self.hand_steps();
+        if hand.is_empty() {
+            self.begin_phase();
+        } else {
+            self.hand_pending = true;
+            let steps: Vec<String> = hand.iter().map(HandStep::text).collect();
+            self.say(
+                "operator",
+                json!({ "phase": self.phase.name(), "index": self.index, "asked": steps }),
+            );
+        }
+    }
+
+    /// The operator says the steps asked for are done (Enter): the phase begins.
+    pub fn confirm(&mut self) -> Result<(), String> {
+        if !self.hand_pending {
+            return Err(match self.phase {
+                Phase::Finished => "the gust sweep is finished".into(),
+                _ => "nothing asked of the operator now: the sweep goes on by itself".into(),
+            });
+        }
+        self.hand_pending = false;
+        self.say(
+            "confirmed",
+            json!({ "phase": self.phase.name(), "index": self.index }),
+        );
+        self.begin_phase();
+        Ok(())
+    }
+
+    /// The source's lock status (the rig's status frame): when the only steps asked for are
+    /// the locks and the status shows them done, the phase goes on without the operator's
+    /// Enter.
+    pub fn status_locks(&mut self, plunge_locked: bool, pitch_locked: bool) {
+        if !self.hand_pending {
+            return;
+        }
+        let hand = self.hand_steps();
+        let all_locks = !hand.is_empty()
+            && hand.iter().all(
+                |h| matches!(h, HandStep::Locks(l) if *l == plunge_locked && *l == pitch_locked),
+            );
+        if all_locks {
+            let _ = self.confirm();
+        }
+    }
+
+    fn begin_phase(&mut self) {
+        if self.hand_locks {
+            match self.phase {
+                Phase::Locked => self.hand_locked = true,
+                Phase::Free | Phase::Ending => self.hand_locked = false,
+                _ => {}
+            }
+        }
         self.t_phase = self.t_s;
         self.win.clear();
         self.prev = None;
@@ -454,6 +699,10 @@ impl GustSweep {
 
     /// What the sweep is doing, in a few words.
     pub fn prompt(&self) -> Option<String> {
+        if self.hand_pending {
+            let steps: Vec<String> = self.hand_steps().iter().map(HandStep::text).collect();
+            return Some(format!("{}; Enter when done", steps.join(", then ")));
+        }
         let f = self.plan.freqs_hz.get(self.index).copied().unwrap_or(0.0);
         let amp = self.plan.amp_rad.to_degrees();
         Some(match self.phase {
@@ -467,6 +716,10 @@ impl GustSweep {
 
     /// What the sweep waits for now, and how far it is.
     pub fn waiting_for(&self) -> String {
+        if self.hand_pending {
+            let steps: Vec<String> = self.hand_steps().iter().map(HandStep::text).collect();
+            return format!("the operator to {} (Enter when done)", steps.join(" and "));
+        }
         let tol = self.plan.tolerance * 100.0;
         let since = self.t_s - self.t_phase;
         let change = self
@@ -508,7 +761,7 @@ impl GustSweep {
     /// Takes one sample.
     pub fn push(&mut self, s: &Sample) {
         self.t_s = s.t_s;
-        if !self.applied {
+        if !self.applied || self.hand_pending {
             return;
         }
         match self.phase {
@@ -773,8 +1026,12 @@ pub fn model_predictions(
 /// needs go to the source and its messages to the recording's `/gust_sweep` topic. A refused
 /// control ends the sweep (and is the error).
 pub fn service(acq: &mut Acquisition, gs: &mut GustSweep) -> Result<(), String> {
-    let controls = gs.controls_due();
-    if !controls.is_empty() {
+    if gs.hand_pending {
+        let st = acq.status();
+        gs.status_locks(st.plunge_locked, st.pitch_locked);
+    }
+    if gs.controls_pending() {
+        let controls = gs.controls_due();
         for c in controls {
             if let Err(e) = acq.apply(c.clone()) {
                 let m = format!("the gust sweep's {} was refused: {e}", c.name());
