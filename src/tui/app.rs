@@ -17,6 +17,7 @@ use crate::session::source::{Control, Health, SourceKind, SourceMarker, SourceSt
 use crate::sim::{Channel, Sample};
 use std::collections::VecDeque;
 
+pub use super::gust::{GustScreen, GustView};
 pub use super::sweep::{SweepScreen, SweepView};
 pub use super::wizard::{IdentifyScreen, WizardView};
 use crate::session::sweep::Input as SweepInput;
@@ -129,6 +130,10 @@ pub enum Screen {
     /// The bifurcation sweep (`b` from the live screen): the live diagram, the points and the
     /// flutter prediction. The procedure runs in the event loop; this is what it shows.
     Sweep(Box<SweepScreen>),
+    /// The gust response sweep (`G` from the live screen, after its plan prompt): the
+    /// frequency response as it grows, the points and the gust-to-lift fit. The procedure runs
+    /// in the event loop; this is what it shows.
+    Gust(Box<GustScreen>),
 }
 
 /// The live screen's own state.
@@ -162,6 +167,8 @@ pub enum ScreenKind {
     IdentifySummary,
     /// The bifurcation sweep.
     Sweep,
+    /// The gust response sweep.
+    Gust,
 }
 
 impl Screen {
@@ -172,6 +179,7 @@ impl Screen {
             Screen::Identify(w) if w.view.phase == Phase::Summary => ScreenKind::IdentifySummary,
             Screen::Identify(_) => ScreenKind::Identify,
             Screen::Sweep(_) => ScreenKind::Sweep,
+            Screen::Gust(_) => ScreenKind::Gust,
         }
     }
 }
@@ -215,6 +223,11 @@ pub enum Modal {
     ConfirmLeave,
     /// Leave the sweep although points are logged?
     ConfirmLeaveSweep,
+    /// The gust response sweep's plan: `U FREQS AMP` (m/s, Hz, deg); `error` says why the last
+    /// one was not taken.
+    GustPlan { text: String, error: Option<String> },
+    /// Leave the gust response sweep while it runs (its gust is stopped)?
+    ConfirmLeaveGust,
     /// The key list.
     Help,
     /// The alarm and event log, newest first.
@@ -278,6 +291,14 @@ pub enum Effect {
     Sweep(SweepInput),
     /// Export the sweep's diagram (SVG) and points (CSV).
     ExportSweep,
+    /// Start the gust response sweep of this plan (its screen is up).
+    StartGust(crate::session::gust_sweep::GustPlan),
+    /// Drop the gust response sweep, its gust stopped (the live screen is back).
+    EndGust,
+    /// The operator did what the gust sweep asked (Enter).
+    GustConfirm,
+    /// Export the gust sweep's frequency response (SVG) and points (CSV).
+    ExportGust,
 }
 
 /// An operator action (from the keymap) or a console event.
@@ -353,6 +374,18 @@ pub enum Action {
     SweepScroll(i32),
     /// Sweep: back to the live screen (asks if points are logged).
     SweepLeave,
+    /// Live: the gust response sweep's plan prompt.
+    OpenGust,
+    /// Gust sweep: the operator's steps are done (guided, or the locks on the rig).
+    GustConfirm,
+    /// Gust sweep: export the chart and the points.
+    GustExport,
+    /// Gust sweep: plunge or pitch chart.
+    GustToggleAxis,
+    /// Gust sweep: scroll the table (as [`Action::SweepScroll`]).
+    GustScroll(i32),
+    /// Gust sweep: back to the live screen (asks while it runs).
+    GustLeave,
     /// Frozen display: move the cursor by steps of a fortieth of the window (the view pans
     /// when it passes an edge).
     CursorStep(i32),
@@ -713,7 +746,7 @@ impl State {
     pub fn replay_markers(&self) -> &[SourceMarker] {
         match &self.screen {
             Screen::Replay(r) => &r.markers,
-            Screen::Live(_) | Screen::Identify(_) | Screen::Sweep(_) => &[],
+            Screen::Live(_) | Screen::Identify(_) | Screen::Sweep(_) | Screen::Gust(_) => &[],
         }
     }
 
@@ -736,6 +769,21 @@ impl State {
     pub fn sweep_mut(&mut self) -> Option<&mut SweepScreen> {
         match &mut self.screen {
             Screen::Sweep(w) => Some(w),
+            _ => None,
+        }
+    }
+
+    /// The gust response screen, if it is on.
+    pub fn gust_screen(&self) -> Option<&GustScreen> {
+        match &self.screen {
+            Screen::Gust(w) => Some(w),
+            _ => None,
+        }
+    }
+
+    pub fn gust_mut(&mut self) -> Option<&mut GustScreen> {
+        match &mut self.screen {
+            Screen::Gust(w) => Some(w),
             _ => None,
         }
     }
@@ -852,7 +900,7 @@ impl State {
     fn live_screen(&mut self) -> Option<&mut LiveScreen> {
         match &mut self.screen {
             Screen::Live(l) => Some(l),
-            Screen::Replay(_) | Screen::Identify(_) | Screen::Sweep(_) => None,
+            Screen::Replay(_) | Screen::Identify(_) | Screen::Sweep(_) | Screen::Gust(_) => None,
         }
     }
 
@@ -889,7 +937,7 @@ impl State {
                         .into(),
                 );
             }
-            Screen::Identify(_) | Screen::Replay(_) | Screen::Sweep(_) => {}
+            Screen::Identify(_) | Screen::Replay(_) | Screen::Sweep(_) | Screen::Gust(_) => {}
         }
     }
 
@@ -907,7 +955,7 @@ impl State {
                 self.outbox.push(Effect::StartSweep);
                 self.say("sweep: the first point waits for steady flow".into());
             }
-            Screen::Identify(_) | Screen::Replay(_) | Screen::Sweep(_) => {}
+            Screen::Identify(_) | Screen::Replay(_) | Screen::Sweep(_) | Screen::Gust(_) => {}
         }
     }
 
@@ -961,6 +1009,73 @@ impl State {
                     self.modals.push(Modal::ConfirmLeaveSweep);
                 } else {
                     self.leave_sweep();
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// The gust response sweep's plan prompt, from the live screen.
+    fn open_gust(&mut self) {
+        match &self.screen {
+            _ if self.source.kind == SourceKind::Replay => self.say(
+                "the gust response sweep needs a live source: it sets the gust (or asks for it) \
+                 and waits for each steady response"
+                    .into(),
+            ),
+            Screen::Live(_) => {
+                let text = super::gust::default_plan_text(self.source.speed_m_s);
+                self.modals.push(Modal::GustPlan { text, error: None });
+            }
+            _ => {}
+        }
+    }
+
+    /// Back to the live screen; the procedure is dropped, its gust stopped (what it recorded
+    /// stays).
+    fn leave_gust(&mut self) {
+        if let Screen::Gust(w) = &self.screen {
+            self.screen = Screen::Live(w.back.clone());
+            self.outbox.push(Effect::EndGust);
+            self.say("gust sweep left".into());
+        }
+    }
+
+    /// A gust sweep key.
+    fn gust_action(&mut self, action: Action) {
+        let Some(w) = self.gust_screen() else {
+            self.say("that key works on the gust response screen (G opens it)".into());
+            return;
+        };
+        let running = w.running();
+        match action {
+            Action::GustConfirm => self.outbox.push(Effect::GustConfirm),
+            Action::GustExport => self.outbox.push(Effect::ExportGust),
+            Action::GustToggleAxis => {
+                if let Some(w) = self.gust_mut() {
+                    w.pitch = !w.pitch;
+                    let which = if w.pitch { "pitch" } else { "plunge" };
+                    self.say(format!("{which} frequency response"));
+                }
+            }
+            Action::GustScroll(rows) => {
+                let (width, height) = (self.width, self.height);
+                if let Some(w) = self.gust_mut() {
+                    let room = super::ui::gust::table_room(width, height, w);
+                    let most = w.view.points.len().saturating_sub(room);
+                    w.scroll = match rows {
+                        i32::MAX => most,
+                        i32::MIN => 0,
+                        r if r >= 0 => w.scroll.saturating_add(r as usize).min(most),
+                        r => w.scroll.saturating_sub(r.unsigned_abs() as usize),
+                    };
+                }
+            }
+            Action::GustLeave => {
+                if running {
+                    self.modals.push(Modal::ConfirmLeaveGust);
+                } else {
+                    self.leave_gust();
                 }
             }
             _ => {}
@@ -1137,6 +1252,25 @@ impl State {
             Modal::ConfirmQuit => self.quit = true,
             Modal::ConfirmLeave => self.leave_identify(),
             Modal::ConfirmLeaveSweep => self.leave_sweep(),
+            Modal::GustPlan { text, .. } => {
+                match super::gust::parse_plan(&text, self.limits.speed_m_s) {
+                    Ok(plan) => {
+                        if let Screen::Live(l) = &self.screen {
+                            let back = l.clone();
+                            self.say(format!("gust sweep: {}", super::gust::plan_label(&plan)));
+                            self.screen =
+                                Screen::Gust(Box::new(GustScreen::new(back, plan.clone())));
+                            self.outbox.push(Effect::StartGust(plan));
+                        }
+                    }
+                    // Stays open with the reason: the operator corrects the field.
+                    Err(e) => self.modals.push(Modal::GustPlan {
+                        text,
+                        error: Some(e),
+                    }),
+                }
+            }
+            Modal::ConfirmLeaveGust => self.leave_gust(),
             Modal::Help | Modal::Log => {}
         }
     }
@@ -1339,6 +1473,11 @@ pub fn update(state: &mut State, action: Action) {
             }
             (Modal::ConfirmLeaveSweep, Action::ForceQuit) => state.quit = true,
             (Modal::ConfirmLeaveSweep, _) => state.say("the sweep goes on".into()),
+            (Modal::ConfirmLeaveGust, Action::Submit | Action::Input('y' | 'Y')) => {
+                state.leave_gust()
+            }
+            (Modal::ConfirmLeaveGust, Action::ForceQuit) => state.quit = true,
+            (Modal::ConfirmLeaveGust, _) => state.say("the gust sweep goes on".into()),
             (Modal::Mass { .. }, Action::Cancel) => {
                 state.say("no mass typed: Enter types it, s skips the step".into())
             }
@@ -1350,17 +1489,24 @@ pub fn update(state: &mut State, action: Action) {
             }
             (m, Action::Submit) => state.submit_modal(m),
             (mut m, Action::Input(c)) => {
-                let numeric = !matches!(m, Modal::Marker(_) | Modal::SeekTime(_) | Modal::Gust(_));
+                let numeric = !matches!(
+                    m,
+                    Modal::Marker(_) | Modal::SeekTime(_) | Modal::Gust(_) | Modal::GustPlan { .. }
+                );
                 let gust = matches!(m, Modal::Gust(_));
+                let plan = matches!(m, Modal::GustPlan { .. });
                 let time = matches!(m, Modal::SeekTime(_));
                 if let Modal::Speed(t)
                 | Modal::Kick { text: t, .. }
                 | Modal::Marker(t)
                 | Modal::SeekTime(t)
                 | Modal::Gust(t)
+                | Modal::GustPlan { text: t, .. }
                 | Modal::Mass { text: t, .. } = &mut m
                 {
-                    let ok = if gust {
+                    let ok = if plan {
+                        c.is_ascii_digit() || matches!(c, '.' | ' ' | ':' | ',' | '-' | 'e')
+                    } else if gust {
                         c.is_ascii_alphanumeric() || matches!(c, '.' | ' ' | ':' | ',')
                     } else if numeric {
                         c.is_ascii_digit() || matches!(c, '.' | '-' | 'e' | 'E' | '+')
@@ -1381,6 +1527,7 @@ pub fn update(state: &mut State, action: Action) {
                 | Modal::Marker(t)
                 | Modal::SeekTime(t)
                 | Modal::Gust(t)
+                | Modal::GustPlan { text: t, .. }
                 | Modal::Mass { text: t, .. } = &mut m
                 {
                     t.pop();
@@ -1557,6 +1704,12 @@ pub fn update(state: &mut State, action: Action) {
         | Action::SweepToggleAxis
         | Action::SweepScroll(_)
         | Action::SweepLeave => state.sweep_action(action),
+        Action::OpenGust => state.open_gust(),
+        Action::GustConfirm
+        | Action::GustExport
+        | Action::GustToggleAxis
+        | Action::GustScroll(_)
+        | Action::GustLeave => state.gust_action(action),
         Action::ToggleHelp => state.modals.push(Modal::Help),
         Action::ShowLog => state.modals.push(Modal::Log),
         Action::AcknowledgeAlarms => {

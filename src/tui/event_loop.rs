@@ -5,6 +5,7 @@
 //! a virtual clock, so tests and benches get deterministic frames.
 
 use super::app::{Config, Effect, Screen, State, update};
+use super::gust::GustRun;
 use super::keymap;
 use super::sweep::{SweepRun, SweepSetup};
 use super::ui;
@@ -92,6 +93,8 @@ pub struct App {
     sweep: Option<SweepRun>,
     /// What a sweep runs (plan, prediction, where exports go).
     sweep_setup: SweepSetup,
+    /// The gust response sweep while its screen is open.
+    gust: Option<GustRun>,
     pub stats: Stats,
 }
 
@@ -122,6 +125,7 @@ impl App {
             sweep_setup: SweepSetup::default_for(crate::model::ModelConfig::nonlinear(
                 crate::model::AeroModel::new(crate::model::AeroKind::Section62),
             )),
+            gust: None,
             stats: Stats::default(),
         }
     }
@@ -158,6 +162,11 @@ impl App {
     /// The sweep procedure, while its screen is open.
     pub fn sweep(&self) -> Option<&crate::session::sweep::Sweep> {
         self.sweep.as_ref().map(|s| s.procedure())
+    }
+
+    /// The gust response sweep, while its screen is open.
+    pub fn gust_sweep(&self) -> Option<&crate::session::gust_sweep::GustSweep> {
+        self.gust.as_ref().map(|g| g.procedure())
     }
 
     /// The identification procedure, while its wizard is open.
@@ -205,6 +214,9 @@ impl App {
                 Notice::Alarm { message, t_s } => {
                     if let Some(s) = self.sweep.as_mut() {
                         s.alarm(&message);
+                    }
+                    if let Some(g) = self.gust.as_mut() {
+                        g.alarm(&message);
                     }
                     self.state.raise_alarm(message, t_s)
                 }
@@ -312,6 +324,47 @@ impl App {
                         s.export(&self.acq, &mut self.state, &self.sweep_setup.export_dir);
                     }
                 }
+                Effect::StartGust(plan) => {
+                    let kind = self.state.source.kind;
+                    let drive = crate::session::gust_sweep::Drive::for_remote(self.acq.remote());
+                    let aero = self.sweep_setup.model.map_or(
+                        crate::model::AeroModel::new(crate::model::AeroKind::Section62),
+                        |m| m.aero,
+                    );
+                    let (mut g, curves, problem) = GustRun::new(
+                        plan,
+                        &self.profile,
+                        kind,
+                        drive,
+                        self.acq.sample_rate_hz(),
+                        aero,
+                    );
+                    if let Some(w) = self.state.gust_mut() {
+                        w.curves = curves;
+                        w.model = aero.label();
+                    }
+                    if let Some(p) = problem {
+                        self.state.say(p);
+                    }
+                    g.service(&mut self.acq, &mut self.state);
+                    self.gust = Some(g);
+                }
+                Effect::EndGust => {
+                    if let Some(mut g) = self.gust.take() {
+                        g.stop(&mut self.acq, &mut self.state);
+                        self.state.set_source_status(self.acq.status());
+                    }
+                }
+                Effect::GustConfirm => {
+                    if let Some(g) = self.gust.as_mut() {
+                        g.confirm(&mut self.acq, &mut self.state);
+                    }
+                }
+                Effect::ExportGust => {
+                    if let Some(g) = self.gust.as_mut() {
+                        g.export(&self.acq, &mut self.state, &self.sweep_setup.export_dir);
+                    }
+                }
                 Effect::WriteProfile => {
                     if let Some(w) = self.wizard.as_mut() {
                         w.write_profile(
@@ -363,6 +416,7 @@ impl App {
         };
         let wizard = &mut self.wizard;
         let sweep = &mut self.sweep;
+        let gust = &mut self.gust;
         let n = self.acq.poll(now_s, |s| {
             state.push_sample(s, rho);
             if let Some(w) = wizard.as_mut() {
@@ -370,6 +424,9 @@ impl App {
             }
             if let Some(w) = sweep.as_mut() {
                 w.push(s);
+            }
+            if let Some(g) = gust.as_mut() {
+                g.push(s);
             }
         });
         if let Some(w) = self.wizard.as_mut() {
@@ -380,6 +437,13 @@ impl App {
             self.sync_acquisition();
             if let Some(s) = self.sweep.as_mut() {
                 s.service(&mut self.acq, &mut self.state);
+            }
+        }
+        if self.gust.is_some() {
+            // The source's alarms (a trip, a PPDS command refused) reach the sweep first.
+            self.sync_acquisition();
+            if let Some(g) = self.gust.as_mut() {
+                g.service(&mut self.acq, &mut self.state);
             }
         }
         self.stats.samples += n as u64;

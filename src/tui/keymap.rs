@@ -133,6 +133,9 @@ macro_rules! ctx {
     (Sweep) => {
         Context::Screen(ScreenKind::Sweep)
     };
+    (Gust) => {
+        Context::Screen(ScreenKind::Gust)
+    };
     (SweepRig) => {
         Context::SweepRig
     };
@@ -268,6 +271,59 @@ pub fn bindings() -> Vec<Binding> {
             Action::SweepLeave,
             Sweep,
             "leave (asks if points)",
+            "Esc back"
+        ),
+        b!(
+            &[Enter],
+            Action::GustConfirm,
+            Gust,
+            "done: what the sweep asked (guided)"
+        ),
+        b!(
+            &[Char('e')],
+            Action::GustExport,
+            Gust,
+            "export SVG and CSV beside the recording",
+            "e export"
+        ),
+        b!(
+            &[Char('t')],
+            Action::GustToggleAxis,
+            Gust,
+            "plunge / pitch response",
+            "t pitch"
+        ),
+        b!(&[Up], Action::GustScroll(1), Gust, "table: one point back"),
+        b!(&[Down], Action::GustScroll(-1), Gust, "table: one point on"),
+        b!(
+            &[PageUp],
+            Action::GustScroll(SWEEP_PAGE),
+            Gust,
+            "table: a page back"
+        ),
+        b!(
+            &[PageDown],
+            Action::GustScroll(-SWEEP_PAGE),
+            Gust,
+            "table: a page on"
+        ),
+        b!(
+            &[Home],
+            Action::GustScroll(i32::MAX),
+            Gust,
+            "table: the first point"
+        ),
+        b!(
+            &[End],
+            Action::GustScroll(i32::MIN),
+            Gust,
+            "table: newest (follows)"
+        ),
+        b!(
+            &[Esc],
+            Action::GustLeave,
+            Gust,
+            "leave, gust off (asks if running)",
             "Esc back"
         ),
         b!(
@@ -591,6 +647,19 @@ pub fn bindings() -> Vec<Binding> {
             "b sweep"
         ),
         b!(&[Char('b')], Action::OpenSweep, Replay, "sweep: live only"),
+        b!(
+            &[Char('G')],
+            Action::OpenGust,
+            Live,
+            "gust response sweep",
+            "G gust sweep"
+        ),
+        b!(
+            &[Char('G')],
+            Action::OpenGust,
+            Replay,
+            "gust sweep: live only"
+        ),
         b!(&[Char('?')], Action::ToggleHelp, Any, "this help", "? help"),
         b!(
             &[Char('q')],
@@ -680,6 +749,8 @@ mod tests {
             (ScreenKind::IdentifySummary, SourceKind::Rig),
             (ScreenKind::Sweep, SourceKind::Sim),
             (ScreenKind::Sweep, SourceKind::Rig),
+            (ScreenKind::Gust, SourceKind::Sim),
+            (ScreenKind::Gust, SourceKind::Rig),
         ] {
             let mut seen = Vec::new();
             for b in bindings_for(screen, kind) {

@@ -10,6 +10,7 @@
 
 pub mod app;
 pub mod event_loop;
+pub mod gust;
 pub mod keymap;
 pub mod sweep;
 pub mod term;

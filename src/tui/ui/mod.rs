@@ -2,6 +2,7 @@
 
 mod charts;
 pub mod events;
+pub(crate) mod gust;
 mod header;
 mod identify;
 mod overlay;
@@ -141,6 +142,8 @@ fn render_screen(state: &State, frame: &mut Frame) {
         identify::render(state, w, frame, body, &theme);
     } else if let super::app::Screen::Sweep(w) = &state.screen {
         sweep::render(state, w, frame, body, &theme);
+    } else if let super::app::Screen::Gust(w) = &state.screen {
+        gust::render(state, w, frame, body, &theme);
     } else if area.width >= WIDE {
         let [charts_area, side] =
             Layout::horizontal([Constraint::Min(40), Constraint::Length(34)]).areas(body);

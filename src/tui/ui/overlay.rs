@@ -149,6 +149,50 @@ pub fn render(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
                 r,
             );
         }
+        Modal::GustPlan { text, error } => {
+            let r = centered(area, 64, if error.is_some() { 8 } else { 6 });
+            frame.render_widget(Clear, r);
+            let mut lines = vec![Line::from(vec![
+                Span::raw("> "),
+                Span::styled(format!("{text}_"), theme.title()),
+            ])];
+            lines.push(Line::styled(
+                "speed m/s, frequencies FROM:TO:STEP or F1,F2 Hz, amplitude deg",
+                theme.dim(),
+            ));
+            if let Some(e) = error {
+                for l in text_fit::wrap(e, r.width.saturating_sub(2) as usize)
+                    .into_iter()
+                    .take(2)
+                {
+                    lines.push(Line::styled(l, theme.fg(ratatui::style::Color::Red)));
+                }
+            }
+            lines.push(Line::styled(
+                "Enter starts the sweep, Esc cancels",
+                theme.dim(),
+            ));
+            let block = Block::bordered().title(Span::styled(
+                " Gust response sweep: U FREQS AMP ",
+                theme.title(),
+            ));
+            frame.render_widget(Paragraph::new(lines).block(block), r);
+        }
+        Modal::ConfirmLeaveGust => {
+            let r = centered(area, 60, 5);
+            frame.render_widget(Clear, r);
+            let block =
+                Block::bordered().title(Span::styled(" Leave the gust sweep? ", theme.alarm()));
+            frame.render_widget(
+                Paragraph::new(vec![
+                    Line::raw("The sweep stops and its gust is switched off (the"),
+                    Line::raw("recording keeps the points on its /gust_sweep topic)."),
+                    Line::styled("y or Enter leaves, any other key stays", theme.dim()),
+                ])
+                .block(block),
+                r,
+            );
+        }
         Modal::Help => help(state, frame, area, theme),
         Modal::Log => log(state, frame, area, theme),
     }
@@ -232,6 +276,14 @@ fn help(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
         }
         Screen::Sweep(_) => {
             "on the rig the operator sets the speed and kicks as asked; any key closes".to_string()
+        }
+        Screen::Gust(w) if w.view.drive == crate::session::gust_sweep::Drive::Automatic => {
+            "the source sets the speed and the gust (the rig's locks by hand); any key closes"
+                .to_string()
+        }
+        Screen::Gust(_) => {
+            "the operator sets the speed and the PPDS as asked, then Enter; any key closes"
+                .to_string()
         }
         _ => "any key closes".to_string(),
     };

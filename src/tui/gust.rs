@@ -1,0 +1,427 @@
+//! The gust response sweep in the console: the plan typed at its prompt ([`parse_plan`]), what
+//! its screen shows ([`GustScreen`], a plain copy of the procedure's state that the pure
+//! renderer draws) and the procedure itself on the event loop's side ([`GustRun`]: the
+//! `session::gust_sweep` state machine fed with the console's samples and alarms, serviced
+//! after each poll as `flutterlab gust-response` does, and its export).
+
+use super::app::{LiveScreen, State};
+use super::sweep::write_new_pair;
+use crate::analysis::gust::LinearResponse;
+use crate::model::gust::GustModel;
+use crate::model::{AeroModel, Profile};
+use crate::session::Acquisition;
+use crate::session::gust_sweep::{
+    self as gs, Drive, GustPlan, GustPoint, GustSweep, Phase, TransferReport,
+};
+use crate::session::source::{Control, SourceKind};
+use crate::sim::Sample;
+use std::path::{Path, PathBuf};
+
+/// The plan prompt's text before the operator edits it: the speed (the tunnel's if the wind is
+/// on, else 10 m/s), the default frequencies and amplitude.
+pub fn default_plan_text(speed_m_s: f64) -> String {
+    let u = if speed_m_s > 0.0 { speed_m_s } else { 10.0 };
+    format!("{u} {} {}", gs::DEFAULT_FREQS, gs::DEFAULT_AMP_DEG)
+}
+
+/// Parses the plan prompt: `U FREQS AMP`, the speed in m/s, the frequencies in Hz as
+/// `FROM:TO:STEP` (both ends included) or a list `2,2.5,3`, the gust amplitude in degrees;
+/// checked against the tunnel's speed range `speeds` and [`GustPlan::validate`]. Errors name
+/// the field.
+pub fn parse_plan(text: &str, speeds: (f64, f64)) -> Result<GustPlan, String> {
+    let parts: Vec<&str> = text.split_whitespace().collect();
+    let [u, f, a] = parts[..] else {
+        return Err(format!(
+            "type three fields: speed m/s, frequencies FROM:TO:STEP Hz, amplitude deg (e.g. `10 \
+             {} {}`); got {} field(s)",
+            gs::DEFAULT_FREQS,
+            gs::DEFAULT_AMP_DEG,
+            parts.len()
+        ));
+    };
+    let num = |what: &str, s: &str| {
+        s.parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("{what}: `{s}` is not a number"))
+    };
+    let speed = num("speed", u)?;
+    if !(speeds.0..=speeds.1).contains(&speed) {
+        return Err(format!(
+            "speed: {speed} m/s is outside the tunnel's {} to {} m/s (the profile's limits)",
+            speeds.0, speeds.1
+        ));
+    }
+    let freqs = parse_freqs(f)?;
+    let amp = num("amplitude", a)?;
+    let plan = GustPlan::new(speed, freqs, amp.to_radians());
+    plan.validate().map_err(|(what, m)| {
+        let field = match what {
+            "speed" => "speed",
+            "freqs" => "frequencies",
+            "amp" => "amplitude",
+            other => other,
+        };
+        format!("{field}: {m}")
+    })?;
+    Ok(plan)
+}
+
+/// Frequencies as `FROM:TO:STEP` or a comma list, Hz.
+fn parse_freqs(text: &str) -> Result<Vec<f64>, String> {
+    let bad = |m: String| Err(format!("frequencies: {m}"));
+    let num = |s: &str| s.trim().parse::<f64>().ok().filter(|v| v.is_finite());
+    if text.contains(':') {
+        let p: Vec<Option<f64>> = text.split(':').map(num).collect();
+        let [Some(from), Some(to), Some(step)] = p[..] else {
+            return bad(format!(
+                "`{text}`: expected FROM:TO:STEP, three numbers in Hz"
+            ));
+        };
+        if from > to || step <= 0.0 {
+            return bad(format!(
+                "`{text}`: FROM must not be above TO, and STEP must be positive"
+            ));
+        }
+        let n = ((to - from) / step + 1e-9).floor() as usize;
+        if n >= 100 {
+            return bad(format!("`{text}` holds {} frequencies; at most 100", n + 1));
+        }
+        let mut v: Vec<f64> = (0..=n)
+            .map(|i| ((from + i as f64 * step) * 1e9).round() / 1e9)
+            .collect();
+        if to - v[v.len() - 1] > 1e-9 {
+            v.push(to);
+        }
+        Ok(v)
+    } else {
+        text.split(',')
+            .map(|s| num(s).ok_or_else(|| format!("frequencies: `{s}` is not a number")))
+            .collect()
+    }
+}
+
+/// A plan in a few words, for the screen's title.
+pub fn plan_label(plan: &GustPlan) -> String {
+    let f = &plan.freqs_hz;
+    let freqs = match (f.first(), f.last()) {
+        (Some(a), Some(b)) if f.len() > 1 => format!("{a}-{b} Hz ({} freqs)", f.len()),
+        (Some(a), _) => format!("{a} Hz"),
+        _ => "no frequencies".into(),
+    };
+    format!(
+        "{:.2} m/s, {freqs}, {:.2} deg",
+        plan.speed_m_s,
+        plan.amp_rad.to_degrees()
+    )
+}
+
+/// The procedure's state, copied for the screen after every poll.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GustView {
+    pub phase: Phase,
+    pub drive: Drive,
+    /// What the sweep waits for (`GustSweep::waiting_for`).
+    pub waiting_for: String,
+    /// What the operator is asked to do, or what the source does.
+    pub prompt: Option<String>,
+    /// The operator's steps wait for Enter.
+    pub hand_pending: bool,
+    /// The frequency being measured, Hz.
+    pub current_hz: Option<f64>,
+    pub points: Vec<GustPoint>,
+    pub transfer: Option<TransferReport>,
+    pub failed: Option<String>,
+}
+
+impl Default for GustView {
+    fn default() -> Self {
+        GustView {
+            phase: Phase::Flow,
+            drive: Drive::Automatic,
+            waiting_for: String::new(),
+            prompt: None,
+            hand_pending: false,
+            current_hz: None,
+            points: Vec::new(),
+            transfer: None,
+            failed: None,
+        }
+    }
+}
+
+/// The gust response screen: the procedure's view and what the console itself keeps.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GustScreen {
+    /// The live screen to go back to.
+    pub back: LiveScreen,
+    pub plan: GustPlan,
+    pub view: GustView,
+    /// The model's response per gust lift model on a fine grid over the plan's frequencies
+    /// (the chart's lines), and the model's name.
+    pub curves: Vec<(GustModel, LinearResponse)>,
+    pub model: String,
+    /// The pitch chart instead of the plunge one (`t`).
+    pub pitch: bool,
+    /// Where the last export went (SVG, CSV), or why it did not.
+    pub exported: Option<Result<(String, String), String>>,
+    /// Rows the table is scrolled back from the newest point.
+    pub scroll: usize,
+}
+
+impl GustScreen {
+    pub fn new(back: LiveScreen, plan: GustPlan) -> GustScreen {
+        GustScreen {
+            back,
+            plan,
+            view: GustView::default(),
+            curves: Vec::new(),
+            model: String::new(),
+            pitch: false,
+            exported: None,
+            scroll: 0,
+        }
+    }
+
+    /// The sweep is under way (leaving asks first).
+    pub fn running(&self) -> bool {
+        self.view.phase != Phase::Finished
+    }
+}
+
+/// The model's curves: the linearised model (`aero`) on 121 frequencies over the plan's.
+pub fn curves(
+    profile: &Profile,
+    aero: AeroModel,
+    plan: &GustPlan,
+) -> Result<Vec<(GustModel, LinearResponse)>, String> {
+    let lo = plan.freqs_hz.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = plan
+        .freqs_hz
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    let fine: Vec<f64> = if hi > lo {
+        (0..=120)
+            .map(|i| lo + (hi - lo) * i as f64 / 120.0)
+            .collect()
+    } else {
+        vec![lo]
+    };
+    gs::model_predictions(profile, aero, plan.speed_m_s, &fine)
+}
+
+/// The procedure on the event loop's side.
+pub struct GustRun {
+    sweep: GustSweep,
+    title: String,
+    curves: Vec<(GustModel, LinearResponse)>,
+    /// The source takes the locks (the simulator): they are released when the sweep is left.
+    remote_locks: bool,
+    last_points: usize,
+    last_phase: Phase,
+}
+
+impl GustRun {
+    /// A sweep of `plan` on a source of `kind`, `drive`n as the source allows (automatic where
+    /// it sets the tunnel speed; the locks by hand on the rig), with the model's prediction
+    /// (`aero`, the linearised model per gust lift model) for the chart and the export.
+    pub fn new(
+        plan: GustPlan,
+        profile: &Profile,
+        kind: SourceKind,
+        drive: Drive,
+        sample_rate_hz: f64,
+        aero: AeroModel,
+    ) -> (GustRun, Vec<(GustModel, LinearResponse)>, Option<String>) {
+        let hand_locks = kind == SourceKind::Rig;
+        let title = format!(
+            "gust response at {} m/s on the {}, {}; prediction: {} (linearised)",
+            plan.speed_m_s,
+            kind_name(kind),
+            profile.name,
+            aero.label()
+        );
+        let (curves, problem) = match curves(profile, aero, &plan) {
+            Ok(c) => (c, None),
+            Err(e) => (Vec::new(), Some(format!("no model prediction: {e}"))),
+        };
+        let sweep = GustSweep::with_drive(plan, profile, sample_rate_hz, drive, hand_locks);
+        let phase = sweep.phase();
+        (
+            GustRun {
+                sweep,
+                title,
+                curves: curves.clone(),
+                remote_locks: !hand_locks,
+                last_points: 0,
+                last_phase: phase,
+            },
+            curves,
+            problem,
+        )
+    }
+
+    pub fn procedure(&self) -> &GustSweep {
+        &self.sweep
+    }
+
+    pub fn push(&mut self, s: &Sample) {
+        self.sweep.push(s);
+    }
+
+    /// An alarm of the source (a trip, a PPDS command not carried out) ends the sweep.
+    pub fn alarm(&mut self, message: &str) {
+        self.sweep.alarm(message);
+    }
+
+    /// After a poll: the analysis, the controls it needs and its messages to the recording,
+    /// then the screen brought up to date.
+    pub fn service(&mut self, acq: &mut Acquisition, state: &mut State) {
+        if let Err(e) = gs::service(acq, &mut self.sweep) {
+            state.say(e);
+        }
+        self.sync(state);
+    }
+
+    /// The operator's Enter: the steps asked for are done.
+    pub fn confirm(&mut self, acq: &mut Acquisition, state: &mut State) {
+        match self.sweep.confirm() {
+            Ok(()) => state.say("done: the sweep goes on".into()),
+            Err(e) => state.say(e),
+        }
+        self.service(acq, state);
+    }
+
+    /// Leaving the screen: a sweep under way stops its gust (and, on the simulator, releases
+    /// the wing); on a guided rig the operator is reminded.
+    pub fn stop(&mut self, acq: &mut Acquisition, state: &mut State) {
+        if self.sweep.phase() == Phase::Finished {
+            return;
+        }
+        self.sweep.fail("left by the operator".into());
+        let _ = gs::service(acq, &mut self.sweep);
+        if self.sweep.drive() == Drive::Automatic {
+            match acq.apply(Control::Gust(None)) {
+                Ok(()) => state.gust = None,
+                Err(e) => state.say(format!("the gust was not switched off: {e}")),
+            }
+        } else {
+            state.say("gust sweep left: switch the PPDS gust off at the rig".into());
+        }
+        if self.remote_locks {
+            for axis in [crate::model::Axis::Plunge, crate::model::Axis::Pitch] {
+                let _ = acq.apply(Control::Lock {
+                    axis,
+                    locked: false,
+                });
+            }
+        }
+    }
+
+    /// Writes the frequency response (SVG) and the points (CSV) beside the recording (or in
+    /// `dir` without one), never over a file; the screen says where.
+    pub fn export(&mut self, acq: &Acquisition, state: &mut State, dir: &Path) {
+        let rec = acq.recordings().last().map(PathBuf::from);
+        let (dir, stem) = match &rec {
+            Some(p) => (
+                p.parent()
+                    .filter(|d| !d.as_os_str().is_empty())
+                    .map_or_else(|| PathBuf::from("."), Path::to_path_buf),
+                format!(
+                    "{}-gust",
+                    p.file_stem()
+                        .map_or("flutterlab".into(), |s| s.to_string_lossy())
+                ),
+            ),
+            None => (
+                dir.to_path_buf(),
+                format!("gust-{}", super::wizard::today()),
+            ),
+        };
+        let svg = gs::svg(self.sweep.points(), &self.curves, &self.title);
+        let csv = gs::points_csv(self.sweep.points());
+        let result = write_new_pair(&dir, &stem, &svg, &csv)
+            .map(|(s, c)| (s.display().to_string(), c.display().to_string()));
+        match &result {
+            Ok((s, c)) => state.say(format!("exported {s} and {c}")),
+            Err(e) => state.say(format!("not exported: {e}")),
+        }
+        if let Some(w) = state.gust_mut() {
+            w.exported = Some(result);
+        }
+    }
+
+    fn sync(&mut self, state: &mut State) {
+        let view = self.view();
+        if view.points.len() > self.last_points
+            && let Some(p) = view.points.last()
+        {
+            state.say(format!(
+                "point {} logged at {:.3} Hz: plunge {:.3} mm/deg, pitch {:.3} deg/deg{}",
+                p.index + 1,
+                p.frequency_hz,
+                p.plunge_per_gust_m_per_rad * 1e3 * std::f64::consts::PI / 180.0,
+                p.pitch_per_gust_rad_per_rad,
+                if p.steady { "" } else { " (not steady)" }
+            ));
+        }
+        if view.phase != self.last_phase && view.phase == Phase::Finished {
+            state.say(match &view.failed {
+                Some(r) => format!("gust sweep stopped: {r}"),
+                None => format!(
+                    "gust sweep finished: {} points; e exports the chart and the table",
+                    view.points.len()
+                ),
+            });
+        }
+        self.last_points = view.points.len();
+        self.last_phase = view.phase;
+        // The header shows the gust the sweep has the generator make.
+        if view.drive == Drive::Automatic {
+            let g = view.current_hz.filter(|_| !view.hand_pending).map(|f| {
+                crate::session::HarmonicGust {
+                    freq_hz: f,
+                    amp_rad: self.sweep.plan().amp_rad,
+                }
+            });
+            if state.gust != g {
+                state.gust = g;
+                state.dirty = true;
+            }
+        }
+        if let Some(w) = state.gust_mut()
+            && w.view != view
+        {
+            if w.scroll > 0 {
+                let (old, new) = (w.view.points.len(), view.points.len());
+                w.scroll = (w.scroll + new).saturating_sub(old);
+            }
+            w.view = view;
+            state.dirty = true;
+        }
+    }
+
+    fn view(&self) -> GustView {
+        let s = &self.sweep;
+        GustView {
+            phase: s.phase(),
+            drive: s.drive(),
+            waiting_for: s.waiting_for(),
+            prompt: s.prompt(),
+            hand_pending: s.hand_pending().is_some(),
+            current_hz: s.current_hz(),
+            points: s.points().to_vec(),
+            transfer: s.transfer().copied(),
+            failed: s.failed().map(str::to_string),
+        }
+    }
+}
+
+fn kind_name(kind: SourceKind) -> &'static str {
+    match kind {
+        SourceKind::Sim => "simulator",
+        SourceKind::Rig => "rig",
+        SourceKind::Replay => "replay",
+    }
+}
