@@ -185,7 +185,7 @@ fn bad_arguments_exit_2_naming_the_flag() {
     };
     fails(
         &["gust-response", "--rig", "/dev/null", "--speed", "10"],
-        &["--rig", "not built yet"],
+        &["--rig", "/dev/null", "cannot open serial port"],
     );
     fails(&["gust-response", "--speed", "10"], &["--predict", "--sim"]);
     let with_freqs = |f: &'static str| {

@@ -108,6 +108,12 @@ pub struct EmulateArgs {
     /// and kick refused (a sweep on it runs guided).
     #[arg(long)]
     pub no_remote: bool,
+    /// Pitch stiffness of the simulated rig: cam (the rig's) or linear.
+    #[arg(long, value_name = "LAW", default_value = "cam")]
+    pub stiffness: String,
+    /// Plunge damping of the simulated rig: coulomb (the rig's) or viscous.
+    #[arg(long, value_name = "LAW", default_value = "coulomb")]
+    pub damping: String,
     #[command(flatten)]
     pub gust: super::gust::GustArgs,
 }
@@ -132,7 +138,17 @@ pub fn run(args: EmulateArgs) -> Result<(), CliError> {
         .model
         .parse()
         .map_err(|e: String| CliError::usage(format!("--model: {e}")))?;
-    let model = ModelConfig::nonlinear(AeroModel::new(kind)).with_gust(args.gust.model()?);
+    let model = ModelConfig {
+        stiffness: args
+            .stiffness
+            .parse()
+            .map_err(|e| CliError::usage(format!("--stiffness: {e}")))?,
+        damping: args
+            .damping
+            .parse()
+            .map_err(|e| CliError::usage(format!("--damping: {e}")))?,
+        ..ModelConfig::nonlinear(AeroModel::new(kind)).with_gust(args.gust.model()?)
+    };
     if args.synthetic && args.gust.is_set() {
         return Err(CliError::usage(
             "--gust, --gust-model: for the simulator only (not with --synthetic)",

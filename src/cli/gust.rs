@@ -233,10 +233,21 @@ pub struct GustResponseArgs {
     /// The gust response sweep on the built-in simulator (with sensor noise), automatic.
     #[arg(long, conflicts_with = "rig")]
     pub sim: bool,
-    /// The gust response sweep on the rig (not built yet: the PPDS gust generator is not
-    /// driven through the rig link).
+    /// The gust response sweep on the rig through its link: automatic when the device takes
+    /// tunnel-speed (status bit 3; the PPDS commands go out on the link, the device's acks say
+    /// if the gust generator did not take them), otherwise guided: the operator sets the speed
+    /// and the PPDS as prompted on stderr. The locks are worked at the rig when asked (the
+    /// device's status frame shows them; or Enter). On stdin: Enter (done), q (quit).
     #[arg(long, value_name = "PORT")]
     pub rig: Option<String>,
+    /// On the rig: auto (the sweep sets the speed and the gust through the link; the device
+    /// must take tunnel-speed) or guided (the operator does) [default: auto when the device
+    /// takes tunnel-speed, else guided].
+    #[arg(long, value_name = "MODE", value_parser = ["auto", "guided"])]
+    pub drive: Option<String>,
+    /// Baud rate of the rig link.
+    #[arg(long, value_name = "BAUD", default_value_t = 921_600)]
+    pub baud: u32,
     /// Parameter profile (TOML) [default: profiles/nata2.toml, or the built-in copy of it
     /// when that file is not there].
     #[arg(long, value_name = "PATH")]
@@ -544,19 +555,21 @@ fn point_json(p: &ResponsePoint, amp_rad: f64, sim: Option<&SimulatedPoint>) -> 
 
 /// Runs `flutterlab gust-response`.
 pub fn run_response(args: GustResponseArgs) -> Result<(), CliError> {
-    if args.rig.is_some() {
+    if args.drive.is_some() && args.rig.is_none() {
         return Err(CliError::usage(
-            "--rig: the gust response sweep on the rig is not built yet (the PPDS gust \
-             generator is not driven through the rig link); use --sim or --predict",
+            "--drive: for --rig only (the simulator's gust sweep is automatic)",
         ));
     }
-    if args.sim {
+    if args.rig.is_some() && args.seed.is_some() {
+        return Err(CliError::usage("--seed: applies to --sim only"));
+    }
+    if args.sim || args.rig.is_some() {
         return run_sweep(&args);
     }
     if !args.predict {
         return Err(CliError::usage(
-            "gust-response: say what to run: --predict (the model alone) or --sim (the sweep \
-             on the simulator)",
+            "gust-response: say what to run: --predict (the model alone), --sim (the sweep on \
+             the simulator) or --rig PORT (the sweep on the rig)",
         ));
     }
     for (set, flag) in [
@@ -773,7 +786,167 @@ fn coefficients_json(c: &gust::LiftTransfer) -> Value {
             "steady_gain_n_per_deg": c.steady_gain() })
 }
 
-/// `flutterlab gust-response --sim`: the gust response sweep on the simulator.
+/// How long `gust-response --rig` waits for the device's first status frame.
+pub const STATUS_WAIT: std::time::Duration = std::time::Duration::from_secs(2);
+
+/// The drive on the rig: what `--drive` asks for, or what the device takes (its status), and
+/// why; `--drive auto` on a device that does not take tunnel-speed is a usage error naming the
+/// missing status bit.
+fn rig_drive(
+    asked: Option<&str>,
+    port: &str,
+    status: Option<crate::rig::RigStatus>,
+    remote: crate::session::Remote,
+) -> Result<(gs::Drive, String), CliError> {
+    let missing = gs::Drive::missing(remote).join(" and ");
+    let lacks = match status {
+        None => format!(
+            "no status frame from the device in {} s, so nothing says it takes tunnel-speed \
+             (status bit 3)",
+            STATUS_WAIT.as_secs()
+        ),
+        Some(_) => format!("the device does not take {missing}"),
+    };
+    let auto = gs::Drive::for_remote(remote) == gs::Drive::Automatic;
+    match (asked, auto) {
+        (Some("guided"), _) => Ok((gs::Drive::Guided, "--drive guided".into())),
+        (Some(_), false) => Err(CliError::usage(format!(
+            "--drive auto: {port}: {lacks}; run guided (--drive guided) or on a device with fan \
+             control"
+        ))),
+        (_, true) => Ok((
+            gs::Drive::Automatic,
+            if asked.is_some() {
+                "--drive auto".into()
+            } else {
+                "the device takes tunnel-speed".into()
+            },
+        )),
+        (None, false) => Ok((gs::Drive::Guided, lacks)),
+    }
+}
+
+/// The sweep on the rig: driven by wall time (the link's samples come as the rig makes them),
+/// prompts on stderr, the operator's Enter (done) and q (quit) on stdin. Returns the sweep and
+/// the length of the session in the rig's time.
+fn sweep_on_rig(
+    args: &GustResponseArgs,
+    port: &str,
+    profile: &Profile,
+    plan: &GustPlan,
+    out: Option<(crate::record::OutputFile, &Path)>,
+) -> Result<(GustSweep, f64, gs::Drive), CliError> {
+    use crate::session::Source as _;
+    use crate::session::acquisition::Notice;
+    let mut src = crate::session::LinkSource::open(port, args.baud, profile)
+        .map_err(|e| CliError::usage(format!("--rig: {e}")))?;
+    let status = src.wait_for_status(STATUS_WAIT);
+    let (drive, why) = rig_drive(args.drive.as_deref(), port, status, src.remote())?;
+    let rate = src.sample_rate_hz();
+    let mut acq = crate::session::Acquisition::new(Box::new(src));
+    let mut target = None;
+    if let Some((plan, path)) = out {
+        let (factory, cell) =
+            super::planned_recorder(plan, path, profile, "one recording per sweep");
+        target = Some(cell);
+        acq = acq.with_recorder(factory, true);
+    }
+    let mut sweep = GustSweep::with_drive(plan.clone(), profile, rate, drive, true);
+    super::note(&format!(
+        "flutterlab gust-response: {} on the rig ({why}){}; the locks are worked at the rig \
+         when asked. Type Enter when a step asked for is done, q to quit.",
+        drive.name(),
+        match drive {
+            gs::Drive::Automatic => ": the sweep sets the tunnel speed and the PPDS gust",
+            gs::Drive::Guided => ": set the tunnel speed and the PPDS as prompted",
+        }
+    ));
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    std::thread::spawn(move || {
+        let stdin = std::io::stdin();
+        let mut line = String::new();
+        while stdin.read_line(&mut line).map(|n| n > 0).unwrap_or(false) {
+            if tx.send(line.trim().to_string()).is_err() {
+                break;
+            }
+            line.clear();
+        }
+    });
+    // A bound on the whole: the flow, and each frequency's free and locked waits.
+    let max_s = plan.flow_s + 60.0 + plan.freqs_hz.len() as f64 * 2.0 * (plan.time_limit_s + 10.0);
+    let clock = Instant::now();
+    let (mut last_prompt, mut last_status) = (String::new(), 0.0);
+    let mut stopped: Option<String> = None;
+    while sweep.phase() != gs::Phase::Finished {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        let t = clock.elapsed().as_secs_f64();
+        if t > max_s {
+            stopped = Some(format!(
+                "the gust sweep did not finish in {max_s:.0} s (waiting for {})",
+                sweep.waiting_for()
+            ));
+            break;
+        }
+        acq.poll(t, |s| sweep.push(s));
+        for n in acq.take_notices() {
+            match n {
+                Notice::Alarm { message, .. } => {
+                    super::note(&format!("ALARM: {message}"));
+                    sweep.alarm(&message);
+                }
+                Notice::Message(m) => super::note(&m),
+            }
+        }
+        if let Err(e) = gs::service(&mut acq, &mut sweep) {
+            stopped = Some(e);
+            break;
+        }
+        while let Ok(cmd) = rx.try_recv() {
+            match cmd.as_str() {
+                "" | "d" => {
+                    if let Err(e) = sweep.confirm() {
+                        super::note(&e);
+                    }
+                }
+                "q" => {
+                    stopped = Some("the gust sweep was quit before its end".into());
+                    sweep.fail("quit by the operator".into());
+                }
+                other => super::note(&format!("unknown input `{other}`: Enter (done), q (quit)")),
+            }
+        }
+        if let Err(e) = gs::service(&mut acq, &mut sweep) {
+            stopped = Some(e);
+            break;
+        }
+        let prompt = sweep.prompt().unwrap_or_default();
+        if !prompt.is_empty() && prompt != last_prompt {
+            super::note(&format!(">> {prompt}"));
+        }
+        last_prompt = prompt;
+        if t - last_status >= 2.0 {
+            last_status = t;
+            super::note(&format!("   {}", sweep.waiting_for()));
+        }
+    }
+    let t_end = clock.elapsed().as_secs_f64();
+    let failed = stopped.or_else(|| sweep.failed().map(str::to_string));
+    if failed.is_some() && drive == gs::Drive::Automatic {
+        // The sweep stopped before its end: its gust goes off.
+        let _ = acq.apply(crate::session::Control::Gust(None));
+    }
+    acq.finish();
+    if let Some(cell) = target {
+        super::commit_output(cell)?;
+    }
+    match failed {
+        Some(r) => Err(CliError::failure(r)),
+        None => Ok((sweep, t_end, drive)),
+    }
+}
+
+/// `flutterlab gust-response --sim` and `--rig PORT`: the gust response sweep on the
+/// simulator or on the rig.
 fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
     let (profile, profile_name) = super::load_profile_named(args.profile.as_deref())?;
     let setup = sweep_setup(args, &profile)?;
@@ -787,40 +960,69 @@ fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
     let (svg_plan, csv_plan) = (planned(&args.svg, "--svg")?, planned(&args.csv, "--csv")?);
     let start = Instant::now();
     let model = setup.model;
-    let mut src = crate::session::SimSource::new(&profile, model);
-    if let Some(seed) = args.seed {
-        src = src.with_seed(seed);
-    }
-    let rate = profile.rig.sample_rate_hz;
-    let mut acq = crate::session::Acquisition::new(Box::new(src));
-    let mut target = None;
-    if let (Some(plan), Some(path)) = (out_plan, &args.out) {
-        let (factory, cell) =
-            super::planned_recorder(plan, path, &profile, "one recording per sweep");
-        target = Some(cell);
-        acq = acq.with_recorder(factory, true);
-    }
-    let mut sweep = GustSweep::new(setup.plan.clone(), &profile, rate);
-    let ran = gs::run(&mut acq, &mut sweep, 0.0, MAX_GUST_SWEEP_S, |_| {});
-    acq.finish();
-    if let Some(cell) = target {
-        super::commit_output(cell)?;
-    }
-    let sim_s = ran.map_err(CliError::failure)?;
+    let out = out_plan.zip(args.out.as_deref());
+    let (sweep, sim_s, drive, on) = match &args.rig {
+        Some(port) => {
+            let (sweep, t, drive) = sweep_on_rig(args, port, &profile, &setup.plan, out)?;
+            (
+                sweep,
+                t,
+                drive,
+                format!("the rig at {port} ({})", drive.name()),
+            )
+        }
+        None => {
+            let mut src = crate::session::SimSource::new(&profile, model);
+            if let Some(seed) = args.seed {
+                src = src.with_seed(seed);
+            }
+            let rate = profile.rig.sample_rate_hz;
+            let mut acq = crate::session::Acquisition::new(Box::new(src));
+            let mut target = None;
+            if let Some((plan, path)) = out {
+                let (factory, cell) =
+                    super::planned_recorder(plan, path, &profile, "one recording per sweep");
+                target = Some(cell);
+                acq = acq.with_recorder(factory, true);
+            }
+            let mut sweep = GustSweep::new(setup.plan.clone(), &profile, rate);
+            let ran = gs::run(&mut acq, &mut sweep, 0.0, MAX_GUST_SWEEP_S, |_| {});
+            acq.finish();
+            if let Some(cell) = target {
+                super::commit_output(cell)?;
+            }
+            let sim_s = ran.map_err(CliError::failure)?;
+            (
+                sweep,
+                sim_s,
+                gs::Drive::Automatic,
+                "the simulator".to_string(),
+            )
+        }
+    };
     let plan = &setup.plan;
     let predictions = gs::model_predictions(&profile, model.aero, plan.speed_m_s, &plan.freqs_hz)
         .map_err(CliError::failure)?;
     let points = sweep.points();
-    let title = format!(
-        "gust response at {} m/s on the simulator: {} ({} stiffness, {} damping, {} gust lift), \
-         gust {} deg",
-        plan.speed_m_s,
-        model.aero.label(),
-        model.stiffness.name(),
-        model.damping.name(),
-        model.gust.name(),
-        plan.amp_rad.to_degrees()
-    );
+    let title = if args.rig.is_some() {
+        format!(
+            "gust response at {} m/s on {on}, gust {} deg; prediction: {} (linearised)",
+            plan.speed_m_s,
+            plan.amp_rad.to_degrees(),
+            model.aero.label()
+        )
+    } else {
+        format!(
+            "gust response at {} m/s on {on}: {} ({} stiffness, {} damping, {} gust lift), \
+             gust {} deg",
+            plan.speed_m_s,
+            model.aero.label(),
+            model.stiffness.name(),
+            model.damping.name(),
+            model.gust.name(),
+            plan.amp_rad.to_degrees()
+        )
+    };
     if let Some(p) = svg_plan {
         let c = curves(&profile, model.aero, plan)?;
         super::write_planned(p, &gs::svg(points, &c, &title), "--svg")?;
@@ -893,12 +1095,18 @@ fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
         });
         let v = json!({
             "profile": profile_name,
-            "source": "sim",
+            "source": if args.rig.is_some() { "rig" } else { "sim" },
+            "port": args.rig,
+            "drive": drive,
             "model": model.aero.label(),
             "stiffness": model.stiffness.name(),
             "damping": model.damping.name(),
             "gust_model": model.gust.name(),
-            "seed": args.seed.unwrap_or(profile.sensors.noise_seed),
+            "seed": if args.rig.is_some() {
+                None
+            } else {
+                Some(args.seed.unwrap_or(profile.sensors.noise_seed))
+            },
             "speed_m_s": plan.speed_m_s,
             "amplitude_deg": plan.amp_rad.to_degrees(),
             "window_cycles": plan.window_cycles,
@@ -918,9 +1126,14 @@ fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
     } else {
         emit(&format!(
             "{title}\n{}\npeaks at {peak_h:.3} Hz (plunge), {peak_a:.3} Hz (pitch)\n{} frequencies, \
-             {sim_s:.1} s simulated in {wall_s:.2} s\n",
+             {sim_s:.1} s {} in {wall_s:.2} s\n",
             gs::table_text(points, &predictions, sweep.transfer()),
-            points.len()
+            points.len(),
+            if args.rig.is_some() {
+                "on the rig"
+            } else {
+                "simulated"
+            }
         ))
     }
 }
