@@ -255,9 +255,18 @@ pub struct GustResponseArgs {
     /// Aerodynamic model: quasi-static, quasi-steady, unsteady, peters, section-6.2.
     #[arg(long, value_name = "M", default_value = "section-6.2")]
     pub model: String,
-    /// Tunnel speed, m/s.
-    #[arg(long, value_name = "U", allow_negative_numbers = true)]
-    pub speed: f64,
+    /// Tunnel speed, m/s (required but with --from).
+    #[arg(
+        long,
+        value_name = "U",
+        allow_negative_numbers = true,
+        required_unless_present = "from"
+    )]
+    pub speed: Option<f64>,
+    /// Rebuild a recorded gust sweep (its /gust_sweep points; the transfer function fitted
+    /// again) and report it as --sim does.
+    #[arg(long, value_name = "RECORDING", conflicts_with_all = ["predict", "sim", "rig", "speed", "out", "seed"])]
+    pub from: Option<PathBuf>,
     /// Gust frequencies FROM:TO:STEP, Hz (both ends included) [default: 1.5:4.5:0.1 with
     /// --predict, 1.5:4.5:0.5 with --sim].
     #[arg(long, value_name = "GRID")]
@@ -385,15 +394,18 @@ pub fn response_plan(args: &GustResponseArgs, profile: &Profile) -> Result<Respo
             "--settle: applies to --method simulation only",
         ));
     }
-    if !args.speed.is_finite() || args.speed <= 0.0 {
+    let speed = args
+        .speed
+        .ok_or_else(|| CliError::usage("--speed: the tunnel speed in m/s is required"))?;
+    if !speed.is_finite() || speed <= 0.0 {
         return Err(CliError::usage(format!(
             "--speed: a gust needs the wind on: expected a positive speed in m/s, got {}",
-            args.speed
+            speed
         )));
     }
     profile
         .limits
-        .check_speed("--speed", args.speed)
+        .check_speed("--speed", speed)
         .map_err(CliError::usage)?;
     let freqs_hz = parse_grid(
         "--freqs",
@@ -449,7 +461,7 @@ pub fn response_plan(args: &GustResponseArgs, profile: &Profile) -> Result<Respo
         .collect();
     Ok(ResponsePlan {
         models,
-        speed: args.speed,
+        speed,
         freqs_hz,
         amp_rad,
         method,
@@ -563,7 +575,7 @@ pub fn run_response(args: GustResponseArgs) -> Result<(), CliError> {
     if args.rig.is_some() && args.seed.is_some() {
         return Err(CliError::usage("--seed: applies to --sim only"));
     }
-    if args.sim || args.rig.is_some() {
+    if args.sim || args.rig.is_some() || args.from.is_some() {
         return run_sweep(&args);
     }
     if !args.predict {
@@ -686,7 +698,11 @@ struct SweepSetup {
     plan: GustPlan,
 }
 
-fn sweep_setup(args: &GustResponseArgs, profile: &Profile) -> Result<SweepSetup, CliError> {
+fn sweep_setup(
+    args: &GustResponseArgs,
+    profile: &Profile,
+    speed: f64,
+) -> Result<SweepSetup, CliError> {
     if args.method != "linear" || args.settle.is_some() || args.cycles != gust::DEFAULT_FIT_CYCLES {
         return Err(CliError::usage(
             "--method/--settle/--cycles: apply to --predict only (--sim waits for the steady \
@@ -716,15 +732,15 @@ fn sweep_setup(args: &GustResponseArgs, profile: &Profile) -> Result<SweepSetup,
             .parse()
             .map_err(|e| CliError::usage(format!("--gust-model: {e}")))?
     };
-    if !args.speed.is_finite() || args.speed <= 0.0 {
+    if !speed.is_finite() || speed <= 0.0 {
         return Err(CliError::usage(format!(
             "--speed: a gust needs the wind on: expected a positive speed in m/s, got {}",
-            args.speed
+            speed
         )));
     }
     profile
         .limits
-        .check_speed("--speed", args.speed)
+        .check_speed("--speed", speed)
         .map_err(CliError::usage)?;
     let freqs_hz = parse_grid(
         "--freqs",
@@ -732,7 +748,7 @@ fn sweep_setup(args: &GustResponseArgs, profile: &Profile) -> Result<SweepSetup,
         "Hz",
     )?;
     let amp_deg = args.amp_deg.unwrap_or(gs::DEFAULT_AMP_DEG);
-    let mut plan = GustPlan::new(args.speed, freqs_hz, amp_deg.to_radians());
+    let mut plan = GustPlan::new(speed, freqs_hz, amp_deg.to_radians());
     plan.window_cycles = args.window_cycles;
     plan.tolerance = args.tolerance;
     plan.time_limit_s = args.time_limit;
@@ -784,6 +800,23 @@ fn curves(
 fn coefficients_json(c: &gust::LiftTransfer) -> Value {
     json!({ "n1": c.n1, "n0": c.n0, "d1": c.d1, "d0": c.d0,
             "steady_gain_n_per_deg": c.steady_gain() })
+}
+
+/// A recorded gust sweep's messages ([`gs::rebuild`]), and its file.
+fn from_recording(path: &Path) -> Result<(gs::Rebuilt, PathBuf, Option<Profile>), CliError> {
+    let rec =
+        crate::record::Recording::open_partial(path).map_err(|e| CliError::usage(e.to_string()))?;
+    let msgs = rec.procedure(gs::GUST_SWEEP_TOPIC);
+    if msgs.is_empty() {
+        return Err(CliError::usage(format!(
+            "{}: --from: no {} messages: not a recorded gust sweep",
+            path.display(),
+            gs::GUST_SWEEP_TOPIC
+        )));
+    }
+    let r = gs::rebuild(msgs)
+        .map_err(|e| CliError::usage(format!("{}: --from: {e}", path.display())))?;
+    Ok((r, path.to_path_buf(), rec.profile().ok()))
 }
 
 /// How long `gust-response --rig` waits for the device's first status frame.
@@ -949,7 +982,33 @@ fn sweep_on_rig(
 /// simulator or on the rig.
 fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
     let (profile, profile_name) = super::load_profile_named(args.profile.as_deref())?;
-    let setup = sweep_setup(args, &profile)?;
+    let (profile, profile_name, rebuilt) = match &args.from {
+        // The recording's profile (its sniffer, wing and semichord), where it holds one.
+        Some(path) => {
+            let (r, path, recorded) = from_recording(path)?;
+            match recorded {
+                Some(p) => {
+                    let name = format!("{} (recorded)", p.name);
+                    (p, name, Some((r, path)))
+                }
+                None => (profile, profile_name, Some((r, path))),
+            }
+        }
+        None => (profile, profile_name, None),
+    };
+    let speed = match (&rebuilt, args.speed) {
+        (Some(r), _) => r.0.plan.speed_m_s,
+        (None, Some(u)) => u,
+        (None, None) => {
+            return Err(CliError::usage(
+                "--speed: the tunnel speed in m/s is required",
+            ));
+        }
+    };
+    let mut setup = sweep_setup(args, &profile, speed)?;
+    if let Some(r) = &rebuilt {
+        setup.plan = r.0.plan.clone();
+    }
     // Every output is checked before the sweep runs.
     let planned = |path: &Option<PathBuf>, flag| -> Result<_, CliError> {
         path.as_ref()
@@ -961,17 +1020,38 @@ fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
     let start = Instant::now();
     let model = setup.model;
     let out = out_plan.zip(args.out.as_deref());
-    let (sweep, sim_s, drive, on) = match &args.rig {
-        Some(port) => {
+    let (points, transfer, sim_s, drive, on) = match (&args.rig, rebuilt) {
+        (_, Some((r, path))) => {
+            let transfer = gs::transfer_report(
+                &r.points,
+                r.plan.speed_m_s,
+                profile.geometry.semichord_m,
+                gust::quasi_steady_lift_per_deg(&profile),
+            );
+            let state = match (&r.failed, r.finished) {
+                (Some(why), _) => format!(", stopped: {why}"),
+                (None, false) => ", not finished".to_string(),
+                (None, true) => String::new(),
+            };
+            (
+                r.points,
+                transfer,
+                r.t_end_s,
+                r.drive,
+                format!("{} (recorded, {}{state})", path.display(), r.drive.name()),
+            )
+        }
+        (Some(port), None) => {
             let (sweep, t, drive) = sweep_on_rig(args, port, &profile, &setup.plan, out)?;
             (
-                sweep,
+                sweep.points().to_vec(),
+                sweep.transfer().copied(),
                 t,
                 drive,
                 format!("the rig at {port} ({})", drive.name()),
             )
         }
-        None => {
+        (None, None) => {
             let mut src = crate::session::SimSource::new(&profile, model);
             if let Some(seed) = args.seed {
                 src = src.with_seed(seed);
@@ -993,18 +1073,19 @@ fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
             }
             let sim_s = ran.map_err(CliError::failure)?;
             (
-                sweep,
+                sweep.points().to_vec(),
+                sweep.transfer().copied(),
                 sim_s,
                 gs::Drive::Automatic,
                 "the simulator".to_string(),
             )
         }
     };
+    let points = &points[..];
     let plan = &setup.plan;
     let predictions = gs::model_predictions(&profile, model.aero, plan.speed_m_s, &plan.freqs_hz)
         .map_err(CliError::failure)?;
-    let points = sweep.points();
-    let title = if args.rig.is_some() {
+    let title = if args.rig.is_some() || args.from.is_some() {
         format!(
             "gust response at {} m/s on {on}, gust {} deg; prediction: {} (linearised)",
             plan.speed_m_s,
@@ -1080,7 +1161,7 @@ fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
                 v
             })
             .collect();
-        let transfer = sweep.transfer().map(|t| {
+        let transfer = transfer.as_ref().map(|t| {
             json!({
                 "form": "(n1 p + n0) / (p^2 + d1 p + d0), lift in N per deg of gust at 10 m/s, \
                          p the Laplace variable of s = U t / b",
@@ -1095,14 +1176,20 @@ fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
         });
         let v = json!({
             "profile": profile_name,
-            "source": if args.rig.is_some() { "rig" } else { "sim" },
+            "source": if args.from.is_some() {
+                "recording"
+            } else if args.rig.is_some() {
+                "rig"
+            } else {
+                "sim"
+            },
             "port": args.rig,
             "drive": drive,
             "model": model.aero.label(),
             "stiffness": model.stiffness.name(),
             "damping": model.damping.name(),
             "gust_model": model.gust.name(),
-            "seed": if args.rig.is_some() {
+            "seed": if args.rig.is_some() || args.from.is_some() {
                 None
             } else {
                 Some(args.seed.unwrap_or(profile.sensors.noise_seed))
@@ -1127,7 +1214,7 @@ fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
         emit(&format!(
             "{title}\n{}\npeaks at {peak_h:.3} Hz (plunge), {peak_a:.3} Hz (pitch)\n{} frequencies, \
              {sim_s:.1} s {} in {wall_s:.2} s\n",
-            gs::table_text(points, &predictions, sweep.transfer()),
+            gs::table_text(points, &predictions, transfer.as_ref()),
             points.len(),
             if args.rig.is_some() {
                 "on the rig"

@@ -73,7 +73,7 @@ pub const DEFAULT_TIME_LIMIT_S: f64 = 120.0;
 pub const DEFAULT_FLOW_S: f64 = 2.0;
 
 /// What the sweep does.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct GustPlan {
     pub speed_m_s: f64,
     pub freqs_hz: Vec<f64>,
@@ -256,7 +256,7 @@ impl Phase {
 
 /// One logged frequency. Amplitudes per radian of the measured gust angle; phases are leads on
 /// the gust angle, deg.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct GustPoint {
     pub index: usize,
     pub frequency_hz: f64,
@@ -998,6 +998,63 @@ pub fn transfer_report(
         k_max: ks.fold(f64::NEG_INFINITY, f64::max),
         relative_rms_misfit: if den > 0.0 { (num / den).sqrt() } else { 0.0 },
     })
+}
+
+/// A gust sweep as its recording's `/gust_sweep` messages tell it ([`rebuild`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rebuilt {
+    pub plan: GustPlan,
+    pub drive: Drive,
+    pub points: Vec<GustPoint>,
+    /// It reached its end (a `finished` message).
+    pub finished: bool,
+    /// Why it stopped before its end (a `failed` message).
+    pub failed: Option<String>,
+    /// The last message's time, s.
+    pub t_end_s: f64,
+}
+
+/// The sweep from its recorded messages: the plan, the drive and the points logged (the
+/// transfer function is fitted again from the points: [`transfer_report`]).
+pub fn rebuild(messages: &[Value]) -> Result<Rebuilt, String> {
+    let mut out: Option<Rebuilt> = None;
+    for (i, m) in messages.iter().enumerate() {
+        let kind = m["kind"].as_str().unwrap_or("");
+        if kind == "plan" {
+            let plan: GustPlan = serde_json::from_value(m["plan"].clone())
+                .map_err(|e| format!("message {}: the plan: {e}", i + 1))?;
+            let drive = serde_json::from_value(m["drive"].clone()).unwrap_or(Drive::Automatic);
+            if out.is_some() {
+                return Err(format!(
+                    "message {}: a second plan: one recording holds one gust sweep",
+                    i + 1
+                ));
+            }
+            out = Some(Rebuilt {
+                plan,
+                drive,
+                points: Vec::new(),
+                finished: false,
+                failed: None,
+                t_end_s: 0.0,
+            });
+            continue;
+        }
+        let Some(r) = out.as_mut() else {
+            return Err(format!("message {}: `{kind}` before the plan", i + 1));
+        };
+        r.t_end_s = m["t_s"].as_f64().unwrap_or(r.t_end_s);
+        match kind {
+            "point" => r.points.push(
+                serde_json::from_value(m["point"].clone())
+                    .map_err(|e| format!("message {}: a point: {e}", i + 1))?,
+            ),
+            "finished" => r.finished = true,
+            "failed" => r.failed = Some(m["reason"].as_str().unwrap_or("?").to_string()),
+            _ => {}
+        }
+    }
+    out.ok_or_else(|| "no plan message".to_string())
 }
 
 /// The linearised model's response at `freqs_hz` for each gust lift model (linear stiffness,
