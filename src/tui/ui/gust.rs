@@ -233,8 +233,6 @@ fn chart(state: &State, w: &GustScreen, frame: &mut Frame, area: Rect, theme: &T
         Constraint::Length(legend_rows),
     ])
     .areas(inner);
-    let [ylabels, canvas_area] =
-        Layout::horizontal([Constraint::Length(6), Constraint::Min(4)]).areas(plot);
     let lab = |y: f64| {
         if y >= 10.0 {
             format!("{y:>5.0}")
@@ -244,42 +242,19 @@ fn chart(state: &State, w: &GustScreen, frame: &mut Frame, area: Rect, theme: &T
             format!("{y:>5.2}")
         }
     };
-    let rows = ylabels.height as usize;
-    let mut ylines = vec![Line::raw(""); rows];
-    if rows >= 1 {
-        ylines[0] = Line::styled(lab(y1), theme.dim());
-        ylines[rows - 1] = Line::styled(lab(0.0), theme.dim());
-    }
-    if rows >= 5 {
-        ylines[(rows - 1) / 2] = Line::styled(lab(y1 / 2.0), theme.dim());
-    }
-    frame.render_widget(Paragraph::new(ylines), ylabels);
     // Frequency labels under the canvas: the plan's ends and its middle.
-    let cw = canvas_area.width as usize;
-    let col = |f: f64| (((f - x0) / (x1 - x0)) * (cw.saturating_sub(1)) as f64).round() as usize;
-    let mut xl = vec![' '; cw + 6];
-    let mut put = |at: usize, s: &str| {
-        let at = at
-            .saturating_sub(s.len() / 2)
-            .min(cw.saturating_sub(s.len()));
-        for (i, c) in s.chars().enumerate() {
-            if at + i < xl.len() {
-                xl[at + i] = c;
+    let ticks = |cw: usize| {
+        let mut t = vec![(f0, format!("{f0:.1}"))];
+        if f1 > f0 {
+            t.push((f1, format!("{f1:.1}")));
+            if cw >= 30 {
+                let m = (f0 + f1) / 2.0;
+                t.push((m, format!("{m:.2}")));
             }
         }
+        t
     };
-    put(col(f0), &format!("{f0:.1}"));
-    if f1 > f0 {
-        put(col(f1), &format!("{f1:.1}"));
-        if cw >= 30 {
-            let m = (f0 + f1) / 2.0;
-            put(col(m), &format!("{m:.2}"));
-        }
-    }
-    let xs: String = xl.into_iter().take(cw).collect();
-    let [_, xl_area] =
-        Layout::horizontal([Constraint::Length(6), Constraint::Min(4)]).areas(xlabels);
-    frame.render_widget(Paragraph::new(Line::styled(xs, theme.dim())), xl_area);
+    let canvas_area = super::plot::axes(frame, plot, xlabels, 6, (x0, x1), y1, lab, ticks, theme);
     let c = |col: Color| if theme.color { col } else { Color::Reset };
     let current = v.current_hz;
     let canvas = Canvas::default()

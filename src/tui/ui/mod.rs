@@ -7,6 +7,7 @@ mod header;
 mod identify;
 mod overlay;
 mod panel;
+mod plot;
 pub(crate) mod sweep;
 mod text_fit;
 

@@ -292,8 +292,6 @@ fn diagram(state: &State, w: &SweepScreen, frame: &mut Frame, area: Rect, theme:
         Constraint::Length(legend_rows),
     ])
     .areas(inner);
-    let [ylabels, canvas_area] =
-        Layout::horizontal([Constraint::Length(5), Constraint::Min(4)]).areas(plot);
     // Vertical axis labels: top, middle, 0.
     let lab = |y: f64| {
         if (y - y.round()).abs() < 1e-9 {
@@ -302,38 +300,15 @@ fn diagram(state: &State, w: &SweepScreen, frame: &mut Frame, area: Rect, theme:
             format!("{y:>4.1}")
         }
     };
-    let rows = ylabels.height as usize;
-    let mut ylines = vec![Line::raw(""); rows];
-    if rows >= 1 {
-        ylines[0] = Line::styled(lab(y1), theme.dim());
-        ylines[rows - 1] = Line::styled(lab(0.0), theme.dim());
-    }
-    if rows >= 5 {
-        ylines[(rows - 1) / 2] = Line::styled(lab(y1 / 2.0), theme.dim());
-    }
-    frame.render_widget(Paragraph::new(ylines), ylabels);
     // Speed labels under the canvas: the plan's ends.
-    let cw = canvas_area.width as usize;
-    let col = |u: f64| (((u - x0) / (x1 - x0)) * (cw.saturating_sub(1)) as f64).round() as usize;
-    let mut xl = vec![' '; cw + 6];
-    let mut put = |at: usize, s: &str| {
-        let at = at
-            .saturating_sub(s.len() / 2)
-            .min(cw.saturating_sub(s.len()));
-        for (i, c) in s.chars().enumerate() {
-            if at + i < xl.len() {
-                xl[at + i] = c;
-            }
+    let ticks = |_: usize| {
+        let mut t = vec![(u0, format!("{u0:.1}"))];
+        if u1 > u0 {
+            t.push((u1, format!("{u1:.1}")));
         }
+        t
     };
-    put(col(u0), &format!("{u0:.1}"));
-    if u1 > u0 {
-        put(col(u1), &format!("{u1:.1}"));
-    }
-    let xs: String = xl.into_iter().take(cw).collect();
-    let [_, xl_area] =
-        Layout::horizontal([Constraint::Length(5), Constraint::Min(4)]).areas(xlabels);
-    frame.render_widget(Paragraph::new(Line::styled(xs, theme.dim())), xl_area);
+    let canvas_area = super::plot::axes(frame, plot, xlabels, 5, (x0, x1), y1, lab, ticks, theme);
     let c = |col: Color| if theme.color { col } else { Color::Reset };
     let canvas = Canvas::default()
         .marker(if ascii { Marker::Dot } else { Marker::Braille })
