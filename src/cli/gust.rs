@@ -781,20 +781,7 @@ fn curves(
     aero: AeroModel,
     plan: &GustPlan,
 ) -> Result<Vec<(GustModel, LinearResponse)>, CliError> {
-    let lo = plan.freqs_hz.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = plan
-        .freqs_hz
-        .iter()
-        .copied()
-        .fold(f64::NEG_INFINITY, f64::max);
-    let fine: Vec<f64> = if hi > lo {
-        (0..=120)
-            .map(|i| lo + (hi - lo) * i as f64 / 120.0)
-            .collect()
-    } else {
-        vec![lo]
-    };
-    gs::model_predictions(profile, aero, plan.speed_m_s, &fine).map_err(CliError::failure)
+    gs::plan_curves(profile, aero, plan).map_err(CliError::failure)
 }
 
 fn coefficients_json(c: &gust::LiftTransfer) -> Value {

@@ -1079,6 +1079,28 @@ pub fn model_predictions(
 // ---------------------------------------------------------------------------------------------
 // Driving it
 
+/// The model's curves: the linearised model (`aero`) on 121 frequencies over the plan's.
+pub fn plan_curves(
+    profile: &Profile,
+    aero: AeroModel,
+    plan: &GustPlan,
+) -> Result<Vec<(GustModel, LinearResponse)>, String> {
+    let lo = plan.freqs_hz.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = plan
+        .freqs_hz
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    let fine: Vec<f64> = if hi > lo {
+        (0..=120)
+            .map(|i| lo + (hi - lo) * i as f64 / 120.0)
+            .collect()
+    } else {
+        vec![lo]
+    };
+    model_predictions(profile, aero, plan.speed_m_s, &fine)
+}
+
 /// After the acquisition was polled (each new sample pushed into `gs`): the controls the sweep
 /// needs go to the source and its messages to the recording's `/gust_sweep` topic. A refused
 /// control ends the sweep (and is the error).

@@ -195,20 +195,7 @@ pub fn curves(
     aero: AeroModel,
     plan: &GustPlan,
 ) -> Result<Vec<(GustModel, LinearResponse)>, String> {
-    let lo = plan.freqs_hz.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = plan
-        .freqs_hz
-        .iter()
-        .copied()
-        .fold(f64::NEG_INFINITY, f64::max);
-    let fine: Vec<f64> = if hi > lo {
-        (0..=120)
-            .map(|i| lo + (hi - lo) * i as f64 / 120.0)
-            .collect()
-    } else {
-        vec![lo]
-    };
-    gs::model_predictions(profile, aero, plan.speed_m_s, &fine)
+    gs::plan_curves(profile, aero, plan)
 }
 
 /// The procedure on the event loop's side.
