@@ -49,8 +49,8 @@ pub struct EmulateArgs {
     pub speed: f64,
     /// Timed actions `T:key=value;...` (T in s): speed=U, kick=H0 (m), kick-pitch=A0 (rad),
     /// lock-plunge=on|off, lock-pitch=on|off, gust=RAD, hold-plunge=H (m), hold-pitch=A (rad),
-    /// release=now, and the PPDS gust generator ppds=on|off, ppds-frequency=HZ,
-    /// ppds-amplitude=DEG. E.g. "0:speed=11;5:kick=0.005;8:ppds-amplitude=1;8:ppds=on".
+    /// release=now, the PPDS gust generator ppds=on|off, ppds-frequency=HZ,
+    /// ppds-amplitude=DEG, and the sniffer probe's window turned to probe=DEG. E.g. "0:speed=11;5:kick=0.005;8:ppds-amplitude=1;8:ppds=on".
     #[arg(long, value_name = "LIST")]
     pub schedule: Option<String>,
     /// Probability per frame of flipping bits of one byte.
@@ -265,9 +265,10 @@ fn check_schedule(
             RigAction::KickPlunge(_) | RigAction::KickPitch(_) => Ok(()),
             RigAction::LockPlunge(_) | RigAction::LockPitch(_) | RigAction::Gust(_) => Ok(()),
             // Checked by the schedule's parser.
-            RigAction::PpdsGust(_) | RigAction::PpdsFrequency(_) | RigAction::PpdsAmplitude(_) => {
-                Ok(())
-            }
+            RigAction::PpdsGust(_)
+            | RigAction::PpdsFrequency(_)
+            | RigAction::PpdsAmplitude(_)
+            | RigAction::Probe(_) => Ok(()),
         };
         r.map_err(CliError::usage)?;
     }

@@ -31,6 +31,8 @@ pub struct SimDevice {
     measure: Measure,
     /// The PPDS gust generator: on, frequency (Hz), amplitude (rad).
     ppds: (bool, f64, f64),
+    /// The sniffer probe's angle to the flow, rad (`RigAction::Probe`).
+    probe: f64,
 }
 
 impl SimDevice {
@@ -43,6 +45,7 @@ impl SimDevice {
             cal,
             measure,
             ppds: (false, super::emulator::PPDS_DEFAULT_HZ, 0.0),
+            probe: 0.0,
         }
     }
 
@@ -139,7 +142,10 @@ impl DeviceModel for SimDevice {
     }
 
     fn next_counts(&mut self) -> [i32; N_CHANNELS] {
-        let t = self.rig.advance();
+        let mut t = self.rig.advance();
+        // The probe turned to the flow: the sniffer senses the gust angle plus its angle (the
+        // wing's state is already advanced).
+        t.gust_rad += self.probe;
         (self.measure)(&t)
     }
 
@@ -171,6 +177,10 @@ impl DeviceModel for SimDevice {
             RigAction::PpdsAmplitude(a) => {
                 self.ppds.2 = a;
                 if self.ppds.0 { self.run_ppds() } else { Ok(()) }
+            }
+            RigAction::Probe(p) => {
+                self.probe = p;
+                Ok(())
             }
         };
         if let Err(e) = r {

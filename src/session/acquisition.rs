@@ -326,6 +326,9 @@ impl Acquisition {
                     None => "gust generator off".into(),
                 },
             }),
+            Control::ProbeAngle(a) => Some(Event::Command {
+                text: format!("sniffer probe at {} deg", a.to_degrees()),
+            }),
         };
         if let Some(e) = event {
             self.record(e);

@@ -42,6 +42,18 @@ impl SimSource {
     pub fn rig(&self) -> &RigSim {
         &self.rig
     }
+
+    /// Other sensors (e.g. a sniffer with a speed-dependent slope, to test the calibration's
+    /// check); the sample count goes on.
+    pub fn with_sensors(mut self, sensors: SensorModel) -> SimSource {
+        self.sensors = sensors;
+        self
+    }
+
+    /// The sniffer probe's angle to the flow, rad ([`Control::ProbeAngle`]).
+    pub fn probe_rad(&self) -> f64 {
+        self.sensors.probe_rad()
+    }
 }
 
 impl Source for SimSource {
@@ -113,6 +125,20 @@ impl Source for SimSource {
                 phase_rad: 0.0,
             })?,
             Control::Gust(None) => self.rig.clear_gust(),
+            Control::ProbeAngle(a) => {
+                let max = crate::sim::sensors::MAX_PROBE_RAD;
+                if !(a.is_finite() && a.abs() <= max) {
+                    return Err(ControlError::OutOfRange {
+                        on: SourceKind::Sim,
+                        what: "probe angle",
+                        value: a.to_degrees(),
+                        min: -max.to_degrees(),
+                        max: max.to_degrees(),
+                        unit: "deg",
+                    });
+                }
+                self.sensors.set_probe_rad(a);
+            }
             Control::SetPlaying(_) | Control::SetRate(_) | Control::Seek(_) => {
                 return Err(ControlError::not_here(control, SourceKind::Sim));
             }

@@ -50,6 +50,10 @@ pub enum Control {
     Seek(f64),
     /// The gust generator (the PPDS upstream vane): a harmonic gust from now on, or none.
     Gust(Option<HarmonicGust>),
+    /// The gust sniffer's probe turned to this angle to the flow, rad (its circular window
+    /// rotated, for the calibration): the sniffer reads the gust angle plus this; the wing is
+    /// unaffected.
+    ProbeAngle(f64),
 }
 
 /// A harmonic gust `alpha_g = amp sin(2 pi f t)` from the time it is set.
@@ -73,6 +77,7 @@ impl Control {
             Control::SetRate(_) => "the playback rate",
             Control::Seek(_) => "seeking",
             Control::Gust(_) => "the gust generator",
+            Control::ProbeAngle(_) => "turning the sniffer probe",
         }
     }
 }
@@ -122,6 +127,9 @@ impl ControlError {
                 | Control::Release,
             ) => "kicks, holds and locks are done by hand at the wing",
             (SourceKind::Rig, Control::NextModel) => "the rig has no aerodynamic model to switch",
+            (SourceKind::Rig, Control::ProbeAngle(_)) => {
+                "the sniffer's window is turned by hand at the test section"
+            }
             _ => "not supported",
         };
         ControlError::NotHere {
@@ -450,11 +458,11 @@ impl Source for TestSource {
                     reason: "the test signal has no hand",
                 });
             }
-            Control::Gust(_) => {
+            Control::Gust(_) | Control::ProbeAngle(_) => {
                 return Err(ControlError::NotHere {
                     control: control.clone(),
                     on: SourceKind::Sim,
-                    reason: "the test signal has no gust",
+                    reason: "the test signal has no gust or sniffer",
                 });
             }
             Control::SetPlaying(_) | Control::SetRate(_) | Control::Seek(_) => {

@@ -22,6 +22,9 @@ pub const SNIFFER_LINEAR_RAD: f64 = 5.0 * std::f64::consts::PI / 180.0;
 /// never exceeds that of `SNIFFER_LINEAR_RAD + SNIFFER_KNEE_RAD` (7 deg).
 pub const SNIFFER_KNEE_RAD: f64 = 2.0 * std::f64::consts::PI / 180.0;
 
+/// Largest angle the sniffer probe's window is turned to, rad (20 deg).
+pub const MAX_PROBE_RAD: f64 = 20.0 * std::f64::consts::PI / 180.0;
+
 /// The flow angle the sniffer's output corresponds to: the true angle for |angle| < 5 deg,
 /// then a smooth (C1) tanh knee that levels off at 7 deg, keeping the sign.
 #[inline]
@@ -45,6 +48,11 @@ pub struct SensorModel {
     rho: f64,
     sniffer_v_per_rad: f64,
     sniffer_offset_v: f64,
+    /// The probe's angle to the flow (its window turned for the calibration), rad.
+    probe_rad: f64,
+    /// Relative change of the sniffer's slope per m/s of tunnel speed (0: the hot film's
+    /// slope is independent of speed, as Fig 42 shows; set only to test the calibration).
+    sniffer_slope_per_m_s: f64,
     seed: u64,
     rng: NoiseGen,
 }
@@ -66,6 +74,8 @@ impl SensorModel {
             rho: profile.air.rho_kg_m3,
             sniffer_v_per_rad: s.sniffer_v_per_rad,
             sniffer_offset_v: s.sniffer_offset_v,
+            probe_rad: 0.0,
+            sniffer_slope_per_m_s: 0.0,
             seed: s.noise_seed,
             rng: NoiseGen::new(s.noise_seed),
         }
@@ -75,6 +85,25 @@ impl SensorModel {
     pub fn with_seed(mut self, seed: u64) -> SensorModel {
         self.seed = seed;
         self.rng = NoiseGen::new(seed);
+        self
+    }
+
+    /// The sniffer probe turned to `rad` to the flow: the sniffer reads the gust angle plus
+    /// this (through the same saturation); the wing is unaffected.
+    pub fn set_probe_rad(&mut self, rad: f64) {
+        self.probe_rad = rad;
+    }
+
+    /// The sniffer probe's angle to the flow, rad.
+    pub fn probe_rad(&self) -> f64 {
+        self.probe_rad
+    }
+
+    /// A sniffer whose slope changes by `per_m_s` (relative) per m/s of tunnel speed above
+    /// 9 m/s, the middle of Fig 42's speeds: not the rig's hot film (its slope is independent
+    /// of speed), a fault to show that the calibration's speed-independence check can fail.
+    pub fn with_speed_dependent_sniffer(mut self, per_m_s: f64) -> SensorModel {
+        self.sniffer_slope_per_m_s = per_m_s;
         self
     }
 
@@ -104,8 +133,10 @@ impl SensorModel {
         v[Channel::AccelH as usize] = truth.hdd_m_s2;
         v[Channel::AccelA as usize] = truth.add_rad_s2;
         v[Channel::Pitot as usize] = 0.5 * self.rho * truth.speed_m_s * truth.speed_m_s;
+        let slope =
+            self.sniffer_v_per_rad * (1.0 + self.sniffer_slope_per_m_s * (truth.speed_m_s - 9.0));
         v[Channel::Sniffer as usize] =
-            self.sniffer_offset_v + self.sniffer_v_per_rad * sniffer_angle_rad(truth.gust_rad);
+            self.sniffer_offset_v + slope * sniffer_angle_rad(truth.gust_rad + self.probe_rad);
         v
     }
 

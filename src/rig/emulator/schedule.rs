@@ -28,6 +28,9 @@ pub enum RigAction {
     PpdsFrequency(f64),
     /// The PPDS gust amplitude (gust angle at the section), rad.
     PpdsAmplitude(f64),
+    /// The gust sniffer's window turned: the probe's angle to the flow, rad (the sniffer
+    /// reads the gust angle plus this; for its calibration).
+    Probe(f64),
 }
 
 /// The PPDS gust generator after power-up: off, 1 Hz, zero amplitude.
@@ -45,7 +48,8 @@ impl Schedule {
     /// `lock-pitch` (`on`/`off`), `gust` (rad), `hold-plunge` (m) and `hold-pitch` (rad) (the
     /// hand takes the axis there and holds it), `release` (value `now`: the hand lets go), and
     /// the PPDS gust generator: `ppds` (`on`/`off`), `ppds-frequency` (Hz, above 0 up to 10)
-    /// and `ppds-amplitude` (deg, 0 to 20). Example: `0:speed=11;5:kick=0.005;20:speed=13`.
+    /// and `ppds-amplitude` (deg, 0 to 20), and `probe` (deg, -20 to 20: the sniffer probe's
+    /// window turned to that angle to the flow, for its calibration). Example: `0:speed=11;5:kick=0.005;20:speed=13`.
     pub fn parse(text: &str) -> Result<Schedule, String> {
         let mut items = Vec::new();
         for (i, item) in text.split(';').enumerate() {
@@ -121,11 +125,18 @@ impl Schedule {
                     }
                     RigAction::PpdsAmplitude(v.to_radians())
                 }
+                "probe" => {
+                    let v = num()?;
+                    if !(-20.0..=20.0).contains(&v) {
+                        return Err(at(format!("probe {v} deg is outside -20 to 20 deg")));
+                    }
+                    RigAction::Probe(v.to_radians())
+                }
                 other => {
                     return Err(at(format!(
                         "unknown key `{other}`; expected speed, kick, kick-pitch, lock-plunge, \
                          lock-pitch, gust, hold-plunge, hold-pitch, release, ppds, \
-                         ppds-frequency or ppds-amplitude"
+                         ppds-frequency, ppds-amplitude or probe"
                     )));
                 }
             };

@@ -39,6 +39,8 @@ pub struct SyntheticSource {
     t: f64,
     speed: f64,
     gust: f64,
+    /// The sniffer probe's angle to the flow, rad.
+    probe: f64,
     /// The PPDS gust generator: on, frequency (Hz), amplitude (rad).
     ppds: (bool, f64, f64),
     h_amp: f64,
@@ -57,6 +59,7 @@ impl SyntheticSource {
             t: 0.0,
             speed: 0.0,
             gust: 0.0,
+            probe: 0.0,
             ppds: (false, super::schedule::PPDS_DEFAULT_HZ, 0.0),
             h_amp: 0.0,
             a_amp: 0.0,
@@ -109,7 +112,7 @@ impl DeviceModel for SyntheticSource {
             -w_h * w_h * h,
             -w_a * w_a * a,
             q,
-            23.5 + 11.459 * (self.gust + ppds),
+            23.5 + 11.459 * (self.gust + ppds + self.probe),
         ];
         let mut c = [0i32; N_CHANNELS];
         for (i, c) in c.iter_mut().enumerate() {
@@ -146,6 +149,7 @@ impl DeviceModel for SyntheticSource {
             RigAction::PpdsGust(on) => self.ppds.0 = on,
             RigAction::PpdsFrequency(f) => self.ppds.1 = f,
             RigAction::PpdsAmplitude(a) => self.ppds.2 = a,
+            RigAction::Probe(p) => self.probe = p,
         }
     }
     fn status(&self) -> RigStatus {
