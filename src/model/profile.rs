@@ -565,6 +565,8 @@ pub const UNCERTAIN_KEYS: &[&str] = &[
     "damping.coulomb_f_d_n",
     "aero.cl_alpha_per_rad",
     "aero.cm_alpha_per_rad",
+    "sensors.sniffer_v_per_rad",
+    "sensors.sniffer_offset_v",
 ];
 
 /// Highest sample rate the simulator and the rig link serve, Hz.

@@ -24,6 +24,7 @@ pub mod link_source;
 pub mod pipeline;
 pub mod replay_source;
 pub mod sim_source;
+pub mod sniffer_cal;
 pub mod source;
 pub mod sweep;
 pub mod timeline;
