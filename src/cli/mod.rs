@@ -10,6 +10,7 @@ pub mod identify;
 pub mod predict;
 pub mod record;
 pub mod simulate;
+pub mod sniffer;
 pub mod sweep;
 
 use clap::{Parser, Subcommand};
@@ -62,6 +63,10 @@ pub enum CliCommand {
     /// The model's response to harmonic gusts (plunge, pitch, lift per unit gust angle,
     /// frequency by frequency), from its linearised state matrices or by simulation.
     GustResponse(gust::GustResponseArgs),
+    /// The gust sniffer's calibration (simulator automatic, rig guided): sensor voltage
+    /// against the probe's flow angle per speed, slope and offset with uncertainties, linear
+    /// range, speed independence, and a profile with the new calibration.
+    SnifferCal(sniffer::SnifferCalArgs),
 }
 
 /// An error the CLI reports: a message and the exit status.
@@ -301,5 +306,6 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Some(CliCommand::Emulate(args)) => emulate::run(args),
         Some(CliCommand::Identify(args)) => identify::run(args),
         Some(CliCommand::GustResponse(args)) => gust::run_response(args),
+        Some(CliCommand::SnifferCal(args)) => sniffer::run(args),
     }
 }

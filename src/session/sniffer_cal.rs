@@ -363,6 +363,35 @@ pub struct SnifferResult {
     pub independence: Option<Independence>,
 }
 
+impl SnifferResult {
+    /// Why the calibration is not to be used, if it is not: no pooled line, a slope that is not
+    /// told from zero (under 10 of its standard uncertainties: the sniffer does not respond to
+    /// the probe's angle), or slopes that depend on the speed.
+    pub fn problem(&self) -> Option<String> {
+        let Some(p) = &self.pooled else {
+            return Some(format!(
+                "no calibration line: {}",
+                self.pooled_error.as_deref().unwrap_or("")
+            ));
+        };
+        if !(p.slope_v_per_deg.abs() > 10.0 * p.slope_uncertainty_v_per_deg
+            && p.slope_v_per_deg != 0.0)
+        {
+            return Some(format!(
+                "the sniffer does not respond to the probe's angle: slope {:.6} +- {:.6} V/deg",
+                p.slope_v_per_deg, p.slope_uncertainty_v_per_deg
+            ));
+        }
+        match &self.independence {
+            Some(i) if !i.ok => Some(format!(
+                "the slopes depend on the speed: {}",
+                independence_text(self)
+            )),
+            _ => None,
+        }
+    }
+}
+
 /// The operator's inputs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Input {
@@ -1152,10 +1181,10 @@ pub fn points_csv(points: &[SnifferPoint]) -> String {
     s
 }
 
-/// The fit in one line: `0.20001 +- 0.00003 V/deg, 23.5000 +- 0.0001 V, linear to +-5 deg`.
+/// The fit in one line: `0.20001 +- 0.00003 V/deg, 23.5000 +- 0.00010 V, linear to +-5 deg`.
 pub fn fit_line_text(f: &SnifferFit) -> String {
     format!(
-        "{:.5} +- {:.5} V/deg, {:.4} +- {:.4} V, linear to +-{} deg ({} points)",
+        "{:.5} +- {:.5} V/deg, {:.4} +- {:.5} V, linear to +-{} deg ({} points)",
         f.slope_v_per_deg,
         f.slope_uncertainty_v_per_deg,
         f.offset_v,
@@ -1274,5 +1303,6 @@ pub fn report_json(cal: &SnifferCal) -> Value {
         "pooled_error": r.and_then(|r| r.pooled_error.clone()),
         "independence": r.and_then(|r| r.independence.clone()),
         "failed": cal.failed(),
+        "problem": r.and_then(|r| r.problem()),
     })
 }
