@@ -46,7 +46,7 @@ pub fn fit_line(points: &[(f64, f64)]) -> Option<Line> {
     let xm = points.iter().map(|p| p.0).sum::<f64>() / nf;
     let ym = points.iter().map(|p| p.1).sum::<f64>() / nf;
     let sxx: f64 = points.iter().map(|p| (p.0 - xm).powi(2)).sum();
-    if !(sxx > 0.0) {
+    if sxx.is_nan() || sxx <= 0.0 {
         return None;
     }
     let sxy: f64 = points.iter().map(|p| (p.0 - xm) * (p.1 - ym)).sum();

@@ -187,7 +187,7 @@ pub fn parse_angles(text: &str) -> Result<Vec<f64>, String> {
     match parts.as_slice() {
         [from, to, step] => {
             let (a, b, d) = (num(from)?, num(to)?, num(step)?);
-            if !(d > 0.0) {
+            if d.is_nan() || d <= 0.0 {
                 return Err(format!("the step {d} deg must be positive"));
             }
             if b < a {
@@ -733,7 +733,7 @@ impl SnifferCal {
                 }
             },
             Input::Angle(deg) => {
-                if !(self.phase == Phase::Probe && !self.drive.probe) {
+                if self.phase != Phase::Probe || self.drive.probe {
                     return Err(InputError::NotNow {
                         input: "a typed angle",
                         reason: "the probe is not asked for",

@@ -17,6 +17,7 @@ use crate::session::source::{Control, Health, SourceKind, SourceMarker, SourceSt
 use crate::sim::{Channel, Sample};
 use std::collections::VecDeque;
 
+pub use super::sniffer::{SnifferScreen, SnifferView};
 pub use super::sweep::{SweepScreen, SweepView};
 pub use super::wizard::{IdentifyScreen, WizardView};
 use crate::session::sweep::Input as SweepInput;
@@ -129,6 +130,9 @@ pub enum Screen {
     /// The bifurcation sweep (`b` from the live screen): the live diagram, the points and the
     /// flutter prediction. The procedure runs in the event loop; this is what it shows.
     Sweep(Box<SweepScreen>),
+    /// The gust sniffer's calibration (`S` from the live screen): the points, the lines with
+    /// their uncertainties, the linear range and the speed-independence check.
+    Sniffer(Box<SnifferScreen>),
 }
 
 /// The live screen's own state.
@@ -162,6 +166,8 @@ pub enum ScreenKind {
     IdentifySummary,
     /// The bifurcation sweep.
     Sweep,
+    /// The gust sniffer's calibration.
+    Sniffer,
 }
 
 impl Screen {
@@ -172,6 +178,7 @@ impl Screen {
             Screen::Identify(w) if w.view.phase == Phase::Summary => ScreenKind::IdentifySummary,
             Screen::Identify(_) => ScreenKind::Identify,
             Screen::Sweep(_) => ScreenKind::Sweep,
+            Screen::Sniffer(_) => ScreenKind::Sniffer,
         }
     }
 }
@@ -215,6 +222,8 @@ pub enum Modal {
     ConfirmLeave,
     /// Leave the sweep although points are logged?
     ConfirmLeaveSweep,
+    /// The sniffer calibration on the rig: the angle the probe's window shows, deg.
+    ProbeAngle(String),
     /// The key list.
     Help,
     /// The alarm and event log, newest first.
@@ -278,6 +287,14 @@ pub enum Effect {
     Sweep(SweepInput),
     /// Export the sweep's diagram (SVG) and points (CSV).
     ExportSweep,
+    /// Start the sniffer calibration (its screen is up).
+    StartSniffer,
+    /// Drop the sniffer calibration (the live screen is back).
+    EndSniffer,
+    /// An operator input to the sniffer calibration.
+    Sniffer(crate::session::sniffer_cal::Input),
+    /// Write the calibrated profile to `profiles/`.
+    WriteSnifferProfile,
 }
 
 /// An operator action (from the keymap) or a console event.
@@ -353,6 +370,22 @@ pub enum Action {
     SweepScroll(i32),
     /// Sweep: back to the live screen (asks if points are logged).
     SweepLeave,
+    /// Open the sniffer calibration.
+    OpenSniffer,
+    /// Sniffer calibration: the speed or the probe is set as asked.
+    SnifferEnter,
+    /// Sniffer calibration on the rig: type the angle the probe's window shows.
+    SnifferAngleEntry,
+    /// Sniffer calibration: leave the current angle out.
+    SnifferSkip,
+    /// Sniffer calibration, simulator: the calibration turns the probe, or the keys do.
+    SnifferAuto,
+    /// Sniffer calibration, simulator: turn the probe one step (+1 up, -1 down).
+    ProbeStep(i8),
+    /// Sniffer calibration: write the calibrated profile.
+    SnifferWrite,
+    /// Sniffer calibration: back to the live screen.
+    SnifferLeave,
     /// Frozen display: move the cursor by steps of a fortieth of the window (the view pans
     /// when it passes an edge).
     CursorStep(i32),
@@ -713,7 +746,7 @@ impl State {
     pub fn replay_markers(&self) -> &[SourceMarker] {
         match &self.screen {
             Screen::Replay(r) => &r.markers,
-            Screen::Live(_) | Screen::Identify(_) | Screen::Sweep(_) => &[],
+            Screen::Live(_) | Screen::Identify(_) | Screen::Sweep(_) | Screen::Sniffer(_) => &[],
         }
     }
 
@@ -852,7 +885,7 @@ impl State {
     fn live_screen(&mut self) -> Option<&mut LiveScreen> {
         match &mut self.screen {
             Screen::Live(l) => Some(l),
-            Screen::Replay(_) | Screen::Identify(_) | Screen::Sweep(_) => None,
+            Screen::Replay(_) | Screen::Identify(_) | Screen::Sweep(_) | Screen::Sniffer(_) => None,
         }
     }
 
@@ -889,7 +922,7 @@ impl State {
                         .into(),
                 );
             }
-            Screen::Identify(_) | Screen::Replay(_) | Screen::Sweep(_) => {}
+            Screen::Identify(_) | Screen::Replay(_) | Screen::Sweep(_) | Screen::Sniffer(_) => {}
         }
     }
 
@@ -907,7 +940,7 @@ impl State {
                 self.outbox.push(Effect::StartSweep);
                 self.say("sweep: the first point waits for steady flow".into());
             }
-            Screen::Identify(_) | Screen::Replay(_) | Screen::Sweep(_) => {}
+            Screen::Identify(_) | Screen::Replay(_) | Screen::Sweep(_) | Screen::Sniffer(_) => {}
         }
     }
 
@@ -1137,6 +1170,7 @@ impl State {
             Modal::ConfirmQuit => self.quit = true,
             Modal::ConfirmLeave => self.leave_identify(),
             Modal::ConfirmLeaveSweep => self.leave_sweep(),
+            Modal::ProbeAngle(text) => self.submit_probe_angle(&text),
             Modal::Help | Modal::Log => {}
         }
     }
@@ -1358,6 +1392,7 @@ pub fn update(state: &mut State, action: Action) {
                 | Modal::Marker(t)
                 | Modal::SeekTime(t)
                 | Modal::Gust(t)
+                | Modal::ProbeAngle(t)
                 | Modal::Mass { text: t, .. } = &mut m
                 {
                     let ok = if gust {
@@ -1381,6 +1416,7 @@ pub fn update(state: &mut State, action: Action) {
                 | Modal::Marker(t)
                 | Modal::SeekTime(t)
                 | Modal::Gust(t)
+                | Modal::ProbeAngle(t)
                 | Modal::Mass { text: t, .. } = &mut m
                 {
                     t.pop();
@@ -1557,6 +1593,14 @@ pub fn update(state: &mut State, action: Action) {
         | Action::SweepToggleAxis
         | Action::SweepScroll(_)
         | Action::SweepLeave => state.sweep_action(action),
+        Action::OpenSniffer => state.open_sniffer(),
+        Action::SnifferEnter
+        | Action::SnifferAngleEntry
+        | Action::SnifferSkip
+        | Action::SnifferAuto
+        | Action::ProbeStep(_)
+        | Action::SnifferWrite
+        | Action::SnifferLeave => state.sniffer_action(action),
         Action::ToggleHelp => state.modals.push(Modal::Help),
         Action::ShowLog => state.modals.push(Modal::Log),
         Action::AcknowledgeAlarms => {

@@ -92,6 +92,9 @@ pub struct App {
     sweep: Option<SweepRun>,
     /// What a sweep runs (plan, prediction, where exports go).
     sweep_setup: SweepSetup,
+    /// The sniffer calibration while its screen is open, and the plan it runs.
+    sniffer: Option<super::sniffer::SnifferRun>,
+    sniffer_plan: crate::session::sniffer_cal::SnifferPlan,
     pub stats: Stats,
 }
 
@@ -122,6 +125,8 @@ impl App {
             sweep_setup: SweepSetup::default_for(crate::model::ModelConfig::nonlinear(
                 crate::model::AeroModel::new(crate::model::AeroKind::Section62),
             )),
+            sniffer: None,
+            sniffer_plan: crate::session::sniffer_cal::SnifferPlan::default_plan(),
             stats: Stats::default(),
         }
     }
@@ -153,6 +158,24 @@ impl App {
         update(&mut self.state, super::app::Action::OpenSweep);
         self.run_effects();
         self
+    }
+
+    /// The sniffer calibration runs `plan` (default: `flutterlab sniffer-cal`'s).
+    pub fn with_sniffer_plan(mut self, plan: crate::session::sniffer_cal::SnifferPlan) -> App {
+        self.sniffer_plan = plan;
+        self
+    }
+
+    /// Opens the sniffer calibration (as `S` does on the live screen).
+    pub fn open_sniffer(mut self) -> App {
+        update(&mut self.state, super::app::Action::OpenSniffer);
+        self.run_effects();
+        self
+    }
+
+    /// The sniffer calibration, while its screen is open.
+    pub fn sniffer(&self) -> Option<&crate::session::sniffer_cal::SnifferCal> {
+        self.sniffer.as_ref().map(|s| s.procedure())
     }
 
     /// The sweep procedure, while its screen is open.
@@ -204,6 +227,9 @@ impl App {
                 Notice::Message(m) => self.state.say(m),
                 Notice::Alarm { message, t_s } => {
                     if let Some(s) = self.sweep.as_mut() {
+                        s.alarm(&message);
+                    }
+                    if let Some(s) = self.sniffer.as_mut() {
                         s.alarm(&message);
                     }
                     self.state.raise_alarm(message, t_s)
@@ -302,6 +328,48 @@ impl App {
                     self.sweep = Some(s);
                 }
                 Effect::EndSweep => self.sweep = None,
+                Effect::StartSniffer => {
+                    let plan = self.sniffer_plan.clone();
+                    if let Some(w) = self.state.sniffer_mut() {
+                        w.plan = super::sniffer::plan_label(&plan);
+                        w.profile_cal = (
+                            self.profile.sensors.sniffer_v_per_rad.to_radians(),
+                            self.profile.sensors.sniffer_offset_v,
+                        );
+                        w.target = self
+                            .profile_out
+                            .dir
+                            .join(format!("{}-sniffer-<date>.toml", self.profile_out.rig))
+                            .display()
+                            .to_string();
+                    }
+                    let mut s = super::sniffer::SnifferRun::new(
+                        plan,
+                        &self.profile,
+                        self.state.source.kind,
+                        self.acq.remote(),
+                        self.acq.sample_rate_hz(),
+                    );
+                    s.service(&mut self.acq, &mut self.state);
+                    self.sniffer = Some(s);
+                }
+                Effect::EndSniffer => self.sniffer = None,
+                Effect::Sniffer(input) => {
+                    if let Some(s) = self.sniffer.as_mut() {
+                        s.input(input, &mut self.acq, &mut self.state);
+                    }
+                }
+                Effect::WriteSnifferProfile => {
+                    if let Some(s) = self.sniffer.as_ref() {
+                        s.write_profile(
+                            &self.acq,
+                            &mut self.state,
+                            &self.profile,
+                            &self.profile_out.dir,
+                            &self.profile_out.rig,
+                        );
+                    }
+                }
                 Effect::Sweep(input) => {
                     if let Some(s) = self.sweep.as_mut() {
                         s.input(input, &mut self.acq, &mut self.state);
@@ -363,12 +431,16 @@ impl App {
         };
         let wizard = &mut self.wizard;
         let sweep = &mut self.sweep;
+        let sniffer = &mut self.sniffer;
         let n = self.acq.poll(now_s, |s| {
             state.push_sample(s, rho);
             if let Some(w) = wizard.as_mut() {
                 w.push(s, cond);
             }
             if let Some(w) = sweep.as_mut() {
+                w.push(s);
+            }
+            if let Some(w) = sniffer.as_mut() {
                 w.push(s);
             }
         });
@@ -379,6 +451,13 @@ impl App {
             // The source's alarms (a trip) reach the sweep before it decides.
             self.sync_acquisition();
             if let Some(s) = self.sweep.as_mut() {
+                s.service(&mut self.acq, &mut self.state);
+            }
+        }
+        if self.sniffer.is_some() {
+            // The source's alarms (a trip) reach the calibration before it goes on.
+            self.sync_acquisition();
+            if let Some(s) = self.sniffer.as_mut() {
                 s.service(&mut self.acq, &mut self.state);
             }
         }

@@ -91,6 +91,8 @@ pub enum Context {
     SweepRig,
     /// Everywhere but the sweep on the rig (where `x` stops the run).
     NotSweepRig,
+    /// The sniffer calibration on the simulator: the probe is a key.
+    SnifferSim,
     Any,
 }
 
@@ -138,6 +140,12 @@ macro_rules! ctx {
     };
     (NotSweepRig) => {
         Context::NotSweepRig
+    };
+    (Sniffer) => {
+        Context::Screen(ScreenKind::Sniffer)
+    };
+    (SnifferSim) => {
+        Context::SnifferSim
     };
     (Any) => {
         Context::Any
@@ -269,6 +277,61 @@ pub fn bindings() -> Vec<Binding> {
             Sweep,
             "leave (asks if points)",
             "Esc back"
+        ),
+        b!(
+            &[Enter],
+            Action::SnifferEnter,
+            Sniffer,
+            "confirm: speed / probe set as asked",
+            "Enter ok"
+        ),
+        b!(
+            &[Esc],
+            Action::SnifferLeave,
+            Sniffer,
+            "back to the live screen",
+            "Esc back"
+        ),
+        b!(
+            &[Char(']')],
+            Action::ProbeStep(1),
+            SnifferSim,
+            "probe +1 deg (by hand)",
+            "]/[ probe"
+        ),
+        b!(
+            &[Char('[')],
+            Action::ProbeStep(-1),
+            SnifferSim,
+            "probe -1 deg (by hand)"
+        ),
+        b!(
+            &[Char('a')],
+            Action::SnifferAuto,
+            SnifferSim,
+            "probe: by the calibration / by hand",
+            "a auto"
+        ),
+        b!(
+            &[Char('t')],
+            Action::SnifferAngleEntry,
+            Sniffer,
+            "type the probe's angle (deg)",
+            "t angle"
+        ),
+        b!(
+            &[Char('s')],
+            Action::SnifferSkip,
+            Sniffer,
+            "skip this angle",
+            "s skip"
+        ),
+        b!(
+            &[Char('w')],
+            Action::SnifferWrite,
+            Sniffer,
+            "write the calibrated profile",
+            "w write"
         ),
         b!(
             &[Enter],
@@ -591,6 +654,18 @@ pub fn bindings() -> Vec<Binding> {
             "b sweep"
         ),
         b!(&[Char('b')], Action::OpenSweep, Replay, "sweep: live only"),
+        b!(
+            &[Char('S')],
+            Action::OpenSniffer,
+            Live,
+            "gust sniffer calibration"
+        ),
+        b!(
+            &[Char('S')],
+            Action::OpenSniffer,
+            Replay,
+            "sniffer calibration: live only"
+        ),
         b!(&[Char('?')], Action::ToggleHelp, Any, "this help", "? help"),
         b!(
             &[Char('q')],
@@ -613,6 +688,7 @@ fn applies(ctx: Context, screen: ScreenKind, kind: SourceKind) -> bool {
         Context::Hand => screen == ScreenKind::Identify && kind == SourceKind::Sim,
         Context::SweepRig => screen == ScreenKind::Sweep && kind == SourceKind::Rig,
         Context::NotSweepRig => !(screen == ScreenKind::Sweep && kind == SourceKind::Rig),
+        Context::SnifferSim => screen == ScreenKind::Sniffer && kind == SourceKind::Sim,
     }
 }
 
@@ -680,6 +756,8 @@ mod tests {
             (ScreenKind::IdentifySummary, SourceKind::Rig),
             (ScreenKind::Sweep, SourceKind::Sim),
             (ScreenKind::Sweep, SourceKind::Rig),
+            (ScreenKind::Sniffer, SourceKind::Sim),
+            (ScreenKind::Sniffer, SourceKind::Rig),
         ] {
             let mut seen = Vec::new();
             for b in bindings_for(screen, kind) {
@@ -807,5 +885,50 @@ mod tests {
                 .iter()
                 .any(|b| b.action == Action::OpenSweep)
         );
+    }
+
+    #[test]
+    fn the_sniffer_calibration_turns_the_probe_by_key_on_the_simulator_only() {
+        let sim = bindings_for(ScreenKind::Sniffer, SourceKind::Sim);
+        let rig = bindings_for(ScreenKind::Sniffer, SourceKind::Rig);
+        for a in [
+            Action::ProbeStep(1),
+            Action::ProbeStep(-1),
+            Action::SnifferAuto,
+        ] {
+            assert!(
+                sim.iter().any(|b| b.action == a),
+                "{a:?} missing on the sim"
+            );
+            assert!(
+                rig.iter().all(|b| b.action != a),
+                "{a:?} offered on the rig"
+            );
+        }
+        for a in [
+            Action::SnifferEnter,
+            Action::SnifferAngleEntry,
+            Action::SnifferSkip,
+            Action::SnifferWrite,
+            Action::SnifferLeave,
+        ] {
+            assert!(
+                rig.iter().any(|b| b.action == a),
+                "{a:?} missing on the rig"
+            );
+            assert!(
+                sim.iter().any(|b| b.action == a),
+                "{a:?} missing on the sim"
+            );
+        }
+        let live = bindings_for(ScreenKind::Live, SourceKind::Rig);
+        let s = live
+            .iter()
+            .find(|b| b.keys.contains(&Key::Char('S')))
+            .unwrap();
+        assert_eq!(s.action, Action::OpenSniffer);
+        // the live screen's keys that mean something else here are not offered
+        assert!(sim.iter().all(|b| b.action != Action::SpeedEntry));
+        assert!(sim.iter().all(|b| b.action != Action::ToggleAutoscale));
     }
 }

@@ -11,6 +11,7 @@
 pub mod app;
 pub mod event_loop;
 pub mod keymap;
+pub mod sniffer;
 pub mod sweep;
 pub mod term;
 pub mod ui;

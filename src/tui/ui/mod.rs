@@ -6,6 +6,7 @@ mod header;
 mod identify;
 mod overlay;
 mod panel;
+mod sniffer;
 pub(crate) mod sweep;
 mod text_fit;
 
@@ -141,6 +142,8 @@ fn render_screen(state: &State, frame: &mut Frame) {
         identify::render(state, w, frame, body, &theme);
     } else if let super::app::Screen::Sweep(w) = &state.screen {
         sweep::render(state, w, frame, body, &theme);
+    } else if let super::app::Screen::Sniffer(w) = &state.screen {
+        sniffer::render(w, frame, body, &theme);
     } else if area.width >= WIDE {
         let [charts_area, side] =
             Layout::horizontal([Constraint::Min(40), Constraint::Length(34)]).areas(body);

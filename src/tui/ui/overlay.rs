@@ -149,6 +149,14 @@ pub fn render(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
                 r,
             );
         }
+        Modal::ProbeAngle(t) => prompt(
+            frame,
+            area,
+            theme,
+            "Probe angle the window shows, deg",
+            t,
+            enter,
+        ),
         Modal::Help => help(state, frame, area, theme),
         Modal::Log => log(state, frame, area, theme),
     }
@@ -232,6 +240,13 @@ fn help(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
         }
         Screen::Sweep(_) => {
             "on the rig the operator sets the speed and kicks as asked; any key closes".to_string()
+        }
+        Screen::Sniffer(_) if state.source.kind == SourceKind::Sim => format!(
+            "]/[ turn the probe {} deg (after a); any key closes",
+            crate::tui::sniffer::PROBE_STEP_DEG
+        ),
+        Screen::Sniffer(_) => {
+            "on the rig the probe's window is turned by hand as asked; any key closes".to_string()
         }
         _ => "any key closes".to_string(),
     };

@@ -108,6 +108,7 @@ fn first_steps(state: &State) -> &'static str {
         (Screen::Replay(_), _) => "Space plays the recording",
         (Screen::Identify(_), _) => "identification",
         (Screen::Sweep(_), _) => "sweep",
+        (Screen::Sniffer(_), _) => "sniffer calibration",
     }
 }
 
