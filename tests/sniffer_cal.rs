@@ -375,3 +375,22 @@ fn the_linear_range_of_exact_saturated_points_is_five_degrees() {
     let c = calibrate(&pts, 3.0, 0.02).unwrap();
     assert_eq!(c.linear_range_deg, 5.0);
 }
+
+#[test]
+fn the_emulators_schedule_turns_the_probe() {
+    use flutterlab::rig::emulator::{DeviceModel, RigAction, Schedule};
+    use flutterlab::rig::sim_device::SimDevice;
+    let s = Schedule::parse("0:speed=9;1:probe=3").unwrap();
+    assert_eq!(s.items[1], (1.0, RigAction::Probe(3f64.to_radians())));
+    let e = Schedule::parse("1:probe=30").unwrap_err();
+    assert!(e.contains("probe 30 deg is outside -20 to 20 deg"), "{e}");
+    // the emulated rig's sniffer reads the probe's angle: 3 deg is 24.1 V (noise-free sensors)
+    let p = Profile::nata2();
+    let mut dev = SimDevice::new(&p, model());
+    dev.apply(RigAction::Speed(9.0));
+    dev.apply(RigAction::Probe(3f64.to_radians()));
+    let cal = dev.calibration();
+    let counts = dev.next_counts();
+    let v = cal.value(Channel::Sniffer as usize, counts[Channel::Sniffer as usize]);
+    assert!((v - 24.1).abs() < 2e-3, "{v}");
+}

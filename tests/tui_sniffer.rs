@@ -221,3 +221,25 @@ fn the_typed_angle_prompt_takes_the_keys_first() {
     assert_eq!(p.angle_deg, 0.0);
     assert!((p.mean_v - 23.5).abs() < 0.002, "{}", p.mean_v);
 }
+
+#[test]
+fn leaving_mid_way_puts_the_probe_back_and_releases_the_wing() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = console(80, 24, dir.path());
+    wait_until(&mut c, 10.0, |c| points(c) >= 1);
+    assert!(c.app.state.source.plunge_locked && c.app.state.source.pitch_locked);
+    c.key(KeyCode::Esc);
+    assert_eq!(c.app.state.screen.kind(), ScreenKind::Live);
+    assert!(c.app.sniffer().is_none());
+    assert!(!c.app.state.source.plunge_locked && !c.app.state.source.pitch_locked);
+    // the probe at 0 again: the sniffer reads its offset, 23.5 V
+    c.wait(0.5).unwrap();
+    let v = c
+        .app
+        .state
+        .shown_trace()
+        .last()
+        .map(|p| p.sniffer_v)
+        .unwrap();
+    assert!((v - 23.5).abs() < 0.05, "{v}");
+}

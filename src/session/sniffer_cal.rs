@@ -826,6 +826,20 @@ impl SnifferCal {
         self.fail(format!("the source raised an alarm: {message}"));
     }
 
+    /// Stops the calibration before its end (the operator left it): what puts the source back
+    /// as the end would (the probe to 0 on the simulator, the wing released), for the caller to
+    /// apply; nothing once it is finished.
+    pub fn stop(&mut self) -> Vec<Control> {
+        if self.phase == Phase::Finished {
+            return Vec::new();
+        }
+        self.phase = Phase::Ending;
+        self.applied = false;
+        let controls = self.controls_due();
+        self.fail("stopped by the operator".into());
+        controls
+    }
+
     /// Ends the calibration before its end (no controls are sent).
     pub fn fail(&mut self, reason: String) {
         self.failed = Some(reason.clone());

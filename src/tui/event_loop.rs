@@ -353,7 +353,11 @@ impl App {
                     s.service(&mut self.acq, &mut self.state);
                     self.sniffer = Some(s);
                 }
-                Effect::EndSniffer => self.sniffer = None,
+                Effect::EndSniffer => {
+                    if let Some(mut s) = self.sniffer.take() {
+                        s.stop(&mut self.acq, &mut self.state);
+                    }
+                }
                 Effect::Sniffer(input) => {
                     if let Some(s) = self.sniffer.as_mut() {
                         s.input(input, &mut self.acq, &mut self.state);

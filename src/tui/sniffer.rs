@@ -289,6 +289,20 @@ impl SnifferRun {
         self.service(acq, state);
     }
 
+    /// The operator left the screen: an unfinished calibration stops, the probe back at 0 and
+    /// the wing released as its end would (recorded on its topic).
+    pub fn stop(&mut self, acq: &mut Acquisition, state: &mut State) {
+        for c in self.cal.stop() {
+            if let Err(e) = acq.apply(c) {
+                state.say(e.to_string());
+            }
+        }
+        for m in self.cal.take_messages() {
+            acq.record_procedure(sc::SNIFFER_CAL_TOPIC, &m);
+        }
+        state.set_source_status(acq.status());
+    }
+
     /// Writes the calibrated profile as `dir/<rig>-sniffer-<date>.toml` (`-2`, `-3`, ... when
     /// it exists: never over a file); the screen says where.
     pub fn write_profile(
