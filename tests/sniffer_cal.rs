@@ -248,7 +248,7 @@ fn guided_the_operator_turns_the_probe_and_a_typed_angle_is_the_one_fitted() {
     assert_eq!(asked.len(), 5);
     assert_eq!(
         asked[0],
-        "turn the probe's window to -4.0 deg and press Enter (or type the angle it shows)"
+        "turn the probe's window to -4.0 deg and press Enter"
     );
     let angles: Vec<f64> = cal.points().iter().map(|p| p.angle_deg).collect();
     assert_eq!(angles, vec![-4.0, -2.0, 0.0, 2.5, 4.0]);

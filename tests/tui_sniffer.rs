@@ -243,3 +243,101 @@ fn leaving_mid_way_puts_the_probe_back_and_releases_the_wing() {
         .unwrap();
     assert!((v - 23.5).abs() < 0.05, "{v}");
 }
+
+/// The simulator seen as the rig: its status says `rig`, it takes no remote command (the
+/// speed is set at the tunnel, the probe's window turned by hand), and the test's hand does
+/// those through `hand`.
+struct HandRig {
+    sim: SimSource,
+    hand: std::rc::Rc<std::cell::RefCell<Vec<flutterlab::session::Control>>>,
+}
+
+impl flutterlab::session::Source for HandRig {
+    fn sample_rate_hz(&self) -> f64 {
+        self.sim.sample_rate_hz()
+    }
+    fn poll(&mut self, now_s: f64, out: &mut Vec<flutterlab::sim::Sample>) {
+        for c in self.hand.borrow_mut().drain(..) {
+            self.sim.control(&c).unwrap();
+        }
+        self.sim.poll(now_s, out);
+    }
+    fn control(
+        &mut self,
+        control: &flutterlab::session::Control,
+    ) -> Result<(), flutterlab::session::ControlError> {
+        Err(flutterlab::session::ControlError::not_here(
+            control,
+            flutterlab::session::SourceKind::Rig,
+        ))
+    }
+    fn status(&self) -> flutterlab::session::SourceStatus {
+        let mut s = self.sim.status();
+        s.kind = flutterlab::session::SourceKind::Rig;
+        s.name = "/dev/ttyFAKE".into();
+        s
+    }
+}
+
+#[test]
+fn on_the_rig_the_operator_is_asked_for_the_speed_and_each_angle() {
+    use flutterlab::session::Control;
+    let profile = Profile::nata2();
+    let hand = std::rc::Rc::new(std::cell::RefCell::new(Vec::new()));
+    let src = HandRig {
+        sim: SimSource::new(&profile, model()).with_seed(7),
+        hand: hand.clone(),
+    };
+    let mut plan = short_plan();
+    plan.speeds_m_s = vec![9.0];
+    let app = App::new(Config::default(), &profile, Box::new(src))
+        .recording_off("--no-record")
+        .with_profile_output(Path::new("target/sniffer"), "nata2")
+        .with_sniffer_plan(plan);
+    let mut c = Headless::new(app, TestBackend::new(80, 24)).unwrap();
+    c.wait(0.1).unwrap();
+    c.key(KeyCode::Char('S'));
+    c.wait(0.2).unwrap();
+    c.draw_now().unwrap();
+    let s = screen(&c);
+    assert!(
+        s.contains("DO: set the tunnel to 9.00 m/s and press Enter"),
+        "{s}"
+    );
+    // no probe keys on the rig, and no angle the console cannot know
+    assert!(!s.contains("]/[ probe") && !s.contains("(at "), "{s}");
+    hand.borrow_mut().push(Control::SetSpeed(9.0));
+    c.key(KeyCode::Enter);
+    wait_until(&mut c, 5.0, |c| {
+        c.app.sniffer().unwrap().waiting_for_operator()
+    });
+    c.draw_now().unwrap();
+    let s = screen(&c);
+    assert!(
+        s.contains("DO: turn the probe's window to -6.0 deg and press Enter"),
+        "{s}"
+    );
+    insta::assert_snapshot!("rig_probe_asked_80x24", s);
+    // each angle: the hand turns the window, Enter confirms; at -2 the window shows -1.5: typed
+    for a in [-6.0, -4.0, -2.0, 0.0, 2.0, 4.0, 6.0] {
+        wait_until(&mut c, 5.0, |c| {
+            c.app.sniffer().unwrap().waiting_for_operator()
+        });
+        let actual: f64 = if a == -2.0 { -1.5 } else { a };
+        hand.borrow_mut()
+            .push(Control::ProbeAngle(actual.to_radians()));
+        if a == -2.0 {
+            c.key(KeyCode::Char('t'));
+            c.type_text("-1.5");
+        }
+        c.key(KeyCode::Enter);
+    }
+    wait_until(&mut c, 10.0, |c| phase(c) == Phase::Finished);
+    let cal = c.app.sniffer().unwrap();
+    let angles: Vec<f64> = cal.points().iter().map(|p| p.angle_deg).collect();
+    assert_eq!(angles, vec![-6.0, -4.0, -1.5, 0.0, 2.0, 4.0, 6.0]);
+    let f = cal.result().unwrap().pooled.unwrap();
+    assert!((f.slope_v_per_deg - 0.2).abs() <= 3.0 * f.slope_uncertainty_v_per_deg);
+    assert!((f.offset_v - 23.5).abs() <= 3.0 * f.offset_uncertainty_v);
+    assert_eq!(f.linear_range_deg, 4.0);
+}

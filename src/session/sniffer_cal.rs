@@ -638,9 +638,7 @@ impl SnifferCal {
             Phase::Flow if self.confirmed => format!("tunnel at {u:.2} m/s: waiting for the flow"),
             Phase::Flow => format!("set the tunnel to {u:.2} m/s and press Enter"),
             Phase::Probe if self.drive.probe => format!("probe turned to {a:+.1} deg"),
-            Phase::Probe => format!(
-                "turn the probe's window to {a:+.1} deg and press Enter (or type the angle it shows)"
-            ),
+            Phase::Probe => format!("turn the probe's window to {a:+.1} deg and press Enter"),
             Phase::Settle | Phase::Average => format!(
                 "probe at {:+.2} deg, {u:.2} m/s: hold still",
                 self.angle_deg

@@ -330,8 +330,10 @@ impl App {
                 Effect::EndSweep => self.sweep = None,
                 Effect::StartSniffer => {
                     let plan = self.sniffer_plan.clone();
+                    let sim = self.state.source.kind == SourceKind::Sim;
                     if let Some(w) = self.state.sniffer_mut() {
                         w.plan = super::sniffer::plan_label(&plan);
+                        w.sim = sim;
                         w.profile_cal = (
                             self.profile.sensors.sniffer_v_per_rad.to_radians(),
                             self.profile.sensors.sniffer_offset_v,

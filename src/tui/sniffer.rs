@@ -75,6 +75,8 @@ pub struct SnifferScreen {
     pub written: Option<Result<String, String>>,
     /// Where it will go (`profiles/<rig>-sniffer-<date>.toml`).
     pub target: String,
+    /// The simulator: the probe is a key (on the rig the console does not know its angle).
+    pub sim: bool,
 }
 
 impl SnifferScreen {
@@ -87,6 +89,7 @@ impl SnifferScreen {
             probe_deg: 0.0,
             written: None,
             target: String::new(),
+            sim: false,
         }
     }
 }

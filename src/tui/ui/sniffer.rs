@@ -97,8 +97,10 @@ fn current_text(w: &SnifferScreen) -> String {
     };
     let probe = if v.drive.probe {
         "probe: by the calibration".to_string()
-    } else {
+    } else if w.sim {
         format!("probe by hand (at {:+.1} deg)", w.probe_deg)
+    } else {
+        "probe by hand".to_string()
     };
     format!(" {speed}   {angle}   {probe}")
 }
