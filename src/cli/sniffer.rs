@@ -299,6 +299,12 @@ fn on_rig(
             result = Err(e);
             break;
         }
+        if cal.points().len() > logged {
+            logged = cal.points().len();
+            if let Some(w) = cal.last_window() {
+                note(w);
+            }
+        }
         if let Some(p) = cal.prompt()
             && p != last_prompt
         {
@@ -325,12 +331,6 @@ fn on_rig(
             };
             if let Err(e) = cal.input(input) {
                 note(&e.to_string());
-            }
-        }
-        if cal.points().len() > logged {
-            logged = cal.points().len();
-            if let Some(w) = cal.last_window() {
-                note(w);
             }
         }
     }
