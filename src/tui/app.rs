@@ -18,6 +18,7 @@ use crate::sim::{Channel, Sample};
 use std::collections::VecDeque;
 
 pub use super::gust::{GustScreen, GustView};
+pub use super::sniffer::{SnifferScreen, SnifferView};
 pub use super::sweep::{SweepScreen, SweepView};
 pub use super::wizard::{IdentifyScreen, WizardView};
 use crate::session::sweep::Input as SweepInput;
@@ -134,6 +135,9 @@ pub enum Screen {
     /// frequency response as it grows, the points and the gust-to-lift fit. The procedure runs
     /// in the event loop; this is what it shows.
     Gust(Box<GustScreen>),
+    /// The gust sniffer's calibration (`S` from the live screen): the points, the lines with
+    /// their uncertainties, the linear range and the speed-independence check.
+    Sniffer(Box<SnifferScreen>),
 }
 
 /// The live screen's own state.
@@ -169,6 +173,8 @@ pub enum ScreenKind {
     Sweep,
     /// The gust response sweep.
     Gust,
+    /// The gust sniffer's calibration.
+    Sniffer,
 }
 
 impl Screen {
@@ -180,6 +186,7 @@ impl Screen {
             Screen::Identify(_) => ScreenKind::Identify,
             Screen::Sweep(_) => ScreenKind::Sweep,
             Screen::Gust(_) => ScreenKind::Gust,
+            Screen::Sniffer(_) => ScreenKind::Sniffer,
         }
     }
 }
@@ -228,6 +235,8 @@ pub enum Modal {
     GustPlan { text: String, error: Option<String> },
     /// Leave the gust response sweep while it runs (its gust is stopped)?
     ConfirmLeaveGust,
+    /// The sniffer calibration on the rig: the angle the probe's window shows, deg.
+    ProbeAngle(String),
     /// The key list.
     Help,
     /// The alarm and event log, newest first.
@@ -299,6 +308,14 @@ pub enum Effect {
     GustConfirm,
     /// Export the gust sweep's frequency response (SVG) and points (CSV).
     ExportGust,
+    /// Start the sniffer calibration (its screen is up).
+    StartSniffer,
+    /// Drop the sniffer calibration (the live screen is back).
+    EndSniffer,
+    /// An operator input to the sniffer calibration.
+    Sniffer(crate::session::sniffer_cal::Input),
+    /// Write the calibrated profile to `profiles/`.
+    WriteSnifferProfile,
 }
 
 /// An operator action (from the keymap) or a console event.
@@ -386,6 +403,22 @@ pub enum Action {
     GustScroll(i32),
     /// Gust sweep: back to the live screen (asks while it runs).
     GustLeave,
+    /// Open the sniffer calibration.
+    OpenSniffer,
+    /// Sniffer calibration: the speed or the probe is set as asked.
+    SnifferEnter,
+    /// Sniffer calibration on the rig: type the angle the probe's window shows.
+    SnifferAngleEntry,
+    /// Sniffer calibration: leave the current angle out.
+    SnifferSkip,
+    /// Sniffer calibration, simulator: the calibration turns the probe, or the keys do.
+    SnifferAuto,
+    /// Sniffer calibration, simulator: turn the probe one step (+1 up, -1 down).
+    ProbeStep(i8),
+    /// Sniffer calibration: write the calibrated profile.
+    SnifferWrite,
+    /// Sniffer calibration: back to the live screen.
+    SnifferLeave,
     /// Frozen display: move the cursor by steps of a fortieth of the window (the view pans
     /// when it passes an edge).
     CursorStep(i32),
@@ -746,7 +779,11 @@ impl State {
     pub fn replay_markers(&self) -> &[SourceMarker] {
         match &self.screen {
             Screen::Replay(r) => &r.markers,
-            Screen::Live(_) | Screen::Identify(_) | Screen::Sweep(_) | Screen::Gust(_) => &[],
+            Screen::Live(_)
+            | Screen::Identify(_)
+            | Screen::Sweep(_)
+            | Screen::Gust(_)
+            | Screen::Sniffer(_) => &[],
         }
     }
 
@@ -900,7 +937,11 @@ impl State {
     fn live_screen(&mut self) -> Option<&mut LiveScreen> {
         match &mut self.screen {
             Screen::Live(l) => Some(l),
-            Screen::Replay(_) | Screen::Identify(_) | Screen::Sweep(_) | Screen::Gust(_) => None,
+            Screen::Replay(_)
+            | Screen::Identify(_)
+            | Screen::Sweep(_)
+            | Screen::Gust(_)
+            | Screen::Sniffer(_) => None,
         }
     }
 
@@ -937,7 +978,11 @@ impl State {
                         .into(),
                 );
             }
-            Screen::Identify(_) | Screen::Replay(_) | Screen::Sweep(_) | Screen::Gust(_) => {}
+            Screen::Identify(_)
+            | Screen::Replay(_)
+            | Screen::Sweep(_)
+            | Screen::Gust(_)
+            | Screen::Sniffer(_) => {}
         }
     }
 
@@ -955,7 +1000,7 @@ impl State {
                 self.outbox.push(Effect::StartSweep);
                 self.say("sweep: the first point waits for steady flow".into());
             }
-            Screen::Identify(_) | Screen::Replay(_) | Screen::Sweep(_) | Screen::Gust(_) => {}
+            Screen::Identify(_) | Screen::Replay(_) | Screen::Sweep(_) | Screen::Gust(_) | Screen::Sniffer(_) => {}
         }
     }
 
@@ -1271,6 +1316,7 @@ impl State {
                 }
             }
             Modal::ConfirmLeaveGust => self.leave_gust(),
+            Modal::ProbeAngle(text) => self.submit_probe_angle(&text),
             Modal::Help | Modal::Log => {}
         }
     }
@@ -1502,6 +1548,7 @@ pub fn update(state: &mut State, action: Action) {
                 | Modal::SeekTime(t)
                 | Modal::Gust(t)
                 | Modal::GustPlan { text: t, .. }
+                | Modal::ProbeAngle(t)
                 | Modal::Mass { text: t, .. } = &mut m
                 {
                     let ok = if plan {
@@ -1528,6 +1575,7 @@ pub fn update(state: &mut State, action: Action) {
                 | Modal::SeekTime(t)
                 | Modal::Gust(t)
                 | Modal::GustPlan { text: t, .. }
+                | Modal::ProbeAngle(t)
                 | Modal::Mass { text: t, .. } = &mut m
                 {
                     t.pop();
@@ -1710,6 +1758,14 @@ pub fn update(state: &mut State, action: Action) {
         | Action::GustToggleAxis
         | Action::GustScroll(_)
         | Action::GustLeave => state.gust_action(action),
+        Action::OpenSniffer => state.open_sniffer(),
+        Action::SnifferEnter
+        | Action::SnifferAngleEntry
+        | Action::SnifferSkip
+        | Action::SnifferAuto
+        | Action::ProbeStep(_)
+        | Action::SnifferWrite
+        | Action::SnifferLeave => state.sniffer_action(action),
         Action::ToggleHelp => state.modals.push(Modal::Help),
         Action::ShowLog => state.modals.push(Modal::Log),
         Action::AcknowledgeAlarms => {

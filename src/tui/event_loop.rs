@@ -95,6 +95,9 @@ pub struct App {
     sweep_setup: SweepSetup,
     /// The gust response sweep while its screen is open.
     gust: Option<GustRun>,
+    /// The sniffer calibration while its screen is open, and the plan it runs.
+    sniffer: Option<super::sniffer::SnifferRun>,
+    sniffer_plan: crate::session::sniffer_cal::SnifferPlan,
     pub stats: Stats,
 }
 
@@ -126,6 +129,8 @@ impl App {
                 crate::model::AeroModel::new(crate::model::AeroKind::Section62),
             )),
             gust: None,
+            sniffer: None,
+            sniffer_plan: crate::session::sniffer_cal::SnifferPlan::default_plan(),
             stats: Stats::default(),
         }
     }
@@ -157,6 +162,24 @@ impl App {
         update(&mut self.state, super::app::Action::OpenSweep);
         self.run_effects();
         self
+    }
+
+    /// The sniffer calibration runs `plan` (default: `flutterlab sniffer-cal`'s).
+    pub fn with_sniffer_plan(mut self, plan: crate::session::sniffer_cal::SnifferPlan) -> App {
+        self.sniffer_plan = plan;
+        self
+    }
+
+    /// Opens the sniffer calibration (as `S` does on the live screen).
+    pub fn open_sniffer(mut self) -> App {
+        update(&mut self.state, super::app::Action::OpenSniffer);
+        self.run_effects();
+        self
+    }
+
+    /// The sniffer calibration, while its screen is open.
+    pub fn sniffer(&self) -> Option<&crate::session::sniffer_cal::SnifferCal> {
+        self.sniffer.as_ref().map(|s| s.procedure())
     }
 
     /// The sweep procedure, while its screen is open.
@@ -217,6 +240,9 @@ impl App {
                     }
                     if let Some(g) = self.gust.as_mut() {
                         g.alarm(&message);
+                    }
+                    if let Some(s) = self.sniffer.as_mut() {
+                        s.alarm(&message);
                     }
                     self.state.raise_alarm(message, t_s)
                 }
@@ -314,6 +340,54 @@ impl App {
                     self.sweep = Some(s);
                 }
                 Effect::EndSweep => self.sweep = None,
+                Effect::StartSniffer => {
+                    let plan = self.sniffer_plan.clone();
+                    let sim = self.state.source.kind == SourceKind::Sim;
+                    if let Some(w) = self.state.sniffer_mut() {
+                        w.plan = super::sniffer::plan_label(&plan);
+                        w.sim = sim;
+                        w.profile_cal = (
+                            self.profile.sensors.sniffer_v_per_rad.to_radians(),
+                            self.profile.sensors.sniffer_offset_v,
+                        );
+                        w.target = self
+                            .profile_out
+                            .dir
+                            .join(format!("{}-sniffer-<date>.toml", self.profile_out.rig))
+                            .display()
+                            .to_string();
+                    }
+                    let mut s = super::sniffer::SnifferRun::new(
+                        plan,
+                        &self.profile,
+                        self.state.source.kind,
+                        self.acq.remote(),
+                        self.acq.sample_rate_hz(),
+                    );
+                    s.service(&mut self.acq, &mut self.state);
+                    self.sniffer = Some(s);
+                }
+                Effect::EndSniffer => {
+                    if let Some(mut s) = self.sniffer.take() {
+                        s.stop(&mut self.acq, &mut self.state);
+                    }
+                }
+                Effect::Sniffer(input) => {
+                    if let Some(s) = self.sniffer.as_mut() {
+                        s.input(input, &mut self.acq, &mut self.state);
+                    }
+                }
+                Effect::WriteSnifferProfile => {
+                    if let Some(s) = self.sniffer.as_ref() {
+                        s.write_profile(
+                            &self.acq,
+                            &mut self.state,
+                            &self.profile,
+                            &self.profile_out.dir,
+                            &self.profile_out.rig,
+                        );
+                    }
+                }
                 Effect::Sweep(input) => {
                     if let Some(s) = self.sweep.as_mut() {
                         s.input(input, &mut self.acq, &mut self.state);
@@ -417,6 +491,7 @@ impl App {
         let wizard = &mut self.wizard;
         let sweep = &mut self.sweep;
         let gust = &mut self.gust;
+        let sniffer = &mut self.sniffer;
         let n = self.acq.poll(now_s, |s| {
             state.push_sample(s, rho);
             if let Some(w) = wizard.as_mut() {
@@ -427,6 +502,9 @@ impl App {
             }
             if let Some(g) = gust.as_mut() {
                 g.push(s);
+            }
+            if let Some(w) = sniffer.as_mut() {
+                w.push(s);
             }
         });
         if let Some(w) = self.wizard.as_mut() {
@@ -444,6 +522,13 @@ impl App {
             self.sync_acquisition();
             if let Some(g) = self.gust.as_mut() {
                 g.service(&mut self.acq, &mut self.state);
+            }
+        }
+        if self.sniffer.is_some() {
+            // The source's alarms (a trip) reach the calibration before it goes on.
+            self.sync_acquisition();
+            if let Some(s) = self.sniffer.as_mut() {
+                s.service(&mut self.acq, &mut self.state);
             }
         }
         self.stats.samples += n as u64;

@@ -8,6 +8,7 @@ mod identify;
 mod overlay;
 mod panel;
 mod plot;
+mod sniffer;
 pub(crate) mod sweep;
 mod text_fit;
 
@@ -145,6 +146,8 @@ fn render_screen(state: &State, frame: &mut Frame) {
         sweep::render(state, w, frame, body, &theme);
     } else if let super::app::Screen::Gust(w) = &state.screen {
         gust::render(state, w, frame, body, &theme);
+    } else if let super::app::Screen::Sniffer(w) = &state.screen {
+        sniffer::render(w, frame, body, &theme);
     } else if area.width >= WIDE {
         let [charts_area, side] =
             Layout::horizontal([Constraint::Min(40), Constraint::Length(34)]).areas(body);

@@ -109,6 +109,7 @@ fn first_steps(state: &State) -> &'static str {
         (Screen::Identify(_), _) => "identification",
         (Screen::Sweep(_), _) => "sweep",
         (Screen::Gust(_), _) => "gust sweep",
+        (Screen::Sniffer(_), _) => "sniffer calibration",
     }
 }
 
