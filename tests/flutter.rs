@@ -805,3 +805,51 @@ fn cli_bad_arguments_exit_2_naming_the_argument() {
         assert!(err.contains(needle), "{args:?}: `{err}` lacks `{needle}`");
     }
 }
+
+#[test]
+fn a_table_point_reads_its_eigenvalue() {
+    // Each V-g point is its eigenvalue read out: f = Im / 2 pi, g = -Re / |lambda|, the real
+    // part over omega_alpha (the NATA II modes ring at 15-25 rad/s, well past 2 pi).
+    let p = Profile::nata2();
+    let a = analyze(&p, AeroModel::new(AeroKind::QuasiSteady), &nata_range()).unwrap();
+    let t = &a.table;
+    let mut seen = 0;
+    for i in 0..t.speeds.len() {
+        for m in 0..t.n_modes {
+            let (z, pt) = (t.eigenvalue(i, m), t.point(i, m));
+            assert_eq!(pt.speed, t.speeds[i]);
+            assert_eq!((pt.real_part, pt.imag_part), (z.re, z.im));
+            if z.im > std::f64::consts::TAU {
+                seen += 1;
+                assert!(
+                    rel(pt.frequency_hz * std::f64::consts::TAU, z.im) < 1e-12,
+                    "{pt:?}"
+                );
+                assert!(rel(pt.damping_ratio, -z.re / z.norm()) < 1e-12, "{pt:?}");
+            }
+        }
+    }
+    assert!(seen > 0);
+}
+
+#[test]
+fn eigenvalues_of_a_badly_scaled_matrix_are_those_of_the_matrix_balanced() {
+    // D A D^-1 has the eigenvalues of A; with D = diag(1e-4, 1, 1e4) its entries span 16
+    // orders of magnitude, which the balancing (powers of the radix) takes out first.
+    let a =
+        nalgebra::DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 0.5, -3.0, 0.5, 1.0, 0.25, -1.0, 2.0]);
+    let d = [1e-4, 1.0, 1e4];
+    let scaled = nalgebra::DMatrix::from_fn(3, 3, |i, j| d[i] * a[(i, j)] / d[j]);
+    let sort = |mut v: Vec<Complex<f64>>| {
+        v.sort_by(|x, y| x.re.total_cmp(&y.re).then(x.im.total_cmp(&y.im)));
+        v
+    };
+    let want = sort(eigen::eigenvalues(&a).unwrap());
+    let got = sort(eigen::eigenvalues(&scaled).unwrap());
+    for (g, w) in got.iter().zip(&want) {
+        assert!(
+            (g - w).norm() < 1e-9 * w.norm().max(1.0),
+            "{got:?} vs {want:?}"
+        );
+    }
+}

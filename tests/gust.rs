@@ -439,3 +439,21 @@ fn gust_states_carry_through_a_kick_and_restart_with_a_new_model() {
     assert_eq!(rig.state()[i], 0.0);
     assert!(rig.gust_signal().is_some(), "the gust goes on");
 }
+
+#[test]
+fn a_recorded_gust_holds_its_ends_and_runs_on_its_start() {
+    // A recorded history (CSV `t_s,alpha_g_rad`) started at t0 = 5 s: zero before, its first
+    // value at the start, smooth between samples (rising here), its last value (rate zero)
+    // after its end.
+    use flutterlab::model::gust::{Gust, GustHistory};
+    let h = GustHistory::new(vec![0.0, 1.0, 2.0], vec![0.01, 0.03, 0.02]).unwrap();
+    let g = Gust::Recorded(h).start(5.0, 10.0, 0.1).unwrap();
+    assert_eq!(g.start_s(), 5.0);
+    assert_eq!(g.shifted(2.0).start_s(), 7.0);
+    assert_eq!(g.at(4.0), (0.0, 0.0));
+    assert_eq!(g.at(5.0).0, 0.01);
+    let (a, rate) = g.at(5.5);
+    assert!(a > 0.01 && a < 0.03 && rate > 0.0, "{a} {rate}");
+    assert_eq!(g.at(9.0), (0.02, 0.0));
+    assert_eq!(g.shifted(2.0).at(11.0), (0.02, 0.0));
+}

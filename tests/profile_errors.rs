@@ -405,3 +405,13 @@ fn cam_polynomial_needs_four_terms() {
     assert!(e.to_string().contains("invalid length 5"), "{e}");
     assert!(e.to_string().contains("four cam terms"), "{e}");
 }
+
+#[test]
+fn numbers_in_messages_are_short() {
+    // A value in an error names itself in a few digits, never 150 (issue 14's `1e300`).
+    use flutterlab::model::profile::num;
+    assert_eq!(num(0.25), "0.25");
+    assert_eq!(num(1.5e-7), "1.5e-7");
+    assert_eq!(num(2e-9), "2e-9");
+    assert_eq!(num(1.234567e300), "1.235e300");
+}

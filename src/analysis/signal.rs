@@ -338,6 +338,27 @@ mod tests {
     }
 
     #[test]
+    fn a_flat_extremum_of_a_quantised_signal_is_timed_at_its_first_sample() {
+        // An encoder's counts hold a peak for several samples: the extremum is the first of
+        // them, for maxima and minima alike.
+        let ys = [
+            0.0, 1.0, 2.0, 3.0, 3.0, 3.0, 2.0, 1.0, -1.0, -2.0, -2.0, -2.0, -1.0, 1.0,
+        ];
+        let mut p = PeakDetector::default();
+        p.restart(0.0, 0.0);
+        let found: Vec<Extremum> = ys
+            .iter()
+            .enumerate()
+            .filter_map(|(k, &y)| p.push(k as f64, y, 1.5))
+            .collect();
+        assert_eq!(
+            found[1..],
+            [Extremum { t: 3.0, v: 3.0 }, Extremum { t: 9.0, v: -2.0 }],
+            "{found:?}"
+        );
+    }
+
+    #[test]
     fn peak_detector_confirms_alternating_extrema_of_a_sine() {
         let mut p = PeakDetector::default();
         p.restart(0.0, 0.0);
