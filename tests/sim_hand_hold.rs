@@ -174,3 +174,31 @@ fn released_from_a_small_hold_the_carriage_sticks_where_it_is() {
         assert_eq!(t.hand_force_n, 0.0);
     });
 }
+
+#[test]
+fn a_hand_move_from_a_moving_start_is_smooth_and_consistent() {
+    // The quintic Hermite move from (p0, v0) to (p1, 0): its ends are as stated, and the
+    // velocity and the acceleration are the derivatives of the position (checked by central
+    // differences), here with a starting velocity against the move.
+    use flutterlab::sim::rig::Move;
+    let m = Move {
+        t0: 1.0,
+        dur: 0.4,
+        p0: 0.002,
+        v0: -0.05,
+        p1: 0.012,
+    };
+    let (p, v, a) = m.at(1.0);
+    assert!((p - 0.002).abs() < 1e-15 && (v + 0.05).abs() < 1e-12 && a.abs() < 1e-9);
+    let (p, v, a) = m.at(1.4);
+    assert!((p - 0.012).abs() < 1e-15 && v.abs() < 1e-12 && a.abs() < 1e-9);
+    let h = 1e-6;
+    for i in 1..40 {
+        let t = 1.0 + 0.01 * i as f64;
+        let (_, v, a) = m.at(t);
+        let (pm, vm, _) = m.at(t - h);
+        let (pp, vp, _) = m.at(t + h);
+        assert!((v - (pp - pm) / (2.0 * h)).abs() < 1e-6, "v at {t}");
+        assert!((a - (vp - vm) / (2.0 * h)).abs() < 1e-4, "a at {t}");
+    }
+}

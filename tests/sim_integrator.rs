@@ -669,3 +669,23 @@ fn stepping_allocates_nothing() {
         assert!(rig.stats().events > events, "stick-slip events happened");
     }
 }
+
+#[test]
+fn the_step_controllers_power_is_good_to_its_stated_1e_4() {
+    // `pow_approx` stands in for `powf` in the step-size controller, "good to about 1e-4
+    // relative": held to that over the range the controller uses (errors 1e-8..1e8, the
+    // exponents of the PI controller) and beyond.
+    use flutterlab::sim::integrator::pow_approx;
+    for &p in &[-0.2, -0.1, 0.04, 0.1, 0.5, 1.0, 2.0] {
+        for i in 0..=160 {
+            let x = 10f64.powf(-8.0 + 0.1 * i as f64);
+            let (got, want) = (pow_approx(x, p), x.powf(p));
+            assert!(
+                ((got - want) / want).abs() < 1e-4,
+                "{x}^{p}: {got} vs {want}"
+            );
+        }
+    }
+    assert_eq!(pow_approx(0.0, 0.5), 0.0);
+    assert_eq!(pow_approx(f64::NAN, 0.5), 0.0);
+}
