@@ -188,6 +188,7 @@ fn a_hand_move_from_a_moving_start_is_smooth_and_consistent() {
         v0: -0.05,
         p1: 0.012,
     };
+    assert_eq!(m.end(), 1.0 + 0.4);
     let (p, v, a) = m.at(1.0);
     assert!((p - 0.002).abs() < 1e-15 && (v + 0.05).abs() < 1e-12 && a.abs() < 1e-9);
     let (p, v, a) = m.at(1.4);
