@@ -77,7 +77,10 @@ fn g_opens_the_gust_prompt() {
         c.draw_now().unwrap();
         let s = screen(&c);
         insta::assert_snapshot!(format!("gust_prompt_{w}x{h}"), s);
-        assert!(s.contains("Gust: F Hz A deg (3 0.5), or off"), "{s}");
+        assert!(
+            s.contains("Gust: F A (Hz deg), 1cos LEN_S A, step A, off"),
+            "{s}"
+        );
     }
 }
 
@@ -130,4 +133,62 @@ fn a_gust_is_set_shown_and_read_on_the_sniffer_trace() {
     c.run(&[Step::Wait(0.5)]).unwrap();
     assert!(c.app.state.gust.is_none());
     assert!(!screen(&c).contains("gust 3.00 Hz"), "{}", screen(&c));
+}
+
+#[test]
+fn the_simulator_takes_a_1_cos_and_a_step_gust_at_the_prompt() {
+    // On the simulator the prompt also starts a gust of its own: `1cos LEN_S A` (a 1-cos
+    // gust of LEN_S seconds) or `step A`; shown in the header, read on the sniffer's trace,
+    // and refused with the reason when malformed.
+    use flutterlab::tui::app::{GustEntry, parse_gust_entry};
+    assert!(matches!(
+        parse_gust_entry("3 0.5"),
+        Ok(GustEntry::Ppds(Some(_)))
+    ));
+    assert_eq!(parse_gust_entry("off"), Ok(GustEntry::Ppds(None)));
+    for (bad, want) in [
+        ("1cos 0.5", "1cos LEN_S A"),
+        ("1cos -1 2", "length -1 s"),
+        ("step", "step A"),
+        ("step 45", "amplitude 45 deg"),
+        ("1cos x 2", "length `x` is not a number"),
+    ] {
+        let e = parse_gust_entry(bad).unwrap_err();
+        assert!(e.contains(want), "{bad}: {e}");
+    }
+    let mut c = sim_console(80, 24);
+    c.run(&typed('s', "10")).unwrap();
+    c.run(&[Step::Wait(1.0)]).unwrap();
+    c.run(&typed('g', "1cos 0.5 2")).unwrap();
+    // the 1-cos peaks at its middle, 0.25 s on: the sniffer reads 2 deg there, with its noise
+    // (0.01 V over 0.2 V/deg, 0.05 deg; the largest of some 200 samples near the peak within
+    // about 4 sigma)
+    c.run(&[Step::Wait(1.0)]).unwrap();
+    let s = screen(&c);
+    assert!(s.contains("gust 1-cos"), "{s}");
+    assert!(c.app.state.gust.is_none() && c.app.state.sim_gust.is_some());
+    let peak = c
+        .app
+        .state
+        .shown_trace()
+        .since(1.0)
+        .map(|p| p.gust_rad.to_degrees())
+        .fold(f64::MIN, f64::max);
+    assert!((peak - 2.0).abs() < 0.25, "sniffer peak {peak} deg");
+    c.run(&typed('g', "step 1")).unwrap();
+    c.run(&[Step::Wait(1.0)]).unwrap();
+    let t_end = c.app.state.shown_trace().since(0.0).last().unwrap().t_s;
+    let held: Vec<f64> = c
+        .app
+        .state
+        .shown_trace()
+        .since(t_end - 0.5)
+        .map(|p| p.gust_rad.to_degrees())
+        .collect();
+    let mean = held.iter().sum::<f64>() / held.len() as f64;
+    assert!((mean - 1.0).abs() < 0.02, "step held at {mean} deg");
+    assert!(screen(&c).contains("gust step"), "{}", screen(&c));
+    c.run(&typed('g', "step 45")).unwrap();
+    let m = c.app.state.message.clone().unwrap_or_default();
+    assert!(m.contains("gust not set: amplitude 45 deg"), "{m}");
 }

@@ -338,6 +338,9 @@ impl Acquisition {
                     None => "gust generator off".into(),
                 },
             }),
+            Control::GustInput(g) => Some(Event::Command {
+                text: format!("simulated gust: {}", g.label()),
+            }),
             Control::ProbeAngle(a) => Some(Event::Command {
                 text: format!("sniffer probe at {} deg", a.to_degrees()),
             }),

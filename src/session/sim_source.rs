@@ -125,6 +125,7 @@ impl Source for SimSource {
                 phase_rad: 0.0,
             })?,
             Control::Gust(None) => self.rig.clear_gust(),
+            Control::GustInput(ref g) => self.rig.set_gust_input(g)?,
             Control::ProbeAngle(a) => {
                 let max = crate::sim::sensors::MAX_PROBE_RAD;
                 if !(a.is_finite() && a.abs() <= max) {

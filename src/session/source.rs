@@ -50,6 +50,9 @@ pub enum Control {
     Seek(f64),
     /// The gust generator (the PPDS upstream vane): a harmonic gust from now on, or none.
     Gust(Option<HarmonicGust>),
+    /// A gust of the simulator itself from now on (a 1-cos or a step; the PPDS upstream makes
+    /// harmonic gusts only, [`Control::Gust`]).
+    GustInput(crate::model::gust::Gust),
     /// The gust sniffer's probe turned to this angle to the flow, rad (its circular window
     /// rotated, for the calibration): the sniffer reads the gust angle plus this; the wing is
     /// unaffected.
@@ -77,6 +80,7 @@ impl Control {
             Control::SetRate(_) => "the playback rate",
             Control::Seek(_) => "seeking",
             Control::Gust(_) => "the gust generator",
+            Control::GustInput(_) => "a simulated gust",
             Control::ProbeAngle(_) => "turning the sniffer probe",
         }
     }
@@ -466,7 +470,7 @@ impl Source for TestSource {
                     reason: "the test signal has no hand",
                 });
             }
-            Control::Gust(_) | Control::ProbeAngle(_) => {
+            Control::Gust(_) | Control::GustInput(_) | Control::ProbeAngle(_) => {
                 return Err(ControlError::NotHere {
                     control: control.clone(),
                     on: SourceKind::Sim,

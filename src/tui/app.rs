@@ -60,6 +60,63 @@ pub fn parse_gust(text: &str) -> Result<Option<crate::session::HarmonicGust>, St
     }))
 }
 
+/// What the gust prompt was given: the PPDS's harmonic gust (or off), or on the simulator a
+/// gust of its own.
+#[derive(Debug, Clone, PartialEq)]
+pub enum GustEntry {
+    /// `F A` (Hz, deg) or `off`: the gust generator upstream.
+    Ppds(Option<crate::session::HarmonicGust>),
+    /// `1cos LEN_S A` or `step A` (s, deg): a discrete gust of the simulator from now on.
+    Simulated(crate::model::gust::Gust),
+}
+
+/// Reads the gust prompt: `F A` (the PPDS's harmonic gust, Hz and deg), `off`, `1cos LEN_S A`
+/// (a 1-cos gust lasting LEN_S seconds) or `step A` (deg). Errors say what is wrong.
+pub fn parse_gust_entry(text: &str) -> Result<GustEntry, String> {
+    use crate::model::gust::{Gust, GustLength};
+    let t = text.trim();
+    let parts: Vec<&str> = t.split([' ', ':', ',']).filter(|p| !p.is_empty()).collect();
+    let num = |s: &str, what: &str| {
+        s.parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("{what} `{s}` is not a number"))
+    };
+    let amp = |s: &str| {
+        let a = num(s, "amplitude")?;
+        if a.abs() > 20.0 {
+            return Err(format!("amplitude {a} deg: at most 20 deg"));
+        }
+        Ok(a.to_radians())
+    };
+    let g = match parts.first().map(|p| p.to_ascii_lowercase()).as_deref() {
+        Some("1cos") => {
+            let [_, len, a] = parts[..] else {
+                return Err(format!(
+                    "`{t}`: a 1-cos gust is `1cos LEN_S A` (length in s, amplitude in deg)"
+                ));
+            };
+            let len = num(len, "length")?;
+            if !(len > 0.0 && len <= 60.0) {
+                return Err(format!("length {len} s: above 0 up to 60 s"));
+            }
+            Gust::OneMinusCos {
+                length: GustLength::Seconds(len),
+                amp_rad: amp(a)?,
+            }
+        }
+        Some("step") => {
+            let [_, a] = parts[..] else {
+                return Err(format!("`{t}`: a step gust is `step A` (amplitude in deg)"));
+            };
+            Gust::Step { amp_rad: amp(a)? }
+        }
+        _ => return parse_gust(t).map(GustEntry::Ppds),
+    };
+    g.validate().map_err(|e| e.to_string())?;
+    Ok(GustEntry::Simulated(g))
+}
+
 /// History kept for the traces, s: a frozen display pans back through it.
 pub const HISTORY_S: f64 = 600.0;
 
@@ -621,6 +678,8 @@ pub struct State {
     pub profile_name: String,
     /// The gust the generator was last told to make (shown in the header and recorded).
     pub gust: Option<crate::session::HarmonicGust>,
+    /// The simulator's own gust last started (`1cos`, `step` at the gust prompt), its label.
+    pub sim_gust: Option<String>,
     /// The sniffer's calibration: offset, V, and slope, V/rad (the profile's).
     pub sniffer_cal: (f64, f64),
     pub limits: Limits,
@@ -674,6 +733,7 @@ impl State {
             modals: Vec::new(),
             profile_name: profile.name.clone(),
             gust: None,
+            sim_gust: None,
             sniffer_cal: (
                 profile.sensors.sniffer_offset_v,
                 if profile.sensors.sniffer_v_per_rad != 0.0 {
@@ -1279,8 +1339,12 @@ impl State {
                 }
             },
             Modal::SeekTime(text) => self.seek_typed(&text),
-            Modal::Gust(text) => match parse_gust(&text) {
-                Ok(g) => {
+            Modal::Gust(text) => match parse_gust_entry(&text) {
+                Ok(GustEntry::Simulated(g)) => {
+                    self.say(format!("gust: {} (simulated)", g.label()));
+                    self.control(crate::session::Control::GustInput(g));
+                }
+                Ok(GustEntry::Ppds(g)) => {
                     let said = match g {
                         Some(g) => format!(
                             "gust: {:.2} Hz, {:.2} deg",

@@ -275,10 +275,19 @@ impl App {
                         crate::session::Control::Gust(g) => Some(*g),
                         _ => None,
                     };
+                    let sim_gust = match &ctl {
+                        crate::session::Control::GustInput(g) => Some(g.label()),
+                        _ => None,
+                    };
                     match self.acq.apply(ctl) {
                         Ok(()) => {
                             if let Some(g) = gust {
                                 self.state.gust = g;
+                                self.state.sim_gust = None;
+                            }
+                            if let Some(label) = sim_gust {
+                                self.state.gust = None;
+                                self.state.sim_gust = Some(label);
                             }
                             let status = self.acq.status();
                             if next_model {

@@ -52,13 +52,15 @@ fn line1(state: &State, theme: &Theme, cols: usize) -> Line<'static> {
             ),
             Piece::whole(
                 0,
-                state.gust.map_or(String::new(), |g| {
-                    format!(
+                match (&state.gust, &state.sim_gust) {
+                    (Some(g), _) => format!(
                         " gust {:.2} Hz {:.2} deg",
                         g.freq_hz,
                         g.amp_rad.to_degrees()
-                    )
-                }),
+                    ),
+                    (None, Some(label)) => format!(" gust {label}"),
+                    (None, None) => String::new(),
+                },
                 theme.fg(Color::LightGreen).add_modifier(Modifier::BOLD),
             ),
         ],

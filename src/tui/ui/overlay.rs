@@ -61,7 +61,11 @@ pub fn render(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
             frame,
             area,
             theme,
-            "Gust: F Hz A deg (3 0.5), or off",
+            if state.source.kind == crate::session::SourceKind::Sim {
+                "Gust: F A (Hz deg), 1cos LEN_S A, step A, off"
+            } else {
+                "Gust: F Hz A deg (3 0.5), or off"
+            },
             t,
             enter,
         ),
