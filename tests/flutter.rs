@@ -853,3 +853,22 @@ fn eigenvalues_of_a_badly_scaled_matrix_are_those_of_the_matrix_balanced() {
         );
     }
 }
+
+#[test]
+fn the_qr_iteration_gets_past_a_matrix_that_stalls_it() {
+    // A cyclic permutation is the classic matrix on which the Francis shifts stall (the
+    // trailing block's eigenvalues are 0): only the exceptional shifts after 10 and 20
+    // iterations get it going. Its eigenvalues are the n-th roots of unity.
+    for n in [3usize, 4, 5] {
+        let p = nalgebra::DMatrix::from_fn(n, n, |i, j| if i == (j + 1) % n { 1.0 } else { 0.0 });
+        let got = eigen::eigenvalues(&p).unwrap();
+        assert_eq!(got.len(), n);
+        for k in 0..n {
+            let want = Complex::from_polar(1.0, std::f64::consts::TAU * k as f64 / n as f64);
+            assert!(
+                got.iter().any(|z| (z - want).norm() < 1e-9),
+                "n {n}: {want} not among {got:?}"
+            );
+        }
+    }
+}
