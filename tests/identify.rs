@@ -144,6 +144,19 @@ fn assert_identified(s: &Identification, truth: &Profile, what: &str) {
         decay.i_a_small_peaks,
         100.0 * err
     );
+    // and the frequency it came from, near the linearised pitch's sqrt(k_a_lin / I_a)
+    let k_lin = truths(truth, statik)
+        .into_iter()
+        .find(|(k, _)| *k == "stiffness.k_a_lin_nm_rad")
+        .map(|(_, v)| v)
+        .unwrap();
+    let f_lin = (k_lin / i_a).sqrt() / std::f64::consts::TAU;
+    let f_err = (decay.small_freq_hz - f_lin) / f_lin;
+    assert!(
+        f_err.abs() <= SMALL_PEAKS_BOUND,
+        "{what}: small-peaks frequency {} Hz vs {f_lin} Hz",
+        decay.small_freq_hz
+    );
     let fitted = statik.cam_values();
     let cam = truth.stiffness.cam_nm;
     let scale = cam_moment(&cam, 0.2).abs();
