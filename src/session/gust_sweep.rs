@@ -47,6 +47,7 @@ use crate::analysis::gust::{
 };
 use crate::model::gust::GustModel;
 use crate::model::{AeroModel, ModelConfig, Profile, System};
+use crate::session::procedure;
 use crate::session::{Acquisition, Control, HarmonicGust, Remote};
 use crate::sim::sensors::SNIFFER_LINEAR_RAD;
 use crate::sim::{Channel, Sample};
@@ -1111,22 +1112,22 @@ pub fn service(acq: &mut Acquisition, gs: &mut GustSweep) -> Result<(), String> 
     }
     if gs.controls_pending() {
         let controls = gs.controls_due();
-        for c in controls {
-            if let Err(e) = acq.apply(c.clone()) {
-                let m = format!("the gust sweep's {} was refused: {e}", c.name());
-                gs.fail(m.clone());
-                for m in gs.take_messages() {
-                    acq.record_procedure(GUST_SWEEP_TOPIC, &m);
-                }
-                return Err(m);
-            }
-        }
+        procedure::send(acq, gs, controls)?;
         gs.controls_applied();
     }
-    for m in gs.take_messages() {
-        acq.record_procedure(GUST_SWEEP_TOPIC, &m);
-    }
+    procedure::record(acq, gs);
     Ok(())
+}
+
+impl procedure::Procedure for GustSweep {
+    const WHOSE: &'static str = "the gust sweep's";
+    const TOPIC: &'static str = GUST_SWEEP_TOPIC;
+    fn fail(&mut self, reason: String) {
+        GustSweep::fail(self, reason)
+    }
+    fn take_messages(&mut self) -> Vec<Value> {
+        GustSweep::take_messages(self)
+    }
 }
 
 /// Runs the sweep to its end on a source that keeps pace with the clock it is given (the

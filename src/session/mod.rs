@@ -22,6 +22,7 @@ pub mod gust_sweep;
 pub mod identify;
 pub mod link_source;
 pub mod pipeline;
+pub mod procedure;
 pub mod replay_source;
 pub mod sim_source;
 pub mod sniffer_cal;

@@ -24,6 +24,7 @@
 
 use crate::analysis::sniffer::{self as an, CalPoint, Independence, Line};
 use crate::model::{Axis, Profile};
+use crate::session::procedure;
 use crate::session::{Acquisition, Control, Remote, SourceKind};
 use crate::sim::sensors::MAX_PROBE_RAD;
 use crate::sim::{Channel, Sample};
@@ -1087,23 +1088,21 @@ pub fn calibrated_profile(
 /// topic. A refused control ends the calibration (and is the error).
 pub fn service(acq: &mut Acquisition, cal: &mut SnifferCal) -> Result<(), String> {
     let controls = cal.controls_due();
-    if !controls.is_empty() {
-        for c in controls {
-            if let Err(e) = acq.apply(c.clone()) {
-                let m = format!("the sniffer calibration's {} was refused: {e}", c.name());
-                cal.fail(m.clone());
-                for m in cal.take_messages() {
-                    acq.record_procedure(SNIFFER_CAL_TOPIC, &m);
-                }
-                return Err(m);
-            }
-        }
-    }
+    procedure::send(acq, cal, controls)?;
     cal.controls_applied();
-    for m in cal.take_messages() {
-        acq.record_procedure(SNIFFER_CAL_TOPIC, &m);
-    }
+    procedure::record(acq, cal);
     Ok(())
+}
+
+impl procedure::Procedure for SnifferCal {
+    const WHOSE: &'static str = "the sniffer calibration's";
+    const TOPIC: &'static str = SNIFFER_CAL_TOPIC;
+    fn fail(&mut self, reason: String) {
+        SnifferCal::fail(self, reason)
+    }
+    fn take_messages(&mut self) -> Vec<Value> {
+        SnifferCal::take_messages(self)
+    }
 }
 
 /// Runs the calibration to its end on a source that keeps pace with the clock it is given,
