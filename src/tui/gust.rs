@@ -5,7 +5,6 @@
 //! after each poll as `flutterlab gust-response` does, and its export).
 
 use super::app::{LiveScreen, State};
-use super::sweep::write_new_pair;
 use crate::analysis::gust::LinearResponse;
 use crate::model::gust::GustModel;
 use crate::model::{AeroModel, Profile};
@@ -15,7 +14,7 @@ use crate::session::gust_sweep::{
 };
 use crate::session::source::{Control, SourceKind};
 use crate::sim::Sample;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The plan prompt's text before the operator edits it: the speed (the tunnel's if the wind is
 /// on, else 10 m/s), the default frequencies and amplitude.
@@ -309,31 +308,9 @@ impl GustRun {
     /// Writes the frequency response (SVG) and the points (CSV) beside the recording (or in
     /// `dir` without one), never over a file; the screen says where.
     pub fn export(&mut self, acq: &Acquisition, state: &mut State, dir: &Path) {
-        let rec = acq.recordings().last().map(PathBuf::from);
-        let (dir, stem) = match &rec {
-            Some(p) => (
-                p.parent()
-                    .filter(|d| !d.as_os_str().is_empty())
-                    .map_or_else(|| PathBuf::from("."), Path::to_path_buf),
-                format!(
-                    "{}-gust",
-                    p.file_stem()
-                        .map_or("flutterlab".into(), |s| s.to_string_lossy())
-                ),
-            ),
-            None => (
-                dir.to_path_buf(),
-                format!("gust-{}", super::wizard::today()),
-            ),
-        };
         let svg = gs::svg(self.sweep.points(), &self.curves, &self.title);
         let csv = gs::points_csv(self.sweep.points());
-        let result = write_new_pair(&dir, &stem, &svg, &csv)
-            .map(|(s, c)| (s.display().to_string(), c.display().to_string()));
-        match &result {
-            Ok((s, c)) => state.say(format!("exported {s} and {c}")),
-            Err(e) => state.say(format!("not exported: {e}")),
-        }
+        let result = super::sweep::export_beside(acq, state, dir, "gust", &svg, &csv);
         if let Some(w) = state.gust_mut() {
             w.exported = Some(result);
         }

@@ -121,6 +121,42 @@ pub fn plan_label(plan: &SweepPlan) -> String {
     format!("{speeds}, kicks {}", kicks.join(" "))
 }
 
+/// Writes `svg` and `csv` beside the session's latest recording, named after it with `-kind`
+/// (or in `dir` as `kind-<date>` without one), never over a file; the message line says where.
+pub fn export_beside(
+    acq: &Acquisition,
+    state: &mut State,
+    dir: &Path,
+    kind: &str,
+    svg: &str,
+    csv: &str,
+) -> Result<(String, String), String> {
+    let rec = acq.recordings().last().map(PathBuf::from);
+    let (dir, stem) = match &rec {
+        Some(p) => (
+            p.parent()
+                .filter(|d| !d.as_os_str().is_empty())
+                .map_or_else(|| PathBuf::from("."), Path::to_path_buf),
+            format!(
+                "{}-{kind}",
+                p.file_stem()
+                    .map_or("flutterlab".into(), |s| s.to_string_lossy())
+            ),
+        ),
+        None => (
+            dir.to_path_buf(),
+            format!("{kind}-{}", super::wizard::today()),
+        ),
+    };
+    let result = write_new_pair(&dir, &stem, svg, csv)
+        .map(|(s, c)| (s.display().to_string(), c.display().to_string()));
+    match &result {
+        Ok((s, c)) => state.say(format!("exported {s} and {c}")),
+        Err(e) => state.say(format!("not exported: {e}")),
+    }
+    result
+}
+
 /// Writes `svg` and `csv` as `dir/<stem>.svg` and `.csv`, or `-2`, `-3`, ... when either exists:
 /// never over a file (each is opened with `create_new`).
 pub fn write_new_pair(
@@ -262,32 +298,10 @@ impl SweepRun {
     /// Writes the diagram (SVG) and the points (CSV) beside the recording (or in `dir` without
     /// one), never over a file; the screen says where.
     pub fn export(&mut self, acq: &Acquisition, state: &mut State, dir: &Path) {
-        let rec = acq.recordings().last().map(PathBuf::from);
-        let (dir, stem) = match &rec {
-            Some(p) => (
-                p.parent()
-                    .filter(|d| !d.as_os_str().is_empty())
-                    .map_or_else(|| PathBuf::from("."), Path::to_path_buf),
-                format!(
-                    "{}-sweep",
-                    p.file_stem()
-                        .map_or("flutterlab".into(), |s| s.to_string_lossy())
-                ),
-            ),
-            None => (
-                dir.to_path_buf(),
-                format!("sweep-{}", super::wizard::today()),
-            ),
-        };
         let d = self.sweep.diagram();
         let svg = d.to_svg(&self.title);
         let csv = sw::points_csv(self.sweep.points());
-        let result = write_new_pair(&dir, &stem, &svg, &csv)
-            .map(|(s, c)| (s.display().to_string(), c.display().to_string()));
-        match &result {
-            Ok((s, c)) => state.say(format!("exported {s} and {c}")),
-            Err(e) => state.say(format!("not exported: {e}")),
-        }
+        let result = export_beside(acq, state, dir, "sweep", &svg, &csv);
         if let Some(w) = state.sweep_mut() {
             w.exported = Some(result);
         }
