@@ -311,3 +311,12 @@ fn the_screen_under_ascii_uses_letters_for_the_models() {
     );
     insta::assert_snapshot!("gust_mid_sweep_ascii_120x40", s);
 }
+
+#[test]
+fn the_plan_prompt_offers_a_measured_speed_to_a_tenth() {
+    // On the rig the speed is the pitot's, e.g. 13.0305... m/s: offered as 13 (to 0.1 m/s).
+    use flutterlab::tui::gust::default_plan_text;
+    assert!(default_plan_text(13.03057628684729).starts_with("13 "));
+    assert!(default_plan_text(9.96).starts_with("10 "));
+    assert!(default_plan_text(0.0).starts_with("10 "));
+}

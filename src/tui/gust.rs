@@ -19,7 +19,12 @@ use std::path::Path;
 /// The plan prompt's text before the operator edits it: the speed (the tunnel's if the wind is
 /// on, else 10 m/s), the default frequencies and amplitude.
 pub fn default_plan_text(speed_m_s: f64) -> String {
-    let u = if speed_m_s > 0.0 { speed_m_s } else { 10.0 };
+    // The speed as the operator would type it (a measured one to 0.1 m/s).
+    let u = if speed_m_s > 0.0 {
+        (speed_m_s * 10.0).round() / 10.0
+    } else {
+        10.0
+    };
     format!("{u} {} {}", gs::DEFAULT_FREQS, gs::DEFAULT_AMP_DEG)
 }
 
