@@ -13,7 +13,7 @@ use flutterlab::analysis::lco::LcoAnalyzer;
 use flutterlab::model::Profile;
 use flutterlab::rig::protocol::encode_frame;
 use flutterlab::rig::{
-    Body, ChannelInfo, Command, Decoder, DeviceInfo, Frame, RawSample, RigStatus,
+    Body, ChannelInfo, Command, Decoder, DeviceInfo, Frame, LinkConfig, RawSample, RigStatus,
 };
 use flutterlab::session::LinkSource;
 use flutterlab::session::source::Health;
@@ -247,7 +247,11 @@ fn console_on_the_rig_link_shows_health_alarms_a_lost_link_and_restarts_after_re
     let link = dir.0.join("rig");
     for (w, h) in [(80u16, 24u16), (120, 40)] {
         let mut dev = Device::open(&link);
-        let rig = LinkSource::open(link.to_str().unwrap(), 921_600, &profile).expect("opens");
+        // The device falls silent between the test's steps, for as long as this machine takes
+        // to run them: the link is lost here by closing the port, never by a silence timeout.
+        let mut cfg = LinkConfig::from_profile(link.to_str().unwrap(), 921_600, &profile);
+        cfg.silence_timeout = Duration::from_secs(3600);
+        let rig = LinkSource::open_with(cfg, &profile).expect("opens");
         let app = App::new(Config::default(), &profile, Box::new(rig))
             .with_analyzer(Box::new(LcoAnalyzer::new(&profile, RATE_HZ)))
             .recording_off("--no-record");
@@ -298,8 +302,11 @@ fn console_on_the_rig_link_shows_health_alarms_a_lost_link_and_restarts_after_re
         assert!(alarm.starts_with("rig link lost: "), "{alarm}");
         insta::assert_snapshot!(format!("rig_link_lost_{w}x{h}"), s);
 
-        // It comes back (a new pty at the same path), 500 samples later: the console starts
-        // the stream again, and the missing samples count as lost.
+        // It comes back (a new pty at the same path) a minute later, 60,000 samples on: the
+        // console starts the stream again, and the missing samples count as lost. (The session
+        // timeline keeps the longer of the device's gap and the wall time the link was silent;
+        // a minute is longer than this test ever takes, so the times shown do not depend on
+        // how fast the machine is.)
         // On the new connection the link asks for the device info and starts the stream, and
         // the console, told of the reconnect, sends Start once more.
         let mut dev = Device::open(&link).continuing(seq);
@@ -309,17 +316,17 @@ fn console_on_the_rig_link_shows_health_alarms_a_lost_link_and_restarts_after_re
             [Command::RequestInfo, Command::Start, Command::Start],
             "after the reconnect"
         );
-        dev.seq[1] += 500;
+        dev.seq[1] += 60_000;
         dev.hello(&cal);
-        dev.samples(&cal, 3500, 1000);
+        dev.samples(&cal, 63_000, 1000);
         wait_for(&mut c, "back with 1 s more", 4000, |(up, n, _, re)| {
             up && n == 4000 && re == 1
         });
         let (_, _, lost, _) = health(&c);
-        assert_eq!(lost, 500);
+        assert_eq!(lost, 60_000);
         let s = head(&c);
         assert!(
-            s.contains("link up: 88.9% lost 500 crc 0 reconnects 1"),
+            s.contains("link up: 6.2% lost 60000 crc 0 reconnects 1"),
             "{s}"
         );
         insta::assert_snapshot!(format!("rig_link_back_{w}x{h}"), s);

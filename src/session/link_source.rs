@@ -51,7 +51,12 @@ fn result_text(r: AckResult) -> &'static str {
 impl LinkSource {
     /// Opens the port and starts streaming at the profile's sample rate. Errors name the port.
     pub fn open(port: &str, baud: u32, profile: &Profile) -> Result<LinkSource, RigError> {
-        let mut link = RigLink::open_with(LinkConfig::from_profile(port, baud, profile))?;
+        LinkSource::open_with(LinkConfig::from_profile(port, baud, profile), profile)
+    }
+
+    /// As [`LinkSource::open`], with the link's settings given (its timeouts, for example).
+    pub fn open_with(cfg: LinkConfig, profile: &Profile) -> Result<LinkSource, RigError> {
+        let mut link = RigLink::open_with(cfg)?;
         let events = link.take_events().ok_or(RigError::Closed)?;
         if let Some(rate) = Command::set_rate_hz(profile.rig.sample_rate_hz) {
             link.send(rate)?;
