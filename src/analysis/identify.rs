@@ -1270,6 +1270,7 @@ mod tests {
         let n = 6000;
         let mut h = vec![0.0; 1500];
         let mut fy = vec![0.0; 1500];
+        let mut acc = vec![0.0; 1500];
         for i in 0..n {
             let t = i as f64 * dt;
             let env = (-0.2 * t).exp();
@@ -1277,6 +1278,7 @@ mod tests {
             // d2/dt2 of env*cos(wt)
             let hdd = 5e-3 * env * ((0.04 - w * w) * (w * t).cos() + 0.4 * w * (w * t).sin());
             fy.push(-m_w * hdd + 0.3);
+            acc.push(hdd);
         }
         let tz: Vec<f64> = fy.iter().map(|f| (f - 0.3) * x_w).collect();
         let a = vec![0.0; h.len()];
@@ -1291,6 +1293,16 @@ mod tests {
         );
         let xw = fit.x_w.unwrap();
         assert!((xw.value - x_w).abs() < 1e-3 * x_w, "{xw:?}");
+        // No accelerometer, no cross-check; with one (reading hdd exactly), the same fit on its
+        // channel gives the mass too.
+        assert_eq!(fit.accel_crosscheck, None);
+        let rec = Record {
+            acc_h: Some(acc),
+            acc_a: Some(vec![0.0; h.len()]),
+            ..rec
+        };
+        let m = plunge_inertia(&rec, &det).unwrap().accel_crosscheck;
+        assert!(m.is_some_and(|m| (m - m_w).abs() < 1e-3 * m_w), "{m:?}");
     }
 
     #[test]
