@@ -224,12 +224,11 @@ pub fn num(v: f64) -> String {
     if !v.is_finite() || a == 0.0 || (1e-4..1e7).contains(&a) {
         return format!("{v}");
     }
+    // `{:.3e}` always writes a point and three decimals: `1.500e-7`, trimmed to `1.5e-7`.
     let s = format!("{v:.3e}");
     match s.split_once('e') {
-        Some((m, e)) if m.contains('.') => {
-            format!("{}e{e}", m.trim_end_matches('0').trim_end_matches('.'))
-        }
-        _ => s,
+        Some((m, e)) => format!("{}e{e}", m.trim_end_matches('0').trim_end_matches('.')),
+        None => s,
     }
 }
 
