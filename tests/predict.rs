@@ -562,6 +562,19 @@ fn the_plan_is_checked_with_typed_errors() {
         matches!(e, PredictError::Start { h0_m, .. } if h0_m == 0.2),
         "{e}"
     );
+    // One run checks its own point, not the plan it takes the duration and tail from (whose
+    // speeds and starts may all be fine).
+    let good = plan(&[10.0, 13.0], &[0.01], 10.0);
+    let e = run_one(&p, &good, 60.0, 0.01).unwrap_err();
+    assert!(
+        matches!(e, PredictError::Speed { speed_m_s, .. } if speed_m_s == 60.0),
+        "{e}"
+    );
+    let e = run_one(&p, &good, 10.0, 0.2).unwrap_err();
+    assert!(
+        matches!(e, PredictError::Start { h0_m, .. } if h0_m == 0.2),
+        "{e}"
+    );
     let mut bad = p.clone();
     bad.uncertainty.insert("inertia.i_a_kg_m2".into(), 1.0);
     let e = predict_bands(&bad, &plan(&[10.0], &[0.01], 10.0)).unwrap_err();
