@@ -209,9 +209,7 @@ fn linear_coulomb_decay_is_decayed_and_gives_the_friction() {
         |t| (coulomb(0.010, fk, w, t), 0.0),
         |r| {
             states.push(r.state);
-            if r.state == ResponseState::Decaying
-                && let Some(d) = r.plunge.drop_per_cycle
-            {
+            if let Some(d) = r.plunge.drop_per_cycle {
                 drops.push(d);
             }
         },
@@ -228,10 +226,14 @@ fn linear_coulomb_decay_is_decayed_and_gives_the_friction() {
     );
     assert!(states.contains(&ResponseState::Decaying));
     assert!(!states.contains(&ResponseState::Lco), "{states:?}");
-    // PHYSICS.md: the drop between peaks one cycle apart is dy = 4 F_d / k_h, F_d = k_h dy / 4
-    let dy = drops[drops.len() / 2];
-    let f_est = k_h * dy / 4.0;
-    assert!(close(f_est, f_d, 0.05), "F_d {f_est} from dy {dy}");
+    // PHYSICS.md: the drop between peaks one cycle apart is dy = 4 F_d / k_h, F_d = k_h dy / 4;
+    // every drop reported, from the first cycle on (over a cycle, or over its halves before
+    // there are two), reads it.
+    assert!(drops.len() >= 3, "{drops:?}");
+    for dy in drops {
+        let f_est = k_h * dy / 4.0;
+        assert!(close(f_est, f_d, 0.05), "F_d {f_est} from dy {dy}");
+    }
     assert!(close(r.plunge.mean, 0.000_60, 0.05), "{}", r.plunge.mean);
 }
 
