@@ -482,3 +482,43 @@ pub fn fit_lift_transfer(points: &[(f64, Complex<f64>)]) -> Result<LiftTransfer,
         d0: x[3],
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn points(amps: &[f64]) -> Vec<ResponsePoint> {
+        let zero = Complex::new(0.0, 0.0);
+        amps.iter()
+            .enumerate()
+            .map(|(i, &a)| ResponsePoint {
+                frequency_hz: 2.0 + 0.5 * i as f64,
+                plunge: zero,
+                pitch: Complex::new(a, 0.0),
+                lift: zero,
+                balance_fy: zero,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_peak_frequency_is_refined_between_points_and_absent_without_a_response() {
+        let pitch = |p: &ResponsePoint| p.pitch.re;
+        // The parabola y = 1 - (f - 2.7)^2 sampled at 2, 2.5, 3, 3.5: its vertex.
+        let y: Vec<f64> = [2.0, 2.5, 3.0, 3.5]
+            .iter()
+            .map(|f: &f64| 1.0 - (f - 2.7) * (f - 2.7))
+            .collect();
+        let f = peak_frequency(&points(&y), pitch);
+        assert!((f - 2.7).abs() < 1e-12, "{f}");
+        // The largest at an end: that point's frequency.
+        assert_eq!(peak_frequency(&points(&[0.1, 0.2, 0.3]), pitch), 3.0);
+        // Nothing responds (a stuck carriage), or nothing was measured: no peak, wherever the
+        // largest of the zeros or the NaNs lies.
+        for amps in [[0.0, 0.0, 0.0], [f64::NAN, f64::NAN, f64::NAN], [0.0, 0.0, -0.1]] {
+            let f = peak_frequency(&points(&amps), pitch);
+            assert!(f.is_nan(), "{amps:?}: {f}");
+        }
+        assert!(peak_frequency(&[], pitch).is_nan());
+    }
+}
