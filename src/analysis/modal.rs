@@ -238,5 +238,21 @@ mod tests {
         assert!((m2.frequency_hz - f2).abs() < 0.01, "{m2:?}");
         assert!((m1.damping_ratio - z1).abs() < 0.002, "{m1:?}");
         assert!((m2.damping_ratio - z2).abs() < 0.002, "{m2:?}");
+        // The decay rate is zeta w_n (positive, decaying), and the pole is -rate + i w_d.
+        for (m, f, z) in [(m1, f1, z1), (m2, f2, z2)] {
+            let rate = z * TAU * f / (1.0 - z * z).sqrt();
+            assert!((m.decay_rate_per_s - rate).abs() < 0.1 * rate, "{m:?}: {rate}");
+            let p = m.pole();
+            assert!(p.re < 0.0 && (p.im - TAU * m.frequency_hz).abs() < 1e-12, "{p}");
+        }
+    }
+
+    #[test]
+    fn four_samples_are_too_short() {
+        for n in [3, 4] {
+            let x = vec![1e-3; n];
+            let e = fit_decay(1e-3, &x, &x, [1e-6, 1e-6], 6.0, 2).unwrap_err();
+            assert!(matches!(e, ModalError::TooShort(_)), "{n}: {e}");
+        }
     }
 }
