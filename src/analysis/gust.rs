@@ -515,7 +515,11 @@ mod tests {
         assert_eq!(peak_frequency(&points(&[0.1, 0.2, 0.3]), pitch), 3.0);
         // Nothing responds (a stuck carriage), or nothing was measured: no peak, wherever the
         // largest of the zeros or the NaNs lies.
-        for amps in [[0.0, 0.0, 0.0], [f64::NAN, f64::NAN, f64::NAN], [0.0, 0.0, -0.1]] {
+        for amps in [
+            [0.0, 0.0, 0.0],
+            [f64::NAN, f64::NAN, f64::NAN],
+            [0.0, 0.0, -0.1],
+        ] {
             let f = peak_frequency(&points(&amps), pitch);
             assert!(f.is_nan(), "{amps:?}: {f}");
         }

@@ -273,7 +273,6 @@ pub fn holds(rec: &Record, axis: Axis, det: &Detection, min_x: f64) -> Vec<Hold>
     let load = rec.load(axis);
     let band = det.band(axis);
     let trim = (HOLD_TRIM_S / rec.dt_s).round() as usize;
-    let back = (0.3 / rec.dt_s).round() as usize;
     let mut out = Vec::new();
     for span in spans(x, rec.dt_s, band, HOLD_MIN_S) {
         let Span::Steady { start, end, mean } = span else {
@@ -287,17 +286,7 @@ pub fn holds(rec: &Record, axis: Axis, det: &Detection, min_x: f64) -> Vec<Hold>
         let xm = x[a..b].iter().sum::<f64>() / n;
         let lm = load[a..b].iter().sum::<f64>() / n;
         let sd = (load[a..b].iter().map(|v| (v - lm).powi(2)).sum::<f64>() / n).sqrt();
-        // Direction of the last motion before the stretch.
-        let mut dir = 0.0;
-        let mut k = start;
-        while k > 0 && start - k < 3 * back {
-            k = k.saturating_sub(back.max(1));
-            let d = x[start] - x[k];
-            if d.abs() > band {
-                dir = d.signum();
-                break;
-            }
-        }
+        let dir = approach(x, start, band);
         out.push(Hold {
             t_start_s: rec.t(a),
             t_end_s: rec.t(b),
@@ -308,6 +297,19 @@ pub fn holds(rec: &Record, axis: Axis, det: &Detection, min_x: f64) -> Vec<Hold>
         });
     }
     out
+}
+
+/// The direction the axis reached sample `start` from, for the friction it holds: the sign of
+/// `x[start] - x[k]` for the latest `k` before it more than `band` away (an overshoot settles
+/// from beyond, a bump that came back arrives from the bump's side, a creep however slow
+/// counts); 0 when the record never was that far away before.
+fn approach(x: &[f64], start: usize, band: f64) -> f64 {
+    x[..start]
+        .iter()
+        .rev()
+        .map(|v| x[start] - v)
+        .find(|d| d.abs() > band)
+        .map_or(0.0, f64::signum)
 }
 
 /// An oscillation after a release: from the release to the next steady stretch.
@@ -1225,6 +1227,47 @@ mod tests {
         let rec = rec_from(dt, &ramp, &ramp, &ramp, &ramp);
         let e = refine_extremum(&rec, &ramp, 10, 3);
         assert_eq!((e.t, e.v), (rec.t(10), ramp[10]), "{e:?}");
+    }
+
+    #[test]
+    fn a_hold_is_reached_from_the_side_of_the_last_excursion() {
+        // 1 ms samples; the hold begins at sample 3000, at 3 mm; band 20 um.
+        let band = 20e-6;
+        let hold = |before: &dyn Fn(usize) -> f64| -> f64 {
+            let mut x: Vec<f64> = (0..3000).map(before).collect();
+            x.extend(vec![3e-3; 2000]);
+            let spans = spans(&x, 1e-3, band, HOLD_MIN_S);
+            let Some(&Span::Steady { start, .. }) = spans.last() else {
+                panic!("{spans:?}");
+            };
+            approach(&x, start, band)
+        };
+        let ramp = |k: usize| 3e-3 * (k as f64 / 3000.0);
+        // Straight up into it: from below.
+        assert_eq!(hold(&ramp), 1.0);
+        // Up past it to 3.5 mm, then back down onto it: from above.
+        assert_eq!(
+            hold(&|k| if k < 2500 {
+                3.5e-3 * k as f64 / 2500.0
+            } else {
+                3.5e-3 - 0.5e-3 * (k - 2500) as f64 / 500.0
+            }),
+            -1.0
+        );
+        // A hold at 3 mm from below, then a bump down to 2.5 mm and back: from below again.
+        assert_eq!(
+            hold(&|k| match k {
+                0..1000 => ramp(3 * k),
+                1000..2500 => 3e-3,
+                _ => 3e-3 - 0.5e-3 * ((k - 2500) as f64 / 500.0 * std::f64::consts::PI).sin(),
+            }),
+            1.0
+        );
+        // A creep from 2.9 mm, 30 um a second: slower than the band in a second (not a hold),
+        // still from below.
+        assert_eq!(hold(&|k| 2.91e-3 + 30e-6 * k as f64 / 1000.0), 1.0);
+        // Never away from it: unknown.
+        assert_eq!(hold(&|_| 3e-3), 0.0);
     }
 
     #[test]

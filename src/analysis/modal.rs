@@ -241,9 +241,15 @@ mod tests {
         // The decay rate is zeta w_n (positive, decaying), and the pole is -rate + i w_d.
         for (m, f, z) in [(m1, f1, z1), (m2, f2, z2)] {
             let rate = z * TAU * f / (1.0 - z * z).sqrt();
-            assert!((m.decay_rate_per_s - rate).abs() < 0.1 * rate, "{m:?}: {rate}");
+            assert!(
+                (m.decay_rate_per_s - rate).abs() < 0.1 * rate,
+                "{m:?}: {rate}"
+            );
             let p = m.pole();
-            assert!(p.re < 0.0 && (p.im - TAU * m.frequency_hz).abs() < 1e-12, "{p}");
+            assert!(
+                p.re < 0.0 && (p.im - TAU * m.frequency_hz).abs() < 1e-12,
+                "{p}"
+            );
         }
     }
 
