@@ -539,6 +539,24 @@ fn tracker_keeps_modes_through_a_frequency_crossing() {
 }
 
 #[test]
+fn tracker_extrapolates_through_a_crossing_of_equal_damping() {
+    // Equal dampings and coarse steps (0.4 m/s): the branches come within 0.1 of each other
+    // before the crossing and 0.3 after, so only the linear extrapolation from the last two
+    // speeds tells them apart (the last value alone, or a wrongly scaled slope, swaps them).
+    let mut tr = ModeTracker::new(4);
+    let mut out = [Complex::new(0.0, 0.0); 4];
+    for k in 0..=6 {
+        let u = 0.1 + 0.4 * k as f64;
+        let a = Complex::new(-0.2, 1.0 + 0.5 * u);
+        let b = Complex::new(-0.2, 2.0 - 0.5 * u);
+        let mut e = [a, b, a.conj(), b.conj()];
+        e.sort_by(|x, y| y.im.total_cmp(&x.im));
+        tr.push(u, &e, &mut out);
+        assert_eq!((out[0], out[1]), (a, b), "U = {u}: {out:?}");
+    }
+}
+
+#[test]
 fn peters_modes_stay_continuous_through_crossings() {
     // On NATA II with Peters N = 6 the inflow pair's frequency grows in proportion to U and
     // crosses both structural frequencies (near 0.35 and 0.47 m/s); the tracked modes keep
