@@ -457,3 +457,80 @@ fn a_recorded_gust_holds_its_ends_and_runs_on_its_start() {
     assert_eq!(g.at(9.0), (0.02, 0.0));
     assert_eq!(g.shifted(2.0).at(11.0), (0.02, 0.0));
 }
+
+/// Every kind of gust is checked before it starts, with a typed error naming what is wrong:
+/// angles beyond 20 deg either way, frequencies not positive or above 100 Hz, lengths not
+/// positive, numbers not finite; the limits themselves are accepted.
+#[test]
+fn gusts_out_of_range_are_refused_with_what_is_wrong() {
+    use flutterlab::model::gust::{GustError, MAX_GUST_HZ, MAX_GUST_RAD};
+    let harmonic = |freq_hz, amp_rad| Gust::Harmonic {
+        freq_hz,
+        amp_rad,
+        phase_rad: 0.0,
+    };
+    let one_cos = |s, amp_rad| Gust::OneMinusCos {
+        length: GustLength::Seconds(s),
+        amp_rad,
+    };
+    let over = 1.01 * MAX_GUST_RAD;
+    for g in [
+        harmonic(3.0, MAX_GUST_RAD),
+        harmonic(MAX_GUST_HZ, -MAX_GUST_RAD),
+        one_cos(0.5, MAX_GUST_RAD),
+        Gust::Step {
+            amp_rad: -MAX_GUST_RAD,
+        },
+    ] {
+        assert_eq!(g.validate(), Ok(()), "{g:?}");
+        assert!(g.start(1.0, 10.0, B).is_ok(), "{g:?}");
+    }
+    for (g, want) in [
+        (harmonic(3.0, over), GustError::TooLarge { value: over }),
+        (harmonic(3.0, -over), GustError::TooLarge { value: -over }),
+        (one_cos(0.5, over), GustError::TooLarge { value: over }),
+        (
+            Gust::Step { amp_rad: -over },
+            GustError::TooLarge { value: -over },
+        ),
+        (harmonic(101.0, 0.01), GustError::TooFast(101.0)),
+        (
+            harmonic(0.0, 0.01),
+            GustError::NotPositive {
+                what: "gust frequency",
+                value: 0.0,
+                unit: "Hz",
+            },
+        ),
+        (
+            one_cos(-0.5, 0.01),
+            GustError::NotPositive {
+                what: "gust length",
+                value: -0.5,
+                unit: "s",
+            },
+        ),
+    ] {
+        assert_eq!(g.validate(), Err(want.clone()), "{g:?}");
+        assert_eq!(g.start(1.0, 10.0, B).err(), Some(want), "{g:?}");
+    }
+    let e = harmonic(3.0, over).validate().unwrap_err().to_string();
+    assert!(e.contains("beyond the 20 deg accepted"), "{e}");
+    assert!(matches!(
+        harmonic(f64::NAN, 0.01).validate(),
+        Err(GustError::NotFinite {
+            what: "gust frequency",
+            ..
+        })
+    ));
+    assert!(matches!(
+        Gust::Step {
+            amp_rad: f64::INFINITY
+        }
+        .validate(),
+        Err(GustError::NotFinite {
+            what: "gust amplitude",
+            ..
+        })
+    ));
+}
