@@ -534,3 +534,47 @@ fn gusts_out_of_range_are_refused_with_what_is_wrong() {
         })
     ));
 }
+
+/// A harmonic gust with a phase starts at `A sin(phase)` with the rate `A w cos(phase)`, every
+/// way of evaluating it agrees, and its phase carries a change of frequency without a jump.
+#[test]
+fn a_harmonic_gusts_phase_is_kept() {
+    use flutterlab::model::gust::HarmonicNear;
+    let (f, amp, phase) = (3.0, 0.02, 1.0);
+    let w = 2.0 * PI * f;
+    let g = Gust::Harmonic {
+        freq_hz: f,
+        amp_rad: amp,
+        phase_rad: phase,
+    }
+    .start(2.0, 10.0, B)
+    .unwrap();
+    let mut near = HarmonicNear::new(&g).unwrap();
+    for tau in [0.0, 0.01, 0.1, 0.37, 2.5] {
+        let t = 2.0 + tau;
+        let want = amp * (w * tau + phase).sin();
+        let (a, rate) = g.eval(t, 1);
+        assert!((a - want).abs() < 1e-15, "tau {tau}: {a} vs {want}");
+        let rate_want = amp * w * (w * tau + phase).cos();
+        assert!((rate - rate_want).abs() < 1e-13, "tau {tau}: {rate}");
+        assert!((g.angle(t, 1) - want).abs() < 1e-15, "tau {tau}");
+        assert!((near.angle(t) - want).abs() < 1e-15, "tau {tau}");
+        assert!((near.angle_at(t + 1e-3) - amp * (w * (tau + 1e-3) + phase).sin()).abs() < 1e-15);
+        let p = g.harmonic_phase(t).unwrap();
+        let p_want = (w * tau + phase).rem_euclid(2.0 * PI);
+        assert!(
+            (p - p_want).abs() < 1e-12,
+            "tau {tau}: phase {p} vs {p_want}"
+        );
+    }
+    // At 2.37 s the frequency becomes 3.5 Hz, from the phase reached: the angle goes on.
+    let t = 2.37;
+    let next = Gust::Harmonic {
+        freq_hz: 3.5,
+        amp_rad: amp,
+        phase_rad: g.harmonic_phase(t).unwrap(),
+    }
+    .start(t, 10.0, B)
+    .unwrap();
+    assert!((next.eval(t, 1).0 - g.eval(t, 1).0).abs() < 1e-15);
+}
