@@ -607,6 +607,22 @@ fn rig_with_steps_per_sample(steps_per_sample: f64) -> RigSim {
 }
 
 #[test]
+fn the_rig_integrates_with_the_tolerances_it_was_given() {
+    // The defaults first, then those set; and the integration takes steps no longer than the
+    // largest set (one sample period over 50: at least 50 steps a sample).
+    let rig = RigSim::new(&nata(), coulomb());
+    assert_eq!(rig.tolerances(), Tolerances::default());
+    let mut rig = rig_with_steps_per_sample(50.0);
+    let tol = rig.tolerances();
+    assert_eq!(tol.max_step_s, 1e-3 / 50.0);
+    assert_eq!((tol.rtol, tol.atol), (1e-8, 1e-10));
+    rig.advance();
+    let before = rig.stats().steps;
+    rig.advance();
+    assert!(rig.stats().steps - before >= 50, "{:?}", rig.stats());
+}
+
+#[test]
 fn the_interlock_trips_when_a_sample_needs_more_than_its_step_budget() {
     // MAX_STEPS_PER_SAMPLE (20,000) integration steps for one sample period, then the
     // interlock trips (a runaway integration must not hang the console): bracketed from both
