@@ -540,13 +540,14 @@ fn tracker_keeps_modes_through_a_frequency_crossing() {
 
 #[test]
 fn tracker_extrapolates_through_a_crossing_of_equal_damping() {
-    // Equal dampings and coarse steps (0.4 m/s): the branches come within 0.1 of each other
-    // before the crossing and 0.3 after, so only the linear extrapolation from the last two
-    // speeds tells them apart (the last value alone, or a wrongly scaled slope, swaps them).
+    // Equal dampings and coarse steps (0.4 m/s), the crossing halfway between two speeds (the
+    // branches 0.2 apart either side): only the linear extrapolation from the last two speeds
+    // tells them apart (the last value alone, or a slope less than half the right one, swaps
+    // them).
     let mut tr = ModeTracker::new(4);
     let mut out = [Complex::new(0.0, 0.0); 4];
     for k in 0..=6 {
-        let u = 0.1 + 0.4 * k as f64;
+        let u = 0.4 * k as f64;
         let a = Complex::new(-0.2, 1.0 + 0.5 * u);
         let b = Complex::new(-0.2, 2.0 - 0.5 * u);
         let mut e = [a, b, a.conj(), b.conj()];

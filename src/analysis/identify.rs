@@ -1268,6 +1268,12 @@ mod tests {
         assert_eq!(hold(&|k| 2.91e-3 + 30e-6 * k as f64 / 1000.0), 1.0);
         // Never away from it: unknown.
         assert_eq!(hold(&|_| 3e-3), 0.0);
+        // A jump onto it from 3 mm below, every sample before far away: from below.
+        assert_eq!(hold(&|_| 0.0), 1.0);
+        // Exactly the band away is not away (a steady stretch may span the band, `spans`).
+        let band = 2f64.powi(-16);
+        assert_eq!(approach(&[0.25 - band, 0.25], 1, band), 0.0);
+        assert_eq!(approach(&[0.25 - 2.0 * band, 0.25], 1, band), 1.0);
     }
 
     #[test]
