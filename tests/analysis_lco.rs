@@ -724,3 +724,26 @@ fn an_offset_lco_reports_its_mid_level() {
     assert!(close(r.pitch.mean, a0, 0.01), "{}", r.pitch.mean);
     assert!(close(r.plunge_amplitude_m, ah, 0.02));
 }
+
+/// A wing resting off zero (5 mm, 1 deg, with encoder noise) is at rest from the start and
+/// stays so: the rest window is judged on the samples it has had, before it is full.
+#[test]
+fn a_wing_resting_off_zero_is_at_rest_from_the_start() {
+    let p = nata2();
+    let mut an = LcoAnalyzer::new(&p, FS);
+    let mut states = Vec::new();
+    let r = run(
+        &mut an,
+        0.0,
+        3.0,
+        0.5,
+        |_| (0.005, 1f64.to_radians()),
+        |r| states.push((r.t_s, r.state)),
+    );
+    assert_eq!(r.state, ResponseState::AtRest, "{r:#?}");
+    assert!(
+        states.iter().all(|(_, s)| *s == ResponseState::AtRest),
+        "{states:?}"
+    );
+    assert!((r.plunge.mean - 0.005).abs() < 5e-6, "{}", r.plunge.mean);
+}

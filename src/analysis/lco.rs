@@ -716,11 +716,6 @@ impl LcoAnalyzer {
         }
     }
 
-    /// Length of the window an axis must stay still over to count as at rest, s.
-    pub fn rest_window_s(&self) -> f64 {
-        self.rest_window_s
-    }
-
     /// Samples ignored since the last reset (non-finite values, or time not increasing).
     pub fn skipped(&self) -> u64 {
         self.skipped
