@@ -238,6 +238,33 @@ mod tests {
     use super::*;
 
     #[test]
+    fn slopes_agree_within_k_sigma_or_within_the_tolerance() {
+        let check = |s: &[(f64, f64, f64)]| independence(s, 3.0, 0.01).unwrap();
+        // 0.5 % apart but 70 sigma (very precise slopes): within the tolerance.
+        let w = check(&[(7.6, 0.200, 1e-5), (9.0, 0.201, 1e-5)]);
+        assert!(w.ok && w.difference_sigmas > 60.0, "{w:?}");
+        // 5 % apart but 0.7 sigma (imprecise ones): within k sigma.
+        let w = check(&[(7.6, 0.20, 0.01), (9.0, 0.21, 0.01)]);
+        assert!(w.ok && w.relative_difference > 0.04, "{w:?}");
+        // 5 % and 700 sigma: they differ.
+        assert!(!check(&[(7.6, 0.20, 1e-5), (9.0, 0.21, 1e-5)]).ok);
+        // The worst pair is a disagreeing one, the most sigmas apart of those, though an
+        // agreeing pair is more sigmas apart still.
+        let w = check(&[
+            (7.6, 0.2000, 1e-6),
+            (9.0, 0.2015, 1e-6),
+            (9.9, 0.2200, 0.005),
+        ]);
+        assert!(!w.ok);
+        assert_eq!(w.worst_pair_m_s, (7.6, 9.9), "{w:?}");
+        assert!(
+            (w.difference_sigmas - 0.02 / 1e-6f64.hypot(0.005)).abs() < 1e-9,
+            "{w:?}"
+        );
+        assert!(independence(&[(7.6, 0.2, 1e-5)], 3.0, 0.01).is_none());
+    }
+
+    #[test]
     fn a_line_through_exact_points_has_no_uncertainty() {
         let l = fit_line(&[(-1.0, 23.3), (0.0, 23.5), (1.0, 23.7)]).unwrap();
         assert!((l.slope_v_per_deg - 0.2).abs() < 1e-12);
