@@ -539,6 +539,22 @@ fn tracker_keeps_modes_through_a_frequency_crossing() {
 }
 
 #[test]
+fn a_reference_longer_than_the_tracker_holds_is_cut() {
+    // More oscillatory reference eigenvalues than the largest system has (MAX_DIM): the first
+    // MAX_DIM are kept (sorted), the rest left out, never an index out of bounds.
+    use flutterlab::model::structure::MAX_DIM;
+    let reference: Vec<Complex<f64>> = (0..MAX_DIM + 3)
+        .map(|k| Complex::new(-0.1, 1.0 + k as f64))
+        .collect();
+    let mut tr = ModeTracker::new(2).with_reference(&reference);
+    let mut out = [Complex::new(0.0, 0.0); 2];
+    let e = [Complex::new(-0.1, 2.05), Complex::new(-0.1, 0.95)];
+    tr.push(0.0, &e, &mut out);
+    assert_eq!(tr.matched(), 2);
+    assert_eq!(out, [e[1], e[0]]);
+}
+
+#[test]
 fn tracker_extrapolates_through_a_crossing_of_equal_damping() {
     // Equal dampings and coarse steps (0.4 m/s), the crossing halfway between two speeds (the
     // branches 0.2 apart either side): only the linear extrapolation from the last two speeds
