@@ -282,6 +282,28 @@ fn sniffer_is_linear_within_five_degrees_and_saturates_beyond() {
     assert!((m - (23.5 + 0.4)).abs() < 0.002, "{m}");
 }
 
+/// The speed-dependent sniffer (a fault, for the calibration's independence check): its slope
+/// is the profile's at 9 m/s and changes by the fraction given per m/s from there.
+#[test]
+fn a_speed_dependent_sniffer_has_the_profiles_slope_at_9_m_s() {
+    let p = Profile::nata2();
+    let deg = std::f64::consts::PI / 180.0;
+    let s = SensorModel::new(&p).with_speed_dependent_sniffer(0.02);
+    let volts = |u: f64, g: f64| {
+        let tr = Truth {
+            speed_m_s: u,
+            gust_rad: g,
+            ..truth()
+        };
+        s.ideal(&tr)[Channel::Sniffer as usize]
+    };
+    for (u, factor) in [(9.0, 1.0), (10.0, 1.02), (7.6, 1.0 - 0.028), (10.8, 1.036)] {
+        let slope = volts(u, 2.0 * deg) - volts(u, deg);
+        assert!((slope - 0.2 * factor).abs() < 1e-9, "U {u}: {slope} V/deg");
+        assert!((volts(u, 0.0) - 23.5).abs() < 1e-12);
+    }
+}
+
 #[test]
 fn measure_does_not_allocate() {
     let p = Profile::nata2();
