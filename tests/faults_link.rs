@@ -175,3 +175,194 @@ fn record_rig_on_a_link_of_garbage_reports_the_counters_and_fails() {
     }
     assert!(!out.exists(), "nothing recorded, no file");
 }
+
+#[test]
+fn a_run_of_noise_without_any_delimiter_counts_as_oversize_when_it_grows_past_the_bound() {
+    // Issue 22: 5.6 MB with no 0x00 byte reported 0 rejected, 0 oversize (the run was only
+    // counted at a delimiter that never came).
+    use flutterlab::rig::{DecodeError, Decoder};
+    let mut d = Decoder::new();
+    let noise = vec![0x55u8; 4096];
+    let mut got = Vec::new();
+    for _ in 0..(5_600_000 / noise.len()) {
+        d.feed(&noise, |r| got.push(r));
+    }
+    assert_eq!(got, vec![Err(DecodeError::Oversize)]);
+    assert_eq!((d.stats().oversize, d.stats().frames_bad()), (1, 1));
+    assert!(d.buffered() <= MAX_ENCODED_FRAME);
+    // The link drops the run (a loss): counted once, as oversize, not again as truncated.
+    d.reset();
+    assert_eq!((d.stats().oversize, d.stats().truncated), (1, 0));
+    // The same run ended by a delimiter is still one oversize, and a frame after it decodes.
+    let mut d = Decoder::new();
+    let mut wire = vec![0x55u8; 3 * MAX_ENCODED_FRAME];
+    wire.push(0);
+    encode_frame(&sample(0, 0), &mut wire).unwrap();
+    let r = d.feed_collect(&wire[..2 * MAX_ENCODED_FRAME]);
+    assert_eq!(r, vec![Err(DecodeError::Oversize)]);
+    let r = d.feed_collect(&wire[2 * MAX_ENCODED_FRAME..]);
+    assert_eq!(r.len(), 1);
+    assert!(r[0].is_ok(), "{r:?}");
+    assert_eq!((d.stats().oversize, d.stats().frames_good), (1, 1));
+}
+
+/// `record --rig` on the slave side of a pseudo-terminal pair for `seconds` of wall time,
+/// while `feed` writes to the master; its output and the recording's path.
+fn record_on_pty(
+    dir: &std::path::Path,
+    seconds: &str,
+    feed: impl FnOnce(serialport::TTYPort) + Send + 'static,
+) -> (std::process::Output, std::path::PathBuf) {
+    let (master, slave) = serialport::TTYPort::pair().expect("a pseudo-terminal");
+    let slave_name = serialport::SerialPort::name(&slave).unwrap();
+    let out = dir.join("run.mcap");
+    let child = Command::new(env!("CARGO_BIN_EXE_flutterlab"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["record", "--rig", &slave_name, "--duration", seconds, "--json"])
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Give the recorder time to open the port before this process lets go of its end.
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    drop(slave);
+    let writer = std::thread::spawn(move || feed(master));
+    let o = child.wait_with_output().unwrap();
+    let _ = writer.join();
+    (o, out)
+}
+
+/// `n` good sample frames from `seq`, 1 ms apart.
+fn samples_wire(from: u32, n: u32) -> Vec<u8> {
+    let mut w = Vec::new();
+    for k in from..from + n {
+        encode_frame(&sample(k, k as u64 * 1000), &mut w).unwrap();
+    }
+    w
+}
+
+#[test]
+fn a_noise_only_link_names_its_oversize_run_in_the_failure() {
+    let dir = tempfile::tempdir().unwrap();
+    let (o, out) = record_on_pty(dir.path(), "1.5", |mut master| {
+        let noise = [0x55u8; 4096];
+        for _ in 0..40 {
+            if master.write_all(&noise).is_err() {
+                break;
+            }
+            let mut sink = [0u8; 256];
+            let _ = master.read(&mut sink);
+            std::thread::sleep(std::time::Duration::from_millis(25));
+        }
+    });
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["link"]["frames_good"], 0, "{v}");
+    assert!(v["link"]["oversize"].as_u64().unwrap() >= 1, "{v}");
+    assert!(v["link"]["frames_bad"].as_u64().unwrap() >= 1, "{v}");
+    assert!(!err.contains(" 0 rejected"), "{err}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn record_rig_exits_3_when_the_link_drops_and_never_comes_back() {
+    // Issue 22: a link lost at 14 % of the run for good gave exit status 0.
+    let dir = tempfile::tempdir().unwrap();
+    let (o, out) = record_on_pty(dir.path(), "4", |mut master| {
+        for batch in 0..10 {
+            let _ = master.write_all(&samples_wire(batch * 50, 50));
+            let mut sink = [0u8; 256];
+            let _ = master.read(&mut sink);
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        // The rig goes away: the pseudo-terminal is gone, it cannot be reopened.
+        drop(master);
+    });
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert!(err.contains("the link was degraded"), "{err}");
+    assert!(err.contains("is complete and readable"), "{err}");
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["written"], true, "{v}");
+    let why = v["degraded"].as_array().unwrap();
+    assert_eq!(why.len(), 1, "{v}");
+    assert!(
+        why[0].as_str().unwrap().contains("lost and not back"),
+        "{v}"
+    );
+    let rec = flutterlab::record::Recording::open(&out).unwrap();
+    assert_eq!(rec.sample_count(), 500, "{v}");
+}
+
+#[test]
+fn record_rig_exits_3_when_almost_every_frame_is_rejected() {
+    // Issue 22: 99.4 % of the frames rejected and one sample recorded gave exit status 0.
+    let dir = tempfile::tempdir().unwrap();
+    let (o, out) = record_on_pty(dir.path(), "1.5", |mut master| {
+        let _ = master.write_all(&samples_wire(0, 1));
+        let g = garbage();
+        for _ in 0..50 {
+            if master.write_all(&g).is_err() {
+                break;
+            }
+            let mut sink = [0u8; 256];
+            let _ = master.read(&mut sink);
+            std::thread::sleep(std::time::Duration::from_millis(25));
+        }
+    });
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["samples"], 1, "{v}");
+    let why = v["degraded"].as_array().unwrap();
+    assert!(
+        why.iter()
+            .any(|w| w.as_str().unwrap().contains("frames") && w.as_str().unwrap().contains("were rejected")),
+        "{v}"
+    );
+    assert_eq!(
+        flutterlab::record::Recording::open(&out)
+            .unwrap()
+            .sample_count(),
+        1
+    );
+}
+
+#[test]
+fn degraded_reasons_follow_the_documented_thresholds() {
+    use flutterlab::cli::record::{DEGRADED_STATUS, degraded_reasons};
+    use flutterlab::rig::LinkStats;
+    assert_eq!(DEGRADED_STATUS, 3);
+    let clean = LinkStats {
+        connected: true,
+        samples: 1000,
+        frames_good: 1000,
+        ..LinkStats::default()
+    };
+    assert!(degraded_reasons(&clean).is_empty());
+    // 10 % rejected is still clean; just over is not.
+    let s = LinkStats {
+        frames_bad: 111,
+        ..clean.clone()
+    };
+    assert!(degraded_reasons(&LinkStats { frames_bad: 111, frames_good: 1000, ..clean.clone() })
+        .iter()
+        .any(|w| w.contains("111 of 1111 frames (10.0 %)")), "{:?}", degraded_reasons(&s));
+    assert!(degraded_reasons(&LinkStats { frames_bad: 100, frames_good: 900, ..clean.clone() }).is_empty());
+    // A quarter of the samples lost is still clean; more is not.
+    assert!(degraded_reasons(&LinkStats { samples_lost: 333, ..clean.clone() }).is_empty());
+    let lost = degraded_reasons(&LinkStats { samples_lost: 334, ..clean.clone() });
+    assert!(lost.iter().any(|w| w.contains("334 of 1334 samples")), "{lost:?}");
+    // A link lost and not back.
+    let down = degraded_reasons(&LinkStats {
+        connected: false,
+        link_losses: 1,
+        last_error: Some("read failed: EIO".into()),
+        ..clean
+    });
+    assert_eq!(down.len(), 1);
+    assert!(down[0].contains("lost and not back") && down[0].contains("EIO"), "{down:?}");
+}

@@ -791,8 +791,7 @@ fn coefficients_json(c: &gust::LiftTransfer) -> Value {
 
 /// A recorded gust sweep's messages ([`gs::rebuild`]), and its file.
 fn from_recording(path: &Path) -> Result<(gs::Rebuilt, PathBuf, Option<Profile>), CliError> {
-    let rec =
-        crate::record::Recording::open_partial(path).map_err(|e| CliError::usage(e.to_string()))?;
+    let rec = super::record::open_recording(path, "--from")?;
     let msgs = rec.procedure(gs::GUST_SWEEP_TOPIC);
     if msgs.is_empty() {
         return Err(CliError::usage(format!(

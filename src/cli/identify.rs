@@ -75,8 +75,7 @@ pub fn run(args: IdentifyArgs) -> Result<(), CliError> {
     let (offline, source) = if args.sim {
         (simulate(&args, &profile)?, "sim".to_string())
     } else if let Some(path) = &args.from {
-        let rec =
-            crate::record::Recording::open(path).map_err(|e| CliError::usage(e.to_string()))?;
+        let rec = super::record::open_recording(path, "--from")?;
         let (records, mass) = id::recorded_session(&rec).map_err(CliError::usage)?;
         if records.is_empty() && mass.is_none() {
             return Err(CliError::usage(format!(

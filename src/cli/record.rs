@@ -66,6 +66,22 @@ fn json_out<T: serde::Serialize>(v: &T) -> String {
     serde_json::to_string_pretty(v).expect("report serialises")
 }
 
+/// Opens a recording a command reads (`identify --from`, `sweep --from`, `gust-response
+/// --from`): a file cut short is read up to its last whole record, as `info` and replay do,
+/// with a note on stderr that it is incomplete.
+pub fn open_recording(path: &Path, flag: &str) -> Result<Recording, CliError> {
+    let rec = Recording::open_partial(path).map_err(|e| CliError::usage(e.to_string()))?;
+    if let Some(t) = rec.truncation() {
+        super::note(&format!(
+            "flutterlab: {}: {flag}: the recording is incomplete ({t}); read up to where it \
+             stops (`flutterlab recover {}` makes it whole)",
+            path.display(),
+            path.display()
+        ));
+    }
+    Ok(rec)
+}
+
 /// Runs `flutterlab info`.
 pub fn run_info(args: InfoArgs) -> Result<(), CliError> {
     // A cut file is shown as it stands (up to its last whole record), marked incomplete.
@@ -279,6 +295,9 @@ pub fn recover_text(r: &RecoverReport) -> String {
         "dropped {} bytes of {} ({} unreadable chunks)",
         r.bytes_dropped, r.input_bytes, r.chunks_dropped
     );
+    for w in &r.warnings {
+        let _ = writeln!(s, "warning: {w}");
+    }
     s
 }
 
@@ -388,6 +407,58 @@ pub struct RecordSummary {
     pub interrupted_by: Option<String>,
     /// Link counters (--rig only).
     pub link: Option<LinkSummary>,
+    /// Why a `--rig` run counts as degraded ([`degraded_reasons`]; empty when it does not):
+    /// the recording is written, and the exit status is [`DEGRADED_STATUS`].
+    pub degraded: Vec<String>,
+}
+
+/// Exit status of a `record --rig` run that wrote its recording but whose link was degraded
+/// ([`degraded_reasons`]): a script can tell it from a clean run (0) and a failure (1, 2).
+pub const DEGRADED_STATUS: i32 = 3;
+
+/// Rejected frames, of all frames received, above which a run is degraded.
+pub const DEGRADED_REJECTED_FRACTION: f64 = 0.10;
+/// Samples lost, of all the rig produced, above which a run is degraded.
+pub const DEGRADED_LOST_FRACTION: f64 = 0.25;
+
+/// Why the link of a `record --rig` run was degraded, one sentence each: the link was down
+/// when the run ended (lost and not back), more than [`DEGRADED_REJECTED_FRACTION`] of the
+/// frames were rejected, or more than [`DEGRADED_LOST_FRACTION`] of the samples were lost.
+pub fn degraded_reasons(s: &crate::rig::LinkStats) -> Vec<String> {
+    let mut why = Vec::new();
+    if !s.connected {
+        why.push(format!(
+            "the link was lost and not back when the run ended (last sample at t = {:.3} s, \
+             {} link losses, {} reconnects{})",
+            s.last_sample_t_s,
+            s.link_losses,
+            s.reconnects,
+            s.last_error
+                .as_deref()
+                .map_or(String::new(), |e| format!("; {e}"))
+        ));
+    }
+    let frames = s.frames_good + s.frames_bad;
+    if frames > 0 && s.frames_bad as f64 > DEGRADED_REJECTED_FRACTION * frames as f64 {
+        why.push(format!(
+            "{} of {} frames ({:.1} %) were rejected (more than {:.0} %)",
+            s.frames_bad,
+            frames,
+            100.0 * s.frames_bad as f64 / frames as f64,
+            100.0 * DEGRADED_REJECTED_FRACTION
+        ));
+    }
+    let produced = s.samples + s.samples_lost;
+    if produced > 0 && s.samples_lost as f64 > DEGRADED_LOST_FRACTION * produced as f64 {
+        why.push(format!(
+            "{} of {} samples ({:.1} %) were lost (more than {:.0} %)",
+            s.samples_lost,
+            produced,
+            100.0 * s.samples_lost as f64 / produced as f64,
+            100.0 * DEGRADED_LOST_FRACTION
+        ));
+    }
+    why
 }
 
 /// The rig link's counters after a `--rig` recording.
@@ -755,6 +826,7 @@ fn finish(
         analysis: report,
         interrupted_by: stopped_by().map(signal_name),
         link,
+        degraded: Vec::new(),
     })
 }
 
@@ -783,6 +855,9 @@ fn print_summary(summary: &RecordSummary, json: bool) -> Result<(), CliError> {
     }
     if let Some(l) = &summary.link {
         let _ = writeln!(s, "{}", l.text());
+    }
+    for d in &summary.degraded {
+        let _ = writeln!(s, "degraded: {d}");
     }
     emit(&s)
 }
@@ -895,6 +970,7 @@ fn record_rig(
         analysis: report,
         interrupted_by: stopped_by().map(signal_name),
         link: Some(link.clone()),
+        degraded: degraded_reasons(&stats),
     };
     if stats.frames_good == 0 {
         // Garbage or silence only: no recording, and an error (not a 0-sample success).
@@ -925,5 +1001,17 @@ fn record_rig(
     summary.written = true;
     summary.bytes = std::fs::metadata(&out_path).map(|m| m.len()).unwrap_or(0);
     print_summary(&summary, args.json)?;
-    interrupted(&summary)
+    interrupted(&summary)?;
+    if summary.degraded.is_empty() {
+        return Ok(());
+    }
+    Err(CliError {
+        message: format!(
+            "the link was degraded: {}; {} is complete and readable (exit status \
+             {DEGRADED_STATUS})",
+            summary.degraded.join("; "),
+            summary.out
+        ),
+        status: DEGRADED_STATUS,
+    })
 }

@@ -251,8 +251,7 @@ pub fn run(args: SweepArgs) -> Result<(), CliError> {
 }
 
 fn from_recording(path: &Path) -> Result<Outcome, CliError> {
-    let rec =
-        crate::record::Recording::open_partial(path).map_err(|e| CliError::usage(e.to_string()))?;
+    let rec = super::record::open_recording(path, "--from")?;
     let msgs = rec.procedure(sw::SWEEP_TOPIC);
     if msgs.is_empty() {
         return Err(CliError::usage(format!(

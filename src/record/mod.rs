@@ -137,8 +137,8 @@ pub enum RecordError {
     NothingRecovered { path: PathBuf, reason: String },
     /// The file ends early: no summary and footer, perhaps cut in the middle of a chunk.
     #[error(
-        "{path}: the recording is incomplete ({truncation}); read it with \
-         `Recording::open_partial` or repair it with `flutterlab recover {path}`"
+        "{path}: the recording is incomplete ({truncation}); `flutterlab recover {path}` \
+         makes it whole (`info`, replay and the `--from` readers show it up to where it stops)"
     )]
     Incomplete {
         path: PathBuf,

@@ -104,6 +104,9 @@ pub struct Recording {
     channel_calibration: Option<Calibration>,
     /// Messages of the procedures' topics (`/identify`, ...), by topic, in order.
     procedures: BTreeMap<String, Vec<serde_json::Value>>,
+    /// The copy of the `/profile` message in the file's metadata (used when the message is
+    /// missing).
+    metadata_profile: Option<ProfileRecord>,
 }
 
 /// The last `/samples` message seen while opening (decoded once at the end).
@@ -182,6 +185,7 @@ impl Recording {
             procedures: BTreeMap::new(),
             channel_calibration: None,
             profile: None,
+            metadata_profile: None,
         };
         let mut last = LastSamples::default();
         for raw in &scan.records {
@@ -214,6 +218,9 @@ impl Recording {
                 }
                 other => rec.take(raw, false, other, &mut last)?,
             }
+        }
+        if rec.profile.is_none() {
+            rec.profile = rec.metadata_profile.take();
         }
         if let Some(format) = last.format {
             let mut samples = Vec::new();
@@ -362,7 +369,20 @@ impl Recording {
                     _ => {}
                 }
             }
-            Record::Header(_) | Record::MessageIndex(_) | Record::Metadata(_) => {}
+            Record::Metadata(m) => {
+                if m.name == schema::PROFILE_METADATA
+                    && let Some(json) = m.metadata.get(schema::PROFILE_METADATA_KEY)
+                {
+                    let place = format!("metadata at byte {} (record #{})", raw.offset, raw.index);
+                    self.metadata_profile = Some(decode(
+                        &self.path,
+                        &place,
+                        json.as_bytes(),
+                        "profile metadata",
+                    )?);
+                }
+            }
+            Record::Header(_) | Record::MessageIndex(_) => {}
             Record::Attachment { .. } | Record::Unknown { .. } => {}
             other => {
                 return Err(bad(

@@ -1,7 +1,7 @@
 //! Repairing cut recordings ([`recover`]).
 
 use super::output::OutputFile;
-use super::samples::{SampleFormat, sample_times};
+use super::samples::{SampleFormat, first_sample_time, sample_times};
 use super::scan::{ChunkRecords, Resync, Skipped, op_name, read_file, scan, summary_records};
 use super::schema;
 use super::{RecordError, Truncation};
@@ -32,6 +32,12 @@ pub struct RecoverReport {
     /// What was skipped, in file order: damaged stretches (the scan went on at the next
     /// plausible record) and dropped chunks, each with its byte range and why.
     pub skipped: Vec<Skipped>,
+    /// What could not be recovered, or was rebuilt from a fallback (a lost `/profile` message
+    /// taken from the metadata copy or the built-in profile, messages whose channel
+    /// definitions were lost, the time span of the messages in a dropped chunk), one sentence
+    /// each.
+    #[serde(default)]
+    pub warnings: Vec<String>,
     pub input_bytes: u64,
     /// Bytes of the input's data section that could not be recovered (the cut record, bad
     /// chunks, damaged stretches, anything after the last whole record).
@@ -100,6 +106,7 @@ pub fn recover_to(
         chunks_recovered: 0,
         chunks_dropped: 0,
         skipped: Vec::new(),
+        warnings: Vec::new(),
         input_bytes: data.len() as u64,
         bytes_dropped: 0,
         output_bytes: 0,
@@ -132,6 +139,8 @@ pub fn recover_to(
             acc.learn(r);
         }
     }
+    // Log times (first, last) of the messages of chunks that could not be read.
+    let mut lost_spans: Vec<(u64, u64, usize)> = Vec::new();
     let mut last_sample: Option<f64> = None;
     for raw in &scan.records {
         let body = &data[raw.body.clone()];
@@ -155,7 +164,7 @@ pub fn recover_to(
             }
         };
         match record {
-            Record::Chunk { .. } => {
+            Record::Chunk { header, .. } => {
                 // Read the chunk whole first: a chunk with a bad CRC is dropped whole.
                 let records: Result<Vec<Record<'static>>, String> = ChunkRecords::new(&data, raw)
                     .and_then(|r| r.collect::<Result<_, _>>().map_err(|e| e.to_string()));
@@ -163,6 +172,11 @@ pub fn recover_to(
                     Ok(r) => r,
                     Err(e) => {
                         report.chunks_dropped += 1;
+                        lost_spans.push((
+                            header.message_start_time,
+                            header.message_end_time,
+                            raw.offset,
+                        ));
                         drop(&mut report, &mut skipped, format!("unreadable chunk: {e}"));
                         continue;
                     }
@@ -175,7 +189,10 @@ pub fn recover_to(
                 // Keep the input's chunk boundaries (each at most a second long).
                 out.flush().map_err(out_err)?;
             }
-            Record::Metadata(m) => out.write_metadata(&m).map_err(out_err)?,
+            Record::Metadata(m) => {
+                acc.metadata(&m);
+                out.write_metadata(&m).map_err(out_err)?
+            }
             other => acc
                 .copy(other, &mut out, &mut report, &mut last_sample)
                 .map_err(out_err)?,
@@ -183,6 +200,10 @@ pub fn recover_to(
     }
     skipped.sort_by_key(|s| s.from_byte);
     report.skipped = skipped;
+    if report.messages_recovered > 0 {
+        acc.fill_in(&mut out, &mut report, &lost_spans)
+            .map_err(out_err)?;
+    }
     if report.messages_recovered == 0 {
         drop(out);
         target.discard();
@@ -238,43 +259,222 @@ impl<W: Write> std::io::Seek for SeekCounter<W> {
     }
 }
 
-/// Schemas and channels seen so far while recovering.
+/// Schemas and channels seen so far while recovering, and what the fallbacks need.
 #[derive(Default)]
 struct Accumulator {
     schemas: HashMap<u16, Arc<mcap::Schema<'static>>>,
     channels: HashMap<u16, Arc<mcap::Channel<'static>>>,
+    /// Messages skipped because their channel was never defined (its record lost), by id.
+    unplaced: BTreeMap<u16, u64>,
+    /// Schema or channel records that redefine an id with other content (ignored: the
+    /// first definition stands).
+    conflicts: u64,
+    /// The copy of the `/profile` message in the file's metadata, if it read.
+    metadata_profile: Option<schema::ProfileBody>,
+    /// Log time and sample time of the first recovered sample.
+    first_sample: Option<(u64, f64)>,
 }
 
 impl Accumulator {
-    /// Learns a schema or channel (nothing is written until a message uses it).
+    /// Learns a schema or channel (nothing is written until a message uses it). An id
+    /// defined again with other content keeps its first definition: the output must not
+    /// hold two (readers, and the MCAP writer, refuse that).
     fn learn(&mut self, record: Record<'_>) {
         match record {
             Record::Schema { header, data } => {
-                self.schemas.insert(
-                    header.id,
-                    Arc::new(mcap::Schema {
-                        id: header.id,
-                        name: header.name,
-                        encoding: header.encoding,
-                        data: Cow::Owned(data.into_owned()),
-                    }),
-                );
+                let schema = mcap::Schema {
+                    id: header.id,
+                    name: header.name,
+                    encoding: header.encoding,
+                    data: Cow::Owned(data.into_owned()),
+                };
+                match self.schemas.get(&header.id) {
+                    Some(known) if **known == schema => {}
+                    Some(_) => self.conflicts += 1,
+                    None => {
+                        self.schemas.insert(header.id, Arc::new(schema));
+                    }
+                }
             }
             Record::Channel(c) => {
                 let schema = self.schemas.get(&c.schema_id).cloned();
-                self.channels.insert(
-                    c.id,
-                    Arc::new(mcap::Channel {
-                        id: c.id,
-                        topic: c.topic,
-                        schema,
-                        message_encoding: c.message_encoding,
-                        metadata: c.metadata,
-                    }),
-                );
+                let channel = mcap::Channel {
+                    id: c.id,
+                    topic: c.topic,
+                    schema,
+                    message_encoding: c.message_encoding,
+                    metadata: c.metadata,
+                };
+                match self.channels.get(&c.id) {
+                    Some(known) if **known == channel => {}
+                    Some(_) => self.conflicts += 1,
+                    None => {
+                        self.channels.insert(c.id, Arc::new(channel));
+                    }
+                }
             }
             _ => {}
         }
+    }
+
+    /// Keeps the copy of the profile a metadata record holds.
+    fn metadata(&mut self, m: &mcap::records::Metadata) {
+        if m.name == schema::PROFILE_METADATA
+            && self.metadata_profile.is_none()
+            && let Some(json) = m.metadata.get(schema::PROFILE_METADATA_KEY)
+        {
+            self.metadata_profile = serde_json::from_str(json).ok();
+        }
+    }
+
+    /// After the copy: a `/profile` message when none survived (from the metadata copy, or
+    /// the built-in profile with the `/samples` channel's calibration), and a warning for
+    /// each thing that could not be recovered.
+    fn fill_in<W: Write + std::io::Seek>(
+        &mut self,
+        out: &mut mcap::Writer<W>,
+        report: &mut RecoverReport,
+        lost_spans: &[(u64, u64, usize)],
+    ) -> Result<(), mcap::McapError> {
+        let time_zero = self
+            .first_sample
+            .map(|(log, t)| log as i128 - (t * 1e9).round() as i128);
+        for &(from, to, at) in lost_spans {
+            let span = match time_zero {
+                Some(z) => format!(
+                    "logged from t = {:.3} s to {:.3} s",
+                    (from as i128 - z) as f64 / 1e9,
+                    (to as i128 - z) as f64 / 1e9
+                ),
+                None => "of its time span".to_string(),
+            };
+            report.warnings.push(format!(
+                "the chunk at byte {at} could not be read: its messages {span} (samples, \
+                 events, reports) are lost"
+            ));
+        }
+        if !self.unplaced.is_empty() {
+            let n: u64 = self.unplaced.values().sum();
+            let ids: Vec<String> = self.unplaced.keys().map(u16::to_string).collect();
+            report.warnings.push(format!(
+                "{n} messages on channels whose definitions were lost (ids {}) could not be \
+                 placed and are left out",
+                ids.join(", ")
+            ));
+        }
+        if self.conflicts > 0 {
+            report.warnings.push(format!(
+                "{} schema or channel records redefined an id with other content; the first \
+                 definition was kept",
+                self.conflicts
+            ));
+        }
+        if report.messages_per_topic.contains_key(schema::PROFILE_TOPIC) {
+            return Ok(());
+        }
+        let samples_channel = self
+            .channels
+            .values()
+            .find(|c| c.topic == schema::SAMPLES_TOPIC)
+            .cloned();
+        let (mut body, what) = match self.metadata_profile.take() {
+            Some(b) => (
+                b,
+                "the /profile message was lost; it was rebuilt from the copy in the file's \
+                 metadata"
+                    .to_string(),
+            ),
+            None => {
+                let profile = crate::model::Profile::nata2();
+                let channel_cal = samples_channel.as_ref().and_then(|c| {
+                    let arr = |k: &str| {
+                        c.metadata.get(k).and_then(|v| {
+                            serde_json::from_str::<[f64; crate::sim::N_CHANNELS]>(v).ok()
+                        })
+                    };
+                    Some(crate::sim::Calibration {
+                        scale: arr(schema::CALIBRATION_SCALE_KEY)?,
+                        offset: arr(schema::CALIBRATION_OFFSET_KEY)?,
+                    })
+                });
+                let cal_from = if channel_cal.is_some() {
+                    "the calibration of the /samples channel"
+                } else {
+                    "its own calibration (the recording's was lost too)"
+                };
+                let calibration = channel_cal
+                    .unwrap_or_else(|| crate::sim::Calibration::from_profile(&profile));
+                let body = schema::ProfileBody {
+                    t_s: 0.0,
+                    name: profile.name.clone(),
+                    source: "unknown (the /profile message was lost; the built-in profile was \
+                             put in by `flutterlab recover`)"
+                        .into(),
+                    flutterlab_version: env!("CARGO_PKG_VERSION").to_string(),
+                    time_zero_unix_ns: 0,
+                    sample_rate_hz: profile.rig.sample_rate_hz,
+                    channels: schema::channel_names(),
+                    calibration,
+                    toml: crate::model::profile::NATA2_TOML.to_string(),
+                    profile: serde_json::to_value(&profile).unwrap_or_default(),
+                };
+                (
+                    body,
+                    format!(
+                        "the /profile message was lost: the profile the run was made with is \
+                         unknown; the built-in profile {} was put in, with {cal_from}",
+                        profile.name
+                    ),
+                )
+            }
+        };
+        let (log_time, t_s) = match (self.first_sample, time_zero) {
+            (Some((log, t)), Some(_)) => (log, t),
+            _ => (body.time_zero_unix_ns, 0.0),
+        };
+        body.t_s = t_s;
+        if let Some(z) = time_zero {
+            body.time_zero_unix_ns = z.clamp(0, u64::MAX as i128) as u64;
+        }
+        let channel = match self
+            .channels
+            .values()
+            .find(|c| c.topic == schema::PROFILE_TOPIC)
+        {
+            Some(c) => c.clone(),
+            None => {
+                let schema_id = self.schemas.keys().max().map_or(1, |m| m.saturating_add(1));
+                let channel_id = self.channels.keys().max().map_or(0, |m| m.saturating_add(1));
+                let doc = serde_json::to_vec_pretty(&schema::profile_schema()).unwrap_or_default();
+                Arc::new(mcap::Channel {
+                    id: channel_id,
+                    topic: schema::PROFILE_TOPIC.to_string(),
+                    schema: Some(Arc::new(mcap::Schema {
+                        id: schema_id,
+                        name: schema::PROFILE_SCHEMA.to_string(),
+                        encoding: "jsonschema".to_string(),
+                        data: Cow::Owned(doc),
+                    })),
+                    message_encoding: "json".to_string(),
+                    metadata: BTreeMap::new(),
+                })
+            }
+        };
+        let data = serde_json::to_vec(&body).unwrap_or_default();
+        out.write(&mcap::Message {
+            channel,
+            sequence: 0,
+            log_time,
+            publish_time: log_time,
+            data: Cow::Owned(data),
+        })?;
+        *report
+            .messages_per_topic
+            .entry(schema::PROFILE_TOPIC.to_string())
+            .or_insert(0) += 1;
+        report.messages_recovered += 1;
+        report.warnings.push(what);
+        Ok(())
     }
 
     fn copy<W: Write + std::io::Seek>(
@@ -289,6 +489,7 @@ impl Accumulator {
             Record::Message { header, data } => {
                 // A message on a channel that was never defined cannot be placed: skip it.
                 let Some(channel) = self.channels.get(&header.channel_id).cloned() else {
+                    *self.unplaced.entry(header.channel_id).or_insert(0) += 1;
                     return Ok(());
                 };
                 if channel.topic == schema::SAMPLES_TOPIC {
@@ -300,6 +501,11 @@ impl Accumulator {
                     if let Some((n, last)) = format.and_then(|f| sample_times(f, &data)) {
                         report.samples_recovered += n;
                         *last_sample = Some(last);
+                        if self.first_sample.is_none() {
+                            self.first_sample = format
+                                .and_then(|f| first_sample_time(f, &data))
+                                .map(|t| (header.log_time, t));
+                        }
                     }
                 }
                 *report

@@ -170,3 +170,17 @@ pub(super) fn sample_times(format: SampleFormat, data: &[u8]) -> Option<(u64, f6
             .and_then(|b| Some((b.t_s.len() as u64, *b.t_s.last()?))),
     }
 }
+
+/// The time of the first sample in a `/samples` message, if it reads.
+pub(super) fn first_sample_time(format: SampleFormat, data: &[u8]) -> Option<f64> {
+    #[derive(Deserialize)]
+    struct Block {
+        t_s: Vec<f64>,
+    }
+    match format {
+        SampleFormat::Single | SampleFormat::Cdr => sample_times(format, data).map(|(_, t)| t),
+        SampleFormat::Block => serde_json::from_slice::<Block>(data)
+            .ok()
+            .and_then(|b| b.t_s.first().copied()),
+    }
+}

@@ -203,29 +203,121 @@ fn next_plausible(buf: &[u8], from: usize, end: usize) -> usize {
         .unwrap_or(end)
 }
 
-/// Where the data section of a finished file ends (the summary's start, or the footer's), if
-/// the file ends with a footer and the end magic.
-fn data_section_end(buf: &[u8]) -> Option<usize> {
-    const FOOTER_RECORD: usize = 1 + 8 + 8 + 8 + 4;
+/// What a file's footer says about where its data section ends.
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum Footer {
+    /// No footer and end magic: the file was cut.
+    Missing,
+    /// A footer that agrees with the file: the data section ends at this offset (the
+    /// summary's start, or the footer's when there is no summary).
+    DataEnd(usize),
+    /// A footer and end magic that do not agree with the bytes before them (a damaged
+    /// summary offset, a file with another appended): neither it nor the summary is trusted.
+    Bad(String),
+}
+
+const FOOTER_RECORD: usize = 1 + 8 + 8 + 8 + 4;
+/// A data end record: opcode, length 4, a CRC.
+const DATA_END_RECORD: usize = 1 + 8 + 4;
+
+/// Whether `op` may stand in a summary section.
+fn summary_op(op: u8) -> bool {
+    matches!(
+        op,
+        op::SCHEMA
+            | op::CHANNEL
+            | op::CHUNK_INDEX
+            | op::ATTACHMENT_INDEX
+            | op::STATISTICS
+            | op::METADATA_INDEX
+            | op::SUMMARY_OFFSET
+    )
+}
+
+/// Reads and checks the footer: its summary offset must follow a data end record, and the
+/// summary section it starts must be summary records filling it exactly up to the footer.
+fn footer(buf: &[u8]) -> Footer {
+    let magic = mcap::MAGIC.len();
     let len = buf.len();
-    let tail = mcap::MAGIC.len() + FOOTER_RECORD;
-    if len < 2 * mcap::MAGIC.len() + FOOTER_RECORD || &buf[len - mcap::MAGIC.len()..] != mcap::MAGIC
-    {
-        return None;
+    if len < 2 * magic + FOOTER_RECORD || buf.get(len - magic..) != Some(mcap::MAGIC) {
+        return Footer::Missing;
     }
-    let footer = mcap::read::footer(buf).ok()?;
-    let footer_at = len - tail;
-    match footer.summary_start {
-        0 => Some(footer_at),
-        s if s as usize >= mcap::MAGIC.len() && s as usize <= footer_at => Some(s as usize),
-        _ => None,
+    let footer_at = len - magic - FOOTER_RECORD;
+    let Ok(f) = mcap::read::footer(buf) else {
+        return Footer::Bad(format!(
+            "the file ends with the MCAP magic but no footer record at byte {footer_at}"
+        ));
+    };
+    let summary_at = match f.summary_start {
+        0 => footer_at,
+        s => match usize::try_from(s) {
+            Ok(s) if s >= magic + DATA_END_RECORD && s <= footer_at => s,
+            _ => {
+                return Footer::Bad(format!(
+                    "the footer's summary offset {s} lies outside the file's {footer_at} bytes \
+                     before the footer"
+                ));
+            }
+        },
+    };
+    let data_end_ok = summary_at >= magic + DATA_END_RECORD
+        && buf.get(summary_at - DATA_END_RECORD) == Some(&op::DATA_END)
+        && buf
+            .get(summary_at - DATA_END_RECORD + 1..summary_at - 4)
+            .is_some_and(|l| le_u64(l) == 4);
+    if !data_end_ok {
+        return Footer::Bad(format!(
+            "the footer's summary offset {} does not follow a data end record",
+            f.summary_start
+        ));
+    }
+    let mut pos = summary_at;
+    while pos < footer_at {
+        let Some(head) = buf.get(pos..pos + 9).filter(|_| pos + 9 <= footer_at) else {
+            return Footer::Bad(format!(
+                "the summary section ends in {} stray bytes at byte {pos}",
+                footer_at - pos
+            ));
+        };
+        let (rop, rlen) = (head[0], le_u64(&head[1..]));
+        if !summary_op(rop) {
+            return Footer::Bad(format!(
+                "the summary section holds opcode {rop:#04x} ({}) at byte {pos}, which cannot \
+                 stand there (a file with another appended?)",
+                op_name(rop)
+            ));
+        }
+        if rlen > (footer_at - pos - 9) as u64 {
+            return Footer::Bad(format!(
+                "the {} record at byte {pos} of the summary claims {rlen} bytes, past the \
+                 footer at byte {footer_at}",
+                op_name(rop)
+            ));
+        }
+        pos += 9 + rlen as usize;
+    }
+    let offsets = f.summary_offset_start;
+    if offsets != 0 && (offsets < summary_at as u64 || offsets >= footer_at as u64) {
+        return Footer::Bad(format!(
+            "the footer's summary offset section start {offsets} lies outside the summary \
+             (bytes {summary_at} to {footer_at})"
+        ));
+    }
+    Footer::DataEnd(summary_at)
+}
+
+/// Where the data section of a finished file ends (the summary's start, or the footer's), if
+/// the file ends with a footer that agrees with it.
+fn data_section_end(buf: &[u8]) -> Option<usize> {
+    match footer(buf) {
+        Footer::DataEnd(end) => Some(end),
+        Footer::Missing | Footer::Bad(_) => None,
     }
 }
 
 /// The top-level records of a finished file's summary section (schemas, channels, indexes,
 /// statistics), each within the section; empty for a file without a summary.
 pub(super) fn summary_records(buf: &[u8]) -> Vec<Raw> {
-    const FOOTER_RECORD: usize = 1 + 8 + 8 + 8 + 4;
     let Some(start) = data_section_end(buf) else {
         return Vec::new();
     };
@@ -262,7 +354,11 @@ pub(super) fn scan(path: &Path, buf: &[u8], resync: Resync) -> Result<Scan, Reco
             "not an MCAP file (the MCAP magic bytes are missing)",
         ));
     }
-    let data_end = data_section_end(buf);
+    let footer = footer(buf);
+    let data_end = match &footer {
+        Footer::DataEnd(end) => Some(*end),
+        Footer::Missing | Footer::Bad(_) => None,
+    };
     let end = data_end.unwrap_or(len);
     let mut pos = mcap::MAGIC.len();
     let mut index = 0u64;
@@ -386,13 +482,28 @@ pub(super) fn scan(path: &Path, buf: &[u8], resync: Resync) -> Result<Scan, Reco
         let next = body.end;
         if op == op::DATA_END {
             // The summary and the footer follow; a file that ends with the magic is whole.
-            let truncation = data_end.is_none().then(|| {
-                cut(
+            let truncation = match (&footer, data_end) {
+                // The footer says where the data ends: it must end here.
+                (_, Some(e)) if e != next => Some(cut(
+                    next,
+                    index + 1,
+                    format!(
+                        "the data end record ends at byte {next} but the footer puts the \
+                         summary at byte {e}"
+                    ),
+                )),
+                (_, Some(_)) => None,
+                (Footer::Bad(why), None) => Some(cut(
+                    next,
+                    index + 1,
+                    format!("{why}; the footer and summary are not trusted"),
+                )),
+                _ => Some(cut(
                     next,
                     index + 1,
                     "the summary or footer after the data is missing or cut".into(),
-                )
-            });
+                )),
+            };
             return Ok(Scan {
                 records,
                 truncation,

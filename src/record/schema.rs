@@ -37,6 +37,12 @@ pub const SWEEP_TOPIC: &str = "/sweep";
 /// (`session::gust_sweep`).
 pub const GUST_SWEEP_TOPIC: &str = "/gust_sweep";
 
+/// Name of the MCAP metadata record holding a copy of the `/profile` message (key
+/// [`PROFILE_METADATA_KEY`], the message's JSON), written when a recording finishes: outside
+/// the first chunk, so a damaged first chunk does not take the profile with it.
+pub const PROFILE_METADATA: &str = "flutterlab.profile";
+pub const PROFILE_METADATA_KEY: &str = "profile";
+
 pub const JSON_SCHEMA_DRAFT: &str = "http://json-schema.org/draft-07/schema#";
 
 /// Body of a legacy one-sample `/samples` message ([`SAMPLE_SCHEMA`], read only).

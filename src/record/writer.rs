@@ -164,6 +164,8 @@ pub struct Recorder<W: Write = BufWriter<File>> {
     options: RecordOptions,
     /// The `/profile` message body, written just before the first other message.
     pending_profile: Option<ProfileBody>,
+    /// The `/profile` message as written, copied into a metadata record on `finish`.
+    profile_json: Option<String>,
     time_zero_ns: Option<i128>,
     chunk_first_t: Option<f64>,
     chunk_opened: Instant,
@@ -356,6 +358,7 @@ impl<W: Write> Recorder<W> {
             time_zero_ns: options.time_zero_unix_ns.map(i128::from),
             options,
             pending_profile,
+            profile_json: None,
             chunk_first_t: None,
             chunk_opened: Instant::now(),
             samples: 0,
@@ -564,6 +567,17 @@ impl<W: Write> Recorder<W> {
             let t = self.first_t.unwrap_or(0.0);
             self.write_profile(t)?;
         }
+        if let Some(json) = self.profile_json.take() {
+            // A second copy of the profile outside the first chunk (`recover` uses it when
+            // the first chunk is lost).
+            let m = mcap::records::Metadata {
+                name: schema::PROFILE_METADATA.to_string(),
+                metadata: BTreeMap::from([(schema::PROFILE_METADATA_KEY.to_string(), json)]),
+            };
+            if let Err(e) = self.writer().write_metadata(&m) {
+                return Err(self.fail(e));
+            }
+        }
         if let Err(e) = self.writer().finish() {
             return Err(self.fail(e));
         }
@@ -717,6 +731,7 @@ impl<W: Write> Recorder<W> {
         self.log_time(t_s);
         body.time_zero_unix_ns = self.time_zero_ns.unwrap_or(0).clamp(0, u64::MAX as i128) as u64;
         let data = serde_json::to_vec(&body).expect("profile body serialises");
+        self.profile_json = String::from_utf8(data.clone()).ok();
         let id = self.ids.profile;
         self.put_raw(id, t_s, &data)
     }

@@ -136,7 +136,8 @@ impl Decoder {
     /// Drops a partial frame (e.g. after the link was lost); counts it as truncated if any
     /// bytes were held.
     pub fn reset(&mut self) {
-        if !self.buf.is_empty() || self.discarding {
+        // A run being discarded was counted as oversize when it grew past the bound.
+        if !self.buf.is_empty() && !self.discarding {
             self.stats.truncated += 1;
         }
         self.buf.clear();
@@ -149,17 +150,23 @@ impl Decoder {
         while !data.is_empty() {
             match data.iter().position(|&b| b == 0) {
                 None => {
+                    // A run past the bound counts as oversize as soon as it is one, not at a
+                    // delimiter that may never come (a line of noise without a 0x00).
+                    let was_discarding = self.discarding;
                     self.accumulate(data);
+                    if self.discarding && !was_discarding {
+                        self.stats.oversize += 1;
+                        out(Err(DecodeError::Oversize));
+                    }
                     return;
                 }
                 Some(z) => {
                     let seg = &data[..z];
                     data = &data[z + 1..];
                     if self.discarding {
+                        // The end of a run counted when it grew past the bound.
                         self.discarding = false;
                         self.buf.clear();
-                        self.stats.oversize += 1;
-                        out(Err(DecodeError::Oversize));
                     } else if self.buf.is_empty() {
                         if seg.len() > MAX_ENCODED_FRAME {
                             self.stats.oversize += 1;

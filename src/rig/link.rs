@@ -451,6 +451,19 @@ struct Shared {
     stop: AtomicBool,
 }
 
+impl Shared {
+    /// The counters. A lock poisoned by a reader thread that panicked holding it gives the
+    /// last counters with the link down and why, not a panic in the console.
+    fn stats(&self) -> std::sync::MutexGuard<'_, LinkStats> {
+        self.stats.lock().unwrap_or_else(|poisoned| {
+            let mut s = poisoned.into_inner();
+            s.connected = false;
+            s.last_error = Some("the link's reader thread stopped unexpectedly (it panicked)".into());
+            s
+        })
+    }
+}
+
 fn open_port(cfg: &LinkConfig) -> Result<Box<dyn serialport::SerialPort>, String> {
     serialport::new(&cfg.port, cfg.baud)
         .timeout(cfg.read_timeout)
@@ -522,7 +535,7 @@ impl RigLink {
 
     /// Queues a command for the device; an error while the link is down.
     pub fn send(&self, cmd: Command) -> Result<(), RigError> {
-        if !self.shared.stats.lock().expect("stats lock").connected {
+        if !self.shared.stats().connected {
             return Err(RigError::NotConnected {
                 port: self.port.clone(),
             });
@@ -532,7 +545,7 @@ impl RigLink {
 
     /// A snapshot of the counters.
     pub fn stats(&self) -> LinkStats {
-        self.shared.stats.lock().expect("stats lock").clone()
+        self.shared.stats().clone()
     }
 
     pub fn port(&self) -> &str {
@@ -578,7 +591,7 @@ fn reader_thread(
     let mut need_hello = cfg.auto_start;
 
     let publish = |core: &LinkCore, connected: bool, dropped: u64| {
-        let mut s = shared.stats.lock().expect("stats lock");
+        let mut s = shared.stats();
         *s = core.stats().clone();
         s.connected = connected;
         s.events_dropped = dropped;
@@ -736,4 +749,46 @@ pub fn acquire(
     on_event: impl FnMut(&LinkEvent),
 ) -> Result<LinkStats, RigError> {
     acquire_until(cfg, Some(duration), &AtomicBool::new(false), on_event)
+}
+
+#[cfg(test)]
+mod poison_tests {
+    use super::*;
+
+    #[test]
+    fn a_reader_thread_that_panicked_holding_the_counters_does_not_panic_the_console() {
+        let shared = Arc::new(Shared {
+            stats: Mutex::new(LinkStats {
+                connected: true,
+                samples: 7,
+                ..LinkStats::default()
+            }),
+            stop: AtomicBool::new(false),
+        });
+        let sh = shared.clone();
+        let reader = std::thread::spawn(move || {
+            let _held = sh.stats.lock().unwrap();
+            panic!("reader thread fails while publishing");
+        });
+        assert!(reader.join().is_err());
+        assert!(shared.stats.is_poisoned());
+        let (cmd_tx, _cmd_rx) = std::sync::mpsc::channel();
+        let link = RigLink {
+            events: None,
+            cmd_tx,
+            shared,
+            thread: None,
+            port: "/dev/test".into(),
+        };
+        let s = link.stats();
+        assert_eq!(s.samples, 7, "the last counters");
+        assert!(!s.connected);
+        let why = s.last_error.unwrap_or_default();
+        assert!(why.contains("reader thread"), "{why}");
+        assert!(matches!(
+            link.send(Command::Start),
+            Err(RigError::NotConnected { .. })
+        ));
+        assert!(!link.close().connected);
+    }
 }

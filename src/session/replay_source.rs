@@ -85,6 +85,8 @@ pub struct ReplaySource {
     rate: f64,
     last_now_s: Option<f64>,
     backfill: bool,
+    /// For a file cut short: the note that says so, told once.
+    incomplete_note: Option<String>,
 }
 
 impl ReplaySource {
@@ -133,12 +135,20 @@ impl ReplaySource {
         } else {
             profile.rig.sample_rate_hz
         };
+        let mut name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| path.display().to_string());
+        let incomplete_note = rec.truncation().map(|t| {
+            name.push_str(" (incomplete)");
+            format!(
+                "the recording is incomplete ({t}): shown up to where it stops; `flutterlab \
+                 recover` makes it whole"
+            )
+        });
         Ok(ReplaySource {
             samples,
-            name: path
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_else(|| path.display().to_string()),
+            name,
             profile,
             model,
             markers,
@@ -152,6 +162,7 @@ impl ReplaySource {
             rate: 1.0,
             last_now_s: None,
             backfill: false,
+            incomplete_note,
         })
     }
 
@@ -253,6 +264,10 @@ impl Source for ReplaySource {
 
     fn start_s(&self) -> f64 {
         self.t_first
+    }
+
+    fn take_note(&mut self) -> Option<String> {
+        self.incomplete_note.take()
     }
 }
 
