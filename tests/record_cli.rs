@@ -714,3 +714,54 @@ fn record_rig_runs_the_consoles_pipeline_device_warnings_are_alarms_in_the_file(
     assert_eq!(v["samples"].as_u64(), Some(rec.sample_count()), "{v}");
     assert!(v["messages"].as_u64().unwrap() >= rec.sample_count(), "{v}");
 }
+
+#[test]
+fn record_rig_exits_3_when_the_link_drops_and_never_comes_back() {
+    // Issue 22: the link dropped at 14 % of the run and never came back, and `record --rig`
+    // exited 0. The emulator drops its link 0.5 s in and stays away.
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("rig-pty");
+    let (mut emulator, pty) = emulator(
+        &link,
+        &[
+            "--duration",
+            "30",
+            "--speed",
+            "10",
+            "--disconnect-after",
+            "0.5",
+            "--disconnect-for",
+            "100",
+        ],
+    );
+    let out = dir.path().join("rig.mcap");
+    let o = flutterlab(&[
+        "record",
+        "--rig",
+        &pty,
+        "--duration",
+        "3.5",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    let _ = emulator.kill();
+    let _ = emulator.wait();
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("the link was degraded"), "{}", text(&o));
+    assert!(err.contains("is complete and readable"), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["written"], true, "{v}");
+    assert_eq!(v["link"]["reconnects"], 0, "{v}");
+    let why = v["degraded"].as_array().unwrap();
+    assert!(
+        why.iter()
+            .any(|w| w.as_str().unwrap().contains("lost and not back")),
+        "{v}"
+    );
+    let rec = Recording::open(&out).unwrap();
+    assert!(rec.sample_count() > 100, "{v}");
+    // A clean run still exits 0 (record_rig_records_the_emulated_rig_over_its_pty), and a
+    // link that came back too (record_rig_through_a_disconnect_...).
+}

@@ -102,7 +102,12 @@ fn recover_checks_the_footers_summary_offset_against_the_data() {
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("INCOMPLETE"), "{}", text(&o));
     assert!(stdout.contains("summary offset"), "{}", text(&o));
-    let o = flutterlab(&["recover", p.to_str().unwrap(), "--out", dir.path().join("r2.mcap").to_str().unwrap()]);
+    let o = flutterlab(&[
+        "recover",
+        p.to_str().unwrap(),
+        "--out",
+        dir.path().join("r2.mcap").to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", text(&o));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("(20000 samples)"), "{}", text(&o));
@@ -128,7 +133,11 @@ fn a_file_concatenated_with_itself_is_not_complete() {
     assert!(stdout.contains("INCOMPLETE"), "{}", text(&o));
     // The file itself still reads as complete.
     let o = flutterlab(&["info", path.to_str().unwrap()]);
-    assert!(String::from_utf8_lossy(&o.stdout).contains(", complete)"), "{}", text(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains(", complete)"),
+        "{}",
+        text(&o)
+    );
 }
 
 /// Sets the byte at `at` to 0x55 (as `printf '\x55' | dd of=f bs=1 seek=AT conv=notrunc`),
@@ -154,7 +163,10 @@ fn one_damaged_byte_in_the_first_chunk_keeps_the_profile_and_says_what_is_lost()
     assert_eq!(report.chunks_dropped, 1);
     assert_eq!(report.samples_recovered, 19_000);
     let w = report.warnings.join("\n");
-    assert!(w.contains("the /profile message was lost; it was rebuilt from the copy"), "{w}");
+    assert!(
+        w.contains("the /profile message was lost; it was rebuilt from the copy"),
+        "{w}"
+    );
     assert!(
         w.contains(&format!("the chunk at byte {a} could not be read"))
             && w.contains("from t = 0.000 s to 0.999 s"),
@@ -168,9 +180,18 @@ fn one_damaged_byte_in_the_first_chunk_keeps_the_profile_and_says_what_is_lost()
     let mut replay = ReplaySource::open(&out).unwrap();
     assert!(replay.take_note().is_none(), "a recovered file is complete");
     // The CLI prints the warnings.
-    let o = flutterlab(&["recover", p.to_str().unwrap(), "--out", dir.path().join("cli.mcap").to_str().unwrap()]);
+    let o = flutterlab(&[
+        "recover",
+        p.to_str().unwrap(),
+        "--out",
+        dir.path().join("cli.mcap").to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", text(&o));
-    assert!(String::from_utf8_lossy(&o.stdout).contains("warning: the /profile message was lost"), "{}", text(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("warning: the /profile message was lost"),
+        "{}",
+        text(&o)
+    );
 }
 
 #[test]
@@ -230,9 +251,18 @@ fn a_cut_file_replays_with_an_incomplete_note() {
     let dir = tempfile::tempdir().unwrap();
     let p = cut(dir.path());
     let mut replay = ReplaySource::open(&p).unwrap();
-    assert!(replay.status().name.ends_with("(incomplete)"), "{}", replay.status().name);
-    let note = replay.take_note().expect("a note that the file is incomplete");
-    assert!(note.contains("incomplete") && note.contains("flutterlab recover"), "{note}");
+    assert!(
+        replay.status().name.ends_with("(incomplete)"),
+        "{}",
+        replay.status().name
+    );
+    let note = replay
+        .take_note()
+        .expect("a note that the file is incomplete");
+    assert!(
+        note.contains("incomplete") && note.contains("flutterlab recover"),
+        "{note}"
+    );
     assert!(replay.take_note().is_none(), "told once");
 }
 

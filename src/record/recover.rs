@@ -369,7 +369,10 @@ impl Accumulator {
                 self.conflicts
             ));
         }
-        if report.messages_per_topic.contains_key(schema::PROFILE_TOPIC) {
+        if report
+            .messages_per_topic
+            .contains_key(schema::PROFILE_TOPIC)
+        {
             return Ok(());
         }
         let samples_channel = self
@@ -402,8 +405,8 @@ impl Accumulator {
                 } else {
                     "its own calibration (the recording's was lost too)"
                 };
-                let calibration = channel_cal
-                    .unwrap_or_else(|| crate::sim::Calibration::from_profile(&profile));
+                let calibration =
+                    channel_cal.unwrap_or_else(|| crate::sim::Calibration::from_profile(&profile));
                 let body = schema::ProfileBody {
                     t_s: 0.0,
                     name: profile.name.clone(),
@@ -444,7 +447,11 @@ impl Accumulator {
             Some(c) => c.clone(),
             None => {
                 let schema_id = self.schemas.keys().max().map_or(1, |m| m.saturating_add(1));
-                let channel_id = self.channels.keys().max().map_or(0, |m| m.saturating_add(1));
+                let channel_id = self
+                    .channels
+                    .keys()
+                    .max()
+                    .map_or(0, |m| m.saturating_add(1));
                 let doc = serde_json::to_vec_pretty(&schema::profile_schema()).unwrap_or_default();
                 Arc::new(mcap::Channel {
                     id: channel_id,

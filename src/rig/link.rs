@@ -458,7 +458,8 @@ impl Shared {
         self.stats.lock().unwrap_or_else(|poisoned| {
             let mut s = poisoned.into_inner();
             s.connected = false;
-            s.last_error = Some("the link's reader thread stopped unexpectedly (it panicked)".into());
+            s.last_error =
+                Some("the link's reader thread stopped unexpectedly (it panicked)".into());
             s
         })
     }
