@@ -266,12 +266,12 @@ fn at_10_m_s_the_response_peaks_near_the_pitch_frequency() {
             simulated_response(&p, model, 10.0, &f, &SimPlan::new(amp_deg.to_radians())).unwrap();
         let pts: Vec<ResponsePoint> = sim.iter().map(|s| s.response).collect();
         let what = format!("{:?} {} {amp_deg} deg", model.stiffness, model.gust);
-        let pitch = peak_frequency(&pts, pitch_amp);
+        let pitch = peak_frequency(&pts, pitch_amp).expect("a pitch peak");
         assert!(
             pitch > f_h && (pitch - f_a).abs() < 0.3,
             "{what}: pitch peaks at {pitch} Hz"
         );
-        let plunge = peak_frequency(&pts, |p| p.plunge.norm());
+        let plunge = peak_frequency(&pts, |p| p.plunge.norm()).expect("a plunge peak");
         eprintln!("{what}: peaks at {pitch:.3} Hz (pitch), {plunge:.3} Hz (plunge)");
         assert!(
             plunge > f_h && plunge < f_a + 0.15,

@@ -105,14 +105,14 @@ fn the_measured_response_peaks_near_the_pitch_frequency() {
         .iter()
         .map(|m| flutterlab::analysis::gust::ResponsePoint {
             frequency_hz: m.frequency_hz,
-            plunge: m.plunge(),
-            pitch: m.pitch(),
+            plunge: m.plunge().expect("the plunge resolved"),
+            pitch: m.pitch().expect("the pitch resolved"),
             lift: Complex::new(0.0, 0.0),
             balance_fy: Complex::new(0.0, 0.0),
         })
         .collect();
-    let pitch = peak_frequency(&pts, |q| q.pitch.norm());
-    let plunge = peak_frequency(&pts, |q| q.plunge.norm());
+    let pitch = peak_frequency(&pts, |q| q.pitch.norm()).expect("a pitch peak");
+    let plunge = peak_frequency(&pts, |q| q.plunge.norm()).expect("a plunge peak");
     eprintln!("peaks at {pitch:.3} Hz (pitch), {plunge:.3} Hz (plunge)");
     assert!(
         pitch > f_h && (pitch - f_a).abs() < 0.3,

@@ -323,18 +323,25 @@ pub fn simulated_response(
 }
 
 /// The frequency of the largest response of the points by `pick` (e.g. the pitch amplitude),
-/// refined by a parabola through the largest and its neighbours; NaN when nothing responds.
-pub fn peak_frequency(points: &[ResponsePoint], pick: impl Fn(&ResponsePoint) -> f64) -> f64 {
-    let v: Vec<f64> = points.iter().map(&pick).collect();
-    let Some(i) = (0..v.len()).max_by(|&a, &b| v[a].total_cmp(&v[b])) else {
-        return f64::NAN;
-    };
+/// refined by a parabola through the largest and its neighbours; `None` when nothing responds
+/// (every value zero, negative or not a number: e.g. a carriage stuck by its friction, or
+/// points below the noise that the caller gave as NaN).
+pub fn peak_frequency(
+    points: &[ResponsePoint],
+    pick: impl Fn(&ResponsePoint) -> f64,
+) -> Option<f64> {
+    let v: Vec<f64> = points
+        .iter()
+        .map(&pick)
+        .map(|x| if x.is_nan() { f64::NEG_INFINITY } else { x })
+        .collect();
+    let i = (0..v.len()).max_by(|&a, &b| v[a].total_cmp(&v[b]))?;
     // No response at all (e.g. a carriage stuck by its friction): no peak.
-    if v[i].is_nan() || v[i] <= 0.0 {
-        return f64::NAN;
+    if !(v[i].is_finite() && v[i] > 0.0) {
+        return None;
     }
-    if i == 0 || i + 1 == v.len() {
-        return points[i].frequency_hz;
+    if i == 0 || i + 1 == v.len() || !(v[i - 1].is_finite() && v[i + 1].is_finite()) {
+        return Some(points[i].frequency_hz);
     }
     let (f0, f1, f2) = (
         points[i - 1].frequency_hz,
@@ -347,9 +354,9 @@ pub fn peak_frequency(points: &[ResponsePoint], pick: impl Fn(&ResponsePoint) ->
     let d1 = (y2 - y1) / (f2 - f1);
     let curv = (d1 - d0) / (f2 - f0);
     if curv >= 0.0 {
-        return f1;
+        return Some(f1);
     }
-    (0.5 * (f0 + f1) - d0 / (2.0 * curv)).clamp(f0, f2)
+    Some((0.5 * (f0 + f1) - d0 / (2.0 * curv)).clamp(f0, f2))
 }
 
 /// A second-order gust-to-lift transfer function in the form of eq 87,
@@ -422,8 +429,10 @@ pub fn eq87_units(lift: Complex<f64>, freq_hz: f64, speed: f64, b: f64) -> (f64,
 /// Why a transfer function could not be fitted.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TransferFitError {
-    #[error("a second-order fit needs at least 2 frequencies, got {0}")]
-    TooFew(usize),
+    #[error("a second-order fit needs at least {need} frequencies, got {got}")]
+    TooFew { got: usize, need: usize },
+    #[error("point {index} (k = {k}): its noise must be positive and finite, got {sigma}")]
+    BadNoise { index: usize, k: f64, sigma: f64 },
     #[error(
         "the fit's equations are singular (the frequencies do not tell the coefficients apart)"
     )]
@@ -436,7 +445,10 @@ pub enum TransferFitError {
 /// data of a second-order function; with noise it weights each point by `|D(i k)|`.
 pub fn fit_lift_transfer(points: &[(f64, Complex<f64>)]) -> Result<LiftTransfer, TransferFitError> {
     if points.len() < 2 {
-        return Err(TransferFitError::TooFew(points.len()));
+        return Err(TransferFitError::TooFew {
+            got: points.len(),
+            need: 2,
+        });
     }
     // Unknowns x = [n1, n0, d1, d0]:
     //   re: n0 - Re(G) d0 + k Im(G) d1 = -k^2 Re(G)
@@ -483,6 +495,172 @@ pub fn fit_lift_transfer(points: &[(f64, Complex<f64>)]) -> Result<LiftTransfer,
     })
 }
 
+/// A transfer function fitted to points with their noise ([`fit_lift_transfer_weighted`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct WeightedTransferFit {
+    pub fitted: LiftTransfer,
+    /// The standard uncertainty (one standard deviation) of each coefficient: from the points'
+    /// noise through the fit's Jacobian, scaled by `sqrt(chi2_per_dof)` when the misfit is
+    /// larger than the noise explains.
+    pub uncertainty: LiftTransfer,
+    /// The weighted residuals' chi-square per degree of freedom (about 1 when the points
+    /// scatter about the fit by their noise alone).
+    pub chi2_per_dof: f64,
+    /// Degrees of freedom: two equations a point less the four coefficients.
+    pub dof: usize,
+    /// The coefficients' covariance is this ill-conditioned (largest over smallest singular
+    /// value of the column-scaled Jacobian).
+    pub condition: f64,
+}
+
+impl WeightedTransferFit {
+    /// The poles (roots of `p^2 + d1 p + d0`) lie in the left half plane: a stable lag.
+    pub fn stable(&self) -> bool {
+        self.fitted.d1 > 0.0 && self.fitted.d0 > 0.0
+    }
+}
+
+/// The residuals `(G(i k) - G_i) / sigma_i` (real and imaginary parts) of `x = [n1, n0, d1,
+/// d0]`, and their Jacobian.
+fn weighted_residuals(
+    points: &[(f64, Complex<f64>, f64)],
+    x: &[f64; 4],
+) -> (DVector<f64>, DMatrix<f64>) {
+    let n = points.len();
+    let mut r = DVector::<f64>::zeros(2 * n);
+    let mut j = DMatrix::<f64>::zeros(2 * n, 4);
+    for (i, &(k, g, sigma)) in points.iter().enumerate() {
+        let ik = Complex::new(0.0, k);
+        let d = Complex::new(x[3] - k * k, x[2] * k);
+        let model = (ik * x[0] + x[1]) / d;
+        let e = (model - g) / sigma;
+        r[2 * i] = e.re;
+        r[2 * i + 1] = e.im;
+        let partial = [
+            ik / d,
+            Complex::new(1.0, 0.0) / d,
+            -model * ik / d,
+            -model / d,
+        ];
+        for (c, dz) in partial.iter().enumerate() {
+            j[(2 * i, c)] = dz.re / sigma;
+            j[(2 * i + 1, c)] = dz.im / sigma;
+        }
+    }
+    (r, j)
+}
+
+/// Fits `G(p) = (n1 p + n0) / (p^2 + d1 p + d0)` to points `(k, G(i k), sigma)`, `sigma` the
+/// standard deviation of each of the real and imaginary parts of `G`: weighted least squares
+/// (Levenberg-Marquardt from Levy's fit, [`fit_lift_transfer`]), the maximum likelihood fit
+/// for independent Gaussian noise, with the coefficients' standard uncertainties from the
+/// covariance `(J^T J)^-1`. Needs 3 points or more (a misfit to compare with the noise).
+/// [`TransferFitError::Singular`] when the points do not tell the coefficients apart (the
+/// Jacobian's condition beyond 1e10).
+pub fn fit_lift_transfer_weighted(
+    points: &[(f64, Complex<f64>, f64)],
+) -> Result<WeightedTransferFit, TransferFitError> {
+    if points.len() < 3 {
+        return Err(TransferFitError::TooFew {
+            got: points.len(),
+            need: 3,
+        });
+    }
+    if let Some((index, &(k, _, sigma))) = points
+        .iter()
+        .enumerate()
+        .find(|(_, p)| !(p.2.is_finite() && p.2 > 0.0))
+    {
+        return Err(TransferFitError::BadNoise { index, k, sigma });
+    }
+    let plain: Vec<(f64, Complex<f64>)> = points.iter().map(|p| (p.0, p.1)).collect();
+    let start = fit_lift_transfer(&plain)?;
+    let mut x = [start.n1, start.n0, start.d1, start.d0];
+    let (mut r, mut j) = weighted_residuals(points, &x);
+    let mut cost = r.norm_squared();
+    let mut lambda = 1e-3;
+    for _ in 0..200 {
+        let jtj = j.transpose() * &j;
+        let g = j.transpose() * &r;
+        let mut m = jtj.clone();
+        for c in 0..4 {
+            m[(c, c)] += lambda * jtj[(c, c)].max(1e-300);
+        }
+        let Some(step) = m.lu().solve(&(-g)) else {
+            lambda *= 10.0;
+            continue;
+        };
+        let trial = [
+            x[0] + step[0],
+            x[1] + step[1],
+            x[2] + step[2],
+            x[3] + step[3],
+        ];
+        let (rt, jt) = weighted_residuals(points, &trial);
+        let ct = rt.norm_squared();
+        if ct.is_finite() && ct <= cost {
+            let done = cost - ct <= 1e-12 * cost.max(1e-300);
+            x = trial;
+            (r, j, cost) = (rt, jt, ct);
+            lambda = (lambda / 3.0).max(1e-12);
+            if done {
+                break;
+            }
+        } else {
+            lambda *= 4.0;
+            if lambda > 1e12 {
+                break;
+            }
+        }
+    }
+    if x.iter().any(|v| !v.is_finite()) {
+        return Err(TransferFitError::Singular);
+    }
+    // Covariance (J^T J)^-1 through the SVD of the column-scaled Jacobian.
+    let norms: Vec<f64> = (0..4).map(|c| j.column(c).norm()).collect();
+    if norms.iter().any(|v| *v == 0.0 || !v.is_finite()) {
+        return Err(TransferFitError::Singular);
+    }
+    let mut js = j.clone();
+    for (c, nc) in norms.iter().enumerate() {
+        js.column_mut(c).scale_mut(1.0 / nc);
+    }
+    let svd = js.svd(false, true);
+    let sv = &svd.singular_values;
+    let (smax, smin) = (sv.max(), sv.min());
+    let condition = smax / smin;
+    if !(condition.is_finite() && condition < 1e10) {
+        return Err(TransferFitError::Singular);
+    }
+    let vt = svd.v_t.expect("asked for V^T");
+    let dof = 2 * points.len() - 4;
+    let chi2_per_dof = cost / dof as f64;
+    let scale = chi2_per_dof.max(1.0);
+    let u: Vec<f64> = (0..4)
+        .map(|c| {
+            let var: f64 = (0..4).map(|s| (vt[(s, c)] / sv[s]).powi(2)).sum();
+            (var * scale).sqrt() / norms[c]
+        })
+        .collect();
+    Ok(WeightedTransferFit {
+        fitted: LiftTransfer {
+            n1: x[0],
+            n0: x[1],
+            d1: x[2],
+            d0: x[3],
+        },
+        uncertainty: LiftTransfer {
+            n1: u[0],
+            n0: u[1],
+            d1: u[2],
+            d0: u[3],
+        },
+        chi2_per_dof,
+        dof,
+        condition,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -509,10 +687,16 @@ mod tests {
             .iter()
             .map(|f: &f64| 1.0 - (f - 2.7) * (f - 2.7))
             .collect();
-        let f = peak_frequency(&points(&y), pitch);
+        let f = peak_frequency(&points(&y), pitch).unwrap();
         assert!((f - 2.7).abs() < 1e-12, "{f}");
         // The largest at an end: that point's frequency.
-        assert_eq!(peak_frequency(&points(&[0.1, 0.2, 0.3]), pitch), 3.0);
+        assert_eq!(peak_frequency(&points(&[0.1, 0.2, 0.3]), pitch), Some(3.0));
+        // A point not resolved (NaN) beside the largest: that point's frequency, no parabola
+        // through the NaN.
+        assert_eq!(
+            peak_frequency(&points(&[0.1, 0.3, f64::NAN]), pitch),
+            Some(2.5)
+        );
         // Nothing responds (a stuck carriage), or nothing was measured: no peak, wherever the
         // largest of the zeros or the NaNs lies.
         for amps in [
@@ -521,8 +705,54 @@ mod tests {
             [0.0, 0.0, -0.1],
         ] {
             let f = peak_frequency(&points(&amps), pitch);
-            assert!(f.is_nan(), "{amps:?}: {f}");
+            assert!(f.is_none(), "{amps:?}: {f:?}");
         }
-        assert!(peak_frequency(&[], pitch).is_nan());
+        assert!(peak_frequency(&[], pitch).is_none());
+    }
+
+    #[test]
+    fn the_weighted_fit_recovers_eq_87_within_its_uncertainty_and_refuses_a_constant() {
+        // Eq 87 at 8 reduced frequencies with a known noise (a fixed pseudo-random sequence of
+        // plus/minus sigma): each coefficient within 3 of its standard uncertainties, which
+        // scale with the noise.
+        let e = LiftTransfer::eq87();
+        let ks = [0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5];
+        let noisy = |sigma: f64| -> Vec<(f64, Complex<f64>, f64)> {
+            ks.iter()
+                .enumerate()
+                .map(|(i, &k)| {
+                    let s = |j: usize| if (i * 7 + j * 3) % 5 < 2 { 1.0 } else { -1.0 };
+                    (k, e.at(k) + Complex::new(s(0), s(1)) * sigma, sigma)
+                })
+                .collect()
+        };
+        let a = fit_lift_transfer_weighted(&noisy(1e-4)).unwrap();
+        let b = fit_lift_transfer_weighted(&noisy(1e-3)).unwrap();
+        for (f, truth) in [(a, e), (b, e)] {
+            for (got, u, want) in [
+                (f.fitted.n1, f.uncertainty.n1, truth.n1),
+                (f.fitted.n0, f.uncertainty.n0, truth.n0),
+                (f.fitted.d1, f.uncertainty.d1, truth.d1),
+                (f.fitted.d0, f.uncertainty.d0, truth.d0),
+            ] {
+                assert!(u > 0.0 && (got - want).abs() <= 3.0 * u, "{f:?}");
+            }
+            assert!(f.stable());
+            assert_eq!(f.dof, 12);
+        }
+        let ratio = b.uncertainty.d0 / a.uncertainty.d0;
+        assert!((ratio - 10.0).abs() < 1.0, "{ratio}");
+        // Too few points, or a bad noise: refused, named.
+        let two = &noisy(1e-3)[..2];
+        assert_eq!(
+            fit_lift_transfer_weighted(two).unwrap_err(),
+            TransferFitError::TooFew { got: 2, need: 3 }
+        );
+        let mut bad = noisy(1e-3);
+        bad[4].2 = 0.0;
+        assert!(matches!(
+            fit_lift_transfer_weighted(&bad),
+            Err(TransferFitError::BadNoise { index: 4, .. })
+        ));
     }
 }

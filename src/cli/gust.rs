@@ -652,16 +652,18 @@ pub fn run_response(args: GustResponseArgs) -> Result<(), CliError> {
             plan.amp_rad.to_degrees()
         );
         for r in &responses {
+            let peak_h = peak_frequency(&r.points, |p| p.plunge.norm());
+            let peak_a = peak_frequency(&r.points, |p| p.pitch.norm());
             let _ = writeln!(
                 s,
-                "\ngust model {}: peaks at {:.3} Hz (plunge), {:.3} Hz (pitch){}",
+                "\ngust model {}: peaks at {} (plunge), {} (pitch){}",
                 r.model.gust,
-                peak_frequency(&r.points, |p| p.plunge.norm()),
-                peak_frequency(&r.points, |p| p.pitch.norm()),
-                if r.stable {
-                    ""
-                } else {
-                    " (the linearised model is unstable here: no steady response)"
+                peak_text(peak_h),
+                peak_text(peak_a),
+                match (r.stable, peak_h.is_some() && peak_a.is_some()) {
+                    (false, _) => " (the linearised model is unstable here: no steady response)",
+                    (true, false) => " (-: no response)",
+                    (true, true) => "",
                 }
             );
             let _ = writeln!(
@@ -782,6 +784,14 @@ fn curves(
     plan: &GustPlan,
 ) -> Result<Vec<(GustModel, LinearResponse)>, CliError> {
     gs::plan_curves(profile, aero, plan).map_err(CliError::failure)
+}
+
+/// A peak frequency for the text, `- Hz` when there is none.
+fn peak_text(f: Option<f64>) -> String {
+    match f {
+        Some(f) => format!("{f:.3} Hz"),
+        None => "- Hz".into(),
+    }
 }
 
 fn coefficients_json(c: &gust::LiftTransfer) -> Value {
@@ -1009,12 +1019,14 @@ fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
     let out = out_plan.zip(args.out.as_deref());
     let (points, transfer, sim_s, drive, on) = match (&args.rig, rebuilt) {
         (_, Some((r, path))) => {
-            let transfer = gs::transfer_report(
-                &r.points,
-                r.plan.speed_m_s,
-                profile.geometry.semichord_m,
-                gust::quasi_steady_lift_per_deg(&profile),
-            );
+            let transfer = r.plan.locked_lift.then(|| {
+                gs::transfer_report(
+                    &r.points,
+                    r.plan.speed_m_s,
+                    profile.geometry.semichord_m,
+                    gust::quasi_steady_lift_per_deg(&profile),
+                )
+            });
             let state = match (&r.failed, r.finished) {
                 (Some(why), _) => format!(", stopped: {why}"),
                 (None, false) => ", not finished".to_string(),
@@ -1032,7 +1044,7 @@ fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
             let (sweep, t, drive) = sweep_on_rig(args, port, &profile, &setup.plan, out)?;
             (
                 sweep.points().to_vec(),
-                sweep.transfer().copied(),
+                sweep.transfer_outcome().cloned(),
                 t,
                 drive,
                 format!("the rig at {port} ({})", drive.name()),
@@ -1061,7 +1073,7 @@ fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
             let sim_s = ran.map_err(CliError::failure)?;
             (
                 sweep.points().to_vec(),
-                sweep.transfer().copied(),
+                sweep.transfer_outcome().cloned(),
                 sim_s,
                 gs::Drive::Automatic,
                 "the simulator".to_string(),
@@ -1098,24 +1110,24 @@ fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
     if let Some(p) = csv_plan {
         super::write_planned(p, &gs::points_csv(points), "--csv")?;
     }
+    // A response not resolved is NaN here: it takes no part in the peak.
+    let nan = nalgebra::Complex::new(f64::NAN, f64::NAN);
     let measured: Vec<ResponsePoint> = points
         .iter()
         .map(|p| ResponsePoint {
             frequency_hz: p.frequency_hz,
-            plunge: p.plunge(),
-            pitch: p.pitch(),
+            plunge: p.plunge().unwrap_or(nan),
+            pitch: p.pitch().unwrap_or(nan),
             lift: nalgebra::Complex::new(0.0, 0.0),
             balance_fy: nalgebra::Complex::new(0.0, 0.0),
         })
         .collect();
-    let still = points
-        .iter()
-        .filter(|p| p.plunge_per_gust_m_per_rad == 0.0)
-        .count();
+    let still = points.iter().filter(|p| !p.plunge_resolved).count();
     if still > 0 {
         super::note(&format!(
-            "flutterlab: the plunge did not move at {still} of {} frequencies (with Coulomb \
-             friction a small gust leaves the carriage stuck)",
+            "flutterlab: the plunge did not move beyond its noise at {still} of {} frequencies \
+             (with Coulomb friction a small gust leaves the carriage stuck): those are shown \
+             below the noise, with no phase, and take no part in the peak",
             points.len()
         ));
     }
@@ -1148,18 +1160,36 @@ fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
                 v
             })
             .collect();
-        let transfer = transfer.as_ref().map(|t| {
-            json!({
+        let left_out = |l: &[gs::LeftOut]| -> Value {
+            l.iter()
+                .map(|l| json!({ "frequency_hz": l.frequency_hz, "reason": l.reason }))
+                .collect()
+        };
+        let transfer = transfer.as_ref().map(|t| match t {
+            Ok(t) => json!({
                 "form": "(n1 p + n0) / (p^2 + d1 p + d0), lift in N per deg of gust at 10 m/s, \
                          p the Laplace variable of s = U t / b",
                 "fitted": coefficients_json(&t.fitted),
+                "uncertainty": { "n1": t.uncertainty.n1, "n0": t.uncertainty.n0,
+                                 "d1": t.uncertainty.d1, "d0": t.uncertainty.d0,
+                                 "meaning": "one standard uncertainty of each fitted coefficient" },
                 "eq87": coefficients_json(&t.eq87),
                 "kussner": coefficients_json(&t.kussner),
                 "points": t.points,
+                "used_frequencies_hz": t.used_hz,
+                "left_out": left_out(&t.left_out),
+                "stable": t.stable,
                 "reduced_frequency_min": t.k_min,
                 "reduced_frequency_max": t.k_max,
                 "relative_rms_misfit": t.relative_rms_misfit,
-            })
+                "chi2_per_dof": t.chi2_per_dof,
+            }),
+            Err(r) => json!({
+                "refused": r.refused,
+                "advice": r.advice,
+                "used_frequencies_hz": r.used_hz,
+                "left_out": left_out(&r.left_out),
+            }),
         });
         let v = json!({
             "profile": profile_name,
@@ -1199,9 +1229,16 @@ fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
         ))
     } else {
         emit(&format!(
-            "{title}\n{}\npeaks at {peak_h:.3} Hz (plunge), {peak_a:.3} Hz (pitch)\n{} frequencies, \
+            "{title}\n{}\npeaks at {} (plunge), {} (pitch){}\n{} frequencies, \
              {sim_s:.1} s {} in {wall_s:.2} s\n",
             gs::table_text(points, &predictions, transfer.as_ref()),
+            peak_text(peak_h),
+            peak_text(peak_a),
+            if peak_h.is_none() || peak_a.is_none() {
+                " (-: no response above the noise)"
+            } else {
+                ""
+            },
             points.len(),
             if args.rig.is_some() {
                 "on the rig"

@@ -42,9 +42,7 @@
 //! (scaled to eq 87's 10 m/s by the dynamic pressure, against the reduced frequency
 //! `k = omega b / U`) by Levy's least squares (`analysis::gust::fit_lift_transfer`).
 
-use crate::analysis::gust::{
-    self as ag, LiftTransfer, LinearResponse, fit_harmonic, fit_lift_transfer,
-};
+use crate::analysis::gust::{self as ag, LiftTransfer, LinearResponse, fit_harmonic};
 use crate::model::gust::GustModel;
 use crate::model::{AeroModel, ModelConfig, Profile, System};
 use crate::session::procedure;
@@ -134,8 +132,8 @@ impl GustPlan {
                 format!(
                     "expected a gust amplitude above 0 and within the sniffer's linear range \
                      ({} deg), got {} deg",
-                    SNIFFER_LINEAR_RAD.to_degrees(),
-                    self.amp_rad.to_degrees()
+                    num(SNIFFER_LINEAR_RAD.to_degrees()),
+                    num(self.amp_rad.to_degrees())
                 ),
             ));
         }
@@ -257,6 +255,12 @@ impl Phase {
 
 /// One logged frequency. Amplitudes per radian of the measured gust angle; phases are leads on
 /// the gust angle, deg.
+///
+/// A response below what the window resolves (its `*_floor_*`: four standard deviations of
+/// the first harmonic from the fit's residual noise, at least half a count of the sensor, per
+/// gust angle) is not resolved: its `*_resolved` is false and it has no phase (`None`); its
+/// amplitude is the fit's, below the floor (zero when the wing did not move at all). Such a
+/// value is neither plotted nor fitted.
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct GustPoint {
     pub index: usize,
@@ -264,15 +268,31 @@ pub struct GustPoint {
     /// The gust angle's first-harmonic amplitude as the sniffer measured it, rad.
     pub gust_amplitude_rad: f64,
     pub plunge_per_gust_m_per_rad: f64,
-    pub plunge_phase_deg: f64,
+    pub plunge_phase_deg: Option<f64>,
+    #[serde(default = "yes")]
+    pub plunge_resolved: bool,
+    #[serde(default)]
+    pub plunge_floor_m_per_rad: f64,
     pub pitch_per_gust_rad_per_rad: f64,
-    pub pitch_phase_deg: f64,
+    pub pitch_phase_deg: Option<f64>,
+    #[serde(default = "yes")]
+    pub pitch_resolved: bool,
+    #[serde(default)]
+    pub pitch_floor_rad_per_rad: f64,
     /// Aerodynamic lift on the free wing (up positive; balance without the wing's inertia).
     pub lift_per_gust_n_per_rad: f64,
-    pub lift_phase_deg: f64,
+    pub lift_phase_deg: Option<f64>,
+    #[serde(default = "yes")]
+    pub lift_resolved: bool,
+    #[serde(default)]
+    pub lift_floor_n_per_rad: f64,
     /// The balance's `F_y` as read (down positive, inertia included).
     pub balance_fy_per_gust_n_per_rad: f64,
-    pub balance_fy_phase_deg: f64,
+    pub balance_fy_phase_deg: Option<f64>,
+    #[serde(default = "yes")]
+    pub balance_fy_resolved: bool,
+    #[serde(default)]
+    pub balance_fy_floor_n_per_rad: f64,
     /// The steadiness test passed (else logged at the time limit).
     pub steady: bool,
     /// From the gust's start to the end of the window logged, s.
@@ -283,36 +303,145 @@ pub struct GustPoint {
     /// Gust lift on the locked wing (`-F_y`), when measured.
     pub gust_lift_per_gust_n_per_rad: Option<f64>,
     pub gust_lift_phase_deg: Option<f64>,
+    #[serde(default)]
+    pub gust_lift_resolved: Option<bool>,
+    #[serde(default)]
+    pub gust_lift_floor_n_per_rad: Option<f64>,
+    /// The standard deviation of each component (real, imaginary) of the gust lift per gust
+    /// angle, from the window's noise (the balance's and the sniffer's), N/rad.
+    #[serde(default)]
+    pub gust_lift_sigma_n_per_rad: Option<f64>,
     pub gust_lift_steady: Option<bool>,
     pub gust_lift_t_start_s: Option<f64>,
     pub gust_lift_t_end_s: Option<f64>,
 }
 
+fn yes() -> bool {
+    true
+}
+
 impl GustPoint {
-    pub fn plunge(&self) -> Complex<f64> {
-        Complex::from_polar(
+    /// The plunge per gust angle, `None` when not resolved.
+    pub fn plunge(&self) -> Option<Complex<f64>> {
+        let ph = self.plunge_phase_deg.filter(|_| self.plunge_resolved)?;
+        Some(Complex::from_polar(
             self.plunge_per_gust_m_per_rad,
-            self.plunge_phase_deg.to_radians(),
-        )
+            ph.to_radians(),
+        ))
     }
-    pub fn pitch(&self) -> Complex<f64> {
-        Complex::from_polar(
+    /// The pitch per gust angle, `None` when not resolved.
+    pub fn pitch(&self) -> Option<Complex<f64>> {
+        let ph = self.pitch_phase_deg.filter(|_| self.pitch_resolved)?;
+        Some(Complex::from_polar(
             self.pitch_per_gust_rad_per_rad,
-            self.pitch_phase_deg.to_radians(),
-        )
+            ph.to_radians(),
+        ))
     }
+    /// The locked wing's gust lift per gust angle, `None` when not measured or not resolved.
     pub fn gust_lift(&self) -> Option<Complex<f64>> {
+        if self.gust_lift_resolved == Some(false) {
+            return None;
+        }
         Some(Complex::from_polar(
             self.gust_lift_per_gust_n_per_rad?,
             self.gust_lift_phase_deg?.to_radians(),
         ))
     }
+
+    /// A point read back (a recording of an older version): an amplitude not above its floor
+    /// (zero: the wing did not move) is not resolved and has no phase.
+    pub fn normalise(&mut self) {
+        fn check(amp: f64, floor: f64, resolved: &mut bool, phase: &mut Option<f64>) {
+            *resolved &= amp.is_finite() && amp > floor && phase.is_some_and(f64::is_finite);
+            if !*resolved {
+                *phase = None;
+            }
+        }
+        check(
+            self.plunge_per_gust_m_per_rad,
+            self.plunge_floor_m_per_rad,
+            &mut self.plunge_resolved,
+            &mut self.plunge_phase_deg,
+        );
+        check(
+            self.pitch_per_gust_rad_per_rad,
+            self.pitch_floor_rad_per_rad,
+            &mut self.pitch_resolved,
+            &mut self.pitch_phase_deg,
+        );
+        check(
+            self.lift_per_gust_n_per_rad,
+            self.lift_floor_n_per_rad,
+            &mut self.lift_resolved,
+            &mut self.lift_phase_deg,
+        );
+        check(
+            self.balance_fy_per_gust_n_per_rad,
+            self.balance_fy_floor_n_per_rad,
+            &mut self.balance_fy_resolved,
+            &mut self.balance_fy_phase_deg,
+        );
+        if let Some(a) = self.gust_lift_per_gust_n_per_rad {
+            let mut r = self.gust_lift_resolved.unwrap_or(true);
+            check(
+                a,
+                self.gust_lift_floor_n_per_rad.unwrap_or(0.0),
+                &mut r,
+                &mut self.gust_lift_phase_deg,
+            );
+            self.gust_lift_resolved = Some(r);
+        }
+    }
+
+    /// The signals not resolved at this point, by name.
+    pub fn unresolved(&self) -> Vec<&'static str> {
+        let mut v = Vec::new();
+        for (r, name) in [
+            (self.plunge_resolved, "plunge"),
+            (self.pitch_resolved, "pitch"),
+            (self.lift_resolved, "lift"),
+            (self.gust_lift_resolved != Some(false), "gust lift"),
+        ] {
+            if !r {
+                v.push(name);
+            }
+        }
+        v
+    }
+}
+
+/// A phasor per gust angle and whether the window resolves it: `(amplitude, phase or None,
+/// resolved, floor, sigma)`. `z` the signal's phasor and `sz` its components' standard
+/// deviation, `count` the sensor's step, `g` and `sg` the gust angle's.
+fn per_gust(
+    z: Complex<f64>,
+    sz: f64,
+    count: f64,
+    g: Complex<f64>,
+    sg: f64,
+) -> (f64, Option<f64>, bool, f64, f64) {
+    let gn = g.norm();
+    let per = z / g;
+    let p = ag::polar(per);
+    let floor = (4.0 * sz).max(0.5 * count) / gn;
+    let sigma = (sz * sz + per.norm_sqr() * sg * sg).sqrt() / gn;
+    let resolved = gn > 4.0 * sg && p.amplitude.is_finite() && p.amplitude > floor;
+    (
+        p.amplitude,
+        resolved.then_some(p.phase_deg),
+        resolved,
+        floor,
+        sigma,
+    )
 }
 
 /// The fitted transfer function beside eq 87 and Kussner's (same form, N/deg at 10 m/s).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TransferReport {
     pub fitted: LiftTransfer,
+    /// The standard uncertainty (one standard deviation) of each fitted coefficient, from the
+    /// points' noise (scaled up by the misfit where it is larger than the noise explains).
+    pub uncertainty: LiftTransfer,
     pub eq87: LiftTransfer,
     pub kussner: LiftTransfer,
     /// Points fitted, and their reduced frequencies' range.
@@ -321,6 +450,55 @@ pub struct TransferReport {
     pub k_max: f64,
     /// RMS of the fit's misfit relative to the RMS of the data.
     pub relative_rms_misfit: f64,
+    /// The weighted misfit's chi-square per degree of freedom (about 1: the points scatter
+    /// by their noise).
+    pub chi2_per_dof: f64,
+    /// The poles (roots of `p^2 + D1 p + D0`) are in the left half plane.
+    pub stable: bool,
+    /// The frequencies fitted, Hz, and those left out with the reason.
+    pub used_hz: Vec<f64>,
+    pub left_out: Vec<LeftOut>,
+}
+
+/// A frequency the transfer function fit left out, and why.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LeftOut {
+    pub frequency_hz: f64,
+    pub reason: String,
+}
+
+/// Why the transfer function was not fitted: the data cannot determine it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TransferRefusal {
+    /// The reason.
+    pub refused: String,
+    /// What to change to get a fit.
+    pub advice: String,
+    pub used_hz: Vec<f64>,
+    pub left_out: Vec<LeftOut>,
+}
+
+/// A number in a message with sensible digits: 4 significant, no exponent between 1e-3 and
+/// 1e6, trailing zeros dropped (`29.999999999999996` reads `30`).
+pub fn num(x: f64) -> String {
+    if !x.is_finite() {
+        return format!("{x}");
+    }
+    if x == 0.0 {
+        return "0".into();
+    }
+    let a = x.abs();
+    if !(1e-3..1e6).contains(&a) {
+        return format!("{x:.3e}");
+    }
+    let decimals = (3 - a.log10().floor() as i32).max(0) as usize;
+    let s = format!("{x:.decimals$}");
+    let s = if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    };
+    if s == "-0" { "0".into() } else { s }
 }
 
 impl TransferReport {
@@ -376,6 +554,12 @@ struct WindowFit {
     t1: f64,
     /// The relative change between windows that noise alone explains (3 sigma).
     noise_floor: f64,
+    /// The standard deviation of each component (real, imaginary) of the phasors from the
+    /// fits' residuals: `rms * sqrt(2 / N)`.
+    sg: f64,
+    sh: f64,
+    sa: f64,
+    sfy: f64,
 }
 
 impl WindowFit {
@@ -418,6 +602,8 @@ pub struct GustSweep {
     sniffer_v_per_rad: f64,
     m_w: f64,
     x_w: f64,
+    /// The sensors' counts: plunge m, pitch rad, balance N.
+    counts: [f64; 3],
     semichord_m: f64,
     q_deg: f64,
     phase: Phase,
@@ -433,7 +619,7 @@ pub struct GustSweep {
     windows: usize,
     free: Option<(WindowFit, bool, f64)>,
     points: Vec<GustPoint>,
-    transfer: Option<TransferReport>,
+    transfer: Option<Result<TransferReport, TransferRefusal>>,
     failed: Option<String>,
     messages: Vec<Value>,
 }
@@ -465,6 +651,11 @@ impl GustSweep {
             sniffer_v_per_rad: profile.sensors.sniffer_v_per_rad,
             m_w: profile.inertia.m_w_kg,
             x_w: profile.inertia.x_w_m,
+            counts: [
+                profile.sensors.plunge_encoder_m_per_count,
+                profile.sensors.pitch_encoder_rad_per_count,
+                profile.sensors.balance_fy_n_per_count,
+            ],
             semichord_m: profile.geometry.semichord_m,
             q_deg: ag::quasi_steady_lift_per_deg(profile),
             phase: Phase::Flow,
@@ -509,8 +700,19 @@ impl GustSweep {
     pub fn points(&self) -> &[GustPoint] {
         &self.points
     }
+    /// The fitted transfer function (at the end, when the data determine it).
     pub fn transfer(&self) -> Option<&TransferReport> {
+        self.transfer.as_ref().and_then(|t| t.as_ref().ok())
+    }
+    /// The transfer function fit's outcome: fitted, or refused with the reason (at the end,
+    /// with the locked wing's gust lift planned).
+    pub fn transfer_outcome(&self) -> Option<&Result<TransferReport, TransferRefusal>> {
         self.transfer.as_ref()
+    }
+    /// Why the transfer function was not fitted (at the end, with the locked wing's gust
+    /// lift planned).
+    pub fn transfer_refused(&self) -> Option<&TransferRefusal> {
+        self.transfer.as_ref().and_then(|t| t.as_ref().err())
     }
     /// Why the sweep stopped before its end (a trip, a refused control), if it did.
     pub fn failed(&self) -> Option<&str> {
@@ -861,6 +1063,10 @@ impl GustSweep {
                 Phase::Free => floor(h, nh).hypot(fg).max(floor(a, na).hypot(fg)),
                 _ => floor(fy, nf).hypot(fg),
             },
+            sg: ng * (2.0 / n).sqrt(),
+            sh: nh * (2.0 / n).sqrt(),
+            sa: na * (2.0 / n).sqrt(),
+            sfy: nf * (2.0 / n).sqrt(),
         };
         self.win.clear();
         self.windows += 1;
@@ -910,31 +1116,45 @@ impl GustSweep {
         let w2 = (TAU * f).powi(2);
         // L = -F_y - m_w (hdd + x_w add), the accelerations -omega^2 times the encoders'.
         let lift = -fit.fy + (fit.h + fit.a * self.x_w) * (self.m_w * w2);
-        let (h, a, l, fy) = (
-            ag::polar(fit.per_gust(fit.h)),
-            ag::polar(fit.per_gust(fit.a)),
-            ag::polar(fit.per_gust(lift)),
-            ag::polar(fit.per_gust(fit.fy)),
-        );
-        let gl = locked.map(|(lf, s)| (ag::polar(lf.per_gust(-lf.fy)), s, lf));
+        let s_lift = (fit.sfy.powi(2)
+            + (self.m_w * w2).powi(2) * (fit.sh.powi(2) + (self.x_w * fit.sa).powi(2)))
+        .sqrt();
+        let [ch, ca, cf] = self.counts;
+        let (g, sg) = (fit.gust, fit.sg);
+        let h = per_gust(fit.h, fit.sh, ch, g, sg);
+        let a = per_gust(fit.a, fit.sa, ca, g, sg);
+        let l = per_gust(lift, s_lift, cf, g, sg);
+        let fy = per_gust(fit.fy, fit.sfy, cf, g, sg);
+        let gl = locked.map(|(lf, s)| (per_gust(-lf.fy, lf.sfy, cf, lf.gust, lf.sg), s, lf));
         let p = GustPoint {
             index: self.index,
             frequency_hz: f,
             gust_amplitude_rad: fit.gust.norm(),
-            plunge_per_gust_m_per_rad: h.amplitude,
-            plunge_phase_deg: h.phase_deg,
-            pitch_per_gust_rad_per_rad: a.amplitude,
-            pitch_phase_deg: a.phase_deg,
-            lift_per_gust_n_per_rad: l.amplitude,
-            lift_phase_deg: l.phase_deg,
-            balance_fy_per_gust_n_per_rad: fy.amplitude,
-            balance_fy_phase_deg: fy.phase_deg,
+            plunge_per_gust_m_per_rad: h.0,
+            plunge_phase_deg: h.1,
+            plunge_resolved: h.2,
+            plunge_floor_m_per_rad: h.3,
+            pitch_per_gust_rad_per_rad: a.0,
+            pitch_phase_deg: a.1,
+            pitch_resolved: a.2,
+            pitch_floor_rad_per_rad: a.3,
+            lift_per_gust_n_per_rad: l.0,
+            lift_phase_deg: l.1,
+            lift_resolved: l.2,
+            lift_floor_n_per_rad: l.3,
+            balance_fy_per_gust_n_per_rad: fy.0,
+            balance_fy_phase_deg: fy.1,
+            balance_fy_resolved: fy.2,
+            balance_fy_floor_n_per_rad: fy.3,
             steady,
             settle_time_s: settle,
             t_start_s: fit.t0,
             t_end_s: fit.t1,
-            gust_lift_per_gust_n_per_rad: gl.map(|g| g.0.amplitude),
-            gust_lift_phase_deg: gl.map(|g| g.0.phase_deg),
+            gust_lift_per_gust_n_per_rad: gl.map(|g| g.0.0),
+            gust_lift_phase_deg: gl.and_then(|g| g.0.1),
+            gust_lift_resolved: gl.map(|g| g.0.2),
+            gust_lift_floor_n_per_rad: gl.map(|g| g.0.3),
+            gust_lift_sigma_n_per_rad: gl.map(|g| g.0.4),
             gust_lift_steady: gl.map(|g| g.1),
             gust_lift_t_start_s: gl.map(|g| g.2.t0),
             gust_lift_t_end_s: gl.map(|g| g.2.t1),
@@ -952,52 +1172,190 @@ impl GustSweep {
     }
 
     fn finish(&mut self) {
-        self.transfer = transfer_report(
-            &self.points,
-            self.plan.speed_m_s,
-            self.semichord_m,
-            self.q_deg,
-        );
-        if let Some(t) = self.transfer {
-            let v = serde_json::to_value(t).expect("serialises");
+        if self.plan.locked_lift {
+            let t = transfer_report(
+                &self.points,
+                self.plan.speed_m_s,
+                self.semichord_m,
+                self.q_deg,
+            );
+            let v = match &t {
+                Ok(t) => serde_json::to_value(t),
+                Err(r) => serde_json::to_value(r),
+            }
+            .expect("serialises");
             self.say("transfer_fit", v);
+            self.transfer = Some(t);
         }
         self.phase = Phase::Finished;
         self.say("finished", json!({ "points": self.points.len() }));
     }
 }
 
-/// The transfer function fitted to the points' locked gust lift ([`fit_lift_transfer`]),
-/// beside eq 87 and Kussner's (`q_deg`: the quasi-steady lift per degree at 10 m/s); `None`
-/// with fewer than two such points or a singular fit.
+/// Coefficients the data determine: each at least twice its standard uncertainty.
+const DETERMINED: f64 = 2.0;
+/// A constant (no lag) explains the data when its chi-square per degree of freedom is within
+/// this.
+const CONSTANT_CHI2: f64 = 2.0;
+
+/// The transfer function fitted to the points' locked gust lift, weighted by each point's
+/// noise ([`ag::fit_lift_transfer_weighted`]), beside eq 87 and Kussner's (`q_deg`: the
+/// quasi-steady lift per degree at 10 m/s). Points whose gust lift is not measured, not
+/// resolved or not steady are left out (and named). Refused, with the reason and what to
+/// change, when fewer than 3 points remain, when the gust lift is the same at every frequency
+/// within its noise (nothing to fit a lag to: a quasi-steady gust lift), or when a coefficient
+/// is not determined (under twice its uncertainty).
 pub fn transfer_report(
     points: &[GustPoint],
     speed_m_s: f64,
     semichord_m: f64,
     q_deg: f64,
-) -> Option<TransferReport> {
-    let data: Vec<(f64, Complex<f64>)> = points
+) -> Result<TransferReport, TransferRefusal> {
+    let mut used_hz = Vec::new();
+    let mut left_out = Vec::new();
+    let mut data: Vec<(f64, Complex<f64>, Option<f64>)> = Vec::new();
+    for p in points {
+        let f = p.frequency_hz;
+        let leave = |why: String| LeftOut {
+            frequency_hz: f,
+            reason: why,
+        };
+        match (p.gust_lift(), p.gust_lift_steady) {
+            _ if p.gust_lift_per_gust_n_per_rad.is_none() => {
+                left_out.push(leave("no locked gust lift measured".into()))
+            }
+            (None, _) => left_out.push(leave(format!(
+                "the locked gust lift is below its noise ({} N/deg)",
+                num(p.gust_lift_floor_n_per_rad.unwrap_or(0.0) * std::f64::consts::PI / 180.0)
+            ))),
+            (Some(_), Some(false)) => left_out.push(leave(
+                "the locked gust lift was not steady within the time limit".into(),
+            )),
+            (Some(l), _) => {
+                let (k, g) = ag::eq87_units(l, f, speed_m_s, semichord_m);
+                let scale = if l.norm() > 0.0 {
+                    g.norm() / l.norm()
+                } else {
+                    0.0
+                };
+                data.push((k, g, p.gust_lift_sigma_n_per_rad.map(|s| s * scale)));
+                used_hz.push(f);
+            }
+        }
+    }
+    let refuse = |refused: String, advice: &str| TransferRefusal {
+        refused,
+        advice: advice.to_string(),
+        used_hz: used_hz.clone(),
+        left_out: left_out.clone(),
+    };
+    if data.len() < 3 {
+        return Err(refuse(
+            format!(
+                "{} of {} frequencies have a steady locked gust lift above its noise; the four \
+                 coefficients need 3 or more",
+                data.len(),
+                points.len()
+            ),
+            "measure more frequencies, or a larger gust (amplitude) so that the gust lift \
+             stands above the balance's noise",
+        ));
+    }
+    // Without a recorded noise (an older recording), the noise is the fit's own scatter.
+    let noise_known = data.iter().all(|d| d.2.is_some_and(|s| s > 0.0));
+    let weighted = |sigma: &dyn Fn(usize) -> f64| -> Vec<(f64, Complex<f64>, f64)> {
+        data.iter()
+            .enumerate()
+            .map(|(i, d)| (d.0, d.1, sigma(i)))
+            .collect()
+    };
+    let mut pts = if noise_known {
+        weighted(&|i| data[i].2.unwrap_or(1.0))
+    } else {
+        let g = data.iter().map(|d| d.1.norm()).fold(0.0, f64::max);
+        weighted(&|_| 1e-3 * g.max(1e-12))
+    };
+    let (k_min, k_max) = data
         .iter()
-        .filter_map(|p| {
-            p.gust_lift()
-                .map(|l| ag::eq87_units(l, p.frequency_hz, speed_m_s, semichord_m))
-        })
-        .collect();
-    let fitted = fit_lift_transfer(&data).ok()?;
-    let (mut num, mut den) = (0.0, 0.0);
-    for &(k, g) in &data {
-        num += (fitted.at(k) - g).norm_sqr();
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), d| {
+            (a.min(d.0), b.max(d.0))
+        });
+    let range = format!("k {:.3}-{:.3}", k_min, k_max);
+    let mut fit = ag::fit_lift_transfer_weighted(&pts);
+    if !noise_known && let Ok(f) = &fit {
+        let s = f.chi2_per_dof.sqrt();
+        if s > 0.0 {
+            pts.iter_mut().for_each(|p| p.2 *= s);
+            fit = ag::fit_lift_transfer_weighted(&pts);
+        }
+    }
+    // A constant explains the data within their noise: no lag to fit.
+    let wsum: f64 = pts.iter().map(|p| p.2.powi(-2)).sum();
+    let mean = pts.iter().map(|p| p.1 * p.2.powi(-2)).sum::<Complex<f64>>() / wsum;
+    let chi2_const = pts
+        .iter()
+        .map(|p| ((p.1 - mean) / p.2).norm_sqr())
+        .sum::<f64>()
+        / (2 * pts.len() - 2) as f64;
+    if noise_known && chi2_const <= CONSTANT_CHI2 {
+        let m = ag::polar(mean);
+        return Err(refuse(
+            format!(
+                "the gust lift is the same at every frequency within its noise ({} N/deg, phase \
+                 {:.1} deg, over {range}): there is no lag to fit (a quasi-steady gust lift)",
+                num(m.amplitude),
+                m.phase_deg
+            ),
+            "a gust lift with a lag (on the simulator the kussner or eq87 gust lift model), or \
+             a wider range of frequencies",
+        ));
+    }
+    let fit = fit.map_err(|e| {
+        refuse(
+            format!("the fit failed over {range}: {e}"),
+            "frequencies over a wider range (lower ones fix the steady gain), or a larger gust",
+        )
+    })?;
+    let (f, u) = (fit.fitted, fit.uncertainty);
+    let undetermined: Vec<String> = [
+        ("N1", f.n1, u.n1),
+        ("N0", f.n0, u.n0),
+        ("D1", f.d1, u.d1),
+        ("D0", f.d0, u.d0),
+    ]
+    .iter()
+    .filter(|(_, x, ux)| !(x.abs() >= DETERMINED * ux))
+    .map(|(n, x, ux)| format!("{n} {} +- {}", num(*x), num(*ux)))
+    .collect();
+    if !undetermined.is_empty() {
+        return Err(refuse(
+            format!(
+                "the data do not determine the coefficients over {range}: {} (each must be at \
+                 least twice its uncertainty)",
+                undetermined.join(", ")
+            ),
+            "frequencies over a wider range (lower ones fix the steady gain), or a larger gust \
+             so that the gust lift stands further above the noise",
+        ));
+    }
+    let (mut num2, mut den) = (0.0, 0.0);
+    for &(k, g, _) in &pts {
+        num2 += (f.at(k) - g).norm_sqr();
         den += g.norm_sqr();
     }
-    let ks = data.iter().map(|d| d.0);
-    Some(TransferReport {
-        fitted,
+    Ok(TransferReport {
+        fitted: f,
+        uncertainty: u,
         eq87: LiftTransfer::eq87(),
         kussner: LiftTransfer::kussner(q_deg),
-        points: data.len(),
-        k_min: ks.clone().fold(f64::INFINITY, f64::min),
-        k_max: ks.fold(f64::NEG_INFINITY, f64::max),
-        relative_rms_misfit: if den > 0.0 { (num / den).sqrt() } else { 0.0 },
+        points: pts.len(),
+        k_min,
+        k_max,
+        relative_rms_misfit: if den > 0.0 { (num2 / den).sqrt() } else { 0.0 },
+        chi2_per_dof: fit.chi2_per_dof,
+        stable: fit.stable(),
+        used_hz,
+        left_out,
     })
 }
 
@@ -1046,10 +1404,12 @@ pub fn rebuild(messages: &[Value]) -> Result<Rebuilt, String> {
         };
         r.t_end_s = m["t_s"].as_f64().unwrap_or(r.t_end_s);
         match kind {
-            "point" => r.points.push(
-                serde_json::from_value(m["point"].clone())
-                    .map_err(|e| format!("message {}: a point: {e}", i + 1))?,
-            ),
+            "point" => {
+                let mut p: GustPoint = serde_json::from_value(m["point"].clone())
+                    .map_err(|e| format!("message {}: a point: {e}", i + 1))?;
+                p.normalise();
+                r.points.push(p)
+            }
             "finished" => r.finished = true,
             "failed" => r.failed = Some(m["reason"].as_str().unwrap_or("?").to_string()),
             _ => {}
@@ -1180,29 +1540,36 @@ pub fn points_csv(points: &[GustPoint]) -> String {
         "frequency_hz,gust_amplitude_rad,plunge_per_gust_m_per_rad,plunge_phase_deg,\
          pitch_per_gust_rad_per_rad,pitch_phase_deg,lift_per_gust_n_per_rad,lift_phase_deg,\
          balance_fy_per_gust_n_per_rad,balance_fy_phase_deg,gust_lift_per_gust_n_per_rad,\
-         gust_lift_phase_deg,steady,settle_time_s,t_start_s,t_end_s\n",
+         gust_lift_phase_deg,steady,settle_time_s,t_start_s,t_end_s,plunge_resolved,\
+         pitch_resolved,gust_lift_resolved\n",
     );
+    // A phase not resolved (and a value not measured) is an empty field.
     let opt = |v: Option<f64>| v.map(|x| format!("{x}")).unwrap_or_default();
     for p in points {
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             p.frequency_hz,
             p.gust_amplitude_rad,
             p.plunge_per_gust_m_per_rad,
-            p.plunge_phase_deg,
+            opt(p.plunge_phase_deg),
             p.pitch_per_gust_rad_per_rad,
-            p.pitch_phase_deg,
+            opt(p.pitch_phase_deg),
             p.lift_per_gust_n_per_rad,
-            p.lift_phase_deg,
+            opt(p.lift_phase_deg),
             p.balance_fy_per_gust_n_per_rad,
-            p.balance_fy_phase_deg,
+            opt(p.balance_fy_phase_deg),
             opt(p.gust_lift_per_gust_n_per_rad),
             opt(p.gust_lift_phase_deg),
             p.steady,
             p.settle_time_s,
             p.t_start_s,
-            p.t_end_s
+            p.t_end_s,
+            p.plunge_resolved,
+            p.pitch_resolved,
+            p.gust_lift_resolved
+                .map(|r| r.to_string())
+                .unwrap_or_default()
         );
     }
     s
@@ -1257,16 +1624,29 @@ pub fn svg(points: &[GustPoint], curves: &[(GustModel, LinearResponse)], title: 
     let sx = |f: f64| l + (f - f0) / (f1 - f0) * pw;
     // plunge in mm per deg, pitch in deg per deg
     let deg = std::f64::consts::PI / 180.0;
+    // A point not resolved is NaN here: not plotted (nor counted in the scale).
     let panels: [Panel; 2] = [
         (
             "plunge per gust angle, mm/deg",
             Box::new(move |z: Complex<f64>| z.norm() * 1e3 * deg),
-            Box::new(move |p: &GustPoint| p.plunge_per_gust_m_per_rad * 1e3 * deg),
+            Box::new(move |p: &GustPoint| {
+                if p.plunge_resolved {
+                    p.plunge_per_gust_m_per_rad * 1e3 * deg
+                } else {
+                    f64::NAN
+                }
+            }),
         ),
         (
             "pitch per gust angle, deg/deg",
             Box::new(|z: Complex<f64>| z.norm()),
-            Box::new(|p: &GustPoint| p.pitch_per_gust_rad_per_rad),
+            Box::new(|p: &GustPoint| {
+                if p.pitch_resolved {
+                    p.pitch_per_gust_rad_per_rad
+                } else {
+                    f64::NAN
+                }
+            }),
         ),
     ];
     let colors = ["#1f77b4", "#d62728", "#2ca02c"];
@@ -1366,11 +1746,15 @@ pub fn svg(points: &[GustPoint], curves: &[(GustModel, LinearResponse)], title: 
             }
         }
         for p in points {
+            let y = of_p(p);
+            if !y.is_finite() {
+                continue;
+            }
             let _ = writeln!(
                 s,
                 r#"<circle class="measured" cx="{:.1}" cy="{:.1}" r="4" fill="black"/>"#,
                 sx(p.frequency_hz),
-                sy(of_p(p))
+                sy(y)
             );
         }
         if pi == 0 {
@@ -1388,12 +1772,40 @@ pub fn svg(points: &[GustPoint], curves: &[(GustModel, LinearResponse)], title: 
     s
 }
 
+/// An amplitude cell: the value, or `<floor` when not resolved (with `scale` and `decimals`).
+fn amp_cell(amp: f64, floor: f64, resolved: bool, scale: f64, decimals: usize) -> String {
+    if resolved {
+        format!("{:.decimals$}", amp * scale)
+    } else {
+        format!("<{:.decimals$}", floor * scale)
+    }
+}
+
+/// A phase cell: the phase, or `-` when not resolved.
+fn phase_cell(phase: Option<f64>) -> String {
+    phase.map_or_else(|| "-".into(), |p| format!("{p:.1}"))
+}
+
+/// The lines saying what the transfer function fit used and left out.
+pub fn transfer_data_text(used_hz: &[f64], left_out: &[LeftOut]) -> String {
+    let hz: Vec<String> = used_hz.iter().map(|f| num(*f)).collect();
+    let mut s = format!("data: the locked gust lift at {} Hz", hz.join(", "));
+    if used_hz.is_empty() {
+        s = "data: none".into();
+    }
+    for l in left_out {
+        let _ = write!(s, "; {} Hz left out: {}", num(l.frequency_hz), l.reason);
+    }
+    s
+}
+
 /// The table of points with the model's prediction (per gust lift model) beside each, and the
-/// fitted transfer function beside eq 87 and Kussner's.
+/// fitted transfer function beside eq 87 and Kussner's (or why it was not fitted). A response
+/// below the noise reads `<floor` with no phase (`-`).
 pub fn table_text(
     points: &[GustPoint],
     predictions: &[(GustModel, LinearResponse)],
-    transfer: Option<&TransferReport>,
+    transfer: Option<&Result<TransferReport, TransferRefusal>>,
 ) -> String {
     let deg = std::f64::consts::PI / 180.0;
     let mut s = String::new();
@@ -1407,22 +1819,53 @@ pub fn table_text(
         "{:>6} {:>7}  {:>9} {:>7}  {:>9} {:>7}  {:>8} {:>7}  {:>8} {:>7}  s",
         "", "deg", "mm/deg", "deg", "deg/deg", "deg", "N/deg", "deg", "N/deg", "deg"
     );
+    let mut unresolved = 0;
     for (i, p) in points.iter().enumerate() {
-        let (gl, glp) = match (p.gust_lift_per_gust_n_per_rad, p.gust_lift_phase_deg) {
-            (Some(a), Some(ph)) => (format!("{:.4}", a * deg), format!("{ph:.1}")),
+        let (gl, glp) = match p.gust_lift_per_gust_n_per_rad {
+            Some(a) => (
+                amp_cell(
+                    a,
+                    p.gust_lift_floor_n_per_rad.unwrap_or(0.0),
+                    p.gust_lift_resolved != Some(false),
+                    deg,
+                    4,
+                ),
+                phase_cell(p.gust_lift_phase_deg),
+            ),
             _ => ("-".into(), "-".into()),
         };
+        if !p.unresolved().is_empty() {
+            unresolved += 1;
+        }
         let _ = writeln!(
             s,
-            "{:>6.3} {:>7.3}  {:>9.4} {:>7.1}  {:>9.4} {:>7.1}  {:>8.4} {:>7.1}  {:>8} {:>7}  {:.1}{}",
+            "{:>6.3} {:>7.3}  {:>9} {:>7}  {:>9} {:>7}  {:>8} {:>7}  {:>8} {:>7}  {:.1}{}",
             p.frequency_hz,
             p.gust_amplitude_rad.to_degrees(),
-            p.plunge_per_gust_m_per_rad * 1e3 * deg,
-            p.plunge_phase_deg,
-            p.pitch_per_gust_rad_per_rad,
-            p.pitch_phase_deg,
-            p.lift_per_gust_n_per_rad * deg,
-            p.lift_phase_deg,
+            amp_cell(
+                p.plunge_per_gust_m_per_rad,
+                p.plunge_floor_m_per_rad,
+                p.plunge_resolved,
+                1e3 * deg,
+                4
+            ),
+            phase_cell(p.plunge_phase_deg),
+            amp_cell(
+                p.pitch_per_gust_rad_per_rad,
+                p.pitch_floor_rad_per_rad,
+                p.pitch_resolved,
+                1.0,
+                4
+            ),
+            phase_cell(p.pitch_phase_deg),
+            amp_cell(
+                p.lift_per_gust_n_per_rad,
+                p.lift_floor_n_per_rad,
+                p.lift_resolved,
+                deg,
+                4
+            ),
+            phase_cell(p.lift_phase_deg),
             gl,
             glp,
             p.settle_time_s,
@@ -1449,16 +1892,25 @@ pub fn table_text(
         s,
         "(measured rows, then the linear model per gust lift model; gust L: the locked wing's gust lift)"
     );
+    if unresolved > 0 {
+        let _ = writeln!(
+            s,
+            "(<x: below the noise, under x, no phase: the response was not resolved at {unresolved} \
+             of {} frequencies; a larger gust, or on a stuck carriage viscous damping, moves it)",
+            points.len()
+        );
+    }
     match transfer {
-        Some(t) => {
+        Some(Ok(t)) => {
             let _ = writeln!(
                 s,
                 "\ngust-to-lift transfer function (N1 p + N0)/(p^2 + D1 p + D0), N/deg at 10 m/s, \
-                 p of s = U t/b ({} points, k {:.3}-{:.3}, misfit {:.2} %):",
+                 p of s = U t/b ({} points, k {:.3}-{:.3}, misfit {:.2} %, chi2/dof {:.2}):",
                 t.points,
                 t.k_min,
                 t.k_max,
-                t.relative_rms_misfit * 100.0
+                t.relative_rms_misfit * 100.0,
+                t.chi2_per_dof
             );
             let _ = writeln!(
                 s,
@@ -1467,24 +1919,48 @@ pub fn table_text(
             );
             for (name, c) in [
                 ("fitted", t.fitted),
+                ("+-", t.uncertainty),
                 ("eq 87", t.eq87),
                 ("Kussner", t.kussner),
             ] {
+                let gain = if name == "+-" {
+                    String::new()
+                } else {
+                    format!(" {:>11.4}", c.steady_gain())
+                };
                 let _ = writeln!(
                     s,
-                    "{name:>9} {:>9.4} {:>9.5} {:>9.4} {:>9.5} {:>11.4}",
-                    c.n1,
-                    c.n0,
-                    c.d1,
-                    c.d0,
-                    c.steady_gain()
+                    "{name:>9} {:>9.4} {:>9.5} {:>9.4} {:>9.5}{gain}",
+                    c.n1, c.n0, c.d1, c.d0,
                 );
             }
+            let _ = writeln!(
+                s,
+                "(+-: one standard uncertainty) {}",
+                transfer_data_text(&t.used_hz, &t.left_out)
+            );
+            if !t.stable {
+                let _ = writeln!(
+                    s,
+                    "WARNING: the fitted poles are unstable (D1 or D0 not positive): not a \
+                     physical gust lift"
+                );
+            }
+            let _ = writeln!(s, "{}", t.comparison());
+        }
+        Some(Err(r)) => {
+            let _ = writeln!(
+                s,
+                "\nno transfer function fitted: {}\n  to get one: {}\n  {}",
+                r.refused,
+                r.advice,
+                transfer_data_text(&r.used_hz, &r.left_out)
+            );
         }
         None => {
             let _ = writeln!(
                 s,
-                "\nno transfer function fitted (it needs the locked wing's gust lift at 2 or more frequencies)"
+                "\nno transfer function fitted (the locked wing's gust lift was left out)"
             );
         }
     }

@@ -10,7 +10,7 @@ use crate::model::gust::GustModel;
 use crate::model::{AeroModel, Profile};
 use crate::session::Acquisition;
 use crate::session::gust_sweep::{
-    self as gs, Drive, GustPlan, GustPoint, GustSweep, Phase, TransferReport,
+    self as gs, Drive, GustPlan, GustPoint, GustSweep, Phase, TransferRefusal, TransferReport,
 };
 use crate::session::source::{Control, SourceKind};
 use crate::sim::Sample;
@@ -134,7 +134,8 @@ pub struct GustView {
     /// The frequency being measured, Hz.
     pub current_hz: Option<f64>,
     pub points: Vec<GustPoint>,
-    pub transfer: Option<TransferReport>,
+    /// The transfer function fit at the end: fitted, or refused with the reason.
+    pub transfer: Option<Result<TransferReport, TransferRefusal>>,
     pub failed: Option<String>,
 }
 
@@ -326,12 +327,27 @@ impl GustRun {
         if view.points.len() > self.last_points
             && let Some(p) = view.points.last()
         {
+            let deg = std::f64::consts::PI / 180.0;
+            let plunge = if p.plunge_resolved {
+                format!("{:.3} mm/deg", p.plunge_per_gust_m_per_rad * 1e3 * deg)
+            } else {
+                format!(
+                    "below the noise (under {:.3} mm/deg)",
+                    p.plunge_floor_m_per_rad * 1e3 * deg
+                )
+            };
+            let pitch = if p.pitch_resolved {
+                format!("{:.3} deg/deg", p.pitch_per_gust_rad_per_rad)
+            } else {
+                format!(
+                    "below the noise (under {:.3} deg/deg)",
+                    p.pitch_floor_rad_per_rad
+                )
+            };
             state.say(format!(
-                "point {} logged at {:.3} Hz: plunge {:.3} mm/deg, pitch {:.3} deg/deg{}",
+                "point {} logged at {:.3} Hz: plunge {plunge}, pitch {pitch}{}",
                 p.index + 1,
                 p.frequency_hz,
-                p.plunge_per_gust_m_per_rad * 1e3 * std::f64::consts::PI / 180.0,
-                p.pitch_per_gust_rad_per_rad,
                 if p.steady { "" } else { " (not steady)" }
             ));
         }
@@ -339,8 +355,13 @@ impl GustRun {
             state.say(match &view.failed {
                 Some(r) => format!("gust sweep stopped: {r}"),
                 None => format!(
-                    "gust sweep finished: {} points; e exports the chart and the table",
-                    view.points.len()
+                    "gust sweep finished: {} points{}; e exports the chart and the table",
+                    view.points.len(),
+                    match &view.transfer {
+                        Some(Err(_)) => ", no transfer fit (the data cannot determine it)",
+                        Some(Ok(t)) if !t.stable => ", the fit's poles are unstable",
+                        _ => "",
+                    }
                 ),
             });
         }
@@ -381,7 +402,7 @@ impl GustRun {
             hand_pending: s.hand_pending().is_some(),
             current_hz: s.current_hz(),
             points: s.points().to_vec(),
-            transfer: s.transfer().copied(),
+            transfer: s.transfer_outcome().cloned(),
             failed: s.failed().map(str::to_string),
         }
     }

@@ -7,7 +7,7 @@ use super::charts::nice_scale;
 use super::{Theme, text_fit};
 use crate::analysis::gust::LiftTransfer;
 use crate::model::gust::GustModel;
-use crate::session::gust_sweep::{Drive, GustPoint, Phase};
+use crate::session::gust_sweep::{self as gs, Drive, GustPoint, Phase};
 use crate::tui::app::State;
 use crate::tui::gust::{GustScreen, plan_label};
 use ratatui::Frame;
@@ -35,9 +35,14 @@ fn model_style(g: GustModel) -> (Color, &'static str, &'static str, &'static str
 const MEASURED: (&str, &str) = ("●", "o");
 const NOW: (&str, &str) = ("▲", "^");
 
-/// The bottom rows: the transfer function (5 lines) once fitted, else one line.
+/// The bottom rows: the transfer function (6 lines) once fitted, its refusal (3 lines), else
+/// one line.
 fn bottom_rows(w: &GustScreen) -> u16 {
-    if w.view.transfer.is_some() { 5 } else { 1 }
+    match &w.view.transfer {
+        Some(Ok(_)) => 6,
+        Some(Err(_)) => 3,
+        None => 1,
+    }
 }
 
 fn areas(area: Rect, w: &GustScreen) -> [Rect; 5] {
@@ -146,13 +151,28 @@ fn title_line(w: &GustScreen, frame: &mut Frame, area: Rect, theme: &Theme) {
     );
 }
 
-/// A point's gain on the chart: plunge mm/deg or pitch deg/deg.
+/// A point's gain on the chart: plunge mm/deg or pitch deg/deg; NaN (not plotted) when below
+/// the noise.
 fn gain(pitch: bool, p: &GustPoint) -> f64 {
-    if pitch {
-        p.pitch_per_gust_rad_per_rad
-    } else {
-        p.plunge_per_gust_m_per_rad * 1e3 * DEG
+    match (pitch, p.pitch_resolved, p.plunge_resolved) {
+        (true, true, _) => p.pitch_per_gust_rad_per_rad,
+        (false, _, true) => p.plunge_per_gust_m_per_rad * 1e3 * DEG,
+        _ => f64::NAN,
     }
+}
+
+/// An amplitude cell of the table: the value, or `<floor` below the noise.
+fn amp_cell(amp: f64, floor: f64, resolved: bool, scale: f64, decimals: usize) -> String {
+    if resolved {
+        format!("{:.decimals$}", amp * scale)
+    } else {
+        format!("<{:.decimals$}", floor * scale)
+    }
+}
+
+/// A phase cell: whole degrees, or `-` below the noise.
+fn phase_cell(phase: Option<f64>) -> String {
+    phase.map_or_else(|| "-".into(), |p| format!("{p:.0}"))
 }
 
 fn chart(state: &State, w: &GustScreen, frame: &mut Frame, area: Rect, theme: &Theme) {
@@ -392,28 +412,49 @@ fn table(w: &GustScreen, frame: &mut Frame, area: Rect, theme: &Theme, wide: boo
         lines.push(Line::styled("no point logged yet", theme.dim()));
     }
     for p in v.points[skip..end].iter() {
+        let h = amp_cell(
+            p.plunge_per_gust_m_per_rad,
+            p.plunge_floor_m_per_rad,
+            p.plunge_resolved,
+            1e3 * DEG,
+            3,
+        );
+        let a = amp_cell(
+            p.pitch_per_gust_rad_per_rad,
+            p.pitch_floor_rad_per_rad,
+            p.pitch_resolved,
+            1.0,
+            3,
+        );
+        let (hp, ap) = (
+            phase_cell(p.plunge_phase_deg),
+            phase_cell(p.pitch_phase_deg),
+        );
         let mut row = if wide {
             format!(
-                "{:>5.2} {:>5.2} {:>7.3} {:>5.0} {:>7.3} {:>5.0} {:>7.4} {:>7}",
+                "{:>5.2} {:>5.2} {h:>7} {hp:>5} {a:>7} {ap:>5} {:>7} {:>7}",
                 p.frequency_hz,
                 p.gust_amplitude_rad.to_degrees(),
-                p.plunge_per_gust_m_per_rad * 1e3 * DEG,
-                p.plunge_phase_deg,
-                p.pitch_per_gust_rad_per_rad,
-                p.pitch_phase_deg,
-                p.lift_per_gust_n_per_rad * DEG,
-                p.gust_lift_per_gust_n_per_rad
-                    .map_or_else(|| "--".to_string(), |l| format!("{:.4}", l * DEG))
+                amp_cell(
+                    p.lift_per_gust_n_per_rad,
+                    p.lift_floor_n_per_rad,
+                    p.lift_resolved,
+                    DEG,
+                    4
+                ),
+                p.gust_lift_per_gust_n_per_rad.map_or_else(
+                    || "--".to_string(),
+                    |l| amp_cell(
+                        l,
+                        p.gust_lift_floor_n_per_rad.unwrap_or(0.0),
+                        p.gust_lift_resolved != Some(false),
+                        DEG,
+                        4
+                    )
+                )
             )
         } else {
-            format!(
-                "{:>5.2} {:>7.3} {:>5.0} {:>7.3} {:>5.0}",
-                p.frequency_hz,
-                p.plunge_per_gust_m_per_rad * 1e3 * DEG,
-                p.plunge_phase_deg,
-                p.pitch_per_gust_rad_per_rad,
-                p.pitch_phase_deg,
-            )
+            format!("{:>5.2} {h:>7} {hp:>5} {a:>7} {ap:>5}", p.frequency_hz)
         };
         row.push(if p.steady { ' ' } else { '*' });
         let style = if p.steady {
@@ -442,7 +483,24 @@ fn transfer(w: &GustScreen, frame: &mut Frame, area: Rect, theme: &Theme) {
     let v = &w.view;
     let cols = area.width as usize;
     let lines: Vec<Line> = match &v.transfer {
-        Some(t) => {
+        Some(Err(r)) => vec![
+            Line::styled(
+                text_fit::shorten(&format!(" transfer fit refused: {}", r.refused), cols),
+                theme.alarm(),
+            ),
+            Line::styled(
+                text_fit::shorten(&format!(" to get one: {}", r.advice), cols),
+                theme.fg(Color::Yellow),
+            ),
+            Line::styled(
+                text_fit::shorten(
+                    &format!(" {}", gs::transfer_data_text(&r.used_hz, &r.left_out)),
+                    cols,
+                ),
+                theme.dim(),
+            ),
+        ],
+        Some(Ok(t)) => {
             let head = if cols >= 100 {
                 format!(
                     " gust-to-lift fit G(p) = (N1 p + N0)/(p^2 + D1 p + D0), N/deg at 10 m/s, p of \
@@ -465,18 +523,35 @@ fn transfer(w: &GustScreen, frame: &mut Frame, area: Rect, theme: &Theme) {
             let mut l = vec![Line::styled(text_fit::shorten(&head, cols), theme.title())];
             for (name, c, style) in [
                 ("fitted", &t.fitted, theme.title()),
+                ("+-", &t.uncertainty, theme.dim()),
                 ("eq 87", &t.eq87, theme.fg(Color::Yellow)),
                 ("Kussner", &t.kussner, theme.fg(Color::Magenta)),
             ] {
-                l.push(Line::styled(
-                    text_fit::shorten(&coefficients(name, c), cols),
-                    style,
-                ));
+                let text = if name == "+-" {
+                    format!(
+                        " {name:<8} N1 {:>8.4}  N0 {:>8.5}  D1 {:>7.4}  D0 {:>8.5}  (1 sigma)",
+                        c.n1, c.n0, c.d1, c.d0
+                    )
+                } else {
+                    coefficients(name, c)
+                };
+                l.push(Line::styled(text_fit::shorten(&text, cols), style));
             }
-            l.push(Line::styled(
-                text_fit::shorten(&format!(" {}", t.comparison()), cols),
-                theme.fg(Color::Green),
-            ));
+            l.push(if t.stable {
+                Line::styled(
+                    text_fit::shorten(&format!(" {}", t.comparison()), cols),
+                    theme.fg(Color::Green),
+                )
+            } else {
+                Line::styled(
+                    text_fit::shorten(
+                        " the fitted poles are UNSTABLE (D1 or D0 not positive): not a physical \
+                         gust lift",
+                        cols,
+                    ),
+                    theme.alarm(),
+                )
+            });
             l
         }
         None => {
