@@ -33,7 +33,7 @@ fn a_recorded_gust_sweep_is_rebuilt_as_it_ran() {
         "--speed",
         "10",
         "--freqs",
-        "2.5:3:0.5",
+        "2.5:3.5:0.5",
         "--amp-deg",
         "1",
         "--json",
@@ -60,7 +60,8 @@ fn a_recorded_gust_sweep_is_rebuilt_as_it_ran() {
     k2.sort();
     assert_eq!(k1, k2, "the same fields as --sim");
     let text = std::fs::read_to_string(&csv).unwrap();
-    assert_eq!(text.lines().count(), 3, "{text}");
+    // A header and a line a frequency (three: the fewest a transfer function is fitted to).
+    assert_eq!(text.lines().count(), 4, "{text}");
     // --from takes its plan from the recording.
     let out = flutterlab(&["gust-response", "--from", rec, "--speed", "10"]);
     assert_eq!(out.status.code(), Some(2));

@@ -66,8 +66,8 @@ fn the_measured_response_per_gust_angle_is_the_linear_models() {
                 m.gust_amplitude_rad.to_degrees()
             );
             for (what, z, want) in [
-                ("plunge", m.plunge(), l.plunge),
-                ("pitch", m.pitch(), l.pitch),
+                ("plunge", m.plunge().expect("resolved"), l.plunge),
+                ("pitch", m.pitch().expect("resolved"), l.pitch),
             ] {
                 let e = z.norm() / want.norm() - 1.0;
                 let d = phase_diff(z.arg().to_degrees(), want.arg().to_degrees());
@@ -169,7 +169,7 @@ fn the_fitted_transfer_function_recovers_eq_87_from_noise_free_lift() {
     se.sniffer_noise_v = 0.0;
     let plan = GustPlan::new(10.0, freqs(1.5, 4.5, 0.25), 2f64.to_radians());
     let (s, sim_s, wall) = sweep(&p, linear(GustModel::Eq87), plan);
-    let t = *s.transfer().expect("a fit");
+    let t = s.transfer().expect("a fit").clone();
     let e = LiftTransfer::eq87();
     eprintln!(
         "fitted {:?}\neq 87  {e:?}\n{sim_s:.0} s simulated in {wall:.2} s",

@@ -113,7 +113,12 @@ fn a_guided_sweep_asks_the_operator_and_waits_for_enter_and_the_locks() {
             .iter()
             .all(|p| p.gust_lift_per_gust_n_per_rad.is_some())
     );
-    assert!(g.transfer().is_some());
+    // Two frequencies do not determine the four coefficients of the transfer function (no
+    // misfit left to check them by): the fit is refused, saying so.
+    assert!(g.transfer().is_none());
+    let r = g.transfer_refused().expect("the fit refused");
+    assert!(r.refused.contains("need 3 or more"), "{r:?}");
+    assert_eq!(r.used_hz, [2.5, 3.0]);
     let st = acq.status();
     assert!(!st.plunge_locked && !st.pitch_locked);
 }
