@@ -231,3 +231,191 @@ fn plans_are_checked() {
     bad(&|p| p.tolerance = 0.0, "tolerance");
     bad(&|p| p.time_limit_s = -1.0, "time_limit");
 }
+
+/// Runs the sweep of `plan` on the simulator of `profile` with `model` and sensor noise seed
+/// `seed`.
+fn sweep_seeded(profile: &Profile, model: ModelConfig, plan: GustPlan, seed: u64) -> GustSweep {
+    plan.validate().unwrap();
+    let rate = profile.rig.sample_rate_hz;
+    let src = SimSource::new(profile, model).with_seed(seed);
+    let mut acq = Acquisition::new(Box::new(src));
+    let mut s = GustSweep::new(plan, profile, rate);
+    gs::run(&mut acq, &mut s, 0.0, 10_000.0, |_| {}).unwrap();
+    s
+}
+
+#[test]
+fn the_fit_recovers_the_simulators_gust_lift_within_its_uncertainty_or_refuses() {
+    // Data the fit was not tuned to: 9 m/s (eq 87 was identified at 10), the noise seed 3,
+    // the default plan (1.5-4.5 Hz by 0.5, 0.5 deg), linear stiffness and viscous damping.
+    // With the eq 87 and the Kussner gust lift, each fitted coefficient lies within two of
+    // its standard uncertainties (the 95 % interval) of the simulator's own, the uncertainty
+    // is under 10 % of the coefficient (a real measurement, not a wide band), and the nearer
+    // reference is the simulator's model. With the quasi-steady gust lift (no lag) the fit is
+    // refused, saying why.
+    let p = Profile::nata2();
+    let q = quasi_steady_lift_per_deg(&p);
+    let plan = || GustPlan::new(9.0, freqs(1.5, 4.5, 0.5), 0.5f64.to_radians());
+    for (g, truth) in [
+        (GustModel::Eq87, LiftTransfer::eq87()),
+        (GustModel::Kussner, LiftTransfer::kussner(q)),
+    ] {
+        let s = sweep_seeded(&p, linear(g), plan(), 3);
+        let t = s
+            .transfer()
+            .unwrap_or_else(|| panic!("{g}: {:?}", s.transfer_refused()));
+        let (f, u) = (t.fitted, t.uncertainty);
+        eprintln!(
+            "{g}: fitted {f:?}\n  +- {u:?}\n  truth {truth:?}, chi2/dof {:.2}",
+            t.chi2_per_dof
+        );
+        for (what, x, ux, want) in [
+            ("N1", f.n1, u.n1, truth.n1),
+            ("N0", f.n0, u.n0, truth.n0),
+            ("D1", f.d1, u.d1, truth.d1),
+            ("D0", f.d0, u.d0, truth.d0),
+        ] {
+            assert!(
+                (x - want).abs() <= 2.0 * ux,
+                "{g} {what}: {x} +- {ux} against {want}"
+            );
+            assert!(ux > 0.0 && ux < 0.1 * want.abs(), "{g} {what}: +- {ux}");
+        }
+        assert!(t.stable, "{g}");
+        assert_eq!(t.used_hz, freqs(1.5, 4.5, 0.5), "{g}");
+        assert!(t.left_out.is_empty(), "{g}: {:?}", t.left_out);
+        let (de, dk) = (t.distance(&t.eq87), t.distance(&t.kussner));
+        match g {
+            GustModel::Eq87 => assert!(de < dk, "{de} {dk}"),
+            _ => assert!(dk < de, "{de} {dk}"),
+        }
+    }
+    let s = sweep_seeded(&p, linear(GustModel::QuasiSteady), plan(), 3);
+    assert!(s.transfer().is_none());
+    let r = s.transfer_refused().expect("refused");
+    assert!(r.refused.contains("no lag to fit"), "{r:?}");
+    assert!(r.advice.contains("kussner or eq87"), "{r:?}");
+}
+
+#[test]
+fn a_wing_held_by_its_friction_is_below_the_noise_with_no_phase() {
+    // Issue 21: the chapter 8 rig (cam, Coulomb), 0.5 deg gusts at 2, 3, 4 Hz at 10 m/s: the
+    // friction holds the wing. Its plunge and pitch are marked below the noise, with no phase
+    // (not 0 or 180 deg), and take no part in a peak; the locked wing's gust lift (eq 87) is
+    // measured and fitted, and the fit says which data it used.
+    let p = Profile::nata2();
+    let model = ModelConfig {
+        gust: GustModel::Eq87,
+        ..ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62))
+    };
+    let s = sweep_seeded(
+        &p,
+        model,
+        GustPlan::new(10.0, vec![2.0, 3.0, 4.0], 0.5f64.to_radians()),
+        7,
+    );
+    for m in s.points() {
+        assert!(!m.plunge_resolved && !m.pitch_resolved, "{m:?}");
+        assert_eq!((m.plunge(), m.pitch()), (None, None));
+        assert_eq!((m.plunge_phase_deg, m.pitch_phase_deg), (None, None));
+        assert!(
+            m.plunge_per_gust_m_per_rad <= m.plunge_floor_m_per_rad,
+            "{m:?}"
+        );
+        assert_eq!(m.unresolved(), ["plunge", "pitch"], "{m:?}");
+        assert!(
+            m.lift_resolved && m.gust_lift_resolved == Some(true),
+            "{m:?}"
+        );
+    }
+    let t = s.transfer().expect("the locked gust lift is fitted");
+    assert_eq!(t.used_hz, [2.0, 3.0, 4.0]);
+    let text = gs::table_text(s.points(), &[], s.transfer_outcome());
+    assert!(!text.contains("NaN"), "{text}");
+    assert!(
+        text.contains("data: the locked gust lift at 2, 3, 4 Hz"),
+        "{text}"
+    );
+    assert!(
+        text.contains("not resolved at 3 of 3 frequencies"),
+        "{text}"
+    );
+    for row in text
+        .lines()
+        .filter(|l| l.starts_with(" 2.000") || l.starts_with(" 3.000"))
+    {
+        let cells: Vec<&str> = row.split_whitespace().collect();
+        assert!(cells[2].starts_with("<0.") && cells[3] == "-", "{row}");
+        assert!(cells[4].starts_with("<0.") && cells[5] == "-", "{row}");
+    }
+    let svg = gs::svg(s.points(), &[], "stuck");
+    assert!(
+        !svg.contains("NaN") && !svg.contains(r#"class="measured""#),
+        "{svg}"
+    );
+    let csv = gs::points_csv(s.points());
+    assert!(csv.ends_with("\n") && !csv.contains("NaN"), "{csv}");
+    for line in csv.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        assert_eq!((f[3], f[5]), ("", ""), "no phase: {line}");
+    }
+}
+
+#[test]
+fn an_unstable_or_undetermined_fit_says_so() {
+    // A fit whose poles are unstable is shown with the warning; a refusal shows its reason,
+    // what to change and the data.
+    let p = Profile::nata2();
+    let s = sweep_seeded(
+        &p,
+        linear(GustModel::Eq87),
+        GustPlan::new(10.0, vec![2.0, 3.0, 4.0], 0.5f64.to_radians()),
+        7,
+    );
+    let mut t = s.transfer().expect("a fit").clone();
+    assert!(t.stable);
+    let good = gs::table_text(s.points(), &[], Some(&Ok(t.clone())));
+    assert!(!good.contains("unstable"), "{good}");
+    t.stable = false;
+    let bad = gs::table_text(s.points(), &[], Some(&Ok(t)));
+    assert!(
+        bad.contains("WARNING: the fitted poles are unstable"),
+        "{bad}"
+    );
+    let r = gs::TransferRefusal {
+        refused: "the reason".into(),
+        advice: "the change".into(),
+        used_hz: vec![2.0, 3.0],
+        left_out: vec![gs::LeftOut {
+            frequency_hz: 4.0,
+            reason: "below its noise".into(),
+        }],
+    };
+    let text = gs::table_text(s.points(), &[], Some(&Err(r)));
+    assert!(
+        text.contains(
+            "no transfer function fitted: the reason\n  to get one: the change\n  \
+                       data: the locked gust lift at 2, 3 Hz; 4 Hz left out: below its noise"
+        ),
+        "{text}"
+    );
+}
+
+#[test]
+fn the_plans_messages_print_numbers_with_sensible_digits() {
+    let mut plan = GustPlan::new(10.0, vec![2.0, 3.0], 30f64.to_radians());
+    let e = plan.validate().unwrap_err().1;
+    assert!(e.ends_with("(5 deg), got 30 deg"), "{e}");
+    plan.amp_rad = 5.25f64.to_radians();
+    let e = plan.validate().unwrap_err().1;
+    assert!(e.ends_with("got 5.25 deg"), "{e}");
+    for (x, want) in [
+        (29.999999999999996, "30"),
+        (0.1 + 0.2, "0.3"),
+        (-1234.5678, "-1235"),
+        (2.5e-5, "2.500e-5"),
+        (0.0, "0"),
+    ] {
+        assert_eq!(gs::num(x), want);
+    }
+}

@@ -124,6 +124,8 @@ fn a_bad_plan_names_the_field_and_the_prompt_stays() {
         ("12 3:2:0.5 1", "frequencies:"),
         ("12 2:12:1 1", "frequencies:"),
         ("12 2:3:0.5 9", "amplitude:"),
+        // Numbers in messages with sensible digits: 30 deg, not 29.999999999999996.
+        ("10 2,3 30", "(5 deg), got 30 deg"),
         ("12 2:3:0.5", "three fields"),
     ] {
         type_plan(&mut c, typed);
@@ -264,6 +266,10 @@ fn a_finished_sweep_leaves_at_once_and_exports_the_svg_and_the_csv() {
     );
     let csv = std::fs::read_to_string(dir.path().join(format!("{stem}.csv"))).unwrap();
     assert_eq!(csv.lines().count(), 3, "{csv}");
+    assert!(
+        csv.ends_with("\n") && !csv.ends_with("\n\n"),
+        "one final newline: {csv:?}"
+    );
     assert!(csv.starts_with("frequency_hz,gust_amplitude_rad,"), "{csv}");
     let svg = std::fs::read_to_string(dir.path().join(format!("{stem}.svg"))).unwrap();
     assert_eq!(
@@ -319,4 +325,86 @@ fn the_plan_prompt_offers_a_measured_speed_to_a_tenth() {
     assert!(default_plan_text(13.03057628684729).starts_with("13 "));
     assert!(default_plan_text(9.96).starts_with("10 "));
     assert!(default_plan_text(0.0).starts_with("10 "));
+}
+
+/// The console's default simulator (cam stiffness, Coulomb friction, the quasi-steady gust
+/// lift), as `flutterlab console --sim` starts it.
+fn default_console(dir: &Path) -> Headless<TestBackend> {
+    let profile = Profile::nata2();
+    let model = ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62));
+    let mut setup = SweepSetup::default_for(model);
+    setup.export_dir = dir.to_path_buf();
+    let app = App::new(
+        Config::default(),
+        &profile,
+        Box::new(SimSource::new(&profile, model).with_seed(7)),
+    )
+    .recording_off("--no-record")
+    .with_sweep_setup(setup);
+    Headless::new(app, TestBackend::new(120, 40)).unwrap()
+}
+
+#[test]
+fn on_the_default_simulator_a_stuck_wing_has_no_phase_and_the_fit_is_refused() {
+    // Issue 21: `G`, `10 2,3,4 0.5` on the default simulator. The friction holds the carriage
+    // and the cam's pitch: every point's plunge and pitch below the noise, shown `<floor` with
+    // no phase, not plotted; the locked gust lift (quasi-steady) is the same at every
+    // frequency: no lag to fit, the fit refused saying why and what to change.
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = default_console(dir.path());
+    start(&mut c, "10 2,3,4 0.5");
+    wait_until(&mut c, 900.0, |c| phase(c) == Phase::Finished);
+    c.wait(0.5).unwrap();
+    c.draw_now().unwrap();
+    let s = screen(&c);
+    let g = c.app.gust_sweep().unwrap();
+    assert_eq!(g.points().len(), 3, "{s}");
+    for p in g.points() {
+        assert!(!p.plunge_resolved && !p.pitch_resolved, "{p:?}");
+        assert_eq!(
+            (p.plunge_phase_deg, p.pitch_phase_deg),
+            (None, None),
+            "{p:?}"
+        );
+        assert!(p.plunge_floor_m_per_rad > 0.0 && p.pitch_floor_rad_per_rad > 0.0);
+        assert_eq!(p.gust_lift_resolved, Some(true), "{p:?}");
+    }
+    assert!(g.transfer().is_none(), "{s}");
+    let r = g.transfer_refused().expect("refused");
+    assert!(r.refused.contains("no lag to fit"), "{r:?}");
+    assert_eq!(r.used_hz, [2.0, 3.0, 4.0]);
+    assert!(
+        s.contains("transfer fit refused: the gust lift is the same"),
+        "{s}"
+    );
+    assert!(s.contains("to get one: a gust lift with a lag"), "{s}");
+    assert!(
+        s.contains("a quasi-steady gust lift)"),
+        "the reason in full: {s}"
+    );
+    assert!(!s.contains("NaN") && !s.contains("inf"), "{s}");
+    // The table's rows: below the floor, no phase.
+    let rows: Vec<&str> = s
+        .lines()
+        .filter(|l| l.contains("│ 2.00 ") || l.contains("│ 3.00 ") || l.contains("│ 4.00 "))
+        .collect();
+    assert_eq!(rows.len(), 3, "{s}");
+    for row in rows {
+        assert!(row.contains(" <0.0") && row.contains("     - "), "{row}");
+    }
+    // Nothing measured on the chart: no marker (but the legend's).
+    let chart: String = s
+        .lines()
+        .filter(|l| !l.contains("measured"))
+        .map(|l| l.split("││").next().unwrap_or(""))
+        .collect();
+    assert!(!chart.contains('●'), "{s}");
+    assert!(
+        c.app
+            .state
+            .log
+            .iter()
+            .any(|e| e.text.contains("plunge below the noise (under")),
+        "the log says so"
+    );
 }

@@ -35,12 +35,12 @@ fn model_style(g: GustModel) -> (Color, &'static str, &'static str, &'static str
 const MEASURED: (&str, &str) = ("●", "o");
 const NOW: (&str, &str) = ("▲", "^");
 
-/// The bottom rows: the transfer function (6 lines) once fitted, its refusal (3 lines), else
-/// one line.
+/// The bottom rows: the transfer function (6 lines) once fitted, its refusal (5 lines: the
+/// reason and the advice wrapped, the data), else one line.
 fn bottom_rows(w: &GustScreen) -> u16 {
     match &w.view.transfer {
         Some(Ok(_)) => 6,
-        Some(Err(_)) => 3,
+        Some(Err(_)) => 5,
         None => 1,
     }
 }
@@ -467,6 +467,30 @@ fn table(w: &GustScreen, frame: &mut Frame, area: Rect, theme: &Theme, wide: boo
     frame.render_widget(Paragraph::new(lines), inner);
 }
 
+/// `text` wrapped at spaces into at most `rows` lines of `cols` columns (the last shortened
+/// if need be), the first line indented by one space, the others by three.
+fn wrap(text: &str, cols: usize, rows: usize) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    let mut line = String::from(" ");
+    let mut fresh = true;
+    for w in text.split_whitespace() {
+        let cand = if fresh {
+            format!("{line}{w}")
+        } else {
+            format!("{line} {w}")
+        };
+        if !fresh && text_fit::width(&cand) > cols && out.len() + 1 < rows {
+            out.push(line);
+            line = format!("   {w}");
+        } else {
+            line = cand;
+        }
+        fresh = false;
+    }
+    out.push(text_fit::shorten(&line, cols));
+    out
+}
+
 fn coefficients(name: &str, c: &LiftTransfer) -> String {
     format!(
         " {name:<8} N1 {:>8.4}  N0 {:>8.5}  D1 {:>7.4}  D0 {:>8.5}  G(0) {:>7.4} N/deg",
@@ -483,23 +507,26 @@ fn transfer(w: &GustScreen, frame: &mut Frame, area: Rect, theme: &Theme) {
     let v = &w.view;
     let cols = area.width as usize;
     let lines: Vec<Line> = match &v.transfer {
-        Some(Err(r)) => vec![
-            Line::styled(
-                text_fit::shorten(&format!(" transfer fit refused: {}", r.refused), cols),
-                theme.alarm(),
-            ),
-            Line::styled(
-                text_fit::shorten(&format!(" to get one: {}", r.advice), cols),
-                theme.fg(Color::Yellow),
-            ),
-            Line::styled(
+        Some(Err(r)) => {
+            // The reason and the advice in full, wrapped (the last row shortened if need be).
+            let mut l: Vec<Line> = wrap(&format!("transfer fit refused: {}", r.refused), cols, 2)
+                .into_iter()
+                .map(|t| Line::styled(t, theme.alarm()))
+                .collect();
+            l.extend(
+                wrap(&format!("to get one: {}", r.advice), cols, 2)
+                    .into_iter()
+                    .map(|t| Line::styled(t, theme.fg(Color::Yellow))),
+            );
+            l.push(Line::styled(
                 text_fit::shorten(
                     &format!(" {}", gs::transfer_data_text(&r.used_hz, &r.left_out)),
                     cols,
                 ),
                 theme.dim(),
-            ),
-        ],
+            ));
+            l
+        }
         Some(Ok(t)) => {
             let head = if cols >= 100 {
                 format!(
