@@ -258,11 +258,31 @@ fn gust_response_predicts_every_gust_model_fast() {
         let pk = m["peak_pitch_frequency_hz"].as_f64().unwrap();
         assert!((2.8..3.2).contains(&pk), "{pk}");
     }
-    // The eq 87 gust lift is 0.158 of the quasi-steady one at low frequency.
+    // The eq 87 gust lift is below the quasi-steady one at 1.5 Hz ...
     let lift = |i: usize| models[i]["points"][0]["lift_n_per_rad"].as_f64().unwrap();
     assert!(lift(2) < 0.5 * lift(0));
-    // 31 frequencies for three models: far under half a second.
-    assert!(v["wall_s"].as_f64().unwrap() < 0.5, "{}", v["wall_s"]);
+    // ... and at low frequency it is eq 87's steady gain N0/D0 over the quasi-steady lift per
+    // degree (0.158; the free wing's static deflection scales both alike), within 0.5 %.
+    // (The time of the 31 frequencies is `flutterlab bench`'s, not a test's.)
+    let low = json(&[
+        "gust-response",
+        "--predict",
+        "--speed",
+        "10",
+        "--freqs",
+        "0.01:0.02:0.01",
+    ]);
+    let low_lift = |i: usize| {
+        low["models"][i]["points"][0]["lift_n_per_rad"]
+            .as_f64()
+            .unwrap()
+    };
+    let q_deg = flutterlab::analysis::gust::quasi_steady_lift_per_deg(&Profile::nata2());
+    let want = flutterlab::model::gust::EQ87_N0 / flutterlab::model::gust::EQ87_D0 / q_deg;
+    assert!((want - 0.158).abs() < 0.001, "{want}");
+    let ratio = low_lift(2) / low_lift(0);
+    assert!((ratio / want - 1.0).abs() < 0.005, "{ratio} against {want}");
+    assert!(v["wall_s"].is_number());
     // The simulation agrees with the linear response on a linear rig.
     let common = [
         "gust-response",

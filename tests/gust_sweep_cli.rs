@@ -112,6 +112,10 @@ fn the_sweep_writes_json_csv_svg_and_its_recording() {
     assert_eq!(tf["eq87"]["d1"], 1.301);
     // CSV: a header with units, one line a frequency.
     let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(
+        text.ends_with('\n') && !text.ends_with("\n\n"),
+        "one final newline"
+    );
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     assert!(header.contains(&"plunge_per_gust_m_per_rad"));
@@ -217,4 +221,90 @@ fn bad_arguments_exit_2_naming_the_flag() {
         ],
         &["--svg", "--sim only"],
     );
+}
+
+#[test]
+fn a_wing_held_by_its_friction_prints_no_phase_and_no_nan() {
+    // Issue 21: on the chapter 8 rig (cam, Coulomb) a 0.5 deg gust leaves the wing stuck: the
+    // plunge and pitch rows read `<floor -` (no phase for no motion), the peaks `- Hz`, no
+    // NaN anywhere; the JSON has no phase (null), `plunge_resolved` false, no peak (null).
+    let args = [
+        "gust-response",
+        "--sim",
+        "--speed",
+        "10",
+        "--freqs",
+        "2:4:1",
+        "--amp-deg",
+        "0.5",
+        "--stiffness",
+        "cam",
+        "--damping",
+        "coulomb",
+    ];
+    let out = flutterlab(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(!text.contains("NaN"), "{text}");
+    assert!(
+        text.contains("peaks at - Hz (plunge), - Hz (pitch) (-: no response above the noise)"),
+        "{text}"
+    );
+    let rows: Vec<&str> = text
+        .lines()
+        .filter(|l| {
+            [" 2.000", " 3.000", " 4.000"]
+                .iter()
+                .any(|f| l.starts_with(f))
+        })
+        .collect();
+    assert_eq!(rows.len(), 3, "{text}");
+    for row in rows {
+        let c: Vec<&str> = row.split_whitespace().collect();
+        assert!(c[2].starts_with('<') && c[3] == "-", "{row}");
+        assert!(c[4].starts_with('<') && c[5] == "-", "{row}");
+    }
+    assert!(text.contains("+-"), "the fit's uncertainties: {text}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("did not move beyond its noise at 3 of 3"),
+        "{err}"
+    );
+    let mut j = args.to_vec();
+    j.push("--json");
+    let out = flutterlab(&j);
+    let raw = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(!raw.contains("NaN"), "{raw}");
+    let v: Value = serde_json::from_str(&raw).expect("JSON");
+    for p in v["points"].as_array().unwrap() {
+        assert_eq!(p["plunge_phase_deg"], Value::Null, "{p}");
+        assert_eq!(p["pitch_phase_deg"], Value::Null, "{p}");
+        assert_eq!(p["plunge_resolved"], false, "{p}");
+        assert!(p["plunge_floor_m_per_rad"].as_f64().unwrap() > 0.0, "{p}");
+        assert_eq!(p["gust_lift_resolved"], true, "{p}");
+    }
+    assert_eq!(v["peak_plunge_frequency_hz"], Value::Null);
+    let tf = &v["transfer_function"];
+    assert_eq!(
+        tf["used_frequencies_hz"],
+        serde_json::json!([2.0, 3.0, 4.0])
+    );
+    assert_eq!(tf["stable"], true);
+    for k in ["n1", "n0", "d1", "d0"] {
+        assert!(tf["uncertainty"][k].as_f64().unwrap() > 0.0, "{k}");
+    }
+    // The quasi-steady gust lift has no lag to fit: refused, with the reason.
+    j.extend(["--gust-model", "quasi-steady"]);
+    let v: Value = serde_json::from_slice(&flutterlab(&j).stdout).expect("JSON");
+    let tf = &v["transfer_function"];
+    assert!(
+        tf["refused"].as_str().unwrap().contains("no lag to fit"),
+        "{tf}"
+    );
+    assert!(tf["advice"].as_str().unwrap().contains("eq87"), "{tf}");
+    assert!(tf.get("fitted").is_none(), "{tf}");
 }
