@@ -1324,7 +1324,7 @@ pub fn transfer_report(
         ("D0", f.d0, u.d0),
     ]
     .iter()
-    .filter(|(_, x, ux)| !(x.abs() >= DETERMINED * ux))
+    .filter(|(_, x, ux)| !(x.is_finite() && ux.is_finite()) || x.abs() < DETERMINED * ux)
     .map(|(n, x, ux)| format!("{n} {} +- {}", num(*x), num(*ux)))
     .collect();
     if !undetermined.is_empty() {
