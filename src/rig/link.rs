@@ -39,9 +39,14 @@ pub enum LinkEvent {
     /// `lost` samples are missing before the next sample (sequence gap: corrupted or dropped
     /// frames, or a disconnection). Emitted just before that next sample.
     Gap { lost: u64 },
-    /// The device restarted (its sample counter went back to 0): an unknown number of samples
-    /// may be missing; times continue from the last sample.
-    DeviceRestart,
+    /// The device restarted (its sample counter went back to 0, or it announced itself again
+    /// with info frame 0): an unknown number of samples may be missing; times continue from
+    /// the last sample. With the device's own clock at the last sample before and at the
+    /// first after, s.
+    DeviceRestart {
+        previous_device_t_s: f64,
+        device_t_s: f64,
+    },
     /// The port failed or went silent; the link retries opening it.
     LinkLost { reason: String },
     /// The port is open again.
@@ -198,6 +203,10 @@ pub struct LinkCore {
     t_offset: f64,
     period_s: f64,
     last_ts_us: u64,
+    /// Info frame 0 came out of turn (the device booted again): its next sample begins anew.
+    booted: bool,
+    /// The port was reopened: the first sample may be a new device's, numbered from 0 again.
+    reopened: bool,
 }
 
 impl LinkCore {
@@ -213,6 +222,8 @@ impl LinkCore {
             t_offset: 0.0,
             period_s: 1e-3,
             last_ts_us: 0,
+            booted: false,
+            reopened: false,
         }
     }
 
@@ -230,6 +241,7 @@ impl LinkCore {
 
     /// The port was lost: drop any partial frame.
     pub fn link_lost(&mut self) {
+        self.reopened = true;
         self.decoder.reset();
         self.stats.absorb_decoder(self.decoder.stats());
     }
@@ -259,7 +271,10 @@ impl LinkCore {
             ));
             return;
         };
-        let verdict = self.trackers[ti].observe(frame.seq);
+        let mut verdict = self.trackers[ti].observe(frame.seq);
+        if let Body::Sample(raw) = &frame.body {
+            verdict = self.after_boot(verdict, frame.seq, raw.timestamp_us);
+        }
         match verdict {
             SeqVerdict::Repeat => {
                 self.stats.repeats += 1;
@@ -276,8 +291,10 @@ impl LinkCore {
                     && verdict != SeqVerdict::First
                     && verdict != SeqVerdict::InOrder
                 {
-                    // The device booted again; its sample counter restarts too.
+                    // The device booted again; its sample counter restarts too, and its
+                    // next sample is a restart's.
                     self.trackers[1].reset();
+                    self.booted = true;
                 }
                 self.on_info(info, emit)
             }
@@ -343,6 +360,27 @@ impl LinkCore {
         emit(LinkEvent::Info(info));
     }
 
+    /// A sample's verdict after a boot or a reopened port. After info frame 0 out of turn, the
+    /// counter's first sample is a restart's; on a reopened port, a sample the counter takes
+    /// for a repeat (or a gap) but whose clock is behind the last sample's is a new device's, numbered
+    /// from 0 again (taken for repeats, its samples would be dropped until its counter
+    /// caught up with the old one, and the times then joined to the old ones).
+    fn after_boot(&mut self, verdict: SeqVerdict, seq: u32, timestamp_us: u64) -> SeqVerdict {
+        let booted = std::mem::take(&mut self.booted);
+        let reopened = std::mem::take(&mut self.reopened);
+        match verdict {
+            SeqVerdict::First if booted && self.stats.samples > 0 => SeqVerdict::Restart,
+            SeqVerdict::Repeat | SeqVerdict::Gap(_)
+                if reopened && timestamp_us < self.last_ts_us =>
+            {
+                self.trackers[1].reset();
+                self.trackers[1].observe(seq);
+                SeqVerdict::Restart
+            }
+            v => v,
+        }
+    }
+
     /// Whether a jump of the sample counter by `lost + 1` agrees with the device's clock:
     /// the time stamp must have moved on by as many sample periods (within half a period and
     /// 1 %, the clock's jitter and a rate known only to 1 part in 10^6).
@@ -392,7 +430,10 @@ impl LinkCore {
             SeqVerdict::Restart => {
                 self.stats.restarts += 1;
                 self.epoch_us = None;
-                emit(LinkEvent::DeviceRestart);
+                emit(LinkEvent::DeviceRestart {
+                    previous_device_t_s: self.last_ts_us as f64 * 1e-6,
+                    device_t_s: raw.timestamp_us as f64 * 1e-6,
+                });
             }
             _ => {}
         }

@@ -169,11 +169,16 @@ impl Source for LinkSource {
                     // Streaming resumes on the device's side; ask again in case it restarted.
                     let _ = self.link.send(Command::Start);
                 }
-                LinkEvent::DeviceRestart => {
+                LinkEvent::DeviceRestart {
+                    previous_device_t_s,
+                    device_t_s,
+                } => {
                     // The link continues the rig's new clock after the last sample: its first
-                    // sample begins a new epoch here all the same (noted with both clocks,
-                    // after the outage), so the analysis does not join it to the old one.
-                    self.timeline.restart_next("the rig restarted");
+                    // sample begins a new epoch here all the same (noted as a restart with the
+                    // rig's own clocks, after the outage), so the analysis does not join it to
+                    // the old one.
+                    self.timeline
+                        .rig_restarted_next(previous_device_t_s, device_t_s);
                     let _ = self.link.send(Command::Start);
                 }
                 // A device that does not match the profile, a frame dropped as malformed, a

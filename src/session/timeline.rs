@@ -24,12 +24,22 @@ pub struct EpochChange {
     /// Why the driver began a new epoch whatever the device's clock did (the rig restarted,
     /// the link reconnected), if it did.
     pub reason: Option<&'static str>,
+    /// The rig restarted: its own clock at the last sample before and at this one, s
+    /// ([`Timeline::rig_restarted_next`]; the link has already continued the times).
+    pub rig_clock: Option<(f64, f64)>,
 }
 
 impl EpochChange {
     /// The text recorded for it.
     pub fn describe(&self) -> String {
-        let mut s = if let Some(why) = self.reason
+        let mut s = if let Some((before, after)) = self.rig_clock {
+            format!(
+                "rig restarted (its sample counter back at 0): link epoch {}, the rig's clock \
+                 went from {before:.3} s back to {after:.3} s; that sample is session time \
+                 {:.3} s",
+                self.epoch, self.session_t_s
+            )
+        } else if let Some(why) = self.reason
             && self.device_t_s > self.previous_device_t_s
         {
             format!(
@@ -64,6 +74,8 @@ pub struct Timeline {
     epoch: u64,
     /// The next sample begins a new epoch ([`Timeline::restart_next`]).
     restart_next: Option<&'static str>,
+    /// The rig's clocks of a restart ([`Timeline::rig_restarted_next`]).
+    restart_clock: Option<(f64, f64)>,
 }
 
 impl Timeline {
@@ -76,6 +88,7 @@ impl Timeline {
             last_session_s: None,
             epoch: 0,
             restart_next: None,
+            restart_clock: None,
         }
     }
 
@@ -91,6 +104,7 @@ impl Timeline {
     pub fn map_after_pause(&mut self, device_t_s: f64, pause_s: f64) -> (f64, Option<EpochChange>) {
         let mut change = None;
         let forced = self.restart_next.take();
+        let rig_clock = self.restart_clock.take();
         if let (Some(prev_dev), Some(prev_ses)) = (self.last_device_s, self.last_session_s)
             && (device_t_s <= prev_dev || forced.is_some())
         {
@@ -112,6 +126,7 @@ impl Timeline {
                 previous_device_t_s: prev_dev,
                 pause_s: session - prev_ses - self.period_s,
                 reason: forced,
+                rig_clock,
             });
         }
         let t = device_t_s + self.offset_s;
@@ -125,6 +140,15 @@ impl Timeline {
     /// the same, for the reason given.
     pub fn restart_next(&mut self, why: &'static str) {
         self.restart_next = Some(why);
+        self.restart_clock = None;
+    }
+
+    /// The rig restarted (the link saw its counter start again): the next sample begins a new
+    /// epoch, noted as a restart with the rig's own clock before (`previous_device_t_s`) and
+    /// after (`device_t_s`), s.
+    pub fn rig_restarted_next(&mut self, previous_device_t_s: f64, device_t_s: f64) {
+        self.restart_next = Some("the rig restarted");
+        self.restart_clock = Some((previous_device_t_s, device_t_s));
     }
 
     /// Session time of the latest sample mapped.
