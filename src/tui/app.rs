@@ -13,7 +13,9 @@ use crate::record::Mark;
 use crate::session::acquisition::RecStatus;
 use crate::session::identify::{Input, Phase};
 use crate::session::replay_source::REPLAY_RATES;
-use crate::session::source::{Control, Health, SourceKind, SourceMarker, SourceStatus};
+use crate::session::source::{
+    Control, Health, Remote, SourceKind, SourceMarker, SourceStatus,
+};
 use crate::sim::{Channel, Sample};
 use std::collections::VecDeque;
 
@@ -684,6 +686,9 @@ pub struct State {
     pub sniffer_cal: (f64, f64),
     pub limits: Limits,
     pub source: SourceStatus,
+    /// What the source carries out itself (on the rig: what the device's status says it
+    /// takes; the kick keys are offered where it kicks).
+    pub remote: Remote,
     pub display: Display,
     pub lco: Option<LcoReport>,
     /// Alarms (latched until acknowledged) and events, oldest first.
@@ -749,6 +754,10 @@ impl State {
                     profile.limits.tunnel_speed_min_m_s,
                     profile.limits.tunnel_speed_max_m_s,
                 ),
+            },
+            remote: match source.kind {
+                SourceKind::Sim => Remote::ALL,
+                SourceKind::Rig | SourceKind::Replay => Remote::NONE,
             },
             source,
             display: Display {
@@ -956,6 +965,13 @@ impl State {
     pub fn set_source_status(&mut self, status: SourceStatus) {
         if status != self.source {
             self.source = status;
+            self.dirty = true;
+        }
+    }
+
+    pub fn set_remote(&mut self, remote: Remote) {
+        if remote != self.remote {
+            self.remote = remote;
             self.dirty = true;
         }
     }

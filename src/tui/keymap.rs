@@ -80,6 +80,10 @@ pub enum Context {
     /// On the live screen where the console works the tunnel and the wing (the simulator; on
     /// the rig they are worked at the tunnel and by hand).
     Controls,
+    /// On the live screen where the console kicks the wing: the simulator, and the rig link
+    /// (the device kicks where its status says a kicker is fitted; where not, the key says
+    /// why, and the footer does not offer it).
+    Kicks,
     /// Where the traces fill the screen: the live and the replay screens.
     Traces,
     /// The identification wizard: at a step or at its summary.
@@ -116,6 +120,9 @@ macro_rules! ctx {
     };
     (Controls) => {
         Context::Controls
+    };
+    (Kicks) => {
+        Context::Kicks
     };
     (Traces) => {
         Context::Traces
@@ -504,26 +511,26 @@ pub fn bindings() -> Vec<Binding> {
         b!(
             &[Char('k')],
             Action::Kick(Axis::Plunge),
-            Controls,
+            Kicks,
             "plunge kick (preset size)",
             "k/j kick"
         ),
         b!(
             &[Char('K')],
             Action::KickEntry(Axis::Plunge),
-            Controls,
+            Kicks,
             "plunge kick, typed (mm)"
         ),
         b!(
             &[Char('j')],
             Action::Kick(Axis::Pitch),
-            Controls,
+            Kicks,
             "pitch kick (preset size)"
         ),
         b!(
             &[Char('J')],
             Action::KickEntry(Axis::Pitch),
-            Controls,
+            Kicks,
             "pitch kick, typed (deg)"
         ),
         b!(
@@ -752,6 +759,9 @@ fn applies(ctx: Context, screen: ScreenKind, kind: SourceKind) -> bool {
         Context::Any => true,
         Context::Screen(s) => s == screen,
         Context::Controls => screen == ScreenKind::Live && kind == SourceKind::Sim,
+        Context::Kicks => {
+            screen == ScreenKind::Live && matches!(kind, SourceKind::Sim | SourceKind::Rig)
+        }
         Context::Traces => matches!(screen, ScreenKind::Live | ScreenKind::Replay),
         Context::Wizard => matches!(screen, ScreenKind::Identify | ScreenKind::IdentifySummary),
         Context::Hand => screen == ScreenKind::Identify && kind == SourceKind::Sim,
@@ -769,9 +779,16 @@ pub fn bindings_for(screen: ScreenKind, kind: SourceKind) -> Vec<Binding> {
         .collect()
 }
 
-/// The bindings that apply now (the footer and the help show these).
+/// The bindings that apply now (the footer and the help show these). On a rig whose device
+/// has no kicker the kick keys stay (they say why not) but the footer does not offer them.
 pub fn active_bindings(state: &State) -> Vec<Binding> {
-    bindings_for(state.screen.kind(), state.source.kind)
+    let mut v = bindings_for(state.screen.kind(), state.source.kind);
+    if state.source.kind == SourceKind::Rig && !state.remote.kick {
+        for b in v.iter_mut().filter(|b| b.context == Context::Kicks) {
+            b.footer = None;
+        }
+    }
+    v
 }
 
 /// The action for a key in the current state: modal steps get the keys first.
