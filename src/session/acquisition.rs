@@ -387,6 +387,12 @@ impl Acquisition {
         }
         let buf = std::mem::take(&mut self.buf);
         for s in &buf {
+            if s.t_s < self.t_s {
+                // Time went back (a replay sought back or played again from its start): the
+                // analysis starts over on the data at the new time, rather than skip it as
+                // out of order.
+                self.reset_analysis();
+            }
             if let Some(a) = self.analyzer.as_mut() {
                 a.push(
                     s.t_s,

@@ -556,13 +556,17 @@ impl App {
         };
         self.state.set_stale(stale);
         let t = self.state.t_s;
-        if t >= self.next_lco_s
+        // Time gone back (a seek back, a replay played again from its start): the analysis
+        // started over on the data there, and the panel shows it at once.
+        let went_back = t < self.next_lco_s - LCO_REFRESH_S;
+        if (t >= self.next_lco_s || went_back)
             && let Some(report) = self.acq.report()
         {
             self.next_lco_s = t + LCO_REFRESH_S;
             self.state.set_lco(report);
         }
         self.state.set_source_status(self.acq.status());
+        self.state.set_remote(self.acq.remote());
         self.sync_acquisition();
         self.run_effects();
     }
