@@ -112,20 +112,25 @@ fn asciify(buf: &mut ratatui::buffer::Buffer) {
     }
 }
 
-/// Header, alarm line, the screen's body and the footer.
-fn frame_areas(area: Rect) -> [Rect; 4] {
+/// Rows the alarm line may take where the traces fill the screen (the live and the replay
+/// screens): an alarm or a message too long for one row wraps rather than being cut.
+pub const ALARM_ROWS: usize = 3;
+
+/// Header, alarm line (`alarm_rows` rows), the screen's body and the footer.
+fn frame_areas(area: Rect, alarm_rows: u16) -> [Rect; 4] {
     Layout::vertical([
         Constraint::Length(2),
-        Constraint::Length(1),
+        Constraint::Length(alarm_rows),
         Constraint::Min(8),
         Constraint::Length(1),
     ])
     .areas(area)
 }
 
-/// The screen's body in a terminal of this size.
+/// The screen's body in a terminal of this size (with a one-row alarm line, as on every
+/// screen but the live and the replay ones).
 pub fn body_area(width: u16, height: u16) -> Rect {
-    frame_areas(Rect::new(0, 0, width, height))[2]
+    frame_areas(Rect::new(0, 0, width, height), 1)[2]
 }
 
 fn render_screen(state: &State, frame: &mut Frame) {
@@ -137,9 +142,19 @@ fn render_screen(state: &State, frame: &mut Frame) {
         too_small(area, frame, &theme);
         return;
     }
-    let [head, alarm, body, footer] = frame_areas(area);
+    let traces = matches!(
+        state.screen,
+        super::app::Screen::Live(_) | super::app::Screen::Replay(_)
+    );
+    let alarm_lines = alarm_lines(
+        state,
+        area.width as usize,
+        if traces { ALARM_ROWS } else { 1 },
+        &theme,
+    );
+    let [head, alarm, body, footer] = frame_areas(area, alarm_lines.len() as u16);
     header::render(state, frame, head, &theme);
-    alarm_line(state, frame, alarm, &theme);
+    frame.render_widget(Paragraph::new(alarm_lines), alarm);
     if let super::app::Screen::Identify(w) = &state.screen {
         identify::render(state, w, frame, body, &theme);
     } else if let super::app::Screen::Sweep(w) = &state.screen {
@@ -175,11 +190,36 @@ fn too_small(area: Rect, frame: &mut Frame, theme: &Theme) {
     frame.render_widget(Paragraph::new(text).wrap(Wrap { trim: true }), area);
 }
 
-fn alarm_line(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
-    let cols = area.width as usize;
-    let line = if let Some((a, more)) = state.alarm() {
+/// `text` in at most `rows` rows of `cols` columns: wrapped at spaces (the rows after the
+/// first indented by one column), the last row shortened only when even `rows` rows cannot
+/// hold it (then the log, `h`, has it whole).
+fn wrapped(text: &str, cols: usize, rows: usize) -> Vec<String> {
+    let one = format!(" {text}");
+    if rows <= 1 || text_fit::width(&one) <= cols {
+        return vec![text_fit::shorten(&one, cols)];
+    }
+    let mut lines: Vec<String> = text_fit::wrap(text, cols.saturating_sub(1))
+        .into_iter()
+        .map(|l| format!(" {l}"))
+        .collect();
+    if lines.len() > rows {
+        let rest = lines[rows - 1..].join(" ");
+        lines.truncate(rows - 1);
+        let more = " (h: all of it)";
+        let room = cols.saturating_sub(text_fit::width(more));
+        lines.push(text_fit::shorten(rest.trim_end(), room) + more);
+    }
+    lines
+}
+
+/// The alarm line: the newest alarm waiting for acknowledgement, a recording that stopped,
+/// or the last message; in up to `rows` rows, wrapped.
+fn alarm_lines(state: &State, cols: usize, rows: usize, theme: &Theme) -> Vec<Line<'static>> {
+    let styled = |lines: Vec<String>, style: Style| -> Vec<Line<'static>> {
+        lines.into_iter().map(|l| Line::styled(l, style)).collect()
+    };
+    if let Some((a, more)) = state.alarm() {
         // The newest alarm waiting for acknowledgement, with its time; it stays until `x`.
-        let head = format!(" ALARM {:.1} s: ", a.t_s);
         // On the rig's sweep `x` stops the run: the alarms are acknowledged with `a` there.
         let ack = if state.screen.kind() == super::app::ScreenKind::Sweep
             && state.source.kind == crate::session::SourceKind::Rig
@@ -193,33 +233,41 @@ fn alarm_line(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
         } else {
             format!(" ({ack}) ")
         };
+        let head = format!(" ALARM {:.1} s: ", a.t_s);
+        let full = format!("{head}{}{tail}", a.text);
+        if rows > 1 && text_fit::width(&full) > cols {
+            let text = format!("ALARM {:.1} s: {}{}", a.t_s, a.text, tail.trim_end());
+            return styled(wrapped(&text, cols, rows), theme.alarm());
+        }
         let room = cols.saturating_sub(text_fit::width(&head) + text_fit::width(&tail));
         let msg = text_fit::shorten(&a.text, room);
-        Line::styled(format!("{head}{msg}{tail}"), theme.alarm())
-    } else if let RecStatus::Failed { reason, t_s } = &state.rec {
+        return vec![Line::styled(format!("{head}{msg}{tail}"), theme.alarm())];
+    }
+    if let RecStatus::Failed { reason, t_s } = &state.rec {
         // Stays until the next recording: the limit alarm of the failure lasts 5 s only.
         let head = format!(" REC STOPPED at {t_s:.3} s: ");
+        if rows > 1 && text_fit::width(&head) + text_fit::width(reason) + 1 > cols {
+            let text = format!("REC STOPPED at {t_s:.3} s: {reason}");
+            return styled(wrapped(&text, cols, rows), theme.alarm());
+        }
         let reason =
             text_fit::shorten_reason(reason, cols.saturating_sub(text_fit::width(&head) + 1));
-        Line::styled(format!("{head}{reason} "), theme.alarm())
-    } else if let Some(msg) = &state.message {
-        Line::styled(
-            format!(" {}", text_fit::shorten(msg, cols.saturating_sub(1))),
-            theme.dim(),
-        )
-    } else if state.source.kind == crate::session::SourceKind::Sim
+        return vec![Line::styled(format!("{head}{reason} "), theme.alarm())];
+    }
+    if let Some(msg) = &state.message {
+        return styled(wrapped(msg, cols, rows), theme.dim());
+    }
+    if state.source.kind == crate::session::SourceKind::Sim
         && state.source.speed_m_s == 0.0
         && matches!(state.screen, super::app::Screen::Live(_))
     {
         // The first screen tells a newcomer where to start.
-        Line::styled(
+        return vec![Line::styled(
             " Wind off. s sets a tunnel speed, k kicks the wing, ? lists every key.",
             theme.dim(),
-        )
-    } else {
-        Line::raw("")
-    };
-    frame.render_widget(Paragraph::new(line), area);
+        )];
+    }
+    vec![Line::raw("")]
 }
 
 fn footer_line(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {

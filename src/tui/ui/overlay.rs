@@ -226,20 +226,36 @@ fn log(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
     if state.log.is_empty() {
         lines.push(Line::raw("nothing yet"));
     }
-    for e in state.log.iter().rev().take(rows) {
+    // Each entry whole, wrapped under its text's column (an entry is never cut: the newest
+    // that fit are shown, and the rest are counted).
+    let indent = " ".repeat(12 + 5 + 1);
+    let mut left = rows;
+    let mut shown = 0;
+    for e in state.log.iter().rev() {
         let (tag, style) = match (e.kind, e.acknowledged) {
             (LogKind::Alarm, false) => ("ALARM", theme.alarm()),
             (LogKind::Alarm, true) => ("alarm", theme.fg(ratatui::style::Color::Red)),
             (LogKind::Event, _) => ("", ratatui::style::Style::default()),
         };
+        let text = text_fit::wrap(&e.text, text_w.saturating_sub(6).max(8));
+        if text.len() > left || (text.len() == left && shown + 1 < state.log.len()) {
+            break;
+        }
+        left -= text.len();
+        shown += 1;
+        let mut text = text.into_iter();
         lines.push(Line::from(vec![
             Span::styled(format!("{:>9.3} s ", e.t_s), theme.dim()),
             Span::styled(format!("{tag:<5}"), style),
-            Span::raw(format!(
-                " {}",
-                text_fit::shorten(&e.text, text_w.saturating_sub(6))
-            )),
+            Span::raw(format!(" {}", text.next().unwrap_or_default())),
         ]));
+        lines.extend(text.map(|l| Line::raw(format!("{indent}{l}"))));
+    }
+    if shown < state.log.len() && !state.log.is_empty() {
+        lines.push(Line::styled(
+            format!("... and {} older entries", state.log.len() - shown),
+            theme.dim(),
+        ));
     }
     let r = centered(area, w, (lines.len() as u16 + 2).min(h));
     frame.render_widget(Clear, r);

@@ -45,40 +45,62 @@ fn marker_lines(state: &State) -> Vec<(f64, String)> {
     all
 }
 
-/// The narrow layout: one line in a box under the charts.
+/// The narrow layout: one line under the charts, fitted to the width: the staleness, the
+/// state and the amplitudes always, then the frequency, the damping or envelope, the
+/// "(half p-p)" note and the markers while they fit; a figure is shown whole or not at all.
 pub fn render_strip(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
-    let mut spans = Vec::new();
+    use super::text_fit::{Fit, Piece, fit_line};
+    let mut p = vec![Piece::whole(0, " ", Style::default())];
     if let Some(s) = stale_label(state) {
-        spans.push(Span::styled(s, theme.alarm()));
-        spans.push(Span::raw(" "));
+        p.push(Piece::whole(0, s, theme.alarm()));
+        p.push(Piece::whole(0, " ", Style::default()));
     }
     let numbers = numbers_style(state, theme);
     match &state.lco {
         Some(v) => {
-            spans.push(Span::styled(v.state.name(), state_style(v.state, theme)));
-            spans.push(Span::styled(
+            p.push(Piece::whole(0, v.state.name(), state_style(v.state, theme)));
+            p.push(Piece::whole(
+                0,
                 format!(
-                    "  h {:.2} mm  a {:.2} deg (half p-p)  {}  {}",
+                    "  h {:.2} mm  a {:.2} deg",
                     v.plunge_amplitude_m * 1e3,
                     v.pitch_amplitude_rad.to_degrees(),
-                    opt(frequency(v), |f| format!("{f:.2} Hz")),
-                    progress(v),
                 ),
                 numbers,
             ));
+            p.push(Piece::whole(3, " (half p-p)", numbers));
+            p.push(Piece::whole(
+                1,
+                format!("  {}", opt(frequency(v), |f| format!("{f:.2} Hz"))),
+                numbers,
+            ));
+            let progress = progress(v);
+            if !progress.is_empty() {
+                p.push(Piece::whole(2, format!("  {progress}"), numbers));
+            }
         }
-        None => spans.push(Span::styled(first_steps(state), theme.dim())),
+        None => p.push(Piece::free(
+            0,
+            Fit::Text,
+            "",
+            first_steps(state),
+            "",
+            theme.dim(),
+        )),
     }
     let markers = marker_lines(state);
     if let Some((t, note)) = markers.last() {
-        spans.push(Span::styled(
-            format!("  | {} markers, last {t:.1} s {note}", markers.len()),
-            theme.fg(Color::Magenta),
+        let style = theme.fg(Color::Magenta);
+        p.push(Piece::whole(
+            4,
+            format!("  | {} markers, last {t:.1} s", markers.len()),
+            style,
         ));
+        p.push(Piece::free(4, Fit::Text, " ", note.clone(), "", style));
     }
     // One line under the charts (the charts take the rows a border would).
-    spans.insert(0, Span::raw(" "));
-    frame.render_widget(Paragraph::new(Line::from(spans)), area);
+    let line = fit_line(p, area.width as usize);
+    frame.render_widget(Paragraph::new(line), area);
 }
 
 /// `STALE 3.2 s` while a live source's newest sample is late or its link is down.
