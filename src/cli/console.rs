@@ -231,7 +231,9 @@ pub fn run(args: ConsoleArgs) -> Result<(), CliError> {
         let events = ratatui::crossterm::event::EventStream::new();
         let clock = WallClock::new();
         // SIGTERM, SIGHUP and SIGINT from outside (in raw mode Ctrl-C is a key, not a
-        // signal): the loop ends, the recording is finished and the terminal restored.
+        // signal): the loop ends, the recording is finished and the terminal restored; the
+        // exit status is then 128 + the signal's number, as `record`'s.
+        let caught = std::cell::Cell::new(None::<(i32, &str)>);
         let shutdown = async {
             use tokio::signal::unix::{SignalKind, signal};
             match (
@@ -240,11 +242,12 @@ pub fn run(args: ConsoleArgs) -> Result<(), CliError> {
                 signal(SignalKind::interrupt()),
             ) {
                 (Ok(mut term), Ok(mut hup), Ok(mut int)) => {
-                    tokio::select! {
-                        _ = term.recv() => {}
-                        _ = hup.recv() => {}
-                        _ = int.recv() => {}
-                    }
+                    let sig = tokio::select! {
+                        _ = term.recv() => (libc::SIGTERM, "SIGTERM"),
+                        _ = hup.recv() => (libc::SIGHUP, "SIGHUP"),
+                        _ = int.recv() => (libc::SIGINT, "SIGINT"),
+                    };
+                    caught.set(Some(sig));
                 }
                 _ => std::future::pending::<()>().await,
             }
@@ -252,8 +255,21 @@ pub fn run(args: ConsoleArgs) -> Result<(), CliError> {
         let r = tui::run(&mut app, &mut terminal, events, &clock, shutdown).await;
         drop(terminal);
         drop(guard);
-        r.map_err(|e| CliError::failure(format!("console: {e}")))
+        r.map_err(|e| CliError::failure(format!("console: {e}")))?;
+        Ok(caught.get())
     });
+    let result = match result {
+        Ok(Some((sig, name))) => Err(CliError {
+            message: if app.recordings().is_empty() {
+                format!("{name} ended the console")
+            } else {
+                format!("{name} ended the console; its recording is closed and readable")
+            },
+            status: 128 + sig,
+        }),
+        Ok(None) => Ok(()),
+        Err(e) => Err(e),
+    };
     for path in app.recordings() {
         println!("flutterlab: recorded {path}");
     }
