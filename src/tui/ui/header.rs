@@ -1,4 +1,4 @@
-//! Header: source, profile, model, tunnel speed; source health, sample time, lock and freeze
+//! Header: source (and the rig's port), profile, model, tunnel speed; source health, sample time, lock and freeze
 //! flags, recording state. Fitted to the width in that order of priority: names, paths and
 //! reasons are shortened (`...`) before anything else gives way.
 
@@ -33,6 +33,21 @@ fn line1(state: &State, theme: &Theme, cols: usize) -> Line<'static> {
                 0,
                 format!("[{}]", src.kind.label()),
                 theme.fg(Color::Green).add_modifier(Modifier::BOLD),
+            ),
+            // The rig's port on the first line, before the profile and the model, which give
+            // way first: it has the room there that the link's health leaves it none of on
+            // the second.
+            Piece::free(
+                0,
+                Fit::Text,
+                " ",
+                if src.kind == SourceKind::Rig {
+                    src.name.clone()
+                } else {
+                    String::new()
+                },
+                "",
+                theme.fg(Color::Green),
             ),
             Piece::free(
                 1,
@@ -109,7 +124,6 @@ fn line2(state: &State, theme: &Theme, cols: usize) -> Line<'static> {
             } else {
                 theme.fg(Color::Yellow).add_modifier(Modifier::BOLD)
             };
-            p.push(source_name(src, style));
             p.push(Piece::whole(
                 HEALTH,
                 format!(
