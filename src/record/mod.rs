@@ -297,6 +297,10 @@ fn size_text(axis: Axis, size: f64) -> String {
 }
 
 fn kick_label(axis: Axis, size: f64) -> String {
+    if size == 0.0 {
+        // A kick of 0 brings the axis to rest at zero (a sweep's bring-to-rest).
+        return format!("{} brought to rest at zero", axis.name());
+    }
     format!("{} kick {}", axis.name(), size_text(axis, size))
 }
 
