@@ -167,9 +167,9 @@ fn exit_status(session: &str, timeout: Duration) -> (i32, String) {
 /// Starts the console (simulator, recording into `logs`) in a tmux session through a shell
 /// that records its pid and `exec`s it, waits for its screen and for a couple of seconds of
 /// recording, sends it `signal` with kill(1) from outside, and checks what it leaves: exit
-/// status 0, the terminal back in cooked mode off the alternate screen, and a finished
-/// (complete, not cut) recording.
-fn signal_ends_the_console_cleanly(signal: &str) {
+/// status `status` (128 + n, as `record`'s), the terminal back in cooked mode off the
+/// alternate screen, and a finished (complete, not cut) recording.
+fn signal_ends_the_console_cleanly(signal: &str, status: i32) {
     require_tmux();
     let bin = env!("CARGO_BIN_EXE_flutterlab");
     let root = env!("CARGO_MANIFEST_DIR");
@@ -212,7 +212,12 @@ fn signal_ends_the_console_cleanly(signal: &str) {
         .unwrap();
     assert!(killed.success(), "kill -{signal} {pid}");
     let (code, after) = exit_status(&name, Duration::from_secs(10));
-    assert_eq!(code, 0, "SIG{signal}: {after}");
+    // Issue 22: the console used to exit 0 on a signal, where `record` exits 128 + n.
+    assert_eq!(code, status, "SIG{signal}: {after}");
+    assert!(
+        after.contains(&format!("flutterlab: SIG{signal} ended the console")),
+        "SIG{signal}: {after}"
+    );
     assert!(
         after.contains("flutterlab: recorded"),
         "SIG{signal}: {after}"
@@ -251,18 +256,19 @@ fn signal_ends_the_console_cleanly(signal: &str) {
 #[test]
 #[ignore = "needs tmux; run with --include-ignored (.ci/run does)"]
 fn sigterm_from_outside_restores_the_terminal_and_finishes_the_recording() {
-    signal_ends_the_console_cleanly("TERM");
+    signal_ends_the_console_cleanly("TERM", 143);
 }
 
 #[test]
 #[ignore = "needs tmux; run with --include-ignored (.ci/run does)"]
 fn sighup_from_outside_restores_the_terminal_and_finishes_the_recording() {
-    signal_ends_the_console_cleanly("HUP");
+    signal_ends_the_console_cleanly("HUP", 129);
 }
 
 #[test]
 #[ignore = "needs tmux; run with --include-ignored (.ci/run does)"]
 fn sigint_from_outside_restores_the_terminal_and_finishes_the_recording() {
-    // It used to exit 130 (the default action), leaving the tty in raw mode.
-    signal_ends_the_console_cleanly("INT");
+    // It used to exit 130 (the default action), leaving the tty in raw mode; then 0 with the
+    // tty restored; now 130 with the tty restored.
+    signal_ends_the_console_cleanly("INT", 130);
 }

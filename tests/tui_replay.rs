@@ -242,3 +242,100 @@ fn a_replay_draws_its_marks_and_no_live_ones() {
     assert!(screen.contains("U speed 13.0 m/s"), "{screen}");
     assert!(screen.contains("K plunge kick"), "{screen}");
 }
+
+/// 40 s at 1 kHz: a 16 mm, 2.99 Hz LCO (pitch 6.5 deg) for the first 20 s, then the wing at
+/// rest at zero.
+fn lco_then_rest(path: &Path) {
+    use flutterlab::sim::{Calibration, Channel, N_CHANNELS, Sample};
+    let profile = Profile::nata2();
+    let cal = Calibration::from_profile(&profile);
+    let mut rec = Recorder::create(path, &profile, "test").unwrap();
+    for k in 1..=40_000 {
+        let t = f64::from(k) / 1000.0;
+        let w = std::f64::consts::TAU * 2.99 * t;
+        let on = if t < 20.0 { 1.0 } else { 0.0 };
+        let mut v = [0.0; N_CHANNELS];
+        v[Channel::Plunge as usize] = on * 0.016 * w.sin();
+        v[Channel::Pitch as usize] = on * 0.1128 * (w + 0.6).sin();
+        let counts: [i32; N_CHANNELS] = std::array::from_fn(|i| cal.counts(i, v[i]));
+        rec.write_sample(&Sample::from_counts(t, counts, &cal))
+            .unwrap();
+    }
+    rec.finish().unwrap();
+}
+
+/// The LCO panel's state and plunge amplitude (mm), and the sample time it was taken at.
+fn panel(c: &Headless<TestBackend>) -> (String, f64) {
+    let v = c.app.state.lco.as_ref().expect("an analysis on the panel");
+    (v.state.name().to_string(), v.plunge_amplitude_m * 1e3)
+}
+
+#[test]
+fn a_seek_restarts_the_analysis_on_the_data_at_the_new_time() {
+    // Issue 21: after End, Home, `[`/`]`, a rate change or `g`, the panel read "at rest h 0.00
+    // mm" for the rest of the replay while the traces showed the LCO: the analysis skipped the
+    // samples before the last one it had (or the panel was not refreshed until the replay got
+    // back past the time it left).
+    use flutterlab::analysis::lco::LcoAnalyzer;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("lco.mcap");
+    lco_then_rest(&path);
+    let src = ReplaySource::open(&path).unwrap();
+    let profile = src.profile().clone();
+    let app = App::new(Config::default(), &profile, Box::new(src))
+        .with_analyzer(Box::new(LcoAnalyzer::new(&profile, 1000.0)))
+        .recording_off("replay");
+    let mut c = Headless::new(app, TestBackend::new(80, 24)).unwrap();
+    let lco = |c: &Headless<TestBackend>, what: &str| {
+        let (state, h) = panel(c);
+        assert_eq!(state, "LCO", "{what}: {state} h {h:.2} mm\n{}", c.backend());
+        assert!((h - 16.0).abs() < 0.2, "{what}: h {h:.2} mm");
+    };
+    let at_rest = |c: &Headless<TestBackend>, what: &str| {
+        let (state, h) = panel(c);
+        assert_eq!(state, "at rest", "{what}: {state} h {h:.2} mm");
+    };
+    // Playing from the start: the LCO.
+    c.wait(10.0).unwrap();
+    lco(&c, "10 s in");
+    // To 35 s: the analysis runs on the minute before (the LCO's end, then 15 s at rest).
+    go_to(&mut c, "35");
+    c.wait(0.2).unwrap();
+    at_rest(&c, "g 35");
+    // Home and play on: the LCO again, as soon as the analysis has seen it.
+    press(&mut c, KeyCode::Home);
+    c.wait(10.0).unwrap();
+    lco(&c, "Home, then 10 s");
+    // End (at rest there), then Space plays the recording again from its start.
+    press(&mut c, KeyCode::End);
+    c.wait(0.2).unwrap();
+    at_rest(&c, "End");
+    press(&mut c, KeyCode::Char(' '));
+    c.wait(10.0).unwrap();
+    lco(&c, "End, Space, then 10 s");
+    // A rate change and a page back: the LCO still.
+    press(&mut c, KeyCode::Char('>'));
+    c.wait(2.0).unwrap();
+    press(&mut c, KeyCode::PageUp);
+    c.wait(5.0).unwrap();
+    lco(&c, "2x, a page back, 5 s");
+    // The strip says so too.
+    let screen = format!("{}", c.backend());
+    assert!(screen.contains(" LCO  h 1"), "{screen}");
+}
+
+#[test]
+fn a_bring_to_rest_is_not_called_a_kick_of_zero() {
+    // Issue 21: replay `]` named a sweep's bring-to-rest (a kick of 0) "plunge kick 0.0 mm".
+    let mark = |size: f64| {
+        Event::Kick {
+            axis: Axis::Plunge,
+            size,
+        }
+        .mark(1.0)
+        .unwrap()
+        .label
+    };
+    assert_eq!(mark(0.0), "plunge brought to rest at zero");
+    assert_eq!(mark(0.005), "plunge kick 5.0 mm");
+}

@@ -335,3 +335,170 @@ fn console_on_the_rig_link_shows_health_alarms_a_lost_link_and_restarts_after_re
         let _ = std::fs::remove_file(&link);
     }
 }
+
+/// The footer line (the last row).
+fn footer(c: &Headless<TestBackend>) -> String {
+    format!("{}", c.backend())
+        .lines()
+        .last()
+        .unwrap_or_default()
+        .to_string()
+}
+
+/// Steps the console until `done` holds for its state (real time, with a timeout).
+fn until(c: &mut Headless<TestBackend>, what: &str, done: impl Fn(&Headless<TestBackend>) -> bool) {
+    let start = Instant::now();
+    while !done(c) {
+        assert!(start.elapsed() < WAIT, "{what}:\n{}", c.backend());
+        c.wait(0.01).unwrap();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    c.draw_now().unwrap();
+}
+
+#[test]
+fn kicks_on_the_rig_where_the_device_takes_them_and_why_not_where_not() {
+    // Issue 21: on a rig whose status says it has the kicker, `k` did nothing and said nothing.
+    use flutterlab::model::Axis;
+    use ratatui::crossterm::event::KeyCode;
+    let profile = Profile::nata2();
+    let cal = Calibration::from_profile(&profile);
+    let dir = LinkDir::new();
+    let link = dir.0.join("rig");
+    let mut dev = Device::open(&link);
+    let mut cfg = LinkConfig::from_profile(link.to_str().unwrap(), 921_600, &profile);
+    cfg.silence_timeout = Duration::from_secs(3600);
+    let rig = LinkSource::open_with(cfg, &profile).expect("opens");
+    let app = App::new(Config::default(), &profile, Box::new(rig)).recording_off("--no-record");
+    let mut c = Headless::new(app, TestBackend::new(80, 24)).unwrap();
+    commands_until(&mut dev, &mut c, |c| starts(c) >= 2);
+    // A device without a kicker (status bit 4 clear): the key says why not, the footer does
+    // not offer it, and nothing is sent.
+    dev.hello(&cal);
+    dev.samples(&cal, 0, 500);
+    wait_for(&mut c, "samples", 500, |(up, n, _, _)| up && n == 500);
+    assert!(!footer(&c).contains("kick"), "{}", footer(&c));
+    c.key(KeyCode::Char('k'));
+    let said = c.app.state.message.clone().unwrap_or_default();
+    assert_eq!(
+        said,
+        "a kick is not available on the rig: the device does not take kick (no kicker, status \
+         bit 4 clear): kicks are done by hand at the wing"
+    );
+    let mut got = Vec::new();
+    for _ in 0..20 {
+        c.wait(0.01).unwrap();
+        dev.read_commands(&mut got);
+    }
+    assert!(
+        !got.iter().any(|c| matches!(c, Command::Kick { .. })),
+        "{got:?}"
+    );
+    // The status now says a kicker is fitted (the emulator's): offered, and sent.
+    dev.send(Body::Status(RigStatus {
+        streaming: true,
+        takes_kick: true,
+        ..RigStatus::default()
+    }));
+    until(&mut c, "the kicker in the status", |c| c.app.state.remote.kick);
+    assert!(footer(&c).contains("k/j kick"), "{}", footer(&c));
+    c.key(KeyCode::Char('k'));
+    assert_eq!(
+        c.app.state.message.as_deref(),
+        Some("plunge kick 5.0 mm"),
+        "{}",
+        c.backend()
+    );
+    let cmds = commands_until(&mut dev, &mut c, |c| {
+        c.iter().any(|c| matches!(c, Command::Kick { .. }))
+    });
+    assert!(
+        cmds.contains(&Command::Kick {
+            axis: Axis::Plunge,
+            size: 5000
+        }),
+        "{cmds:?}"
+    );
+    // A typed pitch kick, in degrees, goes as microradians.
+    c.key(KeyCode::Char('J'));
+    c.type_text("1");
+    c.key(KeyCode::Enter);
+    let cmds = commands_until(&mut dev, &mut c, |c| {
+        c.iter().any(|c| matches!(c, Command::Kick { .. }))
+    });
+    assert!(
+        cmds.contains(&Command::Kick {
+            axis: Axis::Pitch,
+            size: 17453
+        }),
+        "{cmds:?}"
+    );
+}
+
+#[test]
+fn a_rig_restarted_on_the_same_link_is_said_to_have_restarted() {
+    // Issue 21: an emulator killed and started again on the same link gave no "rig restarted"
+    // message, and the note read "device time 13.499 s after 13.498 s". Here the first rig's
+    // clock runs from 5 s (the console came after it started), the second's from 1 s, both
+    // counting their frames from 0.
+    let profile = Profile::nata2();
+    let cal = Calibration::from_profile(&profile);
+    let dir = LinkDir::new();
+    let link = dir.0.join("rig");
+    let mut dev = Device::open(&link);
+    let mut cfg = LinkConfig::from_profile(link.to_str().unwrap(), 921_600, &profile);
+    cfg.silence_timeout = Duration::from_secs(3600);
+    let rig = LinkSource::open_with(cfg, &profile).expect("opens");
+    let app = App::new(Config::default(), &profile, Box::new(rig))
+        .with_analyzer(Box::new(LcoAnalyzer::new(&profile, RATE_HZ)))
+        .recording_off("--no-record");
+    let mut c = Headless::new(app, TestBackend::new(80, 24)).unwrap();
+    commands_until(&mut dev, &mut c, |c| starts(c) >= 2);
+    dev.hello(&cal);
+    dev.samples(&cal, 5000, 2000);
+    wait_for(&mut c, "the first rig", 2000, |(up, n, _, _)| up && n == 2000);
+    drop(dev);
+    let _ = std::fs::remove_file(&link);
+    wait_for(&mut c, "link down", 2000, |(up, _, _, _)| !up);
+    // A new rig at the same path: its frames numbered from 0, its clock at 1 s.
+    let mut dev = Device::open(&link);
+    commands_until(&mut dev, &mut c, |c| starts(c) >= 2);
+    dev.hello(&cal);
+    dev.samples(&cal, 1000, 1500);
+    wait_for(&mut c, "the second rig", 3500, |(up, n, _, re)| {
+        up && n == 3500 && re == 1
+    });
+    let stats = c.app.acquisition().link_stats().unwrap();
+    assert_eq!((stats.restarts, stats.samples_lost), (1, 0), "{stats:?}");
+    let notes: Vec<&str> = c
+        .app
+        .state
+        .log
+        .iter()
+        .map(|e| e.text.as_str())
+        .filter(|t| t.contains("link epoch"))
+        .collect();
+    assert_eq!(notes.len(), 1, "{notes:?}");
+    assert!(
+        notes[0].starts_with(
+            "rig restarted (its sample counter back at 0): link epoch 1, the rig's clock went \
+             from 6.999 s back to 1.000 s; that sample is session time "
+        ),
+        "{}",
+        notes[0]
+    );
+    // The log view (h) has it whole at 80 columns, wrapped, not cut.
+    let note = notes[0].to_string();
+    c.key(ratatui::crossterm::event::KeyCode::Char('h'));
+    c.draw_now().unwrap();
+    let screen = format!("{}", c.backend());
+    let joined = screen
+        .lines()
+        .map(|l| l.trim_matches('"').trim().trim_matches('│').trim())
+        .collect::<Vec<_>>()
+        .join(" ");
+    assert!(joined.contains(&note), "{note}\n{screen}");
+    // Time went on: every sample of the second rig after the first's.
+    let last = c.app.state.display.trace.last().unwrap().t_s;
+    assert!(last >= 3.499 - 1e-9, "last sample at {last} s");
+}

@@ -81,6 +81,62 @@ fn lco_at_13_after_a_5mm_kick() {
     }
 }
 
+/// The number (the last word) just before `unit` in `line`, after `from`.
+fn number_before(line: &str, from: &str, unit: &str) -> f64 {
+    let rest = &line[line.find(from).unwrap_or_else(|| panic!("no `{from}` in `{line}`")) + from.len()..];
+    let end = rest.find(unit).unwrap_or_else(|| panic!("no `{unit}` in `{rest}`"));
+    let token = rest[..end].split_whitespace().last().unwrap_or_default();
+    token
+        .parse()
+        .unwrap_or_else(|e| panic!("`{token}` in `{line}`: {e}"))
+}
+
+#[test]
+fn the_consoles_13_m_s_numbers_are_the_independent_integrators() {
+    // Issue 21: the console's 13 m/s numbers were held only by the snapshots above, so a
+    // snapshot accepted once could lock in a wrong model. Here they are tied to the
+    // independent values of PHYSICS.md ("Independent integrator (exact stick-slip, 60 s from
+    // h0 = 30 mm, half peak-to-peak of h over the last 5 s): LCO plunge amplitude ... 16.130 mm
+    // at 13 [m/s]; pitch 0.1128 rad at 13 m/s"; "LCO amplitude is independent of the start"),
+    // within the 0.5 % the command line is held to, as read off the screen (the LCO strip at
+    // 80 columns) and as the analysis gives them. The frequency has no independent value: it
+    // lies between the uncoupled plunge and pitch frequencies (2.55 and 3.16 Hz, PHYSICS.md),
+    // and within 1 % of the 2.991 Hz the command line pins.
+    const H_MM: f64 = 16.130;
+    const ALPHA_RAD: f64 = 0.1128;
+    let mut c = sim_console(80, 24);
+    let mut steps = speed("13");
+    steps.push(Step::Key(KeyCode::Char('k')));
+    steps.push(Step::Wait(20.0));
+    c.run(&steps).unwrap();
+    let lco = c.app.state.lco.expect("analysis on screen");
+    assert_eq!(lco.state.name(), "LCO", "{lco:?}");
+    let s = screen(&c);
+    let strip = s
+        .lines()
+        .find(|l| l.contains(" LCO  h "))
+        .unwrap_or_else(|| panic!("no LCO strip:\n{s}"));
+    let h_mm = number_before(strip, " h ", " mm");
+    let a_deg = number_before(strip, " a ", " deg");
+    let f_hz = number_before(strip, " deg", " Hz");
+    let shown = [
+        ("plunge on screen, mm", h_mm, H_MM),
+        ("pitch on screen, rad", a_deg.to_radians(), ALPHA_RAD),
+        ("plunge of the analysis, mm", lco.plunge_amplitude_m * 1e3, H_MM),
+        ("pitch of the analysis, rad", lco.pitch_amplitude_rad, ALPHA_RAD),
+    ];
+    for (what, got, want) in shown {
+        assert!(
+            (got - want).abs() <= 0.005 * want,
+            "{what}: {got} against the independent {want} (0.5 %)\n{strip}"
+        );
+    }
+    for f in [f_hz, lco.frequency_hz.expect("a frequency")] {
+        assert!(f > 2.55 && f < 3.16, "{f} Hz\n{strip}");
+        assert!((f - 2.991).abs() <= 0.01 * 2.991, "{f} Hz\n{strip}");
+    }
+}
+
 #[test]
 fn alarm_beyond_a_limit() {
     let mut steps = speed("20");

@@ -862,7 +862,6 @@ mod tests {
         let rig = bindings_for(ScreenKind::Live, SourceKind::Rig);
         for a in [
             Action::SpeedEntry,
-            Action::Kick(Axis::Plunge),
             Action::ToggleLock(Axis::Pitch),
             Action::NextModel,
         ] {
@@ -878,6 +877,18 @@ mod tests {
             );
         }
         assert!(rig.iter().any(|b| b.action == Action::ToggleRecording));
+        // Kicks are keys on the rig too: the device kicks where it has a kicker, and says why
+        // not where it has none (issue 21).
+        for a in [
+            Action::Kick(Axis::Plunge),
+            Action::Kick(Axis::Pitch),
+            Action::KickEntry(Axis::Plunge),
+            Action::KickEntry(Axis::Pitch),
+        ] {
+            assert!(rig.iter().any(|b| b.action == a), "{a:?} not on the rig");
+        }
+        let replay = bindings_for(ScreenKind::Replay, SourceKind::Replay);
+        assert!(replay.iter().all(|b| b.action != Action::Kick(Axis::Plunge)));
     }
 
     #[test]
