@@ -225,6 +225,14 @@ const DIR_PREFIX: &str = "/tmp/flutterlab-rig-";
 struct LinkDir(PathBuf);
 
 impl LinkDir {
+    /// A folder of its own for a test that snapshots no header (the tests run at once).
+    fn for_test(tag: &str) -> LinkDir {
+        let dir = PathBuf::from(format!("{DIR_PREFIX}{:07}-{tag}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        LinkDir(dir)
+    }
+
     fn new() -> LinkDir {
         let dir = PathBuf::from(format!("{DIR_PREFIX}{:07}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
@@ -363,7 +371,7 @@ fn kicks_on_the_rig_where_the_device_takes_them_and_why_not_where_not() {
     use ratatui::crossterm::event::KeyCode;
     let profile = Profile::nata2();
     let cal = Calibration::from_profile(&profile);
-    let dir = LinkDir::new();
+    let dir = LinkDir::for_test("kicks");
     let link = dir.0.join("rig");
     let mut dev = Device::open(&link);
     let mut cfg = LinkConfig::from_profile(link.to_str().unwrap(), 921_600, &profile);
@@ -443,7 +451,7 @@ fn a_rig_restarted_on_the_same_link_is_said_to_have_restarted() {
     // counting their frames from 0.
     let profile = Profile::nata2();
     let cal = Calibration::from_profile(&profile);
-    let dir = LinkDir::new();
+    let dir = LinkDir::for_test("restart");
     let link = dir.0.join("rig");
     let mut dev = Device::open(&link);
     let mut cfg = LinkConfig::from_profile(link.to_str().unwrap(), 921_600, &profile);
@@ -494,7 +502,16 @@ fn a_rig_restarted_on_the_same_link_is_said_to_have_restarted() {
     let screen = format!("{}", c.backend());
     let joined = screen
         .lines()
-        .map(|l| l.trim_matches('"').trim().trim_matches('│').trim())
+        // the log's box spans columns 2 to 77 at 80: its text is columns 3 to 76
+        .map(|l| {
+            l.trim_matches('"')
+                .chars()
+                .skip(3)
+                .take(74)
+                .collect::<String>()
+                .trim()
+                .to_string()
+        })
         .collect::<Vec<_>>()
         .join(" ");
     assert!(joined.contains(&note), "{note}\n{screen}");

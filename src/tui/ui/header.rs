@@ -190,14 +190,21 @@ fn line2(state: &State, theme: &Theme, cols: usize) -> Line<'static> {
         }
         RecStatus::Off { reason } => {
             p.push(Piece::whole(REC, "recording off", theme.dim()));
-            p.push(Piece::free(
-                REC,
-                Fit::Reason,
-                " (",
-                reason.clone(),
-                ")",
-                theme.dim(),
-            ));
+            if reason.contains(": ") {
+                // An error: its root cause kept, the context before it shortened.
+                p.push(Piece::free(
+                    REC,
+                    Fit::Reason,
+                    " (",
+                    reason.clone(),
+                    ")",
+                    theme.dim(),
+                ));
+            } else {
+                // A plain reason (`--no-record`, `replay`): whole, or left out where it does
+                // not fit (never cut to `(--...)`).
+                p.push(Piece::whole(REC + 1, format!(" ({reason})"), theme.dim()));
+            }
         }
         RecStatus::Failed { reason, .. } => {
             p.push(Piece::whole(REC, "REC STOPPED", theme.alarm()));
