@@ -408,7 +408,9 @@ fn kicks_on_the_rig_where_the_device_takes_them_and_why_not_where_not() {
         takes_kick: true,
         ..RigStatus::default()
     }));
-    until(&mut c, "the kicker in the status", |c| c.app.state.remote.kick);
+    until(&mut c, "the kicker in the status", |c| {
+        c.app.state.remote.kick
+    });
     assert!(footer(&c).contains("k/j kick"), "{}", footer(&c));
     c.key(KeyCode::Char('k'));
     assert_eq!(
@@ -464,7 +466,9 @@ fn a_rig_restarted_on_the_same_link_is_said_to_have_restarted() {
     commands_until(&mut dev, &mut c, |c| starts(c) >= 2);
     dev.hello(&cal);
     dev.samples(&cal, 5000, 2000);
-    wait_for(&mut c, "the first rig", 2000, |(up, n, _, _)| up && n == 2000);
+    wait_for(&mut c, "the first rig", 2000, |(up, n, _, _)| {
+        up && n == 2000
+    });
     drop(dev);
     let _ = std::fs::remove_file(&link);
     wait_for(&mut c, "link down", 2000, |(up, _, _, _)| !up);

@@ -83,8 +83,13 @@ fn lco_at_13_after_a_5mm_kick() {
 
 /// The number (the last word) just before `unit` in `line`, after `from`.
 fn number_before(line: &str, from: &str, unit: &str) -> f64 {
-    let rest = &line[line.find(from).unwrap_or_else(|| panic!("no `{from}` in `{line}`")) + from.len()..];
-    let end = rest.find(unit).unwrap_or_else(|| panic!("no `{unit}` in `{rest}`"));
+    let rest = &line[line
+        .find(from)
+        .unwrap_or_else(|| panic!("no `{from}` in `{line}`"))
+        + from.len()..];
+    let end = rest
+        .find(unit)
+        .unwrap_or_else(|| panic!("no `{unit}` in `{rest}`"));
     let token = rest[..end].split_whitespace().last().unwrap_or_default();
     token
         .parse()
@@ -122,8 +127,16 @@ fn the_consoles_13_m_s_numbers_are_the_independent_integrators() {
     let shown = [
         ("plunge on screen, mm", h_mm, H_MM),
         ("pitch on screen, rad", a_deg.to_radians(), ALPHA_RAD),
-        ("plunge of the analysis, mm", lco.plunge_amplitude_m * 1e3, H_MM),
-        ("pitch of the analysis, rad", lco.pitch_amplitude_rad, ALPHA_RAD),
+        (
+            "plunge of the analysis, mm",
+            lco.plunge_amplitude_m * 1e3,
+            H_MM,
+        ),
+        (
+            "pitch of the analysis, rad",
+            lco.pitch_amplitude_rad,
+            ALPHA_RAD,
+        ),
     ];
     for (what, got, want) in shown {
         assert!(

@@ -13,9 +13,7 @@ use crate::record::Mark;
 use crate::session::acquisition::RecStatus;
 use crate::session::identify::{Input, Phase};
 use crate::session::replay_source::REPLAY_RATES;
-use crate::session::source::{
-    Control, Health, Remote, SourceKind, SourceMarker, SourceStatus,
-};
+use crate::session::source::{Control, Health, Remote, SourceKind, SourceMarker, SourceStatus};
 use crate::sim::{Channel, Sample};
 use std::collections::VecDeque;
 

@@ -888,7 +888,11 @@ mod tests {
             assert!(rig.iter().any(|b| b.action == a), "{a:?} not on the rig");
         }
         let replay = bindings_for(ScreenKind::Replay, SourceKind::Replay);
-        assert!(replay.iter().all(|b| b.action != Action::Kick(Axis::Plunge)));
+        assert!(
+            replay
+                .iter()
+                .all(|b| b.action != Action::Kick(Axis::Plunge))
+        );
     }
 
     #[test]
