@@ -261,9 +261,10 @@ pub fn render_side(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) 
             "fixed scale"
         }
     )));
-    // Kick presets where the console kicks: the simulator's live screen.
+    // Kick presets where the console kicks: the simulator's live screen, and the rig's where
+    // the device has a kicker.
     if let Screen::Live(l) = &state.screen
-        && state.source.kind == SourceKind::Sim
+        && (state.source.kind == SourceKind::Sim || state.remote.kick)
     {
         lines.push(Line::raw(format!(
             "kicks      {:.1} mm, {:.2} deg",
