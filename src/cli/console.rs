@@ -163,9 +163,7 @@ pub fn build_app(args: &ConsoleArgs) -> Result<App, CliError> {
     ));
     setup.export_dir = args.logs.clone();
     if let Some(Some(path)) = &args.sweep {
-        let text = std::fs::read_to_string(path).map_err(|e| {
-            CliError::usage(format!("{}: --sweep: cannot read: {e}", path.display()))
-        })?;
+        let text = super::runner::read_text(path, super::runner::InputKind::Plan, "--sweep")?;
         let plan =
             crate::session::sweep::SweepPlan::from_toml_str(&text, &path.display().to_string())
                 .map_err(|e| CliError::usage(format!("--sweep: {e}")))?;

@@ -51,7 +51,7 @@ pub struct EmulateArgs {
     /// lock-plunge=on|off, lock-pitch=on|off, gust=RAD, hold-plunge=H (m), hold-pitch=A (rad),
     /// release=now, the PPDS gust generator ppds=on|off, ppds-frequency=HZ,
     /// ppds-amplitude=DEG, and the sniffer probe's window turned to probe=DEG. E.g. "0:speed=11;5:kick=0.005;8:ppds-amplitude=1;8:ppds=on".
-    #[arg(long, value_name = "LIST")]
+    #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
     pub schedule: Option<String>,
     /// Probability per frame of flipping bits of one byte.
     #[arg(
@@ -118,12 +118,16 @@ pub struct EmulateArgs {
     pub gust: super::gust::GustArgs,
 }
 
+/// The longest time argument of `emulate`, s (a week).
+pub const MAX_EMULATE_S: f64 = 7.0 * 86_400.0;
+
 fn seconds(name: &str, v: f64) -> Result<Duration, CliError> {
-    if v.is_finite() && v >= 0.0 {
+    if v.is_finite() && (0.0..=MAX_EMULATE_S).contains(&v) {
         Ok(Duration::from_secs_f64(v))
     } else {
         Err(CliError::usage(format!(
-            "--{name}: must be a non-negative number of seconds, got {v}"
+            "--{name}: expected from 0 to {MAX_EMULATE_S} s (a week), got {} s",
+            super::runner::num(v)
         )))
     }
 }
@@ -213,6 +217,9 @@ pub fn run(args: EmulateArgs) -> Result<(), CliError> {
         }
         Box::new(device)
     };
+    if let Some(link) = &args.link {
+        check_link(link)?;
+    }
     let mut emu = match (&args.port, args.pty) {
         (Some(port), _) => Emulator::on_port(source, cfg, port, args.baud),
         (None, _) => Emulator::on_pty(source, cfg, args.link.clone()),
@@ -228,6 +235,10 @@ pub fn run(args: EmulateArgs) -> Result<(), CliError> {
     let report = emu
         .run(&stop)
         .map_err(|e| CliError::failure(e.to_string()))?;
+    let link_note = match &args.link {
+        Some(l) if args.pty => format!("; the link {} removed", l.display()),
+        _ => String::new(),
+    };
     note(&format!(
         "emulate: {} samples ({} sent clean), {} frames corrupted, {} dropped, {} garbage bursts, {} disconnects, {} overruns, {} commands",
         report.samples_generated,
@@ -239,7 +250,26 @@ pub fn run(args: EmulateArgs) -> Result<(), CliError> {
         report.overruns,
         report.commands
     ));
-    Ok(())
+    match super::runner::interrupted() {
+        Some(sig) => Err(super::runner::stopped(
+            sig,
+            &format!("the emulator stopped{link_note}"),
+        )),
+        None => Ok(()),
+    }
+}
+
+/// `--link` names the symlink the emulator makes and removes on exit: an existing file there
+/// that is not a symlink (an earlier emulator's) would be lost, so it is refused.
+fn check_link(link: &std::path::Path) -> Result<(), CliError> {
+    match std::fs::symlink_metadata(link) {
+        Ok(m) if !m.file_type().is_symlink() => Err(CliError::usage(format!(
+            "{}: --link: exists and is not a symlink; the emulator makes its symlink there \
+             and removes it on exit, so name a free path",
+            link.display()
+        ))),
+        _ => Ok(()),
+    }
 }
 
 /// Refuses what the simulator would refuse: speeds outside the profile's tunnel range and
@@ -291,26 +321,14 @@ fn check_schedule(
     Ok(())
 }
 
-/// Sets `stop` on SIGINT or SIGTERM, so that the emulator removes its symlink on the way out.
+/// Sets `stop` on SIGINT, SIGTERM or SIGHUP (the runner's one mechanism), so that the
+/// emulator removes its symlink on the way out.
 fn watch_signals(stop: Arc<AtomicBool>) {
+    super::runner::watch_signals();
     std::thread::spawn(move || {
-        let Ok(rt) = tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .build()
-        else {
-            return;
-        };
-        rt.block_on(async move {
-            let Ok(mut term) =
-                tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-            else {
-                return;
-            };
-            tokio::select! {
-                _ = tokio::signal::ctrl_c() => {}
-                _ = term.recv() => {}
-            }
-            stop.store(true, Ordering::SeqCst);
-        });
+        while super::runner::interrupted().is_none() {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        stop.store(true, Ordering::SeqCst);
     });
 }

@@ -25,7 +25,7 @@ pub struct FlutterArgs {
     pub lag_states: Option<usize>,
     /// Speed grid FROM:TO:STEP in profile units (default 0.1:30:0.05 m/s, or 0.01:4:0.005
     /// for nondimensional profiles).
-    #[arg(long, value_name = "FROM:TO:STEP")]
+    #[arg(long, value_name = "FROM:TO:STEP", allow_hyphen_values = true)]
     pub speeds: Option<String>,
     /// Circulatory moment: geometric (b*(1/2+a)*L) or cm-alpha (measured CM_alpha).
     #[arg(long, value_name = "FORM", default_value = "geometric")]

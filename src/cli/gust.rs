@@ -138,7 +138,10 @@ pub fn parse_gust(spec: &str) -> Result<Gust, CliError> {
 pub fn parse_gust_csv(text: &str, name: &str) -> Result<GustHistory, CliError> {
     let at =
         |line: usize, m: String| CliError::usage(format!("--gust csv:{name}: line {line}: {m}"));
+    // A spreadsheet's byte-order mark is not part of the header.
     let mut lines = text
+        .strip_prefix('\u{feff}')
+        .unwrap_or(text)
         .lines()
         .enumerate()
         .map(|(i, l)| (i + 1, l.trim()))
@@ -207,12 +210,7 @@ pub fn parse_gust_csv(text: &str, name: &str) -> Result<GustHistory, CliError> {
 
 /// Reads a recorded gust history file ([`parse_gust_csv`]).
 pub fn read_gust_csv(path: &Path) -> Result<GustHistory, CliError> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        CliError::usage(format!(
-            "--gust csv:{}: cannot read the file: {e}",
-            path.display()
-        ))
-    })?;
+    let text = super::runner::read_text(path, super::runner::InputKind::GustHistory, "--gust csv:")?;
     parse_gust_csv(&text, &path.display().to_string())
 }
 
@@ -269,7 +267,7 @@ pub struct GustResponseArgs {
     pub from: Option<PathBuf>,
     /// Gust frequencies FROM:TO:STEP, Hz (both ends included) [default: 1.5:4.5:0.1 with
     /// --predict, 1.5:4.5:0.5 with --sim].
-    #[arg(long, value_name = "GRID")]
+    #[arg(long, value_name = "GRID", allow_hyphen_values = true)]
     pub freqs: Option<String>,
     /// Gust amplitude, deg (scales the linear response; the simulated gust's amplitude)
     /// [default: 1 with --predict, 0.5 with --sim].
@@ -296,8 +294,9 @@ pub struct GustResponseArgs {
     /// for the linearised model's free motion to decay by 1e-6, 10 to 600 s].
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub settle: Option<f64>,
-    /// Gust periods fitted for --method simulation.
-    #[arg(long, value_name = "N", default_value_t = gust::DEFAULT_FIT_CYCLES)]
+    /// Gust periods fitted for --method simulation (1 to 1000).
+    #[arg(long, value_name = "N", default_value_t = gust::DEFAULT_FIT_CYCLES,
+          value_parser = super::runner::count(1, MAX_FIT_CYCLES))]
     pub cycles: usize,
     /// Print one JSON document instead of text.
     #[arg(long)]
@@ -305,8 +304,9 @@ pub struct GustResponseArgs {
     /// Sensor noise seed of the simulator (--sim).
     #[arg(long, value_name = "N")]
     pub seed: Option<u64>,
-    /// --sim: gust periods in each window of the steadiness test and the fit.
-    #[arg(long, value_name = "N", default_value_t = gs::DEFAULT_WINDOW_CYCLES)]
+    /// --sim: gust periods in each window of the steadiness test and the fit (at most 1000).
+    #[arg(long, value_name = "N", default_value_t = gs::DEFAULT_WINDOW_CYCLES,
+          value_parser = super::runner::count(0, MAX_FIT_CYCLES))]
     pub window_cycles: usize,
     /// --sim: steady when the plunge and pitch per gust angle of two successive windows differ
     /// by at most this fraction.
@@ -431,11 +431,33 @@ pub fn response_plan(args: &GustResponseArgs, profile: &Profile) -> Result<Respo
         )));
     }
     if let Some(s) = args.settle
-        && !(s.is_finite() && s >= 0.0)
+        && !(s.is_finite() && (0.0..=MAX_SETTLE_S).contains(&s))
     {
         return Err(CliError::usage(format!(
-            "--settle: expected a time in s, not negative, got {s}"
+            "--settle: expected a time from 0 to {MAX_SETTLE_S} s, got {} s",
+            super::runner::num(s)
         )));
+    }
+    if let Some(f) = freqs_hz.iter().find(|f| **f > MAX_PREDICT_FREQ_HZ) {
+        return Err(CliError::usage(format!(
+            "--freqs: gust frequencies up to {MAX_PREDICT_FREQ_HZ} Hz, got {} Hz",
+            super::runner::num(*f)
+        )));
+    }
+    if method == Method::Simulation {
+        // Simulated time per model: the settling (at most 600 s when computed) and the fit.
+        let settle = args.settle.unwrap_or(600.0);
+        let total: f64 = freqs_hz
+            .iter()
+            .map(|f| settle + args.cycles as f64 / f)
+            .sum();
+        if total > MAX_GUST_SWEEP_S {
+            return Err(CliError::usage(format!(
+                "--freqs/--cycles/--settle: the simulation would run about {} s of simulated \
+                 time a model, beyond the {MAX_GUST_SWEEP_S} s allowed",
+                super::runner::num(total.round())
+            )));
+        }
     }
     if args.cycles == 0 {
         return Err(CliError::usage("--cycles: at least one gust period"));
@@ -691,6 +713,14 @@ pub fn run_response(args: GustResponseArgs) -> Result<(), CliError> {
 
 /// Longest simulated time the gust response sweep may take, s.
 pub const MAX_GUST_SWEEP_S: f64 = 36_000.0;
+/// Most gust periods in a fit (`--cycles`) or a window (`--window-cycles`).
+pub const MAX_FIT_CYCLES: usize = 1000;
+/// Longest `--settle`, s.
+pub const MAX_SETTLE_S: f64 = 3600.0;
+/// Highest gust frequency of `gust-response --predict`, Hz.
+pub const MAX_PREDICT_FREQ_HZ: f64 = 100.0;
+/// Longest `--time-limit` of `gust-response --sim`, s.
+pub const MAX_GUST_TIME_LIMIT_S: f64 = 3600.0;
 
 /// The checked options of `gust-response --sim`.
 struct SweepSetup {
@@ -753,6 +783,28 @@ fn sweep_setup(
     plan.tolerance = args.tolerance;
     plan.time_limit_s = args.time_limit;
     plan.locked_lift = !args.no_locked_lift;
+    if args.time_limit > MAX_GUST_TIME_LIMIT_S {
+        return Err(CliError::usage(format!(
+            "--time-limit: at most {MAX_GUST_TIME_LIMIT_S} s a frequency, got {} s",
+            super::runner::num(args.time_limit)
+        )));
+    }
+    // Two windows are compared for steadiness: at the lowest frequency they must fit in the
+    // time limit, or every frequency would run to it.
+    if let Some(f) = plan.freqs_hz.iter().copied().reduce(f64::min)
+        && f > 0.0
+        && args.time_limit > 0.0
+        && 2.0 * args.window_cycles as f64 / f > args.time_limit
+    {
+        return Err(CliError::usage(format!(
+            "--freqs/--window-cycles: at {} Hz two windows of {} gust periods last {} s, beyond \
+             --time-limit {} s",
+            super::runner::num(f),
+            args.window_cycles,
+            super::runner::num((2.0 * args.window_cycles as f64 / f).round()),
+            super::runner::num(args.time_limit)
+        )));
+    }
     plan.validate().map_err(|(what, m)| {
         let flag = match what {
             "speed" => "--speed",
@@ -881,33 +933,36 @@ fn sweep_on_rig(
             gs::Drive::Guided => ": set the tunnel speed and the PPDS as prompted",
         }
     ));
-    let (tx, rx) = std::sync::mpsc::channel::<String>();
-    std::thread::spawn(move || {
-        let stdin = std::io::stdin();
-        let mut line = String::new();
-        while stdin.read_line(&mut line).map(|n| n > 0).unwrap_or(false) {
-            if tx.send(line.trim().to_string()).is_err() {
-                break;
-            }
-            line.clear();
-        }
-    });
-    // A bound on the whole: the flow, and each frequency's free and locked waits.
+    // A bound on the whole: the flow, and each frequency's free and locked waits; the
+    // runner's rig loop holds it as a wall-clock limit, with stdin and the signals.
     let max_s = plan.flow_s + 60.0 + plan.freqs_hz.len() as f64 * 2.0 * (plan.time_limit_s + 10.0);
+    let mut ops = super::runner::RigLoop::start(Some((max_s, "--time-limit")))
+        .with_silence_limit(plan.time_limit_s, "--time-limit");
     let clock = Instant::now();
     let (mut last_prompt, mut last_status) = (String::new(), 0.0);
     let mut stopped: Option<String> = None;
+    let mut signal: Option<i32> = None;
     while sweep.phase() != gs::Phase::Finished {
-        std::thread::sleep(std::time::Duration::from_millis(20));
-        let t = clock.elapsed().as_secs_f64();
-        if t > max_s {
-            stopped = Some(format!(
-                "the gust sweep did not finish in {max_s:.0} s (waiting for {})",
-                sweep.waiting_for()
-            ));
-            break;
-        }
-        acq.poll(t, |s| sweep.push(s));
+        let t = match ops.tick() {
+            Ok(t) => t,
+            Err(stop) => {
+                if let super::runner::LoopStop::Signal(sig) = stop {
+                    signal = Some(sig);
+                }
+                stopped = Some(format!(
+                    "{} (waiting for {})",
+                    stop.error("the gust sweep").message,
+                    sweep.waiting_for()
+                ));
+                break;
+            }
+        };
+        let mut n = 0;
+        acq.poll(t, |s| {
+            n += 1;
+            sweep.push(s)
+        });
+        ops.samples(n);
         for n in acq.take_notices() {
             match n {
                 Notice::Alarm { message, .. } => {
@@ -921,7 +976,12 @@ fn sweep_on_rig(
             stopped = Some(e);
             break;
         }
-        while let Ok(cmd) = rx.try_recv() {
+        let lines = ops.lines();
+        if ops.stdin_closed() && drive == gs::Drive::Guided && sweep.prompt().is_some() {
+            stopped = Some(super::runner::LoopStop::StdinClosed.error("the gust sweep").message);
+            break;
+        }
+        for cmd in lines {
             match cmd.as_str() {
                 "" | "d" => {
                     if let Err(e) = sweep.confirm() {
@@ -956,8 +1016,23 @@ fn sweep_on_rig(
         let _ = acq.apply(crate::session::Control::Gust(None));
     }
     acq.finish();
+    let kept = target.is_some();
     if let Some(cell) = target {
         super::commit_output(cell)?;
+    }
+    if let Some(sig) = signal {
+        return Err(CliError {
+            message: format!(
+                "{}; {}",
+                failed.unwrap_or_default(),
+                if kept {
+                    "the recording is closed and complete"
+                } else {
+                    "nothing recorded"
+                }
+            ),
+            status: 128 + sig,
+        });
     }
     match failed {
         Some(r) => Err(CliError::failure(r)),
@@ -1044,7 +1119,10 @@ fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
                 src = src.with_seed(seed);
             }
             let rate = profile.rig.sample_rate_hz;
-            let mut acq = crate::session::Acquisition::new(Box::new(src));
+            // A signal ends the run loop; the recording is then finished.
+            super::runner::watch_signals();
+            let mut acq = crate::session::Acquisition::new(Box::new(src))
+                .with_stop(super::runner::stop_reason);
             let mut target = None;
             if let Some((plan, path)) = out {
                 let (factory, cell) =
@@ -1055,10 +1133,17 @@ fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
             let mut sweep = GustSweep::new(setup.plan.clone(), &profile, rate);
             let ran = gs::run(&mut acq, &mut sweep, 0.0, MAX_GUST_SWEEP_S, |_| {});
             acq.finish();
+            let kept = if target.is_some() {
+                "the recording is closed and complete"
+            } else {
+                "nothing recorded"
+            };
             if let Some(cell) = target {
                 super::commit_output(cell)?;
             }
-            let sim_s = ran.map_err(CliError::failure)?;
+            let sim_s = ran.map_err(|e| {
+                super::runner::signal_exit(&e, kept).unwrap_or_else(|| CliError::failure(e))
+            })?;
             (
                 sweep.points().to_vec(),
                 sweep.transfer().copied(),

@@ -58,13 +58,17 @@ pub struct IdentifyArgs {
     pub json: bool,
 }
 
+/// The heaviest plunge mass `--plunge-mass-kg` takes, kg (the rig's carriage is a few kg).
+pub const MAX_PLUNGE_MASS_KG: f64 = 1000.0;
+
 pub fn run(args: IdentifyArgs) -> Result<(), CliError> {
     let profile = load_profile(&args.profile)?;
     if let Some(m) = args.plunge_mass_kg
-        && !(m.is_finite() && m > 0.0)
+        && !(m.is_finite() && m > 0.0 && m <= MAX_PLUNGE_MASS_KG)
     {
         return Err(CliError::usage(format!(
-            "--plunge-mass-kg: expected a positive mass in kg, got {m}"
+            "--plunge-mass-kg: expected a positive mass up to {MAX_PLUNGE_MASS_KG} kg, got {} kg",
+            super::runner::num(m)
         )));
     }
     let out_plan = match &args.out {
@@ -187,7 +191,9 @@ fn simulate(args: &IdentifyArgs, truth: &Profile) -> Result<Offline, CliError> {
     if let Some(seed) = args.seed {
         src = src.with_seed(seed);
     }
-    let mut acq = Acquisition::new(Box::new(src));
+    // A signal ends the session's loop; the recording is then finished (closed, complete).
+    super::runner::watch_signals();
+    let mut acq = Acquisition::new(Box::new(src)).with_stop(super::runner::stop_reason);
     let mut target = None;
     if let Some(path) = &args.record {
         let plan = super::plan_file(path, args.force, "--record")?;
@@ -196,12 +202,20 @@ fn simulate(args: &IdentifyArgs, truth: &Profile) -> Result<Offline, CliError> {
         target = Some(cell);
         acq = acq.with_recorder(factory, true);
     }
-    let session = id::rehearse(&mut acq, truth, truth.inertia.m_h_kg, MAX_SESSION_S)
-        .map_err(CliError::failure)?;
+    let ran = id::rehearse(&mut acq, truth, truth.inertia.m_h_kg, MAX_SESSION_S);
+    // Finished either way: a failed or stopped session's recording is closed, not cut.
     acq.finish();
+    let kept = if target.is_some() {
+        "the recording is closed and complete"
+    } else {
+        "nothing recorded"
+    };
     if let Some(cell) = target {
         super::commit_output(cell)?;
     }
+    let session = ran.map_err(|e| {
+        super::runner::signal_exit(&e, kept).unwrap_or_else(|| CliError::failure(e))
+    })?;
     Ok(Offline {
         results: session.accepted_results().into_iter().cloned().collect(),
         errors: Vec::new(),
@@ -224,12 +238,12 @@ fn read_csv_dir(dir: &Path) -> Result<(id::StepRecords, Vec<(Step, String)>), Cl
             continue;
         };
         let path = dir.join(name);
-        match std::fs::read_to_string(&path) {
+        match super::runner::read_text(&path, super::runner::InputKind::Csv, "--csv") {
             Ok(text) => match id::record_from_csv(&text, &path.display().to_string()) {
                 Ok(r) => records.push((step, r)),
                 Err(e) => errors.push((step, e)),
             },
-            Err(e) => errors.push((step, format!("{}: cannot read: {e}", path.display()))),
+            Err(e) => errors.push((step, e.message().to_string())),
         }
     }
     Ok((records, errors))

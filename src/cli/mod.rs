@@ -9,6 +9,7 @@ pub mod gust;
 pub mod identify;
 pub mod predict;
 pub mod record;
+pub mod runner;
 pub mod simulate;
 pub mod sniffer;
 pub mod sweep;
@@ -135,22 +136,16 @@ pub const DEFAULT_PROFILE: &str = "profiles/nata2.toml";
 /// The profile's TOML text: the file, or for the default profile missing from the working
 /// directory the built-in copy of it (with a note on stderr, the same for every command).
 pub fn profile_text(path: &std::path::Path) -> Result<String, CliError> {
-    match std::fs::read_to_string(path) {
+    match runner::read_text(path, runner::InputKind::Profile, "--profile") {
         Ok(text) => Ok(text),
-        Err(e)
-            if e.kind() == std::io::ErrorKind::NotFound
-                && path == std::path::Path::new(DEFAULT_PROFILE) =>
-        {
+        Err(runner::ReadError::NotFound(_)) if path == std::path::Path::new(DEFAULT_PROFILE) => {
             note(&format!(
                 "flutterlab: {DEFAULT_PROFILE} is not in this directory; using the built-in copy"
             ));
             tracing::info!("{DEFAULT_PROFILE} not found; using the built-in copy");
             Ok(crate::model::profile::NATA2_TOML.to_string())
         }
-        Err(e) => Err(CliError::usage(format!(
-            "{}: cannot read profile: {e}",
-            path.display()
-        ))),
+        Err(e) => Err(e.into()),
     }
 }
 
@@ -170,7 +165,7 @@ pub(crate) fn load_profile_named(
     path: Option<&std::path::Path>,
 ) -> Result<(crate::model::Profile, String), CliError> {
     let p = path.unwrap_or(std::path::Path::new(DEFAULT_PROFILE));
-    let built_in = path.is_none() && !p.exists();
+    let built_in = path.is_none() && std::fs::symlink_metadata(p).is_err();
     let profile = load_profile(p)?;
     let name = if built_in {
         format!("{DEFAULT_PROFILE} (built in)")
@@ -252,6 +247,7 @@ pub(crate) fn plan_file(
     flag: &str,
 ) -> Result<crate::record::OutputFile, CliError> {
     use crate::record::{RecordError, Refusal};
+    runner::reserve(path, force, flag)?;
     crate::record::OutputFile::plan(path, force).map_err(|e| match e {
         RecordError::Refused {
             path,
@@ -268,7 +264,9 @@ pub(crate) fn plan_file(
     })
 }
 
-/// Writes `text` into a planned file ([`plan_file`]).
+/// Writes `text` into a planned file ([`plan_file`]): the whole file or none (a failed write
+/// removes what it wrote, so a text file is never left cut at its target path, and a rerun
+/// does not meet a 0-byte "file exists"); a stop signal during the write waits for its end.
 pub(crate) fn write_planned(
     mut plan: crate::record::OutputFile,
     text: &str,
@@ -277,16 +275,24 @@ pub(crate) fn write_planned(
     use std::io::Write;
     let shown = plan.path().display().to_string();
     let fail = |e: String| CliError::failure(format!("{shown}: {flag}: cannot write: {e}"));
-    let mut f = plan.create().map_err(|e| fail(e.to_string()))?;
-    f.write_all(text.as_bytes())
-        .and_then(|_| f.sync_all())
-        .map_err(|e| fail(e.to_string()))?;
+    // A stop signal now waits for the file to be whole (then the command exits 128+n).
+    runner::watch_signals();
+    let mut f = match plan.create() {
+        Ok(f) => f,
+        Err(e) => return Err(fail(e.to_string())),
+    };
+    if let Err(e) = f.write_all(text.as_bytes()).and_then(|_| f.sync_all()) {
+        drop(f);
+        plan.discard();
+        return Err(fail(e.to_string()));
+    }
     drop(f);
     plan.commit().map(|_| ()).map_err(|e| fail(e.to_string()))
 }
 
 /// Entry point of the binary; returns the process exit code.
 pub fn main() -> i32 {
+    runner::reset();
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
@@ -295,7 +301,17 @@ pub fn main() -> i32 {
         }
     };
     match run(cli) {
-        Ok(()) => 0,
+        // A signal noted while the command finished its outputs: they are whole.
+        Ok(()) => match runner::interrupted() {
+            Some(sig) => {
+                note(&format!(
+                    "flutterlab: stopped by {}; the outputs are complete",
+                    runner::signal_name(sig)
+                ));
+                128 + sig
+            }
+            None => 0,
+        },
         Err(e) => {
             if !e.message.is_empty() {
                 note(&format!("flutterlab: {}", e.message));

@@ -34,10 +34,12 @@ pub struct PredictArgs {
     #[arg(long, value_name = "M", default_value = "section-6.2")]
     pub model: String,
     /// Tunnel speeds FROM:TO:STEP, m/s (TO is included).
-    #[arg(long, value_name = "FROM:TO:STEP", default_value = DEFAULT_SPEEDS)]
+    #[arg(long, value_name = "FROM:TO:STEP", default_value = DEFAULT_SPEEDS,
+          allow_hyphen_values = true)]
     pub speeds: String,
     /// Plunge starts h0 FROM:TO:STEP, m (down, released at rest; TO is included).
-    #[arg(long, value_name = "FROM:TO:STEP", default_value = DEFAULT_STARTS)]
+    #[arg(long, value_name = "FROM:TO:STEP", default_value = DEFAULT_STARTS,
+          allow_hyphen_values = true)]
     pub starts: String,
     /// Simulated time per run, s.
     #[arg(long, value_name = "S", default_value_t = DEFAULT_DURATION_S, allow_negative_numbers = true)]
@@ -63,6 +65,23 @@ pub struct PredictArgs {
     /// Print one JSON document instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// Run a grid estimated at more than an hour (its estimate is printed first).
+    #[arg(long)]
+    pub yes: bool,
+}
+
+/// Simulated seconds a core runs per second of wall time in `predict`, for its estimate (the
+/// simulator at the profile's sample rate, no early end; measured with `bench`, rounded down).
+pub const SIM_S_PER_WALL_S: f64 = 20_000.0;
+
+/// The wall time of a plan, s, at most (every run for its whole duration, every core).
+fn estimate_s(plan: &PredictPlan, bands: bool) -> f64 {
+    let runs = (plan.speeds_m_s.len() * plan.starts_m.len()) as f64;
+    // The bisection adds about a dozen runs a speed; the bands two plans a range.
+    let runs = runs + plan.bisect_tol_m.map_or(0.0, |_| 12.0 * plan.speeds_m_s.len() as f64);
+    let runs = if bands { runs * 9.0 } else { runs };
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as f64;
+    runs * plan.duration_s / (SIM_S_PER_WALL_S * cores)
 }
 
 /// Parses `FROM:TO:STEP` (`FROM <= TO`, `STEP > 0`) into its values, `TO` included (as the
@@ -101,7 +120,14 @@ pub fn parse_grid(flag: &str, text: &str, unit: &str) -> Result<Vec<f64>, CliErr
             intervals + 1.0
         ));
     }
-    let round = |x: f64| (x * 1e9).round() / 1e9;
+    // To 1e-9 (grid steps add no float noise); a huge value as it is (x * 1e9 would overflow).
+    let round = |x: f64| {
+        if x.abs() < 1e6 {
+            (x * 1e9).round() / 1e9
+        } else {
+            x
+        }
+    };
     let k = (intervals + 1e-9).floor() as usize;
     let mut out: Vec<f64> = (0..=k).map(|i| round(from + i as f64 * step)).collect();
     let last = *out.last().expect("at least FROM");
@@ -348,6 +374,15 @@ fn table(
 pub fn run(args: PredictArgs) -> Result<(), CliError> {
     let (profile, profile_name) = super::load_profile_named(args.profile.as_deref())?;
     let plan = plan(&args, &profile)?;
+    super::runner::confirm_long(
+        estimate_s(&plan, args.bands),
+        &format!(
+            "predict: {} runs of {} s",
+            plan.speeds_m_s.len() * plan.starts_m.len(),
+            plan.duration_s
+        ),
+        args.yes,
+    )?;
     let start = Instant::now();
     let (nominal, bands) = if args.bands {
         // Check the bands before the long work.

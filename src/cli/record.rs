@@ -8,7 +8,6 @@ use crate::record::{
 use clap::Args;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 
 /// Summary of a recording: channels, messages per topic, duration, sample rate, the controls
 /// (kicks, speed set points, locks, holds, releases, gusts) and the markers with their times.
@@ -468,48 +467,24 @@ impl LinkSummary {
     }
 }
 
-/// The signal that asked `record` to stop (0: none yet).
-static SIGNAL: AtomicI32 = AtomicI32::new(0);
-/// Set by the signal handler (and by the rig recording on a write error).
-static STOP: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_signal(sig: libc::c_int) {
-    // Only atomic stores: async-signal-safe.
-    SIGNAL.store(sig, Ordering::SeqCst);
-    STOP.store(true, Ordering::SeqCst);
+/// From now on SIGINT, SIGTERM and SIGHUP ask the recording to stop (it then closes its
+/// file): the runner's one mechanism ([`super::runner::watch_signals`]).
+fn catch_stop_signals() {
+    super::runner::watch_signals();
 }
 
-/// From now on SIGINT and SIGTERM ask the recording to stop (it then closes its file).
-fn catch_stop_signals() {
-    SIGNAL.store(0, Ordering::SeqCst);
-    STOP.store(false, Ordering::SeqCst);
-    for sig in [libc::SIGINT, libc::SIGTERM] {
-        // SAFETY: a handler that only stores to atomics; the sigaction struct is zeroed and
-        // its mask emptied before use.
-        unsafe {
-            let mut sa: libc::sigaction = std::mem::zeroed();
-            sa.sa_sigaction = on_signal as *const () as libc::sighandler_t;
-            libc::sigemptyset(&mut sa.sa_mask);
-            sa.sa_flags = libc::SA_RESTART;
-            libc::sigaction(sig, &sa, std::ptr::null_mut());
-        }
-    }
+/// A signal asked the recording to stop.
+fn stop_asked() -> bool {
+    super::runner::interrupted().is_some()
 }
 
 fn signal_name(sig: i32) -> String {
-    match sig {
-        libc::SIGINT => "SIGINT".into(),
-        libc::SIGTERM => "SIGTERM".into(),
-        n => format!("signal {n}"),
-    }
+    super::runner::signal_name(sig)
 }
 
 /// The signal that stopped the recording, if one did.
 fn stopped_by() -> Option<i32> {
-    match SIGNAL.load(Ordering::SeqCst) {
-        0 => None,
-        n => Some(n),
-    }
+    super::runner::interrupted()
 }
 
 /// Where the recording goes: `--out` (its directory must exist) or the default under `logs/`
@@ -578,6 +553,12 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
     if args.sim && args.duration > max_s {
         return Err(CliError::usage(format!(
             "--duration: {} s of simulated time is longer than the {max_s} s a run may last",
+            crate::model::profile::num(args.duration)
+        )));
+    }
+    if args.rig.is_some() && args.duration > max_s {
+        return Err(CliError::usage(format!(
+            "--duration: {} s of wall time is longer than the {max_s} s a rig recording may last",
             crate::model::profile::num(args.duration)
         )));
     }
@@ -666,7 +647,7 @@ pub fn run_record(args: RecordArgs) -> Result<(), CliError> {
     let mut trips = 0;
     let mut last_t = t0;
     for k in 1..=n {
-        if STOP.load(Ordering::Relaxed) {
+        if stop_asked() {
             // A signal: the analysis so far, then the file is closed as after a full run.
             rec.write_analysis(last_t, &lco.report()).map_err(fail)?;
             break;
@@ -841,7 +822,7 @@ fn record_rig(
     let mut last = false;
     loop {
         // Once more after the time is up or a signal: what the link already delivered.
-        last |= STOP.load(Ordering::SeqCst) || started.elapsed() >= duration;
+        last |= stop_asked() || started.elapsed() >= duration;
         acq.poll(started.elapsed().as_secs_f64(), |_| {});
         if let Some(c) = acq.recorded_counts() {
             counts = c;

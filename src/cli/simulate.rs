@@ -83,9 +83,14 @@ pub struct SimulateArgs {
     /// Noise seed of the sensor model (default: the profile's `sensors.noise_seed`).
     #[arg(long, value_name = "SEED")]
     pub seed: Option<u64>,
-    /// Write the whole time history (truth, sensor values and counts, live state) as CSV.
+    /// Write the whole time history (truth, sensor values and counts, live state) as CSV. The
+    /// file must not exist (see --force); it is written whole or not at all.
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
+    /// Replace an existing --csv file (a regular file only; written beside it and renamed
+    /// over it when complete).
+    #[arg(long)]
+    pub force: bool,
     #[command(flatten)]
     pub gust: super::gust::GustArgs,
     /// Print one JSON document instead of text.
@@ -276,18 +281,19 @@ pub(crate) fn simulate(
     profile: &Profile,
     plan: &Plan,
     seed: Option<u64>,
-    csv: Option<&Path>,
+    csv: Option<&mut crate::record::OutputFile>,
 ) -> Result<RunResult, CliError> {
     let mut out = match csv {
-        Some(path) => {
-            let f = File::create(path).map_err(|e| {
-                CliError::usage(format!(
+        Some(target) => {
+            let path = target.path().to_path_buf();
+            let f: File = target.create().map_err(|e| {
+                CliError::failure(format!(
                     "--csv: {}: cannot create the file: {e}",
                     path.display()
                 ))
             })?;
             let mut w = BufWriter::new(f);
-            writeln!(w, "{}", csv_header()).map_err(|e| csv_error(path, e))?;
+            writeln!(w, "{}", csv_header()).map_err(|e| csv_error(&path, e))?;
             Some((w, path))
         }
         None => None,
@@ -355,8 +361,11 @@ pub(crate) fn simulate(
             break;
         }
     }
-    if let Some((mut w, path)) = out {
-        w.flush().map_err(|e| csv_error(path, e))?;
+    if let Some((w, path)) = out {
+        w.into_inner()
+            .map_err(|e| e.into_error())
+            .and_then(|f| f.sync_all())
+            .map_err(|e| csv_error(&path, e))?;
     }
     // oldest first
     tail.rotate_left(tail_next);
@@ -431,7 +440,26 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
         .check_speed("--speed", plan.speed)
         .map_err(CliError::usage)?;
     check_start(&profile, &plan)?;
-    let r = simulate(&profile, &plan, args.seed, args.csv.as_deref())?;
+    // The CSV output is reserved before the run (an existing file, a device, a profile named
+    // again are refused); a run that fails removes what it wrote.
+    let mut csv = args
+        .csv
+        .as_ref()
+        .map(|p| super::plan_file(p, args.force, "--csv"))
+        .transpose()?;
+    let r = match simulate(&profile, &plan, args.seed, csv.as_mut()) {
+        Ok(r) => r,
+        Err(e) => {
+            if let Some(c) = csv {
+                c.discard();
+            }
+            return Err(e);
+        }
+    };
+    if let Some(c) = csv {
+        c.commit()
+            .map_err(|e| CliError::failure(format!("--csv: {e}")))?;
+    }
     // a decayed run's tail is still: its frequency is the one of the decay
     let frequency = if r.report.outcome == Outcome::Decayed {
         r.report.frequency_hz

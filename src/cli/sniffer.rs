@@ -36,7 +36,7 @@ pub struct SnifferCalArgs {
     #[arg(long, value_name = "BAUD", default_value_t = 921_600)]
     pub baud: u32,
     /// Tunnel speeds, m/s, a list (Fig 42's) or one speed [default: 7.6,9,9.9,10.8].
-    #[arg(long, value_name = "LIST")]
+    #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
     pub speeds: Option<String>,
     /// Probe angles, deg: FROM:TO:STEP (TO included) or a list [default: -7:7:1].
     #[arg(long, value_name = "ANGLES", allow_hyphen_values = true)]
@@ -87,6 +87,11 @@ fn flag_of(field: &str) -> &'static str {
     }
 }
 
+/// The shortest averaging window, s.
+pub const MIN_WINDOW_S: f64 = 0.1;
+/// The longest window or wait, s.
+pub const MAX_WAIT_S: f64 = 600.0;
+
 fn plan(args: &SnifferCalArgs, profile: &Profile) -> Result<SnifferPlan, CliError> {
     let speeds = sc::parse_speeds(args.speeds.as_deref().unwrap_or(DEFAULT_SPEEDS))
         .map_err(|e| CliError::usage(format!("--speeds: {e}")))?;
@@ -101,6 +106,20 @@ fn plan(args: &SnifferCalArgs, profile: &Profile) -> Result<SnifferPlan, CliErro
     }
     if let Some(f) = args.flow {
         plan.flow_s = f;
+    }
+    // What the calibration can do: a window of at least 0.1 s (100 samples at 1 kHz, not 4),
+    // and no wait beyond 10 minutes (the run's internal cap is not the place to meet it).
+    for (flag, v, min) in [
+        ("--window", plan.window_s, MIN_WINDOW_S),
+        ("--settle", plan.settle_s, 0.0),
+        ("--flow", plan.flow_s, 0.0),
+    ] {
+        if !(v.is_finite() && (min..=MAX_WAIT_S).contains(&v)) {
+            return Err(CliError::usage(format!(
+                "{flag}: expected from {min} to {MAX_WAIT_S} s, got {} s",
+                super::runner::num(v)
+            )));
+        }
     }
     plan.validate()
         .map_err(|(k, m)| CliError::usage(format!("{}: {m}", flag_of(k))))?;
@@ -227,12 +246,25 @@ fn simulate(
     if let Some(seed) = args.seed {
         src = src.with_seed(seed);
     }
-    let (mut acq, cell) = with_record(Acquisition::new(Box::new(src)), record, profile);
+    // A signal ends the run loop; the recording is then finished.
+    super::runner::watch_signals();
+    let acq = Acquisition::new(Box::new(src)).with_stop(super::runner::stop_reason);
+    let (mut acq, cell) = with_record(acq, record, profile);
     let mut cal = SnifferCal::new(plan, profile, Drive::AUTOMATIC, acq.sample_rate_hz());
     let r = sc::run(&mut acq, &mut cal, 0.0, MAX_CAL_S, |_, _| None);
     acq.finish();
+    let kept = if cell.is_some() {
+        "the recording is closed and complete"
+    } else {
+        "nothing recorded"
+    };
     if let Some(c) = cell {
         super::commit_output(c)?;
+    }
+    if let Err(e) = &r
+        && let Some(stop) = super::runner::signal_exit(e, kept)
+    {
+        return Err(stop);
     }
     if let Err(e) = r
         && cal.failed().is_none()
@@ -267,25 +299,31 @@ fn on_rig(
          asked, or type the angle the probe's window shows (deg); s skips the angle, q quits.",
         drive.name()
     ));
-    let (tx, rx) = std::sync::mpsc::channel::<String>();
-    std::thread::spawn(move || {
-        let stdin = std::io::stdin();
-        let mut line = String::new();
-        while stdin.read_line(&mut line).map(|n| n > 0).unwrap_or(false) {
-            if tx.send(line.trim().to_string()).is_err() {
-                break;
-            }
-            line.clear();
-        }
-    });
-    let clock = Instant::now();
+    // The runner's rig loop: stdin, the signals, and a rig silent for a minute.
+    let mut ops = super::runner::RigLoop::start(None).with_silence_limit(60.0, "the link");
     let mut last_prompt = String::new();
     let mut logged = 0;
     let mut result = Ok(());
+    let mut signal = None;
     while cal.phase() != Phase::Finished {
-        std::thread::sleep(std::time::Duration::from_millis(20));
-        let t = clock.elapsed().as_secs_f64();
-        acq.poll(t, |s| cal.push(s));
+        let t = match ops.tick() {
+            Ok(t) => t,
+            Err(stop) => {
+                if let super::runner::LoopStop::Signal(sig) = stop {
+                    signal = Some(sig);
+                }
+                let e = stop.error("the calibration").message;
+                cal.fail(e.clone());
+                result = Err(e);
+                break;
+            }
+        };
+        let mut n = 0;
+        acq.poll(t, |s| {
+            n += 1;
+            cal.push(s)
+        });
+        ops.samples(n);
         for n in acq.take_notices() {
             match n {
                 crate::session::acquisition::Notice::Alarm { message, .. } => {
@@ -311,7 +349,16 @@ fn on_rig(
             note(&format!("> {p}"));
             last_prompt = p;
         }
-        while let Ok(line) = rx.try_recv() {
+        let lines = ops.lines();
+        if ops.stdin_closed() && cal.prompt().is_some() {
+            let e = super::runner::LoopStop::StdinClosed
+                .error("the calibration")
+                .message;
+            cal.fail(e.clone());
+            result = Err(e);
+            break;
+        }
+        for line in lines {
             let input = match line.as_str() {
                 "" => Input::Confirm,
                 "s" => Input::Skip,
@@ -338,8 +385,22 @@ fn on_rig(
         acq.record_procedure(sc::SNIFFER_CAL_TOPIC, &m);
     }
     acq.finish();
+    let kept = cell.is_some();
     if let Some(c) = cell {
         super::commit_output(c)?;
+    }
+    if let (Some(sig), Err(e)) = (signal, &result) {
+        return Err(CliError {
+            message: format!(
+                "{e}; {}",
+                if kept {
+                    "the recording is closed and complete"
+                } else {
+                    "nothing recorded"
+                }
+            ),
+            status: 128 + sig,
+        });
     }
     result.map_err(CliError::failure)?;
     Ok(cal)

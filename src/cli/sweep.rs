@@ -106,6 +106,9 @@ pub struct SweepArgs {
     /// Print one JSON document instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// Run a rig sweep estimated at more than an hour (its estimate is printed first).
+    #[arg(long)]
+    pub yes: bool,
 }
 
 /// A plan error from the plan's keys, said with the flag that set it.
@@ -124,9 +127,7 @@ fn flag_of(key: &str) -> &'static str {
 fn plan(args: &SweepArgs) -> Result<SweepPlan, CliError> {
     let mut plan = match &args.plan {
         Some(path) => {
-            let text = std::fs::read_to_string(path).map_err(|e| {
-                CliError::usage(format!("{}: --plan: cannot read: {e}", path.display()))
-            })?;
+            let text = super::runner::read_text(path, super::runner::InputKind::Plan, "--plan")?;
             SweepPlan::from_toml_str(&text, &path.display().to_string())
                 .map_err(|e| CliError::usage(format!("--plan: {e}")))?
         }
@@ -335,8 +336,11 @@ fn simulate(args: &SweepArgs) -> Result<Outcome, CliError> {
         src = src.with_seed(seed);
     }
     let rate = profile.rig.sample_rate_hz;
+    // A signal ends the run loop; the recording is then finished (closed, complete).
+    super::runner::watch_signals();
     let mut acq = Acquisition::new(Box::new(src))
-        .with_analyzer(Box::new(crate::analysis::LcoAnalyzer::new(&profile, rate)));
+        .with_analyzer(Box::new(crate::analysis::LcoAnalyzer::new(&profile, rate)))
+        .with_stop(super::runner::stop_reason);
     let mut cell = None;
     if let Some(path) = &args.out {
         let (factory, c) = recorder(path, args.force, &profile)?;
@@ -344,10 +348,20 @@ fn simulate(args: &SweepArgs) -> Result<Outcome, CliError> {
         cell = Some(c);
     }
     let mut sweep = prepare(args, &profile, model, &plan, Drive::Automatic, rate);
-    sw::run(&mut acq, &mut sweep, 0.0, MAX_SWEEP_S, |_| {}).map_err(CliError::failure)?;
+    let ran = sw::run(&mut acq, &mut sweep, 0.0, MAX_SWEEP_S, |_| {});
     acq.finish();
+    let kept = cell.is_some();
     if let Some(c) = cell {
         commit(c)?;
+    }
+    if let Err(e) = ran {
+        let kept = if kept {
+            "the recording is closed and complete"
+        } else {
+            "nothing recorded"
+        };
+        return Err(super::runner::signal_exit(&e, kept)
+            .unwrap_or_else(|| CliError::failure(format!("{e}; {kept}"))));
     }
     let title = format!(
         "sweep on the simulator: {} ({} stiffness, {} damping), {}",
@@ -421,6 +435,13 @@ fn on_rig(args: &SweepArgs, port: &str) -> Result<Outcome, CliError> {
             .check_speed("--speeds", u)
             .map_err(CliError::usage)?;
     }
+    // At most: every point to its time limit and watched (wall time on the rig).
+    let points = plan.speeds_m_s.len() * plan.kicks.len();
+    super::runner::confirm_long(
+        points as f64 * (plan.decision.time_limit_s + plan.decision.watch_s),
+        &format!("sweep --rig: {points} points"),
+        args.yes,
+    )?;
     let mut src = LinkSource::open(port, args.baud, &profile)
         .map_err(|e| CliError::usage(format!("--rig: {e}")))?;
     let status = src.wait_for_status(STATUS_WAIT);
@@ -444,24 +465,39 @@ fn on_rig(args: &SweepArgs, port: &str) -> Result<Outcome, CliError> {
             "flutterlab sweep: automatic on the rig ({why}): the sweep sets the tunnel speed and kicks through the link. Type s (skip), r (redo), p (pause), c (continue), q (quit), then Enter."
         )),
     }
-    let (tx, rx) = std::sync::mpsc::channel::<String>();
-    std::thread::spawn(move || {
-        let stdin = std::io::stdin();
-        let mut line = String::new();
-        while stdin.read_line(&mut line).map(|n| n > 0).unwrap_or(false) {
-            if tx.send(line.trim().to_string()).is_err() {
-                break;
-            }
-            line.clear();
+    // The runner's rig loop: stdin, signals, and --time-limit as a wall-clock limit on the
+    // rig's silence (a lost link stops the sweep, the recording closed).
+    let mut ops = super::runner::RigLoop::start(None)
+        .with_silence_limit(plan.decision.time_limit_s, "--time-limit");
+    // Every way out finishes the recording (closed, complete) before the error.
+    let end = |acq: &mut Acquisition, cell: &mut Option<OutCell>, e: CliError| {
+        acq.finish();
+        let kept = match cell.take().map(commit) {
+            Some(Ok(())) => "the recording is closed and complete".to_string(),
+            Some(Err(c)) => c.message,
+            None => "nothing recorded".to_string(),
+        };
+        CliError {
+            message: format!("{}; {kept}", e.message),
+            status: e.status,
         }
-    });
-    let clock = Instant::now();
+    };
     let mut last_prompt = String::new();
     let mut last_status = 0.0;
     while sweep.phase() != Phase::Finished {
-        std::thread::sleep(std::time::Duration::from_millis(20));
-        let t = clock.elapsed().as_secs_f64();
-        acq.poll(t, |s| sweep.push(s));
+        let t = match ops.tick() {
+            Ok(t) => t,
+            Err(stop) => {
+                let e = stop.error("the sweep");
+                return Err(end(&mut acq, &mut cell, e));
+            }
+        };
+        let mut n = 0;
+        acq.poll(t, |s| {
+            n += 1;
+            sweep.push(s)
+        });
+        ops.samples(n);
         for n in acq.take_notices() {
             match n {
                 crate::session::acquisition::Notice::Alarm { message, .. } => {
@@ -472,20 +508,25 @@ fn on_rig(args: &SweepArgs, port: &str) -> Result<Outcome, CliError> {
                     if drive == Drive::Automatic
                         && message.starts_with(crate::session::link_source::NOT_CARRIED_OUT)
                     {
-                        acq.finish();
-                        if let Some(c) = cell.take() {
-                            commit(c)?;
-                        }
-                        return Err(CliError::failure(format!(
-                            "the automatic sweep stopped: {message}"
-                        )));
+                        return Err(end(
+                            &mut acq,
+                            &mut cell,
+                            CliError::failure(format!("the automatic sweep stopped: {message}")),
+                        ));
                     }
                 }
                 crate::session::acquisition::Notice::Message(m) => note(&m),
             }
         }
-        sw::service(&mut acq, &mut sweep).map_err(CliError::failure)?;
-        while let Ok(cmd) = rx.try_recv() {
+        if let Err(e) = sw::service(&mut acq, &mut sweep) {
+            return Err(end(&mut acq, &mut cell, CliError::failure(e)));
+        }
+        let lines = ops.lines();
+        if ops.stdin_closed() && drive == Drive::Guided && sweep.prompt().is_some() {
+            let e = super::runner::LoopStop::StdinClosed.error("the sweep");
+            return Err(end(&mut acq, &mut cell, e));
+        }
+        for cmd in lines {
             let input = match cmd.as_str() {
                 "l" => Input::LogNow,
                 "x" => Input::Stop,
@@ -495,11 +536,11 @@ fn on_rig(args: &SweepArgs, port: &str) -> Result<Outcome, CliError> {
                 "c" => Input::Resume,
                 "q" => {
                     note("flutterlab sweep: quit before the end");
-                    acq.finish();
-                    if let Some(c) = cell.take() {
-                        commit(c)?;
-                    }
-                    return Err(CliError::failure("the sweep was quit before its end"));
+                    return Err(end(
+                        &mut acq,
+                        &mut cell,
+                        CliError::failure("the sweep was quit before its end"),
+                    ));
                 }
                 "" => continue,
                 other => {
@@ -510,7 +551,9 @@ fn on_rig(args: &SweepArgs, port: &str) -> Result<Outcome, CliError> {
             if let Err(e) = sweep.input(input) {
                 note(&e.to_string());
             }
-            sw::service(&mut acq, &mut sweep).map_err(CliError::failure)?;
+            if let Err(e) = sw::service(&mut acq, &mut sweep) {
+                return Err(end(&mut acq, &mut cell, CliError::failure(e)));
+            }
         }
         if let Some(p) = sweep.prompt()
             && p != last_prompt

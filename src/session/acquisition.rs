@@ -60,6 +60,8 @@ pub struct Acquisition {
     /// The controls, alarms and markers recorded (or that would be, when not recording) since
     /// the driver last took them: what the console draws on the traces.
     marks: Vec<Mark>,
+    /// Asked by the procedures' run loops: why to stop now (a signal), if so.
+    stop: Option<fn() -> Option<String>>,
 }
 
 impl Acquisition {
@@ -78,7 +80,20 @@ impl Acquisition {
             next_analysis_record_s: 0.0,
             t_s: 0.0,
             marks: Vec::new(),
+            stop: None,
         }
+    }
+
+    /// The procedures' run loops ([`crate::session::sweep::run`] and the others) ask `stop`
+    /// each pace and end with its reason (the caller then finishes the recording).
+    pub fn with_stop(mut self, stop: fn() -> Option<String>) -> Acquisition {
+        self.stop = Some(stop);
+        self
+    }
+
+    /// Why the run loop must stop now, if it must.
+    pub fn stop_requested(&self) -> Option<String> {
+        self.stop.and_then(|f| f())
     }
 
     pub fn with_analyzer(mut self, a: Box<dyn Analyzer>) -> Acquisition {

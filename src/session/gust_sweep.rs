@@ -1145,6 +1145,9 @@ pub fn run(
     let mut t = t0_s;
     service(acq, gs)?;
     while gs.phase() != Phase::Finished {
+        if let Some(why) = acq.stop_requested() {
+            return Err(why);
+        }
         k += 1;
         t = t0_s + k as f64 * chunk;
         if t - t0_s > max_s {

@@ -1695,6 +1695,9 @@ pub fn rehearse(
     let chunk = 0.01;
     let mut samples = Vec::new();
     while *session.phase() != Phase::Summary {
+        if let Some(why) = acq.stop_requested() {
+            return Err(why);
+        }
         t += chunk;
         if t > max_s {
             return Err(format!(

@@ -1123,6 +1123,9 @@ pub fn run(
     let mut refused = None;
     service(acq, cal)?;
     while cal.phase() != Phase::Finished {
+        if let Some(why) = acq.stop_requested() {
+            return Err(why);
+        }
         if cal.waiting_for_operator() {
             match operator(cal, refused.take()) {
                 Some(i) => {

@@ -2185,6 +2185,9 @@ pub fn run(
     let mut k = 0u64;
     let mut t = t0_s;
     while sweep.phase() != Phase::Finished {
+        if let Some(why) = acq.stop_requested() {
+            return Err(why);
+        }
         k += 1;
         t = t0_s + k as f64 * chunk;
         if t - t0_s > max_s {
