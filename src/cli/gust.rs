@@ -210,7 +210,7 @@ pub fn parse_gust_csv(text: &str, name: &str) -> Result<GustHistory, CliError> {
 
 /// Reads a recorded gust history file ([`parse_gust_csv`]).
 pub fn read_gust_csv(path: &Path) -> Result<GustHistory, CliError> {
-    let text = super::runner::read_text(path, super::runner::InputKind::GustHistory, "--gust csv:")?;
+    let text = super::runner::read_text(path, super::runner::InputKind::GustHistory, "--gust csv")?;
     parse_gust_csv(&text, &path.display().to_string())
 }
 
@@ -1015,22 +1015,10 @@ fn sweep_on_rig(
         // The sweep stopped before its end: its gust goes off.
         let _ = acq.apply(crate::session::Control::Gust(None));
     }
-    acq.finish();
-    let kept = target.is_some();
-    if let Some(cell) = target {
-        super::commit_output(cell)?;
-    }
+    let kept = super::finish_recording(&mut acq, target)?;
     if let Some(sig) = signal {
         return Err(CliError {
-            message: format!(
-                "{}; {}",
-                failed.unwrap_or_default(),
-                if kept {
-                    "the recording is closed and complete"
-                } else {
-                    "nothing recorded"
-                }
-            ),
+            message: format!("{}; {kept}", failed.unwrap_or_default()),
             status: 128 + sig,
         });
     }
@@ -1132,15 +1120,7 @@ fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
             }
             let mut sweep = GustSweep::new(setup.plan.clone(), &profile, rate);
             let ran = gs::run(&mut acq, &mut sweep, 0.0, MAX_GUST_SWEEP_S, |_| {});
-            acq.finish();
-            let kept = if target.is_some() {
-                "the recording is closed and complete"
-            } else {
-                "nothing recorded"
-            };
-            if let Some(cell) = target {
-                super::commit_output(cell)?;
-            }
+            let kept = super::finish_recording(&mut acq, target)?;
             let sim_s = ran.map_err(|e| {
                 super::runner::signal_exit(&e, kept).unwrap_or_else(|| CliError::failure(e))
             })?;

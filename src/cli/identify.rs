@@ -204,15 +204,7 @@ fn simulate(args: &IdentifyArgs, truth: &Profile) -> Result<Offline, CliError> {
     }
     let ran = id::rehearse(&mut acq, truth, truth.inertia.m_h_kg, MAX_SESSION_S);
     // Finished either way: a failed or stopped session's recording is closed, not cut.
-    acq.finish();
-    let kept = if target.is_some() {
-        "the recording is closed and complete"
-    } else {
-        "nothing recorded"
-    };
-    if let Some(cell) = target {
-        super::commit_output(cell)?;
-    }
+    let kept = super::finish_recording(&mut acq, target)?;
     let session = ran.map_err(|e| {
         super::runner::signal_exit(&e, kept).unwrap_or_else(|| CliError::failure(e))
     })?;

@@ -232,6 +232,54 @@ pub(crate) fn planned_recorder_with(
     (factory, cell)
 }
 
+/// What a finished recording left: the recording closed and complete, or none.
+pub(crate) const KEPT_RECORDING: &str = "the recording is closed and complete";
+/// What a command without a recording left.
+pub(crate) const KEPT_NOTHING: &str = "nothing recorded";
+
+/// Finishes the acquisition's recording and puts it in place; returns what was kept. A
+/// recording whose write failed (disk full) or whose closing failed is an error (exit 1, the
+/// reason): a replacement's temporary file is removed (the old file stays as it was), a new
+/// file stays, cut, for `flutterlab recover`.
+pub(crate) fn finish_recording(
+    acq: &mut crate::session::Acquisition,
+    cell: Option<OutCell>,
+) -> Result<&'static str, CliError> {
+    use crate::session::acquisition::{Notice, RecStatus};
+    let failed = match acq.rec_status() {
+        RecStatus::Failed { reason, t_s } => {
+            Some(format!("the recording stopped at t = {t_s:.3} s: {reason}"))
+        }
+        _ => None,
+    };
+    acq.finish();
+    let close_failed = acq.take_notices().into_iter().find_map(|n| match n {
+        Notice::Message(m) if m.starts_with("closing ") && m.contains(" failed: ") => Some(m),
+        _ => None,
+    });
+    let Some(cell) = cell else {
+        return Ok(KEPT_NOTHING);
+    };
+    if let Some(why) = failed.or(close_failed) {
+        let plan = cell.borrow_mut().take();
+        let (shown, kept) = match plan {
+            Some(p) if p.write_path() != p.path() => {
+                let shown = p.path().display().to_string();
+                p.discard();
+                (shown, "not replaced: the old file is as it was")
+            }
+            Some(p) => (
+                p.path().display().to_string(),
+                "the cut file is kept for `flutterlab recover`",
+            ),
+            None => (String::new(), ""),
+        };
+        return Err(CliError::failure(format!("{shown}: {why}; {kept}")));
+    }
+    commit_output(cell)?;
+    Ok(KEPT_RECORDING)
+}
+
 /// Puts a planned recording in place (after the acquisition finished it).
 pub(crate) fn commit_output(cell: OutCell) -> Result<(), CliError> {
     if let Some(plan) = cell.borrow_mut().take() {

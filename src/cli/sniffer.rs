@@ -252,15 +252,7 @@ fn simulate(
     let (mut acq, cell) = with_record(acq, record, profile);
     let mut cal = SnifferCal::new(plan, profile, Drive::AUTOMATIC, acq.sample_rate_hz());
     let r = sc::run(&mut acq, &mut cal, 0.0, MAX_CAL_S, |_, _| None);
-    acq.finish();
-    let kept = if cell.is_some() {
-        "the recording is closed and complete"
-    } else {
-        "nothing recorded"
-    };
-    if let Some(c) = cell {
-        super::commit_output(c)?;
-    }
+    let kept = super::finish_recording(&mut acq, cell)?;
     if let Err(e) = &r
         && let Some(stop) = super::runner::signal_exit(e, kept)
     {
@@ -384,21 +376,10 @@ fn on_rig(
     for m in cal.take_messages() {
         acq.record_procedure(sc::SNIFFER_CAL_TOPIC, &m);
     }
-    acq.finish();
-    let kept = cell.is_some();
-    if let Some(c) = cell {
-        super::commit_output(c)?;
-    }
+    let kept = super::finish_recording(&mut acq, cell)?;
     if let (Some(sig), Err(e)) = (signal, &result) {
         return Err(CliError {
-            message: format!(
-                "{e}; {}",
-                if kept {
-                    "the recording is closed and complete"
-                } else {
-                    "nothing recorded"
-                }
-            ),
+            message: format!("{e}; {kept}"),
             status: 128 + sig,
         });
     }

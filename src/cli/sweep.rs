@@ -285,7 +285,7 @@ fn from_recording(path: &Path) -> Result<Outcome, CliError> {
 }
 
 /// The output file of `--out`, committed at the end.
-use super::{OutCell, commit_output as commit};
+use super::OutCell;
 
 /// A recorder for `--out` (one recording, written beside and renamed into place at the end).
 fn recorder(
@@ -293,8 +293,7 @@ fn recorder(
     force: bool,
     profile: &Profile,
 ) -> Result<(crate::session::RecorderFactory, OutCell), CliError> {
-    let plan =
-        crate::record::OutputFile::plan(path, force).map_err(|e| CliError::usage(e.to_string()))?;
+    let plan = super::plan_file(path, force, "--out")?;
     Ok(super::planned_recorder(
         plan,
         path,
@@ -349,17 +348,8 @@ fn simulate(args: &SweepArgs) -> Result<Outcome, CliError> {
     }
     let mut sweep = prepare(args, &profile, model, &plan, Drive::Automatic, rate);
     let ran = sw::run(&mut acq, &mut sweep, 0.0, MAX_SWEEP_S, |_| {});
-    acq.finish();
-    let kept = cell.is_some();
-    if let Some(c) = cell {
-        commit(c)?;
-    }
+    let kept = super::finish_recording(&mut acq, cell)?;
     if let Err(e) = ran {
-        let kept = if kept {
-            "the recording is closed and complete"
-        } else {
-            "nothing recorded"
-        };
         return Err(super::runner::signal_exit(&e, kept)
             .unwrap_or_else(|| CliError::failure(format!("{e}; {kept}"))));
     }
@@ -471,11 +461,9 @@ fn on_rig(args: &SweepArgs, port: &str) -> Result<Outcome, CliError> {
         .with_silence_limit(plan.decision.time_limit_s, "--time-limit");
     // Every way out finishes the recording (closed, complete) before the error.
     let end = |acq: &mut Acquisition, cell: &mut Option<OutCell>, e: CliError| {
-        acq.finish();
-        let kept = match cell.take().map(commit) {
-            Some(Ok(())) => "the recording is closed and complete".to_string(),
-            Some(Err(c)) => c.message,
-            None => "nothing recorded".to_string(),
+        let kept = match super::finish_recording(acq, cell.take()) {
+            Ok(k) => k.to_string(),
+            Err(c) => c.message,
         };
         CliError {
             message: format!("{}; {kept}", e.message),
@@ -566,10 +554,7 @@ fn on_rig(args: &SweepArgs, port: &str) -> Result<Outcome, CliError> {
             note(&format!("   {}", sweep.waiting_for()));
         }
     }
-    acq.finish();
-    if let Some(c) = cell {
-        commit(c)?;
-    }
+    super::finish_recording(&mut acq, cell)?;
     let rows = sweep.speeds();
     Ok(Outcome {
         plan,
