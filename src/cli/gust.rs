@@ -978,7 +978,11 @@ fn sweep_on_rig(
         }
         let lines = ops.lines();
         if ops.stdin_closed() && drive == gs::Drive::Guided && sweep.prompt().is_some() {
-            stopped = Some(super::runner::LoopStop::StdinClosed.error("the gust sweep").message);
+            stopped = Some(
+                super::runner::LoopStop::StdinClosed
+                    .error("the gust sweep")
+                    .message,
+            );
             break;
         }
         for cmd in lines {

@@ -78,7 +78,10 @@ pub const SIM_S_PER_WALL_S: f64 = 20_000.0;
 fn estimate_s(plan: &PredictPlan, bands: bool) -> f64 {
     let runs = (plan.speeds_m_s.len() * plan.starts_m.len()) as f64;
     // The bisection adds about a dozen runs a speed; the bands two plans a range.
-    let runs = runs + plan.bisect_tol_m.map_or(0.0, |_| 12.0 * plan.speeds_m_s.len() as f64);
+    let runs = runs
+        + plan
+            .bisect_tol_m
+            .map_or(0.0, |_| 12.0 * plan.speeds_m_s.len() as f64);
     let runs = if bands { runs * 9.0 } else { runs };
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as f64;
     runs * plan.duration_s / (SIM_S_PER_WALL_S * cores)
@@ -130,8 +133,10 @@ pub fn parse_grid(flag: &str, text: &str, unit: &str) -> Result<Vec<f64>, CliErr
     };
     let k = (intervals + 1e-9).floor() as usize;
     let mut out: Vec<f64> = (0..=k).map(|i| round(from + i as f64 * step)).collect();
-    let last = *out.last().expect("at least FROM");
-    if to - last > 1e-9 * step.max(1e-300) && round(to) > last {
+    if let Some(&last) = out.last()
+        && to - last > 1e-9 * step.max(1e-300)
+        && round(to) > last
+    {
         out.push(round(to));
     }
     Ok(out)

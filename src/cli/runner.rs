@@ -126,7 +126,10 @@ pub fn read_text(path: &Path, kind: InputKind, flag: &str) -> Result<String, Rea
     let shown = path.display();
     let refuse = |why: String| ReadError::Refused(format!("{shown}: {flag}: {why}"));
     let cannot = |e: std::io::Error| {
-        ReadError::Refused(format!("{shown}: cannot read {} ({flag}): {e}", kind.name()))
+        ReadError::Refused(format!(
+            "{shown}: cannot read {} ({flag}): {e}",
+            kind.name()
+        ))
     };
     let meta = match std::fs::metadata(path) {
         Ok(m) => m,
@@ -175,9 +178,7 @@ pub fn read_text(path: &Path, kind: InputKind, flag: &str) -> Result<String, Rea
         .custom_flags(libc::O_NONBLOCK)
         .open(path)
         .map_err(cannot)?;
-    let meta = file
-        .metadata()
-        .map_err(cannot)?;
+    let meta = file.metadata().map_err(cannot)?;
     if !meta.is_file() {
         return Err(not_regular(&meta.file_type()));
     }
@@ -207,7 +208,10 @@ static RESERVED: Mutex<Vec<(PathBuf, String)>> = Mutex::new(Vec::new());
 
 /// The file a path names, for comparing outputs: its folder made absolute, its name kept.
 fn identity(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_os_string())
+        .unwrap_or_default();
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
@@ -574,10 +578,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("a.csv");
         std::fs::write(&p, b"\xEF\xBB\xBFt_s,h_m\n").unwrap();
-        assert_eq!(
-            read_text(&p, InputKind::Csv, "--csv").unwrap(),
-            "t_s,h_m\n"
-        );
+        assert_eq!(read_text(&p, InputKind::Csv, "--csv").unwrap(), "t_s,h_m\n");
         let big = dir.path().join("big.toml");
         std::fs::write(&big, vec![b'#'; (MAX_TOML_BYTES + 1) as usize]).unwrap();
         let e = read_text(&big, InputKind::Profile, "--profile").unwrap_err();
