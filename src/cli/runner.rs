@@ -61,7 +61,7 @@ impl InputKind {
 
 /// A byte count as people read it (`256 MiB`, `1 MiB`, `12 kB`).
 pub fn bytes_text(n: u64) -> String {
-    if n >= 1 << 20 && n % (1 << 20) == 0 {
+    if n >= 1 << 20 && n.is_multiple_of(1 << 20) {
         format!("{} MiB", n >> 20)
     } else if n >= 1 << 20 {
         format!("{:.1} MiB", n as f64 / (1u64 << 20) as f64)
@@ -411,7 +411,7 @@ pub const CONFIRM_ABOVE_S: f64 = 3600.0;
 /// or redirected stdin it is refused, saying so.
 pub fn confirm_long(estimate_s: f64, what: &str, yes: bool) -> Result<(), CliError> {
     use std::io::IsTerminal;
-    if !(estimate_s > CONFIRM_ABOVE_S) {
+    if estimate_s.is_nan() || estimate_s <= CONFIRM_ABOVE_S {
         return Ok(());
     }
     let h = estimate_s / 3600.0;
