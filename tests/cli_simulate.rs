@@ -379,7 +379,8 @@ fn the_figures_are_the_same_with_and_without_the_csv() {
     for (speed, h0) in [("13", "0.005"), ("11", "0.006"), ("9", "0.004")] {
         let base = ["--speed", speed, "--h0", h0, "--duration", "15"];
         let mut with = base.to_vec();
-        with.extend(["--csv", csv.to_str().unwrap()]);
+        // The file of the previous speed is replaced: --csv never overwrites without --force.
+        with.extend(["--csv", csv.to_str().unwrap(), "--force"]);
         let (mut a, mut b) = (json(&base), json(&with));
         for v in [&mut a, &mut b] {
             let o = v.as_object_mut().unwrap();
