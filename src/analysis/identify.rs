@@ -184,6 +184,10 @@ pub enum FitError {
     Clipped(String),
     #[error("missing: {0}")]
     Missing(String),
+    /// The fit is clean but its value is physically impossible (a negative mass or stiffness,
+    /// a value that is not a number): a channel's sign or unit is wrong, not the maneuver.
+    #[error("implausible: {0}")]
+    Implausible(String),
 }
 
 /// A stretch of an axis: steady (within the band) or moving. Sample indices, `end` exclusive.
@@ -425,12 +429,23 @@ fn t_inflation(dof: usize) -> f64 {
     }
 }
 
-/// Least squares of `y` on the rows of `a` (columns scaled for conditioning). `None` when
-/// singular or with no degrees of freedom.
+/// Columns whose scaled condition number exceeds this are refused as rank deficient: the
+/// solution would be mostly rounding (a relative error of about `cond * 1e-16` in the data's
+/// direction that the fit cannot tell apart).
+pub const LSTSQ_MAX_CONDITION: f64 = 1e10;
+
+/// Least squares of `y` on the rows of `a`, by a QR factorisation of the columns scaled to unit
+/// largest value (never the normal equations, which square the condition number). The
+/// covariance is `s^2 (R^T R)^-1` from the triangular factor. `None` when a value is not
+/// finite, a column is all zero, the columns are rank deficient (condition number above
+/// [`LSTSQ_MAX_CONDITION`], from the singular values of `R`), or there is no degree of freedom.
 pub fn lstsq(rows: &[Vec<f64>], y: &[f64]) -> Option<LstSq> {
     let n = rows.len();
     let p = rows.first()?.len();
-    if n <= p || y.len() != n {
+    if n <= p || y.len() != n || rows.iter().any(|r| r.len() != p) {
+        return None;
+    }
+    if rows.iter().flatten().chain(y).any(|v| !v.is_finite()) {
         return None;
     }
     let mut scale = vec![0.0f64; p];
@@ -439,18 +454,29 @@ pub fn lstsq(rows: &[Vec<f64>], y: &[f64]) -> Option<LstSq> {
             *s = s.max(v.abs());
         }
     }
-    if scale.contains(&0.0) {
+    if scale.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
         return None;
     }
     let a = nalgebra::DMatrix::from_fn(n, p, |i, j| rows[i][j] / scale[j]);
     let b = nalgebra::DVector::from_column_slice(y);
-    let ata = a.transpose() * &a;
-    let inv = ata.clone().try_inverse()?;
-    let c = &inv * (a.transpose() * &b);
+    let qr = a.clone().qr();
+    let r_mat = qr.r();
+    let sv = r_mat.clone().svd(false, false).singular_values;
+    let (smax, smin) = (sv.max(), sv.min());
+    if !(smin > 0.0 && smax / smin <= LSTSQ_MAX_CONDITION) {
+        return None;
+    }
+    let qtb = qr.q().transpose() * &b;
+    let c = r_mat.solve_upper_triangular(&qtb)?;
+    let r_inv = r_mat.solve_upper_triangular(&nalgebra::DMatrix::identity(p, p))?;
+    let inv = &r_inv * r_inv.transpose();
     let r = &b - &a * &c;
     let dof = n - p;
     let s2 = r.norm_squared() / dof as f64;
-    let coef = (0..p).map(|j| c[j] / scale[j]).collect();
+    let coef: Vec<f64> = (0..p).map(|j| c[j] / scale[j]).collect();
+    if coef.iter().any(|v| !v.is_finite()) || !s2.is_finite() {
+        return None;
+    }
     let cov = (0..p)
         .map(|i| {
             (0..p)
@@ -606,6 +632,53 @@ fn other_axis_moved(rec: &Record, axis: Axis, det: &Detection) -> Option<String>
     })
 }
 
+/// The balance channel of an axis's load, by its name in files.
+fn load_channel(axis: Axis) -> &'static str {
+    match axis {
+        Axis::Plunge => "F_y",
+        Axis::Pitch => "T_z",
+    }
+}
+
+/// The encoder channel of an axis, by its name in files.
+fn axis_channel(axis: Axis) -> &'static str {
+    match axis {
+        Axis::Plunge => "h",
+        Axis::Pitch => "alpha",
+    }
+}
+
+/// A clean fit whose stiffness is not positive: the load's sign (or the axis's) reversed.
+fn reversed_stiffness(axis: Axis, what: &str, value: f64, unit: &str) -> FitError {
+    FitError::Implausible(format!(
+        "the fitted {what} is {} {unit}, not positive: {} falls as {} rises, so its sign (or \
+         {}'s) looks reversed; the balance convention is the load the wing applies to the \
+         mount, {}",
+        crate::model::profile::approx(value),
+        load_channel(axis),
+        axis_channel(axis),
+        axis_channel(axis),
+        match axis {
+            Axis::Plunge => "down positive",
+            Axis::Pitch => "nose up positive",
+        }
+    ))
+}
+
+/// A fitted value or its uncertainty that is not a finite number.
+fn not_finite(axis: Axis, what: &str, e: Estimate) -> Option<FitError> {
+    (!(e.value.is_finite() && e.uncertainty.is_finite())).then(|| {
+        FitError::Implausible(format!(
+            "the fitted {what} is {} +- {}: the {} and {} channels' values are too large or \
+             not numbers",
+            e.value,
+            e.uncertainty,
+            load_channel(axis),
+            axis_channel(axis)
+        ))
+    })
+}
+
 fn unit_scale(axis: Axis) -> (&'static str, f64) {
     match axis {
         Axis::Plunge => ("mm", 1e3),
@@ -692,7 +765,38 @@ fn inertia(rec: &Record, det: &Detection, axis: Axis) -> Result<InertiaFit, FitE
     let l = load(&d.fy, &d.tz);
     let (resid, rms) = residual(&d.acc, &l, -value);
     let resid_frac = resid / rms;
-    if value.is_nan() || value <= 0.0 || resid_frac > 0.2 {
+    if !(value.is_finite() && se.is_finite() && resid_frac.is_finite()) {
+        return Err(FitError::Implausible(format!(
+            "the {} fit gives {} (+- {}): the {} channel's values are not usable numbers",
+            axis.name(),
+            value,
+            se,
+            load_channel(axis)
+        )));
+    }
+    if value <= 0.0 && resid_frac <= 0.2 {
+        // A clean fit of the wrong sign: the load follows the acceleration, with it instead of
+        // against it.
+        let (what, unit) = match axis {
+            Axis::Plunge => ("wing mass m_w", "kg"),
+            Axis::Pitch => ("wing inertia I_w", "kg m^2"),
+        };
+        return Err(FitError::Implausible(format!(
+            "the fitted {what} is negative ({} {unit}; the fit itself is clean, residual {:.0} % \
+             of the load): {} rises with the acceleration instead of opposing it, so its sign \
+             (or {}'s) looks reversed; the balance convention is the load the wing applies to \
+             the mount, {}",
+            crate::model::profile::approx(value),
+            resid_frac * 100.0,
+            load_channel(axis),
+            axis_channel(axis),
+            match axis {
+                Axis::Plunge => "down positive",
+                Axis::Pitch => "nose up positive",
+            }
+        )));
+    }
+    if value <= 0.0 || resid_frac > 0.2 {
         return Err(FitError::Noisy(format!(
             "the load follows the acceleration poorly (residual {:.0} % of the load): \
              move only the {} axis, smoothly, and do it again",
@@ -775,8 +879,20 @@ pub fn plunge_static(rec: &Record, det: &Detection) -> Result<PlungeStaticFit, F
     let fit = lstsq(&rows, &y).ok_or_else(|| FitError::Missing("holds are degenerate".into()))?;
     let xs: Vec<f64> = hs.iter().map(|h| h.x).collect();
     let plain = slope(&xs, &y).unwrap_or(f64::NAN);
+    let k_h = Estimate::new(fit.coef[0], fit.u(0));
+    if let Some(e) = not_finite(Axis::Plunge, "plunge stiffness k_h", k_h) {
+        return Err(e);
+    }
+    if k_h.value <= 0.0 {
+        return Err(reversed_stiffness(
+            Axis::Plunge,
+            "plunge stiffness k_h",
+            k_h.value,
+            "N/m",
+        ));
+    }
     Ok(PlungeStaticFit {
-        k_h: Estimate::new(fit.coef[0], fit.u(0)),
+        k_h,
         f_d_loop: Estimate::new(fit.coef[1], fit.u(1)),
         k_h_plain: plain,
         offset_n: fit.coef[2],
@@ -859,6 +975,18 @@ pub fn pitch_static(rec: &Record, det: &Detection) -> Result<PitchStaticFit, Fit
     let y_lin: Vec<f64> = small.iter().map(|h| h.load).collect();
     let lin = lstsq(&rows_lin, &y_lin)
         .ok_or_else(|| FitError::Missing("small holds are degenerate".into()))?;
+    let k_a_lin = Estimate::new(lin.coef[0], lin.u(0));
+    if let Some(e) = not_finite(Axis::Pitch, "pitch stiffness k_a_lin", k_a_lin) {
+        return Err(e);
+    }
+    if k_a_lin.value <= 0.0 {
+        return Err(reversed_stiffness(
+            Axis::Pitch,
+            "pitch stiffness k_a_lin",
+            k_a_lin.value,
+            "N m/rad",
+        ));
+    }
     let infl = t_inflation(fit.dof).powi(2);
     let mut cam_cov = [[0.0; 4]; 4];
     for (i, row) in cam_cov.iter_mut().enumerate() {
@@ -869,7 +997,7 @@ pub fn pitch_static(rec: &Record, det: &Detection) -> Result<PitchStaticFit, Fit
     Ok(PitchStaticFit {
         cam: [0, 1, 2, 3].map(|i| Estimate::new(fit.coef[i], fit.u(i))),
         cam_cov,
-        k_a_lin: Estimate::new(lin.coef[0], lin.u(0)),
+        k_a_lin,
         offset_nm: fit.coef[4],
         resid_nm: fit.resid_rms,
         holds: hs,
@@ -1038,6 +1166,17 @@ fn pitch_decay_refined(
     let keq = cam_equivalent_stiffness(&cam, a2.sqrt());
     let i_u = i_se.hypot(i_a * var_keq.max(0.0).sqrt() / keq);
     let i_a = Estimate::new(i_a, i_u);
+    if let Some(e) = not_finite(Axis::Pitch, "pitch inertia I_a", i_a) {
+        return Err(e);
+    }
+    if i_a.value <= 0.0 {
+        return Err(FitError::Implausible(format!(
+            "the fitted pitch inertia I_a is {} kg m^2, not positive: the cam's equivalent \
+             stiffness from the static pitch step is negative, so T_z's sign (or alpha's) \
+             looks reversed there",
+            crate::model::profile::approx(i_a.value)
+        )));
+    }
     let kl = stiffness.k_a_lin;
     let zeta = s * (i_a.value / kl.value).sqrt();
     let zeta_u =
@@ -1148,6 +1287,19 @@ fn plunge_decay_refined(
     let dy = -2.0 * k;
     let f_d = k_h.value * dy / 4.0;
     let f_u = f_d.abs() * ((2.0 * se / dy).powi(2) + k_h.rel().powi(2)).sqrt();
+    if let Some(e) = not_finite(Axis::Plunge, "Coulomb friction F_d", Estimate::new(f_d, f_u)) {
+        return Err(e);
+    }
+    if f_d <= 0.0 {
+        return Err(FitError::Implausible(format!(
+            "the fitted Coulomb friction F_d is {} N, not positive: the half-cycle amplitudes \
+             grow by {:.3} mm a cycle instead of falling (with k_h = {} N/m); hands off the \
+             wing after the release, and check that k_h is positive",
+            crate::model::profile::approx(f_d),
+            -dy * 1e3,
+            crate::model::profile::approx(k_h.value)
+        )));
+    }
     // Spread over the choice of peaks: each pair of same-sign peaks one cycle apart.
     let mut f_pairs = Vec::new();
     for m in &motions {
@@ -1308,6 +1460,59 @@ mod tests {
             );
         }
         assert!((f.coef[4] - 0.1).abs() < 1e-9);
+    }
+
+    #[test]
+    fn lstsq_keeps_its_precision_on_an_ill_conditioned_quartic() {
+        // A quartic over 0.95..1.05: the scaled columns' condition number is about 1e8, which
+        // the normal equations square past what a double holds; the QR solution keeps it.
+        let xs: Vec<f64> = (0..41).map(|i| 0.95 + 0.0025 * i as f64).collect();
+        let rows: Vec<Vec<f64>> = xs
+            .iter()
+            .map(|&x| vec![x, x * x, x.powi(3), x.powi(4), 1.0])
+            .collect();
+        let cam = [18.7, 10.6, 933.5, 2302.1];
+        let y: Vec<f64> = xs.iter().map(|&x| cam_moment(&cam, x) + 0.1).collect();
+        let f = lstsq(&rows, &y).expect("well determined, if ill conditioned");
+        for (i, k) in cam.iter().enumerate() {
+            assert!(
+                (f.coef[i] - k).abs() < 1e-4 * k.abs(),
+                "k{} = {} (true {k})",
+                i + 1,
+                f.coef[i]
+            );
+        }
+        assert!(f.cov.iter().flatten().all(|c| c.is_finite()));
+    }
+
+    #[test]
+    fn lstsq_refuses_a_singular_fit_and_data_that_are_not_numbers() {
+        // Two columns equal to rounding: no unique solution, refused (not huge coefficients).
+        let xs: Vec<f64> = (0..30).map(|i| 0.01 * i as f64 + 0.01).collect();
+        let rows: Vec<Vec<f64>> = xs
+            .iter()
+            .enumerate()
+            .map(|(i, &x)| vec![x, x * (1.0 + 1e-15 * (i % 3) as f64), 1.0])
+            .collect();
+        let y: Vec<f64> = xs.iter().map(|&x| 2.0 * x + 1.0).collect();
+        let f = lstsq(&rows, &y);
+        assert!(f.is_none(), "{f:?}");
+        // A NaN in the data, in y or in a row, is refused (the zero-scale check let it pass).
+        let rows: Vec<Vec<f64>> = xs.iter().map(|&x| vec![x, 1.0]).collect();
+        let mut y_nan = y.clone();
+        y_nan[3] = f64::NAN;
+        let f = lstsq(&rows, &y_nan);
+        assert!(f.is_none(), "{f:?}");
+        let mut rows_nan = rows.clone();
+        rows_nan[0][0] = f64::NAN;
+        let f = lstsq(&rows_nan, &y);
+        assert!(f.is_none(), "{f:?}");
+        rows_nan[0][0] = f64::INFINITY;
+        let f = lstsq(&rows_nan, &y);
+        assert!(f.is_none(), "{f:?}");
+        // The well-posed line still fits.
+        let f = lstsq(&rows, &y).unwrap();
+        assert!((f.coef[0] - 2.0).abs() < 1e-12 && (f.coef[1] - 1.0).abs() < 1e-12);
     }
 
     #[test]

@@ -53,6 +53,11 @@ pub struct IdentifyArgs {
     /// Replace existing --out / --record files.
     #[arg(long)]
     pub force: bool,
+    /// Accept a partial result: steps missing or refused leave their values the profile's
+    /// (exit 0, and --out writes what was identified); without it they are an error (exit 1,
+    /// nothing written).
+    #[arg(long)]
+    pub partial: bool,
     /// Print one JSON document instead of text.
     #[arg(long)]
     pub json: bool,
@@ -72,7 +77,7 @@ pub fn run(args: IdentifyArgs) -> Result<(), CliError> {
         None => None,
     };
     let typed = args.plunge_mass_kg.map(|m| Estimate::new(m, 0.005));
-    let (offline, source) = if args.sim {
+    let (mut offline, source) = if args.sim {
         (simulate(&args, &profile)?, "sim".to_string())
     } else if let Some(path) = &args.from {
         let rec =
@@ -84,10 +89,28 @@ pub fn run(args: IdentifyArgs) -> Result<(), CliError> {
                 path.display()
             )));
         }
-        (
-            id::fit_offline(records, typed.or(mass), &profile),
-            path.display().to_string(),
-        )
+        let shown = path.display().to_string();
+        let mut off = id::fit_offline(records, typed.or(mass), &profile);
+        for (_, e) in &mut off.errors {
+            *e = format!("{shown}: {e}");
+        }
+        for step in id::missing_steps(&off) {
+            off.errors.push((
+                step,
+                if step == Step::PlungeMass {
+                    format!("{shown}: no plunge mass typed in the session: give --plunge-mass-kg")
+                } else {
+                    format!(
+                        "{shown}: no accepted result of step {} ({}): the session was cut \
+                         short or the step skipped",
+                        step.number(),
+                        step.title()
+                    )
+                },
+            ));
+        }
+        off.errors.sort_by_key(|(s, _)| s.number());
+        (off, shown)
     } else if let Some(dir) = &args.csv {
         let Some(m) = typed else {
             return Err(CliError::usage(
@@ -96,6 +119,10 @@ pub fn run(args: IdentifyArgs) -> Result<(), CliError> {
         };
         let (records, mut errors) = read_csv_dir(dir)?;
         let mut off = id::fit_offline(records, Some(m), &profile);
+        for (step, e) in &mut off.errors {
+            let file = dir.join(step.csv_file().unwrap_or_default());
+            *e = format!("{}: {e}", file.display());
+        }
         off.errors.append(&mut errors);
         off.errors.sort_by_key(|(s, _)| s.number());
         (off, dir.display().to_string())
@@ -104,38 +131,72 @@ pub fn run(args: IdentifyArgs) -> Result<(), CliError> {
             "say where the data come from: --sim, --from RECORDING or --csv DIR",
         ));
     };
+    if args.partial && !offline.errors.is_empty() {
+        offline.warnings.push(format!(
+            "partial result (--partial): {} of {} steps gave no value, their parameters stay \
+             the profile's: {}",
+            offline.errors.len(),
+            Step::ALL.len(),
+            step_list(&offline.errors)
+        ));
+    }
     let results: Vec<&StepResult> = offline.results.iter().collect();
     let values: Vec<id::Identified> = results.iter().flat_map(|r| r.values()).collect();
-    if let Some(plan) = out_plan {
-        let name = format!("{} (identified)", profile.name);
-        let p = id::identified_profile(&profile, &values, &name, |v| {
-            format!("{source}: step {}, {}", v.step, v.method)
-        });
-        super::write_planned(plan, &p.to_toml_string(), "--out")?;
+    let name = format!("{} (identified)", profile.name);
+    let identified = id::identified_profile(&profile, &values, &name, |v| {
+        format!("{source}: step {}, {}", v.step, v.method)
+    });
+    let refused = if values.is_empty() {
+        Vec::new()
+    } else {
+        id::profile_refusals(&identified, &results)
+    };
+    let complete = offline.errors.is_empty() || args.partial;
+    let mut written = false;
+    if let Some(plan) = out_plan
+        && refused.is_empty()
+        && complete
+        && !values.is_empty()
+    {
+        super::write_planned(plan, &identified.to_toml_string(), "--out")?;
+        written = true;
     }
     if args.json {
         let mut doc = id::report_json(&results, &offline.errors, &offline.warnings);
-        if let Some(o) = &args.out {
+        doc["refused"] = json!(refused);
+        doc["partial"] = json!(args.partial && !offline.errors.is_empty());
+        if let (Some(o), true) = (&args.out, written) {
             doc["profile_written"] = json!(o.display().to_string());
         }
         emit(&serde_json::to_string_pretty(&doc).expect("report serialises"))?;
     } else {
-        emit(&text_report(&offline, &values, &profile))?;
+        emit(&text_report(&offline, &values, &profile, &refused))?;
     }
+    let not_written = if args.out.is_some() {
+        "; --out not written"
+    } else {
+        ""
+    };
     if offline.results.is_empty() {
-        return Err(CliError::failure("no step gave a value"));
+        return Err(CliError::failure(format!(
+            "no step gave a value{not_written}"
+        )));
     }
-    if !offline.errors.is_empty() {
+    if !refused.is_empty() {
         return Err(CliError {
             message: format!(
-                "{} step(s) gave no value: {}",
+                "the identified values are refused{not_written}: {}",
+                refused.join("; ")
+            ),
+            status: 1,
+        });
+    }
+    if !complete {
+        return Err(CliError {
+            message: format!(
+                "{} step(s) gave no value: {}{not_written} (--partial accepts a partial result)",
                 offline.errors.len(),
-                offline
-                    .errors
-                    .iter()
-                    .map(|(s, _)| s.key())
-                    .collect::<Vec<_>>()
-                    .join(", ")
+                step_list(&offline.errors)
             ),
             status: 1,
         });
@@ -143,7 +204,21 @@ pub fn run(args: IdentifyArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-fn text_report(off: &Offline, values: &[id::Identified], profile: &Profile) -> String {
+/// The steps' keys, comma separated.
+fn step_list(errors: &[(Step, String)]) -> String {
+    errors
+        .iter()
+        .map(|(s, _)| s.key())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn text_report(
+    off: &Offline,
+    values: &[id::Identified],
+    profile: &Profile,
+    refused: &[String],
+) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -166,6 +241,9 @@ fn text_report(off: &Offline, values: &[id::Identified], profile: &Profile) -> S
     }
     for w in &off.warnings {
         let _ = writeln!(s, "warning: {w}");
+    }
+    for r in refused {
+        let _ = writeln!(s, "refused: {r}");
     }
     s
 }
@@ -202,11 +280,19 @@ fn simulate(args: &IdentifyArgs, truth: &Profile) -> Result<Offline, CliError> {
     if let Some(cell) = target {
         super::commit_output(cell)?;
     }
-    Ok(Offline {
-        results: session.accepted_results().into_iter().cloned().collect(),
-        errors: Vec::new(),
+    let mut off = Offline {
         warnings: session.warnings().to_vec(),
-    })
+        ..Offline::default()
+    };
+    for r in session.accepted_results() {
+        match id::implausible(r, truth) {
+            Some(why) => off
+                .errors
+                .push((r.step(), format!("sim: implausible: {why}"))),
+            None => off.results.push(r.clone()),
+        }
+    }
+    Ok(off)
 }
 
 /// The CSV files of a directory, one per step; a missing or bad file is that step's error.

@@ -30,8 +30,11 @@ pub struct Profile {
     pub rig: Rig,
     pub sensors: Sensors,
     pub limits: Limits,
-    /// One-sigma-like spread (+/-) of identified values, keyed by `section.key`, in the units
-    /// of that key.
+    /// Expanded uncertainties (+/- U) of identified values, keyed by `section.key`, in the
+    /// units of that key: `U = k u` with `u` the standard uncertainty (1 sd) and the coverage
+    /// factor `k` = [`UNCERTAINTY_COVERAGE_K`] (2: about 95 % for a normal error). The
+    /// prediction bands (`analysis::predict`) go to the value - U and + U; an identification
+    /// writes `k` times its 1-sd values here; [`Profile::standard_uncertainty`] gives `u`.
     #[serde(default)]
     pub uncertainty: BTreeMap<String, f64>,
     /// Where identified values came from (an identification's recording, step and times), keyed
@@ -546,6 +549,10 @@ pub fn key_error(text: &str, file: &str, key: String, message: String) -> Profil
     }
 }
 
+/// The coverage factor of a profile's `[uncertainty]` table: each entry is `k` standard
+/// uncertainties (`k = 2`, about 95 % coverage for a normal error).
+pub const UNCERTAINTY_COVERAGE_K: f64 = 2.0;
+
 /// The parameters that may carry an uncertainty, as `section.key`.
 pub const UNCERTAIN_KEYS: &[&str] = &[
     "inertia.m_w_kg",
@@ -942,9 +949,16 @@ impl Profile {
         (self.stiffness.k_a_lin_nm_rad / self.inertia.i_a_kg_m2).sqrt()
     }
 
-    /// The uncertainty of a parameter (`section.key`), zero when none is given.
+    /// The expanded uncertainty (+/- U, the `[uncertainty]` entry) of a parameter
+    /// (`section.key`), zero when none is given.
     pub fn spread(&self, key: &str) -> f64 {
         self.uncertainty.get(key).copied().unwrap_or(0.0)
+    }
+
+    /// The standard uncertainty (1 sd) of a parameter: its `[uncertainty]` entry over the
+    /// coverage factor [`UNCERTAINTY_COVERAGE_K`].
+    pub fn standard_uncertainty(&self, key: &str) -> f64 {
+        self.spread(key) / UNCERTAINTY_COVERAGE_K
     }
 
     /// The default profile (`profiles/nata2.toml`), compiled in.

@@ -420,8 +420,13 @@ impl Wizard {
             };
             let name = format!("{} identified {date}", out.rig);
             let p = identify::identified_profile(base, &values, &name, provenance);
-            write_new_profile(&out.dir, &out.rig, &date, &p.to_toml_string())
-                .map(|p| p.display().to_string())
+            let refused = identify::profile_refusals(&p, &self.id.accepted_results());
+            if refused.is_empty() {
+                write_new_profile(&out.dir, &out.rig, &date, &p.to_toml_string())
+                    .map(|p| p.display().to_string())
+            } else {
+                Err(format!("refused: {}", refused.join("; ")))
+            }
         };
         match &result {
             Ok(path) => state.say(format!("identified profile written to {path}")),
