@@ -220,15 +220,21 @@ fn a_force_in_kilonewtons_is_named() {
     assert_eq!(out.status.code(), Some(1), "{}", all_text(&out));
     assert!(!written);
     let doc = json(&out);
-    for step in ["plunge_inertia", "plunge_static", "plunge_decay"] {
+    for step in ["plunge_inertia", "plunge_static"] {
         let e = doc["steps"][step]["error"].as_str().unwrap_or_default();
         assert!(
             e.contains(&format!("{step}.csv")) && e.contains("F_y looks like kN"),
             "{step}: {e}"
         );
     }
-    // The pitch steps do not use F_y (the c.g. offset does, with the plunge inertia).
+    // The pitch steps do not use F_y (the c.g. offset does, with the plunge inertia), nor does
+    // the plunge decay, which then takes the profile's k_h: its F_d is right.
     assert!(doc["parameters"]["inertia.i_w_kg_m2"]["value"].is_number());
+    let f_d = doc["parameters"]["damping.coulomb_f_d_n"]["value"]
+        .as_f64()
+        .unwrap();
+    assert!((f_d - 2.0).abs() < 0.1, "{f_d}");
+    assert!(doc["warnings"].to_string().contains("profile's k_h"));
 }
 
 #[test]
@@ -477,4 +483,40 @@ fn the_uncertainty_table_written_holds_the_stated_coverage() {
         .find(|l| l.starts_with("[uncertainty]"))
         .unwrap();
     assert!(line.contains("k = 2") && line.contains("2 sd"), "{line}");
+}
+
+#[test]
+fn steps_that_disagree_are_refused_together() {
+    // A typed mass of 5 kg passes the profile's checks (above the wing's 4 kg), but the plunge
+    // decay rings at the frequency of a 10.2 kg carriage on k_h: refused, naming both.
+    let dir = tempfile::tempdir().unwrap();
+    let out_path = dir.path().join("m.toml");
+    let out = flutterlab(&[
+        "identify",
+        "--from",
+        session().mcap.to_str().unwrap(),
+        "--plunge-mass-kg",
+        "5",
+        "--out",
+        out_path.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(out.status.code(), Some(1), "{}", all_text(&out));
+    assert!(!out_path.exists());
+    let refused = json(&out)["refused"].to_string();
+    assert!(
+        refused.contains("the steps disagree")
+            && refused.contains("m_h = 5 kg")
+            && refused.contains("plunging mass of 10.2"),
+        "{refused}"
+    );
+    // The recorded mass (10.25 kg) agrees.
+    let out = flutterlab(&[
+        "identify",
+        "--from",
+        session().mcap.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", all_text(&out));
+    assert_eq!(json(&out)["refused"], serde_json::json!([]));
 }

@@ -987,15 +987,35 @@ pub fn pitch_static(rec: &Record, det: &Detection) -> Result<PitchStaticFit, Fit
             "N m/rad",
         ));
     }
+    // The method's own term: the change of each term when the polynomial gets fifth- and
+    // sixth-order terms (a cam that is not exactly quartic, or a systematic misfit the same in
+    // every run, moves the terms by that much; the residuals' covariance alone does not show
+    // it).
+    let rows5: Vec<Vec<f64>> = rows
+        .iter()
+        .map(|r| {
+            let mut r = r.clone();
+            r.insert(4, r[0].powi(5));
+            r.insert(5, r[0].powi(6));
+            r
+        })
+        .collect();
+    let method: [f64; 4] = match lstsq(&rows5, &y) {
+        Some(f5) => [0, 1, 2, 3].map(|i| (f5.coef[i] - fit.coef[i]).abs()),
+        None => [0.0; 4],
+    };
+    let u: [f64; 4] = [0, 1, 2, 3].map(|i| fit.u(i).hypot(method[i]));
     let infl = t_inflation(fit.dof).powi(2);
     let mut cam_cov = [[0.0; 4]; 4];
     for (i, row) in cam_cov.iter_mut().enumerate() {
         for (j, c) in row.iter_mut().enumerate() {
-            *c = fit.cov[i][j] * infl;
+            // The covariance scaled to the uncertainties with the method's term.
+            let f = |k: usize| if fit.u(k) > 0.0 { u[k] / fit.u(k) } else { 1.0 };
+            *c = fit.cov[i][j] * infl * f(i) * f(j);
         }
     }
     Ok(PitchStaticFit {
-        cam: [0, 1, 2, 3].map(|i| Estimate::new(fit.coef[i], fit.u(i))),
+        cam: [0, 1, 2, 3].map(|i| Estimate::new(fit.coef[i], u[i])),
         cam_cov,
         k_a_lin,
         offset_nm: fit.coef[4],

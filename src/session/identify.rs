@@ -1908,7 +1908,7 @@ fn slip_hint(q: f64, exp: &[i32; 4]) -> String {
 
 /// The plunging mass the plunge decay's frequency implies (`k_h/omega^2`) may differ from the
 /// profile's `m_h` by this fraction before the two are called inconsistent.
-pub const M_H_FREQUENCY_TOLERANCE: f64 = 0.25;
+pub const M_H_FREQUENCY_TOLERANCE: f64 = 0.15;
 
 /// Why an identified profile must not be written: what its own loader would refuse
 /// ([`Profile::validate`]), and results of different steps that contradict each other (the
