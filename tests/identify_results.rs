@@ -28,9 +28,8 @@ fn stdout(out: &Output) -> String {
 }
 
 fn json(out: &Output) -> serde_json::Value {
-    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
-        panic!("not JSON ({e}): {}\nstderr: {}", stdout(out), stderr(out))
-    })
+    serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("not JSON ({e}): {}\nstderr: {}", stdout(out), stderr(out)))
 }
 
 /// One simulated session on the default profile, recorded: the JSON report of `--sim --out`,
@@ -181,7 +180,9 @@ fn a_reversed_moment_is_refused_for_the_pitch_steps() {
     let e = doc["steps"]["pitch_inertia"]["error"].as_str().unwrap();
     assert!(e.contains("negative") && !e.contains("noisy"), "{e}");
     for (key, p) in doc["parameters"].as_object().unwrap() {
-        let v = p["value"].as_f64().unwrap_or_else(|| p["value"][0].as_f64().unwrap());
+        let v = p["value"]
+            .as_f64()
+            .unwrap_or_else(|| p["value"][0].as_f64().unwrap());
         if key != "inertia.x_w_m" {
             assert!(v > 0.0, "{key} = {v}");
         }
@@ -215,8 +216,10 @@ fn a_sign_flipped_wing_mass_is_called_negative() {
 #[test]
 fn a_force_in_kilonewtons_is_named() {
     // F_y in kN: m_w 0.00403 kg, k_h 2.64 N/m, F_d 0.002 N were written with exit 0.
-    let (out, written) =
-        identify_csv(|_, c, v| if c == "fy_n" { v * 1e-3 } else { v }, &["--json"]);
+    let (out, written) = identify_csv(
+        |_, c, v| if c == "fy_n" { v * 1e-3 } else { v },
+        &["--json"],
+    );
     assert_eq!(out.status.code(), Some(1), "{}", all_text(&out));
     assert!(!written);
     let doc = json(&out);
@@ -301,7 +304,10 @@ fn a_sample_rate_unlike_the_profiles_is_said() {
     let (out, _) = identify_csv(|_, c, v| if c == "t_s" { v * 0.5 } else { v }, &["--json"]);
     let doc = json(&out);
     let w = doc["warnings"].to_string();
-    assert!(w.contains("sampled at 2000 Hz") && w.contains("1000 Hz"), "{w}");
+    assert!(
+        w.contains("sampled at 2000 Hz") && w.contains("1000 Hz"),
+        "{w}"
+    );
 }
 
 #[test]
@@ -377,12 +383,18 @@ fn a_partial_session_names_what_is_missing_and_fails_unless_asked() {
     };
     let out = run(&[]);
     assert_eq!(out.status.code(), Some(1), "{}", all_text(&out));
-    assert!(!out_path.exists(), "a partial result is not written unasked");
+    assert!(
+        !out_path.exists(),
+        "a partial result is not written unasked"
+    );
     let doc = json(&out);
     let got = doc["parameters"].as_object().unwrap().len();
     assert!(got > 0 && got < 11, "{got} parameters");
     let e = doc["steps"]["plunge_mass"]["error"].as_str().unwrap();
-    assert!(e.contains("rec.mcap") && e.contains("--plunge-mass-kg"), "{e}");
+    assert!(
+        e.contains("rec.mcap") && e.contains("--plunge-mass-kg"),
+        "{e}"
+    );
     let e = doc["steps"]["plunge_decay"]["error"].as_str().unwrap();
     assert!(
         e.contains("rec.mcap") && e.contains("no accepted result of step 6"),
@@ -401,8 +413,14 @@ fn a_partial_session_names_what_is_missing_and_fails_unless_asked() {
     assert!(doc["warnings"].to_string().contains("partial result"));
     let text = std::fs::read_to_string(&out_path).unwrap();
     let p = Profile::from_toml_str(&text, "partial.toml").unwrap();
-    assert!(!p.provenance.contains_key("damping.coulomb_f_d_n"), "{text}");
-    assert_eq!(p.damping.coulomb_f_d_n, Profile::nata2().damping.coulomb_f_d_n);
+    assert!(
+        !p.provenance.contains_key("damping.coulomb_f_d_n"),
+        "{text}"
+    );
+    assert_eq!(
+        p.damping.coulomb_f_d_n,
+        Profile::nata2().damping.coulomb_f_d_n
+    );
 }
 
 #[test]
@@ -458,7 +476,9 @@ fn the_uncertainty_table_written_holds_the_stated_coverage() {
         checked += 1;
     }
     assert_eq!(checked, 10, "{params:?}");
-    let cam_u = params["stiffness.cam_nm"]["uncertainty"][2].as_f64().unwrap();
+    let cam_u = params["stiffness.cam_nm"]["uncertainty"][2]
+        .as_f64()
+        .unwrap();
     assert!((p.uncertainty["stiffness.cam_nm[2]"] - 2.0 * cam_u).abs() <= 1e-12 * cam_u);
     // The bands go to the value -+ the table's entry.
     let bands = flutterlab::analysis::predict::band_profiles(&p).unwrap();
@@ -474,10 +494,9 @@ fn the_uncertainty_table_written_holds_the_stated_coverage() {
     assert_eq!(f_d.len(), 2);
     assert!((f_d[0] - (v - 2.0 * u)).abs() < 1e-12 && (f_d[1] - (v + 2.0 * u)).abs() < 1e-12);
     // The shipped profile documents the same meaning.
-    let shipped = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("profiles/nata2.toml"),
-    )
-    .unwrap();
+    let shipped =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("profiles/nata2.toml"))
+            .unwrap();
     let line = shipped
         .lines()
         .find(|l| l.starts_with("[uncertainty]"))

@@ -1307,7 +1307,11 @@ fn plunge_decay_refined(
     let dy = -2.0 * k;
     let f_d = k_h.value * dy / 4.0;
     let f_u = f_d.abs() * ((2.0 * se / dy).powi(2) + k_h.rel().powi(2)).sqrt();
-    if let Some(e) = not_finite(Axis::Plunge, "Coulomb friction F_d", Estimate::new(f_d, f_u)) {
+    if let Some(e) = not_finite(
+        Axis::Plunge,
+        "Coulomb friction F_d",
+        Estimate::new(f_d, f_u),
+    ) {
         return Err(e);
     }
     if f_d <= 0.0 {

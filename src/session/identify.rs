@@ -1902,7 +1902,10 @@ fn slip_hint(q: f64, exp: &[i32; 4]) -> String {
             channels_of(exp)
         )
     } else {
-        format!(": {} (the data must be in N, N m, m, rad)", hits.join(", or "))
+        format!(
+            ": {} (the data must be in N, N m, m, rad)",
+            hits.join(", or ")
+        )
     }
 }
 
