@@ -7,7 +7,8 @@
 //! [`modal`] the two modes of a free decay (matrix pencil); [`margin`] the flutter speed
 //! extrapolated from subcritical decays (flutter margin, damping); [`gust`] the response to
 //! harmonic gusts (linearised frequency response and by simulation); [`identify`] the wind-off
-//! identification fits; [`sniffer`] the gust sniffer's calibration line. A new fit goes here as its own module on top of [`signal`]; the
+//! identification fits; [`sniffer`] the gust sniffer's calibration line; [`uncertain`] the one rounding rule for a value
+//! with its uncertainty. A new fit goes here as its own module on top of [`signal`]; the
 //! procedures that collect its data live in `session`.
 
 pub mod envelope;
@@ -19,6 +20,7 @@ pub mod modal;
 pub mod predict;
 pub mod signal;
 pub mod sniffer;
+pub mod uncertain;
 
 pub use lco::{
     Axis, AxisReport, LcoAnalyzer, LcoReport, Outcome, ResponseState, TailStats, analyse_tail,
