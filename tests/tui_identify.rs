@@ -423,7 +423,7 @@ fn the_mass_prompt_takes_kg_and_shows_the_procedures_error() {
     assert_eq!(phase(&c), Phase::Result);
     assert_eq!(c.app.state.modal(), None);
     assert!(
-        screen(&c).contains("m_h [kg] = 10.4 +- 0.005"),
+        screen(&c).contains("m_h [kg] = 10.4000 +- 0.0050"),
         "{}",
         screen(&c)
     );
@@ -638,4 +638,70 @@ fn the_wizard_lays_out_down_to_the_smallest_terminal_in_ascii() {
     // Smaller still: the app's own notice, as on every screen.
     c.resize(50, 12);
     check(&mut c, "Terminal too small");
+}
+
+#[test]
+fn the_mass_prompt_takes_a_decimal_comma() {
+    use flutterlab::tui::app::Modal;
+    // Issue 21: `10,25` was read as 1025 (the comma dropped as it was typed).
+    let mut c = wizard(80, 24);
+    c.run(&keys("ssssss")).unwrap();
+    assert_eq!(phase(&c), Phase::Typing);
+    c.run(&[Step::Type("1,000.5".into()), Step::Key(KeyCode::Enter)])
+        .unwrap();
+    let Some(Modal::Mass { error: Some(e), .. }) = c.app.state.modal() else {
+        panic!("{:?}", c.app.state.modal())
+    };
+    assert!(e.contains("one decimal separator, a point or a comma"), "{e}");
+    c.run(&[Step::Key(KeyCode::Esc)]).unwrap();
+    c.run(&keys("\n")).unwrap();
+    c.run(&[Step::Type("10,25".into()), Step::Key(KeyCode::Enter)])
+        .unwrap();
+    assert_eq!(phase(&c), Phase::Result);
+    let Some(flutterlab::session::identify::StepResult::PlungeMass { m_h }) = c
+        .app
+        .identification()
+        .unwrap()
+        .result(IdStep::PlungeMass)
+    else {
+        panic!("no mass")
+    };
+    assert_eq!(m_h.value, 10.25);
+}
+
+#[test]
+fn hand_keys_before_the_step_records_say_so_and_a_twist_is_one_log_entry() {
+    let mut c = wizard(80, 24);
+    // Step 2 waits for its plunge lock: a hand key moves nothing and says why.
+    c.run(&keys("s")).unwrap();
+    c.wait(1.5).unwrap();
+    assert_eq!(phase(&c), Phase::Checking);
+    c.run(&keys("]")).unwrap();
+    assert!(
+        message(&c).starts_with("hand not moved: the step is not recording yet (waiting for: "),
+        "{}",
+        message(&c)
+    );
+    assert_eq!(wizard_of(&c).hand, None);
+    c.run(&keys("l")).unwrap();
+    wait_until(&mut c, 10.0, |c| phase(c) == Phase::Collecting);
+    let hand_entries = |c: &Headless<TestBackend>| {
+        c.app
+            .state
+            .log
+            .iter()
+            .filter(|e| e.text.starts_with("hand: pitch held at"))
+            .count()
+    };
+    c.run(&keys("]]]]]]]]]]")).unwrap();
+    assert_eq!(hand_entries(&c), 1);
+    assert!(
+        message(&c).contains("hand: pitch held at 0.10 rad"),
+        "{}",
+        message(&c)
+    );
+    c.run(&keys(" ")).unwrap();
+    c.wait(0.5).unwrap();
+    c.run(&keys("[[")).unwrap();
+    assert_eq!(hand_entries(&c), 2, "a new twist after a let-go is a new entry");
 }

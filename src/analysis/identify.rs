@@ -822,6 +822,11 @@ pub fn cam_linearised(cam: &[f64; 4], range: f64) -> f64 {
     cam[0] + cam[2] * 0.6 * range * range
 }
 
+/// The least the static pitch holds must reach each way, rad: below the 0.2 rad the
+/// instructions ask at the least (they go to 0.3 rad), so a hold at 0.2 rad read through the
+/// encoder's quantisation (0.19997 rad) counts.
+pub const PITCH_STATIC_REACH_RAD: f64 = 0.18;
+
 /// Static pitch stiffness, plunge locked (eq 49): a fourth-order fit of `T_z` against alpha over
 /// the holds (with an offset), and a linear fit over `|alpha| <` [`K_A_LIN_RANGE_RAD`].
 pub fn pitch_static(rec: &Record, det: &Detection) -> Result<PitchStaticFit, FitError> {
@@ -837,10 +842,12 @@ pub fn pitch_static(rec: &Record, det: &Detection) -> Result<PitchStaticFit, Fit
         .collect();
     let small_pos = small.iter().filter(|h| h.x > 0.0).count();
     let small_neg = small.len() - small_pos;
-    if hs.len() < 8 || max_pos < 0.2 || max_neg < 0.2 || small_pos < 2 || small_neg < 2 {
+    let reach = PITCH_STATIC_REACH_RAD;
+    if hs.len() < 8 || max_pos < reach || max_neg < reach || small_pos < 2 || small_neg < 2 {
         return Err(FitError::TooShort(format!(
-            "{} holds, reaching {:.2} rad nose up and {:.2} rad nose down, {} within {} rad; \
-             8 needed, out to 0.2 rad or more each way, with at least 2 each way within {} rad",
+            "{} holds, reaching {:.3} rad nose up and {:.3} rad nose down, {} within {} rad; \
+             8 needed, out to {reach} rad or more each way (the instructions go to 0.3 rad), \
+             with at least 2 each way within {} rad",
             hs.len(),
             max_pos,
             max_neg,

@@ -20,6 +20,7 @@ use crate::analysis::identify::{
 use crate::model::{Axis, Profile};
 use crate::sim::{Channel, Sample};
 use serde::Serialize;
+use crate::analysis::uncertain::format_pm;
 use serde_json::{Value, json};
 use std::collections::VecDeque;
 
@@ -31,6 +32,11 @@ pub const TARE_S: f64 = 2.0;
 pub const REST_S: f64 = 1.0;
 /// At most this many consecutive lost samples are bridged in a step's data (20 ms at 1 kHz).
 pub const MAX_BRIDGED_SAMPLES: usize = 20;
+/// A typed plunge mass further than this (relative) from what step 6's frequency gives with
+/// k_h (k_h/omega_h^2) is refused: a mistyped number, not a weighing.
+pub const MASS_CROSSCHECK_REFUSE: f64 = 0.2;
+/// ... and further than this is taken with a warning, in the result.
+pub const MASS_CROSSCHECK_WARN: f64 = 0.05;
 /// The data are looked at again this often while collecting, s.
 const EVALUATE_EVERY_S: f64 = 0.5;
 
@@ -126,7 +132,7 @@ impl Step {
             ],
             Step::PitchDecay => &[
                 "Lock plunge, free pitch.",
-                "Twist to 0.04-0.05 rad (2-3 deg, no more: the cam stiffens), hold, let go;",
+                "Twist to 0.03-0.05 rad (2-3 deg, no more: the cam stiffens), hold, let go;",
                 "let it ring down. Twice, one nose down.",
             ],
             Step::PlungeDecay => &[
@@ -154,6 +160,76 @@ impl Step {
                 _ => "plunge_decay.csv",
             }),
         }
+    }
+}
+
+/// The releases a dynamic step asks for: from `asked.0` to `asked.1` (m or rad, as the
+/// instructions say), one each way, and the largest excursion it takes, `max`: a release or
+/// a swing beyond refuses the step (a wing that reached its stop, a cam that stiffened).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReleaseRange {
+    pub asked: (f64, f64),
+    pub max: f64,
+    /// Releases needed, at least one each way.
+    pub count: usize,
+}
+
+impl ReleaseRange {
+    /// The range as the instructions and the refusals write it.
+    pub fn describe(&self, axis: Axis) -> String {
+        match axis {
+            Axis::Plunge => format!("{:.0}-{:.0} mm", self.asked.0 * 1e3, self.asked.1 * 1e3),
+            Axis::Pitch => format!("{}-{} rad", self.asked.0, self.asked.1),
+        }
+    }
+
+    /// A release counts once it is at least half the smallest size asked.
+    fn counts(&self, from: f64) -> bool {
+        from.abs() >= 0.5 * self.asked.0
+    }
+}
+
+impl Step {
+    /// The releases the step asks for (`None` for the static steps and the mass).
+    pub fn release_range(self) -> Option<ReleaseRange> {
+        let r = |lo, hi, max| {
+            Some(ReleaseRange {
+                asked: (lo, hi),
+                max,
+                count: 2,
+            })
+        };
+        match self {
+            Step::PlungeInertia => r(10e-3, 15e-3, 25e-3),
+            Step::PitchInertia => r(0.1, 0.15, 0.2),
+            Step::PitchDecay => r(0.03, 0.05, 1.5 * fit::PITCH_DECAY_MAX_RAD),
+            Step::PlungeDecay => r(12e-3, 20e-3, 30e-3),
+            _ => None,
+        }
+    }
+
+    /// The two directions of the step's axis as the instructions name them (+x first).
+    pub fn directions(self) -> (&'static str, &'static str) {
+        match self.moving() {
+            Some(Axis::Pitch) => ("nose up", "nose down"),
+            _ => ("down", "up"),
+        }
+    }
+}
+
+/// What a step takes from another one that has no result here: the profile's values, which
+/// the step's result says (not only a warning line).
+pub fn dependency_note(step: Step, ctx: &FitContext<'_>) -> Option<String> {
+    match step {
+        Step::PitchDecay if ctx.pitch_static.is_none() => Some(
+            "no static pitch result (step 4): I_a and zeta_a use the profile's cam and k_a_lin,              and their uncertainties leave out the cam's"
+                .into(),
+        ),
+        Step::PlungeDecay if ctx.plunge_static.is_none() => Some(
+            "no static plunge result (step 3): F_d and m_h from the frequency use the profile's              k_h"
+            .into(),
+        ),
+        _ => None,
     }
 }
 
@@ -339,12 +415,14 @@ impl StepResult {
             .iter()
             .filter(|v| v.key != "stiffness.cam_nm")
             .map(|v| {
-                format!(
-                    "{} = {} +- {}",
-                    short_name(v.key),
-                    crate::model::profile::approx(v.number()),
-                    crate::model::profile::approx(v.uncertainty.as_f64().unwrap_or(f64::NAN))
-                )
+                let pm = format_pm(v.number(), v.uncertainty.as_f64().unwrap_or(f64::NAN));
+                match v.key {
+                    "inertia.i_a_kg_m2" => format!(
+                        "{} = {pm} (taken: amplitude-corrected with the cam)",
+                        short_name(v.key)
+                    ),
+                    _ => format!("{} = {pm}", short_name(v.key)),
+                }
             })
             .collect();
         match self {
@@ -365,10 +443,9 @@ impl StepResult {
             }
             StepResult::PlungeStatic(f) => {
                 out.push(format!(
-                    "{} holds; friction in the loop {:.2} +- {:.2} N; plain fit {:.1} N/m",
+                    "{} holds; friction in the loop {} N; plain fit {:.1} N/m",
                     f.holds.len(),
-                    f.f_d_loop.value,
-                    f.f_d_loop.uncertainty,
+                    format_pm(f.f_d_loop.value, f.f_d_loop.uncertainty),
                     f.k_h_plain
                 ));
                 out.push(format!("residual {:.3} N", f.resid_n));
@@ -395,7 +472,7 @@ impl StepResult {
                     f.small_amplitude_rad
                 ));
                 out.push(format!(
-                    "k_a_lin/omega^2 from the small peaks: I_a = {:.4}",
+                    "cross-check, not taken: k_a_lin/omega^2 at the small peaks gives {:.4} kg m^2",
                     f.i_a_small_peaks
                 ));
             }
@@ -551,10 +628,10 @@ pub fn fit_step(
             let stiffness = match ctx.pitch_static {
                 Some(s) => s,
                 None => {
-                    warnings.push(
-                        "pitch decay: no static pitch step, the profile's cam and k_a_lin used"
-                            .into(),
-                    );
+                    warnings.push(format!(
+                        "pitch decay: {}",
+                        dependency_note(step, ctx).unwrap_or_default()
+                    ));
                     from_profile = profile_pitch_static(ctx.profile);
                     &from_profile
                 }
@@ -565,8 +642,10 @@ pub fn fit_step(
             let k_h = match ctx.plunge_static {
                 Some(s) => s.k_h,
                 None => {
-                    warnings
-                        .push("plunge decay: no static plunge step, the profile's k_h used".into());
+                    warnings.push(format!(
+                        "plunge decay: {}",
+                        dependency_note(step, ctx).unwrap_or_default()
+                    ));
                     Estimate::new(
                         ctx.profile.stiffness.k_h_n_m,
                         ctx.profile.spread("stiffness.k_h_n_m"),
@@ -723,6 +802,8 @@ pub struct Identification {
     seen_holds: usize,
     seen_releases: usize,
     warnings: Vec<String>,
+    /// What each step's result took from the profile instead of another step.
+    notes: Vec<Option<String>>,
     messages: Vec<Value>,
     t_s: f64,
     dt_s: f64,
@@ -762,6 +843,7 @@ impl Identification {
             seen_holds: 0,
             seen_releases: 0,
             warnings: Vec::new(),
+            notes: vec![None; n],
             messages: Vec::new(),
             t_s: 0.0,
             dt_s: 1.0 / sample_rate_hz,
@@ -800,6 +882,25 @@ impl Identification {
 
     pub fn result(&self, step: Step) -> Option<&StepResult> {
         self.results[step.number() - 1].as_ref()
+    }
+
+    /// What the step's result took from the profile instead of another step's result.
+    pub fn note(&self, step: Step) -> Option<&str> {
+        self.notes[step.number() - 1].as_deref()
+    }
+
+    /// The result screen's lines: what the result took from the profile first, then the
+    /// values and the fit's quality.
+    pub fn result_lines(&self, step: Step) -> Vec<String> {
+        let mut out: Vec<String> = self
+            .note(step)
+            .map(|n| format!("NOTE: {n}"))
+            .into_iter()
+            .collect();
+        if let Some(r) = self.result(step) {
+            out.extend(r.lines());
+        }
+        out
     }
 
     pub fn accepted(&self, step: Step) -> bool {
@@ -1050,6 +1151,22 @@ impl Identification {
         }
     }
 
+    /// An alarm from the source (the simulated rig tripped at a stop): a step taring or
+    /// recording is refused with it (its data end at a stop, not in a free motion).
+    pub fn alarm(&mut self, message: &str) {
+        if !matches!(self.phase, Phase::Taring { .. } | Phase::Collecting) {
+            return;
+        }
+        let asked = match (self.step().release_range(), self.step().moving()) {
+            (Some(rr), Some(axis)) => format!(" (this step asks {})", rr.describe(axis)),
+            _ => String::new(),
+        };
+        self.refuse(format!(
+            "the rig tripped during the step: {message}; do it again within the sizes the \
+             instructions give{asked}"
+        ));
+    }
+
     fn refuse(&mut self, reason: String) {
         self.say("refused", json!({ "reason": reason }));
         self.phase = Phase::Refused { reason };
@@ -1104,8 +1221,42 @@ impl Identification {
                 self.bridged
             ));
         }
+        // A release (or a swing) beyond what the step takes refuses it at once.
+        let range = step.release_range();
+        if let Some(rr) = range {
+            let (unit, scale) = match axis {
+                Axis::Plunge => ("mm", 1e3),
+                Axis::Pitch => ("rad", 1.0),
+            };
+            let widest = motions
+                .iter()
+                .flat_map(|m| m.extrema.iter().map(|e| e.v))
+                .fold(0.0f64, |w, v| if v.abs() > w.abs() { v } else { w });
+            let from = motions
+                .iter()
+                .map(|m| m.extrema[0].v)
+                .fold(0.0f64, |w, v| if v.abs() > w.abs() { v } else { w });
+            if widest.abs() > rr.max {
+                let what = if from.abs() >= widest.abs() {
+                    format!("released from {:.3} {unit}", from * scale)
+                } else {
+                    format!("the wing swung to {:.3} {unit}", widest * scale)
+                };
+                self.refuse(format!(
+                    "too large: {what}, beyond the {} {unit} this step takes; {} {} and let go",
+                    crate::model::profile::approx(rr.max * scale),
+                    match axis {
+                        Axis::Plunge => "push it to",
+                        Axis::Pitch => "twist it to",
+                    },
+                    rr.describe(axis)
+                ));
+                return;
+            }
+        }
         let mut warnings = Vec::new();
         let ctx = self.context();
+        let note = dependency_note(step, &ctx);
         let fitted = fit_step(step, &self.rec, &ctx, &mut warnings);
         // Done means the operator let go: at rest, and for a static step back near zero (a
         // hold is steady too).
@@ -1145,6 +1296,40 @@ impl Identification {
                     .collect::<String>()
             )]
         };
+        // The releases still to do (the instructions ask for some each way).
+        let mut to_do = Vec::new();
+        if let Some(rr) = range {
+            let (pos, neg) = step.directions();
+            let counted: Vec<f64> = motions
+                .iter()
+                .map(|m| m.extrema[0].v)
+                .filter(|&v| rr.counts(v))
+                .collect();
+            let ups = counted.iter().filter(|v| **v > 0.0).count();
+            let downs = counted.len() - ups;
+            if ups == 0 {
+                to_do.push(format!("a release {pos} ({})", rr.describe(axis)));
+            }
+            if downs == 0 {
+                to_do.push(format!("a release {neg} ({})", rr.describe(axis)));
+            }
+            if to_do.is_empty() && counted.len() < rr.count {
+                to_do.push(format!("one more release ({})", rr.describe(axis)));
+            }
+        }
+        let releases_done = to_do.is_empty();
+        let waiting = |rest: bool| -> String {
+            match (to_do.is_empty(), rest) {
+                (true, _) => "all releases done: waiting for the wing to come to rest, then \
+                              the fit"
+                    .into(),
+                (false, false) => format!(
+                    "let the wing ring down and come to rest, then {}",
+                    to_do.join(", then ")
+                ),
+                (false, true) => format!("still to do: {}", to_do.join(", then ")),
+            }
+        };
         // Nothing to judge yet: no hold for a static step, no release for the others (a wing
         // held still before its release is not a maneuver yet).
         let nothing_done = if statik {
@@ -1154,16 +1339,36 @@ impl Identification {
         };
         match fitted {
             Ok(r) => {
-                if (complete(&r) && rest) || now {
+                let done = complete(&r) && releases_done;
+                if (done && rest) || now {
                     self.warnings.extend(warnings);
+                    self.notes[step.number() - 1] = note;
                     self.finish_step(r);
                     return;
                 }
-                progress.push(if complete(&r) {
-                    "complete: waiting for the wing to come to rest".into()
+                progress.push(if done {
+                    waiting(rest)
+                } else if !releases_done {
+                    format!("{}; Enter fits what there is now", waiting(self.at_rest()))
                 } else {
                     "enough for a fit (Enter fits now); more maneuvers give a better one".into()
                 });
+            }
+            Err(e) if !statik && motions.is_empty() && !now => {
+                // Nothing released yet: where the wing is, and what to do.
+                let x = self.recent.back().map_or(0.0, |&(h, a)| match axis {
+                    Axis::Plunge => h,
+                    Axis::Pitch => a,
+                });
+                let _ = e;
+                progress.push(format!(
+                    "no release yet; the wing is at {}: {}",
+                    match axis {
+                        Axis::Plunge => format!("{:.1} mm", x * 1e3),
+                        Axis::Pitch => format!("{x:.3} rad"),
+                    },
+                    waiting(true).trim_start_matches("still to do: ")
+                ));
             }
             Err(e) if still_missing(&e) || nothing_done => {
                 if now {
@@ -1171,6 +1376,9 @@ impl Identification {
                     return;
                 }
                 progress.push(format!("still {e}"));
+                if !statik && !releases_done {
+                    progress.push(waiting(self.at_rest()));
+                }
             }
             Err(e) => {
                 // A bad maneuver: judged once the wing has settled (mid-motion data are
@@ -1202,7 +1410,8 @@ impl Identification {
             "result",
             json!({ "values": values, "used": r.used(), "t_start_s": window.0, "t_end_s": window.1,
                     "tare": { "fy_n": self.tare[0], "tz_nm": self.tare[1] },
-                    "bridged_samples": self.bridged }),
+                    "bridged_samples": self.bridged,
+                    "note": self.notes[i] }),
         );
         self.results[i] = Some(r);
         self.phase = Phase::Result;
@@ -1240,6 +1449,7 @@ impl Identification {
             }
             (Input::Redo, _) => {
                 self.results[self.step] = None;
+                self.notes[self.step] = None;
                 self.accepted[self.step] = false;
                 self.say("redo", json!({}));
                 self.enter_step();
@@ -1259,6 +1469,7 @@ impl Identification {
             }
             (Input::Skip, _) => {
                 self.results[self.step] = None;
+                self.notes[self.step] = None;
                 self.accepted[self.step] = false;
                 self.say("skipped", json!({}));
                 self.warnings.push(format!(
@@ -1282,6 +1493,39 @@ impl Identification {
                         kg,
                         reason: format!("the plunging mass includes the wing ({m_w:.3} kg)"),
                     });
+                }
+                // Cross-check with what step 6 measured: k_h / omega_h^2.
+                let i = Step::PlungeMass.number() - 1;
+                self.notes[i] = None;
+                if let Some(StepResult::PlungeDecay(f)) =
+                    &self.results[Step::PlungeDecay.number() - 1]
+                {
+                    let m_f = f.m_h_from_frequency;
+                    let off = (kg - m_f) / m_f;
+                    if m_f.is_finite() && m_f > 0.0 && off.abs() > MASS_CROSSCHECK_WARN {
+                        let said = format!(
+                            "step 6 gave m_h = {m_f:.2} kg from its frequency with k_h \
+                             (k_h/omega_h^2); {kg} kg is {:+.0} % off",
+                            off * 100.0
+                        );
+                        if off.abs() > MASS_CROSSCHECK_REFUSE {
+                            return Err(InputError::BadMass {
+                                kg,
+                                reason: format!(
+                                    "{said}, more than the {:.0} % a weighing can be off: \
+                                     check the scale and the decimal separator",
+                                    MASS_CROSSCHECK_REFUSE * 100.0
+                                ),
+                            });
+                        }
+                        let w = format!(
+                            "{said}, more than {:.0} %: check the scale (and what the \
+                             carriage carried on it)",
+                            MASS_CROSSCHECK_WARN * 100.0
+                        );
+                        self.warnings.push(format!("plunge mass: {w}"));
+                        self.notes[i] = Some(w);
+                    }
                 }
                 let m = Estimate::new(kg, uncertainty_kg.max(0.0));
                 self.finish_step(StepResult::PlungeMass { m_h: m });
@@ -1708,6 +1952,11 @@ pub fn rehearse(
         let cond = conditions(&acq.status());
         for s in &samples {
             session.push(s, cond);
+        }
+        for n in acq.take_notices() {
+            if let crate::session::acquisition::Notice::Alarm { message, .. } = n {
+                session.alarm(&message);
+            }
         }
         if let Phase::Refused { reason } = session.phase().clone() {
             redos += 1;

@@ -814,6 +814,20 @@ impl State {
         self.dirty = true;
     }
 
+    /// A status message that replaces the log's last entry when that one starts with
+    /// `prefix` too (one entry for a run of hand steps, not one a key).
+    pub fn say_coalesced(&mut self, prefix: &str, text: String) {
+        match self.log.back_mut() {
+            Some(e) if e.kind == LogKind::Event && e.text.starts_with(prefix) => {
+                e.text = text.clone();
+                e.t_s = self.t_s;
+                self.message = Some(text);
+                self.dirty = true;
+            }
+            _ => self.say(text),
+        }
+    }
+
     /// An event for the log only (the alarm line keeps its message).
     pub fn note(&mut self, text: String) {
         let t = self.t_s;
@@ -1250,6 +1264,21 @@ impl State {
             Action::HandStep(dir) => match step.moving() {
                 None => self.say("no maneuver in this step: type the mass".into()),
                 Some(_) if summary => self.say("the session is finished".into()),
+                // The step records nothing yet: a maneuver now would be lost.
+                Some(_) if matches!(phase, Phase::Checking | Phase::Taring { .. }) => {
+                    let missing = w.view.checks.iter().find(|c| !c.ok).map(|c| c.what.clone());
+                    self.say(format!(
+                        "hand not moved: the step is not recording yet ({}); move the wing \
+                         once it records",
+                        match missing {
+                            Some(m) => format!("waiting for: {m}"),
+                            None if matches!(phase, Phase::Taring { .. }) => {
+                                "taring the balance: keep the wing still".into()
+                            }
+                            None => "checking the preconditions".into(),
+                        }
+                    ))
+                }
                 Some(axis) => {
                     let target = w.next_hand_target(axis, dir, self.display.trace.last());
                     let rehearsing = w.rehearsing;
@@ -1325,7 +1354,7 @@ impl State {
                 self.say(format!("marker at {:.3} s: {note}", self.t_s));
                 self.outbox.push(Effect::Marker(note));
             }
-            Modal::Mass { text, .. } => match parse_number(&text) {
+            Modal::Mass { text, .. } => match super::wizard::parse_mass(&text) {
                 Ok(kg) => self.outbox.push(Effect::Identify(Input::Mass {
                     kg,
                     uncertainty_kg: super::wizard::MASS_UNCERTAINTY_KG,
@@ -1606,6 +1635,8 @@ pub fn update(state: &mut State, action: Action) {
                 let gust = matches!(m, Modal::Gust(_));
                 let plan = matches!(m, Modal::GustPlan { .. });
                 let time = matches!(m, Modal::SeekTime(_));
+                // A mass takes a decimal comma too.
+                let mass = matches!(m, Modal::Mass { .. });
                 if let Modal::Speed(t)
                 | Modal::Kick { text: t, .. }
                 | Modal::Marker(t)
@@ -1620,7 +1651,9 @@ pub fn update(state: &mut State, action: Action) {
                     } else if gust {
                         c.is_ascii_alphanumeric() || matches!(c, '.' | ' ' | ':' | ',')
                     } else if numeric {
-                        c.is_ascii_digit() || matches!(c, '.' | '-' | 'e' | 'E' | '+')
+                        c.is_ascii_digit()
+                            || matches!(c, '.' | '-' | 'e' | 'E' | '+')
+                            || (mass && c == ',')
                     } else if time {
                         c.is_ascii_digit() || matches!(c, '.' | ':')
                     } else {

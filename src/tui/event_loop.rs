@@ -244,6 +244,9 @@ impl App {
                     if let Some(s) = self.sniffer.as_mut() {
                         s.alarm(&message);
                     }
+                    if let Some(w) = self.wizard.as_mut() {
+                        w.alarm(&message, &mut self.acq, &mut self.state);
+                    }
                     self.state.raise_alarm(message, t_s)
                 }
             }
@@ -476,14 +479,15 @@ impl App {
                     return; // the wizard closed: its hand let go
                 };
                 w.hand = hold;
-                self.state.say(match hold {
-                    Some((axis, x)) => format!(
-                        "hand: {} held at {}",
-                        axis.name(),
-                        super::wizard::displacement(axis, x)
-                    ),
-                    None => "hand: let go".into(),
-                });
+                match hold {
+                    // A run of hand steps on one axis is one log entry.
+                    Some((axis, x)) => {
+                        let prefix = format!("hand: {} held at ", axis.name());
+                        let text = format!("{prefix}{}", super::wizard::displacement(axis, x));
+                        self.state.say_coalesced(&prefix, text);
+                    }
+                    None => self.state.say("hand: let go".into()),
+                }
             }
             Err(e) => self.state.say(e.to_string()),
         }

@@ -24,6 +24,20 @@ pub const HAND_STEP_PITCH_RAD: f64 = 0.01;
 /// The scale's standard uncertainty taken for a typed plunge mass, kg.
 pub const MASS_UNCERTAINTY_KG: f64 = 0.005;
 
+/// A typed mass, kg: a decimal point or a decimal comma (`10.25`, `10,25`); a number with
+/// both, or with more than one comma, is refused (a thousands separator is not a decimal).
+pub fn parse_mass(text: &str) -> Result<f64, String> {
+    let t = text.trim();
+    let commas = t.matches(',').count();
+    if commas > 1 || (commas == 1 && t.contains('.')) {
+        return Err(format!(
+            "`{t}`: write the mass in kg with one decimal separator, a point or a comma \
+             (10.25 or 10,25)"
+        ));
+    }
+    super::app::parse_number(&t.replace(',', "."))
+}
+
 /// The hand's increment on an axis (m or rad).
 pub fn hand_step(axis: Axis) -> f64 {
     match axis {
@@ -292,6 +306,13 @@ impl Wizard {
         self.id.push(s, cond);
     }
 
+    /// An alarm from the source (a trip): the step in progress is refused with it.
+    pub fn alarm(&mut self, message: &str, acq: &mut Acquisition, state: &mut State) {
+        self.id.alarm(message);
+        let _ = identify::service(acq, &mut self.id, None, state.t_s);
+        self.sync(acq, state);
+    }
+
     /// After a poll: the messages to the recording, the rehearsal's next action, then the
     /// screen brought up to date.
     pub fn service(&mut self, acq: &mut Acquisition, state: &mut State) {
@@ -502,7 +523,7 @@ impl Wizard {
                     Some(r.clone())
                 }
                 _ => id.result(step).map(|r| ResultView {
-                    lines: r.lines(),
+                    lines: id.result_lines(step),
                     plot: r.plot(),
                 }),
             },
