@@ -305,7 +305,8 @@ fn assert_digits_follow_the_uncertainty(line: &str) {
     let digits: String = sd.chars().filter(|c| c.is_ascii_digit()).collect();
     let significant = digits.trim_start_matches('0');
     assert!(
-        significant.len() == 2 || (!sd.contains('.') && significant.trim_end_matches('0').len() <= 2),
+        significant.len() == 2
+            || (!sd.contains('.') && significant.trim_end_matches('0').len() <= 2),
         "{line}: {sd} has not two significant digits"
     );
     let decimals = |s: &str| s.split_once('.').map_or(0, |(_, d)| d.len());
@@ -360,7 +361,9 @@ fn a_pitch_decay_without_its_static_step_says_so_in_its_result() {
         "{lines:?}"
     );
     assert!(
-        lines.iter().any(|l| l.starts_with("cross-check, not taken:")),
+        lines
+            .iter()
+            .any(|l| l.starts_with("cross-check, not taken:")),
         "{lines:?}"
     );
     let m = r.messages.iter().rfind(|m| m["kind"] == "result").unwrap();
@@ -494,7 +497,11 @@ fn the_plunge_mass_is_cross_checked_with_the_plunge_decay() {
     .unwrap();
     let lines = r.id.result_lines(Step::PlungeMass);
     assert!(lines[0].starts_with("NOTE: step 6 gave m_h"), "{lines:?}");
-    assert!(r.id.warnings().iter().any(|w| w.starts_with("plunge mass:")));
+    assert!(
+        r.id.warnings()
+            .iter()
+            .any(|w| w.starts_with("plunge mass:"))
+    );
     // Within 5 %: taken, nothing said.
     r.id.input(Input::Redo).unwrap();
     r.id.input(Input::Mass {

@@ -652,17 +652,17 @@ fn the_mass_prompt_takes_a_decimal_comma() {
     let Some(Modal::Mass { error: Some(e), .. }) = c.app.state.modal() else {
         panic!("{:?}", c.app.state.modal())
     };
-    assert!(e.contains("one decimal separator, a point or a comma"), "{e}");
+    assert!(
+        e.contains("one decimal separator, a point or a comma"),
+        "{e}"
+    );
     c.run(&[Step::Key(KeyCode::Esc)]).unwrap();
     c.run(&keys("\n")).unwrap();
     c.run(&[Step::Type("10,25".into()), Step::Key(KeyCode::Enter)])
         .unwrap();
     assert_eq!(phase(&c), Phase::Result);
-    let Some(flutterlab::session::identify::StepResult::PlungeMass { m_h }) = c
-        .app
-        .identification()
-        .unwrap()
-        .result(IdStep::PlungeMass)
+    let Some(flutterlab::session::identify::StepResult::PlungeMass { m_h }) =
+        c.app.identification().unwrap().result(IdStep::PlungeMass)
     else {
         panic!("no mass")
     };
@@ -703,5 +703,9 @@ fn hand_keys_before_the_step_records_say_so_and_a_twist_is_one_log_entry() {
     c.run(&keys(" ")).unwrap();
     c.wait(0.5).unwrap();
     c.run(&keys("[[")).unwrap();
-    assert_eq!(hand_entries(&c), 2, "a new twist after a let-go is a new entry");
+    assert_eq!(
+        hand_entries(&c),
+        2,
+        "a new twist after a let-go is a new entry"
+    );
 }

@@ -17,10 +17,10 @@ use crate::analysis::identify::{
     self as fit, Detection, Estimate, FitError, InertiaFit, PitchDecayFit, PitchStaticFit,
     PlungeDecayFit, PlungeStaticFit, Record,
 };
+use crate::analysis::uncertain::format_pm;
 use crate::model::{Axis, Profile};
 use crate::sim::{Channel, Sample};
 use serde::Serialize;
-use crate::analysis::uncertain::format_pm;
 use serde_json::{Value, json};
 use std::collections::VecDeque;
 
@@ -1354,13 +1354,12 @@ impl Identification {
                     "enough for a fit (Enter fits now); more maneuvers give a better one".into()
                 });
             }
-            Err(e) if !statik && motions.is_empty() && !now => {
+            Err(_) if !statik && motions.is_empty() && !now => {
                 // Nothing released yet: where the wing is, and what to do.
                 let x = self.recent.back().map_or(0.0, |&(h, a)| match axis {
                     Axis::Plunge => h,
                     Axis::Pitch => a,
                 });
-                let _ = e;
                 progress.push(format!(
                     "no release yet; the wing is at {}: {}",
                     match axis {
