@@ -222,11 +222,13 @@ impl Step {
 pub fn dependency_note(step: Step, ctx: &FitContext<'_>) -> Option<String> {
     match step {
         Step::PitchDecay if ctx.pitch_static.is_none() => Some(
-            "no static pitch result (step 4): I_a and zeta_a use the profile's cam and k_a_lin,              and their uncertainties leave out the cam's"
+            "no static pitch result (step 4): I_a and zeta_a use the profile's cam and k_a_lin, \
+             and their uncertainties leave out the cam's"
                 .into(),
         ),
         Step::PlungeDecay if ctx.plunge_static.is_none() => Some(
-            "no static plunge result (step 3): F_d and m_h from the frequency use the profile's              k_h"
+            "no static plunge result (step 3): F_d and m_h from the frequency use the profile's \
+             k_h"
             .into(),
         ),
         _ => None,
