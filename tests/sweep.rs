@@ -513,3 +513,233 @@ fn a_guided_sweep_waits_for_the_operator_and_says_what_to_do() {
         "{p:?}"
     );
 }
+
+/// A logged decay (or, with `outcome`, another point) with two modes, for the prediction's
+/// tests: `set` the plan's speed, `u` the pitot's.
+fn point(
+    index: usize,
+    set: f64,
+    u: f64,
+    kick: f64,
+    outcome: Outcome,
+    modes: [flutterlab::analysis::modal::ModeEstimate; 2],
+) -> sw::Point {
+    sw::Point {
+        index,
+        speed_index: 0,
+        set_speed_m_s: set,
+        speed_m_s: u,
+        speed_spread_m_s: 0.01,
+        kick_axis: Axis::Plunge,
+        kick_size: kick,
+        kick_measured: kick,
+        bisection: false,
+        outcome,
+        plunge_amplitude_m: None,
+        pitch_amplitude_rad: None,
+        amplitude_spread_m: None,
+        pitch_amplitude_spread_rad: None,
+        frequency_hz: Some(2.8),
+        settle_time_s: None,
+        damping_ratio: None,
+        modes: if outcome == Outcome::Decayed {
+            modes.to_vec()
+        } else {
+            Vec::new()
+        },
+        semi_stable: None,
+        by_hand: false,
+        note: None,
+        t_start_s: 0.0,
+        t_kick_s: 0.0,
+        t_end_s: 0.0,
+    }
+}
+
+fn mode(f: f64, z: f64) -> flutterlab::analysis::modal::ModeEstimate {
+    let w = std::f64::consts::TAU * f / (1.0 - z * z).sqrt();
+    flutterlab::analysis::modal::ModeEstimate {
+        frequency_hz: f,
+        damping_ratio: z,
+        decay_rate_per_s: z * w,
+    }
+}
+
+/// Modes whose lower damping falls linearly to zero at `uf`.
+fn modes_at(u: f64, uf: f64) -> [flutterlab::analysis::modal::ModeEstimate; 2] {
+    [mode(2.6, 0.06 * (1.0 - u / uf)), mode(3.1, 0.03)]
+}
+
+#[test]
+fn decays_at_two_set_speeds_are_two_speeds_and_the_refusal_says_what_to_do() {
+    // The issue's plan: 9,10,11,12 with kicks 3 and 8 mm; the pitot reads 9.00017 and
+    // 9.00013 at the one set speed of 9 m/s.
+    let pts = vec![
+        point(0, 9.0, 9.00017, 0.003, Outcome::Decayed, modes_at(9.0, 12.0)),
+        point(1, 9.0, 9.00013, 0.008, Outcome::Decayed, modes_at(9.0, 12.0)),
+        point(2, 10.0, 9.9998, 0.003, Outcome::Decayed, modes_at(10.0, 12.0)),
+        point(3, 10.0, 10.0003, 0.008, Outcome::Decayed, modes_at(10.0, 12.0)),
+        point(4, 11.0, 11.0, 0.008, Outcome::Lco, modes_at(11.0, 12.0)),
+    ];
+    let f = sw::flutter_estimate(&pts, 1.2, Some(10.84));
+    let want = "2 distinct speeds below onset (9.0, 10.0 m/s): need 3; add a speed below 9 m/s";
+    assert_eq!(f.by_kick.len(), 2, "{f:#?}");
+    for k in &f.by_kick {
+        for e in [&k.prediction.margin, &k.prediction.damping] {
+            assert_eq!(e.flutter_speed_m_s, None, "{e:?}");
+            assert_eq!(e.speeds, 2, "{e:?}");
+            assert_eq!(e.note.as_deref(), Some(want), "{e:?}");
+        }
+    }
+    // The JSON, the text table and the console's line say the same.
+    let j = f.to_json();
+    assert_eq!(j["note"], want, "{j:#}");
+    assert_eq!(j["speeds"], 2, "{j:#}");
+    assert!(j["flutter_speed_m_s"].is_null(), "{j:#}");
+    assert!(f.summary().starts_with(want), "{}", f.summary());
+    let plan = SweepPlan::new(vec![9.0, 10.0, 11.0], vec![Kick::plunge(0.003)]);
+    let rows = sw::speed_rows(&plan, &pts);
+    let text = sw::table_text(&plan, &pts, &rows, &f, None);
+    assert!(text.contains(want), "{text}");
+    // Without any decay: none yet.
+    let none = sw::flutter_estimate(&pts[4..], 1.2, None);
+    assert_eq!(
+        none.primary().note.as_deref(),
+        Some("no decays below onset yet: need 3 distinct speeds")
+    );
+}
+
+#[test]
+fn decays_of_different_kicks_are_never_fitted_together() {
+    // The small kick's damping reaches zero at 14 m/s, the large one's at 11 m/s (friction:
+    // the decay rate depends on the amplitude).
+    let mut pts = Vec::new();
+    for (i, u) in [6.0, 7.0, 8.0, 9.0, 10.0].into_iter().enumerate() {
+        pts.push(point(2 * i, u, u + 0.002, 0.004, Outcome::Decayed, modes_at(u, 14.0)));
+        pts.push(point(2 * i + 1, u, u - 0.002, 0.012, Outcome::Decayed, modes_at(u, 11.0)));
+    }
+    let f = sw::flutter_estimate(&pts, 1.2, None);
+    assert_eq!(f.by_kick.len(), 2, "{f:#?}");
+    for (k, uf) in f.by_kick.iter().zip([14.0, 11.0]) {
+        let d = &k.prediction.damping;
+        assert_eq!((d.points, d.speeds), (5, 5), "{d:?}");
+        let u = d.flutter_speed_m_s.expect("a speed");
+        assert!((u - uf).abs() < 0.01, "{} kicks: {u} against {uf}", k.kick.label());
+        let (lo, hi) = d.interval_m_s.expect("an interval");
+        assert!(lo <= u && u <= hi && lo >= 10.0, "{lo}..{hi}");
+        let m = &k.prediction.margin;
+        assert_eq!((m.points, m.speeds), (5, 5), "{m:?}");
+        assert!(m.flutter_speed_m_s.is_some(), "{m:?}");
+    }
+    // Shown first: the largest kick, with its amplitude.
+    assert_eq!(f.kick, Some(Kick::plunge(0.012)));
+    assert!(f.summary().contains("12.00 mm kicks"), "{}", f.summary());
+    assert_eq!(f.to_json()["kick"]["size"], 0.012);
+}
+
+#[test]
+fn empty_items_in_speed_and_kick_lists_are_refused_by_position() {
+    let e = sw::parse_speeds("10,,11").unwrap_err();
+    assert_eq!(
+        e,
+        "speed 2 of 3 in `10,,11` is empty: separate the speeds by single commas"
+    );
+    assert!(sw::parse_speeds("10,11,").unwrap_err().contains("speed 3 of 3"));
+    let e = sw::parse_kicks("0.003,,0.008").unwrap_err();
+    assert!(e.starts_with("kick 2 of 3 in `0.003,,0.008` is empty"), "{e}");
+    assert_eq!(sw::parse_speeds("10, 11").unwrap(), vec![10.0, 11.0]);
+    assert_eq!(sw::parse_kicks("0.003").unwrap().len(), 1);
+}
+
+#[test]
+fn the_csv_of_the_points_ends_with_a_newline() {
+    let pts = vec![
+        point(0, 9.0, 9.0, 0.003, Outcome::Decayed, modes_at(9.0, 12.0)),
+        point(1, 10.0, 10.0, 0.003, Outcome::Lco, modes_at(9.0, 12.0)),
+    ];
+    for n in 0..=2 {
+        let csv = sw::points_csv(&pts[..n]);
+        assert!(csv.ends_with('\n') && !csv.ends_with("\n\n"), "{csv:?}");
+        assert_eq!(csv.lines().count(), n + 1);
+    }
+}
+
+#[test]
+fn the_damping_of_a_decay_matches_the_decay() {
+    // 10 m/s, 3 mm: the decay dies out within a couple of seconds at 2.8 Hz (the issue: the
+    // table said zeta 0.001).
+    let profile = Profile::nata2();
+    let plan = SweepPlan::new(vec![10.0], vec![Kick::plunge(0.003)]);
+    let sweep = run_sweep(&profile, nonlinear(), plan);
+    let p = &sweep.points()[0];
+    assert_eq!(p.outcome, Outcome::Decayed, "{p:?}");
+    let z = p.damping_ratio.expect("a damping ratio");
+    let f = p.frequency_hz.expect("a frequency");
+    let t = p.settle_time_s.expect("a settle time");
+    // Over the time it took to die out, a damping of z takes the amplitude down by
+    // exp(-z 2 pi f t); the kick fell to rest, so by far more than a factor e.
+    assert!(
+        z * std::f64::consts::TAU * f * t > 1.0,
+        "zeta {z} at {f} Hz over {t} s; modes {:?}",
+        p.modes
+    );
+    assert!(z < 1.0, "{z}");
+    eprintln!("zeta {z:.3}, {f:.2} Hz, settled {t:.2} s, modes {:?}", p.modes);
+}
+
+#[test]
+fn flutter_margin_on_decays_of_the_linear_model_predicts_the_p_method_within_1_percent() {
+    let profile = Profile::nata2();
+    let aero = AeroModel::new(AeroKind::Section62);
+    let p_method = sw::p_method(&profile, aero).expect("a p-method speed");
+    let plan = SweepPlan::new(
+        sw::parse_speeds("7:10:1").unwrap(),
+        vec![Kick::plunge(0.005)],
+    );
+    let sweep = run_sweep(&profile, ModelConfig::linear(aero), plan);
+    assert!(sweep.points().iter().all(|p| p.outcome == Outcome::Decayed));
+    let f = sw::flutter_estimate(sweep.points(), profile.air.rho_kg_m3, Some(p_method));
+    let m = &f.prediction.margin;
+    let u = m.flutter_speed_m_s.expect("a flutter speed");
+    let (lo, hi) = m.interval_m_s.expect("an interval");
+    eprintln!("margin {u:.4} [{lo:.4}, {hi:.4}] against the p-method's {p_method:.4}");
+    assert!((u / p_method - 1.0).abs() < 0.01, "{u} against {p_method}");
+    assert!(lo <= p_method && p_method <= hi, "[{lo}, {hi}] against {p_method}");
+    assert_eq!(m.speeds, 4);
+}
+
+#[test]
+fn coulomb_friction_gives_a_prediction_per_kick_size() {
+    let profile = Profile::nata2();
+    let plan = SweepPlan::new(
+        sw::parse_speeds("6:10:1").unwrap(),
+        vec![Kick::plunge(0.004), Kick::plunge(0.012)],
+    );
+    let sweep = run_sweep(&profile, nonlinear(), plan);
+    let f = sw::flutter_estimate(sweep.points(), profile.air.rho_kg_m3, None);
+    for k in &f.by_kick {
+        let m = &k.prediction.margin;
+        eprintln!(
+            "{}: margin {:?} {:?} ({}); damping {:?} {:?} ({:?})",
+            k.kick.label(),
+            m.flutter_speed_m_s,
+            m.interval_m_s,
+            m.note.as_deref().unwrap_or(""),
+            k.prediction.damping.flutter_speed_m_s,
+            k.prediction.damping.interval_m_s,
+            k.prediction.damping.note
+        );
+        // Each kick's decays alone.
+        let own = sweep
+            .points()
+            .iter()
+            .filter(|p| p.kick_size == k.kick.size && p.outcome == Outcome::Decayed)
+            .count();
+        assert_eq!(m.points, own, "{m:?}");
+        assert!(m.speeds <= 5);
+        if let (Some(u), Some((lo, hi))) = (m.flutter_speed_m_s, m.interval_m_s) {
+            assert!(lo <= u && u <= hi && lo >= 10.0, "{u} [{lo}, {hi}]");
+        }
+    }
+    assert_eq!(f.by_kick.len(), 2, "{f:#?}");
+}

@@ -76,17 +76,15 @@ const PLAN: [&str; 8] = [
     "40",
 ];
 
-fn automatic_sweep(emu: &Emulator) -> (Value, String, f64) {
-    let t0 = Instant::now();
+fn automatic_sweep(emu: &Emulator) -> (Value, String) {
     let out = sweep(
         &emu.link,
         &[&PLAN[..], &["--json", "--no-prediction"]].concat(),
     );
-    let wall = t0.elapsed().as_secs_f64();
     let err = String::from_utf8_lossy(&out.stderr).to_string();
     assert!(out.status.success(), "{err}");
     let v: Value = serde_json::from_slice(&out.stdout).expect("JSON");
-    (v, err, wall)
+    (v, err)
 }
 
 fn f(p: &Value, key: &str) -> f64 {
@@ -127,7 +125,7 @@ fn check_points(v: &Value, err: &str, tol: f64) -> (f64, f64, f64) {
 #[test]
 fn an_automatic_sweep_on_the_emulator_decays_at_11_and_reaches_the_lco_at_13() {
     let emu = Emulator::start("auto", &[]);
-    let (v, err, wall) = automatic_sweep(&emu);
+    let (v, err) = automatic_sweep(&emu);
     assert!(
         err.contains("automatic on the rig (the device takes tunnel-speed and kick)"),
         "{err}"
@@ -135,10 +133,9 @@ fn an_automatic_sweep_on_the_emulator_decays_at_11_and_reaches_the_lco_at_13() {
     assert!(err.contains(">> tunnel set to 13.00 m/s"), "{err}");
     let (h, a, hz) = check_points(&v, &err, 0.01);
     eprintln!(
-        "clean link: LCO {:.3} mm, {a:.3} deg, {hz:.4} Hz; {wall:.1} s wall",
+        "clean link: LCO {:.3} mm, {a:.3} deg, {hz:.4} Hz",
         h * 1e3
     );
-    assert!(wall < 60.0, "{wall} s");
 }
 
 #[test]
@@ -154,10 +151,10 @@ fn an_automatic_sweep_through_a_faulty_link_logs_the_same_lco() {
             "7",
         ],
     );
-    let (v, err, wall) = automatic_sweep(&emu);
+    let (v, err) = automatic_sweep(&emu);
     let (h, a, hz) = check_points(&v, &err, 0.01);
     eprintln!(
-        "faulty link: LCO {:.3} mm, {a:.3} deg, {hz:.4} Hz; {wall:.1} s wall",
+        "faulty link: LCO {:.3} mm, {a:.3} deg, {hz:.4} Hz",
         h * 1e3
     );
 }

@@ -190,6 +190,11 @@ fn esc_asks_once_points_are_logged() {
     wait_until(&mut c, 300.0, |c| points(c) >= 1);
     c.run(&keys("\x1b")).unwrap();
     assert_eq!(c.app.state.modal(), Some(&Modal::ConfirmLeaveSweep));
+    // Recording is off (--no-record): nothing keeps the points, and the question says so.
+    c.draw_now().unwrap();
+    let s = screen(&c);
+    assert!(s.contains("Nothing records the points"), "{s}");
+    assert!(!s.contains("recording keeps"), "{s}");
     c.run(&keys("n")).unwrap();
     assert!(c.app.state.sweep().is_some());
     c.run(&keys("\x1by")).unwrap();

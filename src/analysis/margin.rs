@@ -30,7 +30,10 @@ use std::f64::consts::TAU;
 /// A decayed response at a speed below flutter: its two modes.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Subcritical {
+    /// The measured (pitot) speed, m/s.
     pub speed_m_s: f64,
+    /// The speed the plan set: points are grouped by it (see [`distinct_speeds`]).
+    pub set_speed_m_s: f64,
     /// By increasing frequency.
     pub modes: [ModeEstimate; 2],
 }
@@ -193,34 +196,142 @@ fn root_above(coef: &[f64], from: f64) -> Option<f64> {
         .min_by(f64::total_cmp)
 }
 
-/// Root and its 95 % interval, in the fit's abscissa.
-fn root_with_interval(fit: &Fit, from: f64) -> (Option<f64>, Option<(f64, f64)>) {
-    let Some(r) = root_above(&fit.coef, from) else {
-        return (None, None);
-    };
-    let slope = deriv(&fit.coef, r);
-    let interval = fit.cov.as_ref().and_then(|cov| {
-        if slope == 0.0 {
-            return None;
-        }
-        let g = DVector::from_iterator(
-            fit.coef.len(),
-            (0..fit.coef.len()).map(|i| -r.powi(i as i32) / slope),
-        );
-        let var = (g.transpose() * cov * &g)[(0, 0)];
-        (var >= 0.0).then(|| {
-            let h = t95(fit.dof) * var.sqrt();
-            (r - h, r + h)
-        })
-    });
-    (Some(r), interval)
+/// Set speeds closer than this are one speed, m/s (a plan's speeds are rounded to 1e-9 m/s).
+pub const SAME_SPEED_M_S: f64 = 1e-6;
+/// Fewest distinct speeds a prediction is made from.
+pub const MIN_SPEEDS: usize = 3;
+
+/// The distinct speeds among the points, ascending: their set speeds (the plan's), so measured
+/// speeds a few mm/s apart at one set point are one speed. Every count of speeds (the
+/// prediction, the table, the console) is this one.
+pub fn distinct_speeds(points: &[Subcritical]) -> Vec<f64> {
+    let mut v: Vec<f64> = points.iter().map(|p| p.set_speed_m_s).collect();
+    v.sort_by(f64::total_cmp);
+    v.dedup_by(|a, b| (*a - *b).abs() <= SAME_SPEED_M_S);
+    v
 }
 
-fn distinct(speeds: impl Iterator<Item = f64>) -> usize {
-    let mut v: Vec<f64> = speeds.collect();
-    v.sort_by(f64::total_cmp);
-    v.dedup();
-    v.len()
+/// The points at each of [`distinct_speeds`], ascending.
+fn by_speed(points: &[Subcritical]) -> Vec<Vec<&Subcritical>> {
+    distinct_speeds(points)
+        .into_iter()
+        .map(|u| {
+            points
+                .iter()
+                .filter(|p| (p.set_speed_m_s - u).abs() <= SAME_SPEED_M_S)
+                .collect()
+        })
+        .collect()
+}
+
+/// A speed for a message: `9`, `9.5`, `9.25`.
+fn num(u: f64) -> String {
+    let s = format!("{u:.2}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
+/// Why there are too few speeds, and what to do.
+fn too_few(speeds: &[f64]) -> String {
+    let Some(lowest) = speeds.first() else {
+        return format!(
+            "no decays below onset yet: need {MIN_SPEEDS} distinct speeds"
+        );
+    };
+    let list: Vec<String> = speeds.iter().map(|u| format!("{u:.1}")).collect();
+    let missing = MIN_SPEEDS - speeds.len();
+    format!(
+        "{} distinct speed{} below onset ({} m/s): need {MIN_SPEEDS}; add {} below {} m/s",
+        speeds.len(),
+        if speeds.len() == 1 { "" } else { "s" },
+        list.join(", "),
+        if missing == 1 {
+            "a speed".to_string()
+        } else {
+            format!("{missing} speeds")
+        },
+        num(*lowest)
+    )
+}
+
+/// A fit extrapolated to its root, with the 95 % half-width of the root.
+struct Solved {
+    fit: Fit,
+    root: f64,
+    /// 95 % half-width in the abscissa: the fit's scatter (delta method, Student's t for the
+    /// fit's degrees of freedom) and the method's own error (the jackknife over the speeds),
+    /// added in quadrature.
+    half: f64,
+}
+
+/// Fits `data` (one value per speed, ascending abscissa) with a polynomial of `degree` and
+/// extrapolates it to zero above `from`; the root must lie beyond the data. `what` names the
+/// fitted quantity in the refusals.
+fn solve(data: &[(f64, f64)], degree: usize, from: f64, what: &str) -> Result<Solved, String> {
+    let fit = polyfit(data, degree).ok_or("the fit is singular (the speeds too close)")?;
+    let x_max = data.iter().map(|d| d.0).fold(f64::NEG_INFINITY, f64::max);
+    let root = root_above(&fit.coef, from)
+        .ok_or_else(|| format!("the fitted {what} does not reach zero: no flutter ahead"))?;
+    if root <= x_max {
+        return Err(format!(
+            "the fitted {what} crosses zero among the points although it is positive at each: \
+             the fit does not describe them"
+        ));
+    }
+    let slope = deriv(&fit.coef, root);
+    let cov = fit.cov.as_ref().ok_or("no degrees of freedom left for an interval")?;
+    if slope == 0.0 {
+        return Err(format!("the fitted {what} touches zero without crossing it"));
+    }
+    let k = fit.coef.len();
+    let g = DVector::from_iterator(k, (0..k).map(|i| -root.powi(i as i32) / slope));
+    let var = (g.transpose() * cov * &g)[(0, 0)].max(0.0);
+    let scatter = t95(fit.dof) * var.sqrt();
+    // The method's own error: how far the root moves with each speed left out (the jackknife
+    // standard error, times t for its speeds), which also takes a fitted form that does not
+    // hold over the range (the margin is quadratic in q only with quasi-steady aerodynamics).
+    let n = data.len();
+    let mut roots = Vec::with_capacity(n);
+    if n > k {
+        for skip in 0..n {
+            let rest: Vec<(f64, f64)> = data
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| *i != skip)
+                .map(|(_, d)| *d)
+                .collect();
+            let r = polyfit(&rest, degree)
+                .and_then(|f| root_above(&f.coef, from))
+                .ok_or_else(|| {
+                    format!(
+                        "without the point at the {} lowest speed the fitted {what} does not \
+                         reach zero: the prediction rests on one speed",
+                        ordinal(skip + 1)
+                    )
+                })?;
+            roots.push(r);
+        }
+    }
+    let jack = if roots.len() > 1 {
+        let m = roots.iter().sum::<f64>() / roots.len() as f64;
+        let ss: f64 = roots.iter().map(|r| (r - m).powi(2)).sum();
+        t95(n - 1) * ((n - 1) as f64 / n as f64 * ss).sqrt()
+    } else {
+        0.0
+    };
+    let half = scatter.hypot(jack);
+    if !half.is_finite() {
+        return Err("the interval is not finite".into());
+    }
+    Ok(Solved { fit, root, half })
+}
+
+fn ordinal(i: usize) -> String {
+    match i {
+        1 => "1st".into(),
+        2 => "2nd".into(),
+        3 => "3rd".into(),
+        _ => format!("{i}th"),
+    }
 }
 
 fn empty(method: Method, note: String, points: usize, speeds: usize) -> Extrapolation {
@@ -238,43 +349,44 @@ fn empty(method: Method, note: String, points: usize, speeds: usize) -> Extrapol
     }
 }
 
-/// Degree of the fit for `speeds` distinct speeds: a quadratic from four, a line from three.
+/// Degree of the fit for `speeds` distinct speeds: a line from three, a quadratic from four
+/// (one value per speed, so at least one degree of freedom is left for the interval).
 fn degree_for(speeds: usize) -> Option<usize> {
     match speeds {
-        0..=2 => None,
+        0..MIN_SPEEDS => None,
         3 => Some(1),
         _ => Some(2),
     }
 }
 
 /// The flutter margin against dynamic pressure, extrapolated to zero (see the module
-/// documentation); `rho` the air density, kg/m^3.
+/// documentation); `rho` the air density, kg/m^3. One value per distinct speed (the mean
+/// over its points), so replicates at one speed do not pass for more speeds.
 pub fn margin_extrapolation(points: &[Subcritical], rho: f64) -> Extrapolation {
     let n = points.len();
-    let speeds = distinct(points.iter().map(|p| p.speed_m_s));
+    let groups = by_speed(points);
+    let speeds = groups.len();
     let Some(degree) = degree_for(speeds) else {
         return empty(
             Method::FlutterMargin,
-            format!("needs decays at three speeds or more below onset, has {speeds}"),
+            too_few(&distinct_speeds(points)),
             n,
             speeds,
         );
     };
-    let lowest = points
+    let lowest = &groups[0];
+    let w_ref = TAU * 0.5 * lowest.iter().map(|p| p.modes[0].frequency_hz + p.modes[1].frequency_hz).sum::<f64>()
+        / lowest.len() as f64;
+    let data: Vec<(f64, f64)> = groups
         .iter()
-        .min_by(|a, b| a.speed_m_s.total_cmp(&b.speed_m_s))
-        .expect("points");
-    let w_ref = TAU * 0.5 * (lowest.modes[0].frequency_hz + lowest.modes[1].frequency_hz);
-    let data: Vec<(f64, f64)> = points
-        .iter()
-        .map(|p| {
+        .map(|g| {
+            let m = g.len() as f64;
             (
-                0.5 * rho * p.speed_m_s * p.speed_m_s,
-                flutter_margin(&p.modes) / w_ref.powi(4),
+                g.iter().map(|p| 0.5 * rho * p.speed_m_s * p.speed_m_s).sum::<f64>() / m,
+                g.iter().map(|p| flutter_margin(&p.modes)).sum::<f64>() / m / w_ref.powi(4),
             )
         })
         .collect();
-    let q_max = data.iter().map(|d| d.0).fold(0.0, f64::max);
     let mut out = Extrapolation {
         method: Method::FlutterMargin,
         flutter_speed_m_s: None,
@@ -287,79 +399,93 @@ pub fn margin_extrapolation(points: &[Subcritical], rho: f64) -> Extrapolation {
         mode: None,
         note: None,
     };
-    let Some(fit) = polyfit(&data, degree) else {
-        out.note = Some("the fit is singular".into());
+    if let Some((i, _)) = data.iter().enumerate().find(|(_, d)| d.1 <= 0.0 || d.1.is_nan()) {
+        out.note = Some(format!(
+            "the margin measured at {} m/s is not positive: that decay is at or beyond flutter",
+            num(distinct_speeds(points)[i])
+        ));
         return out;
-    };
-    out.coefficients = fit.coef.clone();
-    let (root, interval) = root_with_interval(&fit, 0.0);
+    }
     let to_u = |q: f64| (2.0 * q.max(0.0) / rho).sqrt();
-    match root {
-        Some(q) => {
-            out.flutter_speed_m_s = Some(to_u(q));
-            out.interval_m_s = interval.map(|(a, b)| (to_u(a), to_u(b)));
-            if q < q_max {
-                out.note = Some("the margin is already negative among the points".into());
-            }
+    let q_max = data.iter().map(|d| d.0).fold(0.0, f64::max);
+    match solve(&data, degree, 0.0, "margin") {
+        Ok(s) => {
+            out.coefficients = s.fit.coef.clone();
+            out.flutter_speed_m_s = Some(to_u(s.root));
+            // Below the highest speed that decayed there is no flutter (at that amplitude).
+            out.interval_m_s = Some((
+                to_u((s.root - s.half).max(q_max).min(s.root)),
+                to_u(s.root + s.half),
+            ));
         }
-        None => out.note = Some("the fitted margin does not reach zero".into()),
+        Err(e) => {
+            if let Some(f) = polyfit(&data, degree) {
+                out.coefficients = f.coef;
+            }
+            out.note = Some(e);
+        }
     }
     out
 }
 
-/// Each mode's damping ratio against speed extrapolated to zero; the first to get there.
+/// Each mode's damping ratio against speed extrapolated to zero; the first to get there. One
+/// value per distinct speed, as for the margin.
 pub fn damping_extrapolation(points: &[Subcritical]) -> Extrapolation {
     let n = points.len();
-    let speeds = distinct(points.iter().map(|p| p.speed_m_s));
+    let groups = by_speed(points);
+    let speeds = groups.len();
     let Some(degree) = degree_for(speeds) else {
         return empty(
             Method::DampingExtrapolation,
-            format!("needs decays at three speeds or more below onset, has {speeds}"),
+            too_few(&distinct_speeds(points)),
             n,
             speeds,
         );
     };
+    let u_max = points
+        .iter()
+        .map(|p| p.speed_m_s)
+        .fold(f64::NEG_INFINITY, f64::max);
     let u_min = points
         .iter()
         .map(|p| p.speed_m_s)
         .fold(f64::INFINITY, f64::min);
-    type Best = (f64, usize, Fit, Option<(f64, f64)>, Vec<(f64, f64)>);
-    let mut best: Option<Best> = None;
+    let mut best: Option<(usize, Solved, Vec<(f64, f64)>)> = None;
+    let mut why = Vec::new();
     for mode in 0..2 {
-        let data: Vec<(f64, f64)> = points
+        let data: Vec<(f64, f64)> = groups
             .iter()
-            .map(|p| (p.speed_m_s, p.modes[mode].damping_ratio))
+            .map(|g| {
+                let m = g.len() as f64;
+                (
+                    g.iter().map(|p| p.speed_m_s).sum::<f64>() / m,
+                    g.iter().map(|p| p.modes[mode].damping_ratio).sum::<f64>() / m,
+                )
+            })
             .collect();
-        let Some(fit) = polyfit(&data, degree) else {
-            continue;
-        };
-        let (root, interval) = root_with_interval(&fit, u_min);
-        if let Some(r) = root
-            && best.as_ref().is_none_or(|b| r < b.0)
-        {
-            best = Some((r, mode, fit, interval, data));
+        match solve(&data, degree, u_min, &format!("damping of mode {}", mode + 1)) {
+            Ok(s) if best.as_ref().is_none_or(|b| s.root < b.1.root) => {
+                best = Some((mode, s, data))
+            }
+            Ok(_) => {}
+            Err(e) => why.push(e),
         }
     }
     match best {
-        Some((r, mode, fit, interval, data)) => Extrapolation {
+        Some((mode, s, data)) => Extrapolation {
             method: Method::DampingExtrapolation,
-            flutter_speed_m_s: Some(r),
-            interval_m_s: interval,
+            flutter_speed_m_s: Some(s.root),
+            interval_m_s: Some(((s.root - s.half).max(u_max).min(s.root), s.root + s.half)),
             points: n,
             speeds,
             degree,
             data,
-            coefficients: fit.coef,
+            coefficients: s.fit.coef,
             mode: Some(mode),
             note: None,
         },
         None => {
-            let mut e = empty(
-                Method::DampingExtrapolation,
-                "no mode's fitted damping reaches zero".into(),
-                n,
-                speeds,
-            );
+            let mut e = empty(Method::DampingExtrapolation, why.join("; "), n, speeds);
             e.degree = degree;
             e
         }
@@ -437,6 +563,7 @@ mod tests {
             .iter()
             .map(|&u| Subcritical {
                 speed_m_s: u,
+                set_speed_m_s: u,
                 modes: [mode(2.6, 0.04 * (1.0 - u / 12.0)), mode(3.1, 0.03)],
             })
             .collect();

@@ -141,11 +141,28 @@ impl Kick {
 
 /// Kicks separated by commas (`0.003,0.006,2deg`).
 pub fn parse_kicks(text: &str) -> Result<Vec<Kick>, String> {
-    let v: Vec<&str> = text.split(',').filter(|s| !s.trim().is_empty()).collect();
-    if v.is_empty() {
+    if text.trim().is_empty() {
         return Err("no kicks given".into());
     }
-    v.into_iter().map(Kick::parse).collect()
+    list_items(text, "kick")?
+        .into_iter()
+        .map(Kick::parse)
+        .collect()
+}
+
+/// The items of a list separated by commas; an empty one (`10,,11`, a trailing comma) is
+/// refused, naming its position.
+fn list_items<'a>(text: &'a str, what: &str) -> Result<Vec<&'a str>, String> {
+    let items: Vec<&str> = text.split(',').collect();
+    match items.iter().position(|s| s.trim().is_empty()) {
+        Some(i) => Err(format!(
+            "{what} {} of {} in `{}` is empty: separate the {what}s by single commas",
+            i + 1,
+            items.len(),
+            text.trim()
+        )),
+        None => Ok(items),
+    }
 }
 
 /// Speeds, m/s: a list (`10,11,12.5`) or `FROM:TO:STEP`, up (`9:15:1`) or down (`15:9:1`;
@@ -206,15 +223,13 @@ pub fn parse_speeds(text: &str) -> Result<Vec<f64>, String> {
         }
         Ok(out)
     } else {
-        let v: Vec<f64> = t
-            .split(',')
-            .filter(|s| !s.trim().is_empty())
-            .map(|s| num(s, "speed"))
-            .collect::<Result<_, _>>()?;
-        if v.is_empty() {
+        if t.is_empty() {
             return Err("no speeds given".into());
         }
-        Ok(v)
+        list_items(t, "speed")?
+            .into_iter()
+            .map(|s| num(s, "speed"))
+            .collect()
     }
 }
 
@@ -580,6 +595,27 @@ impl SweepPlan {
 // ---------------------------------------------------------------------------------------------
 // Points and the table
 
+/// The damping ratio of a decay from its envelope (the leading axis): the logarithmic
+/// decrement from the first peak after the release to the last above `floor` (the quantisation
+/// would bias those below), `zeta = delta / sqrt(4 pi^2 + delta^2)`. Under Coulomb friction
+/// the peaks fall linearly and this is the equivalent viscous damping over the whole decay.
+/// None with fewer than two half cycles above the floor.
+pub fn decay_damping(env: &Envelope, floor: f64) -> Option<f64> {
+    let w: Vec<f64> = env
+        .samples()
+        .iter()
+        .skip(1)
+        .map(|e| e.amplitude)
+        .take_while(|&a| a > floor)
+        .collect();
+    if w.len() < 3 {
+        return None;
+    }
+    let delta = 2.0 / (w.len() - 1) as f64 * (w[0] / w[w.len() - 1]).ln();
+    (delta.is_finite() && delta > 0.0)
+        .then(|| delta / (std::f64::consts::TAU.powi(2) + delta * delta).sqrt())
+}
+
 /// One logged point.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Point {
@@ -710,64 +746,168 @@ pub fn speed_rows(plan: &SweepPlan, points: &[Point]) -> Vec<SpeedRow> {
         .collect()
 }
 
-/// The decays at speeds below the lowest speed at which a point reached an LCO or diverged,
-/// with both modes fitted: the data of the flutter prediction.
-pub fn subcritical(points: &[Point]) -> Vec<Subcritical> {
-    let onset = points
+/// The lowest set speed at which a point reached an LCO or diverged: the onset among the
+/// points.
+pub fn onset_among(points: &[Point]) -> Option<f64> {
+    points
         .iter()
         .filter(|p| matches!(p.outcome, Outcome::Lco | Outcome::Diverged))
         .map(|p| p.set_speed_m_s)
-        .fold(f64::INFINITY, f64::min);
+        .min_by(f64::total_cmp)
+}
+
+/// The decays at speeds below the lowest speed at which a point reached an LCO or diverged,
+/// with both modes fitted, of one kick (the plan's, axis and size): the data of the flutter
+/// prediction for that kick.
+pub fn subcritical(points: &[Point], kick: Kick) -> Vec<Subcritical> {
+    let onset = onset_among(points).unwrap_or(f64::INFINITY);
     points
         .iter()
-        .filter(|p| p.outcome == Outcome::Decayed && p.set_speed_m_s < onset && p.modes.len() == 2)
+        .filter(|p| {
+            p.outcome == Outcome::Decayed
+                && p.set_speed_m_s < onset
+                && p.modes.len() == 2
+                && p.kick_axis == kick.axis
+                && p.kick_size == kick.size
+        })
         .map(|p| Subcritical {
             speed_m_s: p.speed_m_s,
+            set_speed_m_s: p.set_speed_m_s,
             modes: [p.modes[0], p.modes[1]],
         })
         .collect()
 }
 
-/// The flutter prediction from the points, compared with the p-method's speed.
+/// The kicks (planned axis and size) of the decays below onset with their modes, by axis
+/// then size: the rig's damping depends on the amplitude (Coulomb friction, the cam), so each
+/// kick gets its own prediction and decays of different kicks are never fitted together.
+pub fn subcritical_kicks(points: &[Point]) -> Vec<Kick> {
+    let onset = onset_among(points).unwrap_or(f64::INFINITY);
+    let mut kicks: Vec<Kick> = points
+        .iter()
+        .filter(|p| p.outcome == Outcome::Decayed && p.set_speed_m_s < onset && p.modes.len() == 2)
+        .map(|p| Kick {
+            axis: p.kick_axis,
+            size: p.kick_size,
+        })
+        .collect();
+    kicks.sort_by(|a, b| (a.axis as u8).cmp(&(b.axis as u8)).then(a.size.total_cmp(&b.size)));
+    kicks.dedup();
+    kicks
+}
+
+/// The flutter prediction of the decays of one kick.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KickPrediction {
+    /// The kick (planned), the amplitude the prediction holds for.
+    pub kick: Kick,
+    pub prediction: FlutterPrediction,
+}
+
+impl KickPrediction {
+    /// The preferred extrapolation: the flutter margin when it gives a speed, else the damping
+    /// extrapolation.
+    pub fn primary(&self) -> &margin::Extrapolation {
+        let p = &self.prediction;
+        if p.margin.flutter_speed_m_s.is_some() || p.damping.flutter_speed_m_s.is_none() {
+            &p.margin
+        } else {
+            &p.damping
+        }
+    }
+}
+
+/// The flutter prediction from the points, per kick, compared with the p-method's speed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FlutterEstimate {
+    /// The prediction shown first (see [`FlutterEstimate::primary`]): of the kick in `kick`.
     pub prediction: FlutterPrediction,
+    /// Its kick; none without decays below onset.
+    pub kick: Option<Kick>,
+    /// Every kick's prediction, by axis and size.
+    pub by_kick: Vec<KickPrediction>,
     /// The p-method's flutter speed of the profile's linearised model, m/s.
     pub p_method_m_s: Option<f64>,
 }
 
 impl FlutterEstimate {
-    /// The preferred extrapolation: the flutter margin when it gives a speed, else the damping
-    /// extrapolation.
+    /// The preferred extrapolation of the kick shown first: the flutter margin when it gives a
+    /// speed, else the damping extrapolation.
     pub fn primary(&self) -> &margin::Extrapolation {
-        if self.prediction.margin.flutter_speed_m_s.is_some()
-            || self.prediction.damping.flutter_speed_m_s.is_none()
-        {
-            &self.prediction.margin
+        let p = &self.prediction;
+        if p.margin.flutter_speed_m_s.is_some() || p.damping.flutter_speed_m_s.is_none() {
+            &p.margin
         } else {
-            &self.prediction.damping
+            &p.damping
         }
     }
 
-    /// `{method, flutter_speed_m_s, interval_m_s, p_method_m_s, flutter_margin, damping_extrapolation}`.
+    /// What the primary extrapolation says, for a screen: `margin 10.84 m/s [10.70, 10.98]
+    /// from 4 speeds, 12.00 mm kicks`, or its refusal.
+    pub fn summary(&self) -> String {
+        let p = self.primary();
+        let method = match p.method {
+            margin::Method::FlutterMargin => "margin",
+            margin::Method::DampingExtrapolation => "damping",
+        };
+        let kick = self
+            .kick
+            .map_or(String::new(), |k| format!(", {} kicks", k.label()));
+        match p.flutter_speed_m_s {
+            Some(u) => {
+                let iv = p
+                    .interval_m_s
+                    .map_or(String::new(), |(a, b)| format!(" [{a:.2}, {b:.2}]"));
+                format!("{method} {u:.2} m/s{iv} from {} speeds{kick}", p.speeds)
+            }
+            None => format!(
+                "{}{kick}",
+                p.note.clone().unwrap_or_else(|| "no prediction".into())
+            ),
+        }
+    }
+
+    /// `{method, flutter_speed_m_s, interval_m_s, kick, p_method_m_s, points, speeds, note,
+    /// flutter_margin, damping_extrapolation, by_kick}`.
     pub fn to_json(&self) -> Value {
         let p = self.primary();
         json!({
             "method": p.method.name(),
             "flutter_speed_m_s": p.flutter_speed_m_s,
             "interval_m_s": p.interval_m_s.map(|(a, b)| [a, b]),
+            "kick": self.kick,
             "p_method_m_s": self.p_method_m_s,
             "points": p.points,
+            "speeds": p.speeds,
+            "note": p.note,
             "flutter_margin": self.prediction.margin,
             "damping_extrapolation": self.prediction.damping,
+            "by_kick": self.by_kick,
         })
     }
 }
 
-/// The flutter prediction from the points.
+/// The flutter prediction from the points: one per kick (see [`subcritical_kicks`]); shown
+/// first a kick with a predicted speed, from the most speeds, then the largest kick.
 pub fn flutter_estimate(points: &[Point], rho: f64, p_method_m_s: Option<f64>) -> FlutterEstimate {
+    let by_kick: Vec<KickPrediction> = subcritical_kicks(points)
+        .into_iter()
+        .map(|kick| KickPrediction {
+            kick,
+            prediction: margin::predict_flutter(&subcritical(points, kick), rho),
+        })
+        .collect();
+    let first = by_kick.iter().max_by(|a, b| {
+        let key =
+            |k: &KickPrediction| (k.primary().flutter_speed_m_s.is_some(), k.primary().speeds);
+        key(a).cmp(&key(b)).then(a.kick.size.total_cmp(&b.kick.size))
+    });
     FlutterEstimate {
-        prediction: margin::predict_flutter(&subcritical(points), rho),
+        prediction: first
+            .map(|k| k.prediction.clone())
+            .unwrap_or_else(|| margin::predict_flutter(&[], rho)),
+        kick: first.map(|k| k.kick),
+        by_kick: by_kick.clone(),
         p_method_m_s,
     }
 }
@@ -1907,7 +2047,9 @@ impl Sweep {
                 p.settle_time_s = steady_since.map(|t| t - c.t_kick);
             }
             Outcome::Decayed => {
-                p.damping_ratio = r.and_then(|r| r.damping_ratio);
+                let lead = r.map_or(c.kick.axis, |r| r.leader) as usize;
+                p.damping_ratio =
+                    decay_damping(&c.env[lead], MODAL_FLOOR_COUNTS * self.quantum[lead]);
                 p.settle_time_s = r
                     .and_then(|r| r.settle_time_s)
                     .map(|t| (t - c.t_kick).max(0.0));
@@ -2477,7 +2619,12 @@ pub fn table_text(
         );
     }
     let _ = writeln!(s, "\nflutter prediction from the decays below onset:");
-    for e in [&flutter.prediction.margin, &flutter.prediction.damping] {
+    if flutter.by_kick.is_empty() {
+        let _ = writeln!(s, "  {}", flutter.summary());
+    }
+    for k in &flutter.by_kick {
+        let _ = writeln!(s, "  {} kicks:", k.kick.label());
+        for e in [&k.prediction.margin, &k.prediction.damping] {
         let what = match e.method {
             margin::Method::FlutterMargin => "flutter margin (Zimmerman-Weissenburger)",
             margin::Method::DampingExtrapolation => "damping extrapolation",
@@ -2490,9 +2637,10 @@ pub fn table_text(
         let note = e.note.as_ref().map_or(String::new(), |n| format!("; {n}"));
         let _ = writeln!(
             s,
-            "  {what}: {v}, {} decays at {} speeds{note}",
+            "    {what}: {v}, {} decays at {} speeds{note}",
             e.points, e.speeds
         );
+        }
     }
     if let Some(u) = flutter.p_method_m_s {
         let _ = writeln!(s, "  p-method (linearised model): {u:.2} m/s");

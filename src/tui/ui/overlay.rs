@@ -144,11 +144,19 @@ pub fn render(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
             frame.render_widget(Clear, r);
             let block = Block::bordered().title(Span::styled(" Leave the sweep? ", theme.alarm()));
             frame.render_widget(
-                Paragraph::new(vec![
-                    Line::raw("The points logged so far leave the screen (the recording"),
-                    Line::raw("keeps them: flutterlab sweep --from rebuilds the table)."),
-                    Line::styled("y or Enter leaves, any other key stays", theme.dim()),
-                ])
+                Paragraph::new(if state.recording() {
+                    vec![
+                        Line::raw("The points logged so far leave the screen (the recording"),
+                        Line::raw("keeps them: flutterlab sweep --from rebuilds the table)."),
+                        Line::styled("y or Enter leaves, any other key stays", theme.dim()),
+                    ]
+                } else {
+                    vec![
+                        Line::raw("Nothing records the points logged so far: they are lost"),
+                        Line::raw("unless exported first (any other key, then e)."),
+                        Line::styled("y or Enter leaves, any other key stays", theme.dim()),
+                    ]
+                })
                 .block(block),
                 r,
             );

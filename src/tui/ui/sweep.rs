@@ -38,6 +38,8 @@ pub fn marker(
 }
 
 const CURRENT: (&str, &str) = ("◎", "@");
+/// A kick that reached an LCO, drawn at the kick's size (its amplitude has the LCO marker).
+const LCO_KICK: (&str, &str, Color) = ("▲", "^", Color::Red);
 
 /// The screen's rows (title, waiting, prompt, diagram and table, flutter) and whether the
 /// flutter text takes one line.
@@ -179,8 +181,9 @@ struct Drawn {
     predicted_stable: Vec<(f64, f64)>,
     predicted_unstable: Vec<(f64, f64)>,
     band: Vec<(f64, f64, f64)>,
-    /// (speed, value, outcome, semi-stable).
-    marks: Vec<(f64, f64, Outcome, bool)>,
+    /// (speed, value, outcome, semi-stable, at the kick): a kick that reached an LCO is drawn
+    /// at its size with its own marker, the LCO at its amplitude.
+    marks: Vec<(f64, f64, Outcome, bool, bool)>,
     current: Option<(f64, f64)>,
 }
 
@@ -190,7 +193,13 @@ fn drawn(d: &Diagram, pitch: bool) -> Drawn {
     let mut marks = Vec::new();
     for p in &d.points {
         if p.axis == axis {
-            marks.push((p.speed_m_s, y_of(pitch, p.start), p.outcome, p.semi_stable));
+            marks.push((
+                p.speed_m_s,
+                y_of(pitch, p.start),
+                p.outcome,
+                p.semi_stable,
+                true,
+            ));
         }
         let a = if pitch {
             p.pitch_amplitude_rad.map(f64::to_degrees)
@@ -200,7 +209,7 @@ fn drawn(d: &Diagram, pitch: bool) -> Drawn {
         if p.outcome == Outcome::Lco
             && let Some(a) = a
         {
-            marks.push((p.speed_m_s, a, p.outcome, p.semi_stable));
+            marks.push((p.speed_m_s, a, p.outcome, p.semi_stable, false));
         }
     }
     let finite = |v: Vec<(f64, f64)>| v.into_iter().filter(|p| p.1.is_finite()).collect();
@@ -257,7 +266,7 @@ fn diagram(state: &State, w: &SweepScreen, frame: &mut Frame, area: Rect, theme:
     } else {
         ("mm", "plunge")
     };
-    let title = format!(" {what} LCO amplitude, {unit}, vs speed, m/s ");
+    let title = format!(" {what} kick & LCO amplitude, {unit}, vs m/s ");
     let block = Block::bordered().title(Span::styled(title, theme.title()));
     let inner = block.inner(area);
     frame.render_widget(block, area);
@@ -344,8 +353,12 @@ fn diagram(state: &State, w: &SweepScreen, frame: &mut Frame, area: Rect, theme:
             for l in polyline(&d.unstable, c(Color::LightYellow)) {
                 ctx.draw(&l);
             }
-            for &(u, y, o, semi) in &d.marks {
-                let (uni, asc, col, _) = marker(o, semi);
+            for &(u, y, o, semi, at_kick) in &d.marks {
+                let (uni, asc, col, _) = if at_kick && o == Outcome::Lco {
+                    (LCO_KICK.0, LCO_KICK.1, LCO_KICK.2, "")
+                } else {
+                    marker(o, semi)
+                };
                 let sym = if ascii { asc } else { uni };
                 ctx.print(
                     u,
@@ -364,6 +377,15 @@ fn diagram(state: &State, w: &SweepScreen, frame: &mut Frame, area: Rect, theme:
     frame.render_widget(canvas, canvas_area);
     // The legend: markers, then the lines.
     let mut spans = vec![Span::raw(" ")];
+    spans.push(Span::styled(
+        if ascii { LCO_KICK.1 } else { LCO_KICK.0 },
+        theme.fg(LCO_KICK.2),
+    ));
+    spans.push(Span::raw(if inner.width >= 60 {
+        " kick to an LCO "
+    } else {
+        " kick "
+    }));
     for (o, semi) in [
         (Outcome::Lco, false),
         (Outcome::Decayed, false),
@@ -373,7 +395,11 @@ fn diagram(state: &State, w: &SweepScreen, frame: &mut Frame, area: Rect, theme:
     ] {
         let (uni, asc, col, word) = marker(o, semi);
         let word = if inner.width >= 60 {
-            word
+            if o == Outcome::Lco && !semi {
+                "LCO amplitude"
+            } else {
+                word
+            }
         } else {
             match o {
                 _ if semi => "semi",
@@ -386,11 +412,15 @@ fn diagram(state: &State, w: &SweepScreen, frame: &mut Frame, area: Rect, theme:
         spans.push(Span::styled(if ascii { asc } else { uni }, theme.fg(col)));
         spans.push(Span::raw(format!(" {word} ")));
     }
-    spans.push(Span::styled(
-        if ascii { CURRENT.1 } else { CURRENT.0 },
-        theme.fg(Color::LightCyan).add_modifier(Modifier::REVERSED),
-    ));
-    spans.push(Span::raw(" now"));
+    // The current point's marker where it fits (it is drawn reversed, apart from the rest).
+    let used: usize = spans.iter().map(|s| text_fit::width(&s.content)).sum();
+    if used + 5 <= inner.width as usize {
+        spans.push(Span::styled(
+            if ascii { CURRENT.1 } else { CURRENT.0 },
+            theme.fg(Color::LightCyan).add_modifier(Modifier::REVERSED),
+        ));
+        spans.push(Span::raw(" now"));
+    }
     let mut lines = vec![Line::from(spans)];
     let wide = inner.width >= 60;
     let mut l2 = vec![Span::raw(if wide { " lines: " } else { " " })];
@@ -525,22 +555,7 @@ fn flutter_text(v: &SweepView) -> (String, String) {
     let mut s = String::from(" flutter: ");
     match &v.flutter {
         Some(f) => {
-            let p = f.primary();
-            let method = match p.method {
-                crate::analysis::margin::Method::FlutterMargin => "margin",
-                crate::analysis::margin::Method::DampingExtrapolation => "damping",
-            };
-            match p.flutter_speed_m_s {
-                Some(u) => {
-                    s.push_str(&format!("{method} {u:.2} m/s"));
-                    if let Some((a, b)) = p.interval_m_s {
-                        s.push_str(&format!(" [{a:.2}, {b:.2}]"));
-                    }
-                    s.push_str(&format!(" from {} decays", p.points));
-                }
-                None if p.points == 0 => s.push_str("no decays below onset yet"),
-                None => s.push_str(&format!("{} decays below onset: not enough", p.points)),
-            }
+            s.push_str(&f.summary());
             if let Some(pm) = f.p_method_m_s {
                 s.push_str(&format!("; p-method {pm:.2} m/s"));
             }
