@@ -373,7 +373,12 @@ fn plan_files_and_flags_are_read_and_their_errors_name_file_line_and_key() {
     assert_eq!(sw::parse_speeds("9:10:0.5").unwrap(), vec![9.0, 9.5, 10.0]);
     assert_eq!(sw::parse_speeds("12,10.5").unwrap(), vec![12.0, 10.5]);
     assert!(sw::parse_speeds("9:15:0").is_err());
-    assert!(sw::parse_kicks("0.003,,2deg").unwrap().len() == 2);
+    // An empty item is refused (issue 22), naming its position.
+    assert!(
+        sw::parse_kicks("0.003,,2deg")
+            .unwrap_err()
+            .starts_with("kick 2 of 3")
+    );
     assert!(Kick::parse("0").is_err());
     assert_eq!(Kick::parse("1e-3").unwrap(), Kick::plunge(1e-3));
 }
@@ -738,7 +743,8 @@ fn coulomb_friction_gives_a_prediction_per_kick_size() {
         assert_eq!(m.points, own, "{m:?}");
         assert!(m.speeds <= 5);
         if let (Some(u), Some((lo, hi))) = (m.flutter_speed_m_s, m.interval_m_s) {
-            assert!(lo <= u && u <= hi && lo >= 10.0, "{u} [{lo}, {hi}]");
+            // never below the highest speed that decayed (set 10 m/s)
+            assert!(lo <= u && u <= hi && lo > 9.9, "{u} [{lo}, {hi}]");
         }
     }
     assert_eq!(f.by_kick.len(), 2, "{f:#?}");

@@ -266,7 +266,13 @@ struct Solved {
 /// Fits `data` (one value per speed, ascending abscissa) with a polynomial of `degree` and
 /// extrapolates it to zero above `from`; the root must lie beyond the data. `what` names the
 /// fitted quantity in the refusals.
-fn solve(data: &[(f64, f64)], degree: usize, from: f64, what: &str) -> Result<Solved, String> {
+fn solve(
+    data: &[(f64, f64)],
+    speeds: &[f64],
+    degree: usize,
+    from: f64,
+    what: &str,
+) -> Result<Solved, String> {
     let fit = polyfit(data, degree).ok_or("the fit is singular (the speeds too close)")?;
     let x_max = data.iter().map(|d| d.0).fold(f64::NEG_INFINITY, f64::max);
     let root = root_above(&fit.coef, from)
@@ -303,9 +309,9 @@ fn solve(data: &[(f64, f64)], degree: usize, from: f64, what: &str) -> Result<So
                 .and_then(|f| root_above(&f.coef, from))
                 .ok_or_else(|| {
                     format!(
-                        "without the point at the {} lowest speed the fitted {what} does not \
-                         reach zero: the prediction rests on one speed",
-                        ordinal(skip + 1)
+                        "without the decays at {} m/s the fitted {what} does not reach zero: \
+                         the prediction hangs on that one speed; add speeds",
+                        speeds.get(skip).map_or("one".into(), |u| num(*u))
                     )
                 })?;
             roots.push(r);
@@ -323,15 +329,6 @@ fn solve(data: &[(f64, f64)], degree: usize, from: f64, what: &str) -> Result<So
         return Err("the interval is not finite".into());
     }
     Ok(Solved { fit, root, half })
-}
-
-fn ordinal(i: usize) -> String {
-    match i {
-        1 => "1st".into(),
-        2 => "2nd".into(),
-        3 => "3rd".into(),
-        _ => format!("{i}th"),
-    }
 }
 
 fn empty(method: Method, note: String, points: usize, speeds: usize) -> Extrapolation {
@@ -408,7 +405,7 @@ pub fn margin_extrapolation(points: &[Subcritical], rho: f64) -> Extrapolation {
     }
     let to_u = |q: f64| (2.0 * q.max(0.0) / rho).sqrt();
     let q_max = data.iter().map(|d| d.0).fold(0.0, f64::max);
-    match solve(&data, degree, 0.0, "margin") {
+    match solve(&data, &distinct_speeds(points), degree, 0.0, "margin") {
         Ok(s) => {
             out.coefficients = s.fit.coef.clone();
             out.flutter_speed_m_s = Some(to_u(s.root));
@@ -463,7 +460,8 @@ pub fn damping_extrapolation(points: &[Subcritical]) -> Extrapolation {
                 )
             })
             .collect();
-        match solve(&data, degree, u_min, &format!("damping of mode {}", mode + 1)) {
+        let what = format!("damping of mode {}", mode + 1);
+        match solve(&data, &distinct_speeds(points), degree, u_min, &what) {
             Ok(s) if best.as_ref().is_none_or(|b| s.root < b.1.root) => {
                 best = Some((mode, s, data))
             }

@@ -595,23 +595,65 @@ impl SweepPlan {
 // ---------------------------------------------------------------------------------------------
 // Points and the table
 
-/// The damping ratio of a decay from its envelope (the leading axis): the logarithmic
-/// decrement from the first peak after the release to the last above `floor` (the quantisation
-/// would bias those below), `zeta = delta / sqrt(4 pi^2 + delta^2)`. Under Coulomb friction
-/// the peaks fall linearly and this is the equivalent viscous damping over the whole decay.
-/// None with fewer than two half cycles above the floor.
-pub fn decay_damping(env: &Envelope, floor: f64) -> Option<f64> {
-    let w: Vec<f64> = env
-        .samples()
+/// The damping ratio of a decay from its samples `x` (the leading axis, from the release to
+/// rest): the logarithmic decrement of its half-cycle peaks (the largest excursion from the
+/// final value between crossings of the band `+-floor` around it; the quantisation would bias
+/// smaller ones) from the largest on, fitted to `ln(peak)` against half cycles (`delta` twice
+/// the slope), `zeta = delta / sqrt(4 pi^2 + delta^2)`. Under
+/// Coulomb friction the peaks fall linearly and this is the equivalent viscous damping over
+/// the whole decay. None with fewer than three peaks from the largest
+/// above the floor.
+pub fn decay_damping(x: &[f64], floor: f64) -> Option<f64> {
+    let n = x.len();
+    if n < 8 {
+        return None;
+    }
+    let tail = (n / 10).max(1);
+    let end = x[n - tail..].iter().sum::<f64>() / tail as f64;
+    let mut peaks = Vec::new();
+    let (mut sign, mut peak) = (0, 0.0f64);
+    for &v in x {
+        let d = v - end;
+        let s = if d > floor {
+            1
+        } else if d < -floor {
+            -1
+        } else {
+            0
+        };
+        if s != 0 && s != sign {
+            if sign != 0 {
+                peaks.push(peak);
+            }
+            sign = s;
+            peak = 0.0;
+        }
+        if s != 0 {
+            peak = peak.max(d.abs());
+        }
+    }
+    if sign != 0 {
+        peaks.push(peak);
+    }
+    // From the largest peak on (a coupled axis grows before it decays): the slope of the
+    // logarithm of the peaks against half cycles, by least squares.
+    let top = (0..peaks.len()).max_by(|&a, &b| peaks[a].total_cmp(&peaks[b]))?;
+    let w: Vec<(f64, f64)> = peaks[top..]
         .iter()
-        .skip(1)
-        .map(|e| e.amplitude)
-        .take_while(|&a| a > floor)
+        .enumerate()
+        .map(|(i, a)| (i as f64, a.ln()))
         .collect();
     if w.len() < 3 {
         return None;
     }
-    let delta = 2.0 / (w.len() - 1) as f64 * (w[0] / w[w.len() - 1]).ln();
+    let m = w.len() as f64;
+    let (mx, my) = (
+        w.iter().map(|p| p.0).sum::<f64>() / m,
+        w.iter().map(|p| p.1).sum::<f64>() / m,
+    );
+    let sxy: f64 = w.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let sxx: f64 = w.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let delta = -2.0 * sxy / sxx;
     (delta.is_finite() && delta > 0.0)
         .then(|| delta / (std::f64::consts::TAU.powi(2) + delta * delta).sqrt())
 }
@@ -2049,7 +2091,7 @@ impl Sweep {
             Outcome::Decayed => {
                 let lead = r.map_or(c.kick.axis, |r| r.leader) as usize;
                 p.damping_ratio =
-                    decay_damping(&c.env[lead], MODAL_FLOOR_COUNTS * self.quantum[lead]);
+                    decay_damping(&c.buf[lead], MODAL_FLOOR_COUNTS * self.quantum[lead]);
                 p.settle_time_s = r
                     .and_then(|r| r.settle_time_s)
                     .map(|t| (t - c.t_kick).max(0.0));
