@@ -580,10 +580,38 @@ fn decays_at_two_set_speeds_are_two_speeds_and_the_refusal_says_what_to_do() {
     // The plan: 9,10,11,12 with kicks 3 and 8 mm; the pitot reads 9.00017 and
     // 9.00013 at the one set speed of 9 m/s.
     let pts = vec![
-        point(0, 9.0, 9.00017, 0.003, Outcome::Decayed, modes_at(9.0, 12.0)),
-        point(1, 9.0, 9.00013, 0.008, Outcome::Decayed, modes_at(9.0, 12.0)),
-        point(2, 10.0, 9.9998, 0.003, Outcome::Decayed, modes_at(10.0, 12.0)),
-        point(3, 10.0, 10.0003, 0.008, Outcome::Decayed, modes_at(10.0, 12.0)),
+        point(
+            0,
+            9.0,
+            9.00017,
+            0.003,
+            Outcome::Decayed,
+            modes_at(9.0, 12.0),
+        ),
+        point(
+            1,
+            9.0,
+            9.00013,
+            0.008,
+            Outcome::Decayed,
+            modes_at(9.0, 12.0),
+        ),
+        point(
+            2,
+            10.0,
+            9.9998,
+            0.003,
+            Outcome::Decayed,
+            modes_at(10.0, 12.0),
+        ),
+        point(
+            3,
+            10.0,
+            10.0003,
+            0.008,
+            Outcome::Decayed,
+            modes_at(10.0, 12.0),
+        ),
         point(4, 11.0, 11.0, 0.008, Outcome::Lco, modes_at(11.0, 12.0)),
     ];
     let f = sw::flutter_estimate(&pts, 1.2, Some(10.84));
@@ -620,8 +648,22 @@ fn decays_of_different_kicks_are_never_fitted_together() {
     // the decay rate depends on the amplitude).
     let mut pts = Vec::new();
     for (i, u) in [6.0, 7.0, 8.0, 9.0, 10.0].into_iter().enumerate() {
-        pts.push(point(2 * i, u, u + 0.002, 0.004, Outcome::Decayed, modes_at(u, 14.0)));
-        pts.push(point(2 * i + 1, u, u - 0.002, 0.012, Outcome::Decayed, modes_at(u, 11.0)));
+        pts.push(point(
+            2 * i,
+            u,
+            u + 0.002,
+            0.004,
+            Outcome::Decayed,
+            modes_at(u, 14.0),
+        ));
+        pts.push(point(
+            2 * i + 1,
+            u,
+            u - 0.002,
+            0.012,
+            Outcome::Decayed,
+            modes_at(u, 11.0),
+        ));
     }
     let f = sw::flutter_estimate(&pts, 1.2, None);
     assert_eq!(f.by_kick.len(), 2, "{f:#?}");
@@ -629,7 +671,11 @@ fn decays_of_different_kicks_are_never_fitted_together() {
         let d = &k.prediction.damping;
         assert_eq!((d.points, d.speeds), (5, 5), "{d:?}");
         let u = d.flutter_speed_m_s.expect("a speed");
-        assert!((u - uf).abs() < 0.01, "{} kicks: {u} against {uf}", k.kick.label());
+        assert!(
+            (u - uf).abs() < 0.01,
+            "{} kicks: {u} against {uf}",
+            k.kick.label()
+        );
         let (lo, hi) = d.interval_m_s.expect("an interval");
         assert!(lo <= u && u <= hi && lo >= 10.0, "{lo}..{hi}");
         let m = &k.prediction.margin;
@@ -649,9 +695,16 @@ fn empty_items_in_speed_and_kick_lists_are_refused_by_position() {
         e,
         "speed 2 of 3 in `10,,11` is empty: separate the speeds by single commas"
     );
-    assert!(sw::parse_speeds("10,11,").unwrap_err().contains("speed 3 of 3"));
+    assert!(
+        sw::parse_speeds("10,11,")
+            .unwrap_err()
+            .contains("speed 3 of 3")
+    );
     let e = sw::parse_kicks("0.003,,0.008").unwrap_err();
-    assert!(e.starts_with("kick 2 of 3 in `0.003,,0.008` is empty"), "{e}");
+    assert!(
+        e.starts_with("kick 2 of 3 in `0.003,,0.008` is empty"),
+        "{e}"
+    );
     assert_eq!(sw::parse_speeds("10, 11").unwrap(), vec![10.0, 11.0]);
     assert_eq!(sw::parse_kicks("0.003").unwrap().len(), 1);
 }
@@ -689,7 +742,10 @@ fn the_damping_of_a_decay_matches_the_decay() {
         p.modes
     );
     assert!(z < 1.0, "{z}");
-    eprintln!("zeta {z:.3}, {f:.2} Hz, settled {t:.2} s, modes {:?}", p.modes);
+    eprintln!(
+        "zeta {z:.3}, {f:.2} Hz, settled {t:.2} s, modes {:?}",
+        p.modes
+    );
 }
 
 #[test]
@@ -709,7 +765,10 @@ fn flutter_margin_on_decays_of_the_linear_model_predicts_the_p_method_within_1_p
     let (lo, hi) = m.interval_m_s.expect("an interval");
     eprintln!("margin {u:.4} [{lo:.4}, {hi:.4}] against the p-method's {p_method:.4}");
     assert!((u / p_method - 1.0).abs() < 0.01, "{u} against {p_method}");
-    assert!(lo <= p_method && p_method <= hi, "[{lo}, {hi}] against {p_method}");
+    assert!(
+        lo <= p_method && p_method <= hi,
+        "[{lo}, {hi}] against {p_method}"
+    );
     assert_eq!(m.speeds, 4);
 }
 

@@ -132,10 +132,7 @@ fn an_automatic_sweep_on_the_emulator_decays_at_11_and_reaches_the_lco_at_13() {
     );
     assert!(err.contains(">> tunnel set to 13.00 m/s"), "{err}");
     let (h, a, hz) = check_points(&v, &err, 0.01);
-    eprintln!(
-        "clean link: LCO {:.3} mm, {a:.3} deg, {hz:.4} Hz",
-        h * 1e3
-    );
+    eprintln!("clean link: LCO {:.3} mm, {a:.3} deg, {hz:.4} Hz", h * 1e3);
 }
 
 #[test]
@@ -153,10 +150,7 @@ fn an_automatic_sweep_through_a_faulty_link_logs_the_same_lco() {
     );
     let (v, err) = automatic_sweep(&emu);
     let (h, a, hz) = check_points(&v, &err, 0.01);
-    eprintln!(
-        "faulty link: LCO {:.3} mm, {a:.3} deg, {hz:.4} Hz",
-        h * 1e3
-    );
+    eprintln!("faulty link: LCO {:.3} mm, {a:.3} deg, {hz:.4} Hz", h * 1e3);
 }
 
 #[test]

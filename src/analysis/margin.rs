@@ -233,9 +233,7 @@ fn num(u: f64) -> String {
 /// Why there are too few speeds, and what to do.
 fn too_few(speeds: &[f64]) -> String {
     let Some(lowest) = speeds.first() else {
-        return format!(
-            "no decays below onset yet: need {MIN_SPEEDS} distinct speeds"
-        );
+        return format!("no decays below onset yet: need {MIN_SPEEDS} distinct speeds");
     };
     let list: Vec<String> = speeds.iter().map(|u| format!("{u:.1}")).collect();
     let missing = MIN_SPEEDS - speeds.len();
@@ -284,9 +282,14 @@ fn solve(
         ));
     }
     let slope = deriv(&fit.coef, root);
-    let cov = fit.cov.as_ref().ok_or("no degrees of freedom left for an interval")?;
+    let cov = fit
+        .cov
+        .as_ref()
+        .ok_or("no degrees of freedom left for an interval")?;
     if slope == 0.0 {
-        return Err(format!("the fitted {what} touches zero without crossing it"));
+        return Err(format!(
+            "the fitted {what} touches zero without crossing it"
+        ));
     }
     let k = fit.coef.len();
     let g = DVector::from_iterator(k, (0..k).map(|i| -root.powi(i as i32) / slope));
@@ -372,14 +375,22 @@ pub fn margin_extrapolation(points: &[Subcritical], rho: f64) -> Extrapolation {
         );
     };
     let lowest = &groups[0];
-    let w_ref = TAU * 0.5 * lowest.iter().map(|p| p.modes[0].frequency_hz + p.modes[1].frequency_hz).sum::<f64>()
+    let w_ref = TAU
+        * 0.5
+        * lowest
+            .iter()
+            .map(|p| p.modes[0].frequency_hz + p.modes[1].frequency_hz)
+            .sum::<f64>()
         / lowest.len() as f64;
     let data: Vec<(f64, f64)> = groups
         .iter()
         .map(|g| {
             let m = g.len() as f64;
             (
-                g.iter().map(|p| 0.5 * rho * p.speed_m_s * p.speed_m_s).sum::<f64>() / m,
+                g.iter()
+                    .map(|p| 0.5 * rho * p.speed_m_s * p.speed_m_s)
+                    .sum::<f64>()
+                    / m,
                 g.iter().map(|p| flutter_margin(&p.modes)).sum::<f64>() / m / w_ref.powi(4),
             )
         })
@@ -396,7 +407,11 @@ pub fn margin_extrapolation(points: &[Subcritical], rho: f64) -> Extrapolation {
         mode: None,
         note: None,
     };
-    if let Some((i, _)) = data.iter().enumerate().find(|(_, d)| d.1 <= 0.0 || d.1.is_nan()) {
+    if let Some((i, _)) = data
+        .iter()
+        .enumerate()
+        .find(|(_, d)| d.1 <= 0.0 || d.1.is_nan())
+    {
         out.note = Some(format!(
             "the margin measured at {} m/s is not positive: that decay is at or beyond flutter",
             num(distinct_speeds(points)[i])

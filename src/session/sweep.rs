@@ -833,7 +833,11 @@ pub fn subcritical_kicks(points: &[Point]) -> Vec<Kick> {
             size: p.kick_size,
         })
         .collect();
-    kicks.sort_by(|a, b| (a.axis as u8).cmp(&(b.axis as u8)).then(a.size.total_cmp(&b.size)));
+    kicks.sort_by(|a, b| {
+        (a.axis as u8)
+            .cmp(&(b.axis as u8))
+            .then(a.size.total_cmp(&b.size))
+    });
     kicks.dedup();
     kicks
 }
@@ -942,7 +946,9 @@ pub fn flutter_estimate(points: &[Point], rho: f64, p_method_m_s: Option<f64>) -
     let first = by_kick.iter().max_by(|a, b| {
         let key =
             |k: &KickPrediction| (k.primary().flutter_speed_m_s.is_some(), k.primary().speeds);
-        key(a).cmp(&key(b)).then(a.kick.size.total_cmp(&b.kick.size))
+        key(a)
+            .cmp(&key(b))
+            .then(a.kick.size.total_cmp(&b.kick.size))
     });
     FlutterEstimate {
         prediction: first
@@ -2667,21 +2673,21 @@ pub fn table_text(
     for k in &flutter.by_kick {
         let _ = writeln!(s, "  {} kicks:", k.kick.label());
         for e in [&k.prediction.margin, &k.prediction.damping] {
-        let what = match e.method {
-            margin::Method::FlutterMargin => "flutter margin (Zimmerman-Weissenburger)",
-            margin::Method::DampingExtrapolation => "damping extrapolation",
-        };
-        let v = match (e.flutter_speed_m_s, e.interval_m_s) {
-            (Some(u), Some((a, b))) => format!("{u:.2} m/s (95 %: {a:.2} to {b:.2})"),
-            (Some(u), None) => format!("{u:.2} m/s (no interval)"),
-            _ => "none".into(),
-        };
-        let note = e.note.as_ref().map_or(String::new(), |n| format!("; {n}"));
-        let _ = writeln!(
-            s,
-            "    {what}: {v}, {} decays at {} speeds{note}",
-            e.points, e.speeds
-        );
+            let what = match e.method {
+                margin::Method::FlutterMargin => "flutter margin (Zimmerman-Weissenburger)",
+                margin::Method::DampingExtrapolation => "damping extrapolation",
+            };
+            let v = match (e.flutter_speed_m_s, e.interval_m_s) {
+                (Some(u), Some((a, b))) => format!("{u:.2} m/s (95 %: {a:.2} to {b:.2})"),
+                (Some(u), None) => format!("{u:.2} m/s (no interval)"),
+                _ => "none".into(),
+            };
+            let note = e.note.as_ref().map_or(String::new(), |n| format!("; {n}"));
+            let _ = writeln!(
+                s,
+                "    {what}: {v}, {} decays at {} speeds{note}",
+                e.points, e.speeds
+            );
         }
     }
     if let Some(u) = flutter.p_method_m_s {

@@ -266,7 +266,7 @@ fn diagram(state: &State, w: &SweepScreen, frame: &mut Frame, area: Rect, theme:
     } else {
         ("mm", "plunge")
     };
-    let title = format!(" {what} kick & LCO amplitude, {unit}, vs m/s ");
+    let title = format!(" {what} LCO amplitude, {unit}, & kick vs m/s ");
     let block = Block::bordered().title(Span::styled(title, theme.title()));
     let inner = block.inner(area);
     frame.render_widget(block, area);
@@ -381,11 +381,7 @@ fn diagram(state: &State, w: &SweepScreen, frame: &mut Frame, area: Rect, theme:
         if ascii { LCO_KICK.1 } else { LCO_KICK.0 },
         theme.fg(LCO_KICK.2),
     ));
-    spans.push(Span::raw(if inner.width >= 60 {
-        " kick to an LCO "
-    } else {
-        " kick "
-    }));
+    spans.push(Span::raw(" kick "));
     for (o, semi) in [
         (Outcome::Lco, false),
         (Outcome::Decayed, false),
@@ -395,11 +391,7 @@ fn diagram(state: &State, w: &SweepScreen, frame: &mut Frame, area: Rect, theme:
     ] {
         let (uni, asc, col, word) = marker(o, semi);
         let word = if inner.width >= 60 {
-            if o == Outcome::Lco && !semi {
-                "LCO amplitude"
-            } else {
-                word
-            }
+            word
         } else {
             match o {
                 _ if semi => "semi",
