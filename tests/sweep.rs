@@ -711,7 +711,7 @@ fn empty_items_in_speed_and_kick_lists_are_refused_by_position() {
 
 #[test]
 fn the_csv_of_the_points_ends_with_a_newline() {
-    let pts = vec![
+    let pts = [
         point(0, 9.0, 9.0, 0.003, Outcome::Decayed, modes_at(9.0, 12.0)),
         point(1, 10.0, 10.0, 0.003, Outcome::Lco, modes_at(9.0, 12.0)),
     ];

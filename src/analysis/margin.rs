@@ -462,7 +462,8 @@ pub fn damping_extrapolation(points: &[Subcritical]) -> Extrapolation {
         .iter()
         .map(|p| p.speed_m_s)
         .fold(f64::INFINITY, f64::min);
-    let mut best: Option<(usize, Solved, Vec<(f64, f64)>)> = None;
+    type Best = (usize, Solved, Vec<(f64, f64)>);
+    let mut best: Option<Best> = None;
     let mut why = Vec::new();
     for mode in 0..2 {
         let data: Vec<(f64, f64)> = groups
