@@ -1813,7 +1813,7 @@ impl Sweep {
         }
         match self.phase {
             Phase::Flow => {
-                let c = self.cur.as_ref().expect("a point");
+                let Some(c) = self.cur.as_ref() else { return };
                 let target = self.plan.speeds_m_s[c.speed_index];
                 let since = match self.drive {
                     Drive::Automatic => match c.speed_set_at {
@@ -1844,7 +1844,7 @@ impl Sweep {
                     } else {
                         None
                     };
-                    let c = self.cur.as_mut().expect("a point");
+                    let Some(c) = self.cur.as_mut() else { return };
                     if r.state != ResponseState::AtRest {
                         c.moved = true;
                     }
@@ -1902,7 +1902,7 @@ impl Sweep {
         let since = t - c.t_kick;
         if guided && r.state == ResponseState::AtRest && held.is_some() {
             // Held still away from rest: not released yet.
-            let c = self.cur.as_mut().expect("a point");
+            let Some(c) = self.cur.as_mut() else { return };
             c.held = held;
             c.moved = true;
             self.phase = Phase::Kick;
@@ -1935,7 +1935,7 @@ impl Sweep {
                 if let Some(s) = c.env[lead].steady(d.steady_cycles, d.steady_tolerance) {
                     let n = c.env[lead].len();
                     let axis = r.leader;
-                    let c = self.cur.as_mut().expect("a point");
+                    let Some(c) = self.cur.as_mut() else { return };
                     c.steady_at = Some((s.since_s, n, s.level, axis));
                     if d.watch_s > 0.0 {
                         self.phase = Phase::Watch;
@@ -1946,7 +1946,9 @@ impl Sweep {
                 }
             }
             Phase::Watch => {
-                let (since_s, n, level, axis) = c.steady_at.expect("steady");
+                let Some((since_s, n, level, axis)) = c.steady_at else {
+                    return;
+                };
                 let i = match axis {
                     Axis::Plunge => 0,
                     Axis::Pitch => 1,
@@ -1959,7 +1961,10 @@ impl Sweep {
                     d.jump_tolerance,
                 ) {
                     AfterSteady::Holding => {
-                        let watched = t - c.env[i].samples()[n - 1].t_s;
+                        let watched = c.env[i]
+                            .samples()
+                            .get(n.wrapping_sub(1))
+                            .map_or(0.0, |e| t - e.t_s);
                         let _ = since_s;
                         if watched >= d.watch_s {
                             self.finish(Outcome::Lco, false, None);
@@ -1968,7 +1973,7 @@ impl Sweep {
                     }
                     AfterSteady::Jumped(j) => {
                         let (j, s) = (j, c.env[i].steady(d.steady_cycles, d.steady_tolerance));
-                        let c = self.cur.as_mut().expect("a point");
+                        let Some(c) = self.cur.as_mut() else { return };
                         if let Some(s) = s {
                             c.steady_at = Some((s.since_s, c.env[i].len(), s.level, axis));
                         }
@@ -2200,9 +2205,14 @@ impl Sweep {
                 )
             }
             Phase::Watch => {
-                let (_, n, level, axis) = c.steady_at.expect("steady");
+                let Some((_, n, level, axis)) = c.steady_at else {
+                    return "LCO steady".into();
+                };
                 let i = axis as usize;
-                let watched = self.t_s - c.env[i].samples()[n - 1].t_s;
+                let watched = c.env[i]
+                    .samples()
+                    .get(n.wrapping_sub(1))
+                    .map_or(0.0, |e| self.t_s - e.t_s);
                 let what = match axis {
                     Axis::Plunge => format!("{:.2} mm", level * 1e3),
                     Axis::Pitch => format!("{:.2} deg", level.to_degrees()),
@@ -2267,7 +2277,9 @@ impl Sweep {
                 if self.phase == Phase::Stopping {
                     return not_now("the point is logged; the wing is being brought to rest");
                 }
-                let c = self.cur.take().expect("a point");
+                let Some(c) = self.cur.take() else {
+                    return not_now("no point is under way");
+                };
                 self.say(
                     "skipped",
                     json!({ "speed_index": c.speed_index, "kick": c.kick, "bisection": c.bisection }),
