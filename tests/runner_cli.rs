@@ -672,3 +672,167 @@ fn record_closes_its_file_on_sighup_too() {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["interrupted_by"], "SIGHUP");
 }
+
+/// Runs `args` with stdin closed; a run that has not ended after `guard_s` is killed and fails
+/// the test (a hang guard, not a measure of speed).
+fn run_guarded(args: &[&str], guard_s: u64) -> Output {
+    let mut child = bin()
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run flutterlab");
+    let start = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > Duration::from_secs(guard_s) {
+            let _ = child.kill();
+            let o = child.wait_with_output().unwrap();
+            panic!("{args:?} still running after {guard_s} s (hung)\n{}", text(&o));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    child.wait_with_output().unwrap()
+}
+
+/// Recordings are inputs like any other: `info`, `recover`, `console --replay` and the
+/// `--from` of `identify`, `sweep`, `gust-response` refuse a FIFO and a symlink to /dev/zero
+/// by what they are, naming the flag (before: `info FIFO` waited forever, `info zero.mcap`
+/// read /dev/zero without end).
+#[test]
+fn recordings_as_inputs_are_regular_files_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let zero = dir.path().join("zero.mcap");
+    std::os::unix::fs::symlink("/dev/zero", &zero).unwrap();
+    let fifo = dir.path().join("fifo.mcap");
+    mkfifo(&fifo);
+    let recovered = dir.path().join("r.mcap");
+    for (input, what) in [(&zero, "a character device"), (&fifo, "a FIFO")] {
+        let cases: Vec<(Vec<&str>, &str)> = vec![
+            (vec!["info", s(input)], "FILE"),
+            (vec!["info", "--json", s(input)], "FILE"),
+            (
+                vec![
+                    "recover",
+                    s(input),
+                    "--out",
+                    s(&recovered),
+                ],
+                "FILE",
+            ),
+            (vec!["console", "--replay", s(input)], "--replay"),
+            (vec!["identify", "--from", s(input)], "--from"),
+            (vec!["sweep", "--from", s(input)], "--from"),
+            (vec!["gust-response", "--from", s(input)], "--from"),
+        ];
+        for (args, flag) in cases {
+            let o = run_guarded(&args, 60);
+            fails(
+                &o,
+                2,
+                &[s(input), &format!("{flag}:"), what, "not a regular file"],
+            );
+        }
+    }
+    assert!(!dir.path().join("r.mcap").exists());
+}
+
+/// `args` (its output `out` last, `--force` added when `force`) stopped by `sig` once its
+/// recording holds `min_bytes`; a run that ends first fails the test, with its output.
+fn stopped_run(args: &[&str], sig: i32, out: &Path, force: bool, min_bytes: u64) -> Output {
+    let mut c = bin();
+    c.args(args).arg(out);
+    if force {
+        c.arg("--force");
+    }
+    let mut child = c
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let dir = out.parent().unwrap().to_path_buf();
+    let size = || -> u64 {
+        std::fs::read_dir(&dir)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().contains(".tmp-"))
+            .map(|e| e.metadata().map_or(0, |m| m.len()))
+            .sum::<u64>()
+            + if force {
+                0
+            } else {
+                std::fs::metadata(out).map_or(0, |m| m.len())
+            }
+    };
+    while size() < min_bytes {
+        if child.try_wait().unwrap().is_some() {
+            let o = child.wait_with_output().unwrap();
+            panic!("{args:?} ended before the signal\n{}", text(&o));
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    // SAFETY: a signal to the child this test spawned.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
+    child.wait_with_output().unwrap()
+}
+
+/// SIGINT, SIGTERM and SIGHUP end `gust-response --sim`, `sniffer-cal --sim` and `identify
+/// --sim` as they end a sweep: exit 128+n, one stderr line naming the signal and the file
+/// kept, the recording complete (`flutterlab info` says so), no temporary file left with
+/// `--force` (before: the line said "the recording is closed and complete" without the file).
+#[test]
+fn stop_signals_end_every_recording_command_the_same_way() {
+    let commands: [(&str, Vec<&str>, u64); 3] = [
+        (
+            "gust",
+            vec![
+                "gust-response",
+                "--sim",
+                "--freqs",
+                "0.5:8:0.25",
+                "--out",
+            ],
+            50_000,
+        ),
+        ("sniffer", vec!["sniffer-cal", "--sim", "--record"], 50_000),
+        ("identify", vec!["identify", "--sim", "--record"], 50_000),
+    ];
+    for (name, args, min) in &commands {
+        let dir = tempfile::tempdir().unwrap();
+        for (sig, sig_name) in [
+            (libc::SIGINT, "SIGINT"),
+            (libc::SIGTERM, "SIGTERM"),
+            (libc::SIGHUP, "SIGHUP"),
+        ] {
+            for force in [false, true] {
+                let out = dir.path().join(format!("{name}-{sig_name}-{force}.mcap"));
+                if force {
+                    std::fs::write(&out, "old").unwrap();
+                }
+                let o = stopped_run(args, sig, &out, force, *min);
+                fails(&o, 128 + sig, &[sig_name, "closed and complete", s(&out)]);
+                let lines: Vec<_> = String::from_utf8_lossy(&o.stderr)
+                    .lines()
+                    .filter(|l| l.contains(sig_name))
+                    .map(str::to_string)
+                    .collect();
+                assert_eq!(lines.len(), 1, "{name}: {}", text(&o));
+                assert!(lines[0].contains(s(&out)), "{name}: {}", text(&o));
+                let rec = Recording::open(&out)
+                    .unwrap_or_else(|e| panic!("{name} {sig_name}: {e}\n{}", text(&o)));
+                assert!(rec.truncation().is_none());
+                let info = run(&["info", s(&out)]);
+                assert_eq!(info.status.code(), Some(0), "{}", text(&info));
+                let shown = String::from_utf8_lossy(&info.stdout).to_lowercase();
+                assert!(!shown.contains("incomplete"), "{}", text(&info));
+                let left: Vec<_> = std::fs::read_dir(dir.path())
+                    .unwrap()
+                    .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                    .filter(|n| n.contains(".tmp-"))
+                    .collect();
+                assert!(left.is_empty(), "{name}: {left:?}");
+            }
+        }
+    }
+}

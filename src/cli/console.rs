@@ -137,7 +137,12 @@ pub fn build_app(args: &ConsoleArgs) -> Result<App, CliError> {
     };
     let (profile, source): (Profile, Box<dyn Source>) = match (&args.replay, &args.rig) {
         (Some(path), _) => {
-            let replay = ReplaySource::open(path).map_err(|e| CliError::usage(e.to_string()))?;
+            let data =
+                super::runner::read_bytes(path, super::runner::InputKind::Recording, "--replay")?;
+            let rec = crate::record::Recording::from_bytes(path, data)
+                .map_err(|e| CliError::usage(e.to_string()))?;
+            let replay =
+                ReplaySource::from_recording(rec).map_err(|e| CliError::usage(e.to_string()))?;
             (replay.profile().clone(), Box::new(replay))
         }
         (None, Some(port)) => {

@@ -69,7 +69,8 @@ fn json_out<T: serde::Serialize>(v: &T) -> String {
 /// --from`): a file cut short is read up to its last whole record, as `info` and replay do,
 /// with a note on stderr that it is incomplete.
 pub fn open_recording(path: &Path, flag: &str) -> Result<Recording, CliError> {
-    let rec = Recording::open_partial(path).map_err(|e| CliError::usage(e.to_string()))?;
+    let data = super::runner::read_bytes(path, super::runner::InputKind::Recording, flag)?;
+    let rec = Recording::from_bytes(path, data).map_err(|e| CliError::usage(e.to_string()))?;
     if let Some(t) = rec.truncation() {
         super::note(&format!(
             "flutterlab: {}: {flag}: the recording is incomplete ({t}); read up to where it \
@@ -84,7 +85,8 @@ pub fn open_recording(path: &Path, flag: &str) -> Result<Recording, CliError> {
 /// Runs `flutterlab info`.
 pub fn run_info(args: InfoArgs) -> Result<(), CliError> {
     // A cut file is shown as it stands (up to its last whole record), marked incomplete.
-    let rec = Recording::open_partial(&args.file).map_err(record_error)?;
+    let data = super::runner::read_bytes(&args.file, super::runner::InputKind::Recording, "FILE")?;
+    let rec = Recording::from_bytes(&args.file, data).map_err(record_error)?;
     let info = rec.info();
     let sweep = sweep_points(&rec);
     if args.json {
@@ -244,6 +246,8 @@ pub fn run_recover(args: RecoverArgs) -> Result<(), CliError> {
         .out
         .clone()
         .unwrap_or_else(|| default_recovered_path(&args.file));
+    // The input is checked as every input is (a regular file, bounded); the reader opens it.
+    super::runner::check_input(&args.file, super::runner::InputKind::Recording, "FILE")?;
     let report = recover_to(&args.file, &out, args.force).map_err(record_error)?;
     if args.json {
         emit(&format!("{}\n", json_out(&report)))

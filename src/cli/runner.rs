@@ -29,6 +29,8 @@ pub enum InputKind {
     Csv,
     /// A recorded gust history (`--gust csv:FILE`).
     GustHistory,
+    /// A recording (MCAP) a command reads: `info`, `recover`, `console --replay`, `--from`.
+    Recording,
 }
 
 /// The largest profile or plan read, bytes (1 MiB; the largest shipped is a few kB).
@@ -37,6 +39,10 @@ pub const MAX_TOML_BYTES: u64 = 1 << 20;
 pub const MAX_CSV_BYTES: u64 = 256 << 20;
 /// The largest gust history read, bytes (64 MiB).
 pub const MAX_GUST_BYTES: u64 = 64 << 20;
+/// The largest recording read, bytes (4 GiB). The reader holds the whole file in memory (it
+/// does not stream), so the bound is what a run may take of it; a sweep of 25 speeds is about
+/// 15 MB, `record` at 2 kHz about 140 MiB an hour.
+pub const MAX_RECORDING_BYTES: u64 = 4 << 30;
 
 impl InputKind {
     /// The name used in messages.
@@ -46,6 +52,7 @@ impl InputKind {
             InputKind::Plan => "sweep plan",
             InputKind::Csv => "CSV data file",
             InputKind::GustHistory => "gust history",
+            InputKind::Recording => "recording",
         }
     }
 
@@ -55,13 +62,16 @@ impl InputKind {
             InputKind::Profile | InputKind::Plan => MAX_TOML_BYTES,
             InputKind::Csv => MAX_CSV_BYTES,
             InputKind::GustHistory => MAX_GUST_BYTES,
+            InputKind::Recording => MAX_RECORDING_BYTES,
         }
     }
 }
 
 /// A byte count as people read it (`256 MiB`, `1 MiB`, `12 kB`).
 pub fn bytes_text(n: u64) -> String {
-    if n >= 1 << 20 && n.is_multiple_of(1 << 20) {
+    if n >= 1 << 30 && n.is_multiple_of(1 << 30) {
+        format!("{} GiB", n >> 30)
+    } else if n >= 1 << 20 && n.is_multiple_of(1 << 20) {
         format!("{} MiB", n >> 20)
     } else if n >= 1 << 20 {
         format!("{:.1} MiB", n as f64 / (1u64 << 20) as f64)
@@ -123,6 +133,50 @@ impl From<ReadError> for CliError {
 /// or a device is refused by what it is, without being opened for long (no wait, no endless
 /// read); the size is bounded while reading, not only by the file's length.
 pub fn read_text(path: &Path, kind: InputKind, flag: &str) -> Result<String, ReadError> {
+    let bytes = read_bytes(path, kind, flag)?;
+    let body = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(&bytes);
+    String::from_utf8(body.to_vec()).map_err(|e| {
+        ReadError::Refused(format!(
+            "{}: {flag}: the {} is not UTF-8 text (byte {} is not)",
+            path.display(),
+            kind.name(),
+            e.utf8_error().valid_up_to() + 1
+        ))
+    })
+}
+
+/// Checks the file a user named with `flag` as [`read_bytes`] does (a regular file, within
+/// `kind`'s size limit, not an output of the command), without reading it: for a reader that
+/// opens the path itself (`recover`).
+pub fn check_input(path: &Path, kind: InputKind, flag: &str) -> Result<(), ReadError> {
+    open_input(path, kind, flag).map(|_| ())
+}
+
+/// Reads the bytes of the file a user named with `flag`, of `kind`, with the checks of
+/// [`read_text`] (a regular file, bounded while reading, a FIFO never waited on).
+pub fn read_bytes(path: &Path, kind: InputKind, flag: &str) -> Result<Vec<u8>, ReadError> {
+    let file = open_input(path, kind, flag)?;
+    let shown = path.display();
+    let limit = kind.limit();
+    let mut bytes = Vec::new();
+    file.take(limit + 1).read_to_end(&mut bytes).map_err(|e| {
+        ReadError::Refused(format!(
+            "{shown}: cannot read {} ({flag}): {e}",
+            kind.name()
+        ))
+    })?;
+    if bytes.len() as u64 > limit {
+        return Err(ReadError::Refused(format!(
+            "{shown}: {flag}: the {} is larger than the {} accepted",
+            kind.name(),
+            bytes_text(limit)
+        )));
+    }
+    Ok(bytes)
+}
+
+/// The checks of [`read_text`], up to the open file.
+fn open_input(path: &Path, kind: InputKind, flag: &str) -> Result<std::fs::File, ReadError> {
     let shown = path.display();
     let refuse = |why: String| ReadError::Refused(format!("{shown}: {flag}: {why}"));
     let cannot = |e: std::io::Error| {
@@ -186,21 +240,7 @@ pub fn read_text(path: &Path, kind: InputKind, flag: &str) -> Result<String, Rea
         // Inputs are kept with their flag in angle brackets: outputs must not name them.
         r.push((id, format!("<{flag}>")));
     }
-    let mut bytes = Vec::new();
-    file.take(limit + 1)
-        .read_to_end(&mut bytes)
-        .map_err(cannot)?;
-    if bytes.len() as u64 > limit {
-        return Err(too_big());
-    }
-    let body = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(&bytes);
-    String::from_utf8(body.to_vec()).map_err(|e| {
-        refuse(format!(
-            "the {} is not UTF-8 text (byte {} is not)",
-            kind.name(),
-            e.utf8_error().valid_up_to() + 1
-        ))
-    })
+    Ok(file)
 }
 
 /// The outputs reserved by the command running, with the flag that named each.
@@ -221,10 +261,33 @@ fn identity(path: &Path) -> PathBuf {
         .join(name)
 }
 
+/// The outputs the command put in place, for the line a signal leaves.
+static KEPT: Mutex<Vec<String>> = Mutex::new(Vec::new());
+
+/// Notes an output put in place, whole (named in the line a signal leaves).
+pub fn note_kept(path: &Path) {
+    if let Ok(mut k) = KEPT.lock() {
+        k.push(path.display().to_string());
+    }
+}
+
+/// What a command stopped by a signal after its work kept: the outputs it put in place, named.
+pub fn kept_outputs() -> String {
+    let k = KEPT.lock().map(|k| k.clone()).unwrap_or_default();
+    if k.is_empty() {
+        "no output was written".into()
+    } else {
+        format!("the outputs are complete: {}", k.join(", "))
+    }
+}
+
 /// Forgets the reservations (a new command starts).
 pub fn reset() {
     if let Ok(mut r) = RESERVED.lock() {
         r.clear();
+    }
+    if let Ok(mut k) = KEPT.lock() {
+        k.clear();
     }
 }
 
@@ -600,5 +663,6 @@ mod tests {
         assert!(seconds(10.0)("-1").is_err());
         assert_eq!(seconds(10.0)("3").unwrap(), 3.0);
         assert!(count(1, 5)("6").is_err());
+        assert_eq!(bytes_text(MAX_RECORDING_BYTES), "4 GiB");
     }
 }

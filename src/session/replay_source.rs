@@ -96,6 +96,13 @@ impl ReplaySource {
             Ok(r) => r,
             Err(first) => Recording::open_partial(path).map_err(|_| first)?,
         };
+        Self::from_recording(rec)
+    }
+
+    /// A replay of a recording already read (a truncated one is shown up to where it stops).
+    pub fn from_recording(rec: Recording) -> Result<ReplaySource, RecordError> {
+        let path = rec.path().to_path_buf();
+        let path = path.as_path();
         let profile = rec.profile()?;
         let cal = rec
             .calibration()
