@@ -789,6 +789,8 @@ fn stop_signals_end_every_recording_command_the_same_way() {
             vec![
                 "gust-response",
                 "--sim",
+                "--speed",
+                "12",
                 "--freqs",
                 "0.5:8:0.25",
                 "--out",

@@ -1137,7 +1137,7 @@ fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
             let ran = gs::run(&mut acq, &mut sweep, 0.0, MAX_GUST_SWEEP_S, |_| {});
             let kept = super::finish_recording(&mut acq, target)?;
             let sim_s = ran.map_err(|e| {
-                super::runner::signal_exit(&e, kept).unwrap_or_else(|| CliError::failure(e))
+                super::runner::signal_exit(&e, &kept).unwrap_or_else(|| CliError::failure(e))
             })?;
             (
                 sweep.points().to_vec(),

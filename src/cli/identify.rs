@@ -283,7 +283,7 @@ fn simulate(args: &IdentifyArgs, truth: &Profile) -> Result<Offline, CliError> {
     // Finished either way: a failed or stopped session's recording is closed, not cut.
     let kept = super::finish_recording(&mut acq, target)?;
     let session = ran.map_err(|e| {
-        super::runner::signal_exit(&e, kept).unwrap_or_else(|| CliError::failure(e))
+        super::runner::signal_exit(&e, &kept).unwrap_or_else(|| CliError::failure(e))
     })?;
     let mut off = Offline {
         warnings: session.warnings().to_vec(),

@@ -244,7 +244,7 @@ pub(crate) const KEPT_NOTHING: &str = "nothing recorded";
 pub(crate) fn finish_recording(
     acq: &mut crate::session::Acquisition,
     cell: Option<OutCell>,
-) -> Result<&'static str, CliError> {
+) -> Result<String, CliError> {
     use crate::session::acquisition::{Notice, RecStatus};
     let failed = match acq.rec_status() {
         RecStatus::Failed { reason, t_s } => {
@@ -258,7 +258,7 @@ pub(crate) fn finish_recording(
         _ => None,
     });
     let Some(cell) = cell else {
-        return Ok(KEPT_NOTHING);
+        return Ok(KEPT_NOTHING.into());
     };
     if let Some(why) = failed.or(close_failed) {
         let plan = cell.borrow_mut().take();
@@ -276,15 +276,22 @@ pub(crate) fn finish_recording(
         };
         return Err(CliError::failure(format!("{shown}: {why}; {kept}")));
     }
+    // What was kept names the file (the final path, also for a replacement).
+    let shown = cell.borrow().as_ref().map(|p| p.path().display().to_string());
     commit_output(cell)?;
-    Ok(KEPT_RECORDING)
+    Ok(match shown {
+        Some(p) => format!("{KEPT_RECORDING}: {p}"),
+        None => KEPT_NOTHING.into(),
+    })
 }
 
 /// Puts a planned recording in place (after the acquisition finished it).
 pub(crate) fn commit_output(cell: OutCell) -> Result<(), CliError> {
     if let Some(plan) = cell.borrow_mut().take() {
-        plan.commit()
+        let kept = plan
+            .commit()
             .map_err(|e| CliError::failure(e.to_string()))?;
+        runner::note_kept(&kept);
     }
     Ok(())
 }
@@ -335,7 +342,9 @@ pub(crate) fn write_planned(
         return Err(fail(e.to_string()));
     }
     drop(f);
-    plan.commit().map(|_| ()).map_err(|e| fail(e.to_string()))
+    plan.commit().map_err(|e| fail(e.to_string()))?;
+    runner::note_kept(std::path::Path::new(&shown));
+    Ok(())
 }
 
 /// Entry point of the binary; returns the process exit code.
@@ -353,8 +362,9 @@ pub fn main() -> i32 {
         Ok(()) => match runner::interrupted() {
             Some(sig) => {
                 note(&format!(
-                    "flutterlab: stopped by {}; the outputs are complete",
-                    runner::signal_name(sig)
+                    "flutterlab: stopped by {}; {}",
+                    runner::signal_name(sig),
+                    runner::kept_outputs()
                 ));
                 128 + sig
             }

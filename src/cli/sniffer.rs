@@ -254,7 +254,7 @@ fn simulate(
     let r = sc::run(&mut acq, &mut cal, 0.0, MAX_CAL_S, |_, _| None);
     let kept = super::finish_recording(&mut acq, cell)?;
     if let Err(e) = &r
-        && let Some(stop) = super::runner::signal_exit(e, kept)
+        && let Some(stop) = super::runner::signal_exit(e, &kept)
     {
         return Err(stop);
     }

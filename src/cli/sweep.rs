@@ -349,7 +349,7 @@ fn simulate(args: &SweepArgs) -> Result<Outcome, CliError> {
     let ran = sw::run(&mut acq, &mut sweep, 0.0, MAX_SWEEP_S, |_| {});
     let kept = super::finish_recording(&mut acq, cell)?;
     if let Err(e) = ran {
-        return Err(super::runner::signal_exit(&e, kept)
+        return Err(super::runner::signal_exit(&e, &kept)
             .unwrap_or_else(|| CliError::failure(format!("{e}; {kept}"))));
     }
     let title = format!(
