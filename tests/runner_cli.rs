@@ -838,3 +838,116 @@ fn stop_signals_end_every_recording_command_the_same_way() {
         }
     }
 }
+
+/// An emulator on a pty (`emulate --pty --link L extra`), killed when dropped.
+struct PtyRig {
+    child: std::process::Child,
+    link: String,
+}
+
+impl PtyRig {
+    fn start(name: &str, extra: &[&str]) -> PtyRig {
+        use std::io::{BufRead, BufReader};
+        let link = std::env::temp_dir().join(format!(
+            "flutterlab-runner-{name}-{}",
+            std::process::id()
+        ));
+        let mut child = bin()
+            .args(["emulate", "--pty", "--duration", "300", "--link"])
+            .arg(&link)
+            .args(extra)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("spawn the emulator");
+        let mut line = String::new();
+        BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut line)
+            .unwrap();
+        PtyRig {
+            child,
+            link: line.trim().to_string(),
+        }
+    }
+}
+
+impl Drop for PtyRig {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// `sweep --rig` on a rig that goes silent (`--disconnect-after 4 --disconnect-for 100`) ends
+/// on its `--time-limit` of silence, and a guided sweep on a closed stdin ends when it waits
+/// for the operator: exit 1, the reason said, the recording closed and complete and named
+/// (the run: 11,13 m/s, --watch 5, --time-limit 20 against a disconnect after 14 s;
+/// here shorter). A run still going after 120 s fails the test (a hang guard, not a timing).
+#[test]
+fn a_rig_sweep_ends_on_silence_and_on_the_end_of_stdin_with_its_recording_closed() {
+    let dir = tempfile::tempdir().unwrap();
+    let silent = PtyRig::start("silent", &["--disconnect-after", "4", "--disconnect-for", "100"]);
+    let out = dir.path().join("silent.mcap");
+    let o = run_guarded(
+        &[
+            "sweep",
+            "--rig",
+            &silent.link,
+            "--speeds",
+            "11,13",
+            "--kicks",
+            "0.006",
+            "--watch",
+            "2",
+            "--time-limit",
+            "5",
+            "--out",
+            s(&out),
+        ],
+        120,
+    );
+    fails(
+        &o,
+        1,
+        &[
+            "no sample from the rig for 5 s of wall time (--time-limit)",
+            "closed and complete",
+            s(&out),
+        ],
+    );
+    let rec = Recording::open(&out).unwrap_or_else(|e| panic!("{e}\n{}", text(&o)));
+    assert!(rec.truncation().is_none());
+    assert!(rec.sample_count() > 100, "{}", text(&o));
+    drop(silent);
+
+    let guided = PtyRig::start("guided", &["--no-remote"]);
+    let out = dir.path().join("guided.mcap");
+    let o = run_guarded(
+        &[
+            "sweep",
+            "--rig",
+            &guided.link,
+            "--speeds",
+            "11,13",
+            "--kicks",
+            "0.006",
+            "--watch",
+            "2",
+            "--time-limit",
+            "5",
+            "--out",
+            s(&out),
+        ],
+        120,
+    );
+    fails(
+        &o,
+        1,
+        &[
+            "stdin ended while waiting for the operator",
+            "closed and complete",
+            s(&out),
+        ],
+    );
+    assert!(Recording::open(&out).is_ok(), "{}", text(&o));
+}
