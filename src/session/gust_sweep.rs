@@ -1111,7 +1111,10 @@ impl GustSweep {
     }
 
     fn log_point(&mut self, locked: Option<(WindowFit, bool)>) {
-        let (fit, steady, settle) = self.free.take().expect("the free response was fitted");
+        // Called once the free response was fitted; without it there is no point to log.
+        let Some((fit, steady, settle)) = self.free.take() else {
+            return;
+        };
         let f = self.plan.freqs_hz[self.index];
         let w2 = (TAU * f).powi(2);
         // L = -F_y - m_w (hdd + x_w add), the accelerations -omega^2 times the encoders'.

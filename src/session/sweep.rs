@@ -217,8 +217,8 @@ pub fn parse_speeds(text: &str) -> Result<Vec<f64>, String> {
         let mut out: Vec<f64> = (0..=n as usize)
             .map(|i| round(from + sign * i as f64 * step))
             .collect();
-        let last = *out.last().expect("FROM");
-        if (to - last).abs() > 1e-9 {
+        // 0..=n holds FROM at least; TO is added when the step does not land on it.
+        if out.last().is_none_or(|last| (to - last).abs() > 1e-9) {
             out.push(round(to));
         }
         Ok(out)
@@ -419,7 +419,8 @@ impl SweepPlan {
         let tables = toml::to_string(&json!({
             "decision": self.decision, "flow": self.flow, "bisection": self.bisection,
         }))
-        .expect("plan serialises");
+        // A table TOML cannot hold (none today) is said in the file rather than panicking.
+        .unwrap_or_else(|e| format!("# the plan's tables could not be written: {e}\n"));
         format!(
             "speeds = [{}]\nkicks = [{}]\n\n{tables}",
             speeds.join(", "),
