@@ -688,7 +688,10 @@ fn run_guarded(args: &[&str], guard_s: u64) -> Output {
         if start.elapsed() > Duration::from_secs(guard_s) {
             let _ = child.kill();
             let o = child.wait_with_output().unwrap();
-            panic!("{args:?} still running after {guard_s} s (hung)\n{}", text(&o));
+            panic!(
+                "{args:?} still running after {guard_s} s (hung)\n{}",
+                text(&o)
+            );
         }
         std::thread::sleep(Duration::from_millis(50));
     }
@@ -711,15 +714,7 @@ fn recordings_as_inputs_are_regular_files_only() {
         let cases: Vec<(Vec<&str>, &str)> = vec![
             (vec!["info", s(input)], "FILE"),
             (vec!["info", "--json", s(input)], "FILE"),
-            (
-                vec![
-                    "recover",
-                    s(input),
-                    "--out",
-                    s(&recovered),
-                ],
-                "FILE",
-            ),
+            (vec!["recover", s(input), "--out", s(&recovered)], "FILE"),
             (vec!["console", "--replay", s(input)], "--replay"),
             (vec!["identify", "--from", s(input)], "--from"),
             (vec!["sweep", "--from", s(input)], "--from"),
@@ -848,10 +843,8 @@ struct PtyRig {
 impl PtyRig {
     fn start(name: &str, extra: &[&str]) -> PtyRig {
         use std::io::{BufRead, BufReader};
-        let link = std::env::temp_dir().join(format!(
-            "flutterlab-runner-{name}-{}",
-            std::process::id()
-        ));
+        let link =
+            std::env::temp_dir().join(format!("flutterlab-runner-{name}-{}", std::process::id()));
         let mut child = bin()
             .args(["emulate", "--pty", "--duration", "300", "--link"])
             .arg(&link)
@@ -886,7 +879,10 @@ impl Drop for PtyRig {
 #[test]
 fn a_rig_sweep_ends_on_silence_and_on_the_end_of_stdin_with_its_recording_closed() {
     let dir = tempfile::tempdir().unwrap();
-    let silent = PtyRig::start("silent", &["--disconnect-after", "4", "--disconnect-for", "100"]);
+    let silent = PtyRig::start(
+        "silent",
+        &["--disconnect-after", "4", "--disconnect-for", "100"],
+    );
     let out = dir.path().join("silent.mcap");
     let o = run_guarded(
         &[

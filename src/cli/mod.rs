@@ -277,7 +277,10 @@ pub(crate) fn finish_recording(
         return Err(CliError::failure(format!("{shown}: {why}; {kept}")));
     }
     // What was kept names the file (the final path, also for a replacement).
-    let shown = cell.borrow().as_ref().map(|p| p.path().display().to_string());
+    let shown = cell
+        .borrow()
+        .as_ref()
+        .map(|p| p.path().display().to_string());
     commit_output(cell)?;
     Ok(match shown {
         Some(p) => format!("{KEPT_RECORDING}: {p}"),
