@@ -155,6 +155,27 @@ fn a_pitch_decay_released_too_far_is_refused_with_the_reason() {
         why.starts_with("too large") && why.contains("0.100 rad"),
         "{why}"
     );
+    // One range everywhere: the instructions, this refusal and the CLI's (analysis::identify).
+    assert!(
+        why.contains(", beyond the 0.09 rad this step takes; twist it to 0.03-0.05 rad"),
+        "{why}"
+    );
+    let rr = Step::PitchDecay.release_range().unwrap();
+    assert_eq!(
+        (rr.asked, rr.max),
+        (
+            flutterlab::analysis::identify::PITCH_DECAY_RELEASE_RAD,
+            flutterlab::analysis::identify::PITCH_DECAY_RELEASE_MAX_RAD
+        )
+    );
+    assert!(
+        Step::PitchDecay
+            .instructions()
+            .iter()
+            .any(|l| l.contains(&format!("Twist to {} ", rr.describe(Axis::Pitch)))),
+        "{:?}",
+        Step::PitchDecay.instructions()
+    );
     // Without a static pitch step the decay would use the profile's cam: skipped steps warn.
     assert!(
         r.id.warnings()
@@ -510,4 +531,34 @@ fn the_plunge_mass_is_cross_checked_with_the_plunge_decay() {
     })
     .unwrap();
     assert!(r.id.note(Step::PlungeMass).is_none());
+}
+
+#[test]
+fn a_wing_moved_by_hand_before_it_came_to_rest_is_not_fitted_as_free_motion() {
+    // Issue 21: the second release started while the first still rang down got "noisy: the
+    // load follows the acceleration poorly (residual 91 %)" though only pitch had moved: the
+    // hand-driven stretch went into the fit.
+    let mut r = Rig::new();
+    r.skip_to(Step::PitchInertia);
+    r.start(Axis::Plunge);
+    r.release(Axis::Pitch, 0.12, 2.0, 1.0);
+    // Still ringing: the hand takes the wing to -0.1 rad, holds it and lets go.
+    r.release(Axis::Pitch, -0.1, 2.0, 1.0);
+    let end = r.t + 25.0;
+    while *r.id.phase() == Phase::Collecting && r.t < end {
+        r.run(0.1);
+    }
+    // The hand-driven stretch is left out and both free ring-downs are fitted.
+    assert_eq!(*r.id.phase(), Phase::Result, "progress {}", r.progress());
+    let Some(id::StepResult::PitchInertia(f)) = r.id.result(Step::PitchInertia) else {
+        panic!("no result")
+    };
+    assert_eq!(f.motions, 2, "both free ring-downs in the fit");
+    assert!(f.resid_frac < 0.2, "{}", f.resid_frac);
+    let i_w = f.inertia.value;
+    let truth = Profile::nata2().inertia.i_w_kg_m2;
+    assert!(
+        (i_w - truth).abs() < 0.02 * truth,
+        "I_w {i_w} against the simulator's {truth}"
+    );
 }

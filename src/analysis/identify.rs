@@ -41,6 +41,11 @@ pub const HOLD_MIN_S: f64 = 1.0;
 /// The pitch decay is used below this amplitude (the cam's small-amplitude range), rad.
 pub const PITCH_DECAY_MAX_RAD: f64 = 0.06;
 
+/// The pitch decay's releases, rad: the range the instructions ask (the console's and the
+/// CLI's refusals name it), and the largest excursion the step takes.
+pub const PITCH_DECAY_RELEASE_RAD: (f64, f64) = (0.03, 0.05);
+pub const PITCH_DECAY_RELEASE_MAX_RAD: f64 = 1.5 * PITCH_DECAY_MAX_RAD;
+
 /// `k_a_lin` is the linear fit of the static pitch holds within this angle, rad.
 pub const K_A_LIN_RANGE_RAD: f64 = 0.05;
 
@@ -354,25 +359,74 @@ fn free_motions_refined(rec: &Record, axis: Axis, det: &Detection, div: usize) -
                 idx.push(((e.t - rec.t0_s) / rec.dt_s).round() as usize);
             }
         }
-        if idx.len() < 3 {
-            continue;
+        // The end's steady value (where the motion stopped), if the record goes on.
+        let settled = (end < x.len()).then(|| x[end]);
+        for (piece, piece_end) in free_pieces(x, &idx, end, settled, 2.0 * band) {
+            if piece.len() < 3 {
+                continue;
+            }
+            // The release: the last sample within the band of the first extremum.
+            let v1 = x[piece[0]];
+            let mut rel = piece[0];
+            while rel + 1 < piece_end && (x[rel + 1] - v1).abs() <= band {
+                rel += 1;
+            }
+            let half_period = (piece[2] - piece[1]).max(4);
+            let extrema = piece
+                .iter()
+                .map(|&i| refine_extremum(rec, x, i, (half_period / div).max(2)))
+                .collect();
+            out.push(FreeMotion {
+                start: rel,
+                end: piece_end,
+                extrema,
+            });
         }
-        // The release: the last sample within the band of the first extremum.
-        let v1 = x[idx[0]];
-        let mut rel = idx[0];
-        while rel + 1 < end && (x[rel + 1] - v1).abs() <= band {
-            rel += 1;
+    }
+    out
+}
+
+/// Splits a moving stretch's extrema (sample indices `idx`, the stretch ending at `end`, where
+/// the axis `settled` if the record goes on) into the stretches where the wing moved by
+/// itself, each with its end sample. A free wing loses energy: each turning point is no
+/// further out than the one before on its side, and it comes to rest within its last swing.
+/// A turning point beyond (by more than `tol`), or a rest outside the last swing, is a hand
+/// that moved the wing before it had come to rest: the free stretch ends two turning points
+/// before (where the hand cannot yet have taken it), and the hand's turning point, where it
+/// let go, starts the next free stretch.
+fn free_pieces(
+    x: &[f64],
+    idx: &[usize],
+    end: usize,
+    settled: Option<f64>,
+    tol: f64,
+) -> Vec<(Vec<usize>, usize)> {
+    let mut out = Vec::new();
+    let mut first = 0;
+    let beyond = |v: f64, k: usize| {
+        // `v` further out than turning point `k`, on its side of turning point `k + 1`.
+        let (a, b) = (x[idx[k]], x[idx[k + 1]]);
+        if a >= b { v > a + tol } else { v < a - tol }
+    };
+    for k in 2..idx.len() {
+        if k >= first + 2 && beyond(x[idx[k]], k - 2) {
+            out.push((idx[first..=k - 2].to_vec(), idx[k - 2]));
+            first = k;
         }
-        let half_period = (idx[2] - idx[1]).max(4);
-        let extrema = idx
-            .iter()
-            .map(|&i| refine_extremum(rec, x, i, (half_period / div).max(2)))
-            .collect();
-        out.push(FreeMotion {
-            start: rel,
-            end,
-            extrema,
+    }
+    let n = idx.len();
+    let handled_end = n >= first + 2
+        && settled.is_some_and(|v| {
+            let (lo, hi) = (
+                x[idx[n - 2]].min(x[idx[n - 1]]),
+                x[idx[n - 2]].max(x[idx[n - 1]]),
+            );
+            v < lo - tol || v > hi + tol
         });
+    if handled_end {
+        out.push((idx[first..=n - 2].to_vec(), idx[n - 2]));
+    } else if first < n {
+        out.push((idx[first..].to_vec(), end));
     }
     out
 }
@@ -1150,10 +1204,12 @@ fn pitch_decay_refined(
             "no release found: twist the wing and let go".into(),
         ));
     }
-    if first > 1.5 * PITCH_DECAY_MAX_RAD {
+    let (lo, hi) = PITCH_DECAY_RELEASE_RAD;
+    if first > PITCH_DECAY_RELEASE_MAX_RAD {
         return Err(FitError::TooLarge(format!(
-            "released from {first:.3} rad: the cam stiffens beyond {PITCH_DECAY_MAX_RAD} rad; \
-             release from 0.03-0.05 rad"
+            "released from {first:.3} rad, beyond the {} rad this step takes (the cam \
+             stiffens); release from {lo}-{hi} rad",
+            crate::model::profile::approx(PITCH_DECAY_RELEASE_MAX_RAD)
         )));
     }
     let hc = half_cycles(&motions, |a| {
@@ -1162,7 +1218,7 @@ fn pitch_decay_refined(
     if hc.len() < 6 {
         return Err(FitError::TooShort(format!(
             "{} usable half cycles between {PITCH_DECAY_MIN_RAD} and {PITCH_DECAY_MAX_RAD} rad, 6 needed: \
-             release from 0.03-0.05 rad and let it ring down",
+             release from {lo}-{hi} rad and let it ring down",
             hc.len()
         )));
     }
@@ -1390,6 +1446,42 @@ mod tests {
             acc_h: None,
             acc_a: None,
         }
+    }
+
+    #[test]
+    fn a_pitch_decay_released_too_far_names_the_steps_range() {
+        // Issue 21: the CLI said "the cam stiffens beyond 0.06 rad" where the console asks
+        // 0.03-0.05 rad and takes up to 0.09 rad.
+        let dt = 1e-3;
+        let n = 8000;
+        let a: Vec<f64> = (0..n)
+            .map(|i| {
+                let t = i as f64 * dt;
+                if t < 1.0 {
+                    0.1
+                } else {
+                    0.1 * (-(t - 1.0) * 0.6).exp() * (20.0 * (t - 1.0)).cos()
+                }
+            })
+            .collect();
+        let zero = vec![0.0; n];
+        let rec = rec_from(dt, &zero, &a, &zero, &zero);
+        let e = Estimate::new(1.0, 0.0);
+        let stiffness = PitchStaticFit {
+            cam: [e; 4],
+            cam_cov: [[0.0; 4]; 4],
+            k_a_lin: e,
+            offset_nm: 0.0,
+            resid_nm: 0.0,
+            holds: Vec::new(),
+        };
+        let det = Detection::for_encoders(5e-6, 1e-4);
+        let why = pitch_decay(&rec, &det, &stiffness).unwrap_err().to_string();
+        assert_eq!(
+            why,
+            "too large: released from 0.100 rad, beyond the 0.09 rad this step takes (the cam \
+             stiffens); release from 0.03-0.05 rad"
+        );
     }
 
     #[test]
