@@ -203,7 +203,11 @@ impl Step {
         match self {
             Step::PlungeInertia => r(10e-3, 15e-3, 25e-3),
             Step::PitchInertia => r(0.1, 0.15, 0.2),
-            Step::PitchDecay => r(0.03, 0.05, 1.5 * fit::PITCH_DECAY_MAX_RAD),
+            Step::PitchDecay => r(
+                fit::PITCH_DECAY_RELEASE_RAD.0,
+                fit::PITCH_DECAY_RELEASE_RAD.1,
+                fit::PITCH_DECAY_RELEASE_MAX_RAD,
+            ),
             Step::PlungeDecay => r(12e-3, 20e-3, 30e-3),
             _ => None,
         }
