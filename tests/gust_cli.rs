@@ -492,3 +492,58 @@ fn the_emulator_runs_the_ppds_gust_on_command() {
         "off: {lo} .. {hi}"
     );
 }
+
+#[test]
+fn a_simulated_prediction_gives_no_phase_where_friction_holds_the_wing() {
+    // Issue 21: `--method simulation --stiffness cam --damping coulomb` printed phases for a
+    // wing its friction held still (the phase of the fit's rounding error).
+    let args = [
+        "gust-response",
+        "--predict",
+        "--method",
+        "simulation",
+        "--stiffness",
+        "cam",
+        "--damping",
+        "coulomb",
+        "--speed",
+        "8",
+        "--freqs",
+        "2:3:0.5",
+        "--amp-deg",
+        "0.1",
+        "--gust-model",
+        "eq87",
+    ];
+    let v = json(&args);
+    let p = Profile::nata2();
+    let pts = v["models"][0]["points"].as_array().unwrap();
+    for pt in pts {
+        let amp = pt["plunge_amplitude_m"].as_f64().unwrap();
+        assert!(amp < 0.5 * p.sensors.plunge_encoder_m_per_count, "{pt}");
+        assert_eq!(pt["plunge_resolved"], false, "{pt}");
+        assert!(pt["plunge_phase_deg"].is_null(), "{pt}");
+        let a = pt["pitch_amplitude_rad"].as_f64().unwrap();
+        let resolved = a > 0.5 * p.sensors.pitch_encoder_rad_per_count;
+        assert_eq!(pt["pitch_resolved"], resolved, "{pt}");
+        assert_eq!(pt["pitch_phase_deg"].is_number(), resolved, "{pt}");
+        // The gust's lift is there all the same, with its phase.
+        assert_eq!(pt["lift_resolved"], true, "{pt}");
+        assert!(pt["lift_phase_deg"].is_number(), "{pt}");
+    }
+    assert!(v["models"][0]["peak_plunge_frequency_hz"].is_null());
+    let out = flutterlab(&args[..]);
+    assert!(out.status.success());
+    let t = String::from_utf8_lossy(&out.stdout);
+    let row = t
+        .lines()
+        .find(|l| l.trim_start().starts_with("2.500"))
+        .unwrap();
+    let cols: Vec<&str> = row.split_whitespace().collect();
+    assert_eq!(cols[2], "-", "{row}");
+    assert!(!t.contains("NaN"), "{t}");
+    assert!(
+        t.contains("a response below half a count of the simulated sensor has no phase"),
+        "{t}"
+    );
+}

@@ -201,6 +201,23 @@ pub struct SimulatedPoint {
     pub fit_s: f64,
 }
 
+/// Which of a simulated point's responses (plunge, pitch, lift, balance `F_y`) the simulated
+/// sensors resolve: an amplitude (at the gust `amplitude_rad`) above half a count of the
+/// sensor (the encoders for plunge and pitch, the balance's `F_y` for the two forces). A
+/// response below has no phase (a carriage held by its friction does not move: the phase of
+/// its fit's rounding error means nothing).
+pub fn resolved_by_sensors(profile: &Profile, amplitude_rad: f64, p: &ResponsePoint) -> [bool; 4] {
+    let s = &profile.sensors;
+    let floors = [
+        s.plunge_encoder_m_per_count,
+        s.pitch_encoder_rad_per_count,
+        s.balance_fy_n_per_count,
+        s.balance_fy_n_per_count,
+    ];
+    let amps = [p.plunge, p.pitch, p.lift, p.balance_fy].map(|z| z.norm() * amplitude_rad.abs());
+    std::array::from_fn(|k| amps[k].is_finite() && amps[k] > 0.5 * floors[k])
+}
+
 /// The automatic settling time at `speed` for `model`'s linearisation.
 pub fn auto_settle_s(profile: &Profile, model: ModelConfig, speed: f64) -> f64 {
     let lin = ModelConfig::linear(model.aero).with_gust(model.gust);

@@ -554,7 +554,31 @@ pub fn respond(profile: &Profile, plan: &ResponsePlan) -> Result<Vec<ModelRespon
         .collect()
 }
 
-fn point_json(p: &ResponsePoint, amp_rad: f64, sim: Option<&SimulatedPoint>) -> Value {
+/// Which responses of a point have a phase: all of the linear model's; a simulated one's
+/// where the simulated sensors resolve it ([`gust::resolved_by_sensors`]).
+fn point_resolved(
+    profile: &Profile,
+    amp_rad: f64,
+    p: &ResponsePoint,
+    sim: Option<&SimulatedPoint>,
+) -> [bool; 4] {
+    match sim {
+        Some(_) => gust::resolved_by_sensors(profile, amp_rad, p),
+        None => [true; 4],
+    }
+}
+
+/// The phase where the response is resolved, else none.
+fn phase_if(z: nalgebra::Complex<f64>, resolved: bool) -> Option<f64> {
+    resolved.then(|| polar(z).phase_deg)
+}
+
+fn point_json(
+    p: &ResponsePoint,
+    amp_rad: f64,
+    sim: Option<&SimulatedPoint>,
+    resolved: [bool; 4],
+) -> Value {
     let (h, a, l, f) = (
         polar(p.plunge),
         polar(p.pitch),
@@ -564,13 +588,13 @@ fn point_json(p: &ResponsePoint, amp_rad: f64, sim: Option<&SimulatedPoint>) -> 
     let mut v = json!({
         "frequency_hz": p.frequency_hz,
         "plunge_m_per_rad": h.amplitude,
-        "plunge_phase_deg": h.phase_deg,
+        "plunge_phase_deg": phase_if(p.plunge, resolved[0]),
         "pitch_rad_per_rad": a.amplitude,
-        "pitch_phase_deg": a.phase_deg,
+        "pitch_phase_deg": phase_if(p.pitch, resolved[1]),
         "lift_n_per_rad": l.amplitude,
-        "lift_phase_deg": l.phase_deg,
+        "lift_phase_deg": phase_if(p.lift, resolved[2]),
         "balance_fy_n_per_rad": f.amplitude,
-        "balance_fy_phase_deg": f.phase_deg,
+        "balance_fy_phase_deg": phase_if(p.balance_fy, resolved[3]),
         "plunge_amplitude_m": h.amplitude * amp_rad,
         "pitch_amplitude_rad": a.amplitude * amp_rad,
         "lift_amplitude_n": l.amplitude * amp_rad,
@@ -583,6 +607,9 @@ fn point_json(p: &ResponsePoint, amp_rad: f64, sim: Option<&SimulatedPoint>) -> 
         o.insert("pitch_mean_rad".into(), json!(s.pitch_mean_rad));
         o.insert("settle_s".into(), json!(s.settle_s));
         o.insert("fit_s".into(), json!(s.fit_s));
+        for (k, name) in ["plunge", "pitch", "lift", "balance_fy"].iter().enumerate() {
+            o.insert(format!("{name}_resolved"), json!(resolved[k]));
+        }
     }
     v
 }
@@ -635,14 +662,19 @@ pub fn run_response(args: GustResponseArgs) -> Result<(), CliError> {
                     .points
                     .iter()
                     .enumerate()
-                    .map(|(i, p)| point_json(p, plan.amp_rad, r.simulated.as_ref().map(|s| &s[i])))
+                    .map(|(i, p)| {
+                        let sim = r.simulated.as_ref().map(|s| &s[i]);
+                        let res = point_resolved(&profile, plan.amp_rad, p, sim);
+                        point_json(p, plan.amp_rad, sim, res)
+                    })
                     .collect();
+                let (peak_h, peak_a) = peaks(&profile, plan.amp_rad, r);
                 json!({
                     "gust_model": r.model.gust.name(),
                     "linear_stable": r.stable,
                     "slowest_decay_per_s": r.slowest_decay_per_s,
-                    "peak_plunge_frequency_hz": peak_frequency(&r.points, |p| p.plunge.norm()),
-                    "peak_pitch_frequency_hz": peak_frequency(&r.points, |p| p.pitch.norm()),
+                    "peak_plunge_frequency_hz": peak_h,
+                    "peak_pitch_frequency_hz": peak_a,
                     "points": points,
                 })
             })
@@ -674,8 +706,7 @@ pub fn run_response(args: GustResponseArgs) -> Result<(), CliError> {
             plan.amp_rad.to_degrees()
         );
         for r in &responses {
-            let peak_h = peak_frequency(&r.points, |p| p.plunge.norm());
-            let peak_a = peak_frequency(&r.points, |p| p.pitch.norm());
+            let (peak_h, peak_a) = peaks(&profile, plan.amp_rad, r);
             let _ = writeln!(
                 s,
                 "\ngust model {}: peaks at {} (plunge), {} (pitch){}",
@@ -693,24 +724,66 @@ pub fn run_response(args: GustResponseArgs) -> Result<(), CliError> {
                 "{:>7}  {:>10} {:>7}  {:>10} {:>7}  {:>9} {:>7}",
                 "f Hz", "plunge mm", "deg", "pitch deg", "deg", "lift N", "deg"
             );
-            for p in &r.points {
+            let mut unresolved = false;
+            for (i, p) in r.points.iter().enumerate() {
                 let (h, a, l) = (polar(p.plunge), polar(p.pitch), polar(p.lift));
+                let res = point_resolved(
+                    &profile,
+                    plan.amp_rad,
+                    p,
+                    r.simulated.as_ref().map(|s| &s[i]),
+                );
+                unresolved |= res[..3].contains(&false);
+                let ph =
+                    |z, ok| phase_if(z, ok).map_or_else(|| "-".to_string(), |d| format!("{d:.1}"));
                 let _ = writeln!(
                     s,
-                    "{:>7.3}  {:>10.4} {:>7.1}  {:>10.4} {:>7.1}  {:>9.4} {:>7.1}",
+                    "{:>7.3}  {:>10.4} {:>7}  {:>10.4} {:>7}  {:>9.4} {:>7}",
                     p.frequency_hz,
                     h.amplitude * plan.amp_rad * 1e3,
-                    h.phase_deg,
+                    ph(p.plunge, res[0]),
                     (a.amplitude * plan.amp_rad).to_degrees(),
-                    a.phase_deg,
+                    ph(p.pitch, res[1]),
                     l.amplitude * plan.amp_rad,
-                    l.phase_deg
+                    ph(p.lift, res[2])
+                );
+            }
+            if unresolved {
+                let _ = writeln!(
+                    s,
+                    "(deg -: a response below half a count of the simulated sensor has no phase)"
                 );
             }
         }
         let _ = writeln!(s, "\n{} frequencies in {wall_s:.3} s", plan.freqs_hz.len());
         emit(&s)
     }
+}
+
+/// The peak frequencies of plunge and pitch over the responses that have a phase.
+fn peaks(profile: &Profile, amp_rad: f64, r: &ModelResponse) -> (Option<f64>, Option<f64>) {
+    let res: Vec<[bool; 4]> = r
+        .points
+        .iter()
+        .enumerate()
+        .map(|(i, p)| point_resolved(profile, amp_rad, p, r.simulated.as_ref().map(|s| &s[i])))
+        .collect();
+    // A response without a phase takes no part in the peak (NaN to peak_frequency).
+    let nan = nalgebra::Complex::new(f64::NAN, 0.0);
+    let masked: Vec<ResponsePoint> = r
+        .points
+        .iter()
+        .zip(&res)
+        .map(|(p, ok)| ResponsePoint {
+            plunge: if ok[0] { p.plunge } else { nan },
+            pitch: if ok[1] { p.pitch } else { nan },
+            ..*p
+        })
+        .collect();
+    (
+        peak_frequency(&masked, |p| p.plunge.norm()),
+        peak_frequency(&masked, |p| p.pitch.norm()),
+    )
 }
 
 /// Longest simulated time the gust response sweep may take, s.
