@@ -234,6 +234,39 @@ fn the_summary() {
     let sum = v.summary.as_ref().unwrap();
     assert_eq!(sum.rows.len(), 14);
     assert!(sum.flutter_now.is_some() && sum.flutter_new.is_some());
+    let rows = sum.rows.clone();
+    let first = v.warnings[0].clone();
+    // Issue 21: the table's value and sd with the digits the sd supports (format_pm's rule),
+    // and the warnings whole (wrapped), not cut with "...".
+    for (w, h) in [(120, 40), (80, 24)] {
+        c.resize(w, h);
+        c.draw_now().unwrap();
+        let s = screen(&c);
+        for r in &rows {
+            let pm = flutterlab::analysis::uncertain::format_pm(r.value, r.uncertainty);
+            let (value, sd) = pm.split_once(" +- ").unwrap();
+            let line = s
+                .lines()
+                .find(|l| l.contains(&format!(" {value} ")))
+                .unwrap_or_else(|| panic!("{} {pm} not on the screen:\n{s}", r.key));
+            assert!(line.contains(&format!(" {sd} ")), "{pm}: {line}");
+        }
+        for l in s.lines().filter(|l| l.contains("warning")) {
+            assert!(!l.trim_end_matches(['"', ' ']).ends_with("..."), "{l}\n{s}");
+        }
+        if w == 120 {
+            // Room for them: the first warning whole, its end on the screen.
+            let tail: Vec<&str> = first.split_whitespace().rev().take(3).collect();
+            let tail: Vec<&str> = tail.into_iter().rev().collect();
+            assert!(
+                s.contains(&tail.join(" ")),
+                "the first warning's end ({first}) not on the screen:\n{s}"
+            );
+        } else {
+            // No room for a whole one: they are counted and the log has them.
+            assert!(s.contains("... and 2 more warnings (h: the log)"), "{s}");
+        }
+    }
 }
 
 // The wizard's keys.

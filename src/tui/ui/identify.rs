@@ -678,11 +678,14 @@ fn summary(w: &IdentifyScreen, frame: &mut Frame, area: Rect, theme: &Theme) {
         } else {
             "--".into()
         };
+        // The identified value and its sd with the digits the sd supports (format_pm's rule).
+        let pm = crate::analysis::uncertain::format_pm(r.value, r.uncertainty);
+        let (value, sd) = pm.split_once(" +- ").unwrap_or((pm.as_str(), "--"));
         let mut text = format!(
             " {:<18} {:>12} {:>10} {:>12} {:>8}",
             row_name(&r.key),
-            sig(r.value, 6),
-            sig(r.uncertainty, 2),
+            value,
+            sd,
             sig(r.current, 6),
             change
         );
@@ -728,22 +731,25 @@ fn summary(w: &IdentifyScreen, frame: &mut Frame, area: Rect, theme: &Theme) {
     let rows = area.height as usize;
     // The warnings in what room is left (the log has them all).
     let room = rows.saturating_sub(lines.len() + 1);
+    // Each warning whole, wrapped under its label (never cut); those with no room left are
+    // counted.
     let mut warn: Vec<Line> = Vec::new();
+    let yellow = theme.fg(Color::Yellow);
     for (i, text) in v.warnings.iter().enumerate() {
-        if warn.len() + 1 >= room && i + 1 < v.warnings.len() {
+        let wrapped = hanging(vec![Span::styled(" warning: ", yellow)], text, cols, yellow);
+        let last = i + 1 == v.warnings.len();
+        let needed = wrapped.len() + usize::from(!last);
+        if warn.len() + needed > room {
             warn.push(Line::styled(
                 format!(
                     " ... and {} more warnings (h: the log)",
                     v.warnings.len() - i
                 ),
-                theme.fg(Color::Yellow),
+                yellow,
             ));
             break;
         }
-        warn.push(Line::styled(
-            format!(" {}", text_fit::shorten(&format!("warning: {text}"), cols)),
-            theme.fg(Color::Yellow),
-        ));
+        warn.extend(wrapped);
     }
     lines.extend(warn);
     lines.push(write);
