@@ -14,6 +14,7 @@ pub mod runner;
 pub mod simulate;
 pub mod sniffer;
 pub mod sweep;
+pub mod twin;
 
 use clap::{Parser, Subcommand};
 
@@ -69,6 +70,9 @@ pub enum CliCommand {
     /// against the probe's flow angle per speed, slope and offset with uncertainties, linear
     /// range, speed independence, and a profile with the new calibration.
     SnifferCal(sniffer::SnifferCalArgs),
+    /// The model run beside a recording from its measured states: residuals, amplitude and
+    /// phase drift per segment, and whether the rig still matches its profile.
+    Twin(twin::TwinArgs),
 }
 
 /// An error the CLI reports: a message and the exit status.
@@ -402,5 +406,6 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Some(CliCommand::Identify(args)) => identify::run(args),
         Some(CliCommand::GustResponse(args)) => gust::run_response(args),
         Some(CliCommand::SnifferCal(args)) => sniffer::run(args),
+        Some(CliCommand::Twin(args)) => twin::run(args),
     }
 }
