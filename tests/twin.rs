@@ -214,3 +214,46 @@ fn bad_inputs_are_refused_naming_the_problem() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("alarm_cycles"), "{err}");
 }
+
+#[test]
+fn a_recorded_sweep_is_compared_segment_by_segment_and_each_lco_matches_its_own_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("sweep.mcap");
+    let rec = rec.to_str().unwrap();
+    ok(&[
+        "sweep",
+        "--sim",
+        "--speeds",
+        "11,13",
+        "--kicks",
+        "0.003,0.012",
+        "--no-bisect",
+        "--no-prediction",
+        "--watch",
+        "3",
+        "--out",
+        rec,
+    ]);
+    let matched = twin(rec, None);
+    assert!(matched["alarm"].is_null(), "{matched}");
+    let segs = matched["segments"].as_array().unwrap();
+    // each speed change and kick restarts the twin
+    assert!(segs.len() >= 6, "{matched}");
+    let lcos: Vec<&Value> = segs
+        .iter()
+        .filter(|s| s["comparison"]["cycles"].as_f64().unwrap_or(0.0) >= 5.0)
+        .collect();
+    // the two LCOs (PHYSICS.md: 8.545 mm at 11 m/s, 16.13 mm at 13 m/s)
+    assert_eq!(lcos.len(), 2, "{matched}");
+    for (s, mm) in lcos.iter().zip([8.545, 16.13]) {
+        let c = &s["comparison"];
+        assert!((f(c, &["amplitude_m"]) * 1e3 - mm).abs() < 0.05, "{c}");
+        assert!(
+            f(c, &["residual_h_m"]) < 2.0 * f(&matched, &["noise_h_m"]),
+            "{c}"
+        );
+    }
+    let other = other_profile(dir.path());
+    let apart = twin(rec, Some(&other));
+    assert!(!apart["alarm"].is_null(), "{apart}");
+}
