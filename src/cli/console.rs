@@ -37,6 +37,10 @@ pub struct ConsoleArgs {
     /// Do not record.
     #[arg(long)]
     pub no_record: bool,
+    /// Run the model beside the source from the measured state (the twin; `w` on the live
+    /// and replay screens turns it on and off).
+    #[arg(long)]
+    pub twin: bool,
     /// Show a recording (MCAP) instead of a live source.
     #[arg(long, value_name = "FILE", conflicts_with = "rig")]
     pub replay: Option<PathBuf>,
@@ -69,6 +73,7 @@ impl Default for ConsoleArgs {
             fps: 20.0,
             ascii: false,
             no_record: false,
+            twin: false,
             replay: None,
             rig: None,
             baud: 921_600,
@@ -190,6 +195,7 @@ pub fn build_app(args: &ConsoleArgs) -> Result<App, CliError> {
             Err(e) => app.recording_off(&e),
         }
     };
+    let app = if args.twin { app.with_twin() } else { app };
     Ok(if args.identify {
         app.open_identify()
     } else if args.sweep.is_some() {

@@ -62,13 +62,24 @@ pub struct Acquisition {
     marks: Vec<Mark>,
     /// Asked by the procedures' run loops: why to stop now (a signal), if so.
     stop: Option<fn() -> Option<String>>,
+    /// The model beside the source (`console --twin`), its pairs since the screen last took
+    /// them, and whether its latched alarm has been raised.
+    twin: Option<crate::session::twin::Twin>,
+    twin_pairs: Vec<crate::session::twin::Pair>,
+    twin_alarmed: bool,
 }
+
+/// Most twin pairs kept for the screen between two takes (older are dropped).
+pub const TWIN_PAIRS_KEPT: usize = 20_000;
 
 impl Acquisition {
     pub fn new(source: Box<dyn Source>) -> Acquisition {
         Acquisition {
             source,
             analyzer: None,
+            twin: None,
+            twin_pairs: Vec::new(),
+            twin_alarmed: false,
             recorder: None,
             factory: None,
             rec: RecStatus::Off {
@@ -174,6 +185,32 @@ impl Acquisition {
     }
 
     /// The analysis now, if there is one.
+    /// Runs the twin beside the source (or stops it): it restarts from the measured state at
+    /// the next samples, and at every kick, release or speed change.
+    pub fn set_twin(&mut self, twin: Option<crate::session::twin::Twin>) {
+        self.twin = twin;
+        self.twin_pairs.clear();
+        self.twin_alarmed = false;
+    }
+
+    /// The twin's comparison now, when it runs.
+    pub fn twin_status(&self) -> Option<crate::session::twin::TwinStatus> {
+        self.twin.as_ref().map(|t| t.status())
+    }
+
+    /// The twin's pairs (measured and model, per sample) since the last take.
+    pub fn take_twin_pairs(&mut self) -> Vec<crate::session::twin::Pair> {
+        std::mem::take(&mut self.twin_pairs)
+    }
+
+    /// The operator acknowledged the twin's alarm: it may be raised again.
+    pub fn acknowledge_twin(&mut self) {
+        if let Some(t) = self.twin.as_mut() {
+            t.acknowledge();
+        }
+        self.twin_alarmed = false;
+    }
+
     pub fn report(&self) -> Option<LcoReport> {
         self.analyzer.as_ref().map(|a| a.report())
     }
@@ -279,6 +316,9 @@ impl Acquisition {
     /// Records an event at the latest sample time (nothing when not recording); a control,
     /// an alarm or a marker is also a mark ([`Acquisition::take_marks`]).
     pub fn record(&mut self, e: Event) {
+        if let Some(t) = self.twin.as_mut() {
+            t.event(self.t_s, &e);
+        }
         if let Some(m) = e.mark(self.t_s) {
             if self.marks.len() == PENDING_MARKS {
                 self.marks.remove(0);
@@ -407,6 +447,18 @@ impl Acquisition {
                 // analysis starts over on the data at the new time, rather than skip it as
                 // out of order.
                 self.reset_analysis();
+                if let Some(t) = self.twin.as_mut() {
+                    t.restart_now(s.t_s, "replay sought");
+                }
+            }
+            if let Some(t) = self.twin.as_mut()
+                && let Some(p) = t.sample(s)
+            {
+                if self.twin_pairs.len() == TWIN_PAIRS_KEPT {
+                    // nobody took them: keep the newer half
+                    self.twin_pairs.drain(..TWIN_PAIRS_KEPT / 2);
+                }
+                self.twin_pairs.push(p);
             }
             if let Some(a) = self.analyzer.as_mut() {
                 a.push(
@@ -425,6 +477,16 @@ impl Acquisition {
         }
         let n = buf.len();
         self.buf = buf;
+        if !self.twin_alarmed
+            && let Some(alarm) = self.twin.as_ref().and_then(|t| t.status().alarm)
+        {
+            self.twin_alarmed = true;
+            self.record_alarm(alarm.message.clone());
+            self.notices.push(Notice::Alarm {
+                message: alarm.message,
+                t_s: alarm.t_s,
+            });
+        }
         if let Some(rec) = self.recorder.as_mut()
             && let Err(e) = rec.tick()
         {

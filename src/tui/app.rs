@@ -14,6 +14,7 @@ use crate::session::acquisition::RecStatus;
 use crate::session::identify::{Input, Phase};
 use crate::session::replay_source::REPLAY_RATES;
 use crate::session::source::{Control, Health, Remote, SourceKind, SourceMarker, SourceStatus};
+use crate::session::twin::TwinStatus;
 use crate::sim::{Channel, Sample};
 use std::collections::VecDeque;
 
@@ -290,6 +291,8 @@ pub struct Marker {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Effect {
     Control(Control),
+    /// Run the twin beside the source (true) or stop it.
+    SetTwin(bool),
     Marker(String),
     StartRecording,
     StopRecording,
@@ -337,6 +340,8 @@ pub enum Effect {
 /// An operator action (from the keymap) or a console event.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Action {
+    /// The model beside the source on or off.
+    ToggleTwin,
     SpeedStep(f64),
     SpeedEntry,
     SpeedZero,
@@ -521,6 +526,27 @@ impl SecondTrace {
     }
 }
 
+/// The twin as the screen shows it: the model's plunge and pitch (a trace like the measured
+/// one) and its comparison.
+#[derive(Debug, Clone)]
+pub struct TwinView {
+    pub trace: Trace,
+    pub status: Option<TwinStatus>,
+}
+
+impl TwinView {
+    /// An empty twin with room for as much history as `trace`.
+    pub fn like(trace: &Trace) -> TwinView {
+        TwinView {
+            trace: Trace {
+                points: VecDeque::with_capacity(trace.capacity),
+                capacity: trace.capacity,
+            },
+            status: None,
+        }
+    }
+}
+
 /// A bounded ring buffer of the latest points (up to the longest window).
 #[derive(Debug, Clone, Default)]
 pub struct Trace {
@@ -624,6 +650,8 @@ pub struct State {
     pub remote: Remote,
     pub display: Display,
     pub lco: Option<LcoReport>,
+    /// The model beside the source (`w`, `console --twin`): its traces and comparison.
+    pub twin: Option<TwinView>,
     /// Alarms (latched until acknowledged) and events, oldest first.
     pub log: VecDeque<LogEntry>,
     /// A limit alarm is in progress until this sample time (a new one is not raised before).
@@ -704,6 +732,7 @@ impl State {
                 second: SecondTrace::Pitch,
             },
             lco: None,
+            twin: None,
             log: VecDeque::new(),
             limit_alarm_until_s: f64::NEG_INFINITY,
             stale_s: None,
@@ -849,6 +878,21 @@ impl State {
     }
 
     /// The trace on screen (the frozen copy while frozen).
+    /// The twin's pairs and comparison since the last frame (nothing while the twin is off).
+    pub fn push_twin(&mut self, pairs: &[crate::session::twin::Pair], status: Option<TwinStatus>) {
+        if let Some(tw) = self.twin.as_mut() {
+            for p in pairs {
+                tw.trace.push(Point {
+                    t_s: p.t_s,
+                    h_m: p.twin_h_m,
+                    alpha_rad: p.twin_alpha_rad,
+                    ..Point::default()
+                });
+            }
+            tw.status = status;
+        }
+    }
+
     pub fn shown_trace(&self) -> &Trace {
         self.display.frozen.as_ref().unwrap_or(&self.display.trace)
     }
@@ -1921,6 +1965,16 @@ pub fn update(state: &mut State, action: Action) {
         | Action::SnifferWrite
         | Action::SnifferLeave => state.sniffer_action(action),
         Action::ToggleHelp => state.modals.push(Modal::Help),
+        Action::ToggleTwin => {
+            let on = state.twin.is_none();
+            state.twin = on.then(|| TwinView::like(&state.display.trace));
+            state.outbox.push(Effect::SetTwin(on));
+            state.say(if on {
+                "twin on: the model runs beside the source from the measured state (w: off)".into()
+            } else {
+                "twin off".into()
+            });
+        }
         Action::ShowLog => state.modals.push(Modal::Log),
         Action::AcknowledgeAlarms => {
             let mut n = 0;

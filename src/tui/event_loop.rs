@@ -225,8 +225,45 @@ impl App {
         &self.acq
     }
 
+    /// Starts the twin beside the source (the source's model, else section 6.2 with the cam
+    /// and Coulomb friction), or stops it.
+    fn set_twin(&mut self, on: bool) {
+        use crate::session::twin::{Twin, TwinConfig};
+        if !on {
+            self.acq.set_twin(None);
+            return;
+        }
+        let model = self.acq.model_config().unwrap_or_else(|| {
+            crate::model::ModelConfig::nonlinear(crate::model::AeroModel::new(
+                crate::model::AeroKind::Section62,
+            ))
+        });
+        match Twin::new(&self.profile, model, TwinConfig::default()) {
+            Ok(t) => {
+                let u = self.acq.status().speed_m_s;
+                self.acq.set_twin(Some(t.with_set_point(u)))
+            }
+            Err(e) => {
+                self.state.twin = None;
+                self.state.say(format!("twin refused: {e}"));
+            }
+        }
+    }
+
+    /// Runs the twin from the start (`console --twin`).
+    pub fn with_twin(mut self) -> App {
+        self.state.twin = Some(super::app::TwinView::like(&self.state.display.trace));
+        self.set_twin(true);
+        self
+    }
+
     /// Brings what the pipeline says (recording state, notices) onto the screen.
     fn sync_acquisition(&mut self) {
+        if self.state.twin.is_some() {
+            let pairs = self.acq.take_twin_pairs();
+            let status = self.acq.twin_status();
+            self.state.push_twin(&pairs, status);
+        }
         self.state.set_rec(self.acq.rec_status().clone());
         // The controls, alarms and markers, as the recording gets them, for the traces.
         let marks = self.acq.take_marks();
@@ -302,6 +339,7 @@ impl App {
                         Err(e) => self.state.say(e.to_string()),
                     }
                 }
+                Effect::SetTwin(on) => self.set_twin(on),
                 Effect::Marker(note) => self.acq.record(crate::record::Event::Marker { note }),
                 Effect::StartRecording => self.acq.start_recording(),
                 Effect::StopRecording => self.acq.stop_recording("stopped by the operator"),

@@ -742,6 +742,12 @@ pub fn bindings() -> Vec<Binding> {
             Replay,
             "sniffer calibration: live only"
         ),
+        b!(
+            &[Char('w')],
+            Action::ToggleTwin,
+            Traces,
+            "twin: the model beside the source, from the measured state"
+        ),
         b!(&[Char('?')], Action::ToggleHelp, Any, "this help", "? help"),
         b!(
             &[Char('q')],

@@ -158,7 +158,8 @@ pub struct Comparison {
     /// RMS of the measured motion about its mean over the window, m and rad.
     pub measured_rms_h_m: f64,
     pub measured_rms_alpha_rad: f64,
-    /// `residual_h_m / max(measured_rms_h_m, noise floor)`.
+    /// `residual_h_m` over the larger of the measured and the twin's plunge RMS (at least
+    /// [`REST_COUNTS`] encoder counts).
     pub residual_ratio: f64,
     /// Half peak-to-peak plunge, measured and twin, m.
     pub amplitude_m: f64,
@@ -339,6 +340,15 @@ impl Twin {
         })
     }
 
+    /// The tunnel's set point when the twin joins a running source (it is used where the
+    /// pitot confirms it, as a recorded set point is).
+    pub fn with_set_point(mut self, u_m_s: f64) -> Twin {
+        if u_m_s.is_finite() {
+            self.set_speed = Some(u_m_s);
+        }
+        self
+    }
+
     pub fn config(&self) -> TwinConfig {
         self.cfg
     }
@@ -385,6 +395,12 @@ impl Twin {
             | Event::Note { .. }
             | Event::Command { .. } => {}
         }
+    }
+
+    /// Restarts the twin from the measured state after the settling time (e.g. a replay
+    /// sought to another time).
+    pub fn restart_now(&mut self, t_s: f64, cause: &str) {
+        self.restart_after(t_s, cause);
     }
 
     fn restart_after(&mut self, t_s: f64, cause: &str) {
@@ -470,7 +486,14 @@ impl Twin {
                 // no event yet: start on the first samples (a live source joined mid-run)
                 None => self.state == TwinState::Waiting && self.segment_start.is_none(),
             };
-            if due && self.recent.len() >= self.fit_len() {
+            // the pitot's mean needs its span where no set point says the speed
+            let need = if self.set_speed.is_some() {
+                self.fit_len()
+            } else {
+                self.fit_len()
+                    .max((SPEED_FIT_S / self.dt_s).round() as usize)
+            };
+            if due && self.recent.len() >= need {
                 self.restart(s.t_s);
             }
             return None;
@@ -836,8 +859,10 @@ impl Twin {
         let residual_alpha_rad = rms(&|p| p.alpha_rad - p.twin_alpha_rad + oa);
         let measured_rms_h_m = rms(&|p| p.h_m - mh);
         let measured_rms_alpha_rad = rms(&|p| p.alpha_rad - ma);
-        let floor = self.floor_h_m;
-        let residual_ratio = residual_h_m / measured_rms_h_m.max(floor);
+        // over the larger of the two motions: a model in LCO beside a rig at rest is 100 %
+        let mt = w.iter().map(|p| p.twin_h_m).sum::<f64>() / n;
+        let twin_rms_h_m = rms(&|p| p.twin_h_m - mt);
+        let residual_ratio = residual_h_m / measured_rms_h_m.max(twin_rms_h_m).max(self.floor_h_m);
         let half_pp = |f: &dyn Fn(&Pair) -> f64| {
             let (lo, hi) = w
                 .iter()
@@ -849,9 +874,11 @@ impl Twin {
         };
         let amplitude_m = half_pp(&|p| p.h_m);
         let twin_amplitude_m = half_pp(&|p| p.twin_h_m);
-        let moving = amplitude_m > 4.0 * self.profile.sensors.plunge_encoder_m_per_count;
-        let amplitude_drift = if moving {
-            twin_amplitude_m / amplitude_m - 1.0
+        let count = self.profile.sensors.plunge_encoder_m_per_count;
+        let moving = amplitude_m > 4.0 * count;
+        // against at least 4 counts: a model moving beside a rig at rest is a large drift
+        let amplitude_drift = if moving || twin_amplitude_m > 4.0 * count {
+            (twin_amplitude_m - amplitude_m) / amplitude_m.max(4.0 * count)
         } else {
             0.0
         };

@@ -202,6 +202,8 @@ struct TraceSpec {
     color: Color,
     t_span: (f64, f64),
     columns: usize,
+    /// The twin's trace of the same quantity (`w`), drawn dotted over the measured one.
+    twin: Vec<(f64, f64)>,
 }
 
 impl TraceSpec {
@@ -234,6 +236,20 @@ impl TraceSpec {
         let columns = (width.saturating_sub(8) as usize) * if state.config.ascii { 1 } else { 2 };
         let mut data = Vec::with_capacity(columns * 2);
         decimate(trace.between(t0, t1), t0, t1, columns, &value, &mut data);
+        let mut twin = Vec::new();
+        if let (Some(tw), Series::Plunge | Series::Second(SecondTrace::Pitch)) =
+            (&state.twin, which)
+        {
+            // dotted: one point in three columns
+            decimate(
+                tw.trace.between(t0, t1),
+                t0,
+                t1,
+                columns.div_ceil(3),
+                &value,
+                &mut twin,
+            );
+        }
         // the newest samples, not the end of the axis (which runs up to a fifth ahead)
         let newest = trace.last().map_or(t1, |p| p.t_s.min(t1));
         let recent_from = newest - (RECENT_FRACTION * (t1 - t0)).max(RECENT_MIN_S);
@@ -263,6 +279,9 @@ impl TraceSpec {
             format!("{} to {}", label(bounds.0), label(bounds.1))
         };
         let mut title = format!(" {name} ({unit}, {scale}) {range}");
+        if !twin.is_empty() {
+            title.push_str(", model dotted");
+        }
         if clipped {
             title.push_str(", older peaks clipped");
         }
@@ -284,6 +303,7 @@ impl TraceSpec {
             color,
             t_span: (t0, t1),
             columns,
+            twin,
         }
     }
 }
@@ -325,6 +345,15 @@ fn trace_chart(
                 .data(seg)
         })
         .collect();
+    if !spec.twin.is_empty() {
+        datasets.push(
+            Dataset::default()
+                .marker(Marker::Dot)
+                .graph_type(GraphType::Scatter)
+                .style(theme.fg(Color::LightRed))
+                .data(&spec.twin),
+        );
+    }
     for m in &markers {
         datasets.push(
             Dataset::default()

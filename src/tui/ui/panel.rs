@@ -88,6 +88,10 @@ pub fn render_strip(state: &State, frame: &mut Frame, area: Rect, theme: &Theme)
             theme.dim(),
         )),
     }
+    if let Some(tw) = &state.twin {
+        let (text, style) = twin_short(tw, theme);
+        p.push(Piece::whole(1, format!("  {text}"), style));
+    }
     let markers = marker_lines(state);
     if let Some((t, note)) = markers.last() {
         let style = theme.fg(Color::Magenta);
@@ -246,6 +250,10 @@ pub fn render_side(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) 
         Some(v) => lines.extend(lco_lines(v, numbers_style(state, theme), theme)),
         None => lines.push(Line::styled(first_steps(state), theme.dim())),
     }
+    if let Some(tw) = &state.twin {
+        lines.push(Line::raw(""));
+        lines.extend(twin_lines(tw, theme));
+    }
     lines.push(Line::raw(""));
     lines.push(Line::raw(format!(
         "limits     {:.0} mm, {:.1} deg",
@@ -288,4 +296,65 @@ pub fn render_side(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) 
     }
     let block = Block::bordered().title(Span::styled(" LCO ", theme.title()));
     frame.render_widget(Paragraph::new(lines).block(block), area);
+}
+
+/// The twin in a few words for the one-line strip: its residual, or its alarm.
+fn twin_short(tw: &crate::tui::app::TwinView, theme: &Theme) -> (String, Style) {
+    use crate::session::twin::TwinState;
+    let Some(st) = &tw.status else {
+        return ("twin starting".into(), theme.dim());
+    };
+    if st.alarm.is_some() {
+        return ("TWIN PARTS".into(), theme.alarm());
+    }
+    match (st.state, &st.comparison) {
+        (TwinState::Running, Some(c)) => (
+            format!("twin res {:.0} %", c.residual_ratio * 100.0),
+            Style::default(),
+        ),
+        (TwinState::Held, _) => ("twin held".into(), theme.dim()),
+        (TwinState::Failed, _) => ("twin failed".into(), theme.alarm()),
+        _ => ("twin waiting".into(), theme.dim()),
+    }
+}
+
+/// The twin's lines on the side panel: residual, amplitude and phase drift, the alarm.
+fn twin_lines(tw: &crate::tui::app::TwinView, theme: &Theme) -> Vec<Line<'static>> {
+    use crate::session::twin::TwinState;
+    let mut out = vec![Line::styled("twin (model dotted)", theme.title())];
+    let Some(st) = &tw.status else {
+        out.push(Line::styled("starting", theme.dim()));
+        return out;
+    };
+    match (st.state, &st.comparison) {
+        (TwinState::Held, _) => out.push(Line::styled("held: hand or link", theme.dim())),
+        (TwinState::Failed, _) => out.push(Line::styled("failed: see the log", theme.alarm())),
+        (_, Some(c)) => {
+            out.push(Line::raw(format!(
+                "res h      {:.3} mm {:.1} %",
+                c.residual_h_m * 1e3,
+                c.residual_ratio * 100.0
+            )));
+            out.push(Line::raw(format!(
+                "res a      {:.3} deg",
+                c.residual_alpha_rad.to_degrees()
+            )));
+            out.push(Line::raw(format!(
+                "amp drift  {:+.1} %",
+                c.amplitude_drift * 100.0
+            )));
+            out.push(Line::raw(format!(
+                "phase      {:+.1} deg",
+                c.phase_drift_deg
+            )));
+        }
+        _ => out.push(Line::styled("waiting for cycles", theme.dim())),
+    }
+    if let Some(a) = &st.alarm {
+        out.push(Line::styled(
+            format!("PARTS: {} differs", a.differs.name()),
+            theme.alarm(),
+        ));
+    }
+    out
 }
