@@ -90,6 +90,15 @@ impl SnifferFeedforward {
     pub fn delay_samples(&self) -> usize {
         self.line.len()
     }
+
+    /// The law's frequency response at `omega` (rad/s) with the sample period `dt_s`:
+    /// `gain (b0 + b1 z^-1) / (1 + a1 z^-1) z^-delay`, `z = exp(i omega T)` (flap per sniffer
+    /// angle, for the closed loop's gust response).
+    pub fn frequency_response(&self, omega: f64, dt_s: f64) -> nalgebra::Complex<f64> {
+        let zi = nalgebra::Complex::new(0.0, -omega * dt_s).exp();
+        let ll = (zi * self.b1 + self.b0) / (zi * self.a1 + 1.0);
+        ll * zi.powu(self.line.len() as u32) * self.gains.gain
+    }
 }
 
 impl Controller for SnifferFeedforward {

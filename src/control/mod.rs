@@ -12,6 +12,8 @@
 //! - [`analysis`]: the closed loop on matrices (spectral radius with the observer and with the
 //!   loop's delay, the delay margin) and [`analysis::check`], which refuses or warns in words.
 //! - [`file`]: controllers as TOML files.
+//! - [`flutter`]: the closed loop's flutter speed (a spectral radius crossing 1 over speed),
+//!   its poles' continuous equivalents, and its responses to a disturbance (the gust).
 //!
 //! A control law is a state machine ([`Controller`]) stepped once per sample from the
 //! [`Measured`] channels to a flap demand; [`Loop`] applies the flap's limits (deflection and
@@ -26,6 +28,7 @@ pub mod analysis;
 pub mod discretize;
 pub mod feedforward;
 pub mod file;
+pub mod flutter;
 pub mod lqr;
 pub mod observer;
 pub mod rate_feedback;

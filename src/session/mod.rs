@@ -18,6 +18,7 @@
 
 pub mod acquisition;
 pub mod clock;
+pub mod control_analysis;
 pub mod csv_load;
 pub mod gust_sweep;
 pub mod identify;
