@@ -13,10 +13,10 @@ use std::path::PathBuf;
 /// Flutter speed and frequency by the p-method (linear stiffness, viscous damping).
 #[derive(Debug, Args)]
 pub struct FlutterArgs {
-    /// Parameter profile (TOML); the built-in copy of profiles/nata2.toml when that default
-    /// is not in the working directory.
-    #[arg(long, value_name = "PATH", default_value = "profiles/nata2.toml")]
-    pub profile: PathBuf,
+    /// Parameter profile (TOML) [default: profiles/nata2.toml, the built-in copy when that
+    /// file is not in the working directory; with --controller profiles/nata2-flap.toml].
+    #[arg(long, value_name = "PATH")]
+    pub profile: Option<PathBuf>,
     /// Aerodynamic model: quasi-static, quasi-steady, unsteady, peters, section-6.2, or all.
     #[arg(long, value_name = "M", default_value = "all")]
     pub model: String,
@@ -37,6 +37,15 @@ pub struct FlutterArgs {
     /// Print one JSON document instead of text.
     #[arg(long)]
     pub json: bool,
+    /// A controller file (docs/CONTROL.md): the closed loop's flutter speed (its spectral
+    /// radius crossing 1 over speed, the plant linearised at each speed with the controller's
+    /// gains fixed), next to the open loop's; with --table the closed loop's V-g table too.
+    #[arg(long, value_name = "C.toml")]
+    pub controller: Option<PathBuf>,
+    /// With --controller: the loop's own delay, ms (the servo's pure delay from the profile
+    /// is added) [default: 1].
+    #[arg(long, value_name = "D", allow_negative_numbers = true)]
+    pub delay_ms: Option<f64>,
 }
 
 /// Parses `FROM:TO:STEP` into a checked speed range.
@@ -78,12 +87,12 @@ fn parse_models(text: &str) -> Result<Vec<AeroKind>, CliError> {
 }
 
 /// The checked options of one invocation.
-struct Plan {
-    models: Vec<AeroModel>,
-    range: SpeedRange,
+pub(super) struct Plan {
+    pub(super) models: Vec<AeroModel>,
+    pub(super) range: SpeedRange,
 }
 
-fn plan(args: &FlutterArgs, profile: &Profile) -> Result<Plan, CliError> {
+pub(super) fn plan(args: &FlutterArgs, profile: &Profile) -> Result<Plan, CliError> {
     let kinds = parse_models(&args.model)?;
     let lag_states = args
         .lag_states
@@ -142,7 +151,7 @@ fn table_json(a: &FlutterAnalysis) -> Value {
     Value::Array(rows)
 }
 
-fn result_json(a: &FlutterAnalysis, with_table: bool) -> Value {
+pub(super) fn result_json(a: &FlutterAnalysis, with_table: bool) -> Value {
     let f = a.flutter.as_ref();
     let mut v = json!({
         "model": a.model.kind.name(),
@@ -165,7 +174,7 @@ fn result_json(a: &FlutterAnalysis, with_table: bool) -> Value {
     v
 }
 
-fn fmt_opt(v: Option<f64>, width: usize, prec: usize) -> String {
+pub(super) fn fmt_opt(v: Option<f64>, width: usize, prec: usize) -> String {
     match v {
         Some(x) => format!("{x:>width$.prec$}"),
         None => format!("{:>width$}", "-"),
@@ -270,7 +279,17 @@ fn human(
 
 /// Runs the subcommand.
 pub fn run(args: FlutterArgs) -> Result<(), CliError> {
-    let profile = load_profile(&args.profile)?;
+    if args.controller.is_some() {
+        return super::control::run_flutter(args);
+    }
+    if args.delay_ms.is_some() {
+        return Err(CliError::usage("--delay-ms: applies with --controller only"));
+    }
+    let profile = load_profile(
+        args.profile
+            .as_deref()
+            .unwrap_or(std::path::Path::new(super::DEFAULT_PROFILE)),
+    )?;
     let plan = plan(&args, &profile)?;
     let mut results = Vec::with_capacity(plan.models.len());
     for model in &plan.models {

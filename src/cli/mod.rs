@@ -3,6 +3,7 @@
 
 pub mod bench;
 pub mod console;
+pub mod control;
 pub mod emulate;
 pub mod flags;
 pub mod flutter;
@@ -39,6 +40,8 @@ pub enum CliCommand {
     Console(console::ConsoleArgs),
     /// Flutter speed and frequency by the p-method, per aerodynamic model.
     Flutter(flutter::FlutterArgs),
+    /// Controllers for the trailing-edge flap: `control design` at a tunnel speed.
+    Control(control::ControlArgs),
     /// Real-time factor of the simulator, time of the p-method and of `predict` on the
     /// standard cases.
     Bench(bench::BenchArgs),
@@ -388,6 +391,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
         None => console::run(cli.console),
         Some(CliCommand::Console(args)) => console::run(args),
         Some(CliCommand::Flutter(args)) => flutter::run(args),
+        Some(CliCommand::Control(args)) => control::run(args),
         Some(CliCommand::Bench(args)) => {
             default_sigpipe();
             bench::run(args)

@@ -466,7 +466,8 @@ pub const ONE_COS_FOLLOW_S: f64 = 10.0;
 
 /// The linear gust response at `speed` with the controller (feedback and sniffer
 /// feed-forward) next to the open loop's (the flap held at centre): harmonic gusts at
-/// `freqs_hz`, and a 1-cos gust lasting `one_cos_length_s` (its peak plunge over the gust and
+/// `freqs_hz`, and a 1-cos gust lasting `one_cos_length_s` (by default one period of the open
+/// loop's peak plunge frequency among `freqs_hz`; its peak plunge over the gust and
 /// [`ONE_COS_FOLLOW_S`] after, on the discrete closed loop). The sniffer reads the gust angle
 /// `sniffer_lead_s` ahead of the wing.
 #[allow(clippy::too_many_arguments)]
@@ -479,7 +480,7 @@ pub fn gust_prediction(
     freqs_hz: &[f64],
     loop_delay_s: f64,
     sniffer_lead_s: f64,
-    one_cos_length_s: f64,
+    one_cos_length_s: Option<f64>,
 ) -> Result<GustPrediction> {
     check_file(profile, file)?;
     if !(sniffer_lead_s.is_finite() && (0.0..=1.0).contains(&sniffer_lead_s)) {
@@ -487,7 +488,9 @@ pub fn gust_prediction(
             "the sniffer's lead must be between 0 and 1 s, got {sniffer_lead_s}"
         )));
     }
-    if !(one_cos_length_s.is_finite() && one_cos_length_s > 0.0 && one_cos_length_s <= 60.0) {
+    if let Some(one_cos_length_s) = one_cos_length_s
+        && !(one_cos_length_s.is_finite() && one_cos_length_s > 0.0 && one_cos_length_s <= 60.0)
+    {
         return Err(ControlAnalysisError::Invalid(format!(
             "the 1-cos gust's length must be > 0 and at most 60 s, got {one_cos_length_s}"
         )));
@@ -522,6 +525,14 @@ pub fn gust_prediction(
     }
     let open_rho = crate::control::riccati::spectral_radius(&open.a)?;
     let closed_rho = crate::control::riccati::spectral_radius(&closed.a)?;
+    // by default the 1-cos gust lasts one period of the open loop's peak plunge frequency
+    let one_cos_length_s = match one_cos_length_s {
+        Some(l) => l,
+        None => open_pts
+            .iter()
+            .max_by(|a, b| a.plunge.norm().total_cmp(&b.plunge.norm()))
+            .map_or(1.0, |p| 1.0 / p.frequency_hz),
+    };
     let (open_peak, _) = one_cos_peak(&open, None, one_cos_length_s, sniffer_lead_s, H, fi);
     let (closed_peak, flap_peak) =
         one_cos_peak(&closed, ff, one_cos_length_s, sniffer_lead_s, H, fi);
