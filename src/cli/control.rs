@@ -57,10 +57,10 @@ pub struct DesignArgs {
     /// LQR weight on the flap command, 1/rad^2, > 0 [default: 100: Bryson's rule for 0.1 rad].
     #[arg(long, value_name = "R", allow_negative_numbers = true)]
     pub r: Option<f64>,
-    /// rate-feedback: flap rad per rad/s of pitch rate [default: 0.05].
+    /// rate-feedback: k_alpha_dot in flap = -k_alpha_dot alpha' - k_h_dot h', s [default: -0.2].
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub k_alpha_dot: Option<f64>,
-    /// rate-feedback: flap rad per m/s of plunge rate [default: 2].
+    /// rate-feedback: k_h_dot, rad of flap per m/s of plunge rate [default: 0].
     #[arg(long, value_name = "RAD_S_PER_M", allow_negative_numbers = true)]
     pub k_h_dot: Option<f64>,
     /// rate-feedback: the rate filter's cut-off, Hz [default: 25].

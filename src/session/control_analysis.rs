@@ -35,10 +35,13 @@ pub const DEFAULT_Q: [f64; 4] = [1.0e6, 2.5e3, 1.0e4, 25.0];
 /// Default LQR weight on the flap command, 1/rad^2 (Bryson's rule for 0.1 rad).
 pub const DEFAULT_R: f64 = 100.0;
 /// Default rate-feedback gains: flap rad per rad/s of pitch rate and per m/s of plunge rate,
-/// the rate filter's cut-off.
+/// the rate filter's cut-off. Pitch-rate feedback alone, trailing edge up as the nose rises
+/// (`flap = -k_alpha_dot alpha' = 0.2 alpha'`): on profiles/nata2-flap.toml
+/// stable with 2 ms of delay up to 30 m/s at least (section-6.2); plunge-rate feedback of
+/// either sign destabilises it there.
 pub const DEFAULT_RATE_GAINS: RateGains = RateGains {
-    k_alpha_dot_s: 0.05,
-    k_h_dot_rad_s_per_m: 2.0,
+    k_alpha_dot_s: -0.2,
+    k_h_dot_rad_s_per_m: 0.0,
     k_alpha: 0.0,
     k_h_rad_per_m: 0.0,
     cutoff_hz: 25.0,

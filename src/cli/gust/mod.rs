@@ -25,6 +25,7 @@ use super::{
     finish_recording, load_profile_named, note, plan_file, planned_recorder, runner, write_planned,
 };
 
+mod control;
 mod plan;
 mod response;
 mod rig;
@@ -32,6 +33,7 @@ mod setup;
 mod spec;
 mod sweep;
 
+pub use control::*;
 pub use plan::*;
 pub use response::*;
 pub use rig::*;

@@ -135,6 +135,9 @@ pub fn run_response(args: GustResponseArgs) -> Result<(), CliError> {
         return Err(CliError::usage("--seed: applies to --sim only"));
     }
     if args.sim || args.rig.is_some() || args.from.is_some() {
+        if args.controller.is_some() {
+            return Err(CliError::usage("--controller: with --predict only"));
+        }
         return run_sweep(&args);
     }
     if !args.predict {
@@ -152,6 +155,18 @@ pub fn run_response(args: GustResponseArgs) -> Result<(), CliError> {
     ] {
         if set {
             return Err(CliError::usage(format!("{flag}: applies to --sim only")));
+        }
+    }
+    if let Some(c) = &args.controller {
+        return predict_controlled(&args, c);
+    }
+    for (set, flag) in [
+        (args.delay_ms.is_some(), "--delay-ms"),
+        (args.sniffer_lead_ms.is_some(), "--sniffer-lead-ms"),
+        (args.one_cos_s.is_some(), "--one-cos-s"),
+    ] {
+        if set {
+            return Err(CliError::usage(format!("{flag}: applies with --controller only")));
         }
     }
     let (profile, profile_name) = super::load_profile_named(args.sim_flags.profile.as_deref())?;
