@@ -82,9 +82,8 @@ fn demonstration_1_an_lqr_design_at_12_m_s_raises_the_flutter_speed_by_20_percen
     let file = ControllerFile::parse(&std::fs::read_to_string(&c).unwrap()).unwrap();
     let law = file.linear().unwrap();
     let delay = ca::total_delay_s(&profile, ca::DEFAULT_LOOP_DELAY_S);
-    let rho = |u: f64| {
-        ca::closed_loop_rho(&profile, section62(), &file, law.as_ref(), delay, u).unwrap()
-    };
+    let rho =
+        |u: f64| ca::closed_loop_rho(&profile, section62(), &file, law.as_ref(), delay, u).unwrap();
     assert!(rho(0.97 * closed) < 1.0 && rho(1.03 * closed) > 1.0);
     // the design speed, above the open loop's flutter speed, is stable closed loop
     assert!(rho(12.0) < 1.0);
@@ -140,7 +139,10 @@ fn an_existing_out_is_never_replaced() {
     ]);
     assert_eq!(r.status.code(), Some(2), "{}", stderr(&r));
     let e = stderr(&r);
-    assert!(e.contains("--out") && e.contains("c.toml") && e.contains("exists"), "{e}");
+    assert!(
+        e.contains("--out") && e.contains("c.toml") && e.contains("exists"),
+        "{e}"
+    );
     assert_eq!(std::fs::read_to_string(&out).unwrap(), "mine\n");
 }
 
@@ -205,7 +207,10 @@ fn bad_design_flags_are_refused_naming_the_flag() {
             vec!["--speed", "12", "--profile", "profiles/nata2.toml"],
             vec!["--profile", "no [flap] table", "nata2.toml"],
         ),
-        (vec!["--speed", "12", "--delay-ms", "-1"], vec!["--delay-ms"]),
+        (
+            vec!["--speed", "12", "--delay-ms", "-1"],
+            vec!["--delay-ms"],
+        ),
         (
             vec!["--speed", "12", "--method", "pid"],
             vec!["--method", "pid"],
@@ -284,7 +289,10 @@ fn the_closed_loop_v_g_table_starts_at_the_open_loop_modes_wind_off() {
     for k in 0..2 {
         let fo = open[0]["modes"][k]["frequency_hz"].as_f64().unwrap();
         let fc = closed[0]["modes"][k]["frequency_hz"].as_f64().unwrap();
-        assert!((fo - fc).abs() < 0.01 * fo, "mode {k}: open {fo} Hz, closed {fc} Hz");
+        assert!(
+            (fo - fc).abs() < 0.01 * fo,
+            "mode {k}: open {fo} Hz, closed {fc} Hz"
+        );
     }
     // above the open loop's flutter speed the closed loop's modes are all damped
     let last = closed.last().unwrap();
@@ -306,7 +314,10 @@ fn the_closed_loop_v_g_table_starts_at_the_open_loop_modes_wind_off() {
         .stdout,
     )
     .into_owned();
-    assert!(text.contains("f0 closed") && text.contains("V-g / V-f table"), "{text}");
+    assert!(
+        text.contains("f0 closed") && text.contains("V-g / V-f table"),
+        "{text}"
+    );
     assert!(!text.contains("NaN"), "{text}");
 }
 
@@ -339,9 +350,21 @@ fn the_open_loop_of_the_discrete_prediction_is_the_continuous_gust_response() {
     let lin = linear_response(&sys, 10.0, &freqs).unwrap();
     for (p, q) in g.open.iter().zip(&lin.points) {
         let err = (p.plunge - q.plunge).norm() / q.plunge.norm();
-        assert!(err < 1e-3, "{} Hz: {} against {}", q.frequency_hz, p.plunge, q.plunge);
+        assert!(
+            err < 1e-3,
+            "{} Hz: {} against {}",
+            q.frequency_hz,
+            p.plunge,
+            q.plunge
+        );
         let err = (p.pitch - q.pitch).norm() / q.pitch.norm();
-        assert!(err < 1e-3, "{} Hz: pitch {} against {}", q.frequency_hz, p.pitch, q.pitch);
+        assert!(
+            err < 1e-3,
+            "{} Hz: pitch {} against {}",
+            q.frequency_hz,
+            p.pitch,
+            q.pitch
+        );
     }
     // a feed-forward of gain 0 is the open loop
     for (p, q) in g.open.iter().zip(&g.closed) {
@@ -405,7 +428,10 @@ fn demonstration_3_feedback_and_sniffer_feedforward_halve_the_gust_response() {
     ]);
     assert!(r.status.success(), "{}", stderr(&r));
     let text = String::from_utf8_lossy(&r.stdout);
-    assert!(text.contains("peak plunge: open") && text.contains("1-cos gust"), "{text}");
+    assert!(
+        text.contains("peak plunge: open") && text.contains("1-cos gust"),
+        "{text}"
+    );
     assert!(!text.contains("NaN"));
     // the controller flag is for --predict here
     let r = flutterlab(&[

@@ -423,7 +423,11 @@ fn design_text(args: &DesignArgs, profile: &Profile, d: &Design) -> String {
         "closed-loop poles at {} m/s with the delay (upper half-plane, slowest first, none at z = 0; s = ln z / T):",
         runner::num(args.speed)
     );
-    let _ = writeln!(s, "{:>10} {:>10} {:>9} {:>10} {:>9}", "Re z", "Im z", "|z|", "f (Hz)", "zeta");
+    let _ = writeln!(
+        s,
+        "{:>10} {:>10} {:>9} {:>10} {:>9}",
+        "Re z", "Im z", "|z|", "f (Hz)", "zeta"
+    );
     for p in shown_poles(d) {
         let _ = writeln!(
             s,
@@ -487,7 +491,10 @@ fn run_design(args: DesignArgs) -> Result<(), CliError> {
         )));
     }
     if design.check.verdict == Verdict::Warn {
-        note(&format!("flutterlab: control design: {}", design.check.message));
+        note(&format!(
+            "flutterlab: control design: {}",
+            design.check.message
+        ));
     }
     Ok(())
 }
@@ -616,10 +623,20 @@ pub fn run_flutter(args: super::flutter::FlutterArgs) -> Result<(), CliError> {
             );
             let mut head = format!("{:>10}", "U (m/s)");
             for m in 0..t.structural {
-                let _ = write!(head, " | {:>9} {:>9}", format!("f{m} open"), format!("zeta{m}"));
+                let _ = write!(
+                    head,
+                    " | {:>9} {:>9}",
+                    format!("f{m} open"),
+                    format!("zeta{m}")
+                );
             }
             for m in 0..t.structural {
-                let _ = write!(head, " | {:>9} {:>9}", format!("f{m} closed"), format!("zeta{m}"));
+                let _ = write!(
+                    head,
+                    " | {:>9} {:>9}",
+                    format!("f{m} closed"),
+                    format!("zeta{m}")
+                );
             }
             let _ = writeln!(tables, "{head}");
             let mut json_rows = Vec::with_capacity(rows.len());
@@ -686,10 +703,24 @@ mod tests {
     fn q_parses_and_names_the_bad_weight() {
         assert_eq!(parse_q("1,2,3,4").unwrap(), [1.0, 2.0, 3.0, 4.0]);
         let e = parse_q("1,-2,3,4").unwrap_err();
-        assert!(e.message.contains("--q") && e.message.contains("h'"), "{}", e.message);
+        assert!(
+            e.message.contains("--q") && e.message.contains("h'"),
+            "{}",
+            e.message
+        );
         assert_eq!(e.status, 2);
-        assert!(parse_q("1,2,3").unwrap_err().message.contains("four weights"));
-        assert!(parse_q("0,0,0,0").unwrap_err().message.contains("at least one"));
+        assert!(
+            parse_q("1,2,3")
+                .unwrap_err()
+                .message
+                .contains("four weights")
+        );
+        assert!(
+            parse_q("0,0,0,0")
+                .unwrap_err()
+                .message
+                .contains("at least one")
+        );
         assert!(parse_q("1,x,3,4").unwrap_err().message.contains("`x`"));
     }
 }

@@ -283,7 +283,9 @@ pub fn run(args: FlutterArgs) -> Result<(), CliError> {
         return super::control::run_flutter(args);
     }
     if args.delay_ms.is_some() {
-        return Err(CliError::usage("--delay-ms: applies with --controller only"));
+        return Err(CliError::usage(
+            "--delay-ms: applies with --controller only",
+        ));
     }
     let profile = load_profile(
         args.profile

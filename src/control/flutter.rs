@@ -226,7 +226,10 @@ impl ClosedLoopIo {
             m[(i, i)] += z;
         }
         m.lu().solve(b).ok_or_else(|| ControlError::NotFinite {
-            what: format!("the response at {:.4} Hz (z I - A singular)", omega / std::f64::consts::TAU),
+            what: format!(
+                "the response at {:.4} Hz (z I - A singular)",
+                omega / std::f64::consts::TAU
+            ),
         })
     }
 

@@ -162,7 +162,10 @@ fn diag(v: &[f64]) -> DMatrix<f64> {
 /// small one on every other state (so every mode is excited).
 fn observer_noise(profile: &Profile, lm: &LinearModel) -> (DMatrix<f64>, DMatrix<f64>) {
     let s = &profile.sensors;
-    let flap = profile.flap.as_ref().map_or(1e-3, |f| f.encoder_rad_per_count);
+    let flap = profile
+        .flap
+        .as_ref()
+        .map_or(1e-3, |f| f.encoder_rad_per_count);
     let q = |c: f64| c * c / 12.0;
     let v = diag(&[
         q(s.pitch_encoder_rad_per_count),
@@ -190,7 +193,13 @@ pub fn design(profile: &Profile, spec: &DesignSpec) -> Result<Design> {
     let rate = profile.rig.sample_rate_hz;
     let dt = 1.0 / rate;
     let delay_s = total_delay_s(profile, spec.loop_delay_s);
-    let (plant, lm) = plant_at(profile, spec.aero, GustModel::QuasiSteady, spec.speed_m_s, dt)?;
+    let (plant, lm) = plant_at(
+        profile,
+        spec.aero,
+        GustModel::QuasiSteady,
+        spec.speed_m_s,
+        dt,
+    )?;
     let limits = limits_of(profile)?;
     let mut file = match spec.method {
         Method::Lqr { q, r } => {
@@ -387,7 +396,14 @@ pub fn closed_loop_flutter(
     })?;
     let pole = match crossing.speed {
         Some(u) => {
-            let m = closed_matrix(profile, aero, file, law.as_ref(), delay_s, u + CROSSING_TOL_M_S)?;
+            let m = closed_matrix(
+                profile,
+                aero,
+                file,
+                law.as_ref(),
+                delay_s,
+                u + CROSSING_TOL_M_S,
+            )?;
             cf::dominant(&cf::poles(&m, file.dt_s())?)
         }
         None => None,
@@ -520,7 +536,10 @@ pub fn gust_prediction(
     let mut closed_pts = Vec::with_capacity(freqs_hz.len());
     for &f in freqs_hz {
         let w = TAU * f;
-        open_pts.push(point(f, &open.disturbance_response(w, Complex::new(0.0, 0.0))?));
+        open_pts.push(point(
+            f,
+            &open.disturbance_response(w, Complex::new(0.0, 0.0))?,
+        ));
         let u = ff.as_ref().map_or(Complex::new(0.0, 0.0), |ff| {
             ff.frequency_response(w, dt) * Complex::new(0.0, w * sniffer_lead_s).exp()
         });

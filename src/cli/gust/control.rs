@@ -149,7 +149,11 @@ pub fn predict_controlled(args: &GustResponseArgs, controller: &Path) -> Result<
             let _ = writeln!(
                 s,
                 "warning: the {} loop is unstable here (spectral radius {:.5}): no steady response",
-                if g.closed_rho >= 1.0 { "closed" } else { "open" },
+                if g.closed_rho >= 1.0 {
+                    "closed"
+                } else {
+                    "open"
+                },
                 g.open_rho.max(g.closed_rho)
             );
         }

@@ -166,7 +166,9 @@ pub fn run_response(args: GustResponseArgs) -> Result<(), CliError> {
         (args.one_cos_s.is_some(), "--one-cos-s"),
     ] {
         if set {
-            return Err(CliError::usage(format!("{flag}: applies with --controller only")));
+            return Err(CliError::usage(format!(
+                "{flag}: applies with --controller only"
+            )));
         }
     }
     let (profile, profile_name) = super::load_profile_named(args.sim_flags.profile.as_deref())?;
