@@ -280,7 +280,7 @@ fn human(
 /// Runs the subcommand.
 pub fn run(args: FlutterArgs) -> Result<(), CliError> {
     if args.controller.is_some() {
-        return super::control::run_flutter(args);
+        return run_controlled(args);
     }
     if args.delay_ms.is_some() {
         return Err(CliError::usage(
@@ -306,6 +306,198 @@ pub fn run(args: FlutterArgs) -> Result<(), CliError> {
         emit(&format!("{text}\n"))
     } else {
         emit(&human(&profile, &plan.range, &results, args.table))
+    }
+}
+
+/// Whether a closed loop's loss of stability is a flutter (an oscillatory pole leaves the
+/// unit circle) or a divergence (a real pole through z = 1).
+fn crossing_kind(pole: Option<crate::control::flutter::Pole>) -> &'static str {
+    match pole {
+        Some(p) if p.z.im.abs() > 1e-12 && p.frequency_hz > 1e-9 => "flutter",
+        Some(p) if p.z.re > 0.0 => "divergence",
+        Some(_) => "oscillation at the Nyquist frequency",
+        None => "none",
+    }
+}
+
+fn opt(v: Option<f64>) -> Value {
+    v.map_or(Value::Null, |x| json!(x))
+}
+
+/// `flutterlab flutter --controller C.toml`: the closed loop next to the open loop.
+fn run_controlled(args: FlutterArgs) -> Result<(), CliError> {
+    use crate::model::flutter;
+    let path = args.controller.clone().expect("called with --controller");
+    use super::control::{DEFAULT_FLAP_PROFILE, load_controller, load_flap_profile, loop_delay_s};
+    use super::runner;
+    use crate::session::control_analysis as ca;
+    let file = load_controller(&path, "--controller")?;
+    let profile_path = args
+        .profile
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(DEFAULT_FLAP_PROFILE));
+    let profile = load_flap_profile(&profile_path)?;
+    ca::check_file(&profile, &file)
+        .map_err(|e| CliError::usage(format!("{}: --controller: {e}", path.display())))?;
+    let delay = loop_delay_s(args.delay_ms)?;
+    let plan = plan(&args, &profile)?;
+    let speeds: Vec<f64> = plan.range.speeds().collect();
+    let servo = profile.flap.as_ref().map_or(0.0, |f| f.servo_delay_s);
+    let mut out = Vec::new();
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{}: p-method, speeds {}..{} m/s step {} (linear stiffness, viscous damping)",
+        profile.name, plan.range.from, plan.range.to, plan.range.step
+    );
+    let _ = writeln!(
+        s,
+        "closed loop: {} ({}, designed at {} m/s, {} Hz), loop delay {:.1} ms + servo {:.1} ms; \
+         the plant linearised at each speed, the gains fixed",
+        path.display(),
+        file.kind.name(),
+        runner::num(file.design_speed_m_s),
+        runner::num(file.sample_rate_hz),
+        delay * 1e3,
+        servo * 1e3
+    );
+    let _ = writeln!(
+        s,
+        "{:<12} {:>10} {:>10} | {:>10} {:>10} {:<11} {:>9}",
+        "model", "open U_F", "f_F (Hz)", "closed U", "f (Hz)", "kind", "change"
+    );
+    let mut tables = String::new();
+    for model in &plan.models {
+        let open = flutter::analyze(&profile, *model, &plan.range)
+            .map_err(|e| CliError::failure(format!("{}: {e}", model.label())))?;
+        let closed = ca::closed_loop_flutter(&profile, *model, &file, delay, &speeds)
+            .map_err(|e| CliError::failure(format!("{}: closed loop: {e}", model.label())))?;
+        let open_u = open.flutter.as_ref().map(|f| f.flutter_speed);
+        let closed_u = closed.crossing.speed;
+        let kind = crossing_kind(closed.pole);
+        let change = match (open_u, closed_u) {
+            (Some(o), Some(c)) if !closed.crossing.unstable_at_start => Some(100.0 * (c - o) / o),
+            _ => None,
+        };
+        let _ = writeln!(
+            s,
+            "{:<12} {} {} | {} {} {:<11} {}",
+            model.label(),
+            fmt_opt(open_u, 10, 3),
+            fmt_opt(open.flutter.as_ref().map(|f| f.frequency_hz), 10, 4),
+            fmt_opt(closed_u, 10, 3),
+            fmt_opt(closed.pole.map(|p| p.frequency_hz), 10, 4),
+            kind,
+            match change {
+                Some(c) => format!("{c:>+8.1} %"),
+                None => format!("{:>9}", "-"),
+            }
+        );
+        if closed.crossing.unstable_at_start {
+            let _ = writeln!(
+                s,
+                "warning: the closed loop is already unstable at {} m/s",
+                plan.range.from
+            );
+        }
+        let mut v = result_json(&open, args.table);
+        let mut closed_json = json!({
+            "stability_speed": opt(closed_u),
+            "kind": kind,
+            "flutter_speed": opt(closed_u.filter(|_| kind == "flutter")),
+            "frequency_hz": opt(closed.pole.map(|p| p.frequency_hz)),
+            "unstable_at_start": closed.crossing.unstable_at_start,
+            "change_percent": opt(change),
+            "delay_s": closed.delay_s,
+        });
+        if args.table {
+            let t = &open.table;
+            let start: Vec<nalgebra::Complex<f64>> = (0..t.structural)
+                .map(|m| {
+                    let e = t.eigenvalue(0, m);
+                    if e.im < 0.0 { e.conj() } else { e }
+                })
+                .collect();
+            let rows = ca::closed_loop_table(&profile, *model, &file, delay, &speeds, &start)
+                .map_err(|e| CliError::failure(format!("{}: closed loop: {e}", model.label())))?;
+            let _ = writeln!(
+                tables,
+                "\nV-g / V-f table, {}: open loop (p-method) | closed loop (the structural \
+                 modes followed from the open loop's at {} m/s); f (Hz), zeta",
+                model.label(),
+                plan.range.from
+            );
+            let mut head = format!("{:>10}", "U (m/s)");
+            for m in 0..t.structural {
+                let _ = write!(
+                    head,
+                    " | {:>9} {:>9}",
+                    format!("f{m} open"),
+                    format!("zeta{m}")
+                );
+            }
+            for m in 0..t.structural {
+                let _ = write!(
+                    head,
+                    " | {:>9} {:>9}",
+                    format!("f{m} closed"),
+                    format!("zeta{m}")
+                );
+            }
+            let _ = writeln!(tables, "{head}");
+            let mut json_rows = Vec::with_capacity(rows.len());
+            for (i, row) in rows.iter().enumerate() {
+                let mut line = format!("{:>10.4}", t.speeds[i]);
+                for p in t.row(i).take(t.structural) {
+                    let _ = write!(line, " | {:>9.4} {:>9.5}", p.frequency_hz, p.damping_ratio);
+                }
+                let mut modes = Vec::new();
+                for (m, p) in row.iter().enumerate() {
+                    match p {
+                        Some(p) => {
+                            let _ =
+                                write!(line, " | {:>9.4} {:>9.5}", p.frequency_hz, p.damping_ratio);
+                            modes.push(json!({
+                                "mode": m,
+                                "frequency_hz": p.frequency_hz,
+                                "damping_ratio": p.damping_ratio,
+                                "real_part": p.s.re,
+                                "modulus": p.z.norm(),
+                            }));
+                        }
+                        None => {
+                            let _ = write!(line, " | {:>9} {:>9}", "-", "-");
+                            modes.push(json!({ "mode": m }));
+                        }
+                    }
+                }
+                let _ = writeln!(tables, "{line}");
+                json_rows.push(json!({ "speed": t.speeds[i], "modes": modes }));
+            }
+            closed_json["table"] = Value::Array(json_rows);
+        }
+        v["closed_loop"] = closed_json;
+        out.push(v);
+    }
+    let _ = writeln!(
+        s,
+        "closed U: where the closed loop's spectral radius reaches 1 (kind: flutter, an \
+         oscillatory pole; divergence, a real one); -: stable over the range"
+    );
+    s.push_str(&tables);
+    if args.json {
+        let doc = json!({
+            "controller": path.display().to_string(),
+            "profile": profile_path.display().to_string(),
+            "delay_s": delay + servo,
+            "models": out,
+        });
+        emit(&format!(
+            "{}\n",
+            serde_json::to_string_pretty(&doc).expect("JSON serialises")
+        ))
+    } else {
+        emit(&s)
     }
 }
 

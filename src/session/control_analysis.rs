@@ -318,7 +318,9 @@ pub fn law_applied(file: &ControllerFile) -> Result<Option<DVector<f64>>> {
     let Some(s) = &file.lqr else {
         return Ok(None);
     };
-    let plant = file.lqr_plant()?.expect("an [lqr] table");
+    let Some(plant) = file.lqr_plant()? else {
+        return Ok(None);
+    };
     let model = zoh_with_delay(
         &plant.a,
         &plant.b,
