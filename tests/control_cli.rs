@@ -445,3 +445,34 @@ fn demonstration_3_feedback_and_sniffer_feedforward_halve_the_gust_response() {
     assert_eq!(r.status.code(), Some(2));
     assert!(stderr(&r).contains("--delay-ms"), "{}", stderr(&r));
 }
+
+#[test]
+fn a_thin_delay_margin_is_warned_about_and_the_file_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("w.toml");
+    let r = flutterlab(&[
+        "control",
+        "design",
+        "--speed",
+        "10",
+        "--method",
+        "rate-feedback",
+        "--k-alpha-dot",
+        "0.05",
+        "--k-h-dot",
+        "-22",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let doc: Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!(doc["verdict"], "warning", "{doc}");
+    let e = stderr(&r);
+    assert!(
+        e.contains("warning:") && e.contains("one more sample"),
+        "{e}"
+    );
+    let file = ControllerFile::parse(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(file.rate_feedback.unwrap().k_h_dot_rad_s_per_m, -22.0);
+}
