@@ -14,6 +14,7 @@ pub mod runner;
 pub mod simulate;
 pub mod sniffer;
 pub mod sweep;
+pub mod update;
 
 use clap::{Parser, Subcommand};
 
@@ -69,6 +70,9 @@ pub enum CliCommand {
     /// against the probe's flow angle per speed, slope and offset with uncertainties, linear
     /// range, speed independence, and a profile with the new calibration.
     SnifferCal(sniffer::SnifferCalArgs),
+    /// Model updating from a recorded sweep: the chosen profile parameters fitted so that the
+    /// simulator reproduces the sweep's points; a new profile with their uncertainties.
+    Update(update::UpdateArgs),
 }
 
 /// An error the CLI reports: a message and the exit status.
@@ -402,5 +406,6 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Some(CliCommand::Identify(args)) => identify::run(args),
         Some(CliCommand::GustResponse(args)) => gust::run_response(args),
         Some(CliCommand::SnifferCal(args)) => sniffer::run(args),
+        Some(CliCommand::Update(args)) => update::run(args),
     }
 }

@@ -31,6 +31,7 @@ pub mod sniffer_cal;
 pub mod source;
 pub mod sweep;
 pub mod timeline;
+pub mod update;
 
 pub use acquisition::Acquisition;
 pub use clock::{Clock, VirtualClock, WallClock};
