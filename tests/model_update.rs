@@ -107,7 +107,11 @@ fn check_recovered(u: &up::Update, sw: &Sweep) {
                 })
                 .map(|(_, r)| r.plunge_amplitude_m)
                 .fold(0.0, f64::max);
-            assert!((m / a - 1.0).abs() < 0.01, "{} m/s: {m} against {a}", row.speed_m_s);
+            assert!(
+                (m / a - 1.0).abs() < 0.01,
+                "{} m/s: {m} against {a}",
+                row.speed_m_s
+            );
         }
     }
     // The start was wrong: the update improved it.
@@ -166,13 +170,19 @@ fn bad_keys_are_refused_naming_the_key() {
     assert!(matches!(&e, UpdateError::UnknownKey { key } if key == "damping.nope"));
     assert!(e.to_string().contains("`damping.nope`"), "{e}");
     let e = up::parse_free("name", &p).unwrap_err();
-    assert!(matches!(&e, UpdateError::NotNumeric { key, .. } if key == "name"), "{e}");
+    assert!(
+        matches!(&e, UpdateError::NotNumeric { key, .. } if key == "name"),
+        "{e}"
+    );
     assert!(e.to_string().contains("`name` is text"), "{e}");
     let e = up::parse_free("rig.sample_rate_hz", &p).unwrap_err();
     assert!(matches!(&e, UpdateError::NotFittable { .. }), "{e}");
     let e = up::parse_free("inertia.i_a_kg_m2, inertia.i_a_kg_m2", &p).unwrap_err();
     assert!(matches!(&e, UpdateError::Twice { .. }), "{e}");
-    assert!(matches!(up::parse_free(" , ", &p), Err(UpdateError::NoFree)));
+    assert!(matches!(
+        up::parse_free(" , ", &p),
+        Err(UpdateError::NoFree)
+    ));
     // The cam is its four terms.
     let cam = up::parse_free("stiffness.cam_nm", &p).unwrap();
     assert_eq!(cam, (0..4).map(Param::Cam).collect::<Vec<_>>());
@@ -188,7 +198,11 @@ fn a_parameter_no_point_depends_on_is_refused_with_the_reason_and_the_rest_fitte
         .iter()
         .find(|r| r.keys == ["damping.zeta_h"])
         .unwrap_or_else(|| panic!("{:?}", u.refused));
-    assert!(r.reason.contains("no point depends on zeta_h"), "{}", r.reason);
+    assert!(
+        r.reason.contains("no point depends on zeta_h"),
+        "{}",
+        r.reason
+    );
     // F_d alone is fitted (I_a stays wrong, so only the trend is checked).
     let fd = value(&u, F_D);
     assert!(fd > Profile::nata2().damping.coulomb_f_d_n, "{fd}");
@@ -201,7 +215,14 @@ fn a_parameter_no_point_depends_on_is_refused_with_the_reason_and_the_rest_fitte
         unused: data.unused.clone(),
         total: 0,
     };
-    let e = up::fit(&Profile::nata2(), model(), &plan(), empty, &[Param::CoulombFdN]).unwrap_err();
+    let e = up::fit(
+        &Profile::nata2(),
+        model(),
+        &plan(),
+        empty,
+        &[Param::CoulombFdN],
+    )
+    .unwrap_err();
     assert!(matches!(e, UpdateError::NoData { .. }), "{e}");
 }
 
@@ -223,23 +244,37 @@ fn the_command_writes_a_new_profile_with_provenance_and_never_over_a_file() {
         .arg(&rec)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let nata2 = concat!(env!("CARGO_MANIFEST_DIR"), "/profiles/nata2.toml");
     let out = bin()
         .args(["update", "--json", "--profile", nata2, "--from"])
         .arg(&rec)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     // The default output: beside the sweep, a new name.
     let written = dir.path().join("s.updated.toml");
     assert_eq!(doc["profile_written"], written.display().to_string());
     let text = std::fs::read_to_string(&written).unwrap();
-    assert!(text.starts_with("# Updated by `flutterlab update`"), "{text}");
+    assert!(
+        text.starts_with("# Updated by `flutterlab update`"),
+        "{text}"
+    );
     let p = Profile::from_toml_str(&text, "s.updated.toml").expect("reads back");
     let prov = &p.provenance[F_D];
-    assert!(prov.contains("s.mcap") && prov.contains("points") && prov.contains("mm"), "{prov}");
+    assert!(
+        prov.contains("s.mcap") && prov.contains("points") && prov.contains("mm"),
+        "{prov}"
+    );
     let fd = doc["parameters"][F_D]["value"].as_f64().unwrap();
     assert_eq!(p.damping.coulomb_f_d_n, fd);
     assert!(p.uncertainty[F_D] > 0.0);
@@ -249,7 +284,11 @@ fn the_command_writes_a_new_profile_with_provenance_and_never_over_a_file() {
         .arg(&rec)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(dir.path().join("s.updated-2.toml").exists());
     assert_eq!(std::fs::read_to_string(&written).unwrap(), text);
     // An existing --out is refused, naming it, and left as it was.
@@ -262,7 +301,10 @@ fn the_command_writes_a_new_profile_with_provenance_and_never_over_a_file() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("s.updated.toml") && err.contains("--out"), "{err}");
+    assert!(
+        err.contains("s.updated.toml") && err.contains("--out"),
+        "{err}"
+    );
     assert_eq!(std::fs::read_to_string(&written).unwrap(), text);
     // A bad key, named.
     let out = bin()
@@ -279,9 +321,20 @@ fn the_command_writes_a_new_profile_with_provenance_and_never_over_a_file() {
         .arg(&plain)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let out = bin().args(["update", "--from"]).arg(&plain).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = bin()
+        .args(["update", "--from"])
+        .arg(&plain)
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("plain.mcap") && err.contains("not a recorded sweep"), "{err}");
+    assert!(
+        err.contains("plain.mcap") && err.contains("not a recorded sweep"),
+        "{err}"
+    );
 }

@@ -99,11 +99,8 @@ pub fn run(args: UpdateArgs) -> Result<(), CliError> {
     };
     let r = sw::rebuild(msgs, prior.air.rho_kg_m3)
         .map_err(|e| CliError::usage(format!("{shown}: --from: {e}")))?;
-    let free = up::parse_free(
-        args.free.as_deref().unwrap_or(up::EXAMPLE_FREE),
-        &prior,
-    )
-    .map_err(|e| CliError::usage(e.to_string()))?;
+    let free = up::parse_free(args.free.as_deref().unwrap_or(up::EXAMPLE_FREE), &prior)
+        .map_err(|e| CliError::usage(e.to_string()))?;
     let model = args
         .model_flags
         .config_or(PitchStiffness::Cam, PlungeDamping::Coulomb)?;
@@ -121,9 +118,8 @@ pub fn run(args: UpdateArgs) -> Result<(), CliError> {
     };
     let out_plan = super::plan_file(&out, false, "--out")?;
     let data = up::data(&r.points, &r.rows);
-    let u = up::fit(&prior, model, &r.plan, data, &free).map_err(|e| {
-        CliError::usage(format!("{shown}: {e}"))
-    })?;
+    let u = up::fit(&prior, model, &r.plan, data, &free)
+        .map_err(|e| CliError::usage(format!("{shown}: {e}")))?;
     let date = now_utc();
     let mut written = None;
     if u.refused.is_empty() && !u.parameters.is_empty() {
@@ -155,7 +151,13 @@ pub fn run(args: UpdateArgs) -> Result<(), CliError> {
             serde_json::to_string_pretty(&doc).expect("JSON serialises")
         ))?;
     } else {
-        emit(&text_report(&u, &shown, &prior_name, written.as_deref(), wall_s))?;
+        emit(&text_report(
+            &u,
+            &shown,
+            &prior_name,
+            written.as_deref(),
+            wall_s,
+        ))?;
     }
     if !u.refused.is_empty() {
         let why: Vec<String> = u
@@ -212,7 +214,7 @@ fn text_report(
         s.push_str(&format!(
             "\nmisfit {name}: RMS amplitude {:.4} mm over {} points; LCO amplitudes {:.4} mm RMS \
              (largest {:.2} %), frequency {:.4} Hz RMS; boundary {:.4} mm RMS outside its \
-             bracket ({} of {} outside); outcomes wrong {}",
+             bracket ({} of {} speeds outside); outcomes wrong {}",
             m.rms_amplitude_mm,
             m.points,
             m.rms_lco_amplitude_mm,

@@ -22,6 +22,9 @@ pub struct Datum {
     pub amplitude_m: Option<f64>,
     /// LCO: the frequency, Hz.
     pub frequency_hz: Option<f64>,
+    /// The LCO of the largest plunge kick at its speed: the stable amplitude of the table,
+    /// whose amplitude and frequency are residuals.
+    pub stable: bool,
 }
 
 /// A point left out, and why.
@@ -31,23 +34,33 @@ pub struct Unused {
     pub reason: String,
 }
 
-/// The measured bracket of the unstable boundary at one speed (plunge kicks).
+/// What the points at one speed say of the unstable boundary (plunge kicks): it lies above
+/// the largest kick that decayed (or 0) and below the smallest larger one that reached an LCO
+/// (or anywhere above when none did).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct BoundaryDatum {
     pub speed_index: usize,
     /// Mean measured speed of the points used at that speed, m/s.
     pub speed_m_s: f64,
-    /// The largest kick that decayed and the smallest larger one that reached an LCO, m.
-    pub bracket_m: (f64, f64),
+    /// The largest kick that decayed below the smallest LCO, m (0: every kick reached one).
+    pub lower_m: f64,
+    /// The smallest kick above it that reached an LCO, m (none: every kick decayed).
+    pub upper_m: Option<f64>,
     /// The kicks of the points used at that speed, m, ascending.
     pub kicks_m: Vec<f64>,
 }
 
 impl BoundaryDatum {
-    /// How far a boundary `m` (m) lies beyond the bracket (negative below it, 0 inside): the
-    /// measurement says only that the boundary is inside.
+    /// How far a boundary `m` (m) lies outside what the points say (negative below, 0 inside).
     pub fn outside_m(&self, m: f64) -> f64 {
-        m - m.clamp(self.bracket_m.0, self.bracket_m.1)
+        if m < self.lower_m {
+            m - self.lower_m
+        } else {
+            match self.upper_m {
+                Some(u) if m > u => m - u,
+                _ => 0.0,
+            }
+        }
     }
 }
 
@@ -64,13 +77,7 @@ pub struct Data {
 impl Data {
     /// Rows of the residual vector ([`residuals`]).
     pub fn rows(&self) -> usize {
-        self.points.len() + self.lco_points().count() + self.boundaries.len()
-    }
-
-    fn lco_points(&self) -> impl Iterator<Item = &Datum> {
-        self.points
-            .iter()
-            .filter(|d| d.outcome == Outcome::Lco && d.frequency_hz.is_some())
+        row_kinds(self).len()
     }
 }
 
@@ -95,8 +102,7 @@ pub fn data(points: &[Point], rows: &[SpeedRow]) -> Data {
             Some("a semi-stable LCO: the model has no state that jumps")
         } else if !(p.kick_measured.is_finite() && p.kick_measured > 0.0) {
             Some("no measured kick")
-        } else if p.outcome == Outcome::Lco && p.plunge_amplitude_m.is_none_or(|a| !a.is_finite())
-        {
+        } else if p.outcome == Outcome::Lco && p.plunge_amplitude_m.is_none_or(|a| !a.is_finite()) {
             Some("an LCO without a plunge amplitude")
         } else {
             None
@@ -124,27 +130,47 @@ pub fn data(points: &[Point], rows: &[SpeedRow]) -> Data {
                 .then_some(p.frequency_hz)
                 .flatten()
                 .filter(|f| f.is_finite() && *f > 0.0),
+            stable: false,
         });
+    }
+    for i in 0..used.len() {
+        let d = used[i];
+        used[i].stable = d.outcome == Outcome::Lco
+            && !used.iter().any(|e| {
+                e.speed_index == d.speed_index
+                    && e.outcome == Outcome::Lco
+                    && (e.kick_m > d.kick_m || e.kick_m == d.kick_m && e.point < d.point)
+            });
     }
     let mut boundaries = Vec::new();
     for (i, r) in rows.iter().enumerate() {
-        let Some(b) = r.unstable_bracket_m else {
-            continue;
-        };
         let here: Vec<&Datum> = used.iter().filter(|d| d.speed_index == i).collect();
-        // Both ends must be points the model is compared with.
-        let has = |k: f64, o: Outcome| here.iter().any(|d| d.kick_m == k && d.outcome == o);
-        if here.is_empty() || !has(b.0, Outcome::Decayed) || !has(b.1, Outcome::Lco) {
-            continue;
-        }
-        let mut kicks: Vec<f64> = here.iter().map(|d| d.kick_m).collect();
-        kicks.sort_by(f64::total_cmp);
-        kicks.dedup();
+        let kicks = |o: Outcome| {
+            let mut k: Vec<f64> = here
+                .iter()
+                .filter(|d| d.outcome == o)
+                .map(|d| d.kick_m)
+                .collect();
+            k.sort_by(f64::total_cmp);
+            k
+        };
+        let (decays, lcos) = (kicks(Outcome::Decayed), kicks(Outcome::Lco));
+        let (lower, upper) = match (r.unstable_bracket_m, decays.last(), lcos.first()) {
+            // The table's bracket, when both its ends are points compared.
+            (Some(b), _, _) if decays.contains(&b.0) && lcos.contains(&b.1) => (b.0, Some(b.1)),
+            (_, Some(&d), None) => (d, None),
+            (_, None, Some(&l)) => (0.0, Some(l)),
+            _ => continue,
+        };
+        let mut all: Vec<f64> = here.iter().map(|d| d.kick_m).collect();
+        all.sort_by(f64::total_cmp);
+        all.dedup();
         boundaries.push(BoundaryDatum {
             speed_index: i,
             speed_m_s: here.iter().map(|d| d.speed_m_s).sum::<f64>() / here.len() as f64,
-            bracket_m: b,
-            kicks_m: kicks,
+            lower_m: lower,
+            upper_m: upper,
+            kicks_m: all,
         });
     }
     Data {
@@ -181,7 +207,11 @@ fn run(profile: &Profile, plan: &PredictPlan, u: f64, h0: f64) -> Result<Run, Pr
 
 /// The model on the data: every point's run and every measured bracket's model boundary, in
 /// parallel.
-pub fn forward(profile: &Profile, plan: &PredictPlan, data: &Data) -> Result<Forward, PredictError> {
+pub fn forward(
+    profile: &Profile,
+    plan: &PredictPlan,
+    data: &Data,
+) -> Result<Forward, PredictError> {
     let runs: Vec<Run> = par_map(&data.points, |d| run(profile, plan, d.speed_m_s, d.kick_m))
         .into_iter()
         .collect::<Result<_, _>>()?;
@@ -205,8 +235,9 @@ pub fn forward(profile: &Profile, plan: &PredictPlan, data: &Data) -> Result<For
     })
 }
 
-/// The model's boundary at a measured bracket's speed from the model's outcomes of the kicks
-/// there (`at`), by bisection to [`BOUNDARY_TOL_M`]; with the runs it took.
+/// The model's boundary at a speed of the data from the model's outcomes of the kicks there
+/// (`at`), by bisection to [`BOUNDARY_TOL_M`] (one more run below or above the kicks when the
+/// model's outcomes there do not bracket it and the measured ones do); with the runs it took.
 fn model_boundary(
     profile: &Profile,
     plan: &PredictPlan,
@@ -226,42 +257,40 @@ fn model_boundary(
             .map(|k| k.0)
             .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.min(v))))
     };
-    let smallest = b.kicks_m.first().copied().unwrap_or(b.bracket_m.0);
-    let largest = b.kicks_m.last().copied().unwrap_or(b.bracket_m.1);
-    let (mut d, mut l) = match decayed {
-        Some(d) => match lco_above(d) {
-            Some(l) => (d, l),
-            None => {
-                // Every kick decays (or the larger ones are not LCOs): try one larger.
-                let hi = 1.5 * largest;
-                runs += 1;
-                match run(profile, plan, u, hi) {
-                    Ok(r) if r.outcome == Outcome::Lco => (d.max(largest).min(hi), hi),
-                    _ => {
-                        return Ok((
-                            ModelBoundary {
-                                boundary_m: hi,
-                                found: false,
-                            },
-                            runs,
-                        ));
-                    }
-                }
+    let smallest = b.kicks_m.first().copied().unwrap_or(b.lower_m);
+    let largest = b.kicks_m.last().copied().unwrap_or(b.lower_m);
+    let none = |boundary_m: f64, runs: usize| {
+        Ok((
+            ModelBoundary {
+                boundary_m,
+                found: false,
+            },
+            runs,
+        ))
+    };
+    let (mut d, mut l) = match decayed.map(|d| (d, lco_above(d))) {
+        Some((d, Some(l))) => (d, l),
+        Some((d, None)) => {
+            // No LCO above the model's decays: the boundary is above the largest kick.
+            if b.upper_m.is_none() {
+                return none(largest, runs);
             }
-        },
+            let hi = 1.5 * largest;
+            runs += 1;
+            match run(profile, plan, u, hi) {
+                Ok(r) if r.outcome == Outcome::Lco => (d.max(largest), hi),
+                _ => return none(hi, runs),
+            }
+        }
         None => {
-            // Every kick reaches an LCO: try one smaller.
+            // Every kick reaches an LCO (or diverges): the boundary is below the smallest.
+            if b.lower_m == 0.0 {
+                return none(0.0, runs);
+            }
             let lo = 0.1 * smallest;
             runs += 1;
-            let r = run(profile, plan, u, lo)?;
-            if r.outcome != Outcome::Decayed {
-                return Ok((
-                    ModelBoundary {
-                        boundary_m: 0.0,
-                        found: false,
-                    },
-                    runs,
-                ));
+            if run(profile, plan, u, lo)?.outcome != Outcome::Decayed {
+                return none(0.0, runs);
             }
             (lo, lco_above(lo).unwrap_or(smallest))
         }
@@ -298,15 +327,14 @@ pub enum Row {
     Boundary(usize),
 }
 
-/// The rows of the residual vector, in order: every point's amplitude, every LCO point's
-/// frequency, every bracket's boundary.
+/// The rows of the residual vector, in order: the amplitude of every stable point (the LCO
+/// of the largest kick at its speed), their frequencies, every speed's boundary.
 pub fn row_kinds(data: &Data) -> Vec<Row> {
-    let mut rows: Vec<Row> = (0..data.points.len()).map(Row::Amplitude).collect();
+    let stable = || data.points.iter().enumerate().filter(|(_, d)| d.stable);
+    let mut rows: Vec<Row> = stable().map(|(i, _)| Row::Amplitude(i)).collect();
     rows.extend(
-        data.points
-            .iter()
-            .enumerate()
-            .filter(|(_, d)| d.outcome == Outcome::Lco && d.frequency_hz.is_some())
+        stable()
+            .filter(|(_, d)| d.frequency_hz.is_some())
             .map(|(i, _)| Row::Frequency(i)),
     );
     rows.extend((0..data.boundaries.len()).map(Row::Boundary));
@@ -322,6 +350,8 @@ pub fn residuals(data: &Data, f: &Forward, alarm_m: f64) -> Vec<f64> {
                 let (d, r) = (&data.points[i], &f.runs[i]);
                 let model = counted_amplitude(r.outcome, r.plunge_amplitude_m, alarm_m);
                 let meas = counted_amplitude(d.outcome, d.amplitude_m.unwrap_or(0.0), alarm_m);
+                // An LCO the model does not reach costs its whole amplitude (the model's
+                // counts as 0, a constant: no slope).
                 1e3 * (model - meas)
             }
             Row::Frequency(i) => {
@@ -342,8 +372,8 @@ pub fn residuals(data: &Data, f: &Forward, alarm_m: f64) -> Vec<f64> {
 /// How well a model reproduces the data.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Misfit {
-    /// RMS of the amplitude residuals over the points, mm (a wrong outcome counts its whole
-    /// amplitude).
+    /// RMS of the amplitude misfit over the points, mm (a decay counts as amplitude 0, a
+    /// divergence as the plunge alarm limit).
     pub rms_amplitude_mm: f64,
     /// RMS of the amplitude misfit over the LCO points the model also gives as LCOs, mm.
     pub rms_lco_amplitude_mm: f64,
@@ -353,7 +383,7 @@ pub struct Misfit {
     pub rms_frequency_hz: f64,
     /// RMS over the brackets of how far the model's boundary lies outside each, mm.
     pub rms_boundary_mm: f64,
-    /// Brackets whose model boundary lies outside them.
+    /// Speeds whose model boundary lies outside what their points say.
     pub boundaries_outside: usize,
     /// Points whose outcome the model gets wrong.
     pub outcomes_wrong: usize,
@@ -371,8 +401,15 @@ fn rms(v: &[f64]) -> f64 {
 
 /// The misfit of a forward on the data.
 pub fn misfit(data: &Data, f: &Forward, alarm_m: f64) -> Misfit {
-    let r = residuals(data, f, alarm_m);
-    let amp: Vec<f64> = r[..data.points.len()].to_vec();
+    let amp: Vec<f64> = data
+        .points
+        .iter()
+        .zip(&f.runs)
+        .map(|(d, r)| {
+            1e3 * (counted_amplitude(r.outcome, r.plunge_amplitude_m, alarm_m)
+                - counted_amplitude(d.outcome, d.amplitude_m.unwrap_or(0.0), alarm_m))
+        })
+        .collect();
     let mut lco = Vec::new();
     let mut rel: f64 = 0.0;
     let mut freq = Vec::new();
@@ -404,7 +441,7 @@ pub fn misfit(data: &Data, f: &Forward, alarm_m: f64) -> Misfit {
             .boundaries
             .iter()
             .zip(&f.boundaries)
-            .filter(|(b, m)| !(m.found && m.boundary_m >= b.bracket_m.0 && m.boundary_m <= b.bracket_m.1))
+            .filter(|(b, m)| b.outside_m(m.boundary_m) != 0.0)
             .count(),
         outcomes_wrong: data
             .points

@@ -202,7 +202,9 @@ impl Problem<'_> {
                 .zip(&cur.x)
                 .map(|(a, b)| (a - b).abs())
                 .fold(0.0, f64::max);
-            let small = gain <= 1e-12 * cur.cost || step < 1e-9;
+            // Converged: the misfit falls by less than a millionth, or the values move by
+            // less than a ten-millionth of their priors.
+            let small = gain <= 1e-6 * cur.cost || step < 1e-7;
             cur = next;
             let (j, r) = self.jacobian(free, &cur)?;
             jac = j;
@@ -269,14 +271,18 @@ fn examine(free: &[Param], jac: &DMatrix<f64>, r: &[f64]) -> (Option<DMatrix<f64
     let d: Vec<f64> = (0..n).map(|k| a[(k, k)].sqrt()).collect();
     let scaled = DMatrix::from_fn(n, n, |i, j| a[(i, j)] / (d[i] * d[j]));
     let eig = scaled.clone().symmetric_eigen();
-    let (kmin, lmin) = eig
-        .eigenvalues
-        .iter()
-        .copied()
-        .enumerate()
-        .fold((0, f64::INFINITY), |m, (k, v)| if v < m.1 { (k, v) } else { m });
+    let (kmin, lmin) =
+        eig.eigenvalues
+            .iter()
+            .copied()
+            .enumerate()
+            .fold(
+                (0, f64::INFINITY),
+                |m, (k, v)| if v < m.1 { (k, v) } else { m },
+            );
     let inverse = scaled.clone().cholesky().map(|c| c.inverse());
-    let corr = |inv: &DMatrix<f64>, i: usize, j: usize| inv[(i, j)] / (inv[(i, i)] * inv[(j, j)]).sqrt();
+    let corr =
+        |inv: &DMatrix<f64>, i: usize, j: usize| inv[(i, j)] / (inv[(i, i)] * inv[(j, j)]).sqrt();
     let mut pairs = Vec::new();
     match (&inverse, lmin > 1e-12) {
         (Some(inv), true) => {
@@ -302,7 +308,10 @@ fn examine(free: &[Param], jac: &DMatrix<f64>, r: &[f64]) -> (Option<DMatrix<f64
     for (i, j, c) in pairs {
         let (a, b) = (free[i], free[j]);
         let keys: Vec<String> = vec![a.key().into(), b.key().into()];
-        if refused.iter().any(|r: &Refusal| keys.iter().all(|k| r.keys.contains(k))) {
+        if refused
+            .iter()
+            .any(|r: &Refusal| keys.iter().all(|k| r.keys.contains(k)))
+        {
             continue;
         }
         refused.push(Refusal {
@@ -370,12 +379,10 @@ pub fn fit(
         rows: row_kinds(&data),
     };
     let prior = Params::from_profile(base);
-    let before_eval = problem
-        .eval(&[], &[])?
-        .ok_or_else(|| UpdateError::Prior {
-            field: "profile".into(),
-            reason: "does not validate".into(),
-        })?;
+    let before_eval = problem.eval(&[], &[])?.ok_or_else(|| UpdateError::Prior {
+        field: "profile".into(),
+        reason: "does not validate".into(),
+    })?;
     let before = misfit(&data, &before_eval.fwd, problem.alarm_m);
     let mut forward_runs = before_eval.fwd.run_count;
     let mut active: Vec<Param> = free.to_vec();
@@ -407,10 +414,8 @@ pub fn fit(
         Some((sol, cov)) => (sol.x, Some(cov), sol.fwd),
         None => (vec![], None, before_eval.fwd.clone()),
     };
-    let profile = profile_at(base, &active, &x).map_err(|(field, reason)| UpdateError::Prior {
-        field,
-        reason,
-    })?;
+    let profile = profile_at(base, &active, &x)
+        .map_err(|(field, reason)| UpdateError::Prior { field, reason })?;
     let parameters: Vec<Fitted> = active
         .iter()
         .enumerate()
@@ -491,7 +496,7 @@ pub fn fit(
             kind: "boundaries_outside",
             key: None,
             message: format!(
-                "the updated model's unstable boundary lies outside {} of {} measured brackets",
+                "the updated model's unstable boundary lies outside what the points say at {} of {} speeds",
                 after.boundaries_outside,
                 data.boundaries.len()
             ),
@@ -620,7 +625,8 @@ pub fn report_json(u: &Update) -> Value {
         .map(|(i, b)| {
             json!({
                 "speed_m_s": json_f(b.speed_m_s),
-                "bracket_m": [json_f(b.bracket_m.0), json_f(b.bracket_m.1)],
+                "above_m": json_f(b.lower_m),
+                "below_m": b.upper_m.map(finite),
                 "before_m": json_f(u.before_forward.boundaries[i].boundary_m),
                 "after_m": json_f(u.after_forward.boundaries[i].boundary_m),
             })

@@ -4,25 +4,32 @@
 //!
 //! The data ([`data`]) are the sweep's points rebuilt from its recording
 //! (`session::sweep::rebuild`): every plunge kick that was decided (decayed, LCO, diverged),
-//! and per speed the bracket of the unstable boundary. Pitch kicks, undecided and semi-stable
+//! and per speed what they say of the unstable boundary. Pitch kicks, undecided and semi-stable
 //! points are left out, each with its reason (the forward model starts from a plunge
 //! displacement at rest, and has no semi-stable state).
 //!
 //! The forward model ([`forward`]) is the prediction's exact run (`analysis::predict::run_one`:
 //! the deterministic simulator without sensor noise or live analysis) of every point at its
 //! measured mean speed from its measured kick, released at rest, for the sweep's time limit;
-//! and per speed with a measured bracket the model's unstable boundary, by bisection between
-//! the kicks of that speed to [`BOUNDARY_TOL_M`]. The runs are independent and run in
+//! and per speed the model's unstable boundary, by bisection between the kicks of that speed
+//! to [`BOUNDARY_TOL_M`]. The runs are independent and run in
 //! parallel (rayon).
 //!
 //! The residuals ([`residuals`]), all in mm:
-//! - per point, the plunge amplitude, the model's less the measured one, where a decayed
-//!   outcome counts as amplitude 0 and a diverged one as the plunge alarm limit: an outcome
-//!   the model gets wrong costs the whole amplitude (the penalty);
-//! - per LCO point whose model also reaches an LCO, the frequency misfit in percent times
+//! - per speed, the stable amplitude (the plunge amplitude of the LCO of the largest kick, as
+//!   the sweep's table gives it), the model's less the measured one; an LCO the model does
+//!   not reach there costs the whole amplitude (the model's counts as 0, or the plunge alarm
+//!   limit for a divergence: the penalty);
+//! - its frequency, when the model reaches the LCO too: the misfit in percent times
 //!   [`FREQUENCY_MM_PER_PERCENT`];
-//! - per speed with a measured bracket, how far the model's boundary lies outside it (0
-//!   inside: the measurement says only that the boundary is there).
+//! - per speed, how far the model's unstable boundary lies outside what the points there say
+//!   (above the largest kick that decayed, below the smallest larger one that reached an
+//!   LCO; 0 inside: the measurement says only that the boundary is there). This carries the
+//!   outcome of every other point, continuously: a penalty per wrong outcome would make a
+//!   step across a bisection kick a jump, and the fit would stop at the edge of a bracket.
+//!
+//! Every point's outcome is compared, and the count of those the model gets wrong reported
+//! ([`Misfit`]).
 //!
 //! The fit ([`fit`]) is Levenberg-Marquardt (Marquardt's diagonal scaling) on the free
 //! parameters relative to their prior values, each step at most [`MAX_STEP`] of them, with a
@@ -72,7 +79,10 @@ pub const FAR_FROM_PRIOR: f64 = 0.5;
 /// Why an update was refused before fitting: each names the key, flag or file at fault.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum UpdateError {
-    #[error("--free: no parameters given; name the profile keys to fit, e.g. {}", EXAMPLE_FREE)]
+    #[error(
+        "--free: no parameters given; name the profile keys to fit, e.g. {}",
+        EXAMPLE_FREE
+    )]
     NoFree,
     #[error("--free: `{key}` names no profile parameter; the update fits one of {}", fittable_keys().join(", "))]
     UnknownKey { key: String },
@@ -87,7 +97,9 @@ pub enum UpdateError {
     Twice { key: String },
     #[error("--free: {n} parameters; an update fits at most {MAX_FREE}")]
     TooMany { n: usize },
-    #[error("--free: `{key}` is {value} in the profile: the fit moves a parameter relative to its value, so it must not be zero")]
+    #[error(
+        "--free: `{key}` is {value} in the profile: the fit moves a parameter relative to its value, so it must not be zero"
+    )]
     ZeroPrior { key: String, value: f64 },
     #[error("no point of the sweep can be compared with the model: {reason}")]
     NoData { reason: String },
