@@ -236,7 +236,7 @@ fn examine(free: &[Param], jac: &DMatrix<f64>, r: &[f64]) -> (Option<DMatrix<f64
     let norms: Vec<f64> = (0..n).map(|j| jac.column(j).norm()).collect();
     let top = norms.iter().copied().fold(0.0, f64::max);
     for (j, &c) in norms.iter().enumerate() {
-        if !(c > 1e-9 * top) || c == 0.0 {
+        if c.is_nan() || c <= 1e-9 * top || c == 0.0 {
             refused.push(Refusal {
                 keys: vec![free[j].key().into()],
                 reason: format!(
@@ -331,6 +331,50 @@ fn examine(free: &[Param], jac: &DMatrix<f64>, r: &[f64]) -> (Option<DMatrix<f64
         return (None, refused);
     };
     let cov = DMatrix::from_fn(n, n, |i, j| s2 * inv[(i, j)] / (d[i] * d[j]));
+    // A value whose standard uncertainty is a large part of it is not determined either (the
+    // values are relative to the priors, so the diagonal is the relative variance).
+    for i in 0..n {
+        let rel = cov[(i, i)].max(0.0).sqrt();
+        if rel <= UNDETERMINED_REL {
+            continue;
+        }
+        let partner = (0..n)
+            .filter(|&j| j != i)
+            .map(|j| (j, corr(&inv, i, j)))
+            .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()));
+        let (keys, reason) = match partner {
+            Some((j, c)) if c.abs() > 0.9 => (
+                vec![free[i].key().to_string(), free[j].key().to_string()],
+                format!(
+                    "{} and {} trade off on these points (correlation {c:.4} of their \
+                     estimates, {} +- {:.0} % (1 sd)); {}",
+                    symbol(free[i]),
+                    symbol(free[j]),
+                    symbol(free[i]),
+                    100.0 * rel,
+                    trade_off_hint(free[i], free[j])
+                ),
+            ),
+            _ => (
+                vec![free[i].key().to_string()],
+                format!(
+                    "these points do not determine {}: +- {:.0} % (1 sd) of its value; add \
+                     points where it acts",
+                    symbol(free[i]),
+                    100.0 * rel
+                ),
+            ),
+        };
+        if !refused
+            .iter()
+            .any(|r: &Refusal| keys.iter().all(|k| r.keys.contains(k)))
+        {
+            refused.push(Refusal { keys, reason });
+        }
+    }
+    if !refused.is_empty() {
+        return (None, refused);
+    }
     (Some(cov), refused)
 }
 

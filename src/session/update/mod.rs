@@ -39,8 +39,9 @@
 //! `s^2 (J'J)^-1` at the solution, `s^2` the residual variance (sum of squares over the
 //! informative rows less the free parameters). A parameter the data cannot determine is
 //! refused with the reason and left at its prior ([`Refusal`]): no slope (no point depends on
-//! it) or a correlation beyond [`CORRELATION_LIMIT`] with another (they trade off on these
-//! points); the others are fitted again without it.
+//! it), a correlation beyond [`CORRELATION_LIMIT`] with another, or a standard uncertainty
+//! beyond [`UNDETERMINED_REL`] of its value (with the parameter it correlates with: they
+//! trade off on these points); the others are fitted again without it.
 
 use crate::analysis::Outcome;
 use crate::analysis::predict::{self, PredictError, PredictPlan, Run};
@@ -69,8 +70,12 @@ pub const BOUNDARY_TOL_M: f64 = 0.05e-6;
 pub const MAX_ITERATIONS: usize = 60;
 /// Longest step of an iteration, relative to the prior values (the trust region).
 pub const MAX_STEP: f64 = 0.05;
-/// Two parameters whose estimates correlate beyond this (in magnitude) trade off on the data.
-pub const CORRELATION_LIMIT: f64 = 0.995;
+/// Two parameters whose estimates correlate beyond this (in magnitude) trade off on the data
+/// (`J'J` all but singular).
+pub const CORRELATION_LIMIT: f64 = 0.9999;
+/// A value whose standard uncertainty is more than this fraction of it is not determined
+/// (refused; with the parameter it correlates with beyond 0.9, as a trade-off).
+pub const UNDETERMINED_REL: f64 = 0.25;
 /// Most parameters an update fits at once.
 pub const MAX_FREE: usize = 8;
 /// A fitted value further than this fraction from its prior is flagged (a unit slip, a sign).
