@@ -16,6 +16,7 @@ pub mod simulate;
 pub mod sniffer;
 pub mod sweep;
 pub mod twin;
+pub mod update;
 
 use clap::{Parser, Subcommand};
 
@@ -76,6 +77,9 @@ pub enum CliCommand {
     /// The model run beside a recording from its measured states: residuals, amplitude and
     /// phase drift per segment, and whether the rig still matches its profile.
     Twin(twin::TwinArgs),
+    /// Model updating from a recorded sweep: the chosen profile parameters fitted so that the
+    /// simulator reproduces the sweep's points; a new profile with their uncertainties.
+    Update(update::UpdateArgs),
 }
 
 /// An error the CLI reports: a message and the exit status.
@@ -411,5 +415,6 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Some(CliCommand::GustResponse(args)) => gust::run_response(args),
         Some(CliCommand::SnifferCal(args)) => sniffer::run(args),
         Some(CliCommand::Twin(args)) => twin::run(args),
+        Some(CliCommand::Update(args)) => update::run(args),
     }
 }

@@ -33,6 +33,7 @@ pub mod source;
 pub mod sweep;
 pub mod timeline;
 pub mod twin;
+pub mod update;
 
 pub use acquisition::Acquisition;
 pub use clock::{Clock, VirtualClock, WallClock};
