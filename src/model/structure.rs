@@ -27,8 +27,11 @@ pub const ALPHA: usize = 2;
 pub const AD: usize = 3;
 /// First Peters inflow state.
 pub const LAG: usize = 4;
-/// Largest state dimension (four structural states, the most inflow states, the gust states).
-pub const MAX_DIM: usize = 4 + super::aero::MAX_LAG_STATES + GUST_STATES;
+/// Largest state dimension (four structural states, the most inflow states, the gust states,
+/// the simulator's flap states).
+pub const MAX_DIM: usize = 4 + super::aero::MAX_LAG_STATES + GUST_STATES + FLAP_STATES;
+/// States the simulator adds for a wing with a flap (its angle and rate, after the section's).
+pub const FLAP_STATES: usize = 2;
 
 /// Pitch stiffness law.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

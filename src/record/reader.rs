@@ -5,6 +5,9 @@ use super::scan::{ChunkRecords, Raw, Resync, Truncation, bad, op_name, read_file
 use super::schema::{self, ProfileBody};
 use super::{Event, Mark, RecordError, TimedEvent};
 use crate::model::Profile;
+use crate::sim::channels::{
+    FLAP_ENCODER_DEFAULT_RAD_PER_COUNT, N_CHANNELS_BEFORE_FLAP, pad_channels,
+};
 use crate::sim::{Calibration, Sample};
 use mcap::records::{Record, op};
 use serde::{Deserialize, Serialize};
@@ -39,6 +42,10 @@ pub struct TopicInfo {
     pub messages: u64,
 }
 
+/// The note of a recording made before the flap channel ([`Recording::notes`]).
+pub const NOTE_BEFORE_FLAP: &str = "recorded with 8 channels, before the flap encoder channel: \
+     the flap channel (flap, rad) reads 0 throughout";
+
 /// What `flutterlab info` shows.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RecordingInfo {
@@ -71,6 +78,10 @@ pub struct RecordingInfo {
     /// [`is_control`]: super::MarkKind::is_control
     #[serde(default)]
     pub controls: Vec<Mark>,
+    /// What the reader had to assume ([`Recording::notes`]); none for a recording of this
+    /// build.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub notes: Vec<String>,
 }
 
 #[derive(Debug, Clone)]
@@ -107,6 +118,8 @@ pub struct Recording {
     /// The copy of the `/profile` message in the file's metadata (used when the message is
     /// missing).
     metadata_profile: Option<ProfileRecord>,
+    /// Recorded before the flap channel (8 channels): the flap reads 0 ([`Recording::notes`]).
+    before_flap: bool,
 }
 
 /// The last `/samples` message seen while opening (decoded once at the end).
@@ -186,6 +199,7 @@ impl Recording {
             channel_calibration: None,
             profile: None,
             metadata_profile: None,
+            before_flap: false,
         };
         let mut last = LastSamples::default();
         for raw in &scan.records {
@@ -221,6 +235,17 @@ impl Recording {
         }
         if rec.profile.is_none() {
             rec.profile = rec.metadata_profile.take();
+        }
+        if let Some(p) = &mut rec.profile
+            && p.channels.len() == N_CHANNELS_BEFORE_FLAP
+        {
+            // Recorded before the flap channel: its samples read with the flap 0.
+            p.channels.extend(
+                schema::channel_names()
+                    .into_iter()
+                    .skip(N_CHANNELS_BEFORE_FLAP),
+            );
+            rec.before_flap = true;
         }
         if let Some(format) = last.format {
             let mut samples = Vec::new();
@@ -270,15 +295,22 @@ impl Recording {
                     };
                     self.sample_channels.insert(c.id, format);
                     let arr = |k: &str| {
-                        c.metadata.get(k).and_then(|v| {
-                            serde_json::from_str::<[f64; crate::sim::N_CHANNELS]>(v).ok()
-                        })
+                        c.metadata
+                            .get(k)
+                            .and_then(|v| serde_json::from_str::<Vec<f64>>(v).ok())
                     };
                     if let (Some(scale), Some(offset)) = (
                         arr(schema::CALIBRATION_SCALE_KEY),
                         arr(schema::CALIBRATION_OFFSET_KEY),
+                    ) && let (Ok(s), Ok(o)) = (
+                        pad_channels("scale", &scale, FLAP_ENCODER_DEFAULT_RAD_PER_COUNT),
+                        pad_channels("offset", &offset, 0.0),
                     ) {
-                        self.channel_calibration = Some(Calibration { scale, offset });
+                        self.channel_calibration = Some(Calibration {
+                            scale: s,
+                            offset: o,
+                        });
+                        self.before_flap |= scale.len() == N_CHANNELS_BEFORE_FLAP;
                     }
                 }
                 let procedure = schema == schema::PROCEDURE_SCHEMA;
@@ -487,6 +519,21 @@ impl Recording {
             .map_err(|e| bad(&self.path, schema::PROFILE_TOPIC, e.to_string()))
     }
 
+    /// What the reader had to assume to read the recording, for the reader's user: a
+    /// recording made before the flap channel (8 channels) reads with the flap channel 0.
+    pub fn notes(&self) -> Vec<String> {
+        let mut notes = Vec::new();
+        if self.before_flap {
+            notes.push(NOTE_BEFORE_FLAP.to_string());
+        }
+        notes
+    }
+
+    /// Whether the recording was made before the flap channel (its flap channel reads 0).
+    pub fn before_flap(&self) -> bool {
+        self.before_flap
+    }
+
     /// The calibration the recording was made with.
     pub fn calibration(&self) -> Option<Calibration> {
         self.profile
@@ -573,6 +620,7 @@ impl Recording {
                 .into_iter()
                 .filter(|m| m.kind.is_control())
                 .collect(),
+            notes: self.notes(),
         }
     }
 }

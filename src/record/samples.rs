@@ -45,9 +45,14 @@ fn decode_sample(
     cal: Option<&Calibration>,
 ) -> Result<Sample, RecordError> {
     let s: SampleIn = decode(path, place, data, "sample")?;
+    let pad = |what: &str, e: String| bad(path, place, format!("bad sample {what}: {}", e));
+    let counts =
+        crate::sim::channels::pad_channels("counts", &s.counts, 0).map_err(|e| pad("counts", e))?;
     let values = match (s.values, cal) {
-        (Some(v), _) => v,
-        (None, Some(c)) => c.values(&s.counts),
+        (Some(v), _) => {
+            crate::sim::channels::pad_channels("values", &v, 0.0).map_err(|e| pad("values", e))?
+        }
+        (None, Some(c)) => c.values(&counts),
         (None, None) => {
             return Err(bad(
                 path,
@@ -58,7 +63,7 @@ fn decode_sample(
     };
     Ok(Sample {
         t_s: s.t_s,
-        counts: s.counts,
+        counts,
         values,
     })
 }

@@ -1,5 +1,6 @@
 //! Topics, their JSON Schemas and the JSON bodies of the messages.
 
+use crate::sim::channels::N_CHANNELS_BEFORE_FLAP;
 use crate::sim::{Calibration, Channel, N_CHANNELS};
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
@@ -50,10 +51,12 @@ pub const JSON_SCHEMA_DRAFT: &str = "http://json-schema.org/draft-07/schema#";
 #[serde(deny_unknown_fields)]
 pub struct SampleIn {
     pub t_s: f64,
-    pub counts: [i32; N_CHANNELS],
+    /// [`N_CHANNELS`] counts, or [`N_CHANNELS_BEFORE_FLAP`] in a recording made before the
+    /// flap channel (see [`crate::sim::channels::pad_channels`]).
+    pub counts: Vec<i32>,
     /// Absent when the values are exactly the calibration's (see `RecordOptions`).
     #[serde(default)]
-    pub values: Option<[f64; N_CHANNELS]>,
+    pub values: Option<Vec<f64>>,
 }
 
 /// One column per channel, serialised as a JSON object keyed by channel name
@@ -95,11 +98,18 @@ pub struct ColumnsIn<T> {
     accel_a: Vec<T>,
     pitot: Vec<T>,
     sniffer: Vec<T>,
+    /// Absent in a recording made before the flap channel.
+    #[serde(default)]
+    flap: Option<Vec<T>>,
 }
 
-impl<T> ColumnsIn<T> {
-    /// The columns in [`Channel::ALL`] order.
+impl<T: Clone + Default> ColumnsIn<T> {
+    /// The columns in [`Channel::ALL`] order; a missing flap column is zeros (one per entry of
+    /// the plunge column).
     pub fn into_array(self) -> [Vec<T>; N_CHANNELS] {
+        let flap = self
+            .flap
+            .unwrap_or_else(|| vec![T::default(); self.plunge.len()]);
         [
             self.plunge,
             self.pitch,
@@ -109,6 +119,7 @@ impl<T> ColumnsIn<T> {
             self.accel_a,
             self.pitot,
             self.sniffer,
+            flap,
         ]
     }
 }
@@ -400,6 +411,9 @@ pub const CALIBRATION_OFFSET_KEY: &str = "calibration.offset";
 /// Bytes of one CDR sample message: the 4-byte encapsulation header, the sample time in ns
 /// (int64) and one float32 per channel.
 pub const SAMPLE_CDR_LEN: usize = 4 + 8 + 4 * N_CHANNELS;
+/// Bytes of one CDR sample message in a recording made before the flap channel (its flap
+/// value reads 0).
+pub const SAMPLE_CDR_LEN_BEFORE_FLAP: usize = 4 + 8 + 4 * N_CHANNELS_BEFORE_FLAP;
 
 /// The `ros2msg` definition of [`SAMPLE_CDR_SCHEMA`]: the sample time and one field per
 /// channel, its engineering unit in its name.
@@ -434,6 +448,7 @@ pub fn cdr_field(ch: crate::sim::Channel) -> &'static str {
         AccelA => "accel_a_rad_s2",
         Pitot => "pitot_pa",
         Sniffer => "sniffer_v",
+        Flap => "flap_rad",
     }
 }
 
@@ -460,14 +475,19 @@ pub fn encode_sample_cdr(t_s: f64, values: &[f64; N_CHANNELS], out: &mut Vec<u8>
     }
 }
 
-/// The time and the values of a CDR sample message, or why it does not read.
+/// The time and the values of a CDR sample message, or why it does not read. A message of
+/// the layout before the flap channel ([`SAMPLE_CDR_LEN_BEFORE_FLAP`]) reads with the flap 0.
 pub fn decode_sample_cdr(data: &[u8]) -> Result<(f64, [f64; N_CHANNELS]), String> {
-    if data.len() != SAMPLE_CDR_LEN {
-        return Err(format!(
-            "{} bytes, a CDR sample has {SAMPLE_CDR_LEN}",
-            data.len()
-        ));
-    }
+    let channels = match data.len() {
+        SAMPLE_CDR_LEN => N_CHANNELS,
+        SAMPLE_CDR_LEN_BEFORE_FLAP => N_CHANNELS_BEFORE_FLAP,
+        n => {
+            return Err(format!(
+                "{n} bytes, a CDR sample has {SAMPLE_CDR_LEN} ({SAMPLE_CDR_LEN_BEFORE_FLAP} \
+                 before the flap channel)"
+            ));
+        }
+    };
     if data[..2] != [0x00, 0x01] {
         return Err(format!(
             "encapsulation {:02x}{:02x}, expected 0001 (CDR little endian)",
@@ -476,6 +496,9 @@ pub fn decode_sample_cdr(data: &[u8]) -> Result<(f64, [f64; N_CHANNELS]), String
     }
     let t_ns = i64::from_le_bytes(data[4..12].try_into().expect("8 bytes"));
     let values = std::array::from_fn(|k| {
+        if k >= channels {
+            return 0.0;
+        }
         f64::from(f32::from_le_bytes(
             data[12 + 4 * k..16 + 4 * k].try_into().expect("4 bytes"),
         ))

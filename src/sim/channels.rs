@@ -13,7 +13,11 @@ use crate::model::Profile;
 use serde::{Deserialize, Serialize};
 
 /// Number of measurement channels.
-pub const N_CHANNELS: usize = 8;
+pub const N_CHANNELS: usize = 9;
+
+/// Number of channels recordings and devices had before the flap encoder ([`Channel::Flap`]):
+/// a recording of that layout still opens, its flap channel read as 0.
+pub const N_CHANNELS_BEFORE_FLAP: usize = 8;
 
 /// Index of each channel in [`Sample::values`] and [`Sample::counts`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -35,6 +39,9 @@ pub enum Channel {
     Pitot = 6,
     /// Gust sniffer, V.
     Sniffer = 7,
+    /// Trailing-edge flap encoder, rad (trailing edge down positive; 0 on a wing without a
+    /// flap).
+    Flap = 8,
 }
 
 impl Channel {
@@ -47,6 +54,7 @@ impl Channel {
         Channel::AccelA,
         Channel::Pitot,
         Channel::Sniffer,
+        Channel::Flap,
     ];
 
     /// Channel name as used in recordings, CSV headers and the rig's device-info frame.
@@ -60,6 +68,7 @@ impl Channel {
             Channel::AccelA => "accel_a",
             Channel::Pitot => "pitot",
             Channel::Sniffer => "sniffer",
+            Channel::Flap => "flap",
         }
     }
 
@@ -74,6 +83,7 @@ impl Channel {
             Channel::AccelA => "rad/s^2",
             Channel::Pitot => "Pa",
             Channel::Sniffer => "V",
+            Channel::Flap => "rad",
         }
     }
 }
@@ -89,11 +99,47 @@ pub struct ChannelInfo {
     pub offset: f64,
 }
 
-/// Linear calibration of every channel: `value = offset + scale * counts`.
+/// Scale of the flap channel on a wing without a flap, rad per count (the channel reads 0; a
+/// scale is still needed to turn counts into values): 4096 counts a revolution.
+pub const FLAP_ENCODER_DEFAULT_RAD_PER_COUNT: f64 = std::f64::consts::TAU / 4096.0;
+
+/// Linear calibration of every channel: `value = offset + scale * counts`. Read from a
+/// recording made before the flap channel (8 entries each), the flap's is added (scale
+/// [`FLAP_ENCODER_DEFAULT_RAD_PER_COUNT`], offset 0).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "CalibrationIn")]
 pub struct Calibration {
     pub scale: [f64; N_CHANNELS],
     pub offset: [f64; N_CHANNELS],
+}
+
+/// A calibration as stored: 9 channels, or 8 before the flap channel.
+#[derive(Deserialize)]
+struct CalibrationIn {
+    scale: Vec<f64>,
+    offset: Vec<f64>,
+}
+
+impl TryFrom<CalibrationIn> for Calibration {
+    type Error = String;
+    fn try_from(c: CalibrationIn) -> Result<Calibration, String> {
+        Ok(Calibration {
+            scale: pad_channels("scale", &c.scale, FLAP_ENCODER_DEFAULT_RAD_PER_COUNT)?,
+            offset: pad_channels("offset", &c.offset, 0.0)?,
+        })
+    }
+}
+
+/// A per-channel array as stored: all [`N_CHANNELS`], or the [`N_CHANNELS_BEFORE_FLAP`] of a
+/// recording made before the flap channel, `flap` then added for it.
+pub fn pad_channels<T: Copy>(what: &str, v: &[T], flap: T) -> Result<[T; N_CHANNELS], String> {
+    match v.len() {
+        N_CHANNELS => Ok(std::array::from_fn(|i| v[i])),
+        N_CHANNELS_BEFORE_FLAP => Ok(std::array::from_fn(|i| v.get(i).copied().unwrap_or(flap))),
+        n => Err(format!(
+            "the calibration's {what} has {n} entries, expected {N_CHANNELS} (or              {N_CHANNELS_BEFORE_FLAP} before the flap channel)"
+        )),
+    }
 }
 
 impl Calibration {
@@ -112,6 +158,11 @@ impl Calibration {
                 s.accel_a_rad_s2_per_count,
                 s.pitot_pa_per_count,
                 s.sniffer_v_per_count,
+                p.flap
+                    .as_ref()
+                    .map_or(FLAP_ENCODER_DEFAULT_RAD_PER_COUNT, |f| {
+                        f.encoder_rad_per_count
+                    }),
             ],
             offset,
         }
@@ -217,4 +268,13 @@ pub struct Truth {
     pub plunge_locked: bool,
     pub pitch_locked: bool,
     pub sticking: bool,
+    /// Trailing-edge flap angle, rad (trailing edge down positive), and its rate, rad/s; zero
+    /// on a wing without a flap.
+    #[serde(default)]
+    pub flap_rad: f64,
+    #[serde(default)]
+    pub flap_rate_rad_s: f64,
+    /// The flap command in force (the last given, before the servo's delay), rad.
+    #[serde(default)]
+    pub flap_cmd_rad: f64,
 }

@@ -5,6 +5,7 @@ pub mod integrator;
 pub mod noise;
 pub mod rig;
 pub mod sensors;
+pub mod servo;
 
 pub use channels::{Calibration, Channel, N_CHANNELS, Sample, Truth};
 pub use integrator::{Dopri5, Stats, ToleranceError, Tolerances};
@@ -14,6 +15,7 @@ pub use rig::{
     StepsEnd, Stops, Trip,
 };
 pub use sensors::SensorModel;
+pub use servo::Servo;
 
 use crate::model::{ModelConfig, Profile};
 
@@ -41,5 +43,10 @@ impl Simulator {
         let truth = self.rig.advance();
         let sample = self.sensors.measure(&truth);
         (truth, sample)
+    }
+
+    /// Commands the flap, rad (trailing edge down positive): see [`RigSim::set_flap_command`].
+    pub fn set_flap_command(&mut self, rad: f64) {
+        self.rig.set_flap_command(rad);
     }
 }

@@ -39,8 +39,11 @@
 
 use super::channels::Truth;
 use super::integrator::{Dopri5, MAX_DIM, Rhs, State, Stats, Tolerances};
+use super::servo::Servo;
+use crate::model::aero::{AeroKind, PetersMatrices};
+use crate::model::flap::{FlapAero, FlapLoads};
 use crate::model::gust::{Gust, GustError, GustSignal, HarmonicNear};
-use crate::model::structure::{AD, ALPHA, Accel, H, HD, Kernel, LAG};
+use crate::model::structure::{AD, ALPHA, Accel, FLAP_STATES, H, HD, Kernel, LAG};
 use crate::model::{Axis, Constraints, Inputs, ModelConfig, PlungeDamping, Profile, System};
 
 /// Time the operator's hand takes to move the wing to a target, s.
@@ -140,6 +143,76 @@ pub enum PitchRegime {
     HandHold,
 }
 
+/// The trailing-edge flap in the right-hand side: its two states after the section's, the
+/// servo that moves them and the loads they make (module doc).
+#[derive(Debug, Clone)]
+struct FlapCore {
+    /// Index of the flap angle in the state (its rate follows).
+    idx: usize,
+    servo: Servo,
+    aero: FlapAero,
+    /// The flap's loads at the kernel's speed ([`Core::refresh`]).
+    loads: FlapLoads,
+    /// `A^-1 c` of the Peters inflow (zeros for the other models): the inflow rates per unit
+    /// rate of the flap's downwash.
+    ainv_c: [f64; MAX_DIM],
+    /// The flap moves, or will (a command not zero, or the flap off centre, at the last
+    /// restart): otherwise its states stay zero and the right-hand side skips it.
+    active: bool,
+}
+
+/// What the flap does at one state: its acceleration and its loads on the wing.
+#[derive(Debug, Clone, Copy, Default)]
+struct FlapTerms {
+    beta_dd: f64,
+    /// Lift up, N; moment nose up, N m.
+    lift: f64,
+    moment: f64,
+    /// The flap's part of the downwash rate driving the Peters inflow, m/s^2.
+    wdot: f64,
+}
+
+impl FlapCore {
+    fn new(sys: &System, profile: &Profile, flap: &crate::model::flap::FlapProfile) -> FlapCore {
+        let params = crate::model::Params::from_profile(profile);
+        let aero = FlapAero::new(&params, flap.hinge_c, sys.config.aero);
+        let mut ainv_c = [0.0; MAX_DIM];
+        if sys.config.aero.kind == AeroKind::Peters {
+            let n = sys.config.aero.lag_states;
+            let pm = PetersMatrices::new(n);
+            let am = nalgebra::DMatrix::from_row_slice(n, n, &pm.a);
+            let inv = am.try_inverse().expect("Peters A matrix is invertible");
+            for (i, v) in ainv_c.iter_mut().enumerate().take(n) {
+                *v = (0..n).map(|j| inv[(i, j)] * pm.c[j]).sum();
+            }
+        }
+        FlapCore {
+            idx: sys.dim(),
+            servo: Servo::new(flap),
+            aero,
+            loads: FlapLoads::default(),
+            ainv_c,
+            active: false,
+        }
+    }
+
+    /// The flap's acceleration and loads at the state `x`.
+    #[inline(always)]
+    fn terms(&self, x: &[f64]) -> FlapTerms {
+        let (beta, beta_d) = (x[self.idx], x[self.idx + 1]);
+        let beta_dd = self.servo.acceleration(beta, beta_d);
+        let m = [beta, beta_d, beta_dd];
+        let (lift, moment) = self.loads.eval(m);
+        let w = &self.loads.wdot;
+        FlapTerms {
+            beta_dd,
+            lift,
+            moment,
+            wdot: w[0] * m[0] + w[1] * m[1] + w[2] * m[2],
+        }
+    }
+}
+
 /// The right-hand side: the section under the current regimes and inputs.
 #[derive(Debug, Clone)]
 struct Core {
@@ -166,12 +239,52 @@ struct Core {
     gust_piece: usize,
     /// A harmonic gust near the integrator's last stage (cheap evaluation at every stage).
     harmonic: Option<HarmonicNear>,
+    /// The trailing-edge flap, on a profile with a `[flap]` table.
+    flap: Option<FlapCore>,
 }
 
 impl Core {
     /// Rebuilds the kernel after a change of inputs or regimes.
     fn refresh(&mut self) {
         self.kernel = self.sys.kernel(&self.inp, &self.mode());
+        if let Some(f) = &mut self.flap {
+            f.loads = f.aero.loads(self.inp.speed);
+        }
+    }
+
+    /// The flap's terms at `x` while it moves (`None` without a flap or with it at rest).
+    #[inline(always)]
+    fn flap_terms(&self, x: &[f64]) -> Option<FlapTerms> {
+        self.flap.as_ref().filter(|f| f.active).map(|f| f.terms(x))
+    }
+
+    /// Whether the right-hand side must take the flap's terms.
+    #[inline(always)]
+    fn flap_active(&self) -> bool {
+        self.flap.as_ref().is_some_and(|f| f.active)
+    }
+
+    /// Fills the flap's rates and its part of the inflow's rates in `dx` (zeros for a flap at
+    /// rest).
+    #[inline(always)]
+    fn flap_rates(&self, x: &[f64], terms: Option<&FlapTerms>, dx: &mut [f64]) {
+        let Some(f) = &self.flap else { return };
+        match terms {
+            Some(t) => {
+                dx[f.idx] = x[f.idx + 1];
+                dx[f.idx + 1] = t.beta_dd;
+                if t.wdot != 0.0 {
+                    let n = self.sys.config.aero.lag_states;
+                    for (i, c) in f.ainv_c.iter().enumerate().take(n) {
+                        dx[LAG + i] += c * t.wdot;
+                    }
+                }
+            }
+            None => {
+                dx[f.idx] = 0.0;
+                dx[f.idx + 1] = 0.0;
+            }
+        }
     }
 
     /// The time-driven gust angle at `t` in the integrator's piece, rad (zero without one).
@@ -218,9 +331,17 @@ impl Core {
     /// Everything at `(t, x)`: overrides hand-driven axes in `x`, fills `dx` if given, returns
     /// the accelerations and the inputs including the hand's loads.
     #[inline]
+    ///
+    /// The inputs returned carry the flap's loads as external loads (`force_n` less its lift,
+    /// `moment_nm` plus its moment); [`Core::flap_terms`] gives them to take back out.
     fn full(&self, t: f64, x: &mut State, dx: Option<&mut State>) -> (Accel, Inputs) {
         let n = self.n;
         let mut inp = self.inputs_at(t);
+        let flap = self.flap_terms(&x[..n]);
+        if let Some(f) = &flap {
+            inp.force_n -= f.lift;
+            inp.moment_nm += f.moment;
+        }
         let mut mode = self.mode();
         if let PlungeRegime::HandMove(m) = self.plunge {
             let (p, v, a) = m.at(t);
@@ -253,7 +374,11 @@ impl Core {
             inp.moment_nm += (a - a0.add) / (a1.add - a0.add);
         }
         let mut acc = match dx {
-            Some(dx) => self.sys.derivatives(&x[..n], &inp, &mode, &mut dx[..n]),
+            Some(dx) => {
+                let acc = self.sys.derivatives(&x[..n], &inp, &mode, &mut dx[..n]);
+                self.flap_rates(&x[..n], flap.as_ref(), &mut dx[..n]);
+                acc
+            }
             None => self.sys.accelerations(&x[..n], &inp, &mode),
         };
         if self.plunge == PlungeRegime::HandHold {
@@ -316,6 +441,10 @@ impl CoreView<'_> {
         );
         mode.plunge_friction_n = 0.0;
         let mut inp = c.inputs_at(t);
+        if let Some(f) = c.flap_terms(&x[..n]) {
+            inp.force_n -= f.lift;
+            inp.moment_nm += f.moment;
+        }
         if let PitchRegime::HandMove(m) = c.pitch {
             let (p, v, a) = m.at(t);
             x[ALPHA] = p;
@@ -343,7 +472,7 @@ impl Rhs for Core {
 
     #[inline(always)]
     fn eval_fixed<const N: usize>(&mut self, t: f64, x: &[f64; N], dx: &mut [f64; N]) {
-        if self.hand_driven() {
+        if self.hand_driven() || self.flap_active() {
             let mut xl = [0.0; MAX_DIM];
             xl[..N].copy_from_slice(x);
             let mut dl = [0.0; MAX_DIM];
@@ -357,6 +486,14 @@ impl Rhs for Core {
             self.last_acc = self.kernel.derivatives_with_gust(x, dx, a);
         } else {
             self.last_acc = self.kernel.derivatives(x, dx);
+        }
+        if !self.hand_driven()
+            && !self.flap_active()
+            && let Some(f) = &self.flap
+        {
+            // The flap at rest: its states stay zero.
+            dx[f.idx] = 0.0;
+            dx[f.idx + 1] = 0.0;
         }
     }
 }
@@ -543,7 +680,11 @@ impl RigSim {
     /// The rig at rest, wind off (U = 0), hands off, locks released.
     pub fn new(profile: &Profile, model: ModelConfig) -> RigSim {
         let sys = System::new(profile, model);
-        let n = sys.dim();
+        let flap = profile
+            .flap
+            .as_ref()
+            .map(|f| FlapCore::new(&sys, profile, f));
+        let n = sys.dim() + if flap.is_some() { FLAP_STATES } else { 0 };
         let f_d = sys.friction_n();
         let kernel = sys.kernel(&Inputs::default(), &Constraints::default());
         let mut core = Core {
@@ -559,6 +700,7 @@ impl RigSim {
             gust: None,
             gust_piece: 0,
             harmonic: None,
+            flap,
         };
         let x = [0.0; MAX_DIM];
         core.plunge = if model.damping == PlungeDamping::Coulomb {
@@ -687,13 +829,21 @@ impl RigSim {
     /// at 0) and the gust input.
     pub fn set_model(&mut self, model: ModelConfig) {
         let old = self.sync();
+        let old_flap = self.flap_state(&old);
         let sys = System::new(&self.profile, model);
         self.core.n = sys.dim();
+        if let (Some(f), Some(p)) = (&mut self.core.flap, &self.profile.flap) {
+            let servo = f.servo.clone();
+            *f = FlapCore::new(&sys, &self.profile, p);
+            f.servo = servo;
+            self.core.n += FLAP_STATES;
+        }
         self.core.f_d = sys.friction_n();
         self.core.sys = sys;
         self.stops = Stops::new(&self.profile, &self.core.sys);
         let mut x = [0.0; MAX_DIM];
         x[..LAG].copy_from_slice(&old[..LAG]);
+        self.put_flap_state(&mut x, old_flap);
         self.restart(x);
     }
 
@@ -751,6 +901,8 @@ impl RigSim {
         if let Some(i) = self.core.sys.gust_state_index() {
             x[i..i + 2].copy_from_slice(&old[i..i + 2]);
         }
+        // So is the flap's: the servo holds it.
+        self.put_flap_state(&mut x, self.flap_state(&old));
         x[H] = h_m;
         x[HD] = if self.plunge_locked { 0.0 } else { hd_m_s };
         x[ALPHA] = alpha_rad;
@@ -872,6 +1024,42 @@ impl RigSim {
         self.core.inputs_at(self.time_s()).gust_rad
     }
 
+    /// Whether the wing has a trailing-edge flap (the profile's `[flap]` table).
+    pub fn has_flap(&self) -> bool {
+        self.core.flap.is_some()
+    }
+
+    /// Commands the flap, rad (trailing edge down positive), from the current sample time on:
+    /// the command is held until the next call, reaches the servo after the `[flap]` table's
+    /// delay, clamped to its deflection limit, and the servo (`sim::servo`) moves the flap
+    /// within its rate limit; the flap's loads act on the wing while it is off centre. The same
+    /// command again costs nothing. Ignored on a wing without a flap (the flap reads 0), and a
+    /// command that is not a finite number is ignored (the last one holds) with a warning.
+    pub fn set_flap_command(&mut self, rad: f64) {
+        let t = self.time_s();
+        let Some(f) = &mut self.core.flap else {
+            return;
+        };
+        if !rad.is_finite() {
+            tracing::warn!("flap command {rad} rad ignored: not a finite number");
+            return;
+        }
+        let Some(at) = f.servo.command(t, rad) else {
+            return;
+        };
+        if self.integ.t() > at || at <= t {
+            // The integrator is past the command's arrival (or it arrives now): back to the
+            // sample time, from where the integrator stops at the arrival.
+            let x = self.sync();
+            self.restart_integrator(t, &x);
+        }
+    }
+
+    /// The flap's servo (its command, delay and limits), on a wing with a flap.
+    pub fn servo(&self) -> Option<&Servo> {
+        self.core.flap.as_ref().map(|f| &f.servo)
+    }
+
     /// Advances one sample period; returns the truth at the new sample time.
     pub fn advance(&mut self) -> Truth {
         self.k += 1;
@@ -893,7 +1081,10 @@ impl RigSim {
     pub fn truth(&self) -> Truth {
         let t = self.time_s();
         let mode = self.core.mode();
-        let free = !self.core.hand_driven() && !mode.plunge_held && !mode.pitch_held;
+        let free = !self.core.hand_driven()
+            && !mode.plunge_held
+            && !mode.pitch_held
+            && !self.core.flap_active();
         let mut x = [0.0; MAX_DIM];
         let (acc, inp) = if free && self.integ.t_old() < t && t <= self.integ.t() {
             // Both axes free within one step: the accelerations are the rates of the dense
@@ -912,6 +1103,17 @@ impl RigSim {
             self.core.full(t, &mut x, None)
         };
         let n = self.core.n;
+        // The inputs carry the flap's loads (see `Core::full`): the hand's are the rest.
+        let (mut hand_force_n, mut hand_moment_nm) = (inp.force_n, inp.moment_nm);
+        let (mut flap_rad, mut flap_rate_rad_s, mut flap_cmd_rad) = (0.0, 0.0, 0.0);
+        if let Some(f) = &self.core.flap {
+            (flap_rad, flap_rate_rad_s) = (x[f.idx], x[f.idx + 1]);
+            flap_cmd_rad = f.servo.commanded();
+            if let Some(ft) = self.core.flap_terms(&x[..n]) {
+                hand_force_n += ft.lift;
+                hand_moment_nm -= ft.moment;
+            }
+        }
         let (fy, tz) = if self.core.hand_driven() {
             self.core.sys.balance(&x[..n], &inp, acc.hdd, acc.add)
         } else {
@@ -930,11 +1132,14 @@ impl RigSim {
             tz_nm: tz,
             speed_m_s: inp.speed,
             gust_rad: inp.gust_rad,
-            hand_force_n: inp.force_n,
-            hand_moment_nm: inp.moment_nm,
+            hand_force_n,
+            hand_moment_nm,
             plunge_locked: self.plunge_locked,
             pitch_locked: self.pitch_locked,
             sticking: self.core.plunge == PlungeRegime::Stick,
+            flap_rad,
+            flap_rate_rad_s,
+            flap_cmd_rad,
         }
     }
 
@@ -948,6 +1153,21 @@ impl RigSim {
     }
 
     // ----- internals -----
+
+    /// The flap's angle and rate in a state (zeros without a flap).
+    fn flap_state(&self, x: &State) -> [f64; 2] {
+        self.core
+            .flap
+            .as_ref()
+            .map_or([0.0; 2], |f| [x[f.idx], x[f.idx + 1]])
+    }
+
+    /// Puts the flap's angle and rate into a state (nothing without a flap).
+    fn put_flap_state(&self, x: &mut State, v: [f64; 2]) {
+        if let Some(f) = &self.core.flap {
+            x[f.idx..f.idx + 2].copy_from_slice(&v);
+        }
+    }
 
     /// Brings the integrator back to the current sample time; returns the state there.
     fn sync(&mut self) -> State {
@@ -1053,6 +1273,10 @@ impl RigSim {
         if let Some(g) = &self.core.gust {
             self.core.gust_piece = g.piece_at(t);
         }
+        if let Some(f) = &mut self.core.flap {
+            f.servo.arrive(t);
+            f.active = f.servo.current() != 0.0 || x[f.idx] != 0.0 || x[f.idx + 1] != 0.0;
+        }
         self.core.refresh();
         self.integ.restart(self.core.n, t, x, &mut self.core);
     }
@@ -1106,6 +1330,8 @@ impl RigSim {
         let inside = |v: f64, lo: f64, hi: f64| if v.is_finite() { v.clamp(lo, hi) } else { 0.0 };
         x[H] = inside(now[H], -self.stops.plunge_m, self.stops.plunge_m);
         x[ALPHA] = inside(now[ALPHA], lo, hi);
+        let flap = self.flap_state(now);
+        self.put_flap_state(&mut x, flap);
         tracing::warn!("simulated rig tripped at t = {t} s: {reason}");
         self.core.inp.speed = 0.0;
         self.hand = Hand::Free;
@@ -1133,6 +1359,9 @@ impl RigSim {
             .and_then(|g| g.piece_end(self.core.gust_piece))
         {
             t = t.min(end);
+        }
+        if let Some(at) = self.core.flap.as_ref().and_then(|f| f.servo.next_arrival()) {
+            t = t.min(at);
         }
         t
     }

@@ -5,6 +5,8 @@
 //! - Balance `F_y`, `T_z` (the convention of [`crate::sim::channels`]), accelerometers `hdd`,
 //!   `add`, pitot dynamic pressure `q = rho*U^2/2`: the true value plus Gaussian noise of the
 //!   profile's standard deviation, quantised.
+//! - Flap encoder: the flap angle quantised at the `[flap]` table's `encoder_rad_per_count`, no
+//!   noise; 0 on a profile without a flap.
 //! - Gust sniffer: `offset + slope*angle` plus noise, linear for |angle| < 5 deg; beyond, the
 //!   hot film saturates smoothly (see [`sniffer_angle_rad`]).
 //!
@@ -137,6 +139,7 @@ impl SensorModel {
             self.sniffer_v_per_rad * (1.0 + self.sniffer_slope_per_m_s * (truth.speed_m_s - 9.0));
         v[Channel::Sniffer as usize] =
             self.sniffer_offset_v + slope * sniffer_angle_rad(truth.gust_rad + self.probe_rad);
+        v[Channel::Flap as usize] = truth.flap_rad;
         v
     }
 
