@@ -89,6 +89,7 @@ fn simulate_path_case(
         alpha0: 0.0,
         duration: seconds,
         tail: DEFAULT_TAIL_S.min(seconds),
+        controller: None,
     };
     let repeats = repeats.max(1);
     let (mut alone, mut path) = (Vec::with_capacity(repeats), Vec::with_capacity(repeats));

@@ -93,9 +93,74 @@ pub struct SimulateArgs {
     pub force: bool,
     #[command(flatten)]
     pub gust: super::gust::GustArgs,
+    /// A controller file (TOML, `flutterlab control design`): the law is stepped at the sample
+    /// rate from the sensors' channels and commands the flap (the profile needs a `[flap]`
+    /// table, and the controller the profile's sample rate).
+    #[arg(long, value_name = "C.toml")]
+    pub controller: Option<PathBuf>,
+    /// Time the controller is armed at, s (before it the flap command is 0).
+    #[arg(
+        long,
+        value_name = "S",
+        default_value_t = 0.0,
+        allow_negative_numbers = true,
+        requires = "controller"
+    )]
+    pub arm_at: f64,
     /// Print one JSON document instead of text.
     #[arg(long)]
     pub json: bool,
+}
+
+/// A controller file read and checked, with where it came from.
+#[derive(Debug, Clone)]
+pub(crate) struct ControllerPlan {
+    pub(crate) file: crate::control::file::ControllerFile,
+    pub(crate) path: PathBuf,
+    /// Arming time, s.
+    pub(crate) arm_at_s: f64,
+}
+
+/// Reads a controller file (`flag` names the option in errors): refused with the file, and
+/// the line and field at fault.
+pub(crate) fn load_controller(
+    flag: &str,
+    path: &Path,
+) -> Result<crate::control::file::ControllerFile, CliError> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        CliError::usage(format!(
+            "{flag}: {}: cannot read the file: {e}",
+            path.display()
+        ))
+    })?;
+    crate::control::file::ControllerFile::parse(&text)
+        .map_err(|e| CliError::usage(format!("{flag}: {}: {e}", path.display())))
+}
+
+/// Checks a controller against the profile it is to run on: the wing must have a flap and
+/// the controller be designed for the profile's sample rate.
+pub(crate) fn check_controller(
+    flag: &str,
+    c: &ControllerPlan,
+    profile: &Profile,
+) -> Result<(), CliError> {
+    if profile.flap.is_none() {
+        return Err(CliError::usage(format!(
+            "{flag}: the profile `{}` has no [flap] table: the wing has no flap to command \
+             (use a profile with one, e.g. profiles/nata2-flap.toml)",
+            profile.name
+        )));
+    }
+    let (file_hz, rig_hz) = (c.file.sample_rate_hz, profile.rig.sample_rate_hz);
+    if file_hz != rig_hz {
+        return Err(CliError::usage(format!(
+            "{flag}: {}: the controller runs at {file_hz} Hz (sample_rate_hz) but the \
+             profile samples at {rig_hz} Hz (rig.sample_rate_hz): a discrete law is only \
+             valid at its own rate",
+            c.path.display()
+        )));
+    }
+    Ok(())
 }
 
 /// The checked options of one run.
@@ -109,6 +174,8 @@ pub(crate) struct Plan {
     pub(crate) alpha0: f64,
     pub(crate) duration: f64,
     pub(crate) tail: f64,
+    /// A controller in the loop.
+    pub(crate) controller: Option<ControllerPlan>,
 }
 
 fn finite(name: &str, v: f64, unit: &str) -> Result<f64, CliError> {
@@ -175,6 +242,22 @@ fn plan(args: &SimulateArgs) -> Result<Plan, CliError> {
             "--tail: {tail} s is longer than the run (--duration {duration} s)"
         )));
     }
+    let controller = match &args.controller {
+        Some(path) => {
+            let arm_at_s = finite("--arm-at", args.arm_at, "s")?;
+            if !(0.0..=duration).contains(&arm_at_s) {
+                return Err(CliError::usage(format!(
+                    "--arm-at: {arm_at_s} s is outside the run, 0 to {duration} s (--duration)"
+                )));
+            }
+            Some(ControllerPlan {
+                file: load_controller("--controller", path)?,
+                path: path.clone(),
+                arm_at_s,
+            })
+        }
+        None => None,
+    };
     let mut aero = AeroModel::new(kind);
     aero.lag_states = args.lag_states;
     Ok(Plan {
@@ -190,6 +273,7 @@ fn plan(args: &SimulateArgs) -> Result<Plan, CliError> {
         alpha0,
         duration,
         tail,
+        controller,
     })
 }
 
@@ -221,6 +305,9 @@ pub fn csv_header() -> String {
     }
     for ch in Channel::ALL {
         cols.push(format!("{}_counts", ch.name()));
+    }
+    for c in ["flap_rad", "flap_rate_rad_s", "flap_cmd_rad"] {
+        cols.push(c.to_string());
     }
     cols.push("state".to_string());
     cols.join(",")
@@ -254,6 +341,11 @@ fn csv_row(w: &mut impl Write, tr: &Truth, s: &Sample, state: &str) -> std::io::
     for c in s.counts {
         write!(w, ",{c}")?;
     }
+    write!(
+        w,
+        ",{},{},{}",
+        tr.flap_rad, tr.flap_rate_rad_s, tr.flap_cmd_rad
+    )?;
     writeln!(w, ",{state}")
 }
 
@@ -268,6 +360,8 @@ pub(crate) struct RunResult {
     stats: crate::sim::Stats,
     /// The simulated rig's interlock tripped (the wing reached a stop): the run ends there.
     trip: Option<crate::sim::Trip>,
+    /// What the flap did with a controller in the loop (from arming on).
+    pub(crate) flap: Option<crate::session::closed_loop::FlapFigures>,
 }
 
 fn csv_error(path: &Path, e: std::io::Error) -> CliError {
@@ -313,6 +407,22 @@ pub(crate) fn simulate(
         sensors = sensors.with_seed(s);
     }
     let rate = profile.rig.sample_rate_hz;
+    let mut control = match &plan.controller {
+        Some(c) => {
+            check_controller("--controller", c, profile)?;
+            let lp = c
+                .file
+                .build_loop()
+                .map_err(|e| CliError::usage(format!("--controller: {}: {e}", c.path.display())))?;
+            Some(crate::session::closed_loop::ClosedLoop::new(
+                lp,
+                crate::session::closed_loop::Measuring::from_profile(profile),
+                c.arm_at_s,
+                1.0 / rate,
+            ))
+        }
+        None => None,
+    };
     let mut analyzer = LcoAnalyzer::new(profile, rate);
     let n = (plan.duration * rate).round() as usize;
     let keep = (plan.tail * rate).ceil() as usize + 1;
@@ -326,11 +436,19 @@ pub(crate) fn simulate(
         if k > 0 {
             truth = rig.advance();
         }
-        if let Some((w, path)) = out.as_mut() {
+        if out.is_some() || control.is_some() {
             let s = sensors.measure(&truth);
             analyzer.push(s.t_s, s.get(Channel::Plunge), s.get(Channel::Pitch));
-            let state = analyzer.state();
-            csv_row(w, &truth, &s, state.key()).map_err(|e| csv_error(path, e))?;
+            if let Some(cl) = control.as_mut() {
+                cl.observe(truth.flap_rad, truth.flap_rate_rad_s);
+                if let Some(c) = cl.step(&s) {
+                    rig.set_flap_command(c.flap_rad);
+                }
+            }
+            if let Some((w, path)) = out.as_mut() {
+                let state = analyzer.state();
+                csv_row(w, &truth, &s, state.key()).map_err(|e| csv_error(path, e))?;
+            }
         } else {
             // only the encoders are analysed: the other channels are not sensed (the figures
             // are the same as with --csv, which senses every channel)
@@ -380,6 +498,7 @@ pub(crate) fn simulate(
         wall_s: start.elapsed().as_secs_f64(),
         stats: rig.stats(),
         trip: rig.trip().cloned(),
+        flap: control.as_ref().map(|c| c.figures()),
     })
 }
 
@@ -440,6 +559,9 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
         .check_speed("--speed", plan.speed)
         .map_err(CliError::usage)?;
     check_start(&profile, &plan)?;
+    if let Some(c) = &plan.controller {
+        check_controller("--controller", c, &profile)?;
+    }
     // The CSV output is reserved before the run (an existing file, a device, a profile named
     // again are refused); a run that fails removes what it wrote.
     let mut csv = args
@@ -501,6 +623,11 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
             "final_state": r.report.state,
             "over_limit_at_s": opt(r.report.over_limit_at_s),
             "trip": r.trip.as_ref().map(|t| json!({ "t_s": t.t_s, "reason": t.reason })),
+            "controller": plan.controller.as_ref().map(|c| c.path.display().to_string()),
+            "arm_at_s": plan.controller.as_ref().map(|c| c.arm_at_s),
+            "flap_max_rad": r.flap.map(|f| f.flap_max_rad),
+            "flap_rate_max_rad_s": r.flap.map(|f| f.flap_rate_max_rad_s),
+            "saturated_s": r.flap.map(|f| f.saturated_s),
             "analysis": r.report,
             "csv": args.csv.as_ref().map(|p| p.display().to_string()),
             "wall_s": r.wall_s,
@@ -555,6 +682,18 @@ pub fn run(args: SimulateArgs) -> Result<(), CliError> {
             deg(r.tail.pitch_amplitude_rad),
             frequency.map_or("-".to_string(), |f| format!("{f:.3} Hz"))
         );
+        if let (Some(c), Some(f)) = (&plan.controller, &r.flap) {
+            let _ = writeln!(
+                text,
+                "controller {} armed at {} s: flap up to {:.2} deg, rate up to {:.1} deg/s, \
+                 saturated {:.3} s",
+                c.path.display(),
+                c.arm_at_s,
+                deg(f.flap_max_rad),
+                deg(f.flap_rate_max_rad_s),
+                f.saturated_s
+            );
+        }
         if let Some(z) = r.report.damping_ratio
             && outcome != Outcome::Lco
         {

@@ -18,6 +18,7 @@
 
 pub mod acquisition;
 pub mod clock;
+pub mod closed_loop;
 pub mod csv_load;
 pub mod gust_sweep;
 pub mod identify;

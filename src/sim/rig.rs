@@ -258,6 +258,14 @@ impl Core {
         self.flap.as_ref().filter(|f| f.active).map(|f| f.terms(x))
     }
 
+    /// The flap's angle and rate in a state (see [`RigSim::flap_state`]).
+    fn flap_state(&self, x: &[f64]) -> [f64; 2] {
+        match &self.flap {
+            Some(f) if f.active => [x[f.idx], x[f.idx + 1]],
+            _ => [0.0; 2],
+        }
+    }
+
     /// Whether the right-hand side must take the flap's terms.
     #[inline(always)]
     fn flap_active(&self) -> bool {
@@ -487,14 +495,6 @@ impl Rhs for Core {
         } else {
             self.last_acc = self.kernel.derivatives(x, dx);
         }
-        if !self.hand_driven()
-            && !self.flap_active()
-            && let Some(f) = &self.flap
-        {
-            // The flap at rest: its states stay zero.
-            dx[f.idx] = 0.0;
-            dx[f.idx + 1] = 0.0;
-        }
     }
 }
 
@@ -684,7 +684,8 @@ impl RigSim {
             .flap
             .as_ref()
             .map(|f| FlapCore::new(&sys, profile, f));
-        let n = sys.dim() + if flap.is_some() { FLAP_STATES } else { 0 };
+        // The flap's states join the integration once it moves (`restart_integrator`).
+        let n = sys.dim();
         let f_d = sys.friction_n();
         let kernel = sys.kernel(&Inputs::default(), &Constraints::default());
         let mut core = Core {
@@ -836,7 +837,6 @@ impl RigSim {
             let servo = f.servo.clone();
             *f = FlapCore::new(&sys, &self.profile, p);
             f.servo = servo;
-            self.core.n += FLAP_STATES;
         }
         self.core.f_d = sys.friction_n();
         self.core.sys = sys;
@@ -1107,7 +1107,7 @@ impl RigSim {
         let (mut hand_force_n, mut hand_moment_nm) = (inp.force_n, inp.moment_nm);
         let (mut flap_rad, mut flap_rate_rad_s, mut flap_cmd_rad) = (0.0, 0.0, 0.0);
         if let Some(f) = &self.core.flap {
-            (flap_rad, flap_rate_rad_s) = (x[f.idx], x[f.idx + 1]);
+            [flap_rad, flap_rate_rad_s] = self.core.flap_state(&x);
             flap_cmd_rad = f.servo.commanded();
             if let Some(ft) = self.core.flap_terms(&x[..n]) {
                 hand_force_n += ft.lift;
@@ -1154,12 +1154,10 @@ impl RigSim {
 
     // ----- internals -----
 
-    /// The flap's angle and rate in a state (zeros without a flap).
+    /// The flap's angle and rate in a state (zeros without a flap, or with it at rest: then
+    /// its states are not integrated).
     fn flap_state(&self, x: &State) -> [f64; 2] {
-        self.core
-            .flap
-            .as_ref()
-            .map_or([0.0; 2], |f| [x[f.idx], x[f.idx + 1]])
+        self.core.flap_state(x)
     }
 
     /// Puts the flap's angle and rate into a state (nothing without a flap).
@@ -1277,6 +1275,13 @@ impl RigSim {
             f.servo.arrive(t);
             f.active = f.servo.current() != 0.0 || x[f.idx] != 0.0 || x[f.idx + 1] != 0.0;
         }
+        // A flap at rest is not integrated: the run is the one of a wing without a flap.
+        self.core.n = self.core.sys.dim()
+            + if self.core.flap_active() {
+                FLAP_STATES
+            } else {
+                0
+            };
         self.core.refresh();
         self.integ.restart(self.core.n, t, x, &mut self.core);
     }
