@@ -110,7 +110,11 @@ fn info_shows_channels_topics_duration_rate_markers_and_profile() {
     assert_eq!(v["samples"], 3000);
     assert_eq!(v["complete"], true);
     assert_eq!(v["profile_name"], "NATA II (Table 3)");
-    assert_eq!(v["channels"].as_array().unwrap().len(), 8);
+    assert_eq!(
+        v["channels"].as_array().unwrap().len(),
+        9,
+        "eight channels and the flap"
+    );
     assert_eq!(v["channels"][1]["name"], "pitch");
     assert_eq!(v["channels"][1]["unit"], "rad");
     assert_eq!(v["markers"][0]["note"], "LCO onset");

@@ -187,7 +187,7 @@ fn every_sample_reads_back_bit_exact_and_in_order() {
     assert!((info.sample_rate_hz.unwrap() - 1000.0).abs() < 1e-9);
     assert_eq!(info.nominal_sample_rate_hz, Some(1000.0));
     assert_eq!(info.profile_name.as_deref(), Some("NATA II (Table 3)"));
-    assert_eq!(info.channels.len(), 8);
+    assert_eq!(info.channels.len(), 9, "eight channels and the flap");
     assert_eq!(info.channels[0].name, "plunge");
     assert_eq!(info.channels[0].unit, "m");
     assert_eq!(info.channels[0].scale, 5.0e-6);

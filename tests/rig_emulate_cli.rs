@@ -45,7 +45,7 @@ fn emulate_pty_serves_the_simulator() {
             }
             Ok(LinkEvent::Info(i)) => {
                 info = true;
-                assert_eq!(i.channels.len(), 8);
+                assert_eq!(i.channels.len(), 9, "eight channels and the flap");
                 assert_eq!(i.sample_rate_hz(), 1000.0);
             }
             Ok(_) => {}

@@ -94,7 +94,10 @@ fn wind_off_the_servo_moves_the_flap_within_its_limits_after_the_delay() {
         "settles at the limit: {}",
         t.flap_rad
     );
-    assert!(max_flap <= flap.deflection_limit_rad * 1.05, "{max_flap}");
+    assert!(
+        max_flap <= flap.deflection_limit_rad,
+        "the flap must not overshoot its deflection limit: {max_flap}"
+    );
 }
 
 /// The linear model's response `x' = A x + B u(t - delay)` to a step command, by RK4 on a

@@ -168,6 +168,21 @@ struct GustResponseCase {
     target_ms: f64,
 }
 
+/// What the flap and its controller cost (issue 24): the plain model against the same with
+/// the optional code in place (a profile with a `[flap]` table, the flap at rest), a
+/// controller's step, and a closed-loop run against the open loop.
+#[derive(Debug, Serialize)]
+struct ControlCase {
+    name: String,
+    /// Best and median of the measured quantity (a rate ratio, or a step's time in us).
+    best: f64,
+    median: f64,
+    unit: &'static str,
+    /// `>=` for ratios, `<` for times.
+    target: f64,
+    detail: String,
+}
+
 #[derive(Debug, Serialize)]
 struct BenchReport {
     time_domain: Vec<TimeDomainCase>,
@@ -176,6 +191,7 @@ struct BenchReport {
     p_method: Vec<PMethodCase>,
     gust_response: Vec<GustResponseCase>,
     predict: Vec<PredictCase>,
+    control: Vec<ControlCase>,
 }
 
 /// The bench's harmonic gust: 3 Hz (near the pitch frequency), 0.5 deg.
@@ -341,6 +357,190 @@ fn gust_response_case(profile: &Profile, repeats: usize) -> Result<GustResponseC
     })
 }
 
+/// An LQR design at `speed` on the flap profile's linear model (section-6.2), the weights of
+/// `control design`'s defaults (Bryson's rule), with the loop's delay (one sample and the
+/// servo's): the controller the control cases time.
+fn bench_controller(profile: &Profile, speed: f64) -> Result<crate::control::Loop, CliError> {
+    use crate::control::observer::LqrDesign;
+    use nalgebra::{DMatrix, DVector};
+    let fail = |e: String| CliError::failure(format!("bench controller: {e}"));
+    let flap = profile
+        .flap
+        .as_ref()
+        .ok_or_else(|| fail("the profile has no [flap] table".into()))?;
+    let rate = profile.rig.sample_rate_hz;
+    let lm = crate::model::flap::linear_model(profile, AeroModel::new(AeroKind::Section62), speed)
+        .map_err(|e| fail(e.to_string()))?;
+    let n = lm.dim();
+    let rows = [1usize, 0, 2];
+    let mut c = DMatrix::zeros(3, n);
+    for (i, r) in rows.iter().enumerate() {
+        c.row_mut(i).copy_from(&lm.c.row(*r));
+    }
+    use crate::control::Channel as C;
+    let plant = crate::control::analysis::Plant {
+        a: lm.a.clone(),
+        b: DMatrix::from_column_slice(n, 1, lm.b.as_slice()),
+        c,
+        channels: vec![C::Alpha, C::H, C::Flap],
+        dt_s: 1.0 / rate,
+    };
+    let diag = |v: &[f64]| DMatrix::from_diagonal(&DVector::from_column_slice(v));
+    let mut q = vec![0.0; n];
+    q[..4].copy_from_slice(&[1.0e6, 2.5e3, 1.0e4, 25.0]);
+    let mut w = vec![1e-12; n];
+    w[1] = 1e-6;
+    w[3] = 1e-4;
+    let s = &profile.sensors;
+    let quant = |c: f64| c * c / 12.0;
+    let delay_s =
+        crate::session::closed_loop::LOOP_DELAY_SAMPLES as f64 / rate + flap.servo_delay_s;
+    let obs = crate::control::LqrObserver::design(&LqrDesign {
+        plant,
+        delay_samples: (delay_s * rate).round() as usize,
+        q: diag(&q),
+        r: diag(&[100.0]),
+        w: diag(&w),
+        v: diag(&[
+            quant(s.pitch_encoder_rad_per_count),
+            quant(s.plunge_encoder_m_per_count),
+            quant(flap.encoder_rad_per_count),
+        ]),
+    })
+    .map_err(|e| fail(e.to_string()))?;
+    let limits = crate::control::Limits {
+        deflection_rad: flap.deflection_limit_rad,
+        rate_rad_s: flap.rate_limit_rad_s,
+    };
+    crate::control::file::ControllerFile::from_lqr(&obs, limits, speed, Default::default())
+        .build_loop()
+        .map_err(|e| fail(e.to_string()))
+}
+
+/// The control cases ([`ControlCase`]).
+fn control_cases(
+    profile: &Profile,
+    seconds: f64,
+    repeats: usize,
+) -> Result<Vec<ControlCase>, CliError> {
+    use crate::session::closed_loop::{ClosedLoop, Measuring};
+    use crate::sim::SensorModel;
+    let repeats = repeats.max(1);
+    let section62 = ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62));
+    let flap_profile = match profile.flap {
+        Some(_) => profile.clone(),
+        None => Profile::nata2_flap(),
+    };
+    let mut plain_profile = flap_profile.clone();
+    plain_profile.flap = None;
+    let sorted = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        (v[0], v[v.len() / 2])
+    };
+    let mut out = Vec::new();
+    // 1. The plain model with and without the optional code, alternated.
+    let (mut with, mut without) = (Vec::new(), Vec::new());
+    for _ in 0..repeats {
+        for (p, times) in [(&plain_profile, &mut without), (&flap_profile, &mut with)] {
+            let c = time_domain(p, "", section62, (13.0, 0.005), None, seconds, 1, 0.0);
+            times.push(c.real_time_factor);
+        }
+    }
+    let (w_best, w_med) = sorted(with.clone());
+    let (o_best, o_med) = sorted(without.clone());
+    let w_max = with.iter().copied().fold(0.0, f64::max);
+    let o_max = without.iter().copied().fold(0.0, f64::max);
+    out.push(ControlCase {
+        name: "plain model: with the flap code (flap at rest) / without".into(),
+        best: w_max / o_max,
+        median: w_med / o_med,
+        unit: "ratio",
+        target: 0.95,
+        detail: format!(
+            "{:.0}x / {:.0}x best, {:.0}x / {:.0}x median (section-6.2, cam, Coulomb, 13 m/s); \
+             slowest {:.0}x / {:.0}x",
+            w_max, o_max, w_med, o_med, w_best, o_best
+        ),
+    });
+    // 2. A controller's step (the LQR with its observer), on the measured LCO.
+    let mut lp = bench_controller(&flap_profile, 12.0)?;
+    let measuring = Measuring::from_profile(&flap_profile);
+    let mut rig = RigSim::new(&flap_profile, section62);
+    rig.set_speed(13.0)
+        .map_err(|e| CliError::failure(e.to_string()))?;
+    rig.kick_plunge(0.01)
+        .map_err(|e| CliError::failure(e.to_string()))?;
+    let mut sensors = SensorModel::new(&flap_profile);
+    let samples: Vec<_> = (0..2000)
+        .map(|_| measuring.measured(&sensors.measure(&rig.advance())))
+        .collect();
+    let mut steps = Vec::with_capacity(repeats);
+    let mut sink = 0.0;
+    for _ in 0..repeats {
+        let start = Instant::now();
+        for m in &samples {
+            sink += lp.step(m).flap_rad;
+        }
+        steps.push(start.elapsed().as_secs_f64() * 1e6 / samples.len() as f64);
+    }
+    std::hint::black_box(sink);
+    let (s_best, s_med) = sorted(steps);
+    out.push(ControlCase {
+        name: "controller step (LQR + observer, 12 m/s design)".into(),
+        best: s_best,
+        median: s_med,
+        unit: "us",
+        target: 20.0,
+        detail: format!("mean over {} samples of the 13 m/s LCO", samples.len()),
+    });
+    // 3. A closed-loop run against the open loop: the same run with its sensors, the
+    //    controller armed (the LCO suppressed) or not.
+    let run = |closed: bool| -> Result<f64, CliError> {
+        let mut rig = RigSim::new(&flap_profile, section62);
+        rig.set_speed(13.0)
+            .map_err(|e| CliError::failure(e.to_string()))?;
+        rig.kick_plunge(0.01)
+            .map_err(|e| CliError::failure(e.to_string()))?;
+        let mut sensors = SensorModel::new(&flap_profile);
+        let dt = rig.sample_period_s();
+        let mut cl = ClosedLoop::new(
+            bench_controller(&flap_profile, 12.0)?,
+            measuring,
+            if closed { 0.0 } else { f64::INFINITY },
+            dt,
+        );
+        let n = (seconds / dt).round() as usize;
+        let mut sink = 0.0;
+        let start = Instant::now();
+        for _ in 0..n {
+            let t = rig.advance();
+            sink += cl.sim_step(&mut rig, &mut sensors, &t).0.values[0];
+        }
+        std::hint::black_box(sink);
+        Ok(seconds / start.elapsed().as_secs_f64())
+    };
+    let (mut closed, mut open) = (Vec::new(), Vec::new());
+    for _ in 0..repeats.min(5) {
+        open.push(run(false)?);
+        closed.push(run(true)?);
+    }
+    let c_max = closed.iter().copied().fold(0.0, f64::max);
+    let o_max = open.iter().copied().fold(0.0, f64::max);
+    let (_, c_med) = sorted(closed);
+    let (_, o_med) = sorted(open);
+    out.push(ControlCase {
+        name: "closed-loop run / open loop (sensors each sample)".into(),
+        best: c_max / o_max,
+        median: c_med / o_med,
+        unit: "ratio",
+        target: 0.8,
+        detail: format!(
+            "{c_max:.0}x / {o_max:.0}x best (section-6.2, cam, Coulomb, 13 m/s, from 10 mm)"
+        ),
+    });
+    Ok(out)
+}
+
 pub fn run(args: BenchArgs) -> Result<(), CliError> {
     if !(args.sim_seconds.is_finite() && args.sim_seconds > 0.0) {
         return Err(CliError::usage(format!(
@@ -438,6 +638,7 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
         p_method: vec![p_method(&profile, args.repeats)?],
         gust_response: vec![gust_response_case(&profile, args.repeats)?],
         predict: vec![predict_case(&profile, args.repeats)?],
+        control: control_cases(&profile, args.sim_seconds, args.repeats)?,
     };
     if args.json {
         println!(
@@ -490,6 +691,13 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
             println!(
                 "  {:<52} {:>9.3} ms best, {:.3} ms median (target < {} ms)",
                 c.name, c.best_ms, c.median_ms, c.target_ms
+            );
+        }
+        for c in &report.control {
+            let cmp = if c.unit == "us" { "<" } else { ">=" };
+            println!(
+                "  {:<52} {:>9.3} {} best, {:.3} median (target {cmp} {})  {}",
+                c.name, c.best, c.unit, c.median, c.target, c.detail
             );
         }
         for c in &report.predict {

@@ -437,14 +437,11 @@ pub(crate) fn simulate(
             truth = rig.advance();
         }
         if out.is_some() || control.is_some() {
-            let s = sensors.measure(&truth);
+            let s = match control.as_mut() {
+                Some(cl) => cl.sim_step(&mut rig, &mut sensors, &truth).0,
+                None => sensors.measure(&truth),
+            };
             analyzer.push(s.t_s, s.get(Channel::Plunge), s.get(Channel::Pitch));
-            if let Some(cl) = control.as_mut() {
-                cl.observe(truth.flap_rad, truth.flap_rate_rad_s);
-                if let Some(c) = cl.step(&s) {
-                    rig.set_flap_command(c.flap_rad);
-                }
-            }
             if let Some((w, path)) = out.as_mut() {
                 let state = analyzer.state();
                 csv_row(w, &truth, &s, state.key()).map_err(|e| csv_error(path, e))?;

@@ -7,7 +7,12 @@
 use crate::control::{Command, Loop, Measured};
 use crate::model::Profile;
 use crate::sim::channels::speed_from_pitot;
-use crate::sim::{Channel, Sample};
+use crate::sim::{Channel, RigSim, Sample, SensorModel, Truth};
+
+/// The loop's own delay on the simulator, samples: the command computed from a sample goes
+/// out with the next sample (the servo's pure delay comes on top), as the control layer's
+/// designs assume (one sample at 1 kHz).
+pub const LOOP_DELAY_SAMPLES: u32 = 1;
 
 /// How the sensors' readings become the control layer's measured channels: the sniffer's
 /// calibration (offset, V; slope, V/rad) and the air density for the pitot's speed.
@@ -88,6 +93,8 @@ pub struct ClosedLoop {
     armed: bool,
     dt_s: f64,
     figures: FlapFigures,
+    /// The command computed from the last sample, to go out with the next.
+    pending: Option<f64>,
 }
 
 impl ClosedLoop {
@@ -100,6 +107,7 @@ impl ClosedLoop {
             armed: false,
             dt_s,
             figures: FlapFigures::default(),
+            pending: None,
         }
     }
 
@@ -130,6 +138,26 @@ impl ClosedLoop {
             f.invalid_samples += 1;
         }
         Some(c)
+    }
+
+    /// One sample of the simulator with the loop: `truth` is the rig's state just advanced to;
+    /// the command computed from the sample before goes out now ([`LOOP_DELAY_SAMPLES`]),
+    /// the sensors measure, the law steps (its command goes out with the next sample). The
+    /// flap figures are the exact flap's.
+    pub fn sim_step(
+        &mut self,
+        rig: &mut RigSim,
+        sensors: &mut SensorModel,
+        truth: &Truth,
+    ) -> (Sample, Option<Command>) {
+        if let Some(u) = self.pending.take() {
+            rig.set_flap_command(u);
+        }
+        let s = sensors.measure(truth);
+        self.observe(truth.flap_rad, truth.flap_rate_rad_s);
+        let c = self.step(&s);
+        self.pending = c.map(|c| c.flap_rad);
+        (s, c)
     }
 
     /// The flap's angle (rad) and rate (rad/s) at a sample, counted once armed.

@@ -10,9 +10,14 @@
 //! ```
 //!
 //! which is the same law while the demanded rate `v` is within the rate limit `R`, and beyond
-//! it drives the rate towards `+-R` (first order, time constant `1/(2 zeta omega_n)`), so the
-//! flap's rate never exceeds `R` once within it. The command is clamped to the deflection
-//! limit before it reaches the servo. The law is continuous in the state (the integrator needs
+//! it drives the rate towards `+-R` (first order, time constant `tau = 1/(2 zeta omega_n)`), so
+//! the flap's rate never exceeds `R` once within it. The command is clamped to the deflection
+//! limit `L` before it reaches the servo, and near the limit the demanded rate is held to
+//! `k (L - beta)` towards it (`-k (L + beta)` the other way), `k = 1/(4 tau)`: the approach to
+//! the limit is then critically damped, so the flap does not overshoot it (the linear servo's
+//! 4.6 % overshoot at `zeta = 0.7` would). Away from the limit (`omega_n/(2 zeta) (u - beta) <
+//! k (L - beta)`, e.g. any command within 45 % of `L` from centre at `zeta = 0.7`) the law is
+//! the linear servo's. The law is continuous in the state (the integrator needs
 //! no events); it changes only where a delayed command arrives, and the simulator stops its
 //! integrator there.
 
@@ -30,6 +35,8 @@ pub struct Servo {
     w2: f64,
     two_zeta_w: f64,
     gain: f64,
+    /// `1/(4 tau)`: the demanded rate's bound per radian from the deflection limit.
+    stop_gain: f64,
     delay_s: f64,
     limit_rad: f64,
     rate_rad_s: f64,
@@ -50,6 +57,7 @@ impl Servo {
             w2: w * w,
             two_zeta_w: 2.0 * zeta * w,
             gain: w / (2.0 * zeta),
+            stop_gain: 0.5 * zeta * w,
             delay_s: flap.servo_delay_s,
             limit_rad: flap.deflection_limit_rad,
             rate_rad_s: flap.rate_limit_rad_s,
@@ -62,7 +70,12 @@ impl Servo {
     /// The flap's acceleration at `(beta, beta')` under the command that has arrived, rad/s^2.
     #[inline(always)]
     pub fn acceleration(&self, beta: f64, beta_d: f64) -> f64 {
-        let v = (self.gain * (self.current - beta)).clamp(-self.rate_rad_s, self.rate_rad_s);
+        let v = (self.gain * (self.current - beta))
+            .clamp(-self.rate_rad_s, self.rate_rad_s)
+            .clamp(
+                -self.stop_gain * (self.limit_rad + beta),
+                self.stop_gain * (self.limit_rad - beta),
+            );
         self.two_zeta_w * (v - beta_d)
     }
 
