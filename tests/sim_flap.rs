@@ -95,7 +95,8 @@ fn wind_off_the_servo_moves_the_flap_within_its_limits_after_the_delay() {
         t.flap_rad
     );
     assert!(
-        max_flap <= flap.deflection_limit_rad,
+        // (to the integration's rounding: the approach is asymptotic)
+        max_flap <= flap.deflection_limit_rad * (1.0 + 1e-9),
         "the flap must not overshoot its deflection limit: {max_flap}"
     );
 }
