@@ -128,6 +128,7 @@ fn closed_loop_flutter_speed(profile: &Profile, law: &LinearLaw) -> f64 {
 }
 
 /// A run with the controller armed at `arm_at_s`: `f` sees every sample's truth.
+#[allow(clippy::too_many_arguments)]
 fn run(
     profile: &Profile,
     config: ModelConfig,
@@ -162,8 +163,7 @@ fn run(
 /// Half the peak-to-peak plunge over `[from, to)` of a history.
 fn half_p2p(h: &[(f64, f64)], from: f64, to: f64) -> f64 {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for &(t, v) in h.iter().filter(|(t, _)| *t >= from && *t < to) {
-        let _ = t;
+    for &(_, v) in h.iter().filter(|(t, _)| *t >= from && *t < to) {
         lo = lo.min(v);
         hi = hi.max(v);
     }
@@ -296,4 +296,125 @@ fn demonstration_2_arming_the_controller_suppresses_the_13_m_s_lco() {
         "{rate_max}"
     );
     assert_eq!(fig.flap_max_rad, flap_max);
+}
+
+fn flutterlab(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_flutterlab"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("runs the binary")
+}
+
+/// `simulate --controller`: the LCO suppressed from `--arm-at`, the flap figures in the JSON;
+/// a profile without a flap and a controller for another sample rate refused.
+#[test]
+fn simulate_with_a_controller_suppresses_the_lco_and_refuses_what_cannot_run() {
+    let profile = Profile::nata2_flap();
+    let flap = profile.flap.clone().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("c.toml");
+    let mut file = design(&profile, 12.0);
+    std::fs::write(&path, file.to_toml().unwrap()).unwrap();
+    let c = path.to_str().unwrap();
+    let out = flutterlab(&[
+        "simulate",
+        "--profile",
+        "profiles/nata2-flap.toml",
+        "--speed",
+        "13",
+        "--h0",
+        "0.01",
+        "--duration",
+        "12",
+        "--arm-at",
+        "6",
+        "--controller",
+        c,
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    eprintln!(
+        "simulate --controller: plunge {} m over the last 5 s, flap max {} rad, rate max {} \
+         rad/s, saturated {} s",
+        v["plunge_amplitude_m"], v["flap_max_rad"], v["flap_rate_max_rad_s"], v["saturated_s"]
+    );
+    assert_eq!(v["arm_at_s"], 6.0);
+    assert!(v["plunge_amplitude_m"].as_f64().unwrap() < 0.5e-3, "{v}");
+    let fmax = v["flap_max_rad"].as_f64().unwrap();
+    assert!(
+        fmax > 0.0 && fmax <= flap.deflection_limit_rad * (1.0 + 1e-9),
+        "{fmax}"
+    );
+    let rmax = v["flap_rate_max_rad_s"].as_f64().unwrap();
+    assert!(
+        rmax > 0.0 && rmax <= flap.rate_limit_rad_s * (1.0 + 1e-9),
+        "{rmax}"
+    );
+    assert!(v["saturated_s"].as_f64().unwrap() >= 0.0);
+
+    let refused = |args: &[&str], needles: &[&str]| {
+        let out = flutterlab(args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        for n in needles {
+            assert!(err.contains(n), "`{n}` not in: {err}");
+        }
+    };
+    // The default profile has no flap.
+    refused(
+        &["simulate", "--speed", "13", "--controller", c],
+        &["--controller", "has no [flap] table"],
+    );
+    // A controller for 500 Hz on the rig's 1 kHz.
+    file.sample_rate_hz = 500.0;
+    let p500 = dir.path().join("c500.toml");
+    std::fs::write(&p500, file.to_toml().unwrap()).unwrap();
+    refused(
+        &[
+            "simulate",
+            "--profile",
+            "profiles/nata2-flap.toml",
+            "--speed",
+            "13",
+            "--controller",
+            p500.to_str().unwrap(),
+        ],
+        &["--controller", "500 Hz", "1000 Hz", "sample_rate_hz"],
+    );
+    // Arming outside the run.
+    refused(
+        &[
+            "simulate",
+            "--profile",
+            "profiles/nata2-flap.toml",
+            "--speed",
+            "13",
+            "--duration",
+            "2",
+            "--arm-at",
+            "3",
+            "--controller",
+            c,
+        ],
+        &["--arm-at", "outside the run"],
+    );
+    // A file that is not a controller: its line named.
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "kind = \"lqr\"\nsample_rate_hz = \"fast\"\n").unwrap();
+    refused(
+        &[
+            "simulate",
+            "--speed",
+            "13",
+            "--controller",
+            bad.to_str().unwrap(),
+        ],
+        &["--controller", "bad.toml", "line 2"],
+    );
 }

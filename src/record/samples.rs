@@ -45,13 +45,10 @@ fn decode_sample(
     cal: Option<&Calibration>,
 ) -> Result<Sample, RecordError> {
     let s: SampleIn = decode(path, place, data, "sample")?;
-    let pad = |what: &str, e: String| bad(path, place, format!("bad sample {what}: {}", e));
-    let counts =
-        crate::sim::channels::pad_channels("counts", &s.counts, 0).map_err(|e| pad("counts", e))?;
+    let pad = |e: String| bad(path, place, format!("bad sample JSON: {e}"));
+    let counts = crate::sim::channels::pad_channels("counts", &s.counts, 0).map_err(pad)?;
     let values = match (s.values, cal) {
-        (Some(v), _) => {
-            crate::sim::channels::pad_channels("values", &v, 0.0).map_err(|e| pad("values", e))?
-        }
+        (Some(v), _) => crate::sim::channels::pad_channels("values", &v, 0.0).map_err(pad)?,
         (None, Some(c)) => c.values(&counts),
         (None, None) => {
             return Err(bad(

@@ -137,7 +137,8 @@ pub fn pad_channels<T: Copy>(what: &str, v: &[T], flap: T) -> Result<[T; N_CHANN
         N_CHANNELS => Ok(std::array::from_fn(|i| v[i])),
         N_CHANNELS_BEFORE_FLAP => Ok(std::array::from_fn(|i| v.get(i).copied().unwrap_or(flap))),
         n => Err(format!(
-            "the calibration's {what} has {n} entries, expected {N_CHANNELS} (or              {N_CHANNELS_BEFORE_FLAP} before the flap channel)"
+            "{what}: {n} entries, expected one per channel: {N_CHANNELS} (or \
+             {N_CHANNELS_BEFORE_FLAP} before the flap channel)"
         )),
     }
 }

@@ -49,6 +49,8 @@ impl Synth {
                 s.accel_a_noise_rad_s2,
                 s.pitot_noise_pa,
                 s.sniffer_noise_v,
+                // the flap encoder: no noise
+                0.0,
             ],
             n: 0,
         }
@@ -74,6 +76,8 @@ impl Synth {
             add,
             q,
             2.5,
+            // the flap, moving with the wing
+            0.05 * (w * t + 1.1).sin(),
         ];
         let mut counts = [0i32; N_CHANNELS];
         for ch in Channel::ALL {
