@@ -474,14 +474,17 @@ fn cdr_samples_are_one_message_each_at_their_time_and_read_back_bit_exact() {
     assert_eq!(schema.name, "flutterlab_msgs/msg/Sample");
     let def = String::from_utf8(schema.data.to_vec()).unwrap();
     assert!(
-        def.contains("float32 plunge_m") && def.contains("int64 t_ns"),
+        def.contains("float32 plunge_m")
+            && def.contains("float32 flap_rad")
+            && def.contains("int64 t_ns"),
         "{def}"
     );
     let mut k = 0;
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
         if m.channel.topic == "/samples" {
-            assert_eq!(m.data.len(), 44);
+            // header 4, time 8, 9 channels of 4 (the flap's the ninth)
+            assert_eq!(m.data.len(), 48);
             assert_eq!(m.log_time, zero + (samples[k].t_s * 1e9).round() as u64);
             k += 1;
         }
