@@ -187,7 +187,7 @@ fn every_sample_reads_back_bit_exact_and_in_order() {
     assert!((info.sample_rate_hz.unwrap() - 1000.0).abs() < 1e-9);
     assert_eq!(info.nominal_sample_rate_hz, Some(1000.0));
     assert_eq!(info.profile_name.as_deref(), Some("NATA II (Table 3)"));
-    assert_eq!(info.channels.len(), 8);
+    assert_eq!(info.channels.len(), 9, "eight channels and the flap");
     assert_eq!(info.channels[0].name, "plunge");
     assert_eq!(info.channels[0].unit, "m");
     assert_eq!(info.channels[0].scale, 5.0e-6);
@@ -474,14 +474,17 @@ fn cdr_samples_are_one_message_each_at_their_time_and_read_back_bit_exact() {
     assert_eq!(schema.name, "flutterlab_msgs/msg/Sample");
     let def = String::from_utf8(schema.data.to_vec()).unwrap();
     assert!(
-        def.contains("float32 plunge_m") && def.contains("int64 t_ns"),
+        def.contains("float32 plunge_m")
+            && def.contains("float32 flap_rad")
+            && def.contains("int64 t_ns"),
         "{def}"
     );
     let mut k = 0;
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
         if m.channel.topic == "/samples" {
-            assert_eq!(m.data.len(), 44);
+            // header 4, time 8, 9 channels of 4 (the flap's the ninth)
+            assert_eq!(m.data.len(), 48);
             assert_eq!(m.log_time, zero + (samples[k].t_s * 1e9).round() as u64);
             k += 1;
         }

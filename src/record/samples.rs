@@ -45,9 +45,11 @@ fn decode_sample(
     cal: Option<&Calibration>,
 ) -> Result<Sample, RecordError> {
     let s: SampleIn = decode(path, place, data, "sample")?;
+    let pad = |e: String| bad(path, place, format!("bad sample JSON: {e}"));
+    let counts = crate::sim::channels::pad_channels("counts", &s.counts, 0).map_err(pad)?;
     let values = match (s.values, cal) {
-        (Some(v), _) => v,
-        (None, Some(c)) => c.values(&s.counts),
+        (Some(v), _) => crate::sim::channels::pad_channels("values", &v, 0.0).map_err(pad)?,
+        (None, Some(c)) => c.values(&counts),
         (None, None) => {
             return Err(bad(
                 path,
@@ -58,7 +60,7 @@ fn decode_sample(
     };
     Ok(Sample {
         t_s: s.t_s,
-        counts: s.counts,
+        counts,
         values,
     })
 }
