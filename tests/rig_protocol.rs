@@ -43,6 +43,8 @@ fn all_frames() -> Vec<Frame> {
             streaming: true,
             takes_tunnel_speed: false,
             takes_kick: false,
+            has_flap: false,
+            watchdog: false,
             sensor_faults: 0b1000_0001,
         }),
         Body::Status(RigStatus {
@@ -51,6 +53,8 @@ fn all_frames() -> Vec<Frame> {
             streaming: false,
             takes_tunnel_speed: true,
             takes_kick: true,
+            has_flap: true,
+            watchdog: true,
             sensor_faults: 0,
         }),
         Body::Ack(Ack {

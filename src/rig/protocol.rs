@@ -52,6 +52,7 @@ pub mod kind {
     pub const PPDS_AMPLITUDE: u8 = 0x18;
     pub const TUNNEL_SPEED: u8 = 0x19;
     pub const KICK: u8 = 0x1a;
+    pub const FLAP: u8 = 0x1b;
 }
 
 /// Highest PPDS gust frequency a device may be asked for, millihertz (the vane's pitch servo
@@ -63,6 +64,14 @@ pub const MAX_PPDS_AMPLITUDE_MDEG: u32 = 20_000;
 /// Highest tunnel speed set point a device may be asked for, mm/s (60 m/s).
 pub const MAX_TUNNEL_SPEED_MM_S: u32 = 60_000;
 
+/// Largest flap command the protocol carries, microradians (30 deg either way; the device
+/// clamps to its own deflection limit).
+pub const MAX_FLAP_URAD: i32 = 523_599;
+
+/// The device watchdog: a non-zero flap command not renewed for this long returns the flap
+/// to centre at the servo's rate limit (docs/PROTOCOL.md, `flap`).
+pub const FLAP_WATCHDOG_MS: u64 = 50;
+
 /// Status flag bits (byte 0 of the status payload).
 pub mod status_bit {
     pub const PLUNGE_LOCKED: u8 = 1 << 0;
@@ -72,6 +81,12 @@ pub mod status_bit {
     pub const TAKES_TUNNEL_SPEED: u8 = 1 << 3;
     /// The device takes `kick` (a kicker is fitted).
     pub const TAKES_KICK: u8 = 1 << 4;
+    /// The device has a flap and takes `flap` commands (its servo and encoder are fitted).
+    pub const HAS_FLAP: u8 = 1 << 5;
+    /// The flap watchdog fired (no `flap` command for [`super::FLAP_WATCHDOG_MS`] while a
+    /// non-zero command was held: the flap was sent to centre); cleared by the next `flap`
+    /// command.
+    pub const WATCHDOG: u8 = 1 << 6;
 }
 
 /// One channel as the device describes it.
@@ -143,6 +158,13 @@ pub struct RigStatus {
     /// The device takes `kick` (flags bit 4): a kicker is fitted.
     #[serde(default)]
     pub takes_kick: bool,
+    /// The device has a flap and takes `flap` commands (flags bit 5).
+    #[serde(default)]
+    pub has_flap: bool,
+    /// The device's flap watchdog fired and has not been cleared by a new `flap` command
+    /// (flags bit 6).
+    #[serde(default)]
+    pub watchdog: bool,
     /// Bit `i` set: channel `i` has a sensor fault (open circuit, out of range, ...).
     pub sensor_faults: u16,
 }
@@ -182,6 +204,9 @@ pub enum Command {
     /// Displace an axis and release it at rest: plunge in micrometres (down positive), pitch
     /// in microradians (nose up positive); 0 brings the axis to rest at zero.
     Kick { axis: Axis, size: i32 },
+    /// The trailing-edge flap's command, microradians (trailing edge down positive), held
+    /// by the device until the next one; a device without a flap refuses it.
+    Flap { microradians: i32 },
 }
 
 impl Command {
@@ -235,6 +260,14 @@ impl Command {
         })
     }
 
+    /// `Flap` for a command in rad; `None` when not finite or beyond +-[`MAX_FLAP_URAD`].
+    pub fn flap_rad(rad: f64) -> Option<Command> {
+        let micro = (rad * 1e6).round();
+        (rad.is_finite() && micro.abs() <= MAX_FLAP_URAD as f64).then_some(Command::Flap {
+            microradians: micro as i32,
+        })
+    }
+
     pub fn kind(&self) -> u8 {
         match self {
             Command::Start => kind::START,
@@ -248,6 +281,7 @@ impl Command {
             Command::PpdsAmplitude { .. } => kind::PPDS_AMPLITUDE,
             Command::TunnelSpeed { .. } => kind::TUNNEL_SPEED,
             Command::Kick { .. } => kind::KICK,
+            Command::Flap { .. } => kind::FLAP,
         }
     }
     pub fn name(&self) -> &'static str {
@@ -344,6 +378,7 @@ pub fn kind_name(k: u8) -> &'static str {
         kind::PPDS_AMPLITUDE => "ppds-amplitude",
         kind::TUNNEL_SPEED => "tunnel-speed",
         kind::KICK => "kick",
+        kind::FLAP => "flap",
         _ => "unknown",
     }
 }
@@ -464,7 +499,9 @@ fn write_payload(body: &Body, w: &mut RawBuf) -> Result<(), EncodeError> {
                 | bit(st.pitch_locked, b::PITCH_LOCKED)
                 | bit(st.streaming, b::STREAMING)
                 | bit(st.takes_tunnel_speed, b::TAKES_TUNNEL_SPEED)
-                | bit(st.takes_kick, b::TAKES_KICK);
+                | bit(st.takes_kick, b::TAKES_KICK)
+                | bit(st.has_flap, b::HAS_FLAP)
+                | bit(st.watchdog, b::WATCHDOG);
             w.put(&[flags]);
             w.put(&st.sensor_faults.to_le_bytes());
         }
@@ -486,6 +523,7 @@ fn write_payload(body: &Body, w: &mut RawBuf) -> Result<(), EncodeError> {
             }]);
             w.put(&size.to_le_bytes());
         }
+        Body::Command(Command::Flap { microradians }) => w.put(&microradians.to_le_bytes()),
         Body::Command(_) => {}
     }
     Ok(())
@@ -659,7 +697,7 @@ pub fn parse_checked(raw: &[u8]) -> Result<Frame, PayloadError> {
         kind::STATUS => {
             let flags = r.u8("missing flags")?;
             let sensor_faults = r.u16("missing sensor faults")?;
-            // Bits 5 to 7 are reserved: ignored (a newer device may use them).
+            // Bit 7 is reserved: ignored (a newer device may use it).
             use status_bit as b;
             Body::Status(RigStatus {
                 plunge_locked: flags & b::PLUNGE_LOCKED != 0,
@@ -667,6 +705,8 @@ pub fn parse_checked(raw: &[u8]) -> Result<Frame, PayloadError> {
                 streaming: flags & b::STREAMING != 0,
                 takes_tunnel_speed: flags & b::TAKES_TUNNEL_SPEED != 0,
                 takes_kick: flags & b::TAKES_KICK != 0,
+                has_flap: flags & b::HAS_FLAP != 0,
+                watchdog: flags & b::WATCHDOG != 0,
                 sensor_faults,
             })
         }
@@ -728,6 +768,16 @@ pub fn parse_checked(raw: &[u8]) -> Result<Frame, PayloadError> {
                 axis,
                 size: r.u32("missing kick size")? as i32,
             })
+        }
+        kind::FLAP => {
+            let microradians = r.u32("missing flap command")? as i32;
+            if microradians.unsigned_abs() > MAX_FLAP_URAD as u32 {
+                return Err(PayloadError::Malformed {
+                    kind: k,
+                    reason: "flap command beyond +-523599 urad (30 deg)",
+                });
+            }
+            Body::Command(Command::Flap { microradians })
         }
         other => return Err(PayloadError::UnknownKind(other)),
     };
@@ -823,12 +873,14 @@ mod tests {
 
     #[test]
     fn status_capability_bits() {
-        // Bits 3 and 4: the device takes tunnel-speed and kick; reserved bits 5..7 ignored.
+        // Bits 3 and 4: the device takes tunnel-speed and kick; bits 5 and 6 the flap and its
+        // watchdog; reserved bit 7 ignored.
         let f = parse_checked(&hex("01 03 00 00 00 00 fc 00 00 00 00 00 00")).unwrap();
         let Body::Status(st) = f.body else {
             panic!("{f:?}")
         };
         assert!(st.takes_tunnel_speed && st.takes_kick && st.streaming);
+        assert!(st.has_flap && st.watchdog);
         assert!(!st.plunge_locked && !st.pitch_locked);
         let f = parse_checked(&hex("01 03 00 00 00 00 08 00 00 00 00 00 00")).unwrap();
         assert!(matches!(
@@ -836,6 +888,97 @@ mod tests {
             Body::Status(RigStatus {
                 takes_tunnel_speed: true,
                 takes_kick: false,
+                ..
+            })
+        ));
+    }
+
+    #[test]
+    fn flap_command_status_bits_and_document_examples() {
+        // Examples of docs/PROTOCOL.md, computed with Python's zlib.crc32 and its own COBS.
+        for (seq, cmd, raw, wire) in [
+            (
+                10,
+                Command::flap_rad(0.1).unwrap(),
+                "01 1b 0a 00 00 00 a0 86 01 00 5a 8c d5 02",
+                "04 01 1b 0a 01 01 04 a0 86 01 05 5a 8c d5 02 00",
+            ),
+            (
+                11,
+                Command::flap_rad(-2f64.to_radians()).unwrap(),
+                "01 1b 0b 00 00 00 a5 77 ff ff af 46 9a ea",
+                "04 01 1b 0b 01 01 09 a5 77 ff ff af 46 9a ea 00",
+            ),
+        ] {
+            let f = Frame {
+                seq,
+                body: Body::Command(cmd),
+            };
+            assert_eq!(raw_frame(&f).unwrap(), hex(raw), "{cmd:?}");
+            assert_eq!(encode_to_vec(&f).unwrap(), hex(wire), "{cmd:?}");
+            assert_eq!(parse_checked(&hex(raw)).unwrap(), f);
+        }
+        assert_eq!(
+            Command::flap_rad(-2f64.to_radians()),
+            Some(Command::Flap {
+                microradians: -34_907
+            })
+        );
+        assert_eq!(Command::flap_rad(f64::NAN), None);
+        assert_eq!(Command::flap_rad(0.6), None, "beyond 30 deg");
+        assert_eq!(kind_name(kind::FLAP), "flap");
+        // A payload beyond 30 deg, or cut short, is malformed (the CRC is not checked here).
+        for raw in [
+            "01 1b 00 00 00 00 50 fd 07 00 00 00 00 00",
+            "01 1b 00 00 00 00 a0 86 01 00 00 00",
+        ] {
+            assert!(
+                matches!(
+                    parse_checked(&hex(raw)),
+                    Err(PayloadError::Malformed {
+                        kind: kind::FLAP,
+                        ..
+                    })
+                ),
+                "{raw}"
+            );
+        }
+        // Status: streaming and a flap (0x24); the watchdog fired too (0x64).
+        for (seq, watchdog, wire) in [
+            (7, false, "04 01 03 07 01 01 02 24 01 05 bc d7 1e 85 00"),
+            (8, true, "04 01 03 08 01 01 02 64 01 05 95 2a cc 03 00"),
+        ] {
+            let f = Frame {
+                seq,
+                body: Body::Status(RigStatus {
+                    streaming: true,
+                    has_flap: true,
+                    watchdog,
+                    ..RigStatus::default()
+                }),
+            };
+            assert_eq!(encode_to_vec(&f).unwrap(), hex(wire));
+        }
+        let refused = Frame {
+            seq: 4,
+            body: Body::Ack(Ack {
+                command_seq: 11,
+                command_kind: kind::FLAP,
+                result: AckResult::Refused,
+            }),
+        };
+        assert_eq!(
+            encode_to_vec(&refused).unwrap(),
+            hex("04 01 04 04 01 01 02 0b 01 01 07 1b 02 8d 03 bd 74 00")
+        );
+        // An old device leaves bits 5 and 6 clear: no flap.
+        let f = parse_checked(&hex("01 03 00 00 00 00 1c 00 00 00 00 00 00")).unwrap();
+        assert!(matches!(
+            f.body,
+            Body::Status(RigStatus {
+                has_flap: false,
+                watchdog: false,
+                takes_kick: true,
                 ..
             })
         ));

@@ -195,6 +195,8 @@ impl DeviceModel for SimDevice {
             streaming: false,
             takes_tunnel_speed: true,
             takes_kick: true,
+            has_flap: false,
+            watchdog: false,
             sensor_faults: 0,
         }
     }

@@ -17,6 +17,12 @@
 //!   model takes them (the simulator does, status bits 3 and 4 set) and
 //!   [`EmulatorConfig::remote`] is on; a value the rig refuses is acknowledged as a bad
 //!   argument (the reason logged), a device that does not take them answers *refused*.
+//! - `Flap` goes to [`DeviceModel::set_flap_command`] when the model has a flap and
+//!   [`EmulatorConfig::flap`] is on (status bit 5); otherwise it is refused. The device
+//!   watchdog: a non-zero flap command not renewed for [`EmulatorConfig::flap_watchdog`]
+//!   (50 ms, [`FLAP_WATCHDOG_MS`]) is replaced by 0, so the servo takes the flap to centre
+//!   at its rate limit, and status bit 6 says so until the next `Flap`. A link cut while a
+//!   command is held therefore centres the flap.
 //!
 //! Pseudo-terminal endpoint: the emulator holds the pty master and keeps a symlink (by
 //! default `/tmp/flutterlab-emu-<pid>`) pointing at the slave (`/dev/pts/N`); that symlink is
@@ -45,9 +51,9 @@ pub use source::{DeviceModel, SyntheticSource};
 
 use super::decoder::Decoder;
 use super::protocol::{
-    Ack, AckResult, Axis, Body, ChannelInfo, Command, DeviceInfo, Frame, MAX_PPDS_AMPLITUDE_MDEG,
-    MAX_PPDS_FREQUENCY_MHZ, MAX_SAMPLE_RATE_HZ, MAX_TUNNEL_SPEED_MM_S, RawSample, RigStatus,
-    encode_frame,
+    Ack, AckResult, Axis, Body, ChannelInfo, Command, DeviceInfo, FLAP_WATCHDOG_MS, Frame,
+    MAX_PPDS_AMPLITUDE_MDEG, MAX_PPDS_FREQUENCY_MHZ, MAX_SAMPLE_RATE_HZ, MAX_TUNNEL_SPEED_MM_S,
+    RawSample, RigStatus, encode_frame,
 };
 use crate::sim::channels::{Channel, N_CHANNELS};
 use faults::FaultInjector;
@@ -80,6 +86,11 @@ pub struct EmulatorConfig {
     /// The device takes `tunnel-speed` and `kick` where its model can obey them (false: a
     /// rig without fan control or kicker: status bits 3 and 4 clear, the commands refused).
     pub remote: bool,
+    /// The device takes `flap` where its model has a flap (false: `--no-flap`, a rig without
+    /// one: status bit 5 clear, the command refused).
+    pub flap: bool,
+    /// The flap watchdog's time: a non-zero command not renewed for this long goes to 0.
+    pub flap_watchdog: Duration,
 }
 
 impl Default for EmulatorConfig {
@@ -95,6 +106,8 @@ impl Default for EmulatorConfig {
             status_interval: Duration::from_millis(500),
             firmware: [1, 0, 0],
             remote: true,
+            flap: true,
+            flap_watchdog: Duration::from_millis(FLAP_WATCHDOG_MS),
         }
     }
 }
@@ -120,6 +133,14 @@ pub struct EmulatorReport {
     pub sample_overruns: u64,
     pub commands: u64,
     pub bytes_written: u64,
+    /// `flap` commands carried out (sent to the servo).
+    pub flap_commands: u64,
+    /// `flap` commands refused (no flap, or `--no-flap`).
+    pub flap_refused: u64,
+    /// Times the flap watchdog fired (a held command replaced by 0).
+    pub watchdog_trips: u64,
+    /// The flap command held when the emulator stopped, rad.
+    pub flap_command_rad: f64,
 }
 
 /// Errors of the emulator.
@@ -155,6 +176,11 @@ pub struct Emulator {
     scratch: Vec<u8>,
     decoder: Decoder,
     device_time_s: f64,
+    /// The flap command held, rad, and when it came.
+    flap_cmd_rad: f64,
+    flap_cmd_at: Instant,
+    /// The watchdog fired since the last flap command (status bit 6).
+    watchdog_fired: bool,
 }
 
 impl Emulator {
@@ -181,6 +207,9 @@ impl Emulator {
             scratch: Vec::with_capacity(2048),
             decoder: Decoder::new(),
             device_time_s: 0.0,
+            flap_cmd_rad: 0.0,
+            flap_cmd_at: Instant::now(),
+            watchdog_fired: false,
         }
     }
 
@@ -258,7 +287,45 @@ impl Emulator {
             streaming: self.streaming,
             takes_tunnel_speed: st.takes_tunnel_speed && self.cfg.remote,
             takes_kick: st.takes_kick && self.cfg.remote,
+            has_flap: self.has_flap(),
+            watchdog: self.watchdog_fired,
             ..st
+        }
+    }
+
+    /// The device has a flap it drives (the model has one, and not `--no-flap`).
+    fn has_flap(&self) -> bool {
+        self.cfg.flap && self.source.has_flap()
+    }
+
+    /// A `flap` command: to the servo and the watchdog re-armed, or refused without a flap.
+    fn flap(&mut self, microradians: i32) -> AckResult {
+        if !self.has_flap() {
+            self.report.flap_refused += 1;
+            tracing::info!("emulated rig: flap refused (no flap fitted)");
+            return AckResult::Refused;
+        }
+        let rad = microradians as f64 * 1e-6;
+        self.source.set_flap_command(rad);
+        self.flap_cmd_rad = rad;
+        self.flap_cmd_at = Instant::now();
+        self.watchdog_fired = false;
+        self.report.flap_commands += 1;
+        AckResult::Ok
+    }
+
+    /// The device watchdog: a non-zero flap command older than the watchdog's time is
+    /// replaced by 0 (the servo takes the flap to centre at its rate limit).
+    fn flap_watchdog(&mut self, now: Instant) {
+        if self.flap_cmd_rad != 0.0 && now - self.flap_cmd_at >= self.cfg.flap_watchdog {
+            tracing::warn!(
+                held_rad = self.flap_cmd_rad,
+                "emulated rig: flap watchdog fired, flap to centre"
+            );
+            self.source.set_flap_command(0.0);
+            self.flap_cmd_rad = 0.0;
+            self.watchdog_fired = true;
+            self.report.watchdog_trips += 1;
         }
     }
 
@@ -414,6 +481,7 @@ impl Emulator {
                 };
                 self.remote(takes, cmd, action)
             }
+            Command::Flap { microradians } => self.flap(microradians),
         };
         self.ack(seq, cmd.kind(), result);
         if rate_changed || cmd == Command::RequestInfo {
@@ -443,20 +511,34 @@ impl Emulator {
                 }
                 Err(e) => return Err(e.to_string()),
             };
-            let mut cmds = Vec::new();
-            self.decoder.feed(&buf[..n], |r| {
-                if let Ok(Frame {
-                    seq,
-                    body: Body::Command(c),
-                }) = r
-                {
-                    cmds.push((seq, c));
-                }
-            });
-            for (seq, c) in cmds {
-                rate_changed |= self.on_command(seq, c);
-            }
+            rate_changed |= self.receive(&buf[..n]);
         }
+    }
+
+    /// Handles bytes as if read from the port: the commands among them that pass every check
+    /// (COBS, CRC, version, layout) are carried out and acknowledged; anything else is
+    /// dropped. True if the sample rate changed.
+    pub fn receive(&mut self, bytes: &[u8]) -> bool {
+        let mut cmds = Vec::new();
+        self.decoder.feed(bytes, |r| {
+            if let Ok(Frame {
+                seq,
+                body: Body::Command(c),
+            }) = r
+            {
+                cmds.push((seq, c));
+            }
+        });
+        let mut rate_changed = false;
+        for (seq, c) in cmds {
+            rate_changed |= self.on_command(seq, c);
+        }
+        rate_changed
+    }
+
+    /// The flap command the device holds, rad (0 after the watchdog fired).
+    pub fn flap_command_rad(&self) -> f64 {
+        self.flap_cmd_rad
     }
 
     /// Writes as much of the transmit queue as the port takes now.
@@ -525,6 +607,7 @@ impl Emulator {
                 break;
             }
             self.connection(&mut link, now - start, now)?;
+            self.flap_watchdog(now);
             match self.poll_commands() {
                 Ok(true) => pace = Pace::new(Instant::now(), self.source.sample_rate_hz()),
                 Ok(false) => {}
@@ -546,6 +629,7 @@ impl Emulator {
             pace.nap();
         }
         let _ = self.write_pending();
+        self.report.flap_command_rad = self.flap_cmd_rad;
         Ok(self.report.clone())
     }
 

@@ -27,6 +27,13 @@ pub trait DeviceModel: Send {
             "{action:?}: this device has no fan control or kicker"
         ))
     }
+    /// Whether a flap (servo and encoder) is fitted; none by default.
+    fn has_flap(&self) -> bool {
+        false
+    }
+    /// The flap's command, rad, held until the next (its servo moves the flap within its
+    /// deflection and rate limits); called only when [`DeviceModel::has_flap`].
+    fn set_flap_command(&mut self, _rad: f64) {}
 }
 
 /// A deterministic stand-in for the rig: damped oscillations after kicks, the pitot's dynamic
@@ -159,6 +166,8 @@ impl DeviceModel for SyntheticSource {
             streaming: false,
             takes_tunnel_speed: false,
             takes_kick: false,
+            has_flap: false,
+            watchdog: false,
             sensor_faults: 0,
         }
     }
