@@ -108,6 +108,11 @@ pub struct EmulateArgs {
     /// and kick refused (a sweep on it runs guided).
     #[arg(long)]
     pub no_remote: bool,
+    /// Emulate a rig without a trailing-edge flap: status bit 5 clear, `flap` commands
+    /// refused (result 2). Without it, a profile with a `[flap]` table has one; the device's
+    /// watchdog centres the flap when no command came for 50 ms while one was held.
+    #[arg(long)]
+    pub no_flap: bool,
     /// Pitch stiffness of the simulated rig: cam (the rig's) or linear.
     #[arg(long, value_name = "LAW", default_value = "cam")]
     pub stiffness: String,
@@ -192,6 +197,7 @@ pub fn run(args: EmulateArgs) -> Result<(), CliError> {
         disconnect_for: seconds("disconnect-for", args.disconnect_for)?,
         duration: args.duration.map(|s| seconds("duration", s)).transpose()?,
         remote: !args.no_remote,
+        flap: !args.no_flap,
         ..EmulatorConfig::default()
     };
     let source: Box<dyn DeviceModel> = if args.synthetic {
@@ -240,7 +246,7 @@ pub fn run(args: EmulateArgs) -> Result<(), CliError> {
         _ => String::new(),
     };
     note(&format!(
-        "emulate: {} samples ({} sent clean), {} frames corrupted, {} dropped, {} garbage bursts, {} disconnects, {} overruns, {} commands",
+        "emulate: {} samples ({} sent clean), {} frames corrupted, {} dropped, {} garbage bursts, {} disconnects, {} overruns, {} commands, {} flap commands ({} refused), {} flap watchdog trips",
         report.samples_generated,
         report.samples_sent,
         report.frames_corrupted,
@@ -248,7 +254,10 @@ pub fn run(args: EmulateArgs) -> Result<(), CliError> {
         report.garbage_bursts,
         report.disconnects,
         report.overruns,
-        report.commands
+        report.commands,
+        report.flap_commands,
+        report.flap_refused,
+        report.watchdog_trips
     ));
     match super::runner::interrupted() {
         Some(sig) => Err(super::runner::stopped(

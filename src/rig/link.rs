@@ -13,6 +13,7 @@
 //! [`LinkEvent::Warning`] naming the channel. With [`CalSource::Device`] the device's factors
 //! are used from its first info frame on.
 
+use super::latency::{LatencyRecorder, LatencySummary};
 use super::decoder::{DecodeError, Decoder, DecoderStats, SeqTracker, SeqVerdict, tracker_index};
 use super::protocol::{
     Ack, Body, Command, DeviceInfo, Frame, RawSample, RigStatus, encode_frame, kind,
@@ -105,6 +106,17 @@ pub struct LinkStats {
     pub events_dropped: u64,
     /// Commands written.
     pub commands_sent: u64,
+    /// Commands not queued because the command queue was full (the writer fell
+    /// [`COMMAND_QUEUE`] commands behind), or not written because the link went down first.
+    #[serde(default)]
+    pub commands_dropped: u64,
+    /// `flap` commands written.
+    #[serde(default)]
+    pub flap_commands_sent: u64,
+    /// The host loop's latency, from the arrival of the sample a flap command answers to the
+    /// command's departure ([`super::latency`]).
+    #[serde(default)]
+    pub loop_latency: LatencySummary,
     pub connected: bool,
     pub last_error: Option<String>,
     /// The latest device info.
@@ -141,6 +153,16 @@ pub enum RigError {
     NotConnected { port: String },
     #[error("the link's reader thread has stopped")]
     Closed,
+    #[error("{port}: {command} refused: {reason}")]
+    Refused {
+        port: String,
+        command: &'static str,
+        reason: &'static str,
+    },
+    #[error(
+        "{port}: {command} dropped: the command queue is full ({COMMAND_QUEUE} commands behind)"
+    )]
+    QueueFull { port: String, command: &'static str },
     #[error("{0}")]
     Config(String),
 }
@@ -478,18 +500,91 @@ pub fn tunnel_speed(sample: &Sample, rho_kg_m3: f64) -> f64 {
     speed_from_pitot(sample.get(Channel::Pitot), rho_kg_m3)
 }
 
-/// The live link: owns the reader thread, which owns the port.
+/// Commands the link queues for its writer; one more is dropped and counted
+/// ([`LinkStats::commands_dropped`]), so that a sender never waits.
+pub const COMMAND_QUEUE: usize = 256;
+
+/// The live link: owns the reader thread, which owns the port, and the writer thread, which
+/// writes the commands to a clone of it as soon as they are queued.
 pub struct RigLink {
     events: Option<mpsc::Receiver<LinkEvent>>,
-    cmd_tx: std::sync::mpsc::Sender<Command>,
+    cmd_tx: std::sync::mpsc::SyncSender<Queued>,
     shared: Arc<Shared>,
     thread: Option<JoinHandle<()>>,
+    writer: Option<JoinHandle<()>>,
     port: String,
 }
+
+/// A command waiting for the writer, with the arrival of the sample it answers (for the
+/// loop latency).
+struct Queued {
+    cmd: Command,
+    answers: Option<Instant>,
+}
+
+/// How many arrival times of the latest samples the link keeps to match flap commands to.
+const ARRIVALS_KEPT: usize = 4096;
 
 struct Shared {
     stats: Mutex<LinkStats>,
     stop: AtomicBool,
+    /// The port's write half (a clone of the reader's), `None` while the link is down.
+    writer: Mutex<Option<Box<dyn serialport::SerialPort>>>,
+    /// The writer's counters and the reason its last write failed (the reader then drops
+    /// the link).
+    written: Mutex<Written>,
+    /// A `Start` was written and no `Stop` since: samples are expected.
+    expect_data: AtomicBool,
+    /// (sample time on the link, when the read that completed it returned), newest last.
+    arrivals: Mutex<std::collections::VecDeque<(f64, Instant)>>,
+}
+
+#[derive(Default)]
+struct Written {
+    sent: u64,
+    dropped: u64,
+    flap_sent: u64,
+    latency: LatencyRecorder,
+    failed: Option<String>,
+}
+
+impl Shared {
+    fn new(stats: LinkStats) -> Shared {
+        Shared {
+            stats: Mutex::new(stats),
+            stop: AtomicBool::new(false),
+            writer: Mutex::new(None),
+            written: Mutex::new(Written::default()),
+            expect_data: AtomicBool::new(false),
+            arrivals: Mutex::new(std::collections::VecDeque::with_capacity(ARRIVALS_KEPT)),
+        }
+    }
+
+    fn written(&self) -> std::sync::MutexGuard<'_, Written> {
+        self.written.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    fn set_writer(&self, port: Option<Box<dyn serialport::SerialPort>>) {
+        *self.writer.lock().unwrap_or_else(|p| p.into_inner()) = port;
+    }
+
+    /// The writer's counters over a snapshot of the reader's.
+    fn merge_written(&self, s: &mut LinkStats) {
+        let w = self.written();
+        s.commands_sent = w.sent;
+        s.commands_dropped = w.dropped;
+        s.flap_commands_sent = w.flap_sent;
+        s.loop_latency = w.latency.summary();
+    }
+
+    /// When the sample of link time `t_s` arrived (the newest if `None`).
+    fn arrival(&self, t_s: Option<f64>) -> Option<Instant> {
+        let a = self.arrivals.lock().unwrap_or_else(|p| p.into_inner());
+        match t_s {
+            None => a.back().map(|x| x.1),
+            Some(t) => a.iter().rev().find(|x| x.0 == t).map(|x| x.1),
+        }
+    }
 }
 
 impl Shared {
@@ -537,25 +632,29 @@ impl RigLink {
             message,
         })?;
         let (ev_tx, ev_rx) = mpsc::channel(cfg.channel_capacity);
-        let (cmd_tx, cmd_rx) = std::sync::mpsc::channel();
-        let shared = Arc::new(Shared {
-            stats: Mutex::new(LinkStats {
-                connected: true,
-                ..LinkStats::default()
-            }),
-            stop: AtomicBool::new(false),
-        });
-        let sh = shared.clone();
+        let (cmd_tx, cmd_rx) = std::sync::mpsc::sync_channel(COMMAND_QUEUE);
+        let shared = Arc::new(Shared::new(LinkStats {
+            connected: true,
+            ..LinkStats::default()
+        }));
         let name = cfg.port.clone();
+        let sh = shared.clone();
+        let writer = std::thread::Builder::new()
+            .name(format!("rig-link-tx {name}"))
+            .spawn(move || writer_thread(cmd_rx, sh))
+            .map_err(|e| RigError::Config(format!("cannot start the writer thread: {e}")))?;
+        let sh = shared.clone();
+        let hello = cmd_tx.clone();
         let thread = std::thread::Builder::new()
             .name(format!("rig-link {name}"))
-            .spawn(move || reader_thread(cfg, port, ev_tx, cmd_rx, sh))
+            .spawn(move || reader_thread(cfg, port, ev_tx, hello, sh))
             .map_err(|e| RigError::Config(format!("cannot start the reader thread: {e}")))?;
         Ok(RigLink {
             events: Some(ev_rx),
             cmd_tx,
             shared,
             thread: Some(thread),
+            writer: Some(writer),
             port: name,
         })
     }
@@ -575,19 +674,79 @@ impl RigLink {
         self.events.take()
     }
 
-    /// Queues a command for the device; an error while the link is down.
+    /// Queues a command for the device without waiting: the writer thread writes it at once.
+    /// An error while the link is down, when the queue is full (the command is dropped and
+    /// counted), and for a `flap` command to a device whose latest status does not say it
+    /// has a flap (bit 5). A `flap` command answers the newest sample (its loop latency is
+    /// measured from that sample's arrival).
     pub fn send(&self, cmd: Command) -> Result<(), RigError> {
-        if !self.shared.stats().connected {
+        self.queue(cmd, None)
+    }
+
+    /// `flap` for a command in rad, answering the sample of link time `sample_t_s` (the
+    /// loop latency is measured from its arrival; the newest sample's if `None`). Refused
+    /// when the value is not finite or beyond 30 deg.
+    pub fn send_flap(&self, rad: f64, sample_t_s: Option<f64>) -> Result<(), RigError> {
+        let cmd = Command::flap_rad(rad).ok_or(RigError::Refused {
+            port: self.port.clone(),
+            command: "flap",
+            reason: "the command is not finite or beyond +-30 deg (+-523599 urad)",
+        })?;
+        self.queue(cmd, sample_t_s)
+    }
+
+    /// Whether the device's latest status says it has a flap (status bit 5).
+    pub fn has_flap(&self) -> bool {
+        self.shared.stats().status.is_some_and(|s| s.has_flap)
+    }
+
+    fn queue(&self, cmd: Command, sample_t_s: Option<f64>) -> Result<(), RigError> {
+        let (connected, status) = {
+            let s = self.shared.stats();
+            (s.connected, s.status)
+        };
+        if !connected {
             return Err(RigError::NotConnected {
                 port: self.port.clone(),
             });
         }
-        self.cmd_tx.send(cmd).map_err(|_| RigError::Closed)
+        let mut answers = None;
+        if let Command::Flap { .. } = cmd {
+            let reason = match status {
+                None => Some("no status frame from the device yet says it has a flap"),
+                Some(st) if !st.has_flap => Some(
+                    "the device has no flap (status bit 5 clear: no flap servo, or older \
+                     firmware)",
+                ),
+                Some(_) => None,
+            };
+            if let Some(reason) = reason {
+                return Err(RigError::Refused {
+                    port: self.port.clone(),
+                    command: "flap",
+                    reason,
+                });
+            }
+            answers = self.shared.arrival(sample_t_s);
+        }
+        match self.cmd_tx.try_send(Queued { cmd, answers }) {
+            Ok(()) => Ok(()),
+            Err(std::sync::mpsc::TrySendError::Full(_)) => {
+                self.shared.written().dropped += 1;
+                Err(RigError::QueueFull {
+                    port: self.port.clone(),
+                    command: cmd.name(),
+                })
+            }
+            Err(std::sync::mpsc::TrySendError::Disconnected(_)) => Err(RigError::Closed),
+        }
     }
 
     /// A snapshot of the counters.
     pub fn stats(&self) -> LinkStats {
-        self.shared.stats().clone()
+        let mut s = self.shared.stats().clone();
+        self.shared.merge_written(&mut s);
+        s
     }
 
     pub fn port(&self) -> &str {
@@ -605,6 +764,10 @@ impl RigLink {
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
+        if let Some(t) = self.writer.take() {
+            let _ = t.join();
+        }
+        self.shared.set_writer(None);
     }
 }
 
@@ -614,29 +777,83 @@ impl Drop for RigLink {
     }
 }
 
+/// Writes the queued commands as they come, numbered with the host's counter, to the
+/// reader's port clone; measures the loop latency of the `flap` commands.
+fn writer_thread(cmd_rx: std::sync::mpsc::Receiver<Queued>, shared: Arc<Shared>) {
+    let mut cmd_seq: u32 = 0;
+    let mut out = Vec::with_capacity(64);
+    while !shared.stop.load(Ordering::SeqCst) {
+        let q = match cmd_rx.recv_timeout(Duration::from_millis(20)) {
+            Ok(q) => q,
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => continue,
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
+        };
+        out.clear();
+        let frame = Frame {
+            seq: cmd_seq,
+            body: Body::Command(q.cmd),
+        };
+        encode_frame(&frame, &mut out).expect("commands always encode");
+        let mut w = shared.writer.lock().unwrap_or_else(|p| p.into_inner());
+        let Some(port) = w.as_mut() else {
+            // The link went down after the command was queued.
+            drop(w);
+            shared.written().dropped += 1;
+            continue;
+        };
+        cmd_seq = cmd_seq.wrapping_add(1);
+        let r = port.write_all(&out);
+        let departed = Instant::now();
+        let r = r.and_then(|_| port.flush());
+        drop(w);
+        let mut wr = shared.written();
+        match r {
+            Ok(()) => {
+                match q.cmd {
+                    Command::Start => shared.expect_data.store(true, Ordering::SeqCst),
+                    Command::Stop => shared.expect_data.store(false, Ordering::SeqCst),
+                    Command::Flap { .. } => {
+                        wr.flap_sent += 1;
+                        if let Some(a) = q.answers {
+                            wr.latency
+                                .record(departed.duration_since(a).as_secs_f64() * 1e6);
+                        }
+                    }
+                    _ => {}
+                }
+                wr.sent += 1;
+            }
+            Err(e) => {
+                wr.dropped += 1;
+                wr.failed = Some(format!("write failed: {e}"));
+            }
+        }
+    }
+}
+
 fn reader_thread(
     cfg: LinkConfig,
     port: Box<dyn serialport::SerialPort>,
     ev_tx: mpsc::Sender<LinkEvent>,
-    cmd_rx: std::sync::mpsc::Receiver<Command>,
+    cmd_tx: std::sync::mpsc::SyncSender<Queued>,
     shared: Arc<Shared>,
 ) {
     let mut core = LinkCore::new(cfg.cal, cfg.cal_source, cfg.rho_kg_m3);
+    shared.set_writer(port.try_clone().ok());
     let mut port = Some(port);
-    let mut cmd_seq: u32 = 0;
     let mut buf = vec![0u8; 4096];
-    let mut out = Vec::with_capacity(64);
     let mut last_byte = Instant::now();
-    let mut expect_data = false;
     let mut dropped = 0u64;
     let mut pending: Vec<LinkEvent> = Vec::with_capacity(256);
     let mut need_hello = cfg.auto_start;
+    let mut arrived: Vec<f64> = Vec::with_capacity(64);
 
     let publish = |core: &LinkCore, connected: bool, dropped: u64| {
         let mut s = shared.stats();
         *s = core.stats().clone();
         s.connected = connected;
         s.events_dropped = dropped;
+        shared.merge_written(&mut s);
     };
 
     while !shared.stop.load(Ordering::SeqCst) {
@@ -650,48 +867,27 @@ fn reader_thread(
                 break;
             }
             if let Ok(p) = open_port(&cfg) {
+                shared.set_writer(p.try_clone().ok());
                 port = Some(p);
                 core.stats_mut().reconnects += 1;
                 pending.push(LinkEvent::Reconnected);
                 last_byte = Instant::now();
                 need_hello = cfg.auto_start;
-                expect_data = false;
+                shared.expect_data.store(false, Ordering::SeqCst);
             }
             dropped += flush(&ev_tx, &mut pending);
             publish(&core, port.is_some(), dropped);
             continue;
         };
 
-        let mut failure: Option<String> = None;
-        let mut cmds: Vec<Command> = Vec::new();
+        let mut failure: Option<String> = shared.written().failed.take();
         if need_hello {
-            cmds.push(Command::RequestInfo);
-            cmds.push(Command::Start);
-            need_hello = false;
-        }
-        while let Ok(c) = cmd_rx.try_recv() {
-            cmds.push(c);
-        }
-        for c in cmds {
-            match c {
-                Command::Start => expect_data = true,
-                Command::Stop => expect_data = false,
-                _ => {}
-            }
-            out.clear();
-            let frame = Frame {
-                seq: cmd_seq,
-                body: Body::Command(c),
-            };
-            encode_frame(&frame, &mut out).expect("commands always encode");
-            cmd_seq = cmd_seq.wrapping_add(1);
-            match p.write_all(&out).and_then(|_| p.flush()) {
-                Ok(()) => core.stats_mut().commands_sent += 1,
-                Err(e) => {
-                    failure = Some(format!("write failed: {e}"));
-                    break;
+            for cmd in [Command::RequestInfo, Command::Start] {
+                if cmd_tx.try_send(Queued { cmd, answers: None }).is_err() {
+                    shared.written().dropped += 1;
                 }
             }
+            need_hello = false;
         }
 
         if failure.is_none() {
@@ -699,15 +895,28 @@ fn reader_thread(
                 Ok(0) => failure = Some("port closed (end of file)".into()),
                 Ok(n) => {
                     last_byte = Instant::now();
+                    arrived.clear();
                     core.feed(&buf[..n], |e| {
-                        if matches!(e, LinkEvent::Sample(_)) {
-                            expect_data = true;
+                        if let LinkEvent::Sample(s) = &e {
+                            arrived.push(s.t_s);
                         }
                         pending.push(e)
                     });
+                    if !arrived.is_empty() {
+                        shared.expect_data.store(true, Ordering::SeqCst);
+                        let mut a = shared.arrivals.lock().unwrap_or_else(|p| p.into_inner());
+                        for &t in &arrived {
+                            if a.len() == ARRIVALS_KEPT {
+                                a.pop_front();
+                            }
+                            a.push_back((t, last_byte));
+                        }
+                    }
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {
-                    if expect_data && last_byte.elapsed() > cfg.silence_timeout {
+                    if shared.expect_data.load(Ordering::SeqCst)
+                        && last_byte.elapsed() > cfg.silence_timeout
+                    {
                         failure = Some(format!(
                             "no data for {:.1} s",
                             cfg.silence_timeout.as_secs_f64()
@@ -720,6 +929,7 @@ fn reader_thread(
         }
 
         if let Some(reason) = failure {
+            shared.set_writer(None);
             port = None;
             core.link_lost();
             core.stats_mut().link_losses += 1;
@@ -799,14 +1009,11 @@ mod poison_tests {
 
     #[test]
     fn a_reader_thread_that_panicked_holding_the_counters_does_not_panic_the_console() {
-        let shared = Arc::new(Shared {
-            stats: Mutex::new(LinkStats {
-                connected: true,
-                samples: 7,
-                ..LinkStats::default()
-            }),
-            stop: AtomicBool::new(false),
-        });
+        let shared = Arc::new(Shared::new(LinkStats {
+            connected: true,
+            samples: 7,
+            ..LinkStats::default()
+        }));
         let sh = shared.clone();
         let reader = std::thread::spawn(move || {
             let _held = sh.stats.lock().unwrap();
@@ -814,12 +1021,13 @@ mod poison_tests {
         });
         assert!(reader.join().is_err());
         assert!(shared.stats.is_poisoned());
-        let (cmd_tx, _cmd_rx) = std::sync::mpsc::channel();
+        let (cmd_tx, _cmd_rx) = std::sync::mpsc::sync_channel(1);
         let link = RigLink {
             events: None,
             cmd_tx,
             shared,
             thread: None,
+            writer: None,
             port: "/dev/test".into(),
         };
         let s = link.stats();

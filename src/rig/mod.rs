@@ -6,13 +6,15 @@ pub mod cobs;
 pub mod crc;
 pub mod decoder;
 pub mod emulator;
+pub mod latency;
 pub mod link;
 pub mod protocol;
 pub mod sim_device;
 
+pub use latency::LatencySummary;
 pub use decoder::{DecodeError, Decoder, DecoderStats, SeqTracker, SeqVerdict};
 pub use link::{
-    CalSource, LinkConfig, LinkCore, LinkEvent, LinkStats, RigError, RigLink, acquire, acquire_on,
+    COMMAND_QUEUE, CalSource, LinkConfig, LinkCore, LinkEvent, LinkStats, RigError, RigLink, acquire, acquire_on,
     acquire_until, tunnel_speed,
 };
 pub use protocol::{

@@ -359,6 +359,11 @@ impl Acquisition {
             Control::ProbeAngle(a) => Some(Event::Command {
                 text: format!("sniffer probe at {} deg", a.to_degrees()),
             }),
+            // The armed loop's commands go to the source directly and to `/control`; one
+            // sent by hand is an event.
+            Control::Flap { command_rad } => Some(Event::Command {
+                text: format!("flap command {} deg", command_rad.to_degrees()),
+            }),
         };
         if let Some(e) = event {
             self.record(e);

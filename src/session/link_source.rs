@@ -4,11 +4,16 @@
 //! otherwise, and for the locks and holds, they are worked at the rig, not from the console,
 //! and refused with that reason. A device that answers one of those commands with anything
 //! but ok raises an alarm naming the command and the result.
+//!
+//! [`Control::Flap`] goes to the device as its `flap` command (i32 microradians) when its
+//! latest status says it has a flap (bit 5), refused otherwise; each answers the newest
+//! sample taken from the link, so the link measures the loop's latency from that sample's
+//! arrival to the command's departure ([`crate::rig::LinkStats::loop_latency`]).
 
 use super::source::{Control, ControlError, Health, Remote, Source, SourceKind, SourceStatus};
 use super::timeline::Timeline;
 use crate::model::Profile;
-use crate::rig::protocol::{MAX_TUNNEL_SPEED_MM_S, kind, kind_name};
+use crate::rig::protocol::{MAX_FLAP_URAD, MAX_TUNNEL_SPEED_MM_S, kind, kind_name};
 use crate::rig::{AckResult, Command, LinkConfig, LinkEvent, RigError, RigLink, RigStatus};
 use crate::sim::Sample;
 use std::collections::VecDeque;
@@ -37,6 +42,8 @@ pub struct LinkSource {
     notes: Vec<String>,
     /// The link's own events to record as they are (lost, back).
     link_events: VecDeque<crate::record::Event>,
+    /// The link time of the newest sample taken (a flap command answers it).
+    last_link_t_s: Option<f64>,
 }
 
 fn result_text(r: AckResult) -> &'static str {
@@ -76,6 +83,7 @@ impl LinkSource {
             last_sample_at: None,
             notes: Vec::new(),
             link_events: VecDeque::new(),
+            last_link_t_s: None,
         })
     }
 
@@ -140,6 +148,7 @@ impl Source for LinkSource {
                         .last_sample_at
                         .map_or(0.0, |t| now.duration_since(t).as_secs_f64());
                     self.last_sample_at = Some(now);
+                    self.last_link_t_s = Some(s.t_s);
                     let (t, change) = self.timeline.map_after_pause(s.t_s, pause);
                     if let Some(c) = change {
                         tracing::info!(note = %c.describe(), "new link epoch");
@@ -195,6 +204,7 @@ impl Source for LinkSource {
                             | kind::PPDS_GUST
                             | kind::PPDS_FREQUENCY
                             | kind::PPDS_AMPLITUDE
+                            | kind::FLAP
                     ) && a.result != AckResult::Ok =>
                 {
                     let message = format!(
@@ -269,6 +279,34 @@ impl Source for LinkSource {
                 self.send(Command::PpdsGust { on: true })
             }
             Control::Gust(None) => self.send(Command::PpdsGust { on: false }),
+            Control::Flap { command_rad } => {
+                if !self.has_flap() {
+                    return Err(ControlError::NotHere {
+                        control: control.clone(),
+                        on: SourceKind::Rig,
+                        reason: if self.status.is_none() {
+                            "no status frame from the device yet says it has a flap"
+                        } else {
+                            "the device has no flap (status bit 5 clear: no flap servo, or \
+                             older firmware)"
+                        },
+                    });
+                }
+                if Command::flap_rad(command_rad).is_none() {
+                    let max = MAX_FLAP_URAD as f64 * 1e-6;
+                    return Err(ControlError::OutOfRange {
+                        on: SourceKind::Rig,
+                        what: "flap command",
+                        value: command_rad,
+                        min: -max,
+                        max,
+                        unit: "rad",
+                    });
+                }
+                self.link
+                    .send_flap(command_rad, self.last_link_t_s)
+                    .map_err(|e| ControlError::Link(e.to_string()))
+            }
             _ => Err(ControlError::not_here(control, SourceKind::Rig)),
         }
     }
@@ -310,6 +348,11 @@ impl Source for LinkSource {
 
     fn link_stats(&self) -> Option<crate::rig::LinkStats> {
         Some(self.link.stats())
+    }
+
+    /// The device's latest status says it has a flap (bit 5).
+    fn has_flap(&self) -> bool {
+        self.status.is_some_and(|st| st.has_flap)
     }
 
     /// What the latest status frame says the device takes.
