@@ -316,13 +316,15 @@ fn arb_frame() -> impl Strategy<Value = Frame> {
         prop::collection::vec(any::<i32>(), 1..=MAX_CHANNELS),
     )
         .prop_map(|(t, c)| Body::Sample(RawSample::new(t, &c)));
-    let status = (any::<[bool; 5]>(), any::<u16>()).prop_map(|(b, f)| {
+    let status = (any::<[bool; 7]>(), any::<u16>()).prop_map(|(b, f)| {
         Body::Status(RigStatus {
             plunge_locked: b[0],
             pitch_locked: b[1],
             streaming: b[2],
             takes_tunnel_speed: b[3],
             takes_kick: b[4],
+            has_flap: b[5],
+            watchdog: b[6],
             sensor_faults: f,
         })
     });
@@ -332,6 +334,7 @@ fn arb_frame() -> impl Strategy<Value = Frame> {
             axis: if pitch { Axis::Pitch } else { Axis::Plunge },
             size,
         }),
+        (-523_599i32..=523_599).prop_map(|microradians| Command::Flap { microradians }),
     ]
     .prop_map(Body::Command);
     let ack = (any::<u32>(), any::<u8>(), 0u8..4).prop_map(|(s, k, r)| {
