@@ -19,7 +19,9 @@ use super::protocol::{
     Ack, Body, Command, DeviceInfo, Frame, RawSample, RigStatus, encode_frame, kind,
 };
 use crate::model::Profile;
-use crate::sim::channels::{Calibration, Channel, N_CHANNELS, Sample, speed_from_pitot};
+use crate::sim::channels::{
+    Calibration, Channel, N_CHANNELS, N_CHANNELS_BEFORE_FLAP, Sample, speed_from_pitot,
+};
 use serde::{Deserialize, Serialize};
 use std::io::{Read, Write};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -121,6 +123,11 @@ pub struct LinkStats {
     pub last_error: Option<String>,
     /// The latest device info.
     pub device: Option<DeviceInfo>,
+    /// The latest device info declares the flap encoder (channel 8 `flap`): without it (a
+    /// device of 8 channels) the samples' flap channel is absent (filled with 0 counts, not
+    /// measured).
+    #[serde(default)]
+    pub flap_channel: bool,
     /// The latest status.
     pub status: Option<RigStatus>,
     /// Time of the latest sample, s.
@@ -333,7 +340,15 @@ impl LinkCore {
         if info.sample_rate_mhz > 0 {
             self.period_s = 1000.0 / info.sample_rate_mhz as f64;
         }
-        if info.channels.len() != N_CHANNELS {
+        let n = info.channels.len();
+        if n == N_CHANNELS_BEFORE_FLAP {
+            emit(LinkEvent::Warning {
+                message: format!(
+                    "device declares {n} channels, without the flap encoder: its flap is \
+                     absent (no flap commands; the flap channel is not measured)"
+                ),
+            });
+        } else if n != N_CHANNELS {
             emit(LinkEvent::Warning {
                 message: format!(
                     "device declares {} channels; flutterlab expects {N_CHANNELS}",
@@ -354,7 +369,7 @@ impl LinkCore {
         }
         match self.cal_source {
             CalSource::Device => {
-                if info.channels.len() == N_CHANNELS {
+                if n == N_CHANNELS || n == N_CHANNELS_BEFORE_FLAP {
                     for (i, c) in info.channels.iter().enumerate() {
                         self.cal.scale[i] = c.scale;
                         self.cal.offset[i] = c.offset;
@@ -378,6 +393,10 @@ impl LinkCore {
                 }
             }
         }
+        self.stats.flap_channel = info
+            .channels
+            .get(Channel::Flap as usize)
+            .is_some_and(|c| c.name == Channel::Flap.name());
         self.stats.device = Some(info.clone());
         emit(LinkEvent::Info(info));
     }
@@ -417,11 +436,13 @@ impl LinkCore {
     }
 
     fn on_sample(&mut self, raw: RawSample, verdict: SeqVerdict, emit: &mut impl FnMut(LinkEvent)) {
-        if raw.n_channels as usize != N_CHANNELS {
+        let n = raw.n_channels as usize;
+        if n != N_CHANNELS && n != N_CHANNELS_BEFORE_FLAP {
             self.stats.malformed += 1;
             emit(LinkEvent::Warning {
                 message: format!(
-                    "sample frame carries {} channels; expected {N_CHANNELS}: dropped",
+                    "sample frame carries {} channels; expected {N_CHANNELS} (or \
+                     {N_CHANNELS_BEFORE_FLAP} without the flap encoder): dropped",
                     raw.n_channels
                 ),
             });
@@ -477,8 +498,10 @@ impl LinkCore {
         };
         self.last_ts_us = raw.timestamp_us;
         let t_s = self.t_offset + (raw.timestamp_us - epoch) as f64 / 1e6;
+        // A device without the flap encoder: its flap channel is 0 counts (absent, as
+        // `LinkStats::flap_channel` says).
         let mut counts = [0i32; N_CHANNELS];
-        counts.copy_from_slice(&raw.counts[..N_CHANNELS]);
+        counts[..n].copy_from_slice(&raw.counts[..n]);
         let s = Sample::from_counts(t_s, counts, &self.cal);
         self.stats.samples += 1;
         self.stats.last_sample_t_s = t_s;
@@ -695,15 +718,17 @@ impl RigLink {
         self.queue(cmd, sample_t_s)
     }
 
-    /// Whether the device's latest status says it has a flap (status bit 5).
+    /// Whether the device has a flap: its latest status says so (bit 5) and its info frame
+    /// declares the flap encoder.
     pub fn has_flap(&self) -> bool {
-        self.shared.stats().status.is_some_and(|s| s.has_flap)
+        let s = self.shared.stats();
+        s.flap_channel && s.status.is_some_and(|s| s.has_flap)
     }
 
     fn queue(&self, cmd: Command, sample_t_s: Option<f64>) -> Result<(), RigError> {
-        let (connected, status) = {
+        let (connected, status, flap_channel) = {
             let s = self.shared.stats();
-            (s.connected, s.status)
+            (s.connected, s.status, s.flap_channel)
         };
         if !connected {
             return Err(RigError::NotConnected {
@@ -717,6 +742,10 @@ impl RigLink {
                 Some(st) if !st.has_flap => Some(
                     "the device has no flap (status bit 5 clear: no flap servo, or older \
                      firmware)",
+                ),
+                Some(_) if !flap_channel => Some(
+                    "the device has no flap encoder (its info frame declares no `flap` \
+                     channel)",
                 ),
                 Some(_) => None,
             };

@@ -195,7 +195,7 @@ impl DeviceModel for SimDevice {
             streaming: false,
             takes_tunnel_speed: true,
             takes_kick: true,
-            has_flap: false,
+            has_flap: self.rig.has_flap(),
             watchdog: false,
             sensor_faults: 0,
         }
@@ -204,6 +204,17 @@ impl DeviceModel for SimDevice {
     /// The tunnel speed and the kicks by remote command: exactly what the schedule's `speed`,
     /// `kick` and `kick-pitch` do (a kick of 0 brings the axis to rest at zero), refused with
     /// the simulated rig's reason (outside the profile's tunnel range, beyond the stops).
+    /// A profile with a `[flap]` table has the flap (its servo in the simulator).
+    fn has_flap(&self) -> bool {
+        self.rig.has_flap()
+    }
+
+    /// To the simulator's servo (`RigSim::set_flap_command`): held until the next, moved
+    /// within the profile's deflection and rate limits.
+    fn set_flap_command(&mut self, rad: f64) {
+        self.rig.set_flap_command(rad);
+    }
+
     fn remote(&mut self, action: RigAction) -> Result<(), String> {
         let r = match action {
             RigAction::Speed(u) => self.rig.set_speed(u),

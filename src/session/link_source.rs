@@ -284,11 +284,16 @@ impl Source for LinkSource {
                     return Err(ControlError::NotHere {
                         control: control.clone(),
                         on: SourceKind::Rig,
-                        reason: if self.status.is_none() {
-                            "no status frame from the device yet says it has a flap"
-                        } else {
-                            "the device has no flap (status bit 5 clear: no flap servo, or \
-                             older firmware)"
+                        reason: match self.status {
+                            None => "no status frame from the device yet says it has a flap",
+                            Some(st) if !st.has_flap => {
+                                "the device has no flap (status bit 5 clear: no flap servo, \
+                                 or older firmware)"
+                            }
+                            Some(_) => {
+                                "the device has no flap encoder (its info frame declares no \
+                                 `flap` channel)"
+                            }
                         },
                     });
                 }
@@ -350,9 +355,10 @@ impl Source for LinkSource {
         Some(self.link.stats())
     }
 
-    /// The device's latest status says it has a flap (bit 5).
+    /// The device's latest status says it has a flap (bit 5) and its info frame declares the
+    /// flap encoder (a device of 8 channels has none: its flap is absent).
     fn has_flap(&self) -> bool {
-        self.status.is_some_and(|st| st.has_flap)
+        self.link.has_flap()
     }
 
     /// What the latest status frame says the device takes.

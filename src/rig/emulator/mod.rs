@@ -55,7 +55,7 @@ use super::protocol::{
     MAX_PPDS_AMPLITUDE_MDEG, MAX_PPDS_FREQUENCY_MHZ, MAX_SAMPLE_RATE_HZ, MAX_TUNNEL_SPEED_MM_S,
     RawSample, RigStatus, encode_frame,
 };
-use crate::sim::channels::{Channel, N_CHANNELS};
+use crate::sim::channels::{Channel, N_CHANNELS, N_CHANNELS_BEFORE_FLAP};
 use faults::FaultInjector;
 use port::{Conn, Endpoint, retry_later};
 use serde::Serialize;
@@ -91,6 +91,9 @@ pub struct EmulatorConfig {
     pub flap: bool,
     /// The flap watchdog's time: a non-zero command not renewed for this long goes to 0.
     pub flap_watchdog: Duration,
+    /// Channels declared and sent: [`N_CHANNELS`], or [`N_CHANNELS_BEFORE_FLAP`] for firmware
+    /// from before the flap encoder (the first 8; such a device has no flap either).
+    pub channels: usize,
 }
 
 impl Default for EmulatorConfig {
@@ -108,6 +111,7 @@ impl Default for EmulatorConfig {
             remote: true,
             flap: true,
             flap_watchdog: Duration::from_millis(FLAP_WATCHDOG_MS),
+            channels: N_CHANNELS,
         }
     }
 }
@@ -215,6 +219,13 @@ impl Emulator {
 
     fn check(cfg: &EmulatorConfig, source: &dyn DeviceModel) -> Result<(), EmulatorError> {
         cfg.faults.validate().map_err(EmulatorError::Config)?;
+        if cfg.channels != N_CHANNELS && cfg.channels != N_CHANNELS_BEFORE_FLAP {
+            return Err(EmulatorError::Config(format!(
+                "channels: {} declared; the device declares {N_CHANNELS} (with the flap \
+                 encoder) or {N_CHANNELS_BEFORE_FLAP} (firmware before it)",
+                cfg.channels
+            )));
+        }
         let r = source.sample_rate_hz();
         if !(r.is_finite() && (1.0..=MAX_SAMPLE_RATE_HZ).contains(&r)) {
             return Err(EmulatorError::Config(format!(
@@ -269,7 +280,7 @@ impl Emulator {
         DeviceInfo {
             firmware: self.cfg.firmware,
             sample_rate_mhz: (self.source.sample_rate_hz() * 1000.0).round() as u32,
-            channels: Channel::ALL
+            channels: Channel::ALL[..self.cfg.channels]
                 .iter()
                 .map(|c| ChannelInfo {
                     name: c.name().to_string(),
@@ -295,7 +306,7 @@ impl Emulator {
 
     /// The device has a flap it drives (the model has one, and not `--no-flap`).
     fn has_flap(&self) -> bool {
-        self.cfg.flap && self.source.has_flap()
+        self.cfg.flap && self.cfg.channels == N_CHANNELS && self.source.has_flap()
     }
 
     /// A `flap` command: to the servo and the watchdog re-armed, or refused without a flap.
@@ -686,7 +697,8 @@ impl Emulator {
                 .max_samples
                 .is_some_and(|m| self.report.samples_generated == m);
             let ts = (self.device_time_s * 1e6).round() as u64;
-            self.queue(Body::Sample(RawSample::new(ts, &counts)), last);
+            let n = self.cfg.channels;
+            self.queue(Body::Sample(RawSample::new(ts, &counts[..n])), last);
         }
     }
 

@@ -121,8 +121,9 @@ impl DeviceModel for SyntheticSource {
             q,
             23.5 + 11.459 * (self.gust + ppds + self.probe),
         ];
+        // No flap: its channel reads 0 counts.
         let mut c = [0i32; N_CHANNELS];
-        for (i, c) in c.iter_mut().enumerate() {
+        for (i, c) in c.iter_mut().enumerate().take(v.len()) {
             let noise = (self.rng.uniform() - 0.5) * 2.0 * self.cal.scale[i];
             *c = self.cal.counts(i, v[i] + noise);
         }
