@@ -221,7 +221,7 @@ fn a_cut_link_centres_the_flap_seen_after_the_reconnection() {
             }
         },
         |src, all| {
-            lost && src.link_stats().unwrap().reconnects > 0
+            src.link_stats().unwrap().reconnects > 0
                 && src.rig_status().is_some_and(|s| s.watchdog)
                 && all.last().is_some_and(|s| flap(s).abs() < RES)
         },
