@@ -32,6 +32,14 @@ pub struct BenchArgs {
     /// Print one JSON document.
     #[arg(long)]
     pub json: bool,
+    /// Only the rig loop's latency over the emulator's pty: from a sample frame's arrival to
+    /// the departure of the flap command answering it (mean, p99, max in us), on
+    /// profiles/nata2-flap.toml's simulator.
+    #[arg(long)]
+    pub rig_latency: bool,
+    /// Seconds of streaming timed by --rig-latency.
+    #[arg(long, default_value_t = 10.0)]
+    pub rig_seconds: f64,
 }
 
 #[derive(Debug, Serialize)]
@@ -341,6 +349,9 @@ fn gust_response_case(profile: &Profile, repeats: usize) -> Result<GustResponseC
 }
 
 pub fn run(args: BenchArgs) -> Result<(), CliError> {
+    if args.rig_latency {
+        return rig_latency(&args);
+    }
     if !(args.sim_seconds.is_finite() && args.sim_seconds > 0.0) {
         return Err(CliError::usage(format!(
             "--sim-seconds must be positive, got {}",
@@ -504,6 +515,45 @@ pub fn run(args: BenchArgs) -> Result<(), CliError> {
                 c.simulated_s
             );
         }
+    }
+    Ok(())
+}
+
+/// `flutterlab bench --rig-latency`: the host loop's latency over the emulator's pty.
+fn rig_latency(args: &BenchArgs) -> Result<(), CliError> {
+    if !(args.rig_seconds.is_finite() && args.rig_seconds > 0.0 && args.rig_seconds <= 3600.0) {
+        return Err(CliError::usage(format!(
+            "--rig-seconds: expected above 0 up to 3600 s, got {}",
+            args.rig_seconds
+        )));
+    }
+    let profile = Profile::nata2_flap();
+    let model = ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62));
+    let b = crate::rig::latency::bench_over_emulator(&profile, model, args.rig_seconds)
+        .map_err(|e| CliError::failure(format!("--rig-latency: {e}")))?;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&b).expect("report serialises")
+        );
+    } else {
+        let l = &b.latency;
+        println!(
+            "rig loop latency ({}, {:.1} s at {} Hz):",
+            b.name, b.seconds, b.sample_rate_hz
+        );
+        println!(
+            "  mean {:.1} us, p99 {:.1} us (latest {}), max {:.1} us over {} commands; {} samples, {} dropped, {} carried out by the device, {} watchdog trips",
+            l.mean_us,
+            l.p99_us,
+            crate::rig::latency::LATENCY_WINDOW.min(l.count as usize),
+            l.max_us,
+            l.count,
+            b.samples,
+            b.commands_dropped,
+            b.device_flap_commands,
+            b.watchdog_trips
+        );
     }
     Ok(())
 }
