@@ -146,7 +146,9 @@ pub fn bench_over_emulator(
     use std::sync::atomic::{AtomicBool, Ordering};
     use std::time::{Duration, Instant};
     if !(seconds.is_finite() && seconds > 0.0) {
-        return Err(format!("the latency bench needs a positive time, got {seconds} s"));
+        return Err(format!(
+            "the latency bench needs a positive time, got {seconds} s"
+        ));
     }
     if profile.flap.is_none() {
         return Err(format!(
@@ -155,10 +157,8 @@ pub fn bench_over_emulator(
         ));
     }
     let device = super::sim_device::SimDevice::new(profile, model);
-    let link_path = std::env::temp_dir().join(format!(
-        "flutterlab-latency-bench-{}",
-        std::process::id()
-    ));
+    let link_path =
+        std::env::temp_dir().join(format!("flutterlab-latency-bench-{}", std::process::id()));
     let mut emu = Emulator::on_pty(Box::new(device), EmulatorConfig::default(), Some(link_path))
         .map_err(|e| e.to_string())?;
     let path = emu.path().to_string_lossy().into_owned();

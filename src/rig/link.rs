@@ -13,8 +13,8 @@
 //! [`LinkEvent::Warning`] naming the channel. With [`CalSource::Device`] the device's factors
 //! are used from its first info frame on.
 
-use super::latency::{LatencyRecorder, LatencySummary};
 use super::decoder::{DecodeError, Decoder, DecoderStats, SeqTracker, SeqVerdict, tracker_index};
+use super::latency::{LatencyRecorder, LatencySummary};
 use super::protocol::{
     Ack, Body, Command, DeviceInfo, Frame, RawSample, RigStatus, encode_frame, kind,
 };
@@ -660,6 +660,12 @@ impl RigLink {
             connected: true,
             ..LinkStats::default()
         }));
+        // The write half before either thread starts: a command sent right after opening is
+        // written, not taken for one sent while the link was down.
+        shared.set_writer(Some(port.try_clone().map_err(|e| RigError::Open {
+            port: cfg.port.clone(),
+            message: format!("cannot share the port with the writer: {e}"),
+        })?));
         let name = cfg.port.clone();
         let sh = shared.clone();
         let writer = std::thread::Builder::new()
@@ -868,7 +874,6 @@ fn reader_thread(
     shared: Arc<Shared>,
 ) {
     let mut core = LinkCore::new(cfg.cal, cfg.cal_source, cfg.rho_kg_m3);
-    shared.set_writer(port.try_clone().ok());
     let mut port = Some(port);
     let mut buf = vec![0u8; 4096];
     let mut last_byte = Instant::now();
