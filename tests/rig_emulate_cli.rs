@@ -45,7 +45,9 @@ fn emulate_pty_serves_the_simulator() {
             }
             Ok(LinkEvent::Info(i)) => {
                 info = true;
-                assert_eq!(i.channels.len(), 8);
+                // The 8 channels and the flap encoder (issue 24).
+                assert_eq!(i.channels.len(), 9);
+                assert_eq!(i.channels[8].name, "flap");
                 assert_eq!(i.sample_rate_hz(), 1000.0);
             }
             Ok(_) => {}

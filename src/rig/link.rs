@@ -1041,6 +1041,77 @@ pub fn acquire(
 mod poison_tests {
     use super::*;
 
+    fn unthreaded(status: Option<RigStatus>, flap_channel: bool, queue: usize) -> RigLink {
+        let shared = Arc::new(Shared::new(LinkStats {
+            connected: true,
+            status,
+            flap_channel,
+            ..LinkStats::default()
+        }));
+        let (cmd_tx, cmd_rx) = std::sync::mpsc::sync_channel(queue);
+        // The receiver is kept (nobody drains it): the queue fills.
+        std::mem::forget(cmd_rx);
+        RigLink {
+            events: None,
+            cmd_tx,
+            shared,
+            thread: None,
+            writer: None,
+            port: "/dev/test".into(),
+        }
+    }
+
+    #[test]
+    fn a_full_command_queue_drops_and_counts_without_waiting() {
+        let flap = RigStatus {
+            has_flap: true,
+            ..RigStatus::default()
+        };
+        let link = unthreaded(Some(flap), true, 2);
+        assert!(link.has_flap());
+        link.send_flap(0.01, None).unwrap();
+        link.send(Command::Tare).unwrap();
+        let e = link.send_flap(0.02, None).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                RigError::QueueFull {
+                    command: "flap",
+                    ..
+                }
+            ),
+            "{e:?}"
+        );
+        assert!(e.to_string().contains("command queue is full"), "{e}");
+        assert_eq!(link.stats().commands_dropped, 1);
+        let e = link.send_flap(f64::NAN, None).unwrap_err();
+        assert!(e.to_string().contains("not finite"), "{e}");
+    }
+
+    #[test]
+    fn flap_commands_are_refused_without_the_flap_bit_or_the_flap_channel() {
+        for (status, channel, why) in [
+            (None, true, "no status frame"),
+            (Some(RigStatus::default()), true, "status bit 5 clear"),
+            (
+                Some(RigStatus {
+                    has_flap: true,
+                    ..RigStatus::default()
+                }),
+                false,
+                "no flap encoder",
+            ),
+        ] {
+            let link = unthreaded(status, channel, 4);
+            assert!(!link.has_flap());
+            let e = link.send(Command::flap_rad(0.01).unwrap()).unwrap_err();
+            assert!(matches!(e, RigError::Refused { .. }), "{e:?}");
+            assert!(e.to_string().contains(why), "{why}: {e}");
+            // Other commands still go.
+            link.send(Command::Tare).unwrap();
+        }
+    }
+
     #[test]
     fn a_reader_thread_that_panicked_holding_the_counters_does_not_panic_the_console() {
         let shared = Arc::new(Shared::new(LinkStats {
