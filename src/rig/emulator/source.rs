@@ -3,7 +3,7 @@
 use super::schedule::RigAction;
 use crate::rig::protocol::RigStatus;
 use crate::sim::NoiseGen;
-use crate::sim::channels::{Calibration, N_CHANNELS};
+use crate::sim::channels::{Calibration, Channel, N_CHANNELS};
 
 /// What the emulator serves: the rig's measurements, one sample period at a time.
 pub trait DeviceModel: Send {
@@ -120,10 +120,14 @@ impl DeviceModel for SyntheticSource {
             -w_a * w_a * a,
             q,
             23.5 + 11.459 * (self.gust + ppds + self.probe),
+            // this synthetic rig has no flap: its encoder reads 0, without noise
+            0.0,
         ];
-        // No flap: its channel reads 0 counts.
         let mut c = [0i32; N_CHANNELS];
-        for (i, c) in c.iter_mut().enumerate().take(v.len()) {
+        for (i, c) in c.iter_mut().enumerate() {
+            if i == Channel::Flap as usize {
+                continue;
+            }
             let noise = (self.rng.uniform() - 0.5) * 2.0 * self.cal.scale[i];
             *c = self.cal.counts(i, v[i] + noise);
         }
