@@ -6,14 +6,16 @@ pub mod cobs;
 pub mod crc;
 pub mod decoder;
 pub mod emulator;
+pub mod latency;
 pub mod link;
 pub mod protocol;
 pub mod sim_device;
 
 pub use decoder::{DecodeError, Decoder, DecoderStats, SeqTracker, SeqVerdict};
+pub use latency::LatencySummary;
 pub use link::{
-    CalSource, LinkConfig, LinkCore, LinkEvent, LinkStats, RigError, RigLink, acquire, acquire_on,
-    acquire_until, tunnel_speed,
+    COMMAND_QUEUE, CalSource, LinkConfig, LinkCore, LinkEvent, LinkStats, RigError, RigLink,
+    acquire, acquire_on, acquire_until, tunnel_speed,
 };
 pub use protocol::{
     Ack, AckResult, Body, ChannelInfo, Command, DeviceInfo, Frame, RawSample, RigStatus,
