@@ -14,6 +14,7 @@
 //! | `/events` | console event | `{"t_s", "kind", ...}`: an [`Event`] |
 //! | `/profile` | recording (once, first) | name, source, the profile's TOML text and JSON form, calibration, time zero |
 //! | `/analysis` | analysis report (about once a second) | `{"t_s", "report": {...}}` |
+//! | `/control` | arm, disarm (cause, reason), block of flap commands | `{"t_s", "kind", ...}`: a [`control::ControlRecord`] |
 //!
 //! Sample `k` of a `/samples` block is `t_s[k]`, `counts.<channel>[k]`, `values.<channel>[k]`;
 //! the message's `log_time` is that of the block's first sample. Blocks are cut short before
@@ -45,6 +46,7 @@
 //! [`Channel::ALL`]: crate::sim::Channel::ALL
 //! [`Sample::t_s`]: crate::sim::Sample::t_s
 
+pub mod control;
 mod output;
 mod reader;
 mod recover;

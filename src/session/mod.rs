@@ -17,6 +17,7 @@
 //! headless. Pure fits and signal processing belong in `analysis`, not here.
 
 pub mod acquisition;
+pub mod arming;
 pub mod clock;
 pub mod csv_load;
 pub mod gust_sweep;
