@@ -58,6 +58,11 @@ pub struct ConsoleArgs {
     /// plan. Live sources only.
     #[arg(long, value_name = "PLAN", num_args = 0..=1, conflicts_with_all = ["replay", "identify"])]
     pub sweep: Option<Option<PathBuf>>,
+    /// A controller to arm from the control screen (`C`, then `A`; `D` disarms from every
+    /// screen): a controller file (TOML, as `flutterlab control design` writes it) made for
+    /// the profile's sample rate. Live sources only.
+    #[arg(long, value_name = "C.toml", conflicts_with = "replay")]
+    pub controller: Option<PathBuf>,
 }
 
 impl Default for ConsoleArgs {
@@ -75,6 +80,7 @@ impl Default for ConsoleArgs {
             logs: PathBuf::from("logs"),
             identify: false,
             sweep: None,
+            controller: None,
         }
     }
 }
@@ -176,6 +182,10 @@ pub fn build_app(args: &ConsoleArgs) -> Result<App, CliError> {
             .map_err(|(k, m)| CliError::usage(format!("{}: --sweep: {k}: {m}", path.display())))?;
         setup.plan = plan;
     }
+    let arming = match &args.controller {
+        Some(path) => Some(load_controller(path, &profile)?),
+        None => None,
+    };
     let app = App::new(config, &profile, source)
         .with_analyzer(Box::new(LcoAnalyzer::new(&profile, rate)))
         .with_profile_output("profiles", &rig)
@@ -190,6 +200,10 @@ pub fn build_app(args: &ConsoleArgs) -> Result<App, CliError> {
             Err(e) => app.recording_off(&e),
         }
     };
+    let app = match arming {
+        Some((arming, file)) => app.with_controller(arming, &file),
+        None => app,
+    };
     Ok(if args.identify {
         app.open_identify()
     } else if args.sweep.is_some() {
@@ -197,6 +211,32 @@ pub fn build_app(args: &ConsoleArgs) -> Result<App, CliError> {
     } else {
         app
     })
+}
+
+/// Reads a controller file for the console: its loop, with the profile's alarm limits and
+/// sample rate (a file made for another rate is refused, naming both).
+pub fn load_controller(
+    path: &Path,
+    profile: &Profile,
+) -> Result<(crate::session::arming::Arming, String), CliError> {
+    let shown = path.display().to_string();
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| CliError::usage(format!("--controller {shown}: cannot read it: {e}")))?;
+    let file = crate::control::file::ControllerFile::parse(&text)
+        .map_err(|e| CliError::usage(format!("--controller {shown}: {e}")))?;
+    let rate = profile.rig.sample_rate_hz;
+    let file_rate = 1.0 / file.dt_s();
+    if (file_rate - rate).abs() > 1e-6 * rate {
+        return Err(CliError::usage(format!(
+            "--controller {shown}: sample_rate_hz = {file_rate} but the profile {} samples at              {rate} Hz: design the controller for the rig's rate",
+            profile.name
+        )));
+    }
+    let lp = file
+        .build_loop()
+        .map_err(|e| CliError::usage(format!("--controller {shown}: {e}")))?;
+    let limits = crate::session::arming::ArmingLimits::from_profile(profile);
+    Ok((crate::session::arming::Arming::new(lp, limits), shown))
 }
 
 /// Diagnostics go to `dir/flutterlab-console.log`, never to the screen.

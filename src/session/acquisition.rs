@@ -3,6 +3,7 @@
 //! and gaps to whoever drives it. The console (`tui`) and the command line drive the same
 //! [`Acquisition`]; what one shows, the other records.
 
+use super::arming::{Arming, ArmingStatus, DisarmCause, LinkHealth, Precondition, StepInput};
 use super::pipeline::{Analyzer, RecordSink, RecorderFactory};
 use super::source::{
     Control, ControlError, Remote, Source, SourceKind, SourceMarker, SourceStatus,
@@ -62,6 +63,65 @@ pub struct Acquisition {
     marks: Vec<Mark>,
     /// Asked by the procedures' run loops: why to stop now (a signal), if so.
     stop: Option<fn() -> Option<String>>,
+    /// The armed controller, when one is loaded, with what it reads the channels with.
+    arming: Option<(Arming, MeasureCal)>,
+    /// Seconds on a monotonic clock: the loop's latency is measured with it.
+    timer: Box<dyn FnMut() -> f64>,
+    /// Session time the source was last polled to, and the newest sample came at, s.
+    polled_to_s: f64,
+    sample_at_s: f64,
+}
+
+/// How the armed loop reads the tunnel speed and the sniffer from a sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeasureCal {
+    pub rho_kg_m3: f64,
+    /// The sniffer's calibration: offset, V, and slope, V/rad.
+    pub sniffer_offset_v: f64,
+    pub sniffer_v_per_rad: f64,
+}
+
+impl MeasureCal {
+    pub fn from_profile(p: &crate::model::Profile) -> MeasureCal {
+        MeasureCal {
+            rho_kg_m3: p.air.rho_kg_m3,
+            sniffer_offset_v: p.sensors.sniffer_offset_v,
+            sniffer_v_per_rad: p.sensors.sniffer_v_per_rad,
+        }
+    }
+
+    /// A sample's channels as the control law reads them; the flap encoder where the sample
+    /// has one.
+    pub fn measured(&self, s: &Sample) -> crate::control::Measured {
+        use crate::sim::Channel;
+        let sniffer = (self.sniffer_v_per_rad != 0.0)
+            .then(|| (s.get(Channel::Sniffer) - self.sniffer_offset_v) / self.sniffer_v_per_rad);
+        crate::control::Measured {
+            alpha_rad: s.get(Channel::Pitch),
+            h_m: s.get(Channel::Plunge),
+            flap_rad: flap_reading(s).unwrap_or(0.0),
+            sniffer_rad: sniffer,
+            speed_m_s: crate::sim::channels::speed_from_pitot(
+                s.get(Channel::Pitot),
+                self.rho_kg_m3,
+            ),
+            accel_h_m_s2: Some(s.get(Channel::AccelH)),
+            accel_alpha_rad_s2: Some(s.get(Channel::AccelA)),
+        }
+    }
+}
+
+/// The flap encoder's reading of a sample, rad, where samples carry one.
+pub fn flap_reading(s: &Sample) -> Option<f64> {
+    s.values.get(FLAP_CHANNEL).copied()
+}
+
+/// Index of the flap encoder's channel in a sample.
+const FLAP_CHANNEL: usize = 8;
+
+fn monotonic_timer() -> Box<dyn FnMut() -> f64> {
+    let start = std::time::Instant::now();
+    Box::new(move || start.elapsed().as_secs_f64())
 }
 
 impl Acquisition {
@@ -81,7 +141,126 @@ impl Acquisition {
             t_s: 0.0,
             marks: Vec::new(),
             stop: None,
+            arming: None,
+            timer: monotonic_timer(),
+            polled_to_s: 0.0,
+            sample_at_s: 0.0,
         }
+    }
+
+    /// A controller to arm ([`crate::session::arming`]): from now on the source is polled one
+    /// sample period at a time and the loop stepped on every sample, before the analysis, the
+    /// recording and the screen; its `/control` records go to the recording.
+    pub fn with_controller(mut self, arming: Arming, cal: MeasureCal) -> Acquisition {
+        self.arming = Some((arming, cal));
+        self.flush_control();
+        self
+    }
+
+    /// The clock the loop's latency is measured with (seconds, monotonic); tests give one
+    /// that they move.
+    pub fn with_loop_timer(mut self, timer: Box<dyn FnMut() -> f64>) -> Acquisition {
+        self.timer = timer;
+        self
+    }
+
+    /// The armed controller's state, when a controller is loaded.
+    pub fn arming_status(&self) -> Option<ArmingStatus> {
+        self.arming.as_ref().map(|(a, _)| a.status())
+    }
+
+    pub fn arming(&self) -> Option<&Arming> {
+        self.arming.as_ref().map(|(a, _)| a)
+    }
+
+    /// The source has a flap.
+    pub fn has_flap(&self) -> bool {
+        self.source.has_flap()
+    }
+
+    fn link_health(&self) -> LinkHealth {
+        match self.source.status().health {
+            super::source::Health::Link { up: false, .. } => LinkHealth {
+                up: false,
+                detail: "the rig link is down".into(),
+            },
+            _ => LinkHealth::UP,
+        }
+    }
+
+    /// The preconditions of arming as they are now (none without a controller).
+    pub fn arm_preconditions(&self) -> Vec<Precondition> {
+        let link = self.link_health();
+        let flap = self.source.has_flap();
+        self.arming
+            .as_ref()
+            .map_or_else(Vec::new, |(a, _)| a.preconditions(flap, &link))
+    }
+
+    /// The operator confirmed arming: the flap check starts, or the refusal says why.
+    pub fn request_arm(&mut self) -> Result<(), String> {
+        let link = self.link_health();
+        let flap = self.source.has_flap();
+        let r = match self.arming.as_mut() {
+            None => Err("no controller loaded (console --controller C.toml)".to_string()),
+            Some((a, _)) => a.request_arm(flap, &link),
+        };
+        self.flush_control();
+        r
+    }
+
+    /// The operator's disarm: always taken; false when nothing was armed.
+    pub fn disarm(&mut self) -> bool {
+        let done = self
+            .arming
+            .as_mut()
+            .is_some_and(|(a, _)| a.disarm(DisarmCause::Operator));
+        self.flush_control();
+        done
+    }
+
+    /// Writes the armed loop's records to `/control`; an automatic disarm is an alarm too.
+    fn flush_control(&mut self) {
+        let Some((a, _)) = self.arming.as_mut() else {
+            return;
+        };
+        let records = a.take_records(false);
+        for (_, r) in records {
+            if let crate::record::control::ControlRecord::Disarm { cause, reason } = &r {
+                if cause == "operator" {
+                    self.notices
+                        .push(Notice::Message(format!("controller {reason}")));
+                } else {
+                    let message = format!("controller disarmed: {reason}");
+                    self.record_alarm(message.clone());
+                    self.notices.push(Notice::Alarm {
+                        message,
+                        t_s: self.t_s,
+                    });
+                }
+            }
+            self.record_procedure(crate::record::control::CONTROL_TOPIC, &r.to_json());
+        }
+    }
+
+    /// The armed loop's step on one sample: the command goes to the source at once.
+    fn step_loop(&mut self, s: &Sample, link: &LinkHealth, arrival_s: f64) {
+        let Some((a, cal)) = self.arming.as_mut() else {
+            return;
+        };
+        let input = StepInput {
+            t_s: s.t_s,
+            measured: cal.measured(s),
+            flap_rad: flap_reading(s),
+            link: link.clone(),
+        };
+        if let Some(c) = a.step(&input)
+            && let Err(e) = self.source.control(&Control::Flap { command_rad: c })
+        {
+            a.refused(e.to_string());
+        }
+        let latency = (self.timer)() - arrival_s;
+        a.record_timing(latency);
     }
 
     /// The procedures' run loops ([`crate::session::sweep::run`] and the others) ask `stop`
@@ -359,6 +538,11 @@ impl Acquisition {
             Control::ProbeAngle(a) => Some(Event::Command {
                 text: format!("sniffer probe at {} deg", a.to_degrees()),
             }),
+            // The armed loop's commands go to the source directly and to `/control`; one
+            // sent by hand is an event.
+            Control::Flap { command_rad } => Some(Event::Command {
+                text: format!("flap command {} deg", command_rad.to_degrees()),
+            }),
         };
         if let Some(e) = event {
             self.record(e);
@@ -375,9 +559,30 @@ impl Acquisition {
     /// Brings the source up to `now_s` seconds of session time: every new sample goes to the
     /// analysis, the recording and then `on_sample` (the screen), oldest first. Lost samples
     /// are recorded as a gap and restart the analysis; the source's alarms become notices.
+    /// With a controller loaded the source is polled one sample period at a time (at most
+    /// [`super::source::MAX_CATCH_UP_S`] of them), so each command goes out before the next
+    /// sample is made or read.
     pub fn poll(&mut self, now_s: f64, mut on_sample: impl FnMut(&Sample)) -> usize {
+        if self.arming.is_none() {
+            return self.poll_to(now_s, &mut on_sample);
+        }
+        let dt = 1.0 / self.source.sample_rate_hz();
+        let max = (super::source::MAX_CATCH_UP_S / dt).ceil() as u64;
+        let from = self.polled_to_s.max(now_s - max as f64 * dt);
+        let mut n = 0;
+        let mut k = 1;
+        while from + k as f64 * dt < now_s && k < max {
+            n += self.poll_to(from + k as f64 * dt, &mut on_sample);
+            k += 1;
+        }
+        n + self.poll_to(now_s, &mut on_sample)
+    }
+
+    fn poll_to(&mut self, now_s: f64, on_sample: &mut impl FnMut(&Sample)) -> usize {
+        let prev_poll_s = std::mem::replace(&mut self.polled_to_s, now_s);
         self.buf.clear();
         self.source.poll(now_s, &mut self.buf);
+        let arrival_s = (self.timer)();
         while let Some(e) = self.source.take_event() {
             self.record(e);
         }
@@ -401,6 +606,25 @@ impl Acquisition {
             });
         }
         let buf = std::mem::take(&mut self.buf);
+        if self.arming.is_some() {
+            let link = self.link_health();
+            if buf.is_empty() {
+                let dt = now_s - prev_poll_s.min(now_s);
+                let age = now_s - self.sample_at_s;
+                if let Some((a, _)) = self.arming.as_mut()
+                    && let Some(c) = a.idle(age, dt.max(1.0 / self.source.sample_rate_hz()))
+                {
+                    // The link is stale: the centring command goes on console time (the
+                    // device's watchdog centres the flap if it cannot arrive).
+                    let _ = self.source.control(&Control::Flap { command_rad: c });
+                }
+            } else {
+                self.sample_at_s = now_s;
+            }
+            for s in &buf {
+                self.step_loop(s, &link, arrival_s);
+            }
+        }
         for s in &buf {
             if s.t_s < self.t_s {
                 // Time went back (a replay sought back or played again from its start): the
@@ -425,6 +649,8 @@ impl Acquisition {
         }
         let n = buf.len();
         self.buf = buf;
+        // The loop's records after the samples they were made on (times in order).
+        self.flush_control();
         if let Some(rec) = self.recorder.as_mut()
             && let Err(e) = rec.tick()
         {

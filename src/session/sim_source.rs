@@ -143,6 +143,7 @@ impl Source for SimSource {
             Control::SetPlaying(_) | Control::SetRate(_) | Control::Seek(_) => {
                 return Err(ControlError::not_here(control, SourceKind::Sim));
             }
+            Control::Flap { .. } => return Err(ControlError::not_here(control, SourceKind::Sim)),
         }
         Ok(())
     }

@@ -57,6 +57,10 @@ pub enum Control {
     /// rotated, for the calibration): the sniffer reads the gust angle plus this; the wing is
     /// unaffected.
     ProbeAngle(f64),
+    /// The trailing-edge flap commanded to this angle, rad (trailing edge down positive),
+    /// held until the next; the armed controller sends one a sample. A source without a flap
+    /// refuses it.
+    Flap { command_rad: f64 },
 }
 
 /// A harmonic gust `alpha_g = amp sin(2 pi f t)` from the time it is set.
@@ -82,6 +86,7 @@ impl Control {
             Control::Gust(_) => "the gust generator",
             Control::GustInput(_) => "a simulated gust",
             Control::ProbeAngle(_) => "turning the sniffer probe",
+            Control::Flap { .. } => "a flap command",
         }
     }
 }
@@ -134,6 +139,7 @@ impl ControlError {
             (SourceKind::Rig, Control::ProbeAngle(_)) => {
                 "the sniffer's window is turned by hand at the test section"
             }
+            (_, Control::Flap { .. }) => "the source has no flap",
             _ => "not supported",
         };
         ControlError::NotHere {
@@ -281,6 +287,10 @@ pub trait Source {
     /// What the source carries out itself (the tunnel speed, the kicks); none by default.
     fn remote(&self) -> Remote {
         Remote::NONE
+    }
+    /// The source has a trailing-edge flap that takes [`Control::Flap`] (none by default).
+    fn has_flap(&self) -> bool {
+        false
     }
 }
 
@@ -479,6 +489,13 @@ impl Source for TestSource {
             }
             Control::SetPlaying(_) | Control::SetRate(_) | Control::Seek(_) => {
                 return Err(ControlError::not_here(control, SourceKind::Sim));
+            }
+            Control::Flap { .. } => {
+                return Err(ControlError::NotHere {
+                    control: control.clone(),
+                    on: SourceKind::Sim,
+                    reason: "the test signal has no flap",
+                });
             }
         }
         Ok(())

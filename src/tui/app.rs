@@ -198,6 +198,9 @@ pub enum Screen {
     /// The gust sniffer's calibration (`S` from the live screen): the points, the lines with
     /// their uncertainties, the linear range and the speed-independence check.
     Sniffer(Box<SnifferScreen>),
+    /// The armed controller (`C` from the live screen): the flap against its command, the
+    /// saturation, the loop's timing, the state and the last disarm; `A` arms.
+    Control(Box<super::control::ControlScreen>),
 }
 
 /// The replay screen's own state.
@@ -226,6 +229,8 @@ pub enum ScreenKind {
     Gust,
     /// The gust sniffer's calibration.
     Sniffer,
+    /// The armed controller's screen.
+    Control,
 }
 
 impl Screen {
@@ -238,6 +243,7 @@ impl Screen {
             Screen::Sweep(_) => ScreenKind::Sweep,
             Screen::Gust(_) => ScreenKind::Gust,
             Screen::Sniffer(_) => ScreenKind::Sniffer,
+            Screen::Control(_) => ScreenKind::Control,
         }
     }
 }
@@ -328,6 +334,10 @@ pub enum Effect {
     StartSniffer,
     /// Drop the sniffer calibration (the live screen is back).
     EndSniffer,
+    /// The operator confirmed arming the controller (the flap check starts).
+    Arm,
+    /// Disarm the controller (the operator's `D`, from every screen).
+    Disarm,
     /// An operator input to the sniffer calibration.
     Sniffer(crate::session::sniffer_cal::Input),
     /// Write the calibrated profile to `profiles/`.
@@ -435,6 +445,15 @@ pub enum Action {
     SnifferWrite,
     /// Sniffer calibration: back to the live screen.
     SnifferLeave,
+    /// Open the control screen.
+    OpenControl,
+    /// Control screen: arm (asks for a confirmation showing the preconditions).
+    ArmRequest,
+    /// Disarm the controller: one key from every screen, above any modal step while the flap
+    /// is driven.
+    Disarm,
+    /// Control screen: back to the live screen.
+    ControlLeave,
     /// Frozen display: move the cursor by steps of a fortieth of the window (the view pans
     /// when it passes an edge).
     CursorStep(i32),
@@ -649,6 +668,8 @@ pub struct State {
     /// Something changed since the last frame.
     pub dirty: bool,
     pub outbox: Vec<Effect>,
+    /// The loaded controller and its armed loop, as the acquisition last said.
+    pub control: Option<super::control::ControlView>,
 }
 
 impl State {
@@ -720,6 +741,7 @@ impl State {
             quit: false,
             dirty: true,
             outbox: Vec::new(),
+            control: None,
         }
     }
 
@@ -799,7 +821,8 @@ impl State {
             | Screen::Identify(_)
             | Screen::Sweep(_)
             | Screen::Gust(_)
-            | Screen::Sniffer(_) => &[],
+            | Screen::Sniffer(_)
+            | Screen::Control(_) => &[],
         }
     }
 
@@ -1346,6 +1369,7 @@ impl State {
                 }
             }
             Modal::ConfirmLeaveGust => self.leave_gust(),
+            Modal::ConfirmArm => self.outbox.push(Effect::Arm),
             Modal::ProbeAngle(text) => self.submit_probe_angle(&text),
             Modal::Help | Modal::Log => {}
         }
@@ -1508,6 +1532,42 @@ impl State {
                 self.say("sniffer calibration: the first speed waits for the flow".into());
             }
             _ => {}
+        }
+    }
+
+    /// The control screen, from the live screen.
+    fn open_control(&mut self) {
+        match &self.screen {
+            _ if self.source.kind == SourceKind::Replay => {
+                self.say("the control screen needs a live source: a replay has no flap".into())
+            }
+            Screen::Live(l) => {
+                self.screen =
+                    Screen::Control(Box::new(super::control::ControlScreen { back: l.clone() }));
+                self.say(match &self.control {
+                    Some(c) => format!("control: {} loaded; A arms", c.file),
+                    None => "control: no controller loaded (console --controller C.toml)".into(),
+                });
+            }
+            _ => {}
+        }
+    }
+
+    fn leave_control(&mut self) {
+        if let Screen::Control(w) = &self.screen {
+            self.screen = Screen::Live(w.back.clone());
+        }
+    }
+
+    /// `A` on the control screen: the confirmation with the preconditions.
+    fn arm_request(&mut self) {
+        match &self.control {
+            None => self.say("no controller loaded: console --controller C.toml".into()),
+            Some(c) if c.status.phase.active() => self.say(format!(
+                "the controller is {}: D disarms",
+                c.status.phase.label()
+            )),
+            Some(_) => self.modals.push(Modal::ConfirmArm),
         }
     }
 
@@ -1688,6 +1748,14 @@ fn window_index(w: f64) -> usize {
 /// Applies an action to the state.
 pub fn update(state: &mut State, action: Action) {
     state.dirty = true;
+    // The disarm goes before any modal step, which stays open.
+    if action == Action::Disarm {
+        match &state.control {
+            Some(_) => state.outbox.push(Effect::Disarm),
+            None => state.say("no controller loaded: nothing to disarm".into()),
+        }
+        return;
+    }
     // The modal step on top gets the action first; it is put back unless it is done.
     if let Some(modal) = state.modals.pop() {
         let push = |state: &mut State, m: Modal| state.modals.push(m);
@@ -1714,6 +1782,11 @@ pub fn update(state: &mut State, action: Action) {
             }
             (Modal::ConfirmLeaveGust, Action::ForceQuit) => state.quit = true,
             (Modal::ConfirmLeaveGust, _) => state.say("the gust sweep goes on".into()),
+            (Modal::ConfirmArm, Action::Submit | Action::Input('y' | 'Y')) => {
+                state.outbox.push(Effect::Arm)
+            }
+            (Modal::ConfirmArm, Action::ForceQuit) => state.quit = true,
+            (Modal::ConfirmArm, _) => state.say("arming cancelled".into()),
             (Modal::Mass { .. }, Action::Cancel) => {
                 state.say("no mass typed: Enter types it, s skips the step".into())
             }
@@ -1913,6 +1986,9 @@ pub fn update(state: &mut State, action: Action) {
         | Action::GustScroll(_)
         | Action::GustLeave => state.gust_action(action),
         Action::OpenSniffer => state.open_sniffer(),
+        Action::OpenControl => state.open_control(),
+        Action::ArmRequest => state.arm_request(),
+        Action::ControlLeave => state.leave_control(),
         Action::SnifferEnter
         | Action::SnifferAngleEntry
         | Action::SnifferSkip
@@ -1952,5 +2028,7 @@ pub fn update(state: &mut State, action: Action) {
         Action::Input(_) | Action::Backspace | Action::Submit | Action::Cancel => {
             state.dirty = false;
         }
+        // Taken above, before the modal steps.
+        Action::Disarm => {}
     }
 }

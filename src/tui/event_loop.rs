@@ -225,6 +225,36 @@ impl App {
         &self.acq
     }
 
+    /// A controller to arm (`console --controller C.toml`): the acquisition steps it on every
+    /// sample; the control screen (`C`) shows it.
+    pub fn with_controller(mut self, arming: crate::session::arming::Arming, file: &str) -> App {
+        let limits = arming.control_loop().limits();
+        let status = arming.status();
+        let cal = crate::session::acquisition::MeasureCal::from_profile(&self.profile);
+        self.acq = self.acq.with_controller(arming.loaded(file), cal);
+        self.state.control = Some(super::control::ControlView::new(
+            file,
+            limits.deflection_rad,
+            limits.rate_rad_s,
+            status,
+        ));
+        self.sync_control();
+        self
+    }
+
+    /// The armed loop's state onto the screen.
+    fn sync_control(&mut self) {
+        let (Some(view), Some(status)) = (self.state.control.as_mut(), self.acq.arming_status())
+        else {
+            return;
+        };
+        let pre = self.acq.arm_preconditions();
+        if view.status != status || view.preconditions != pre {
+            self.state.dirty = true;
+        }
+        view.update(status, pre, self.state.t_s);
+    }
+
     /// Brings what the pipeline says (recording state, notices) onto the screen.
     fn sync_acquisition(&mut self) {
         self.state.set_rec(self.acq.rec_status().clone());
@@ -378,6 +408,19 @@ impl App {
                     );
                     s.service(&mut self.acq, &mut self.state);
                     self.sniffer = Some(s);
+                }
+                Effect::Arm => match self.acq.request_arm() {
+                    Ok(()) => self
+                        .state
+                        .say("arming: the flap check runs (out and back), D disarms".into()),
+                    Err(e) => self.state.say(e),
+                },
+                Effect::Disarm => {
+                    if !self.acq.disarm() {
+                        self.state
+                            .say("the controller is not armed: nothing to disarm".into());
+                    }
+                    self.sync_control();
                 }
                 Effect::EndSniffer => {
                     if let Some(mut s) = self.sniffer.take() {
@@ -571,6 +614,7 @@ impl App {
         }
         self.state.set_source_status(self.acq.status());
         self.state.set_remote(self.acq.remote());
+        self.sync_control();
         self.sync_acquisition();
         self.run_effects();
     }

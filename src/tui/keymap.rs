@@ -157,6 +157,9 @@ macro_rules! ctx {
     (SnifferSim) => {
         Context::SnifferSim
     };
+    (Control) => {
+        Context::Screen(ScreenKind::Control)
+    };
     (Any) => {
         Context::Any
     };
@@ -742,6 +745,33 @@ pub fn bindings() -> Vec<Binding> {
             Replay,
             "sniffer calibration: live only"
         ),
+        b!(
+            &[Char('C')],
+            Action::OpenControl,
+            Live,
+            "control screen: the armed controller"
+        ),
+        b!(
+            &[Char('A')],
+            Action::ArmRequest,
+            Control,
+            "arm the controller (asks, preconditions shown)",
+            "A arm"
+        ),
+        b!(
+            &[Esc],
+            Action::ControlLeave,
+            Control,
+            "back to the live screen",
+            "Esc back"
+        ),
+        b!(
+            &[Char('D')],
+            Action::Disarm,
+            Any,
+            "DISARM the controller: from every screen, also in a prompt while armed",
+            "D DISARM"
+        ),
         b!(&[Char('?')], Action::ToggleHelp, Any, "this help", "? help"),
         b!(
             &[Char('q')],
@@ -793,6 +823,10 @@ pub fn active_bindings(state: &State) -> Vec<Binding> {
 
 /// The action for a key in the current state: modal steps get the keys first.
 pub fn action_for(state: &State, key: Key) -> Option<Action> {
+    // While the flap is driven, D disarms above any modal step (a typed entry too).
+    if key == Key::Char('D') && state.control.as_ref().is_some_and(|c| c.active()) {
+        return Some(Action::Disarm);
+    }
     if let Some(modal) = state.modal() {
         return match (modal, key) {
             (_, Key::CtrlC) => Some(Action::ForceQuit),
@@ -846,6 +880,8 @@ mod tests {
             (ScreenKind::Gust, SourceKind::Rig),
             (ScreenKind::Sniffer, SourceKind::Sim),
             (ScreenKind::Sniffer, SourceKind::Rig),
+            (ScreenKind::Control, SourceKind::Sim),
+            (ScreenKind::Control, SourceKind::Rig),
         ] {
             let mut seen = Vec::new();
             for b in bindings_for(screen, kind) {

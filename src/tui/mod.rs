@@ -12,6 +12,7 @@
 //! the app's `State`) and the renderers; `tests/tui_layers.rs` fails on a circle.
 
 pub mod app;
+pub mod control;
 pub mod event_loop;
 pub mod gust;
 pub mod keymap;

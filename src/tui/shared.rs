@@ -93,6 +93,8 @@ pub enum Modal {
     GustPlan { text: String, error: Option<String> },
     /// Leave the gust response sweep while it runs (its gust is stopped)?
     ConfirmLeaveGust,
+    /// Arm the controller? (the preconditions shown)
+    ConfirmArm,
     /// The sniffer calibration on the rig: the angle the probe's window shows, deg.
     ProbeAngle(String),
     /// The key list.
@@ -177,6 +179,7 @@ impl Modal {
             | Modal::ConfirmLeave
             | Modal::ConfirmLeaveSweep
             | Modal::ConfirmLeaveGust
+            | Modal::ConfirmArm
             | Modal::Help
             | Modal::Log => return None,
         };

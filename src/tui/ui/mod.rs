@@ -2,6 +2,7 @@
 
 mod base;
 mod charts;
+mod control;
 pub mod events;
 pub(crate) mod gust;
 mod header;
@@ -107,6 +108,8 @@ fn render_screen(state: &State, frame: &mut Frame) {
         gust::render(w, state.config.ascii, frame, body, &theme);
     } else if let super::app::Screen::Sniffer(w) = &state.screen {
         sniffer::render(w, frame, body, &theme);
+    } else if let super::app::Screen::Control(_) = &state.screen {
+        control::render(state, frame, body, &theme);
     } else if area.width >= WIDE {
         let [charts_area, side] =
             Layout::horizontal([Constraint::Min(40), Constraint::Length(34)]).areas(body);

@@ -191,6 +191,39 @@ pub fn render(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
             ));
             frame.render_widget(Paragraph::new(lines).block(block), r);
         }
+        Modal::ConfirmArm => {
+            let pre = state
+                .control
+                .as_ref()
+                .map_or_else(Vec::new, |c| c.preconditions.clone());
+            let r = centered(area, 72, pre.len() as u16 + 5);
+            frame.render_widget(Clear, r);
+            let block =
+                Block::bordered().title(Span::styled(" Arm the controller? ", theme.alarm()));
+            let mut lines = Vec::new();
+            for p in &pre {
+                let (mark, style) = if p.ok {
+                    ("ok ", theme.fg(ratatui::style::Color::Green))
+                } else {
+                    ("NO ", theme.alarm())
+                };
+                lines.push(Line::from(vec![
+                    Span::styled(mark, style),
+                    Span::raw(text_fit::shorten(
+                        &format!("{}: {}", p.name, p.detail),
+                        r.width.saturating_sub(6) as usize,
+                    )),
+                ]));
+            }
+            lines.push(Line::raw(
+                "The flap is checked out and back, then the law drives it.",
+            ));
+            lines.push(Line::styled(
+                "y or Enter arms, any other key cancels; D disarms, always",
+                theme.dim(),
+            ));
+            frame.render_widget(Paragraph::new(lines).block(block), r);
+        }
         Modal::ConfirmLeaveGust => {
             let r = centered(area, 60, 5);
             frame.render_widget(Clear, r);

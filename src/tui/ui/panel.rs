@@ -132,6 +132,7 @@ fn first_steps(state: &State) -> &'static str {
         (Screen::Sweep(_), _) => "sweep",
         (Screen::Gust(_), _) => "gust sweep",
         (Screen::Sniffer(_), _) => "sniffer calibration",
+        (Screen::Control(_), _) => "control",
     }
 }
 
