@@ -111,13 +111,10 @@ impl MeasureCal {
     }
 }
 
-/// The flap encoder's reading of a sample, rad, where samples carry one.
+/// The flap encoder's reading of a sample, rad.
 pub fn flap_reading(s: &Sample) -> Option<f64> {
-    s.values.get(FLAP_CHANNEL).copied()
+    Some(s.get(crate::sim::Channel::Flap))
 }
-
-/// Index of the flap encoder's channel in a sample.
-const FLAP_CHANNEL: usize = 8;
 
 fn monotonic_timer() -> Box<dyn FnMut() -> f64> {
     let start = std::time::Instant::now();
@@ -152,6 +149,10 @@ impl Acquisition {
     /// sample period at a time and the loop stepped on every sample, before the analysis, the
     /// recording and the screen; its `/control` records go to the recording.
     pub fn with_controller(mut self, arming: Arming, cal: MeasureCal) -> Acquisition {
+        if self.recorder.is_some() {
+            let m = arming.loaded_record().to_json();
+            self.record_procedure(crate::record::control::CONTROL_TOPIC, &m);
+        }
         self.arming = Some((arming, cal));
         self.flush_control();
         self
@@ -396,6 +397,11 @@ impl Acquisition {
                     self.write_event(Event::SpeedSet {
                         u_m_s: status.speed_m_s,
                     });
+                }
+                // The controller loaded, first on `/control`.
+                if let Some((a, _)) = &self.arming {
+                    let m = a.loaded_record().to_json();
+                    self.record_procedure(crate::record::control::CONTROL_TOPIC, &m);
                 }
             }
             Err(e) => {

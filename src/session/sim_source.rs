@@ -143,7 +143,26 @@ impl Source for SimSource {
             Control::SetPlaying(_) | Control::SetRate(_) | Control::Seek(_) => {
                 return Err(ControlError::not_here(control, SourceKind::Sim));
             }
-            Control::Flap { .. } => return Err(ControlError::not_here(control, SourceKind::Sim)),
+            Control::Flap { command_rad } => {
+                if !self.rig.has_flap() {
+                    return Err(ControlError::NotHere {
+                        control: control.clone(),
+                        on: SourceKind::Sim,
+                        reason: "the profile has no [flap] table",
+                    });
+                }
+                if !command_rad.is_finite() {
+                    return Err(ControlError::OutOfRange {
+                        on: SourceKind::Sim,
+                        what: "flap command",
+                        value: command_rad,
+                        min: f64::MIN,
+                        max: f64::MAX,
+                        unit: "rad",
+                    });
+                }
+                self.rig.set_flap_command(command_rad);
+            }
         }
         Ok(())
     }
@@ -174,5 +193,9 @@ impl Source for SimSource {
 
     fn remote(&self) -> Remote {
         Remote::ALL
+    }
+
+    fn has_flap(&self) -> bool {
+        self.rig.has_flap()
     }
 }

@@ -987,7 +987,8 @@ impl State {
             | Screen::Identify(_)
             | Screen::Sweep(_)
             | Screen::Gust(_)
-            | Screen::Sniffer(_) => None,
+            | Screen::Sniffer(_)
+            | Screen::Control(_) => None,
         }
     }
 
@@ -1028,7 +1029,8 @@ impl State {
             | Screen::Replay(_)
             | Screen::Sweep(_)
             | Screen::Gust(_)
-            | Screen::Sniffer(_) => {}
+            | Screen::Sniffer(_)
+            | Screen::Control(_) => {}
         }
     }
 
@@ -1046,7 +1048,12 @@ impl State {
                 self.outbox.push(Effect::StartSweep);
                 self.say("sweep: the first point waits for steady flow".into());
             }
-            Screen::Identify(_) | Screen::Replay(_) | Screen::Sweep(_) | Screen::Gust(_) | Screen::Sniffer(_) => {}
+            Screen::Identify(_)
+            | Screen::Replay(_)
+            | Screen::Sweep(_)
+            | Screen::Gust(_)
+            | Screen::Sniffer(_)
+            | Screen::Control(_) => {}
         }
     }
 

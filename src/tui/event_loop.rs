@@ -242,6 +242,13 @@ impl App {
         self
     }
 
+    /// The clock the armed loop's latency is measured with (tests and benches: one they move,
+    /// for reproducible frames).
+    pub fn with_loop_timer(mut self, timer: Box<dyn FnMut() -> f64>) -> App {
+        self.acq = self.acq.with_loop_timer(timer);
+        self
+    }
+
     /// The armed loop's state onto the screen.
     fn sync_control(&mut self) {
         let (Some(view), Some(status)) = (self.state.control.as_mut(), self.acq.arming_status())

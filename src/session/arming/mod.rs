@@ -299,6 +299,7 @@ pub struct Arming {
     t_s: f64,
     last_disarm: Option<(f64, DisarmCause)>,
     arms: u64,
+    file: String,
     records: Vec<(f64, ControlRecord)>,
     block_t: Vec<f64>,
     block_flap: Vec<f64>,
@@ -324,6 +325,7 @@ impl Arming {
             t_s: 0.0,
             last_disarm: None,
             arms: 0,
+            file: String::new(),
             records: Vec::new(),
             block_t: Vec::with_capacity(COMMAND_BLOCK),
             block_flap: Vec::with_capacity(COMMAND_BLOCK),
@@ -332,19 +334,22 @@ impl Arming {
         }
     }
 
-    /// Records that the controller was loaded (from `file`).
+    /// Says which file the controller came from (the first `/control` record of every
+    /// recording, [`Arming::loaded_record`]).
     pub fn loaded(mut self, file: &str) -> Arming {
-        let l = self.lp.limits();
-        self.records.push((
-            0.0,
-            ControlRecord::Loaded {
-                law: self.lp.law().kind().to_string(),
-                file: file.to_string(),
-                deflection_rad: l.deflection_rad,
-                rate_rad_s: l.rate_rad_s,
-            },
-        ));
+        self.file = file.to_string();
         self
+    }
+
+    /// The controller as loaded: its law, file and limits.
+    pub fn loaded_record(&self) -> ControlRecord {
+        let l = self.lp.limits();
+        ControlRecord::Loaded {
+            law: self.lp.law().kind().to_string(),
+            file: self.file.clone(),
+            deflection_rad: l.deflection_rad,
+            rate_rad_s: l.rate_rad_s,
+        }
     }
 
     pub fn phase(&self) -> &Phase {
