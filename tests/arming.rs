@@ -3,16 +3,16 @@
 //! reason recorded on the recording's `/control` topic, and the flap back at centre.
 
 use flutterlab::control::file::ControllerFile;
+use flutterlab::model::Axis;
 use flutterlab::model::{AeroKind, AeroModel, ModelConfig, Profile};
 use flutterlab::record::control::{self, CONTROL_TOPIC, ControlRecord};
 use flutterlab::record::{Recorder, Recording};
+use flutterlab::session::SimSource;
 use flutterlab::session::acquisition::{Acquisition, MeasureCal, Notice};
 use flutterlab::session::arming::{Arming, ArmingLimits, Phase};
 use flutterlab::session::source::{
     Control, ControlError, Health, Source, SourceMarker, SourceStatus,
 };
-use flutterlab::model::Axis;
-use flutterlab::session::SimSource;
 use flutterlab::sim::Sample;
 use std::cell::Cell;
 use std::rc::Rc;
@@ -209,7 +209,10 @@ fn disarm(records: &[control::TimedControl], min_commands: usize) -> (String, St
     assert_eq!(d.len(), 1, "{d:?}");
     // Armed once, centred after the disarm, and the commands recorded.
     assert!(records.iter().any(|r| r.record == ControlRecord::Armed));
-    assert!(matches!(records.last().unwrap().record, ControlRecord::Centred));
+    assert!(matches!(
+        records.last().unwrap().record,
+        ControlRecord::Centred
+    ));
     let commands: usize = records
         .iter()
         .map(|r| match &r.record {
@@ -234,9 +237,9 @@ fn arming_is_refused_without_a_flap_and_the_refusal_is_recorded() {
     run.acq.finish();
     let rec = Recording::open(&run.path).unwrap();
     let records = control::read(rec.procedure(CONTROL_TOPIC)).unwrap();
-    assert!(records
-        .iter()
-        .any(|r| matches!(&r.record, ControlRecord::ArmRefused { reason } if reason.contains("no flap"))));
+    assert!(records.iter().any(
+        |r| matches!(&r.record, ControlRecord::ArmRefused { reason } if reason.contains("no flap"))
+    ));
     assert!(matches!(records[0].record, ControlRecord::Loaded { .. }));
 }
 
@@ -252,8 +255,15 @@ fn the_link_going_silent_while_armed_disarms_as_stale() {
     let records = run.until_centred(1.0);
     let (cause, reason) = disarm(&records, 100);
     assert_eq!(cause, "link_stale");
-    assert!(reason.starts_with("link stale: no sample for 1"), "{reason}");
-    assert!(run.alarms.iter().any(|a| a.contains("link stale")), "{:?}", run.alarms);
+    assert!(
+        reason.starts_with("link stale: no sample for 1"),
+        "{reason}"
+    );
+    assert!(
+        run.alarms.iter().any(|a| a.contains("link stale")),
+        "{:?}",
+        run.alarms
+    );
 }
 
 #[test]

@@ -86,7 +86,7 @@ fn the_control_screen_disarmed_armed_and_auto_disarmed() {
     let profile = Profile::nata2_flap();
     for (w, h) in SIZES {
         // A plunge-rate feedback within +-10 deg.
-        let mut c = console(w, h, &profile, &controller(1.0, 10.0), Config::default());
+        let mut c = console(w, h, &profile, &controller(0.2, 10.0), Config::default());
         in_lco(&mut c);
         c.draw_now().unwrap();
         let s = screen(&c);
@@ -97,7 +97,10 @@ fn the_control_screen_disarmed_armed_and_auto_disarmed() {
         c.key(KeyCode::Char('A'));
         c.draw_now().unwrap();
         let s = screen(&c);
-        assert!(s.contains("Arm the controller?") && s.contains("centred"), "{s}");
+        assert!(
+            s.contains("Arm the controller?") && s.contains("centred"),
+            "{s}"
+        );
         c.key(KeyCode::Enter);
         c.wait(1.0).unwrap();
         assert!(matches!(phase(&c), Phase::Armed { .. }), "{:?}", phase(&c));
@@ -148,7 +151,15 @@ fn d_disarms_from_every_screen_and_above_a_typed_entry() {
     assert!(!phase(&c).active() || phase(&c) == Phase::Disarming);
     c.wait(0.5).unwrap();
     assert_eq!(phase(&c), Phase::Disarmed);
-    let last = c.app.state.control.as_ref().unwrap().status.last_disarm.clone();
+    let last = c
+        .app
+        .state
+        .control
+        .as_ref()
+        .unwrap()
+        .status
+        .last_disarm
+        .clone();
     assert_eq!(last.unwrap().1, "disarmed by the operator");
     c.key(KeyCode::Esc);
     // From the sweep screen.

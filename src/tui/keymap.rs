@@ -813,6 +813,10 @@ pub fn bindings_for(screen: ScreenKind, kind: SourceKind) -> Vec<Binding> {
 /// has no kicker the kick keys stay (they say why not) but the footer does not offer them.
 pub fn active_bindings(state: &State) -> Vec<Binding> {
     let mut v = bindings_for(state.screen.kind(), state.source.kind);
+    // The control screen and the disarm key come with a controller (`--controller`).
+    if state.control.is_none() {
+        v.retain(|b| !matches!(b.action, Action::OpenControl | Action::Disarm));
+    }
     if state.source.kind == SourceKind::Rig && !state.remote.kick {
         for b in v.iter_mut().filter(|b| b.context == Context::Kicks) {
             b.footer = None;

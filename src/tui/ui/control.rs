@@ -66,6 +66,15 @@ pub fn render(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
     }
 }
 
+/// An axis label in degrees: whole degrees from 10 on, tenths below.
+fn deg_label(d: f64) -> String {
+    if d.abs() >= 10.0 {
+        format!("{d:.0}")
+    } else {
+        format!("{d:.1}")
+    }
+}
+
 fn deg(r: f64) -> f64 {
     r.to_degrees()
 }
@@ -82,7 +91,7 @@ fn status_lines(c: &ControlView, cols: usize, theme: &Theme) -> Vec<Line<'static
     };
     let phase = format!(" {} ", s.phase.label());
     let law = format!(
-        "  {} from {}, limits {:.1} deg, {:.0} deg/s, armed {} times",
+        "  {} from {}, limits {:.1} deg, {:.0} deg/s, arms {}",
         s.law,
         c.file,
         deg(c.deflection_rad),
@@ -186,9 +195,9 @@ fn chart(state: &State, c: &ControlView, frame: &mut Frame, area: Rect, theme: &
             .labels(vec![format!("{t0:.0} s"), format!("{t1:.0} s")]),
     )
     .y_axis(Axis::default().bounds([-y, y]).labels(vec![
-        format!("{:.0}", -y),
+        deg_label(-y),
         "0".into(),
-        format!("{y:.0}"),
+        deg_label(y),
     ]));
     frame.render_widget(chart, area);
 }
