@@ -27,6 +27,13 @@ pub trait DeviceModel: Send {
             "{action:?}: this device has no fan control or kicker"
         ))
     }
+    /// Whether a flap (servo and encoder) is fitted; none by default.
+    fn has_flap(&self) -> bool {
+        false
+    }
+    /// The flap's command, rad, held until the next (its servo moves the flap within its
+    /// deflection and rate limits); called only when [`DeviceModel::has_flap`].
+    fn set_flap_command(&mut self, _rad: f64) {}
 }
 
 /// A deterministic stand-in for the rig: damped oscillations after kicks, the pitot's dynamic
@@ -114,8 +121,9 @@ impl DeviceModel for SyntheticSource {
             q,
             23.5 + 11.459 * (self.gust + ppds + self.probe),
         ];
+        // No flap: its channel reads 0 counts.
         let mut c = [0i32; N_CHANNELS];
-        for (i, c) in c.iter_mut().enumerate() {
+        for (i, c) in c.iter_mut().enumerate().take(v.len()) {
             let noise = (self.rng.uniform() - 0.5) * 2.0 * self.cal.scale[i];
             *c = self.cal.counts(i, v[i] + noise);
         }
@@ -159,6 +167,8 @@ impl DeviceModel for SyntheticSource {
             streaming: false,
             takes_tunnel_speed: false,
             takes_kick: false,
+            has_flap: false,
+            watchdog: false,
             sensor_faults: 0,
         }
     }
