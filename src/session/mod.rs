@@ -19,6 +19,7 @@
 pub mod acquisition;
 pub mod arming;
 pub mod clock;
+pub mod closed_loop;
 pub mod csv_load;
 pub mod gust_sweep;
 pub mod identify;
