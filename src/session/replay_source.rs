@@ -294,7 +294,7 @@ mod tests {
             .map(|k: i32| {
                 let mut s = Sample::from_counts(
                     f64::from(k) / 1000.0,
-                    [k, -k, 3 * k, 7, -7, k, 2000, 1],
+                    [k, -k, 3 * k, 7, -7, k, 2000, 1, 0],
                     &cal,
                 );
                 if k == 250 {

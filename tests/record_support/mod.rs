@@ -49,6 +49,8 @@ impl Synth {
                 s.accel_a_noise_rad_s2,
                 s.pitot_noise_pa,
                 s.sniffer_noise_v,
+                // the flap encoder: quantised, no noise
+                0.0,
             ],
             n: 0,
         }

@@ -158,7 +158,7 @@ fn arm_checks_the_flap_out_and_back_then_drives_it_and_the_operator_disarms_at_t
         .collect();
     let peak = sent.iter().copied().fold(0.0, f64::max);
     // Out at the rate limit until the flap read half the probe, never beyond the probe.
-    assert!(peak >= 0.5 * PROBE_RAD && peak <= PROBE_RAD, "{peak}");
+    assert!((0.5 * PROBE_RAD..=PROBE_RAD).contains(&peak), "{peak}");
     assert_eq!(*sent.last().unwrap(), 0.0);
     assert!(recs.iter().any(|(_, r)| *r == ControlRecord::Armed));
     // Armed: the law's 0.1 rad, reached at 5 rad/s = 5 mrad a step: 20 steps.
@@ -173,7 +173,7 @@ fn arm_checks_the_flap_out_and_back_then_drives_it_and_the_operator_disarms_at_t
     while b.m.phase().active() {
         let c = b.step().unwrap();
         n += 1;
-        assert!(c >= 0.0 && c < 0.1);
+        assert!((0.0..0.1).contains(&c));
     }
     assert_eq!(n, 20);
     assert_eq!(b.step(), None);
