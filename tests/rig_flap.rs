@@ -109,7 +109,10 @@ const RES: f64 = 1.5339807878856412e-3;
 fn the_flap_follows_its_command_over_the_emulator_with_the_servo_lag() {
     let emu = start("follow", flap_sim(), EmulatorConfig::default());
     let mut src = open(&emu.path);
-    assert!(src.has_flap(), "the emulator's simulator has the profile's flap");
+    assert!(
+        src.has_flap(),
+        "the emulator's simulator has the profile's flap"
+    );
     // Some samples at rest first: the flap reads centred.
     let rest = run_for(&mut src, 10.0, |_, _| {}, |_, all| all.len() >= 100);
     assert!(rest.len() >= 100 && rest.iter().all(|s| flap(s).abs() < RES));
@@ -132,7 +135,10 @@ fn the_flap_follows_its_command_over_the_emulator_with_the_servo_lag() {
     // ... not at once: the servo lags (a 25 Hz second-order servo, 6 rad/s rate limit: the
     // 0.1 rad step takes at least 16 samples at 1 kHz), and never faster than the rate
     // limit (6 mrad a sample, plus the encoder's quantisation).
-    let moving = after.iter().filter(|b| **b > RES && **b < cmd - 2.0 * RES).count();
+    let moving = after
+        .iter()
+        .filter(|b| **b > RES && **b < cmd - 2.0 * RES)
+        .count();
     assert!(moving >= 10, "samples in transit: {moving}");
     let fastest = after
         .windows(2)
@@ -178,12 +184,18 @@ fn the_watchdog_centres_the_flap_when_the_commands_stop() {
         .windows(2)
         .map(|w| (flap(&w[1]) - flap(&w[0])).abs())
         .fold(0.0, f64::max);
-    assert!(fastest <= 6.0e-3 + 2.0 * RES, "at the rate limit: {fastest} rad a sample");
+    assert!(
+        fastest <= 6.0e-3 + 2.0 * RES,
+        "at the rate limit: {fastest} rad a sample"
+    );
     let in_transit = after
         .iter()
         .filter(|s| flap(s) < -RES && flap(s) > cmd + 2.0 * RES)
         .count();
-    assert!(in_transit >= 5, "not a jump: {in_transit} samples in transit");
+    assert!(
+        in_transit >= 5,
+        "not a jump: {in_transit} samples in transit"
+    );
     // A new command clears the bit (0: nothing for the watchdog to watch when the link
     // closes).
     run_for(
@@ -226,9 +238,18 @@ fn a_cut_link_centres_the_flap_seen_after_the_reconnection() {
                 && all.last().is_some_and(|s| flap(s).abs() < RES)
         },
     );
-    let held = all.iter().filter(|s| (flap(s) - cmd).abs() <= 2.0 * RES).count();
-    assert!(held > 100, "the flap held the command before the cut: {held}");
-    assert!(flap(all.last().unwrap()).abs() < RES, "centred after the cut");
+    let held = all
+        .iter()
+        .filter(|s| (flap(s) - cmd).abs() <= 2.0 * RES)
+        .count();
+    assert!(
+        held > 100,
+        "the flap held the command before the cut: {held}"
+    );
+    assert!(
+        flap(all.last().unwrap()).abs() < RES,
+        "centred after the cut"
+    );
     assert!(src.rig_status().unwrap().watchdog);
     drop(src);
     assert!(emu.finish().watchdog_trips >= 1);
@@ -289,9 +310,12 @@ fn the_device_refuses_a_flap_command_when_it_has_no_flap() {
 /// none reaches the flap; the intact frame does (so the check can fail).
 #[test]
 fn damaged_frames_never_produce_a_flap_command() {
-    let mut emu =
-        Emulator::on_pty(flap_sim(), EmulatorConfig::default(), Some(link_path("damaged")))
-            .unwrap();
+    let mut emu = Emulator::on_pty(
+        flap_sim(),
+        EmulatorConfig::default(),
+        Some(link_path("damaged")),
+    )
+    .unwrap();
     let good = encode_to_vec(&Frame {
         seq: 9,
         body: Body::Command(Command::flap_rad(0.1).unwrap()),
@@ -326,8 +350,12 @@ fn random_bytes_to_the_device_never_move_the_flap() {
     use proptest::prelude::*;
     use proptest::test_runner::{Config, TestRunner};
     let emu = std::cell::RefCell::new(
-        Emulator::on_pty(flap_sim(), EmulatorConfig::default(), Some(link_path("fuzz")))
-            .unwrap(),
+        Emulator::on_pty(
+            flap_sim(),
+            EmulatorConfig::default(),
+            Some(link_path("fuzz")),
+        )
+        .unwrap(),
     );
     let mut runner = TestRunner::new(Config {
         cases: 2000,
@@ -381,7 +409,10 @@ fn an_old_device_with_eight_channels_still_connects_without_a_flap() {
     };
     // The plain profile's simulator: no flap, 8 channels declared and sent.
     let p = Profile::nata2();
-    let dev = SimDevice::new(&p, ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62)));
+    let dev = SimDevice::new(
+        &p,
+        ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62)),
+    );
     let emu = start("old", Box::new(dev), cfg);
     let mut src = open(&emu.path);
     let all = run_for(&mut src, 20.0, |_, _| {}, |_, all| all.len() >= 200);
@@ -389,7 +420,10 @@ fn an_old_device_with_eight_channels_still_connects_without_a_flap() {
     let stats = src.link_stats().unwrap();
     assert_eq!(stats.device.as_ref().unwrap().channels.len(), 8);
     assert_eq!(stats.malformed, 0, "its samples are not dropped");
-    assert!(!stats.flap_channel, "the flap channel is absent, not a measured 0");
+    assert!(
+        !stats.flap_channel,
+        "the flap channel is absent, not a measured 0"
+    );
     assert!(!src.has_flap());
     let e = src
         .control(&Control::Flap { command_rad: 0.05 })

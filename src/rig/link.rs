@@ -13,8 +13,8 @@
 //! [`LinkEvent::Warning`] naming the channel. With [`CalSource::Device`] the device's factors
 //! are used from its first info frame on.
 
-use super::latency::{LatencyRecorder, LatencySummary};
 use super::decoder::{DecodeError, Decoder, DecoderStats, SeqTracker, SeqVerdict, tracker_index};
+use super::latency::{LatencyRecorder, LatencySummary};
 use super::protocol::{
     Ack, Body, Command, DeviceInfo, Frame, RawSample, RigStatus, encode_frame, kind,
 };
