@@ -97,6 +97,9 @@ pub enum Context {
     NotSweepRig,
     /// The sniffer calibration on the simulator: the probe is a key.
     SnifferSim,
+    /// With a controller loaded (`--controller`) only: the control screen's key (from the
+    /// live screen) and the disarm (everywhere); [`active_bindings`] adds them.
+    WithController,
     Any,
 }
 
@@ -156,6 +159,9 @@ macro_rules! ctx {
     };
     (SnifferSim) => {
         Context::SnifferSim
+    };
+    (WithController) => {
+        Context::WithController
     };
     (Control) => {
         Context::Screen(ScreenKind::Control)
@@ -748,7 +754,7 @@ pub fn bindings() -> Vec<Binding> {
         b!(
             &[Char('C')],
             Action::OpenControl,
-            Live,
+            WithController,
             "control screen: the armed controller"
         ),
         b!(
@@ -768,7 +774,7 @@ pub fn bindings() -> Vec<Binding> {
         b!(
             &[Char('D')],
             Action::Disarm,
-            Any,
+            WithController,
             "DISARM the controller: from every screen, also in a prompt while armed",
             "D DISARM"
         ),
@@ -798,6 +804,7 @@ fn applies(ctx: Context, screen: ScreenKind, kind: SourceKind) -> bool {
         Context::SweepRig => screen == ScreenKind::Sweep && kind == SourceKind::Rig,
         Context::NotSweepRig => !(screen == ScreenKind::Sweep && kind == SourceKind::Rig),
         Context::SnifferSim => screen == ScreenKind::Sniffer && kind == SourceKind::Sim,
+        Context::WithController => false,
     }
 }
 
@@ -813,9 +820,20 @@ pub fn bindings_for(screen: ScreenKind, kind: SourceKind) -> Vec<Binding> {
 /// has no kicker the kick keys stay (they say why not) but the footer does not offer them.
 pub fn active_bindings(state: &State) -> Vec<Binding> {
     let mut v = bindings_for(state.screen.kind(), state.source.kind);
-    // The control screen and the disarm key come with a controller (`--controller`).
-    if state.control.is_none() {
-        v.retain(|b| !matches!(b.action, Action::OpenControl | Action::Disarm));
+    // The control screen and the disarm key come with a controller (`--controller`), before
+    // the help's key (the footer offers `D DISARM`).
+    if state.control.is_some() {
+        let screen = state.screen.kind();
+        let with: Vec<Binding> = bindings()
+            .into_iter()
+            .filter(|b| b.context == Context::WithController)
+            .filter(|b| b.action != Action::OpenControl || screen == ScreenKind::Live)
+            .collect();
+        let at = v
+            .iter()
+            .position(|b| b.action == Action::ToggleHelp)
+            .unwrap_or(v.len());
+        v.splice(at..at, with);
     }
     if state.source.kind == SourceKind::Rig && !state.remote.kick {
         for b in v.iter_mut().filter(|b| b.context == Context::Kicks) {
@@ -888,7 +906,11 @@ mod tests {
             (ScreenKind::Control, SourceKind::Rig),
         ] {
             let mut seen = Vec::new();
-            for b in bindings_for(screen, kind) {
+            // With a controller the control screen's key and the disarm join every screen.
+            let with = bindings()
+                .into_iter()
+                .filter(|b| b.context == Context::WithController);
+            for b in bindings_for(screen, kind).into_iter().chain(with) {
                 for k in b.keys {
                     assert!(!seen.contains(k), "{k:?} bound twice for {kind:?}");
                     seen.push(*k);
