@@ -1,3 +1,6 @@
+// Unit tests of the machine (the module is `#[cfg(test)]` in mod.rs; the attribute below also
+// tells tests/session_audit that what follows is not an input path).
+#[cfg(test)]
 use super::*;
 use crate::control::{Controller, Limits, analysis::LinearLaw};
 
