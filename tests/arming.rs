@@ -232,7 +232,7 @@ fn profile() -> Profile {
 fn arming_is_refused_without_a_flap_and_the_refusal_is_recorded() {
     let mut run = Run::new(&Profile::nata2(), &rate_feedback(0.0, 0.26));
     run.run_for(0.2);
-    let e = run.acq.request_arm().unwrap_err();
+    let e = run.acq.request_arm().unwrap_err().to_string();
     assert!(e.contains("flap: the source has no flap"), "{e}");
     run.acq.finish();
     let rec = Recording::open(&run.path).unwrap();

@@ -3,7 +3,9 @@
 //! and gaps to whoever drives it. The console (`tui`) and the command line drive the same
 //! [`Acquisition`]; what one shows, the other records.
 
-use super::arming::{Arming, ArmingStatus, DisarmCause, LinkHealth, Precondition, StepInput};
+use super::arming::{
+    ArmError, Arming, ArmingStatus, DisarmCause, LinkHealth, Precondition, StepInput,
+};
 use super::pipeline::{Analyzer, RecordSink, RecorderFactory};
 use super::source::{
     Control, ControlError, Remote, Source, SourceKind, SourceMarker, SourceStatus,
@@ -199,11 +201,11 @@ impl Acquisition {
     }
 
     /// The operator confirmed arming: the flap check starts, or the refusal says why.
-    pub fn request_arm(&mut self) -> Result<(), String> {
+    pub fn request_arm(&mut self) -> Result<(), ArmError> {
         let link = self.link_health();
         let flap = self.source.has_flap();
         let r = match self.arming.as_mut() {
-            None => Err("no controller loaded (console --controller C.toml)".to_string()),
+            None => Err(ArmError::NoController),
             Some((a, _)) => a.request_arm(flap, &link),
         };
         self.flush_control();

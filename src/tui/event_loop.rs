@@ -420,7 +420,7 @@ impl App {
                     Ok(()) => self
                         .state
                         .say("arming: the flap check runs (out and back), D disarms".into()),
-                    Err(e) => self.state.say(e),
+                    Err(e) => self.state.say(e.to_string()),
                 },
                 Effect::Disarm => {
                     if !self.acq.disarm() {

@@ -103,6 +103,19 @@ impl ArmingLimits {
     }
 }
 
+/// Why arming was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ArmError {
+    /// The loop is already checking, armed or returning to centre.
+    #[error("cannot arm: the loop is {0}")]
+    Busy(&'static str),
+    /// Preconditions that do not hold, each `name: detail`, joined by `; `.
+    #[error("arming refused: {0}")]
+    Preconditions(String),
+    #[error("no controller loaded (console --controller C.toml)")]
+    NoController,
+}
+
 /// Why the loop was disarmed.
 #[derive(Debug, Clone, PartialEq)]
 pub enum DisarmCause {
@@ -470,10 +483,10 @@ impl Arming {
 
     /// The operator asks to arm: the flap check starts when every precondition holds; else
     /// the refusal names the ones that do not.
-    pub fn request_arm(&mut self, has_flap: bool, link: &LinkHealth) -> Result<(), String> {
+    pub fn request_arm(&mut self, has_flap: bool, link: &LinkHealth) -> Result<(), ArmError> {
         let t = self.t_s;
         if self.phase != Phase::Disarmed {
-            return Err(format!("cannot arm: the loop is {}", self.phase.label()));
+            return Err(ArmError::Busy(self.phase.label()));
         }
         let pre = self.preconditions(has_flap, link);
         self.flush_commands();
@@ -496,14 +509,14 @@ impl Arming {
             .map(|p| format!("{}: {}", p.name, p.detail))
             .collect();
         if !failed.is_empty() {
-            let reason = format!("arming refused: {}", failed.join("; "));
+            let e = ArmError::Preconditions(failed.join("; "));
             self.records.push((
                 t,
                 ControlRecord::ArmRefused {
-                    reason: reason.clone(),
+                    reason: e.to_string(),
                 },
             ));
-            return Err(reason);
+            return Err(e);
         }
         self.phase = Phase::Checking {
             back: false,

@@ -125,14 +125,20 @@ fn disarms(records: &[(f64, ControlRecord)]) -> Vec<(String, String)> {
 fn arming_is_refused_naming_each_precondition_that_fails() {
     let mut b = Bench::new(machine(0.0, 0.0));
     // No timing measured yet, and no flap.
-    let e = b.m.request_arm(false, &LinkHealth::UP).unwrap_err();
+    let e =
+        b.m.request_arm(false, &LinkHealth::UP)
+            .unwrap_err()
+            .to_string();
     assert!(e.contains("flap: the source has no flap"), "{e}");
     assert!(e.contains("timing: 0 steps measured (at least 50)"), "{e}");
     b.warm_up();
     // The flap off centre by 1 deg.
     b.flap = 1f64.to_radians();
     b.step();
-    let e = b.m.request_arm(true, &LinkHealth::UP).unwrap_err();
+    let e =
+        b.m.request_arm(true, &LinkHealth::UP)
+            .unwrap_err()
+            .to_string();
     assert!(
         e.contains("centred: reads +1.00 deg (within 0.50 deg)"),
         "{e}"
