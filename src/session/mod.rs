@@ -17,6 +17,7 @@
 //! headless. Pure fits and signal processing belong in `analysis`, not here.
 
 pub mod acquisition;
+pub mod arming;
 pub mod clock;
 pub mod closed_loop;
 pub mod control_analysis;

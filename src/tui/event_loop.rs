@@ -257,6 +257,43 @@ impl App {
         self
     }
 
+    /// A controller to arm (`console --controller C.toml`): the acquisition steps it on every
+    /// sample; the control screen (`C`) shows it.
+    pub fn with_controller(mut self, arming: crate::session::arming::Arming, file: &str) -> App {
+        let limits = arming.control_loop().limits();
+        let status = arming.status();
+        let cal = crate::session::acquisition::MeasureCal::from_profile(&self.profile);
+        self.acq = self.acq.with_controller(arming.loaded(file), cal);
+        self.state.control = Some(super::control::ControlView::new(
+            file,
+            limits.deflection_rad,
+            limits.rate_rad_s,
+            status,
+        ));
+        self.sync_control();
+        self
+    }
+
+    /// The clock the armed loop's latency is measured with (tests and benches: one they move,
+    /// for reproducible frames).
+    pub fn with_loop_timer(mut self, timer: Box<dyn FnMut() -> f64>) -> App {
+        self.acq = self.acq.with_loop_timer(timer);
+        self
+    }
+
+    /// The armed loop's state onto the screen.
+    fn sync_control(&mut self) {
+        let (Some(view), Some(status)) = (self.state.control.as_mut(), self.acq.arming_status())
+        else {
+            return;
+        };
+        let pre = self.acq.arm_preconditions();
+        if view.status != status || view.preconditions != pre {
+            self.state.dirty = true;
+        }
+        view.update(status, pre, self.state.t_s);
+    }
+
     /// Brings what the pipeline says (recording state, notices) onto the screen.
     fn sync_acquisition(&mut self) {
         if self.state.twin.is_some() {
@@ -416,6 +453,19 @@ impl App {
                     );
                     s.service(&mut self.acq, &mut self.state);
                     self.sniffer = Some(s);
+                }
+                Effect::Arm => match self.acq.request_arm() {
+                    Ok(()) => self
+                        .state
+                        .say("arming: the flap check runs (out and back), D disarms".into()),
+                    Err(e) => self.state.say(e.to_string()),
+                },
+                Effect::Disarm => {
+                    if !self.acq.disarm() {
+                        self.state
+                            .say("the controller is not armed: nothing to disarm".into());
+                    }
+                    self.sync_control();
                 }
                 Effect::EndSniffer => {
                     if let Some(mut s) = self.sniffer.take() {
@@ -609,6 +659,7 @@ impl App {
         }
         self.state.set_source_status(self.acq.status());
         self.state.set_remote(self.acq.remote());
+        self.sync_control();
         self.sync_acquisition();
         self.run_effects();
     }

@@ -97,6 +97,9 @@ pub enum Context {
     NotSweepRig,
     /// The sniffer calibration on the simulator: the probe is a key.
     SnifferSim,
+    /// With a controller loaded (`--controller`) only: the control screen's key (from the
+    /// live screen) and the disarm (everywhere); [`active_bindings`] adds them.
+    WithController,
     Any,
 }
 
@@ -156,6 +159,12 @@ macro_rules! ctx {
     };
     (SnifferSim) => {
         Context::SnifferSim
+    };
+    (WithController) => {
+        Context::WithController
+    };
+    (Control) => {
+        Context::Screen(ScreenKind::Control)
     };
     (Any) => {
         Context::Any
@@ -748,6 +757,33 @@ pub fn bindings() -> Vec<Binding> {
             Traces,
             "twin: the model beside the source, from the measured state"
         ),
+        b!(
+            &[Char('C')],
+            Action::OpenControl,
+            WithController,
+            "control screen: the armed controller"
+        ),
+        b!(
+            &[Char('A')],
+            Action::ArmRequest,
+            Control,
+            "arm the controller (asks, preconditions shown)",
+            "A arm"
+        ),
+        b!(
+            &[Esc],
+            Action::ControlLeave,
+            Control,
+            "back to the live screen",
+            "Esc back"
+        ),
+        b!(
+            &[Char('D')],
+            Action::Disarm,
+            WithController,
+            "DISARM the controller: from every screen, also in a prompt while armed",
+            "D DISARM"
+        ),
         b!(&[Char('?')], Action::ToggleHelp, Any, "this help", "? help"),
         b!(
             &[Char('q')],
@@ -774,6 +810,7 @@ fn applies(ctx: Context, screen: ScreenKind, kind: SourceKind) -> bool {
         Context::SweepRig => screen == ScreenKind::Sweep && kind == SourceKind::Rig,
         Context::NotSweepRig => !(screen == ScreenKind::Sweep && kind == SourceKind::Rig),
         Context::SnifferSim => screen == ScreenKind::Sniffer && kind == SourceKind::Sim,
+        Context::WithController => false,
     }
 }
 
@@ -789,6 +826,21 @@ pub fn bindings_for(screen: ScreenKind, kind: SourceKind) -> Vec<Binding> {
 /// has no kicker the kick keys stay (they say why not) but the footer does not offer them.
 pub fn active_bindings(state: &State) -> Vec<Binding> {
     let mut v = bindings_for(state.screen.kind(), state.source.kind);
+    // The control screen and the disarm key come with a controller (`--controller`), before
+    // the help's key (the footer offers `D DISARM`).
+    if state.control.is_some() {
+        let screen = state.screen.kind();
+        let with: Vec<Binding> = bindings()
+            .into_iter()
+            .filter(|b| b.context == Context::WithController)
+            .filter(|b| b.action != Action::OpenControl || screen == ScreenKind::Live)
+            .collect();
+        let at = v
+            .iter()
+            .position(|b| b.action == Action::ToggleHelp)
+            .unwrap_or(v.len());
+        v.splice(at..at, with);
+    }
     if state.source.kind == SourceKind::Rig && !state.remote.kick {
         for b in v.iter_mut().filter(|b| b.context == Context::Kicks) {
             b.footer = None;
@@ -799,6 +851,10 @@ pub fn active_bindings(state: &State) -> Vec<Binding> {
 
 /// The action for a key in the current state: modal steps get the keys first.
 pub fn action_for(state: &State, key: Key) -> Option<Action> {
+    // While the flap is driven, D disarms above any modal step (a typed entry too).
+    if key == Key::Char('D') && state.control.as_ref().is_some_and(|c| c.active()) {
+        return Some(Action::Disarm);
+    }
     if let Some(modal) = state.modal() {
         return match (modal, key) {
             (_, Key::CtrlC) => Some(Action::ForceQuit),
@@ -852,9 +908,15 @@ mod tests {
             (ScreenKind::Gust, SourceKind::Rig),
             (ScreenKind::Sniffer, SourceKind::Sim),
             (ScreenKind::Sniffer, SourceKind::Rig),
+            (ScreenKind::Control, SourceKind::Sim),
+            (ScreenKind::Control, SourceKind::Rig),
         ] {
             let mut seen = Vec::new();
-            for b in bindings_for(screen, kind) {
+            // With a controller the control screen's key and the disarm join every screen.
+            let with = bindings()
+                .into_iter()
+                .filter(|b| b.context == Context::WithController);
+            for b in bindings_for(screen, kind).into_iter().chain(with) {
                 for k in b.keys {
                     assert!(!seen.contains(k), "{k:?} bound twice for {kind:?}");
                     seen.push(*k);

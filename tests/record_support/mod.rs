@@ -49,7 +49,7 @@ impl Synth {
                 s.accel_a_noise_rad_s2,
                 s.pitot_noise_pa,
                 s.sniffer_noise_v,
-                // the flap encoder: no noise
+                // the flap encoder: quantised, no noise
                 0.0,
             ],
             n: 0,
