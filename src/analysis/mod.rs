@@ -17,6 +17,7 @@ pub mod identify;
 pub mod lco;
 pub mod margin;
 pub mod modal;
+pub mod monte_carlo;
 pub mod predict;
 pub mod signal;
 pub mod sniffer;

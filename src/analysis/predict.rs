@@ -428,7 +428,8 @@ pub fn envelope(nominal: &Prediction, bands: &[Band]) -> Envelope {
     }
 }
 
-fn predict_checked(profile: &Profile, plan: &PredictPlan) -> Prediction {
+/// [`predict`] of a plan already checked against the profile.
+pub(crate) fn predict_checked(profile: &Profile, plan: &PredictPlan) -> Prediction {
     let grid: Vec<(f64, f64)> = plan
         .speeds_m_s
         .iter()

@@ -9,6 +9,7 @@ pub mod flutter;
 pub mod gust;
 pub mod identify;
 pub mod predict;
+pub mod predict_merge;
 pub mod record;
 pub mod runner;
 pub mod simulate;
@@ -47,6 +48,9 @@ pub enum CliCommand {
     /// The model's bifurcation diagram by simulation: outcome and amplitudes per speed and
     /// start, stable amplitude and unstable boundary per speed, LCO onset speed.
     Predict(predict::PredictArgs),
+    /// Combine the shards of a Monte Carlo prediction (`predict --monte-carlo N --shard K/S
+    /// --out FILE`) into the document the unsharded run gives.
+    PredictMerge(predict_merge::PredictMergeArgs),
     /// The bifurcation sweep point by point (simulator automatic, rig guided, or a recorded
     /// sweep's table): outcomes, LCO amplitudes, unstable boundary by bisection, flutter
     /// prediction from the decays below onset.
@@ -394,6 +398,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
         }
         Some(CliCommand::Simulate(args)) => simulate::run(args),
         Some(CliCommand::Predict(args)) => predict::run(args),
+        Some(CliCommand::PredictMerge(args)) => predict_merge::run(args),
         Some(CliCommand::Sweep(args)) => sweep::run(args),
         Some(CliCommand::Info(args)) => record::run_info(args),
         Some(CliCommand::Recover(args)) => record::run_recover(args),

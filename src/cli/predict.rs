@@ -9,6 +9,7 @@ use crate::analysis::predict::{
     self, Band, DEFAULT_BISECT_TOL_M, DEFAULT_DURATION_S, DEFAULT_TAIL_S, MAX_DURATION_S,
     MAX_POINTS, PredictError, PredictPlan, Prediction, SpeedSummary,
 };
+use crate::analysis::monte_carlo::{self as mc, McError, McSpec, McSummary, Percentiles};
 use crate::model::{AeroKind, AeroModel, ModelConfig, Profile};
 use crate::session::range::{Limits, parse_values};
 use clap::Args;
@@ -64,6 +65,26 @@ pub struct PredictArgs {
     /// Also predict at both ends of each of the profile's `[uncertainty]` ranges.
     #[arg(long)]
     pub bands: bool,
+    /// Monte Carlo: predict N parameter sets drawn from the profile's uncertainties
+    /// (`[uncertainty]` as 2 sd, `[covariance]` jointly) and give per speed the percentiles of
+    /// the stable amplitude and the unstable boundary, and the distribution of the onset.
+    #[arg(long, value_name = "N", conflicts_with = "bands")]
+    pub monte_carlo: Option<usize>,
+    /// Seed of the Monte Carlo draws (sample i's draw depends on the seed and i only)
+    /// [default: 1].
+    #[arg(long, value_name = "S", requires = "monte_carlo")]
+    pub seed: Option<u64>,
+    /// Probability of the Monte Carlo's central interval [default: 0.95].
+    #[arg(long, value_name = "C", requires = "monte_carlo", allow_negative_numbers = true)]
+    pub coverage: Option<f64>,
+    /// Run only shard K of N of the Monte Carlo samples (those i with i % N == K - 1) and
+    /// write their raw results to --out, for `flutterlab predict-merge`.
+    #[arg(long, value_name = "K/N", requires_all = ["monte_carlo", "out"])]
+    pub shard: Option<String>,
+    /// Write the Monte Carlo document (or with --shard the shard's results) to this file
+    /// (never overwritten; written beside it and renamed when whole).
+    #[arg(long, value_name = "PATH", requires = "monte_carlo")]
+    pub out: Option<PathBuf>,
     /// Print one JSON document instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -340,6 +361,9 @@ fn table(
 pub fn run(args: PredictArgs) -> Result<(), CliError> {
     let (profile, profile_name) = super::load_profile_named(args.profile.as_deref())?;
     let plan = plan(&args, &profile)?;
+    if let Some(n) = args.monte_carlo {
+        return run_monte_carlo(&args, n, &profile, &profile_name, &plan);
+    }
     super::runner::confirm_long(
         estimate_s(&plan, args.bands),
         &format!(
@@ -383,5 +407,250 @@ pub fn run(args: PredictArgs) -> Result<(), CliError> {
         ))
     } else {
         emit(&table(&profile, &plan, &nominal, bands.as_deref(), wall_s))
+    }
+}
+
+/// Default seed of `--monte-carlo`.
+pub const DEFAULT_SEED: u64 = 1;
+/// Default coverage of `--monte-carlo`.
+pub const DEFAULT_COVERAGE: f64 = 0.95;
+/// The `format` of a shard file.
+pub const SHARD_FORMAT: &str = "flutterlab predict shard 1";
+
+/// A refused Monte Carlo study, with the flag that gave it.
+pub fn mc_error(e: McError) -> CliError {
+    let flag = match &e {
+        McError::Coverage { .. } => "--coverage",
+        McError::TooFew { .. } | McError::TooMany { .. } => "--monte-carlo",
+        McError::NothingUncertain | McError::Unphysical { .. } => "--profile",
+        McError::Shard { .. } => "--shard",
+        McError::Plan(p) => return plan_error(p.clone()),
+    };
+    CliError::usage(format!("{flag}: {e}"))
+}
+
+/// `K/N` of `--shard`.
+fn parse_shard(text: &str) -> Result<(usize, usize), CliError> {
+    let bad = || {
+        CliError::usage(format!(
+            "--shard: expected K/N with 1 <= K <= N (e.g. 3/10), got {text:?}"
+        ))
+    };
+    let (k, n) = text.split_once('/').ok_or_else(bad)?;
+    let k: usize = k.trim().parse().map_err(|_| bad())?;
+    let n: usize = n.trim().parse().map_err(|_| bad())?;
+    if k == 0 || n == 0 || k > n {
+        return Err(bad());
+    }
+    Ok((k, n))
+}
+
+/// What the study depends on, as every document and shard of it says it: the profile (name
+/// and the fingerprint of its contents), the model and plan, the drawn keys, the study.
+pub fn mc_inputs(
+    profile: &Profile,
+    profile_name: &str,
+    plan: &PredictPlan,
+    keys: &[mc::KeyInfo],
+    spec: &McSpec,
+) -> Value {
+    json!({
+        "profile": profile_name,
+        "profile_fingerprint": mc::fingerprint(&profile.to_toml_string()),
+        "model": plan.model.aero.label(),
+        "stiffness": plan.model.stiffness.name(),
+        "damping": plan.model.damping.name(),
+        "speeds_m_s": plan.speeds_m_s,
+        "starts_m": plan.starts_m,
+        "duration_s": plan.duration_s,
+        "tail_s": plan.tail_s,
+        "bisect_tol_m": opt(plan.bisect_tol_m),
+        "stop_on_repeat": plan.stop_on_repeat,
+        "parameters": serde_json::to_value(keys).expect("keys serialise"),
+        "samples": spec.n,
+        "seed": spec.seed,
+        "coverage": spec.coverage,
+    })
+}
+
+/// The fingerprint of a study's inputs.
+pub fn inputs_fingerprint(inputs: &Value) -> String {
+    mc::fingerprint(&serde_json::to_string(inputs).expect("JSON serialises"))
+}
+
+/// The Monte Carlo document (the same from one run and from the merge of its shards).
+pub fn mc_document(inputs: &Value, summary: &McSummary) -> String {
+    let v = json!({
+        "fingerprint": inputs_fingerprint(inputs),
+        "inputs": inputs,
+        "monte_carlo": serde_json::to_value(summary).expect("summary serialises"),
+    });
+    format!(
+        "{}\n",
+        serde_json::to_string_pretty(&v).expect("JSON serialises")
+    )
+}
+
+fn pct_cell(p: &Percentiles, scale: f64) -> String {
+    match (&p.low, &p.median, &p.high) {
+        (Some(l), Some(m), Some(h)) => format!(
+            "{:.3} [{:.3}..{:.3}]",
+            m.value * scale,
+            l.value * scale,
+            h.value * scale
+        ),
+        _ => "-".to_string(),
+    }
+}
+
+/// The Monte Carlo table.
+pub fn mc_table(inputs: &Value, s: &McSummary) -> String {
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "{}: {}; Monte Carlo of {} samples (seed {}), median [central {} % interval]",
+        inputs["profile"].as_str().unwrap_or("?"),
+        inputs["model"].as_str().unwrap_or("?"),
+        s.samples,
+        s.seed,
+        s.coverage * 100.0
+    );
+    let _ = writeln!(
+        t,
+        "drawn: {}",
+        s.parameters
+            .iter()
+            .map(|p| format!(
+                "{} = {} +/- {} (1 sd{})",
+                p.key,
+                crate::model::profile::approx(p.nominal),
+                crate::model::profile::approx(p.sd),
+                if p.correlated { ", correlated" } else { "" }
+            ))
+            .collect::<Vec<_>>()
+            .join("; ")
+    );
+    let _ = writeln!(
+        t,
+        "unphysical draws redrawn: {} (in {} samples); the interval's probability has a Monte \
+         Carlo standard error of {:.3}",
+        s.redraws, s.samples_redrawn, s.coverage_mc_se
+    );
+    let _ = writeln!(
+        t,
+        "\n{:>6} {:>5} {:>26} {:>5} {:>26}",
+        "U m/s", "n LCO", "stable mm", "n bd", "boundary mm"
+    );
+    for sp in &s.speeds {
+        let _ = writeln!(
+            t,
+            "{:>6.2} {:>5} {:>26} {:>5} {:>26}",
+            sp.speed_m_s,
+            sp.stable_amplitude_m.n,
+            pct_cell(&sp.stable_amplitude_m, 1e3),
+            sp.unstable_boundary_m.n,
+            pct_cell(&sp.unstable_boundary_m, 1e3)
+        );
+    }
+    let _ = writeln!(
+        t,
+        "\nonset m/s: {} over {} samples with an onset ({} without)",
+        pct_cell(&s.onset_speed_m_s, 1.0),
+        s.onset_speed_m_s.n,
+        s.onset_none
+    );
+    let hist: Vec<String> = s
+        .onset_histogram
+        .iter()
+        .filter(|h| h.count > 0)
+        .map(|h| format!("{}: {}", h.speed_m_s, h.count))
+        .collect();
+    let _ = writeln!(t, "onset histogram (speed: samples): {}", hist.join(", "));
+    t
+}
+
+/// A shard file: the study's inputs and fingerprint, which share it is, its raw samples.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShardFile {
+    pub format: String,
+    pub fingerprint: String,
+    pub inputs: Value,
+    pub shard: usize,
+    pub shards: usize,
+    pub samples: Vec<mc::Sample>,
+}
+
+fn run_monte_carlo(
+    args: &PredictArgs,
+    n: usize,
+    profile: &Profile,
+    profile_name: &str,
+    plan: &PredictPlan,
+) -> Result<(), CliError> {
+    let spec = McSpec {
+        n,
+        seed: args.seed.unwrap_or(DEFAULT_SEED),
+        coverage: args.coverage.unwrap_or(DEFAULT_COVERAGE),
+    };
+    spec.validate().map_err(mc_error)?;
+    let sampler = mc::Sampler::new(profile).map_err(mc_error)?;
+    let shard = args.shard.as_deref().map(parse_shard).transpose()?;
+    let indices = match shard {
+        Some((k, s)) => spec.shard_indices(k, s).map_err(mc_error)?,
+        None => (0..n).collect(),
+    };
+    // Refuse an existing output before the long work.
+    let out = match &args.out {
+        Some(p) => Some(super::plan_file(p, false, "--out")?),
+        None => None,
+    };
+    super::runner::confirm_long(
+        estimate_s(plan, false) * indices.len() as f64,
+        &format!(
+            "predict --monte-carlo: {} samples of {} runs of {} s",
+            indices.len(),
+            plan.speeds_m_s.len() * plan.starts_m.len(),
+            plan.duration_s
+        ),
+        args.yes,
+    )?;
+    let start = Instant::now();
+    let samples = mc::run_samples(profile, plan, &spec, &indices).map_err(mc_error)?;
+    let wall_s = start.elapsed().as_secs_f64();
+    let keys = sampler.key_info();
+    let inputs = mc_inputs(profile, profile_name, plan, &keys, &spec);
+    let runs: usize = samples.iter().map(|s| s.runs).sum();
+    super::note(&format!(
+        "predict --monte-carlo: {} samples ({runs} runs) in {wall_s:.2} s: {:.3} s a sample on {} threads",
+        samples.len(),
+        wall_s / samples.len().max(1) as f64,
+        rayon::current_num_threads()
+    ));
+    if let Some((k, shards)) = shard {
+        let file = ShardFile {
+            format: SHARD_FORMAT.to_string(),
+            fingerprint: inputs_fingerprint(&inputs),
+            inputs,
+            shard: k,
+            shards,
+            samples,
+        };
+        let text = format!(
+            "{}\n",
+            serde_json::to_string(&file).expect("shard serialises")
+        );
+        let out = out.expect("--shard requires --out");
+        return super::write_planned(out, &text, "--out");
+    }
+    let summary = mc::summarise(&keys, &plan.speeds_m_s, &spec, &samples);
+    let doc = mc_document(&inputs, &summary);
+    if let Some(out) = out {
+        super::write_planned(out, &doc, "--out")?;
+    }
+    if args.json {
+        emit(&doc)
+    } else {
+        emit(&mc_table(&inputs, &summary))
     }
 }

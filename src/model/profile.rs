@@ -46,6 +46,195 @@ pub struct Profile {
     /// like `[uncertainty]`.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub provenance: BTreeMap<String, String>,
+    /// The joint covariance (1 sd, not expanded) of parameters fitted together, e.g. the cam
+    /// terms of the static pitch fit (`[covariance]`; absent: the `[uncertainty]` entries are
+    /// independent). The Monte Carlo prediction (`analysis::monte_carlo`) draws these keys
+    /// together from it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub covariance: Option<Covariance>,
+}
+
+/// `[covariance]`: `keys` (dotted `[uncertainty]` keys) and the symmetric positive
+/// semi-definite `matrix` of their 1-sd covariance, in the keys' units (row and column `i`
+/// are `keys[i]`). Each key's variance is its `[uncertainty]` entry over
+/// [`UNCERTAINTY_COVERAGE_K`], squared.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Covariance {
+    pub keys: Vec<String>,
+    pub matrix: Vec<Vec<f64>>,
+}
+
+/// Relative tolerance of the checks of a `[covariance]`: its symmetry and semi-definiteness
+/// (on the correlation matrix) and the agreement of its variances with `[uncertainty]`.
+pub const COVARIANCE_TOLERANCE: f64 = 1e-9;
+
+impl Covariance {
+    /// The lower-triangular `L` with `L L^T = matrix` (Cholesky, on the correlation matrix, so
+    /// that keys of very different scales meet the same tolerance). A zero variance gives a
+    /// zero row (a semi-definite matrix is allowed). `Err(problem)` names the row and column
+    /// when the matrix is not square, not finite, not symmetric or not positive
+    /// semi-definite.
+    pub fn cholesky(&self) -> Result<Vec<Vec<f64>>, String> {
+        let n = self.keys.len();
+        let m = &self.matrix;
+        if m.len() != n {
+            return Err(format!(
+                "{} rows for {n} keys: the matrix is n x n for n keys",
+                m.len()
+            ));
+        }
+        for (i, row) in m.iter().enumerate() {
+            if row.len() != n {
+                return Err(format!(
+                    "row {} has {} entries for {n} keys",
+                    i + 1,
+                    row.len()
+                ));
+            }
+            if let Some(j) = row.iter().position(|v| !v.is_finite()) {
+                return Err(format!("entry ({}, {}) is not a finite number", i + 1, j + 1));
+            }
+            if row[i] < 0.0 {
+                return Err(format!(
+                    "the variance of {} (entry ({}, {})) is negative, {}",
+                    self.keys[i],
+                    i + 1,
+                    i + 1,
+                    num(row[i])
+                ));
+            }
+        }
+        let sd: Vec<f64> = (0..n).map(|i| m[i][i].sqrt()).collect();
+        let corr = |i: usize, j: usize| {
+            if sd[i] > 0.0 && sd[j] > 0.0 {
+                m[i][j] / (sd[i] * sd[j])
+            } else {
+                m[i][j]
+            }
+        };
+        for i in 0..n {
+            for j in 0..i {
+                let (a, b) = (m[i][j], m[j][i]);
+                if (a - b).abs() > COVARIANCE_TOLERANCE * (sd[i] * sd[j]).max(a.abs().max(b.abs()))
+                {
+                    return Err(format!(
+                        "not symmetric: entry ({}, {}) is {} and ({}, {}) is {}",
+                        i + 1,
+                        j + 1,
+                        num(a),
+                        j + 1,
+                        i + 1,
+                        num(b)
+                    ));
+                }
+                if (sd[i] == 0.0 || sd[j] == 0.0) && a != 0.0 {
+                    return Err(format!(
+                        "not positive semi-definite: entry ({}, {}) is {} where a variance is 0",
+                        i + 1,
+                        j + 1,
+                        num(a)
+                    ));
+                }
+            }
+        }
+        // Cholesky of the correlation matrix R = D^-1/2 C D^-1/2.
+        let mut l = vec![vec![0.0; n]; n];
+        for j in 0..n {
+            if sd[j] == 0.0 {
+                continue;
+            }
+            let d = corr(j, j) - (0..j).map(|k| l[j][k] * l[j][k]).sum::<f64>();
+            if d < -COVARIANCE_TOLERANCE {
+                return Err(format!(
+                    "not positive semi-definite: {} is more than fully explained by the keys \
+                     before it (pivot {} of the correlation matrix at row {}); a correlation \
+                     beyond +/-1 or an inconsistent set",
+                    self.keys[j],
+                    num(d),
+                    j + 1
+                ));
+            }
+            if d <= COVARIANCE_TOLERANCE {
+                // Fully correlated with the keys before it: its column below must agree.
+                for i in j + 1..n {
+                    let r = corr(i, j) - (0..j).map(|k| l[i][k] * l[j][k]).sum::<f64>();
+                    if r.abs() > COVARIANCE_TOLERANCE.sqrt() {
+                        return Err(format!(
+                            "not positive semi-definite: {} is fully correlated with the keys \
+                             before it, but entry ({}, {}) does not follow",
+                            self.keys[j],
+                            i + 1,
+                            j + 1
+                        ));
+                    }
+                }
+                continue;
+            }
+            let djj = d.sqrt();
+            l[j][j] = djj;
+            for i in j + 1..n {
+                l[i][j] = (corr(i, j) - (0..j).map(|k| l[i][k] * l[j][k]).sum::<f64>()) / djj;
+            }
+        }
+        // Back to the covariance's scale: L_C = D^1/2 L_R.
+        for (i, row) in l.iter_mut().enumerate() {
+            for v in row.iter_mut() {
+                *v *= sd[i];
+            }
+        }
+        Ok(l)
+    }
+
+    /// The checks against the profile's `[uncertainty]`: each key one that can carry an
+    /// uncertainty, named once, with its `[uncertainty]` entry `k` times its standard
+    /// deviation; the matrix as [`Covariance::cholesky`] needs it.
+    fn validate(&self, uncertainty: &BTreeMap<String, f64>) -> Result<(), ProfileInvalid> {
+        let bad = |field: &str, problem: String| {
+            Err(ProfileInvalid {
+                field: field.to_string(),
+                problem,
+            })
+        };
+        if self.keys.is_empty() {
+            return bad("covariance.keys", "no keys: name the parameters the matrix is of".into());
+        }
+        for (i, key) in self.keys.iter().enumerate() {
+            if !UNCERTAIN_KEYS.contains(&key.as_str()) {
+                return bad(
+                    "covariance.keys",
+                    format!(
+                        "{key:?} names no parameter that can carry an uncertainty; use one of {}",
+                        UNCERTAIN_KEYS.join(", ")
+                    ),
+                );
+            }
+            if self.keys[..i].contains(key) {
+                return bad("covariance.keys", format!("{key:?} is named twice"));
+            }
+        }
+        if let Err(problem) = self.cholesky() {
+            return bad("covariance.matrix", problem);
+        }
+        for (i, key) in self.keys.iter().enumerate() {
+            let u = UNCERTAINTY_COVERAGE_K * self.matrix[i][i].sqrt();
+            let given = uncertainty.get(key).copied();
+            if given.is_none_or(|g| (g - u).abs() > COVARIANCE_TOLERANCE.sqrt() * u.max(g)) {
+                return bad(
+                    &format!("uncertainty.{key}"),
+                    format!(
+                        "the [covariance] variance of {key} ({}) gives +/- U = {} (k = {}); \
+                         [uncertainty] says {}",
+                        num(self.matrix[i][i]),
+                        num(u),
+                        UNCERTAINTY_COVERAGE_K,
+                        given.map_or("nothing".to_string(), num)
+                    ),
+                );
+            }
+        }
+        Ok(())
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -1066,6 +1255,9 @@ impl Profile {
         }
         if let Some(flap) = &self.flap {
             flap.validate(rate)?;
+        }
+        if let Some(c) = &self.covariance {
+            c.validate(&self.uncertainty)?;
         }
         for key in self.provenance.keys() {
             if !UNCERTAIN_KEYS.contains(&key.as_str()) && key != "stiffness.cam_nm" {

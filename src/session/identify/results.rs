@@ -23,6 +23,10 @@ pub struct Identified {
     pub uncertainty: Value,
     pub step: &'static str,
     pub method: &'static str,
+    /// The joint covariance (1 sd) of the terms of a value fitted as a vector (the cam's
+    /// k1..k4), for the written profile's `[covariance]`; not in the JSON of the values.
+    #[serde(skip)]
+    pub covariance: Option<Vec<Vec<f64>>>,
 }
 
 impl Identified {
@@ -33,6 +37,7 @@ impl Identified {
             uncertainty: json!(e.uncertainty),
             step: step.key(),
             method,
+            covariance: None,
         }
     }
 
@@ -104,6 +109,7 @@ impl StepResult {
                     uncertainty: json!(f.cam.map(|e| e.uncertainty)),
                     step: s.key(),
                     method: "fourth-order fit of T_z against alpha over the holds",
+                    covariance: Some(f.cam_cov.iter().map(|r| r.to_vec()).collect()),
                 },
             ],
             StepResult::PitchDecay(f) => vec![

@@ -40,6 +40,8 @@ pub fn identified_profile(
                             UNCERTAINTY_COVERAGE_K * cu[i].as_f64().unwrap_or(0.0),
                         );
                     }
+                    let u: Vec<f64> = (0..4).map(|i| cu[i].as_f64().unwrap_or(0.0)).collect();
+                    p.covariance = v.covariance.as_ref().and_then(|c| cam_covariance(c, &u));
                 }
             }
             _ => continue,
@@ -50,5 +52,48 @@ pub fn identified_profile(
         }
         p.provenance.insert(v.key.to_string(), provenance(v));
     }
+    // A covariance of the base profile that names a value identified anew no longer holds.
+    if p
+        .covariance
+        .as_ref()
+        .is_some_and(|c| c.keys.iter().any(|k| values.iter().any(|v| v.key == k)))
+    {
+        p.covariance = None;
+    }
     p
+}
+
+/// The cam terms' `[covariance]`: the fit's correlations at the written uncertainties `u`
+/// (1 sd), so that its variances are the `[uncertainty]` entries over `k`. `None` when the
+/// fit gives no correlation to carry (a zero or non-finite variance, or a 4 x 4 matrix not
+/// given).
+pub fn cam_covariance(c: &[Vec<f64>], u: &[f64]) -> Option<crate::model::profile::Covariance> {
+    let n = u.len();
+    if c.len() != n || c.iter().any(|r| r.len() != n) {
+        return None;
+    }
+    if (0..n).any(|i| !(c[i][i].is_finite() && c[i][i] > 0.0 && u[i].is_finite() && u[i] > 0.0))
+    {
+        return None;
+    }
+    let matrix: Vec<Vec<f64>> = (0..n)
+        .map(|i| {
+            (0..n)
+                .map(|j| {
+                    if i == j {
+                        u[i] * u[i]
+                    } else {
+                        // Symmetric by construction: the mean of the two correlations.
+                        let r = 0.5 * (c[i][j] + c[j][i]) / (c[i][i] * c[j][j]).sqrt();
+                        r.clamp(-1.0, 1.0) * u[i] * u[j]
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let cov = crate::model::profile::Covariance {
+        keys: (0..n).map(|i| format!("stiffness.cam_nm[{i}]")).collect(),
+        matrix,
+    };
+    cov.cholesky().is_ok().then_some(cov)
 }
