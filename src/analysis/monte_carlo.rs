@@ -199,8 +199,8 @@ impl Sampler {
         }
         let n = keys.len();
         let mut factor = vec![vec![0.0; n]; n];
-        for i in 0..n {
-            factor[i][i] = sd[i];
+        for (i, (row, &s)) in factor.iter_mut().zip(&sd).enumerate() {
+            row[i] = s;
         }
         let mut correlated = Vec::new();
         if let Some(c) = &profile.covariance {
