@@ -50,10 +50,13 @@ fn phi(x: f64) -> f64 {
                         + t * (-0.18628806
                             + t * (0.27886807
                                 + t * (-1.13520398
-                                    + t * (1.48851587
-                                        + t * (-0.82215223 + t * 0.17087277)))))))))
+                                    + t * (1.48851587 + t * (-0.82215223 + t * 0.17087277)))))))))
             .exp();
-    if x >= 0.0 { 1.0 - 0.5 * erfc } else { 0.5 * erfc }
+    if x >= 0.0 {
+        1.0 - 0.5 * erfc
+    } else {
+        0.5 * erfc
+    }
 }
 
 /// Table 3 with only `i_a` uncertain.
@@ -81,6 +84,18 @@ fn the_study_is_the_same_whatever_the_thread_count() {
     };
     let one = in_pool(1);
     assert_eq!(one, in_pool(3));
+    // The band the sweep screen can draw: the central intervals.
+    let env = one.0.envelope();
+    for (e, s) in env.speeds.iter().zip(&one.0.speeds) {
+        assert_eq!(
+            e.stable_amplitude_m,
+            s.stable_amplitude_m
+                .low
+                .zip(s.stable_amplitude_m.high)
+                .map(|(l, h)| (l.value, h.value))
+        );
+        assert_eq!(e.stable_in_all, s.stable_amplitude_m.n == 12);
+    }
     // Each sample's draw is its own stream's: the same in a shard.
     let shard = mc::run_samples(&p, &small_plan(), &spec, &[4, 9]).unwrap();
     assert_eq!(shard[0], one.1[4]);
@@ -181,8 +196,14 @@ fn a_covariance_is_drawn_as_given_and_changes_the_band() {
     // Sampling sd of a variance: sqrt(2/n) relative; of a covariance: sqrt((1 + rho^2)/n)
     // of s_a s_b.
     let nf = n as f64;
-    assert!((c00 / (si * si) - 1.0).abs() < 4.0 * (2.0 / nf).sqrt(), "{c00}");
-    assert!((c11 / (sk * sk) - 1.0).abs() < 4.0 * (2.0 / nf).sqrt(), "{c11}");
+    assert!(
+        (c00 / (si * si) - 1.0).abs() < 4.0 * (2.0 / nf).sqrt(),
+        "{c00}"
+    );
+    assert!(
+        (c11 / (sk * sk) - 1.0).abs() < 4.0 * (2.0 / nf).sqrt(),
+        "{c11}"
+    );
     assert!(
         (c01 - rho * si * sk).abs() < 4.0 * ((1.0 + rho * rho) / nf).sqrt() * si * sk,
         "{c01} against {}",
@@ -200,24 +221,28 @@ fn a_covariance_is_drawn_as_given_and_changes_the_band() {
     let (wc, ec) = band(&correlated, &p);
     let (wu, eu) = band(&uncorrelated, &independent);
     // Expected widths: relative sd of f is 0.5 sqrt(r_k^2 + r_i^2 - 2 rho r_k r_i).
-    assert!(wu - wc > 4.0 * ec.hypot(eu), "correlated {wc} +- {ec}, not {wu} +- {eu}");
+    assert!(
+        wu - wc > 4.0 * ec.hypot(eu),
+        "correlated {wc} +- {ec}, not {wu} +- {eu}"
+    );
 }
 
 #[test]
 fn a_covariance_that_is_not_positive_semi_definite_is_refused_naming_the_table() {
-    let base = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/profiles/nata2.toml"
-    ))
-    .unwrap();
+    let base = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/profiles/nata2.toml"))
+        .unwrap();
     // i_a: U 0.0025 (sd 0.00125); F_d: U 0.5 (sd 0.25). A correlation of 1.5.
     let text = format!(
         "{base}\n[covariance]\nkeys = [\"inertia.i_a_kg_m2\", \"damping.coulomb_f_d_n\"]\n\
          matrix = [[1.5625e-6, 4.6875e-4], [4.6875e-4, 0.0625]]\n"
     );
-    let e = Profile::from_toml_str(&text, "bad.toml").unwrap_err().to_string();
+    let e = Profile::from_toml_str(&text, "bad.toml")
+        .unwrap_err()
+        .to_string();
     assert!(
-        e.contains("bad.toml") && e.contains("covariance.matrix") && e.contains("not positive semi-definite"),
+        e.contains("bad.toml")
+            && e.contains("covariance.matrix")
+            && e.contains("not positive semi-definite"),
         "{e}"
     );
     // Not symmetric.
@@ -225,14 +250,21 @@ fn a_covariance_that_is_not_positive_semi_definite_is_refused_naming_the_table()
         "{base}\n[covariance]\nkeys = [\"inertia.i_a_kg_m2\", \"damping.coulomb_f_d_n\"]\n\
          matrix = [[1.5625e-6, 1e-5], [2e-5, 0.0625]]\n"
     );
-    let e = Profile::from_toml_str(&text, "bad.toml").unwrap_err().to_string();
-    assert!(e.contains("covariance.matrix") && e.contains("not symmetric"), "{e}");
+    let e = Profile::from_toml_str(&text, "bad.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("covariance.matrix") && e.contains("not symmetric"),
+        "{e}"
+    );
     // A variance that disagrees with [uncertainty].
     let text = format!(
         "{base}\n[covariance]\nkeys = [\"inertia.i_a_kg_m2\", \"damping.coulomb_f_d_n\"]\n\
          matrix = [[4e-6, 0.0], [0.0, 0.0625]]\n"
     );
-    let e = Profile::from_toml_str(&text, "bad.toml").unwrap_err().to_string();
+    let e = Profile::from_toml_str(&text, "bad.toml")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("uncertainty.inertia.i_a_kg_m2"), "{e}");
     // A consistent one is accepted, and a correlation of exactly 1 (semi-definite) too.
     let text = format!(
@@ -268,7 +300,15 @@ fn too_few_samples_for_the_coverage_are_refused_with_the_reason() {
     let dir = tempfile::tempdir().unwrap();
     let o = flutterlab(
         dir.path(),
-        &["predict", "--monte-carlo", "40", "--speeds", "11", "--starts", "0.003"],
+        &[
+            "predict",
+            "--monte-carlo",
+            "40",
+            "--speeds",
+            "11",
+            "--starts",
+            "0.003",
+        ],
     );
     assert_eq!(o.status.code(), Some(2));
     assert!(
@@ -279,7 +319,14 @@ fn too_few_samples_for_the_coverage_are_refused_with_the_reason() {
     let o = flutterlab(
         dir.path(),
         &[
-            "predict", "--monte-carlo", "40", "--coverage", "1.5", "--speeds", "11", "--starts",
+            "predict",
+            "--monte-carlo",
+            "40",
+            "--coverage",
+            "1.5",
+            "--speeds",
+            "11",
+            "--starts",
             "0.003",
         ],
     );
@@ -304,7 +351,10 @@ fn too_few_samples_for_the_coverage_are_refused_with_the_reason() {
         .draw(&absurd, 1, 0)
         .unwrap_err()
         .to_string();
-    assert!(e.contains("sample 0") && e.contains("damping.zeta_a"), "{e}");
+    assert!(
+        e.contains("sample 0") && e.contains("damping.zeta_a"),
+        "{e}"
+    );
 }
 
 const STUDY: &[&str] = &[
@@ -335,7 +385,10 @@ fn three_shards_merge_into_exactly_the_unsharded_document_and_bad_sets_are_refus
     let d = dir.path();
     let profile = concat!(env!("CARGO_MANIFEST_DIR"), "/profiles/nata2.toml");
     let mut base = with(&["--profile", profile]);
-    let whole = flutterlab(d, &[base.clone(), vec!["--json", "--out", "whole.json"]].concat());
+    let whole = flutterlab(
+        d,
+        &[base.clone(), vec!["--json", "--out", "whole.json"]].concat(),
+    );
     assert!(whole.status.success(), "{}", stderr(&whole));
     for k in 1..=3 {
         let shard = format!("{k}/3");
@@ -389,9 +442,23 @@ fn three_shards_merge_into_exactly_the_unsharded_document_and_bad_sets_are_refus
     assert_eq!(hist + m["onset_none"].as_u64().unwrap(), 40);
 
     // Never overwrite an existing output.
-    let again = flutterlab(d, &["predict-merge", "part-1.json", "part-2.json", "part-3.json", "--out", "merged.json"]);
+    let again = flutterlab(
+        d,
+        &[
+            "predict-merge",
+            "part-1.json",
+            "part-2.json",
+            "part-3.json",
+            "--out",
+            "merged.json",
+        ],
+    );
     assert_eq!(again.status.code(), Some(2));
-    assert!(stderr(&again).contains("merged.json: --out: the file exists"), "{}", stderr(&again));
+    assert!(
+        stderr(&again).contains("merged.json: --out: the file exists"),
+        "{}",
+        stderr(&again)
+    );
     // A missing shard.
     let o = flutterlab(d, &["predict-merge", "part-1.json", "part-3.json"]);
     assert_eq!(o.status.code(), Some(2));
@@ -400,7 +467,13 @@ fn three_shards_merge_into_exactly_the_unsharded_document_and_bad_sets_are_refus
     std::fs::copy(d.join("part-2.json"), d.join("copy-2.json")).unwrap();
     let o = flutterlab(
         d,
-        &["predict-merge", "part-1.json", "part-2.json", "copy-2.json", "part-3.json"],
+        &[
+            "predict-merge",
+            "part-1.json",
+            "part-2.json",
+            "copy-2.json",
+            "part-3.json",
+        ],
     );
     assert_eq!(o.status.code(), Some(2));
     assert!(
@@ -412,9 +485,20 @@ fn three_shards_merge_into_exactly_the_unsharded_document_and_bad_sets_are_refus
     base = with(&["--profile", profile]);
     let i = base.iter().position(|a| *a == "5").unwrap();
     base[i] = "6";
-    let o = flutterlab(d, &[base, vec!["--shard", "2/3", "--out", "seed6-2.json"]].concat());
+    let o = flutterlab(
+        d,
+        &[base, vec!["--shard", "2/3", "--out", "seed6-2.json"]].concat(),
+    );
     assert!(o.status.success(), "{}", stderr(&o));
-    let o = flutterlab(d, &["predict-merge", "part-1.json", "seed6-2.json", "part-3.json"]);
+    let o = flutterlab(
+        d,
+        &[
+            "predict-merge",
+            "part-1.json",
+            "seed6-2.json",
+            "part-3.json",
+        ],
+    );
     assert_eq!(o.status.code(), Some(2));
     assert!(
         stderr(&o).contains("seed6-2.json: a shard of another study than part-1.json")
@@ -425,7 +509,10 @@ fn three_shards_merge_into_exactly_the_unsharded_document_and_bad_sets_are_refus
     // A cut file: the line and column of the break.
     let text = std::fs::read_to_string(d.join("part-2.json")).unwrap();
     std::fs::write(d.join("cut-2.json"), &text[..text.len() / 2]).unwrap();
-    let o = flutterlab(d, &["predict-merge", "part-1.json", "cut-2.json", "part-3.json"]);
+    let o = flutterlab(
+        d,
+        &["predict-merge", "part-1.json", "cut-2.json", "part-3.json"],
+    );
     assert_eq!(o.status.code(), Some(2));
     assert!(
         stderr(&o).contains("cut-2.json: not a whole shard file")
@@ -439,16 +526,31 @@ fn three_shards_merge_into_exactly_the_unsharded_document_and_bad_sets_are_refus
         text.replace("\"seed\":5", "\"seed\":7"),
     )
     .unwrap();
-    let o = flutterlab(d, &["predict-merge", "part-1.json", "edit-2.json", "part-3.json"]);
+    let o = flutterlab(
+        d,
+        &["predict-merge", "part-1.json", "edit-2.json", "part-3.json"],
+    );
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("edit-2.json: its fingerprint"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("edit-2.json: its fingerprint"),
+        "{}",
+        stderr(&o)
+    );
     // The shard's output is refused before the work when it exists.
     let o = flutterlab(
         d,
-        &[with(&["--profile", profile]), vec!["--shard", "1/3", "--out", "part-1.json"]].concat(),
+        &[
+            with(&["--profile", profile]),
+            vec!["--shard", "1/3", "--out", "part-1.json"],
+        ]
+        .concat(),
     );
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("part-1.json: --out: the file exists"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("part-1.json: --out: the file exists"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 /// The static pitch fit's covariance of the cam terms is written into the identified
@@ -488,7 +590,10 @@ fn identification_writes_the_cam_covariance_and_the_monte_carlo_uses_it() {
     };
     let values = StepResult::PitchStatic(statik).values();
     let written = identified_profile(&Profile::nata2(), &values, "identified", |_| String::new());
-    let c = written.covariance.clone().expect("a [covariance] is written");
+    let c = written
+        .covariance
+        .clone()
+        .expect("a [covariance] is written");
     assert_eq!(
         c.keys,
         [0, 1, 2, 3].map(|i| format!("stiffness.cam_nm[{i}]"))
@@ -500,10 +605,20 @@ fn identification_writes_the_cam_covariance_and_the_monte_carlo_uses_it() {
     let s = Sampler::new(&back).unwrap();
     assert!(s.correlated.contains(&"stiffness.cam_nm[0]".to_string()));
     // The draws of k1 and k3 carry the correlation (sampling sd of r about (1 - r^2)/sqrt(n)).
-    let k1 = s.keys.iter().position(|k| k == "stiffness.cam_nm[0]").unwrap();
-    let k3 = s.keys.iter().position(|k| k == "stiffness.cam_nm[2]").unwrap();
+    let k1 = s
+        .keys
+        .iter()
+        .position(|k| k == "stiffness.cam_nm[0]")
+        .unwrap();
+    let k3 = s
+        .keys
+        .iter()
+        .position(|k| k == "stiffness.cam_nm[2]")
+        .unwrap();
     let n = 5000;
-    let x: Vec<Vec<f64>> = (0..n).map(|i| s.draw_values(&mut mc::SampleStream::new(2, i))).collect();
+    let x: Vec<Vec<f64>> = (0..n)
+        .map(|i| s.draw_values(&mut mc::SampleStream::new(2, i)))
+        .collect();
     let m = |j: usize| x.iter().map(|v| v[j]).sum::<f64>() / n as f64;
     let (m1, m3) = (m(k1), m(k3));
     let sxy = x.iter().map(|v| (v[k1] - m1) * (v[k3] - m3)).sum::<f64>();

@@ -42,7 +42,9 @@ pub const MAX_ATTEMPTS: u32 = 1000;
 /// The fewest values the central interval of `coverage` is given for: `N (1 - c) / 2 >=`
 /// [`MIN_TAIL_SAMPLES`].
 pub fn min_samples(coverage: f64) -> usize {
-    (2.0 * MIN_TAIL_SAMPLES / (1.0 - coverage) - 1e-9).ceil().max(1.0) as usize
+    (2.0 * MIN_TAIL_SAMPLES / (1.0 - coverage) - 1e-9)
+        .ceil()
+        .max(1.0) as usize
 }
 
 /// Why a Monte Carlo study was refused.
@@ -69,6 +71,8 @@ pub enum McError {
         field: String,
         reason: String,
     },
+    #[error("covariance.matrix: {reason}")]
+    Covariance { reason: String },
     #[error("shard {k}/{shards}: a shard is K/N with 1 <= K <= N")]
     Shard { k: usize, shards: usize },
     #[error("{0}")]
@@ -205,11 +209,9 @@ impl Sampler {
         let mut correlated = Vec::new();
         if let Some(c) = &profile.covariance {
             // Checked by the profile's validation; a profile built in code is checked here.
-            let l = c.cholesky().map_err(|reason| McError::Unphysical {
-                index: 0,
-                field: "covariance.matrix".into(),
-                reason,
-            })?;
+            let l = c
+                .cholesky()
+                .map_err(|reason| McError::Covariance { reason })?;
             let at: Vec<Option<usize>> = c
                 .keys
                 .iter()
@@ -475,6 +477,33 @@ pub struct McSummary {
     pub onset_none: usize,
     /// Simulator runs, in all.
     pub runs: u64,
+}
+
+impl McSummary {
+    /// The band as the sweep screen draws one ([`super::predict::Envelope`]): per speed the
+    /// central interval of the stable amplitude and of the boundary (none where they were
+    /// refused), "in all" when every sample has one there; the onset's interval.
+    pub fn envelope(&self) -> super::predict::Envelope {
+        let interval = |p: &Percentiles| match (&p.low, &p.high) {
+            (Some(l), Some(h)) => Some((l.value, h.value)),
+            _ => None,
+        };
+        super::predict::Envelope {
+            speeds: self
+                .speeds
+                .iter()
+                .map(|s| super::predict::EnvelopeAt {
+                    speed_m_s: s.speed_m_s,
+                    stable_amplitude_m: interval(&s.stable_amplitude_m),
+                    stable_in_all: s.stable_amplitude_m.n == self.samples,
+                    unstable_boundary_m: interval(&s.unstable_boundary_m),
+                    boundary_in_all: s.unstable_boundary_m.n == self.samples,
+                })
+                .collect(),
+            onset_speed_m_s: interval(&self.onset_speed_m_s),
+            onset_in_all: self.onset_none == 0,
+        }
+    }
 }
 
 /// The summary of the study's `samples` (all of them, in index order) at the plan's `speeds`

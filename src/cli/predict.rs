@@ -5,11 +5,11 @@
 
 use super::{CliError, emit};
 use crate::analysis::Outcome;
+use crate::analysis::monte_carlo::{self as mc, McError, McSpec, McSummary, Percentiles};
 use crate::analysis::predict::{
     self, Band, DEFAULT_BISECT_TOL_M, DEFAULT_DURATION_S, DEFAULT_TAIL_S, MAX_DURATION_S,
     MAX_POINTS, PredictError, PredictPlan, Prediction, SpeedSummary,
 };
-use crate::analysis::monte_carlo::{self as mc, McError, McSpec, McSummary, Percentiles};
 use crate::model::{AeroKind, AeroModel, ModelConfig, Profile};
 use crate::session::range::{Limits, parse_values};
 use clap::Args;
@@ -75,7 +75,12 @@ pub struct PredictArgs {
     #[arg(long, value_name = "S", requires = "monte_carlo")]
     pub seed: Option<u64>,
     /// Probability of the Monte Carlo's central interval [default: 0.95].
-    #[arg(long, value_name = "C", requires = "monte_carlo", allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "C",
+        requires = "monte_carlo",
+        allow_negative_numbers = true
+    )]
     pub coverage: Option<f64>,
     /// Run only shard K of N of the Monte Carlo samples (those i with i % N == K - 1) and
     /// write their raw results to --out, for `flutterlab predict-merge`.
@@ -422,7 +427,9 @@ pub fn mc_error(e: McError) -> CliError {
     let flag = match &e {
         McError::Coverage { .. } => "--coverage",
         McError::TooFew { .. } | McError::TooMany { .. } => "--monte-carlo",
-        McError::NothingUncertain | McError::Unphysical { .. } => "--profile",
+        McError::NothingUncertain | McError::Unphysical { .. } | McError::Covariance { .. } => {
+            "--profile"
+        }
         McError::Shard { .. } => "--shard",
         McError::Plan(p) => return plan_error(p.clone()),
     };

@@ -185,10 +185,7 @@ pub fn merge(files: &[PathBuf]) -> Result<(String, String), CliError> {
         .map(|s| s.expect("every index is in its shard"))
         .collect();
     let summary = mc::summarise(&keys, &speeds, &spec, &samples);
-    Ok((
-        mc_document(&inputs, &summary),
-        mc_table(&inputs, &summary),
-    ))
+    Ok((mc_document(&inputs, &summary), mc_table(&inputs, &summary)))
 }
 
 /// Runs `flutterlab predict-merge`.
@@ -202,9 +199,5 @@ pub fn run(args: PredictMergeArgs) -> Result<(), CliError> {
     if let Some(out) = out {
         super::write_planned(out, &doc, "--out")?;
     }
-    if args.json {
-        emit(&doc)
-    } else {
-        emit(&table)
-    }
+    if args.json { emit(&doc) } else { emit(&table) }
 }

@@ -93,7 +93,11 @@ impl Covariance {
                 ));
             }
             if let Some(j) = row.iter().position(|v| !v.is_finite()) {
-                return Err(format!("entry ({}, {}) is not a finite number", i + 1, j + 1));
+                return Err(format!(
+                    "entry ({}, {}) is not a finite number",
+                    i + 1,
+                    j + 1
+                ));
             }
             if row[i] < 0.0 {
                 return Err(format!(
@@ -197,7 +201,10 @@ impl Covariance {
             })
         };
         if self.keys.is_empty() {
-            return bad("covariance.keys", "no keys: name the parameters the matrix is of".into());
+            return bad(
+                "covariance.keys",
+                "no keys: name the parameters the matrix is of".into(),
+            );
         }
         for (i, key) in self.keys.iter().enumerate() {
             if !UNCERTAIN_KEYS.contains(&key.as_str()) {

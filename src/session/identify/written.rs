@@ -53,8 +53,7 @@ pub fn identified_profile(
         p.provenance.insert(v.key.to_string(), provenance(v));
     }
     // A covariance of the base profile that names a value identified anew no longer holds.
-    if p
-        .covariance
+    if p.covariance
         .as_ref()
         .is_some_and(|c| c.keys.iter().any(|k| values.iter().any(|v| v.key == k)))
     {
@@ -72,8 +71,7 @@ pub fn cam_covariance(c: &[Vec<f64>], u: &[f64]) -> Option<crate::model::profile
     if c.len() != n || c.iter().any(|r| r.len() != n) {
         return None;
     }
-    if (0..n).any(|i| !(c[i][i].is_finite() && c[i][i] > 0.0 && u[i].is_finite() && u[i] > 0.0))
-    {
+    if (0..n).any(|i| !(c[i][i].is_finite() && c[i][i] > 0.0 && u[i].is_finite() && u[i] > 0.0)) {
         return None;
     }
     let matrix: Vec<Vec<f64>> = (0..n)
