@@ -630,3 +630,48 @@ fn identification_writes_the_cam_covariance_and_the_monte_carlo_uses_it() {
         "{r} against {r13}"
     );
 }
+
+// The draws and the quantiles themselves.
+#[test]
+fn the_stream_depends_on_the_seed_and_the_index_only() {
+    let a: Vec<u64> = (0..4)
+        .map(|_| mc::SampleStream::new(7, 3).next_u64())
+        .collect();
+    assert!(a.windows(2).all(|w| w[0] == w[1]));
+    assert_ne!(
+        mc::SampleStream::new(7, 3).next_u64(),
+        mc::SampleStream::new(7, 4).next_u64()
+    );
+    assert_ne!(
+        mc::SampleStream::new(7, 3).next_u64(),
+        mc::SampleStream::new(8, 3).next_u64()
+    );
+}
+
+#[test]
+fn normals_have_mean_zero_and_unit_variance() {
+    let mut s = mc::SampleStream::new(1, 0);
+    let n = 200_000;
+    let z: Vec<f64> = (0..n).map(|_| s.normal()).collect();
+    let m = z.iter().sum::<f64>() / n as f64;
+    let v = z.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n as f64;
+    // Sampling errors: 1/sqrt(n) = 0.0022 for the mean, sqrt(2/n) = 0.0032 for the variance.
+    assert!(m.abs() < 4.0 * 0.0022, "{m}");
+    assert!((v - 1.0).abs() < 4.0 * 0.0032, "{v}");
+}
+
+#[test]
+fn the_minimum_samples_follow_the_coverage() {
+    assert_eq!(min_samples(0.95), 120);
+    assert_eq!(min_samples(0.8), 30);
+    assert_eq!(min_samples(0.5), 12);
+}
+
+#[test]
+fn quantiles_interpolate_and_bracket_their_error() {
+    let x: Vec<f64> = (0..101).map(f64::from).collect();
+    let q = mc::quantile(&x, 0.25);
+    assert_eq!(q.value, 25.0);
+    // n q = 25.25, sqrt(n q (1 - q)) = 4.35: order statistics 20 and 30 (1-based).
+    assert_eq!(q.mc_se, 0.5 * (29.0 - 19.0));
+}
