@@ -476,3 +476,83 @@ fn a_thin_delay_margin_is_warned_about_and_the_file_written() {
     let file = ControllerFile::parse(&std::fs::read_to_string(&out).unwrap()).unwrap();
     assert_eq!(file.rate_feedback.unwrap().k_h_dot_rad_s_per_m, -22.0);
 }
+
+/// Demonstration 3 confirmed by the simulator: `gust-response --sim --controller` runs the gust
+/// sweep twice on the same plan and noise (the flap at centre, then the controller armed),
+/// Kussner's lift at 10 m/s over 1.5-4.5 Hz; the measured peak plunge falls by at least a
+/// factor 2, and by the factor the linear prediction gives (within 15 %).
+#[test]
+fn demonstration_3_the_simulator_confirms_the_gust_alleviation() {
+    let dir = tempfile::tempdir().unwrap();
+    let c = design(
+        dir.path(),
+        "c10.toml",
+        &["--speed", "10", "--gust-feedforward"],
+    );
+    let doc = json(&[
+        "gust-response",
+        "--sim",
+        "--profile",
+        FLAP,
+        "--controller",
+        c.to_str().unwrap(),
+        "--speed",
+        "10",
+        "--gust-model",
+        "kussner",
+        "--freqs",
+        "1.5:4.5:0.25",
+    ]);
+    let measured = doc["peak_reduction_factor"].as_f64().unwrap();
+    let predicted = doc["predicted_peak_reduction_factor"].as_f64().unwrap();
+    eprintln!(
+        "demonstration 3 on the simulator: peak plunge {:.4} -> {:.4} mm per deg of gust \
+         ({measured:.2}x, {:.1} dB; predicted {predicted:.2}x), flap max {:.2} deg, rate max \
+         {:.1} deg/s, saturated {} s",
+        doc["peak_plunge_open_m_per_rad"].as_f64().unwrap() * 1e3 / 57.29578,
+        doc["peak_plunge_closed_m_per_rad"].as_f64().unwrap() * 1e3 / 57.29578,
+        doc["peak_reduction_db"].as_f64().unwrap(),
+        doc["flap_max_rad"].as_f64().unwrap().to_degrees(),
+        doc["flap_rate_max_rad_s"].as_f64().unwrap().to_degrees(),
+        doc["saturated_s"]
+    );
+    assert_eq!(doc["peak_closed_is_upper_bound"], false, "{doc}");
+    assert!(measured >= 2.0, "the measured peak falls only {measured}x");
+    assert!(
+        (measured / predicted - 1.0).abs() < 0.15,
+        "measured {measured}x against the predicted {predicted}x"
+    );
+    let file = ControllerFile::parse(&std::fs::read_to_string(&c).unwrap()).unwrap();
+    assert!(doc["flap_max_rad"].as_f64().unwrap() <= file.limits.deflection_rad * (1.0 + 1e-9));
+    // Each frequency's measured closed-loop plunge beside its prediction.
+    for p in doc["points"].as_array().unwrap() {
+        let m = p["closed"]["plunge_per_gust_m_per_rad"].as_f64().unwrap();
+        let q = p["predicted_closed_plunge_m_per_rad"].as_f64().unwrap();
+        assert!(
+            (m / q - 1.0).abs() < 0.2,
+            "{} Hz: closed loop measured {m} m/rad, predicted {q}",
+            p["frequency_hz"]
+        );
+    }
+    // What cannot run with it is refused, naming the flag.
+    for (extra, needle) in [
+        (&["--svg", "x.svg"][..], "--svg"),
+        (&["--rig", "/dev/null"][..], "--controller"),
+    ] {
+        let mut args = vec![
+            "gust-response",
+            "--sim",
+            "--controller",
+            c.to_str().unwrap(),
+            "--speed",
+            "10",
+        ];
+        if extra[0] == "--rig" {
+            args.remove(1);
+        }
+        args.extend_from_slice(extra);
+        let out = flutterlab(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", stderr(&out));
+        assert!(stderr(&out).contains(needle), "{}", stderr(&out));
+    }
+}

@@ -257,3 +257,51 @@ fn a_recorded_sweep_is_compared_segment_by_segment_and_each_lco_matches_its_own_
     let apart = twin(rec, Some(&other));
     assert!(!apart["alarm"].is_null(), "{apart}");
 }
+
+/// A controller moving the flap: the twin's model has no flap input, so it holds (no
+/// comparison, no alarm) while the flap reads off centre, and starts again from the measured
+/// state once the flap is back at centre.
+#[test]
+fn the_twin_holds_while_the_flap_is_off_centre_and_restarts_when_it_is_centred() {
+    use flutterlab::model::{AeroKind, AeroModel, ModelConfig, Profile};
+    use flutterlab::session::twin::{Twin, TwinConfig, TwinState};
+    use flutterlab::sim::{RigSim, SensorModel};
+    let p = Profile::nata2_flap();
+    let model = ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62));
+    let mut rig = RigSim::new(&p, model);
+    rig.set_speed(13.0).unwrap();
+    rig.set_state(0.016, 0.0, 0.0, 0.0).unwrap();
+    let mut sensors = SensorModel::new(&p);
+    let mut twin = Twin::new(&p, model, TwinConfig::default())
+        .unwrap()
+        .with_set_point(13.0);
+    let mut run = |rig: &mut RigSim, twin: &mut Twin, secs: f64| {
+        for _ in 0..(secs * 1000.0) as usize {
+            let t = rig.advance();
+            twin.sample(&sensors.measure(&t));
+        }
+        twin.status()
+    };
+    let st = run(&mut rig, &mut twin, 3.0);
+    assert_eq!(st.state, TwinState::Running, "{st:?}");
+    rig.set_flap_command(5f64.to_radians());
+    let st = run(&mut rig, &mut twin, 1.0);
+    assert_eq!(st.state, TwinState::Held, "{st:?}");
+    assert!(st.alarm.is_none(), "{st:?}");
+    rig.set_flap_command(0.0);
+    let st = run(&mut rig, &mut twin, 3.0);
+    assert_eq!(st.state, TwinState::Running, "{st:?}");
+    let segs = twin.finish(7.0);
+    // The first segment ends as the flap leaves centre (its servo's delay and a few counts
+    // after the command at 3 s); the next starts from the flap's return.
+    assert!(
+        (segs[0].end_s - 3.0).abs() < 0.05,
+        "{:?}",
+        segs.iter().map(|s| (&s.cause, s.end_s)).collect::<Vec<_>>()
+    );
+    assert!(
+        segs.iter().any(|s| s.cause == "flap centred"),
+        "{:?}",
+        segs.iter().map(|s| &s.cause).collect::<Vec<_>>()
+    );
+}

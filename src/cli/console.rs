@@ -226,18 +226,7 @@ pub fn load_controller(
     profile: &Profile,
 ) -> Result<(crate::session::arming::Arming, String), CliError> {
     let shown = path.display().to_string();
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| CliError::usage(format!("--controller {shown}: cannot read it: {e}")))?;
-    let file = crate::control::file::ControllerFile::parse(&text)
-        .map_err(|e| CliError::usage(format!("--controller {shown}: {e}")))?;
-    let rate = profile.rig.sample_rate_hz;
-    let file_rate = 1.0 / file.dt_s();
-    if (file_rate - rate).abs() > 1e-6 * rate {
-        return Err(CliError::usage(format!(
-            "--controller {shown}: sample_rate_hz = {file_rate} but the profile {} samples at              {rate} Hz: design the controller for the rig's rate",
-            profile.name
-        )));
-    }
+    let file = crate::cli::control::controller_for(path, "--controller", profile)?;
     let lp = file
         .build_loop()
         .map_err(|e| CliError::usage(format!("--controller {shown}: {e}")))?;

@@ -89,6 +89,38 @@ pub fn load_controller(path: &Path, flag: &str) -> Result<ControllerFile, CliErr
         .map_err(|e| CliError::usage(format!("{}: {flag}: {e}", path.display())))
 }
 
+/// Checks a controller against the profile it is to run on: the wing must have a flap and
+/// the rig sample at the controller's rate (a discrete law is only valid at its own rate).
+pub fn check_for_profile(
+    path: &Path,
+    flag: &str,
+    file: &ControllerFile,
+    profile: &Profile,
+) -> Result<(), CliError> {
+    if profile.flap.is_none() {
+        return Err(CliError::usage(format!(
+            "{}: {flag}: the profile `{}` has no [flap] table: the wing has no flap to command \
+             (use a profile with one, e.g. profiles/nata2-flap.toml)",
+            path.display(),
+            profile.name
+        )));
+    }
+    ca::check_file(profile, file)
+        .map_err(|e| CliError::usage(format!("{}: {flag}: {e}", path.display())))
+}
+
+/// A controller file for a run on `profile`: read and parsed ([`load_controller`]), then
+/// checked against the profile ([`check_for_profile`]).
+pub fn controller_for(
+    path: &Path,
+    flag: &str,
+    profile: &Profile,
+) -> Result<ControllerFile, CliError> {
+    let file = load_controller(path, flag)?;
+    check_for_profile(path, flag, &file, profile)?;
+    Ok(file)
+}
+
 /// `--delay-ms` checked (the flag's default where not given), in s.
 pub fn loop_delay_s(delay_ms: Option<f64>) -> Result<f64, CliError> {
     let Some(d) = delay_ms else {

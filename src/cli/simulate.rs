@@ -121,46 +121,14 @@ pub(crate) struct ControllerPlan {
     pub(crate) arm_at_s: f64,
 }
 
-/// Reads a controller file (`flag` names the option in errors): refused with the file, and
-/// the line and field at fault.
-pub(crate) fn load_controller(
-    flag: &str,
-    path: &Path,
-) -> Result<crate::control::file::ControllerFile, CliError> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        CliError::usage(format!(
-            "{flag}: {}: cannot read the file: {e}",
-            path.display()
-        ))
-    })?;
-    crate::control::file::ControllerFile::parse(&text)
-        .map_err(|e| CliError::usage(format!("{flag}: {}: {e}", path.display())))
-}
-
-/// Checks a controller against the profile it is to run on: the wing must have a flap and
-/// the controller be designed for the profile's sample rate.
+/// Checks a controller against the profile it is to run on
+/// ([`crate::cli::control::check_for_profile`]).
 pub(crate) fn check_controller(
     flag: &str,
     c: &ControllerPlan,
     profile: &Profile,
 ) -> Result<(), CliError> {
-    if profile.flap.is_none() {
-        return Err(CliError::usage(format!(
-            "{flag}: the profile `{}` has no [flap] table: the wing has no flap to command \
-             (use a profile with one, e.g. profiles/nata2-flap.toml)",
-            profile.name
-        )));
-    }
-    let (file_hz, rig_hz) = (c.file.sample_rate_hz, profile.rig.sample_rate_hz);
-    if file_hz != rig_hz {
-        return Err(CliError::usage(format!(
-            "{flag}: {}: the controller runs at {file_hz} Hz (sample_rate_hz) but the \
-             profile samples at {rig_hz} Hz (rig.sample_rate_hz): a discrete law is only \
-             valid at its own rate",
-            c.path.display()
-        )));
-    }
-    Ok(())
+    crate::cli::control::check_for_profile(&c.path, flag, &c.file, profile)
 }
 
 /// The checked options of one run.
@@ -251,7 +219,7 @@ fn plan(args: &SimulateArgs) -> Result<Plan, CliError> {
                 )));
             }
             Some(ControllerPlan {
-                file: load_controller("--controller", path)?,
+                file: crate::cli::control::load_controller(path, "--controller")?,
                 path: path.clone(),
                 arm_at_s,
             })

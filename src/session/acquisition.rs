@@ -79,44 +79,9 @@ pub struct Acquisition {
     sample_at_s: f64,
 }
 
-/// How the armed loop reads the tunnel speed and the sniffer from a sample.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MeasureCal {
-    pub rho_kg_m3: f64,
-    /// The sniffer's calibration: offset, V, and slope, V/rad.
-    pub sniffer_offset_v: f64,
-    pub sniffer_v_per_rad: f64,
-}
-
-impl MeasureCal {
-    pub fn from_profile(p: &crate::model::Profile) -> MeasureCal {
-        MeasureCal {
-            rho_kg_m3: p.air.rho_kg_m3,
-            sniffer_offset_v: p.sensors.sniffer_offset_v,
-            sniffer_v_per_rad: p.sensors.sniffer_v_per_rad,
-        }
-    }
-
-    /// A sample's channels as the control law reads them; the flap encoder where the sample
-    /// has one.
-    pub fn measured(&self, s: &Sample) -> crate::control::Measured {
-        use crate::sim::Channel;
-        let sniffer = (self.sniffer_v_per_rad != 0.0)
-            .then(|| (s.get(Channel::Sniffer) - self.sniffer_offset_v) / self.sniffer_v_per_rad);
-        crate::control::Measured {
-            alpha_rad: s.get(Channel::Pitch),
-            h_m: s.get(Channel::Plunge),
-            flap_rad: flap_reading(s).unwrap_or(0.0),
-            sniffer_rad: sniffer,
-            speed_m_s: crate::sim::channels::speed_from_pitot(
-                s.get(Channel::Pitot),
-                self.rho_kg_m3,
-            ),
-            accel_h_m_s2: Some(s.get(Channel::AccelH)),
-            accel_alpha_rad_s2: Some(s.get(Channel::AccelA)),
-        }
-    }
-}
+/// How the armed loop reads the tunnel speed and the sniffer from a sample: the same
+/// calibration the simulator's closed loop reads them with.
+pub use super::closed_loop::Measuring as MeasureCal;
 
 /// The flap encoder's reading of a sample, rad.
 pub fn flap_reading(s: &Sample) -> Option<f64> {
@@ -367,6 +332,11 @@ impl Acquisition {
     }
 
     /// The analysis now, if there is one.
+    /// What the flap did under a controller the source runs itself ([`Source::flap_figures`]).
+    pub fn flap_figures(&self) -> Option<super::closed_loop::FlapFigures> {
+        self.source.flap_figures()
+    }
+
     /// Runs the twin beside the source (or stops it): it restarts from the measured state at
     /// the next samples, and at every kick, release or speed change.
     pub fn set_twin(&mut self, twin: Option<crate::session::twin::Twin>) {

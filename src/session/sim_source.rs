@@ -6,6 +6,7 @@ use super::source::{
     Axis, Control, ControlError, Health, Pacer, Remote, Source, SourceKind, SourceStatus,
     samples_due,
 };
+use super::closed_loop::{ClosedLoop, FlapFigures};
 use crate::model::gust::Gust;
 use crate::model::{AeroModel, ModelConfig, Profile};
 use crate::sim::{Hand, RigSim, Sample, SensorModel};
@@ -18,6 +19,8 @@ pub struct SimSource {
     pacer: Pacer,
     /// Interlock trips already reported.
     trips_seen: u64,
+    /// A controller in the loop, stepped on every sample as `simulate --controller` steps it.
+    closed: Option<ClosedLoop>,
 }
 
 impl SimSource {
@@ -30,7 +33,16 @@ impl SimSource {
             k: 0,
             pacer: Pacer::default(),
             trips_seen: 0,
+            closed: None,
         }
+    }
+
+    /// A controller in the loop from now on: each sample's command goes out with the next
+    /// sample ([`ClosedLoop::sim_step`]), with the simulator's own timing (no console or
+    /// link between; `console --controller` arms one through the acquisition instead).
+    pub fn with_closed_loop(mut self, closed: ClosedLoop) -> SimSource {
+        self.closed = Some(closed);
+        self
     }
 
     /// A different sensor noise seed.
@@ -65,7 +77,10 @@ impl Source for SimSource {
         let (steps, done) = samples_due(now_s, self.rate_hz, self.k);
         for _ in 0..steps {
             let truth = self.rig.advance();
-            out.push(self.sensors.measure(&truth));
+            out.push(match self.closed.as_mut() {
+                Some(c) => c.sim_step(&mut self.rig, &mut self.sensors, &truth).0,
+                None => self.sensors.measure(&truth),
+            });
         }
         self.k = done;
         self.pacer.update(now_s, self.k as f64 / self.rate_hz);
@@ -197,5 +212,9 @@ impl Source for SimSource {
 
     fn has_flap(&self) -> bool {
         self.rig.has_flap()
+    }
+
+    fn flap_figures(&self) -> Option<FlapFigures> {
+        self.closed.as_ref().map(ClosedLoop::figures)
     }
 }

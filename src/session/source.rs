@@ -292,6 +292,11 @@ pub trait Source {
     fn has_flap(&self) -> bool {
         false
     }
+    /// What the flap did under a controller the source runs in its own loop (the simulator's
+    /// [`super::SimSource::with_closed_loop`]); none by default.
+    fn flap_figures(&self) -> Option<super::closed_loop::FlapFigures> {
+        None
+    }
 }
 
 /// Catch-up bound: a source never produces more than this much signal in one poll, so a stalled

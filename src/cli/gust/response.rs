@@ -135,8 +135,28 @@ pub fn run_response(args: GustResponseArgs) -> Result<(), CliError> {
         return Err(CliError::usage("--seed: applies to --sim only"));
     }
     if args.sim || args.rig.is_some() || args.from.is_some() {
-        if args.controller.is_some() {
-            return Err(CliError::usage("--controller: with --predict only"));
+        match &args.controller {
+            Some(c) if args.sim && args.rig.is_none() && args.from.is_none() => {
+                return sim_controlled(&args, c);
+            }
+            Some(_) => {
+                return Err(CliError::usage(
+                    "--controller: with --predict or --sim (on the rig a controller is armed \
+                     in the console: console --controller C.toml)",
+                ));
+            }
+            None => {}
+        }
+        for (set, flag) in [
+            (args.delay_ms.is_some(), "--delay-ms"),
+            (args.sniffer_lead_ms.is_some(), "--sniffer-lead-ms"),
+            (args.one_cos_s.is_some(), "--one-cos-s"),
+        ] {
+            if set {
+                return Err(CliError::usage(format!(
+                    "{flag}: applies with --controller only"
+                )));
+            }
         }
         return run_sweep(&args);
     }

@@ -81,30 +81,7 @@ pub(super) fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
             )
         }
         (None, None) => {
-            let mut src = crate::session::SimSource::new(&profile, model);
-            if let Some(seed) = args.sim_flags.seed {
-                src = src.with_seed(seed);
-            }
-            let rate = profile.rig.sample_rate_hz;
-            // A signal ends the run loop; the recording is then finished.
-            super::runner::watch_signals();
-            let mut acq = crate::session::Acquisition::new(Box::new(src))
-                .with_stop(super::runner::stop_reason);
-            let mut target = None;
-            if let Some((plan, path)) = out {
-                let (factory, cell) =
-                    super::planned_recorder(plan, path, &profile, "one recording per sweep");
-                target = Some(cell);
-                acq = acq.with_recorder(factory, true);
-            }
-            let mut sweep = GustSweep::new(setup.plan.clone(), &profile, rate);
-            let ran =
-                crate::session::procedure::run(&mut acq, &mut sweep, 0.0, MAX_GUST_SWEEP_S, |_| {});
-            let kept = super::finish_recording(&mut acq, target)?;
-            let sim_s = ran.map_err(|e| {
-                super::runner::stopped_exit(&e, &kept)
-                    .unwrap_or_else(|| CliError::failure(e.to_string()))
-            })?;
+            let (sweep, sim_s, _) = sweep_on_sim(args, &profile, model, &setup.plan, out, None)?;
             (
                 sweep.points().to_vec(),
                 sweep.transfer_outcome().cloned(),
@@ -281,4 +258,51 @@ pub(super) fn run_sweep(args: &GustResponseArgs) -> Result<(), CliError> {
             }
         ))
     }
+}
+
+/// The gust sweep on the simulator (`--sim`), with a controller in the loop where one is
+/// given: the sweep, the simulated time it took, s, and the flap's figures under the loop.
+/// `out` records it.
+pub(super) fn sweep_on_sim(
+    args: &GustResponseArgs,
+    profile: &Profile,
+    model: ModelConfig,
+    plan: &GustPlan,
+    out: Option<(crate::record::OutputFile, &Path)>,
+    closed: Option<crate::session::closed_loop::ClosedLoop>,
+) -> Result<
+    (
+        GustSweep,
+        f64,
+        Option<crate::session::closed_loop::FlapFigures>,
+    ),
+    CliError,
+> {
+    let mut src = crate::session::SimSource::new(profile, model);
+    if let Some(seed) = args.sim_flags.seed {
+        src = src.with_seed(seed);
+    }
+    if let Some(c) = closed {
+        src = src.with_closed_loop(c);
+    }
+    let rate = profile.rig.sample_rate_hz;
+    // A signal ends the run loop; the recording is then finished.
+    super::runner::watch_signals();
+    let mut acq =
+        crate::session::Acquisition::new(Box::new(src)).with_stop(super::runner::stop_reason);
+    let mut target = None;
+    if let Some((file, path)) = out {
+        let (factory, cell) =
+            super::planned_recorder(file, path, profile, "one recording per sweep");
+        target = Some(cell);
+        acq = acq.with_recorder(factory, true);
+    }
+    let mut sweep = GustSweep::new(plan.clone(), profile, rate);
+    let ran = crate::session::procedure::run(&mut acq, &mut sweep, 0.0, MAX_GUST_SWEEP_S, |_| {});
+    let figures = acq.flap_figures();
+    let kept = super::finish_recording(&mut acq, target)?;
+    let sim_s = ran.map_err(|e| {
+        super::runner::stopped_exit(&e, &kept).unwrap_or_else(|| CliError::failure(e.to_string()))
+    })?;
+    Ok((sweep, sim_s, figures))
 }

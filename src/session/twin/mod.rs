@@ -275,7 +275,15 @@ pub struct Twin {
     init: Option<InitFit>,
     /// plunge RMS below which the motion counts as at rest (the ratio's smallest denominator)
     floor_h_m: f64,
+    /// flap angle beyond which the twin holds (its model has no flap input), rad
+    flap_hold_rad: f64,
+    /// held because the flap reads off centre
+    flap_held: bool,
 }
+
+/// The flap encoder's counts off centre beyond which the twin holds: a controller is moving
+/// the flap, and the twin's model has no flap input.
+pub const FLAP_HOLD_COUNTS: f64 = 3.0;
 
 /// A restart collecting the samples its start state is fitted to.
 #[derive(Debug, Clone)]
@@ -334,6 +342,12 @@ impl Twin {
             finished: Vec::new(),
             fail_note: None,
             floor_h_m,
+            flap_hold_rad: FLAP_HOLD_COUNTS
+                * profile
+                    .flap
+                    .as_ref()
+                    .map_or(1e-4, |f| f.encoder_rad_per_count),
+            flap_held: false,
             set_speed: None,
             speed_source: SpeedSource::Pitot,
             init: None,
@@ -468,6 +482,15 @@ impl Twin {
         let keep = ((SPEED_FIT_S / self.dt_s).ceil() as usize).max(8);
         while self.recent.len() > keep {
             self.recent.pop_front();
+        }
+        let flap = s.get(Channel::Flap);
+        let off_centre = flap.is_finite() && flap.abs() > self.flap_hold_rad;
+        if off_centre && !self.flap_held {
+            self.flap_held = true;
+            self.hold(s.t_s, "flap off centre (the twin has no flap input)");
+        } else if !off_centre && self.flap_held {
+            self.flap_held = false;
+            self.restart_after(s.t_s, "flap centred");
         }
         if self.state == TwinState::Held {
             return None;
