@@ -14,6 +14,8 @@ use flutterlab::session::source::{
     Control, ControlError, Health, Source, SourceMarker, SourceStatus,
 };
 use flutterlab::sim::Sample;
+mod emulated_support;
+use emulated_support::Emulated;
 use std::cell::Cell;
 use std::rc::Rc;
 
@@ -363,12 +365,8 @@ fn the_operator_disarms_and_the_flap_returns_at_the_rate_limit() {
 /// test's (20 us a step: the host's real latency is the link's `loop_latency`, printed).
 #[test]
 fn over_the_emulator_a_cut_link_while_armed_leaves_the_flap_centred_by_the_device_watchdog() {
-    use flutterlab::rig::emulator::{Emulator, EmulatorConfig};
-    use flutterlab::rig::sim_device::SimDevice;
-    use flutterlab::session::LinkSource;
-    use std::sync::Arc;
-    use std::sync::atomic::{AtomicBool, Ordering};
-    use std::time::{Duration, Instant};
+    use flutterlab::rig::emulator::EmulatorConfig;
+    use std::time::Duration;
 
     const RES: f64 = 1.5339807878856412e-3;
     let p = profile();
@@ -377,69 +375,41 @@ fn over_the_emulator_a_cut_link_while_armed_leaves_the_flap_centred_by_the_devic
         disconnect_for: Duration::from_millis(500),
         ..EmulatorConfig::default()
     };
-    let dev = Box::new(SimDevice::new(
-        &p,
-        ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62)),
-    ));
-    let path = std::env::temp_dir().join(format!("flutterlab-arming-{}", std::process::id()));
-    let mut emu = Emulator::on_pty(dev, cfg, Some(path)).expect("pty");
-    let port = emu.path().to_str().unwrap().to_string();
-    let stop = Arc::new(AtomicBool::new(false));
-    let s2 = stop.clone();
-    let thread = std::thread::spawn(move || emu.run(&s2).expect("emulator runs"));
-
-    let mut lc = flutterlab::rig::LinkConfig::from_profile(&port, 921_600, &p);
-    lc.retry_interval = Duration::from_millis(50);
-    let mut src = LinkSource::open_with(lc, &p).expect("link opens");
-    src.wait_for_status(Duration::from_secs(5))
-        .expect("a status frame");
     let file = ControllerFile::parse(&rate_feedback(0.2, 10f64.to_radians())).unwrap();
-    let arming = Arming::new(file.build_loop().unwrap(), ArmingLimits::from_profile(&p));
-    let step = Rc::new(Cell::new(0.0));
-    let mut acq = Acquisition::new(Box::new(src))
-        .with_loop_timer(Box::new(move || {
-            step.set(step.get() + 20e-6);
-            step.get()
-        }))
-        .with_controller(arming, MeasureCal::from_profile(&p));
-    let t0 = Instant::now();
-    let mut samples: Vec<Sample> = Vec::new();
-    let poll = |acq: &mut Acquisition, samples: &mut Vec<Sample>| {
-        acq.poll(t0.elapsed().as_secs_f64(), |s| samples.push(*s));
-        std::thread::sleep(Duration::from_millis(2));
-    };
+    let mut run = Emulated::start(&p, cfg, file.build_loop().unwrap(), "arming");
     // The wind on and a kick: the LCO; then armed.
-    acq.apply(Control::SetSpeed(13.0))
+    run.acq
+        .apply(Control::SetSpeed(13.0))
         .expect("the device sets the speed");
-    acq.apply(Control::Kick {
-        axis: Axis::Plunge,
-        size: 0.012,
-    })
-    .expect("the device kicks");
-    while t0.elapsed() < Duration::from_millis(2500) {
-        poll(&mut acq, &mut samples);
-    }
-    acq.request_arm()
+    run.acq
+        .apply(Control::Kick {
+            axis: Axis::Plunge,
+            size: 0.012,
+        })
+        .expect("the device kicks");
+    run.poll_until(Duration::from_millis(2500));
+    run.acq
+        .request_arm()
         .expect("the preconditions hold over the link");
     let mut max_cmd: f64 = 0.0;
     let mut cut_at = None;
-    while t0.elapsed() < Duration::from_secs(30) {
-        poll(&mut acq, &mut samples);
-        let st = acq.arming_status().unwrap();
+    while run.elapsed() < Duration::from_secs(30) {
+        run.poll();
+        let st = run.acq.arming_status().unwrap();
         if matches!(st.phase, Phase::Armed { .. }) {
             max_cmd = max_cmd.max(st.command_rad.abs());
         }
         if cut_at.is_none() && st.last_disarm.is_some() {
-            cut_at = Some(samples.len());
+            cut_at = Some(run.samples.len());
         }
-        let reconnected = acq.link_stats().is_some_and(|l| l.reconnects > 0);
-        if cut_at.is_some() && reconnected && samples.len() > cut_at.unwrap() + 200 {
+        let reconnected = run.acq.link_stats().is_some_and(|l| l.reconnects > 0);
+        if cut_at.is_some() && reconnected && run.samples.len() > cut_at.unwrap() + 200 {
             break;
         }
     }
-    let st = acq.arming_status().unwrap();
+    let st = run.acq.arming_status().unwrap();
     let (_, reason) = st.last_disarm.clone().expect("disarmed by the cut");
-    let cause = acq.arming().unwrap().last_disarm().unwrap().1.code();
+    let cause = run.acq.arming().unwrap().last_disarm().unwrap().1.code();
     assert!(
         cause == "link_lost" || cause == "link_stale",
         "{cause}: {reason}"
@@ -450,21 +420,19 @@ fn over_the_emulator_a_cut_link_while_armed_leaves_the_flap_centred_by_the_devic
     );
     assert_eq!(st.phase, Phase::Disarmed);
     // After the reconnection: the flap read centred (the device's watchdog).
-    let after = &samples[cut_at.unwrap()..];
+    let after = &run.samples[cut_at.unwrap()..];
     let tail = &after[after.len() - 100..];
     assert!(
         tail.iter()
             .all(|s| s.get(flutterlab::sim::Channel::Flap).abs() < 2.0 * RES),
         "the flap is not centred after the cut"
     );
-    let latency = acq.link_stats().unwrap().loop_latency;
+    let latency = run.acq.link_stats().unwrap().loop_latency;
     eprintln!(
         "host loop latency over the emulator's pty (frame arrival to command written): mean \
          {:.0} us, p99 {:.0} us, max {:.0} us over {} commands; disarmed: {reason}",
         latency.mean_us, latency.p99_us, latency.max_us, latency.count
     );
-    drop(acq);
-    stop.store(true, Ordering::SeqCst);
-    let report = thread.join().expect("emulator thread");
+    let report = run.finish();
     assert!(report.watchdog_trips >= 1, "{report:?}");
 }

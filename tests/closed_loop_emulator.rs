@@ -1,25 +1,20 @@
 //! Demonstration 2 of issue 24 through the emulator: the NATA II simulator with its flap behind
 //! a pseudo-terminal dropping 0.2 % of its frames; the host's acquisition steps an LQR design
-//! (`control::design`'s defaults at 12 m/s) on every sample it receives and sends each command
+//! (`control design --speed 12 --r 1000`) on every sample it receives and sends each command
 //! over the link. From the 13 m/s LCO (about 16 mm, PHYSICS.md's sweep), arming brings the
 //! plunge amplitude under 0.5 mm within 5 s, the flap within its deflection and rate limits.
 //! The loop timer is the test's (its deadline checks the host's computing, not the test
 //! machine's load); the link's real latency is printed.
 
-use flutterlab::model::{AeroKind, AeroModel, Axis, ModelConfig, Profile};
-use flutterlab::rig::emulator::{Emulator, EmulatorConfig};
-use flutterlab::rig::emulator::faults::Faults;
-use flutterlab::rig::sim_device::SimDevice;
-use flutterlab::session::LinkSource;
-use flutterlab::session::acquisition::{Acquisition, MeasureCal};
-use flutterlab::session::arming::{Arming, ArmingLimits, Phase};
+mod emulated_support;
+
+use emulated_support::Emulated;
+use flutterlab::model::{AeroKind, AeroModel, Axis, Profile};
+use flutterlab::rig::emulator::{EmulatorConfig, Faults};
+use flutterlab::session::arming::Phase;
 use flutterlab::session::control_analysis::{self as ca, DesignSpec, Method};
 use flutterlab::session::source::Control;
 use flutterlab::sim::{Channel, Sample};
-use std::cell::Cell;
-use std::rc::Rc;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// Half the peak-to-peak plunge of the samples in `[from, to)`, m.
@@ -43,9 +38,13 @@ fn demonstration_2_over_the_emulator_with_dropped_frames_suppresses_the_13_m_s_l
         &DesignSpec {
             speed_m_s: 12.0,
             aero,
+            // `control design`'s weights but r = 1000: the default r = 100 holds the flap at
+            // its 15 deg limit for about 1 s from the 16 mm LCO (simulate --controller:
+            // saturated_s 0.996), and the armed loop's safety disarms after 0.5 s of it, as
+            // it must; r = 1000 saturates for 0.29 s and suppresses the LCO within 2 s.
             method: Method::Lqr {
                 q: [1e6, 2500.0, 1e4, 25.0],
-                r: 100.0,
+                r: 1000.0,
             },
             gust_feedforward: false,
             loop_delay_s: ca::DEFAULT_LOOP_DELAY_S,
@@ -63,92 +62,64 @@ fn demonstration_2_over_the_emulator_with_dropped_frames_suppresses_the_13_m_s_l
         },
         ..EmulatorConfig::default()
     };
-    let dev = Box::new(SimDevice::new(&p, ModelConfig::nonlinear(aero)));
-    let path = std::env::temp_dir().join(format!("flutterlab-demo2-{}", std::process::id()));
-    let mut emu = Emulator::on_pty(dev, cfg, Some(path)).expect("pty");
-    let port = emu.path().to_str().unwrap().to_string();
-    let stop = Arc::new(AtomicBool::new(false));
-    let s2 = stop.clone();
-    let thread = std::thread::spawn(move || emu.run(&s2).expect("emulator runs"));
-
-    let mut lc = flutterlab::rig::LinkConfig::from_profile(&port, 921_600, &p);
-    lc.retry_interval = Duration::from_millis(50);
-    let mut src = LinkSource::open_with(lc, &p).expect("link opens");
-    src.wait_for_status(Duration::from_secs(5))
-        .expect("a status frame");
-    let arming = Arming::new(
-        design.file.build_loop().unwrap(),
-        ArmingLimits::from_profile(&p),
-    );
-    let step = Rc::new(Cell::new(0.0));
-    let mut acq = Acquisition::new(Box::new(src))
-        .with_loop_timer(Box::new(move || {
-            step.set(step.get() + 20e-6);
-            step.get()
-        }))
-        .with_controller(arming, MeasureCal::from_profile(&p));
-    let t0 = Instant::now();
-    let mut samples: Vec<Sample> = Vec::new();
-    let poll = |acq: &mut Acquisition, samples: &mut Vec<Sample>| {
-        acq.poll(t0.elapsed().as_secs_f64(), |s| samples.push(*s));
-        std::thread::sleep(Duration::from_millis(2));
-    };
+    let mut run = Emulated::start(&p, cfg, design.file.build_loop().unwrap(), "demo2");
     // The wind on at 13 m/s and a kick near the LCO's amplitude: the LCO in a few seconds.
-    acq.apply(Control::SetSpeed(13.0))
+    run.acq
+        .apply(Control::SetSpeed(13.0))
         .expect("the device sets the speed");
-    acq.apply(Control::Kick {
-        axis: Axis::Plunge,
-        size: 0.016,
-    })
-    .expect("the device kicks");
-    while t0.elapsed() < Duration::from_secs(12) {
-        poll(&mut acq, &mut samples);
-    }
-    let t_end = samples.last().expect("samples").t_s;
-    let lco = half_p2p(&samples, t_end - 3.0, t_end);
+    run.acq
+        .apply(Control::Kick {
+            axis: Axis::Plunge,
+            size: 0.016,
+        })
+        .expect("the device kicks");
+    run.poll_until(Duration::from_secs(12));
+    let t_end = run.samples.last().expect("samples").t_s;
+    let lco = half_p2p(&run.samples, t_end - 3.0, t_end);
     assert!(
         (lco - 16.13e-3).abs() < 1.0e-3,
         "the 13 m/s LCO through the emulator: {:.3} mm",
         lco * 1e3
     );
-    acq.request_arm()
+    run.acq
+        .request_arm()
         .expect("the preconditions hold over the link");
     let mut armed_at = None;
     let mut flap_max: f64 = 0.0;
     let deadline = Instant::now() + Duration::from_secs(20);
     while Instant::now() < deadline {
-        poll(&mut acq, &mut samples);
-        let st = acq.arming_status().unwrap();
+        run.poll();
+        let st = run.acq.arming_status().unwrap();
         assert!(
             st.last_disarm.is_none(),
             "disarmed: {:?} (link {:?})",
             st.last_disarm,
-            acq.link_stats()
+            run.acq.link_stats()
         );
         if armed_at.is_none() && matches!(st.phase, Phase::Armed { .. }) {
-            armed_at = samples.last().map(|s| s.t_s);
+            armed_at = run.samples.last().map(|s| s.t_s);
         }
         if let Some(a) = armed_at {
             flap_max = flap_max.max(
-                samples
+                run.samples
                     .iter()
                     .rev()
                     .take_while(|s| s.t_s >= a)
                     .map(|s| s.get(Channel::Flap).abs())
                     .fold(0.0, f64::max),
             );
-            if samples.last().unwrap().t_s > a + 6.0 {
+            if run.samples.last().unwrap().t_s > a + 6.0 {
                 break;
             }
         }
     }
     let armed_at = armed_at.expect("armed through the flap check");
     // The first time from which every 1 s window's amplitude stays under 0.5 mm.
-    let end = samples.last().unwrap().t_s;
+    let end = run.samples.last().unwrap().t_s;
     let mut settled = None;
     let mut t = armed_at;
     while t + 1.0 <= end {
-        if half_p2p(&samples, t, t + 1.0) < 0.5e-3 {
+        if half_p2p(&run.samples, t, t + 1.0) < 0.5e-3 {
             settled.get_or_insert(t);
         } else {
             settled = None;
@@ -157,15 +128,15 @@ fn demonstration_2_over_the_emulator_with_dropped_frames_suppresses_the_13_m_s_l
     }
     // The flap's rate from the encoder over 5 ms (consecutive samples only: none lost
     // between), within the rate limit and the encoder's resolution over that span.
-    let armed: Vec<&Sample> = samples.iter().filter(|s| s.t_s >= armed_at).collect();
+    let armed: Vec<&Sample> = run.samples.iter().filter(|s| s.t_s >= armed_at).collect();
     let rate_max = armed
         .windows(6)
         .filter(|w| (w[5].t_s - w[0].t_s - 0.005).abs() < 1e-6)
         .map(|w| (w[5].get(Channel::Flap) - w[0].get(Channel::Flap)).abs() / 0.005)
         .fold(0.0, f64::max);
-    let stats = acq.link_stats().unwrap();
+    let stats = run.acq.link_stats().unwrap();
     let lat = stats.loop_latency;
-    let after = half_p2p(&samples, armed_at + 4.0, armed_at + 5.0);
+    let after = half_p2p(&run.samples, armed_at + 4.0, armed_at + 5.0);
     eprintln!(
         "through the emulator (0.2 % frames dropped: {} samples lost in {} gaps): LCO {:.3} mm \
          before arming; under 0.5 mm from {} s after arming, {:.4} mm over 4-5 s; flap max \
@@ -203,7 +174,5 @@ fn demonstration_2_over_the_emulator_with_dropped_frames_suppresses_the_13_m_s_l
         rate_max <= flap.rate_limit_rad_s + 2.0 * flap.encoder_rad_per_count / 0.005,
         "flap rate {rate_max} rad/s"
     );
-    drop(acq);
-    stop.store(true, Ordering::SeqCst);
-    thread.join().expect("emulator thread");
+    run.finish();
 }

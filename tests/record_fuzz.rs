@@ -191,18 +191,34 @@ proptest! {
     }
 }
 
-/// The case proptest found (CI, 2026-12-22): a splice that cuts into the profile's metadata
+/// The case proptest found (CI, 2026-12-22): a splice that cut into the profile's metadata
 /// copy left a record whose JSON does not decode; `recover` copied it and its output did not
 /// open ("bad profile metadata JSON"). Now the damaged copy is dropped, with the reason.
 #[test]
 fn a_spliced_profile_metadata_copy_is_dropped_by_recover_not_copied() {
     let dir = tempfile::tempdir().unwrap();
     let mut bytes = base(true).to_vec();
+    // The damage falls inside the last copy of the profile's metadata record: its JSON's
+    // opening brace overwritten, so the record still parses and its JSON does not decode
+    // (what the splice found by proptest did, at an offset of the 8-channel layout: found in
+    // the file here, so a change of the recording's layout keeps the case). A Metadata
+    // record: opcode 0x0C, its length (u64), its name's length (u32), the name (the summary's
+    // metadata index names it too: not that one).
+    let name = b"flutterlab.profile";
+    let start = (13..bytes.len() - name.len())
+        .rev()
+        .find(|&i| &bytes[i..i + name.len()] == name && bytes[i - 13] == 0x0C)
+        .expect("the profile's metadata record in the recording");
+    let brace = start
+        + bytes[start..]
+            .iter()
+            .position(|&b| b == b'{')
+            .expect("the profile's JSON");
     apply(
         &mut bytes,
-        &Damage::Splice {
-            at: 16859691721466456857,
-            len: 3197,
+        &Damage::Overwrite {
+            at: brace,
+            bytes: b"#".to_vec(),
         },
     );
     read_all(dir.path(), &bytes);

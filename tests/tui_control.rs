@@ -191,7 +191,7 @@ fn the_help_lists_the_disarm_key_on_every_screen_and_ascii_holds() {
         c.key(KeyCode::Char('?'));
         c.draw_now().unwrap();
         let s = screen_text(&c);
-        assert!(s.contains("DISARM the controller"), "{s}");
+        assert!(s.contains("DISARM, from every screen"), "{s}");
         c.key(KeyCode::Esc);
     }
     c.key(KeyCode::Esc);

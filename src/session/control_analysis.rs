@@ -242,7 +242,7 @@ pub fn design(profile: &Profile, spec: &DesignSpec) -> Result<Design> {
     let check = analysis::check(&plant, &law, delay_s)?;
     let poles = cf::poles(&analysis::closed_loop(&plant, &law, delay_s)?, dt)?;
     if spec.gust_feedforward {
-        let gain = feedforward_gain(profile, spec, &file, delay_s)?;
+        let (gain, lag_s) = feedforward_design(profile, spec, &file, delay_s)?;
         let feedback = file.kind;
         file.kind = Kind::Sum;
         file.parts = vec![feedback, Kind::Feedforward];
@@ -250,7 +250,7 @@ pub fn design(profile: &Profile, spec: &DesignSpec) -> Result<Design> {
             gain,
             delay_s: 0.0,
             lead_s: 0.0,
-            lag_s: 0.0,
+            lag_s,
         });
     }
     // what the file says reads back as the same controller
@@ -264,16 +264,118 @@ pub fn design(profile: &Profile, spec: &DesignSpec) -> Result<Design> {
     })
 }
 
+/// The share of the flap's rate limit the sniffer's noise may take through the
+/// feed-forward: three standard deviations of the command's change per sample stay within it
+/// (the loop's rate limit would otherwise hold the command, sample after sample: saturation,
+/// which the armed loop's safety counts and disarms on).
+pub const FEEDFORWARD_NOISE_RATE_SHARE: f64 = 0.25;
+
+/// The sniffer's angle noise, rad (1 sd): its voltage noise and its quantisation through its
+/// slope.
+pub fn sniffer_noise_rad(profile: &Profile) -> f64 {
+    let s = &profile.sensors;
+    let q = s.sniffer_v_per_count / 12f64.sqrt();
+    (s.sniffer_noise_v.powi(2) + q * q).sqrt() / s.sniffer_v_per_rad.abs()
+}
+
+/// The standard deviation of a unit-gain lag filter's (`lag_s`, Tustin) change per sample,
+/// for white noise of unit standard deviation on its input: `sqrt(sum (h[k] - h[k-1])^2)`
+/// over its impulse response `h`.
+fn lag_step_sd(lag_s: f64, dt: f64) -> Result<f64> {
+    let mut f = SnifferFeedforward::new(
+        FeedforwardGains {
+            gain: 1.0,
+            delay_s: 0.0,
+            lead_s: 0.0,
+            lag_s,
+        },
+        dt,
+    )?;
+    let n = ((20.0 * lag_s / dt).ceil() as usize).max(4);
+    let m = |x: f64| Measured {
+        alpha_rad: 0.0,
+        h_m: 0.0,
+        flap_rad: 0.0,
+        sniffer_rad: Some(x),
+        speed_m_s: 0.0,
+        accel_h_m_s2: None,
+        accel_alpha_rad_s2: None,
+    };
+    let (mut prev, mut sum) = (0.0, 0.0);
+    for k in 0..n {
+        let h = f.demand(&m(if k == 0 { 1.0 } else { 0.0 }));
+        sum += (h - prev) * (h - prev);
+        prev = h;
+    }
+    Ok(sum.sqrt())
+}
+
+/// The feed-forward's gain and its lag: the lag the least that keeps the sniffer's noise
+/// through the gain within [`FEEDFORWARD_NOISE_RATE_SHARE`] of the rate limit, and the gain
+/// the best with that lag ([`feedforward_gain`]); a few rounds, as each depends on the other.
+fn feedforward_design(
+    profile: &Profile,
+    spec: &DesignSpec,
+    feedback: &ControllerFile,
+    delay_s: f64,
+) -> Result<(f64, f64)> {
+    let dt = feedback.dt_s();
+    let sigma = sniffer_noise_rad(profile);
+    let allowed = FEEDFORWARD_NOISE_RATE_SHARE * feedback.limits.rate_rad_s * dt;
+    let mut lag = 0.0;
+    let mut gain = feedforward_gain(profile, spec, feedback, delay_s, lag)?;
+    for _ in 0..6 {
+        let fits = |lag: f64| -> Result<bool> {
+            Ok(3.0 * gain.abs() * sigma * lag_step_sd(lag, dt)? <= allowed)
+        };
+        if fits(lag)? {
+            break;
+        }
+        // the least lag that fits, by bisection (the change per sample falls with the lag)
+        let (mut lo, mut hi) = (lag, 0.5);
+        if !fits(hi)? {
+            return Err(ControlAnalysisError::Invalid(format!(
+                "the sniffer's noise ({:.3} mrad) through the feed-forward's gain {gain:.3} \
+                 moves the command faster than {:.0} % of the flap's rate limit even behind a \
+                 0.5 s lag: no feed-forward",
+                sigma * 1e3,
+                FEEDFORWARD_NOISE_RATE_SHARE * 100.0
+            )));
+        }
+        while hi - lo > 1e-5 {
+            let mid = 0.5 * (lo + hi);
+            if fits(mid)? {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        lag = hi;
+        gain = feedforward_gain(profile, spec, feedback, delay_s, lag)?;
+    }
+    Ok((gain, lag))
+}
+
 /// The feed-forward gain with the least peak closed-loop plunge over [`FEEDFORWARD_BAND_HZ`]
-/// (0.1 Hz steps) at the design speed, the feedback in place: the peak is the largest of
-/// moduli affine in the gain, so convex in it, and a golden-section search over -10..10
-/// finds it (to 1e-4).
+/// (0.1 Hz steps) at the design speed, the feedback in place, the sniffer's reading behind a
+/// lag of `lag_s`: the peak is the largest of moduli affine in the gain, so convex in it, and
+/// a golden-section search over -10..10 finds it (to 1e-4).
 fn feedforward_gain(
     profile: &Profile,
     spec: &DesignSpec,
     feedback: &ControllerFile,
     delay_s: f64,
+    lag_s: f64,
 ) -> Result<f64> {
+    let filter = SnifferFeedforward::new(
+        FeedforwardGains {
+            gain: 1.0,
+            delay_s: 0.0,
+            lead_s: 0.0,
+            lag_s,
+        },
+        feedback.dt_s(),
+    )?;
     let dt = feedback.dt_s();
     let (plant, lm) = plant_at(profile, spec.aero, DESIGN_GUST_MODEL, spec.speed_m_s, dt)?;
     let law = feedback.linear()?;
@@ -285,7 +387,8 @@ fn feedforward_gain(
     let mut ab = Vec::with_capacity(n + 1);
     for i in 0..=n {
         let w = TAU * (lo + (hi - lo) * i as f64 / n as f64);
-        let lead = Complex::new(0.0, w * spec.sniffer_lead_s).exp();
+        let lead =
+            Complex::new(0.0, w * spec.sniffer_lead_s).exp() * filter.frequency_response(w, dt);
         let a = io.disturbance_response(w, Complex::new(0.0, 0.0))?[H];
         let b = io.disturbance_response(w, lead)?[H] - a;
         ab.push((a, b));

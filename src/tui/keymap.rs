@@ -755,19 +755,19 @@ pub fn bindings() -> Vec<Binding> {
             &[Char('w')],
             Action::ToggleTwin,
             Traces,
-            "twin: the model beside the source, from the measured state"
+            "twin: model beside the source"
         ),
         b!(
             &[Char('C')],
             Action::OpenControl,
             WithController,
-            "control screen: the armed controller"
+            "control screen (controller)"
         ),
         b!(
             &[Char('A')],
             Action::ArmRequest,
             Control,
-            "arm the controller (asks, preconditions shown)",
+            "arm (asks, shows the checks)",
             "A arm"
         ),
         b!(
@@ -781,7 +781,7 @@ pub fn bindings() -> Vec<Binding> {
             &[Char('D')],
             Action::Disarm,
             WithController,
-            "DISARM the controller: from every screen, also in a prompt while armed",
+            "DISARM, from every screen",
             "D DISARM"
         ),
         b!(&[Char('?')], Action::ToggleHelp, Any, "this help", "? help"),

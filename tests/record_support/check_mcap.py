@@ -16,7 +16,7 @@ from mcap_ros2.decoder import DecoderFactory
 CDR_FIELDS = {
     "plunge": "plunge_m", "pitch": "pitch_rad", "balance_fy": "balance_fy_n",
     "balance_tz": "balance_tz_nm", "accel_h": "accel_h_m_s2", "accel_a": "accel_a_rad_s2",
-    "pitot": "pitot_pa", "sniffer": "sniffer_v",
+    "pitot": "pitot_pa", "sniffer": "sniffer_v", "flap": "flap_rad",
 }
 
 

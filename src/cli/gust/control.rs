@@ -54,6 +54,34 @@ fn prediction_json(g: &GustPrediction, amp_rad: f64) -> Value {
     })
 }
 
+/// `--sniffer-lead-ms` checked, in s (0 where not given).
+fn sniffer_lead_s(args: &GustResponseArgs) -> Result<f64, CliError> {
+    match args.sniffer_lead_ms {
+        None => Ok(0.0),
+        Some(ms) if ms.is_finite() && (0.0..=1000.0).contains(&ms) => Ok(ms * 1e-3),
+        Some(ms) => Err(CliError::usage(format!(
+            "--sniffer-lead-ms: must be between 0 and 1000 ms, got {}",
+            runner::num(ms)
+        ))),
+    }
+}
+
+/// Refuses the flags that apply with `--controller` only.
+pub(super) fn refuse_controller_flags(args: &GustResponseArgs) -> Result<(), CliError> {
+    for (set, flag) in [
+        (args.delay_ms.is_some(), "--delay-ms"),
+        (args.sniffer_lead_ms.is_some(), "--sniffer-lead-ms"),
+        (args.one_cos_s.is_some(), "--one-cos-s"),
+    ] {
+        if set {
+            return Err(CliError::usage(format!(
+                "{flag}: applies with --controller only"
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Runs `gust-response --predict --controller C.toml`.
 pub fn predict_controlled(args: &GustResponseArgs, controller: &Path) -> Result<(), CliError> {
     if args.method != "linear" {
@@ -73,16 +101,7 @@ pub fn predict_controlled(args: &GustResponseArgs, controller: &Path) -> Result<
         .map_err(|e| CliError::usage(format!("{}: --controller: {e}", controller.display())))?;
     let plan = response_plan(args, &profile)?;
     let delay = loop_delay_s(args.delay_ms)?;
-    let lead_s = match args.sniffer_lead_ms {
-        None => 0.0,
-        Some(ms) if ms.is_finite() && (0.0..=1000.0).contains(&ms) => ms * 1e-3,
-        Some(ms) => {
-            return Err(CliError::usage(format!(
-                "--sniffer-lead-ms: must be between 0 and 1000 ms, got {}",
-                runner::num(ms)
-            )));
-        }
-    };
+    let lead_s = sniffer_lead_s(args)?;
     if let Some(l) = args.one_cos_s
         && !(l.is_finite() && l > 0.0 && l <= 60.0)
     {
@@ -305,16 +324,7 @@ pub fn sim_controlled(args: &GustResponseArgs, controller: &Path) -> Result<(), 
         ));
     };
     let delay = loop_delay_s(args.delay_ms)?;
-    let lead_s = match args.sniffer_lead_ms {
-        None => 0.0,
-        Some(ms) if ms.is_finite() && (0.0..=1000.0).contains(&ms) => ms * 1e-3,
-        Some(ms) => {
-            return Err(CliError::usage(format!(
-                "--sniffer-lead-ms: must be between 0 and 1000 ms, got {}",
-                runner::num(ms)
-            )));
-        }
-    };
+    let lead_s = sniffer_lead_s(args)?;
     let mut setup = sweep_setup(args, &profile, speed)?;
     // The locked wing's gust lift is the open loop's: with the flap moving it is not the
     // wing's alone.

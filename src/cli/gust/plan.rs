@@ -92,15 +92,17 @@ pub struct GustResponseArgs {
     /// --sim: record the session (samples, events, the /gust_sweep topic) to this MCAP file.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
-    /// --predict: a controller file (docs/CONTROL.md): the closed loop's response (feedback
-    /// and sniffer feed-forward) next to the open loop's, and a 1-cos gust's peak plunge both
-    /// ways [default profile then: profiles/nata2-flap.toml].
+    /// --predict or --sim: a controller file (docs/CONTROL.md): the closed loop's response
+    /// (feedback and sniffer feed-forward) next to the open loop's; --predict adds a 1-cos
+    /// gust's peak plunge both ways, --sim runs the sweep twice (flap at centre, then the
+    /// controller armed) with the prediction beside [default profile then:
+    /// profiles/nata2-flap.toml].
     #[arg(long, value_name = "C.toml")]
     pub controller: Option<PathBuf>,
-    /// --predict --controller: the loop's own delay, ms (the servo's is added) [default: 1].
+    /// --controller: the loop's own delay, ms (the servo's is added) [default: 1].
     #[arg(long, value_name = "D", allow_negative_numbers = true)]
     pub delay_ms: Option<f64>,
-    /// --predict --controller: how far the sniffer's reading leads the gust at the wing, ms
+    /// --controller: how far the sniffer's reading leads the gust at the wing, ms
     /// [default: 0, the simulator's sniffer, which reads the gust angle at the wing].
     #[arg(long, value_name = "MS", allow_negative_numbers = true)]
     pub sniffer_lead_ms: Option<f64>,

@@ -147,17 +147,7 @@ pub fn run_response(args: GustResponseArgs) -> Result<(), CliError> {
             }
             None => {}
         }
-        for (set, flag) in [
-            (args.delay_ms.is_some(), "--delay-ms"),
-            (args.sniffer_lead_ms.is_some(), "--sniffer-lead-ms"),
-            (args.one_cos_s.is_some(), "--one-cos-s"),
-        ] {
-            if set {
-                return Err(CliError::usage(format!(
-                    "{flag}: applies with --controller only"
-                )));
-            }
-        }
+        refuse_controller_flags(&args)?;
         return run_sweep(&args);
     }
     if !args.predict {
@@ -180,17 +170,7 @@ pub fn run_response(args: GustResponseArgs) -> Result<(), CliError> {
     if let Some(c) = &args.controller {
         return predict_controlled(&args, c);
     }
-    for (set, flag) in [
-        (args.delay_ms.is_some(), "--delay-ms"),
-        (args.sniffer_lead_ms.is_some(), "--sniffer-lead-ms"),
-        (args.one_cos_s.is_some(), "--one-cos-s"),
-    ] {
-        if set {
-            return Err(CliError::usage(format!(
-                "{flag}: applies with --controller only"
-            )));
-        }
-    }
+    refuse_controller_flags(&args)?;
     let (profile, profile_name) = super::load_profile_named(args.sim_flags.profile.as_deref())?;
     let plan = response_plan(&args, &profile)?;
     let start = Instant::now();

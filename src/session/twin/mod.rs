@@ -495,11 +495,12 @@ impl Twin {
         if self.state == TwinState::Held {
             return None;
         }
-        if let Some(init) = self.init.as_mut() {
+        if let Some(mut init) = self.init.take() {
             init.samples.push((h, alpha));
             if init.samples.len() >= self.init_len() {
-                let init = self.init.take().expect("just seen");
                 self.start(init);
+            } else {
+                self.init = Some(init);
             }
             return None;
         }
@@ -565,9 +566,12 @@ impl Twin {
             .collect();
         let (h, hd) = quadratic_end(pts.iter().map(|p| (p.0, p.1)));
         let (a, ad) = quadratic_end(pts.iter().map(|p| (p.0, p.2)));
+        let Some(&(_, h0, a0, _)) = self.recent.back() else {
+            // no sample to start from (restart() is called on a sample, after it is kept)
+            return;
+        };
         let speed = self.restart_speed();
         self.restart_at = None;
-        let &(_, h0, a0, _) = self.recent.back().expect("a sample before a restart");
         self.init = Some(InitFit {
             t0: t_s,
             guess: [h, hd, a, ad],

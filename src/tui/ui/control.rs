@@ -152,7 +152,7 @@ fn status_lines(c: &ControlView, cols: usize, theme: &Theme) -> Vec<Line<'static
 
 fn chart(state: &State, c: &ControlView, frame: &mut Frame, area: Rect, theme: &Theme) {
     let t_last = c.trace.back().map_or(0.0, |p| p.t_s);
-    let (t0, t1) = super::time_span(t_last, TRACE_WINDOW_S);
+    let (t0, t1) = super::charts::time_span(t_last, TRACE_WINDOW_S);
     let cmd: Vec<(f64, f64)> = c
         .trace
         .iter()

@@ -312,18 +312,32 @@ fn help(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
         .map(|b| (keymap::keys_label(b), b.help))
         .collect();
     let key_w = items.iter().map(|(k, _)| k.len()).max().unwrap_or(4);
-    let text_w = items.iter().map(|(_, h)| h.len()).max().unwrap_or(10);
-    let col_w = key_w + 2 + text_w;
+    let mut text_w = items.iter().map(|(_, h)| h.len()).max().unwrap_or(10);
     // The abbreviations the screen uses, wrapped to the screen.
-    let glossary = text_fit::wrap(
+    let mut glossary = text_fit::wrap(
         "RT: real-time factor; amplitude: half peak-to-peak; crc: frames with a bad checksum; \
          STALE: the newest sample is late",
         (area.width as usize).saturating_sub(4).clamp(20, 76),
     );
-    // Borders, the note line and the glossary.
-    let inner_h = (area.height as usize).saturating_sub(4 + glossary.len());
+    // The recording state's lines at about the overlay's width (its height budget).
+    let rec_h = text_fit::wrap(
+        &super::base::rec_text(&state.rec),
+        (area.width as usize).saturating_sub(4).clamp(20, 76),
+    )
+    .len();
+    // Borders, the note line, the recording's lines and the glossary.
+    let inner_h = (area.height as usize).saturating_sub(3 + rec_h + glossary.len());
     let columns = if items.len() <= inner_h { 1 } else { 2 };
     let rows = items.len().div_ceil(columns);
+    if rows > inner_h {
+        // Every key before the glossary: it goes when both do not fit.
+        glossary.clear();
+    }
+    // Every column's keys on the screen: a text too long for its column is shortened, its
+    // end marked (the keys are what must not be cut off).
+    let fits = (area.width as usize).saturating_sub(2) / columns;
+    text_w = text_w.min(fits.saturating_sub(key_w + 4).max(8));
+    let col_w = key_w + 2 + text_w;
     let note = match &state.screen {
         Screen::Live(l) if state.source.kind == SourceKind::Sim => format!(
             "kick presets: plunge {:.1} mm, pitch {:.2} deg; any key closes",
@@ -378,6 +392,12 @@ fn help(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
         for c in 0..columns {
             if let Some((k, h)) = items.get(c * rows + r) {
                 spans.push(Span::styled(format!("{k:>key_w$}"), theme.key()));
+                let h = if h.chars().count() > text_w {
+                    let cut: String = h.chars().take(text_w.saturating_sub(1)).collect();
+                    format!("{cut}~")
+                } else {
+                    h.to_string()
+                };
                 spans.push(Span::raw(format!("  {h:<text_w$}  ")));
             }
         }
