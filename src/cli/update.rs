@@ -3,7 +3,7 @@
 //! them; the updated profile written to a new file (never over one).
 
 use super::{CliError, emit};
-use crate::model::{PitchStiffness, PlungeDamping, Profile};
+use crate::model::{PitchStiffness, PlungeDamping};
 use crate::session::sweep as sw;
 use crate::session::update as up;
 use clap::Args;
@@ -39,45 +39,13 @@ pub struct UpdateArgs {
 
 /// The first free name beside the sweep: `STEM.updated.toml`, then `STEM.updated-2.toml`, ...
 pub fn default_out(sweep: &Path) -> Result<PathBuf, CliError> {
-    let dir = sweep
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let stem = sweep
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "sweep".into());
-    for n in 1..1000 {
-        let name = if n == 1 {
-            format!("{stem}.updated.toml")
-        } else {
-            format!("{stem}.updated-{n}.toml")
-        };
-        let p = dir.join(name);
-        if std::fs::symlink_metadata(&p).is_err() {
-            return Ok(p);
-        }
-    }
-    Err(CliError::usage(format!(
-        "{}: --out: 999 updated profiles beside the sweep; name one with --out",
-        sweep.display()
-    )))
-}
-
-/// Now, UTC, as `YYYY-MM-DD HH:MM:SS UTC`.
-fn now_utc() -> String {
-    let s = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_secs())
-        .unwrap_or(0);
-    let (y, m, d) = crate::record::civil_from_days((s / 86_400) as i64);
-    let t = s % 86_400;
-    format!(
-        "{y:04}-{m:02}-{d:02} {:02}:{:02}:{:02} UTC",
-        t / 3600,
-        (t / 60) % 60,
-        t % 60
-    )
+    up::default_out(sweep).ok_or_else(|| {
+        CliError::usage(format!(
+            "{}: --out: {} updated profiles beside the sweep; name one with --out",
+            sweep.display(),
+            up::MAX_NAMES
+        ))
+    })
 }
 
 pub fn run(args: UpdateArgs) -> Result<(), CliError> {
@@ -120,16 +88,12 @@ pub fn run(args: UpdateArgs) -> Result<(), CliError> {
     let data = up::data(&r.points, &r.rows);
     let u = up::fit(&prior, model, &r.plan, data, &free)
         .map_err(|e| CliError::usage(format!("{shown}: {e}")))?;
-    let date = now_utc();
+    let date = up::now_utc();
     let mut written = None;
-    if u.refused.is_empty() && !u.parameters.is_empty() {
-        let prov = up::provenance(&u, &shown, &date);
-        let p = up::updated_profile(&u, &prior, &prov);
+    if u.accepted() {
         // The written file must read back as a profile.
-        let text = up::profile_file_text(&p, &u, &shown, &date);
-        Profile::from_toml_str(&text, &out.display().to_string()).map_err(|e| {
-            CliError::failure(format!("the updated profile does not read back: {e}"))
-        })?;
+        let text = up::profile_text(&u, &prior, &shown, &date, &out.display().to_string())
+            .map_err(CliError::failure)?;
         super::write_planned(out_plan, &text, "--out")?;
         written = Some(out.display().to_string());
     }
@@ -159,15 +123,11 @@ pub fn run(args: UpdateArgs) -> Result<(), CliError> {
             wall_s,
         ))?;
     }
-    if !u.refused.is_empty() {
-        let why: Vec<String> = u
-            .refused
-            .iter()
-            .map(|r| format!("{}: {}", r.keys.join(", "), r.reason))
-            .collect();
+    if !u.refused.is_empty()
+        && let Some(why) = u.refusal()
+    {
         return Err(CliError::failure(format!(
-            "refused, no profile written: {}",
-            why.join("; ")
+            "refused, no profile written: {why}"
         )));
     }
     Ok(())

@@ -325,6 +325,8 @@ pub enum Effect {
     Sweep(SweepInput),
     /// Export the sweep's diagram (SVG) and points (CSV).
     ExportSweep,
+    /// Update the model from the sweep's points, in the background (the screen says it runs).
+    UpdateModel,
     /// Start the gust response sweep of this plan (its screen is up).
     StartGust(crate::session::gust_sweep::GustPlan),
     /// Drop the gust response sweep, its gust stopped (the live screen is back).
@@ -417,6 +419,8 @@ pub enum Action {
     SweepExport,
     /// Sweep: plunge or pitch diagram.
     SweepToggleAxis,
+    /// Sweep: update the model from the points, once the sweep has ended.
+    SweepUpdate,
     /// Sweep: scroll the table of points by rows toward older points (negative: newer;
     /// `i32::MAX` the first point, `i32::MIN` back to the newest, following new points).
     SweepScroll(i32),
@@ -1126,6 +1130,21 @@ impl State {
                 SweepInput::Pause
             })),
             Action::SweepExport => self.outbox.push(Effect::ExportSweep),
+            Action::SweepUpdate => {
+                let points = w.view.points.len();
+                let running = matches!(w.update, Some(super::sweep::UpdateView::Running { .. }));
+                if !super::sweep::ended(&w.view) {
+                    self.say("u: the model is updated when the sweep has ended".into());
+                } else if running {
+                    self.say("the model update is running: its result comes on this screen".into());
+                } else {
+                    if let Some(w) = self.sweep_mut() {
+                        w.update = Some(super::sweep::UpdateView::Running { points });
+                    }
+                    self.outbox.push(Effect::UpdateModel);
+                    self.say(format!("updating the model from {points} points..."));
+                }
+            }
             Action::SweepToggleAxis => {
                 if let Some(w) = self.sweep_mut() {
                     w.pitch = !w.pitch;
@@ -1136,7 +1155,7 @@ impl State {
             Action::SweepScroll(rows) => {
                 let (width, height) = (self.width, self.height);
                 if let Some(w) = self.sweep_mut() {
-                    let room = super::ui::sweep::table_room(width, height, &w.view);
+                    let room = super::ui::sweep::table_room(width, height, w);
                     w.scroll = super::shared::scrolled(w.scroll, rows, w.view.points.len(), room);
                 }
             }
@@ -2028,6 +2047,7 @@ pub fn update(state: &mut State, action: Action) {
         | Action::SweepPause
         | Action::SweepExport
         | Action::SweepToggleAxis
+        | Action::SweepUpdate
         | Action::SweepScroll(_)
         | Action::SweepLeave => state.sweep_action(action),
         Action::OpenGust => state.open_gust(),

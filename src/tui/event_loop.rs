@@ -93,6 +93,8 @@ pub struct App {
     sweep: Option<SweepRun>,
     /// What a sweep runs (plan, prediction, where exports go).
     sweep_setup: SweepSetup,
+    /// The parameters the sweep's model update (`u`) fits.
+    update_free: String,
     /// The gust response sweep while its screen is open.
     gust: Option<GustRun>,
     /// The sniffer calibration while its screen is open, and the plan it runs.
@@ -128,6 +130,7 @@ impl App {
             sweep_setup: SweepSetup::default_for(crate::model::ModelConfig::nonlinear(
                 crate::model::AeroModel::new(crate::model::AeroKind::Section62),
             )),
+            update_free: crate::session::update::EXAMPLE_FREE.to_string(),
             gust: None,
             sniffer: None,
             sniffer_plan: crate::session::sniffer_cal::SnifferPlan::default_plan(),
@@ -155,6 +158,27 @@ impl App {
     pub fn with_sweep_setup(mut self, setup: SweepSetup) -> App {
         self.sweep_setup = setup;
         self
+    }
+
+    /// The sweep's model update (`u`) fits these parameters (`flutterlab update --free`'s keys;
+    /// default `session::update::EXAMPLE_FREE`).
+    pub fn with_update_free(mut self, free: &str) -> App {
+        self.update_free = free.to_string();
+        self
+    }
+
+    /// Takes what runs in the background (the sweep's model update) if it is done, without
+    /// moving the source on: the loop does it on every tick.
+    pub fn poll_background(&mut self) {
+        if let Some(s) = self.sweep.as_mut() {
+            s.poll_update(&mut self.state);
+        }
+        self.run_effects();
+    }
+
+    /// Something runs in the background (the sweep's model update).
+    pub fn background_busy(&self) -> bool {
+        self.sweep.as_ref().is_some_and(|s| s.updating())
     }
 
     /// Opens the sweep screen (as `b` does on the live screen).
@@ -491,6 +515,29 @@ impl App {
                 Effect::Sweep(input) => {
                     if let Some(s) = self.sweep.as_mut() {
                         s.input(input, &mut self.acq, &mut self.state);
+                    }
+                }
+                Effect::UpdateModel => {
+                    let setup = super::sweep::UpdateSetup {
+                        prior: self.profile.clone(),
+                        free: self.update_free.clone(),
+                        model: self
+                            .sweep_setup
+                            .model
+                            .or(self.acq.model_config())
+                            .unwrap_or_else(|| {
+                                crate::model::ModelConfig::nonlinear(crate::model::AeroModel::new(
+                                    crate::model::AeroKind::Section62,
+                                ))
+                            }),
+                        has_prediction: self
+                            .sweep()
+                            .is_some_and(|s| s.model_prediction().is_some()),
+                        recording: self.acq.recordings().last().map(std::path::PathBuf::from),
+                        dir: self.sweep_setup.export_dir.clone(),
+                    };
+                    if let Some(s) = self.sweep.as_mut() {
+                        s.start_update(setup, &mut self.state);
                     }
                 }
                 Effect::ExportSweep => {
@@ -869,6 +916,23 @@ where
             }
         }
         self.draw_now()
+    }
+
+    /// Waits, in real time, up to `timeout` for what runs in the background (the sweep's model
+    /// update) to be done, the virtual clock standing still (the source does not move on);
+    /// false if it is still running then.
+    pub fn wait_background(&mut self, timeout: Duration) -> bool {
+        let start = std::time::Instant::now();
+        loop {
+            self.app.poll_background();
+            if !self.app.background_busy() {
+                return true;
+            }
+            if start.elapsed() >= timeout {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
     }
 
     /// Draws a frame now, whether due or not.

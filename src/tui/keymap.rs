@@ -255,6 +255,13 @@ pub fn bindings() -> Vec<Binding> {
             "t pitch"
         ),
         b!(
+            &[Char('u')],
+            Action::SweepUpdate,
+            Sweep,
+            "update the model from the points (once the sweep has ended)",
+            "u update"
+        ),
+        b!(
             &[Up],
             Action::SweepScroll(1),
             Sweep,
@@ -840,6 +847,24 @@ pub fn active_bindings(state: &State) -> Vec<Binding> {
             .position(|b| b.action == Action::ToggleHelp)
             .unwrap_or(v.len());
         v.splice(at..at, with);
+    }
+    // Once the sweep has ended (finished, or paused with points) the footer offers the model
+    // update in place of skip (and of pause once finished); before, the update's key only
+    // says when it works.
+    if let Some(w) = state.sweep() {
+        let ended = super::sweep::ended(&w.view);
+        let finished = w.view.phase == crate::session::sweep::Phase::Finished;
+        for b in v.iter_mut() {
+            let hide = match b.action {
+                Action::SweepUpdate => !ended,
+                Action::SweepInput(SweepInput::Skip) => ended,
+                Action::SweepPause => finished,
+                _ => false,
+            };
+            if hide {
+                b.footer = None;
+            }
+        }
     }
     if state.source.kind == SourceKind::Rig && !state.remote.kick {
         for b in v.iter_mut().filter(|b| b.context == Context::Kicks) {

@@ -1,17 +1,23 @@
 //! The bifurcation sweep in the console: what its screen shows ([`SweepScreen`], a plain copy
 //! of the procedure's state that the pure renderer draws) and the procedure itself on the event
 //! loop's side ([`SweepRun`]: the `session::sweep` state machine fed with the console's samples
-//! and alarms, serviced after each poll as `flutterlab sweep` does, and its export).
+//! and alarms, serviced after each poll as `flutterlab sweep` does, and its export), and the
+//! model updated from the sweep's points (`u`: `session::update` on a thread of its own, its
+//! result polled after each poll, the updated prediction drawn beside the prior's).
 
 use super::shared::{Host, LiveScreen, export_beside, kept_scroll};
+use crate::analysis::predict::Prediction;
 use crate::model::{ModelConfig, Profile};
 use crate::session::Acquisition;
 use crate::session::source::SourceKind;
 use crate::session::sweep::{
     self as sw, Diagram, Drive, FlutterEstimate, Input, Kick, Phase, Point, Sweep, SweepPlan,
 };
+use crate::session::update as up;
 use crate::sim::Sample;
 use std::path::{Path, PathBuf};
+use std::sync::mpsc;
+use std::time::Instant;
 
 /// The procedure's state, copied for the screen after every poll.
 #[derive(Debug, Clone, PartialEq)]
@@ -72,6 +78,62 @@ pub struct SweepScreen {
     /// Rows the table is scrolled back from the newest point (0: it shows the newest and
     /// follows new points).
     pub scroll: usize,
+    /// The model update from the sweep's points (`u`), once asked for.
+    pub update: Option<UpdateView>,
+}
+
+/// The model update (`u`) as the sweep's screen shows it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum UpdateView {
+    /// Running in the background, from this many logged points.
+    Running { points: usize },
+    /// Done and kept: the updated prediction is drawn beside the prior's.
+    Done(UpdateSummary),
+    /// Refused, or failed: why; nothing drawn or written.
+    Refused { reason: String },
+}
+
+/// What a kept update says.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UpdateSummary {
+    /// Points compared, of those logged.
+    pub compared: usize,
+    pub total: usize,
+    /// Each fitted parameter: its symbol, value, standard uncertainty and prior value.
+    pub parameters: Vec<(String, f64, f64, f64)>,
+    /// RMS amplitude misfit before and after, mm.
+    pub misfit_mm: (f64, f64),
+    /// Outcomes the model gets wrong before and after.
+    pub wrong: (usize, usize),
+    /// The updated profile written (its path), or why not.
+    pub written: Result<String, String>,
+    /// Why the updated prediction is not drawn, if it is not.
+    pub no_curve: Option<String>,
+    /// The sweep had no model prediction (no model): the updated one is drawn alone.
+    pub no_prior_prediction: bool,
+}
+
+impl UpdateSummary {
+    /// `F_d 2.391 ± 0.012 (prior 2), I_a ...`
+    pub fn parameters_text(&self, pm: &str) -> String {
+        self.parameters
+            .iter()
+            .map(|(sym, v, sd, prior)| {
+                format!(
+                    "{sym} {} {pm} {} (prior {})",
+                    text_sig(*v, 4),
+                    text_sig(*sd, 2),
+                    text_sig(*prior, 4)
+                )
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+/// A number with `n` significant digits (the screens' one formatting).
+fn text_sig(v: f64, n: usize) -> String {
+    super::ui::text_fit::sig(v, n)
 }
 
 impl SweepScreen {
@@ -83,6 +145,7 @@ impl SweepScreen {
             plan: String::new(),
             exported: None,
             scroll: 0,
+            update: None,
         }
     }
 }
@@ -109,6 +172,12 @@ impl SweepSetup {
     }
 }
 
+/// The sweep has ended, so that the model may be updated from its points: it finished, or it
+/// was paused with points logged.
+pub fn ended(v: &SweepView) -> bool {
+    v.phase == Phase::Finished || (v.phase == Phase::Paused && !v.points.is_empty())
+}
+
 /// A plan in a few words, for the screen's title.
 pub fn plan_label(plan: &SweepPlan) -> String {
     let s = &plan.speeds_m_s;
@@ -121,6 +190,36 @@ pub fn plan_label(plan: &SweepPlan) -> String {
     format!("{speeds}, kicks {}", kicks.join(" "))
 }
 
+/// What the model update (`u`) runs: the prior (the console's profile), the parameters to fit
+/// (`session::update::parse_free`'s keys), the model (the sweep's prediction's, else the
+/// source's, else section 6.2 with the cam and Coulomb friction), and where the updated
+/// profile goes: beside the sweep's recording, or in `dir` without one.
+#[derive(Debug, Clone)]
+pub struct UpdateSetup {
+    pub prior: Profile,
+    pub free: String,
+    pub model: ModelConfig,
+    /// The sweep had a model prediction.
+    pub has_prediction: bool,
+    /// The sweep's recording, if it is recorded.
+    pub recording: Option<PathBuf>,
+    /// Where the updated profile goes without a recording.
+    pub dir: PathBuf,
+}
+
+/// The update's result from its thread.
+struct Fitted {
+    update: up::Update,
+    prediction: Result<Prediction, String>,
+    wall_s: f64,
+}
+
+/// The update running on its thread.
+struct UpdateJob {
+    rx: mpsc::Receiver<Result<Fitted, String>>,
+    setup: UpdateSetup,
+}
+
 /// The procedure on the event loop's side.
 pub struct SweepRun {
     sweep: Sweep,
@@ -128,6 +227,10 @@ pub struct SweepRun {
     /// Points logged when the screen was last brought up to date.
     last_points: usize,
     last_phase: Phase,
+    /// The model update while it runs.
+    job: Option<UpdateJob>,
+    /// The updated model's prediction, drawn beside the prior's.
+    updated: Option<Prediction>,
 }
 
 impl SweepRun {
@@ -159,6 +262,8 @@ impl SweepRun {
                 title,
                 last_points: 0,
                 last_phase: phase,
+                job: None,
+                updated: None,
             },
             problem,
         )
@@ -183,7 +288,153 @@ impl SweepRun {
         if let Err(e) = crate::session::procedure::service(acq, &mut self.sweep) {
             state.say(e.to_string());
         }
+        self.poll_update(state);
         self.sync(state);
+    }
+
+    /// Starts the model update from the points logged so far on a thread of its own (the
+    /// screen already says it runs); its result is taken by [`SweepRun::poll_update`].
+    pub fn start_update(&mut self, setup: UpdateSetup, state: &mut impl Host<SweepScreen>) {
+        if self.job.is_some() {
+            state.say("the model update is running: its result comes here".into());
+            return;
+        }
+        let points = self.sweep.points().to_vec();
+        let rows = self.sweep.speeds();
+        let plan = self.sweep.plan().clone();
+        let (prior, free, model) = (setup.prior.clone(), setup.free.clone(), setup.model);
+        let (tx, rx) = mpsc::channel();
+        let spawned = std::thread::Builder::new()
+            .name("model-update".into())
+            .spawn(move || {
+                let start = Instant::now();
+                let result = (|| {
+                    let free = up::parse_free(&free, &prior).map_err(|e| e.to_string())?;
+                    let data = up::data(&points, &rows);
+                    let update =
+                        up::fit(&prior, model, &plan, data, &free).map_err(|e| e.to_string())?;
+                    let prediction = if update.accepted() {
+                        sw::nominal_prediction(&update.profile, model, &plan)
+                            .map_err(|e| e.to_string())
+                    } else {
+                        Err("refused".into())
+                    };
+                    Ok(Fitted {
+                        update,
+                        prediction,
+                        wall_s: start.elapsed().as_secs_f64(),
+                    })
+                })();
+                // The sweep's screen may be gone: then nobody waits for the result.
+                let _ = tx.send(result);
+            });
+        self.updated = None;
+        match spawned {
+            Ok(_) => self.job = Some(UpdateJob { rx, setup }),
+            Err(e) => self.refuse(format!("cannot start the update: {e}"), state),
+        }
+        self.sync(state);
+    }
+
+    /// The model update is running.
+    pub fn updating(&self) -> bool {
+        self.job.is_some()
+    }
+
+    /// Takes the update's result once it is there: a kept one is written (a new file, never
+    /// over one) and its prediction drawn; a refusal says why.
+    pub fn poll_update(&mut self, state: &mut impl Host<SweepScreen>) {
+        let Some(job) = &self.job else { return };
+        let result = match job.rx.try_recv() {
+            Ok(r) => r,
+            Err(mpsc::TryRecvError::Empty) => return,
+            Err(mpsc::TryRecvError::Disconnected) => {
+                Err("the update stopped without a result".into())
+            }
+        };
+        let Some(job) = self.job.take() else { return };
+        match result {
+            Err(e) => self.refuse(e, state),
+            Ok(f) => match f.update.refusal() {
+                Some(why) => self.refuse(why, state),
+                None => self.keep(f, &job.setup, state),
+            },
+        }
+        self.sync(state);
+    }
+
+    fn refuse(&mut self, reason: String, state: &mut impl Host<SweepScreen>) {
+        state.say(format!("model not updated, no profile written: {reason}"));
+        if let Some(w) = state.screen_mut() {
+            w.update = Some(UpdateView::Refused { reason });
+        }
+        state.changed();
+    }
+
+    fn keep(&mut self, f: Fitted, setup: &UpdateSetup, state: &mut impl Host<SweepScreen>) {
+        let u = &f.update;
+        let date = up::now_utc();
+        let (dir, stem, sweep_name) = match &setup.recording {
+            Some(r) => {
+                let (dir, stem) = up::beside(r);
+                (dir, stem, r.display().to_string())
+            }
+            None => (
+                setup.dir.clone(),
+                format!("sweep-{}", super::shared::today()),
+                format!("run in the console on {date} (not recorded)"),
+            ),
+        };
+        let written = up::profile_text(u, &setup.prior, &sweep_name, &date, &stem)
+            .and_then(|text| up::write_new(&dir, &stem, &text))
+            .map(|p| p.display().to_string());
+        let summary = UpdateSummary {
+            compared: u.data.points.len(),
+            total: u.data.total,
+            parameters: u
+                .parameters
+                .iter()
+                .map(|p| (up::symbol(p.param), p.value, p.uncertainty, p.prior))
+                .collect(),
+            misfit_mm: (u.before.rms_amplitude_mm, u.after.rms_amplitude_mm),
+            wrong: (u.before.outcomes_wrong, u.after.outcomes_wrong),
+            written,
+            no_curve: f.prediction.as_ref().err().cloned(),
+            no_prior_prediction: !setup.has_prediction,
+        };
+        // The message names the file; the log has the values too.
+        let mut msg = format!("model updated from {} points", summary.compared);
+        match &summary.written {
+            Ok(p) => msg.push_str(&format!(", profile written: {p}")),
+            Err(e) => msg.push_str(&format!(", profile not written: {e}")),
+        }
+        if summary.no_prior_prediction {
+            msg.push_str("; the sweep had no model prediction: the updated one is drawn alone");
+        }
+        if let Some(e) = &summary.no_curve {
+            msg.push_str(&format!("; the updated prediction is not drawn: {e}"));
+        }
+        state.say(msg);
+        state.note(format!(
+            "model update: {}; RMS amplitude misfit {:.4} -> {:.4} mm, outcomes wrong {} -> {}",
+            summary.parameters_text("+-"),
+            summary.misfit_mm.0,
+            summary.misfit_mm.1,
+            summary.wrong.0,
+            summary.wrong.1
+        ));
+        state.note(format!(
+            "the model update took {:.1} s: {} iterations, {} runs",
+            f.wall_s, u.iterations, u.forward_runs
+        ));
+        for w in &u.warnings {
+            state.note(format!("model update: {}", w.message));
+        }
+        self.updated = f.prediction.ok();
+        if let Some(w) = state.screen_mut() {
+            w.update = Some(UpdateView::Done(summary));
+        }
+        state.changed();
     }
 
     /// An operator input; the procedure's refusal is shown.
@@ -213,7 +464,10 @@ impl SweepRun {
     /// Writes the diagram (SVG) and the points (CSV) beside the recording (or in `dir` without
     /// one), never over a file; the screen says where.
     pub fn export(&mut self, acq: &Acquisition, state: &mut impl Host<SweepScreen>, dir: &Path) {
-        let d = self.sweep.diagram();
+        let mut d = self.sweep.diagram();
+        if let Some(p) = &self.updated {
+            d.set_updated(p);
+        }
         let svg = d.to_svg(&self.title);
         let csv = sw::points_csv(self.sweep.points());
         let result = export_beside(acq, state, dir, "sweep", &svg, &csv);
@@ -236,7 +490,7 @@ impl SweepRun {
         }
         if view.phase != self.last_phase && view.phase == Phase::Finished {
             state.say(format!(
-                "sweep finished: {} points; e exports the diagram and the table",
+                "sweep finished: {} points; e exports diagram and table, u updates the model",
                 view.points.len()
             ));
         }
@@ -273,7 +527,13 @@ impl SweepRun {
             prompt: s.prompt(),
             current: s.current(),
             bisection: s.current_is_bisection(),
-            diagram: Diagram::new(&points, &rows, s.model_prediction(), s.current()),
+            diagram: {
+                let mut d = Diagram::new(&points, &rows, s.model_prediction(), s.current());
+                if let Some(p) = &self.updated {
+                    d.set_updated(p);
+                }
+                d
+            },
             points,
             flutter: s.flutter().cloned(),
             speeds: rows.len(),

@@ -35,6 +35,12 @@ pub struct Diagram {
     pub band_unstable: Vec<(f64, f64, f64)>,
     pub predicted_onset_m_s: Option<f64>,
     pub onset_band_m_s: Option<(f64, f64)>,
+    /// The updated model's prediction (the console's `u`: the model updated from the sweep's
+    /// points), beside the prior's: stable (speed, m, rad) and unstable (speed, m) lines.
+    #[serde(default)]
+    pub updated_stable: Vec<(f64, f64, f64)>,
+    #[serde(default)]
+    pub updated_unstable: Vec<(f64, f64)>,
     /// The point being run, if any: (speed, kick).
     pub current: Option<(f64, Kick)>,
 }
@@ -85,27 +91,14 @@ impl Diagram {
             band_unstable: Vec::new(),
             predicted_onset_m_s: None,
             onset_band_m_s: None,
+            updated_stable: Vec::new(),
+            updated_unstable: Vec::new(),
             current,
         };
         d.stable.sort_by(|a, b| a.0.total_cmp(&b.0));
         d.unstable.sort_by(|a, b| a.0.total_cmp(&b.0));
         if let Some(m) = model {
-            let mut sp: Vec<_> = m.prediction.speeds.clone();
-            sp.sort_by(|a, b| a.speed_m_s.total_cmp(&b.speed_m_s));
-            d.predicted_stable = sp
-                .iter()
-                .filter_map(|s| {
-                    Some((
-                        s.speed_m_s,
-                        s.stable_amplitude_m?,
-                        s.stable_pitch_amplitude_rad.unwrap_or(f64::NAN),
-                    ))
-                })
-                .collect();
-            d.predicted_unstable = sp
-                .iter()
-                .filter_map(|s| Some((s.speed_m_s, s.unstable_boundary_m?)))
-                .collect();
+            (d.predicted_stable, d.predicted_unstable) = lines(&m.prediction);
             d.predicted_onset_m_s = m.prediction.onset_speed_m_s;
             if let Some(e) = &m.envelope {
                 let mut es = e.speeds.clone();
@@ -124,8 +117,36 @@ impl Diagram {
         d
     }
 
+    /// The updated model's prediction drawn beside the prior's.
+    pub fn set_updated(&mut self, p: &Prediction) {
+        (self.updated_stable, self.updated_unstable) = lines(p);
+    }
+
     /// The plunge diagram as an SVG document (see [`svg`]).
     pub fn to_svg(&self, title: &str) -> String {
         svg(self, title)
     }
+}
+
+/// A prediction's stable (speed, m, rad) and unstable (speed, m) lines, by speed.
+type Lines = (Vec<(f64, f64, f64)>, Vec<(f64, f64)>);
+
+fn lines(p: &Prediction) -> Lines {
+    let mut sp: Vec<_> = p.speeds.clone();
+    sp.sort_by(|a, b| a.speed_m_s.total_cmp(&b.speed_m_s));
+    let stable = sp
+        .iter()
+        .filter_map(|s| {
+            Some((
+                s.speed_m_s,
+                s.stable_amplitude_m?,
+                s.stable_pitch_amplitude_rad.unwrap_or(f64::NAN),
+            ))
+        })
+        .collect();
+    let unstable = sp
+        .iter()
+        .filter_map(|s| Some((s.speed_m_s, s.unstable_boundary_m?)))
+        .collect();
+    (stable, unstable)
 }

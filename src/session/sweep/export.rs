@@ -281,6 +281,7 @@ pub fn svg(d: &Diagram, title: &str) -> String {
         .flat_map(|p| [Some(p.start), p.plunge_amplitude_m])
         .flatten()
         .chain(d.predicted_stable.iter().map(|p| p.1))
+        .chain(d.updated_stable.iter().map(|p| p.1))
         .chain(d.band_stable.iter().map(|p| p.2))
         .chain(d.predicted_unstable.iter().map(|p| p.1));
     let ymax = svg::extent(ys).map_or(0.0, |e| e.1.max(0.0)) * 1e3;
@@ -327,6 +328,16 @@ pub fn svg(d: &Diagram, title: &str) -> String {
     ] {
         let line = Item::line(v, color).id(id).width(2.0);
         panel.push(if dash { line.dashed("6 4") } else { line });
+    }
+    // The model updated from the sweep's points (the console's `u`), when there is one.
+    let updated = "#e377c2";
+    for (id, v) in [
+        ("updated-stable", two(&d.updated_stable)),
+        ("updated-unstable", mm(&d.updated_unstable)),
+    ] {
+        if !v.is_empty() {
+            panel.push(Item::line(v, updated).id(id).width(2.0).dashed("2 3"));
+        }
     }
     let decayed = Marker::hollow(Shape::Circle, 4.5, "black");
     let lco = Marker::filled(Shape::Triangle, 6.0, blue).outlined("black");
@@ -390,6 +401,12 @@ pub fn svg(d: &Diagram, title: &str) -> String {
         ),
     ] {
         legend.entry(name, swatch);
+    }
+    if !d.updated_stable.is_empty() || !d.updated_unstable.is_empty() {
+        legend.entry(
+            "updated model (dotted)",
+            Swatch::dashed(updated, 2.0, "2 3"),
+        );
     }
     fig.legend = Some(legend);
     fig.render()

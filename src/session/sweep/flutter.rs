@@ -135,6 +135,22 @@ pub fn model_prediction(
     model: crate::model::ModelConfig,
     plan: &SweepPlan,
 ) -> Result<ModelPrediction, predict::PredictError> {
+    let pp = prediction_plan(model, plan);
+    let (nominal, bands) = rayon::join(
+        || predict::predict(profile, &pp),
+        || predict::predict_bands(profile, &pp),
+    );
+    let nominal = nominal?;
+    let envelope = bands.ok().map(|b| predict::envelope(&nominal, &b));
+    Ok(ModelPrediction {
+        prediction: nominal,
+        envelope,
+    })
+}
+
+/// What the model's prediction beside a sweep runs: the plan's speeds, from its plunge kicks
+/// (or predict's default starts).
+pub fn prediction_plan(model: crate::model::ModelConfig, plan: &SweepPlan) -> predict::PredictPlan {
     let mut starts: Vec<f64> = plan
         .kicks
         .iter()
@@ -149,17 +165,17 @@ pub fn model_prediction(
     }
     starts.sort_by(f64::total_cmp);
     starts.dedup();
-    let pp = predict::PredictPlan::new(model, plan.speeds_m_s.clone(), starts);
-    let (nominal, bands) = rayon::join(
-        || predict::predict(profile, &pp),
-        || predict::predict_bands(profile, &pp),
-    );
-    let nominal = nominal?;
-    let envelope = bands.ok().map(|b| predict::envelope(&nominal, &b));
-    Ok(ModelPrediction {
-        prediction: nominal,
-        envelope,
-    })
+    predict::PredictPlan::new(model, plan.speeds_m_s.clone(), starts)
+}
+
+/// The model's prediction alone (no band), as [`model_prediction`] draws it: an updated
+/// profile's beside the prior's.
+pub fn nominal_prediction(
+    profile: &Profile,
+    model: crate::model::ModelConfig,
+    plan: &SweepPlan,
+) -> Result<Prediction, predict::PredictError> {
+    predict::predict(profile, &prediction_plan(model, plan))
 }
 
 /// The p-method's flutter speed of the profile's linearised model.

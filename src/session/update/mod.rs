@@ -53,9 +53,11 @@ use serde_json::{Value, json};
 
 mod data;
 mod fit;
+mod output;
 
 pub use data::*;
 pub use fit::*;
+pub use output::*;
 
 /// Weight of a frequency misfit: 1 % of the measured LCO frequency counts as this many mm of
 /// amplitude misfit (the sweep's frequencies are good to about 0.1 %, its amplitudes to a few

@@ -622,22 +622,6 @@ fn fit_chart(plot: &Plot, ascii: bool, frame: &mut Frame, area: Rect, theme: &Th
     frame.render_widget(chart, area);
 }
 
-/// A number with `n` significant digits (exponent form outside 1e-4..1e7).
-fn sig(v: f64, n: usize) -> String {
-    let a = v.abs();
-    if !v.is_finite() {
-        return "--".into();
-    }
-    if a == 0.0 {
-        return "0".into();
-    }
-    if !(1e-4..1e7).contains(&a) {
-        return format!("{v:.*e}", n.saturating_sub(1));
-    }
-    let d = (n as i32 - 1 - a.log10().floor() as i32).max(0) as usize;
-    format!("{v:.d$}")
-}
-
 /// A summary row's name for the screen.
 fn row_name(key: &str) -> String {
     match key.strip_prefix("stiffness.cam_nm[") {
@@ -688,7 +672,7 @@ fn summary(w: &IdentifyScreen, frame: &mut Frame, area: Rect, theme: &Theme) {
             row_name(&r.key),
             value,
             sd,
-            sig(r.current, 6),
+            text_fit::sig(r.current, 6),
             change
         );
         if wide && let Some(m) = s.methods.get(i) {

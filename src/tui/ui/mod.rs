@@ -12,7 +12,7 @@ mod panel;
 mod plot;
 mod sniffer;
 pub(crate) mod sweep;
-mod text_fit;
+pub(crate) mod text_fit;
 
 use base::frame_areas;
 pub use base::{MIN_HEIGHT, MIN_WIDTH, Theme, WIDE, body_area, human_bytes, mmss, rec_text};

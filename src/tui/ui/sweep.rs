@@ -1,7 +1,8 @@
 //! The sweep's screen: what the current point waits for, the live bifurcation diagram (LCO
 //! amplitude against speed: the points by outcome, the measured stable and unstable
 //! boundaries, the model's prediction and its band, the current point), the table of the
-//! logged points (newest at the bottom) and the flutter prediction.
+//! logged points (newest at the bottom) and the flutter prediction; once the model is updated
+//! from the points (`u`), its prediction dashed beside the prior's and what the update found.
 
 use super::base::Theme;
 use super::plot::nice_scale;
@@ -9,7 +10,7 @@ use super::text_fit;
 use crate::analysis::Outcome;
 use crate::model::Axis;
 use crate::session::sweep::{Diagram, Drive, Phase, Point};
-use crate::tui::sweep::{SweepScreen, SweepView};
+use crate::tui::sweep::{SweepScreen, SweepView, UpdateView};
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::{Color, Modifier};
@@ -17,6 +18,7 @@ use ratatui::symbols::Marker;
 use ratatui::text::{Line, Span};
 use ratatui::widgets::canvas::{Canvas, Line as CLine};
 use ratatui::widgets::{Block, Paragraph};
+use std::path::Path;
 
 /// From this width on the table shows frequency, damping and settling time.
 const WIDE_TABLE: u16 = 110;
@@ -41,15 +43,23 @@ const CURRENT: (&str, &str) = ("◎", "@");
 /// A kick that reached an LCO, drawn at the kick's size (its amplitude has the LCO marker).
 const LCO_KICK: (&str, &str, Color) = ("▲", "^", Color::Red);
 
-/// The screen's rows (title, waiting, prompt, diagram and table, flutter) and whether the
-/// flutter text takes one line.
-fn areas(area: Rect, v: &SweepView) -> ([Rect; 5], bool) {
+/// The updated prediction's colour and its dashed line's stand-in in text.
+const UPDATED: Color = Color::LightMagenta;
+const DASH: (&str, &str) = ("╌╌", "--");
+
+/// The screen's rows (title, waiting, prompt and the update, diagram and table, flutter) and
+/// whether the flutter text takes one line.
+fn areas(area: Rect, w: &SweepScreen) -> ([Rect; 5], bool) {
+    let v = &w.view;
     let (f1, f2) = flutter_text(v);
     let one_line = text_fit::width(&f1) + text_fit::width(&f2) + 2 <= area.width as usize;
+    let ask_rows = usize::from(!ask_text(w).is_empty() || w.update.is_none());
+    let update_rows = update_text(w, false, area.width as usize, area.height).len();
+    let prompt_rows = (ask_rows + update_rows).max(1) as u16;
     let rows = Layout::vertical([
         Constraint::Length(1),
-        Constraint::Length(1),
-        Constraint::Length(1),
+        Constraint::Length(if gives_up_waiting(w) { 0 } else { 1 }),
+        Constraint::Length(prompt_rows),
         Constraint::Min(6),
         Constraint::Length(if one_line || f2.is_empty() { 1 } else { 2 }),
     ])
@@ -64,17 +74,94 @@ fn middle_areas(middle: Rect, width: u16) -> [Rect; 2] {
 }
 
 /// Points the table shows at once in a terminal of this size (what its scroll keys page by).
-pub fn table_room(width: u16, height: u16, v: &SweepView) -> usize {
+pub fn table_room(width: u16, height: u16, w: &SweepScreen) -> usize {
     let body = super::base::body_area(width, height);
-    let ([_, _, _, middle, _], _) = areas(body, v);
+    let ([_, _, _, middle, _], _) = areas(body, w);
     let [_, table] = middle_areas(middle, body.width);
     (block_inner_height(table) as usize).saturating_sub(1)
+}
+
+/// What the operator is asked to do, or where the last export went.
+fn ask_text(w: &SweepScreen) -> String {
+    let v = &w.view;
+    match (&v.prompt, v.drive) {
+        (Some(p), Drive::Guided) => format!(" DO: {p}"),
+        (Some(p), Drive::Automatic) => format!(" {p}"),
+        (None, _) => match &w.exported {
+            Some(Ok((s, c))) => format!(" exported {s} and {c}"),
+            Some(Err(e)) => format!(" not exported: {e}"),
+            None => String::new(),
+        },
+    }
+}
+
+/// Finished with an update on screen, the line of what the sweep waits for (it says
+/// `finished`, as the title does) gives its row to the update's lines.
+fn gives_up_waiting(w: &SweepScreen) -> bool {
+    w.view.phase == Phase::Finished && w.update.is_some()
+}
+
+/// The model update's lines, wrapped to `cols` (at most 2 rows in a short terminal, 3 in a
+/// tall one, and the waiting line's once finished): running, what it found and where the profile went, or why it was refused.
+fn update_text(w: &SweepScreen, ascii: bool, cols: usize, height: u16) -> Vec<String> {
+    let Some(u) = &w.update else {
+        return Vec::new();
+    };
+    let rows = usize::from(gives_up_waiting(w)) + if height >= 30 { 3 } else { 2 };
+    let text = match u {
+        UpdateView::Running { points } => format!("updating the model from {points} points..."),
+        UpdateView::Refused { reason } => {
+            format!("model not updated, no profile written: {reason}")
+        }
+        UpdateView::Done(s) => {
+            let dash = if ascii { DASH.1 } else { DASH.0 };
+            let pm = if ascii { "+-" } else { "±" };
+            let arrow = if ascii { "->" } else { "→" };
+            let mut t = format!(
+                "updated {dash} from {} of {} points: {}; misfit {:.3} {arrow} {:.3} mm, outcomes \
+                 wrong {} {arrow} {}",
+                s.compared,
+                s.total,
+                s.parameters_text(pm),
+                s.misfit_mm.0,
+                s.misfit_mm.1,
+                s.wrong.0,
+                s.wrong.1
+            );
+            match &s.written {
+                Ok(p) => {
+                    let name = Path::new(p)
+                        .file_name()
+                        .map_or_else(|| p.clone(), |n| n.to_string_lossy().into_owned());
+                    t.push_str(&format!("; written {name}"));
+                }
+                Err(e) => t.push_str(&format!("; not written: {e}")),
+            }
+            if s.no_prior_prediction {
+                t.push_str("; no model prediction before: the updated one alone");
+            }
+            if let Some(e) = &s.no_curve {
+                t.push_str(&format!("; not drawn: {e}"));
+            }
+            t
+        }
+    };
+    let mut lines: Vec<String> = text_fit::wrap(&text, cols.saturating_sub(2).max(8))
+        .into_iter()
+        .map(|l| format!(" {l}"))
+        .collect();
+    if lines.len() > rows {
+        let rest = lines[rows - 1..].join(" ");
+        lines.truncate(rows - 1);
+        lines.push(text_fit::shorten(&rest, cols));
+    }
+    lines
 }
 
 pub fn render(w: &SweepScreen, ascii: bool, frame: &mut Frame, area: Rect, theme: &Theme) {
     let v = &w.view;
     let (f1, f2) = flutter_text(v);
-    let ([title, waiting, prompt, middle, flutter], one_line) = areas(area, v);
+    let ([title, waiting, prompt, middle, flutter], one_line) = areas(area, w);
     title_line(w, frame, title, theme);
     let cols = area.width as usize;
     let wait = format!(" waiting: {}", v.waiting_for);
@@ -92,24 +179,25 @@ pub fn render(w: &SweepScreen, ascii: bool, frame: &mut Frame, area: Rect, theme
         Paragraph::new(Line::styled(text_fit::shorten(&wait, cols), wait_style)),
         waiting,
     );
-    let ask = match (&v.prompt, v.drive) {
-        (Some(p), Drive::Guided) => format!(" DO: {p}"),
-        (Some(p), Drive::Automatic) => format!(" {p}"),
-        (None, _) => match &w.exported {
-            Some(Ok((s, c))) => format!(" exported {s} and {c}"),
-            Some(Err(e)) => format!(" not exported: {e}"),
-            None => String::new(),
-        },
-    };
+    let ask = ask_text(w);
     let ask_style = if v.drive == Drive::Guided && v.prompt.is_some() {
         theme.fg(Color::Cyan).add_modifier(Modifier::BOLD)
     } else {
         theme.dim()
     };
-    frame.render_widget(
-        Paragraph::new(Line::styled(text_fit::shorten(&ask, cols), ask_style)),
-        prompt,
-    );
+    let mut lines = Vec::new();
+    if !ask.is_empty() || w.update.is_none() {
+        lines.push(Line::styled(text_fit::shorten(&ask, cols), ask_style));
+    }
+    let update_style = match &w.update {
+        Some(UpdateView::Done(_)) => theme.fg(UPDATED),
+        Some(UpdateView::Refused { .. }) => theme.fg(Color::Yellow),
+        _ => theme.dim(),
+    };
+    for l in update_text(w, ascii, cols, area.height) {
+        lines.push(Line::styled(l, update_style));
+    }
+    frame.render_widget(Paragraph::new(lines), prompt);
     let [diagram_area, table_area] = middle_areas(middle, area.width);
     diagram(w, ascii, frame, diagram_area, theme);
     table(
@@ -180,6 +268,8 @@ struct Drawn {
     unstable: Vec<(f64, f64)>,
     predicted_stable: Vec<(f64, f64)>,
     predicted_unstable: Vec<(f64, f64)>,
+    updated_stable: Vec<(f64, f64)>,
+    updated_unstable: Vec<(f64, f64)>,
     band: Vec<(f64, f64, f64)>,
     /// (speed, value, outcome, semi-stable, at the kick): a kick that reached an LCO is drawn
     /// at its size with its own marker, the LCO at its amplitude.
@@ -234,6 +324,20 @@ fn drawn(d: &Diagram, pitch: bool) -> Drawn {
                 .map(|s| (s.0, s.1 * 1e3))
                 .collect()
         },
+        updated_stable: finite(
+            d.updated_stable
+                .iter()
+                .map(|s| (s.0, amp(s.1, s.2)))
+                .collect(),
+        ),
+        updated_unstable: if pitch {
+            Vec::new()
+        } else {
+            d.updated_unstable
+                .iter()
+                .map(|s| (s.0, s.1 * 1e3))
+                .collect()
+        },
         band: if pitch {
             Vec::new()
         } else {
@@ -254,6 +358,27 @@ fn polyline(pts: &[(f64, f64)], color: Color) -> Vec<CLine> {
     pts.windows(2)
         .map(|w| CLine::new(w[0].0, w[0].1, w[1].0, w[1].1, color))
         .collect()
+}
+
+/// A dashed polyline: each segment in dashes of about `dash` of the diagram's width and height
+/// (`span`), every other one drawn, so that it reads apart from a solid line also without
+/// colour.
+fn dashed(pts: &[(f64, f64)], color: Color, span: (f64, f64), dash: f64) -> Vec<CLine> {
+    let mut out = Vec::new();
+    for w in pts.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let len = (((b.0 - a.0) / span.0).powi(2) + ((b.1 - a.1) / span.1).powi(2)).sqrt();
+        if !len.is_finite() {
+            continue;
+        }
+        let n = ((len / dash).ceil() as usize).clamp(1, 400);
+        let at = |t: f64| (a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t);
+        for i in (0..n).step_by(2) {
+            let (p, q) = (at(i as f64 / n as f64), at((i + 1) as f64 / n as f64));
+            out.push(CLine::new(p.0, p.1, q.0, q.1, color));
+        }
+    }
+    out
 }
 
 fn diagram(w: &SweepScreen, ascii: bool, frame: &mut Frame, area: Rect, theme: &Theme) {
@@ -287,17 +412,18 @@ fn diagram(w: &SweepScreen, ascii: bool, frame: &mut Frame, area: Rect, theme: &
         .map(|m| m.1)
         .chain(d.stable.iter().map(|p| p.1))
         .chain(d.predicted_stable.iter().map(|p| p.1))
+        .chain(d.updated_stable.iter().map(|p| p.1))
         .chain(d.band.iter().map(|b| b.2))
         .chain(d.current.iter().map(|c| c.1))
         .filter(|y| y.is_finite())
         .fold(0.0f64, f64::max);
     let step = nice_scale(top.max(1.0) / 4.0, 0.1);
     let y1 = ((top / step).floor() + 1.0) * step;
-    let legend_rows = if inner.width >= 70 { 1 } else { 2 };
+    let legend_lines = legend_lines(v, &d, pitch, ascii, inner.width, theme);
     let [plot, xlabels, legend] = Layout::vertical([
         Constraint::Min(2),
         Constraint::Length(1),
-        Constraint::Length(legend_rows),
+        Constraint::Length(legend_lines.len() as u16),
     ])
     .areas(inner);
     // Vertical axis labels: top, middle, 0.
@@ -323,7 +449,8 @@ fn diagram(w: &SweepScreen, ascii: bool, frame: &mut Frame, area: Rect, theme: &
         .x_bounds([x0, x1])
         .y_bounds([0.0, y1])
         .paint(|ctx| {
-            // The band first, then the prediction, the measured boundaries, the points.
+            // The band first, then the prediction, the measured boundaries, the updated
+            // prediction, the points.
             for b in &d.band {
                 ctx.draw(&CLine::new(b.0, b.1, b.0, b.2, c(Color::DarkGray)));
             }
@@ -352,6 +479,15 @@ fn diagram(w: &SweepScreen, ascii: bool, frame: &mut Frame, area: Rect, theme: &
             for l in polyline(&d.unstable, c(Color::LightYellow)) {
                 ctx.draw(&l);
             }
+            // The updated model's prediction dashed, over the prior's and the measured lines
+            // (where it runs through the points, they show between its dashes).
+            ctx.layer();
+            let span = (x1 - x0, y1);
+            for pts in [&d.updated_stable, &d.updated_unstable] {
+                for l in dashed(pts, c(UPDATED), span, 0.03) {
+                    ctx.draw(&l);
+                }
+            }
             for &(u, y, o, semi, at_kick) in &d.marks {
                 let (uni, asc, col, _) = if at_kick && o == Outcome::Lco {
                     (LCO_KICK.0, LCO_KICK.1, LCO_KICK.2, "")
@@ -374,7 +510,19 @@ fn diagram(w: &SweepScreen, ascii: bool, frame: &mut Frame, area: Rect, theme: &
             }
         });
     frame.render_widget(canvas, canvas_area);
-    // The legend: markers, then the lines.
+    frame.render_widget(Paragraph::new(legend_lines), legend);
+}
+
+/// The diagram's legend in `width` columns: the markers, then the lines (one row from 70
+/// columns on), and the updated prediction where there is one.
+fn legend_lines(
+    v: &SweepView,
+    d: &Drawn,
+    pitch: bool,
+    ascii: bool,
+    width: u16,
+    theme: &Theme,
+) -> Vec<Line<'static>> {
     let mut spans = vec![Span::raw(" ")];
     spans.push(Span::styled(
         if ascii { LCO_KICK.1 } else { LCO_KICK.0 },
@@ -389,7 +537,7 @@ fn diagram(w: &SweepScreen, ascii: bool, frame: &mut Frame, area: Rect, theme: &
         (Outcome::Lco, true),
     ] {
         let (uni, asc, col, word) = marker(o, semi);
-        let word = if inner.width >= 60 {
+        let word = if width >= 60 {
             word
         } else {
             match o {
@@ -405,7 +553,7 @@ fn diagram(w: &SweepScreen, ascii: bool, frame: &mut Frame, area: Rect, theme: &
     }
     // The current point's marker where it fits (it is drawn reversed, apart from the rest).
     let used: usize = spans.iter().map(|s| text_fit::width(&s.content)).sum();
-    if used + 5 <= inner.width as usize {
+    if used + 5 <= width as usize {
         spans.push(Span::styled(
             if ascii { CURRENT.1 } else { CURRENT.0 },
             theme.fg(Color::LightCyan).add_modifier(Modifier::REVERSED),
@@ -413,7 +561,7 @@ fn diagram(w: &SweepScreen, ascii: bool, frame: &mut Frame, area: Rect, theme: &
         spans.push(Span::raw(" now"));
     }
     let mut lines = vec![Line::from(spans)];
-    let wide = inner.width >= 60;
+    let wide = width >= 60;
     let mut l2 = vec![Span::raw(if wide { " lines: " } else { " " })];
     l2.push(Span::styled("stable", theme.fg(Color::White)));
     if !pitch {
@@ -430,7 +578,7 @@ fn diagram(w: &SweepScreen, ascii: bool, frame: &mut Frame, area: Rect, theme: &
             l2.push(Span::styled("band", theme.fg(Color::DarkGray)));
         }
     }
-    if legend_rows == 1 {
+    if width >= 70 {
         let mut all = lines.pop().unwrap_or_default().spans;
         all.push(Span::raw(" "));
         all.extend(l2);
@@ -438,7 +586,28 @@ fn diagram(w: &SweepScreen, ascii: bool, frame: &mut Frame, area: Rect, theme: &
     } else {
         lines.push(Line::from(l2));
     }
-    frame.render_widget(Paragraph::new(lines), legend);
+    // The updated prediction: after the lines where it fits (without their `lines:`), else on
+    // a row of its own.
+    if !d.updated_stable.is_empty() || !d.updated_unstable.is_empty() {
+        let dash = if ascii { DASH.1 } else { DASH.0 };
+        let entry = Span::styled(format!("updated {dash}"), theme.fg(UPDATED));
+        let room = |l: &Line| l.width() + 2 + entry.width() <= width as usize;
+        let last = lines.last_mut().expect("two lines");
+        if !room(last) && last.spans.first().is_some_and(|s| s.content == " lines: ") {
+            last.spans[0] = Span::raw(" ");
+        }
+        if room(last) {
+            last.spans.push(Span::raw("; "));
+            last.spans.push(entry);
+        } else {
+            lines.push(Line::from(vec![
+                Span::raw(" "),
+                entry,
+                Span::raw(" the updated model"),
+            ]));
+        }
+    }
+    lines
 }
 
 /// An outcome as the table writes it.

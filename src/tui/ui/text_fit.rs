@@ -241,6 +241,22 @@ pub fn wrap(text: &str, cols: usize) -> Vec<String> {
     lines
 }
 
+/// A number with `n` significant digits (exponent form outside 1e-4..1e7).
+pub fn sig(v: f64, n: usize) -> String {
+    let a = v.abs();
+    if !v.is_finite() {
+        return "--".into();
+    }
+    if a == 0.0 {
+        return "0".into();
+    }
+    if !(1e-4..1e7).contains(&a) {
+        return format!("{v:.*e}", n.saturating_sub(1));
+    }
+    let d = (n as i32 - 1 - a.log10().floor() as i32).max(0) as usize;
+    format!("{v:.d$}")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,0 +1,140 @@
+//! What an update writes and says, for the command line and the console alike: the updated
+//! profile's file text (read back as a profile before it is written), its default name beside
+//! the sweep (`SWEEP.updated.toml`, then `-2`, `-3`, ...: never over a file), the refusal.
+
+use super::*;
+use std::path::{Path, PathBuf};
+
+/// Most names tried beside a sweep (`STEM.updated.toml` to `STEM.updated-999.toml`).
+pub const MAX_NAMES: usize = 999;
+
+/// The `n`th name of an updated profile in `dir`: `STEM.updated.toml` (n = 1), then
+/// `STEM.updated-N.toml`.
+pub fn out_name(dir: &Path, stem: &str, n: usize) -> PathBuf {
+    if n <= 1 {
+        dir.join(format!("{stem}.updated.toml"))
+    } else {
+        dir.join(format!("{stem}.updated-{n}.toml"))
+    }
+}
+
+/// The folder and the stem the updated profile of the sweep recorded in `sweep` is named
+/// after: beside it, after its name.
+pub fn beside(sweep: &Path) -> (PathBuf, String) {
+    let dir = sweep
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."))
+        .to_path_buf();
+    let stem = sweep
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "sweep".into());
+    (dir, stem)
+}
+
+/// The first free name in `dir` after `stem` ([`out_name`]); none once [`MAX_NAMES`] are taken.
+pub fn free_name(dir: &Path, stem: &str) -> Option<PathBuf> {
+    (1..=MAX_NAMES)
+        .map(|n| out_name(dir, stem, n))
+        .find(|p| std::fs::symlink_metadata(p).is_err())
+}
+
+/// The first free name beside the recorded sweep `sweep`: `STEM.updated.toml`, then
+/// `STEM.updated-2.toml`, ...
+pub fn default_out(sweep: &Path) -> Option<PathBuf> {
+    let (dir, stem) = beside(sweep);
+    free_name(&dir, &stem)
+}
+
+/// Writes `text` under the first free name in `dir` after `stem` ([`out_name`]), the folder
+/// made if need be: never over a file (each name is opened with `create_new`, so a name taken
+/// meanwhile is passed over), whole or not at all (a failed write removes what it wrote).
+pub fn write_new(dir: &Path, stem: &str, text: &str) -> Result<PathBuf, String> {
+    use std::io::Write as _;
+    std::fs::create_dir_all(dir)
+        .map_err(|e| format!("cannot create the folder {}: {e}", dir.display()))?;
+    for n in 1..=MAX_NAMES {
+        let path = out_name(dir, stem, n);
+        match std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&path)
+        {
+            Ok(mut f) => {
+                return match f.write_all(text.as_bytes()).and_then(|_| f.sync_all()) {
+                    Ok(()) => Ok(path),
+                    Err(e) => {
+                        drop(f);
+                        let _ = std::fs::remove_file(&path);
+                        Err(format!("{}: cannot write: {e}", path.display()))
+                    }
+                };
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(format!("{}: cannot create: {e}", path.display())),
+        }
+    }
+    Err(format!(
+        "{}: {MAX_NAMES} updated profiles named after {stem} exist already",
+        dir.display()
+    ))
+}
+
+/// Now, UTC, as `YYYY-MM-DD HH:MM:SS UTC` (the date an updated profile is stamped with).
+pub fn now_utc() -> String {
+    let s = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    let (y, m, d) = crate::record::civil_from_days((s / 86_400) as i64);
+    let t = s % 86_400;
+    format!(
+        "{y:04}-{m:02}-{d:02} {:02}:{:02}:{:02} UTC",
+        t / 3600,
+        (t / 60) % 60,
+        t % 60
+    )
+}
+
+impl Update {
+    /// Whether the result is kept: something fitted, nothing refused (a refusal writes no
+    /// profile).
+    pub fn accepted(&self) -> bool {
+        self.refused.is_empty() && !self.parameters.is_empty()
+    }
+
+    /// Why no profile is written: the refusals (`KEYS: reason; ...`), or that nothing was
+    /// fitted; none when the result is kept.
+    pub fn refusal(&self) -> Option<String> {
+        if self.accepted() {
+            return None;
+        }
+        if self.refused.is_empty() {
+            return Some("no parameter was fitted".into());
+        }
+        let why: Vec<String> = self
+            .refused
+            .iter()
+            .map(|r| format!("{}: {}", r.keys.join(", "), r.reason))
+            .collect();
+        Some(why.join("; "))
+    }
+}
+
+/// The updated profile's file ([`updated_profile`] with its provenance naming `sweep` and
+/// `date`, [`profile_file_text`]), checked to read back as a profile (`shown` names it then).
+pub fn profile_text(
+    u: &Update,
+    prior: &Profile,
+    sweep: &str,
+    date: &str,
+    shown: &str,
+) -> Result<String, String> {
+    let prov = provenance(u, sweep, date);
+    let p = updated_profile(u, prior, &prov);
+    let text = profile_file_text(&p, u, sweep, date);
+    Profile::from_toml_str(&text, shown)
+        .map_err(|e| format!("the updated profile does not read back: {e}"))?;
+    Ok(text)
+}
