@@ -7,8 +7,8 @@
 //! machine's load); the link's real latency is printed.
 
 use flutterlab::model::{AeroKind, AeroModel, Axis, ModelConfig, Profile};
-use flutterlab::rig::emulator::{Emulator, EmulatorConfig};
 use flutterlab::rig::emulator::faults::Faults;
+use flutterlab::rig::emulator::{Emulator, EmulatorConfig};
 use flutterlab::rig::sim_device::SimDevice;
 use flutterlab::session::LinkSource;
 use flutterlab::session::acquisition::{Acquisition, MeasureCal};

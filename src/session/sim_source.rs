@@ -2,11 +2,11 @@
 //! `sim::SensorModel` (quantised, noisy channels), paced in real time at the profile's sample
 //! rate by the console clock.
 
+use super::closed_loop::{ClosedLoop, FlapFigures};
 use super::source::{
     Axis, Control, ControlError, Health, Pacer, Remote, Source, SourceKind, SourceStatus,
     samples_due,
 };
-use super::closed_loop::{ClosedLoop, FlapFigures};
 use crate::model::gust::Gust;
 use crate::model::{AeroModel, ModelConfig, Profile};
 use crate::sim::{Hand, RigSim, Sample, SensorModel};
