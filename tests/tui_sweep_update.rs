@@ -333,3 +333,47 @@ fn without_a_model_prediction_the_update_runs_and_says_so() {
     assert!(d.predicted_stable.is_empty());
     assert_eq!(updated_profiles(dir.as_path()).len(), 1);
 }
+
+#[test]
+fn a_recorded_sweep_gets_its_updated_profile_beside_the_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec.mcap");
+    let prior = Profile::nata2();
+    let (p, prof) = (rec.clone(), prior.clone());
+    let app = App::new(
+        Config::default(),
+        &prior,
+        Box::new(SimSource::new(&truth(), model()).with_seed(7)),
+    )
+    .with_analyzer(Box::new(LcoAnalyzer::new(&prior, prior.rig.sample_rate_hz)))
+    .with_recorder(
+        Box::new(move |src: &str| {
+            flutterlab::record::Recorder::create(&p, &prof, src)
+                .map(|r| Box::new(r) as Box<dyn flutterlab::session::RecordSink>)
+        }),
+        true,
+    )
+    .with_sweep_setup(SweepSetup {
+        plan: short_plan(),
+        model: Some(model()),
+        export_dir: dir.path().join("elsewhere"),
+    })
+    .with_update_free("damping.coulomb_f_d_n");
+    let mut c = Headless::new(app.open_sweep(), TestBackend::new(120, 40)).unwrap();
+    paused_with_points(&mut c, 4);
+    update(&mut c);
+    let Some(UpdateView::Done(sum)) = update_view(&c) else {
+        panic!("not updated: {:?}\n{}", update_view(&c), screen(&c));
+    };
+    let beside = dir.path().join("rec.updated.toml");
+    assert_eq!(sum.written, Ok(beside.display().to_string()));
+    let text = std::fs::read_to_string(&beside).unwrap();
+    let p = Profile::from_toml_str(&text, "rec.updated.toml").expect("reads back");
+    assert!(
+        p.provenance["damping.coulomb_f_d_n"].contains("rec.mcap"),
+        "{:?}",
+        p.provenance
+    );
+    assert!(!dir.path().join("elsewhere").exists());
+    c.app.finish();
+}
