@@ -377,3 +377,16 @@ fn a_recorded_sweep_gets_its_updated_profile_beside_the_recording() {
     assert!(!dir.path().join("elsewhere").exists());
     c.app.finish();
 }
+
+#[test]
+fn the_help_lists_u_on_the_sweep_screen() {
+    let (_keep, dir) = out_dir();
+    let mut c = console(80, 24, dir.as_path(), true, None);
+    c.wait(0.2).unwrap();
+    c.key(KeyCode::Char('?'));
+    c.draw_now().unwrap();
+    let s = screen(&c);
+    assert!(s.contains("u  update the model from the points"), "{s}");
+    // The second column keeps its words (the help's first column is no wider for `u`).
+    assert!(s.contains("End  table: newest"), "{s}");
+}

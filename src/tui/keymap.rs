@@ -258,7 +258,7 @@ pub fn bindings() -> Vec<Binding> {
             &[Char('u')],
             Action::SweepUpdate,
             Sweep,
-            "update the model from the points (once the sweep has ended)",
+            "update the model from the points",
             "u update"
         ),
         b!(
