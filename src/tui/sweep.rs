@@ -208,7 +208,7 @@ pub struct UpdateSetup {
 }
 
 /// The update's result from its thread.
-struct Fitted {
+struct UpdateResult {
     update: up::Update,
     prediction: Result<Prediction, String>,
     wall_s: f64,
@@ -216,7 +216,7 @@ struct Fitted {
 
 /// The update running on its thread.
 struct UpdateJob {
-    rx: mpsc::Receiver<Result<Fitted, String>>,
+    rx: mpsc::Receiver<Result<UpdateResult, String>>,
     setup: UpdateSetup,
 }
 
@@ -319,7 +319,7 @@ impl SweepRun {
                     } else {
                         Err("refused".into())
                     };
-                    Ok(Fitted {
+                    Ok(UpdateResult {
                         update,
                         prediction,
                         wall_s: start.elapsed().as_secs_f64(),
@@ -371,7 +371,7 @@ impl SweepRun {
         state.changed();
     }
 
-    fn keep(&mut self, f: Fitted, setup: &UpdateSetup, state: &mut impl Host<SweepScreen>) {
+    fn keep(&mut self, f: UpdateResult, setup: &UpdateSetup, state: &mut impl Host<SweepScreen>) {
         let u = &f.update;
         let date = up::now_utc();
         let (dir, stem, sweep_name) = match &setup.recording {
