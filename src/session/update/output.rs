@@ -138,3 +138,43 @@ pub fn profile_text(
         .map_err(|e| format!("the updated profile does not read back: {e}"))?;
     Ok(text)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn write_new_takes_the_first_free_name_and_never_writes_over_a_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        assert_eq!(out_name(d, "s", 1), d.join("s.updated.toml"));
+        assert_eq!(out_name(d, "s", 3), d.join("s.updated-3.toml"));
+        assert_eq!(
+            default_out(&d.join("s.mcap")),
+            Some(d.join("s.updated.toml"))
+        );
+        assert_eq!(write_new(d, "s", "one").unwrap(), d.join("s.updated.toml"));
+        assert_eq!(
+            write_new(d, "s", "two").unwrap(),
+            d.join("s.updated-2.toml")
+        );
+        assert_eq!(
+            std::fs::read_to_string(d.join("s.updated.toml")).unwrap(),
+            "one"
+        );
+        assert_eq!(
+            default_out(&d.join("s.mcap")),
+            Some(d.join("s.updated-3.toml"))
+        );
+        // A folder not there yet is made.
+        let sub = d.join("logs");
+        assert_eq!(
+            write_new(&sub, "s", "x").unwrap(),
+            sub.join("s.updated.toml")
+        );
+        assert_eq!(
+            beside(Path::new("s.mcap")),
+            (PathBuf::from("."), "s".to_string())
+        );
+    }
+}
