@@ -399,6 +399,7 @@ fn design_json(args: &DesignArgs, profile: &Profile, d: &Design) -> Value {
         "spectral_radius_no_delay": d.check.rho_no_delay,
         "delay_margin_samples": d.check.stable_up_to_samples,
         "feedforward_gain": d.file.feedforward.map(|f| f.gain),
+        "feedforward_lag_s": d.file.feedforward.map(|f| f.lag_s),
         "poles": poles,
         "written": d.check.verdict != Verdict::Refuse,
         "out": args.out.display().to_string(),
@@ -474,8 +475,11 @@ fn design_text(args: &DesignArgs, profile: &Profile, d: &Design) -> String {
     if let Some(f) = &d.file.feedforward {
         let _ = writeln!(
             s,
-            "sniffer feed-forward: gain {:.4} rad of flap per rad of sniffer angle",
-            f.gain
+            "sniffer feed-forward: gain {:.4} rad of flap per rad of sniffer angle, behind a \
+             {:.1} ms lag (the sniffer's noise within {:.0} % of the flap's rate limit)",
+            f.gain,
+            f.lag_s * 1e3,
+            crate::session::control_analysis::FEEDFORWARD_NOISE_RATE_SHARE * 100.0
         );
     }
     let _ = writeln!(s, "{}", d.check.message);

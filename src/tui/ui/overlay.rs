@@ -312,7 +312,6 @@ fn help(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
         .map(|b| (keymap::keys_label(b), b.help))
         .collect();
     let key_w = items.iter().map(|(k, _)| k.len()).max().unwrap_or(4);
-    let mut text_w = items.iter().map(|(_, h)| h.len()).max().unwrap_or(10);
     // The abbreviations the screen uses, wrapped to the screen.
     let mut glossary = text_fit::wrap(
         "RT: real-time factor; amplitude: half peak-to-peak; crc: frames with a bad checksum; \
@@ -333,11 +332,30 @@ fn help(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
         // Every key before the glossary: it goes when both do not fit.
         glossary.clear();
     }
-    // Every column's keys on the screen: a text too long for its column is shortened, its
-    // end marked (the keys are what must not be cut off).
-    let fits = (area.width as usize).saturating_sub(2) / columns;
-    text_w = text_w.min(fits.saturating_sub(key_w + 4).max(8));
-    let col_w = key_w + 2 + text_w;
+    // Each column as wide as its longest text; where they do not fit the screen side by
+    // side, the wider is narrowed first and a text too long for it shortened, its end marked
+    // (the keys are what must not be cut off).
+    let mut text_ws: Vec<usize> = (0..columns)
+        .map(|c| {
+            items
+                .iter()
+                .skip(c * rows)
+                .take(rows)
+                .map(|(_, h)| h.chars().count())
+                .max()
+                .unwrap_or(0)
+        })
+        .collect();
+    let room = (area.width as usize).saturating_sub(2 + columns * (key_w + 4));
+    while text_ws.iter().sum::<usize>() > room {
+        let Some(widest) = (0..columns).max_by_key(|&c| text_ws[c]) else {
+            break;
+        };
+        if text_ws[widest] <= 8 {
+            break;
+        }
+        text_ws[widest] -= 1;
+    }
     let note = match &state.screen {
         Screen::Live(l) if state.source.kind == SourceKind::Sim => format!(
             "kick presets: plunge {:.1} mm, pitch {:.2} deg; any key closes",
@@ -389,7 +407,7 @@ fn help(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
     let rec_lines = lines.len();
     for r in 0..rows {
         let mut spans = Vec::new();
-        for c in 0..columns {
+        for (c, &text_w) in text_ws.iter().enumerate() {
             if let Some((k, h)) = items.get(c * rows + r) {
                 spans.push(Span::styled(format!("{k:>key_w$}"), theme.key()));
                 let h = if h.chars().count() > text_w {
@@ -403,7 +421,7 @@ fn help(state: &State, frame: &mut Frame, area: Rect, theme: &Theme) {
         }
         lines.push(Line::from(spans));
     }
-    let w = (col_w * columns + 2 * columns + 2).max(note_w + 2);
+    let w = (text_ws.iter().sum::<usize>() + columns * (key_w + 4) + 2).max(note_w + 2);
     // The recording state in full, whatever the header had room for.
     let rec_style = if matches!(state.rec, RecStatus::Failed { .. }) {
         theme.alarm()
