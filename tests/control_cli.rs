@@ -501,7 +501,7 @@ fn demonstration_3_the_simulator_confirms_the_gust_alleviation() {
         "--gust-model",
         "kussner",
         "--freqs",
-        "1.5:4.5:0.25",
+        "1.5:4.5:0.1",
     ]);
     let measured = doc["peak_reduction_factor"].as_f64().unwrap();
     let predicted = doc["predicted_peak_reduction_factor"].as_f64().unwrap();

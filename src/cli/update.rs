@@ -93,7 +93,7 @@ pub fn run(args: UpdateArgs) -> Result<(), CliError> {
     if u.accepted() {
         // The written file must read back as a profile.
         let text = up::profile_text(&u, &prior, &shown, &date, &out.display().to_string())
-            .map_err(CliError::failure)?;
+            .map_err(|e| CliError::failure(e.to_string()))?;
         super::write_planned(out_plan, &text, "--out")?;
         written = Some(out.display().to_string());
     }

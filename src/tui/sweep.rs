@@ -387,7 +387,8 @@ impl SweepRun {
         };
         let written = up::profile_text(u, &setup.prior, &sweep_name, &date, &stem)
             .and_then(|text| up::write_new(&dir, &stem, &text))
-            .map(|p| p.display().to_string());
+            .map(|p| p.display().to_string())
+            .map_err(|e| e.to_string());
         let summary = UpdateSummary {
             compared: u.data.points.len(),
             total: u.data.total,

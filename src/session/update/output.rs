@@ -47,13 +47,40 @@ pub fn default_out(sweep: &Path) -> Option<PathBuf> {
     free_name(&dir, &stem)
 }
 
+/// Why an updated profile was not written.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    #[error("cannot create the folder {dir}: {source}")]
+    Folder { dir: String, source: std::io::Error },
+    #[error("{path}: cannot create: {source}")]
+    Create {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path}: cannot write: {source}")]
+    Write {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{dir}: {max} updated profiles named after {stem} exist already")]
+    NamesTaken {
+        dir: String,
+        stem: String,
+        max: usize,
+    },
+    #[error("the updated profile does not read back: {0}")]
+    ReadBack(String),
+}
+
 /// Writes `text` under the first free name in `dir` after `stem` ([`out_name`]), the folder
 /// made if need be: never over a file (each name is opened with `create_new`, so a name taken
 /// meanwhile is passed over), whole or not at all (a failed write removes what it wrote).
-pub fn write_new(dir: &Path, stem: &str, text: &str) -> Result<PathBuf, String> {
+pub fn write_new(dir: &Path, stem: &str, text: &str) -> Result<PathBuf, OutputError> {
     use std::io::Write as _;
-    std::fs::create_dir_all(dir)
-        .map_err(|e| format!("cannot create the folder {}: {e}", dir.display()))?;
+    std::fs::create_dir_all(dir).map_err(|source| OutputError::Folder {
+        dir: dir.display().to_string(),
+        source,
+    })?;
     for n in 1..=MAX_NAMES {
         let path = out_name(dir, stem, n);
         match std::fs::OpenOptions::new()
@@ -64,21 +91,30 @@ pub fn write_new(dir: &Path, stem: &str, text: &str) -> Result<PathBuf, String> 
             Ok(mut f) => {
                 return match f.write_all(text.as_bytes()).and_then(|_| f.sync_all()) {
                     Ok(()) => Ok(path),
-                    Err(e) => {
+                    Err(source) => {
                         drop(f);
                         let _ = std::fs::remove_file(&path);
-                        Err(format!("{}: cannot write: {e}", path.display()))
+                        Err(OutputError::Write {
+                            path: path.display().to_string(),
+                            source,
+                        })
                     }
                 };
             }
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
-            Err(e) => return Err(format!("{}: cannot create: {e}", path.display())),
+            Err(source) => {
+                return Err(OutputError::Create {
+                    path: path.display().to_string(),
+                    source,
+                });
+            }
         }
     }
-    Err(format!(
-        "{}: {MAX_NAMES} updated profiles named after {stem} exist already",
-        dir.display()
-    ))
+    Err(OutputError::NamesTaken {
+        dir: dir.display().to_string(),
+        stem: stem.to_string(),
+        max: MAX_NAMES,
+    })
 }
 
 /// Now, UTC, as `YYYY-MM-DD HH:MM:SS UTC` (the date an updated profile is stamped with).
@@ -130,12 +166,11 @@ pub fn profile_text(
     sweep: &str,
     date: &str,
     shown: &str,
-) -> Result<String, String> {
+) -> Result<String, OutputError> {
     let prov = provenance(u, sweep, date);
     let p = updated_profile(u, prior, &prov);
     let text = profile_file_text(&p, u, sweep, date);
-    Profile::from_toml_str(&text, shown)
-        .map_err(|e| format!("the updated profile does not read back: {e}"))?;
+    Profile::from_toml_str(&text, shown).map_err(|e| OutputError::ReadBack(e.to_string()))?;
     Ok(text)
 }
 
