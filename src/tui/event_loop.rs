@@ -108,7 +108,14 @@ impl App {
         let acq = Acquisition::new(source);
         let status = acq.status();
         let rate = acq.sample_rate_hz();
-        let frame_interval_s = 1.0 / config.fps.max(1.0);
+        // --fps is checked (1 to 60); a Config built in code is held to the same range here,
+        // so the frame timer's period is never zero, huge or NaN.
+        let fps = if config.fps.is_finite() {
+            config.fps.clamp(1.0, 60.0)
+        } else {
+            20.0
+        };
+        let frame_interval_s = 1.0 / fps;
         let mut state = State::new(config, profile, status, rate);
         if let Screen::Replay(r) = &mut state.screen {
             r.markers = acq.markers();

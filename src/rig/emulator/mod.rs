@@ -724,7 +724,12 @@ struct Pace {
 
 impl Pace {
     fn new(base: Instant, rate_hz: f64) -> Pace {
-        let period = Duration::from_secs_f64(1.0 / rate_hz);
+        // The rate is the profile's, checked when it was read; a rate that is not (zero,
+        // negative, NaN) paces at 1 kHz rather than panic in the emulator's thread.
+        let period = Duration::try_from_secs_f64(1.0 / rate_hz)
+            .ok()
+            .filter(|d| !d.is_zero())
+            .unwrap_or(Duration::from_millis(1));
         Pace {
             base,
             period,
