@@ -95,8 +95,8 @@ fn wind_off_the_servo_moves_the_flap_within_its_limits_after_the_delay() {
         t.flap_rad
     );
     assert!(
-        // (to the integration's rounding: the approach is asymptotic)
-        max_flap <= flap.deflection_limit_rad * (1.0 + 1e-9),
+        // (to the flap states' absolute tolerance, 1e-8 rad: the approach is asymptotic)
+        max_flap <= flap.deflection_limit_rad + 1e-8,
         "the flap must not overshoot its deflection limit: {max_flap}"
     );
 }
@@ -325,4 +325,84 @@ fn a_recording_made_before_the_flap_channel_opens_with_the_flap_zero_and_a_note(
             written.last().unwrap().values[..8]
         );
     }
+}
+
+/// The flap states' looser tolerance (`sim::rig::FLAP_ERROR_WEIGHT`) against the same run held
+/// to the wing's tolerance and against a reference at rtol 1e-11: a command every sample (a
+/// 3 Hz sine of 5 deg with a ramp and a step on it, the kind a closed loop gives) from the
+/// 13 m/s LCO (section-6.2, cam, Coulomb). The wing's and the flap's truth agree far below the
+/// encoders' counts (plunge 5 um, pitch 9.6e-5 rad, flap 1.5e-3 rad), and
+/// the default takes fewer steps than the tight weight.
+#[test]
+fn the_flap_states_looser_tolerance_keeps_the_wing_and_the_flap_exact() {
+    use flutterlab::sim::Tolerances;
+    let profile = Profile::nata2_flap();
+    let model = ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62));
+    let make = |weight: Option<f64>, rtol: f64| {
+        let tol = Tolerances {
+            rtol,
+            atol: 1e-10 * rtol / 1e-8,
+            ..Tolerances::default()
+        };
+        let mut rig = RigSim::new(&profile, model).with_tolerances(tol);
+        if let Some(w) = weight {
+            rig = rig.with_flap_error_weight(w);
+        }
+        rig.set_speed(13.0).unwrap();
+        rig.kick_plunge(0.01).unwrap();
+        rig
+    };
+    let command = |t: f64| {
+        let mut u = 5f64.to_radians() * (2.0 * std::f64::consts::PI * 3.0 * t).sin();
+        if t > 1.0 {
+            u += 0.02 * (t - 1.0);
+        }
+        if t > 1.5 {
+            u -= 2f64.to_radians();
+        }
+        u
+    };
+    let run = |mut rig: RigSim| {
+        // 1 s of the LCO, then 2 s commanded.
+        let mut out = Vec::new();
+        for k in 0..3000 {
+            let tr = rig.advance();
+            if k >= 1000 {
+                rig.set_flap_command(command(tr.t_s));
+                out.push([tr.h_m, tr.alpha_rad, tr.flap_rad, tr.hdd_m_s2]);
+            }
+        }
+        (out, rig.stats().steps)
+    };
+    let (loose, loose_steps) = run(make(None, 1e-8));
+    let (tight, tight_steps) = run(make(Some(1.0), 1e-8));
+    let (reference, _) = run(make(Some(1.0), 1e-11));
+    let worst = |a: &[[f64; 4]], b: &[[f64; 4]], i: usize| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x[i] - y[i]).abs())
+            .fold(0.0, f64::max)
+    };
+    let flap_peak = reference.iter().map(|x| x[2].abs()).fold(0.0, f64::max);
+    assert!(
+        flap_peak > 3f64.to_radians(),
+        "the flap moved {flap_peak} rad"
+    );
+    for (name, run) in [("default", &loose), ("tight", &tight)] {
+        let (dh, da, db) = (
+            worst(run, &reference, 0),
+            worst(run, &reference, 1),
+            worst(run, &reference, 2),
+        );
+        eprintln!("{name}: |dh| {dh:.2e} m, |dalpha| {da:.2e} rad, |dbeta| {db:.2e} rad");
+        // A thousandth of an encoder count or better on every axis.
+        assert!(dh < 5e-9, "{name}: plunge off by {dh} m");
+        assert!(da < 9.6e-8, "{name}: pitch off by {da} rad");
+        assert!(db < 1.5e-6, "{name}: flap off by {db} rad");
+    }
+    eprintln!("steps: default {loose_steps}, tight {tight_steps}");
+    assert!(
+        loose_steps < tight_steps,
+        "the looser flap tolerance took {loose_steps} steps, the tight {tight_steps}"
+    );
 }

@@ -503,7 +503,11 @@ fn control_cases(
     });
     // 3. A closed-loop run against the open loop: the same run with its sensors, the
     //    controller armed (the LCO suppressed) or not.
-    let run = |closed: bool| -> Result<f64, CliError> {
+    // `closed`: the law armed from the start, its commands kept; `replay`: no law, those
+    // commands given at the same samples (the flap's physics without the loop's cost).
+    let run = |closed: bool,
+               replay: Option<&[Option<f64>]>|
+     -> Result<(f64, Vec<Option<f64>>), CliError> {
         let mut rig = RigSim::new(&flap_profile, section62);
         rig.set_speed(13.0)
             .map_err(|e| CliError::failure(e.to_string()))?;
@@ -519,19 +523,49 @@ fn control_cases(
         );
         let n = (seconds / dt).round() as usize;
         let mut sink = 0.0;
+        let mut commands = Vec::with_capacity(if replay.is_some() { 0 } else { n });
         let start = Instant::now();
-        for _ in 0..n {
-            let t = rig.advance();
-            sink += cl.sim_step(&mut rig, &mut sensors, &t).0.values[0];
+        if let Some(replay) = replay {
+            for k in 0..n {
+                let t = rig.advance();
+                if let Some(Some(u)) = k.checked_sub(1).and_then(|j| replay.get(j)) {
+                    rig.set_flap_command(*u);
+                }
+                sink += sensors.measure(&t).values[0];
+            }
+        } else {
+            for _ in 0..n {
+                let t = rig.advance();
+                let (s, c) = cl.sim_step(&mut rig, &mut sensors, &t);
+                sink += s.values[0];
+                commands.push(c.map(|c| c.flap_rad));
+            }
         }
         std::hint::black_box(sink);
-        Ok(seconds / start.elapsed().as_secs_f64())
+        Ok((seconds / start.elapsed().as_secs_f64(), commands))
     };
-    let (mut closed, mut open) = (Vec::new(), Vec::new());
+    let (mut closed, mut open, mut replayed) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..repeats.min(5) {
-        open.push(run(false)?);
-        closed.push(run(true)?);
+        open.push(run(false, None)?.0);
+        let (rate, commands) = run(true, None)?;
+        closed.push(rate);
+        replayed.push(run(false, Some(&commands))?.0);
     }
+    let r_max = replayed.iter().copied().fold(0.0, f64::max);
+    let c_best = closed.iter().copied().fold(0.0, f64::max);
+    let (_, r_med) = sorted(replayed);
+    let (_, c_med0) = sorted(closed.clone());
+    out.push(ControlCase {
+        name: "closed-loop run / its flap commands replayed (the loop's own cost)".into(),
+        best: c_best / r_max,
+        median: c_med0 / r_med,
+        unit: "ratio",
+        target: 0.8,
+        detail: format!(
+            "{c_best:.0}x / {r_max:.0}x best: the law, its measured channels and the \
+             command path against the same commands given with no law"
+        ),
+    });
     let c_max = closed.iter().copied().fold(0.0, f64::max);
     let o_max = open.iter().copied().fold(0.0, f64::max);
     let (_, c_med) = sorted(closed);
@@ -543,7 +577,14 @@ fn control_cases(
         unit: "ratio",
         target: 0.8,
         detail: format!(
-            "{c_max:.0}x / {o_max:.0}x best (section-6.2, cam, Coulomb, 13 m/s, from 10 mm)"
+            "{c_max:.0}x / {o_max:.0}x best (section-6.2, cam, Coulomb, 13 m/s, from 10 mm){}",
+            if c_max / o_max < 0.8 {
+                "; a command a sample is a step of the servo's input a sample, each a stop \
+                 and a fresh transient for the integrator: the replay's ratio is the loop's \
+                 own cost"
+            } else {
+                ""
+            }
         ),
     });
     Ok(out)

@@ -61,10 +61,44 @@ pub struct CsvLoadError {
     pub problem: CsvProblem,
 }
 
-/// The line (from 1) of the record that starts at or after `byte`: the `csv` crate's
-/// position may lie before the line end, blank lines or comment lines that precede it.
-fn line_at(text: &str, byte: usize) -> usize {
-    let b = text.as_bytes();
+/// The lines of a text counted up to a position, forward only: each call counts the newlines
+/// since the last, so a file's records cost one pass, not one pass each.
+struct Lines<'a> {
+    text: &'a [u8],
+    /// Bytes counted, and the newlines among them.
+    pos: usize,
+    newlines: usize,
+}
+
+impl<'a> Lines<'a> {
+    fn new(text: &'a str) -> Lines<'a> {
+        Lines {
+            text: text.as_bytes(),
+            pos: 0,
+            newlines: 0,
+        }
+    }
+
+    /// The line (from 1) of the record that starts at or after `byte` ([`record_start`]).
+    fn line_at(&mut self, byte: usize) -> usize {
+        let i = record_start(self.text, byte);
+        if i < self.pos {
+            // Never for records read in order; counted afresh if it happens.
+            self.pos = 0;
+            self.newlines = 0;
+        }
+        self.newlines += self.text[self.pos..i]
+            .iter()
+            .filter(|&&c| c == b'\n')
+            .count();
+        self.pos = i;
+        1 + self.newlines
+    }
+}
+
+/// Where the record that starts at or after `byte` starts: the `csv` crate's position may lie
+/// before the line end, blank lines or comment lines that precede it.
+fn record_start(b: &[u8], byte: usize) -> usize {
     let mut i = byte.min(b.len());
     loop {
         while i < b.len() && (b[i] == b'\r' || b[i] == b'\n') {
@@ -79,7 +113,7 @@ fn line_at(text: &str, byte: usize) -> usize {
             break;
         }
     }
-    1 + b[..i].iter().filter(|&&c| c == b'\n').count()
+    i
 }
 
 /// The rows of `text` (the file `file`) as `T`, whose serde field names are the columns
@@ -104,6 +138,7 @@ pub fn read_rows<T: DeserializeOwned>(
         .from_reader(text.as_bytes());
     let mut header: Option<(usize, csv::StringRecord)> = None;
     let mut rows = Vec::new();
+    let mut lines = Lines::new(text);
     for record in reader.records() {
         let record = record.map_err(|e| {
             let line = e.position().map(|p| p.line() as usize);
@@ -111,7 +146,7 @@ pub fn read_rows<T: DeserializeOwned>(
         })?;
         let line = record
             .position()
-            .map_or(0, |p| line_at(text, p.byte() as usize));
+            .map_or(0, |p| lines.line_at(p.byte() as usize));
         // A line of spaces only, or of empty fields, is a blank line.
         if record.iter().all(str::is_empty) {
             continue;

@@ -180,6 +180,8 @@ pub struct Dopri5 {
     h_used: f64,
     rcont: [State; 5],
     stats: Stats,
+    /// Each state's weight in the error norm (1 unless [`Dopri5::set_error_weight`] says).
+    weight: State,
 }
 
 impl Dopri5 {
@@ -199,6 +201,7 @@ impl Dopri5 {
             h_used: 1.0,
             rcont: [[0.0; MAX_DIM]; 5],
             stats: Stats::default(),
+            weight: [1.0; MAX_DIM],
         };
         s.restart(n, t0, x0, rhs);
         s
@@ -307,6 +310,15 @@ impl Dopri5 {
         self.x = *x;
     }
 
+    /// Weighs the error of the states from index `from` on by `w` (those before it by 1): a
+    /// weight below 1 loosens their tolerances by its inverse. The weights of 1 leave the
+    /// steps exactly as without them.
+    pub fn set_error_weight(&mut self, from: usize, w: f64) {
+        for (i, v) in self.weight.iter_mut().enumerate() {
+            *v = if i >= from { w } else { 1.0 };
+        }
+    }
+
     /// The step the controller proposes next.
     pub fn proposed_step(&self) -> f64 {
         self.h
@@ -315,13 +327,15 @@ impl Dopri5 {
     /// Takes one accepted step, not going beyond `t_stop` (> t). Rejected attempts are retried
     /// with smaller steps. Returns the accepted step size.
     pub fn step<R: Rhs>(&mut self, rhs: &mut R, t_stop: f64) -> f64 {
-        // Monomorphised loops for the common dimensions (section models 4, Peters N = 6: 10;
-        // with a gust lift model's two states 6 and 12).
+        // Monomorphised loops for the common dimensions (section models 4, section-6.2 6,
+        // Peters N = 6: 10; a gust lift model's or a moving flap's two states 8, 12 and 14).
         match self.n {
             4 => self.step_n::<R, 4>(rhs, t_stop),
             6 => self.step_n::<R, 6>(rhs, t_stop),
+            8 => self.step_n::<R, 8>(rhs, t_stop),
             10 => self.step_n::<R, 10>(rhs, t_stop),
             12 => self.step_n::<R, 12>(rhs, t_stop),
+            14 => self.step_n::<R, 14>(rhs, t_stop),
             _ => self.step_n::<R, MAX_DIM>(rhs, t_stop),
         }
     }
@@ -383,7 +397,8 @@ impl Dopri5 {
             // The error weights depend on y1 only, so their reciprocals are ready before k7.
             let mut inv_sk = [0.0; N];
             for i in 0..n {
-                inv_sk[i] = 1.0 / (self.tol.atol + self.tol.rtol * x[i].abs().max(y1[i].abs()));
+                inv_sk[i] =
+                    self.weight[i] / (self.tol.atol + self.tol.rtol * x[i].abs().max(y1[i].abs()));
             }
             rhs.eval_fixed(t_new, &y1, &mut k7);
             self.stats.rhs_evals += 6;

@@ -509,6 +509,15 @@ enum Switch {
     StopReached,
 }
 
+/// The weight of the flap's states (angle, rate) in the integrator's error norm: their
+/// tolerances are this much looser than the wing's (rtol 1e-6 and atol 1e-8 rad for the
+/// defaults, far below the flap encoder's count of 1.5e-3 rad). Each flap command (one a
+/// sample in a closed loop) starts a fresh servo transient; held to the wing's rtol of 1e-8
+/// the flap's states set the step (2.5 steps a sample from the 13 m/s LCO, against 1.8 with
+/// this weight, where the wing's states, still held to theirs, set it). tests/sim_flap.rs
+/// checks the wing's and the flap's truth against a run at rtol 1e-11.
+pub const FLAP_ERROR_WEIGHT: f64 = 1e-2;
+
 /// The rig's mechanics, exact state, paced by sample periods.
 /// Most integration steps one sample period may take before the rig trips (a normal sample
 /// takes well under one).
@@ -674,6 +683,8 @@ pub struct RigSim {
     /// The last trip, and how many there have been.
     trip: Option<Trip>,
     trips: u64,
+    /// The flap states' weight in the error norm ([`FLAP_ERROR_WEIGHT`]).
+    flap_error_weight: f64,
 }
 
 impl RigSim {
@@ -726,7 +737,25 @@ impl RigSim {
             stops,
             trip: None,
             trips: 0,
+            flap_error_weight: FLAP_ERROR_WEIGHT,
         }
+    }
+
+    /// The flap states' weight in the integrator's error norm, in (0, 1]
+    /// ([`FLAP_ERROR_WEIGHT`] by default; 1 holds them to the wing's tolerances, to check
+    /// what the default costs in accuracy).
+    ///
+    /// # Panics
+    /// On a weight outside (0, 1].
+    pub fn with_flap_error_weight(mut self, w: f64) -> RigSim {
+        assert!(
+            w > 0.0 && w <= 1.0,
+            "the flap's error weight must be in (0, 1], got {w}"
+        );
+        self.flap_error_weight = w;
+        let x = self.sync();
+        self.restart_integrator(self.time_s(), &x);
+        self
     }
 
     /// Where the wing's travel ends.
@@ -1044,7 +1073,17 @@ impl RigSim {
             tracing::warn!("flap command {rad} rad ignored: not a finite number");
             return;
         }
-        let Some(at) = f.servo.command(t, rad) else {
+        // A delay of a whole number of samples arrives exactly at a sample time (`k / rate`,
+        // the clock `advance` integrates to): `t + delay` may miss it by an ulp, and the
+        // integrator would then stop twice a sample (at the arrival and at the sample).
+        let delay = f.servo.delay_s();
+        let samples = delay * self.rate_hz;
+        let at = if (samples - samples.round()).abs() < 1e-9 {
+            (self.k + samples.round() as u64) as f64 / self.rate_hz
+        } else {
+            t + delay
+        };
+        let Some(at) = f.servo.command_arriving(at, rad) else {
             return;
         };
         if self.integ.t() > at || at <= t {
@@ -1283,6 +1322,13 @@ impl RigSim {
                 0
             };
         self.core.refresh();
+        // The flap's states (the last two) are held to FLAP_ERROR_WEIGHT's looser tolerance.
+        let flap_from = match &self.core.flap {
+            Some(f) if f.active => f.idx,
+            _ => MAX_DIM,
+        };
+        self.integ
+            .set_error_weight(flap_from, self.flap_error_weight);
         self.integ.restart(self.core.n, t, x, &mut self.core);
     }
 

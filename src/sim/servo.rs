@@ -95,12 +95,18 @@ impl Servo {
     /// Returns the arrival time, or `None` when it equals the last command (nothing changes).
     /// With no delay the command arrives at once ([`Servo::arrive`] at `t_s` applies it).
     pub fn command(&mut self, t_s: f64, rad: f64) -> Option<f64> {
+        self.command_arriving(t_s + self.delay_s, rad)
+    }
+
+    /// [`Servo::command`] with the arrival time given (`t_s + delay` on the caller's clock,
+    /// e.g. a sample time when the delay is a whole number of samples, so that the command
+    /// arrives exactly at that sample and not an ulp before or after it).
+    pub fn command_arriving(&mut self, at: f64, rad: f64) -> Option<f64> {
         let rad = self.clamp(rad)?;
         if rad == self.commanded {
             return None;
         }
         self.commanded = rad;
-        let at = t_s + self.delay_s;
         // Commands are given in time order; a later one given for an earlier time (a clock
         // that went back) replaces those after it.
         while self.queue.back().is_some_and(|&(t, _)| t >= at) {

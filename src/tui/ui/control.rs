@@ -123,7 +123,7 @@ fn status_lines(c: &ControlView, cols: usize, theme: &Theme) -> Vec<Line<'static
     };
     let t = &s.timing;
     let timing = format!(
-        " loop latency {:.0} us (max {:.0}), jitter {:.0} us, missed deadlines {} ({} in the last {:.0} s)",
+        " latency {:.0} us (max {:.0}), jitter {:.0} us, deadlines missed {} ({} in last {:.0} s)",
         t.mean_s * 1e6,
         t.max_s * 1e6,
         t.jitter_s * 1e6,
