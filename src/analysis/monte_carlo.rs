@@ -39,6 +39,11 @@ pub const MAX_SAMPLES: usize = 10_000_000;
 /// Draws of one sample before an unphysical parameter set refuses the study.
 pub const MAX_ATTEMPTS: u32 = 1000;
 
+/// The default seed of a study (`flutterlab predict --monte-carlo`, the console's band).
+pub const DEFAULT_SEED: u64 = 1;
+/// The default coverage of a study's central interval.
+pub const DEFAULT_COVERAGE: f64 = 0.95;
+
 /// The fewest values the central interval of `coverage` is given for: `N (1 - c) / 2 >=`
 /// [`MIN_TAIL_SAMPLES`].
 pub fn min_samples(coverage: f64) -> usize {

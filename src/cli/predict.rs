@@ -416,9 +416,9 @@ pub fn run(args: PredictArgs) -> Result<(), CliError> {
 }
 
 /// Default seed of `--monte-carlo`.
-pub const DEFAULT_SEED: u64 = 1;
+pub const DEFAULT_SEED: u64 = mc::DEFAULT_SEED;
 /// Default coverage of `--monte-carlo`.
-pub const DEFAULT_COVERAGE: f64 = 0.95;
+pub const DEFAULT_COVERAGE: f64 = mc::DEFAULT_COVERAGE;
 /// The `format` of a shard file.
 pub const SHARD_FORMAT: &str = "flutterlab predict shard 1";
 

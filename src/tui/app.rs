@@ -327,6 +327,8 @@ pub enum Effect {
     ExportSweep,
     /// Update the model from the sweep's points, in the background (the screen says it runs).
     UpdateModel,
+    /// The prediction's band by Monte Carlo, in the background (the screen says it runs).
+    MonteCarloBand,
     /// Start the gust response sweep of this plan (its screen is up).
     StartGust(crate::session::gust_sweep::GustPlan),
     /// Drop the gust response sweep, its gust stopped (the live screen is back).
@@ -421,6 +423,8 @@ pub enum Action {
     SweepToggleAxis,
     /// Sweep: update the model from the points, once the sweep has ended.
     SweepUpdate,
+    /// Sweep: the prediction's band by Monte Carlo over the profile's uncertainties.
+    SweepMonteCarlo,
     /// Sweep: scroll the table of points by rows toward older points (negative: newer;
     /// `i32::MAX` the first point, `i32::MIN` back to the newest, following new points).
     SweepScroll(i32),
@@ -1143,6 +1147,26 @@ impl State {
                     }
                     self.outbox.push(Effect::UpdateModel);
                     self.say(format!("updating the model from {points} points..."));
+                }
+            }
+            Action::SweepMonteCarlo => {
+                if !w.view.has_prediction {
+                    self.say(
+                        "M: the sweep has no model prediction to band (a sweep started with a \
+                         model has one)"
+                            .into(),
+                    );
+                } else if matches!(w.band, super::sweep::BandView::Running { .. }) {
+                    self.say("the Monte Carlo band is running: it comes on this screen".into());
+                } else {
+                    let samples = super::sweep::MC_BAND_SAMPLES;
+                    if let Some(w) = self.sweep_mut() {
+                        w.band = super::sweep::BandView::Running { samples };
+                    }
+                    self.outbox.push(Effect::MonteCarloBand);
+                    self.say(format!(
+                        "Monte Carlo band: {samples} samples of the profile's uncertainties..."
+                    ));
                 }
             }
             Action::SweepToggleAxis => {
@@ -2048,6 +2072,7 @@ pub fn update(state: &mut State, action: Action) {
         | Action::SweepExport
         | Action::SweepToggleAxis
         | Action::SweepUpdate
+        | Action::SweepMonteCarlo
         | Action::SweepScroll(_)
         | Action::SweepLeave => state.sweep_action(action),
         Action::OpenGust => state.open_gust(),

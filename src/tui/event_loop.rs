@@ -179,13 +179,16 @@ impl App {
     pub fn poll_background(&mut self) {
         if let Some(s) = self.sweep.as_mut() {
             s.poll_update(&mut self.state);
+            s.poll_band(&mut self.state);
         }
         self.run_effects();
     }
 
-    /// Something runs in the background (the sweep's model update).
+    /// Something runs in the background (the sweep's model update, its Monte Carlo band).
     pub fn background_busy(&self) -> bool {
-        self.sweep.as_ref().is_some_and(|s| s.updating())
+        self.sweep
+            .as_ref()
+            .is_some_and(|s| s.updating() || s.banding())
     }
 
     /// Opens the sweep screen (as `b` does on the live screen).
@@ -545,6 +548,12 @@ impl App {
                     };
                     if let Some(s) = self.sweep.as_mut() {
                         s.start_update(setup, &mut self.state);
+                    }
+                }
+                Effect::MonteCarloBand => {
+                    let model = self.sweep_setup.model;
+                    if let Some(s) = self.sweep.as_mut() {
+                        s.start_band(self.profile.clone(), model, &mut self.state);
                     }
                 }
                 Effect::ExportSweep => {

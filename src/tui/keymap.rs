@@ -262,6 +262,12 @@ pub fn bindings() -> Vec<Binding> {
             "u update"
         ),
         b!(
+            &[Char('M')],
+            Action::SweepMonteCarlo,
+            Sweep,
+            "model band by Monte Carlo (200 draws)"
+        ),
+        b!(
             &[Up],
             Action::SweepScroll(1),
             Sweep,

@@ -3,7 +3,11 @@
 //! loop's side ([`SweepRun`]: the `session::sweep` state machine fed with the console's samples
 //! and alarms, serviced after each poll as `flutterlab sweep` does, and its export), and the
 //! model updated from the sweep's points (`u`: `session::update` on a thread of its own, its
-//! result polled after each poll, the updated prediction drawn beside the prior's).
+//! result polled after each poll, the updated prediction drawn beside the prior's), and the
+//! prediction's band by Monte Carlo (`M`: `analysis::monte_carlo` over the profile's
+//! uncertainties on the sweep's own prediction plan, on a thread of its own, the band it gives
+//! drawn in place of the `[uncertainty]` corners'; the same study as `flutterlab predict
+//! --monte-carlo` on those speeds and starts).
 
 use super::shared::{Host, LiveScreen, export_beside, kept_scroll};
 use crate::analysis::predict::Prediction;
@@ -80,6 +84,30 @@ pub struct SweepScreen {
     pub scroll: usize,
     /// The model update from the sweep's points (`u`), once asked for.
     pub update: Option<UpdateView>,
+    /// Where the prediction's band comes from (`M`).
+    pub band: BandView,
+}
+
+/// Draws of the console's Monte Carlo band (`M`): 200, above the 120 a 95 % central interval
+/// needs (`analysis::monte_carlo::min_samples`), with `flutterlab predict --monte-carlo`'s
+/// default seed and coverage.
+pub const MC_BAND_SAMPLES: usize = 200;
+
+/// Where the prediction's band on the sweep's screen comes from.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum BandView {
+    /// The corners of the profile's `[uncertainty]` ranges (the sweep's own).
+    #[default]
+    Corners,
+    /// The Monte Carlo study runs in the background.
+    Running { samples: usize },
+    /// A Monte Carlo study's central interval.
+    MonteCarlo {
+        samples: usize,
+        coverage: f64,
+        runs: u64,
+        wall_s: f64,
+    },
 }
 
 /// The model update (`u`) as the sweep's screen shows it.
@@ -146,6 +174,7 @@ impl SweepScreen {
             exported: None,
             scroll: 0,
             update: None,
+            band: BandView::Corners,
         }
     }
 }
@@ -220,6 +249,10 @@ struct UpdateJob {
     setup: UpdateSetup,
 }
 
+/// A Monte Carlo band's result from its thread: the band, and the study's samples, coverage,
+/// runs and wall time.
+type BandResult = Result<(crate::analysis::predict::Envelope, BandView), String>;
+
 /// The procedure on the event loop's side.
 pub struct SweepRun {
     sweep: Sweep,
@@ -231,6 +264,8 @@ pub struct SweepRun {
     job: Option<UpdateJob>,
     /// The updated model's prediction, drawn beside the prior's.
     updated: Option<Prediction>,
+    /// The Monte Carlo band while it runs.
+    band_job: Option<mpsc::Receiver<BandResult>>,
 }
 
 impl SweepRun {
@@ -264,6 +299,7 @@ impl SweepRun {
                 last_phase: phase,
                 job: None,
                 updated: None,
+                band_job: None,
             },
             problem,
         )
@@ -289,7 +325,118 @@ impl SweepRun {
             state.say(e.to_string());
         }
         self.poll_update(state);
+        self.poll_band(state);
         self.sync(state);
+    }
+
+    /// Starts the Monte Carlo band ([`MC_BAND_SAMPLES`] draws of `profile`'s uncertainties,
+    /// the sweep's prediction plan for `model`) on a thread of its own; its result is taken by
+    /// [`SweepRun::poll_band`]. Refused without a model prediction to band.
+    pub fn start_band(
+        &mut self,
+        profile: Profile,
+        model: Option<ModelConfig>,
+        state: &mut impl Host<SweepScreen>,
+    ) {
+        if self.band_job.is_some() {
+            state.say("the Monte Carlo band is running: it comes on this screen".into());
+            return;
+        }
+        let (Some(model), Some(_)) = (model, self.sweep.model_prediction()) else {
+            self.band_refused("the sweep has no model prediction to band".into(), state);
+            return;
+        };
+        let plan = sw::prediction_plan(model, self.sweep.plan());
+        let spec = crate::analysis::monte_carlo::McSpec {
+            n: MC_BAND_SAMPLES,
+            seed: crate::analysis::monte_carlo::DEFAULT_SEED,
+            coverage: crate::analysis::monte_carlo::DEFAULT_COVERAGE,
+        };
+        let (tx, rx) = mpsc::channel();
+        let spawned = std::thread::Builder::new()
+            .name("monte-carlo-band".into())
+            .spawn(move || {
+                let start = Instant::now();
+                let result = crate::analysis::monte_carlo::monte_carlo(&profile, &plan, &spec)
+                    .map(|(summary, _)| {
+                        (
+                            summary.envelope(),
+                            BandView::MonteCarlo {
+                                samples: summary.samples,
+                                coverage: summary.coverage,
+                                runs: summary.runs,
+                                wall_s: start.elapsed().as_secs_f64(),
+                            },
+                        )
+                    })
+                    .map_err(|e| e.to_string());
+                // The sweep's screen may be gone: then nobody waits for the result.
+                let _ = tx.send(result);
+            });
+        match spawned {
+            Ok(_) => self.band_job = Some(rx),
+            Err(e) => self.band_refused(format!("cannot start it: {e}"), state),
+        }
+    }
+
+    /// The Monte Carlo band is running.
+    pub fn banding(&self) -> bool {
+        self.band_job.is_some()
+    }
+
+    /// Takes the Monte Carlo band once it is there: drawn in place of the corners' (the
+    /// recording's `model_prediction` message says it again, with the band); a refusal says
+    /// why and keeps the band there was.
+    pub fn poll_band(&mut self, state: &mut impl Host<SweepScreen>) {
+        let Some(rx) = &self.band_job else { return };
+        let result = match rx.try_recv() {
+            Ok(r) => r,
+            Err(mpsc::TryRecvError::Empty) => return,
+            Err(mpsc::TryRecvError::Disconnected) => {
+                Err("the study stopped without a result".into())
+            }
+        };
+        self.band_job = None;
+        let Some(mut m) = self.sweep.model_prediction().cloned() else {
+            self.band_refused("the sweep has no model prediction to band".into(), state);
+            return;
+        };
+        match result {
+            Err(e) => self.band_refused(e, state),
+            Ok((envelope, view)) => {
+                m.envelope = Some(envelope);
+                self.sweep.set_model_prediction(m);
+                if let BandView::MonteCarlo {
+                    samples,
+                    coverage,
+                    runs,
+                    wall_s,
+                } = &view
+                {
+                    state.say(format!(
+                        "band: Monte Carlo, the central {:.0} % of {samples} draws of the \
+                         profile's uncertainties ({runs} runs, {wall_s:.1} s)",
+                        coverage * 100.0
+                    ));
+                }
+                if let Some(w) = state.screen_mut() {
+                    w.band = view;
+                }
+                state.changed();
+            }
+        }
+    }
+
+    fn band_refused(&mut self, reason: String, state: &mut impl Host<SweepScreen>) {
+        state.say(format!(
+            "no Monte Carlo band, the band stays as it was: {reason}"
+        ));
+        if let Some(w) = state.screen_mut()
+            && matches!(w.band, BandView::Running { .. })
+        {
+            w.band = BandView::Corners;
+        }
+        state.changed();
     }
 
     /// Starts the model update from the points logged so far on a thread of its own (the

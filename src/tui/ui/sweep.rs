@@ -10,7 +10,7 @@ use super::text_fit;
 use crate::analysis::Outcome;
 use crate::model::Axis;
 use crate::session::sweep::{Diagram, Drive, Phase, Point};
-use crate::tui::sweep::{SweepScreen, SweepView, UpdateView};
+use crate::tui::sweep::{BandView, SweepScreen, SweepView, UpdateView};
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::{Color, Modifier};
@@ -419,7 +419,7 @@ fn diagram(w: &SweepScreen, ascii: bool, frame: &mut Frame, area: Rect, theme: &
         .fold(0.0f64, f64::max);
     let step = nice_scale(top.max(1.0) / 4.0, 0.1);
     let y1 = ((top / step).floor() + 1.0) * step;
-    let legend_lines = legend_lines(v, &d, pitch, ascii, inner.width, theme);
+    let legend_lines = legend_lines(v, &w.band, &d, pitch, ascii, inner.width, theme);
     let [plot, xlabels, legend] = Layout::vertical([
         Constraint::Min(2),
         Constraint::Length(1),
@@ -515,8 +515,10 @@ fn diagram(w: &SweepScreen, ascii: bool, frame: &mut Frame, area: Rect, theme: &
 
 /// The diagram's legend in `width` columns: the markers, then the lines (one row from 70
 /// columns on), and the updated prediction where there is one.
+#[allow(clippy::too_many_arguments)]
 fn legend_lines(
     v: &SweepView,
+    band: &BandView,
     d: &Drawn,
     pitch: bool,
     ascii: bool,
@@ -575,7 +577,18 @@ fn legend_lines(
             l2.push(Span::raw(if wide { ", " } else { " " }));
             l2.push(Span::styled("unstable", theme.fg(Color::Blue)));
             l2.push(Span::raw(if wide { ", " } else { " " }));
-            l2.push(Span::styled("band", theme.fg(Color::DarkGray)));
+            // The band's source: the `[uncertainty]` corners, or a Monte Carlo study's
+            // central interval (`M`), its draws said while they run.
+            let label = match band {
+                BandView::Corners => "band".to_string(),
+                BandView::Running { .. } if wide => "band (MC...)".to_string(),
+                BandView::Running { .. } => "band..".to_string(),
+                // (its draws and coverage are in the message and the log; "MC" alone where
+                // the legend has no room for more)
+                BandView::MonteCarlo { .. } if wide => "MC band".to_string(),
+                BandView::MonteCarlo { .. } => "MC".to_string(),
+            };
+            l2.push(Span::styled(label, theme.fg(Color::DarkGray)));
         }
     }
     if width >= 70 {
