@@ -206,3 +206,23 @@ fn the_help_lists_the_disarm_key_on_every_screen_and_ascii_holds() {
 fn screen_text(c: &Headless<TestBackend>) -> String {
     screen(c)
 }
+
+/// With a controller loaded the console brings the source up to the clock every sample
+/// period (1 ms at 1 kHz), so the loop steps each sample as it comes; without one every
+/// `TICK_S`.
+#[test]
+fn with_a_controller_the_source_is_polled_every_sample() {
+    use flutterlab::tui::event_loop::TICK_S;
+    let profile = Profile::nata2_flap();
+    let c = console(80, 24, &profile, &controller(1.0, 10.0), Config::default());
+    assert_eq!(c.app.tick_period_s(), 1.0 / profile.rig.sample_rate_hz);
+    let plain = App::new(
+        Config::default(),
+        &profile,
+        Box::new(SimSource::new(
+            &profile,
+            ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62)),
+        )),
+    );
+    assert_eq!(plain.tick_period_s(), TICK_S);
+}

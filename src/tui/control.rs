@@ -29,6 +29,11 @@ pub struct ControlView {
     pub status: ArmingStatus,
     pub preconditions: Vec<Precondition>,
     pub trace: VecDeque<FlapPoint>,
+    /// On the rig: the link's own loop latency, from the read that completed a sample frame to
+    /// the write of the flap command that answers it (`rig::LinkStats::loop_latency`), which
+    /// the loop's latency (from the console's poll on) does not see the wait before the poll
+    /// of.
+    pub port_latency: Option<crate::rig::LatencySummary>,
 }
 
 impl ControlView {
@@ -40,6 +45,7 @@ impl ControlView {
             status,
             preconditions: Vec::new(),
             trace: VecDeque::with_capacity(TRACE_POINTS),
+            port_latency: None,
         }
     }
 

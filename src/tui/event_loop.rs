@@ -25,6 +25,10 @@ use std::time::Duration;
 
 /// Source tick period, s: how often the source is brought up to the clock.
 pub const TICK_S: f64 = 0.01;
+/// The shortest tick, s: with a controller loaded the source is brought up to the clock every
+/// sample period (the loop steps each sample as it comes, not ten at a time), but not more
+/// often than this.
+pub const CONTROL_TICK_MIN_S: f64 = 0.0005;
 /// The LCO panel is refreshed this often, s of sample time.
 pub const LCO_REFRESH_S: f64 = 0.1;
 
@@ -322,9 +326,15 @@ impl App {
             return;
         };
         let pre = self.acq.arm_preconditions();
-        if view.status != status || view.preconditions != pre {
+        let port = self
+            .acq
+            .link_stats()
+            .map(|l| l.loop_latency)
+            .filter(|l| l.count > 0);
+        if view.status != status || view.preconditions != pre || view.port_latency != port {
             self.state.dirty = true;
         }
+        view.port_latency = port;
         view.update(status, pre, self.state.t_s);
     }
 
@@ -646,6 +656,19 @@ impl App {
 
     /// Brings the source up to console time `now_s`: samples to the screen, the analysis and
     /// the recording (and the identification, while its wizard is open).
+    /// How often the source is brought up to the clock: [`TICK_S`], or with a controller
+    /// loaded every sample period (at least [`CONTROL_TICK_MIN_S`]), so that its commands go
+    /// out a sample after the sample they answer and not up to a tick later.
+    pub fn tick_period_s(&self) -> f64 {
+        if self.acq.arming().is_some() {
+            let rate = self.acq.sample_rate_hz();
+            if rate.is_finite() && rate > 0.0 {
+                return (1.0 / rate).clamp(CONTROL_TICK_MIN_S, TICK_S);
+            }
+        }
+        TICK_S
+    }
+
     pub fn tick(&mut self, now_s: f64) {
         let (state, rho) = (&mut self.state, self.rho);
         let cond = match &self.wizard {
@@ -798,7 +821,8 @@ where
     E: Stream<Item = io::Result<Event>> + Unpin,
     F: Future<Output = ()>,
 {
-    let mut tick = tokio::time::interval(Duration::from_secs_f64(TICK_S));
+    let mut tick_s = app.tick_period_s();
+    let mut tick = tokio::time::interval(Duration::from_secs_f64(tick_s));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut frame = tokio::time::interval(Duration::from_secs_f64(app.frame_interval_s));
     frame.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
@@ -826,6 +850,13 @@ where
         }
         if app.state.quit {
             break Ok(());
+        }
+        // A controller loaded or dropped changes the tick.
+        let want = app.tick_period_s();
+        if want != tick_s {
+            tick_s = want;
+            tick = tokio::time::interval(Duration::from_secs_f64(tick_s));
+            tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         }
     };
     app.finish();

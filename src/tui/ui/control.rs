@@ -122,6 +122,18 @@ fn status_lines(c: &ControlView, cols: usize, theme: &Theme) -> Vec<Line<'static
         _ => (" not saturated".to_string(), theme.dim()),
     };
     let t = &s.timing;
+    // On the rig the link's own figure, from the frame's read to the command's write, comes
+    // first: the console's (from its poll on) leaves out the wait for the poll.
+    let port = c.port_latency.map(|l| {
+        format!(
+            " port to port {:.0} us (p99 {:.0}, max {:.0}); after the poll {:.0} us, {} missed",
+            l.mean_us,
+            l.p99_us,
+            l.max_us,
+            t.mean_s * 1e6,
+            t.total_misses
+        )
+    });
     let timing = format!(
         " latency {:.0} us (max {:.0}), jitter {:.0} us, deadlines missed {} ({} in last {:.0} s)",
         t.mean_s * 1e6,
@@ -145,7 +157,7 @@ fn status_lines(c: &ControlView, cols: usize, theme: &Theme) -> Vec<Line<'static
         ]),
         Line::raw(text_fit::shorten(&line2, cols)),
         Line::from(vec![Span::styled(text_fit::shorten(&sat, cols), sat_style)]),
-        Line::raw(text_fit::shorten(&timing, cols)),
+        Line::raw(text_fit::shorten(port.as_ref().unwrap_or(&timing), cols)),
         Line::styled(text_fit::shorten(&last, cols), last_style),
     ]
 }
