@@ -117,3 +117,24 @@ fn console_sweep_reads_its_plan_and_names_a_bad_one() {
     assert_eq!(plan.speeds_m_s, vec![11.0, 12.0]);
     assert_eq!(plan.kicks.len(), 2);
 }
+
+#[test]
+fn a_bad_update_free_key_is_refused_at_start_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let logs = dir.path().join("logs");
+    let l = logs.to_str().unwrap();
+    let out = flutterlab(&[
+        "console",
+        "--update-free",
+        "damping.coulomb_f_d_n,inertia.i_a_kgm2",
+        "--logs",
+        l,
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--update-free") && err.contains("inertia.i_a_kgm2"),
+        "{err}"
+    );
+    assert!(out.stdout.is_empty());
+}

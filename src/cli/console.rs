@@ -67,6 +67,10 @@ pub struct ConsoleArgs {
     /// the profile's sample rate. Live sources only.
     #[arg(long, value_name = "C.toml", conflicts_with = "replay")]
     pub controller: Option<PathBuf>,
+    /// The profile parameters the sweep screen's `u` fits (dotted profile keys, as
+    /// `flutterlab update --free` takes them), checked against the profile at start.
+    #[arg(long, value_name = "KEY,KEY,...", default_value = crate::session::update::EXAMPLE_FREE)]
+    pub update_free: String,
 }
 
 impl Default for ConsoleArgs {
@@ -86,6 +90,7 @@ impl Default for ConsoleArgs {
             identify: false,
             sweep: None,
             controller: None,
+            update_free: crate::session::update::EXAMPLE_FREE.to_string(),
         }
     }
 }
@@ -191,10 +196,18 @@ pub fn build_app(args: &ConsoleArgs) -> Result<App, CliError> {
         Some(path) => Some(load_controller(path, &profile)?),
         None => None,
     };
+    crate::session::update::parse_free(&args.update_free, &profile).map_err(|e| {
+        let e = e.to_string();
+        CliError::usage(format!(
+            "--update-free: {}",
+            e.strip_prefix("--free: ").unwrap_or(&e)
+        ))
+    })?;
     let app = App::new(config, &profile, source)
         .with_analyzer(Box::new(LcoAnalyzer::new(&profile, rate)))
         .with_profile_output("profiles", &rig)
-        .with_sweep_setup(setup);
+        .with_sweep_setup(setup)
+        .with_update_free(&args.update_free);
     let app = if replay {
         app.recording_off("replay")
     } else if args.no_record {
