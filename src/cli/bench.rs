@@ -551,25 +551,23 @@ fn control_cases(
         closed.push(rate);
         replayed.push(run(false, Some(&commands))?.0);
     }
+    let c_max = closed.iter().copied().fold(0.0, f64::max);
+    let o_max = open.iter().copied().fold(0.0, f64::max);
     let r_max = replayed.iter().copied().fold(0.0, f64::max);
-    let c_best = closed.iter().copied().fold(0.0, f64::max);
+    let (_, c_med) = sorted(closed);
+    let (_, o_med) = sorted(open);
     let (_, r_med) = sorted(replayed);
-    let (_, c_med0) = sorted(closed.clone());
     out.push(ControlCase {
         name: "closed-loop run / its flap commands replayed (the loop's own cost)".into(),
-        best: c_best / r_max,
-        median: c_med0 / r_med,
+        best: c_max / r_max,
+        median: c_med / r_med,
         unit: "ratio",
         target: 0.8,
         detail: format!(
-            "{c_best:.0}x / {r_max:.0}x best: the law, its measured channels and the \
+            "{c_max:.0}x / {r_max:.0}x best: the law, its measured channels and the \
              command path against the same commands given with no law"
         ),
     });
-    let c_max = closed.iter().copied().fold(0.0, f64::max);
-    let o_max = open.iter().copied().fold(0.0, f64::max);
-    let (_, c_med) = sorted(closed);
-    let (_, o_med) = sorted(open);
     out.push(ControlCase {
         name: "closed-loop run / open loop (sensors each sample)".into(),
         best: c_max / o_max,

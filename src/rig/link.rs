@@ -591,13 +591,16 @@ impl Shared {
         *self.writer.lock().unwrap_or_else(|p| p.into_inner()) = port;
     }
 
-    /// The writer's counters over a snapshot of the reader's.
-    fn merge_written(&self, s: &mut LinkStats) {
+    /// The writer's counters over a snapshot of the reader's; with `latency`, the loop
+    /// latency's summary too (its percentile sorts the window, under the writer's lock).
+    fn merge_written(&self, s: &mut LinkStats, latency: bool) {
         let w = self.written();
         s.commands_sent = w.sent;
         s.commands_dropped = w.dropped;
         s.flap_commands_sent = w.flap_sent;
-        s.loop_latency = w.latency.summary();
+        if latency {
+            s.loop_latency = w.latency.summary();
+        }
     }
 
     /// When the sample of link time `t_s` arrived (the newest if `None`).
@@ -780,7 +783,16 @@ impl RigLink {
     /// A snapshot of the counters.
     pub fn stats(&self) -> LinkStats {
         let mut s = self.shared.stats().clone();
-        self.shared.merge_written(&mut s);
+        self.shared.merge_written(&mut s, true);
+        s
+    }
+
+    /// [`RigLink::stats`] without the loop latency's summary (left at its default): the
+    /// counters a source's status needs on every poll, without sorting the latency window
+    /// under the writer's lock each time.
+    pub fn counters(&self) -> LinkStats {
+        let mut s = self.shared.stats().clone();
+        self.shared.merge_written(&mut s, false);
         s
     }
 
@@ -887,7 +899,7 @@ fn reader_thread(
         *s = core.stats().clone();
         s.connected = connected;
         s.events_dropped = dropped;
-        shared.merge_written(&mut s);
+        shared.merge_written(&mut s, false);
     };
 
     while !shared.stop.load(Ordering::SeqCst) {

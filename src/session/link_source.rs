@@ -317,7 +317,7 @@ impl Source for LinkSource {
     }
 
     fn status(&self) -> SourceStatus {
-        let st = self.link.stats();
+        let st = self.link.counters();
         SourceStatus {
             kind: SourceKind::Rig,
             name: self.link.port().to_string(),

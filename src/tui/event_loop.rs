@@ -84,6 +84,8 @@ pub struct App {
     profile: Profile,
     rho: f64,
     next_lco_s: f64,
+    /// When the rig link's loop latency is next taken for the control screen (sample time).
+    next_port_s: f64,
     frame_interval_s: f64,
     last_frame_s: f64,
     /// Console time when the newest sample arrived.
@@ -131,6 +133,7 @@ impl App {
             profile: profile.clone(),
             rho: profile.air.rho_kg_m3,
             next_lco_s: 0.0,
+            next_port_s: 0.0,
             frame_interval_s,
             last_frame_s: f64::NEG_INFINITY,
             newest_sample_at_s: None,
@@ -326,15 +329,24 @@ impl App {
             return;
         };
         let pre = self.acq.arm_preconditions();
-        let port = self
-            .acq
-            .link_stats()
-            .map(|l| l.loop_latency)
-            .filter(|l| l.count > 0);
-        if view.status != status || view.preconditions != pre || view.port_latency != port {
+        // The link's latency summary sorts its window: taken as often as the LCO panel is
+        // refreshed, not on every tick of the loop.
+        let t = self.state.t_s;
+        if t >= self.next_port_s || t < self.next_port_s - LCO_REFRESH_S {
+            self.next_port_s = t + LCO_REFRESH_S;
+            let port = self
+                .acq
+                .link_stats()
+                .map(|l| l.loop_latency)
+                .filter(|l| l.count > 0);
+            if view.port_latency != port {
+                self.state.dirty = true;
+            }
+            view.port_latency = port;
+        }
+        if view.status != status || view.preconditions != pre {
             self.state.dirty = true;
         }
-        view.port_latency = port;
         view.update(status, pre, self.state.t_s);
     }
 
@@ -822,10 +834,8 @@ where
     F: Future<Output = ()>,
 {
     let mut tick_s = app.tick_period_s();
-    let mut tick = tokio::time::interval(Duration::from_secs_f64(tick_s));
-    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-    let mut frame = tokio::time::interval(Duration::from_secs_f64(app.frame_interval_s));
-    frame.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut tick = interval(tick_s, TICK_S);
+    let mut frame = interval(app.frame_interval_s, 1.0 / 20.0);
     tokio::pin!(shutdown);
     let result = loop {
         tokio::select! {
@@ -855,12 +865,41 @@ where
         let want = app.tick_period_s();
         if want != tick_s {
             tick_s = want;
-            tick = tokio::time::interval(Duration::from_secs_f64(tick_s));
-            tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+            tick = interval(tick_s, TICK_S);
         }
     };
     app.finish();
     result
+}
+
+/// A tokio interval of `period_s` that skips missed ticks; a period that is not a positive
+/// duration (NaN, infinite, zero, beyond `Duration`) takes `fallback_s` instead.
+fn interval(period_s: f64, fallback_s: f64) -> tokio::time::Interval {
+    let mut i = tokio::time::interval(period(period_s, fallback_s));
+    i.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    i
+}
+
+/// `period_s` as a positive duration, else `fallback_s` (a constant of this module).
+fn period(period_s: f64, fallback_s: f64) -> Duration {
+    Duration::try_from_secs_f64(period_s)
+        .ok()
+        .filter(|d| !d.is_zero())
+        .unwrap_or_else(|| Duration::from_secs_f64(fallback_s))
+}
+
+#[cfg(test)]
+mod period_tests {
+    use super::*;
+
+    #[test]
+    fn a_period_that_is_no_duration_takes_the_fallback() {
+        let fb = Duration::from_secs_f64(TICK_S);
+        assert_eq!(period(0.001, TICK_S), Duration::from_millis(1));
+        for bad in [f64::NAN, f64::INFINITY, -1.0, 0.0, 1e300] {
+            assert_eq!(period(bad, TICK_S), fb, "{bad}");
+        }
+    }
 }
 
 /// A step of a headless script.
