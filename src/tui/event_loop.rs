@@ -888,17 +888,15 @@ fn period(period_s: f64, fallback_s: f64) -> Duration {
         .unwrap_or_else(|| Duration::from_secs_f64(fallback_s))
 }
 
+// A test at the module's own level (no inner module importing `super::*`, which the
+// layer audit in tests/tui_layers.rs reads as an import of the whole console).
 #[cfg(test)]
-mod period_tests {
-    use super::*;
-
-    #[test]
-    fn a_period_that_is_no_duration_takes_the_fallback() {
-        let fb = Duration::from_secs_f64(TICK_S);
-        assert_eq!(period(0.001, TICK_S), Duration::from_millis(1));
-        for bad in [f64::NAN, f64::INFINITY, -1.0, 0.0, 1e300] {
-            assert_eq!(period(bad, TICK_S), fb, "{bad}");
-        }
+#[test]
+fn a_period_that_is_no_duration_takes_the_fallback() {
+    let fb = Duration::from_secs_f64(TICK_S);
+    assert_eq!(period(0.001, TICK_S), Duration::from_millis(1));
+    for bad in [f64::NAN, f64::INFINITY, -1.0, 0.0, 1e300] {
+        assert_eq!(period(bad, TICK_S), fb, "{bad}");
     }
 }
 
