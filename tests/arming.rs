@@ -361,8 +361,8 @@ fn the_operator_disarms_and_the_flap_returns_at_the_rate_limit() {
 
 /// Over the emulator (a pseudo-terminal, the simulator's servo behind it): the link cut while
 /// armed disarms the loop, and the device's watchdog (no flap command for 50 ms) centres the
-/// flap: the first samples after the reconnection read it centred. The loop timer is the
-/// test's (20 us a step: the host's real latency is the link's `loop_latency`, printed).
+/// flap: the first samples after the reconnection read it centred. The loop steps on the
+/// link's reader thread (the host's real latency is the link's `loop_latency`, printed).
 #[test]
 fn over_the_emulator_a_cut_link_while_armed_leaves_the_flap_centred_by_the_device_watchdog() {
     use flutterlab::rig::emulator::EmulatorConfig;
@@ -409,7 +409,10 @@ fn over_the_emulator_a_cut_link_while_armed_leaves_the_flap_centred_by_the_devic
     }
     let st = run.acq.arming_status().unwrap();
     let (_, reason) = st.last_disarm.clone().expect("disarmed by the cut");
-    let cause = run.acq.arming().unwrap().last_disarm().unwrap().1.code();
+    let cause = run
+        .acq
+        .with_arming(|a| a.last_disarm().unwrap().1.code())
+        .unwrap();
     assert!(
         cause == "link_lost" || cause == "link_stale",
         "{cause}: {reason}"

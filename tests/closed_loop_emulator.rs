@@ -3,8 +3,8 @@
 //! (`control design --speed 12 --r 1000`) on every sample it receives and sends each command
 //! over the link. From the 13 m/s LCO (about 16 mm, PHYSICS.md's sweep), arming brings the
 //! plunge amplitude under 0.5 mm within 5 s, the flap within its deflection and rate limits.
-//! The loop timer is the test's (its deadline checks the host's computing, not the test
-//! machine's load); the link's real latency is printed.
+//! The loop steps on the link's reader thread (its deadline widened for a loaded test
+//! machine: tests/emulated_support); the link's real latency is printed.
 
 mod emulated_support;
 

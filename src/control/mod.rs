@@ -254,6 +254,11 @@ pub struct Loop {
 }
 
 impl Loop {
+    /// The sample period the law was built for, s.
+    pub fn dt_s(&self) -> f64 {
+        self.dt_s
+    }
+
     pub fn new(law: Box<dyn Controller>, limits: Limits, dt_s: f64) -> Result<Loop, ControlError> {
         limits.validate()?;
         if !(dt_s.is_finite() && dt_s > 0.0) {

@@ -60,6 +60,45 @@ pub enum LinkEvent {
     Warning { message: String },
 }
 
+/// What the host runs on the link's reader thread on every event as it is decoded, in stream
+/// order, before the event is queued for the console: it may rewrite the event (a sample's
+/// time onto the session's timeline) and answer a sample with a flap command at once
+/// ([`FlapOut::send_flap`]): the armed loop steps there, apart from the console's rendering
+/// and polling. It must not block: the reader thread does nothing else meanwhile.
+pub trait LinkFilter: Send {
+    fn event(&mut self, event: &mut LinkEvent, out: &mut FlapOut<'_>);
+}
+
+/// A filter's way to the device: a flap command answering the sample just read.
+pub struct FlapOut<'a> {
+    shared: &'a Shared,
+    cmd_tx: &'a std::sync::mpsc::SyncSender<Queued>,
+    port: &'a str,
+    arrived: Instant,
+}
+
+impl FlapOut<'_> {
+    /// When the read that completed the event returned.
+    pub fn arrived(&self) -> Instant {
+        self.arrived
+    }
+
+    /// Queues a `flap` command (rad) for the writer, answering the event being filtered (its
+    /// loop latency measured from that read). Refused as [`RigLink::send_flap`] refuses.
+    pub fn send_flap(&mut self, rad: f64) -> Result<(), RigError> {
+        let cmd = flap_command(rad, self.port)?;
+        queue_on(self.shared, self.cmd_tx, self.port, cmd, Some(self.arrived))
+    }
+}
+
+fn flap_command(rad: f64, port: &str) -> Result<Command, RigError> {
+    Command::flap_rad(rad).ok_or(RigError::Refused {
+        port: port.to_string(),
+        command: "flap",
+        reason: "the command is not finite or beyond +-30 deg (+-523599 urad)",
+    })
+}
+
 /// Which scale factors convert counts to engineering units.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum CalSource {
@@ -642,6 +681,15 @@ impl RigLink {
 
     /// Opens the port (an error if it cannot be opened now) and starts the reader thread.
     pub fn open_with(cfg: LinkConfig) -> Result<RigLink, RigError> {
+        RigLink::open_filtered(cfg, None)
+    }
+
+    /// As [`RigLink::open_with`], with a [`LinkFilter`] run on the reader thread on every
+    /// event before it is queued.
+    pub fn open_filtered(
+        cfg: LinkConfig,
+        filter: Option<Box<dyn LinkFilter>>,
+    ) -> Result<RigLink, RigError> {
         if cfg.channel_capacity == 0 {
             return Err(RigError::Config(
                 "channel capacity must be at least 1".into(),
@@ -679,7 +727,7 @@ impl RigLink {
         let hello = cmd_tx.clone();
         let thread = std::thread::Builder::new()
             .name(format!("rig-link {name}"))
-            .spawn(move || reader_thread(cfg, port, ev_tx, hello, sh))
+            .spawn(move || reader_thread(cfg, port, ev_tx, hello, sh, filter))
             .map_err(|e| RigError::Config(format!("cannot start the reader thread: {e}")))?;
         Ok(RigLink {
             events: Some(ev_rx),
@@ -719,11 +767,7 @@ impl RigLink {
     /// loop latency is measured from its arrival; the newest sample's if `None`). Refused
     /// when the value is not finite or beyond 30 deg.
     pub fn send_flap(&self, rad: f64, sample_t_s: Option<f64>) -> Result<(), RigError> {
-        let cmd = Command::flap_rad(rad).ok_or(RigError::Refused {
-            port: self.port.clone(),
-            command: "flap",
-            reason: "the command is not finite or beyond +-30 deg (+-523599 urad)",
-        })?;
+        let cmd = flap_command(rad, &self.port)?;
         self.queue(cmd, sample_t_s)
     }
 
@@ -735,49 +779,11 @@ impl RigLink {
     }
 
     fn queue(&self, cmd: Command, sample_t_s: Option<f64>) -> Result<(), RigError> {
-        let (connected, status, flap_channel) = {
-            let s = self.shared.stats();
-            (s.connected, s.status, s.flap_channel)
+        let answers = match cmd {
+            Command::Flap { .. } => self.shared.arrival(sample_t_s),
+            _ => None,
         };
-        if !connected {
-            return Err(RigError::NotConnected {
-                port: self.port.clone(),
-            });
-        }
-        let mut answers = None;
-        if let Command::Flap { .. } = cmd {
-            let reason = match status {
-                None => Some("no status frame from the device yet says it has a flap"),
-                Some(st) if !st.has_flap => Some(
-                    "the device has no flap (status bit 5 clear: no flap servo, or older \
-                     firmware)",
-                ),
-                Some(_) if !flap_channel => Some(
-                    "the device has no flap encoder (its info frame declares no `flap` \
-                     channel)",
-                ),
-                Some(_) => None,
-            };
-            if let Some(reason) = reason {
-                return Err(RigError::Refused {
-                    port: self.port.clone(),
-                    command: "flap",
-                    reason,
-                });
-            }
-            answers = self.shared.arrival(sample_t_s);
-        }
-        match self.cmd_tx.try_send(Queued { cmd, answers }) {
-            Ok(()) => Ok(()),
-            Err(std::sync::mpsc::TrySendError::Full(_)) => {
-                self.shared.written().dropped += 1;
-                Err(RigError::QueueFull {
-                    port: self.port.clone(),
-                    command: cmd.name(),
-                })
-            }
-            Err(std::sync::mpsc::TrySendError::Disconnected(_)) => Err(RigError::Closed),
-        }
+        queue_on(&self.shared, &self.cmd_tx, &self.port, cmd, answers)
     }
 
     /// A snapshot of the counters.
@@ -821,6 +827,58 @@ impl RigLink {
 impl Drop for RigLink {
     fn drop(&mut self) {
         self.stop_thread();
+    }
+}
+
+/// Queues `cmd` for the writer (answering the read at `answers`, for a flap command's
+/// latency), after the checks a command to the device needs: the link is up; a `flap` goes
+/// only to a device whose latest status says it has a flap and whose info frame declares its
+/// encoder. A full queue drops the command and counts it.
+fn queue_on(
+    shared: &Shared,
+    cmd_tx: &std::sync::mpsc::SyncSender<Queued>,
+    port: &str,
+    cmd: Command,
+    answers: Option<Instant>,
+) -> Result<(), RigError> {
+    let (connected, status, flap_channel) = {
+        let s = shared.stats();
+        (s.connected, s.status, s.flap_channel)
+    };
+    if !connected {
+        return Err(RigError::NotConnected {
+            port: port.to_string(),
+        });
+    }
+    if let Command::Flap { .. } = cmd {
+        let reason = match status {
+            None => Some("no status frame from the device yet says it has a flap"),
+            Some(st) if !st.has_flap => Some(
+                "the device has no flap (status bit 5 clear: no flap servo, or older firmware)",
+            ),
+            Some(_) if !flap_channel => {
+                Some("the device has no flap encoder (its info frame declares no `flap` channel)")
+            }
+            Some(_) => None,
+        };
+        if let Some(reason) = reason {
+            return Err(RigError::Refused {
+                port: port.to_string(),
+                command: "flap",
+                reason,
+            });
+        }
+    }
+    match cmd_tx.try_send(Queued { cmd, answers }) {
+        Ok(()) => Ok(()),
+        Err(std::sync::mpsc::TrySendError::Full(_)) => {
+            shared.written().dropped += 1;
+            Err(RigError::QueueFull {
+                port: port.to_string(),
+                command: cmd.name(),
+            })
+        }
+        Err(std::sync::mpsc::TrySendError::Disconnected(_)) => Err(RigError::Closed),
     }
 }
 
@@ -884,8 +942,23 @@ fn reader_thread(
     ev_tx: mpsc::Sender<LinkEvent>,
     cmd_tx: std::sync::mpsc::SyncSender<Queued>,
     shared: Arc<Shared>,
+    mut filter: Option<Box<dyn LinkFilter>>,
 ) {
     let mut core = LinkCore::new(cfg.cal, cfg.cal_source, cfg.rho_kg_m3);
+    let port_name = cfg.port.clone();
+    // Every event through the filter (when there is one), in stream order, then queued.
+    let mut emit = |pending: &mut Vec<LinkEvent>, mut e: LinkEvent, arrived: Instant| {
+        if let Some(f) = filter.as_mut() {
+            let mut out = FlapOut {
+                shared: &shared,
+                cmd_tx: &cmd_tx,
+                port: &port_name,
+                arrived,
+            };
+            f.event(&mut e, &mut out);
+        }
+        pending.push(e);
+    };
     let mut port = Some(port);
     let mut buf = vec![0u8; 4096];
     let mut last_byte = Instant::now();
@@ -916,7 +989,7 @@ fn reader_thread(
                 shared.set_writer(p.try_clone().ok());
                 port = Some(p);
                 core.stats_mut().reconnects += 1;
-                pending.push(LinkEvent::Reconnected);
+                emit(&mut pending, LinkEvent::Reconnected, Instant::now());
                 last_byte = Instant::now();
                 need_hello = cfg.auto_start;
                 shared.expect_data.store(false, Ordering::SeqCst);
@@ -942,11 +1015,12 @@ fn reader_thread(
                 Ok(n) => {
                     last_byte = Instant::now();
                     arrived.clear();
+                    let at = last_byte;
                     core.feed(&buf[..n], |e| {
                         if let LinkEvent::Sample(s) = &e {
                             arrived.push(s.t_s);
                         }
-                        pending.push(e)
+                        emit(&mut pending, e, at)
                     });
                     if !arrived.is_empty() {
                         shared.expect_data.store(true, Ordering::SeqCst);
@@ -980,7 +1054,7 @@ fn reader_thread(
             core.link_lost();
             core.stats_mut().link_losses += 1;
             core.stats_mut().last_error = Some(reason.clone());
-            pending.push(LinkEvent::LinkLost { reason });
+            emit(&mut pending, LinkEvent::LinkLost { reason }, Instant::now());
         }
         dropped += flush(&ev_tx, &mut pending);
         publish(&core, port.is_some(), dropped);

@@ -4,7 +4,7 @@
 //! [`Acquisition`]; what one shows, the other records.
 
 use super::arming::{
-    ArmError, Arming, ArmingStatus, DisarmCause, LinkHealth, Precondition, StepInput,
+    ArmError, Arming, ArmingStatus, DisarmCause, LinkHealth, Precondition, SharedLoop,
 };
 use super::pipeline::{Analyzer, RecordSink, RecorderFactory};
 use super::source::{
@@ -71,7 +71,9 @@ pub struct Acquisition {
     twin_pairs: Vec<crate::session::twin::Pair>,
     twin_alarmed: bool,
     /// The armed controller, when one is loaded, with what it reads the channels with.
-    arming: Option<(Arming, MeasureCal)>,
+    arming: Option<SharedLoop>,
+    /// The source steps the loop itself, on each sample as it arrives.
+    loop_on_source: bool,
     /// Seconds on a monotonic clock: the loop's latency is measured with it.
     timer: Box<dyn FnMut() -> f64>,
     /// Session time the source was last polled to, and the newest sample came at, s.
@@ -117,23 +119,39 @@ impl Acquisition {
             marks: Vec::new(),
             stop: None,
             arming: None,
+            loop_on_source: false,
             timer: monotonic_timer(),
             polled_to_s: 0.0,
             sample_at_s: 0.0,
         }
     }
 
-    /// A controller to arm ([`crate::session::arming`]): from now on the source is polled one
-    /// sample period at a time and the loop stepped on every sample, before the analysis, the
-    /// recording and the screen; its `/control` records go to the recording.
+    /// A controller to arm ([`crate::session::arming`]): a source that steps the loop itself
+    /// ([`Source::attach_loop`]: the rig link, on its reader thread as each sample arrives)
+    /// is given it; otherwise from now on the source is polled one sample period at a time
+    /// and the loop stepped on every sample, before the analysis, the recording and the
+    /// screen. Its `/control` records go to the recording.
     pub fn with_controller(mut self, arming: Arming, cal: MeasureCal) -> Acquisition {
         if self.recorder.is_some() {
             let m = arming.loaded_record().to_json();
             self.record_procedure(crate::record::control::CONTROL_TOPIC, &m);
         }
-        self.arming = Some((arming, cal));
+        let lp = SharedLoop::new(arming, cal);
+        self.loop_on_source = self.source.attach_loop(lp.clone());
+        self.arming = Some(lp);
         self.flush_control();
         self
+    }
+
+    /// The armed loop is stepped by the source as samples arrive, not on the polls: the
+    /// console need not poll every sample period.
+    pub fn loop_on_source(&self) -> bool {
+        self.loop_on_source
+    }
+
+    /// A controller is loaded.
+    pub fn has_controller(&self) -> bool {
+        self.arming.is_some()
     }
 
     /// The clock the loop's latency is measured with (seconds, monotonic); tests give one
@@ -145,11 +163,12 @@ impl Acquisition {
 
     /// The armed controller's state, when a controller is loaded.
     pub fn arming_status(&self) -> Option<ArmingStatus> {
-        self.arming.as_ref().map(|(a, _)| a.status())
+        self.arming.as_ref().map(|l| l.lock().arming.status())
     }
 
-    pub fn arming(&self) -> Option<&Arming> {
-        self.arming.as_ref().map(|(a, _)| a)
+    /// `f` on the armed controller, when one is loaded (under its lock: keep it short).
+    pub fn with_arming<R>(&self, f: impl FnOnce(&Arming) -> R) -> Option<R> {
+        self.arming.as_ref().map(|l| f(&l.lock().arming))
     }
 
     /// The source has a flap.
@@ -173,7 +192,7 @@ impl Acquisition {
         let flap = self.source.has_flap();
         self.arming
             .as_ref()
-            .map_or_else(Vec::new, |(a, _)| a.preconditions(flap, &link))
+            .map_or_else(Vec::new, |l| l.lock().arming.preconditions(flap, &link))
     }
 
     /// The operator confirmed arming: the flap check starts, or the refusal says why.
@@ -182,7 +201,7 @@ impl Acquisition {
         let flap = self.source.has_flap();
         let r = match self.arming.as_mut() {
             None => Err(ArmError::NoController),
-            Some((a, _)) => a.request_arm(flap, &link),
+            Some(l) => l.lock().arming.request_arm(flap, &link),
         };
         self.flush_control();
         r
@@ -192,18 +211,18 @@ impl Acquisition {
     pub fn disarm(&mut self) -> bool {
         let done = self
             .arming
-            .as_mut()
-            .is_some_and(|(a, _)| a.disarm(DisarmCause::Operator));
+            .as_ref()
+            .is_some_and(|l| l.lock().arming.disarm(DisarmCause::Operator));
         self.flush_control();
         done
     }
 
     /// Writes the armed loop's records to `/control`; an automatic disarm is an alarm too.
     fn flush_control(&mut self) {
-        let Some((a, _)) = self.arming.as_mut() else {
+        let Some(l) = self.arming.as_ref() else {
             return;
         };
-        let records = a.take_records(false);
+        let records = l.lock().arming.take_records(false);
         for (_, r) in records {
             if let crate::record::control::ControlRecord::Disarm { cause, reason } = &r {
                 if cause == "operator" {
@@ -224,22 +243,21 @@ impl Acquisition {
 
     /// The armed loop's step on one sample: the command goes to the source at once.
     fn step_loop(&mut self, s: &Sample, link: &LinkHealth, arrival_s: f64) {
-        let Some((a, cal)) = self.arming.as_mut() else {
+        let Some(l) = self.arming.as_ref() else {
             return;
         };
-        let input = StepInput {
-            t_s: s.t_s,
-            measured: cal.measured(s),
-            flap_rad: flap_reading(s),
-            link: link.clone(),
-        };
-        if let Some(c) = a.step(&input)
-            && let Err(e) = self.source.control(&Control::Flap { command_rad: c })
-        {
-            a.refused(e.to_string());
-        }
-        let latency = (self.timer)() - arrival_s;
-        a.record_timing(latency);
+        let source = &mut self.source;
+        let timer = &mut self.timer;
+        l.lock().step(
+            s,
+            link,
+            |c| {
+                source
+                    .control(&Control::Flap { command_rad: c })
+                    .map_err(|e| e.to_string())
+            },
+            || timer() - arrival_s,
+        );
     }
 
     /// The procedures' run loops ([`crate::session::sweep::run`] and the others) ask `stop`
@@ -408,8 +426,8 @@ impl Acquisition {
                     });
                 }
                 // The controller loaded, first on `/control`.
-                if let Some((a, _)) = &self.arming {
-                    let m = a.loaded_record().to_json();
+                if let Some(l) = &self.arming {
+                    let m = l.lock().arming.loaded_record().to_json();
                     self.record_procedure(crate::record::control::CONTROL_TOPIC, &m);
                 }
             }
@@ -581,7 +599,7 @@ impl Acquisition {
     /// [`super::source::MAX_CATCH_UP_S`] of them), so each command goes out before the next
     /// sample is made or read.
     pub fn poll(&mut self, now_s: f64, mut on_sample: impl FnMut(&Sample)) -> usize {
-        if self.arming.is_none() {
+        if self.arming.is_none() || self.loop_on_source {
             return self.poll_to(now_s, &mut on_sample);
         }
         let dt = 1.0 / self.source.sample_rate_hz();
@@ -629,9 +647,12 @@ impl Acquisition {
             if buf.is_empty() {
                 let dt = now_s - prev_poll_s.min(now_s);
                 let age = now_s - self.sample_at_s;
-                if let Some((a, _)) = self.arming.as_mut()
-                    && let Some(c) = a.idle(age, dt.max(1.0 / self.source.sample_rate_hz()))
-                {
+                let dt = dt.max(1.0 / self.source.sample_rate_hz());
+                let c = self
+                    .arming
+                    .as_ref()
+                    .and_then(|l| l.lock().arming.idle(age, dt));
+                if let Some(c) = c {
                     // The link is stale: the centring command goes on console time (the
                     // device's watchdog centres the flap if it cannot arrive).
                     let _ = self.source.control(&Control::Flap { command_rad: c });
@@ -639,8 +660,10 @@ impl Acquisition {
             } else {
                 self.sample_at_s = now_s;
             }
-            for s in &buf {
-                self.step_loop(s, &link, arrival_s);
+            if !self.loop_on_source {
+                for s in &buf {
+                    self.step_loop(s, &link, arrival_s);
+                }
             }
         }
         for s in &buf {

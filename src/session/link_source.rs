@@ -7,16 +7,26 @@
 //!
 //! [`Control::Flap`] goes to the device as its `flap` command (i32 microradians) when its
 //! latest status says it has a flap (bit 5), refused otherwise; each answers the newest
-//! sample taken from the link, so the link measures the loop's latency from that sample's
+//! sample read from the link, so the link measures the loop's latency from that sample's
 //! arrival to the command's departure ([`crate::rig::LinkStats::loop_latency`]).
+//!
+//! The link's reader thread runs this source's [`crate::rig::LinkFilter`] on every event as it
+//! is decoded: each sample's device time goes onto the session's timeline there, and an armed
+//! loop ([`Source::attach_loop`]) is stepped there on each sample as it arrives, its command
+//! queued for the writer at once, whatever the console is doing (drawing a frame, writing the
+//! recording). The console polls the events afterwards.
 
 use super::source::{Control, ControlError, Health, Remote, Source, SourceKind, SourceStatus};
 use super::timeline::Timeline;
 use crate::model::Profile;
 use crate::rig::protocol::{MAX_FLAP_URAD, MAX_TUNNEL_SPEED_MM_S, kind, kind_name};
-use crate::rig::{AckResult, Command, LinkConfig, LinkEvent, RigError, RigLink, RigStatus};
+use crate::rig::{
+    AckResult, Command, FlapOut, LinkConfig, LinkEvent, LinkFilter, RigError, RigLink, RigStatus,
+};
+use crate::session::arming::{LinkHealth, SharedLoop};
 use crate::sim::Sample;
 use std::collections::VecDeque;
+use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
 /// How an alarm for a remote command the device did not carry out begins (the command and
@@ -35,15 +45,71 @@ pub struct LinkSource {
     status: Option<RigStatus>,
     /// Samples that came while waiting for the first status, for the next poll.
     held: Vec<Sample>,
-    /// Device time onto one session timeline across the rig's restarts.
-    timeline: Timeline,
-    /// When the latest sample was taken from the link (the pause before a new epoch).
-    last_sample_at: Option<std::time::Instant>,
-    notes: Vec<String>,
+    /// The new link epochs noted by the filter, for the recording and the operator.
+    notes: Arc<Mutex<Vec<String>>>,
+    /// The armed loop the filter steps, once one is attached.
+    armed: Arc<OnceLock<SharedLoop>>,
     /// The link's own events to record as they are (lost, back).
     link_events: VecDeque<crate::record::Event>,
-    /// The link time of the newest sample taken (a flap command answers it).
-    last_link_t_s: Option<f64>,
+}
+
+/// What runs on the link's reader thread: the session timeline, and the armed loop.
+struct SessionFilter {
+    /// Device time onto one session timeline across the rig's restarts.
+    timeline: Timeline,
+    /// When the latest sample arrived (the pause before a new epoch).
+    last_sample_at: Option<Instant>,
+    notes: Arc<Mutex<Vec<String>>>,
+    armed: Arc<OnceLock<SharedLoop>>,
+}
+
+impl LinkFilter for SessionFilter {
+    fn event(&mut self, event: &mut LinkEvent, out: &mut FlapOut<'_>) {
+        match event {
+            LinkEvent::Sample(s) => {
+                // The time since the last sample arrived: a new epoch keeps the outage.
+                let at = out.arrived();
+                let pause = self
+                    .last_sample_at
+                    .map_or(0.0, |t| at.saturating_duration_since(t).as_secs_f64());
+                self.last_sample_at = Some(at);
+                let (t, change) = self.timeline.map_after_pause(s.t_s, pause);
+                if let Some(c) = change {
+                    tracing::info!(note = %c.describe(), "new link epoch");
+                    self.notes
+                        .lock()
+                        .unwrap_or_else(|p| p.into_inner())
+                        .push(c.describe());
+                }
+                s.t_s = t;
+                if let Some(lp) = self.armed.get() {
+                    lp.lock().step(
+                        s,
+                        &LinkHealth::UP,
+                        |c| out.send_flap(c).map_err(|e| e.to_string()),
+                        || at.elapsed().as_secs_f64(),
+                    );
+                }
+            }
+            // What arrives now is a new epoch, after the outage.
+            LinkEvent::Reconnected => self.timeline.restart_next("the link reconnected"),
+            // The link continues the rig's new clock after the last sample: its first sample
+            // begins a new epoch here all the same (noted as a restart with the rig's own
+            // clocks, after the outage), so the analysis does not join it to the old one.
+            LinkEvent::DeviceRestart {
+                previous_device_t_s,
+                device_t_s,
+            } => self
+                .timeline
+                .rig_restarted_next(*previous_device_t_s, *device_t_s),
+            LinkEvent::LinkLost { reason } => {
+                if let Some(lp) = self.armed.get() {
+                    lp.lock().link_lost(reason);
+                }
+            }
+            _ => {}
+        }
+    }
 }
 
 fn result_text(r: AckResult) -> &'static str {
@@ -63,7 +129,15 @@ impl LinkSource {
 
     /// As [`LinkSource::open`], with the link's settings given (its timeouts, for example).
     pub fn open_with(cfg: LinkConfig, profile: &Profile) -> Result<LinkSource, RigError> {
-        let mut link = RigLink::open_with(cfg)?;
+        let notes = Arc::new(Mutex::new(Vec::new()));
+        let armed = Arc::new(OnceLock::new());
+        let filter = SessionFilter {
+            timeline: Timeline::new(1.0 / profile.rig.sample_rate_hz),
+            last_sample_at: None,
+            notes: notes.clone(),
+            armed: armed.clone(),
+        };
+        let mut link = RigLink::open_filtered(cfg, Some(Box::new(filter)))?;
         let events = link.take_events().ok_or(RigError::Closed)?;
         if let Some(rate) = Command::set_rate_hz(profile.rig.sample_rate_hz) {
             link.send(rate)?;
@@ -79,11 +153,9 @@ impl LinkSource {
             pitch_locked: false,
             status: None,
             held: Vec::new(),
-            timeline: Timeline::new(1.0 / profile.rig.sample_rate_hz),
-            last_sample_at: None,
-            notes: Vec::new(),
+            notes,
+            armed,
             link_events: VecDeque::new(),
-            last_link_t_s: None,
         })
     }
 
@@ -141,22 +213,8 @@ impl Source for LinkSource {
         out.append(&mut self.held);
         while let Ok(ev) = self.events.try_recv() {
             match ev {
-                LinkEvent::Sample(mut s) => {
-                    // The wall time since the last sample: a new epoch keeps the outage.
-                    let now = std::time::Instant::now();
-                    let pause = self
-                        .last_sample_at
-                        .map_or(0.0, |t| now.duration_since(t).as_secs_f64());
-                    self.last_sample_at = Some(now);
-                    self.last_link_t_s = Some(s.t_s);
-                    let (t, change) = self.timeline.map_after_pause(s.t_s, pause);
-                    if let Some(c) = change {
-                        tracing::info!(note = %c.describe(), "new link epoch");
-                        self.notes.push(c.describe());
-                    }
-                    s.t_s = t;
-                    out.push(s)
-                }
+                // On the session's timeline already (the filter).
+                LinkEvent::Sample(s) => out.push(s),
                 LinkEvent::Gap { lost } => self.lost += lost,
                 LinkEvent::Status(st) => {
                     self.plunge_locked = st.plunge_locked;
@@ -173,21 +231,11 @@ impl Source for LinkSource {
                     tracing::info!("rig link back");
                     self.link_events
                         .push_back(crate::record::Event::Reconnected);
-                    // what arrives now is a new epoch, after the outage
-                    self.timeline.restart_next("the link reconnected");
                     // Streaming resumes on the device's side; ask again in case it restarted.
                     let _ = self.link.send(Command::Start);
                 }
-                LinkEvent::DeviceRestart {
-                    previous_device_t_s,
-                    device_t_s,
-                } => {
-                    // The link continues the rig's new clock after the last sample: its first
-                    // sample begins a new epoch here all the same (noted as a restart with the
-                    // rig's own clocks, after the outage), so the analysis does not join it to
-                    // the old one.
-                    self.timeline
-                        .rig_restarted_next(previous_device_t_s, device_t_s);
+                // The filter began a new epoch; the device is asked to stream again.
+                LinkEvent::DeviceRestart { .. } => {
                     let _ = self.link.send(Command::Start);
                 }
                 // A device that does not match the profile, a frame dropped as malformed, a
@@ -309,7 +357,7 @@ impl Source for LinkSource {
                     });
                 }
                 self.link
-                    .send_flap(command_rad, self.last_link_t_s)
+                    .send_flap(command_rad, None)
                     .map_err(|e| ControlError::Link(e.to_string()))
             }
             _ => Err(ControlError::not_here(control, SourceKind::Rig)),
@@ -344,7 +392,13 @@ impl Source for LinkSource {
     }
 
     fn take_note(&mut self) -> Option<String> {
-        (!self.notes.is_empty()).then(|| self.notes.remove(0))
+        let mut n = self.notes.lock().unwrap_or_else(|p| p.into_inner());
+        (!n.is_empty()).then(|| n.remove(0))
+    }
+
+    /// The loop is stepped on the link's reader thread, on each sample as it arrives.
+    fn attach_loop(&mut self, lp: SharedLoop) -> bool {
+        self.armed.set(lp).is_ok()
     }
 
     fn take_event(&mut self) -> Option<crate::record::Event> {

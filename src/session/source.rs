@@ -292,6 +292,12 @@ pub trait Source {
     fn has_flap(&self) -> bool {
         false
     }
+    /// Steps the armed loop itself on each sample as it arrives (the rig link's reader
+    /// thread), apart from the console's polling and rendering: true when it took it. Else
+    /// (by default) the acquisition steps it on each poll, one sample period at a time.
+    fn attach_loop(&mut self, _lp: super::arming::SharedLoop) -> bool {
+        false
+    }
     /// What the flap did under a controller the source runs in its own loop (the simulator's
     /// [`super::SimSource::with_closed_loop`]); none by default.
     fn flap_figures(&self) -> Option<super::closed_loop::FlapFigures> {

@@ -669,10 +669,12 @@ impl App {
     /// Brings the source up to console time `now_s`: samples to the screen, the analysis and
     /// the recording (and the identification, while its wizard is open).
     /// How often the source is brought up to the clock: [`TICK_S`], or with a controller
-    /// loaded every sample period (at least [`CONTROL_TICK_MIN_S`]), so that its commands go
-    /// out a sample after the sample they answer and not up to a tick later.
+    /// loaded that the console steps (the simulator) every sample period (at least
+    /// [`CONTROL_TICK_MIN_S`]), so that its commands go out a sample after the sample they
+    /// answer and not up to a tick later. On the rig the link's reader thread steps the loop
+    /// as each sample arrives, and the console polls at [`TICK_S`].
     pub fn tick_period_s(&self) -> f64 {
-        if self.acq.arming().is_some() {
+        if self.acq.has_controller() && !self.acq.loop_on_source() {
             let rate = self.acq.sample_rate_hz();
             if rate.is_finite() && rate > 0.0 {
                 return (1.0 / rate).clamp(CONTROL_TICK_MIN_S, TICK_S);

@@ -1,7 +1,9 @@
 //! An armed loop over the emulator: the simulator of a profile (section-6.2, cam and Coulomb
 //! friction) behind a pseudo-terminal, the host's acquisition stepping a controller on every
-//! sample it receives. The loop timer is the test's (20 us a step): its deadline checks the
-//! host's computing, not the test machine's load; the link's real latency is in its stats.
+//! sample it receives, on the link's reader thread as each sample arrives. The loop's deadline
+//! is widened to 50 ms here (the loop's timing is the machine's: these tests check the control
+//! through the link, and a loaded test machine must not disarm it); the link's real latency is
+//! in its stats, and the timing's own tests are tests/live_loop.rs and the arming unit tests.
 #![allow(dead_code)]
 
 use flutterlab::control::Loop;
@@ -13,8 +15,6 @@ use flutterlab::session::LinkSource;
 use flutterlab::session::acquisition::{Acquisition, MeasureCal};
 use flutterlab::session::arming::{Arming, ArmingLimits};
 use flutterlab::sim::Sample;
-use std::cell::Cell;
-use std::rc::Rc;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
@@ -47,14 +47,11 @@ impl Emulated {
         let mut src = LinkSource::open_with(lc, p).expect("link opens");
         src.wait_for_status(Duration::from_secs(5))
             .expect("a status frame");
-        let arming = Arming::new(lp, ArmingLimits::from_profile(p));
-        let step = Rc::new(Cell::new(0.0));
-        let acq = Acquisition::new(Box::new(src))
-            .with_loop_timer(Box::new(move || {
-                step.set(step.get() + 20e-6);
-                step.get()
-            }))
-            .with_controller(arming, MeasureCal::from_profile(p));
+        let mut limits = ArmingLimits::from_profile(p);
+        limits.deadline_s = 0.05;
+        let arming = Arming::new(lp, limits);
+        let acq =
+            Acquisition::new(Box::new(src)).with_controller(arming, MeasureCal::from_profile(p));
         Emulated {
             acq,
             samples: Vec::new(),

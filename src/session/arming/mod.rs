@@ -30,9 +30,11 @@
 //! a [`ControlRecord`] for the recording's `/control` topic ([`Arming::take_records`]).
 
 pub mod growth;
+pub mod live;
 pub mod timing;
 
 pub use growth::{Growth, GrowthDetector};
+pub use live::{LiveLoop, SharedLoop};
 pub use timing::{LoopTiming, TimingSummary};
 
 use crate::control::{Command, Loop, Measured};
@@ -322,7 +324,8 @@ pub struct Arming {
 
 impl Arming {
     pub fn new(lp: Loop, limits: ArmingLimits) -> Arming {
-        let dt_s = limits.deadline_s;
+        // The centring ramps step at the law's sample period (the deadline may be set apart).
+        let dt_s = lp.dt_s();
         Arming {
             lp,
             limits,
@@ -383,6 +386,11 @@ impl Arming {
 
     pub fn timing(&self) -> TimingSummary {
         self.timing.summary()
+    }
+
+    /// Steps taken since the controller was loaded (armed or not).
+    pub fn steps(&self) -> u64 {
+        self.timing.steps()
     }
 
     pub fn status(&self) -> ArmingStatus {

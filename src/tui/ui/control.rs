@@ -123,10 +123,10 @@ fn status_lines(c: &ControlView, cols: usize, theme: &Theme) -> Vec<Line<'static
     };
     let t = &s.timing;
     // On the rig the link's own figure, from the frame's read to the command's write, comes
-    // first: the console's (from its poll on) leaves out the wait for the poll.
+    // first, then the loop's step on the reader thread (the read to the command queued).
     let port = c.port_latency.map(|l| {
         format!(
-            " port to port {:.0} us (p99 {:.0}, max {:.0}); after the poll {:.0} us, {} missed",
+            " port to port {:.0} us (p99 {:.0}, max {:.0}); step {:.0} us, {} missed",
             l.mean_us,
             l.p99_us,
             l.max_us,
