@@ -93,3 +93,38 @@ fn the_loop_on_the_link_answers_every_sample_while_the_console_does_not_poll() {
     run.acq.disarm();
     run.finish();
 }
+
+/// `bench --rig-latency`'s armed loop: the console's path over the emulator (a faulty link
+/// here), each sample read stepped and answered by a command written by the reader thread.
+/// Its figures are the machine's (the bench prints them); what the test holds is the
+/// accounting, and that a loop that did not hold armed says why.
+#[test]
+fn the_armed_loop_bench_steps_and_answers_every_sample_it_reads() {
+    use flutterlab::model::{AeroKind, AeroModel, ModelConfig};
+    use flutterlab::rig::emulator::Faults;
+    let p = Profile::nata2_flap();
+    let faults = Faults {
+        drop_rate: 0.002,
+        corrupt_rate: 0.01,
+        seed: 7,
+        ..Faults::default()
+    };
+    let b = flutterlab::session::live_bench::armed_over_emulator(
+        &p,
+        ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62)),
+        1.0,
+        faults,
+    )
+    .expect("the bench runs");
+    println!("{b:?}");
+    assert!(b.samples > 100, "{b:?}");
+    assert_eq!(b.steps, b.samples, "every sample read is stepped");
+    assert!(
+        b.commands_sent.abs_diff(b.steps) <= 2,
+        "every step answered: {b:?}"
+    );
+    assert!(b.port_to_port.count > 0 && b.port_to_port.mean_us > 0.0);
+    if let Some(r) = &b.disarmed {
+        assert!(r.contains("missed deadlines"), "{r}");
+    }
+}

@@ -779,10 +779,31 @@ fn rig_latency(args: &BenchArgs) -> Result<(), CliError> {
     let model = ModelConfig::nonlinear(AeroModel::new(AeroKind::Section62));
     let b = crate::rig::latency::bench_over_emulator(&profile, model, args.rig_seconds)
         .map_err(|e| CliError::failure(format!("--rig-latency: {e}")))?;
+    // The console's own path: the armed loop on the link's reader thread, on a clean link and
+    // on a faulty one.
+    let faulty = crate::rig::emulator::Faults {
+        drop_rate: 0.002,
+        corrupt_rate: 0.01,
+        seed: 24,
+        ..Default::default()
+    };
+    let mut armed = Vec::new();
+    for faults in [crate::rig::emulator::Faults::default(), faulty] {
+        armed.push(
+            crate::session::live_bench::armed_over_emulator(
+                &profile,
+                model,
+                args.rig_seconds,
+                faults,
+            )
+            .map_err(|e| CliError::failure(format!("--rig-latency, the armed loop: {e}")))?,
+        );
+    }
     if args.json {
         println!(
             "{}",
-            serde_json::to_string_pretty(&b).expect("report serialises")
+            serde_json::to_string_pretty(&serde_json::json!({"link": b, "armed_loop": armed}))
+                .expect("report serialises")
         );
     } else {
         let l = &b.latency;
@@ -802,6 +823,33 @@ fn rig_latency(args: &BenchArgs) -> Result<(), CliError> {
             b.device_flap_commands,
             b.watchdog_trips
         );
+        for a in &armed {
+            let l = &a.port_to_port;
+            println!(
+                "{} (dropped {:.1} %, corrupted {:.1} %), {:.1} s armed:",
+                a.name,
+                a.faults.drop_rate * 100.0,
+                a.faults.corrupt_rate * 100.0,
+                a.seconds
+            );
+            println!(
+                "  port to port mean {:.1} us, p99 {:.1} us, max {:.1} us; step mean {:.1} us, max {:.1} us (last {} steps); {} samples ({} lost), {} steps, {} commands; deadline misses {}; {}",
+                l.mean_us,
+                l.p99_us,
+                l.max_us,
+                a.step_mean_us,
+                a.step_max_us,
+                crate::session::arming::timing::TIMING_WINDOW,
+                a.samples,
+                a.samples_lost,
+                a.steps,
+                a.commands_sent,
+                a.misses,
+                a.disarmed
+                    .as_deref()
+                    .map_or("held armed".to_string(), |r| format!("disarmed: {r}"))
+            );
+        }
     }
     Ok(())
 }

@@ -72,9 +72,9 @@ pub trait LinkFilter: Send {
 /// A filter's way to the device: a flap command answering the sample just read.
 pub struct FlapOut<'a> {
     shared: &'a Shared,
-    cmd_tx: &'a std::sync::mpsc::SyncSender<Queued>,
     port: &'a str,
     arrived: Instant,
+    buf: &'a mut Vec<u8>,
 }
 
 impl FlapOut<'_> {
@@ -83,11 +83,22 @@ impl FlapOut<'_> {
         self.arrived
     }
 
-    /// Queues a `flap` command (rad) for the writer, answering the event being filtered (its
-    /// loop latency measured from that read). Refused as [`RigLink::send_flap`] refuses.
+    /// Writes a `flap` command (rad) to the port at once, on the reader thread (no hand-off
+    /// to the writer), answering the event being filtered: its loop latency is measured from
+    /// that read to the write's return. Refused as [`RigLink::send_flap`] refuses; a failed
+    /// write drops the link as the writer's does.
     pub fn send_flap(&mut self, rad: f64) -> Result<(), RigError> {
         let cmd = flap_command(rad, self.port)?;
-        queue_on(self.shared, self.cmd_tx, self.port, cmd, Some(self.arrived))
+        check_command(self.shared, self.port, cmd)?;
+        write_command(
+            self.shared,
+            Queued {
+                cmd,
+                answers: Some(self.arrived),
+            },
+            self.buf,
+        );
+        Ok(())
     }
 }
 
@@ -567,7 +578,8 @@ pub fn tunnel_speed(sample: &Sample, rho_kg_m3: f64) -> f64 {
 pub const COMMAND_QUEUE: usize = 256;
 
 /// The live link: owns the reader thread, which owns the port, and the writer thread, which
-/// writes the commands to a clone of it as soon as they are queued.
+/// writes the commands to a clone of it as soon as they are queued. A [`LinkFilter`]'s flap
+/// commands are written by the reader thread itself, right after the read they answer.
 pub struct RigLink {
     events: Option<mpsc::Receiver<LinkEvent>>,
     cmd_tx: std::sync::mpsc::SyncSender<Queued>,
@@ -599,6 +611,8 @@ struct Shared {
     expect_data: AtomicBool,
     /// (sample time on the link, when the read that completed it returned), newest last.
     arrivals: Mutex<std::collections::VecDeque<(f64, Instant)>>,
+    /// The next command's sequence number.
+    cmd_seq: std::sync::atomic::AtomicU32,
 }
 
 #[derive(Default)]
@@ -619,6 +633,7 @@ impl Shared {
             written: Mutex::new(Written::default()),
             expect_data: AtomicBool::new(false),
             arrivals: Mutex::new(std::collections::VecDeque::with_capacity(ARRIVALS_KEPT)),
+            cmd_seq: std::sync::atomic::AtomicU32::new(0),
         }
     }
 
@@ -841,6 +856,22 @@ fn queue_on(
     cmd: Command,
     answers: Option<Instant>,
 ) -> Result<(), RigError> {
+    check_command(shared, port, cmd)?;
+    match cmd_tx.try_send(Queued { cmd, answers }) {
+        Ok(()) => Ok(()),
+        Err(std::sync::mpsc::TrySendError::Full(_)) => {
+            shared.written().dropped += 1;
+            Err(RigError::QueueFull {
+                port: port.to_string(),
+                command: cmd.name(),
+            })
+        }
+        Err(std::sync::mpsc::TrySendError::Disconnected(_)) => Err(RigError::Closed),
+    }
+}
+
+/// The checks of [`queue_on`] before a command goes to the device.
+fn check_command(shared: &Shared, port: &str, cmd: Command) -> Result<(), RigError> {
     let (connected, status, flap_channel) = {
         let s = shared.stats();
         (s.connected, s.status, s.flap_channel)
@@ -869,23 +900,12 @@ fn queue_on(
             });
         }
     }
-    match cmd_tx.try_send(Queued { cmd, answers }) {
-        Ok(()) => Ok(()),
-        Err(std::sync::mpsc::TrySendError::Full(_)) => {
-            shared.written().dropped += 1;
-            Err(RigError::QueueFull {
-                port: port.to_string(),
-                command: cmd.name(),
-            })
-        }
-        Err(std::sync::mpsc::TrySendError::Disconnected(_)) => Err(RigError::Closed),
-    }
+    Ok(())
 }
 
 /// Writes the queued commands as they come, numbered with the host's counter, to the
 /// reader's port clone; measures the loop latency of the `flap` commands.
 fn writer_thread(cmd_rx: std::sync::mpsc::Receiver<Queued>, shared: Arc<Shared>) {
-    let mut cmd_seq: u32 = 0;
     let mut out = Vec::with_capacity(64);
     while !shared.stop.load(Ordering::SeqCst) {
         let q = match cmd_rx.recv_timeout(Duration::from_millis(20)) {
@@ -893,45 +913,53 @@ fn writer_thread(cmd_rx: std::sync::mpsc::Receiver<Queued>, shared: Arc<Shared>)
             Err(std::sync::mpsc::RecvTimeoutError::Timeout) => continue,
             Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
         };
-        out.clear();
-        let frame = Frame {
-            seq: cmd_seq,
-            body: Body::Command(q.cmd),
-        };
-        encode_frame(&frame, &mut out).expect("commands always encode");
-        let mut w = shared.writer.lock().unwrap_or_else(|p| p.into_inner());
-        let Some(port) = w.as_mut() else {
-            // The link went down after the command was queued.
-            drop(w);
-            shared.written().dropped += 1;
-            continue;
-        };
-        cmd_seq = cmd_seq.wrapping_add(1);
-        let r = port.write_all(&out);
-        let departed = Instant::now();
-        let r = r.and_then(|_| port.flush());
+        write_command(&shared, q, &mut out);
+    }
+}
+
+/// Writes one command to the port, numbered with the host's counter (shared by the writer
+/// thread and a filter's flap commands written on the reader thread), and counts it; a
+/// `flap` command's loop latency is measured from the read it answers to the write's return.
+/// A failed write is counted and kept for the reader, which then drops the link.
+fn write_command(shared: &Shared, q: Queued, out: &mut Vec<u8>) {
+    out.clear();
+    let mut w = shared.writer.lock().unwrap_or_else(|p| p.into_inner());
+    let Some(port) = w.as_mut() else {
+        // The link went down after the command was queued.
         drop(w);
-        let mut wr = shared.written();
-        match r {
-            Ok(()) => {
-                match q.cmd {
-                    Command::Start => shared.expect_data.store(true, Ordering::SeqCst),
-                    Command::Stop => shared.expect_data.store(false, Ordering::SeqCst),
-                    Command::Flap { .. } => {
-                        wr.flap_sent += 1;
-                        if let Some(a) = q.answers {
-                            wr.latency
-                                .record(departed.duration_since(a).as_secs_f64() * 1e6);
-                        }
+        shared.written().dropped += 1;
+        return;
+    };
+    let frame = Frame {
+        seq: shared.cmd_seq.fetch_add(1, Ordering::SeqCst),
+        body: Body::Command(q.cmd),
+    };
+    encode_frame(&frame, out).expect("commands always encode");
+    let r = port.write_all(out);
+    let departed = Instant::now();
+    // No flush: on a serial port it is tcdrain, a wait for the bytes to be on the wire (on a
+    // pty, for the other side to read them); the kernel sends what was written anyway.
+    drop(w);
+    let mut wr = shared.written();
+    match r {
+        Ok(()) => {
+            match q.cmd {
+                Command::Start => shared.expect_data.store(true, Ordering::SeqCst),
+                Command::Stop => shared.expect_data.store(false, Ordering::SeqCst),
+                Command::Flap { .. } => {
+                    wr.flap_sent += 1;
+                    if let Some(a) = q.answers {
+                        wr.latency
+                            .record(departed.duration_since(a).as_secs_f64() * 1e6);
                     }
-                    _ => {}
                 }
-                wr.sent += 1;
+                _ => {}
             }
-            Err(e) => {
-                wr.dropped += 1;
-                wr.failed = Some(format!("write failed: {e}"));
-            }
+            wr.sent += 1;
+        }
+        Err(e) => {
+            wr.dropped += 1;
+            wr.failed = Some(format!("write failed: {e}"));
         }
     }
 }
@@ -946,14 +974,15 @@ fn reader_thread(
 ) {
     let mut core = LinkCore::new(cfg.cal, cfg.cal_source, cfg.rho_kg_m3);
     let port_name = cfg.port.clone();
+    let mut cmd_buf = Vec::with_capacity(64);
     // Every event through the filter (when there is one), in stream order, then queued.
     let mut emit = |pending: &mut Vec<LinkEvent>, mut e: LinkEvent, arrived: Instant| {
         if let Some(f) = filter.as_mut() {
             let mut out = FlapOut {
                 shared: &shared,
-                cmd_tx: &cmd_tx,
                 port: &port_name,
                 arrived,
+                buf: &mut cmd_buf,
             };
             f.event(&mut e, &mut out);
         }

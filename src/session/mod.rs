@@ -25,6 +25,7 @@ pub mod csv_load;
 pub mod gust_sweep;
 pub mod identify;
 pub mod link_source;
+pub mod live_bench;
 pub mod pipeline;
 pub mod procedure;
 pub mod range;
