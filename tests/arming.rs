@@ -439,3 +439,50 @@ fn over_the_emulator_a_cut_link_while_armed_leaves_the_flap_centred_by_the_devic
     let report = run.finish();
     assert!(report.watchdog_trips >= 1, "{report:?}");
 }
+
+/// `control design`'s rehearsal (session::control_rehearsal) says what the armed loop will do:
+/// the default LQR design at 12 m/s (r = 100), armed in the LCO a 10 mm kick leads to, holds
+/// the flap at its limit beyond the 0.5 s hold, and the console's loop disarms on saturation;
+/// the r = 1000 design `control design` suggests instead stays armed and stills the wing.
+#[test]
+fn the_design_rehearsal_agrees_with_the_armed_loop_on_saturation() {
+    use flutterlab::session::control_analysis::{self as ca, DesignSpec, Method};
+    use flutterlab::session::control_rehearsal::rehearse;
+    let p = profile();
+    for (r, disarms) in [(ca::DEFAULT_R, true), (1000.0, false)] {
+        let design = ca::design(
+            &p,
+            &DesignSpec {
+                speed_m_s: 12.0,
+                aero: AeroModel::new(AeroKind::Section62),
+                method: Method::Lqr {
+                    q: ca::DEFAULT_Q,
+                    r,
+                },
+                gust_feedforward: false,
+                loop_delay_s: ca::DEFAULT_LOOP_DELAY_S,
+                sniffer_lead_s: 0.0,
+                provenance: Default::default(),
+            },
+        )
+        .unwrap();
+        let h = rehearse(&p, &design.file, 12.0).unwrap();
+        println!("r = {r}: {}", h.describe());
+        assert_eq!(h.disarms(), disarms, "r = {r}: {h:?}");
+        let mut run = Run::new(&p, &design.file.to_toml().unwrap());
+        run.arm_at(12.0, 0.01, 8.0);
+        run.run_for(6.0);
+        let st = run.acq.arming_status().unwrap();
+        if disarms {
+            let (_, reason) = st.last_disarm.expect("disarmed");
+            assert!(reason.starts_with("flap saturated for 0.5"), "{reason}");
+        } else {
+            assert!(
+                matches!(st.phase, Phase::Armed { .. }),
+                "r = {r}: {:?}",
+                st.last_disarm
+            );
+            assert!(h.plunge_after_m < 0.5e-3, "{h:?}");
+        }
+    }
+}

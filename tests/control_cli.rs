@@ -556,3 +556,69 @@ fn demonstration_3_the_simulator_confirms_the_gust_alleviation() {
         assert!(stderr(&out).contains(needle), "{}", stderr(&out));
     }
 }
+
+/// The design is rehearsed on the nonlinear simulator at its speed (a 10 mm kick, the LCO,
+/// then armed): the default LQR at 12 m/s holds the flap at its limit 0.7 s at a stretch, so
+/// the console's armed loop would disarm on saturation; `control design` writes the file,
+/// warns, and names the r that keeps it armed (checked against the armed loop itself in
+/// tests/arming.rs). The r = 1000 design is rehearsed clean.
+#[test]
+fn the_design_is_rehearsed_and_a_saturating_one_is_warned_about_with_the_r_that_holds() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("d.toml");
+    let r = flutterlab(&[
+        "control",
+        "design",
+        "--speed",
+        "12",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    assert!(out.exists(), "the file is written all the same");
+    let text = String::from_utf8_lossy(&r.stdout);
+    assert!(
+        text.contains("rehearsal (section-6.2, cam, Coulomb) at 12 m/s from a 10 mm kick"),
+        "{text}"
+    );
+    let e = stderr(&r);
+    assert!(
+        e.contains("warning: rehearsal")
+            && e.contains("the armed loop would disarm")
+            && e.contains("--r 1000 keeps it"),
+        "{e}"
+    );
+    let out2 = dir.path().join("d2.toml");
+    let doc = json(&[
+        "control",
+        "design",
+        "--speed",
+        "12",
+        "--out",
+        out2.to_str().unwrap(),
+    ]);
+    assert_eq!(doc["rehearsal_disarms"], true, "{doc}");
+    assert_eq!(doc["suggested_r"], 1000.0, "{doc}");
+    let h = &doc["rehearsal"];
+    assert!(h["longest_saturation_s"].as_f64().unwrap() > 0.5, "{h}");
+    assert!(
+        h["plunge_before_m"].as_f64().unwrap() > 0.01,
+        "the LCO: {h}"
+    );
+    let out3 = dir.path().join("d3.toml");
+    let doc = json(&[
+        "control",
+        "design",
+        "--speed",
+        "12",
+        "--r",
+        "1000",
+        "--out",
+        out3.to_str().unwrap(),
+    ]);
+    assert_eq!(doc["rehearsal_disarms"], false, "{doc}");
+    assert!(doc["suggested_r"].is_null(), "{doc}");
+    let h = &doc["rehearsal"];
+    assert!(h["longest_saturation_s"].as_f64().unwrap() < 0.5, "{h}");
+    assert!(h["plunge_after_m"].as_f64().unwrap() < 0.5e-3, "{h}");
+}

@@ -8,6 +8,7 @@ use crate::control::analysis::Verdict;
 use crate::control::file::{ControllerFile, Provenance};
 use crate::model::{AeroKind, AeroModel, Profile};
 use crate::session::control_analysis::{self as ca, Design, DesignSpec, Method};
+use crate::session::control_rehearsal::{Rehearsal, rehearse};
 use clap::{Args, Subcommand};
 use serde_json::{Value, json};
 use std::fmt::Write as _;
@@ -486,6 +487,63 @@ fn design_text(args: &DesignArgs, profile: &Profile, d: &Design) -> String {
     s
 }
 
+/// The design rehearsed on the nonlinear simulator at its speed, and, when the armed loop
+/// would disarm on its saturation, the first LQR command weight (r times 10, 100, 1000) whose
+/// design does not.
+struct Rehearsed {
+    rehearsal: Rehearsal,
+    suggested_r: Option<(f64, Rehearsal)>,
+}
+
+fn rehearse_design(
+    profile: &Profile,
+    spec: &DesignSpec,
+    design: &Design,
+) -> Result<Rehearsed, CliError> {
+    let fail = |e: ca::ControlAnalysisError| CliError::failure(format!("control design: {e}"));
+    let rehearsal = rehearse(profile, &design.file, spec.speed_m_s).map_err(fail)?;
+    let mut suggested_r = None;
+    if let (true, Method::Lqr { q, r }) = (rehearsal.disarms(), &spec.method) {
+        for k in [10.0, 100.0, 1000.0] {
+            let s = DesignSpec {
+                method: Method::Lqr { q: *q, r: r * k },
+                ..spec.clone()
+            };
+            let Ok(d) = ca::design(profile, &s) else {
+                continue;
+            };
+            if d.check.verdict == Verdict::Refuse {
+                continue;
+            }
+            let h = rehearse(profile, &d.file, spec.speed_m_s).map_err(fail)?;
+            if !h.disarms() && !h.tripped {
+                suggested_r = Some((r * k, h));
+                break;
+            }
+        }
+    }
+    Ok(Rehearsed {
+        rehearsal,
+        suggested_r,
+    })
+}
+
+fn rehearsal_text(r: &Rehearsed) -> String {
+    let mut s = r.rehearsal.describe();
+    if r.rehearsal.disarms() {
+        match &r.suggested_r {
+            Some((w, h)) => s.push_str(&format!(
+                "; --r {} keeps it to {:.2} s at a stretch ({:.2} mm after arming)",
+                runner::num(*w),
+                h.longest_saturation_s,
+                h.plunge_after_m * 1e3
+            )),
+            None => s.push_str("; lower the gains or arm it in a smaller motion"),
+        }
+    }
+    s
+}
+
 fn run_design(args: DesignArgs) -> Result<(), CliError> {
     check_out(&args.out)?;
     let profile = load_flap_profile(&args.profile)?;
@@ -493,6 +551,11 @@ fn run_design(args: DesignArgs) -> Result<(), CliError> {
     let design = ca::design(&profile, &spec)
         .map_err(|e| CliError::failure(format!("control design: {e}")))?;
     let refused = design.check.verdict == Verdict::Refuse;
+    let rehearsed = if refused {
+        None
+    } else {
+        Some(rehearse_design(&profile, &spec, &design)?)
+    };
     if !refused {
         let text = design
             .file
@@ -507,13 +570,22 @@ fn run_design(args: DesignArgs) -> Result<(), CliError> {
         write_new(&args.out, &format!("{header}{text}"))?;
     }
     if args.json {
+        let mut j = design_json(&args, &profile, &design);
+        if let Some(r) = &rehearsed {
+            j["rehearsal"] = json!(r.rehearsal);
+            j["rehearsal_disarms"] = json!(r.rehearsal.disarms());
+            j["rehearsal_message"] = json!(rehearsal_text(r));
+            j["suggested_r"] = json!(r.suggested_r.as_ref().map(|(w, _)| *w));
+        }
         emit(&format!(
             "{}\n",
-            serde_json::to_string_pretty(&design_json(&args, &profile, &design))
-                .expect("JSON serialises")
+            serde_json::to_string_pretty(&j).expect("JSON serialises")
         ))?;
     } else {
         let mut text = design_text(&args, &profile, &design);
+        if let Some(r) = &rehearsed {
+            let _ = writeln!(text, "{}", rehearsal_text(r));
+        }
         if !refused {
             let _ = writeln!(text, "wrote {}", args.out.display());
         }
@@ -530,6 +602,12 @@ fn run_design(args: DesignArgs) -> Result<(), CliError> {
         note(&format!(
             "flutterlab: control design: {}",
             design.check.message
+        ));
+    }
+    if let Some(r) = rehearsed.as_ref().filter(|r| r.rehearsal.disarms()) {
+        note(&format!(
+            "flutterlab: control design: warning: {}",
+            rehearsal_text(r)
         ));
     }
     Ok(())

@@ -157,9 +157,12 @@ fn timed(
     let mut disarmed = None;
     while start.elapsed().as_secs_f64() < seconds {
         poll(&mut acq);
-        let st = acq.arming_status().expect("a controller is loaded");
-        if !matches!(st.phase, Phase::Armed { .. }) {
-            disarmed = st.last_disarm.map(|(_, r)| r);
+        let st = acq.arming_status();
+        if !matches!(st.as_ref().map(|s| &s.phase), Some(Phase::Armed { .. })) {
+            disarmed = Some(
+                st.and_then(|s| s.last_disarm)
+                    .map_or_else(|| "no longer armed".to_string(), |(_, r)| r),
+            );
             break;
         }
     }
@@ -167,7 +170,7 @@ fn timed(
     let after = counters(&acq);
     let timing = acq
         .with_arming(|a| a.timing())
-        .expect("a controller is loaded");
+        .ok_or("the controller went away")?;
     let port_to_port = acq.link_stats().unwrap_or_default().loop_latency;
     acq.disarm();
     acq.finish();

@@ -21,6 +21,7 @@ pub mod arming;
 pub mod clock;
 pub mod closed_loop;
 pub mod control_analysis;
+pub mod control_rehearsal;
 pub mod csv_load;
 pub mod gust_sweep;
 pub mod identify;
