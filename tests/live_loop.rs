@@ -124,6 +124,13 @@ fn the_armed_loop_bench_steps_and_answers_every_sample_it_reads() {
         "every step answered: {b:?}"
     );
     assert!(b.port_to_port.count > 0 && b.port_to_port.mean_us > 0.0);
+    // The reader thread asked for real-time priority: it says what it got, or why not.
+    assert!(
+        b.reader_priority.starts_with("real-time (SCHED_FIFO")
+            || b.reader_priority.starts_with("normal"),
+        "{}",
+        b.reader_priority
+    );
     if let Some(r) = &b.disarmed {
         assert!(r.contains("missed deadlines"), "{r}");
     }

@@ -826,11 +826,12 @@ fn rig_latency(args: &BenchArgs) -> Result<(), CliError> {
         for a in &armed {
             let l = &a.port_to_port;
             println!(
-                "{} (dropped {:.1} %, corrupted {:.1} %), {:.1} s armed:",
+                "{} (dropped {:.1} %, corrupted {:.1} %), {:.1} s armed, reader thread {}:",
                 a.name,
                 a.faults.drop_rate * 100.0,
                 a.faults.corrupt_rate * 100.0,
-                a.seconds
+                a.seconds,
+                a.reader_priority
             );
             println!(
                 "  port to port mean {:.1} us, p99 {:.1} us, max {:.1} us; step mean {:.1} us, max {:.1} us (last {} steps); {} samples ({} lost), {} steps, {} commands; deadline misses {}; {}",

@@ -110,6 +110,38 @@ fn flap_command(rad: f64, port: &str) -> Result<Command, RigError> {
     })
 }
 
+/// The real-time priority (`SCHED_FIFO`, 1-99) the reader thread asks for when a filter steps
+/// a loop there: above every ordinary thread (the console's drawing, a compile beside it), so
+/// a sample is answered within its period however busy the machine; below the kernel's own
+/// real-time threads (50 and up on a `PREEMPT_RT` kernel's interrupt threads), so the serial
+/// port's interrupt is served first.
+pub const READER_RT_PRIORITY: i32 = 40;
+
+/// Asks real-time priority for the calling thread: what it got, or why not.
+#[cfg(target_os = "linux")]
+fn raise_priority() -> String {
+    let param = libc::sched_param {
+        sched_priority: READER_RT_PRIORITY,
+    };
+    // SAFETY: `pthread_self()` is the calling thread, and `param` a valid `sched_param` that
+    // outlives the call; the call changes only that thread's scheduling.
+    let r = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
+    if r == 0 {
+        format!("real-time (SCHED_FIFO {READER_RT_PRIORITY})")
+    } else {
+        format!(
+            "normal: real-time priority refused ({}); allow it with `rtprio {READER_RT_PRIORITY}` \
+             for this user in /etc/security/limits.conf, or CAP_SYS_NICE",
+            std::io::Error::from_raw_os_error(r)
+        )
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn raise_priority() -> String {
+    "normal (real-time priority is asked for on Linux only)".to_string()
+}
+
 /// Which scale factors convert counts to engineering units.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum CalSource {
@@ -169,6 +201,11 @@ pub struct LinkStats {
     /// command's departure ([`super::latency`]).
     #[serde(default)]
     pub loop_latency: LatencySummary,
+    /// The reader thread's scheduling: with a [`LinkFilter`] (the armed loop steps there) it
+    /// asks for real-time priority ([`READER_RT_PRIORITY`]); what it got, or why not. Empty
+    /// without a filter.
+    #[serde(default)]
+    pub reader_priority: String,
     pub connected: bool,
     pub last_error: Option<String>,
     /// The latest device info.
@@ -973,6 +1010,11 @@ fn reader_thread(
     mut filter: Option<Box<dyn LinkFilter>>,
 ) {
     let mut core = LinkCore::new(cfg.cal, cfg.cal_source, cfg.rho_kg_m3);
+    if filter.is_some() {
+        let got = raise_priority();
+        tracing::info!(priority = %got, "rig link reader thread");
+        core.stats_mut().reader_priority = got;
+    }
     let port_name = cfg.port.clone();
     let mut cmd_buf = Vec::with_capacity(64);
     // Every event through the filter (when there is one), in stream order, then queued.

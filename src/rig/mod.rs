@@ -15,7 +15,7 @@ pub use decoder::{DecodeError, Decoder, DecoderStats, SeqTracker, SeqVerdict};
 pub use latency::LatencySummary;
 pub use link::{
     COMMAND_QUEUE, CalSource, FlapOut, LinkConfig, LinkCore, LinkEvent, LinkFilter, LinkStats,
-    RigError, RigLink, acquire, acquire_on, acquire_until, tunnel_speed,
+    READER_RT_PRIORITY, RigError, RigLink, acquire, acquire_on, acquire_until, tunnel_speed,
 };
 pub use protocol::{
     Ack, AckResult, Body, ChannelInfo, Command, DeviceInfo, Frame, RawSample, RigStatus,

@@ -44,6 +44,8 @@ pub struct ArmedLoopBench {
     pub misses: u64,
     /// Why the loop disarmed, if it did before the end.
     pub disarmed: Option<String>,
+    /// The reader thread's scheduling (real-time priority, or why not).
+    pub reader_priority: String,
 }
 
 fn rate_feedback(profile: &Profile) -> Result<ControllerFile, String> {
@@ -171,7 +173,8 @@ fn timed(
     let timing = acq
         .with_arming(|a| a.timing())
         .ok_or("the controller went away")?;
-    let port_to_port = acq.link_stats().unwrap_or_default().loop_latency;
+    let link = acq.link_stats().unwrap_or_default();
+    let (port_to_port, reader_priority) = (link.loop_latency, link.reader_priority);
     acq.disarm();
     acq.finish();
     Ok(ArmedLoopBench {
@@ -187,5 +190,6 @@ fn timed(
         step_mean_us: timing.mean_s * 1e6,
         step_max_us: timing.max_s * 1e6,
         disarmed,
+        reader_priority,
     })
 }

@@ -30,10 +30,11 @@ pub struct ControlView {
     pub preconditions: Vec<Precondition>,
     pub trace: VecDeque<FlapPoint>,
     /// On the rig: the link's own loop latency, from the read that completed a sample frame to
-    /// the write of the flap command that answers it (`rig::LinkStats::loop_latency`), which
-    /// the loop's latency (from the console's poll on) does not see the wait before the poll
-    /// of.
+    /// the write of the flap command that answers it (`rig::LinkStats::loop_latency`).
     pub port_latency: Option<crate::rig::LatencySummary>,
+    /// On the rig: whether the link's reader thread, where the loop steps, got real-time
+    /// priority (`rig::LinkStats::reader_priority`).
+    pub realtime: Option<bool>,
 }
 
 impl ControlView {
@@ -46,6 +47,7 @@ impl ControlView {
             preconditions: Vec::new(),
             trace: VecDeque::with_capacity(TRACE_POINTS),
             port_latency: None,
+            realtime: None,
         }
     }
 

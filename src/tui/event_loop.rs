@@ -334,15 +334,20 @@ impl App {
         let t = self.state.t_s;
         if t >= self.next_port_s || t < self.next_port_s - LCO_REFRESH_S {
             self.next_port_s = t + LCO_REFRESH_S;
-            let port = self
-                .acq
-                .link_stats()
+            let stats = self.acq.link_stats();
+            let port = stats
+                .as_ref()
                 .map(|l| l.loop_latency)
                 .filter(|l| l.count > 0);
-            if view.port_latency != port {
+            let realtime = stats
+                .as_ref()
+                .filter(|l| !l.reader_priority.is_empty())
+                .map(|l| l.reader_priority.starts_with("real-time"));
+            if view.port_latency != port || view.realtime != realtime {
                 self.state.dirty = true;
             }
             view.port_latency = port;
+            view.realtime = realtime;
         }
         if view.status != status || view.preconditions != pre {
             self.state.dirty = true;

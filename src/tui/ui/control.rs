@@ -126,12 +126,17 @@ fn status_lines(c: &ControlView, cols: usize, theme: &Theme) -> Vec<Line<'static
     // first, then the loop's step on the reader thread (the read to the command queued).
     let port = c.port_latency.map(|l| {
         format!(
-            " port to port {:.0} us (p99 {:.0}, max {:.0}); step {:.0} us, {} missed",
+            " port to port {:.0} us (p99 {:.0}, max {:.0}); step {:.0} us, {} missed{}",
             l.mean_us,
             l.p99_us,
             l.max_us,
             t.mean_s * 1e6,
-            t.total_misses
+            t.total_misses,
+            match c.realtime {
+                Some(true) => ", RT",
+                Some(false) => ", not RT",
+                None => "",
+            }
         )
     });
     let timing = format!(
