@@ -94,7 +94,7 @@ const ALLOWED: &[(&str, &str, &str)] = &[
     ),
     (
         "src/rig/link.rs",
-        r#"encode_frame(&frame, &mut out).expect("commands always encode");"#,
+        r#"encode_frame(&frame, out).expect("commands always encode");"#,
         "command frames are a few bytes, far below the frame bound; encode_frame fails only \
          for bodies past it",
     ),
