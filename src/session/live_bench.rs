@@ -22,6 +22,17 @@ use std::time::{Duration, Instant};
 /// The console's poll period on the rig, s.
 pub const POLL_S: f64 = 0.01;
 
+/// Why the bench did not time a loop.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LiveBenchError {
+    /// The setup failed: the profile (no flap), the time, the emulator, the link.
+    #[error("{0}")]
+    Setup(String),
+    /// The loop did not arm: a precondition that did not hold, a refusal, a failed check.
+    #[error("{0}")]
+    NotArmed(String),
+}
+
 /// What the armed loop did over the emulator.
 #[derive(Debug, Clone, Serialize)]
 pub struct ArmedLoopBench {
@@ -69,7 +80,17 @@ pub fn armed_over_emulator(
     model: ModelConfig,
     seconds: f64,
     faults: Faults,
-) -> Result<ArmedLoopBench, String> {
+) -> Result<ArmedLoopBench, LiveBenchError> {
+    setup(profile, model, seconds, faults).map_err(LiveBenchError::Setup)?
+}
+
+/// The emulator and the link set up, then the loop timed (its own error inside).
+fn setup(
+    profile: &Profile,
+    model: ModelConfig,
+    seconds: f64,
+    faults: Faults,
+) -> Result<Result<ArmedLoopBench, LiveBenchError>, String> {
     if !(seconds.is_finite() && seconds > 0.0) {
         return Err(format!(
             "the loop bench needs a positive time, got {seconds} s"
@@ -95,7 +116,7 @@ pub fn armed_over_emulator(
     let r = timed(profile, lp, &port, seconds, faults);
     stop.store(true, Ordering::SeqCst);
     let _ = emulator.join();
-    r
+    Ok(r)
 }
 
 fn timed(
@@ -104,11 +125,13 @@ fn timed(
     port: &str,
     seconds: f64,
     faults: Faults,
-) -> Result<ArmedLoopBench, String> {
+) -> Result<ArmedLoopBench, LiveBenchError> {
+    let setup = LiveBenchError::Setup;
+    let not_armed = LiveBenchError::NotArmed;
     let mut src = LinkSource::open_with(LinkConfig::from_profile(port, 921_600, profile), profile)
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| setup(e.to_string()))?;
     src.wait_for_status(Duration::from_secs(10))
-        .ok_or("the emulated device sent no status within 10 s")?;
+        .ok_or_else(|| setup("the emulated device sent no status within 10 s".into()))?;
     let arming = Arming::new(lp, ArmingLimits::from_profile(profile));
     let mut acq =
         Acquisition::new(Box::new(src)).with_controller(arming, MeasureCal::from_profile(profile));
@@ -127,23 +150,23 @@ fn timed(
                 .filter(|p| !p.ok)
                 .map(|p| format!("{}: {}", p.name, p.detail))
                 .collect();
-            return Err(format!(
+            return Err(not_armed(format!(
                 "the preconditions of arming did not hold within 10 s: {}",
                 failing.join("; ")
-            ));
+            )));
         }
         poll(&mut acq);
     }
-    acq.request_arm().map_err(|e| e.to_string())?;
+    acq.request_arm().map_err(|e| not_armed(e.to_string()))?;
     while !matches!(
         acq.arming_status().map(|s| s.phase),
         Some(Phase::Armed { .. })
     ) {
         if t0.elapsed() > Duration::from_secs(20) {
-            return Err(format!(
+            return Err(not_armed(format!(
                 "the loop did not arm: {:?}",
                 acq.arming_status().and_then(|s| s.last_disarm)
-            ));
+            )));
         }
         poll(&mut acq);
     }
@@ -172,7 +195,7 @@ fn timed(
     let after = counters(&acq);
     let timing = acq
         .with_arming(|a| a.timing())
-        .ok_or("the controller went away")?;
+        .ok_or_else(|| setup("the controller went away".into()))?;
     let link = acq.link_stats().unwrap_or_default();
     let (port_to_port, reader_priority) = (link.loop_latency, link.reader_priority);
     acq.disarm();
