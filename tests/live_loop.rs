@@ -118,7 +118,12 @@ fn the_armed_loop_bench_steps_and_answers_every_sample_it_reads() {
     .expect("the bench runs");
     println!("{b:?}");
     assert!(b.samples > 100, "{b:?}");
-    assert_eq!(b.steps, b.samples, "every sample read is stepped");
+    // The two counters are read a moment apart while the reader thread runs: a sample or
+    // two may lie between them.
+    assert!(
+        b.steps.abs_diff(b.samples) <= 2,
+        "every sample read is stepped: {b:?}"
+    );
     assert!(
         b.commands_sent.abs_diff(b.steps) <= 2,
         "every step answered: {b:?}"
