@@ -19,8 +19,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-/// The console's poll period on the rig, s.
-pub const POLL_S: f64 = 0.01;
+/// The console's poll period on the rig.
+pub const POLL: Duration = Duration::from_millis(10);
 
 /// Why the bench did not time a loop.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -137,7 +137,7 @@ fn timed(
         Acquisition::new(Box::new(src)).with_controller(arming, MeasureCal::from_profile(profile));
     let t0 = Instant::now();
     let poll = |acq: &mut Acquisition| {
-        std::thread::sleep(Duration::from_secs_f64(POLL_S));
+        std::thread::sleep(POLL);
         acq.poll(t0.elapsed().as_secs_f64(), |_| {});
     };
     // The preconditions holding (the timing known and healthy), as an operator would wait

@@ -892,7 +892,9 @@ fn period(period_s: f64, fallback_s: f64) -> Duration {
     Duration::try_from_secs_f64(period_s)
         .ok()
         .filter(|d| !d.is_zero())
-        .unwrap_or_else(|| Duration::from_secs_f64(fallback_s))
+        .or_else(|| Duration::try_from_secs_f64(fallback_s).ok())
+        .filter(|d| !d.is_zero())
+        .unwrap_or(Duration::from_millis(10))
 }
 
 // A test at the module's own level (no inner module importing `super::*`, which the
@@ -900,7 +902,7 @@ fn period(period_s: f64, fallback_s: f64) -> Duration {
 #[cfg(test)]
 #[test]
 fn a_period_that_is_no_duration_takes_the_fallback() {
-    let fb = Duration::from_secs_f64(TICK_S);
+    let fb = Duration::try_from_secs_f64(TICK_S).unwrap();
     assert_eq!(period(0.001, TICK_S), Duration::from_millis(1));
     for bad in [f64::NAN, f64::INFINITY, -1.0, 0.0, 1e300] {
         assert_eq!(period(bad, TICK_S), fb, "{bad}");
